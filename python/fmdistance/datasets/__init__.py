@@ -1,0 +1,1 @@
+"""Data sets: generated motions for demos and tests (``synthetic``)."""

@@ -1,0 +1,106 @@
+"""AMC reader: frames for the bone layout of an ASF (or the standard CMU layout)."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from .. import _core
+from ..errors import AssumedValueWarning, FMDistanceWarning
+from ..motion import Motion, Skeleton
+from . import _native
+from ._rate import DEFAULT_FPS, check_fps
+from .asf import AsfSkeleton, read_asf
+from .cmu import standard_skeleton
+
+__all__ = ["read_amc", "find_asf", "amc_skeleton"]
+
+
+def find_asf(amc_path: str | os.PathLike) -> Path | None:
+    """The ASF that belongs to an AMC: ``SS.asf`` beside ``SS_TT.amc``, else the only ASF in the folder."""
+    p = Path(amc_path)
+    folder = p.parent
+    subject = p.stem.split("_")[0]
+    for cand in (folder / f"{subject}.asf", folder / f"{subject}.ASF"):
+        if cand.is_file():
+            return cand
+    try:
+        asfs = sorted(q for q in folder.iterdir() if q.suffix.lower() == ".asf")
+    except OSError:
+        return None
+    return asfs[0] if len(asfs) == 1 else None
+
+
+def amc_skeleton(amc_path, asf: str | os.PathLike | AsfSkeleton | None = None) -> tuple[AsfSkeleton, list[str]]:
+    """The ASF skeleton for an AMC, and notes on how it was found."""
+    notes: list[str] = []
+    if isinstance(asf, AsfSkeleton):
+        return asf, notes
+    if asf is None:
+        asf = find_asf(amc_path)
+        if asf is None:
+            notes.append("no ASF found beside the AMC: read with the standard CMU 31-bone layout")
+            return standard_skeleton(), notes
+    return read_asf(asf), notes
+
+
+def angle_scale_unit(info: dict, skel: Skeleton, notes: list[str]) -> str:
+    unit = skel.angle_unit
+    if info["degrees"] is not None:
+        amc_unit = "deg" if info["degrees"] else "rad"
+        if amc_unit != unit:
+            notes.append(f"the AMC says {amc_unit} but the ASF says {unit}: {amc_unit} used")
+        unit = amc_unit
+    return unit
+
+
+def resolve_fps(fps: float | None, path) -> tuple[float, str, list[str]]:
+    fps = check_fps(fps, path)
+    if fps is None:
+        return DEFAULT_FPS, "assumed", [f"AMC files carry no frame rate: {DEFAULT_FPS:g} fps assumed"]
+    return fps, "argument", []
+
+
+def read_amc(
+    path: str | os.PathLike,
+    fps: float | None = None,
+    *,
+    asf: str | os.PathLike | AsfSkeleton | None = None,
+    skip_frames: int = 0,
+) -> Motion:
+    """Reads an AMC file into a :class:`~fmdistance.Motion`.
+
+    Parameters
+    ----------
+    path : path-like
+    fps : float, optional
+        The capture rate. AMC files carry none; without it 120 fps is assumed
+        and ``Motion.fps_source`` is ``"assumed"``.
+    asf : path-like or AsfSkeleton, optional
+        The skeleton. By default ``SS.asf`` beside ``SS_TT.amc``; without one
+        the standard CMU layout is used, with a warning.
+    skip_frames : int
+        Frames to drop from the start.
+    """
+    skel_asf, notes = amc_skeleton(path, asf)
+    info, data = _native.call(path, _core.read_amc, os.fspath(path), list(skel_asf.layout))
+    skel = skel_asf.skeleton
+    unit = angle_scale_unit(info, skel, notes)
+    if unit != skel.angle_unit:
+        skel = Skeleton(skel.joints, skel.channels, unit, skel.length_unit, skel.length_scale, skel.root)
+    rate, source, fps_notes = resolve_fps(fps, path)
+    for n in notes:
+        warnings.warn(f"{path}: {n}", AssumedValueWarning if "standard CMU" in n else FMDistanceWarning, stacklevel=2)
+    return Motion(
+        channels=np.ascontiguousarray(data[skip_frames:]),
+        skeleton=skel,
+        fps=rate,
+        fps_source=source,
+        path=Path(path),
+        format="amc",
+        warnings=notes + fps_notes,
+        skipped_frames=skip_frames,
+    )

@@ -1,0 +1,97 @@
+"""BVH reader: any channel order per joint, 0 to 6 channels, End Sites, CRLF."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import _core
+from ..errors import FMDistanceWarning
+from ..motion import Channel, Joint, Motion, Skeleton
+from . import _native
+from ._rate import check_fps, fps_from_frame_time
+
+__all__ = ["read_bvh", "bvh_skeleton"]
+
+_KIND = {"position": "translation", "rotation": "rotation"}
+
+
+def skeleton_from_header(header: dict[str, Any]) -> Skeleton:
+    joints: list[Joint] = []
+    channels: list[Channel] = []
+    for j in header["joints"]:
+        cols = []
+        order = ""
+        for ch in j["channels"]:
+            axis = ch[0].lower()
+            kind = _KIND[ch[1:].lower()]
+            cols.append(len(channels))
+            channels.append(Channel(j["name"], kind, axis))
+            if kind == "rotation":
+                order += axis.upper()
+        joints.append(
+            Joint(
+                name=j["name"],
+                parent=j["parent"],
+                offset=tuple(j["offset"]),
+                columns=tuple(cols),
+                rotation_order=order,
+                end_sites=tuple(tuple(e) for e in j["end_sites"]),
+            )
+        )
+    return Skeleton(joints=tuple(joints), channels=tuple(channels), angle_unit="deg")
+
+
+def bvh_skeleton(path: str | os.PathLike) -> tuple[Skeleton, dict[str, Any]]:
+    """Reads only the header: the skeleton and the raw header fields."""
+    header = _native.call(path, _core.bvh_header, os.fspath(path))
+    return skeleton_from_header(header), header
+
+
+def frame_rate(header: dict[str, Any], fps: float | None, path) -> tuple[float, str, list[str]]:
+    notes: list[str] = []
+    file_fps, snapped = fps_from_frame_time(header["frame_time"])
+    if snapped:
+        notes.append(
+            f"Frame Time {header['frame_time_text']} read as exactly {file_fps:g} fps"
+        )
+    fps = check_fps(fps, path)
+    if fps is None:
+        return file_fps, "file", notes
+    if abs(fps - file_fps) > 1e-6 * fps:
+        notes.append(f"fps {fps:g} given overrides the file's {file_fps:g}")
+    return fps, "argument", notes
+
+
+def read_bvh(path: str | os.PathLike, fps: float | None = None, *, skip_frames: int = 0) -> Motion:
+    """Reads a BVH file into a :class:`~fmdistance.Motion`.
+
+    Parameters
+    ----------
+    path : path-like
+    fps : float, optional
+        Overrides the file's ``Frame Time``.
+    skip_frames : int
+        Frames to drop from the start (for example 1 for a leading T-pose).
+    """
+    header, data, info = _native.call(path, _core.read_bvh, os.fspath(path))
+    skeleton = skeleton_from_header(header)
+    rate, source, notes = frame_rate(header, fps, path)
+    notes = list(info["warnings"]) + notes
+    for n in info["warnings"]:
+        warnings.warn(f"{path}: {n}", FMDistanceWarning, stacklevel=2)
+    return Motion(
+        channels=np.ascontiguousarray(data[skip_frames:]),
+        skeleton=skeleton,
+        fps=rate,
+        fps_source=source,
+        path=Path(path),
+        format="bvh",
+        frame_time_raw=header["frame_time_text"],
+        warnings=notes,
+        skipped_frames=skip_frames,
+    )

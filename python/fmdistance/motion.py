@@ -1,0 +1,158 @@
+"""The motion model every reader returns.
+
+A :class:`Motion` is a frames x channels float64 matrix plus what is needed to
+interpret it: one :class:`Channel` descriptor per column, the joint tree
+(:class:`Joint`, with offsets and rotation orders), the frame rate and where it
+came from, the units, and the source path.
+
+Rotation orders are written in composition order: ``"ZYX"`` means the joint's
+rotation matrix is ``Rz @ Ry @ Rx`` (BVH channel order; for ASF/AMC, whose
+``dof`` lists the axes in the order they are applied, the reversed list).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+ChannelKind = Literal["rotation", "translation", "length"]
+Axis = Literal["x", "y", "z"]
+FpsSource = Literal["file", "argument", "table", "assumed"]
+
+__all__ = ["Channel", "Joint", "Skeleton", "Motion"]
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One column of a motion: which joint, what it moves, along which axis."""
+
+    joint: str
+    kind: ChannelKind
+    axis: Axis | None
+
+    @property
+    def name(self) -> str:
+        """Short name such as ``lfemur.rx`` or ``Hips.tx``."""
+        prefix = {"rotation": "r", "translation": "t", "length": "l"}[self.kind]
+        return f"{self.joint}.{prefix}{self.axis or ''}"
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A joint (ASF bone, BVH joint) of the skeleton.
+
+    ``offset`` is the rest position relative to the parent joint, in the file's
+    length units. ``columns`` are this joint's channel columns in the motion,
+    in file order. ``rotation_order`` is in composition order (see module doc),
+    empty for a joint with no rotation channels.
+    """
+
+    name: str
+    parent: int | None
+    offset: tuple[float, float, float]
+    columns: tuple[int, ...] = ()
+    rotation_order: str = ""
+    end_sites: tuple[tuple[float, float, float], ...] = ()
+    #: ASF only: the bone's axis angles (degrees) and their order, e.g. ((0, 0, 20), "XYZ").
+    axis: tuple[tuple[float, float, float], str] | None = None
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """Joint tree and channel layout, shared by all takes of one skeleton."""
+
+    joints: tuple[Joint, ...]
+    channels: tuple[Channel, ...]
+    angle_unit: Literal["deg", "rad"] = "deg"
+    #: Human-readable length unit, e.g. "file units" or "ASF units (length 0.45)".
+    length_unit: str = "file units"
+    #: Multiplier the file declares for lengths (ASF ``:units length``), or 1.
+    length_scale: float = 1.0
+    root: int = 0
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name for j in self.joints]
+
+    @property
+    def channel_names(self) -> list[str]:
+        return [c.name for c in self.channels]
+
+    def joint_index(self, name: str) -> int:
+        for i, j in enumerate(self.joints):
+            if j.name == name:
+                return i
+        raise KeyError(name)
+
+    @property
+    def signature(self) -> str:
+        """A short hash of joint names, parents and channel layout: equal for takes that can be compared
+        channel by channel."""
+        h = hashlib.sha1()
+        for j in self.joints:
+            h.update(f"{j.name}|{j.parent}|{j.rotation_order};".encode())
+        for c in self.channels:
+            h.update(f"{c.name};".encode())
+        return h.hexdigest()[:12]
+
+
+@dataclass
+class Motion:
+    """A motion: channels (frames x K, float64) and how to read them."""
+
+    channels: np.ndarray
+    skeleton: Skeleton
+    fps: float
+    fps_source: FpsSource
+    path: Path | None = None
+    format: Literal["bvh", "amc", "array"] = "array"
+    #: The frame time as the file wrote it (BVH ``Frame Time:``), if any.
+    frame_time_raw: str | None = None
+    warnings: list[str] = field(default_factory=list)
+    #: Frames dropped from the start (``skip_frames``).
+    skipped_frames: int = 0
+
+    def __post_init__(self) -> None:
+        self.channels = np.asarray(self.channels, dtype=np.float64)
+        if self.channels.ndim != 2 or self.channels.shape[1] != len(self.skeleton.channels):
+            raise ValueError(
+                f"channels must be frames x {len(self.skeleton.channels)}, got shape {self.channels.shape}"
+            )
+        if not (np.isfinite(self.fps) and self.fps > 0):
+            raise ValueError(f"fps must be positive, got {self.fps}")
+
+    @property
+    def descriptors(self) -> tuple[Channel, ...]:
+        return self.skeleton.channels
+
+    @property
+    def joints(self) -> tuple[Joint, ...]:
+        return self.skeleton.joints
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.channels.shape[0])
+
+    @property
+    def n_channels(self) -> int:
+        return int(self.channels.shape[1])
+
+    @property
+    def frame_time(self) -> float:
+        return 1.0 / self.fps
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the first to the last frame."""
+        return max(self.n_frames - 1, 0) / self.fps
+
+    def __repr__(self) -> str:
+        src = f" from {self.path.name!r}" if self.path else ""
+        return (
+            f"<Motion{src}: {self.n_frames} frames x {self.n_channels} channels, "
+            f"{len(self.joints)} joints, {self.fps:g} fps ({self.fps_source})>"
+        )

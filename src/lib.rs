@@ -1,0 +1,290 @@
+//! PyO3 bindings of `fmcore`: a few functions that read or profile a file or an array.
+//! Errors in the bytes of a file raise `CoreParseError(kind, message, line, column)`;
+//! the Python layer turns them into `fmdistance.errors` classes with the path.
+use std::fs::File;
+use std::io::Read;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::PathBuf;
+
+use fmcore::profile::{ChannelSpec, JointSpec, ProfileResult, ProfileSpec, Profiler};
+use fmcore::{amc, bvh, Collect, CoreError, FrameSink, Skip};
+use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+create_exception!(_core, CoreParseError, PyException, "A problem in a file's bytes: args are (kind, message, line, column).");
+
+fn to_py(e: CoreError) -> PyErr {
+    match e {
+        CoreError::Io(e) => PyErr::from(e),
+        CoreError::Parse(p) => CoreParseError::new_err((p.kind.name(), p.message, p.line, p.column)),
+    }
+}
+
+/// Runs `f` without the GIL and turns a panic into a Python error instead of an abort.
+fn guarded<T: Send, F: FnOnce() -> Result<T, CoreError> + Send>(py: Python<'_>, f: F) -> PyResult<T> {
+    match py.allow_threads(|| catch_unwind(AssertUnwindSafe(f))) {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(to_py(e)),
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            Err(PyRuntimeError::new_err(format!("internal error in the fmdistance native core (please report): {msg}")))
+        }
+    }
+}
+
+fn open(path: &PathBuf) -> Result<File, CoreError> {
+    Ok(File::open(path)?)
+}
+
+fn header_dict<'py>(py: Python<'py>, h: &bvh::Header) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let joints = PyList::empty(py);
+    for j in &h.joints {
+        let jd = PyDict::new(py);
+        jd.set_item("name", &j.name)?;
+        jd.set_item("parent", j.parent)?;
+        jd.set_item("offset", j.offset.to_vec())?;
+        jd.set_item("channels", j.channels.iter().map(|c| c.name()).collect::<Vec<_>>())?;
+        jd.set_item("end_sites", j.end_sites.iter().map(|e| e.to_vec()).collect::<Vec<_>>())?;
+        jd.set_item("line", j.line)?;
+        joints.append(jd)?;
+    }
+    d.set_item("joints", joints)?;
+    d.set_item("n_channels", h.n_channels)?;
+    d.set_item("frames_declared", h.frames_declared)?;
+    d.set_item("frames_line", h.frames_line)?;
+    d.set_item("frame_time", h.frame_time)?;
+    d.set_item("frame_time_text", &h.frame_time_text)?;
+    d.set_item("header_lines", h.header_lines)?;
+    Ok(d)
+}
+
+fn data_dict<'py>(py: Python<'py>, d: &bvh::DataInfo) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("frames", d.frames)?;
+    out.set_item("last_line", d.last_line)?;
+    out.set_item("warnings", d.warnings.clone())?;
+    Ok(out)
+}
+
+fn amc_dict<'py>(py: Python<'py>, i: &amc::Info) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("fully_specified", i.fully_specified)?;
+    d.set_item("degrees", i.degrees)?;
+    d.set_item("first_frame", i.first_frame)?;
+    d.set_item("frames", i.frames)?;
+    d.set_item("last_line", i.last_line)?;
+    d.set_item("keywords", i.keywords.clone())?;
+    Ok(d)
+}
+
+fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("n_frames", r.n_frames)?;
+    d.set_item("n_velocities", r.n_velocities)?;
+    d.set_item("euler", r.euler.into_pyarray(py))?;
+    d.set_item("quaternion", r.quat.into_pyarray(py))?;
+    d.set_item("mean", r.mean.into_pyarray(py))?;
+    if curves {
+        let rows = r.n_velocities as usize;
+        d.set_item("curves_euler", r.curves_euler.into_pyarray(py).reshape([rows, k])?)?;
+        d.set_item("curves_quaternion", r.curves_quat.into_pyarray(py).reshape([rows, k])?)?;
+    }
+    Ok(d)
+}
+
+fn make_spec(rotation: Vec<bool>, scale: Vec<f64>, joints: Vec<Vec<(u8, usize)>>, dt: f64, curves: bool) -> PyResult<ProfileSpec> {
+    if rotation.len() != scale.len() {
+        return Err(PyValueError::new_err("rotation and scale must have one entry per channel"));
+    }
+    let spec = ProfileSpec {
+        channels: rotation.into_iter().zip(scale).map(|(rotation, scale)| ChannelSpec { rotation, scale }).collect(),
+        joints: joints.into_iter().map(|axes| JointSpec { axes }).collect(),
+        dt,
+        curves,
+    };
+    spec.validate().map_err(PyValueError::new_err)?;
+    Ok(spec)
+}
+
+/// Reads a BVH header only (stops at the `Frame Time:` line).
+#[pyfunction]
+fn bvh_header(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
+    let h = guarded(py, || {
+        let mut r = fmcore::lines::LineReader::new(open(&path)?);
+        bvh::read_header(&mut r)
+    })?;
+    header_dict(py, &h)
+}
+
+fn read_bvh_from<R: Read + Send>(py: Python<'_>, src: R) -> PyResult<(Bound<'_, PyDict>, PyObject, Bound<'_, PyDict>)> {
+    let (h, d, sink) = guarded(py, || {
+        let mut sink = Collect::default();
+        let (h, d) = bvh::parse(src, &mut sink)?;
+        Ok((h, d, sink))
+    })?;
+    let k = h.n_channels;
+    let arr = sink.data.into_pyarray(py).reshape([sink.rows, k])?;
+    Ok((header_dict(py, &h)?, arr.into_any().unbind(), data_dict(py, &d)?))
+}
+
+/// Reads a whole BVH file: (header, frames x channels array, data info).
+#[pyfunction]
+fn read_bvh(py: Python<'_>, path: PathBuf) -> PyResult<(Bound<'_, PyDict>, PyObject, Bound<'_, PyDict>)> {
+    let f = guarded(py, || open(&path))?;
+    read_bvh_from(py, f)
+}
+
+/// Like `read_bvh`, from bytes in memory.
+#[pyfunction]
+fn read_bvh_bytes<'py>(py: Python<'py>, data: &[u8]) -> PyResult<(Bound<'py, PyDict>, PyObject, Bound<'py, PyDict>)> {
+    let owned = data.to_vec();
+    read_bvh_from(py, &owned[..])
+}
+
+/// Profiles a BVH file in one streaming pass: (header, data info, result).
+#[pyfunction]
+#[pyo3(signature = (path, rotation, scale, joints, dt, skip=0, curves=false))]
+#[allow(clippy::too_many_arguments)]
+fn profile_bvh(
+    py: Python<'_>,
+    path: PathBuf,
+    rotation: Vec<bool>,
+    scale: Vec<f64>,
+    joints: Vec<Vec<(u8, usize)>>,
+    dt: f64,
+    skip: usize,
+    curves: bool,
+) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>)> {
+    let k = rotation.len();
+    let spec = make_spec(rotation, scale, joints, dt, curves)?;
+    let (h, d, r) = guarded(py, || {
+        let mut r = fmcore::lines::LineReader::new(open(&path)?);
+        let h = bvh::read_header(&mut r)?;
+        if h.n_channels != k {
+            return Err(CoreError::Io(std::io::Error::other(format!(
+                "the file changed while it was read: {} channels, expected {k}",
+                h.n_channels
+            ))));
+        }
+        let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
+        let d = bvh::read_data(&mut r, &h, &mut Skip { inner: &mut prof, skip })?;
+        Ok((h, d, prof.finish()))
+    })?;
+    Ok((header_dict(py, &h)?, data_dict(py, &d)?, result_dict(py, r, k, curves)?))
+}
+
+fn layout(bones: Vec<(String, usize)>) -> amc::Layout {
+    amc::Layout { bones }
+}
+
+fn read_amc_from<R: Read + Send>(py: Python<'_>, src: R, bones: Vec<(String, usize)>) -> PyResult<(Bound<'_, PyDict>, PyObject)> {
+    let k: usize = bones.iter().map(|b| b.1).sum();
+    let lay = layout(bones);
+    let (info, sink) = guarded(py, || {
+        let mut sink = Collect::default();
+        let info = amc::parse(src, &lay, &mut sink)?;
+        Ok((info, sink))
+    })?;
+    let arr = sink.data.into_pyarray(py).reshape([sink.rows, k])?;
+    Ok((amc_dict(py, &info)?, arr.into_any().unbind()))
+}
+
+/// Reads an AMC file for a bone layout [(name, n_values), ...]: (info, frames x channels).
+#[pyfunction]
+fn read_amc(py: Python<'_>, path: PathBuf, bones: Vec<(String, usize)>) -> PyResult<(Bound<'_, PyDict>, PyObject)> {
+    let f = guarded(py, || open(&path))?;
+    read_amc_from(py, f, bones)
+}
+
+/// Like `read_amc`, from bytes in memory.
+#[pyfunction]
+fn read_amc_bytes<'py>(py: Python<'py>, data: &[u8], bones: Vec<(String, usize)>) -> PyResult<(Bound<'py, PyDict>, PyObject)> {
+    let owned = data.to_vec();
+    read_amc_from(py, &owned[..], bones)
+}
+
+/// Profiles an AMC file in one streaming pass: (info, result).
+#[pyfunction]
+#[pyo3(signature = (path, bones, rotation, scale, joints, dt, skip=0, curves=false))]
+#[allow(clippy::too_many_arguments)]
+fn profile_amc(
+    py: Python<'_>,
+    path: PathBuf,
+    bones: Vec<(String, usize)>,
+    rotation: Vec<bool>,
+    scale: Vec<f64>,
+    joints: Vec<Vec<(u8, usize)>>,
+    dt: f64,
+    skip: usize,
+    curves: bool,
+) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>)> {
+    let k = rotation.len();
+    if bones.iter().map(|b| b.1).sum::<usize>() != k {
+        return Err(PyValueError::new_err("the bone layout and the channel spec disagree on the channel count"));
+    }
+    let spec = make_spec(rotation, scale, joints, dt, curves)?;
+    let lay = layout(bones);
+    let (info, r) = guarded(py, || {
+        let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
+        let info = amc::parse(open(&path)?, &lay, &mut Skip { inner: &mut prof, skip })?;
+        Ok((info, prof.finish()))
+    })?;
+    Ok((amc_dict(py, &info)?, result_dict(py, r, k, curves)?))
+}
+
+/// Profiles a (frames x channels) float64 array.
+#[pyfunction]
+#[pyo3(signature = (data, rotation, scale, joints, dt, skip=0, curves=false))]
+#[allow(clippy::too_many_arguments)]
+fn profile_array<'py>(
+    py: Python<'py>,
+    data: PyReadonlyArray2<'py, f64>,
+    rotation: Vec<bool>,
+    scale: Vec<f64>,
+    joints: Vec<Vec<(u8, usize)>>,
+    dt: f64,
+    skip: usize,
+    curves: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let k = rotation.len();
+    let shape = data.shape();
+    if shape[1] != k {
+        return Err(PyValueError::new_err(format!("array has {} channels, spec has {k}", shape[1])));
+    }
+    let spec = make_spec(rotation, scale, joints, dt, curves)?;
+    let slice = data.as_slice().map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
+    let r = guarded(py, || {
+        let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
+        if k > 0 {
+            for row in slice.chunks_exact(k).skip(skip) {
+                prof.frame(row);
+            }
+        }
+        Ok(prof.finish())
+    })?;
+    result_dict(py, r, k, curves)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("CoreParseError", m.py().get_type::<CoreParseError>())?;
+    m.add("MIN_FRAMES", fmcore::profile::MIN_FRAMES)?;
+    m.add("WINDOW", fmcore::profile::WINDOW)?;
+    m.add_function(wrap_pyfunction!(bvh_header, m)?)?;
+    m.add_function(wrap_pyfunction!(read_bvh, m)?)?;
+    m.add_function(wrap_pyfunction!(read_bvh_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(profile_bvh, m)?)?;
+    m.add_function(wrap_pyfunction!(read_amc, m)?)?;
+    m.add_function(wrap_pyfunction!(read_amc_bytes, m)?)?;
+    m.add_function(wrap_pyfunction!(profile_amc, m)?)?;
+    m.add_function(wrap_pyfunction!(profile_array, m)?)?;
+    Ok(())
+}
