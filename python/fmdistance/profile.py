@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -23,7 +24,7 @@ from typing import Literal
 import numpy as np
 
 from . import _core
-from .errors import FMDistanceError, TooFewFramesError
+from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
 from .io import _native, detect_format
 from .io.amc import amc_skeleton, angle_scale_unit, resolve_fps
 from .io.asf import AsfSkeleton
@@ -140,6 +141,16 @@ def profile_spec(skeleton: Skeleton) -> tuple[list[bool], list[float], list[list
     return rotation, scale, joints
 
 
+def _check_finite(m: Motion) -> None:
+    bad = ~np.isfinite(m.channels)
+    if bad.any():
+        frame, col = (int(v) for v in np.argwhere(bad)[0])
+        raise FMDistanceError(
+            f"{m!r} has {int(bad.sum())} non-finite value(s); the first at frame {frame + 1}, "
+            f"channel {m.skeleton.channels[col].name} ({m.channels[frame, col]})"
+        )
+
+
 def _check_up(up_axis: str) -> str:
     up = str(up_axis).lower()
     if up not in ("x", "y", "z"):
@@ -149,6 +160,13 @@ def _check_up(up_axis: str) -> str:
 
 def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves):
     n = int(res["n_frames"])
+    if n >= MIN_FRAMES:
+        for key in ("euler", "quaternion", "mean"):
+            if not np.all(np.isfinite(res[key])):
+                raise FMDistanceError(
+                    f"{path if path is not None else 'motion'}: energies overflow (not finite): a channel value "
+                    f"or the frame rate ({fps:g} fps) is far out of range"
+                )
     if n < MIN_FRAMES:
         raise TooFewFramesError(
             f"{n} frame(s) after skipping {skip}: an energy profile needs at least {MIN_FRAMES} "
@@ -206,10 +224,13 @@ def profile(
     ((62,), True, True)
     """
     up = _check_up(up_axis)
+    if isinstance(source, bytes):
+        source = os.fsdecode(source)
     if isinstance(skip_frames, bool) or not isinstance(skip_frames, int) or skip_frames < 0:
         raise FMDistanceError(f"skip_frames must be a whole number >= 0, got {skip_frames!r}")
     if isinstance(source, Motion):
         m = source
+        _check_finite(m)
         rotation, scale, joints = profile_spec(m.skeleton)
         data = np.ascontiguousarray(m.channels, dtype=np.float64)
         try:
@@ -230,6 +251,8 @@ def profile(
         _h, info, res = _native.call(
             path, _core.profile_bvh, os.fspath(path), rotation, scale, joints, 1.0 / rate, skip_frames, curves
         )
+        for n in info["warnings"]:
+            warnings.warn(f"{path}: {n}", FMDistanceWarning, stacklevel=2)
         notes = list(info["warnings"]) + notes
     elif fmt == "amc":
         skel_asf, notes = amc_skeleton(path, asf)

@@ -12,7 +12,8 @@ fn main() {
     let files: Vec<String> = std::env::args().skip(1).collect();
     let bytes: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(f).unwrap()).collect();
     let total: usize = bytes.iter().map(|b| b.len()).sum();
-    for mode in ["parse", "collect", "euler", "euler+quat"] {
+    let modes: Vec<String> = std::env::var("MODES").map(|m| m.split(",").map(String::from).collect()).unwrap_or(vec!["parse".into(), "collect".into(), "euler".into(), "euler+quat".into()]);
+    for mode in modes.iter().map(|s| s.as_str()) {
         let t = Instant::now();
         for b in &bytes {
             let mut r = LineReader::new(&b[..]);

@@ -111,7 +111,8 @@ pub fn parse<R: Read, S: FrameSink>(src: R, layout: &Layout, sink: &mut S) -> Re
         let name = &body[..end];
         if let Some(n) = frame_number(name) {
             if end != body.len() && !is_blank(&body[end..]) {
-                return Err(err(ErrorKind::Syntax, "a frame number must stand alone on its line".into(), no, (start + end + 1) as u64));
+                let junk = end + body[end..].iter().position(|&b| !is_space(b)).unwrap_or(0);
+                return Err(err(ErrorKind::Syntax, "a frame number must stand alone on its line".into(), no, (start + junk + 1) as u64));
             }
             if let Some(f) = current.take() {
                 if f.number + 1 != n {
@@ -130,6 +131,9 @@ pub fn parse<R: Read, S: FrameSink>(src: R, layout: &Layout, sink: &mut S) -> Re
             continue;
         }
         let Some(_) = current else {
+            if std::str::from_utf8(name).is_err() {
+                return Err(err(ErrorKind::Encoding, format!("bytes that are not UTF-8 text where a frame number is expected: '{}'", show(name)), no, start as u64 + 1));
+            }
             return Err(err(ErrorKind::Syntax, format!("expected a frame number, found '{}'", show(name)), no, start as u64 + 1));
         };
         let guess = if !recording { order.get(pos_in_frame).copied() } else { None };
@@ -161,8 +165,13 @@ pub fn parse<R: Read, S: FrameSink>(src: R, layout: &Layout, sink: &mut S) -> Re
         }
         seen[b] = stamp;
         let bone = &table[b];
-        let what = format!("values for bone '{}'", layout.bones[b].0);
-        parse_row(line, start + end, &mut row[bone.col..bone.col + bone.ndof], no, &what)?;
+        // the bone name goes into the message only on error: no allocation per line
+        if let Err(mut e) = parse_row(line, start + end, &mut row[bone.col..bone.col + bone.ndof], no, "values") {
+            if e.kind == ErrorKind::TokenCount {
+                e.message = e.message.replacen(" values,", &format!(" values for bone '{}',", layout.bones[b].0), 1);
+            }
+            return Err(e.into());
+        }
         info.last_line = no;
     }
     if !any_line {
@@ -212,5 +221,10 @@ mod tests {
         assert_eq!(kind("1\nroot 1 2 3 4 5 6\nltibia 1\nltibia 2\n"), (ErrorKind::DuplicateBone, 4));
         assert_eq!(kind("root 1 2 3 4 5 6\n"), (ErrorKind::Syntax, 1));
         assert_eq!(kind("\n\n"), (ErrorKind::Empty, 0));
+        assert_eq!(kind("\u{ff}\u{fe}garbage\n"), (ErrorKind::Syntax, 1)); // valid UTF-8: syntax
+        let e = parse(&b"\xff\xfe\x00garbage\n"[..], &layout(), &mut Collect::default()).unwrap_err();
+        assert!(matches!(e, CoreError::Parse(ParseError { kind: ErrorKind::Encoding, line: 1, column: 1, .. })));
+        let e = parse(&b"1\nroot 1 2 3 4 5 6\nltibia 1\n 2  x\n"[..], &layout(), &mut Collect::default()).unwrap_err();
+        assert!(matches!(e, CoreError::Parse(ParseError { kind: ErrorKind::Syntax, line: 4, column: 5, .. })));
     }
 }

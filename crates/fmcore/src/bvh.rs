@@ -262,8 +262,10 @@ pub fn read_header<R: Read>(r: &mut LineReader<R>) -> Result<Header, CoreError> 
                 let Some(Some(parent)) = stack.last().copied() else {
                     return Err(syntax("'End Site' outside of a joint".into(), l, c));
                 };
-                t.rest_of_line();
-                t.expect("{")?;
+                // "End Site {" with the brace on the same line, as for ROOT and JOINT
+                if t.rest_of_line().last().is_none_or(|(_, s)| s != "{") {
+                    t.expect("{")?;
+                }
                 joints[parent].end_sites.push([0.0; 3]);
                 stack.push(None);
             }
@@ -318,6 +320,10 @@ pub fn read_header<R: Read>(r: &mut LineReader<R>) -> Result<Header, CoreError> 
     let frame_time = parse_f64(vt.as_bytes(), vl, vc)?;
     if frame_time <= 0.0 {
         return Err(syntax(format!("frame time must be positive, found '{vt}'"), vl, vc));
+    }
+    if !(1.0 / frame_time).is_finite() {
+        // below ~5.6e-309 the frame rate 1/frame_time overflows to infinity
+        return Err(syntax(format!("frame time '{vt}' is too small: the frame rate would be infinite"), vl, vc));
     }
     if t.pos < t.line.len() {
         let (c, s) = t.line[t.pos].clone();
@@ -407,6 +413,20 @@ mod tests {
         assert_eq!(d.warnings.len(), 1);
         let e = parse(SMALL.replace("Frames: 2", "Frames: 5").as_bytes(), &mut Collect::default()).unwrap_err();
         assert!(matches!(e, CoreError::Parse(ParseError { kind: ErrorKind::FrameCount, .. })));
+    }
+
+    #[test]
+    fn end_site_brace_on_its_line_and_tiny_frame_time() {
+        let same_line = SMALL.replace("End Site\n\t\t{", "End Site {");
+        assert!(same_line.contains("End Site {"));
+        let (h, _) = parse(same_line.as_bytes(), &mut Collect::default()).unwrap();
+        assert_eq!(h.joints[1].end_sites, vec![[0.0, -3.0, 0.0]]);
+        // 1 / 1e-320 overflows: refused here rather than an infinite frame rate downstream
+        let tiny = SMALL.replace("Frame Time: 0.0083333", "Frame Time: 1e-320");
+        match parse(tiny.as_bytes(), &mut Collect::default()).unwrap_err() {
+            CoreError::Parse(p) => assert_eq!((p.kind, p.line, p.column), (ErrorKind::Syntax, 18, 13)),
+            e => panic!("{e}"),
+        }
     }
 
     #[test]

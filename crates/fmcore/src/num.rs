@@ -2,6 +2,62 @@
 use crate::error::{show, ErrorKind, ParseError};
 use crate::lines::is_space;
 
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19,
+    1e20, 1e21, 1e22,
+];
+
+/// Fast path for plain decimals (`-12.345`): an exact integer mantissa below 2^53
+/// divided by an exact power of ten is correctly rounded (Clinger), so this gives
+/// the same bits as a full parser. Anything else (exponents, long mantissas,
+/// nan/inf, garbage) returns `None` and goes to `fast_float2`.
+#[inline(always)]
+fn fast_decimal(s: &[u8]) -> Option<(f64, usize)> {
+    let n = s.len();
+    let mut i = 0;
+    let neg = match s.first() {
+        Some(b'-') => {
+            i = 1;
+            true
+        }
+        Some(b'+') => {
+            i = 1;
+            false
+        }
+        _ => false,
+    };
+    let mut mant: u64 = 0;
+    let mut digits = 0usize;
+    while i < n {
+        let d = s[i].wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        mant = mant.wrapping_mul(10).wrapping_add(d as u64);
+        digits += 1;
+        i += 1;
+    }
+    let mut frac = 0usize;
+    if i < n && s[i] == b'.' {
+        i += 1;
+        while i < n {
+            let d = s[i].wrapping_sub(b'0');
+            if d > 9 {
+                break;
+            }
+            mant = mant.wrapping_mul(10).wrapping_add(d as u64);
+            frac += 1;
+            i += 1;
+        }
+        digits += frac;
+    }
+    if digits == 0 || digits > 19 || frac > 22 || mant > (1u64 << 53) || (i < n && !is_space(s[i])) {
+        return None;
+    }
+    let v = mant as f64 / POW10[frac];
+    Some((if neg { -v } else { v }, i))
+}
+
 /// Parses one finite f64 from a whole token.
 pub fn parse_f64(tok: &[u8], line: u64, col: usize) -> Result<f64, ParseError> {
     match fast_float2::parse_partial::<f64, _>(tok) {
@@ -50,6 +106,12 @@ pub fn parse_row(line: &[u8], from: usize, out: &mut [f64], line_no: u64, what: 
             ));
         }
         let rest = &line[i..];
+        if let Some((v, len)) = fast_decimal(rest) {
+            out[k] = v;
+            k += 1;
+            i += len;
+            continue;
+        }
         match fast_float2::parse_partial::<f64, _>(rest) {
             Ok((v, len)) if len > 0 && (len == rest.len() || is_space(rest[len])) => {
                 out[k] = finite(v, &rest[..len], line_no, i + 1)?;
@@ -76,6 +138,31 @@ pub fn parse_row(line: &[u8], from: usize, out: &mut [f64], line_no: u64, what: 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_path_agrees_with_full_parser() {
+        let mut x: u64 = 0x9E3779B97F4A7C15;
+        let mut buf = String::new();
+        for _ in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 10f64.powi((x % 9) as i32 - 2);
+            buf.clear();
+            buf.push_str(&format!("{:.*}", (x % 12) as usize, v));
+            let a = fast_decimal(buf.as_bytes());
+            let b: f64 = fast_float2::parse(&buf).unwrap();
+            if let Some((a, len)) = a {
+                assert_eq!(len, buf.len());
+                assert_eq!(a.to_bits(), b.to_bits(), "{buf}");
+            }
+        }
+        assert_eq!(fast_decimal(b"1e5"), None);
+        assert_eq!(fast_decimal(b"."), None);
+        assert_eq!(fast_decimal(b"-"), None);
+        assert_eq!(fast_decimal(b"12345678901234567890"), None);
+        assert_eq!(fast_decimal(b"-0.0").map(|v| v.0.to_bits()), Some((-0.0f64).to_bits()));
+    }
 
     #[test]
     fn row_ok_and_errors() {

@@ -18,6 +18,8 @@ use crate::quat::{self, Quat};
 use crate::FrameSink;
 
 pub const WINDOW: usize = 5;
+/// Frames summed plainly before a compensated add into the mean.
+const MEAN_BLOCK: usize = 64;
 /// Fewest frames a profile needs: one velocity from two smoothed frames.
 pub const MIN_FRAMES: u64 = (WINDOW + 1) as u64;
 
@@ -116,7 +118,24 @@ pub struct ProfileResult {
     pub curves_quat: Vec<f64>,
 }
 
+/// Per-joint state of the quaternion variant, kept together for locality.
+struct JointState {
+    len: usize,
+    axes: [u8; 3],
+    cols: [usize; 3],
+    scale: [f64; 3],
+    prev_raw: Quat,
+    prev_s: Quat,
+    ring: [Quat; WINDOW],
+}
+
 pub struct Profiler {
+    joints: Vec<JointState>,
+    /// (column, scale) of every joint axis, in joint order.
+    rot_cols: Vec<(usize, f64)>,
+    half: Vec<f64>,
+    sins: Vec<f64>,
+    coss: Vec<f64>,
     spec: ProfileSpec,
     k: usize,
     n: u64,
@@ -126,9 +145,7 @@ pub struct Profiler {
     prev_s: Vec<f64>,
     e_acc: Vec<Acc>,
     m_acc: Vec<Acc>,
-    q_prev_raw: Vec<Quat>,
-    q_ring: Vec<Quat>,
-    q_prev_s: Vec<Quat>,
+    m_block: Vec<f64>,
     q_acc: Vec<Acc>,
     /// Channels whose quaternion energy is their Euler energy (not in any joint).
     plain: Vec<bool>,
@@ -155,14 +172,20 @@ impl Profiler {
     pub fn new(spec: ProfileSpec) -> Result<Self, String> {
         spec.validate()?;
         let k = spec.channels.len();
-        let nj = spec.joints.len();
         let mut plain = vec![true; k];
         for j in &spec.joints {
             for &(_, c) in &j.axes {
                 plain[c] = false;
             }
         }
+        let rot_cols: Vec<(usize, f64)> =
+            spec.joints.iter().flat_map(|j| j.axes.iter().map(|&(_, c)| (c, spec.channels[c].scale))).collect();
+        let nr = rot_cols.len();
         Ok(Profiler {
+            rot_cols,
+            half: vec![0.0; nr],
+            sins: vec![0.0; nr],
+            coss: vec![0.0; nr],
             k,
             n: 0,
             prev_raw: vec![0.0; k],
@@ -171,9 +194,28 @@ impl Profiler {
             prev_s: vec![0.0; k],
             e_acc: vec![Acc::default(); k],
             m_acc: vec![Acc::default(); k],
-            q_prev_raw: vec![[1.0, 0.0, 0.0, 0.0]; nj],
-            q_ring: vec![[0.0; 4]; WINDOW * nj],
-            q_prev_s: vec![[1.0, 0.0, 0.0, 0.0]; nj],
+            m_block: vec![0.0; k],
+            joints: spec
+                .joints
+                .iter()
+                .map(|j| {
+                    let mut st = JointState {
+                        len: j.axes.len(),
+                        axes: [0; 3],
+                        cols: [0; 3],
+                        scale: [1.0; 3],
+                        prev_raw: [1.0, 0.0, 0.0, 0.0],
+                        prev_s: [1.0, 0.0, 0.0, 0.0],
+                        ring: [[0.0; 4]; WINDOW],
+                    };
+                    for (t, &(a, c)) in j.axes.iter().enumerate() {
+                        st.axes[t] = a;
+                        st.cols[t] = c;
+                        st.scale[t] = spec.channels[c].scale;
+                    }
+                    st
+                })
+                .collect(),
             q_acc: vec![Acc::default(); k],
             plain,
             scratch_e: vec![0.0; k],
@@ -191,14 +233,15 @@ impl Profiler {
     fn euler_frame(&mut self, row: &[f64]) {
         let k = self.k;
         let i = self.n as usize;
-        let slot = i % WINDOW;
+        let slot = (i % WINDOW) * k;
         let inv_dt = 1.0 / self.spec.dt;
+        let first = i == 0;
         for c in 0..k {
             let spec = &self.spec.channels[c];
             let raw = row[c] * spec.scale;
             let mut x = raw;
             if spec.rotation {
-                if i > 0 {
+                if !first {
                     let dd = raw - self.prev_raw[c];
                     if dd.abs() >= 180.0 {
                         let mut ddmod = py_mod(dd + 180.0, 360.0) - 180.0;
@@ -211,71 +254,89 @@ impl Profiler {
                 self.prev_raw[c] = raw;
                 x = raw + self.unwrap[c];
             }
-            self.m_acc[c].add(x);
-            self.ring[slot * k + c] = x;
-            if i + 1 >= WINDOW {
-                // oldest to newest, the order the reference sums in
-                let mut s = self.ring[((i + 1) % WINDOW) * k + c];
-                for d in 2..=WINDOW {
-                    s += self.ring[((i + d) % WINDOW) * k + c];
-                }
-                let s = s / WINDOW as f64;
-                if i >= WINDOW {
-                    let v = (s - self.prev_s[c]) * inv_dt;
-                    let e = v * v;
-                    self.e_acc[c].add(e);
-                    self.scratch_e[c] = e;
-                }
-                self.prev_s[c] = s;
+            self.m_block[c] += x;
+            self.ring[slot + c] = x;
+        }
+        if (i + 1) % MEAN_BLOCK == 0 {
+            self.flush_mean();
+        }
+        if i + 1 < WINDOW {
+            return;
+        }
+        // ring rows oldest to newest: the order the reference sums in
+        let o: [usize; WINDOW] = std::array::from_fn(|d| ((i + 1 + d) % WINDOW) * k);
+        let (r0, r1, r2, r3, r4) = (&self.ring[o[0]..o[0] + k], &self.ring[o[1]..o[1] + k], &self.ring[o[2]..o[2] + k], &self.ring[o[3]..o[3] + k], &self.ring[o[4]..o[4] + k]);
+        let have_prev = i >= WINDOW;
+        for c in 0..k {
+            let s = ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
+            if have_prev {
+                let v = (s - self.prev_s[c]) * inv_dt;
+                let e = v * v;
+                self.e_acc[c].add(e);
+                self.scratch_e[c] = e;
             }
+            self.prev_s[c] = s;
+        }
+    }
+
+    fn flush_mean(&mut self) {
+        for (acc, b) in self.m_acc.iter_mut().zip(self.m_block.iter_mut()) {
+            acc.add(*b);
+            *b = 0.0;
         }
     }
 
     fn quat_frame(&mut self, row: &[f64]) {
         let i = self.n as usize;
         let slot = i % WINDOW;
-        let nj = self.spec.joints.len();
         let inv_dt = 1.0 / self.spec.dt;
-        for j in 0..nj {
+        let full = i + 1 >= WINDOW;
+        let have_prev = i >= WINDOW;
+        let o: [usize; WINDOW] = std::array::from_fn(|d| (i + 1 + d) % WINDOW);
+        // all half-angles of the frame first, then their sines and cosines in one loop
+        for (h, &(col, sc)) in self.half.iter_mut().zip(self.rot_cols.iter()) {
+            *h = 0.5 * DEG * row[col] * sc;
+        }
+        quat::sin_cos_many(&self.half, &mut self.sins, &mut self.coss);
+        let mut m = 0;
+        for js in self.joints.iter_mut() {
             let mut q: Quat = [1.0, 0.0, 0.0, 0.0];
-            for &(axis, col) in &self.spec.joints[j].axes {
-                let deg = row[col] * self.spec.channels[col].scale;
-                q = quat::mul(q, quat::axis_angle(axis, deg * DEG));
+            for t in 0..js.len {
+                q = quat::mul_axis(q, js.axes[t], self.coss[m], self.sins[m]);
+                m += 1;
             }
-            if i > 0 && quat::dot(q, self.q_prev_raw[j]) < 0.0 {
+            if i > 0 && quat::dot(q, js.prev_raw) < 0.0 {
                 q = [-q[0], -q[1], -q[2], -q[3]];
             }
-            self.q_prev_raw[j] = q;
-            self.q_ring[slot * nj + j] = q;
-            if i + 1 >= WINDOW {
-                let mut s = self.q_ring[((i + 1) % WINDOW) * nj + j];
-                for d in 2..=WINDOW {
-                    let r = self.q_ring[((i + d) % WINDOW) * nj + j];
-                    for t in 0..4 {
-                        s[t] += r[t];
-                    }
-                }
-                let norm = quat::dot(s, s).sqrt();
-                for t in s.iter_mut() {
-                    *t /= norm;
-                }
-                if i >= WINDOW {
-                    let p = self.q_prev_s[j];
-                    let dq = [(s[0] - p[0]) * inv_dt, (s[1] - p[1]) * inv_dt, (s[2] - p[2]) * inv_dt, (s[3] - p[3]) * inv_dt];
-                    let w = quat::mul(dq, quat::conj(p));
-                    for &(axis, col) in &self.spec.joints[j].axes {
-                        let wa = 2.0 * w[1 + axis as usize] / DEG;
-                        let e = wa * wa;
-                        self.q_acc[col].add(e);
-                        self.scratch_q[col] = e;
-                    }
-                }
-                self.q_prev_s[j] = s;
+            js.prev_raw = q;
+            js.ring[slot] = q;
+            if !full {
+                continue;
             }
+            let r = &js.ring;
+            let (a, b, c, d, e) = (r[o[0]], r[o[1]], r[o[2]], r[o[3]], r[o[4]]);
+            // oldest to newest, as the reference sums
+            let s: Quat = std::array::from_fn(|t| (((a[t] + b[t]) + c[t]) + d[t]) + e[t]);
+            let inv = 1.0 / quat::dot(s, s).sqrt();
+            let s = [s[0] * inv, s[1] * inv, s[2] * inv, s[3] * inv];
+            if have_prev {
+                let p = js.prev_s;
+                let dq = [(s[0] - p[0]) * inv_dt, (s[1] - p[1]) * inv_dt, (s[2] - p[2]) * inv_dt, (s[3] - p[3]) * inv_dt];
+                let w = quat::mul(dq, quat::conj(p));
+                for t in 0..js.len {
+                    let wa = 2.0 * w[1 + js.axes[t] as usize] / DEG;
+                    let e = wa * wa;
+                    let col = js.cols[t];
+                    self.q_acc[col].add(e);
+                    self.scratch_q[col] = e;
+                }
+            }
+            js.prev_s = s;
         }
     }
 
-    pub fn finish(self) -> ProfileResult {
+    pub fn finish(mut self) -> ProfileResult {
+        self.flush_mean();
         let k = self.k;
         let nv = self.n.saturating_sub(WINDOW as u64);
         let div = |a: &Acc| if nv > 0 { a.total() / nv as f64 } else { f64::NAN };

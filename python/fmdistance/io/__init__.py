@@ -18,7 +18,7 @@ FORMATS = ("bvh", "amc")
 
 def detect_format(path: str | os.PathLike) -> str:
     """``"bvh"`` or ``"amc"`` from the extension, else from the first bytes."""
-    p = Path(path)
+    p = Path(os.fsdecode(path) if isinstance(path, bytes) else path)
     ext = p.suffix.lower().lstrip(".")
     if ext in FORMATS:
         return ext
@@ -72,6 +72,10 @@ def read(
     >>> m.fps, m.fps_source, m.n_channels
     (120.0, 'file', 62)
     """
+    if isinstance(path, bytes):  # a bytes path (os.fsencode): the str form, undecodable bytes escaped
+        path = os.fsdecode(path)
+    if isinstance(asf, bytes):
+        asf = os.fsdecode(asf)
     fmt = (format or detect_format(path)).lower()
     if not isinstance(skip_frames, int) or skip_frames < 0:
         raise MotionFileError(f"skip_frames must be a whole number >= 0, got {skip_frames!r}", path=path)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +45,22 @@ def amc_skeleton(amc_path, asf: str | os.PathLike | AsfSkeleton | None = None) -
         if asf is None:
             notes.append("no ASF found beside the AMC: read with the standard CMU 31-bone layout")
             return standard_skeleton(), notes
-    return read_asf(asf), notes
+    return _cached_asf(asf), notes
+
+
+def _cached_asf(path) -> AsfSkeleton:
+    """ASFs are shared by many takes: parse each once per (path, size, mtime)."""
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError:
+        return read_asf(p)
+    return _read_asf_cached(str(p.resolve()), st.st_size, st.st_mtime_ns)
+
+
+@lru_cache(maxsize=256)
+def _read_asf_cached(path: str, size: int, mtime_ns: int) -> AsfSkeleton:
+    return read_asf(path)
 
 
 def angle_scale_unit(info: dict, skel: Skeleton, notes: list[str]) -> str:
@@ -85,6 +101,8 @@ def read_amc(
     skip_frames : int
         Frames to drop from the start.
     """
+    if isinstance(path, bytes):
+        path = os.fsdecode(path)
     skel_asf, notes = amc_skeleton(path, asf)
     info, data = _native.call(path, _core.read_amc, os.fspath(path), list(skel_asf.layout))
     skel = skel_asf.skeleton

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,11 +18,14 @@ from ..errors import (
     FormatSyntaxError,
     MotionFileError,
     MotionFileNotFoundError,
+    NonFiniteError,
     NumberError,
 )
 from ..motion import Channel, Joint, Skeleton
 
 __all__ = ["AsfSkeleton", "read_asf", "parse_asf"]
+
+_TOKEN = re.compile(r"\S+")
 
 _DOF = {
     "tx": ("translation", "x"),
@@ -65,8 +69,18 @@ class _Lines:
         self.rows = text.splitlines()
         self.i = 0
 
-    def error(self, msg: str, cls=FormatSyntaxError, line: int | None = None) -> MotionFileError:
-        return cls(msg, path=self.path, line=line if line is not None else self.i)
+    def error(
+        self, msg: str, cls=FormatSyntaxError, line: int | None = None, column: int | None = None
+    ) -> MotionFileError:
+        return cls(msg, path=self.path, line=line if line is not None else self.i, column=column)
+
+    def column(self, line: int, tok: str) -> int | None:
+        """1-based column of the first value token ``tok`` (not the leading keyword) on ``line``."""
+        raw = self.rows[line - 1] if 0 < line <= len(self.rows) else ""
+        for m in _TOKEN.finditer(raw.split("#", 1)[0]):
+            if m.start() > 0 and raw[: m.start()].strip() and m.group() == tok:
+                return m.start() + 1
+        return None
 
     def next(self) -> tuple[int, list[str]] | None:
         while self.i < len(self.rows):
@@ -88,14 +102,16 @@ def _num(tok: str, lines: _Lines, line: int) -> float:
     try:
         v = float(tok)
     except ValueError:
-        raise lines.error(f"malformed number '{tok}'", NumberError, line) from None
+        raise lines.error(f"malformed number '{tok}'", NumberError, line, lines.column(line, tok)) from None
     if not math.isfinite(v):
-        raise lines.error(f"value '{tok}' is not a finite number", NumberError, line)
+        raise lines.error(f"value '{tok}' is not a finite number", NonFiniteError, line, lines.column(line, tok))
     return v
 
 
 def read_asf(path: str | os.PathLike) -> AsfSkeleton:
     """Reads an ASF file."""
+    if isinstance(path, bytes):
+        path = os.fsdecode(path)
     try:
         raw = Path(path).read_bytes()
     except FileNotFoundError:
@@ -108,11 +124,16 @@ def read_asf(path: str | os.PathLike) -> AsfSkeleton:
 def parse_asf(data: bytes | str, *, path=None) -> AsfSkeleton:
     """Parses ASF text (bytes or str)."""
     if isinstance(data, bytes):
+        body = data[3:] if data.startswith(b"\xef\xbb\xbf") else data
         try:
-            text = data.decode("utf-8-sig")
+            text = body.decode("utf-8")
         except UnicodeDecodeError as e:
-            line = data[: e.start].count(b"\n") + 1
-            raise EncodingError("bytes that are not UTF-8 text", path=path, line=line) from None
+            line = body[: e.start].count(b"\n") + 1
+            column = e.start - (body.rfind(b"\n", 0, e.start) + 1) + 1
+            shown = body[e.start : e.start + 8].split(b"\n")[0].decode("utf-8", "backslashreplace")
+            raise EncodingError(
+                f"bytes that are not UTF-8 text: '{shown}'", path=path, line=line, column=column
+            ) from None
     else:
         text = data
     if "\0" in text:
@@ -263,10 +284,11 @@ def _composition(axes_in_application_order: str) -> str:
 def _build(bones, hierarchy, root_order, root_axis, root_position, angle_unit, length_scale, path, name):
     names = ["root"] + [b.name for b in bones]
     if len(set(names)) != len(names):
-        dup = next(n for n in names if names.count(n) > 1)
-        raise FormatSyntaxError(f"bone name '{dup}' defined twice", path=path)
+        i = next(i for i, n in enumerate(names) if n in names[:i])
+        raise FormatSyntaxError(f"bone name '{names[i]}' defined twice", path=path, line=bones[i - 1].line)
     index = {n: i for i, n in enumerate(names)}
     parent: dict[int, int] = {}
+    parent_line: dict[int, int] = {}
     for ln, toks in hierarchy:
         for t in toks:
             if t not in index:
@@ -277,6 +299,7 @@ def _build(bones, hierarchy, root_order, root_axis, root_position, angle_unit, l
             if c in parent or c == 0:
                 raise FormatSyntaxError(f"bone '{child}' has two parents", path=path, line=ln)
             parent[c] = p
+            parent_line[c] = ln
     for i in range(1, len(names)):
         if i not in parent:
             line = bones[i - 1].line
@@ -286,7 +309,9 @@ def _build(bones, hierarchy, root_order, root_axis, root_position, angle_unit, l
         seen, j = set(), i
         while j != 0:
             if j in seen:
-                raise FormatSyntaxError(f"':hierarchy' has a cycle through '{names[i]}'", path=path)
+                raise FormatSyntaxError(
+                    f"':hierarchy' has a cycle through '{names[i]}'", path=path, line=parent_line[i]
+                )
             seen.add(j)
             j = parent[j]
 
@@ -300,7 +325,15 @@ def _build(bones, hierarchy, root_order, root_axis, root_position, angle_unit, l
         channels.append(Channel("root", kind, axis))
     root_rot = "".join(a for a in root_axis if ("r" + a.lower()) in root_order)
     joints.append(
-        Joint("root", None, tuple(root_position), tuple(root_cols), _composition(root_rot), (), ((0.0, 0.0, 0.0), root_axis))
+        Joint(
+            "root",
+            None,
+            tuple(root_position),
+            tuple(root_cols),
+            _composition(root_rot),
+            (),
+            ((0.0, 0.0, 0.0), root_axis),
+        )
     )
     layout.append(("root", len(root_order)))
     ends = {0: (0.0, 0.0, 0.0)}

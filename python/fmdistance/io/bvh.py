@@ -48,6 +48,7 @@ def skeleton_from_header(header: dict[str, Any]) -> Skeleton:
 
 def bvh_skeleton(path: str | os.PathLike) -> tuple[Skeleton, dict[str, Any]]:
     """Reads only the header: the skeleton and the raw header fields."""
+    path = os.fsdecode(path) if isinstance(path, bytes) else path
     header = _native.call(path, _core.bvh_header, os.fspath(path))
     return skeleton_from_header(header), header
 
@@ -78,6 +79,7 @@ def read_bvh(path: str | os.PathLike, fps: float | None = None, *, skip_frames: 
     skip_frames : int
         Frames to drop from the start (for example 1 for a leading T-pose).
     """
+    path = os.fsdecode(path) if isinstance(path, bytes) else path
     header, data, info = _native.call(path, _core.read_bvh, os.fspath(path))
     skeleton = skeleton_from_header(header)
     rate, source, notes = frame_rate(header, fps, path)

@@ -73,7 +73,8 @@ def write_bvh(path: str | os.PathLike, motion: Motion, *, precision: int = 6) ->
         for k in kids.get(i, []):
             emit(k, depth + 1)
         for e in j.end_sites:
-            lines.extend([f"{pad}\tEnd Site", f"{pad}\t{{", f"{pad}\t\tOFFSET " + " ".join(f"{v:.6f}" for v in e), f"{pad}\t}}"])
+            off = " ".join(f"{v:.6f}" for v in e)
+            lines.extend([f"{pad}\tEnd Site", f"{pad}\t{{", f"{pad}\t\tOFFSET {off}", f"{pad}\t}}"])
         lines.append(f"{pad}}}")
 
     for r in kids.get(None, []):

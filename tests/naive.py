@@ -1,0 +1,142 @@
+"""Slow, obviously correct NumPy versions of what the Rust core computes.
+
+This file is the specification the fast path is checked against: each step is
+written the plain way, one line per equation of the paper (section 3,
+appendix A), with no attempt at speed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+WINDOW = 5
+AXES = np.eye(3)
+
+
+def smooth(x: np.ndarray) -> np.ndarray:
+    """5-frame moving average over full windows only (N frames -> N-4)."""
+    return (x[0:-4] + x[1:-3] + x[2:-2] + x[3:-1] + x[4:]) / 5.0
+
+
+def euler_energy(x: np.ndarray, rotation: np.ndarray, scale: np.ndarray, dt: float):
+    """Per-channel energy: scale, unwrap angles (360), smooth, differentiate, square, mean."""
+    x = x * scale
+    x[:, rotation] = np.unwrap(x[:, rotation], period=360.0, axis=0)
+    v = np.diff(smooth(x), axis=0) / dt
+    return (v**2).mean(axis=0), x.mean(axis=0), v**2
+
+
+def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of (..., 4) arrays [w, x, y, z]."""
+    w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
+    w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        axis=-1,
+    )
+
+
+def conj(q: np.ndarray) -> np.ndarray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def axis_quat(axis: int, angle_rad: np.ndarray) -> np.ndarray:
+    q = np.zeros(angle_rad.shape + (4,))
+    q[..., 0] = np.cos(angle_rad / 2)
+    q[..., 1 + axis] = np.sin(angle_rad / 2)
+    return q
+
+
+def euler_to_quat(angles_deg: np.ndarray, axes: list[int]) -> np.ndarray:
+    """R = R(axes[0]) R(axes[1]) ...: angles_deg[:, t] is the angle about axes[t]."""
+    q = np.zeros((angles_deg.shape[0], 4))
+    q[:, 0] = 1.0
+    for t, a in enumerate(axes):
+        q = qmul(q, axis_quat(a, np.radians(angles_deg[:, t])))
+    return q
+
+
+def continuous(q: np.ndarray) -> np.ndarray:
+    """Flip signs so consecutive quaternions are in the same hemisphere."""
+    q = q.copy()
+    for i in range(1, len(q)):
+        if np.dot(q[i], q[i - 1]) < 0:
+            q[i] = -q[i]
+    return q
+
+
+def omega_least_squares(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """Solve dq = 1/2 w (x) q for w = (wx, wy, wz) by least squares (4 equations, 3 unknowns)."""
+    cols = [qmul(np.broadcast_to(np.r_[0.0, AXES[a]], q.shape), q) for a in range(3)]
+    A = np.stack(cols, axis=-1) / 2.0  # (n, 4, 3)
+    return np.einsum("nij,nj->ni", np.linalg.pinv(A), dq)
+
+
+def omega_closed_form(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """w = 2 vec(dq (x) q*), exact for unit q."""
+    return 2.0 * qmul(dq, conj(q))[:, 1:]
+
+
+def quaternion_energy(x, rotation, scale, joints, dt, *, solver=omega_least_squares):
+    """Per-channel quaternion energy; channels outside every joint keep their Euler energy."""
+    e_euler, _, curves = euler_energy(x, rotation, scale, dt)
+    out = e_euler.copy()
+    qcurves = curves.copy()
+    for axes_cols in joints:
+        axes = [a for a, _ in axes_cols]
+        cols = [c for _, c in axes_cols]
+        q = continuous(euler_to_quat(x[:, cols] * scale[cols], axes))
+        s = smooth(q)
+        s = s / np.linalg.norm(s, axis=1, keepdims=True)
+        dq = np.diff(s, axis=0) / dt
+        w = np.degrees(solver(s[:-1], dq))
+        for a, c in axes_cols:
+            out[c] = (w[:, a] ** 2).mean()
+            qcurves[:, c] = w[:, a] ** 2
+    return out, qcurves
+
+
+def profile(x, rotation, scale, joints, dt):
+    """Everything the core returns: Euler and quaternion energies, mean pose, curves."""
+    rotation = np.asarray(rotation, dtype=bool)
+    scale = np.asarray(scale, dtype=float)
+    e, mean, curves = euler_energy(np.array(x, dtype=float), rotation, scale, dt)
+    q, qcurves = quaternion_energy(np.array(x, dtype=float), rotation, scale, joints, dt)
+    return {"euler": e, "quaternion": q, "mean": mean, "curves_euler": curves, "curves_quaternion": qcurves}
+
+
+def read_bvh_data(path) -> np.ndarray:
+    """Frame lines after 'Frame Time:' as a matrix, with numpy.loadtxt."""
+    with open(path, encoding="utf-8") as f:
+        lines = f.read().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.strip().lower().startswith("frame time")) + 1
+    rows = [line for line in lines[start:] if line.strip()]
+    return np.loadtxt(rows, ndmin=2)
+
+
+def read_amc_data(path, layout) -> np.ndarray:
+    """AMC frames for a layout [(bone, n_values)], the plain Python way."""
+    cols: dict[str, int] = {}
+    k = 0
+    for name, n in layout:
+        cols[name] = k
+        k += n
+    frames: list[np.ndarray] = []
+    cur = None
+    with open(path, encoding="utf-8") as f:
+        for line in f:
+            t = line.split()
+            if not t or t[0].startswith(("#", ":")):
+                continue
+            if t[0].isdigit():
+                cur = np.zeros(k)
+                frames.append(cur)
+                continue
+            vals = [float(v) for v in t[1:]]
+            cur[cols[t[0]] : cols[t[0]] + len(vals)] = vals
+    return np.array(frames).reshape(-1, k)
