@@ -63,6 +63,7 @@ fn header_dict<'py>(py: Python<'py>, h: &bvh::Header) -> PyResult<Bound<'py, PyD
     d.set_item("frame_time", h.frame_time)?;
     d.set_item("frame_time_text", &h.frame_time_text)?;
     d.set_item("header_lines", h.header_lines)?;
+    d.set_item("fingerprint", h.fingerprint())?;
     Ok(d)
 }
 
@@ -181,6 +182,51 @@ fn profile_bvh(
     Ok((header_dict(py, &h)?, data_dict(py, &d)?, result_dict(py, r, k, curves)?))
 }
 
+/// Profiles a BVH file in one pass with the spec its header implies (angles in degrees,
+/// rotation order = channel order), at `fps` or at the rate of its `Frame Time`.
+/// Returns (header summary with a skeleton fingerprint, data info, result, fps used).
+#[pyfunction]
+#[pyo3(signature = (path, fps=None, skip=0, curves=false))]
+fn profile_bvh_file(
+    py: Python<'_>,
+    path: PathBuf,
+    fps: Option<f64>,
+    skip: usize,
+    curves: bool,
+) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>, f64)> {
+    if let Some(f) = fps {
+        if !(f.is_finite() && f > 0.0) {
+            return Err(PyValueError::new_err(format!("fps must be positive, got {f}")));
+        }
+    }
+    let (h, d, r, rate) = guarded(py, || {
+        let mut r = fmcore::lines::LineReader::new(open(&path)?);
+        let h = bvh::read_header(&mut r)?;
+        let rate = fps.unwrap_or_else(|| bvh::fps_from_frame_time(h.frame_time).0);
+        let mut prof = Profiler::new(h.profile_spec(1.0 / rate, curves)).map_err(std::io::Error::other)?;
+        let d = bvh::read_data(&mut r, &h, &mut Skip { inner: &mut prof, skip })?;
+        Ok((h, d, prof.finish(), rate))
+    })?;
+    let hd = PyDict::new(py);
+    hd.set_item("n_channels", h.n_channels)?;
+    hd.set_item("n_joints", h.joints.len())?;
+    hd.set_item("frames_declared", h.frames_declared)?;
+    hd.set_item("frame_time", h.frame_time)?;
+    hd.set_item("frame_time_text", &h.frame_time_text)?;
+    hd.set_item("fingerprint", h.fingerprint())?;
+    let k = h.n_channels;
+    Ok((hd, data_dict(py, &d)?, result_dict(py, r, k, curves)?, rate))
+}
+
+/// The frame rate a BVH `Frame Time` means, and whether it was snapped to a whole rate.
+#[pyfunction]
+fn fps_from_frame_time(frame_time: f64) -> PyResult<(f64, bool)> {
+    if !(frame_time.is_finite() && frame_time > 0.0) {
+        return Err(PyValueError::new_err(format!("frame time must be positive, got {frame_time}")));
+    }
+    Ok(bvh::fps_from_frame_time(frame_time))
+}
+
 fn layout(bones: Vec<(String, usize)>) -> amc::Layout {
     amc::Layout { bones }
 }
@@ -282,6 +328,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_bvh, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(profile_bvh, m)?)?;
+    m.add_function(wrap_pyfunction!(profile_bvh_file, m)?)?;
+    m.add_function(wrap_pyfunction!(fps_from_frame_time, m)?)?;
     m.add_function(wrap_pyfunction!(read_amc, m)?)?;
     m.add_function(wrap_pyfunction!(read_amc_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(profile_amc, m)?)?;

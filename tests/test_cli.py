@@ -62,10 +62,57 @@ def test_bad_input_exit_codes(tmp_path, capsys):
 
 
 def test_demo_runs(tmp_path):
-    rc, text = run(["demo", "--out", str(tmp_path)])
+    rc, text = run(["demo", "--out", str(tmp_path), "--per-class", "3"])
     assert rc == EXIT_OK
-    assert "walk" in text and "wave" in text
-    assert (tmp_path / "walk.bvh").exists() and (tmp_path / "01.asf").exists()
+    assert "61-LOG-cons-nqua-norm: leave-one-out 1-NN error" in text
+    assert (tmp_path / "library.fmd").exists() and (tmp_path / "takes" / "amc" / "01.asf").exists()
+    # the search for the new run take finds runs
+    lines = text.split("4. Searching")[1].splitlines()
+    assert "run" in lines[2]
+
+
+@pytest.fixture(scope="module")
+def library(tmp_path_factory):
+    d = tmp_path_factory.mktemp("lib")
+    takes = synthetic.write_demo_library(d / "takes", per_class=3, formats=("bvh",))
+    (d / "labels.csv").write_text("trial,label\n" + "".join(f"{p.stem},{k}\n" for p, k in takes))
+    rc, text = run(["index", str(d / "takes"), "-o", str(d / "lib.fmd"), "--labels", str(d / "labels.csv")])
+    assert rc == EXIT_OK, text
+    assert "indexed 18" in text
+    return d
+
+
+def test_index_again_is_unchanged(library):
+    rc, text = run(["index", str(library / "takes"), "-o", str(library / "lib.fmd"), "--labels",
+                    str(library / "labels.csv")])  # fmt: skip
+    assert rc == EXIT_OK and "unchanged 18" in text
+
+
+def test_search_entry_and_file(library, tmp_path):
+    rc, text = run(["search", "walk_01", "--library", str(library / "lib.fmd"), "-k", "2"])
+    assert rc == EXIT_OK and "walk_0" in text
+    q = synthetic.write_demo_take(tmp_path / "q.bvh", "wave", seed=77)
+    rc, text = run(["search", str(q), "--library", str(library / "lib.fmd"), "-k", "3", "-O", "json"])
+    rows = json.loads(text)
+    assert rc == EXIT_OK and [r["label"] for r in rows] == ["wave"] * 3
+
+
+def test_evaluate(library):
+    rc, text = run(["evaluate", "--library", str(library / "lib.fmd"), "-f", "29-LOG-cons-qua-norm"])
+    assert rc == EXIT_OK and "leave-one-out 1-NN error" in text and "Confusion matrix" in text
+    rc, text = run(["evaluate", "--library", str(library / "lib.fmd"), "-O", "json"])
+    data = json.loads(text)
+    assert data["n"] == 18 and 0 <= data["error_rate"] <= 1
+
+
+def test_library_errors(library, tmp_path, capsys):
+    rc, _ = run(["search", "x", "--library", str(tmp_path / "none.fmd")])
+    assert rc == EXIT_INPUT and "none.fmd" in capsys.readouterr().err
+    rc, _ = run(["search", "walk_01", "--library", str(library / "lib.fmd"), "-f", "61-FOO"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_INPUT and "61-FOO" in err
+    rc, _ = run(["index", str(tmp_path / "missing-dir"), "-o", str(tmp_path / "x.fmd")])
+    assert rc == EXIT_INPUT
 
 
 def test_console_script_end_to_end(take, tmp_path):

@@ -4,9 +4,14 @@ Implements FMDistance (Onuma, Faloutsos, Hodgins, CMU-CS-07-164): each take is
 reduced to the mean kinetic energy of its channels, and takes are compared by
 the Euclidean distance of those vectors.
 
+The layers, lowest first: :mod:`fmdistance.io` (readers), :class:`Motion`,
+:func:`profile` (energy profiles), :mod:`fmdistance.library` (a Parquet index of
+a folder of takes), :mod:`fmdistance.features` (the paper's feature sets),
+:mod:`fmdistance.search` and :mod:`fmdistance.evaluation`.
+
 >>> import fmdistance
 >>> sorted(n for n in fmdistance.__all__ if not n[0].isupper())
-['profile', 'read']
+['index_library', 'leave_one_out', 'open_library', 'profile', 'read']
 """
 
 from .errors import FMDistanceError, FMDistanceWarning, MotionFileError, ParseError, TooFewFramesError
@@ -16,9 +21,43 @@ from .profile import EnergyProfile, profile
 
 __version__ = "0.1.0"
 
+_LAZY = {
+    "Library": ("fmdistance.library", "Library"),
+    "index_library": ("fmdistance.library", "index_library"),
+    "ProfileTable": ("fmdistance.table", "ProfileTable"),
+    "MotionSearch": ("fmdistance.search", "MotionSearch"),
+    "leave_one_out": ("fmdistance.evaluation", "leave_one_out"),
+    "FMDistance": ("fmdistance.features", "FMDistance"),
+}
+
+
+def open_library(path):
+    """Opens a library file made by ``fmdistance index`` (see :class:`fmdistance.library.Library`)."""
+    from .library import Library
+
+    return Library.open(path)
+
+
+def __getattr__(name: str):
+    # pandas, pyarrow and scikit-learn load only when these are used
+    if name in _LAZY:
+        import importlib
+
+        module, attr = _LAZY[name]
+        return getattr(importlib.import_module(module), attr)
+    raise AttributeError(f"module 'fmdistance' has no attribute {name!r}")
+
+
 __all__ = [
     "read",
     "profile",
+    "open_library",
+    "index_library",
+    "leave_one_out",
+    "Library",
+    "ProfileTable",
+    "MotionSearch",
+    "FMDistance",
     "Motion",
     "Skeleton",
     "Joint",

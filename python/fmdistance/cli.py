@@ -41,6 +41,13 @@ def _non_negative_int(text: str) -> int:
     return v
 
 
+def _positive_int(text: str) -> int:
+    v = _non_negative_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return v
+
+
 def _reader_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fps", type=_positive_float, help="frame rate (AMC files carry none: 120 is assumed)")
     p.add_argument("--asf", type=Path, help="skeleton of an AMC (default: SS.asf beside SS_TT.amc)")
@@ -130,31 +137,134 @@ def cmd_info(args, out) -> int:
     return EXIT_OK
 
 
+def cmd_index(args, out) -> int:
+    from .library import index_library
+
+    report = index_library(
+        args.dirs,
+        args.output,
+        jobs=args.jobs,
+        labels=args.labels,
+        label_pattern=args.label_pattern,
+        label_from=args.label_from,
+        fps=args.fps,
+        fps_table=args.fps_table,
+        skip_frames=args.skip_frames,
+        up_axis=args.up_axis,
+        retry_failed=args.retry_failed,
+        rebuild=args.rebuild,
+        progress=not args.no_progress and sys.stderr.isatty(),
+    )
+    print(report.summary(), file=out)
+    return EXIT_OK
+
+
+def _open_table(path):
+    from .library import Library
+
+    lib = Library.open(path)
+    return lib, lib.table()
+
+
+def _print_frame(df, fmt: str, out) -> None:
+    if fmt == "json":
+        out.write(df.to_json(orient="records", indent=2) + "\n")
+    elif fmt == "csv":
+        df.to_csv(out, index=False)
+    else:
+        out.write(df.to_string(index=False) + "\n")
+
+
+def cmd_search(args, out) -> int:
+    from .search import MotionSearch, resolve_query
+
+    _lib, table = _open_table(args.library)
+    q = resolve_query(table, args.query, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames)
+    search = MotionSearch(feature_set=args.feature_set, pca=args.pca).fit(table)
+    res = search.query(q, k=args.k)
+    cols = [c for c in ("rank", "name", "label", "distance", "format", "path") if c in res.columns]
+    res = res[cols]
+    if args.output == "table":
+        what = table.meta["name"].iloc[q] if isinstance(q, int) else q.path
+        print(f"{len(res)} nearest of {what} under {args.feature_set}"
+              + (f" (PCA {args.pca})" if args.pca else "") + f", among {len(table)} entries:", file=out)  # fmt: skip
+    _print_frame(res, args.output, out)
+    return EXIT_OK
+
+
+def cmd_evaluate(args, out) -> int:
+    from .evaluation import leave_one_out
+
+    _lib, table = _open_table(args.library)
+    r = leave_one_out(table, args.feature_set, pca=args.pca)
+    if args.output == "json":
+        data = {
+            "feature_set": r.feature_set, "pca": r.pca, "n": r.n, "errors": r.errors,
+            "error_rate": r.error_rate, "accuracy": r.accuracy,
+            "recall": {str(k): float(v) for k, v in r.recall.items()},
+            "confusion": {str(k): {str(c): int(v) for c, v in row.items()} for k, row in r.confusion.iterrows()},
+            "misclassified": r.predictions[r.predictions.label != r.predictions.predicted].to_dict("records"),
+        }  # fmt: skip
+        json.dump(data, out, indent=2, default=str)
+        out.write("\n")
+        return EXIT_OK
+    print(r.summary(), file=out)
+    print("\nPer-class recall:", file=out)
+    for k, v in r.recall.items():
+        n = int((r.predictions.label == k).sum())
+        print(f"  {k:<24} {100 * v:6.1f}%  ({n} takes)", file=out)
+    print("\nConfusion matrix (rows: true label, columns: predicted):", file=out)
+    out.write(r.confusion.to_string() + "\n")
+    wrong = r.predictions[r.predictions.label != r.predictions.predicted]
+    if len(wrong):
+        print("\nMisclassified:", file=out)
+        out.write(wrong.to_string(index=False) + "\n")
+    return EXIT_OK
+
+
 def cmd_demo(args, out) -> int:
+    """Generate a labelled library, index it, evaluate the paper's best feature set, search it."""
+    import csv
+
     from .datasets import synthetic
+    from .evaluation import leave_one_out
+    from .library import Library, index_library
+    from .search import MotionSearch
 
     folder = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="fmdistance-demo-"))
     folder.mkdir(parents=True, exist_ok=True)
-    print(f"Writing one generated take of each class to {folder} (BVH and ASF/AMC) ...", file=out)
-    rows = []
-    for i, kind in enumerate(synthetic.CLASSES):
-        for fmt in ("bvh", "amc"):
-            name = f"{kind}.bvh" if fmt == "bvh" else f"{i + 1:02d}_01.amc"
-            path = synthetic.write_demo_take(folder / name, kind, seed=i)
-            p = profile(path, fps=120 if fmt == "amc" else None)
-            joints = p.joint_energies("quaternion")
-            top = sorted(joints, key=joints.get, reverse=True)[:3]
-            rows.append((kind, fmt, p.n_frames, float(np.log1p(p.euler).sum()), p.root_horizontal, ", ".join(top)))
-    print("\nEnergy profile of each take (FMDistance, section 3 of the paper):", file=out)
-    print(f"  {'class':<6} {'format':<6} {'frames':>6} {'sum log(E+1)':>13} {'root horiz.':>12}  busiest joints",
-          file=out)  # fmt: skip
-    for kind, fmt, n, total, horiz, top in rows:
-        print(f"  {kind:<6} {fmt:<6} {n:>6} {total:>13.1f} {horiz:>12.1f}  {top}", file=out)
+    n_classes = len(synthetic.CLASSES)
+    print(f"1. Generating {args.per_class} takes of each of {n_classes} motions "
+          f"({', '.join(synthetic.CLASSES)}) as ASF/AMC files in {folder / 'takes'}", file=out)  # fmt: skip
+    takes = synthetic.write_demo_library(folder / "takes", per_class=args.per_class, formats=("amc",))
+    labels = folder / "labels.csv"
+    with open(labels, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["trial", "label"])
+        w.writerows((p.stem, label) for p, label in takes)
+    lib_path = folder / "library.fmd"
+    print(f"2. Indexing them into {lib_path} (labels from {labels.name})", file=out)
+    report = index_library([folder / "takes"], lib_path, labels=labels, fps=120, progress=False)
+    print("   " + report.summary().replace("\n", "\n   "), file=out)
+    table = Library.open(lib_path).table()
+    print("3. Leave-one-out 1-NN classification (the paper's section 4.1):", file=out)
+    results = {fs: leave_one_out(table, fs) for fs in ("61-LOG-cons-nqua-norm", "3-LOG-est-nqua-norm", "62-POS-norm")}
+    for r in results.values():
+        print(f"   {r.summary()}", file=out)
+    best = results["61-LOG-cons-nqua-norm"]
+    print("   Confusion matrix of 61-LOG-cons-nqua-norm (rows: true, columns: predicted):", file=out)
+    out.write("   " + best.confusion.to_string().replace("\n", "\n   ") + "\n")
+    query = synthetic.write_demo_take(folder / "query" / "99_01.amc", "run", seed=424242)
+    print(f"4. Searching the library for a new take, {query} (a run):", file=out)
+    res = MotionSearch(feature_set="61-LOG-cons-nqua-norm").fit(table).query(profile(query, fps=120), k=5)
+    out.write("   " + res[["rank", "name", "label", "distance"]].to_string(index=False).replace("\n", "\n   ") + "\n")
     print(
-        "\nEach take is reduced to one energy per channel (smooth, differentiate, square, average),\n"
-        "whatever its length; BVH and AMC of the same take give the same numbers. Try:\n"
-        f"  fmdistance profile {folder / 'walk.bvh'} --top 10\n"
-        f"  fmdistance info {folder / '01_01.amc'}",
+        "\nEach take was reduced to one mean kinetic energy per channel (smoothed, differentiated,\n"
+        "squared, averaged, log(x+1)), so takes of any length compare in a few microseconds; the\n"
+        "same motions land next to each other. Try it on your own files:\n"
+        f"  fmdistance index {folder / 'takes'} -o {lib_path} --labels {labels}\n"
+        f"  fmdistance evaluate --library {lib_path} --feature-set 29-LOG-cons-qua-norm\n"
+        f"  fmdistance search {query} --library {lib_path} -k 5",
         file=out,
     )
     return EXIT_OK
@@ -181,8 +291,42 @@ def build_parser() -> argparse.ArgumentParser:
     _reader_args(p)
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("demo", help="generate a few takes, profile them and explain")
+    p = sub.add_parser("index", help="index folders of .amc/.bvh files into a library file")
+    p.add_argument("dirs", nargs="+", type=Path, help="folders (walked recursively) or files")
+    p.add_argument("-o", "--output", type=Path, required=True, help="the library file, e.g. library.fmd")
+    p.add_argument("--jobs", "-j", type=_non_negative_int, help="files read at once (default: all cores)")
+    p.add_argument("--labels", type=Path, help="CSV of labels (columns such as trial,label)")
+    p.add_argument("--label-pattern", help="regex with a group named 'label', on the path below its folder")
+    p.add_argument("--label-from", choices=("folder",), help="label each file by its folder name")
+    p.add_argument("--fps", type=_positive_float, help="frame rate for AMC files the table does not list")
+    p.add_argument("--fps-table", type=Path, help="CSV with trial and fps columns (e.g. CMU's index.csv)")
+    p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from each file's start")
+    p.add_argument("--up-axis", choices=("x", "y", "z"), default="y")
+    p.add_argument("--retry-failed", action="store_true", help="read again files that failed before")
+    p.add_argument("--rebuild", action="store_true", help="read every file again")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_index)
+
+    p = sub.add_parser("search", help="the nearest motions of a file or library entry")
+    p.add_argument("query", help="a motion file, or the name of a library entry (e.g. 02_01)")
+    p.add_argument("--library", "-l", type=Path, required=True)
+    p.add_argument("-k", type=_positive_int, default=10, help="how many neighbours (default 10)")
+    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
+    p.add_argument("--pca", type=_positive_int, help="keep this many principal components")
+    _reader_args(p)
+    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
+    p.set_defaults(func=cmd_search)
+
+    p = sub.add_parser("evaluate", help="leave-one-out 1-NN accuracy of a feature set on a labelled library")
+    p.add_argument("--library", "-l", type=Path, required=True)
+    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
+    p.add_argument("--pca", type=_positive_int, help="keep this many principal components")
+    p.add_argument("--output", "-O", choices=("table", "json"), default="table")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("demo", help="generate a labelled library, index, evaluate and search it")
     p.add_argument("--out", type=Path, help="folder for the generated files (default: a new temporary folder)")
+    p.add_argument("--per-class", type=_positive_int, default=8, help="takes per motion class (default 8)")
     p.set_defaults(func=cmd_demo)
     return parser
 

@@ -28,7 +28,7 @@ from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
 from .io import _native, detect_format
 from .io.amc import amc_skeleton, angle_scale_unit, resolve_fps
 from .io.asf import AsfSkeleton
-from .io.bvh import bvh_skeleton, frame_rate
+from .io.bvh import profile_bvh_file
 from .motion import Channel, Motion, Skeleton
 
 __all__ = ["EnergyProfile", "profile", "profile_spec", "MIN_FRAMES"]
@@ -127,8 +127,22 @@ class EnergyProfile:
         return pd.Series(self.energies(variant), index=self.channel_names, name=variant)
 
 
+_SPECS: dict[int, tuple[Skeleton, tuple]] = {}
+
+
 def profile_spec(skeleton: Skeleton) -> tuple[list[bool], list[float], list[list[tuple[int, int]]]]:
     """What the core needs per channel (rotation?, scale to degrees) and per joint (axes, columns)."""
+    hit = _SPECS.get(id(skeleton))
+    if hit is not None and hit[0] is skeleton:
+        return hit[1]
+    spec = _profile_spec(skeleton)
+    if len(_SPECS) > 256:
+        _SPECS.clear()
+    _SPECS[id(skeleton)] = (skeleton, spec)
+    return spec
+
+
+def _profile_spec(skeleton: Skeleton) -> tuple[list[bool], list[float], list[list[tuple[int, int]]]]:
     rad = skeleton.angle_unit == "rad"
     rotation = [c.kind == "rotation" for c in skeleton.channels]
     scale = [math.degrees(1.0) if (r and rad) else 1.0 for r in rotation]
@@ -245,15 +259,10 @@ def profile(
     path = source
     fmt = (format or detect_format(path)).lower()
     if fmt == "bvh":
-        skel, header = bvh_skeleton(path)
-        rate, src, notes = frame_rate(header, fps, path)
-        rotation, scale, joints = profile_spec(skel)
-        _h, info, res = _native.call(
-            path, _core.profile_bvh, os.fspath(path), rotation, scale, joints, 1.0 / rate, skip_frames, curves
-        )
-        for n in info["warnings"]:
+        skel, res, rate, src, notes, data_notes = profile_bvh_file(path, fps, skip_frames=skip_frames, curves=curves)
+        for n in data_notes:
             warnings.warn(f"{path}: {n}", FMDistanceWarning, stacklevel=2)
-        notes = list(info["warnings"]) + notes
+        notes = data_notes + notes
     elif fmt == "amc":
         skel_asf, notes = amc_skeleton(path, asf)
         skel = skel_asf.skeleton

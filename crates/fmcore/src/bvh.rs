@@ -4,7 +4,9 @@ use std::io::Read;
 use crate::error::{show, CoreError, ErrorKind, ParseError};
 use crate::lines::{is_blank, tokens, LineReader};
 use crate::num::{parse_f64, parse_row};
+use crate::profile::{ChannelSpec, JointSpec, ProfileSpec};
 use crate::FrameSink;
+use std::hash::{Hash, Hasher};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Channel {
@@ -76,6 +78,63 @@ pub struct Header {
     pub frame_time_text: String,
     /// Line of `Frame Time:`; data starts after it.
     pub header_lines: u64,
+}
+
+impl Header {
+    /// The profile spec a BVH implies: rotation channels in degrees, and each
+    /// joint's rotation order its channel order (R = R(first) R(second) ...).
+    pub fn profile_spec(&self, dt: f64, curves: bool) -> ProfileSpec {
+        let mut channels = Vec::with_capacity(self.n_channels);
+        let mut joints = Vec::new();
+        for j in &self.joints {
+            let mut axes = Vec::new();
+            for c in &j.channels {
+                if c.is_rotation() {
+                    axes.push((c.axis(), channels.len()));
+                }
+                channels.push(ChannelSpec { rotation: c.is_rotation(), scale: 1.0 });
+            }
+            if !axes.is_empty() {
+                joints.push(JointSpec { axes });
+            }
+        }
+        ProfileSpec { channels, joints, dt, curves }
+    }
+
+    /// A hash of the skeleton part of the header (names, parents, offsets, channels, end sites):
+    /// equal headers give equal skeletons, so callers can cache what they build from one.
+    pub fn fingerprint(&self) -> u64 {
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        for j in &self.joints {
+            j.name.hash(&mut h);
+            j.parent.hash(&mut h);
+            for v in j.offset {
+                v.to_bits().hash(&mut h);
+            }
+            for c in &j.channels {
+                c.name().hash(&mut h);
+            }
+            for e in &j.end_sites {
+                for v in e {
+                    v.to_bits().hash(&mut h);
+                }
+            }
+        }
+        h.finish()
+    }
+}
+
+/// The frame rate a `Frame Time` means, and whether it was snapped: truncated
+/// fractions such as 0.033333 or 0.0083333 snap to the whole rate (30, 120).
+pub fn fps_from_frame_time(frame_time: f64) -> (f64, bool) {
+    const SNAP_RTOL: f64 = 1e-4;
+    let raw = 1.0 / frame_time;
+    let whole = raw.round();
+    if whole >= 1.0 && (raw - whole).abs() <= SNAP_RTOL * whole {
+        (whole, raw != whole)
+    } else {
+        (raw, false)
+    }
 }
 
 #[derive(Clone, Debug)]

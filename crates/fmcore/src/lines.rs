@@ -2,7 +2,7 @@
 //! reusable buffer: memory stays at the longest line (or one chunk), not the file.
 use std::io::{self, Read};
 
-const CHUNK: usize = 1 << 20;
+const CHUNK: usize = 1 << 18;
 
 pub struct LineReader<R: Read> {
     src: R,

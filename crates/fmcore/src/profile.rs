@@ -14,12 +14,10 @@
 //! paper's least-squares solution equals w = 2 vec(dq (x) q*), used here. Its
 //! components along the joint's own DOF axes, in degrees per second, give one
 //! energy per rotation channel, so both variants have the same channel count.
-use crate::quat::{self, Quat};
+use crate::quat;
 use crate::FrameSink;
 
 pub const WINDOW: usize = 5;
-/// Frames summed plainly before a compensated add into the mean.
-const MEAN_BLOCK: usize = 64;
 /// Fewest frames a profile needs: one velocity from two smoothed frames.
 pub const MIN_FRAMES: u64 = (WINDOW + 1) as u64;
 
@@ -118,41 +116,72 @@ pub struct ProfileResult {
     pub curves_quat: Vec<f64>,
 }
 
-/// Per-joint state of the quaternion variant, kept together for locality.
-struct JointState {
-    len: usize,
-    axes: [u8; 3],
-    cols: [usize; 3],
-    scale: [f64; 3],
-    prev_raw: Quat,
-    prev_s: Quat,
-    ring: [Quat; WINDOW],
+/// Frames summed plainly before a compensated add into the totals.
+const BLOCK: u64 = 64;
+/// Joints processed side by side (structure of arrays, so the compiler can vectorise).
+const L: usize = 4;
+type V = [f64; L];
+const HALF_DEG: f64 = 0.5 * DEG;
+const TWO_OVER_DEG: f64 = 2.0 / DEG;
+
+/// Up to `L` joints of the quaternion variant. A joint with fewer than 3 axes,
+/// and a lane with no joint, read the zero column `k`: an identity rotation.
+#[derive(Clone)]
+struct Chunk {
+    col: [[usize; L]; 3],
+    /// Whether lane l, slot t is a real axis (its energy is kept).
+    real: [[bool; L]; 3],
+    /// Unit vector of slot t's axis: ax[t][d][l].
+    ax: [[V; 3]; 3],
+    prev_raw: [V; 4],
+    ring: [[V; 4]; WINDOW],
+    prev_s: [V; 4],
+    e_block: [V; 3],
+    scratch: [V; 3],
+}
+
+#[inline(always)]
+fn vmap(f: impl Fn(usize) -> f64) -> V {
+    std::array::from_fn(f)
+}
+
+#[inline(always)]
+fn qmul_v(a: &[V; 4], b: &[V; 4]) -> [V; 4] {
+    [
+        vmap(|l| a[0][l] * b[0][l] - a[1][l] * b[1][l] - a[2][l] * b[2][l] - a[3][l] * b[3][l]),
+        vmap(|l| a[0][l] * b[1][l] + a[1][l] * b[0][l] + a[2][l] * b[3][l] - a[3][l] * b[2][l]),
+        vmap(|l| a[0][l] * b[2][l] - a[1][l] * b[3][l] + a[2][l] * b[0][l] + a[3][l] * b[1][l]),
+        vmap(|l| a[0][l] * b[3][l] + a[1][l] * b[2][l] - a[2][l] * b[1][l] + a[3][l] * b[0][l]),
+    ]
 }
 
 pub struct Profiler {
-    joints: Vec<JointState>,
-    /// (column, scale) of every joint axis, in joint order.
-    rot_cols: Vec<(usize, f64)>,
-    half: Vec<f64>,
-    sins: Vec<f64>,
-    coss: Vec<f64>,
     spec: ProfileSpec,
     k: usize,
     n: u64,
+    inv_dt: f64,
+    scale: Vec<f64>,
+    /// 1.0 for rotation channels, 0.0 otherwise.
+    rot: Vec<f64>,
+    /// Scaled current row, with a trailing 0 (the zero column).
+    x: Vec<f64>,
     prev_raw: Vec<f64>,
     unwrap: Vec<f64>,
     ring: Vec<f64>,
     prev_s: Vec<f64>,
+    e_block: Vec<f64>,
     e_acc: Vec<Acc>,
-    m_acc: Vec<Acc>,
     m_block: Vec<f64>,
+    m_acc: Vec<Acc>,
+    scratch_e: Vec<f64>,
+    chunks: Vec<Chunk>,
     q_acc: Vec<Acc>,
     /// Channels whose quaternion energy is their Euler energy (not in any joint).
     plain: Vec<bool>,
-    scratch_e: Vec<f64>,
-    scratch_q: Vec<f64>,
     curves_e: Vec<f64>,
     curves_q: Vec<f64>,
+    #[cfg(target_arch = "x86_64")]
+    avx2: bool,
 }
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
@@ -178,50 +207,57 @@ impl Profiler {
                 plain[c] = false;
             }
         }
-        let rot_cols: Vec<(usize, f64)> =
-            spec.joints.iter().flat_map(|j| j.axes.iter().map(|&(_, c)| (c, spec.channels[c].scale))).collect();
-        let nr = rot_cols.len();
+        let mut chunks = Vec::new();
+        for group in spec.joints.chunks(L) {
+            let mut ch = Chunk {
+                col: [[k; L]; 3],
+                real: [[false; L]; 3],
+                ax: [[[0.0; L]; 3]; 3],
+                prev_raw: [[1.0; L], [0.0; L], [0.0; L], [0.0; L]],
+                ring: [[[0.0; L]; 4]; WINDOW],
+                prev_s: [[1.0; L], [0.0; L], [0.0; L], [0.0; L]],
+                e_block: [[0.0; L]; 3],
+                scratch: [[0.0; L]; 3],
+            };
+            for t in 0..3 {
+                for l in 0..L {
+                    ch.ax[t][0][l] = 1.0; // padded slots: any axis, angle 0
+                }
+            }
+            for (l, j) in group.iter().enumerate() {
+                for (t, &(a, c)) in j.axes.iter().enumerate() {
+                    ch.col[t][l] = c;
+                    ch.real[t][l] = true;
+                    for d in 0..3 {
+                        ch.ax[t][d][l] = if d == a as usize { 1.0 } else { 0.0 };
+                    }
+                }
+            }
+            chunks.push(ch);
+        }
         Ok(Profiler {
-            rot_cols,
-            half: vec![0.0; nr],
-            sins: vec![0.0; nr],
-            coss: vec![0.0; nr],
             k,
             n: 0,
+            inv_dt: 1.0 / spec.dt,
+            scale: spec.channels.iter().map(|c| c.scale).collect(),
+            rot: spec.channels.iter().map(|c| if c.rotation { 1.0 } else { 0.0 }).collect(),
+            x: vec![0.0; k + 1],
             prev_raw: vec![0.0; k],
             unwrap: vec![0.0; k],
             ring: vec![0.0; WINDOW * k],
             prev_s: vec![0.0; k],
+            e_block: vec![0.0; k],
             e_acc: vec![Acc::default(); k],
-            m_acc: vec![Acc::default(); k],
             m_block: vec![0.0; k],
-            joints: spec
-                .joints
-                .iter()
-                .map(|j| {
-                    let mut st = JointState {
-                        len: j.axes.len(),
-                        axes: [0; 3],
-                        cols: [0; 3],
-                        scale: [1.0; 3],
-                        prev_raw: [1.0, 0.0, 0.0, 0.0],
-                        prev_s: [1.0, 0.0, 0.0, 0.0],
-                        ring: [[0.0; 4]; WINDOW],
-                    };
-                    for (t, &(a, c)) in j.axes.iter().enumerate() {
-                        st.axes[t] = a;
-                        st.cols[t] = c;
-                        st.scale[t] = spec.channels[c].scale;
-                    }
-                    st
-                })
-                .collect(),
+            m_acc: vec![Acc::default(); k],
+            scratch_e: vec![0.0; k],
+            chunks,
             q_acc: vec![Acc::default(); k],
             plain,
-            scratch_e: vec![0.0; k],
-            scratch_q: vec![0.0; k],
             curves_e: Vec::new(),
             curves_q: Vec::new(),
+            #[cfg(target_arch = "x86_64")]
+            avx2: std::is_x86_feature_detected!("avx2"),
             spec,
         })
     }
@@ -230,20 +266,25 @@ impl Profiler {
         self.k
     }
 
+    #[inline(always)]
     fn euler_frame(&mut self, row: &[f64]) {
         let k = self.k;
         let i = self.n as usize;
-        let slot = (i % WINDOW) * k;
-        let inv_dt = 1.0 / self.spec.dt;
-        let first = i == 0;
-        for c in 0..k {
-            let spec = &self.spec.channels[c];
-            let raw = row[c] * spec.scale;
-            let mut x = raw;
-            if spec.rotation {
-                if !first {
-                    let dd = raw - self.prev_raw[c];
-                    if dd.abs() >= 180.0 {
+        let row = &row[..k];
+        let x = &mut self.x[..k];
+        for ((xc, &r), &sc) in x.iter_mut().zip(row).zip(&self.scale[..k]) {
+            *xc = r * sc;
+        }
+        if i > 0 {
+            // jumps of half a turn or more are rare: find them first, fix them one by one
+            let mut jump = false;
+            for ((&xc, &p), &r) in x.iter().zip(&self.prev_raw[..k]).zip(&self.rot[..k]) {
+                jump |= (xc - p).abs() * r >= 180.0;
+            }
+            if jump {
+                for c in 0..k {
+                    let dd = x[c] - self.prev_raw[c];
+                    if self.rot[c] != 0.0 && dd.abs() >= 180.0 {
                         let mut ddmod = py_mod(dd + 180.0, 360.0) - 180.0;
                         if ddmod == -180.0 && dd > 0.0 {
                             ddmod = 180.0;
@@ -251,92 +292,159 @@ impl Profiler {
                         self.unwrap[c] += ddmod - dd;
                     }
                 }
-                self.prev_raw[c] = raw;
-                x = raw + self.unwrap[c];
             }
-            self.m_block[c] += x;
-            self.ring[slot + c] = x;
         }
-        if (i + 1) % MEAN_BLOCK == 0 {
-            self.flush_mean();
+        self.prev_raw.copy_from_slice(x);
+        let slot = (i % WINDOW) * k;
+        let ring_row = &mut self.ring[slot..slot + k];
+        for (((rr, mb), &xc), &u) in ring_row.iter_mut().zip(&mut self.m_block[..k]).zip(x.iter()).zip(&self.unwrap[..k]) {
+            let xu = xc + u;
+            *rr = xu;
+            *mb += xu;
         }
         if i + 1 < WINDOW {
             return;
         }
         // ring rows oldest to newest: the order the reference sums in
         let o: [usize; WINDOW] = std::array::from_fn(|d| ((i + 1 + d) % WINDOW) * k);
-        let (r0, r1, r2, r3, r4) = (&self.ring[o[0]..o[0] + k], &self.ring[o[1]..o[1] + k], &self.ring[o[2]..o[2] + k], &self.ring[o[3]..o[3] + k], &self.ring[o[4]..o[4] + k]);
-        let have_prev = i >= WINDOW;
-        for c in 0..k {
-            let s = ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
-            if have_prev {
-                let v = (s - self.prev_s[c]) * inv_dt;
+        let ring = &self.ring;
+        let (r0, r1, r2, r3, r4) =
+            (&ring[o[0]..o[0] + k], &ring[o[1]..o[1] + k], &ring[o[2]..o[2] + k], &ring[o[3]..o[3] + k], &ring[o[4]..o[4] + k]);
+        let inv_dt = self.inv_dt;
+        let prev_s = &mut self.prev_s[..k];
+        if i >= WINDOW {
+            let eb = &mut self.e_block[..k];
+            let se = &mut self.scratch_e[..k];
+            for c in 0..k {
+                let s = ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
+                let v = (s - prev_s[c]) * inv_dt;
                 let e = v * v;
-                self.e_acc[c].add(e);
-                self.scratch_e[c] = e;
+                eb[c] += e;
+                se[c] = e;
+                prev_s[c] = s;
             }
-            self.prev_s[c] = s;
+        } else {
+            for c in 0..k {
+                prev_s[c] = ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
+            }
         }
     }
 
-    fn flush_mean(&mut self) {
+    #[inline(always)]
+    fn quat_frame(&mut self) {
+        let i = self.n as usize;
+        let slot = i % WINDOW;
+        let full = i + 1 >= WINDOW;
+        let have_prev = i >= WINDOW;
+        let inv_dt = self.inv_dt;
+        let o: [usize; WINDOW] = std::array::from_fn(|d| (i + 1 + d) % WINDOW);
+        let x = &self.x;
+        for ch in self.chunks.iter_mut() {
+            let mut q: [V; 4] = [[1.0; L], [0.0; L], [0.0; L], [0.0; L]];
+            for t in 0..3 {
+                let ang = vmap(|l| HALF_DEG * x[ch.col[t][l]]);
+                let (sn, cs) = quat::sin_cos_v(ang);
+                let r = [cs, vmap(|l| sn[l] * ch.ax[t][0][l]), vmap(|l| sn[l] * ch.ax[t][1][l]), vmap(|l| sn[l] * ch.ax[t][2][l])];
+                q = qmul_v(&q, &r);
+            }
+            if i > 0 {
+                let p = &ch.prev_raw;
+                let dot = vmap(|l| q[0][l] * p[0][l] + q[1][l] * p[1][l] + q[2][l] * p[2][l] + q[3][l] * p[3][l]);
+                for comp in q.iter_mut() {
+                    *comp = vmap(|l| if dot[l] < 0.0 { -comp[l] } else { comp[l] });
+                }
+            }
+            ch.prev_raw = q;
+            ch.ring[slot] = q;
+            if !full {
+                continue;
+            }
+            let r = &ch.ring;
+            let (a, b, c, d, e) = (&r[o[0]], &r[o[1]], &r[o[2]], &r[o[3]], &r[o[4]]);
+            // oldest to newest, as the reference sums
+            let s: [V; 4] = std::array::from_fn(|t| vmap(|l| (((a[t][l] + b[t][l]) + c[t][l]) + d[t][l]) + e[t][l]));
+            let norm = vmap(|l| (s[0][l] * s[0][l] + s[1][l] * s[1][l] + s[2][l] * s[2][l] + s[3][l] * s[3][l]).sqrt());
+            let inv = vmap(|l| 1.0 / norm[l]);
+            let s: [V; 4] = std::array::from_fn(|t| vmap(|l| s[t][l] * inv[l]));
+            if have_prev {
+                let p = ch.prev_s;
+                let dq: [V; 4] = std::array::from_fn(|t| vmap(|l| (s[t][l] - p[t][l]) * inv_dt));
+                let pc = [p[0], vmap(|l| -p[1][l]), vmap(|l| -p[2][l]), vmap(|l| -p[3][l])];
+                let w = qmul_v(&dq, &pc);
+                for t in 0..3 {
+                    let ax = &ch.ax[t];
+                    let e = vmap(|l| {
+                        let wa = (w[1][l] * ax[0][l] + w[2][l] * ax[1][l] + w[3][l] * ax[2][l]) * TWO_OVER_DEG;
+                        wa * wa
+                    });
+                    ch.e_block[t] = vmap(|l| ch.e_block[t][l] + e[l]);
+                    ch.scratch[t] = e;
+                }
+            }
+            ch.prev_s = s;
+        }
+    }
+
+    #[inline(always)]
+    fn frame_impl(&mut self, row: &[f64]) {
+        debug_assert_eq!(row.len(), self.k);
+        self.euler_frame(row);
+        if !self.chunks.is_empty() {
+            self.quat_frame();
+        }
+        if self.spec.curves && self.n >= WINDOW as u64 {
+            self.push_curves();
+        }
+        self.n += 1;
+        if self.n % BLOCK == 0 {
+            self.flush();
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn frame_avx2(&mut self, row: &[f64]) {
+        self.frame_impl(row)
+    }
+
+    fn push_curves(&mut self) {
+        self.curves_e.extend_from_slice(&self.scratch_e);
+        let start = self.curves_q.len();
+        self.curves_q.extend_from_slice(&self.scratch_e);
+        for ch in &self.chunks {
+            for t in 0..3 {
+                for l in 0..L {
+                    if ch.real[t][l] {
+                        self.curves_q[start + ch.col[t][l]] = ch.scratch[t][l];
+                    }
+                }
+            }
+        }
+    }
+
+    fn flush(&mut self) {
         for (acc, b) in self.m_acc.iter_mut().zip(self.m_block.iter_mut()) {
             acc.add(*b);
             *b = 0.0;
         }
-    }
-
-    fn quat_frame(&mut self, row: &[f64]) {
-        let i = self.n as usize;
-        let slot = i % WINDOW;
-        let inv_dt = 1.0 / self.spec.dt;
-        let full = i + 1 >= WINDOW;
-        let have_prev = i >= WINDOW;
-        let o: [usize; WINDOW] = std::array::from_fn(|d| (i + 1 + d) % WINDOW);
-        // all half-angles of the frame first, then their sines and cosines in one loop
-        for (h, &(col, sc)) in self.half.iter_mut().zip(self.rot_cols.iter()) {
-            *h = 0.5 * DEG * row[col] * sc;
+        for (acc, b) in self.e_acc.iter_mut().zip(self.e_block.iter_mut()) {
+            acc.add(*b);
+            *b = 0.0;
         }
-        quat::sin_cos_many(&self.half, &mut self.sins, &mut self.coss);
-        let mut m = 0;
-        for js in self.joints.iter_mut() {
-            let mut q: Quat = [1.0, 0.0, 0.0, 0.0];
-            for t in 0..js.len {
-                q = quat::mul_axis(q, js.axes[t], self.coss[m], self.sins[m]);
-                m += 1;
-            }
-            if i > 0 && quat::dot(q, js.prev_raw) < 0.0 {
-                q = [-q[0], -q[1], -q[2], -q[3]];
-            }
-            js.prev_raw = q;
-            js.ring[slot] = q;
-            if !full {
-                continue;
-            }
-            let r = &js.ring;
-            let (a, b, c, d, e) = (r[o[0]], r[o[1]], r[o[2]], r[o[3]], r[o[4]]);
-            // oldest to newest, as the reference sums
-            let s: Quat = std::array::from_fn(|t| (((a[t] + b[t]) + c[t]) + d[t]) + e[t]);
-            let inv = 1.0 / quat::dot(s, s).sqrt();
-            let s = [s[0] * inv, s[1] * inv, s[2] * inv, s[3] * inv];
-            if have_prev {
-                let p = js.prev_s;
-                let dq = [(s[0] - p[0]) * inv_dt, (s[1] - p[1]) * inv_dt, (s[2] - p[2]) * inv_dt, (s[3] - p[3]) * inv_dt];
-                let w = quat::mul(dq, quat::conj(p));
-                for t in 0..js.len {
-                    let wa = 2.0 * w[1 + js.axes[t] as usize] / DEG;
-                    let e = wa * wa;
-                    let col = js.cols[t];
-                    self.q_acc[col].add(e);
-                    self.scratch_q[col] = e;
+        for ch in self.chunks.iter_mut() {
+            for t in 0..3 {
+                for l in 0..L {
+                    if ch.real[t][l] {
+                        self.q_acc[ch.col[t][l]].add(ch.e_block[t][l]);
+                    }
+                    ch.e_block[t][l] = 0.0;
                 }
             }
-            js.prev_s = s;
         }
     }
 
     pub fn finish(mut self) -> ProfileResult {
-        self.flush_mean();
+        self.flush();
         let k = self.k;
         let nv = self.n.saturating_sub(WINDOW as u64);
         let div = |a: &Acc| if nv > 0 { a.total() / nv as f64 } else { f64::NAN };
@@ -361,19 +469,13 @@ impl Profiler {
 
 impl FrameSink for Profiler {
     fn frame(&mut self, row: &[f64]) {
-        debug_assert_eq!(row.len(), self.k);
-        self.euler_frame(row);
-        if !self.spec.joints.is_empty() {
-            self.quat_frame(row);
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: the CPU was checked for AVX2 in `new`.
+            unsafe { self.frame_avx2(row) };
+            return;
         }
-        if self.spec.curves && self.n >= WINDOW as u64 {
-            self.curves_e.extend_from_slice(&self.scratch_e);
-            for c in 0..self.k {
-                let q = if self.plain[c] { self.scratch_e[c] } else { self.scratch_q[c] };
-                self.curves_q.push(q);
-            }
-        }
-        self.n += 1;
+        self.frame_impl(row)
     }
 }
 

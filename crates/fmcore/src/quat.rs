@@ -83,30 +83,42 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     }
 }
 
-/// `sin_cos` over slices without branches, so the compiler can vectorise it.
-pub fn sin_cos_many(x: &[f64], s_out: &mut [f64], c_out: &mut [f64]) {
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
-    for ((&xi, so), co) in x.iter().zip(s_out.iter_mut()).zip(c_out.iter_mut()) {
-        let k = (xi * std::f64::consts::FRAC_2_PI + MAGIC) - MAGIC;
-        let r = (xi - k * PIO2_HI) - k * PIO2_LO;
-        let z = r * r;
-        let mut ps = SINCOF[0];
-        let mut pc = COSCOF[0];
-        for i in 1..6 {
-            ps = ps * z + SINCOF[i];
-            pc = pc * z + COSCOF[i];
-        }
-        let s = r + r * z * ps;
-        let c = 1.0 - 0.5 * z + z * z * pc;
-        // quadrant k mod 4 in floating point: 0..3
-        let q = k - 4.0 * (k * 0.25).floor();
-        let swap = q == 1.0 || q == 3.0;
-        let (a, b) = if swap { (c, s) } else { (s, c) };
-        let sa = if q >= 2.0 { -a } else { a };
-        let cb = if q == 1.0 || q == 2.0 { -b } else { b };
-        *so = sa;
-        *co = cb;
+/// `sin_cos` of four values without branches, so the compiler can vectorise it.
+#[inline(always)]
+pub fn sin_cos_v(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+    let mut so = [0.0; 4];
+    let mut co = [0.0; 4];
+    for l in 0..4 {
+        let (s, c) = sin_cos_branchless(x[l]);
+        so[l] = s;
+        co[l] = c;
     }
+    (so, co)
+}
+
+/// The body of [`sin_cos`] for |x| < 1e5, with the quadrant chosen by selects.
+#[inline(always)]
+fn sin_cos_branchless(x: f64) -> (f64, f64) {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let k = (x * std::f64::consts::FRAC_2_PI + MAGIC) - MAGIC;
+    let r = (x - k * PIO2_HI) - k * PIO2_LO;
+    let z = r * r;
+    let mut ps = SINCOF[0];
+    let mut pc = COSCOF[0];
+    for i in 1..6 {
+        ps = ps * z + SINCOF[i];
+        pc = pc * z + COSCOF[i];
+    }
+    let s = r + r * z * ps;
+    let c = 1.0 - 0.5 * z + z * z * pc;
+    // quadrant k mod 4 without floor (a libm call on baseline x86-64): q in -2..=2, then 0..=3
+    let q = k - 4.0 * ((k * 0.25 + MAGIC) - MAGIC);
+    let q = if q < 0.0 { q + 4.0 } else { q };
+    let odd = q == 1.0 || q == 3.0;
+    let (a, b) = if odd { (c, s) } else { (s, c) };
+    let sa = if q >= 2.0 { -a } else { a };
+    let cb = if q == 1.0 || q == 2.0 { -b } else { b };
+    (sa, cb)
 }
 
 /// Rotation by `angle` radians about coordinate axis 0 (x), 1 (y) or 2 (z).
@@ -135,13 +147,15 @@ mod tests {
     }
 
     #[test]
-    fn sin_cos_many_matches_std() {
-        let x: Vec<f64> = (-50_000..=50_000).map(|i| i as f64 * 1.7e-4 * 7.0).collect();
-        let (mut s, mut c) = (vec![0.0; x.len()], vec![0.0; x.len()]);
-        sin_cos_many(&x, &mut s, &mut c);
-        for i in 0..x.len() {
-            let (s0, c0) = x[i].sin_cos();
-            assert!((s[i] - s0).abs() < 1e-15 && (c[i] - c0).abs() < 1e-15, "{}", x[i]);
+    fn sin_cos_v_matches_std() {
+        for i in -50_000..=50_000 {
+            let x0 = i as f64 * 1.7e-4 * 7.0;
+            let x = [x0, -x0, x0 * 0.5, x0 + 1.0];
+            let (s, c) = sin_cos_v(x);
+            for l in 0..4 {
+                let (s0, c0) = x[l].sin_cos();
+                assert!((s[l] - s0).abs() < 1e-15 && (c[l] - c0).abs() < 1e-15, "{}", x[l]);
+            }
         }
     }
 

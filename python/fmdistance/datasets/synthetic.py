@@ -115,14 +115,25 @@ def make_motion(kind: str, *, seed: int = 0, fps: float = 120.0, seconds: float 
         add(f"{side}radius.rx", 40 + 35 * amp * _wave(t, f, ph))
         add(f"{side}wrist.ry", 20 * amp * _wave(t, f, ph + 1))
         add("head.ry", 5 * amp * _wave(t, f / 3, ph))
+    # every joint takes part in a motion in its own way: a class "style" of small
+    # oscillations over all angles (fixed per class), jittered per take
+    style = np.random.default_rng(1000 + CLASSES.index(kind))
+    rot = np.array([c.kind == "rotation" for c in skel.channels])
+    n_rot = int(rot.sum())
+    style_amp = style.lognormal(mean=0.5, sigma=0.8, size=n_rot)
+    style_f = style.uniform(0.3, 2.5, size=n_rot)
+    jitter = rng.uniform(0.8, 1.25, size=n_rot)
+    phases = rng.uniform(0, 2 * np.pi, size=n_rot)
+    x[:, rot] += style_amp * jitter * np.sin(2 * np.pi * np.outer(t, style_f * speed) + phases)
     # capture noise on every channel
-    x += rng.normal(0.0, 0.15, size=x.shape)
+    x += rng.normal(0.0, 0.05, size=x.shape)
     return Motion(channels=x, skeleton=skel, fps=float(fps), fps_source="argument", format="array")
 
 
 def write_demo_take(path: str | os.PathLike, kind: str, *, seed: int = 0, fps: float = 120.0) -> Path:
     """Writes one generated take as ``.bvh`` or ``.amc`` (with ``SS.asf`` beside it) and returns its path."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     m = make_motion(kind, seed=seed, fps=fps)
     if path.suffix.lower() == ".bvh":
         return write_bvh(path, m)

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 #: Frame rate assumed when a file carries none (AMC) and none is given: CMU's usual rate.
 DEFAULT_FPS = 120.0
-_SNAP_RTOL = 1e-4
 
 
 def fps_from_frame_time(frame_time: float) -> tuple[float, bool]:
     """The frame rate a BVH ``Frame Time`` means, and whether it was snapped.
 
     Truncated fractions such as ``0.033333`` or ``0.0083333`` snap to the whole
-    rate they stand for (30, 120); other values are kept as they are.
+    rate they stand for (30, 120) when within a relative 1e-4; other values are
+    kept as they are. (The rule lives in the Rust core, which profiles BVH files
+    at this rate.)
 
     >>> fps_from_frame_time(0.0083333)
     (120.0, True)
@@ -20,11 +21,9 @@ def fps_from_frame_time(frame_time: float) -> tuple[float, bool]:
     >>> round(fps_from_frame_time(1 / 29.97)[0], 2)
     29.97
     """
-    raw = 1.0 / frame_time
-    whole = round(raw)
-    if whole >= 1 and abs(raw - whole) <= _SNAP_RTOL * whole:
-        return float(whole), raw != whole
-    return raw, False
+    from .. import _core
+
+    return _core.fps_from_frame_time(float(frame_time))
 
 
 def check_fps(fps: float | None, path) -> float | None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
@@ -46,11 +47,42 @@ def skeleton_from_header(header: dict[str, Any]) -> Skeleton:
     return Skeleton(joints=tuple(joints), channels=tuple(channels), angle_unit="deg")
 
 
+_SKELETONS: OrderedDict[tuple[int, int], Skeleton] = OrderedDict()
+_CACHE_SIZE = 256
+
+
+def _cached_skeleton(header: dict[str, Any]) -> Skeleton | None:
+    key = (header["fingerprint"], header.get("n_joints", len(header.get("joints", ()))))
+    skel = _SKELETONS.get(key)
+    if skel is None and "joints" in header:
+        skel = skeleton_from_header(header)
+        _SKELETONS[key] = skel
+        if len(_SKELETONS) > _CACHE_SIZE:
+            _SKELETONS.popitem(last=False)
+    return skel
+
+
 def bvh_skeleton(path: str | os.PathLike) -> tuple[Skeleton, dict[str, Any]]:
     """Reads only the header: the skeleton and the raw header fields."""
     path = os.fsdecode(path) if isinstance(path, bytes) else path
     header = _native.call(path, _core.bvh_header, os.fspath(path))
-    return skeleton_from_header(header), header
+    return _cached_skeleton(header), header
+
+
+def profile_bvh_file(path: str | os.PathLike, fps: float | None, *, skip_frames: int = 0, curves: bool = False):
+    """Profiles a BVH in one streaming pass: (skeleton, core result, fps, fps source, notes, data warnings).
+
+    Takes of one skeleton share a :class:`Skeleton` object (cached by a fingerprint of the header).
+    """
+    fps = check_fps(fps, path)
+    header, info, res, rate = _native.call(path, _core.profile_bvh_file, os.fspath(path), fps, skip_frames, curves)
+    skel = _cached_skeleton(header)
+    if skel is None:  # a skeleton not seen before: read its header once more, in full
+        skel, _ = bvh_skeleton(path)
+    rate2, source, notes = frame_rate(header, fps, path)
+    if rate2 != rate:
+        raise AssertionError(f"frame rate {rate2} != {rate} for {path}")
+    return skel, res, rate, source, notes, list(info["warnings"])
 
 
 def frame_rate(header: dict[str, Any], fps: float | None, path) -> tuple[float, str, list[str]]:
@@ -81,7 +113,7 @@ def read_bvh(path: str | os.PathLike, fps: float | None = None, *, skip_frames: 
     """
     path = os.fsdecode(path) if isinstance(path, bytes) else path
     header, data, info = _native.call(path, _core.read_bvh, os.fspath(path))
-    skeleton = skeleton_from_header(header)
+    skeleton = _cached_skeleton(header)
     rate, source, notes = frame_rate(header, fps, path)
     notes = list(info["warnings"]) + notes
     for n in info["warnings"]:

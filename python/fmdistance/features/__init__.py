@@ -1,0 +1,66 @@
+"""The paper's feature sets (Figure 3, Tables 1-4) from stored energy profiles.
+
+* :data:`FEATURE_SETS` - the 114 names, in the paper's table order; :func:`parse_feature_set`.
+* :func:`compute_features` - a library's features, unnormalised.
+* :class:`FMDistance` - a scikit-learn transformer that also fits the ``norm`` z-normalisation.
+* :func:`body_map` - upper/lower, limb/trunk, right/left and the CMU joint of every joint, from
+  its name; :func:`load_body_map_overrides` for a user's mapping file.
+* :func:`joint_weights` - the ``est`` moments of inertia ``m_j``.
+
+>>> from fmdistance import features
+>>> len(features.FEATURE_SETS), features.FEATURE_SETS[0], features.FEATURE_SETS[-1]
+(114, '3-LOG-cons-nqua-norm', '62-POS-unnorm')
+
+:class:`FMDistance` needs scikit-learn; everything else only NumPy and pandas.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from ._bodymap import (
+    CMU_JOINTS,
+    CMU_ROTATING_JOINTS,
+    BodyMap,
+    JointPlacement,
+    body_map,
+    load_body_map_overrides,
+    placement_for_names,
+)
+from ._compute import compute_features, feature_coverage
+from ._names import FEATURE_SETS, SIZES, FeatureSetError, FeatureSpec, parse_feature_set
+from ._weights import BODY_MASS, SEGMENTS, joint_weights
+
+if TYPE_CHECKING:
+    from ._transformer import FMDistance
+
+__all__ = [
+    "FEATURE_SETS",
+    "SIZES",
+    "FeatureSpec",
+    "FeatureSetError",
+    "parse_feature_set",
+    "compute_features",
+    "feature_coverage",
+    "FMDistance",
+    "BodyMap",
+    "JointPlacement",
+    "body_map",
+    "placement_for_names",
+    "load_body_map_overrides",
+    "CMU_JOINTS",
+    "CMU_ROTATING_JOINTS",
+    "joint_weights",
+    "SEGMENTS",
+    "BODY_MASS",
+]
+
+
+def __getattr__(name: str):
+    if name == "FMDistance":  # scikit-learn is imported only when the transformer is used
+        try:
+            from ._transformer import FMDistance
+        except ImportError as e:  # pragma: no cover - depends on the environment
+            raise ImportError(f"fmdistance.features.FMDistance needs scikit-learn ({e})") from e
+        return FMDistance
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

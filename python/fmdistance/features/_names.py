@@ -1,0 +1,153 @@
+"""Feature-set names of the paper (Figure 3, Tables 1-4) and their parsed form.
+
+A name is ``<size>-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>`` with size one
+of 3, 4, 29, 31, 59, 61, 62 (112 names), or ``62-POS-<norm|unnorm>`` (2 more).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Literal
+
+from ..errors import FMDistanceError
+
+__all__ = ["FEATURE_SETS", "FeatureSpec", "FeatureSetError", "parse_feature_set", "SIZES"]
+
+#: The feature-set sizes (the CMU counts) in the paper's table order.
+SIZES: tuple[int, ...] = (3, 4, 29, 31, 59, 61, 62)
+
+Kind = Literal["body_part", "per_joint", "per_channel"]
+
+
+class FeatureSetError(FMDistanceError, ValueError):
+    """A feature-set name, a library or an input that a feature set cannot be computed from."""
+
+
+def _table_order() -> tuple[str, ...]:
+    names = []
+    for size in SIZES:
+        for norm in ("norm", "unnorm"):
+            for qua in ("nqua", "qua"):
+                for transform, weights in (("LOG", "cons"), ("LOG", "est"), ("LIN", "cons"), ("LIN", "est")):
+                    names.append(f"{size}-{transform}-{weights}-{qua}-{norm}")
+    return (*names, "62-POS-norm", "62-POS-unnorm")
+
+
+#: All 114 feature-set names, in the order of the paper's Tables 1-4.
+FEATURE_SETS: tuple[str, ...] = _table_order()
+
+_PATTERN = re.compile(
+    r"^(?P<size>\d+)-(?:(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)|(?P<pos>POS))-(?P<norm>norm|unnorm)$"
+)
+
+_FORMS = (
+    "valid forms: '<3|4|29|31|59|61|62>-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>' "
+    "(e.g. '61-LOG-cons-nqua-norm') or '62-POS-<norm|unnorm>'"
+)
+
+
+@dataclass(frozen=True)
+class FeatureSpec:
+    """A parsed feature-set name.
+
+    Attributes
+    ----------
+    name : str
+        The canonical name, e.g. ``"61-LOG-cons-nqua-norm"``.
+    size : int
+        The CMU feature count (3, 4, 29, 31, 59, 61 or 62); on other skeletons the
+        per-channel sets have as many features as the skeleton has rotation channels
+        (plus 2 or 3 root features), see :func:`~fmdistance.features.compute_features`.
+    transform : {"LOG", "LIN", "POS"}
+        ``LOG`` applies ``log(x + 1)`` (equations 4 and 6), ``LIN`` keeps energies,
+        ``POS`` is the mean pose (62-POS).
+    weights : {"cons", "est"} or None
+        Constant (all 1) or estimated moments of inertia ``m_j``; None for POS.
+    quaternion : bool or None
+        Whether angle channels use the quaternion energies (``qua``); None for POS.
+    normalized : bool
+        Whether :class:`~fmdistance.features.FMDistance` z-normalises the features.
+
+    Examples
+    --------
+    >>> spec = parse_feature_set("61-LOG-cons-nqua-norm")
+    >>> spec.size, spec.transform, spec.weights, spec.quaternion, spec.normalized, spec.kind
+    (61, 'LOG', 'cons', False, True, 'per_channel')
+    >>> parse_feature_set("62-POS-unnorm").kind
+    'per_channel'
+    """
+
+    name: str
+    size: int
+    transform: Literal["LOG", "LIN", "POS"]
+    weights: Literal["cons", "est"] | None
+    quaternion: bool | None
+    normalized: bool
+
+    @property
+    def kind(self) -> Kind:
+        """``"body_part"`` (3, 4), ``"per_joint"`` (29, 31) or ``"per_channel"`` (59, 61, 62, 62-POS)."""
+        if self.size in (3, 4):
+            return "body_part"
+        if self.size in (29, 31):
+            return "per_joint"
+        return "per_channel"
+
+    @property
+    def cross_skeleton(self) -> bool:
+        """Whether entries of different skeletons can be compared (through the body map)."""
+        return self.kind != "per_channel"
+
+    @property
+    def log(self) -> bool:
+        return self.transform == "LOG"
+
+    @property
+    def variant(self) -> Literal["euler", "quaternion"]:
+        """The energy variant the angle channels use (``"euler"`` for nqua and POS)."""
+        return "quaternion" if self.quaternion else "euler"
+
+
+def parse_feature_set(name: str | FeatureSpec) -> FeatureSpec:
+    """Parses a feature-set name of the paper into a :class:`FeatureSpec`.
+
+    Parameters
+    ----------
+    name : str or FeatureSpec
+        One of :data:`FEATURE_SETS` (case matters for the parts: ``LOG``, ``cons``...).
+
+    Returns
+    -------
+    FeatureSpec
+
+    Raises
+    ------
+    FeatureSetError
+        For a name that is not one of the 114, with the valid forms in the message.
+
+    Examples
+    --------
+    >>> parse_feature_set("3-LOG-est-nqua-norm").kind
+    'body_part'
+    >>> try:
+    ...     parse_feature_set("61-LOG-cons-nqua")
+    ... except FeatureSetError as e:
+    ...     print(e)  # doctest: +ELLIPSIS
+    unknown feature set '61-LOG-cons-nqua': valid forms: '<3|4|29|31|59|61|62>-<LOG|LIN>-...
+    """
+    if isinstance(name, FeatureSpec):
+        return name
+    if not isinstance(name, str):
+        raise FeatureSetError(f"a feature set is named by a string, got {type(name).__name__} {name!r}; {_FORMS}")
+    m = _PATTERN.match(name.strip())
+    if m is None:
+        raise FeatureSetError(f"unknown feature set {name!r}: {_FORMS}")
+    size = int(m["size"])
+    if m["pos"]:
+        if size != 62:
+            raise FeatureSetError(f"unknown feature set {name!r}: POS exists only as 62-POS; {_FORMS}")
+        return FeatureSpec(m.group(0), 62, "POS", None, None, m["norm"] == "norm")
+    if size not in SIZES:
+        raise FeatureSetError(f"unknown feature set {name!r}: size {size} is not one of {list(SIZES)}; {_FORMS}")
+    return FeatureSpec(m.group(0), size, m["transform"], m["weights"], m["qua"] == "qua", m["norm"] == "norm")

@@ -1,0 +1,204 @@
+"""FMDistance as a scikit-learn transformer: energy profiles in, feature vectors out."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+try:
+    from sklearn.base import BaseEstimator, TransformerMixin
+    from sklearn.utils.validation import check_is_fitted, validate_data
+except ImportError as e:  # pragma: no cover - depends on the environment
+    raise ImportError(
+        f"fmdistance.features.FMDistance needs scikit-learn >= 1.6 (pip install scikit-learn): {e}"
+    ) from e
+
+from ..io.cmu import standard_skeleton
+from ..motion import Skeleton
+from ..profile import EnergyProfile
+from ..table import ProfileTable
+from ._bodymap import resolve_overrides
+from ._compute import _check_unmapped, _compute, as_table, features_of, warn_notes
+from ._names import FeatureSetError, parse_feature_set
+
+__all__ = ["FMDistance"]
+
+
+def _is_profiles(X) -> bool:
+    if isinstance(X, (ProfileTable, EnergyProfile)):
+        return True
+    return isinstance(X, Sequence) and not isinstance(X, str) and len(X) > 0 and isinstance(X[0], EnergyProfile)
+
+
+class FMDistance(TransformerMixin, BaseEstimator):
+    """The features of a paper feature set, fitted (z-normalised) on a library.
+
+    The Euclidean distance between two rows of :meth:`transform` is the paper's FMDistance
+    for that feature set, so ``make_pipeline(FMDistance(), KNeighborsClassifier(1))`` is its
+    1-NN classifier.
+
+    Parameters
+    ----------
+    feature_set : str, default="61-LOG-cons-nqua-norm"
+        One of :data:`~fmdistance.features.FEATURE_SETS` (the paper's best is the default).
+    body_map : path or mapping, optional
+        Body-map overrides (:func:`~fmdistance.features.load_body_map_overrides`).
+    skeleton : Skeleton, optional
+        The skeleton of packed-array input (default: the standard CMU skeleton).
+    up_axis : {"y", "z", "x"}, default="y"
+        The vertical axis of packed-array input (tables carry theirs per entry).
+    unmapped : {"raise", "warn"}, default="raise"
+        Unplaced joints and missing CMU joints in body-part and per-joint sets: raise, or leave
+        them out / fill with 0 with a warning (:func:`~fmdistance.features.compute_features`).
+
+    Attributes
+    ----------
+    spec_ : FeatureSpec
+        The parsed feature set.
+    mean_, scale_ : ndarray of shape (n_features_out,)
+        The z-normalisation fitted on the library: ``(x - mean_) / scale_``; the population
+        standard deviation, 1 for a constant feature; zeros and ones for ``unnorm`` sets.
+    feature_names_out_ : ndarray of str
+        The feature names (:meth:`get_feature_names_out`).
+    skeleton_signature_ : str or None
+        For per-channel sets, the one skeleton signature they were fitted on.
+    n_features_in_ : int
+        Only after fitting on a packed array: its column count ``3 K``.
+
+    Notes
+    -----
+    ``X`` is a :class:`~fmdistance.table.ProfileTable`, a list of
+    :class:`~fmdistance.EnergyProfile`, or a 2-D float array of packed profiles whose rows are
+    ``[euler | quaternion | mean_pose]`` (``3 K`` columns for a ``skeleton`` of ``K`` channels,
+    186 for the CMU skeleton).
+
+    Examples
+    --------
+    >>> import numpy as np, fmdistance
+    >>> from fmdistance.datasets.synthetic import make_motion
+    >>> from sklearn.pipeline import make_pipeline
+    >>> from sklearn.neighbors import KNeighborsClassifier
+    >>> kinds = ["walk", "run", "wave"] * 3
+    >>> profiles = [fmdistance.profile(make_motion(k, seed=i)) for i, k in enumerate(kinds)]
+    >>> clf = make_pipeline(FMDistance(feature_set="29-LOG-est-qua-norm"), KNeighborsClassifier(1))
+    >>> _ = clf.fit(profiles[3:], kinds[3:])
+    >>> clf.predict(profiles[:3]).tolist()
+    ['walk', 'run', 'wave']
+    >>> fm = FMDistance().fit(profiles)
+    >>> fm.transform(profiles).shape, bool(np.allclose(fm.transform(profiles).mean(axis=0), 0))
+    ((9, 61), True)
+    """
+
+    def __init__(
+        self,
+        *,
+        feature_set: str = "61-LOG-cons-nqua-norm",
+        body_map=None,
+        skeleton: Skeleton | None = None,
+        up_axis: str = "y",
+        unmapped: str = "raise",
+    ) -> None:
+        self.feature_set = feature_set
+        self.body_map = body_map
+        self.skeleton = skeleton
+        self.up_axis = up_axis
+        self.unmapped = unmapped
+
+    # ------------------------------------------------------------------------------------------------------------
+    def _array_skeleton(self) -> Skeleton:
+        skel = self.skeleton if self.skeleton is not None else standard_skeleton().skeleton
+        skel = getattr(skel, "skeleton", skel)
+        if not isinstance(skel, Skeleton):
+            raise FeatureSetError(f"skeleton must be a fmdistance Skeleton, got {type(skel).__name__}")
+        return skel
+
+    def _features(self, X, *, reset: bool):
+        spec = parse_feature_set(self.feature_set)
+        overrides = resolve_overrides(self.body_map)
+        unmapped = _check_unmapped(self.unmapped)
+        if _is_profiles(X):
+            x, cols, plans = _compute(as_table(X), spec, overrides, unmapped)
+            return spec, x, cols, list(plans), False
+        skel = self._array_skeleton()
+        k = len(skel.channels)
+        X = validate_data(self, X, reset=reset, dtype=np.float64)
+        if X.shape[1] != 3 * k:
+            raise ValueError(
+                f"packed profiles need 3 x {k} = {3 * k} columns [euler | quaternion | mean_pose] for skeleton "
+                f"{skel.signature} ({k} channels); got {X.shape[1]} feature(s). Pass skeleton= for another "
+                "layout, or give a ProfileTable or a list of EnergyProfile"
+            )
+        up = str(self.up_axis).lower()
+        if up not in ("x", "y", "z"):
+            raise FeatureSetError(f"up_axis must be 'x', 'y' or 'z', got {self.up_axis!r}")
+        arrays = {"euler": X[:, :k], "quaternion": X[:, k : 2 * k], "mean_pose": X[:, 2 * k :]}
+        x, cols, plan = features_of(skel, spec, overrides, unmapped, arrays, [up] * X.shape[0])
+        warn_notes([plan], stacklevel=3)
+        return spec, x, cols, [skel.signature], True
+
+    def fit(self, X, y=None):
+        """Computes the features of the library ``X`` and fits the normalisation.
+
+        Parameters
+        ----------
+        X : ProfileTable, list of EnergyProfile, or array of shape (n, 3 K)
+        y : ignored
+
+        Returns
+        -------
+        self
+        """
+        spec, x, cols, sigs, array = self._features(X, reset=True)
+        if not array and hasattr(self, "n_features_in_"):
+            del self.n_features_in_
+        if spec.normalized:
+            mean = x.mean(axis=0)
+            std = x.std(axis=0)
+            tiny = 10 * np.finfo(float).eps * np.maximum(np.abs(mean), 1.0)
+            scale = np.where(std > tiny, std, 1.0)
+        else:
+            mean = np.zeros(x.shape[1])
+            scale = np.ones(x.shape[1])
+        self.spec_ = spec
+        self.mean_ = mean
+        self.scale_ = scale
+        self.feature_names_out_ = np.asarray(cols, dtype=object)
+        self.skeleton_signature_ = sigs[0] if spec.kind == "per_channel" else None
+        return self
+
+    def transform(self, X):
+        """The (normalised) features of ``X``, shape (n, n_features_out).
+
+        Parameters
+        ----------
+        X : ProfileTable, list of EnergyProfile, or array of shape (n, 3 K)
+
+        Returns
+        -------
+        ndarray of shape (n, n_features_out)
+        """
+        check_is_fitted(self, "mean_")
+        spec, x, cols, sigs, _ = self._features(X, reset=False)
+        if spec != self.spec_:
+            raise FeatureSetError(f"feature_set changed to {spec.name!r} after fitting {self.spec_.name!r}; fit again")
+        if self.skeleton_signature_ is not None and sigs and sigs[0] != self.skeleton_signature_:
+            raise FeatureSetError(
+                f"{spec.name} was fitted on skeleton {self.skeleton_signature_} and compares channel by channel; "
+                f"got skeleton {sigs[0]}"
+            )
+        if len(cols) != len(self.feature_names_out_):
+            raise FeatureSetError(f"got {len(cols)} features, fitted on {len(self.feature_names_out_)}")
+        return (x - self.mean_) / self.scale_
+
+    def get_feature_names_out(self, input_features=None):
+        """The feature names (paper symbols, CMU joint or channel names)."""
+        check_is_fitted(self, "feature_names_out_")
+        return self.feature_names_out_.copy()
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        # not positive_only: the mean-pose block of packed profiles may be negative (energies are checked >= 0)
+        tags.requires_fit = True
+        tags.transformer_tags.preserves_dtype = ["float64"]
+        return tags

@@ -1,0 +1,201 @@
+"""Estimated moments of inertia ``m_j`` (the paper's ``est`` weights, its Figure 2).
+
+The paper gives ``m_j`` only as a heuristic ordering ("hip joints get high values,
+shoulders get a bit smaller, knees are next, elbows are next, etc."). Here each
+``m_j`` is estimated from the skeleton itself:
+
+1. Body segments and their masses, as fractions of the body mass ``M``, are those
+   of Dempster (1955) as tabulated by D. A. Winter, *Biomechanics and Motor Control
+   of Human Movement*, 4th ed., Wiley 2009, Table 4.1 (:data:`SEGMENTS`): hand
+   0.006, forearm 0.016, upper arm 0.028, foot 0.0145, leg (shank) 0.0465, thigh
+   0.100, head and neck 0.081, thorax 0.216, abdomen 0.139, pelvis 0.142 (they sum
+   to 1 over the body).
+2. Each segment is the set of CMU bones that make it up (forearm = ``lradius`` +
+   ``lwrist``, hand = ``lhand`` + ``lfingers`` + ``lthumb``, thorax = ``upperback`` +
+   ``thorax`` + both clavicles, ...); a skeleton's joints take part through their
+   canonical CMU name from the :func:`~fmdistance.features.body_map`. A joint
+   without a canonical name (a finger joint, a twist bone, an unplaced joint)
+   belongs to the segment of its nearest ancestor that has one (the pelvis if none).
+3. A joint's bone runs from the joint to its children in the same segment (or to all
+   its children, or to its end sites), with lengths from the skeleton's offsets. A
+   segment's mass is split over its bones in proportion to their lengths; each
+   piece is a point mass at Winter's centre-of-mass fraction along the bone when
+   the segment is a single bone (thigh 0.433, leg 0.433, upper arm 0.436), and at the
+   bone's middle otherwise.
+4. ``m_j`` is the moment of inertia, about joint ``j``, of the point masses on the
+   bones the joint moves (its own bone and everything below it in the tree):
+   ``sum(mass * distance**2)``, in ``M * (skeleton length unit)**2``. The root
+   orientation moves the whole body, so the root gets the whole-body inertia.
+5. Normalisation: weights are divided by their mean over the joints with rotation
+   channels that play one of the 29 CMU rotating joints (over all joints with
+   rotation channels when none does), so the mean is 1, as for ``cons``, and the
+   result does not depend on the length unit or the body size. The root
+   translation energies are weighted by the body mass, which in these units is
+   :data:`BODY_MASS` (= 1).
+
+On the standard CMU skeleton this gives hips (``lfemur``) > shoulders (``lhumerus``) >
+knees (``ltibia``) > elbows (``lradius``) > wrists, the paper's ordering among the limb
+joints; the trunk joints (root, lower back), which carry the whole body or the upper body,
+come out higher than the hips. Shoulders and knees are close (on the ASF files of 16 CMU
+subjects the shoulder is 0.92 to 1.36 times the knee), so a skeleton with short arms can
+swap them: subjects 05 (left side) and 12 do, and so do the CMU BVH conversions, whose
+arms lack the ``lwrist`` bone length (their ``LeftHand`` -> ``LeftFingerBase`` offset is 0)
+and whose thorax has no length (``Spine1`` -> ``Neck`` is 0). For the same reason ``est``
+features of an AMC take and its BVH conversion differ more than ``cons`` ones.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from ..motion import Skeleton
+from ._bodymap import CMU_ROTATING_JOINTS, BodyMap, JointPlacement, Overrides, _cached, resolve_overrides, tree_order
+
+__all__ = ["SEGMENTS", "BODY_MASS", "joint_weights", "segment_masses"]
+
+#: Weight of the root translation energies under ``est``: the body mass, in body masses.
+BODY_MASS = 1.0
+
+#: (segment, mass / body mass, centre of mass from the proximal end / segment length, CMU bones);
+#: Winter 2009, Table 4.1 (Dempster 1955). ``{s}`` is ``l`` and ``r``. Trunk fractions are not
+#: used (their landmarks are not skeleton joints): their pieces sit at the middle of their bones.
+SEGMENTS: tuple[tuple[str, float, float, tuple[str, ...]], ...] = (
+    ("hand", 0.006, 0.506, ("{s}hand", "{s}fingers", "{s}thumb")),
+    ("forearm", 0.016, 0.430, ("{s}radius", "{s}wrist")),
+    ("upper arm", 0.028, 0.436, ("{s}humerus",)),
+    ("foot", 0.0145, 0.50, ("{s}foot", "{s}toes")),
+    ("leg", 0.0465, 0.433, ("{s}tibia",)),
+    ("thigh", 0.100, 0.433, ("{s}femur",)),
+    ("head and neck", 0.081, 0.5, ("lowerneck", "upperneck", "head")),
+    ("thorax", 0.216, 0.5, ("upperback", "thorax", "lclavicle", "rclavicle")),
+    ("abdomen", 0.139, 0.5, ("lowerback",)),
+    ("pelvis", 0.142, 0.5, ("root", "lhipjoint", "rhipjoint")),
+)
+
+
+def _segment_of_canonical() -> dict[str, tuple[str, float, float]]:
+    out = {}
+    for name, mass, com, bones in SEGMENTS:
+        sides = ("l", "r") if any("{s}" in b for b in bones) else ("",)
+        for s in sides:
+            seg = f"{s} {name}".strip() if s else name
+            for b in bones:
+                out[b.format(s=s)] = (seg, mass, com)
+    return out
+
+
+_SEGMENT_OF = _segment_of_canonical()
+
+
+def _positions(skeleton: Skeleton) -> np.ndarray:
+    pos = np.zeros((len(skeleton.joints), 3))
+    for i in tree_order(skeleton):
+        j = skeleton.joints[i]
+        if j.parent is not None:
+            pos[i] = pos[j.parent] + np.asarray(j.offset, dtype=float)
+    return pos
+
+
+def segment_masses(skeleton: Skeleton, bm: BodyMap) -> list[tuple[int, float, np.ndarray]]:
+    """The point masses of the model: (joint index whose bone carries it, mass / body mass, position)."""
+    joints = skeleton.joints
+    n = len(joints)
+    pos = _positions(skeleton)
+    children: list[list[int]] = [[] for _ in range(n)]
+    for i, j in enumerate(joints):
+        if j.parent is not None:
+            children[j.parent].append(i)
+    seg: list[str] = [""] * n
+    info: dict[str, tuple[float, float]] = {}
+    for i in tree_order(skeleton):
+        j = joints[i]
+        p: JointPlacement | None = bm.placements.get(j.name)
+        c = p.canonical if p is not None else None
+        if c is not None and c in _SEGMENT_OF:
+            name, mass, com = _SEGMENT_OF[c]
+            seg[i] = name
+            info[name] = (mass, com)
+        else:
+            seg[i] = seg[j.parent] if j.parent is not None else "pelvis"
+            info.setdefault("pelvis", (0.142, 0.5))
+    ends = np.zeros((n, 3))
+    for i, j in enumerate(joints):
+        same = [c for c in children[i] if seg[c] == seg[i]]
+        pts = [pos[c] for c in (same or children[i])] or [pos[i] + np.asarray(e, dtype=float) for e in j.end_sites]
+        ends[i] = np.mean(pts, axis=0) if pts else pos[i]
+    lengths = np.linalg.norm(ends - pos, axis=1)
+    masses: list[tuple[int, float, np.ndarray]] = []
+    for name, (mass, com) in info.items():
+        members = [i for i in range(n) if seg[i] == name]
+        total = float(lengths[members].sum())
+        with_length = [i for i in members if lengths[i] > 0]
+        frac = com if len(with_length) == 1 else 0.5
+        for i in members:
+            share = lengths[i] / total if total > 0 else 1.0 / len(members)
+            if share > 0:
+                masses.append((i, mass * share, pos[i] + frac * (ends[i] - pos[i])))
+    return masses
+
+
+def _canonical(bm: BodyMap, joint: str) -> str | None:
+    p = bm.placements.get(joint)
+    return p.canonical if p is not None else None
+
+
+@lru_cache(maxsize=256)
+def _weights(skeleton: Skeleton, overrides, normalize: bool) -> tuple[tuple[str, float], ...]:
+    bm = _cached(skeleton, overrides)
+    joints = skeleton.joints
+    n = len(joints)
+    pos = _positions(skeleton)
+    below = [set([i]) for i in range(n)]
+    for i in reversed(tree_order(skeleton)):
+        p = joints[i].parent
+        if p is not None:
+            below[p] |= below[i]
+    masses = segment_masses(skeleton, bm)
+    raw = np.zeros(n)
+    for i in range(n):
+        raw[i] = sum(m * float(np.sum((x - pos[i]) ** 2)) for k, m, x in masses if k in below[i])
+    if normalize:
+        rotating = [i for i, j in enumerate(joints) if j.rotation_order]
+        in_cmu = [i for i in rotating if _canonical(bm, joints[i].name) in CMU_ROTATING_JOINTS]
+        ref = in_cmu or rotating or list(range(n))
+        scale = float(np.mean(raw[ref])) if ref else 0.0
+        if scale > 0:
+            raw = raw / scale
+    return tuple((j.name, float(w)) for j, w in zip(joints, raw, strict=True))
+
+
+def joint_weights(skeleton: Skeleton, *, body_map: Overrides = None, normalize: bool = True) -> dict[str, float]:
+    """The ``est`` moment-of-inertia weight ``m_j`` of every joint of ``skeleton``.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        Bone lengths and the tree come from it (an AsfSkeleton is accepted too).
+    body_map : path or mapping, optional
+        Body-map overrides (see :func:`~fmdistance.features.body_map`).
+    normalize : bool
+        Divide by the mean over the joints with rotation channels (module documentation);
+        False gives the raw inertia in body mass x (skeleton length unit)^2.
+
+    Returns
+    -------
+    dict
+        Joint name -> ``m_j``, for every joint (joints without rotation channels included).
+
+    Examples
+    --------
+    >>> from fmdistance.io.cmu import standard_skeleton
+    >>> w = joint_weights(standard_skeleton().skeleton)
+    >>> w["lfemur"] > w["lhumerus"] > w["ltibia"] > w["lradius"] > w["lwrist"]
+    True
+    >>> import numpy as np
+    >>> round(float(np.mean([w[j] for j in w if j not in ("lhipjoint", "rhipjoint")])), 6)
+    1.0
+    """
+    skeleton = getattr(skeleton, "skeleton", skeleton)
+    return dict(_weights(skeleton, resolve_overrides(body_map), bool(normalize)))

@@ -1,0 +1,331 @@
+"""The :class:`Library`: an indexed collection of energy profiles, read from or written to one file."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .. import __version__
+from ..errors import FMDistanceError
+from ..motion import Skeleton
+from ..profile import EnergyProfile
+from ..table import ProfileTable
+from . import _store
+from ._store import ARRAY_COLUMNS, COLUMNS, FORMAT_NAME, FORMAT_VERSION
+
+__all__ = ["Library"]
+
+#: Columns of :attr:`Library.entries` (every stored column but the arrays), ``name`` first.
+ENTRY_COLUMNS = ["name"] + [c for c in COLUMNS if c not in ARRAY_COLUMNS and c != "name"]
+_INT_COLUMNS = [c for c, t in COLUMNS.items() if str(t) == "int64"]
+
+
+class Library:
+    """Energy profiles and metadata of many motion files, one row per file.
+
+    A library is made by :func:`fmdistance.library.index_library` and kept in
+    one Parquet file; :meth:`open` reads it back. Paths are handed out
+    absolute (they are stored relative to the library's folder when under it).
+
+    Parameters
+    ----------
+    rows : list of dict
+        One dict per file with the keys of :data:`fmdistance.library.COLUMNS`
+        (absolute paths; ``euler``, ``quaternion``, ``mean_pose`` ndarrays, or
+        ``None`` for a file that failed).
+    skeletons : dict
+        ``skeleton_key`` -> :class:`~fmdistance.Skeleton` for every key the rows use.
+    path : path-like, optional
+        The file the library was read from or last saved to.
+    settings : dict, optional
+        The options of the indexing run that wrote it.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from fmdistance.datasets import synthetic
+    >>> from fmdistance.library import index_library, Library
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = synthetic.write_demo_library(d / "takes", per_class=1)
+    >>> report = index_library([d / "takes"], d / "lib.fmd", label_pattern=r"(?P<label>[a-z]+)_\\d+")
+    >>> lib = Library.open(d / "lib.fmd")
+    >>> len(lib), len(lib.failed), list(lib.skeletons.values())[0].channels[0].name
+    (6, 0, 'root.tx')
+    """
+
+    def __init__(
+        self,
+        rows: list[dict[str, Any]],
+        skeletons: Mapping[str, Skeleton],
+        *,
+        path: str | os.PathLike | None = None,
+        settings: Mapping[str, Any] | None = None,
+        meta: Mapping[str, Any] | None = None,
+    ) -> None:
+        self._rows = [{c: r.get(c) for c in COLUMNS} for r in rows]
+        for r in self._rows:
+            if r["name"] is None and r["path"] is not None:
+                r["name"] = Path(r["path"]).stem
+            if r["status"] is None:
+                r["status"] = "ok" if r["euler"] is not None else "failed"
+            missing = r["status"] == "ok" and r["skeleton_key"] not in skeletons
+            if missing:
+                raise FMDistanceError(f"entry {r['path']}: skeleton {r['skeleton_key']!r} is not in the library")
+        self._skeletons = dict(skeletons)
+        self.path = Path(path) if path is not None else None
+        self.settings: dict[str, Any] = dict(settings or {})
+        self.meta: dict[str, Any] = dict(meta or {})
+        self._entries: pd.DataFrame | None = None
+
+    # ------------------------------------------------------------ reading and writing
+
+    @classmethod
+    def open(cls, path: str | os.PathLike) -> Library:
+        """Reads a library file.
+
+        Raises
+        ------
+        FMDistanceError
+            When there is no file at ``path``, or it is not Parquet, is damaged,
+            is another program's Parquet file, or is of a newer format version.
+        """
+        table, meta = _store.read_library_file(path)
+        base = Path(_store.absolute(path)).parent
+        try:
+            skeletons = {k: _store.skeleton_from_dict(d) for k, d in (meta.get("skeletons") or {}).items()}
+        except (KeyError, TypeError, ValueError, IndexError) as e:
+            raise FMDistanceError(f"{path}: the skeletons in the library metadata are damaged ({e})") from None
+        arrays = {c: _store.array_column(table, c) for c in ARRAY_COLUMNS}
+        rows = table.drop_columns(list(ARRAY_COLUMNS)).to_pylist()
+        for i, r in enumerate(rows):
+            for c in _store.PATH_COLUMNS:
+                r[c] = _store.load_path(r[c], base)
+            for c in ARRAY_COLUMNS:
+                r[c] = arrays[c][i]
+        return cls(rows, skeletons, path=path, settings=meta.get("settings"), meta=meta)
+
+    def to_arrow(self, path: str | os.PathLike | None = None):
+        """The library as a ``pyarrow.Table`` with the metadata it is saved with (paths
+        relative to the folder of ``path``, default: :attr:`path`)."""
+        target = Path(_store.absolute(path if path is not None else (self.path or "library.fmd")))
+        used = {r["skeleton_key"] for r in self._rows if r["skeleton_key"] is not None}
+        meta = {
+            "format": FORMAT_NAME,
+            "version": FORMAT_VERSION,
+            "fmdistance": __version__,
+            "written_at": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "settings": self.settings,
+            "skeletons": {k: _store.skeleton_to_dict(s) for k, s in sorted(self._skeletons.items()) if k in used},
+        }
+        return _store.build_table(self._rows, target.parent, meta)
+
+    def save(self, path: str | os.PathLike | None = None) -> Path:
+        """Writes the library atomically to ``path`` (default: where it was read from) and returns the path.
+
+        Paths under the file's folder are stored relative to it, so the folder
+        can be moved as a whole.
+        """
+        if path is None and self.path is None:
+            raise FMDistanceError("this library has no path yet: give save() one")
+        target = Path(_store.absolute(path if path is not None else self.path))
+        table = self.to_arrow(target)
+        try:
+            _store.write_library_file(target, table)
+        except OSError as e:
+            raise FMDistanceError(f"cannot write the library {target}: {e.strerror or e}") from e
+        self.path = target
+        return target
+
+    @classmethod
+    def from_profiles(
+        cls,
+        profiles: Iterable[EnergyProfile],
+        *,
+        labels: Iterable[str | None] | None = None,
+        names: Iterable[str] | None = None,
+    ) -> Library:
+        """A library of profiles made in memory (no file stats or hashes: indexing into it re-reads)."""
+        profiles = list(profiles)
+        labels = list(labels) if labels is not None else [None] * len(profiles)
+        names = list(names) if names is not None else [None] * len(profiles)
+        if len(labels) != len(profiles) or len(names) != len(profiles):
+            raise FMDistanceError("labels and names must have one entry per profile")
+        skeletons: dict[str, Skeleton] = {}
+        rows = []
+        for i, (p, label, name) in enumerate(zip(profiles, labels, names, strict=True)):
+            key, _ = _skeleton_entry(p.skeleton, skeletons)
+            path = _store.absolute(p.path) if p.path is not None else None
+            rows.append(
+                profile_row(p, key)
+                | {
+                    "path": path,
+                    "name": name if name is not None else (Path(path).stem if path else f"motion{i}"),
+                    "label": None if label is None else str(label),
+                }
+            )
+        return cls(rows, skeletons)
+
+    # ------------------------------------------------------------ views
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def __repr__(self) -> str:
+        n_failed = sum(r["status"] != "ok" for r in self._rows)
+        where = f" {self.path.name!r}" if self.path is not None else ""
+        return (
+            f"<Library{where}: {len(self)} entries ({len(self) - n_failed} ok, {n_failed} failed), "
+            f"{len(self.skeletons)} skeleton(s)>"
+        )
+
+    @property
+    def entries(self) -> pd.DataFrame:
+        """One row per file, failed ones included, without the energy arrays."""
+        if self._entries is None:
+            data = {c: [r[c] for r in self._rows] for c in ENTRY_COLUMNS}
+            df = pd.DataFrame(data, columns=ENTRY_COLUMNS)
+            for c in _INT_COLUMNS:
+                df[c] = pd.array(df[c].tolist(), dtype="Int64")
+            for c in ("fps", "duration"):
+                df[c] = pd.to_numeric(df[c], errors="coerce").astype("float64")
+            self._entries = df
+        return self._entries.copy()
+
+    @property
+    def failed(self) -> pd.DataFrame:
+        """The entries of files that could not be profiled, with ``error_kind`` and ``error``."""
+        e = self.entries
+        return e[e["status"] != "ok"].reset_index(drop=True)
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Indices of the entries that have a profile."""
+        return np.array([i for i, r in enumerate(self._rows) if r["status"] == "ok"], dtype=int)
+
+    @property
+    def skeletons(self) -> dict[str, Skeleton]:
+        """Skeleton signature -> skeleton (that of the first entry, in library order, with the signature).
+
+        Entries of one signature can differ in bone offsets (different
+        subjects); :meth:`skeleton_of` gives each entry's own.
+        """
+        out: dict[str, Skeleton] = {}
+        for r in self._rows:
+            if r["status"] == "ok" and r["skeleton"] not in out:
+                out[r["skeleton"]] = self._skeletons[r["skeleton_key"]]
+        return out
+
+    def skeleton_of(self, i: int) -> Skeleton | None:
+        """The exact skeleton of entry ``i`` (``None`` for a failed one)."""
+        key = self._rows[i]["skeleton_key"]
+        return self._skeletons.get(key) if key is not None else None
+
+    def profile(self, i: int) -> EnergyProfile:
+        """Entry ``i`` as an :class:`~fmdistance.EnergyProfile` (without per-frame curves)."""
+        r = self._rows[i]
+        if r["status"] != "ok":
+            raise FMDistanceError(f"{r['path']} has no profile: {r['error']}")
+        return EnergyProfile(
+            skeleton=self._skeletons[r["skeleton_key"]],
+            euler=r["euler"].copy(),
+            quaternion=r["quaternion"].copy(),
+            mean_pose=r["mean_pose"].copy(),
+            n_frames=int(r["n_frames"]),
+            fps=float(r["fps"]),
+            fps_source=r["fps_source"],
+            up_axis=r["up_axis"] or "y",
+            path=Path(r["path"]) if r["path"] is not None else None,
+            format=r["format"] or "array",
+            warnings=list(r["warnings"] or []),
+            skipped_frames=int(r["skip_frames"] or 0),
+        )
+
+    def table(self, include_failed: bool = False) -> ProfileTable:
+        """The profiles as a :class:`~fmdistance.table.ProfileTable`.
+
+        Parameters
+        ----------
+        include_failed : bool
+            Keep failed entries too (with empty arrays and no skeleton).
+        """
+        e = self.entries
+        keep = [i for i, r in enumerate(self._rows) if include_failed or r["status"] == "ok"]
+        empty = np.zeros(0)
+        meta = e.iloc[keep].reset_index(drop=True)
+        if not include_failed or not meta["n_frames"].isna().any():
+            meta["n_frames"] = meta["n_frames"].astype("int64")
+
+        def arrays(name: str) -> list[np.ndarray]:
+            return [self._rows[i][name] if self._rows[i][name] is not None else empty for i in keep]
+
+        return ProfileTable(
+            meta=meta,
+            euler=arrays("euler"),
+            quaternion=arrays("quaternion"),
+            mean_pose=arrays("mean_pose"),
+            skeletons=self.skeletons,
+        )
+
+    def groups(self) -> pd.DataFrame:
+        """One row per skeleton signature: joints, channels, entries, entries per format and labels."""
+        rows = []
+        for sig, skel in self.skeletons.items():
+            mine = [r for r in self._rows if r["status"] == "ok" and r["skeleton"] == sig]
+            rows.append(
+                {
+                    "skeleton": sig,
+                    "n_joints": len(skel.joints),
+                    "n_channels": len(skel.channels),
+                    "entries": len(mine),
+                    "amc": sum(r["format"] == "amc" for r in mine),
+                    "bvh": sum(r["format"] == "bvh" for r in mine),
+                    "labels": len({r["label"] for r in mine if r["label"] is not None}),
+                    "example": mine[0]["name"],
+                }
+            )
+        cols = ["skeleton", "n_joints", "n_channels", "entries", "amc", "bvh", "labels", "example"]
+        return (
+            pd.DataFrame(rows, columns=cols)
+            .sort_values("entries", ascending=False, kind="stable")
+            .reset_index(drop=True)
+        )
+
+    def records(self) -> list[dict[str, Any]]:
+        """The rows as dicts (absolute paths, arrays as ndarrays): what :func:`index_library` merges into."""
+        return [dict(r) for r in self._rows]
+
+
+def _skeleton_entry(skel: Skeleton, known: dict[str, Skeleton]) -> tuple[str, dict[str, Any]]:
+    d = _store.skeleton_to_dict(skel)
+    key = _store.skeleton_key(d)
+    known.setdefault(key, skel)
+    return key, d
+
+
+def profile_row(p: EnergyProfile, key: str) -> dict[str, Any]:
+    """The row fields that come from a profile."""
+    return {
+        "format": p.format,
+        "status": "ok",
+        "error": None,
+        "error_kind": None,
+        "skeleton": p.skeleton.signature,
+        "skeleton_key": key,
+        "n_channels": len(p.skeleton.channels),
+        "fps": float(p.fps),
+        "fps_source": p.fps_source,
+        "n_frames": int(p.n_frames),
+        "duration": float(p.duration),
+        "up_axis": p.up_axis,
+        "skip_frames": int(p.skipped_frames),
+        "warnings": list(p.warnings),
+        "euler": np.asarray(p.euler, dtype=np.float64),
+        "quaternion": np.asarray(p.quaternion, dtype=np.float64),
+        "mean_pose": np.asarray(p.mean_pose, dtype=np.float64),
+    }

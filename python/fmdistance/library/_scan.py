@@ -1,0 +1,90 @@
+"""Finding motion files under folders."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import FMDistanceError, show_path
+from ._store import absolute
+
+__all__ = ["FoundFile", "find_motion_files", "MOTION_SUFFIXES"]
+
+#: File suffixes indexed (case-insensitive) and the format each means.
+MOTION_SUFFIXES = {".amc": "amc", ".bvh": "bvh"}
+
+
+@dataclass(frozen=True)
+class FoundFile:
+    """A motion file found under a root."""
+
+    #: Absolute path (symbolic links not resolved).
+    path: str
+    #: Absolute path of the root it was found under.
+    root: str
+    #: Path relative to the root, with ``/`` separators.
+    rel: str
+    format: str
+
+
+def _encodable(path: str) -> bool:
+    try:
+        path.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+def _format_of(name: str) -> str | None:
+    return MOTION_SUFFIXES.get(os.path.splitext(name)[1].lower())
+
+
+def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFile], list[str]]:
+    """The ``.amc`` and ``.bvh`` files under ``roots``, and notes on folders that could not be read.
+
+    Folders are walked recursively in sorted order; hidden files and folders
+    (names starting with ``.``) are skipped, symbolic links to folders are not
+    followed, and so are files whose names are not valid UTF-8 (a note says
+    which). A root may also be a single motion file. A file reached from two
+    roots is listed once, under the first.
+
+    Raises
+    ------
+    FMDistanceError
+        When no roots are given or a root does not exist: a mistyped or
+        unmounted folder must not look like a folder whose files were deleted.
+    """
+    roots = list(roots)
+    if not roots:
+        raise FMDistanceError("no folders to index were given")
+    seen: dict[str, FoundFile] = {}
+    notes: list[str] = []
+    for root in roots:
+        top = absolute(root)
+        if os.path.isfile(top):
+            fmt = _format_of(top)
+            if fmt is None:
+                raise FMDistanceError(f"{root} is not a folder or a .amc/.bvh file")
+            seen.setdefault(top, FoundFile(top, os.path.dirname(top), os.path.basename(top), fmt))
+            continue
+        if not os.path.isdir(top):
+            raise FMDistanceError(f"{root} does not exist (or is not a folder)")
+
+        def onerror(e: OSError) -> None:
+            notes.append(f"{e.filename}: folder skipped, {e.strerror or e}")
+
+        for folder, dirs, files in os.walk(top, onerror=onerror):
+            dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+            for name in sorted(files):
+                fmt = _format_of(name)
+                if fmt is None or name.startswith("."):
+                    continue
+                path = os.path.join(folder, name)
+                if not _encodable(path):
+                    notes.append(f"{show_path(path)}: skipped, the name is not valid UTF-8 (it cannot be stored)")
+                    continue
+                rel = Path(os.path.relpath(path, top)).as_posix()
+                seen.setdefault(path, FoundFile(path, top, rel, fmt))
+    return sorted(seen.values(), key=lambda f: f.path), notes

@@ -1,0 +1,106 @@
+"""Search and leave-one-out evaluation: agreement with scikit-learn, and the CMU data."""
+
+from __future__ import annotations
+
+import warnings
+
+import fmdistance
+import numpy as np
+import pytest
+from conftest import DATA, needs_cmu
+from fmdistance.datasets import synthetic
+from fmdistance.errors import FMDistanceError
+from fmdistance.evaluation import leave_one_out
+from fmdistance.search import MotionSearch, nearest, resolve_query
+from fmdistance.table import ProfileTable
+from sklearn.model_selection import LeaveOneOut, cross_val_predict
+from sklearn.neighbors import KNeighborsClassifier, NearestNeighbors
+
+
+@pytest.fixture(scope="module")
+def table():
+    kinds = [k for k in synthetic.CLASSES for _ in range(5)]
+    profiles = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
+    return ProfileTable.from_profiles(profiles, labels=kinds, names=[f"take{i:02d}" for i in range(len(kinds))])
+
+
+def test_nearest_matches_sklearn_brute_force():
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(500, 7))
+    Q = rng.normal(size=(20, 7))
+    idx, dist = nearest(X, Q, 5)
+    d_ref, i_ref = NearestNeighbors(n_neighbors=5, algorithm="brute").fit(X).kneighbors(Q)
+    np.testing.assert_array_equal(idx, i_ref)
+    np.testing.assert_allclose(dist, d_ref, rtol=1e-9)
+
+
+def test_nearest_ties_and_exclude_self():
+    X = np.array([[0.0], [1.0], [1.0], [2.0]])
+    idx, dist = nearest(X, np.array([[1.0]]), 3)
+    assert idx.tolist() == [[1, 2, 0]]  # equal distances: lower index first
+    idx, _ = nearest(X, X, 1, exclude_self=True)
+    assert idx[:, 0].tolist() == [1, 2, 1, 1]
+    with pytest.raises(FMDistanceError):
+        nearest(X[:1], X[:1], 1, exclude_self=True)
+
+
+def test_search_returns_own_class_first(table):
+    s = MotionSearch(feature_set="61-LOG-cons-nqua-norm").fit(table)
+    res = s.query(0, k=4)
+    assert 0 not in res["index"].tolist()  # an entry is not its own neighbour
+    assert (res["label"] == table.meta.label[0]).all()
+    assert res["distance"].is_monotonic_increasing
+
+
+def test_search_pca_all_components_equals_no_pca(table):
+    a = MotionSearch(feature_set="61-LOG-cons-nqua-norm").fit(table)
+    b = MotionSearch(feature_set="61-LOG-cons-nqua-norm", pca=61).fit(table)
+    ra, rb = a.query(3, k=6), b.query(3, k=6)
+    assert ra["index"].tolist() == rb["index"].tolist()
+    np.testing.assert_allclose(ra["distance"], rb["distance"], rtol=1e-8)
+
+
+@pytest.mark.parametrize("feature_set", ["61-LOG-cons-nqua-norm", "3-LOG-est-nqua-norm", "62-POS-unnorm"])
+def test_leave_one_out_equals_sklearn(table, feature_set):
+    from fmdistance.features import FMDistance
+
+    r = leave_one_out(table, feature_set)
+    X = FMDistance(feature_set=feature_set).fit(table).transform(table)
+    y = table.labels.astype(str)
+    pred = cross_val_predict(KNeighborsClassifier(1, algorithm="brute"), X, y, cv=LeaveOneOut())
+    assert r.errors == int((pred != y).sum())
+    assert r.confusion.to_numpy().sum() == r.n == len(y)
+    assert np.trace(r.confusion.to_numpy()) == r.n - r.errors
+    assert set(r.recall.index) == set(y)
+
+
+def test_leave_one_out_needs_labels(table):
+    t = table.subset([0])
+    with pytest.raises(FMDistanceError, match="labelled"):
+        leave_one_out(t)
+
+
+def test_resolve_query_by_name_path_and_file(table, tmp_path):
+    assert resolve_query(table, "take03") == 3
+    with pytest.raises(FMDistanceError, match="neither a file nor an entry"):
+        resolve_query(table, "nope")
+    path = synthetic.write_demo_take(tmp_path / "q.bvh", "walk", seed=99)
+    assert isinstance(resolve_query(table, str(path)), fmdistance.EnergyProfile)
+
+
+@needs_cmu
+def test_cmu_leave_one_out_accuracy(tmp_path):
+    """Real data: labels from paper226.csv where present, else from index.csv descriptions."""
+    from fmdistance.datasets.cmu import cmu_labels
+    from fmdistance.library import Library, index_library
+
+    labels = cmu_labels(DATA / "index.csv", DATA / "paper226.csv")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        index_library([DATA / "asfamc"], tmp_path / "cmu.fmd", labels=labels, fps_table=DATA / "index.csv")
+    table = Library.open(tmp_path / "cmu.fmd").table()
+    table = table.subset(np.flatnonzero(table.meta["label"].notna().to_numpy()))
+    r = leave_one_out(table, "61-LOG-cons-nqua-norm")
+    print(r.summary())
+    assert r.n >= 120
+    assert r.accuracy > 0.8
