@@ -324,6 +324,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", "-O", choices=("table", "json"), default="table")
     p.set_defaults(func=cmd_evaluate)
 
+    from .datasets._cli import add_datasets_parser
+
+    add_datasets_parser(sub)
+
     p = sub.add_parser("demo", help="generate a labelled library, index, evaluate and search it")
     p.add_argument("--out", type=Path, help="folder for the generated files (default: a new temporary folder)")
     p.add_argument("--per-class", type=_positive_int, default=8, help="takes per motion class (default 8)")
