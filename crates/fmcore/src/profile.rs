@@ -340,13 +340,15 @@ impl Profiler {
         let o: [usize; WINDOW] = std::array::from_fn(|d| (i + 1 + d) % WINDOW);
         let x = &self.x;
         for ch in self.chunks.iter_mut() {
-            let mut q: [V; 4] = [[1.0; L], [0.0; L], [0.0; L], [0.0; L]];
-            for t in 0..3 {
+            let axis_quat = |t: usize| -> [V; 4] {
                 let ang = vmap(|l| HALF_DEG * x[ch.col[t][l]]);
                 let (sn, cs) = quat::sin_cos_v(ang);
-                let r = [cs, vmap(|l| sn[l] * ch.ax[t][0][l]), vmap(|l| sn[l] * ch.ax[t][1][l]), vmap(|l| sn[l] * ch.ax[t][2][l])];
-                q = qmul_v(&q, &r);
-            }
+                [cs, vmap(|l| sn[l] * ch.ax[t][0][l]), vmap(|l| sn[l] * ch.ax[t][1][l]), vmap(|l| sn[l] * ch.ax[t][2][l])]
+            };
+            // R = R(axis 0) R(axis 1) R(axis 2); the first factor needs no product
+            let mut q = axis_quat(0);
+            q = qmul_v(&q, &axis_quat(1));
+            q = qmul_v(&q, &axis_quat(2));
             if i > 0 {
                 let p = &ch.prev_raw;
                 let dot = vmap(|l| q[0][l] * p[0][l] + q[1][l] * p[1][l] + q[2][l] * p[2][l] + q[3][l] * p[3][l]);
