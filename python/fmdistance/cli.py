@@ -222,6 +222,24 @@ def cmd_evaluate(args, out) -> int:
     return EXIT_OK
 
 
+def cmd_reproduce(args, out) -> int:
+    from .analysis import reproduce
+
+    print(f"Reproducing the FMDistance paper on {args.data} (trials: {args.trials}) ...", file=out)
+    r = reproduce(
+        args.data,
+        args.output,
+        trials=args.trials,
+        mirror=args.mirror,
+        download=not args.no_download,
+        jobs=args.jobs,
+        progress=not args.no_progress and sys.stderr.isatty(),
+    )
+    print(r.summary(), file=out)
+    print("\n" + r.sweep.summary(), file=out)
+    return EXIT_OK
+
+
 def cmd_demo(args, out) -> int:
     """Generate a labelled library, index it, evaluate the paper's best feature set, search it."""
     import csv
@@ -324,9 +342,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", "-O", choices=("table", "json"), default="table")
     p.set_defaults(func=cmd_evaluate)
 
+    from .analysis._cli import add_parsers as add_analysis_parsers
     from .datasets._cli import add_datasets_parser
 
+    add_analysis_parsers(sub)
     add_datasets_parser(sub)
+
+    p = sub.add_parser("reproduce", help="the paper in one command: download CMU trials, index, sweep, report")
+    p.add_argument("--data", type=Path, required=True, help="folder for the CMU files (SS/SS.asf, SS/SS_TT.amc)")
+    p.add_argument("-o", "--output", type=Path, help="report folder (default: DATA/report)")
+    p.add_argument("--trials", default="paper226", help="paper226 (default), a subject or trial ids")
+    p.add_argument("--mirror", help="base URL of a server with CMU's layout (default: mocap.cs.cmu.edu)")
+    p.add_argument("--no-download", action="store_true", help="use only the files already in DATA")
+    p.add_argument("--jobs", "-j", type=_positive_int, help="files read at once (default: all cores)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("demo", help="generate a labelled library, index, evaluate and search it")
     p.add_argument("--out", type=Path, help="folder for the generated files (default: a new temporary folder)")

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -25,6 +26,12 @@ def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[IO]:
     target = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
+        # mkstemp makes the file private (0600): give it the target's mode, or the usual 0644
+        try:
+            mode_bits = stat.S_IMODE(os.stat(target).st_mode)
+        except OSError:
+            mode_bits = 0o644
+        os.chmod(tmp, mode_bits)
         with os.fdopen(fd, mode, newline="\n" if "b" not in mode else None) as f:
             yield f
             f.flush()

@@ -1,0 +1,135 @@
+"""Command-line glue for the analyses: ``sweep``, ``outliers`` and ``report``.
+
+``fmdistance.cli.build_parser`` registers them with::
+
+    from .analysis._cli import add_parsers as add_analysis_parsers
+    add_analysis_parsers(sub)
+
+Each ``cmd_*`` takes the parsed arguments and an output stream, calls the analysis API, prints and
+returns an exit code; :class:`~fmdistance.FMDistanceError` is left to ``fmdistance.cli.main`` to map.
+Nothing here computes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+__all__ = ["add_parsers", "cmd_sweep", "cmd_outliers", "cmd_report"]
+
+EXIT_OK = 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return v
+
+
+def _table(path):
+    from ..library import Library
+
+    return Library.open(path).table()
+
+
+def _print_frame(df, fmt: str, out) -> None:
+    if fmt == "json":
+        out.write(df.to_json(orient="records", indent=2) + "\n")
+    elif fmt == "csv":
+        df.to_csv(out, index=False)
+    else:
+        out.write(df.to_string(index=False) + "\n")
+
+
+def add_parsers(subparsers) -> None:
+    """Adds the ``sweep``, ``outliers`` and ``report`` commands to an argparse sub-parser set."""
+    from ..features import FEATURE_SETS
+
+    p = subparsers.add_parser(
+        "sweep", help="leave-one-out 1-NN error of all 114 feature sets (the paper's Tables 1-4) beside the paper's"
+    )
+    p.add_argument("--library", "-l", type=Path, required=True)
+    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
+    p.add_argument("--figures", type=Path, metavar="DIR", help="also write ranking.png and log_lin.png into DIR")
+    p.add_argument("--feature-sets", nargs="+", metavar="NAME", default=list(FEATURE_SETS),
+                   help="sweep only these feature sets (default: all 114)")  # fmt: skip
+    p.set_defaults(func=cmd_sweep)
+
+    p = subparsers.add_parser("outliers", help="the most unusual takes of a library (neighbour distance, energy)")
+    p.add_argument("--library", "-l", type=Path, required=True)
+    p.add_argument("-n", type=_positive_int, default=10, help="how many to list (default 10)")
+    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
+    p.add_argument("-k", type=_positive_int, default=5, help="the neighbour of the distance score (default 5)")
+    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
+    p.set_defaults(func=cmd_outliers)
+
+    p = subparsers.add_parser("report", help="an HTML + markdown report: sweep, confusion, PCA, 3-D map, outliers")
+    p.add_argument("--library", "-l", type=Path, required=True)
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="folder for the report")
+    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
+    p.add_argument("--title", default=None, help="page title (default: from the library's file name)")
+    p.add_argument("-n", type=_positive_int, default=10, help="outliers to list and mark (default 10)")
+    p.set_defaults(func=cmd_report)
+
+
+def cmd_sweep(args, out) -> int:
+    from . import TABLE_CAPTIONS, sweep, sweep_figures
+
+    table = _table(args.library)
+    result = sweep(table, args.feature_sets)
+    if args.output == "table":
+        print(result.summary(), file=out)
+        for name, df in result.tables().items():
+            print(f"\n{name}, {TABLE_CAPTIONS[name]}", file=out)
+            out.write(df.to_string(index=False, na_rep="-", float_format=lambda v: f"{v:.2f}") + "\n")
+    elif args.output == "csv":
+        result.frame().to_csv(out, index=False)
+    else:
+        data = {
+            "n": result.n,
+            "classes": result.classes,
+            "seconds": result.seconds,
+            "skipped": result.skipped,
+            "results": json.loads(result.frame().to_json(orient="records")),
+        }
+        json.dump(data, out, indent=2)
+        out.write("\n")
+    if args.figures is not None:
+        for path in sweep_figures(result, args.figures):
+            print(f"wrote {path}", file=out if args.output == "table" else _stderr())
+    return EXIT_OK
+
+
+def _stderr():
+    import sys
+
+    return sys.stderr
+
+
+def cmd_outliers(args, out) -> int:
+    from . import outliers
+
+    table = _table(args.library)
+    top = outliers(table, args.n, feature_set=args.feature_set, k=args.k)
+    if args.output == "table":
+        print(f"{len(top)} most unusual of {len(table)} takes ({args.feature_set}, k = {args.k}; score: the larger "
+              "robust z of the k-th neighbour distance and of log total energy):", file=out)  # fmt: skip
+    cols = ["rank", "name", "label", "score", "reason", "kth_distance", "distance_z", "total_energy", "energy_z",
+            "distance_rank", "energy_rank"]  # fmt: skip
+    _print_frame(top[cols], args.output, out)
+    return EXIT_OK
+
+
+def cmd_report(args, out) -> int:
+    from . import build_report
+
+    table = _table(args.library)
+    title = args.title or f"FMDistance analysis of {Path(args.library).name}"
+    page = build_report(table, args.output, feature_set=args.feature_set, title=title, n_outliers=args.n)
+    print(f"wrote {page} (and report.md, map3d.html, figures and CSV files beside it)", file=out)
+    return EXIT_OK

@@ -1,0 +1,192 @@
+"""The numbers behind each figure (the plotting functions only lay them out).
+
+=========================  ====================================================  ==============
+figure                     data                                                  paper
+=========================  ====================================================  ==============
+ranking curve              :func:`ranking_data` (from a :class:`SweepResult`)    Figure 4
+log vs linear              :func:`log_lin_data`                                  Figure 5
+confusion matrix           :func:`confusion_data`                                Figure 6
+PCA curve                  :func:`~fmdistance.analysis.pca_curve`                Figure 7
+3-D map                    :func:`map_data`                                      Figure 1
+energy against time        :func:`~fmdistance.analysis.energy_curves`            Figure 8
+=========================  ====================================================  ==============
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+import pandas as pd
+
+from ..table import ProfileTable
+from ._paper import PAPER_ERRORS
+from ._sweep import SweepResult
+
+__all__ = ["ranking_data", "log_lin_data", "confusion_data", "map_data", "UNLABELLED"]
+
+#: The label shown for entries without one.
+UNLABELLED = "(unlabelled)"
+
+
+def ranking_data(result: SweepResult, *, paper: bool = True) -> pd.DataFrame:
+    """Figure 4: % error of the feature sets sorted ascending, against their rank.
+
+    Returns
+    -------
+    DataFrame
+        ``rank`` (1 ...), ``features``, ``% error`` (sorted ascending); with ``paper``, also the
+        paper's own ranking of the same feature sets at the same rank: ``paper features``, ``paper %``.
+
+    Examples
+    --------
+    >>> import fmdistance
+    >>> from fmdistance.analysis import sweep
+    >>> from fmdistance.datasets import synthetic
+    >>> from fmdistance.table import ProfileTable
+    >>> kinds = [k for k in ("walk", "run", "wave") for _ in range(3)]
+    >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
+    >>> r = sweep(ProfileTable.from_profiles(ps, labels=kinds), ["3-LOG-cons-nqua-norm", "61-LOG-cons-nqua-norm"])
+    >>> ranking_data(r)[["rank", "% error", "paper features", "paper %"]].values.tolist()
+    [[1, 0.0, '61-LOG-cons-nqua-norm', 2.21], [2, 0.0, '3-LOG-cons-nqua-norm', 16.37]]
+    """
+    ours = result.ranking(paper=False)[["rank", "features", "% error"]].reset_index(drop=True)
+    if not paper:
+        return ours
+    names = [n for n in ours["features"] if n in PAPER_ERRORS]
+    theirs = pd.Series({n: PAPER_ERRORS[n] for n in names}, dtype=float).sort_values(kind="stable")
+    ours["paper features"] = pd.Series(theirs.index, dtype=object)
+    ours["paper %"] = pd.Series(theirs.to_numpy())
+    return ours
+
+
+def log_lin_data(result: SweepResult, *, paper: bool = True) -> pd.DataFrame:
+    """Figure 5: for every variant that exists as LOG and LIN, the two errors side by side.
+
+    Returns
+    -------
+    DataFrame
+        One row per pair, in sweep order: ``variant`` (the name with ``***`` for LOG/LIN, as the paper
+        writes it), ``LOG``, ``LIN`` (the two names), ``size``, ``normalized``, ``LOG %``, ``LIN %``;
+        with ``paper``, ``paper LOG %`` and ``paper LIN %``.
+
+    Examples
+    --------
+    >>> import fmdistance
+    >>> from fmdistance.analysis import sweep
+    >>> from fmdistance.datasets import synthetic
+    >>> from fmdistance.table import ProfileTable
+    >>> kinds = [k for k in ("walk", "run", "wave") for _ in range(3)]
+    >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
+    >>> r = sweep(ProfileTable.from_profiles(ps, labels=kinds), ["29-LOG-est-qua-norm", "29-LIN-est-qua-norm"])
+    >>> log_lin_data(r)[["variant", "paper LOG %", "paper LIN %"]].values.tolist()
+    [['29-***-est-qua-norm', 5.31, 4.42]]
+    """
+    df = result.frame(paper=False)
+    df = df[df["% error"].notna()]
+    errors = dict(zip(df["features"], df["% error"], strict=True))
+    rows = []
+    for name, size, norm in zip(df["features"], df["size"], df["normalized"], strict=True):
+        parts = name.split("-")
+        if parts[1] != "LOG":
+            continue
+        lin = "-".join([parts[0], "LIN", *parts[2:]])
+        if lin not in errors:
+            continue
+        row = {
+            "variant": "-".join([parts[0], "***", *parts[2:]]),
+            "LOG": name,
+            "LIN": lin,
+            "size": int(size),
+            "normalized": norm,
+            "LOG %": errors[name],
+            "LIN %": errors[lin],
+        }
+        if paper:
+            row["paper LOG %"] = PAPER_ERRORS.get(name, np.nan)
+            row["paper LIN %"] = PAPER_ERRORS.get(lin, np.nan)
+        rows.append(row)
+    cols = ["variant", "LOG", "LIN", "size", "normalized", "LOG %", "LIN %"]
+    return pd.DataFrame(rows, columns=cols + (["paper LOG %", "paper LIN %"] if paper else []))
+
+
+def confusion_data(result: SweepResult, feature_set: str = "61-LOG-cons-nqua-norm") -> pd.DataFrame:
+    """Figure 6: confusion counts of one feature set (rows: true label, columns: predicted label).
+
+    The same frame as ``leave_one_out(table, feature_set).confusion``.
+
+    Examples
+    --------
+    >>> import fmdistance
+    >>> from fmdistance.analysis import sweep
+    >>> from fmdistance.datasets import synthetic
+    >>> from fmdistance.table import ProfileTable
+    >>> kinds = [k for k in ("walk", "run") for _ in range(3)]
+    >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
+    >>> r = sweep(ProfileTable.from_profiles(ps, labels=kinds), ["61-LOG-cons-nqua-norm"])
+    >>> confusion_data(r, "61-LOG-cons-nqua-norm").to_numpy().tolist()
+    [[3, 0], [0, 3]]
+    """
+    return result.confusion(feature_set)
+
+
+def map_data(
+    table: ProfileTable,
+    feature_set: str = "3-LOG-est-nqua-norm",
+    *,
+    pca: bool = False,
+    outliers: Iterable[str] = (),
+    body_map=None,
+) -> pd.DataFrame:
+    """Figure 1: three coordinates per take, coloured by label, with outliers marked.
+
+    Parameters
+    ----------
+    table : ProfileTable
+    feature_set : str
+        Without ``pca`` a 3-feature set (3-LOG, 3-LIN): the coordinates are its feature vectors, as
+        the distance sees them (z-normalised for ``-norm``). With ``pca``, the first three principal
+        components of that set's features (the paper's 3-PCA of 61-LOG-cons-nqua-norm).
+    pca : bool
+    outliers : iterable of str
+        Names of the takes to mark.
+
+    Returns
+    -------
+    DataFrame
+        ``name``, ``label`` (:data:`UNLABELLED` where missing), three coordinate columns named after
+        the axes (feature names, or ``PC1 (xx.x%)`` with the explained variance), ``outlier``.
+
+    Examples
+    --------
+    >>> import fmdistance
+    >>> from fmdistance.datasets import synthetic
+    >>> from fmdistance.table import ProfileTable
+    >>> kinds = [k for k in ("walk", "run", "wave") for _ in range(3)]
+    >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
+    >>> t = ProfileTable.from_profiles(ps, labels=kinds, names=[f"t{i}" for i in range(9)])
+    >>> m = map_data(t, outliers=["t4"])
+    >>> m.columns.tolist(), int(m["outlier"].sum())
+    (['name', 'label', 'e_all', 'r_u/l', 'r_l/t', 'outlier'], 1)
+    """
+    from ..search import MotionSearch
+
+    search = MotionSearch(feature_set=feature_set, pca=3 if pca else None, body_map=body_map).fit(table)
+    X = search.features_
+    if pca:
+        ratios = search.pca_.explained_variance_ratio_
+        axes = [f"PC{i + 1} ({100 * r:.1f}%)" for i, r in enumerate(ratios)]
+    else:
+        axes = [str(c) for c in search.transformer_.get_feature_names_out()]
+    if X.shape[1] != 3:
+        raise ValueError(f"a 3-D map needs 3 coordinates; {feature_set} has {X.shape[1]} (use pca=True)")
+    meta = table.meta
+    names = meta["name"].astype(str).to_numpy()
+    labels = meta["label"] if "label" in meta else pd.Series([None] * len(meta))
+    labels = labels.where(labels.notna() & (labels.astype(str) != ""), UNLABELLED).astype(str).to_numpy()
+    marked = set(map(str, outliers))
+    df = pd.DataFrame({"name": names, "label": labels})
+    for i, a in enumerate(axes):
+        df[a] = X[:, i]
+    df["outlier"] = [n in marked for n in names]
+    return df
