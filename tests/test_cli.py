@@ -123,3 +123,18 @@ def test_console_script_end_to_end(take, tmp_path):
     assert ok.returncode == 0 and "lfemur" in ok.stdout
     bad = subprocess.run([exe, "info", str(tmp_path / "nope.amc")], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 1 and "no such file" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_energy_command_lists_spikes_and_writes_the_figure(tmp_path):
+    import numpy as np
+    from fmdistance.io.writers import write_bvh
+
+    m = synthetic.make_motion("walk", seed=5, seconds=3.0)
+    m.channels[200, 10] += 90.0  # a one-frame capture glitch at frame 201
+    path = write_bvh(tmp_path / "glitch.bvh", m)
+    rc, text = run(["energy", str(path), "-o", str(tmp_path / "e.png")])
+    assert rc == EXIT_OK and "energy spike" in text
+    frames = [int(line.split()[0]) for line in text.splitlines() if line.strip()[:1].isdigit()]
+    assert 201 in frames
+    assert (tmp_path / "e.png").stat().st_size > 10_000
+    assert np.isfinite(m.channels).all()

@@ -16,7 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
-__all__ = ["add_parsers", "cmd_sweep", "cmd_outliers", "cmd_report"]
+__all__ = ["add_parsers", "cmd_sweep", "cmd_outliers", "cmd_report", "cmd_energy"]
 
 EXIT_OK = 0
 
@@ -76,6 +76,16 @@ def add_parsers(subparsers) -> None:
     p.add_argument("-n", type=_positive_int, default=10, help="outliers to list and mark (default 10)")
     p.set_defaults(func=cmd_report)
 
+    p = subparsers.add_parser("energy", help="energy against time of every channel of one file, and its spikes")
+    p.add_argument("file", type=Path)
+    p.add_argument("-o", "--output", type=Path, help="write the figure (PNG) here")
+    p.add_argument("--threshold", type=float, default=10.0, help="robust z-score of a spike (default 10)")
+    p.add_argument("--variant", choices=("euler", "quaternion"), default="euler")
+    p.add_argument("--fps", type=float, help="frame rate (AMC files carry none: 120 is assumed)")
+    p.add_argument("--skip-frames", type=int, default=0, help="frames to drop from the start")
+    p.add_argument("--log", action="store_true", help="logarithmic energy axis")
+    p.set_defaults(func=cmd_energy)
+
 
 def cmd_sweep(args, out) -> int:
     from . import TABLE_CAPTIONS, sweep, sweep_figures
@@ -132,4 +142,25 @@ def cmd_report(args, out) -> int:
     title = args.title or f"FMDistance analysis of {Path(args.library).name}"
     page = build_report(table, args.output, feature_set=args.feature_set, title=title, n_outliers=args.n)
     print(f"wrote {page} (and report.md, map3d.html, figures and CSV files beside it)", file=out)
+    return EXIT_OK
+
+
+def cmd_energy(args, out) -> int:
+    from .. import profile
+    from . import energy_curves, energy_spikes, plot_energy_curves, save_png, top_channels
+
+    p = profile(args.file, fps=args.fps, skip_frames=args.skip_frames, curves=True)
+    spikes = energy_spikes(p, args.threshold, variant=args.variant)
+    name = Path(args.file).name
+    if len(spikes):
+        print(f"{name}: {len(spikes)} energy spike(s) (robust z > {args.threshold:g}), by frame of the file:", file=out)
+        cols = [c for c in ("frame", "first", "last", "energy", "z", "channels") if c in spikes.columns]
+        out.write(spikes[cols].to_string(index=False) + "\n")
+    else:
+        print(f"{name}: no energy spikes (robust z > {args.threshold:g})", file=out)
+    if args.output:
+        curves = energy_curves(p, args.variant)
+        fig = plot_energy_curves(curves, highlight=top_channels(curves), spikes=spikes,
+                                 title=f"{name}: energy of every channel", log=args.log)  # fmt: skip
+        print(f"wrote {save_png(fig, args.output)}", file=out)
     return EXIT_OK
