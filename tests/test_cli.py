@@ -138,3 +138,21 @@ def test_energy_command_lists_spikes_and_writes_the_figure(tmp_path):
     assert 201 in frames
     assert (tmp_path / "e.png").stat().st_size > 10_000
     assert np.isfinite(m.channels).all()
+
+
+def test_mixed_skeletons(tmp_path, capsys):
+    """An AMC and a BVH skeleton in one library: per-channel sets search within the query's skeleton,
+    evaluate names the groups, body-part sets work across them."""
+    takes = synthetic.write_demo_library(tmp_path / "takes", per_class=2, formats=("amc", "bvh"))
+    (tmp_path / "labels.csv").write_text("trial,label\n" + "".join(f"{p.stem},{k}\n" for p, k in takes))
+    lib = str(tmp_path / "lib.fmd")
+    rc, _ = run(["index", str(tmp_path / "takes"), "-o", lib, "--labels", str(tmp_path / "labels.csv"), "--fps", "120"])
+    assert rc == EXIT_OK
+    rc, text = run(["search", "walk_02", "--library", lib, "-k", "3"])
+    assert rc == EXIT_OK and "note: 61-LOG-cons-nqua-norm compares channels" in text
+    rc, text = run(["search", "walk_02", "--library", lib, "-k", "3", "-f", "29-LOG-cons-qua-norm"])
+    assert rc == EXIT_OK and "note:" not in text
+    rc, _ = run(["evaluate", "--library", lib])
+    assert rc == EXIT_INPUT and "skeleton" in capsys.readouterr().err
+    rc, text = run(["evaluate", "--library", lib, "-f", "31-LOG-cons-qua-norm"])
+    assert rc == EXIT_OK and "leave-one-out" in text

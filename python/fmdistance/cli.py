@@ -176,10 +176,15 @@ def _print_frame(df, fmt: str, out) -> None:
 
 
 def cmd_search(args, out) -> int:
-    from .search import MotionSearch, resolve_query
+    from .search import MotionSearch, resolve_query, restrict_for_query, select_skeleton
 
     _lib, table = _open_table(args.library)
+    if args.skeleton:
+        table = select_skeleton(table, args.skeleton)
     q = resolve_query(table, args.query, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames)
+    table, q, note = restrict_for_query(table, args.feature_set, q)
+    if note and args.output == "table":
+        print(f"note: {note}", file=out)
     search = MotionSearch(feature_set=args.feature_set, pca=args.pca).fit(table)
     res = search.query(q, k=args.k)
     cols = [c for c in ("rank", "name", "label", "distance", "format", "path") if c in res.columns]
@@ -194,8 +199,11 @@ def cmd_search(args, out) -> int:
 
 def cmd_evaluate(args, out) -> int:
     from .evaluation import leave_one_out
+    from .search import select_skeleton
 
     _lib, table = _open_table(args.library)
+    if args.skeleton:
+        table = select_skeleton(table, args.skeleton)
     r = leave_one_out(table, args.feature_set, pca=args.pca)
     if args.output == "json":
         data = {
@@ -331,6 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-k", type=_positive_int, default=10, help="how many neighbours (default 10)")
     p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
     p.add_argument("--pca", type=_positive_int, help="keep this many principal components")
+    p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
     _reader_args(p)
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
     p.set_defaults(func=cmd_search)
@@ -339,6 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--library", "-l", type=Path, required=True)
     p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
     p.add_argument("--pca", type=_positive_int, help="keep this many principal components")
+    p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
     p.add_argument("--output", "-O", choices=("table", "json"), default="table")
     p.set_defaults(func=cmd_evaluate)
 
