@@ -62,25 +62,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if !(x.abs() < 1e5) {
         return x.sin_cos();
     }
-    // round to nearest with the 1.5 * 2^52 trick (f64::round is a libm call without SSE4.1)
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
-    let k = (x * std::f64::consts::FRAC_2_PI + MAGIC) - MAGIC;
-    let r = (x - k * PIO2_HI) - k * PIO2_LO;
-    let z = r * r;
-    let mut ps = SINCOF[0];
-    let mut pc = COSCOF[0];
-    for i in 1..6 {
-        ps = ps * z + SINCOF[i];
-        pc = pc * z + COSCOF[i];
-    }
-    let s = r + r * z * ps;
-    let c = 1.0 - 0.5 * z + z * z * pc;
-    match (k as i64) & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    sin_cos_branchless(x)
 }
 
 /// `sin_cos` of four values without branches, so the compiler can vectorise it.

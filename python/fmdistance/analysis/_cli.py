@@ -12,23 +12,16 @@ Nothing here computes.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
+
+from .._argtypes import positive_int as _positive_int
 
 __all__ = ["add_parsers", "cmd_sweep", "cmd_outliers", "cmd_report", "cmd_energy"]
 
 EXIT_OK = 0
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return v
 
 
 def _table(path):

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .._argtypes import non_negative_int as _non_negative_int
+from .._argtypes import positive_float as _positive_float
 from ..errors import FMDistanceError
 from ._download import DEFAULT_MIRROR, _index_map, _paper_map, download_cmu, trials_for
 
@@ -14,24 +16,8 @@ __all__ = ["add_datasets_parser", "cmd_datasets"]
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected 0 or more, got {v}")
-    return v
 
 
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
 
 
 def add_datasets_parser(subparsers) -> argparse.ArgumentParser:
