@@ -41,6 +41,12 @@ fn frame_number(tok: &[u8]) -> Option<i64> {
     std::str::from_utf8(tok).ok()?.parse().ok()
 }
 
+/// Byte equality without a library call: bone names are short.
+#[inline(always)]
+fn same_name(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x == y)
+}
+
 struct Frame {
     line: u64,
     number: i64,
@@ -85,11 +91,10 @@ pub fn parse<R: Read, S: FrameSink>(src: R, layout: &Layout, sink: &mut S) -> Re
     };
 
     while let Some((no, line)) = r.next_line()? {
-        if is_blank(line) {
-            continue;
-        }
+        let Some(start) = line.iter().position(|&b| !is_space(b)) else {
+            continue; // blank
+        };
         any_line = true;
-        let start = line.iter().position(|&b| !is_space(b)).unwrap_or(0);
         let body = &line[start..];
         if body[0] == b'#' {
             continue;
@@ -109,7 +114,7 @@ pub fn parse<R: Read, S: FrameSink>(src: R, layout: &Layout, sink: &mut S) -> Re
         }
         let end = body.iter().position(|&b| is_space(b)).unwrap_or(body.len());
         let name = &body[..end];
-        if let Some(n) = frame_number(name) {
+        if let Some(n) = if name[0].is_ascii_digit() { frame_number(name) } else { None } {
             if end != body.len() && !is_blank(&body[end..]) {
                 let junk = end + body[end..].iter().position(|&b| !is_space(b)).unwrap_or(0);
                 return Err(err(ErrorKind::Syntax, "a frame number must stand alone on its line".into(), no, (start + junk + 1) as u64));
@@ -138,7 +143,7 @@ pub fn parse<R: Read, S: FrameSink>(src: R, layout: &Layout, sink: &mut S) -> Re
         };
         let guess = if !recording { order.get(pos_in_frame).copied() } else { None };
         let b = match guess {
-            Some(g) if layout.bones[g].0.as_bytes() == name => g,
+            Some(g) if same_name(layout.bones[g].0.as_bytes(), name) => g,
             _ => match bones.get(name) {
                 Some(&b) => b,
                 None => {
