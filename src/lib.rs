@@ -6,7 +6,7 @@ use std::io::Read;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
-use fmcore::profile::{ChannelSpec, JointSpec, ProfileResult, ProfileSpec, Profiler};
+use fmcore::profile::{ChainJoint, ChannelSpec, JointSpec, ProfileResult, ProfileSpec, Profiler};
 use fmcore::{amc, bvh, Collect, CoreError, FrameSink, Skip};
 use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::create_exception;
@@ -88,20 +88,68 @@ fn amc_dict<'py>(py: Python<'py>, i: &amc::Info) -> PyResult<Bound<'py, PyDict>>
 
 fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
+    let kk = k + 3;
+    let nj = r.mean_rotation.len() / 9;
     d.set_item("n_frames", r.n_frames)?;
     d.set_item("n_velocities", r.n_velocities)?;
     d.set_item("euler", r.euler.into_pyarray(py))?;
     d.set_item("quaternion", r.quat.into_pyarray(py))?;
     d.set_item("mean", r.mean.into_pyarray(py))?;
+    d.set_item("root_energy", r.root_energy.into_pyarray(py))?;
+    d.set_item("root_mean", r.root_mean.into_pyarray(py))?;
+    d.set_item("mean_rotation", r.mean_rotation.into_pyarray(py).reshape([nj, 9])?)?;
     if curves {
+        // K channel columns, and the root's world position apart
         let rows = r.n_velocities as usize;
-        d.set_item("curves_euler", r.curves_euler.into_pyarray(py).reshape([rows, k])?)?;
-        d.set_item("curves_quaternion", r.curves_quat.into_pyarray(py).reshape([rows, k])?)?;
+        let split = |all: &[f64]| -> (Vec<f64>, Vec<f64>) {
+            let mut ch = Vec::with_capacity(rows * k);
+            let mut root = Vec::with_capacity(rows * 3);
+            for row in all.chunks_exact(kk) {
+                ch.extend_from_slice(&row[..k]);
+                root.extend_from_slice(&row[k..]);
+            }
+            (ch, root)
+        };
+        let (ce, cr) = split(&r.curves_euler);
+        let (cq, _) = split(&r.curves_quat);
+        d.set_item("curves_euler", ce.into_pyarray(py).reshape([rows, k])?)?;
+        d.set_item("curves_quaternion", cq.into_pyarray(py).reshape([rows, k])?)?;
+        d.set_item("curves_root", cr.into_pyarray(py).reshape([rows, 3])?)?;
     }
+    let hv = r.head_euler.len() / kk;
+    let hf = r.head_values.len() / kk;
+    d.set_item("tail_euler", r.tail_euler.into_pyarray(py))?;
+    d.set_item("tail_quaternion", r.tail_quat.into_pyarray(py))?;
+    d.set_item("tail_mean", r.tail_mean.into_pyarray(py))?;
+    d.set_item("tail_rotation", r.tail_rotation.into_pyarray(py).reshape([nj, 9])?)?;
+    d.set_item("head_euler", r.head_euler.into_pyarray(py).reshape([hv, kk])?)?;
+    d.set_item("head_quaternion", r.head_quat.into_pyarray(py).reshape([hv, kk])?)?;
+    d.set_item("head_values", r.head_values.into_pyarray(py).reshape([hf, kk])?)?;
+    d.set_item("head_unwrap", r.head_unwrap.into_pyarray(py).reshape([hf, kk])?)?;
+    d.set_item("head_rotation", r.head_rotation.into_pyarray(py).reshape([hf, nj, 9])?)?;
+    d.set_item("pose_change_head", r.pose_change_head.into_pyarray(py))?;
+    d.set_item("pose_change_hist", r.pose_change_hist.into_pyarray(py))?;
+    d.set_item("pose_change_zero", r.pose_change_zero)?;
     Ok(d)
 }
 
-fn make_spec(rotation: Vec<bool>, scale: Vec<f64>, joints: Vec<Vec<(u8, usize)>>, dt: f64, curves: bool) -> PyResult<ProfileSpec> {
+/// A root chain from Python: [(offset xyz, translation column per axis or -1, [(axis, column), ...]), ...].
+type RootArg = Vec<([f64; 3], [i64; 3], Vec<(u8, usize)>)>;
+
+fn root_chain_spec(root: RootArg) -> Vec<ChainJoint> {
+    root.into_iter()
+        .map(|(offset, trans, rot)| ChainJoint { offset, trans: trans.map(|c| usize::try_from(c).ok()), rot })
+        .collect()
+}
+
+fn make_spec(
+    rotation: Vec<bool>,
+    scale: Vec<f64>,
+    joints: Vec<Vec<(u8, usize)>>,
+    dt: f64,
+    curves: bool,
+    root: RootArg,
+) -> PyResult<ProfileSpec> {
     if rotation.len() != scale.len() {
         return Err(PyValueError::new_err("rotation and scale must have one entry per channel"));
     }
@@ -110,6 +158,7 @@ fn make_spec(rotation: Vec<bool>, scale: Vec<f64>, joints: Vec<Vec<(u8, usize)>>
         joints: joints.into_iter().map(|axes| JointSpec { axes }).collect(),
         dt,
         curves,
+        root: root_chain_spec(root),
     };
     spec.validate().map_err(PyValueError::new_err)?;
     Ok(spec)
@@ -152,7 +201,7 @@ fn read_bvh_bytes<'py>(py: Python<'py>, data: &[u8]) -> PyResult<(Bound<'py, PyD
 
 /// Profiles a BVH file in one streaming pass: (header, data info, result).
 #[pyfunction]
-#[pyo3(signature = (path, rotation, scale, joints, dt, skip=0, curves=false))]
+#[pyo3(signature = (path, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 fn profile_bvh(
     py: Python<'_>,
@@ -163,9 +212,10 @@ fn profile_bvh(
     dt: f64,
     skip: usize,
     curves: bool,
+    root: RootArg,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let k = rotation.len();
-    let spec = make_spec(rotation, scale, joints, dt, curves)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root)?;
     let (h, d, r) = guarded(py, || {
         let mut r = fmcore::lines::LineReader::new(open(&path)?);
         let h = bvh::read_header(&mut r)?;
@@ -259,7 +309,7 @@ fn read_amc_bytes<'py>(py: Python<'py>, data: &[u8], bones: Vec<(String, usize)>
 
 /// Profiles an AMC file in one streaming pass: (info, result).
 #[pyfunction]
-#[pyo3(signature = (path, bones, rotation, scale, joints, dt, skip=0, curves=false))]
+#[pyo3(signature = (path, bones, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 fn profile_amc(
     py: Python<'_>,
@@ -271,12 +321,13 @@ fn profile_amc(
     dt: f64,
     skip: usize,
     curves: bool,
+    root: RootArg,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let k = rotation.len();
     if bones.iter().map(|b| b.1).sum::<usize>() != k {
         return Err(PyValueError::new_err("the bone layout and the channel spec disagree on the channel count"));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root)?;
     let lay = layout(bones);
     let (info, r) = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
@@ -288,7 +339,7 @@ fn profile_amc(
 
 /// Profiles a (frames x channels) float64 array.
 #[pyfunction]
-#[pyo3(signature = (data, rotation, scale, joints, dt, skip=0, curves=false))]
+#[pyo3(signature = (data, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 fn profile_array<'py>(
     py: Python<'py>,
@@ -299,13 +350,14 @@ fn profile_array<'py>(
     dt: f64,
     skip: usize,
     curves: bool,
+    root: RootArg,
 ) -> PyResult<Bound<'py, PyDict>> {
     let k = rotation.len();
     let shape = data.shape();
     if shape[1] != k {
         return Err(PyValueError::new_err(format!("array has {} channels, spec has {k}", shape[1])));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root)?;
     let slice = data.as_slice().map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
     let r = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
@@ -319,11 +371,30 @@ fn profile_array<'py>(
     result_dict(py, r, k, curves)
 }
 
+/// The chain from the top node down to the body's root, for a joint tree given as
+/// parent indices (-1 for none) and whether each joint has translation channels.
+#[pyfunction]
+fn root_chain(parents: Vec<i64>, has_translation: Vec<bool>) -> PyResult<Vec<usize>> {
+    if parents.len() != has_translation.len() {
+        return Err(PyValueError::new_err("parents and has_translation must have one entry per joint"));
+    }
+    let tree: Vec<fmcore::rig::TreeJoint> = parents
+        .into_iter()
+        .zip(has_translation)
+        .map(|(p, t)| fmcore::rig::TreeJoint { parent: usize::try_from(p).ok(), has_translation: t })
+        .collect();
+    Ok(fmcore::rig::root_chain(&tree))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("CoreParseError", m.py().get_type::<CoreParseError>())?;
     m.add("MIN_FRAMES", fmcore::profile::MIN_FRAMES)?;
     m.add("WINDOW", fmcore::profile::WINDOW)?;
+    m.add("HEAD", fmcore::profile::HEAD)?;
+    m.add("POSE_BINS_PER_OCTAVE", fmcore::profile::POSE_BINS_PER_OCTAVE)?;
+    m.add("POSE_MIN_OCTAVE", fmcore::profile::POSE_MIN_OCTAVE)?;
+    m.add_function(wrap_pyfunction!(root_chain, m)?)?;
     m.add_function(wrap_pyfunction!(bvh_header, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh_bytes, m)?)?;

@@ -117,8 +117,9 @@ def test_cmu_bvh_matches_reference(path):
     m = fmdistance.read(path)
     np.testing.assert_array_equal(m.channels, naive.read_bvh_data(path))
     rotation, scale, joints = _skeleton_spec(m)
-    ref = naive.profile(m.channels, rotation, scale, joints, 1 / m.fps)
-    fast = fmdistance.profile(path)  # streaming from the file
+    fast = fmdistance.profile(path)  # streaming from the file, the leading T-pose dropped
+    assert fast.skipped_frames >= 1
+    ref = naive.profile(m.channels[fast.skipped_frames :], rotation, scale, joints, 1 / m.fps)
     assert_close(fast.euler, ref["euler"], what="euler")
     assert_close(fast.quaternion, ref["quaternion"], what="quaternion")
     assert_close(fast.mean_pose, ref["mean"], what="mean")

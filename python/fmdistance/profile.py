@@ -24,12 +24,14 @@ from typing import Literal
 import numpy as np
 
 from . import _core
+from .bindpose import BindPose, detect_bind_pose
 from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
 from .io import _native, detect_format
 from .io.amc import amc_skeleton, angle_scale_unit, resolve_fps
 from .io.asf import AsfSkeleton
 from .io.bvh import profile_bvh_file
 from .motion import Channel, Motion, Skeleton
+from .rig import root_chain
 
 __all__ = ["EnergyProfile", "profile", "profile_spec", "MIN_FRAMES"]
 
@@ -52,6 +54,15 @@ class EnergyProfile:
         Mean value of each channel (angles unwrapped, in degrees): the paper's 62-POS.
     curves_euler, curves_quaternion : ndarray of shape (n_frames - 5, K) or None
         Per-frame energies, when asked for with ``curves=True``.
+    root_energy, root_mean : ndarray of shape (3,) or None
+        Energy and mean of the body's world position along x, y, z: the translations and
+        rotations from the top node down to the body's root (:attr:`body_root`) composed
+        each frame, so a static top node above a moving ``Hips`` still gives root energy.
+    mean_rotation : ndarray of shape (J, 3, 3) or None
+        Mean rotation matrix of each joint with rotation channels (:attr:`rotation_joints`
+        order): a mean pose without wrap-around.
+    skipped_frames : int
+        Leading frames left out (``skip_frames`` given, or a bind pose found: :attr:`bind_pose`).
     """
 
     skeleton: Skeleton
@@ -68,6 +79,21 @@ class EnergyProfile:
     skipped_frames: int = 0
     curves_euler: np.ndarray | None = None
     curves_quaternion: np.ndarray | None = None
+    root_energy: np.ndarray | None = None
+    root_mean: np.ndarray | None = None
+    mean_rotation: np.ndarray | None = None
+    root_chain: tuple[str, ...] = ()
+    bind_pose: BindPose | None = None
+
+    @property
+    def body_root(self) -> str:
+        """The joint whose world position gives the root energies."""
+        return self.root_chain[-1] if self.root_chain else self.skeleton.joints[self.skeleton.root].name
+
+    @property
+    def rotation_joints(self) -> tuple[str, ...]:
+        """Joints with rotation channels, in the order of :attr:`mean_rotation`."""
+        return tuple(j.name for j in self.skeleton.joints if j.rotation_order)
 
     @property
     def channels(self) -> tuple[Channel, ...]:
@@ -96,7 +122,9 @@ class EnergyProfile:
 
     @property
     def root_translation(self) -> dict[str, float]:
-        """Root energy along x, y and z (0 for an axis the file does not move)."""
+        """Energy of the body root's world position along x, y and z (0 for an axis that does not move)."""
+        if self.root_energy is not None:
+            return {a: float(self.root_energy[i]) for i, a in enumerate(_AXES)}
         cols = self._root_translation_columns()
         return {a: float(self.euler[cols[a]]) if a in cols else 0.0 for a in _AXES}
 
@@ -172,10 +200,38 @@ def _check_up(up_axis: str) -> str:
     return up
 
 
-def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves):
+def _drop_leading(res: dict, s: int, k: int) -> dict:
+    """The core's result without the first ``s`` frames (s <= the head it kept apart)."""
+    if s == 0:
+        return res
+    n, nv = int(res["n_frames"]), int(res["n_velocities"])
+    out = dict(res)
+    out["n_frames"], out["n_velocities"] = n - s, nv - s
+    e = (res["tail_euler"] + res["head_euler"][s:].sum(axis=0)) / (nv - s)
+    q = (res["tail_quaternion"] + res["head_quaternion"][s:].sum(axis=0)) / (nv - s)
+    m = (res["tail_mean"] + res["head_values"][s:].sum(axis=0)) / (n - s) - res["head_unwrap"][s]
+    out["euler"], out["quaternion"], out["mean"] = e[:k], q[:k], m[:k]
+    out["root_energy"], out["root_mean"] = e[k:], m[k:]
+    out["mean_rotation"] = (res["tail_rotation"] + res["head_rotation"][s:].sum(axis=0)) / (n - s)
+    for key in ("curves_euler", "curves_quaternion", "curves_root"):
+        if key in res:
+            out[key] = res[key][s:]
+    return out
+
+
+def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain):
     n = int(res["n_frames"])
+    k = len(skeleton.channels)
+    bind = None
+    if auto and n >= MIN_FRAMES:
+        bind = detect_bind_pose(res, fps, min_frames=MIN_FRAMES)
+        if bind.frames:
+            res = _drop_leading(res, bind.frames, k)
+            skip += bind.frames
+            notes = [*notes, bind.message()]
+        n = int(res["n_frames"])
     if n >= MIN_FRAMES:
-        for key in ("euler", "quaternion", "mean"):
+        for key in ("euler", "quaternion", "mean", "root_energy"):
             if not np.all(np.isfinite(res[key])):
                 raise FMDistanceError(
                     f"{path if path is not None else 'motion'}: energies overflow (not finite): a channel value "
@@ -187,6 +243,7 @@ def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, no
             "(a 5-frame filter window and one velocity)",
             path=path,
         )
+    mean_rotation = np.asarray(res["mean_rotation"], dtype=np.float64).reshape(-1, 3, 3)
     return EnergyProfile(
         skeleton=skeleton,
         euler=res["euler"],
@@ -202,7 +259,20 @@ def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, no
         skipped_frames=skip,
         curves_euler=res.get("curves_euler") if curves else None,
         curves_quaternion=res.get("curves_quaternion") if curves else None,
+        root_energy=np.asarray(res["root_energy"], dtype=np.float64),
+        root_mean=np.asarray(res["root_mean"], dtype=np.float64),
+        mean_rotation=mean_rotation,
+        root_chain=chain.names,
+        bind_pose=bind,
     )
+
+
+def _check_skip(skip_frames) -> int | None:
+    if skip_frames is None:
+        return None
+    if isinstance(skip_frames, bool) or not isinstance(skip_frames, int | np.integer) or skip_frames < 0:
+        raise FMDistanceError(f"skip_frames must be a whole number >= 0, got {skip_frames!r}")
+    return int(skip_frames)
 
 
 def profile(
@@ -210,7 +280,8 @@ def profile(
     *,
     fps: float | None = None,
     asf: str | os.PathLike | AsfSkeleton | None = None,
-    skip_frames: int = 0,
+    skip_frames: int | None = None,
+    keep_leading_frames: bool = False,
     curves: bool = False,
     up_axis: str = "y",
     format: str | None = None,
@@ -221,8 +292,13 @@ def profile(
     ----------
     source : Motion or path-like
         From a path, the file is read in one pass without keeping its frames.
-    fps, asf, skip_frames, format
+    fps, asf, format
         As for :func:`fmdistance.read` (used only when ``source`` is a path).
+    skip_frames : int, optional
+        Leading frames to drop. By default leading bind-pose frames are found on the take
+        itself and dropped (:mod:`fmdistance.bindpose`); an explicit number wins.
+    keep_leading_frames : bool
+        Keep every frame (no bind-pose detection) when ``skip_frames`` is not given.
     curves : bool
         Also keep the per-frame energies (memory then grows with the frames).
     up_axis : {"y", "z", "x"}
@@ -240,20 +316,25 @@ def profile(
     up = _check_up(up_axis)
     if isinstance(source, bytes):
         source = os.fsdecode(source)
-    if isinstance(skip_frames, bool) or not isinstance(skip_frames, int) or skip_frames < 0:
-        raise FMDistanceError(f"skip_frames must be a whole number >= 0, got {skip_frames!r}")
+    explicit = _check_skip(skip_frames)
+    auto = explicit is None and not keep_leading_frames
+    skip_frames = explicit or 0
     if isinstance(source, Motion):
         m = source
         _check_finite(m)
         rotation, scale, joints = profile_spec(m.skeleton)
+        chain = root_chain(m.skeleton)
         data = np.ascontiguousarray(m.channels, dtype=np.float64)
         try:
-            res = _core.profile_array(data, rotation, scale, joints, 1.0 / m.fps, skip_frames, curves)
+            res = _core.profile_array(
+                data, rotation, scale, joints, 1.0 / m.fps, skip_frames, curves, chain.spec(m.skeleton)
+            )
         except ValueError as e:
             raise FMDistanceError(f"cannot profile {m!r}: {e}") from None
         return _finish(
             res, m.skeleton, fps=m.fps, fps_source=m.fps_source, up=up, path=m.path, fmt=m.format,
             notes=list(m.warnings), skip=m.skipped_frames + skip_frames, curves=curves,
+            auto=auto and m.skipped_frames == 0, chain=chain,
         )  # fmt: skip
 
     path = source
@@ -270,7 +351,8 @@ def profile(
         # the unit may come from the AMC header, known only after reading: profile in the ASF's
         # unit and redo in the other one in the rare case they disagree
         rotation, scale, joints = profile_spec(skel)
-        args = (os.fspath(path), list(skel_asf.layout), rotation, scale, joints, 1.0 / rate, skip_frames, curves)
+        root = root_chain(skel).spec(skel)
+        args = (os.fspath(path), list(skel_asf.layout), rotation, scale, joints, 1.0 / rate, skip_frames, curves, root)
         info, res = _native.call(path, _core.profile_amc, *args)
         unit = angle_scale_unit(info, skel, notes)
         if unit != skel.angle_unit:
@@ -282,5 +364,6 @@ def profile(
     else:
         raise FMDistanceError(f"unknown format {fmt!r}")
     return _finish(
-        res, skel, fps=rate, fps_source=src, up=up, path=path, fmt=fmt, notes=notes, skip=skip_frames, curves=curves
-    )
+        res, skel, fps=rate, fps_source=src, up=up, path=path, fmt=fmt, notes=notes, skip=skip_frames,
+        curves=curves, auto=auto, chain=root_chain(skel),
+    )  # fmt: skip

@@ -4,7 +4,8 @@ use std::io::Read;
 use crate::error::{show, CoreError, ErrorKind, ParseError};
 use crate::lines::{is_blank, tokens, LineReader};
 use crate::num::{parse_f64, parse_row};
-use crate::profile::{ChannelSpec, JointSpec, ProfileSpec};
+use crate::profile::{ChainJoint, ChannelSpec, JointSpec, ProfileSpec};
+use crate::rig::{root_chain, TreeJoint};
 use crate::FrameSink;
 use std::hash::{Hash, Hasher};
 
@@ -98,7 +99,38 @@ impl Header {
                 joints.push(JointSpec { axes });
             }
         }
-        ProfileSpec { channels, joints, dt, curves }
+        ProfileSpec { channels, joints, dt, curves, root: self.root_spec() }
+    }
+
+    /// The chain from the top node to the body's root ([`crate::rig::root_chain`]),
+    /// with each joint's offset, translation columns and rotations.
+    pub fn root_spec(&self) -> Vec<ChainJoint> {
+        let tree: Vec<TreeJoint> = self
+            .joints
+            .iter()
+            .map(|j| TreeJoint { parent: j.parent, has_translation: j.channels.iter().any(|c| !c.is_rotation()) })
+            .collect();
+        let mut first = Vec::with_capacity(self.joints.len());
+        let mut col = 0;
+        for j in &self.joints {
+            first.push(col);
+            col += j.channels.len();
+        }
+        root_chain(&tree)
+            .into_iter()
+            .map(|i| {
+                let j = &self.joints[i];
+                let mut cj = ChainJoint { offset: j.offset, ..Default::default() };
+                for (t, c) in j.channels.iter().enumerate() {
+                    if c.is_rotation() {
+                        cj.rot.push((c.axis(), first[i] + t));
+                    } else {
+                        cj.trans[c.axis() as usize] = Some(first[i] + t);
+                    }
+                }
+                cj
+            })
+            .collect()
     }
 
     /// A hash of the skeleton part of the header (names, parents, offsets, channels, end sites):

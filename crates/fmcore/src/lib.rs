@@ -11,6 +11,7 @@ pub mod lines;
 pub mod num;
 pub mod profile;
 pub mod quat;
+pub mod rig;
 
 pub use error::{CoreError, ErrorKind, ParseError};
 

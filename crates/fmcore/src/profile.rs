@@ -36,6 +36,16 @@ pub struct JointSpec {
     pub axes: Vec<(u8, usize)>,
 }
 
+/// One joint of the chain from the top node to the body's root (see [`crate::rig`]).
+#[derive(Clone, Debug, Default)]
+pub struct ChainJoint {
+    pub offset: [f64; 3],
+    /// Translation column per axis x, y, z (`None`: that axis of the offset alone).
+    pub trans: [Option<usize>; 3],
+    /// Rotation (axis, column) in composition order, as in [`JointSpec`].
+    pub rot: Vec<(u8, usize)>,
+}
+
 #[derive(Clone, Debug)]
 pub struct ProfileSpec {
     pub channels: Vec<ChannelSpec>,
@@ -44,6 +54,9 @@ pub struct ProfileSpec {
     pub dt: f64,
     /// Keep per-frame energy curves (memory grows with frames only then).
     pub curves: bool,
+    /// Chain from the top node down to the body's root, composed each frame into the
+    /// body's world position (three extra channels after the K real ones). Empty: none.
+    pub root: Vec<ChainJoint>,
 }
 
 impl ProfileSpec {
@@ -65,6 +78,21 @@ impl ProfileSpec {
                     return Err(format!("column {c} belongs to two joints"));
                 }
                 used[c] = true;
+            }
+        }
+        for cj in &self.root {
+            if cj.rot.len() > 3 || cj.offset.iter().any(|v| !v.is_finite()) {
+                return Err("a root chain joint needs 0 to 3 rotations and a finite offset".into());
+            }
+            for &(a, c) in &cj.rot {
+                if a > 2 || c >= k || !self.channels[c].rotation {
+                    return Err(format!("bad root chain rotation axis {a} or column {c} (of {k})"));
+                }
+            }
+            for c in cj.trans.iter().flatten() {
+                if *c >= k || self.channels[*c].rotation {
+                    return Err(format!("bad root chain translation column {c} (of {k})"));
+                }
             }
         }
         for (i, c) in self.channels.iter().enumerate() {
@@ -99,6 +127,15 @@ impl Acc {
     }
 }
 
+/// Leading frames kept apart from the running sums, so that a caller can drop any
+/// number of them (a bind pose) after the pass without a second read.
+pub const HEAD: usize = 32;
+/// Bins per octave of the histogram of frame-to-frame pose changes.
+pub const POSE_BINS_PER_OCTAVE: usize = 8;
+/// The histogram's first bin starts at 2^-POSE_MIN_OCTAVE.
+pub const POSE_MIN_OCTAVE: i32 = 40;
+pub const POSE_BINS: usize = 64 * POSE_BINS_PER_OCTAVE;
+
 #[derive(Clone, Debug, Default)]
 pub struct ProfileResult {
     /// Frames seen.
@@ -111,9 +148,37 @@ pub struct ProfileResult {
     pub quat: Vec<f64>,
     /// Mean (unwrapped, scaled) value per channel.
     pub mean: Vec<f64>,
-    /// Row-major (n_velocities x K) per-frame energies, if requested.
+    /// Energy and mean of the body's world position (x, y, z) from the root chain.
+    pub root_energy: Vec<f64>,
+    pub root_mean: Vec<f64>,
+    /// Mean rotation matrix per joint (row-major 3x3, joints in spec order): a mean
+    /// pose without wrap-around.
+    pub mean_rotation: Vec<f64>,
+    /// Row-major (n_velocities x (K + 3)) per-frame energies, if requested; the last
+    /// three columns are the root's world position.
     pub curves_euler: Vec<f64>,
     pub curves_quat: Vec<f64>,
+    /// Sums over velocities HEAD.. (Euler, quaternion; K + 3 columns), over frames
+    /// HEAD.. (unwrapped values; rotation matrices).
+    pub tail_euler: Vec<f64>,
+    pub tail_quat: Vec<f64>,
+    pub tail_mean: Vec<f64>,
+    pub tail_rotation: Vec<f64>,
+    /// Per-velocity energies of the first min(HEAD, n_velocities) velocities (rows of K + 3).
+    pub head_euler: Vec<f64>,
+    pub head_quat: Vec<f64>,
+    /// Unwrapped values and unwrap offsets of the first min(HEAD, n_frames) frames.
+    pub head_values: Vec<f64>,
+    pub head_unwrap: Vec<f64>,
+    /// Rotation matrices of the first min(HEAD, n_frames) frames (rows of joints x 9).
+    pub head_rotation: Vec<f64>,
+    /// Pose change of the first min(HEAD, n_frames - 1) frame-to-frame steps: the sum over
+    /// joints of the chord |q(i+1) - q(i)| = 2 sin(angle / 4) of each joint's rotation.
+    pub pose_change_head: Vec<f64>,
+    /// Histogram of every step's pose change ([`POSE_BINS`] log-spaced bins) and the
+    /// count of steps with no change at all.
+    pub pose_change_hist: Vec<u64>,
+    pub pose_change_zero: u64,
 }
 
 /// Frames summed plainly before a compensated add into the totals.
@@ -138,6 +203,8 @@ struct Chunk {
     prev_s: [V; 4],
     e_block: [V; 3],
     scratch: [V; 3],
+    /// Sum of the rotation matrices (row-major) of frames HEAD.. in this block.
+    r_block: [V; 9],
 }
 
 #[inline(always)]
@@ -158,6 +225,9 @@ fn qmul_v(a: &[V; 4], b: &[V; 4]) -> [V; 4] {
 pub struct Profiler {
     spec: ProfileSpec,
     k: usize,
+    /// Channels in the Euler pipeline: the K real ones and the root's world x, y, z.
+    kk: usize,
+    n_joints: usize,
     n: u64,
     inv_dt: f64,
     scale: Vec<f64>,
@@ -180,6 +250,17 @@ pub struct Profiler {
     plain: Vec<bool>,
     curves_e: Vec<f64>,
     curves_q: Vec<f64>,
+    r_acc: Vec<Acc>,
+    head_e: Vec<f64>,
+    head_q: Vec<f64>,
+    head_x: Vec<f64>,
+    head_u: Vec<f64>,
+    head_r: Vec<f64>,
+    pose_head: Vec<f64>,
+    pose_hist: Vec<u64>,
+    pose_zero: u64,
+    /// Pose change of the current step (summed over the chunks).
+    pose_step: f64,
     #[cfg(target_arch = "x86_64")]
     avx2: bool,
 }
@@ -201,7 +282,9 @@ impl Profiler {
     pub fn new(spec: ProfileSpec) -> Result<Self, String> {
         spec.validate()?;
         let k = spec.channels.len();
-        let mut plain = vec![true; k];
+        let kk = k + 3;
+        let nj = spec.joints.len();
+        let mut plain = vec![true; kk];
         for j in &spec.joints {
             for &(_, c) in &j.axes {
                 plain[c] = false;
@@ -210,7 +293,7 @@ impl Profiler {
         let mut chunks = Vec::new();
         for group in spec.joints.chunks(L) {
             let mut ch = Chunk {
-                col: [[k; L]; 3],
+                col: [[kk; L]; 3],
                 real: [[false; L]; 3],
                 ax: [[[0.0; L]; 3]; 3],
                 prev_raw: [[1.0; L], [0.0; L], [0.0; L], [0.0; L]],
@@ -218,6 +301,7 @@ impl Profiler {
                 prev_s: [[1.0; L], [0.0; L], [0.0; L], [0.0; L]],
                 e_block: [[0.0; L]; 3],
                 scratch: [[0.0; L]; 3],
+                r_block: [[0.0; L]; 9],
             };
             for t in 0..3 {
                 for l in 0..L {
@@ -235,27 +319,43 @@ impl Profiler {
             }
             chunks.push(ch);
         }
+        let mut scale: Vec<f64> = spec.channels.iter().map(|c| c.scale).collect();
+        scale.extend([1.0; 3]);
+        let mut rot: Vec<f64> = spec.channels.iter().map(|c| if c.rotation { 1.0 } else { 0.0 }).collect();
+        rot.extend([0.0; 3]);
         Ok(Profiler {
             k,
+            kk,
+            n_joints: nj,
             n: 0,
             inv_dt: 1.0 / spec.dt,
-            scale: spec.channels.iter().map(|c| c.scale).collect(),
-            rot: spec.channels.iter().map(|c| if c.rotation { 1.0 } else { 0.0 }).collect(),
-            x: vec![0.0; k + 1],
-            prev_raw: vec![0.0; k],
-            unwrap: vec![0.0; k],
-            ring: vec![0.0; WINDOW * k],
-            prev_s: vec![0.0; k],
-            e_block: vec![0.0; k],
-            e_acc: vec![Acc::default(); k],
-            m_block: vec![0.0; k],
-            m_acc: vec![Acc::default(); k],
-            scratch_e: vec![0.0; k],
+            scale,
+            rot,
+            x: vec![0.0; kk + 1],
+            prev_raw: vec![0.0; kk],
+            unwrap: vec![0.0; kk],
+            ring: vec![0.0; WINDOW * kk],
+            prev_s: vec![0.0; kk],
+            e_block: vec![0.0; kk],
+            e_acc: vec![Acc::default(); kk],
+            m_block: vec![0.0; kk],
+            m_acc: vec![Acc::default(); kk],
+            scratch_e: vec![0.0; kk],
             chunks,
-            q_acc: vec![Acc::default(); k],
+            q_acc: vec![Acc::default(); kk],
             plain,
             curves_e: Vec::new(),
             curves_q: Vec::new(),
+            r_acc: vec![Acc::default(); nj * 9],
+            head_e: vec![0.0; HEAD * kk],
+            head_q: vec![0.0; HEAD * kk],
+            head_x: vec![0.0; HEAD * kk],
+            head_u: vec![0.0; HEAD * kk],
+            head_r: vec![0.0; HEAD * nj * 9],
+            pose_head: vec![0.0; HEAD],
+            pose_hist: vec![0; POSE_BINS],
+            pose_zero: 0,
+            pose_step: 0.0,
             #[cfg(target_arch = "x86_64")]
             avx2: std::is_x86_feature_detected!("avx2"),
             spec,
@@ -266,23 +366,67 @@ impl Profiler {
         self.k
     }
 
+    /// The body's world position from the root chain, into x[k..k+3].
+    #[inline(always)]
+    fn root_position(&mut self) {
+        let k = self.k;
+        let mut p = [0.0f64; 3];
+        // rotation so far, row-major
+        let mut r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0f64];
+        let x = &self.x;
+        for cj in &self.spec.root {
+            let mut local = cj.offset;
+            for (d, t) in cj.trans.iter().enumerate() {
+                if let Some(c) = t {
+                    local[d] += x[*c];
+                }
+            }
+            for (d, pd) in p.iter_mut().enumerate() {
+                *pd += r[3 * d] * local[0] + r[3 * d + 1] * local[1] + r[3 * d + 2] * local[2];
+            }
+            for &(a, c) in &cj.rot {
+                let (sn, cs) = (x[c] * DEG).sin_cos();
+                // r = r * R(axis a)
+                let (i1, i2) = match a {
+                    0 => (1, 2),
+                    1 => (2, 0),
+                    _ => (0, 1),
+                };
+                for row in 0..3 {
+                    let u = r[3 * row + i1];
+                    let v = r[3 * row + i2];
+                    r[3 * row + i1] = u * cs + v * sn;
+                    r[3 * row + i2] = v * cs - u * sn;
+                }
+            }
+        }
+        self.x[k..k + 3].copy_from_slice(&p);
+    }
+
     #[inline(always)]
     fn euler_frame(&mut self, row: &[f64]) {
         let k = self.k;
+        let kk = self.kk;
         let i = self.n as usize;
         let row = &row[..k];
-        let x = &mut self.x[..k];
-        for ((xc, &r), &sc) in x.iter_mut().zip(row).zip(&self.scale[..k]) {
-            *xc = r * sc;
+        {
+            let x = &mut self.x[..k];
+            for ((xc, &r), &sc) in x.iter_mut().zip(row).zip(&self.scale[..k]) {
+                *xc = r * sc;
+            }
         }
+        if !self.spec.root.is_empty() {
+            self.root_position();
+        }
+        let x = &mut self.x[..kk];
         if i > 0 {
             // jumps of half a turn or more are rare: find them first, fix them one by one
             let mut jump = false;
-            for ((&xc, &p), &r) in x.iter().zip(&self.prev_raw[..k]).zip(&self.rot[..k]) {
+            for ((&xc, &p), &r) in x.iter().zip(&self.prev_raw[..kk]).zip(&self.rot[..kk]) {
                 jump |= (xc - p).abs() * r >= 180.0;
             }
             if jump {
-                for c in 0..k {
+                for c in 0..kk {
                     let dd = x[c] - self.prev_raw[c];
                     if self.rot[c] != 0.0 && dd.abs() >= 180.0 {
                         let mut ddmod = py_mod(dd + 180.0, 360.0) - 180.0;
@@ -295,36 +439,57 @@ impl Profiler {
             }
         }
         self.prev_raw.copy_from_slice(x);
-        let slot = (i % WINDOW) * k;
-        let ring_row = &mut self.ring[slot..slot + k];
-        for (((rr, mb), &xc), &u) in ring_row.iter_mut().zip(&mut self.m_block[..k]).zip(x.iter()).zip(&self.unwrap[..k]) {
-            let xu = xc + u;
-            *rr = xu;
-            *mb += xu;
+        let slot = (i % WINDOW) * kk;
+        let ring_row = &mut self.ring[slot..slot + kk];
+        if i < HEAD {
+            let hx = &mut self.head_x[i * kk..(i + 1) * kk];
+            for (((rr, h), &xc), &u) in ring_row.iter_mut().zip(hx).zip(x.iter()).zip(&self.unwrap[..kk]) {
+                let xu = xc + u;
+                *rr = xu;
+                *h = xu;
+            }
+            self.head_u[i * kk..(i + 1) * kk].copy_from_slice(&self.unwrap[..kk]);
+        } else {
+            for (((rr, mb), &xc), &u) in
+                ring_row.iter_mut().zip(&mut self.m_block[..kk]).zip(x.iter()).zip(&self.unwrap[..kk])
+            {
+                let xu = xc + u;
+                *rr = xu;
+                *mb += xu;
+            }
         }
         if i + 1 < WINDOW {
             return;
         }
         // ring rows oldest to newest: the order the reference sums in
-        let o: [usize; WINDOW] = std::array::from_fn(|d| ((i + 1 + d) % WINDOW) * k);
+        let o: [usize; WINDOW] = std::array::from_fn(|d| ((i + 1 + d) % WINDOW) * kk);
         let ring = &self.ring;
         let (r0, r1, r2, r3, r4) =
-            (&ring[o[0]..o[0] + k], &ring[o[1]..o[1] + k], &ring[o[2]..o[2] + k], &ring[o[3]..o[3] + k], &ring[o[4]..o[4] + k]);
+            (&ring[o[0]..o[0] + kk], &ring[o[1]..o[1] + kk], &ring[o[2]..o[2] + kk], &ring[o[3]..o[3] + kk], &ring[o[4]..o[4] + kk]);
         let inv_dt = self.inv_dt;
-        let prev_s = &mut self.prev_s[..k];
+        let prev_s = &mut self.prev_s[..kk];
         if i >= WINDOW {
-            let eb = &mut self.e_block[..k];
-            let se = &mut self.scratch_e[..k];
-            for c in 0..k {
-                let s = ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
-                let v = (s - prev_s[c]) * inv_dt;
-                let e = v * v;
-                eb[c] += e;
-                se[c] = e;
-                prev_s[c] = s;
+            let se = &mut self.scratch_e[..kk];
+            if i >= WINDOW + HEAD {
+                let eb = &mut self.e_block[..kk];
+                for c in 0..kk {
+                    let s = ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
+                    let v = (s - prev_s[c]) * inv_dt;
+                    let e = v * v;
+                    eb[c] += e;
+                    se[c] = e;
+                    prev_s[c] = s;
+                }
+            } else {
+                for c in 0..kk {
+                    let s = ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
+                    let v = (s - prev_s[c]) * inv_dt;
+                    se[c] = v * v;
+                    prev_s[c] = s;
+                }
             }
         } else {
-            for c in 0..k {
+            for c in 0..kk {
                 prev_s[c] = ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
             }
         }
@@ -336,10 +501,13 @@ impl Profiler {
         let slot = i % WINDOW;
         let full = i + 1 >= WINDOW;
         let have_prev = i >= WINDOW;
+        let accumulate = i >= WINDOW + HEAD;
         let inv_dt = self.inv_dt;
         let o: [usize; WINDOW] = std::array::from_fn(|d| (i + 1 + d) % WINDOW);
         let x = &self.x;
-        for ch in self.chunks.iter_mut() {
+        let nj = self.n_joints;
+        let mut step = 0.0;
+        for (ci, ch) in self.chunks.iter_mut().enumerate() {
             let axis_quat = |t: usize| -> [V; 4] {
                 let ang = vmap(|l| HALF_DEG * x[ch.col[t][l]]);
                 let (sn, cs) = quat::sin_cos_v(ang);
@@ -349,9 +517,39 @@ impl Profiler {
             let mut q = axis_quat(0);
             q = qmul_v(&q, &axis_quat(1));
             q = qmul_v(&q, &axis_quat(2));
+            // rotation matrix of the raw (unsmoothed) rotation, for the mean pose
+            let [w, qx, qy, qz] = q;
+            let rm: [V; 9] = [
+                vmap(|l| 1.0 - 2.0 * (qy[l] * qy[l] + qz[l] * qz[l])),
+                vmap(|l| 2.0 * (qx[l] * qy[l] - w[l] * qz[l])),
+                vmap(|l| 2.0 * (qx[l] * qz[l] + w[l] * qy[l])),
+                vmap(|l| 2.0 * (qx[l] * qy[l] + w[l] * qz[l])),
+                vmap(|l| 1.0 - 2.0 * (qx[l] * qx[l] + qz[l] * qz[l])),
+                vmap(|l| 2.0 * (qy[l] * qz[l] - w[l] * qx[l])),
+                vmap(|l| 2.0 * (qx[l] * qz[l] - w[l] * qy[l])),
+                vmap(|l| 2.0 * (qy[l] * qz[l] + w[l] * qx[l])),
+                vmap(|l| 1.0 - 2.0 * (qx[l] * qx[l] + qy[l] * qy[l])),
+            ];
+            if i < HEAD {
+                for l in 0..L {
+                    if ch.real[0][l] {
+                        let base = (i * nj + ci * L + l) * 9;
+                        for (m, r) in rm.iter().enumerate() {
+                            self.head_r[base + m] = r[l];
+                        }
+                    }
+                }
+            } else {
+                for (b, r) in ch.r_block.iter_mut().zip(&rm) {
+                    *b = vmap(|l| b[l] + r[l]);
+                }
+            }
             if i > 0 {
                 let p = &ch.prev_raw;
                 let dot = vmap(|l| q[0][l] * p[0][l] + q[1][l] * p[1][l] + q[2][l] * p[2][l] + q[3][l] * p[3][l]);
+                // chord between the unit quaternions: padded lanes (identity) add 0
+                let chord = vmap(|l| (2.0 - 2.0 * dot[l].abs()).max(0.0).sqrt());
+                step += ((chord[0] + chord[1]) + chord[2]) + chord[3];
                 for comp in q.iter_mut() {
                     *comp = vmap(|l| if dot[l] < 0.0 { -comp[l] } else { comp[l] });
                 }
@@ -379,27 +577,55 @@ impl Profiler {
                         let wa = (w[1][l] * ax[0][l] + w[2][l] * ax[1][l] + w[3][l] * ax[2][l]) * TWO_OVER_DEG;
                         wa * wa
                     });
-                    ch.e_block[t] = vmap(|l| ch.e_block[t][l] + e[l]);
+                    if accumulate {
+                        ch.e_block[t] = vmap(|l| ch.e_block[t][l] + e[l]);
+                    }
                     ch.scratch[t] = e;
                 }
             }
             ch.prev_s = s;
         }
+        self.pose_step = step;
     }
 
     #[inline(always)]
     fn frame_impl(&mut self, row: &[f64]) {
         debug_assert_eq!(row.len(), self.k);
+        self.pose_step = 0.0;
         self.euler_frame(row);
         if !self.chunks.is_empty() {
             self.quat_frame();
         }
-        if self.spec.curves && self.n >= WINDOW as u64 {
-            self.push_curves();
+        if self.n >= WINDOW as u64 {
+            if self.spec.curves {
+                self.push_curves();
+            }
+            let j = (self.n - WINDOW as u64) as usize;
+            if j < HEAD {
+                self.push_head(j);
+            }
+        }
+        if self.n > 0 {
+            let t = (self.n - 1) as usize;
+            if t < HEAD {
+                self.pose_head[t] = self.pose_step;
+            }
+            self.hist_add(self.pose_step);
         }
         self.n += 1;
         if self.n % BLOCK == 0 {
             self.flush();
+        }
+    }
+
+    #[inline]
+    fn hist_add(&mut self, v: f64) {
+        if v > 0.0 {
+            let b = ((v.log2() + POSE_MIN_OCTAVE as f64) * POSE_BINS_PER_OCTAVE as f64).floor();
+            let b = if b.is_finite() { b.clamp(0.0, (POSE_BINS - 1) as f64) as usize } else { POSE_BINS - 1 };
+            self.pose_hist[b] += 1;
+        } else {
+            self.pose_zero += 1;
         }
     }
 
@@ -409,19 +635,32 @@ impl Profiler {
         self.frame_impl(row)
     }
 
-    fn push_curves(&mut self) {
-        self.curves_e.extend_from_slice(&self.scratch_e);
-        let start = self.curves_q.len();
-        self.curves_q.extend_from_slice(&self.scratch_e);
-        for ch in &self.chunks {
+    /// Copies the quaternion energies of the chunks over `out` (one row of K + 3).
+    fn quat_row(chunks: &[Chunk], out: &mut [f64]) {
+        for ch in chunks {
             for t in 0..3 {
                 for l in 0..L {
                     if ch.real[t][l] {
-                        self.curves_q[start + ch.col[t][l]] = ch.scratch[t][l];
+                        out[ch.col[t][l]] = ch.scratch[t][l];
                     }
                 }
             }
         }
+    }
+
+    fn push_curves(&mut self) {
+        self.curves_e.extend_from_slice(&self.scratch_e);
+        let start = self.curves_q.len();
+        self.curves_q.extend_from_slice(&self.scratch_e);
+        Self::quat_row(&self.chunks, &mut self.curves_q[start..]);
+    }
+
+    fn push_head(&mut self, j: usize) {
+        let kk = self.kk;
+        self.head_e[j * kk..(j + 1) * kk].copy_from_slice(&self.scratch_e);
+        let row = &mut self.head_q[j * kk..(j + 1) * kk];
+        row.copy_from_slice(&self.scratch_e);
+        Self::quat_row(&self.chunks, row);
     }
 
     fn flush(&mut self) {
@@ -433,7 +672,8 @@ impl Profiler {
             acc.add(*b);
             *b = 0.0;
         }
-        for ch in self.chunks.iter_mut() {
+        let nj = self.n_joints;
+        for (ci, ch) in self.chunks.iter_mut().enumerate() {
             for t in 0..3 {
                 for l in 0..L {
                     if ch.real[t][l] {
@@ -442,29 +682,78 @@ impl Profiler {
                     ch.e_block[t][l] = 0.0;
                 }
             }
+            for l in 0..L {
+                let j = ci * L + l;
+                if j < nj {
+                    for m in 0..9 {
+                        self.r_acc[j * 9 + m].add(ch.r_block[m][l]);
+                    }
+                }
+            }
+            ch.r_block = [[0.0; L]; 9];
         }
     }
 
     pub fn finish(mut self) -> ProfileResult {
         self.flush();
-        let k = self.k;
+        let (k, kk, nj) = (self.k, self.kk, self.n_joints);
+        let n = self.n as usize;
         let nv = self.n.saturating_sub(WINDOW as u64);
-        let div = |a: &Acc| if nv > 0 { a.total() / nv as f64 } else { f64::NAN };
-        let euler: Vec<f64> = self.e_acc.iter().map(div).collect();
-        let quat: Vec<f64> = (0..k).map(|c| if self.plain[c] { euler[c] } else { div(&self.q_acc[c]) }).collect();
-        let mean = self
-            .m_acc
-            .iter()
-            .map(|a| if self.n > 0 { a.total() / self.n as f64 } else { f64::NAN })
-            .collect();
+        let hv = (nv as usize).min(HEAD);
+        let hf = n.min(HEAD);
+        let tail = |accs: &[Acc]| -> Vec<f64> { accs.iter().map(|a| a.total()).collect() };
+        let tail_euler = tail(&self.e_acc);
+        let tail_quat: Vec<f64> = (0..kk).map(|c| if self.plain[c] { tail_euler[c] } else { self.q_acc[c].total() }).collect();
+        let tail_mean = tail(&self.m_acc);
+        let tail_rotation = tail(&self.r_acc);
+        // the whole take: tail plus every head row, in order
+        let total = |tail: &[f64], head: &[f64], rows: usize, width: usize, div: usize| -> Vec<f64> {
+            (0..width)
+                .map(|c| {
+                    if div == 0 {
+                        return f64::NAN;
+                    }
+                    let mut a = Acc::default();
+                    for r in 0..rows {
+                        a.add(head[r * width + c]);
+                    }
+                    a.add(tail[c]);
+                    a.total() / div as f64
+                })
+                .collect()
+        };
+        let head_euler = self.head_e[..hv * kk].to_vec();
+        let head_quat = self.head_q[..hv * kk].to_vec();
+        let euler_all = total(&tail_euler, &head_euler, hv, kk, nv as usize);
+        let quat_all = total(&tail_quat, &head_quat, hv, kk, nv as usize);
+        let head_values = self.head_x[..hf * kk].to_vec();
+        let mean_all = total(&tail_mean, &head_values, hf, kk, n);
+        let head_rotation = self.head_r[..hf * nj * 9].to_vec();
+        let mean_rotation = total(&tail_rotation, &head_rotation, hf, nj * 9, n);
+        let steps = n.saturating_sub(1).min(HEAD);
         ProfileResult {
             n_frames: self.n,
             n_velocities: nv,
-            euler,
-            quat,
-            mean,
+            euler: euler_all[..k].to_vec(),
+            quat: quat_all[..k].to_vec(),
+            mean: mean_all[..k].to_vec(),
+            root_energy: euler_all[k..].to_vec(),
+            root_mean: mean_all[k..].to_vec(),
+            mean_rotation,
             curves_euler: self.curves_e,
             curves_quat: self.curves_q,
+            tail_euler,
+            tail_quat,
+            tail_mean,
+            tail_rotation,
+            head_euler,
+            head_quat,
+            head_values,
+            head_unwrap: self.head_u[..hf * kk].to_vec(),
+            head_rotation,
+            pose_change_head: self.pose_head[..steps].to_vec(),
+            pose_change_hist: self.pose_hist,
+            pose_change_zero: self.pose_zero,
         }
     }
 }
@@ -507,6 +796,7 @@ mod tests {
             joints,
             dt: 0.5,
             curves: true,
+            root: Vec::new(),
         }
     }
 
@@ -525,7 +815,7 @@ mod tests {
         let data: Vec<f64> = (0..20).map(|i| 3.0 * i as f64).collect();
         let r = profile_rows(&data, spec(1, vec![])).unwrap();
         assert!((r.euler[0] - 36.0).abs() < 1e-9);
-        assert_eq!(r.curves_euler.len(), 15);
+        assert_eq!(r.curves_euler.len(), 15 * 4);
     }
 
     #[test]
