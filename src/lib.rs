@@ -8,18 +8,102 @@ use std::path::PathBuf;
 
 use fmcore::profile::{ChainJoint, ChannelSpec, JointSpec, ProfileResult, ProfileSpec, Profiler};
 use fmcore::{amc, bvh, Collect, CoreError, FrameSink, Skip};
-use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyException, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyBytes, PyDict, PyList};
 
 create_exception!(_core, CoreParseError, PyException, "A problem in a file's bytes: args are (kind, message, line, column).");
 
 fn to_py(e: CoreError) -> PyErr {
     match e {
-        CoreError::Io(e) => PyErr::from(e),
+        CoreError::Io(e) => {
+            // an exception raised by a Python file object (a gzip stream, say) goes back as it was
+            if e.get_ref().is_some_and(|r| r.is::<PyReadError>()) {
+                if let Some(Ok(b)) = e.into_inner().map(|b| b.downcast::<PyReadError>()) {
+                    return b.0;
+                }
+                return PyRuntimeError::new_err("internal error in the fmdistance native core: lost a read error");
+            }
+            PyErr::from(e)
+        }
         CoreError::Parse(p) => CoreParseError::new_err((p.kind.name(), p.message, p.line, p.column)),
+    }
+}
+
+/// An exception from a Python file object's `read`, carried through `std::io::Error`.
+#[derive(Debug)]
+struct PyReadError(PyErr);
+
+impl std::fmt::Display for PyReadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
+impl std::error::Error for PyReadError {}
+
+/// A Python binary file object (anything with `read(n)` returning bytes) as a `Read`: how a
+/// parser streams a decompressed file (gzip, bz2, xz, a zip member) with no copy on disk.
+struct PyReader {
+    obj: Py<PyAny>,
+}
+
+impl Read for PyReader {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        Python::with_gil(|py| {
+            let got = self.obj.bind(py).call_method1("read", (buf.len(),)).map_err(|e| std::io::Error::other(PyReadError(e)))?;
+            let bytes = got.downcast::<PyBytes>().map_err(|_| std::io::Error::other("a file object's read() returned no bytes"))?;
+            let b = bytes.as_bytes();
+            if b.len() > buf.len() {
+                return Err(std::io::Error::other("a file object's read(n) returned more than n bytes"));
+            }
+            buf[..b.len()].copy_from_slice(b);
+            Ok(b.len())
+        })
+    }
+}
+
+/// Where a parser reads from: a path, or a Python binary file object.
+enum Src {
+    Path(PathBuf),
+    Stream(Py<PyAny>),
+}
+
+impl<'py> FromPyObject<'py> for Src {
+    fn extract_bound(ob: &Bound<'py, PyAny>) -> PyResult<Self> {
+        if let Ok(p) = ob.extract::<PathBuf>() {
+            return Ok(Src::Path(p));
+        }
+        if ob.hasattr("read")? {
+            return Ok(Src::Stream(ob.clone().unbind()));
+        }
+        Err(PyTypeError::new_err("expected a path or a binary file object"))
+    }
+}
+
+enum SrcReader {
+    File(File),
+    Py(PyReader),
+}
+
+impl Read for SrcReader {
+    #[inline]
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        match self {
+            SrcReader::File(f) => f.read(buf),
+            SrcReader::Py(r) => r.read(buf),
+        }
+    }
+}
+
+impl Src {
+    fn open(self) -> Result<SrcReader, CoreError> {
+        match self {
+            Src::Path(p) => Ok(SrcReader::File(File::open(p)?)),
+            Src::Stream(obj) => Ok(SrcReader::Py(PyReader { obj })),
+        }
     }
 }
 
@@ -37,10 +121,6 @@ fn guarded<T: Send, F: FnOnce() -> Result<T, CoreError> + Send>(py: Python<'_>, 
             Err(PyRuntimeError::new_err(format!("internal error in the fmdistance native core (please report): {msg}")))
         }
     }
-}
-
-fn open(path: &PathBuf) -> Result<File, CoreError> {
-    Ok(File::open(path)?)
 }
 
 fn header_dict<'py>(py: Python<'py>, h: &bvh::Header) -> PyResult<Bound<'py, PyDict>> {
@@ -149,6 +229,7 @@ fn make_spec(
     dt: f64,
     curves: bool,
     root: RootArg,
+    quat_input: bool,
 ) -> PyResult<ProfileSpec> {
     if rotation.len() != scale.len() {
         return Err(PyValueError::new_err("rotation and scale must have one entry per channel"));
@@ -159,6 +240,7 @@ fn make_spec(
         dt,
         curves,
         root: root_chain_spec(root),
+        quat_input,
     };
     spec.validate().map_err(PyValueError::new_err)?;
     Ok(spec)
@@ -166,9 +248,9 @@ fn make_spec(
 
 /// Reads a BVH header only (stops at the `Frame Time:` line).
 #[pyfunction]
-fn bvh_header(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
+fn bvh_header(py: Python<'_>, path: Src) -> PyResult<Bound<'_, PyDict>> {
     let h = guarded(py, || {
-        let mut r = fmcore::lines::LineReader::new(open(&path)?);
+        let mut r = fmcore::lines::LineReader::new(path.open()?);
         bvh::read_header(&mut r)
     })?;
     header_dict(py, &h)
@@ -185,10 +267,10 @@ fn read_bvh_from<R: Read + Send>(py: Python<'_>, src: R) -> PyResult<(Bound<'_, 
     Ok((header_dict(py, &h)?, arr.into_any().unbind(), data_dict(py, &d)?))
 }
 
-/// Reads a whole BVH file: (header, frames x channels array, data info).
+/// Reads a whole BVH file (a path or a binary file object): (header, frames x channels array, data info).
 #[pyfunction]
-fn read_bvh(py: Python<'_>, path: PathBuf) -> PyResult<(Bound<'_, PyDict>, PyObject, Bound<'_, PyDict>)> {
-    let f = guarded(py, || open(&path))?;
+fn read_bvh(py: Python<'_>, path: Src) -> PyResult<(Bound<'_, PyDict>, PyObject, Bound<'_, PyDict>)> {
+    let f = guarded(py, || path.open())?;
     read_bvh_from(py, f)
 }
 
@@ -205,7 +287,7 @@ fn read_bvh_bytes<'py>(py: Python<'py>, data: &[u8]) -> PyResult<(Bound<'py, PyD
 #[allow(clippy::too_many_arguments)]
 fn profile_bvh(
     py: Python<'_>,
-    path: PathBuf,
+    path: Src,
     rotation: Vec<bool>,
     scale: Vec<f64>,
     joints: Vec<Vec<(u8, usize)>>,
@@ -215,9 +297,9 @@ fn profile_bvh(
     root: RootArg,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let k = rotation.len();
-    let spec = make_spec(rotation, scale, joints, dt, curves, root)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, false)?;
     let (h, d, r) = guarded(py, || {
-        let mut r = fmcore::lines::LineReader::new(open(&path)?);
+        let mut r = fmcore::lines::LineReader::new(path.open()?);
         let h = bvh::read_header(&mut r)?;
         if h.n_channels != k {
             return Err(CoreError::Io(std::io::Error::other(format!(
@@ -239,7 +321,7 @@ fn profile_bvh(
 #[pyo3(signature = (path, fps=None, skip=0, curves=false))]
 fn profile_bvh_file(
     py: Python<'_>,
-    path: PathBuf,
+    path: Src,
     fps: Option<f64>,
     skip: usize,
     curves: bool,
@@ -250,7 +332,7 @@ fn profile_bvh_file(
         }
     }
     let (h, d, r, rate) = guarded(py, || {
-        let mut r = fmcore::lines::LineReader::new(open(&path)?);
+        let mut r = fmcore::lines::LineReader::new(path.open()?);
         let h = bvh::read_header(&mut r)?;
         let rate = fps.unwrap_or_else(|| bvh::fps_from_frame_time(h.frame_time).0);
         let mut prof = Profiler::new(h.profile_spec(1.0 / rate, curves)).map_err(std::io::Error::other)?;
@@ -295,8 +377,8 @@ fn read_amc_from<R: Read + Send>(py: Python<'_>, src: R, bones: Vec<(String, usi
 
 /// Reads an AMC file for a bone layout [(name, n_values), ...]: (info, frames x channels).
 #[pyfunction]
-fn read_amc(py: Python<'_>, path: PathBuf, bones: Vec<(String, usize)>) -> PyResult<(Bound<'_, PyDict>, PyObject)> {
-    let f = guarded(py, || open(&path))?;
+fn read_amc(py: Python<'_>, path: Src, bones: Vec<(String, usize)>) -> PyResult<(Bound<'_, PyDict>, PyObject)> {
+    let f = guarded(py, || path.open())?;
     read_amc_from(py, f, bones)
 }
 
@@ -313,7 +395,7 @@ fn read_amc_bytes<'py>(py: Python<'py>, data: &[u8], bones: Vec<(String, usize)>
 #[allow(clippy::too_many_arguments)]
 fn profile_amc(
     py: Python<'_>,
-    path: PathBuf,
+    path: Src,
     bones: Vec<(String, usize)>,
     rotation: Vec<bool>,
     scale: Vec<f64>,
@@ -327,11 +409,11 @@ fn profile_amc(
     if bones.iter().map(|b| b.1).sum::<usize>() != k {
         return Err(PyValueError::new_err("the bone layout and the channel spec disagree on the channel count"));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves, root)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, false)?;
     let lay = layout(bones);
     let (info, r) = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
-        let info = amc::parse(open(&path)?, &lay, &mut Skip { inner: &mut prof, skip })?;
+        let info = amc::parse(path.open()?, &lay, &mut Skip { inner: &mut prof, skip })?;
         Ok((info, prof.finish()))
     })?;
     Ok((amc_dict(py, &info)?, result_dict(py, r, k, curves)?))
@@ -357,7 +439,7 @@ fn profile_array<'py>(
     if shape[1] != k {
         return Err(PyValueError::new_err(format!("array has {} channels, spec has {k}", shape[1])));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves, root)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, false)?;
     let slice = data.as_slice().map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
     let r = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
@@ -369,6 +451,112 @@ fn profile_array<'py>(
         Ok(prof.finish())
     })?;
     result_dict(py, r, k, curves)
+}
+
+/// A profile fed with blocks of frames, so a caller can convert a long take block by block
+/// (memory bounded by the block) and still get one pass over every frame.
+///
+/// With `quaternions=True`, each `feed` also takes a (frames x joints x 4) array of the
+/// joints' rotations as quaternions (w, x, y, z), in `joints` order: they replace the
+/// rotations composed from the Euler channels for the quaternion variant, the mean
+/// rotation and the pose change (the Euler channels still give the Euler energies).
+#[pyclass(module = "fmdistance._core")]
+struct ArrayProfiler {
+    inner: Option<Profiler>,
+    k: usize,
+    nj: usize,
+    quats: bool,
+    curves: bool,
+    row: Vec<f64>,
+}
+
+#[pymethods]
+impl ArrayProfiler {
+    #[new]
+    #[pyo3(signature = (rotation, scale, joints, dt, curves=false, root=Vec::new(), quaternions=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        rotation: Vec<bool>,
+        scale: Vec<f64>,
+        joints: Vec<Vec<(u8, usize)>>,
+        dt: f64,
+        curves: bool,
+        root: RootArg,
+        quaternions: bool,
+    ) -> PyResult<Self> {
+        let k = rotation.len();
+        let nj = joints.len();
+        let spec = make_spec(rotation, scale, joints, dt, curves, root, quaternions)?;
+        let width = spec.row_width();
+        let inner = Profiler::new(spec).map_err(PyValueError::new_err)?;
+        Ok(ArrayProfiler { inner: Some(inner), k, nj, quats: quaternions, curves, row: vec![0.0; width] })
+    }
+
+    /// Frames seen so far.
+    #[getter]
+    fn n_frames(&self) -> u64 {
+        self.inner.as_ref().map_or(0, |p| p.frames())
+    }
+
+    /// Profiles the next frames: `data` (frames x K) and, with quaternion input, their
+    /// rotations (frames x joints x 4).
+    #[pyo3(signature = (data, quaternions=None))]
+    fn feed(
+        &mut self,
+        py: Python<'_>,
+        data: PyReadonlyArray2<'_, f64>,
+        quaternions: Option<PyReadonlyArray3<'_, f64>>,
+    ) -> PyResult<()> {
+        let (k, nj) = (self.k, self.nj);
+        let shape = data.shape();
+        if shape[1] != k {
+            return Err(PyValueError::new_err(format!("array has {} channels, the profile has {k}", shape[1])));
+        }
+        let rows = shape[0];
+        let slice = data.as_slice().map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
+        let qslice = match (&quaternions, self.quats) {
+            (Some(q), true) => {
+                let qs = q.shape();
+                if qs != [rows, nj, 4] {
+                    return Err(PyValueError::new_err(format!(
+                        "quaternions must be ({rows}, {nj}, 4) for {rows} frames of {nj} joints, got {qs:?}"
+                    )));
+                }
+                Some(q.as_slice().map_err(|_| PyValueError::new_err("quaternions must be C-contiguous"))?)
+            }
+            (None, false) => None,
+            (Some(_), false) => return Err(PyValueError::new_err("this profile takes no quaternions")),
+            (None, true) => return Err(PyValueError::new_err("this profile needs the joints' quaternions")),
+        };
+        let mut prof = self.inner.take().ok_or_else(|| PyValueError::new_err("the profile is finished"))?;
+        let mut row = std::mem::take(&mut self.row);
+        let (prof, row) = guarded(py, move || {
+            if k > 0 {
+                for f in 0..rows {
+                    let x = &slice[f * k..(f + 1) * k];
+                    match qslice {
+                        Some(q) => {
+                            row[..k].copy_from_slice(x);
+                            row[k..].copy_from_slice(&q[f * nj * 4..(f + 1) * nj * 4]);
+                            prof.frame(&row);
+                        }
+                        None => prof.frame(x),
+                    }
+                }
+            }
+            Ok((prof, row))
+        })?;
+        self.inner = Some(prof);
+        self.row = row;
+        Ok(())
+    }
+
+    /// The result (as `profile_array` returns it); the profile takes no more frames.
+    fn finish<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let prof = self.inner.take().ok_or_else(|| PyValueError::new_err("the profile is finished"))?;
+        let r = guarded(py, move || Ok(prof.finish()))?;
+        result_dict(py, r, self.k, self.curves)
+    }
 }
 
 /// The chain from the top node down to the body's root, for a joint tree given as
@@ -405,5 +593,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_amc_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(profile_amc, m)?)?;
     m.add_function(wrap_pyfunction!(profile_array, m)?)?;
+    m.add_class::<ArrayProfiler>()?;
     Ok(())
 }

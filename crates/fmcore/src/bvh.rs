@@ -99,7 +99,7 @@ impl Header {
                 joints.push(JointSpec { axes });
             }
         }
-        ProfileSpec { channels, joints, dt, curves, root: self.root_spec() }
+        ProfileSpec { channels, joints, dt, curves, root: self.root_spec(), quat_input: false }
     }
 
     /// The chain from the top node to the body's root ([`crate::rig::root_chain`]),

@@ -14,6 +14,11 @@
 //! paper's least-squares solution equals w = 2 vec(dq (x) q*), used here. Its
 //! components along the joint's own DOF axes, in degrees per second, give one
 //! energy per rotation channel, so both variants have the same channel count.
+//!
+//! Rotation-native sources (SMPL axis-angle) give each joint's rotation directly:
+//! with [`ProfileSpec::quat_input`] every row carries, after its K channels, one
+//! quaternion per joint, which replaces the one composed from the Euler channels
+//! (the Euler channels still give the Euler energies and the mean pose).
 use crate::quat;
 use crate::FrameSink;
 
@@ -57,13 +62,26 @@ pub struct ProfileSpec {
     /// Chain from the top node down to the body's root, composed each frame into the
     /// body's world position (three extra channels after the K real ones). Empty: none.
     pub root: Vec<ChainJoint>,
+    /// Rows carry, after the K channels, one quaternion (w, x, y, z) per joint in
+    /// `joints` order: the joint's rotation for the quaternion variant, the mean
+    /// rotation and the pose change (normalised here; the Euler channels are not used
+    /// for them). Rows are then K + 4 J values wide.
+    pub quat_input: bool,
 }
 
 impl ProfileSpec {
+    /// Values per input row: K, or K + 4 J with [`ProfileSpec::quat_input`].
+    pub fn row_width(&self) -> usize {
+        self.channels.len() + if self.quat_input { 4 * self.joints.len() } else { 0 }
+    }
+
     pub fn validate(&self) -> Result<(), String> {
         let k = self.channels.len();
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return Err(format!("frame period must be positive and finite, got {}", self.dt));
+        }
+        if self.quat_input && self.joints.is_empty() {
+            return Err("quaternion input needs at least one joint".into());
         }
         let mut used = vec![false; k];
         for j in &self.joints {
@@ -225,6 +243,8 @@ fn qmul_v(a: &[V; 4], b: &[V; 4]) -> [V; 4] {
 pub struct Profiler {
     spec: ProfileSpec,
     k: usize,
+    /// Values per input row (see [`ProfileSpec::row_width`]).
+    width: usize,
     /// Channels in the Euler pipeline: the K real ones and the root's world x, y, z.
     kk: usize,
     n_joints: usize,
@@ -325,6 +345,7 @@ impl Profiler {
         rot.extend([0.0; 3]);
         Ok(Profiler {
             k,
+            width: spec.row_width(),
             kk,
             n_joints: nj,
             n: 0,
@@ -364,6 +385,16 @@ impl Profiler {
 
     pub fn channels(&self) -> usize {
         self.k
+    }
+
+    /// Frames seen so far.
+    pub fn frames(&self) -> u64 {
+        self.n
+    }
+
+    /// Values per input row: the channels, and a quaternion per joint with `quat_input`.
+    pub fn row_width(&self) -> usize {
+        self.width
     }
 
     /// The body's world position from the root chain, into x[k..k+3].
@@ -495,8 +526,10 @@ impl Profiler {
         }
     }
 
+    /// The quaternion pass of one frame. `QIN`: each joint's rotation is read from the
+    /// row (after the K channels, normalised) instead of composed from its Euler channels.
     #[inline(always)]
-    fn quat_frame(&mut self) {
+    fn quat_frame<const QIN: bool>(&mut self, row: &[f64]) {
         let i = self.n as usize;
         let slot = i % WINDOW;
         let full = i + 1 >= WINDOW;
@@ -513,10 +546,22 @@ impl Profiler {
                 let (sn, cs) = quat::sin_cos_v(ang);
                 [cs, vmap(|l| sn[l] * ch.ax[t][0][l]), vmap(|l| sn[l] * ch.ax[t][1][l]), vmap(|l| sn[l] * ch.ax[t][2][l])]
             };
-            // R = R(axis 0) R(axis 1) R(axis 2); the first factor needs no product
-            let mut q = axis_quat(0);
-            q = qmul_v(&q, &axis_quat(1));
-            q = qmul_v(&q, &axis_quat(2));
+            let mut q = if QIN {
+                // lane l is joint ci * L + l; a lane with no joint is the identity
+                let base = self.k + 4 * ci * L;
+                let real = ch.real[0];
+                let get = |t: usize| vmap(|l| if real[l] { row[base + 4 * l + t] } else if t == 0 { 1.0 } else { 0.0 });
+                let raw = [get(0), get(1), get(2), get(3)];
+                let inv = vmap(|l| {
+                    1.0 / (raw[0][l] * raw[0][l] + raw[1][l] * raw[1][l] + raw[2][l] * raw[2][l] + raw[3][l] * raw[3][l]).sqrt()
+                });
+                std::array::from_fn(|t| vmap(|l| raw[t][l] * inv[l]))
+            } else {
+                // R = R(axis 0) R(axis 1) R(axis 2); the first factor needs no product
+                let q = axis_quat(0);
+                let q = qmul_v(&q, &axis_quat(1));
+                qmul_v(&q, &axis_quat(2))
+            };
             // rotation matrix of the raw (unsmoothed) rotation, for the mean pose
             let [w, qx, qy, qz] = q;
             let rm: [V; 9] = [
@@ -590,11 +635,15 @@ impl Profiler {
 
     #[inline(always)]
     fn frame_impl(&mut self, row: &[f64]) {
-        debug_assert_eq!(row.len(), self.k);
+        debug_assert_eq!(row.len(), self.width);
         self.pose_step = 0.0;
         self.euler_frame(row);
         if !self.chunks.is_empty() {
-            self.quat_frame();
+            if self.spec.quat_input {
+                self.quat_frame::<true>(row);
+            } else {
+                self.quat_frame::<false>(row);
+            }
         }
         if self.n >= WINDOW as u64 {
             if self.spec.curves {
@@ -770,17 +819,19 @@ impl FrameSink for Profiler {
     }
 }
 
-/// Profiles a row-major (frames x K) array.
+/// Profiles a row-major (frames x width) array: K channels per row, and with
+/// [`ProfileSpec::quat_input`] a quaternion per joint after them.
 pub fn profile_rows(data: &[f64], spec: ProfileSpec) -> Result<ProfileResult, String> {
     let k = spec.channels.len();
+    let width = spec.row_width();
     if k == 0 {
         return Err("no channels".into());
     }
-    if data.len() % k != 0 {
-        return Err(format!("array of {} values is not a whole number of {k}-channel frames", data.len()));
+    if data.len() % width != 0 {
+        return Err(format!("array of {} values is not a whole number of {width}-value frames", data.len()));
     }
     let mut p = Profiler::new(spec)?;
-    for row in data.chunks_exact(k) {
+    for row in data.chunks_exact(width) {
         p.frame(row);
     }
     Ok(p.finish())
@@ -797,6 +848,7 @@ mod tests {
             dt: 0.5,
             curves: true,
             root: Vec::new(),
+            quat_input: false,
         }
     }
 
@@ -843,6 +895,76 @@ mod tests {
         let r = profile_rows(&[1.0, 2.0, 3.0, 4.0, 5.0], spec(1, vec![])).unwrap();
         assert!(r.euler[0].is_nan());
         assert_eq!(r.n_velocities, 0);
+    }
+
+    /// Frames of `nj` three-axis joints (ZYX, YXZ, ... composition orders) with a smooth
+    /// motion, and the same rotations as quaternions after the Euler channels.
+    fn euler_and_quat_rows(nj: usize, frames: usize) -> (Vec<f64>, Vec<f64>, Vec<JointSpec>) {
+        let orders: [[u8; 3]; 4] = [[2, 1, 0], [1, 0, 2], [0, 1, 2], [2, 0, 1]];
+        let joints: Vec<JointSpec> = (0..nj)
+            .map(|j| JointSpec { axes: (0..3).map(|t| (orders[j % 4][t], 3 * j + t)).collect() })
+            .collect();
+        let mut plain = Vec::new();
+        let mut with_q = Vec::new();
+        for f in 0..frames {
+            let mut row = Vec::new();
+            for j in 0..nj {
+                for t in 0..3 {
+                    let x = f as f64 * 0.05 + j as f64;
+                    row.push(170.0 * (x * (1.0 + t as f64 * 0.3)).sin() + 5.0 * t as f64);
+                }
+            }
+            let mut quats = Vec::new();
+            for (j, js) in joints.iter().enumerate() {
+                let mut q = [1.0, 0.0, 0.0, 0.0];
+                for &(a, c) in &js.axes {
+                    q = quat::mul(q, quat::axis_angle(a, row[c] * DEG));
+                }
+                // any sign and any length: the core normalises and keeps signs continuous
+                let s = if (f + j) % 3 == 0 { -2.5 } else { 0.75 };
+                quats.extend(q.iter().map(|v| v * s));
+            }
+            plain.extend_from_slice(&row);
+            with_q.extend_from_slice(&row);
+            with_q.extend_from_slice(&quats);
+        }
+        (plain, with_q, joints)
+    }
+
+    #[test]
+    fn quaternion_input_matches_composed_euler() {
+        for nj in [1, 3, 4, 6] {
+            let (plain, with_q, joints) = euler_and_quat_rows(nj, 200);
+            let a = profile_rows(&plain, spec(3 * nj, joints.clone())).unwrap();
+            let mut sq = spec(3 * nj, joints);
+            sq.quat_input = true;
+            let b = profile_rows(&with_q, sq).unwrap();
+            // the Euler pass reads only the K channels: bit for bit the same
+            assert_eq!(a.euler, b.euler);
+            assert_eq!(a.mean, b.mean);
+            assert_eq!(a.curves_euler, b.curves_euler);
+            for (x, y) in a.quat.iter().zip(&b.quat) {
+                assert!((x - y).abs() <= 1e-9 * x.abs().max(1.0), "{x} {y}");
+            }
+            for (x, y) in a.mean_rotation.iter().zip(&b.mean_rotation) {
+                assert!((x - y).abs() < 1e-12, "{x} {y}");
+            }
+            for (x, y) in a.pose_change_head.iter().zip(&b.pose_change_head) {
+                assert!((x - y).abs() < 1e-12, "{x} {y}");
+            }
+        }
+    }
+
+    #[test]
+    fn quaternion_input_spec_errors() {
+        let mut s = spec(3, vec![]);
+        s.quat_input = true;
+        assert!(profile_rows(&[0.0; 42], s).is_err());
+        let mut s = spec(3, vec![JointSpec { axes: vec![(0, 0), (1, 1), (2, 2)] }]);
+        s.quat_input = true;
+        assert_eq!(s.row_width(), 7);
+        // 6 frames of 3 values is not a whole number of 7-value rows
+        assert!(profile_rows(&[0.0; 18], s).is_err());
     }
 
     #[test]
