@@ -31,7 +31,9 @@ EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
 
 
 def _reader_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--fps", type=_positive_float, help="frame rate (AMC files carry none: 120 is assumed)")
+    p.add_argument(
+        "--fps", type=_positive_float, help="frame rate (AMC files carry none: 120 is assumed; overrides the file's)"
+    )
     p.add_argument("--asf", type=Path, help="skeleton of an AMC (default: SS.asf beside SS_TT.amc)")
     p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from the start")
 
@@ -52,6 +54,9 @@ def _summary(p: EnergyProfile) -> dict:
         "frames": p.n_frames,
         "fps": p.fps,
         "fps_source": p.fps_source,
+        "fps_detail": p.fps_detail,
+        "compression": p.compression,
+        "up_axis": p.up_axis,
         "duration_s": p.duration,
         "channels": len(p.channels),
         "root_horizontal": p.root_horizontal,
@@ -64,8 +69,10 @@ def _summary(p: EnergyProfile) -> dict:
 
 def _print_profile(p: EnergyProfile, variant: str, top: int | None, out) -> None:
     s = _summary(p)
-    print(f"{s['path']}: {s['format']}, {s['frames']} frames at {s['fps']:g} fps ({s['fps_source']}), "
-          f"{s['duration_s']:.2f} s, {s['channels']} channels", file=out)  # fmt: skip
+    packed = f" ({s['compression']}-compressed)" if s["compression"] else ""
+    src = s["fps_source"] + (f", {s['fps_detail']}" if s["fps_detail"] else "")
+    print(f"{s['path']}: {s['format']}{packed}, {s['frames']} frames at {s['fps']:g} fps ({src}), "
+          f"{s['duration_s']:.2f} s, {s['channels']} channels, up axis {s['up_axis']}", file=out)  # fmt: skip
     for w in s["warnings"]:
         print(f"  note: {w}", file=out)
     print(f"  root energy: horizontal {s['root_horizontal']:.4g}, vertical {s['root_vertical']:.4g}", file=out)
@@ -104,11 +111,21 @@ def cmd_info(args, out) -> int:
             warnings.simplefilter("always")
             m = read(path, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames)
         sk = m.skeleton
-        print(f"{m.path}: {m.format.upper()}, {m.n_frames} frames, {m.n_channels} channels, {len(sk.joints)} joints",
-              file=out)  # fmt: skip
+        kind = f" ({m.metadata['model']})" if "model" in m.metadata else ""
+        packed = f", read through {m.compression} (compressed file)" if m.compression else ""
+        print(f"{m.path}: {m.format.upper()}{kind}, {m.n_frames} frames, {m.n_channels} channels, "
+              f"{len(sk.joints)} joints{packed}", file=out)  # fmt: skip
         raw = f", file says {m.frame_time_raw} s" if m.frame_time_raw else ""
+        raw += f", from {m.fps_detail}" if m.fps_detail else ""
         print(f"  frame rate: {m.fps:g} fps ({m.fps_source}{raw}), duration {m.duration:.3f} s", file=out)
+        print(f"  up axis: {_up_text(m)}", file=out)
         print(f"  units: angles {sk.angle_unit}, lengths {sk.length_unit}; skeleton signature {sk.signature}", file=out)
+        meta = _metadata_text(m.metadata)
+        if meta:
+            print(f"  file metadata: {meta}", file=out)
+        if m.quaternions is not None:
+            print("  rotations: stored per joint (axis-angle): quaternion energies from them, Euler channels "
+                  f"derived in {sk.joints[0].rotation_order} order", file=out)  # fmt: skip
         for w in [*m.warnings, *(str(c.message) for c in caught)]:
             print(f"  note: {w}", file=out)
         print(f"  {'joint':<20} {'parent':<18} {'channels':<28} rotation order", file=out)
@@ -117,6 +134,28 @@ def cmd_info(args, out) -> int:
             chans = " ".join(sk.channels[c].name.split(".", 1)[1] for c in j.columns) or "-"
             print(f"  {j.name:<20} {parent:<18} {chans:<28} {j.rotation_order or '-'}", file=out)
     return EXIT_OK
+
+
+def _up_text(m) -> str:
+    if m.up_axis is None:
+        return "y (the file does not say; --up-axis sets another)"
+    why = {"npz": "AMASS world frame, z-up", "c3d": m.metadata.get("up_from", "assumed")}.get(m.format, "the file's")
+    return f"{m.up_axis} ({why})"
+
+
+def _metadata_text(meta: dict) -> str:
+    parts = []
+    for key in ("gender", "subject", "unit", "surface_model_type"):
+        if meta.get(key) is not None:
+            parts.append(f"{key} {meta[key]}")
+    if "betas" in meta:
+        b = meta["betas"]
+        parts.append(f"{len(b)} betas [" + ", ".join(f"{v:.3g}" for v in b[:4]) + (", ...]" if len(b) > 4 else "]"))
+    if "missing_fraction" in meta:
+        parts.append(f"{100 * meta['missing_fraction']:.1f}% of marker samples missing")
+    if meta.get("analog_channels"):
+        parts.append(f"{meta['analog_channels']} analog channels (not read)")
+    return ", ".join(parts)
 
 
 def cmd_index(args, out) -> int:
@@ -289,7 +328,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("files", nargs="+", type=Path)
     _reader_args(p)
     p.add_argument("--variant", choices=("euler", "quaternion"), default="euler")
-    p.add_argument("--up-axis", choices=("x", "y", "z"), default="y")
+    p.add_argument(
+        "--up-axis", choices=("x", "y", "z"), help="vertical axis (default: the file's own, as AMASS z; else y)"
+    )
     p.add_argument("--top", type=_non_negative_int, help="show only the N most energetic channels")
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
     p.set_defaults(func=cmd_profile)
@@ -299,7 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
     _reader_args(p)
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("index", help="index folders of .amc/.bvh files into a library file")
+    p = sub.add_parser("index", help="index folders of motion files (.amc, .bvh, .npz, .c3d, compressed too)")
     p.add_argument("dirs", nargs="+", type=Path, help="folders (walked recursively) or files")
     p.add_argument("-o", "--output", type=Path, required=True, help="the library file, e.g. library.fmd")
     p.add_argument("--jobs", "-j", type=_non_negative_int, help="files read at once (default: all cores)")
@@ -309,7 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=_positive_float, help="frame rate for AMC files the table does not list")
     p.add_argument("--fps-table", type=Path, help="CSV with trial and fps columns (e.g. CMU's index.csv)")
     p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from each file's start")
-    p.add_argument("--up-axis", choices=("x", "y", "z"), default="y")
+    p.add_argument(
+        "--up-axis", choices=("x", "y", "z"), default="y", help="vertical axis of BVH/AMC files (.npz/.c3d: their own)"
+    )
     p.add_argument("--retry-failed", action="store_true", help="read again files that failed before")
     p.add_argument("--rebuild", action="store_true", help="read every file again")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -14,6 +14,8 @@ __all__ = [
     "MotionFileError",
     "MotionFileNotFoundError",
     "UnsupportedFormatError",
+    "NotMotionError",
+    "OptionalDependencyError",
     "ParseError",
     "EmptyFileError",
     "FormatSyntaxError",
@@ -94,7 +96,15 @@ class MotionFileNotFoundError(MotionFileError, FileNotFoundError):
 
 
 class UnsupportedFormatError(MotionFileError, ValueError):
-    """The file is not a format fmdistance reads (.bvh, .amc with .asf)."""
+    """The file is not a format fmdistance reads (.bvh, .amc with .asf, .npz, .c3d, compressed)."""
+
+
+class NotMotionError(UnsupportedFormatError):
+    """A file of a motion format that holds no motion, such as AMASS's ``shape.npz`` (betas only)."""
+
+
+class OptionalDependencyError(FMDistanceError, ImportError):
+    """A format needs an optional package that is not installed (the message says which extra)."""
 
 
 class ParseError(MotionFileError, ValueError):

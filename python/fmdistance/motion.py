@@ -5,6 +5,12 @@ interpret it: one :class:`Channel` descriptor per column, the joint tree
 (:class:`Joint`, with offsets and rotation orders), the frame rate and where it
 came from, the units, and the source path.
 
+Formats that store rotations natively (SMPL axis-angle) also give each joint's
+rotation as a unit quaternion (:attr:`Motion.quaternions`): the quaternion energies
+come from those, the Euler channels (derived in a fixed order) give the Euler ones.
+Formats with missing samples (C3D marker gaps) hold NaN there and set
+:attr:`Motion.allow_gaps`.
+
 Rotation orders are written in composition order: ``"ZYX"`` means the joint's
 rotation matrix is ``Rz @ Ry @ Rx`` (BVH channel order; for ASF/AMC, whose
 ``dof`` lists the axes in the order they are applied, the reversed list).
@@ -109,12 +115,26 @@ class Motion:
     fps: float
     fps_source: FpsSource
     path: Path | None = None
-    format: Literal["bvh", "amc", "array"] = "array"
+    format: Literal["bvh", "amc", "npz", "c3d", "array"] = "array"
     #: The frame time as the file wrote it (BVH ``Frame Time:``), if any.
     frame_time_raw: str | None = None
     warnings: list[str] = field(default_factory=list)
     #: Frames dropped from the start (``skip_frames``).
     skipped_frames: int = 0
+    #: The vertical axis where the format says (AMASS ``.npz``: ``"z"``); None: not said (y assumed).
+    up_axis: str | None = None
+    #: ``"gzip"``, ``"bz2"``, ``"xz"`` or ``"zip"`` when the file was read through one, else None.
+    compression: str | None = None
+    #: Where in the file the frame rate came from (``"mocap_framerate"``, ``"POINT:RATE"``), if not obvious.
+    fps_detail: str | None = None
+    #: What else the file says (SMPL ``gender``, ``betas``, ``model``; C3D ``unit``, ``subject``, ...).
+    metadata: dict = field(default_factory=dict)
+    #: (n_frames, J, 4) unit quaternions (w, x, y, z) of the J joints with rotation channels
+    #: (skeleton order), for formats that store rotations natively; None otherwise.
+    quaternions: np.ndarray | None = None
+    #: NaN samples are gaps (missing samples, as in C3D), not errors: profiles average only
+    #: the velocities whose frames are all present.
+    allow_gaps: bool = False
 
     def __post_init__(self) -> None:
         self.channels = np.asarray(self.channels, dtype=np.float64)
@@ -124,6 +144,14 @@ class Motion:
             )
         if not (np.isfinite(self.fps) and self.fps > 0):
             raise ValueError(f"fps must be positive, got {self.fps}")
+        if self.quaternions is not None:
+            self.quaternions = np.asarray(self.quaternions, dtype=np.float64)
+            n_rot = sum(1 for j in self.skeleton.joints if j.rotation_order)
+            if self.quaternions.shape != (self.n_frames, n_rot, 4):
+                raise ValueError(
+                    f"quaternions must be ({self.n_frames}, {n_rot}, 4) (frames, joints with rotations, wxyz), "
+                    f"got shape {self.quaternions.shape}"
+                )
 
     @property
     def descriptors(self) -> tuple[Channel, ...]:

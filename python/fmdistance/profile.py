@@ -9,7 +9,14 @@ velocity on the joint's DOF axes. All angular energies are in (deg/s)^2;
 translation energies are in (length unit/s)^2.
 
 The computation runs in the Rust core in one pass; profiling from a path keeps
-no frames in memory.
+no frames in memory (an AMASS ``.npz`` is converted block by block).
+
+Sources that store rotations natively (SMPL axis-angle: :attr:`Motion.quaternions`)
+give the quaternion variant each joint's rotation directly, with no detour through
+Euler angles. Motions with gaps (C3D markers: NaN samples and
+:attr:`Motion.allow_gaps`) are profiled per run of present frames: a channel's
+energies average only the velocities whose six frames are all present, and
+:attr:`EnergyProfile.missing` records the fraction of frames missing.
 """
 
 from __future__ import annotations
@@ -26,10 +33,12 @@ import numpy as np
 from . import _core
 from .bindpose import BindPose, detect_bind_pose
 from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
-from .io import _native, detect_format
+from .io import _native, _open, detect_format
 from .io.amc import amc_skeleton, angle_scale_unit, resolve_fps
 from .io.asf import AsfSkeleton
 from .io.bvh import profile_bvh_file
+from .io.c3d import read_c3d
+from .io.npz import open_npz
 from .motion import Channel, Motion, Skeleton
 from .rig import root_chain
 
@@ -63,6 +72,15 @@ class EnergyProfile:
         order): a mean pose without wrap-around.
     skipped_frames : int
         Leading frames left out (``skip_frames`` given, or a bind pose found: :attr:`bind_pose`).
+    up_axis : str
+        The vertical axis: the one given, else the file's own (AMASS ``.npz``: z; C3D: its
+        ``POINT:Y_SCREEN``), else y.
+    compression : str or None
+        ``"gzip"``, ``"bz2"``, ``"xz"`` or ``"zip"`` when the file was read through one.
+    fps_detail : str or None
+        Where in the file the frame rate came from (``"mocap_framerate"``, ``"POINT:RATE"``).
+    missing : ndarray of shape (K,) or None
+        Fraction of frames missing per channel, for a motion with gaps (C3D); None otherwise.
     """
 
     skeleton: Skeleton
@@ -84,6 +102,9 @@ class EnergyProfile:
     mean_rotation: np.ndarray | None = None
     root_chain: tuple[str, ...] = ()
     bind_pose: BindPose | None = None
+    compression: str | None = None
+    fps_detail: str | None = None
+    missing: np.ndarray | None = None
 
     @property
     def body_root(self) -> str:
@@ -193,6 +214,123 @@ def _check_finite(m: Motion) -> None:
         )
 
 
+def _resolve_up(given: str | None, stated: str | None, notes: list[str]) -> tuple[str, list[str]]:
+    """The up axis given, else the file's own, else y; a note where the two disagree."""
+    if given is None:
+        return stated or "y", notes
+    if stated is not None and stated != given:
+        notes = [*notes, f"up axis {given} as asked; the file's own is {stated}"]
+    return given, notes
+
+
+def _check_quaternions(m: Motion) -> np.ndarray:
+    q = np.ascontiguousarray(m.quaternions, dtype=np.float64)
+    norm = np.linalg.norm(q, axis=-1)
+    bad = ~(np.isfinite(norm) & (norm > 1e-12))
+    if bad.any():
+        frame, joint = (int(v) for v in np.argwhere(bad)[0])
+        name = [j.name for j in m.skeleton.joints if j.rotation_order][joint]
+        raise FMDistanceError(
+            f"{m!r} has {int(bad.sum())} quaternion(s) that are not finite or zero; the first at frame "
+            f"{frame + 1}, joint {name}"
+        )
+    return q
+
+
+def _profile_blocks(skeleton: Skeleton, blocks, dt: float, curves: bool, chain) -> dict:
+    """The core's result for (channels, quaternions) blocks of frames, fed in order."""
+    rotation, scale, joints = profile_spec(skeleton)
+    prof = _core.ArrayProfiler(rotation, scale, joints, dt, curves, chain.spec(skeleton), True)
+    for ch, q in blocks:
+        prof.feed(np.ascontiguousarray(ch, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64))
+    return prof.finish()
+
+
+def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of the runs of True at least MIN_FRAMES long."""
+    d = np.diff(np.concatenate([[0], ok.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True) if b - a >= MIN_FRAMES]
+
+
+def _profile_gaps(m: Motion, skip: int, curves: bool) -> tuple[dict, np.ndarray, list[str]]:
+    """The core's result for a motion with gaps, from the runs of present frames of each joint.
+
+    A joint's channels are profiled over each run of frames where all of them are present
+    (joints without gaps together, in one pass); energies are weighted by velocities, means
+    by frames. Root energies are those of the root joint's own translation channels.
+    """
+    skel = m.skeleton
+    x = m.channels[skip:]
+    n, k = x.shape
+    dt = 1.0 / m.fps
+    rotation, scale, joints = profile_spec(skel)
+    finite = np.isfinite(x)
+    nv = max(n - (MIN_FRAMES - 1), 0)
+    acc = {key: np.zeros(k) for key in ("euler", "quaternion", "mean", "vel", "frames")}
+    mrot, mrot_n = np.zeros((len(joints), 9)), np.zeros(len(joints))
+    ce = np.full((nv, k), np.nan) if curves else None
+    cq = np.full((nv, k), np.nan) if curves else None
+
+    def run(cols: list[int], a: int, b: int) -> None:
+        local = {c: i for i, c in enumerate(cols)}
+        jidx = [ji for ji, axes in enumerate(joints) if axes[0][1] in local]
+        spec = [[(ax, local[c]) for ax, c in joints[ji]] for ji in jidx]
+        sub = np.ascontiguousarray(x[a:b, cols])
+        r = _core.profile_array(sub, [rotation[c] for c in cols], [scale[c] for c in cols], spec, dt, 0, curves, [])
+        v, f = int(r["n_velocities"]), int(r["n_frames"])
+        acc["euler"][cols] += r["euler"] * v
+        acc["quaternion"][cols] += r["quaternion"] * v
+        acc["vel"][cols] += v
+        acc["mean"][cols] += r["mean"] * f
+        acc["frames"][cols] += f
+        if jidx:
+            mrot[jidx] += np.asarray(r["mean_rotation"]).reshape(len(jidx), 9) * f
+            mrot_n[jidx] += f
+        if ce is not None and cq is not None:
+            ce[a : a + v, cols] = r["curves_euler"]
+            cq[a : a + v, cols] = r["curves_quaternion"]
+
+    groups = [list(j.columns) for j in skel.joints if j.columns]
+    clean = [c for g in groups if finite[:, g].all() for c in g]
+    if clean and n >= MIN_FRAMES:
+        run(clean, 0, n)
+    for g in groups:
+        if not finite[:, g].all():
+            for a, b in _runs(finite[:, g].all(axis=1)):
+                run(g, a, b)
+    vel, frames = acc["vel"], acc["frames"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        euler = np.where(vel > 0, acc["euler"] / vel, 0.0)
+        quaternion = np.where(vel > 0, acc["quaternion"] / vel, 0.0)
+        present = np.where(finite, x, 0.0).sum(axis=0) / np.maximum(finite.sum(axis=0), 1)
+        mean = np.where(frames > 0, acc["mean"] / frames, present)
+        mean_rotation = np.where(mrot_n[:, None] > 0, mrot / np.maximum(mrot_n, 1)[:, None], np.eye(3).ravel())
+    missing = 1.0 - finite.mean(axis=0) if n else np.zeros(k)
+    notes = []
+    dead = list(dict.fromkeys(skel.channels[c].joint for c in np.flatnonzero((vel == 0) & (missing > 0))))
+    if dead and n >= MIN_FRAMES:
+        shown = ", ".join(dead[:8]) + (", ..." if len(dead) > 8 else "")
+        notes.append(
+            f"{len(dead)} joint(s)/marker(s) never present for {MIN_FRAMES} frames in a row, energy 0: {shown}"
+        )
+    root = skel.joints[skel.root]
+    tcols = {skel.channels[c].axis: c for c in root.columns if skel.channels[c].kind == "translation"}
+    res = {
+        "n_frames": n,
+        "n_velocities": nv,
+        "euler": euler,
+        "quaternion": quaternion,
+        "mean": mean,
+        "root_energy": np.array([euler[tcols[a]] if a in tcols else 0.0 for a in _AXES]),
+        "root_mean": np.array([mean[tcols[a]] if a in tcols else 0.0 for a in _AXES]),
+        "mean_rotation": mean_rotation,
+    }
+    if ce is not None:
+        res["curves_euler"], res["curves_quaternion"] = ce, cq
+    return res, missing, notes
+
+
 def _check_up(up_axis: str) -> str:
     up = str(up_axis).lower()
     if up not in ("x", "y", "z"):
@@ -219,7 +357,10 @@ def _drop_leading(res: dict, s: int, k: int) -> dict:
     return out
 
 
-def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain):
+def _finish(
+    res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain,
+    compression=None, fps_detail=None, missing=None,
+):  # fmt: skip
     n = int(res["n_frames"])
     k = len(skeleton.channels)
     bind = None
@@ -264,6 +405,9 @@ def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, no
         mean_rotation=mean_rotation,
         root_chain=chain.names,
         bind_pose=bind,
+        compression=compression,
+        fps_detail=fps_detail,
+        missing=missing,
     )
 
 
@@ -283,7 +427,7 @@ def profile(
     skip_frames: int | None = None,
     keep_leading_frames: bool = False,
     curves: bool = False,
-    up_axis: str = "y",
+    up_axis: str | None = None,
     format: str | None = None,
 ) -> EnergyProfile:
     """The energy profile of a :class:`~fmdistance.Motion` or, streaming, of a file.
@@ -291,7 +435,8 @@ def profile(
     Parameters
     ----------
     source : Motion or path-like
-        From a path, the file is read in one pass without keeping its frames.
+        From a path, the file is read in one pass without keeping its frames (any format
+        :func:`fmdistance.read` reads, compressed or not).
     fps, asf, format
         As for :func:`fmdistance.read` (used only when ``source`` is a path).
     skip_frames : int, optional
@@ -301,8 +446,9 @@ def profile(
         Keep every frame (no bind-pose detection) when ``skip_frames`` is not given.
     curves : bool
         Also keep the per-frame energies (memory then grows with the frames).
-    up_axis : {"y", "z", "x"}
-        The vertical axis of root translation (``"z"`` for Z-up files).
+    up_axis : {"y", "z", "x"}, optional
+        The vertical axis of root translation. By default the file's own where its format
+        says (AMASS ``.npz``: ``"z"``; C3D: ``POINT:Y_SCREEN``), else ``"y"``.
 
     Examples
     --------
@@ -313,7 +459,7 @@ def profile(
     >>> p.euler.shape, p.n_frames > 100, p.root_horizontal > p.root_vertical
     ((62,), True, True)
     """
-    up = _check_up(up_axis)
+    up = _check_up(up_axis) if up_axis is not None else None
     if isinstance(source, bytes):
         source = os.fsdecode(source)
     explicit = _check_skip(skip_frames)
@@ -321,24 +467,40 @@ def profile(
     skip_frames = explicit or 0
     if isinstance(source, Motion):
         m = source
-        _check_finite(m)
-        rotation, scale, joints = profile_spec(m.skeleton)
+        up, notes = _resolve_up(up, m.up_axis, list(m.warnings))
         chain = root_chain(m.skeleton)
-        data = np.ascontiguousarray(m.channels, dtype=np.float64)
-        try:
-            res = _core.profile_array(
-                data, rotation, scale, joints, 1.0 / m.fps, skip_frames, curves, chain.spec(m.skeleton)
-            )
-        except ValueError as e:
-            raise FMDistanceError(f"cannot profile {m!r}: {e}") from None
+        missing = None
+        if m.allow_gaps and not np.isfinite(m.channels).all():
+            res, missing, gap_notes = _profile_gaps(m, skip_frames, curves)
+            notes, auto = notes + gap_notes, False
+        else:
+            _check_finite(m)
+            rotation, scale, joints = profile_spec(m.skeleton)
+            data = np.ascontiguousarray(m.channels, dtype=np.float64)
+            try:
+                if m.quaternions is not None:
+                    q = _check_quaternions(m)
+                    blocks = [(data[skip_frames:], q[skip_frames:])]
+                    res = _profile_blocks(m.skeleton, blocks, 1.0 / m.fps, curves, chain)
+                else:
+                    res = _core.profile_array(
+                        data, rotation, scale, joints, 1.0 / m.fps, skip_frames, curves, chain.spec(m.skeleton)
+                    )
+            except ValueError as e:
+                raise FMDistanceError(f"cannot profile {m!r}: {e}") from None
         return _finish(
             res, m.skeleton, fps=m.fps, fps_source=m.fps_source, up=up, path=m.path, fmt=m.format,
-            notes=list(m.warnings), skip=m.skipped_frames + skip_frames, curves=curves,
-            auto=auto and m.skipped_frames == 0, chain=chain,
+            notes=notes, skip=m.skipped_frames + skip_frames, curves=curves,
+            auto=auto and m.skipped_frames == 0, chain=chain, compression=m.compression,
+            fps_detail=m.fps_detail, missing=missing,
         )  # fmt: skip
 
     path = source
     fmt = (format or detect_format(path)).lower()
+    stated_up, detail = None, None
+    if fmt == "c3d":  # whole in memory anyway (ezc3d): through the Motion, gaps and all
+        m = read_c3d(path, fps)
+        return profile(m, skip_frames=explicit, keep_leading_frames=keep_leading_frames, curves=curves, up_axis=up_axis)
     if fmt == "bvh":
         skel, res, rate, src, notes, data_notes = profile_bvh_file(path, fps, skip_frames=skip_frames, curves=curves)
         for n in data_notes:
@@ -352,18 +514,28 @@ def profile(
         # unit and redo in the other one in the rare case they disagree
         rotation, scale, joints = profile_spec(skel)
         root = root_chain(skel).spec(skel)
-        args = (os.fspath(path), list(skel_asf.layout), rotation, scale, joints, 1.0 / rate, skip_frames, curves, root)
-        info, res = _native.call(path, _core.profile_amc, *args)
+        args = (list(skel_asf.layout), rotation, scale, joints, 1.0 / rate, skip_frames, curves, root)
+
+        def run_amc(args):
+            with _open.source(path) as src:
+                return _native.call(path, _core.profile_amc, src, *args)
+
+        info, res = run_amc(args)
         unit = angle_scale_unit(info, skel, notes)
         if unit != skel.angle_unit:
             skel = Skeleton(skel.joints, skel.channels, unit, skel.length_unit, skel.length_scale, skel.root)
             rotation, scale, joints = profile_spec(skel)
-            args = (args[0], args[1], rotation, scale, joints, *args[5:])
-            info, res = _native.call(path, _core.profile_amc, *args)
+            info, res = run_amc((args[0], rotation, scale, joints, *args[4:]))
         notes = notes + fps_notes
+    elif fmt == "npz":
+        take = open_npz(path, fps)
+        skel, rate, src, notes = take.skeleton, take.fps, take.fps_source, list(take.notes)
+        stated_up, detail = take.up_axis, take.fps_detail
+        res = _profile_blocks(skel, take.blocks(skip_frames), 1.0 / rate, curves, root_chain(skel))
     else:
         raise FMDistanceError(f"unknown format {fmt!r}")
+    up, notes = _resolve_up(up, stated_up, notes)
     return _finish(
         res, skel, fps=rate, fps_source=src, up=up, path=path, fmt=fmt, notes=notes, skip=skip_frames,
-        curves=curves, auto=auto, chain=root_chain(skel),
+        curves=curves, auto=auto, chain=root_chain(skel), compression=_open.compression_of(path), fps_detail=detail,
     )  # fmt: skip

@@ -5,37 +5,56 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..errors import MotionFileError, MotionFileNotFoundError, UnsupportedFormatError
+from ..errors import MotionFileError, UnsupportedFormatError
 from ..motion import Motion
+from . import _open
 from .amc import read_amc
 from .asf import AsfSkeleton, read_asf
 from .bvh import read_bvh
+from .c3d import read_c3d
+from .npz import read_npz
 
-__all__ = ["read", "read_bvh", "read_amc", "read_asf", "detect_format", "AsfSkeleton"]
+__all__ = ["read", "read_bvh", "read_amc", "read_asf", "read_npz", "read_c3d", "detect_format", "AsfSkeleton"]
 
-FORMATS = ("bvh", "amc")
+FORMATS = ("bvh", "amc", "npz", "c3d")
+_MAGIC = ((b"\x1f\x8b", "gzip"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "xz"))
+
+
+def _sniff(head: bytes, path) -> str | None:
+    """A format from a file's first (decompressed) bytes."""
+    text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
+    if text[:9].upper() == b"HIERARCHY":
+        return "bvh"
+    if head[:4] in (b"PK\x03\x04", b"PK\x05\x06"):
+        return "npz"  # a zip: NumPy's savez
+    if len(head) >= 512 and head[1:2] == b"\x50":
+        return "c3d"  # the C3D header's key byte
+    if text[:1] in (b"#", b":") or text[:1].isdigit():
+        return "amc"
+    return None
 
 
 def detect_format(path: str | os.PathLike) -> str:
-    """``"bvh"`` or ``"amc"`` from the extension, else from the first bytes."""
+    """``"bvh"``, ``"amc"``, ``"npz"`` or ``"c3d"`` from the extension (that of the name without a
+    ``.gz``/``.bz2``/``.xz`` suffix, or of a ``.zip``'s one member), else from the first bytes."""
     p = Path(os.fsdecode(path) if isinstance(path, bytes) else path)
-    ext = p.suffix.lower().lstrip(".")
+    name = _open.inner_name(p)
+    ext = Path(name).suffix.lower().lstrip(".")
     if ext in FORMATS:
         return ext
     if ext == "asf":
         raise UnsupportedFormatError("an ASF is a skeleton, not a motion: read its AMC files", path=path)
-    try:
-        with open(p, "rb") as f:
-            head = f.read(256).lstrip(b"\xef\xbb\xbf \t\r\n")
-    except FileNotFoundError:
-        raise MotionFileNotFoundError("no such file", path=path) from None
-    except OSError as e:
-        raise MotionFileError(f"cannot be read: {e.strerror or e}", path=path) from None
-    if head[:9].upper() == b"HIERARCHY":
-        return "bvh"
-    if head[:1] in (b"#", b":") or head[:1].isdigit():
-        return "amc"
-    raise UnsupportedFormatError("not a BVH or AMC file (expected .bvh or .amc)", path=path)
+    head = _open.read_head(p, 512)
+    fmt = _sniff(head, path)
+    if fmt is None:
+        packed = next((c for magic, c in _MAGIC if head.startswith(magic)), None)
+        hint = f"; it looks {packed}-compressed: name it with its suffix (such as .bvh.gz)" if packed else ""
+        raise UnsupportedFormatError(
+            "not a motion file fmdistance reads (expected .bvh, .amc, .npz or .c3d, optionally .gz/.bz2/.xz/.zip)"
+            + hint,
+            path=path,
+        )
+    return fmt
 
 
 def read(
@@ -46,20 +65,24 @@ def read(
     skip_frames: int = 0,
     format: str | None = None,
 ) -> Motion:
-    """Reads a BVH or AMC file into a :class:`~fmdistance.Motion`.
+    """Reads a motion file into a :class:`~fmdistance.Motion`.
 
     Parameters
     ----------
     path : path-like
-        A ``.bvh`` or ``.amc`` file.
+        A ``.bvh``, ``.amc``, AMASS/SMPL ``.npz`` (:mod:`fmdistance.io.npz`) or ``.c3d``
+        (:mod:`fmdistance.io.c3d`, needs ``fmdistance[c3d]``) file, optionally compressed
+        (``.gz``, ``.bz2``, ``.xz``, or a ``.zip`` of one file): read transparently, and
+        :attr:`Motion.compression` says which.
     fps : float, optional
-        Frame rate; overrides a BVH's ``Frame Time``. AMC files carry none:
-        without it 120 fps is assumed and ``fps_source`` says ``"assumed"``.
+        Frame rate; overrides the file's (BVH ``Frame Time``, ``mocap_framerate``, C3D
+        ``POINT:RATE``). AMC files carry none: without it 120 fps is assumed and
+        ``fps_source`` says ``"assumed"``; an ``.npz`` without a rate needs it.
     asf : path-like or AsfSkeleton, optional
         The skeleton of an AMC (default: ``SS.asf`` beside ``SS_TT.amc``).
     skip_frames : int
         Frames to drop from the start, such as a leading T-pose.
-    format : {"bvh", "amc"}, optional
+    format : {"bvh", "amc", "npz", "c3d"}, optional
         Overrides detection from the extension.
 
     Examples
@@ -80,7 +103,16 @@ def read(
     if not isinstance(skip_frames, int) or skip_frames < 0:
         raise MotionFileError(f"skip_frames must be a whole number >= 0, got {skip_frames!r}", path=path)
     if fmt == "bvh":
-        return read_bvh(path, fps, skip_frames=skip_frames)
-    if fmt == "amc":
-        return read_amc(path, fps, asf=asf, skip_frames=skip_frames)
+        m = read_bvh(path, fps, skip_frames=skip_frames)
+    elif fmt == "amc":
+        m = read_amc(path, fps, asf=asf, skip_frames=skip_frames)
+    elif fmt == "npz":
+        m = read_npz(path, fps, skip_frames=skip_frames)
+    elif fmt == "c3d":
+        m = read_c3d(path, fps, skip_frames=skip_frames)
+    else:
+        m = None
+    if m is not None:
+        m.compression = _open.compression_of(path)
+        return m
     raise UnsupportedFormatError(f"unknown format {format!r} (expected one of {', '.join(FORMATS)})", path=path)

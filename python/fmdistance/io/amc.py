@@ -12,7 +12,7 @@ import numpy as np
 from .. import _core
 from ..errors import AssumedValueWarning, FMDistanceWarning
 from ..motion import Motion, Skeleton
-from . import _native
+from . import _native, _open
 from ._rate import DEFAULT_FPS, check_fps
 from .asf import AsfSkeleton, read_asf
 from .cmu import standard_skeleton
@@ -21,18 +21,28 @@ __all__ = ["read_amc", "find_asf", "amc_skeleton"]
 
 
 def find_asf(amc_path: str | os.PathLike) -> Path | None:
-    """The ASF that belongs to an AMC: ``SS.asf`` beside ``SS_TT.amc``, else the only ASF in the folder."""
+    """The ASF that belongs to an AMC: ``SS.asf`` beside ``SS_TT.amc``, else the only ASF in the folder.
+
+    Compressed ones (``SS.asf.gz``, ...) are found too, after an uncompressed one.
+    """
     p = Path(amc_path)
     folder = p.parent
-    subject = p.stem.split("_")[0]
-    for cand in (folder / f"{subject}.asf", folder / f"{subject}.ASF"):
-        if cand.is_file():
-            return cand
+    name = p.name[: -len(p.suffix)] if _open.compression_of(p) else p.name
+    subject = Path(name).stem.split("_")[0]
+    for ext in ("", *_open.COMPRESSIONS):
+        for cand in (folder / f"{subject}.asf{ext}", folder / f"{subject}.ASF{ext}"):
+            if cand.is_file():
+                return cand
     try:
-        asfs = sorted(q for q in folder.iterdir() if q.suffix.lower() == ".asf")
+        asfs = sorted(q for q in folder.iterdir() if _is_asf_name(q.name))
     except OSError:
         return None
     return asfs[0] if len(asfs) == 1 else None
+
+
+def _is_asf_name(name: str) -> bool:
+    low = name.lower()
+    return any(low.endswith(".asf" + ext) for ext in ("", *_open.COMPRESSIONS) if ext != ".zip")
 
 
 def amc_skeleton(amc_path, asf: str | os.PathLike | AsfSkeleton | None = None) -> tuple[AsfSkeleton, list[str]]:
@@ -104,7 +114,8 @@ def read_amc(
     if isinstance(path, bytes):
         path = os.fsdecode(path)
     skel_asf, notes = amc_skeleton(path, asf)
-    info, data = _native.call(path, _core.read_amc, os.fspath(path), list(skel_asf.layout))
+    with _open.source(path) as src:
+        info, data = _native.call(path, _core.read_amc, src, list(skel_asf.layout))
     skel = skel_asf.skeleton
     unit = angle_scale_unit(info, skel, notes)
     if unit != skel.angle_unit:

@@ -112,6 +112,10 @@ def read_asf(path: str | os.PathLike) -> AsfSkeleton:
     """Reads an ASF file."""
     if isinstance(path, bytes):
         path = os.fsdecode(path)
+    from ._open import compression_of, read_bytes
+
+    if compression_of(path) is not None:
+        return parse_asf(read_bytes(path), path=path)
     try:
         raw = Path(path).read_bytes()
     except FileNotFoundError:

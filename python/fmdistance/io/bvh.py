@@ -13,7 +13,7 @@ import numpy as np
 from .. import _core
 from ..errors import FMDistanceWarning
 from ..motion import Channel, Joint, Motion, Skeleton
-from . import _native
+from . import _native, _open
 from ._rate import check_fps, fps_from_frame_time
 
 __all__ = ["read_bvh", "bvh_skeleton"]
@@ -65,7 +65,8 @@ def _cached_skeleton(header: dict[str, Any]) -> Skeleton | None:
 def bvh_skeleton(path: str | os.PathLike) -> tuple[Skeleton, dict[str, Any]]:
     """Reads only the header: the skeleton and the raw header fields."""
     path = os.fsdecode(path) if isinstance(path, bytes) else path
-    header = _native.call(path, _core.bvh_header, os.fspath(path))
+    with _open.source(path) as src:
+        header = _native.call(path, _core.bvh_header, src)
     return _cached_skeleton(header), header
 
 
@@ -75,7 +76,8 @@ def profile_bvh_file(path: str | os.PathLike, fps: float | None, *, skip_frames:
     Takes of one skeleton share a :class:`Skeleton` object (cached by a fingerprint of the header).
     """
     fps = check_fps(fps, path)
-    header, info, res, rate = _native.call(path, _core.profile_bvh_file, os.fspath(path), fps, skip_frames, curves)
+    with _open.source(path) as src:
+        header, info, res, rate = _native.call(path, _core.profile_bvh_file, src, fps, skip_frames, curves)
     skel = _cached_skeleton(header)
     if skel is None:  # a skeleton not seen before: read its header once more, in full
         skel, _ = bvh_skeleton(path)
@@ -112,7 +114,8 @@ def read_bvh(path: str | os.PathLike, fps: float | None = None, *, skip_frames: 
         Frames to drop from the start (for example 1 for a leading T-pose).
     """
     path = os.fsdecode(path) if isinstance(path, bytes) else path
-    header, data, info = _native.call(path, _core.read_bvh, os.fspath(path))
+    with _open.source(path) as src:
+        header, data, info = _native.call(path, _core.read_bvh, src)
     skeleton = _cached_skeleton(header)
     rate, source, notes = frame_rate(header, fps, path)
     notes = list(info["warnings"]) + notes

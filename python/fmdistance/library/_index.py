@@ -199,7 +199,7 @@ class _Task:
     prev: dict[str, Any] | None
     #: The content may equal the previous entry's and nothing else changed: keep it if the hash says so.
     may_keep: bool
-    up_axis: str
+    up_axis: str | None  # None: the file's own (formats that say theirs)
 
 
 def _same_options(prev: dict[str, Any], want: _Want) -> bool:
@@ -223,17 +223,23 @@ def _same_asf(prev: dict[str, Any], asf: _AsfState | None) -> bool:
     return asf.ensure_hash() == prev.get("asf_sha256")
 
 
+#: Formats whose files carry their own frame rate (all but AMC), kept unless ``override_bvh_fps``.
+_OWN_RATE = ("bvh", "npz", "c3d")
+#: Formats whose files do not say their vertical axis: ``up_axis`` applies to them; the others keep their own.
+_UP_FROM_OPTION = ("bvh", "amc")
+
+
 def _want(
     f: FoundFile, fps: float | None, fps_map: Mapping[str, float], override_bvh_fps: bool, skip_frames: int
 ) -> _Want:
-    if f.format == "bvh" and not override_bvh_fps:
+    if f.format in _OWN_RATE and not override_bvh_fps:
         return _Want(None, None, "file", skip_frames)
     table_fps = _options.match_key(fps_map, f.rel, f.path)
     if table_fps is not None:
         return _Want(float(table_fps), float(table_fps), "table", skip_frames)  # type: ignore[arg-type]
     if fps is not None:
         return _Want(fps, fps, "argument", skip_frames)
-    if f.format == "bvh":
+    if f.format in _OWN_RATE:
         return _Want(None, None, "file", skip_frames)
     return _Want(None, DEFAULT_FPS, "assumed", skip_frames)
 
@@ -252,9 +258,8 @@ def _base_row(t: _Task, label: str | None, asf_sha256: str | None = None) -> dic
         "asf_size": asf.size if asf else None,
         "asf_mtime_ns": asf.mtime_ns if asf else None,
         "asf_sha256": (asf_sha256 or asf.sha256) if asf else None,
-        "up_axis": t.up_axis,
         "skip_frames": t.want.skip_frames,
-    }
+    } | ({"up_axis": t.up_axis} if t.up_axis is not None else {})
 
 
 def _kept_row(prev: dict[str, Any], t: _Task, label: str | None) -> dict[str, Any]:
@@ -405,7 +410,8 @@ def index_library(
     rebuild: bool = False,
     progress: bool | Callable[[IndexProgress], None] = False,
 ) -> IndexReport:
-    """Indexes the ``.amc`` and ``.bvh`` files under ``roots`` into the library file ``output``.
+    """Indexes the motion files under ``roots`` (``.amc``, ``.bvh``, ``.npz``, ``.c3d``, also compressed)
+    into the library file ``output``.
 
     Every file's energy profile (:func:`fmdistance.profile`) and metadata are
     stored, one row per file, in a Parquet file written atomically. If
@@ -455,7 +461,8 @@ def index_library(
     skip_frames : int
         Frames dropped from the start of every file.
     up_axis : {"y", "z", "x"}
-        Vertical axis, stored with each entry (it does not change the energies).
+        Vertical axis of BVH and AMC files, stored with each entry (it does not change the
+        energies). AMASS ``.npz`` (z) and C3D (``POINT:Y_SCREEN``) entries keep their own.
     retry_failed : bool
         Profile again files that failed before even if nothing changed.
     rebuild : bool
@@ -541,15 +548,16 @@ def index_library(
         label = label_of(f)
         want = _want(f, fps, fps_map, override_bvh_fps, skip_frames)
         asf = asf_state(f.path) if f.format == "amc" else None
+        up_f = up if f.format in _UP_FROM_OPTION else None
         prev = prev_rows.get(f.path)
         try:
             s = os.stat(f.path)
         except OSError as e:
-            t = _Task(f, None, None, want, asf, prev, False, up)  # type: ignore[arg-type]
+            t = _Task(f, None, None, want, asf, prev, False, up_f)  # type: ignore[arg-type]
             rows[f.path] = _failed_row(t, label, e, None)
             report.failed_now += 1
             continue
-        t = _Task(f, s.st_size, s.st_mtime_ns, want, asf, prev, False, up)
+        t = _Task(f, s.st_size, s.st_mtime_ns, want, asf, prev, False, up_f)
         if prev is None or (prev.get("status") == "failed" and retry_failed):
             tasks.append((t, label))
             continue

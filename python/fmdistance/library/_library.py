@@ -285,11 +285,13 @@ class Library:
                     "entries": len(mine),
                     "amc": sum(r["format"] == "amc" for r in mine),
                     "bvh": sum(r["format"] == "bvh" for r in mine),
+                    "npz": sum(r["format"] == "npz" for r in mine),
+                    "c3d": sum(r["format"] == "c3d" for r in mine),
                     "labels": len({r["label"] for r in mine if r["label"] is not None}),
                     "example": mine[0]["name"],
                 }
             )
-        cols = ["skeleton", "n_joints", "n_channels", "entries", "amc", "bvh", "labels", "example"]
+        cols = ["skeleton", "n_joints", "n_channels", "entries", "amc", "bvh", "npz", "c3d", "labels", "example"]
         return (
             pd.DataFrame(rows, columns=cols)
             .sort_values("entries", ascending=False, kind="stable")

@@ -12,8 +12,10 @@ from ._store import absolute
 
 __all__ = ["FoundFile", "find_motion_files", "MOTION_SUFFIXES"]
 
-#: File suffixes indexed (case-insensitive) and the format each means.
-MOTION_SUFFIXES = {".amc": "amc", ".bvh": "bvh"}
+#: File suffixes indexed (case-insensitive) and the format each means; each also with a
+#: compression suffix (``.bvh.gz``, ``.amc.bz2``, ``.npz.xz``), and a ``.zip`` holding one of them.
+MOTION_SUFFIXES = {".amc": "amc", ".bvh": "bvh", ".npz": "npz", ".c3d": "c3d"}
+_PACKED = (".gz", ".bz2", ".xz")
 
 
 @dataclass(frozen=True)
@@ -38,11 +40,49 @@ def _encodable(path: str) -> bool:
 
 
 def _format_of(name: str) -> str | None:
-    return MOTION_SUFFIXES.get(os.path.splitext(name)[1].lower())
+    stem, ext = os.path.splitext(name)
+    if ext.lower() in _PACKED:
+        ext = os.path.splitext(stem)[1]
+    return MOTION_SUFFIXES.get(ext.lower())
+
+
+def _check(path: str, name: str) -> tuple[str | None, str | None]:
+    """(format, None) for a motion file; (None, note) for one skipped with a note; (None, None) otherwise.
+
+    A ``.zip`` counts when it holds one motion file; an ``.npz`` when it holds a motion (not
+    AMASS's ``shape.npz``). Both are told from the archive's list of members only.
+    """
+    fmt = _format_of(name)
+    if fmt is None and name.lower().endswith(".zip"):
+        try:
+            from ..io._open import inner_name
+
+            fmt = _format_of(inner_name(path))
+        except FMDistanceError as e:
+            inner = [n for n in _zip_names(path) if _format_of(n)]
+            return None, (f"{show_path(path)}: skipped, {getattr(e, 'message', e)}" if inner else None)
+    if fmt == "npz":
+        from ..io.npz import is_motion_npz
+
+        ok, why = is_motion_npz(path)
+        if not ok:
+            return None, f"{show_path(path)}: skipped, {why}"
+    return fmt, None
+
+
+def _zip_names(path: str) -> list[str]:
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return zf.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return []
 
 
 def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFile], list[str]]:
-    """The ``.amc`` and ``.bvh`` files under ``roots``, and notes on folders that could not be read.
+    """The motion files under ``roots`` (``.amc``, ``.bvh``, ``.npz``, ``.c3d``, also compressed,
+    see :data:`MOTION_SUFFIXES`), and notes on folders that could not be read and files skipped.
 
     Folders are walked recursively in sorted order; hidden files and folders
     (names starting with ``.``) are skipped, symbolic links to folders are not
@@ -64,9 +104,12 @@ def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFil
     for root in roots:
         top = absolute(root)
         if os.path.isfile(top):
-            fmt = _format_of(top)
+            fmt, note = _check(top, os.path.basename(top))
             if fmt is None:
-                raise FMDistanceError(f"{root} is not a folder or a .amc/.bvh file")
+                if note:
+                    notes.append(note)
+                    continue
+                raise FMDistanceError(f"{root} is not a folder or a motion file (.amc, .bvh, .npz, .c3d)")
             seen.setdefault(top, FoundFile(top, os.path.dirname(top), os.path.basename(top), fmt))
             continue
         if not os.path.isdir(top):
@@ -78,10 +121,14 @@ def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFil
         for folder, dirs, files in os.walk(top, onerror=onerror):
             dirs[:] = sorted(d for d in dirs if not d.startswith("."))
             for name in sorted(files):
-                fmt = _format_of(name)
-                if fmt is None or name.startswith("."):
+                if name.startswith("."):
                     continue
                 path = os.path.join(folder, name)
+                fmt, note = _check(path, name)
+                if note:
+                    notes.append(note)
+                if fmt is None:
+                    continue
                 if not _encodable(path):
                     notes.append(f"{show_path(path)}: skipped, the name is not valid UTF-8 (it cannot be stored)")
                     continue

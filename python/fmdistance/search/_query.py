@@ -15,7 +15,7 @@ def resolve_query(
     fps: float | None = None,
     asf=None,
     skip_frames: int = 0,
-    up_axis: str = "y",
+    up_axis: str | None = None,
 ) -> EnergyProfile | int:
     """A query as the library entry it names (its index) or, for a file, its profile.
 
