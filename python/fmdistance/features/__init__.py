@@ -28,7 +28,7 @@ from ._bodymap import (
     placement_for_names,
 )
 from ._compute import compute_features, feature_coverage
-from ._names import FEATURE_SETS, SIZES, FeatureSetError, FeatureSpec, parse_feature_set
+from ._names import FEATURE_SETS, MARKER_SETS, SIZES, FeatureSetError, FeatureSpec, parse_feature_set
 from ._weights import BODY_MASS, SEGMENTS, joint_weights
 
 if TYPE_CHECKING:
@@ -36,6 +36,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FEATURE_SETS",
+    "MARKER_SETS",
     "SIZES",
     "FeatureSpec",
     "FeatureSetError",

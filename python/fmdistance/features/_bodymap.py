@@ -216,7 +216,7 @@ _LEFT = {"left", "l", "lt", "lft"}
 _RIGHT = {"right", "r", "rt", "rgt"}
 _END_WORDS = {"end", "nub", "tip", "top", "site", "effector"}
 _TWIST_WORDS = {"twist", "roll"}
-_FILLER_WORDS = {"joint", "jnt", "bone", "bn"}
+_FILLER_WORDS = {"joint", "jnt", "bone", "bn", "smplhf"}  # smplhf: SMPL-X's eye joints (left_eye_smplhf)
 
 # body-part words: the whole remaining core (words joined, lower case, no digits) must match one of these
 _LIMB_PARTS: tuple[tuple[str, str], ...] = (

@@ -45,6 +45,15 @@ column per rotation channel of the skeleton (59 on the CMU skeleton, 93 on a CMU
 conversion) plus the 2 or 3 root columns, so they compare entries of one skeleton signature
 only; a library with several raises :class:`FeatureSetError` listing the groups. Length
 channels and translations of joints other than the root are in no set.
+
+Markers
+-------
+A skeleton with no rotation channels (a C3D marker set) has none of the paper's sets; the
+marker sets ``M-LOG-*`` / ``M-LIN-*`` take, for every joint with translation channels (every
+marker), the energy of its horizontal speed (the two axes across the ground) and of its
+vertical speed (along the entry's ``up_axis``), ``log(x + 1)`` for LOG. Columns are
+``<marker>.horizontal`` and ``<marker>.vertical``; like the per-channel sets they compare
+entries of one skeleton signature (one marker set, matched by label) only.
 """
 
 from __future__ import annotations
@@ -62,7 +71,7 @@ from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ProfileTable
 from ._bodymap import CMU_ROTATING_JOINTS, Overrides, _cached, resolve_overrides
-from ._names import FeatureSetError, FeatureSpec, parse_feature_set
+from ._names import MARKER_SETS, FeatureSetError, FeatureSpec, parse_feature_set
 from ._weights import BODY_MASS, _weights
 
 __all__ = ["compute_features", "feature_coverage", "group_message", "as_table"]
@@ -84,6 +93,8 @@ class _Plan:
     joint_matrix: np.ndarray | None  # (R, 29) per-joint sums, or None
     group_masks: dict[str, np.ndarray] | None  # body part -> (R,) bool
     notes: tuple[str, ...]  # what unmapped="warn" left out or filled
+    point_cols: np.ndarray | None = None  # marker sets: (P, 3) x, y, z columns (-1: none) per point
+    point_names: tuple[str, ...] = ()
 
 
 def _check_unmapped(unmapped: str) -> Unmapped:
@@ -95,7 +106,24 @@ def _check_unmapped(unmapped: str) -> Unmapped:
 @lru_cache(maxsize=512)
 def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unmapped) -> _Plan:
     chans = skeleton.channels
+    if spec.kind == "marker":
+        points: dict[str, dict[str, int]] = {}
+        for i, c in enumerate(chans):
+            if c.kind == "translation":
+                points.setdefault(c.joint, {})[c.axis] = i
+        if not points:
+            raise FeatureSetError(
+                f"{spec.name} needs joints with translation channels; skeleton {skeleton.signature} has none"
+            )
+        cols = np.array([[p.get(a, -1) for a in _AXES] for p in points.values()], dtype=int)
+        empty = np.zeros(0, dtype=int)
+        return _Plan(empty, (), np.zeros(0), (None, None, None), ("", "", ""), None, None, (), cols, tuple(points))
     rot_cols = np.array([i for i, c in enumerate(chans) if c.kind == "rotation"], dtype=int)
+    if len(rot_cols) == 0:
+        raise FeatureSetError(
+            f"skeleton {skeleton.signature} has no rotation channels (a marker set, such as a C3D take), which "
+            f"{spec.name} compares; use a marker set: {', '.join(MARKER_SETS)}"
+        )
     rot_names = tuple(chans[i].name for i in rot_cols)
     root = skeleton.joints[skeleton.root].name
     tcols: dict[str, int] = {c.axis: i for i, c in enumerate(chans) if c.joint == root and c.kind == "translation"}
@@ -175,6 +203,8 @@ def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unm
 
 
 def _columns(spec: FeatureSpec, plan: _Plan) -> list[str]:
+    if spec.kind == "marker":
+        return [f"{p}.{part}" for p in plan.point_names for part in ("horizontal", "vertical")]
     if spec.kind == "body_part":
         if spec.log:
             cols = ["e_all", "r_u/l", "r_l/t", "r_r/l"]
@@ -214,6 +244,15 @@ def _group_features(
 ) -> np.ndarray:
     """Features of n entries of one skeleton: (n, K) arrays in, (n, F) out."""
     n = euler.shape[0]
+    if spec.kind == "marker":
+        assert plan.point_cols is not None
+        pc = plan.point_cols
+        e = np.where(pc >= 0, euler[:, np.maximum(pc, 0)], 0.0)  # (n, P, 3)
+        up_index = np.array([_AXES.index(u) for u in up], dtype=int)
+        vertical = np.take_along_axis(e, up_index[:, None, None].repeat(e.shape[1], axis=1), axis=2)[..., 0]
+        horizontal = e.sum(axis=2) - vertical
+        x = np.stack([horizontal, vertical], axis=2).reshape(n, -1)
+        return np.log1p(x) if spec.log else x
     if spec.transform == "POS":
         return np.hstack([mean_pose[:, plan.rot_cols], _take(mean_pose, plan.trans_cols)])
     angles = (quaternion if spec.quaternion else euler)[:, plan.rot_cols] * plan.rot_weights
@@ -333,7 +372,7 @@ def _compute(
     if len(table) == 0:
         raise FeatureSetError("the library is empty: features need at least one entry")
     groups = table.groups()
-    if spec.kind == "per_channel" and len(groups) > 1:
+    if not spec.cross_skeleton and len(groups) > 1:
         raise FeatureSetError(
             f"{spec.name} compares channel by channel, so all entries must share one skeleton signature; "
             f"this library has {len(groups)} skeleton groups:\n{group_message(table)}\n"

@@ -2,6 +2,10 @@
 
 A name is ``<size>-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>`` with size one
 of 3, 4, 29, 31, 59, 61, 62 (112 names), or ``62-POS-<norm|unnorm>`` (2 more).
+
+Marker sets (:data:`MARKER_SETS`, for C3D takes, beyond the paper) are
+``M-<LOG|LIN>-<norm|unnorm>``: the paper's method on points, per marker the energy of
+its horizontal and of its vertical speed.
 """
 
 from __future__ import annotations
@@ -12,12 +16,12 @@ from typing import Literal
 
 from ..errors import FMDistanceError
 
-__all__ = ["FEATURE_SETS", "FeatureSpec", "FeatureSetError", "parse_feature_set", "SIZES"]
+__all__ = ["FEATURE_SETS", "MARKER_SETS", "FeatureSpec", "FeatureSetError", "parse_feature_set", "SIZES"]
 
 #: The feature-set sizes (the CMU counts) in the paper's table order.
 SIZES: tuple[int, ...] = (3, 4, 29, 31, 59, 61, 62)
 
-Kind = Literal["body_part", "per_joint", "per_channel"]
+Kind = Literal["body_part", "per_joint", "per_channel", "marker"]
 
 
 class FeatureSetError(FMDistanceError, ValueError):
@@ -36,6 +40,10 @@ def _table_order() -> tuple[str, ...]:
 
 #: All 114 feature-set names, in the order of the paper's Tables 1-4.
 FEATURE_SETS: tuple[str, ...] = _table_order()
+#: The marker sets: per joint with translation channels (a C3D marker), the energies of its
+#: horizontal and vertical speed (log(x + 1) for LOG); entries of one marker set only.
+MARKER_SETS: tuple[str, ...] = ("M-LOG-norm", "M-LOG-unnorm", "M-LIN-norm", "M-LIN-unnorm")
+_MARKER = re.compile(r"^M-(?P<transform>LOG|LIN)-(?P<norm>norm|unnorm)$")
 
 _PATTERN = re.compile(
     r"^(?P<size>\d+)-(?:(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)|(?P<pos>POS))-(?P<norm>norm|unnorm)$"
@@ -43,7 +51,7 @@ _PATTERN = re.compile(
 
 _FORMS = (
     "valid forms: '<3|4|29|31|59|61|62>-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>' "
-    "(e.g. '61-LOG-cons-nqua-norm') or '62-POS-<norm|unnorm>'"
+    "(e.g. '61-LOG-cons-nqua-norm'), '62-POS-<norm|unnorm>', or for markers 'M-<LOG|LIN>-<norm|unnorm>'"
 )
 
 
@@ -59,6 +67,7 @@ class FeatureSpec:
         The CMU feature count (3, 4, 29, 31, 59, 61 or 62); on other skeletons the
         per-channel sets have as many features as the skeleton has rotation channels
         (plus 2 or 3 root features), see :func:`~fmdistance.features.compute_features`.
+        0 for a marker set (two features per marker).
     transform : {"LOG", "LIN", "POS"}
         ``LOG`` applies ``log(x + 1)`` (equations 4 and 6), ``LIN`` keeps energies,
         ``POS`` is the mean pose (62-POS).
@@ -87,7 +96,10 @@ class FeatureSpec:
 
     @property
     def kind(self) -> Kind:
-        """``"body_part"`` (3, 4), ``"per_joint"`` (29, 31) or ``"per_channel"`` (59, 61, 62, 62-POS)."""
+        """``"body_part"`` (3, 4), ``"per_joint"`` (29, 31), ``"per_channel"`` (59, 61, 62, 62-POS)
+        or ``"marker"`` (M sets)."""
+        if self.size == 0:
+            return "marker"
         if self.size in (3, 4):
             return "body_part"
         if self.size in (29, 31):
@@ -97,7 +109,7 @@ class FeatureSpec:
     @property
     def cross_skeleton(self) -> bool:
         """Whether entries of different skeletons can be compared (through the body map)."""
-        return self.kind != "per_channel"
+        return self.kind not in ("per_channel", "marker")
 
     @property
     def log(self) -> bool:
@@ -140,6 +152,9 @@ def parse_feature_set(name: str | FeatureSpec) -> FeatureSpec:
         return name
     if not isinstance(name, str):
         raise FeatureSetError(f"a feature set is named by a string, got {type(name).__name__} {name!r}; {_FORMS}")
+    mk = _MARKER.match(name.strip())
+    if mk is not None:
+        return FeatureSpec(mk.group(0), 0, mk["transform"], None, None, mk["norm"] == "norm")
     m = _PATTERN.match(name.strip())
     if m is None:
         raise FeatureSetError(f"unknown feature set {name!r}: {_FORMS}")

@@ -164,7 +164,7 @@ class FMDistance(TransformerMixin, BaseEstimator):
         self.mean_ = mean
         self.scale_ = scale
         self.feature_names_out_ = np.asarray(cols, dtype=object)
-        self.skeleton_signature_ = sigs[0] if spec.kind == "per_channel" else None
+        self.skeleton_signature_ = sigs[0] if not spec.cross_skeleton else None
         return self
 
     def transform(self, X):
