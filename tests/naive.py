@@ -82,15 +82,37 @@ def omega_closed_form(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
     return 2.0 * qmul(dq, conj(q))[:, 1:]
 
 
-def quaternion_energy(x, rotation, scale, joints, dt, *, solver=omega_least_squares):
-    """Per-channel quaternion energy; channels outside every joint keep their Euler energy."""
+def axis_angle_quat(rotvec: np.ndarray) -> np.ndarray:
+    """Unit quaternions of rotation vectors (n, 3), one frame at a time: angle |r| about r / |r|."""
+    out = np.zeros((len(rotvec), 4))
+    for i, r in enumerate(np.asarray(rotvec, dtype=float)):
+        angle = np.linalg.norm(r)
+        if angle == 0.0:
+            out[i] = [1.0, 0.0, 0.0, 0.0]
+        else:
+            out[i, 0] = np.cos(angle / 2)
+            out[i, 1:] = np.sin(angle / 2) * r / angle
+    return out
+
+
+def quaternion_energy(x, rotation, scale, joints, dt, *, solver=omega_least_squares, quats=None):
+    """Per-channel quaternion energy; channels outside every joint keep their Euler energy.
+
+    ``quats``: one (n, 4) array per joint (any length, any sign), the joint's rotation given
+    directly (rotation-native input such as SMPL axis-angle) instead of composed from its
+    Euler channels.
+    """
     e_euler, _, curves = euler_energy(x, rotation, scale, dt)
     out = e_euler.copy()
     qcurves = curves.copy()
-    for axes_cols in joints:
+    for ji, axes_cols in enumerate(joints):
         axes = [a for a, _ in axes_cols]
         cols = [c for _, c in axes_cols]
-        q = continuous(euler_to_quat(x[:, cols] * scale[cols], axes))
+        if quats is not None:
+            q = np.asarray(quats[ji], dtype=float)
+            q = continuous(q / np.linalg.norm(q, axis=1, keepdims=True))
+        else:
+            q = continuous(euler_to_quat(x[:, cols] * scale[cols], axes))
         s = smooth(q)
         s = s / np.linalg.norm(s, axis=1, keepdims=True)
         dq = np.diff(s, axis=0) / dt
@@ -101,13 +123,28 @@ def quaternion_energy(x, rotation, scale, joints, dt, *, solver=omega_least_squa
     return out, qcurves
 
 
-def profile(x, rotation, scale, joints, dt):
-    """Everything the core returns: Euler and quaternion energies, mean pose, curves."""
+def profile(x, rotation, scale, joints, dt, *, quats=None):
+    """Everything the core returns: Euler and quaternion energies, mean pose, curves
+    (``quats``: per-joint rotations given directly, see :func:`quaternion_energy`)."""
     rotation = np.asarray(rotation, dtype=bool)
     scale = np.asarray(scale, dtype=float)
     e, mean, curves = euler_energy(np.array(x, dtype=float), rotation, scale, dt)
-    q, qcurves = quaternion_energy(np.array(x, dtype=float), rotation, scale, joints, dt)
+    q, qcurves = quaternion_energy(np.array(x, dtype=float), rotation, scale, joints, dt, quats=quats)
     return {"euler": e, "quaternion": q, "mean": mean, "curves_euler": curves, "curves_quaternion": qcurves}
+
+
+def gap_energy(x: np.ndarray, dt: float) -> np.ndarray:
+    """Per-channel translation energy of a motion with NaN gaps: the mean squared velocity over
+    the velocities whose six frames (two overlapping 5-frame windows) are all present."""
+    out = np.zeros(x.shape[1])
+    for c in range(x.shape[1]):
+        vs = []
+        for t in range(len(x) - 5):
+            w = x[t : t + 6, c]
+            if np.all(np.isfinite(w)):
+                vs.append((w[1:6].mean() - w[0:5].mean()) / dt)
+        out[c] = np.mean(np.square(vs)) if vs else 0.0
+    return out
 
 
 def read_bvh_data(path) -> np.ndarray:
