@@ -374,7 +374,8 @@ impl Profiler {
         // rotation so far, row-major
         let mut r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0f64];
         let x = &self.x;
-        for cj in &self.spec.root {
+        let last = self.spec.root.len().saturating_sub(1);
+        for (ci, cj) in self.spec.root.iter().enumerate() {
             let mut local = cj.offset;
             for (d, t) in cj.trans.iter().enumerate() {
                 if let Some(c) = t {
@@ -383,6 +384,9 @@ impl Profiler {
             }
             for (d, pd) in p.iter_mut().enumerate() {
                 *pd += r[3 * d] * local[0] + r[3 * d + 1] * local[1] + r[3 * d + 2] * local[2];
+            }
+            if ci == last {
+                break; // the body root's own rotation does not move it
             }
             for &(a, c) in &cj.rot {
                 let (sn, cs) = (x[c] * DEG).sin_cos();
@@ -843,6 +847,53 @@ mod tests {
         let r = profile_rows(&[1.0, 2.0, 3.0, 4.0, 5.0], spec(1, vec![])).unwrap();
         assert!(r.euler[0].is_nan());
         assert_eq!(r.n_velocities, 0);
+    }
+
+    #[test]
+    fn head_and_tail_add_up_to_the_whole_take() {
+        let n = HEAD + 40;
+        let data: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).sin() * 50.0).collect();
+        let r = profile_rows(&data, spec(1, vec![JointSpec { axes: vec![(2, 0)] }])).unwrap();
+        let nv = (n - WINDOW) as f64;
+        let head: f64 = r.head_euler.chunks_exact(4).map(|row| row[0]).sum();
+        assert_eq!(r.head_euler.len(), HEAD * 4);
+        assert!(((r.tail_euler[0] + head) / nv - r.euler[0]).abs() < 1e-12 * r.euler[0]);
+        let head_q: f64 = r.head_quat.chunks_exact(4).map(|row| row[0]).sum();
+        assert!(((r.tail_quat[0] + head_q) / nv - r.quat[0]).abs() < 1e-12 * r.quat[0]);
+        let hx: f64 = r.head_values.chunks_exact(4).map(|row| row[0]).sum();
+        assert!(((r.tail_mean[0] + hx) / n as f64 - r.mean[0]).abs() < 1e-12);
+        // one rotation about z: the mean matrix is the mean of [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+        let c: f64 = data.iter().map(|a| (a * DEG).cos()).sum::<f64>() / n as f64;
+        let sn: f64 = data.iter().map(|a| (a * DEG).sin()).sum::<f64>() / n as f64;
+        let m = &r.mean_rotation;
+        for (got, want) in m.iter().zip([c, -sn, 0.0, sn, c, 0.0, 0.0, 0.0, 1.0]) {
+            assert!((got - want).abs() < 1e-12, "{m:?}");
+        }
+        assert_eq!(r.pose_change_head.len(), HEAD);
+        assert_eq!(r.pose_change_hist.iter().sum::<u64>() + r.pose_change_zero, n as u64 - 1);
+    }
+
+    #[test]
+    fn root_chain_composes_a_static_top_node_and_a_moving_child() {
+        // channels: top tx ty tz rz (static, rotated 90 degrees about z), child tx ty tz
+        let n = 30;
+        let mut data = Vec::new();
+        for i in 0..n {
+            let t = i as f64;
+            data.extend_from_slice(&[5.0, 0.0, 0.0, 90.0, 2.0 * t, 0.0, 1.0]);
+        }
+        let channels = (0..7).map(|c| ChannelSpec { rotation: c == 3, scale: 1.0 }).collect();
+        let root = vec![
+            ChainJoint { offset: [0.0; 3], trans: [Some(0), Some(1), Some(2)], rot: vec![(2, 3)] },
+            ChainJoint { offset: [0.0, 0.0, 3.0], trans: [Some(4), Some(5), Some(6)], rot: vec![] },
+        ];
+        let s = ProfileSpec { channels, joints: vec![JointSpec { axes: vec![(2, 3)] }], dt: 0.5, curves: false, root };
+        let r = profile_rows(&data, s).unwrap();
+        // the child moves 2 per frame along its x, which the top's 90-degree turn maps onto world y
+        assert!(r.root_energy[0].abs() < 1e-12, "{:?}", r.root_energy);
+        assert!((r.root_energy[1] - 16.0).abs() < 1e-9, "{:?}", r.root_energy);
+        assert!(r.root_energy[2].abs() < 1e-12);
+        assert!((r.root_mean[2] - 4.0).abs() < 1e-12);
     }
 
     #[test]
