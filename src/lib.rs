@@ -130,6 +130,15 @@ fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -
     d.set_item("pose_change_head", r.pose_change_head.into_pyarray(py))?;
     d.set_item("pose_change_hist", r.pose_change_hist.into_pyarray(py))?;
     d.set_item("pose_change_zero", r.pose_change_zero)?;
+    if !r.window_euler.is_empty() {
+        let rows = r.window_euler.len() / kk;
+        let cols = |all: &[f64], from: usize, to: usize| -> Vec<f64> {
+            all.chunks_exact(kk).flat_map(|row| row[from..to].iter().copied()).collect()
+        };
+        d.set_item("window_euler", cols(&r.window_euler, 0, k).into_pyarray(py).reshape([rows, k])?)?;
+        d.set_item("window_quaternion", cols(&r.window_quat, 0, k).into_pyarray(py).reshape([rows, k])?)?;
+        d.set_item("window_root", cols(&r.window_euler, k, kk).into_pyarray(py).reshape([rows, 3])?)?;
+    }
     Ok(d)
 }
 
@@ -149,6 +158,7 @@ fn make_spec(
     dt: f64,
     curves: bool,
     root: RootArg,
+    hop: usize,
 ) -> PyResult<ProfileSpec> {
     if rotation.len() != scale.len() {
         return Err(PyValueError::new_err("rotation and scale must have one entry per channel"));
@@ -159,6 +169,7 @@ fn make_spec(
         dt,
         curves,
         root: root_chain_spec(root),
+        hop,
     };
     spec.validate().map_err(PyValueError::new_err)?;
     Ok(spec)
@@ -201,7 +212,7 @@ fn read_bvh_bytes<'py>(py: Python<'py>, data: &[u8]) -> PyResult<(Bound<'py, PyD
 
 /// Profiles a BVH file in one streaming pass: (header, data info, result).
 #[pyfunction]
-#[pyo3(signature = (path, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new()))]
+#[pyo3(signature = (path, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0))]
 #[allow(clippy::too_many_arguments)]
 fn profile_bvh(
     py: Python<'_>,
@@ -213,9 +224,10 @@ fn profile_bvh(
     skip: usize,
     curves: bool,
     root: RootArg,
+    hop: usize,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let k = rotation.len();
-    let spec = make_spec(rotation, scale, joints, dt, curves, root)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop)?;
     let (h, d, r) = guarded(py, || {
         let mut r = fmcore::lines::LineReader::new(open(&path)?);
         let h = bvh::read_header(&mut r)?;
@@ -236,13 +248,14 @@ fn profile_bvh(
 /// rotation order = channel order), at `fps` or at the rate of its `Frame Time`.
 /// Returns (header summary with a skeleton fingerprint, data info, result, fps used).
 #[pyfunction]
-#[pyo3(signature = (path, fps=None, skip=0, curves=false))]
+#[pyo3(signature = (path, fps=None, skip=0, curves=false, hop=0))]
 fn profile_bvh_file(
     py: Python<'_>,
     path: PathBuf,
     fps: Option<f64>,
     skip: usize,
     curves: bool,
+    hop: usize,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>, f64)> {
     if let Some(f) = fps {
         if !(f.is_finite() && f > 0.0) {
@@ -253,7 +266,9 @@ fn profile_bvh_file(
         let mut r = fmcore::lines::LineReader::new(open(&path)?);
         let h = bvh::read_header(&mut r)?;
         let rate = fps.unwrap_or_else(|| bvh::fps_from_frame_time(h.frame_time).0);
-        let mut prof = Profiler::new(h.profile_spec(1.0 / rate, curves)).map_err(std::io::Error::other)?;
+        let mut spec = h.profile_spec(1.0 / rate, curves);
+        spec.hop = hop;
+        let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
         let d = bvh::read_data(&mut r, &h, &mut Skip { inner: &mut prof, skip })?;
         Ok((h, d, prof.finish(), rate))
     })?;
@@ -309,7 +324,7 @@ fn read_amc_bytes<'py>(py: Python<'py>, data: &[u8], bones: Vec<(String, usize)>
 
 /// Profiles an AMC file in one streaming pass: (info, result).
 #[pyfunction]
-#[pyo3(signature = (path, bones, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new()))]
+#[pyo3(signature = (path, bones, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0))]
 #[allow(clippy::too_many_arguments)]
 fn profile_amc(
     py: Python<'_>,
@@ -322,12 +337,13 @@ fn profile_amc(
     skip: usize,
     curves: bool,
     root: RootArg,
+    hop: usize,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let k = rotation.len();
     if bones.iter().map(|b| b.1).sum::<usize>() != k {
         return Err(PyValueError::new_err("the bone layout and the channel spec disagree on the channel count"));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves, root)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop)?;
     let lay = layout(bones);
     let (info, r) = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
@@ -339,7 +355,7 @@ fn profile_amc(
 
 /// Profiles a (frames x channels) float64 array.
 #[pyfunction]
-#[pyo3(signature = (data, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new()))]
+#[pyo3(signature = (data, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0))]
 #[allow(clippy::too_many_arguments)]
 fn profile_array<'py>(
     py: Python<'py>,
@@ -351,13 +367,14 @@ fn profile_array<'py>(
     skip: usize,
     curves: bool,
     root: RootArg,
+    hop: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let k = rotation.len();
     let shape = data.shape();
     if shape[1] != k {
         return Err(PyValueError::new_err(format!("array has {} channels, spec has {k}", shape[1])));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves, root)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop)?;
     let slice = data.as_slice().map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
     let r = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;

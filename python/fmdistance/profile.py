@@ -63,6 +63,11 @@ class EnergyProfile:
         order): a mean pose without wrap-around.
     skipped_frames : int
         Leading frames left out (``skip_frames`` given, or a bind pose found: :attr:`bind_pose`).
+    window_euler, window_quaternion, window_root : ndarray of shape (R, K), (R, K), (R, 3) or None
+        With ``window_hop=h``: row ``r`` sums the per-velocity energies of velocities
+        ``0 .. r h`` (of the frames read, before a bind pose was dropped), so the mean energy of
+        velocities ``a h .. b h`` is ``(row b - row a) / ((b - a) h)``. Windows that start before
+        :attr:`window_offset` (the bind-pose frames dropped) include them.
     """
 
     skeleton: Skeleton
@@ -84,6 +89,11 @@ class EnergyProfile:
     mean_rotation: np.ndarray | None = None
     root_chain: tuple[str, ...] = ()
     bind_pose: BindPose | None = None
+    window_hop: int = 0
+    window_euler: np.ndarray | None = None
+    window_quaternion: np.ndarray | None = None
+    window_root: np.ndarray | None = None
+    window_offset: int = 0
 
     @property
     def body_root(self) -> str:
@@ -219,10 +229,13 @@ def _drop_leading(res: dict, s: int, k: int) -> dict:
     return out
 
 
-def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain):
+def _finish(
+    res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain, hop=0
+):
     n = int(res["n_frames"])
     k = len(skeleton.channels)
     bind = None
+    windows = {key: res.get(key) for key in ("window_euler", "window_quaternion", "window_root")}
     if auto and n >= MIN_FRAMES:
         bind = detect_bind_pose(res, fps, min_frames=MIN_FRAMES)
         if bind.frames:
@@ -264,6 +277,9 @@ def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, no
         mean_rotation=mean_rotation,
         root_chain=chain.names,
         bind_pose=bind,
+        window_hop=int(hop) if windows["window_euler"] is not None else 0,
+        window_offset=bind.frames if bind is not None else 0,
+        **windows,
     )
 
 
@@ -285,6 +301,7 @@ def profile(
     curves: bool = False,
     up_axis: str = "y",
     format: str | None = None,
+    window_hop: int = 0,
 ) -> EnergyProfile:
     """The energy profile of a :class:`~fmdistance.Motion` or, streaming, of a file.
 
@@ -303,6 +320,9 @@ def profile(
         Also keep the per-frame energies (memory then grows with the frames).
     up_axis : {"y", "z", "x"}
         The vertical axis of root translation (``"z"`` for Z-up files).
+    window_hop : int
+        Also keep running sums of the energies every ``window_hop`` velocities (0: none), for
+        the energy of any window of whole hops (:attr:`EnergyProfile.window_euler`).
 
     Examples
     --------
@@ -317,6 +337,9 @@ def profile(
     if isinstance(source, bytes):
         source = os.fsdecode(source)
     explicit = _check_skip(skip_frames)
+    if isinstance(window_hop, bool) or not isinstance(window_hop, int | np.integer) or window_hop < 0:
+        raise FMDistanceError(f"window_hop must be a whole number >= 0, got {window_hop!r}")
+    hop = int(window_hop)
     auto = explicit is None and not keep_leading_frames
     skip_frames = explicit or 0
     if isinstance(source, Motion):
@@ -327,20 +350,22 @@ def profile(
         data = np.ascontiguousarray(m.channels, dtype=np.float64)
         try:
             res = _core.profile_array(
-                data, rotation, scale, joints, 1.0 / m.fps, skip_frames, curves, chain.spec(m.skeleton)
+                data, rotation, scale, joints, 1.0 / m.fps, skip_frames, curves, chain.spec(m.skeleton), hop
             )
         except ValueError as e:
             raise FMDistanceError(f"cannot profile {m!r}: {e}") from None
         return _finish(
             res, m.skeleton, fps=m.fps, fps_source=m.fps_source, up=up, path=m.path, fmt=m.format,
             notes=list(m.warnings), skip=m.skipped_frames + skip_frames, curves=curves,
-            auto=auto and m.skipped_frames == 0, chain=chain,
+            auto=auto and m.skipped_frames == 0, chain=chain, hop=hop,
         )  # fmt: skip
 
     path = source
     fmt = (format or detect_format(path)).lower()
     if fmt == "bvh":
-        skel, res, rate, src, notes, data_notes = profile_bvh_file(path, fps, skip_frames=skip_frames, curves=curves)
+        skel, res, rate, src, notes, data_notes = profile_bvh_file(
+            path, fps, skip_frames=skip_frames, curves=curves, hop=hop
+        )
         for n in data_notes:
             warnings.warn(f"{path}: {n}", FMDistanceWarning, stacklevel=2)
         notes = data_notes + notes
@@ -352,7 +377,9 @@ def profile(
         # unit and redo in the other one in the rare case they disagree
         rotation, scale, joints = profile_spec(skel)
         root = root_chain(skel).spec(skel)
-        args = (os.fspath(path), list(skel_asf.layout), rotation, scale, joints, 1.0 / rate, skip_frames, curves, root)
+        args = (
+            os.fspath(path), list(skel_asf.layout), rotation, scale, joints, 1.0 / rate, skip_frames, curves, root, hop
+        )  # fmt: skip
         info, res = _native.call(path, _core.profile_amc, *args)
         unit = angle_scale_unit(info, skel, notes)
         if unit != skel.angle_unit:
@@ -365,5 +392,5 @@ def profile(
         raise FMDistanceError(f"unknown format {fmt!r}")
     return _finish(
         res, skel, fps=rate, fps_source=src, up=up, path=path, fmt=fmt, notes=notes, skip=skip_frames,
-        curves=curves, auto=auto, chain=root_chain(skel),
+        curves=curves, auto=auto, chain=root_chain(skel), hop=hop,
     )  # fmt: skip

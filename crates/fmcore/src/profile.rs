@@ -57,6 +57,9 @@ pub struct ProfileSpec {
     /// Chain from the top node down to the body's root, composed each frame into the
     /// body's world position (three extra channels after the K real ones). Empty: none.
     pub root: Vec<ChainJoint>,
+    /// Every `hop` velocities, keep the running sums of the energies (0: none), so the
+    /// mean energy of any window of whole hops is a difference of two rows.
+    pub hop: usize,
 }
 
 impl ProfileSpec {
@@ -179,6 +182,10 @@ pub struct ProfileResult {
     /// count of steps with no change at all.
     pub pose_change_hist: Vec<u64>,
     pub pose_change_zero: u64,
+    /// Row r: the sums of the Euler and quaternion energies (K + 3 columns) over velocities
+    /// 0 .. r * hop, for r = 0 ..= n_velocities / hop (with `hop` > 0).
+    pub window_euler: Vec<f64>,
+    pub window_quat: Vec<f64>,
 }
 
 /// Frames summed plainly before a compensated add into the totals.
@@ -261,6 +268,10 @@ pub struct Profiler {
     pose_zero: u64,
     /// Pose change of the current step (summed over the chunks).
     pose_step: f64,
+    head_sum_e: Vec<f64>,
+    head_sum_q: Vec<f64>,
+    win_e: Vec<f64>,
+    win_q: Vec<f64>,
     #[cfg(target_arch = "x86_64")]
     avx2: bool,
 }
@@ -356,6 +367,11 @@ impl Profiler {
             pose_hist: vec![0; POSE_BINS],
             pose_zero: 0,
             pose_step: 0.0,
+            head_sum_e: vec![0.0; kk],
+            head_sum_q: vec![0.0; kk],
+            // row 0: nothing summed yet
+            win_e: if spec.hop > 0 { vec![0.0; kk] } else { Vec::new() },
+            win_q: if spec.hop > 0 { vec![0.0; kk] } else { Vec::new() },
             #[cfg(target_arch = "x86_64")]
             avx2: std::is_x86_feature_detected!("avx2"),
             spec,
@@ -608,6 +624,9 @@ impl Profiler {
             if j < HEAD {
                 self.push_head(j);
             }
+            if self.spec.hop > 0 && (j + 1) % self.spec.hop == 0 {
+                self.push_window();
+            }
         }
         if self.n > 0 {
             let t = (self.n - 1) as usize;
@@ -665,6 +684,30 @@ impl Profiler {
         let row = &mut self.head_q[j * kk..(j + 1) * kk];
         row.copy_from_slice(&self.scratch_e);
         Self::quat_row(&self.chunks, row);
+        for c in 0..kk {
+            self.head_sum_e[c] += self.head_e[j * kk + c];
+            self.head_sum_q[c] += self.head_q[j * kk + c];
+        }
+    }
+
+    /// The running sums of the energies so far: head, flushed blocks, the open block.
+    fn push_window(&mut self) {
+        let kk = self.kk;
+        for c in 0..kk {
+            let e = self.head_sum_e[c] + self.e_acc[c].total() + self.e_block[c];
+            self.win_e.push(e);
+            self.win_q.push(if self.plain[c] { e } else { self.head_sum_q[c] + self.q_acc[c].total() });
+        }
+        let start = self.win_q.len() - kk;
+        for ch in &self.chunks {
+            for t in 0..3 {
+                for l in 0..L {
+                    if ch.real[t][l] {
+                        self.win_q[start + ch.col[t][l]] += ch.e_block[t][l];
+                    }
+                }
+            }
+        }
     }
 
     fn flush(&mut self) {
@@ -758,6 +801,8 @@ impl Profiler {
             pose_change_head: self.pose_head[..steps].to_vec(),
             pose_change_hist: self.pose_hist,
             pose_change_zero: self.pose_zero,
+            window_euler: self.win_e,
+            window_quat: self.win_q,
         }
     }
 }
@@ -801,6 +846,7 @@ mod tests {
             dt: 0.5,
             curves: true,
             root: Vec::new(),
+            hop: 0,
         }
     }
 
@@ -887,13 +933,32 @@ mod tests {
             ChainJoint { offset: [0.0; 3], trans: [Some(0), Some(1), Some(2)], rot: vec![(2, 3)] },
             ChainJoint { offset: [0.0, 0.0, 3.0], trans: [Some(4), Some(5), Some(6)], rot: vec![] },
         ];
-        let s = ProfileSpec { channels, joints: vec![JointSpec { axes: vec![(2, 3)] }], dt: 0.5, curves: false, root };
+        let s = ProfileSpec { channels, joints: vec![JointSpec { axes: vec![(2, 3)] }], dt: 0.5, curves: false, root, hop: 0 };
         let r = profile_rows(&data, s).unwrap();
         // the child moves 2 per frame along its x, which the top's 90-degree turn maps onto world y
         assert!(r.root_energy[0].abs() < 1e-12, "{:?}", r.root_energy);
         assert!((r.root_energy[1] - 16.0).abs() < 1e-9, "{:?}", r.root_energy);
         assert!(r.root_energy[2].abs() < 1e-12);
         assert!((r.root_mean[2] - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn window_sums_are_prefix_sums_of_the_curves() {
+        let n = 300;
+        let data: Vec<f64> = (0..n).map(|i| (i as f64 * 0.05).sin() * 80.0 + (i as f64 * 0.31).cos() * 5.0).collect();
+        let mut sp = spec(1, vec![JointSpec { axes: vec![(0, 0)] }]);
+        sp.hop = 7;
+        let r = profile_rows(&data, sp).unwrap();
+        let kk = 4;
+        let rows = r.window_euler.len() / kk;
+        assert_eq!(rows, (n - WINDOW) / 7 + 1);
+        for row in 0..rows {
+            let upto = row * 7;
+            let e: f64 = r.curves_euler.chunks_exact(kk).take(upto).map(|c| c[0]).sum();
+            let q: f64 = r.curves_quat.chunks_exact(kk).take(upto).map(|c| c[0]).sum();
+            assert!((r.window_euler[row * kk] - e).abs() <= 1e-9 * e.max(1.0), "{row}");
+            assert!((r.window_quat[row * kk] - q).abs() <= 1e-9 * q.max(1.0), "{row}");
+        }
     }
 
     #[test]

@@ -69,13 +69,17 @@ def bvh_skeleton(path: str | os.PathLike) -> tuple[Skeleton, dict[str, Any]]:
     return _cached_skeleton(header), header
 
 
-def profile_bvh_file(path: str | os.PathLike, fps: float | None, *, skip_frames: int = 0, curves: bool = False):
+def profile_bvh_file(
+    path: str | os.PathLike, fps: float | None, *, skip_frames: int = 0, curves: bool = False, hop: int = 0
+):
     """Profiles a BVH in one streaming pass: (skeleton, core result, fps, fps source, notes, data warnings).
 
     Takes of one skeleton share a :class:`Skeleton` object (cached by a fingerprint of the header).
     """
     fps = check_fps(fps, path)
-    header, info, res, rate = _native.call(path, _core.profile_bvh_file, os.fspath(path), fps, skip_frames, curves)
+    header, info, res, rate = _native.call(
+        path, _core.profile_bvh_file, os.fspath(path), fps, skip_frames, curves, hop
+    )
     skel = _cached_skeleton(header)
     if skel is None:  # a skeleton not seen before: read its header once more, in full
         skel, _ = bvh_skeleton(path)
