@@ -6,7 +6,7 @@ use std::io::Read;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
-use fmcore::profile::{ChainJoint, ChannelSpec, JointSpec, ProfileResult, ProfileSpec, Profiler};
+use fmcore::profile::{ChainJoint, ChannelSpec, HeadingSpec, JointSpec, ProfileResult, ProfileSpec, Profiler, EXTRA};
 use fmcore::{amc, bvh, Collect, CoreError, FrameSink, Skip};
 use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::create_exception;
@@ -88,7 +88,7 @@ fn amc_dict<'py>(py: Python<'py>, i: &amc::Info) -> PyResult<Bound<'py, PyDict>>
 
 fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let kk = k + 3;
+    let kk = k + EXTRA;
     let nj = r.mean_rotation.len() / 9;
     d.set_item("n_frames", r.n_frames)?;
     d.set_item("n_velocities", r.n_velocities)?;
@@ -114,7 +114,7 @@ fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -
         let (cq, _) = split(&r.curves_quat);
         d.set_item("curves_euler", ce.into_pyarray(py).reshape([rows, k])?)?;
         d.set_item("curves_quaternion", cq.into_pyarray(py).reshape([rows, k])?)?;
-        d.set_item("curves_root", cr.into_pyarray(py).reshape([rows, 3])?)?;
+        d.set_item("curves_root", cr.into_pyarray(py).reshape([rows, EXTRA])?)?;
     }
     let hv = r.head_euler.len() / kk;
     let hf = r.head_values.len() / kk;
@@ -130,6 +130,14 @@ fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -
     d.set_item("pose_change_head", r.pose_change_head.into_pyarray(py))?;
     d.set_item("pose_change_hist", r.pose_change_hist.into_pyarray(py))?;
     d.set_item("pose_change_zero", r.pose_change_zero)?;
+    if !r.tail_vel_stats.is_empty() {
+        let (wv, wf) = (r.tail_vel_stats.len(), r.tail_frame_stats.len());
+        let (hv, hf) = (r.head_vel_stats.len() / wv, r.head_frame_stats.len() / wf);
+        d.set_item("tail_vel_stats", r.tail_vel_stats.into_pyarray(py))?;
+        d.set_item("head_vel_stats", r.head_vel_stats.into_pyarray(py).reshape([hv, wv])?)?;
+        d.set_item("tail_frame_stats", r.tail_frame_stats.into_pyarray(py))?;
+        d.set_item("head_frame_stats", r.head_frame_stats.into_pyarray(py).reshape([hf, wf])?)?;
+    }
     if !r.window_euler.is_empty() {
         let rows = r.window_euler.len() / kk;
         let cols = |all: &[f64], from: usize, to: usize| -> Vec<f64> {
@@ -137,13 +145,15 @@ fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -
         };
         d.set_item("window_euler", cols(&r.window_euler, 0, k).into_pyarray(py).reshape([rows, k])?)?;
         d.set_item("window_quaternion", cols(&r.window_quat, 0, k).into_pyarray(py).reshape([rows, k])?)?;
-        d.set_item("window_root", cols(&r.window_euler, k, kk).into_pyarray(py).reshape([rows, 3])?)?;
+        d.set_item("window_root", cols(&r.window_euler, k, kk).into_pyarray(py).reshape([rows, EXTRA])?)?;
     }
     Ok(d)
 }
 
 /// A root chain from Python: [(offset xyz, translation column per axis or -1, [(axis, column), ...]), ...].
 type RootArg = Vec<([f64; 3], [i64; 3], Vec<(u8, usize)>)>;
+/// The heading from Python: (lateral axis in the body root's frame, up axis 0-2).
+type HeadingArg = Option<([f64; 3], u8)>;
 
 fn root_chain_spec(root: RootArg) -> Vec<ChainJoint> {
     root.into_iter()
@@ -159,7 +169,9 @@ fn make_spec(
     curves: bool,
     root: RootArg,
     hop: usize,
+    heading: HeadingArg,
 ) -> PyResult<ProfileSpec> {
+    #![allow(clippy::too_many_arguments)]
     if rotation.len() != scale.len() {
         return Err(PyValueError::new_err("rotation and scale must have one entry per channel"));
     }
@@ -170,6 +182,7 @@ fn make_spec(
         curves,
         root: root_chain_spec(root),
         hop,
+        heading: heading.map(|(lateral, up)| HeadingSpec { lateral, up }),
     };
     spec.validate().map_err(PyValueError::new_err)?;
     Ok(spec)
@@ -212,7 +225,7 @@ fn read_bvh_bytes<'py>(py: Python<'py>, data: &[u8]) -> PyResult<(Bound<'py, PyD
 
 /// Profiles a BVH file in one streaming pass: (header, data info, result).
 #[pyfunction]
-#[pyo3(signature = (path, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0))]
+#[pyo3(signature = (path, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None))]
 #[allow(clippy::too_many_arguments)]
 fn profile_bvh(
     py: Python<'_>,
@@ -225,9 +238,10 @@ fn profile_bvh(
     curves: bool,
     root: RootArg,
     hop: usize,
+    heading: HeadingArg,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let k = rotation.len();
-    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading)?;
     let (h, d, r) = guarded(py, || {
         let mut r = fmcore::lines::LineReader::new(open(&path)?);
         let h = bvh::read_header(&mut r)?;
@@ -248,7 +262,8 @@ fn profile_bvh(
 /// rotation order = channel order), at `fps` or at the rate of its `Frame Time`.
 /// Returns (header summary with a skeleton fingerprint, data info, result, fps used).
 #[pyfunction]
-#[pyo3(signature = (path, fps=None, skip=0, curves=false, hop=0))]
+#[pyo3(signature = (path, fps=None, skip=0, curves=false, hop=0, heading=None, resolve=None))]
+#[allow(clippy::too_many_arguments)]
 fn profile_bvh_file(
     py: Python<'_>,
     path: PathBuf,
@@ -256,6 +271,8 @@ fn profile_bvh_file(
     skip: usize,
     curves: bool,
     hop: usize,
+    heading: HeadingArg,
+    resolve: Option<PyObject>,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>, f64)> {
     if let Some(f) = fps {
         if !(f.is_finite() && f > 0.0) {
@@ -268,6 +285,17 @@ fn profile_bvh_file(
         let rate = fps.unwrap_or_else(|| bvh::fps_from_frame_time(h.frame_time).0);
         let mut spec = h.profile_spec(1.0 / rate, curves);
         spec.hop = hop;
+        let mut heading = heading;
+        if let Some(f) = &resolve {
+            // the caller decides the heading from the header, read once
+            heading = Python::with_gil(|py| -> PyResult<HeadingArg> {
+                let hd = header_dict(py, &h)?;
+                f.call1(py, (hd,))?.extract::<HeadingArg>(py)
+            })
+            .map_err(|e| std::io::Error::other(format!("heading resolver failed: {e}")))?;
+        }
+        spec.heading = heading.map(|(lateral, up)| HeadingSpec { lateral, up });
+        spec.validate().map_err(std::io::Error::other)?;
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
         let d = bvh::read_data(&mut r, &h, &mut Skip { inner: &mut prof, skip })?;
         Ok((h, d, prof.finish(), rate))
@@ -324,7 +352,7 @@ fn read_amc_bytes<'py>(py: Python<'py>, data: &[u8], bones: Vec<(String, usize)>
 
 /// Profiles an AMC file in one streaming pass: (info, result).
 #[pyfunction]
-#[pyo3(signature = (path, bones, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0))]
+#[pyo3(signature = (path, bones, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None))]
 #[allow(clippy::too_many_arguments)]
 fn profile_amc(
     py: Python<'_>,
@@ -338,12 +366,13 @@ fn profile_amc(
     curves: bool,
     root: RootArg,
     hop: usize,
+    heading: HeadingArg,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let k = rotation.len();
     if bones.iter().map(|b| b.1).sum::<usize>() != k {
         return Err(PyValueError::new_err("the bone layout and the channel spec disagree on the channel count"));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading)?;
     let lay = layout(bones);
     let (info, r) = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
@@ -355,7 +384,7 @@ fn profile_amc(
 
 /// Profiles a (frames x channels) float64 array.
 #[pyfunction]
-#[pyo3(signature = (data, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0))]
+#[pyo3(signature = (data, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None))]
 #[allow(clippy::too_many_arguments)]
 fn profile_array<'py>(
     py: Python<'py>,
@@ -368,13 +397,14 @@ fn profile_array<'py>(
     curves: bool,
     root: RootArg,
     hop: usize,
+    heading: HeadingArg,
 ) -> PyResult<Bound<'py, PyDict>> {
     let k = rotation.len();
     let shape = data.shape();
     if shape[1] != k {
         return Err(PyValueError::new_err(format!("array has {} channels, spec has {k}", shape[1])));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading)?;
     let slice = data.as_slice().map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
     let r = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;

@@ -140,3 +140,54 @@ def read_amc_data(path, layout) -> np.ndarray:
             vals = [float(v) for v in t[1:]]
             cur[cols[t[0]] : cols[t[0]] + len(vals)] = vals
     return np.array(frames).reshape(-1, k)
+
+
+def heading_stats(channels, skeleton, chain, lateral, up, dt):
+    """The root's motion in the heading frame, the plain way (scipy rotations, numpy.unwrap).
+
+    ``chain``: joint indices from the top node to the body root; ``lateral``: the body's
+    lateral axis in the body root's frame; ``up``: 0, 1 or 2. Returns (8 velocity means,
+    12 frame means) as the core sums them.
+    """
+    from scipy.spatial.transform import Rotation
+
+    n = len(channels)
+    R = np.tile(np.eye(3), (n, 1, 1))
+    p = np.zeros((n, 3))
+    for j in chain:
+        joint = skeleton.joints[j]
+        local = np.tile(np.asarray(joint.offset, dtype=float), (n, 1))
+        by_axis = {}
+        for c in joint.columns:
+            ch = skeleton.channels[c]
+            if ch.kind == "translation":
+                local[:, "xyz".index(ch.axis)] += channels[:, c]
+            else:
+                by_axis[ch.axis] = c
+        p = p + np.einsum("nij,nj->ni", R, local)
+        order = [a for a in joint.rotation_order.lower() if a in by_axis]
+        if order:
+            ang = np.column_stack([channels[:, by_axis[a]] for a in order])
+            if skeleton.angle_unit == "rad":
+                ang = np.degrees(ang)
+            R = R @ Rotation.from_euler("".join(order).upper(), ang, degrees=True).as_matrix()
+    pa, qa = (up + 1) % 3, (up + 2) % 3
+    lat = np.einsum("nij,j->ni", R, np.asarray(lateral, dtype=float) / np.linalg.norm(lateral))
+    h = np.degrees(np.arctan2(-lat[:, pa], lat[:, qa]))
+
+    def turn(v, angle_deg):
+        a = np.radians(angle_deg)
+        out = v.copy()
+        out[:, pa] = v[:, pa] * np.cos(a) + v[:, qa] * np.sin(a)
+        out[:, qa] = -v[:, pa] * np.sin(a) + v[:, qa] * np.cos(a)
+        return out
+
+    hu = np.unwrap(h, period=360.0)
+    sp, sh = smooth(p), smooth(hu)
+    v = np.diff(sp, axis=0) / dt
+    yaw = np.diff(sh) / dt
+    t = turn(v, (sh[:-1] + sh[1:]) / 2)
+    vel = np.concatenate([t.mean(0), (t**2).mean(0), [yaw.mean(), (yaw**2).mean()]])
+    up_h, lat_h = turn(R[:, :, up], h), turn(lat, h)
+    frame = np.concatenate([up_h.mean(0), lat_h.mean(0), (up_h**2).mean(0), (lat_h**2).mean(0)])
+    return vel, frame

@@ -75,13 +75,13 @@ def pose_change_quantile(hist: np.ndarray, zero: int, q: float) -> float:
     return 0.0 if i == 0 else float(2.0 ** ((i - 1 + 0.5) / _BINS - _MIN_OCTAVE))
 
 
-def _chords(rot: np.ndarray) -> np.ndarray:
-    """(F, F) pose distance between the head frames: the sum over joints of 2 sin(angle / 4)."""
-    # cos(angle) of R_a^T R_b from its trace, per joint
-    tr = np.einsum("ajm,bjm->abj", rot, rot)
+def _chords(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(A, B) pose distance between frames: the sum over joints of 2 sin(angle / 4) of R_a^T R_b."""
+    # cos(angle) from the trace of R_a^T R_b, per joint: a batched product over joints
+    tr = np.ascontiguousarray(a.transpose(1, 0, 2)) @ np.ascontiguousarray(b.transpose(1, 2, 0))  # (J, A, B)
     cos = np.clip((tr - 1.0) / 2.0, -1.0, 1.0)
     half = np.sqrt((1.0 + cos) / 2.0)  # cos(angle / 2)
-    return (2.0 * np.sqrt(np.maximum(0.0, (1.0 - half) / 2.0))).sum(axis=2)
+    return (2.0 * np.sqrt(np.maximum(0.0, (1.0 - half) / 2.0))).sum(axis=0)
 
 
 def detect_bind_pose(res: dict, fps: float, *, min_frames: int) -> BindPose:
@@ -95,11 +95,13 @@ def detect_bind_pose(res: dict, fps: float, *, min_frames: int) -> BindPose:
     threshold = GAP_SECONDS * float(fps)
     if rot.ndim != 3 or rot.shape[1] == 0 or len(rot) < 2 or typical <= 0.0 or not np.isfinite(typical):
         return BindPose(0, 0.0, threshold)
-    d = _chords(rot) / typical
-    best = BindPose(0, 0.0, threshold)
     limit = min(len(rot) - 1, n // 2, n - min_frames)
-    for t in range(max(0, limit)):
-        gap = float(d[: t + 1, t + 1 :].min())
+    steps = np.asarray(res["pose_change_head"], dtype=float)[: max(limit, 0)] / typical
+    # the gap after frame t is at most the step from t to t + 1 (the same chord sum), so only
+    # steps that jump that far can end a bind pose; the latest one that never comes back wins
+    for t in np.flatnonzero(steps >= threshold * (1 - 1e-9))[::-1]:
+        t = int(t)
+        gap = float(_chords(rot[: t + 1], rot[t + 1 :]).min()) / typical
         if gap >= threshold:
-            best = BindPose(t + 1, gap, threshold)
-    return best
+            return BindPose(t + 1, gap, threshold)
+    return BindPose(0, 0.0, threshold)

@@ -29,16 +29,61 @@ from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
 from .io import _native, detect_format
 from .io.amc import amc_skeleton, angle_scale_unit, resolve_fps
 from .io.asf import AsfSkeleton
+from .io.bvh import _cached_skeleton as skeleton_from_header_cached
 from .io.bvh import profile_bvh_file
 from .motion import Channel, Motion, Skeleton
-from .rig import root_chain
+from .rig import lateral_axis, root_chain
 
-__all__ = ["EnergyProfile", "profile", "profile_spec", "MIN_FRAMES"]
+__all__ = ["EnergyProfile", "HeadingStats", "profile", "profile_spec", "MIN_FRAMES"]
 
 #: Fewest frames a profile needs: a 5-frame window and one velocity.
 MIN_FRAMES = int(_core.MIN_FRAMES)
 Variant = Literal["euler", "quaternion"]
 _AXES = "xyz"
+
+
+@dataclass(frozen=True)
+class HeadingStats:
+    """The root's motion in the body's heading frame, and the body's axes in it.
+
+    The heading is the body's lateral (right-to-left hip) axis turned by the body root's world
+    rotation and projected on the ground; the heading frame turns with it about the up axis, so
+    "forward", "left" and "up" mean the same on every take. Velocities come from the smoothed
+    world position turned by minus the smoothed heading; the yaw rate is the heading's derivative.
+
+    Attributes
+    ----------
+    velocity, velocity_sq : ndarray of shape (3,)
+        Mean and mean square of the root's velocity in the heading frame (length unit/s),
+        along the world's x, y, z axis labels (the lateral axis lies along the ground axis after
+        the up axis in x, y, z order: x for Y-up).
+    yaw_rate, yaw_rate_sq : float
+        Mean (signed: turning left is positive about the up axis) and mean square, in deg/s.
+    up, lateral, up_sq, lateral_sq : ndarray of shape (3,)
+        Mean and mean square of the body's up and lateral axes in the heading frame.
+    signed : bool
+        Whether the rig's names told left from right (otherwise the lateral sign is a guess).
+    """
+
+    velocity: np.ndarray
+    velocity_sq: np.ndarray
+    yaw_rate: float
+    yaw_rate_sq: float
+    up: np.ndarray
+    lateral: np.ndarray
+    up_sq: np.ndarray
+    lateral_sq: np.ndarray
+    signed: bool = True
+
+    @classmethod
+    def from_means(cls, vel: np.ndarray, frame: np.ndarray, signed: bool) -> HeadingStats:
+        return cls(vel[0:3], vel[3:6], float(vel[6]), float(vel[7]), frame[0:3], frame[3:6], frame[6:9],
+                   frame[9:12], signed)  # fmt: skip
+
+    def as_array(self) -> np.ndarray:
+        """The 20 raw numbers: velocity, velocity_sq, yaw_rate, yaw_rate_sq, up, lateral, up_sq, lateral_sq."""
+        return np.concatenate([self.velocity, self.velocity_sq, [self.yaw_rate, self.yaw_rate_sq], self.up,
+                               self.lateral, self.up_sq, self.lateral_sq])  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -94,6 +139,8 @@ class EnergyProfile:
     window_quaternion: np.ndarray | None = None
     window_root: np.ndarray | None = None
     window_offset: int = 0
+    heading: HeadingStats | None = None
+    heading_source: str = ""
 
     @property
     def body_root(self) -> str:
@@ -222,6 +269,9 @@ def _drop_leading(res: dict, s: int, k: int) -> dict:
     m = (res["tail_mean"] + res["head_values"][s:].sum(axis=0)) / (n - s) - res["head_unwrap"][s]
     out["euler"], out["quaternion"], out["mean"] = e[:k], q[:k], m[:k]
     out["root_energy"], out["root_mean"] = e[k:], m[k:]
+    if "tail_vel_stats" in res:
+        out["vel_stats"] = (res["tail_vel_stats"] + res["head_vel_stats"][s:].sum(axis=0)) / (nv - s)
+        out["frame_stats"] = (res["tail_frame_stats"] + res["head_frame_stats"][s:].sum(axis=0)) / (n - s)
     out["mean_rotation"] = (res["tail_rotation"] + res["head_rotation"][s:].sum(axis=0)) / (n - s)
     for key in ("curves_euler", "curves_quaternion", "curves_root"):
         if key in res:
@@ -230,12 +280,20 @@ def _drop_leading(res: dict, s: int, k: int) -> dict:
 
 
 def _finish(
-    res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain, hop=0
-):
+    res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain, hop=0,
+    lateral=None,
+):  # fmt: skip
+    if "tail_vel_stats" in res:
+        nv, nf = max(int(res["n_velocities"]), 1), max(int(res["n_frames"]), 1)
+        res = dict(res)
+        res["vel_stats"] = (res["tail_vel_stats"] + res["head_vel_stats"].sum(axis=0)) / nv
+        res["frame_stats"] = (res["tail_frame_stats"] + res["head_frame_stats"].sum(axis=0)) / nf
     n = int(res["n_frames"])
     k = len(skeleton.channels)
     bind = None
     windows = {key: res.get(key) for key in ("window_euler", "window_quaternion", "window_root")}
+    if windows["window_root"] is not None:
+        windows["window_root"] = windows["window_root"][:, :3]
     if auto and n >= MIN_FRAMES:
         bind = detect_bind_pose(res, fps, min_frames=MIN_FRAMES)
         if bind.frames:
@@ -244,7 +302,7 @@ def _finish(
             notes = [*notes, bind.message()]
         n = int(res["n_frames"])
     if n >= MIN_FRAMES:
-        for key in ("euler", "quaternion", "mean", "root_energy"):
+        for key in ("euler", "quaternion", "mean", "root_energy", *(("vel_stats",) if "vel_stats" in res else ())):
             if not np.all(np.isfinite(res[key])):
                 raise FMDistanceError(
                     f"{path if path is not None else 'motion'}: energies overflow (not finite): a channel value "
@@ -272,8 +330,12 @@ def _finish(
         skipped_frames=skip,
         curves_euler=res.get("curves_euler") if curves else None,
         curves_quaternion=res.get("curves_quaternion") if curves else None,
-        root_energy=np.asarray(res["root_energy"], dtype=np.float64),
-        root_mean=np.asarray(res["root_mean"], dtype=np.float64),
+        root_energy=np.asarray(res["root_energy"][:3], dtype=np.float64),
+        root_mean=np.asarray(res["root_mean"][:3], dtype=np.float64),
+        heading=HeadingStats.from_means(res["vel_stats"], res["frame_stats"], lateral.signed)
+        if lateral is not None and "vel_stats" in res
+        else None,
+        heading_source=lateral.how if lateral is not None else "",
         mean_rotation=mean_rotation,
         root_chain=chain.names,
         bind_pose=bind,
@@ -281,6 +343,14 @@ def _finish(
         window_offset=bind.frames if bind is not None else 0,
         **windows,
     )
+
+
+def _heading(skeleton: Skeleton, chain, up: str):
+    """(core argument, Lateral) for the body's heading, or (None, None) where the rig has no sides."""
+    lat = lateral_axis(skeleton, chain, up)
+    if lat is None:
+        return None, None
+    return (tuple(float(v) for v in lat.axis), "xyz".index(up)), lat
 
 
 def _check_skip(skip_frames) -> int | None:
@@ -347,25 +417,34 @@ def profile(
         _check_finite(m)
         rotation, scale, joints = profile_spec(m.skeleton)
         chain = root_chain(m.skeleton)
+        heading, lat = _heading(m.skeleton, chain, up)
         data = np.ascontiguousarray(m.channels, dtype=np.float64)
         try:
             res = _core.profile_array(
-                data, rotation, scale, joints, 1.0 / m.fps, skip_frames, curves, chain.spec(m.skeleton), hop
+                data, rotation, scale, joints, 1.0 / m.fps, skip_frames, curves, chain.spec(m.skeleton), hop, heading
             )
         except ValueError as e:
             raise FMDistanceError(f"cannot profile {m!r}: {e}") from None
         return _finish(
             res, m.skeleton, fps=m.fps, fps_source=m.fps_source, up=up, path=m.path, fmt=m.format,
             notes=list(m.warnings), skip=m.skipped_frames + skip_frames, curves=curves,
-            auto=auto and m.skipped_frames == 0, chain=chain, hop=hop,
+            auto=auto and m.skipped_frames == 0, chain=chain, hop=hop, lateral=lat,
         )  # fmt: skip
 
     path = source
     fmt = (format or detect_format(path)).lower()
     if fmt == "bvh":
+        found: dict = {}
+
+        def resolve(header: dict):
+            found["skeleton"] = sk = skeleton_from_header_cached(header)
+            arg, found["lateral"] = _heading(sk, root_chain(sk), up)
+            return arg
+
         skel, res, rate, src, notes, data_notes = profile_bvh_file(
-            path, fps, skip_frames=skip_frames, curves=curves, hop=hop
+            path, fps, skip_frames=skip_frames, curves=curves, hop=hop, resolve=resolve
         )
+        lat = found.get("lateral") if found.get("skeleton") is skel else None
         for n in data_notes:
             warnings.warn(f"{path}: {n}", FMDistanceWarning, stacklevel=2)
         notes = data_notes + notes
@@ -377,8 +456,10 @@ def profile(
         # unit and redo in the other one in the rare case they disagree
         rotation, scale, joints = profile_spec(skel)
         root = root_chain(skel).spec(skel)
+        heading, lat = _heading(skel, root_chain(skel), up)
         args = (
-            os.fspath(path), list(skel_asf.layout), rotation, scale, joints, 1.0 / rate, skip_frames, curves, root, hop
+            os.fspath(path), list(skel_asf.layout), rotation, scale, joints, 1.0 / rate, skip_frames, curves, root, hop,
+            heading,
         )  # fmt: skip
         info, res = _native.call(path, _core.profile_amc, *args)
         unit = angle_scale_unit(info, skel, notes)
@@ -392,5 +473,5 @@ def profile(
         raise FMDistanceError(f"unknown format {fmt!r}")
     return _finish(
         res, skel, fps=rate, fps_source=src, up=up, path=path, fmt=fmt, notes=notes, skip=skip_frames,
-        curves=curves, auto=auto, chain=root_chain(skel), hop=hop,
+        curves=curves, auto=auto, chain=root_chain(skel), hop=hop, lateral=lat,
     )  # fmt: skip

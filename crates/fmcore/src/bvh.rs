@@ -99,7 +99,7 @@ impl Header {
                 joints.push(JointSpec { axes });
             }
         }
-        ProfileSpec { channels, joints, dt, curves, root: self.root_spec(), hop: 0 }
+        ProfileSpec { channels, joints, dt, curves, root: self.root_spec(), hop: 0, heading: None }
     }
 
     /// The chain from the top node to the body's root ([`crate::rig::root_chain`]),

@@ -60,6 +60,60 @@ pub struct ProfileSpec {
     /// Every `hop` velocities, keep the running sums of the energies (0: none), so the
     /// mean energy of any window of whole hops is a difference of two rows.
     pub hop: usize,
+    /// The body's heading and the root's motion in it (needs a root chain). None: not kept.
+    pub heading: Option<HeadingSpec>,
+}
+
+/// How to read the body's heading from the body root's world orientation.
+#[derive(Clone, Debug)]
+pub struct HeadingSpec {
+    /// The body's lateral (right-to-left hip) axis in the body root's own frame.
+    pub lateral: [f64; 3],
+    /// The world's up axis, 0, 1 or 2.
+    pub up: u8,
+}
+
+/// Per-velocity root statistics in the heading frame: velocity (3), its square (3), yaw
+/// rate (deg/s) and its square.
+pub const VEL_STATS: usize = 8;
+/// Per-frame statistics: the body's up and lateral axes in the heading frame (3 + 3) and
+/// their squares (3 + 3).
+pub const FRAME_STATS: usize = 12;
+/// Extra channels after the K real ones: the root's world x, y, z and the heading (degrees).
+pub const EXTRA: usize = 4;
+
+/// Sums of a few per-sample values, the first HEAD samples kept apart (like the energies).
+#[derive(Clone, Default)]
+struct SumStats {
+    w: usize,
+    head: Vec<f64>,
+    block: Vec<f64>,
+    acc: Vec<Acc>,
+}
+
+impl SumStats {
+    fn new(w: usize) -> Self {
+        SumStats { w, head: vec![0.0; HEAD * w], block: vec![0.0; w], acc: vec![Acc::default(); w] }
+    }
+    #[inline]
+    fn push(&mut self, index: usize, v: &[f64]) {
+        if index < HEAD {
+            self.head[index * self.w..(index + 1) * self.w].copy_from_slice(v);
+        } else {
+            for (b, x) in self.block.iter_mut().zip(v) {
+                *b += x;
+            }
+        }
+    }
+    fn flush(&mut self) {
+        for (a, b) in self.acc.iter_mut().zip(self.block.iter_mut()) {
+            a.add(*b);
+            *b = 0.0;
+        }
+    }
+    fn tail(&self) -> Vec<f64> {
+        self.acc.iter().map(|a| a.total()).collect()
+    }
 }
 
 impl ProfileSpec {
@@ -96,6 +150,12 @@ impl ProfileSpec {
                 if *c >= k || self.channels[*c].rotation {
                     return Err(format!("bad root chain translation column {c} (of {k})"));
                 }
+            }
+        }
+        if let Some(h) = &self.heading {
+            let norm = h.lateral.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if h.up > 2 || !(norm.is_finite() && norm > 0.0) || self.root.is_empty() {
+                return Err("the heading needs a root chain, an up axis 0-2 and a non-zero lateral axis".into());
             }
         }
         for (i, c) in self.channels.iter().enumerate() {
@@ -151,7 +211,8 @@ pub struct ProfileResult {
     pub quat: Vec<f64>,
     /// Mean (unwrapped, scaled) value per channel.
     pub mean: Vec<f64>,
-    /// Energy and mean of the body's world position (x, y, z) from the root chain.
+    /// Energy and mean of the body's world position (x, y, z) from the root chain, and of
+    /// the heading (degrees; the energy is the mean squared yaw rate).
     pub root_energy: Vec<f64>,
     pub root_mean: Vec<f64>,
     /// Mean rotation matrix per joint (row-major 3x3, joints in spec order): a mean
@@ -186,6 +247,12 @@ pub struct ProfileResult {
     /// 0 .. r * hop, for r = 0 ..= n_velocities / hop (with `hop` > 0).
     pub window_euler: Vec<f64>,
     pub window_quat: Vec<f64>,
+    /// Heading statistics ([`VEL_STATS`] per velocity, [`FRAME_STATS`] per frame): sums over
+    /// velocities / frames HEAD.., and the first HEAD rows apart. Empty without a heading.
+    pub tail_vel_stats: Vec<f64>,
+    pub head_vel_stats: Vec<f64>,
+    pub tail_frame_stats: Vec<f64>,
+    pub head_frame_stats: Vec<f64>,
 }
 
 /// Frames summed plainly before a compensated add into the totals.
@@ -272,11 +339,31 @@ pub struct Profiler {
     head_sum_q: Vec<f64>,
     win_e: Vec<f64>,
     win_q: Vec<f64>,
+    vel_stats: SumStats,
+    frame_stats: SumStats,
+    /// The body root's world rotation this frame (row-major), with a heading spec.
+    r_world: [f64; 9],
     #[cfg(target_arch = "x86_64")]
     avx2: bool,
 }
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
+
+/// The two ground axes (p, q) for an up axis, in right-handed order (up, p, q cyclic).
+#[inline]
+fn ground_axes(up: u8) -> (usize, usize) {
+    let u = up as usize;
+    ((u + 1) % 3, (u + 2) % 3)
+}
+
+/// `v` turned by minus the heading (sin, cos) about the up axis.
+#[inline]
+fn unturn(v: [f64; 3], pa: usize, qa: usize, sn: f64, cs: f64) -> [f64; 3] {
+    let mut t = v;
+    t[pa] = v[pa] * cs + v[qa] * sn;
+    t[qa] = -v[pa] * sn + v[qa] * cs;
+    t
+}
 
 #[inline]
 fn py_mod(a: f64, b: f64) -> f64 {
@@ -293,7 +380,7 @@ impl Profiler {
     pub fn new(spec: ProfileSpec) -> Result<Self, String> {
         spec.validate()?;
         let k = spec.channels.len();
-        let kk = k + 3;
+        let kk = k + EXTRA;
         let nj = spec.joints.len();
         let mut plain = vec![true; kk];
         for j in &spec.joints {
@@ -331,9 +418,10 @@ impl Profiler {
             chunks.push(ch);
         }
         let mut scale: Vec<f64> = spec.channels.iter().map(|c| c.scale).collect();
-        scale.extend([1.0; 3]);
+        scale.extend([1.0; EXTRA]);
         let mut rot: Vec<f64> = spec.channels.iter().map(|c| if c.rotation { 1.0 } else { 0.0 }).collect();
-        rot.extend([0.0; 3]);
+        // the heading is an angle: unwrapped like a rotation channel
+        rot.extend([0.0, 0.0, 0.0, 1.0]);
         Ok(Profiler {
             k,
             kk,
@@ -372,6 +460,9 @@ impl Profiler {
             // row 0: nothing summed yet
             win_e: if spec.hop > 0 { vec![0.0; kk] } else { Vec::new() },
             win_q: if spec.hop > 0 { vec![0.0; kk] } else { Vec::new() },
+            vel_stats: SumStats::new(if spec.heading.is_some() { VEL_STATS } else { 0 }),
+            frame_stats: SumStats::new(if spec.heading.is_some() { FRAME_STATS } else { 0 }),
+            r_world: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
             #[cfg(target_arch = "x86_64")]
             avx2: std::is_x86_feature_detected!("avx2"),
             spec,
@@ -401,7 +492,7 @@ impl Profiler {
             for (d, pd) in p.iter_mut().enumerate() {
                 *pd += r[3 * d] * local[0] + r[3 * d + 1] * local[1] + r[3 * d + 2] * local[2];
             }
-            if ci == last {
+            if ci == last && self.spec.heading.is_none() {
                 break; // the body root's own rotation does not move it
             }
             for &(a, c) in &cj.rot {
@@ -421,6 +512,37 @@ impl Profiler {
             }
         }
         self.x[k..k + 3].copy_from_slice(&p);
+        if let Some(h) = &self.spec.heading {
+            self.r_world = r;
+            let l = h.lateral;
+            let lat: [f64; 3] = std::array::from_fn(|d| r[3 * d] * l[0] + r[3 * d + 1] * l[1] + r[3 * d + 2] * l[2]);
+            let (pa, qa) = ground_axes(h.up);
+            // heading h turns the frame's +q axis onto the lateral axis on the ground
+            let head = (-lat[pa]).atan2(lat[qa]) / DEG;
+            self.x[k + 3] = if head.is_finite() { head } else { 0.0 };
+        }
+    }
+
+    /// The body's up and lateral axes in the heading frame (raw heading of this frame).
+    fn frame_heading_stats(&mut self, i: usize) {
+        let Some(h) = &self.spec.heading else { return };
+        let r = &self.r_world;
+        let (pa, qa) = ground_axes(h.up);
+        let (sn, cs) = (self.x[self.k + 3] * DEG).sin_cos();
+        let l = h.lateral;
+        let inv = 1.0 / l.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let lat: [f64; 3] = std::array::from_fn(|d| (r[3 * d] * l[0] + r[3 * d + 1] * l[1] + r[3 * d + 2] * l[2]) * inv);
+        let u = h.up as usize;
+        let up: [f64; 3] = std::array::from_fn(|d| r[3 * d + u]);
+        let mut out = [0.0; FRAME_STATS];
+        for (b, v) in [up, lat].iter().enumerate() {
+            let t = unturn(*v, pa, qa, sn, cs);
+            for d in 0..3 {
+                out[3 * b + d] = t[d];
+                out[6 + 3 * b + d] = t[d] * t[d];
+            }
+        }
+        self.frame_stats.push(i, &out);
     }
 
     #[inline(always)]
@@ -487,6 +609,18 @@ impl Profiler {
         let (r0, r1, r2, r3, r4) =
             (&ring[o[0]..o[0] + kk], &ring[o[1]..o[1] + kk], &ring[o[2]..o[2] + kk], &ring[o[3]..o[3] + kk], &ring[o[4]..o[4] + kk]);
         let inv_dt = self.inv_dt;
+        if i >= WINDOW && self.spec.heading.is_some() {
+            let sm = |c: usize| ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
+            let k = self.k;
+            let v: [f64; 4] = std::array::from_fn(|d| (sm(k + d) - self.prev_s[k + d]) * inv_dt);
+            let mid = 0.5 * (sm(k + 3) + self.prev_s[k + 3]);
+            let h = self.spec.heading.as_ref().map(|h| h.up).unwrap_or(1);
+            let (pa, qa) = ground_axes(h);
+            let (sn, cs) = (mid * DEG).sin_cos();
+            let t = unturn([v[0], v[1], v[2]], pa, qa, sn, cs);
+            let row = [t[0], t[1], t[2], t[0] * t[0], t[1] * t[1], t[2] * t[2], v[3], v[3] * v[3]];
+            self.vel_stats.push(i - WINDOW, &row);
+        }
         let prev_s = &mut self.prev_s[..kk];
         if i >= WINDOW {
             let se = &mut self.scratch_e[..kk];
@@ -613,6 +747,9 @@ impl Profiler {
         debug_assert_eq!(row.len(), self.k);
         self.pose_step = 0.0;
         self.euler_frame(row);
+        if self.spec.heading.is_some() {
+            self.frame_heading_stats(self.n as usize);
+        }
         if !self.chunks.is_empty() {
             self.quat_frame();
         }
@@ -711,6 +848,8 @@ impl Profiler {
     }
 
     fn flush(&mut self) {
+        self.vel_stats.flush();
+        self.frame_stats.flush();
         for (acc, b) in self.m_acc.iter_mut().zip(self.m_block.iter_mut()) {
             acc.add(*b);
             *b = 0.0;
@@ -786,6 +925,10 @@ impl Profiler {
             mean: mean_all[..k].to_vec(),
             root_energy: euler_all[k..].to_vec(),
             root_mean: mean_all[k..].to_vec(),
+            tail_vel_stats: self.vel_stats.tail(),
+            head_vel_stats: self.vel_stats.head[..hv * self.vel_stats.w].to_vec(),
+            tail_frame_stats: self.frame_stats.tail(),
+            head_frame_stats: self.frame_stats.head[..hf * self.frame_stats.w].to_vec(),
             mean_rotation,
             curves_euler: self.curves_e,
             curves_quat: self.curves_q,
@@ -847,6 +990,7 @@ mod tests {
             curves: true,
             root: Vec::new(),
             hop: 0,
+            heading: None,
         }
     }
 
@@ -865,7 +1009,7 @@ mod tests {
         let data: Vec<f64> = (0..20).map(|i| 3.0 * i as f64).collect();
         let r = profile_rows(&data, spec(1, vec![])).unwrap();
         assert!((r.euler[0] - 36.0).abs() < 1e-9);
-        assert_eq!(r.curves_euler.len(), 15 * 4);
+        assert_eq!(r.curves_euler.len(), 15 * (1 + EXTRA));
     }
 
     #[test]
@@ -901,12 +1045,12 @@ mod tests {
         let data: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).sin() * 50.0).collect();
         let r = profile_rows(&data, spec(1, vec![JointSpec { axes: vec![(2, 0)] }])).unwrap();
         let nv = (n - WINDOW) as f64;
-        let head: f64 = r.head_euler.chunks_exact(4).map(|row| row[0]).sum();
-        assert_eq!(r.head_euler.len(), HEAD * 4);
+        let head: f64 = r.head_euler.chunks_exact(1 + EXTRA).map(|row| row[0]).sum();
+        assert_eq!(r.head_euler.len(), HEAD * (1 + EXTRA));
         assert!(((r.tail_euler[0] + head) / nv - r.euler[0]).abs() < 1e-12 * r.euler[0]);
-        let head_q: f64 = r.head_quat.chunks_exact(4).map(|row| row[0]).sum();
+        let head_q: f64 = r.head_quat.chunks_exact(1 + EXTRA).map(|row| row[0]).sum();
         assert!(((r.tail_quat[0] + head_q) / nv - r.quat[0]).abs() < 1e-12 * r.quat[0]);
-        let hx: f64 = r.head_values.chunks_exact(4).map(|row| row[0]).sum();
+        let hx: f64 = r.head_values.chunks_exact(1 + EXTRA).map(|row| row[0]).sum();
         assert!(((r.tail_mean[0] + hx) / n as f64 - r.mean[0]).abs() < 1e-12);
         // one rotation about z: the mean matrix is the mean of [[c, -s, 0], [s, c, 0], [0, 0, 1]]
         let c: f64 = data.iter().map(|a| (a * DEG).cos()).sum::<f64>() / n as f64;
@@ -933,7 +1077,7 @@ mod tests {
             ChainJoint { offset: [0.0; 3], trans: [Some(0), Some(1), Some(2)], rot: vec![(2, 3)] },
             ChainJoint { offset: [0.0, 0.0, 3.0], trans: [Some(4), Some(5), Some(6)], rot: vec![] },
         ];
-        let s = ProfileSpec { channels, joints: vec![JointSpec { axes: vec![(2, 3)] }], dt: 0.5, curves: false, root, hop: 0 };
+        let s = ProfileSpec { channels, joints: vec![JointSpec { axes: vec![(2, 3)] }], dt: 0.5, curves: false, root, hop: 0, heading: None };
         let r = profile_rows(&data, s).unwrap();
         // the child moves 2 per frame along its x, which the top's 90-degree turn maps onto world y
         assert!(r.root_energy[0].abs() < 1e-12, "{:?}", r.root_energy);
@@ -949,7 +1093,7 @@ mod tests {
         let mut sp = spec(1, vec![JointSpec { axes: vec![(0, 0)] }]);
         sp.hop = 7;
         let r = profile_rows(&data, sp).unwrap();
-        let kk = 4;
+        let kk = 1 + EXTRA;
         let rows = r.window_euler.len() / kk;
         assert_eq!(rows, (n - WINDOW) / 7 + 1);
         for row in 0..rows {

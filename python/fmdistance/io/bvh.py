@@ -70,7 +70,14 @@ def bvh_skeleton(path: str | os.PathLike) -> tuple[Skeleton, dict[str, Any]]:
 
 
 def profile_bvh_file(
-    path: str | os.PathLike, fps: float | None, *, skip_frames: int = 0, curves: bool = False, hop: int = 0
+    path: str | os.PathLike,
+    fps: float | None,
+    *,
+    skip_frames: int = 0,
+    curves: bool = False,
+    hop: int = 0,
+    heading: tuple | None = None,
+    resolve=None,
 ):
     """Profiles a BVH in one streaming pass: (skeleton, core result, fps, fps source, notes, data warnings).
 
@@ -78,7 +85,7 @@ def profile_bvh_file(
     """
     fps = check_fps(fps, path)
     header, info, res, rate = _native.call(
-        path, _core.profile_bvh_file, os.fspath(path), fps, skip_frames, curves, hop
+        path, _core.profile_bvh_file, os.fspath(path), fps, skip_frames, curves, hop, heading, resolve
     )
     skel = _cached_skeleton(header)
     if skel is None:  # a skeleton not seen before: read its header once more, in full
