@@ -6,6 +6,7 @@ use std::io::Read;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
+use fmcore::frames::FrameFacts;
 use fmcore::profile::{ChannelSpec, JointSpec, ProfileResult, ProfileSpec, Profiler};
 use fmcore::{amc, bvh, Collect, CoreError, FrameSink, Skip};
 use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -93,12 +94,21 @@ fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -
     d.set_item("euler", r.euler.into_pyarray(py))?;
     d.set_item("quaternion", r.quat.into_pyarray(py))?;
     d.set_item("mean", r.mean.into_pyarray(py))?;
+    facts_into(py, &d, r.frames)?;
     if curves {
         let rows = r.n_velocities as usize;
         d.set_item("curves_euler", r.curves_euler.into_pyarray(py).reshape([rows, k])?)?;
         d.set_item("curves_quaternion", r.curves_quat.into_pyarray(py).reshape([rows, k])?)?;
     }
     Ok(d)
+}
+
+fn facts_into(py: Python<'_>, d: &Bound<'_, PyDict>, f: FrameFacts) -> PyResult<()> {
+    d.set_item("mean_step", f.mean_step.into_pyarray(py))?;
+    d.set_item("hold_counts", f.holds.counts)?;
+    d.set_item("hold_long_frames", f.holds.long_frames)?;
+    d.set_item("hold_longest", f.holds.longest)?;
+    Ok(())
 }
 
 fn make_spec(rotation: Vec<bool>, scale: Vec<f64>, joints: Vec<Vec<(u8, usize)>>, dt: f64, curves: bool) -> PyResult<ProfileSpec> {
@@ -319,11 +329,40 @@ fn profile_array<'py>(
     result_dict(py, r, k, curves)
 }
 
+/// The frame facts of a (frames x channels) float64 array, without profiling it:
+/// {n_frames, mean_step, hold_counts, hold_long_frames, hold_longest}.
+#[pyfunction]
+#[pyo3(signature = (data, rotation, scale, skip=0))]
+fn frame_facts<'py>(
+    py: Python<'py>,
+    data: PyReadonlyArray2<'py, f64>,
+    rotation: Vec<bool>,
+    scale: Vec<f64>,
+    skip: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let k = rotation.len();
+    if data.shape()[1] != k {
+        return Err(PyValueError::new_err(format!("array has {} channels, spec has {k}", data.shape()[1])));
+    }
+    if scale.len() != k {
+        return Err(PyValueError::new_err("rotation and scale must have one entry per channel"));
+    }
+    let slice = data.as_slice().map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
+    let f = guarded(py, || {
+        fmcore::frames::frame_facts(slice, &rotation, &scale, skip).map_err(|e| CoreError::Io(std::io::Error::other(e)))
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("n_frames", f.n_frames)?;
+    facts_into(py, &d, f)?;
+    Ok(d)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("CoreParseError", m.py().get_type::<CoreParseError>())?;
     m.add("MIN_FRAMES", fmcore::profile::MIN_FRAMES)?;
     m.add("WINDOW", fmcore::profile::WINDOW)?;
+    m.add("HOLD_CAP", fmcore::frames::HOLD_CAP)?;
     m.add_function(wrap_pyfunction!(bvh_header, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh_bytes, m)?)?;
@@ -334,5 +373,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_amc_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(profile_amc, m)?)?;
     m.add_function(wrap_pyfunction!(profile_array, m)?)?;
+    m.add_function(wrap_pyfunction!(frame_facts, m)?)?;
     Ok(())
 }

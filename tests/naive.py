@@ -140,3 +140,32 @@ def read_amc_data(path, layout) -> np.ndarray:
             vals = [float(v) for v in t[1:]]
             cur[cols[t[0]] : cols[t[0]] + len(vals)] = vals
     return np.array(frames).reshape(-1, k)
+
+
+def frame_facts(x: np.ndarray, rotation: np.ndarray, scale: np.ndarray, cap: int = 64) -> dict:
+    """What the checks of keyframed files read of the frames: mean |change| per channel between
+    consecutive frames (scaled, angles unwrapped with period 360, not smoothed), and the runs of
+    frames equal to the frame before in every channel, counted by length (``cap`` and longer
+    together)."""
+    raw = np.asarray(x, dtype=np.float64)
+    x = raw * scale
+    x[:, rotation] = np.unwrap(x[:, rotation], period=360.0, axis=0)
+    n = len(x)
+    mean_step = np.abs(np.diff(x, axis=0)).mean(axis=0) if n > 1 else np.full(x.shape[1], np.nan)
+    repeats = np.all(raw[1:] == raw[:-1], axis=1)  # frame i + 1 equals frame i in every channel
+    runs = []
+    for i in range(n):
+        if i > 0 and repeats[i - 1]:
+            runs[-1] += 1
+        else:
+            runs.append(1)
+    counts = [0] * (cap + 1)
+    for r in runs:
+        counts[min(r, cap)] += 1
+    return {
+        "n_frames": n,
+        "mean_step": mean_step,
+        "hold_counts": counts,
+        "hold_long_frames": sum(r for r in runs if r >= cap),
+        "hold_longest": max(runs, default=0),
+    }

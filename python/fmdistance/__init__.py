@@ -16,7 +16,7 @@ a folder of takes), :mod:`fmdistance.features` (the paper's feature sets),
 
 from .errors import FMDistanceError, FMDistanceWarning, MotionFileError, ParseError, TooFewFramesError
 from .io import read
-from .motion import Channel, Joint, Motion, Skeleton
+from .motion import Channel, Joint, Motion, Note, Skeleton
 from .profile import EnergyProfile, profile
 
 __version__ = "0.1.0"
@@ -62,6 +62,7 @@ __all__ = [
     "Skeleton",
     "Joint",
     "Channel",
+    "Note",
     "EnergyProfile",
     "FMDistanceError",
     "FMDistanceWarning",

@@ -17,6 +17,8 @@ from . import __version__
 from ._argtypes import non_negative_int as _non_negative_int
 from ._argtypes import positive_float as _positive_float
 from ._argtypes import positive_int as _positive_int
+from .checks import KINDS as _FLAG_KINDS
+from .checks import kind_of as _kind_of
 from .errors import FMDistanceError
 from .io import read
 from .profile import EnergyProfile, profile
@@ -31,9 +33,15 @@ EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
 
 
 def _reader_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--fps", type=_positive_float, help="frame rate (AMC files carry none: 120 is assumed)")
+    p.add_argument("--fps", type=_positive_float,
+                   help="frame rate: overrides a BVH's Frame Time; AMC files carry none (120 is assumed)")  # fmt: skip
     p.add_argument("--asf", type=Path, help="skeleton of an AMC (default: SS.asf beside SS_TT.amc)")
     p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from the start")
+
+
+def _label(note: str) -> str:
+    """``warning`` for what the checks flag (energies likely wrong), ``note`` for the rest."""
+    return "warning" if _kind_of(note) in _FLAG_KINDS else "note"
 
 
 def profile_table(p: EnergyProfile, variant: str = "euler") -> list[dict]:
@@ -59,6 +67,7 @@ def _summary(p: EnergyProfile) -> dict:
         "total_energy_euler": float(np.sum(p.euler)),
         "total_energy_quaternion": float(np.sum(p.quaternion)),
         "warnings": list(p.warnings),
+        "warning_kinds": [_kind_of(w) for w in p.warnings],
     }
 
 
@@ -66,8 +75,8 @@ def _print_profile(p: EnergyProfile, variant: str, top: int | None, out) -> None
     s = _summary(p)
     print(f"{s['path']}: {s['format']}, {s['frames']} frames at {s['fps']:g} fps ({s['fps_source']}), "
           f"{s['duration_s']:.2f} s, {s['channels']} channels", file=out)  # fmt: skip
-    for w in s["warnings"]:
-        print(f"  note: {w}", file=out)
+    for w in p.warnings:
+        print(f"  {_label(w)}: {w}", file=out)
     print(f"  root energy: horizontal {s['root_horizontal']:.4g}, vertical {s['root_vertical']:.4g}", file=out)
     rows = profile_table(p, variant)
     rows.sort(key=lambda r: -r["energy"])
@@ -110,7 +119,7 @@ def cmd_info(args, out) -> int:
         print(f"  frame rate: {m.fps:g} fps ({m.fps_source}{raw}), duration {m.duration:.3f} s", file=out)
         print(f"  units: angles {sk.angle_unit}, lengths {sk.length_unit}; skeleton signature {sk.signature}", file=out)
         for w in [*m.warnings, *(str(c.message) for c in caught)]:
-            print(f"  note: {w}", file=out)
+            print(f"  {_label(w)}: {w}", file=out)
         print(f"  {'joint':<20} {'parent':<18} {'channels':<28} rotation order", file=out)
         for j in sk.joints:
             parent = sk.joints[j.parent].name if j.parent is not None else "-"
@@ -131,6 +140,7 @@ def cmd_index(args, out) -> int:
         label_from=args.label_from,
         fps=args.fps,
         fps_table=args.fps_table,
+        override_bvh_fps=args.override_bvh_fps,
         skip_frames=args.skip_frames,
         up_axis=args.up_axis,
         retry_failed=args.retry_failed,
@@ -308,6 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--label-from", choices=("folder",), help="label each file by its folder name")
     p.add_argument("--fps", type=_positive_float, help="frame rate for AMC files the table does not list")
     p.add_argument("--fps-table", type=Path, help="CSV with trial and fps columns (e.g. CMU's index.csv)")
+    p.add_argument("--override-bvh-fps", action="store_true",
+                   help="apply --fps and --fps-table to BVH files too, instead of their Frame Time")  # fmt: skip
     p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from each file's start")
     p.add_argument("--up-axis", choices=("x", "y", "z"), default="y")
     p.add_argument("--retry-failed", action="store_true", help="read again files that failed before")

@@ -23,7 +23,38 @@ ChannelKind = Literal["rotation", "translation", "length"]
 Axis = Literal["x", "y", "z"]
 FpsSource = Literal["file", "argument", "table", "assumed"]
 
-__all__ = ["Channel", "Joint", "Skeleton", "Motion"]
+__all__ = ["Channel", "Joint", "Skeleton", "Motion", "Note"]
+
+
+class Note(str):
+    """A warning about one take: its message (the string itself) and a short ``kind`` code.
+
+    A note is a ``str``, so lists of notes print, compare and serialise as their
+    messages; ``kind`` says what it is about (``"fps_out_of_range"``,
+    ``"keyframes"``, ... see :mod:`fmdistance.checks`), ``"note"`` for a plain
+    remark. Plain strings in a ``warnings`` list count as kind ``"note"``.
+
+    >>> n = Note("21 frames over 20 s", kind="keyframes")
+    >>> n.kind, n.message, n == "21 frames over 20 s"
+    ('keyframes', '21 frames over 20 s', True)
+    """
+
+    kind: str
+
+    def __new__(cls, message: str, kind: str = "note") -> Note:
+        self = super().__new__(cls, message)
+        self.kind = str(kind)
+        return self
+
+    @property
+    def message(self) -> str:
+        return str.__str__(self)
+
+    def __repr__(self) -> str:
+        return f"Note({self.message!r}, kind={self.kind!r})"
+
+    def __reduce__(self):
+        return (Note, (self.message, self.kind))
 
 
 @dataclass(frozen=True)
@@ -112,6 +143,7 @@ class Motion:
     format: Literal["bvh", "amc", "array"] = "array"
     #: The frame time as the file wrote it (BVH ``Frame Time:``), if any.
     frame_time_raw: str | None = None
+    #: What a reader or a check noticed (:class:`Note`, or plain strings).
     warnings: list[str] = field(default_factory=list)
     #: Frames dropped from the start (``skip_frames``).
     skipped_frames: int = 0

@@ -24,6 +24,7 @@ from typing import Literal
 import numpy as np
 
 from . import _core
+from .checks import FrameFacts, check_take, without_checks
 from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
 from .io import _native, detect_format
 from .io.amc import amc_skeleton, angle_scale_unit, resolve_fps
@@ -52,6 +53,10 @@ class EnergyProfile:
         Mean value of each channel (angles unwrapped, in degrees): the paper's 62-POS.
     curves_euler, curves_quaternion : ndarray of shape (n_frames - 5, K) or None
         Per-frame energies, when asked for with ``curves=True``.
+    warnings : list of str
+        What the reader and the checks noticed: :class:`~fmdistance.motion.Note`
+        strings with a ``kind`` (``"fps_out_of_range"``, ``"keyframes"``,
+        ``"held_frames"``: see :mod:`fmdistance.checks`), or plain strings.
     """
 
     skeleton: Skeleton
@@ -172,7 +177,7 @@ def _check_up(up_axis: str) -> str:
     return up
 
 
-def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves):
+def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, frame_time=None):
     n = int(res["n_frames"])
     if n >= MIN_FRAMES:
         for key in ("euler", "quaternion", "mean"):
@@ -187,6 +192,10 @@ def _finish(res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, no
             "(a 5-frame filter window and one velocity)",
             path=path,
         )
+    # the rate and keyframe checks, on the frames profiled (those of a Motion's reader are redone)
+    facts = FrameFacts.from_core(res, skeleton)
+    frame_time = frame_time or res.get("frame_time_text")
+    notes = without_checks(notes) + check_take(fps, fps_source, facts, frame_time_text=frame_time)
     return EnergyProfile(
         skeleton=skeleton,
         euler=res["euler"],
@@ -253,7 +262,7 @@ def profile(
             raise FMDistanceError(f"cannot profile {m!r}: {e}") from None
         return _finish(
             res, m.skeleton, fps=m.fps, fps_source=m.fps_source, up=up, path=m.path, fmt=m.format,
-            notes=list(m.warnings), skip=m.skipped_frames + skip_frames, curves=curves,
+            notes=list(m.warnings), skip=m.skipped_frames + skip_frames, curves=curves, frame_time=m.frame_time_raw,
         )  # fmt: skip
 
     path = source

@@ -2,11 +2,13 @@
 //! FMDistance energy profile (Onuma, Faloutsos, Hodgins, CMU-CS-07-164).
 //!
 //! Policy (feature sets, weights, normalisation, search) lives in Python; this
-//! crate only turns bytes into frames and frames into per-channel energies.
+//! crate only turns bytes into frames and frames into per-channel energies (and
+//! the few facts about the frames that the checks of keyframed files need).
 
 pub mod amc;
 pub mod bvh;
 pub mod error;
+pub mod frames;
 pub mod lines;
 pub mod num;
 pub mod profile;

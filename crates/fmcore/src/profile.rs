@@ -14,6 +14,10 @@
 //! paper's least-squares solution equals w = 2 vec(dq (x) q*), used here. Its
 //! components along the joint's own DOF axes, in degrees per second, give one
 //! energy per rotation channel, so both variants have the same channel count.
+//!
+//! The same pass gathers the [`FrameFacts`] of the frames (changes per frame,
+//! runs of repeated frames) for the checks of keyframed files.
+use crate::frames::{FrameFacts, FrameStats};
 use crate::quat;
 use crate::FrameSink;
 
@@ -114,6 +118,8 @@ pub struct ProfileResult {
     /// Row-major (n_velocities x K) per-frame energies, if requested.
     pub curves_euler: Vec<f64>,
     pub curves_quat: Vec<f64>,
+    /// The frames' changes and runs of repeats (after the scaling, before smoothing).
+    pub frames: FrameFacts,
 }
 
 /// Frames summed plainly before a compensated add into the totals.
@@ -180,6 +186,7 @@ pub struct Profiler {
     plain: Vec<bool>,
     curves_e: Vec<f64>,
     curves_q: Vec<f64>,
+    frames: FrameStats,
     #[cfg(target_arch = "x86_64")]
     avx2: bool,
 }
@@ -207,6 +214,7 @@ impl Profiler {
                 plain[c] = false;
             }
         }
+        let frames = FrameStats::new(&spec.channels.iter().map(|c| c.rotation).collect::<Vec<_>>());
         let mut chunks = Vec::new();
         for group in spec.joints.chunks(L) {
             let mut ch = Chunk {
@@ -256,6 +264,7 @@ impl Profiler {
             plain,
             curves_e: Vec::new(),
             curves_q: Vec::new(),
+            frames,
             #[cfg(target_arch = "x86_64")]
             avx2: std::is_x86_feature_detected!("avx2"),
             spec,
@@ -275,6 +284,7 @@ impl Profiler {
         for ((xc, &r), &sc) in x.iter_mut().zip(row).zip(&self.scale[..k]) {
             *xc = r * sc;
         }
+        self.frames.push(x);
         if i > 0 {
             // jumps of half a turn or more are rare: find them first, fix them one by one
             let mut jump = false;
@@ -465,6 +475,7 @@ impl Profiler {
             mean,
             curves_euler: self.curves_e,
             curves_quat: self.curves_q,
+            frames: self.frames.finish(),
         }
     }
 }
@@ -553,6 +564,15 @@ mod tests {
         let r = profile_rows(&[1.0, 2.0, 3.0, 4.0, 5.0], spec(1, vec![])).unwrap();
         assert!(r.euler[0].is_nan());
         assert_eq!(r.n_velocities, 0);
+    }
+
+    #[test]
+    fn profile_gathers_the_frame_facts() {
+        let data: Vec<f64> = (0..40).map(|i| ((i / 4) * 7 % 23) as f64 * 20.0 - 200.0).collect();
+        let r = profile_rows(&data, spec(1, vec![])).unwrap();
+        let f = crate::frames::frame_facts(&data, &[true], &[1.0], 0).unwrap();
+        assert_eq!(r.frames, f);
+        assert_eq!(f.holds.counts[4], 10);
     }
 
     #[test]

@@ -55,6 +55,8 @@ def read(
     fps : float, optional
         Frame rate; overrides a BVH's ``Frame Time``. AMC files carry none:
         without it 120 fps is assumed and ``fps_source`` says ``"assumed"``.
+        A rate outside 10-1,000 fps, sparse keyframes and held frames are
+        noted in ``Motion.warnings`` (see :mod:`fmdistance.checks`).
     asf : path-like or AsfSkeleton, optional
         The skeleton of an AMC (default: ``SS.asf`` beside ``SS_TT.amc``).
     skip_frames : int

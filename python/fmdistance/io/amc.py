@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _core
+from ..checks import check_motion
 from ..errors import AssumedValueWarning, FMDistanceWarning
 from ..motion import Motion, Skeleton
 from . import _native
@@ -112,7 +113,7 @@ def read_amc(
     rate, source, fps_notes = resolve_fps(fps, path)
     for n in notes:
         warnings.warn(f"{path}: {n}", AssumedValueWarning if "standard CMU" in n else FMDistanceWarning, stacklevel=2)
-    return Motion(
+    m = Motion(
         channels=np.ascontiguousarray(data[skip_frames:]),
         skeleton=skel,
         fps=rate,
@@ -122,3 +123,5 @@ def read_amc(
         warnings=notes + fps_notes,
         skipped_frames=skip_frames,
     )
+    m.warnings += check_motion(m)
+    return m

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .. import _core
+from ..checks import check_motion
 from ..errors import FMDistanceWarning
 from ..motion import Channel, Joint, Motion, Skeleton
 from . import _native
@@ -82,6 +83,7 @@ def profile_bvh_file(path: str | os.PathLike, fps: float | None, *, skip_frames:
     rate2, source, notes = frame_rate(header, fps, path)
     if rate2 != rate:
         raise AssertionError(f"frame rate {rate2} != {rate} for {path}")
+    res["frame_time_text"] = header["frame_time_text"]  # for the rate check's message
     return skel, res, rate, source, notes, list(info["warnings"])
 
 
@@ -107,7 +109,9 @@ def read_bvh(path: str | os.PathLike, fps: float | None = None, *, skip_frames: 
     ----------
     path : path-like
     fps : float, optional
-        Overrides the file's ``Frame Time``.
+        Overrides the file's ``Frame Time`` (``fps_source`` is then ``"argument"``).
+        A rate outside 10-1,000 fps, sparse keyframes and held frames are noted in
+        ``Motion.warnings`` (see :mod:`fmdistance.checks`).
     skip_frames : int
         Frames to drop from the start (for example 1 for a leading T-pose).
     """
@@ -118,7 +122,7 @@ def read_bvh(path: str | os.PathLike, fps: float | None = None, *, skip_frames: 
     notes = list(info["warnings"]) + notes
     for n in info["warnings"]:
         warnings.warn(f"{path}: {n}", FMDistanceWarning, stacklevel=2)
-    return Motion(
+    m = Motion(
         channels=np.ascontiguousarray(data[skip_frames:]),
         skeleton=skeleton,
         fps=rate,
@@ -129,3 +133,5 @@ def read_bvh(path: str | os.PathLike, fps: float | None = None, *, skip_frames: 
         warnings=notes,
         skipped_frames=skip_frames,
     )
+    m.warnings += check_motion(m)
+    return m

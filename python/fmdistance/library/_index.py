@@ -36,10 +36,11 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
+from .. import checks as _checks
 from ..errors import FMDistanceError, MotionFileError
 from ..io._rate import DEFAULT_FPS, check_fps
 from ..io.amc import find_asf
-from ..motion import Skeleton
+from ..motion import Note, Skeleton
 from ..profile import _check_up
 from ..profile import profile as _profile
 from . import _options
@@ -98,6 +99,8 @@ class IndexReport:
     removed_paths: list[str] = field(default_factory=list)
     #: Folders that could not be read, and similar notes.
     notes: list[str] = field(default_factory=list)
+    #: (path, notes) of the entries flagged by :mod:`fmdistance.checks` (rate out of range, keyframes).
+    flagged: list[tuple[str, list[Note]]] = field(default_factory=list)
 
     @property
     def files_per_second(self) -> float:
@@ -129,6 +132,7 @@ class IndexReport:
                 lines.append(f"  {path}: {msg}")
             if len(self.failed) > max_failed:
                 lines.append(f"  ... and {len(self.failed) - max_failed} more")
+        lines.extend(_checks.summary_lines(self.flagged, max_failed))
         lines.extend(f"note: {n}" for n in self.notes)
         return "\n".join(lines)
 
@@ -450,8 +454,12 @@ def index_library(
         A CSV with a key column and ``fps``, such as the CMU ``index.csv``
         (source ``"table"``), keys as for ``labels``.
     override_bvh_fps : bool
-        Also apply ``fps_table`` and ``fps`` to BVH files. By default a BVH
-        keeps the rate its ``Frame Time`` says (source ``"file"``).
+        Also apply ``fps_table`` and ``fps`` to BVH files (for files whose
+        ``Frame Time`` is wrong, such as 1.0 written by tools that never set
+        it). By default a BVH keeps the rate its ``Frame Time`` says (source
+        ``"file"``). Takes whose rate is outside 10-1,000 fps, or that hold
+        keyframes, are indexed with a warning in their entry and listed in
+        :attr:`IndexReport.flagged` (see :mod:`fmdistance.checks`).
     skip_frames : int
         Frames dropped from the start of every file.
     up_axis : {"y", "z", "x"}
@@ -633,6 +641,7 @@ def index_library(
     report.indexed_paths.sort()
     report.failed = [(r["path"], f"[{r['error_kind']}] {r['error']}") for r in ordered if r.get("status") != "ok"]
     report.unchanged = report.files - report.indexed - len(report.failed)
+    report.flagged = _checks.flagged_rows(ordered)
     settings = _settings(
         roots, labels, label_key_column, label_column, label_pattern, label_from, fps, fps_table,
         override_bvh_fps, skip_frames, up,

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
+from ..checks import decode, encode
 from ..errors import FMDistanceError
 from ..motion import Skeleton
 from ..profile import EnergyProfile
@@ -242,7 +243,7 @@ class Library:
             up_axis=r["up_axis"] or "y",
             path=Path(r["path"]) if r["path"] is not None else None,
             format=r["format"] or "array",
-            warnings=list(r["warnings"] or []),
+            warnings=[decode(w) for w in r["warnings"] or []],
             skipped_frames=int(r["skip_frames"] or 0),
         )
 
@@ -324,7 +325,7 @@ def profile_row(p: EnergyProfile, key: str) -> dict[str, Any]:
         "duration": float(p.duration),
         "up_axis": p.up_axis,
         "skip_frames": int(p.skipped_frames),
-        "warnings": list(p.warnings),
+        "warnings": [encode(w) for w in p.warnings],  # "[kind] message" (checks.encode)
         "euler": np.asarray(p.euler, dtype=np.float64),
         "quaternion": np.asarray(p.quaternion, dtype=np.float64),
         "mean_pose": np.asarray(p.mean_pose, dtype=np.float64),
