@@ -7,6 +7,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
 use fmcore::profile::{ChainJoint, ChannelSpec, HeadingSpec, JointSpec, ProfileResult, ProfileSpec, Profiler, EXTRA};
+use fmcore::frames::FrameFacts;
 use fmcore::{amc, bvh, Collect, CoreError, FrameSink, Skip};
 use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::create_exception;
@@ -98,6 +99,7 @@ fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -
     d.set_item("root_energy", r.root_energy.into_pyarray(py))?;
     d.set_item("root_mean", r.root_mean.into_pyarray(py))?;
     d.set_item("mean_rotation", r.mean_rotation.into_pyarray(py).reshape([nj, 9])?)?;
+    facts_into(py, &d, r.frames)?;
     if curves {
         // K channel columns, and the root's world position apart
         let rows = r.n_velocities as usize;
@@ -161,6 +163,15 @@ fn root_chain_spec(root: RootArg) -> Vec<ChainJoint> {
         .collect()
 }
 
+fn facts_into(py: Python<'_>, d: &Bound<'_, PyDict>, f: FrameFacts) -> PyResult<()> {
+    d.set_item("mean_step", f.mean_step.into_pyarray(py))?;
+    d.set_item("hold_counts", f.holds.counts)?;
+    d.set_item("hold_long_frames", f.holds.long_frames)?;
+    d.set_item("hold_longest", f.holds.longest)?;
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
 fn make_spec(
     rotation: Vec<bool>,
     scale: Vec<f64>,
@@ -171,7 +182,6 @@ fn make_spec(
     hop: usize,
     heading: HeadingArg,
 ) -> PyResult<ProfileSpec> {
-    #![allow(clippy::too_many_arguments)]
     if rotation.len() != scale.len() {
         return Err(PyValueError::new_err("rotation and scale must have one entry per channel"));
     }
@@ -433,6 +443,34 @@ fn root_chain(parents: Vec<i64>, has_translation: Vec<bool>) -> PyResult<Vec<usi
     Ok(fmcore::rig::root_chain(&tree))
 }
 
+/// The frame facts of a (frames x channels) float64 array, without profiling it:
+/// {n_frames, mean_step, hold_counts, hold_long_frames, hold_longest}.
+#[pyfunction]
+#[pyo3(signature = (data, rotation, scale, skip=0))]
+fn frame_facts<'py>(
+    py: Python<'py>,
+    data: PyReadonlyArray2<'py, f64>,
+    rotation: Vec<bool>,
+    scale: Vec<f64>,
+    skip: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let k = rotation.len();
+    if data.shape()[1] != k {
+        return Err(PyValueError::new_err(format!("array has {} channels, spec has {k}", data.shape()[1])));
+    }
+    if scale.len() != k {
+        return Err(PyValueError::new_err("rotation and scale must have one entry per channel"));
+    }
+    let slice = data.as_slice().map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
+    let f = guarded(py, || {
+        fmcore::frames::frame_facts(slice, &rotation, &scale, skip).map_err(|e| CoreError::Io(std::io::Error::other(e)))
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("n_frames", f.n_frames)?;
+    facts_into(py, &d, f)?;
+    Ok(d)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("CoreParseError", m.py().get_type::<CoreParseError>())?;
@@ -442,6 +480,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("POSE_BINS_PER_OCTAVE", fmcore::profile::POSE_BINS_PER_OCTAVE)?;
     m.add("POSE_MIN_OCTAVE", fmcore::profile::POSE_MIN_OCTAVE)?;
     m.add_function(wrap_pyfunction!(root_chain, m)?)?;
+    m.add("HOLD_CAP", fmcore::frames::HOLD_CAP)?;
     m.add_function(wrap_pyfunction!(bvh_header, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh_bytes, m)?)?;
@@ -452,5 +491,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_amc_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(profile_amc, m)?)?;
     m.add_function(wrap_pyfunction!(profile_array, m)?)?;
+    m.add_function(wrap_pyfunction!(frame_facts, m)?)?;
     Ok(())
 }

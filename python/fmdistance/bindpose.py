@@ -18,7 +18,9 @@ first real frame can dominate a joint's energy. The rule, on the take alone:
 On the CMU files here the gap is 18 to 127 typical 120-fps steps for the BVH T-pose
 frame, and at most 10 for anything at the start of an AMC take (which has no bind pose);
 :data:`GAP_SECONDS` sits between the two (13 steps at 120 fps), and scales with the
-frame rate, because the rule compares the jump with how far the take moves in that time.
+frame rate, because the rule compares the jump with how far the take moves in that time
+(with a floor of ``MIN_GAP_STEPS`` steps, and no detection below ``MIN_FPS``, where frames are
+keyframes or the rate is wrong).
 """
 
 from __future__ import annotations
@@ -29,12 +31,16 @@ import numpy as np
 
 from . import _core
 
-__all__ = ["BindPose", "detect_bind_pose", "GAP_SECONDS", "HEAD", "pose_change_quantile"]
+__all__ = ["BindPose", "detect_bind_pose", "GAP_SECONDS", "HEAD", "MIN_FPS", "MIN_GAP_STEPS", "pose_change_quantile"]
 
 #: Frames at the start of a take the core keeps apart, so any number of them can be dropped.
 HEAD = int(_core.HEAD)
 #: A bind pose is farther from every later frame than the take's typical motion in this time.
 GAP_SECONDS = 0.11
+#: ... and never closer than this many typical steps, whatever the frame rate.
+MIN_GAP_STEPS = 4.0
+#: Below this rate frames are keyframes or the rate is wrong (:mod:`fmdistance.checks`): no detection.
+MIN_FPS = 10.0
 _BINS = int(_core.POSE_BINS_PER_OCTAVE)
 _MIN_OCTAVE = int(_core.POSE_MIN_OCTAVE)
 
@@ -92,8 +98,8 @@ def detect_bind_pose(res: dict, fps: float, *, min_frames: int) -> BindPose:
     n = int(res["n_frames"])
     rot = np.asarray(res["head_rotation"], dtype=float)
     typical = pose_change_quantile(res["pose_change_hist"], int(res["pose_change_zero"]), 0.5)
-    threshold = GAP_SECONDS * float(fps)
-    if rot.ndim != 3 or rot.shape[1] == 0 or len(rot) < 2 or typical <= 0.0 or not np.isfinite(typical):
+    threshold = max(GAP_SECONDS * float(fps), MIN_GAP_STEPS)
+    if fps < MIN_FPS or rot.ndim != 3 or rot.shape[1] == 0 or len(rot) < 2 or typical <= 0.0 or not np.isfinite(typical):
         return BindPose(0, 0.0, threshold)
     limit = min(len(rot) - 1, n // 2, n - min_frames)
     steps = np.asarray(res["pose_change_head"], dtype=float)[: max(limit, 0)] / typical

@@ -25,6 +25,7 @@ import numpy as np
 
 from . import _core
 from .bindpose import BindPose, detect_bind_pose
+from .checks import FrameFacts, check_take, without_checks
 from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
 from .io import _native, detect_format
 from .io.amc import amc_skeleton, angle_scale_unit, resolve_fps
@@ -113,6 +114,10 @@ class EnergyProfile:
         ``0 .. r h`` (of the frames read, before a bind pose was dropped), so the mean energy of
         velocities ``a h .. b h`` is ``(row b - row a) / ((b - a) h)``. Windows that start before
         :attr:`window_offset` (the bind-pose frames dropped) include them.
+    warnings : list of str
+        What the reader and the checks noticed: :class:`~fmdistance.motion.Note`
+        strings with a ``kind`` (``"fps_out_of_range"``, ``"keyframes"``,
+        ``"held_frames"``: see :mod:`fmdistance.checks`), or plain strings.
     """
 
     skeleton: Skeleton
@@ -281,7 +286,7 @@ def _drop_leading(res: dict, s: int, k: int) -> dict:
 
 def _finish(
     res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain, hop=0,
-    lateral=None,
+    lateral=None, frame_time=None,
 ):  # fmt: skip
     if "tail_vel_stats" in res:
         nv, nf = max(int(res["n_velocities"]), 1), max(int(res["n_frames"]), 1)
@@ -315,6 +320,10 @@ def _finish(
             path=path,
         )
     mean_rotation = np.asarray(res["mean_rotation"], dtype=np.float64).reshape(-1, 3, 3)
+    # the rate and keyframe checks, on the frames profiled (those of a Motion's reader are redone)
+    facts = FrameFacts.from_core(res, skeleton)
+    frame_time = frame_time or res.get("frame_time_text")
+    notes = without_checks(notes) + check_take(fps, fps_source, facts, frame_time_text=frame_time)
     return EnergyProfile(
         skeleton=skeleton,
         euler=res["euler"],
@@ -428,7 +437,7 @@ def profile(
         return _finish(
             res, m.skeleton, fps=m.fps, fps_source=m.fps_source, up=up, path=m.path, fmt=m.format,
             notes=list(m.warnings), skip=m.skipped_frames + skip_frames, curves=curves,
-            auto=auto and m.skipped_frames == 0, chain=chain, hop=hop, lateral=lat,
+            auto=auto and m.skipped_frames == 0, chain=chain, hop=hop, lateral=lat, frame_time=m.frame_time_raw,
         )  # fmt: skip
 
     path = source

@@ -14,6 +14,10 @@
 //! paper's least-squares solution equals w = 2 vec(dq (x) q*), used here. Its
 //! components along the joint's own DOF axes, in degrees per second, give one
 //! energy per rotation channel, so both variants have the same channel count.
+//!
+//! The same pass gathers the [`FrameFacts`] of the frames (changes per frame,
+//! runs of repeated frames) for the checks of keyframed files.
+use crate::frames::{FrameFacts, FrameStats};
 use crate::quat;
 use crate::FrameSink;
 
@@ -253,6 +257,8 @@ pub struct ProfileResult {
     pub head_vel_stats: Vec<f64>,
     pub tail_frame_stats: Vec<f64>,
     pub head_frame_stats: Vec<f64>,
+    /// The frames' changes and runs of repeats (after the scaling, before smoothing).
+    pub frames: FrameFacts,
 }
 
 /// Frames summed plainly before a compensated add into the totals.
@@ -343,6 +349,7 @@ pub struct Profiler {
     frame_stats: SumStats,
     /// The body root's world rotation this frame (row-major), with a heading spec.
     r_world: [f64; 9],
+    frames: FrameStats,
     #[cfg(target_arch = "x86_64")]
     avx2: bool,
 }
@@ -388,6 +395,7 @@ impl Profiler {
                 plain[c] = false;
             }
         }
+        let frames = FrameStats::new(&spec.channels.iter().map(|c| c.rotation).collect::<Vec<_>>());
         let mut chunks = Vec::new();
         for group in spec.joints.chunks(L) {
             let mut ch = Chunk {
@@ -463,6 +471,7 @@ impl Profiler {
             vel_stats: SumStats::new(if spec.heading.is_some() { VEL_STATS } else { 0 }),
             frame_stats: SumStats::new(if spec.heading.is_some() { FRAME_STATS } else { 0 }),
             r_world: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            frames,
             #[cfg(target_arch = "x86_64")]
             avx2: std::is_x86_feature_detected!("avx2"),
             spec,
@@ -560,6 +569,7 @@ impl Profiler {
         if !self.spec.root.is_empty() {
             self.root_position();
         }
+        self.frames.push(&self.x[..k]);
         let x = &mut self.x[..kk];
         if i > 0 {
             // jumps of half a turn or more are rare: find them first, fix them one by one
@@ -946,6 +956,7 @@ impl Profiler {
             pose_change_zero: self.pose_zero,
             window_euler: self.win_e,
             window_quat: self.win_q,
+            frames: self.frames.finish(),
         }
     }
 }
@@ -1103,6 +1114,15 @@ mod tests {
             assert!((r.window_euler[row * kk] - e).abs() <= 1e-9 * e.max(1.0), "{row}");
             assert!((r.window_quat[row * kk] - q).abs() <= 1e-9 * q.max(1.0), "{row}");
         }
+    }
+
+    #[test]
+    fn profile_gathers_the_frame_facts() {
+        let data: Vec<f64> = (0..40).map(|i| ((i / 4) * 7 % 23) as f64 * 20.0 - 200.0).collect();
+        let r = profile_rows(&data, spec(1, vec![])).unwrap();
+        let f = crate::frames::frame_facts(&data, &[true], &[1.0], 0).unwrap();
+        assert_eq!(r.frames, f);
+        assert_eq!(f.holds.counts[4], 10);
     }
 
     #[test]
