@@ -322,7 +322,7 @@ def test_bad_energies_are_refused(profiles):
         F.compute_features([dataclasses.replace(profiles[0], quaternion=nan)], "61-LOG-cons-qua-norm")
     with pytest.raises(F.FeatureSetError, match="empty"):
         F.compute_features([], "3-LOG-cons-nqua-norm")
-    with pytest.raises(F.FeatureSetError, match="unmapped"):
+    with pytest.raises(F.FeatureSetError, match="unmapped must be one of \\['drop', 'warn', 'error'\\]"):
         F.compute_features(profiles, "3-LOG-cons-nqua-norm", unmapped="ignore")
 
 
@@ -415,37 +415,47 @@ MIXAMO = [
 MIXAMO_PARENTS = [None, 0, 1, 2, 3, 4, 3, 6, 7, 8, 9, 10, 3, 12, 13, 14, 0, 16, 17, 18, 0, 20, 21, 22]
 
 
-def test_missing_cmu_joints_raise_or_warn():
+def test_missing_cmu_joints_drop_out_with_a_note(profiles):
     skel = named_skeleton(["mixamorig:" + n for n in MIXAMO], MIXAMO_PARENTS)
     ps = [random_profile(skel, s) for s in range(3)]
-    with pytest.raises(F.FeatureSetError, match=r"no joint .* for the CMU joint\(s\) \['upperneck'") as e:
-        F.compute_features(ps, "29-LOG-cons-nqua-norm")
-    assert "lhand" in str(e.value) and "rthumb" in str(e.value) and "unmapped='warn'" in str(e.value)
-    with pytest.warns(FMDistanceWarning, match="filled with 0"):
-        x, cols = F.compute_features(ps, "31-LIN-cons-nqua-unnorm", unmapped="warn")
-    for c in ("upperneck", "lhand", "lthumb", "rfingers"):
-        assert np.all(x[:, cols.index(c)] == 0)
-    # the body-part sets need no CMU joint: they work without a warning
+    # a library of one rig: 29/31 use that rig's own joints, nothing is missing
+    x, cols = F.compute_features(ps, "31-LIN-cons-nqua-unnorm")
+    assert cols[:3] == ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:Spine1"] and len(cols) == 24 + 2
+    # beside the CMU skeleton: compared on the CMU joints both have; the rest drop out, named
+    mixed = ProfileTable.from_profiles(ps + profiles[:3])
+    fm = F.FMDistance(feature_set="29-LOG-cons-nqua-norm").fit(mixed)
+    names = list(fm.get_feature_names_out())
+    assert "upperneck" not in names and "lhand" not in names and "lfemur" in names and len(names) == 23
+    assert any("upperneck" in n and "lhand" in n and "rthumb" in n for n in fm.notes_)
+    with pytest.raises(F.FeatureSetError, match=r"left out: .*upperneck \(not in rig") as e:
+        F.compute_features(mixed, "29-LOG-cons-nqua-norm", unmapped="error")
+    assert "--body-map" in str(e.value) and "unmapped='warn'" not in str(e.value)
+    with pytest.warns(FMDistanceWarning, match="compared on the 23 canonical joints"):
+        x, cols = F.compute_features(mixed, "31-LIN-cons-nqua-unnorm", unmapped="warn")
+    assert cols == names + ["root_horizontal", "root_vertical"]
+    # the body-part sets of the two rigs sum the same joints only
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        x, _ = F.compute_features(ps, "4-LOG-est-qua-norm")
+        F.compute_features(ps, "4-LOG-est-qua-norm", unmapped="warn")
     cov = F.feature_coverage(skel)
     assert cov["left_out"] == ["mixamorig:LeftHandIndex2"] and cov["unplaced"] == [] and "upperneck" in cov["missing"]
 
 
-def test_unplaced_moving_joints_raise_or_warn():
-    skel = named_skeleton(["Hips", "Spine", "LeftUpLeg", "Tail"], [None, 0, 0, 0])
+def test_unplaced_moving_joints_drop_out_or_raise():
+    skel = named_skeleton([*MIXAMO, "Tail"], [*MIXAMO_PARENTS, 0])
     ps = [random_profile(skel, s) for s in range(2)]
     with pytest.raises(F.FeatureSetError, match=r"cannot place \('Tail': 'tail' is not a body part"):
-        F.compute_features(ps, "3-LOG-cons-nqua-norm")
+        F.compute_features(ps, "3-LOG-cons-nqua-norm", unmapped="error")
     with pytest.warns(FMDistanceWarning, match="left out"):
         x, _ = F.compute_features(ps, "3-LIN-cons-nqua-unnorm", unmapped="warn")
+    x_drop, _ = F.compute_features(ps, "3-LIN-cons-nqua-unnorm")
+    np.testing.assert_array_equal(x, x_drop)
     e = ps[0].euler
     total = sum(e[i] for i, c in enumerate(skel.channels) if c.kind == "rotation" and c.joint != "Tail")
     assert x[0, 0] == pytest.approx(total)
     # an override places it
     over = {"Tail": {"upper_lower": "lower", "limb_trunk": "trunk", "side": "centre"}}
-    x2, _ = F.compute_features(ps, "3-LIN-cons-nqua-unnorm", body_map=over)
+    x2, _ = F.compute_features(ps, "3-LIN-cons-nqua-unnorm", body_map=over, unmapped="error")
     assert x2[0, 0] == pytest.approx(
         total + sum(e[i] for i, c in enumerate(skel.channels) if c.kind == "rotation" and c.joint == "Tail")
     )

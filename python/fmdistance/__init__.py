@@ -5,8 +5,8 @@ reduced to the mean kinetic energy of its channels, and takes are compared by
 the Euclidean distance of those vectors.
 
 The layers, lowest first: :mod:`fmdistance.io` (readers), :class:`Motion`,
-:func:`profile` (energy profiles), :mod:`fmdistance.library` (a Parquet index of
-a folder of takes), :mod:`fmdistance.features` (the paper's feature sets),
+:mod:`fmdistance.rig` (joint maps of any rig), :func:`profile` (energy profiles),
+:mod:`fmdistance.library` (a Parquet index of a folder of takes), :mod:`fmdistance.features` (the paper's feature sets),
 :mod:`fmdistance.search` and :mod:`fmdistance.evaluation`.
 
 >>> import fmdistance

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 
 def positive_float(text: str) -> float:
@@ -31,3 +32,33 @@ def positive_int(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
     return v
+
+
+#: The choices of ``--unmapped`` (the same as :data:`fmdistance.features.UNMAPPED`).
+UNMAPPED_CHOICES = ("drop", "warn", "error")
+
+
+def add_rig_args(p: argparse.ArgumentParser, *, unmapped: bool = True) -> None:
+    """``--body-map FILE`` and ``--unmapped {drop,warn,error}`` (default: the library's, else drop)."""
+    p.add_argument(
+        "--body-map",
+        type=Path,
+        metavar="FILE",
+        help="joint mapping file (CSV joint,canonical or JSON {joint: canonical}) for rigs the names and the "
+        "tree do not map; default: the one the library was indexed with",
+    )
+    if unmapped:
+        p.add_argument(
+            "--unmapped",
+            choices=UNMAPPED_CHOICES,
+            help="joints a rig cannot map and canonical joints a rig lacks: drop them with a note (default), "
+            "warn, or stop with an error",
+        )
+
+
+def rig_options(args: argparse.Namespace, settings: dict | None = None) -> tuple[Path | str | None, str]:
+    """(body_map, unmapped) from the command line, else from the library's settings, else (None, "drop")."""
+    settings = settings or {}
+    body_map = getattr(args, "body_map", None) or settings.get("body_map")
+    unmapped = getattr(args, "unmapped", None) or settings.get("unmapped") or "drop"
+    return body_map, unmapped

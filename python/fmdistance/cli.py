@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from ._argtypes import add_rig_args, rig_options
 from ._argtypes import non_negative_int as _non_negative_int
 from ._argtypes import positive_float as _positive_float
 from ._argtypes import positive_int as _positive_int
@@ -116,7 +117,42 @@ def cmd_info(args, out) -> int:
             parent = sk.joints[j.parent].name if j.parent is not None else "-"
             chans = " ".join(sk.channels[c].name.split(".", 1)[1] for c in j.columns) or "-"
             print(f"  {j.name:<20} {parent:<18} {chans:<28} {j.rotation_order or '-'}", file=out)
+        _print_rig(sk, args.body_map, out)
     return EXIT_OK
+
+
+def _print_rig(skeleton, body_map, out) -> None:
+    """The rig layer's joint map of a skeleton, joint by joint, and whether it is humanoid."""
+    from .features import body_map as _body_map
+    from .features import joint_weights
+    from .rig import rest_pose
+
+    bm = _body_map(skeleton, body_map)
+    rig = bm.rig
+    print(f"  rig: {rig.summary()}", file=out)
+    if rig.topology:
+        print(f"  tree: {rig.topology}", file=out)
+    rp = rest_pose(skeleton, rig)
+    for joint, canonical, length in rp.repaired:
+        print(f"  note: {joint} ({canonical}) has a bone of length 0: est weights give it {length:.4g} "
+              f"(the standard body's proportion to the bone next to it)", file=out)  # fmt: skip
+    weights = joint_weights(skeleton, body_map=body_map)
+    moving = {c.joint for c in skeleton.channels if c.kind == "rotation"}
+    print(f"  {'joint':<24} {'canonical':<10} {'side':<6} {'body part':<12} {'est m_j':>8}  how", file=out)
+    for m in rig.joints:
+        p = bm.placements.get(m.joint)
+        part = f"{p.upper_lower} {p.limb_trunk}" if p is not None else "-"
+        w = f"{weights[m.joint]:.4g}" if m.joint in moving else "-"
+        if m.placed:
+            how = {"cmu": "CMU name", "name": "name", "root": "top node", "topology": "tree",
+                   "override": "mapping file"}[m.source]  # fmt: skip
+            how = f"{how}: {m.note}" if m.note and m.source in ("name", "topology") else how
+        elif m.source == "override":
+            how = "left out by the mapping file"
+        else:
+            how = f"not mapped: {m.note}" if m.note else "not mapped"
+        side = m.side or ("-" if p is None else p.side)
+        print(f"  {m.joint:<24} {m.canonical or '-':<10} {side:<6} {part:<12} {w:>8}  {how}", file=out)
 
 
 def cmd_index(args, out) -> int:
@@ -136,6 +172,8 @@ def cmd_index(args, out) -> int:
         retry_failed=args.retry_failed,
         rebuild=args.rebuild,
         progress=not args.no_progress and sys.stderr.isatty(),
+        body_map=args.body_map,
+        unmapped=args.unmapped or "drop",
     )
     print(report.summary(), file=out)
     return EXIT_OK
@@ -160,14 +198,15 @@ def _print_frame(df, fmt: str, out) -> None:
 def cmd_search(args, out) -> int:
     from .search import MotionSearch, resolve_query, restrict_for_query, select_skeleton
 
-    _lib, table = _open_table(args.library)
+    lib, table = _open_table(args.library)
+    body_map, unmapped = rig_options(args, lib.settings)
     if args.skeleton:
         table = select_skeleton(table, args.skeleton)
     q = resolve_query(table, args.query, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames)
-    table, q, note = restrict_for_query(table, args.feature_set, q)
-    if note and args.output == "table":
-        print(f"note: {note}", file=out)
-    search = MotionSearch(feature_set=args.feature_set, pca=args.pca).fit(table)
+    table, q, note = restrict_for_query(table, args.feature_set, q, body_map=body_map)
+    search = MotionSearch(feature_set=args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped)
+    search.fit(table)
+    _print_notes(([note] if note else []) + search.notes_, args.output, out)
     res = search.query(q, k=args.k)
     cols = [c for c in ("rank", "name", "label", "distance", "format", "path") if c in res.columns]
     res = res[cols]
@@ -179,14 +218,21 @@ def cmd_search(args, out) -> int:
     return EXIT_OK
 
 
+def _print_notes(notes, fmt: str, out) -> None:
+    """Notes go with a table on standard output, and to standard error beside CSV or JSON."""
+    for n in notes:
+        print(f"note: {n}", file=out if fmt == "table" else sys.stderr)
+
+
 def cmd_evaluate(args, out) -> int:
     from .evaluation import leave_one_out
     from .search import select_skeleton
 
-    _lib, table = _open_table(args.library)
+    lib, table = _open_table(args.library)
+    body_map, unmapped = rig_options(args, lib.settings)
     if args.skeleton:
         table = select_skeleton(table, args.skeleton)
-    r = leave_one_out(table, args.feature_set, pca=args.pca)
+    r = leave_one_out(table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped)
     if args.output == "json":
         data = {
             "feature_set": r.feature_set, "pca": r.pca, "n": r.n, "errors": r.errors,
@@ -194,11 +240,13 @@ def cmd_evaluate(args, out) -> int:
             "recall": {str(k): float(v) for k, v in r.recall.items()},
             "confusion": {str(k): {str(c): int(v) for c, v in row.items()} for k, row in r.confusion.iterrows()},
             "misclassified": r.predictions[r.predictions.label != r.predictions.predicted].to_dict("records"),
+            "notes": list(r.notes),
         }  # fmt: skip
         json.dump(data, out, indent=2, default=str)
         out.write("\n")
         return EXIT_OK
     print(r.summary(), file=out)
+    _print_notes(r.notes, "table", out)
     print("\nPer-class recall:", file=out)
     for k, v in r.recall.items():
         n = int((r.predictions.label == k).sum())
@@ -294,9 +342,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
     p.set_defaults(func=cmd_profile)
 
-    p = sub.add_parser("info", help="what the reader understood of a file")
+    p = sub.add_parser("info", help="what the reader understood of a file, and how its joints map to a body")
     p.add_argument("files", nargs="+", type=Path)
     _reader_args(p)
+    add_rig_args(p, unmapped=False)
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("index", help="index folders of .amc/.bvh files into a library file")
@@ -313,6 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retry-failed", action="store_true", help="read again files that failed before")
     p.add_argument("--rebuild", action="store_true", help="read every file again")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_rig_args(p)
     p.set_defaults(func=cmd_index)
 
     p = sub.add_parser("search", help="the nearest motions of a file or library entry")
@@ -323,6 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pca", type=_positive_int, help="keep this many principal components")
     p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
     _reader_args(p)
+    add_rig_args(p)
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
     p.set_defaults(func=cmd_search)
 
@@ -331,6 +382,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
     p.add_argument("--pca", type=_positive_int, help="keep this many principal components")
     p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
+    add_rig_args(p)
     p.add_argument("--output", "-O", choices=("table", "json"), default="table")
     p.set_defaults(func=cmd_evaluate)
 

@@ -8,8 +8,9 @@ share a channel layout, so their arrays stack.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -33,7 +34,11 @@ class ProfileTable:
     euler, quaternion, mean_pose : list of ndarray
         Entry i's arrays have one value per channel of ``skeletons[meta.skeleton[i]]``.
     skeletons : dict
-        Skeleton signature -> :class:`~fmdistance.Skeleton`.
+        Skeleton signature -> :class:`~fmdistance.Skeleton` (one per channel layout).
+    bodies : dict
+        ``meta.skeleton_key`` -> the entry's own :class:`~fmdistance.Skeleton`, bone lengths included
+        (entries of one signature can be different bodies, e.g. CMU subjects); ``est`` weights use
+        it. Entries whose key is missing use their signature's skeleton.
     """
 
     meta: pd.DataFrame
@@ -41,6 +46,7 @@ class ProfileTable:
     quaternion: list[np.ndarray]
     mean_pose: list[np.ndarray]
     skeletons: dict[str, Skeleton]
+    bodies: dict[str, Skeleton] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = len(self.meta)
@@ -76,10 +82,13 @@ class ProfileTable:
         if len(labels) != len(profiles) or len(names) != len(profiles):
             raise FMDistanceError("labels and names must have one entry per profile")
         skeletons: dict[str, Skeleton] = {}
+        bodies: dict[str, Skeleton] = {}
         rows = []
         for p, label, name in zip(profiles, labels, names, strict=True):
             sig = p.skeleton.signature
             skeletons.setdefault(sig, p.skeleton)
+            key = body_key(p.skeleton)
+            bodies.setdefault(key, p.skeleton)
             rows.append(
                 {
                     "name": name,
@@ -87,6 +96,7 @@ class ProfileTable:
                     "format": p.format,
                     "label": label,
                     "skeleton": sig,
+                    "skeleton_key": key,
                     "up_axis": p.up_axis,
                     "fps": p.fps,
                     "fps_source": p.fps_source,
@@ -100,6 +110,7 @@ class ProfileTable:
             quaternion=[np.asarray(p.quaternion, dtype=float) for p in profiles],
             mean_pose=[np.asarray(p.mean_pose, dtype=float) for p in profiles],
             skeletons=skeletons,
+            bodies=bodies,
         )
 
     def groups(self) -> dict[str, np.ndarray]:
@@ -128,8 +139,50 @@ class ProfileTable:
             quaternion=[self.quaternion[i] for i in idx],
             mean_pose=[self.mean_pose[i] for i in idx],
             skeletons={s: k for s, k in self.skeletons.items() if s in sigs},
+            bodies=self._bodies_of(meta),
+        )
+
+    def _bodies_of(self, meta: pd.DataFrame) -> dict[str, Skeleton]:
+        if "skeleton_key" not in meta or not self.bodies:
+            return {}
+        keys = set(meta["skeleton_key"].dropna().astype(str))
+        return {k: b for k, b in self.bodies.items() if k in keys}
+
+    def body(self, i: int) -> Skeleton:
+        """Entry ``i``'s own skeleton (bone lengths included), else its signature's."""
+        return self.bodies_of([i])[0]
+
+    def bodies_of(self, indices) -> list[Skeleton]:
+        """:meth:`body` of several entries."""
+        idx = np.asarray(indices, dtype=int)
+        sigs = self.meta["skeleton"].to_numpy()[idx]
+        keys = self.meta["skeleton_key"].to_numpy()[idx] if "skeleton_key" in self.meta else [None] * len(idx)
+        out = []
+        for sig, key in zip(sigs, keys, strict=True):
+            body = self.bodies.get(str(key)) if key is not None and not pd.isna(key) else None
+            out.append(body if body is not None else self.skeletons[str(sig)])
+        return out
+
+    def concat(self, other: ProfileTable) -> ProfileTable:
+        """The entries of this table followed by those of ``other``."""
+        return ProfileTable(
+            meta=pd.concat([self.meta, other.meta], ignore_index=True),
+            euler=self.euler + other.euler,
+            quaternion=self.quaternion + other.quaternion,
+            mean_pose=self.mean_pose + other.mean_pose,
+            skeletons={**self.skeletons, **{s: k for s, k in other.skeletons.items() if s not in self.skeletons}},
+            bodies={**self.bodies, **other.bodies},
         )
 
     @property
     def labels(self) -> np.ndarray:
         return self.meta["label"].to_numpy()
+
+
+def body_key(skeleton: Skeleton) -> str:
+    """A short hash of a skeleton's layout and bone lengths: equal for the same body on the same rig."""
+    h = hashlib.sha1(skeleton.signature.encode())
+    for j in skeleton.joints:
+        h.update(repr((j.offset, j.end_sites)).encode())
+    h.update(repr(skeleton.length_scale).encode())
+    return "b" + h.hexdigest()[:15]

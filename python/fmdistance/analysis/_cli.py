@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .._argtypes import add_rig_args, rig_options
 from .._argtypes import positive_int as _positive_int
 
 __all__ = ["add_parsers", "cmd_sweep", "cmd_outliers", "cmd_report", "cmd_energy"]
@@ -24,10 +25,19 @@ EXIT_OK = 0
 
 
 
-def _table(path):
+def _table(path, args=None):
+    """The library's table and (body_map, unmapped) from the command line or the library's settings."""
     from ..library import Library
 
-    return Library.open(path).table()
+    lib = Library.open(path)
+    return lib.table(), rig_options(args, lib.settings) if args is not None else (None, "drop")
+
+
+def _notes(notes, fmt: str, out) -> None:
+    import sys
+
+    for n in notes:
+        print(f"note: {n}", file=out if fmt == "table" else sys.stderr)
 
 
 def _print_frame(df, fmt: str, out) -> None:
@@ -51,6 +61,7 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--figures", type=Path, metavar="DIR", help="also write ranking.png and log_lin.png into DIR")
     p.add_argument("--feature-sets", nargs="+", metavar="NAME", default=list(FEATURE_SETS),
                    help="sweep only these feature sets (default: all 114)")  # fmt: skip
+    add_rig_args(p)
     p.set_defaults(func=cmd_sweep)
 
     p = subparsers.add_parser("outliers", help="the most unusual takes of a library (neighbour distance, energy)")
@@ -59,6 +70,7 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
     p.add_argument("-k", type=_positive_int, default=5, help="the neighbour of the distance score (default 5)")
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
+    add_rig_args(p)
     p.set_defaults(func=cmd_outliers)
 
     p = subparsers.add_parser("report", help="an HTML + markdown report: sweep, confusion, PCA, 3-D map, outliers")
@@ -67,6 +79,7 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
     p.add_argument("--title", default=None, help="page title (default: from the library's file name)")
     p.add_argument("-n", type=_positive_int, default=10, help="outliers to list and mark (default 10)")
+    add_rig_args(p)
     p.set_defaults(func=cmd_report)
 
     p = subparsers.add_parser("energy", help="energy against time of every channel of one file, and its spikes")
@@ -83,14 +96,15 @@ def add_parsers(subparsers) -> None:
 def cmd_sweep(args, out) -> int:
     from . import TABLE_CAPTIONS, sweep, sweep_figures
 
-    table = _table(args.library)
-    result = sweep(table, args.feature_sets)
+    table, (body_map, unmapped) = _table(args.library, args)
+    result = sweep(table, args.feature_sets, body_map=body_map, unmapped=unmapped)
     if args.output == "table":
         print(result.summary(), file=out)
         for name, df in result.tables().items():
             print(f"\n{name}, {TABLE_CAPTIONS[name]}", file=out)
             out.write(df.to_string(index=False, na_rep="-", float_format=lambda v: f"{v:.2f}") + "\n")
     elif args.output == "csv":
+        _notes(result.notes, "csv", out)
         result.frame().to_csv(out, index=False)
     else:
         data = {
@@ -98,6 +112,7 @@ def cmd_sweep(args, out) -> int:
             "classes": result.classes,
             "seconds": result.seconds,
             "skipped": result.skipped,
+            "notes": list(result.notes),
             "results": json.loads(result.frame().to_json(orient="records")),
         }
         json.dump(data, out, indent=2)
@@ -117,8 +132,9 @@ def _stderr():
 def cmd_outliers(args, out) -> int:
     from . import outliers
 
-    table = _table(args.library)
-    top = outliers(table, args.n, feature_set=args.feature_set, k=args.k)
+    table, (body_map, unmapped) = _table(args.library, args)
+    top = outliers(table, args.n, feature_set=args.feature_set, k=args.k, body_map=body_map, unmapped=unmapped)
+    _notes(top.attrs.get("notes", []), args.output, out)
     if args.output == "table":
         print(f"{len(top)} most unusual of {len(table)} takes ({args.feature_set}, k = {args.k}; score: the larger "
               "robust z of the k-th neighbour distance and of log total energy):", file=out)  # fmt: skip
@@ -131,9 +147,10 @@ def cmd_outliers(args, out) -> int:
 def cmd_report(args, out) -> int:
     from . import build_report
 
-    table = _table(args.library)
+    table, (body_map, unmapped) = _table(args.library, args)
     title = args.title or f"FMDistance analysis of {Path(args.library).name}"
-    page = build_report(table, args.output, feature_set=args.feature_set, title=title, n_outliers=args.n)
+    page = build_report(table, args.output, feature_set=args.feature_set, title=title, n_outliers=args.n,
+                        body_map=body_map, unmapped=unmapped)  # fmt: skip
     print(f"wrote {page} (and report.md, map3d.html, figures and CSV files beside it)", file=out)
     return EXIT_OK
 

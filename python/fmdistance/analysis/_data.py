@@ -137,6 +137,7 @@ def map_data(
     pca: bool = False,
     outliers: Iterable[str] = (),
     body_map=None,
+    unmapped: str = "drop",
 ) -> pd.DataFrame:
     """Figure 1: three coordinates per take, coloured by label, with outliers marked.
 
@@ -171,7 +172,9 @@ def map_data(
     """
     from ..search import MotionSearch
 
-    search = MotionSearch(feature_set=feature_set, pca=3 if pca else None, body_map=body_map).fit(table)
+    search = MotionSearch(feature_set=feature_set, pca=3 if pca else None, body_map=body_map, unmapped=unmapped)
+    search.fit(table)
+    table = search.table_
     X = search.features_
     if pca:
         ratios = search.pca_.explained_variance_ratio_

@@ -70,7 +70,9 @@ def _rank(score: np.ndarray) -> np.ndarray:
     return rank
 
 
-def outlier_scores(table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-norm", k: int = 5) -> pd.DataFrame:
+def outlier_scores(
+    table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-norm", k: int = 5, *, body_map=None, unmapped="drop"
+) -> pd.DataFrame:
     """Per take: distance to its k-th nearest neighbour, robust z of its total energy, and a combined rank.
 
     The definitions are in the module documentation. Every entry counts, labelled or not.
@@ -82,6 +84,9 @@ def outlier_scores(table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-nor
         The space of the neighbour distance (a per-channel set needs one skeleton signature).
     k : int
         Which neighbour (1 = the nearest); at most the number of entries - 1.
+    body_map, unmapped
+        As for :class:`~fmdistance.search.MotionSearch` (body-part and per-joint sets leave out rigs that
+        are not humanoid: they are not scored).
 
     Returns
     -------
@@ -107,7 +112,8 @@ def outlier_scores(table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-nor
         raise FMDistanceError("outlier scores need at least 2 entries")
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= k <= len(table) - 1:
         raise FMDistanceError(f"k must be a whole number from 1 to {len(table) - 1} (entries - 1), got {k!r}")
-    search = MotionSearch(feature_set=feature_set).fit(table)
+    search = MotionSearch(feature_set=feature_set, body_map=body_map, unmapped=unmapped).fit(table)
+    table = search.table_
     _, dist = nearest(search.features_, search.features_, int(k), exclude_self=True, sq_norms=search.sq_norms_)
     kth = dist[:, -1]
     total = _rotation_energy(table)
@@ -115,7 +121,7 @@ def outlier_scores(table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-nor
     dz, ez = robust_z(kth), robust_z(log_e)
     score = np.maximum(dz, ez)
     meta = table.meta
-    return pd.DataFrame(
+    out = pd.DataFrame(
         {
             "name": meta["name"].to_numpy() if "name" in meta else np.arange(len(table)),
             "label": meta["label"].to_numpy() if "label" in meta else None,
@@ -131,9 +137,19 @@ def outlier_scores(table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-nor
             "reason": np.where(dz >= ez, "distance", "energy"),
         }
     )
+    out.attrs["notes"] = list(search.notes_)  # e.g. takes a body-part set leaves out
+    return out
 
 
-def outliers(table: ProfileTable, n: int = 10, *, feature_set: str = "61-LOG-cons-nqua-norm", k: int = 5):
+def outliers(
+    table: ProfileTable,
+    n: int = 10,
+    *,
+    feature_set: str = "61-LOG-cons-nqua-norm",
+    k: int = 5,
+    body_map=None,
+    unmapped: str = "drop",
+):
     """The ``n`` highest-ranked takes of :func:`outlier_scores`, most unusual first.
 
     Examples
@@ -146,8 +162,10 @@ def outliers(table: ProfileTable, n: int = 10, *, feature_set: str = "61-LOG-con
     >>> outliers(ProfileTable.from_profiles(ps, labels=kinds), n=3, k=2)["rank"].tolist()
     [1, 2, 3]
     """
-    scores = outlier_scores(table, feature_set=feature_set, k=k)
-    return scores.sort_values("rank").head(int(n)).reset_index(drop=True)
+    scores = outlier_scores(table, feature_set=feature_set, k=k, body_map=body_map, unmapped=unmapped)
+    top = scores.sort_values("rank").head(int(n)).reset_index(drop=True)
+    top.attrs["notes"] = list(scores.attrs.get("notes", []))
+    return top
 
 
 def _curves(profile: EnergyProfile, variant: str) -> np.ndarray:

@@ -269,6 +269,8 @@ def build_report(
     max_components: int | None = None,
     spike_threshold: float = 10.0,
     progress: Callable[[str], None] | None = None,
+    body_map=None,
+    unmapped: str = "drop",
 ) -> Path:
     """Writes one self-contained HTML report and its markdown twin into ``out_dir``; returns the HTML path.
 
@@ -301,6 +303,9 @@ def build_report(
         :func:`~fmdistance.analysis.energy_spikes` threshold for the top outlier.
     progress : callable, optional
         Called with a short message as each part is made.
+    body_map, unmapped
+        The user's mapping file and what to do with joints it cannot map, as for
+        :func:`~fmdistance.features.compute_features`.
 
     Returns
     -------
@@ -360,7 +365,11 @@ def build_report(
     sections.append(sec)
     if labelled:
         say("sweep")
-        result = sweep_result if sweep_result is not None else sweep(table, feature_sets)
+        result = (
+            sweep_result
+            if sweep_result is not None
+            else sweep(table, feature_sets, body_map=body_map, unmapped=unmapped)
+        )
         sec.text(result.summary().replace("\n", "; "))
         if result.skipped:
             sec.text("Skipped: " + ", ".join(result.skipped) + ".")
@@ -410,7 +419,7 @@ def build_report(
         say("PCA curve")
         sec = _Section(f"Error against retained principal components of {feature_set} (paper Figure 7)")
         sections.append(sec)
-        curve = pca_curve(table, feature_set, max_components)
+        curve = pca_curve(table, feature_set, max_components, body_map=body_map, unmapped=unmapped)
         figure("pca.png", plot_pca_curve(curve, baseline=result.error(feature_set), paper=feature_set == PAPER_BEST))
         sec.image("pca.png", "PCA curve (Figure 7)")
         best_k = curve.loc[curve["% error"] <= result.error(feature_set), "n_components"]
@@ -423,7 +432,7 @@ def build_report(
 
     say("outliers")
     k_eff = max(1, min(int(k), len(table) - 1))
-    scores = outlier_scores(table, feature_set, k=k_eff)
+    scores = outlier_scores(table, feature_set, k=k_eff, body_map=body_map, unmapped=unmapped)
     top = scores.sort_values("rank").head(int(n_outliers)).reset_index(drop=True)
     marked = top["name"].astype(str).tolist()
 
@@ -435,7 +444,7 @@ def build_report(
         (f"first 3 principal components of {feature_set}", feature_set, True),
     ):
         try:
-            maps[panel] = map_data(table, fs, pca=pca, outliers=marked)
+            maps[panel] = map_data(table, fs, pca=pca, outliers=marked, body_map=body_map, unmapped=unmapped)
         except (FMDistanceError, ValueError) as e:
             notes.append(f"map {panel}: {str(e).splitlines()[0]}")
     if maps:
@@ -463,7 +472,7 @@ def build_report(
     say("energy of the top outlier")
     if len(top):
         name = str(top["name"].iloc[0])
-        i = int(np.flatnonzero(scores["name"].astype(str).to_numpy() == name)[0])
+        i = int(np.flatnonzero(table.meta["name"].astype(str).to_numpy() == name)[0])
         sec = _Section(f"Energy against time of the top outlier, {name} (paper Figure 8)")
         try:
             p = _profile_of_entry(table, i)

@@ -11,7 +11,7 @@ import pandas as pd
 
 from ..errors import FMDistanceError
 from ..evaluation import LooResult
-from ..features import FEATURE_SETS, FeatureSetError, compute_features, parse_feature_set
+from ..features import FEATURE_SETS, FeatureSetError, compute_features, parse_feature_set, select_entries
 from ..search import nearest
 from ..table import ProfileTable
 from ._paper import PAPER_ERRORS
@@ -72,12 +72,18 @@ class SweepResult:
     names, labels : ndarray
         The labelled entries evaluated, in table order.
     neighbours, distances : dict
-        Feature set -> (n,) index of each entry's nearest other entry and the distance to it.
+        Feature set -> (n,) index of each entry's nearest other entry and the distance to it (for a
+        set in ``subsets``, one per entry it evaluated).
     skipped : dict
         Feature set -> why it could not be computed on this library (e.g. a per-channel set on
         several skeletons).
     seconds : float
         Time the sweep took.
+    subsets : dict
+        Feature set -> the indices (into ``names``) of the entries it evaluated, for sets that leave
+        some out (body-part and per-joint sets leave out rigs that are not humanoid).
+    notes : tuple of str
+        What the feature sets left out.
 
     Examples
     --------
@@ -100,6 +106,8 @@ class SweepResult:
     distances: dict[str, np.ndarray]
     skipped: dict[str, str] = field(default_factory=dict)
     seconds: float = 0.0
+    subsets: dict[str, np.ndarray] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
 
     # ------------------------------------------------------------------ summaries
     @property
@@ -173,9 +181,12 @@ class SweepResult:
         if feature_set not in self.neighbours:
             reason = self.skipped.get(feature_set, "it is not in this sweep")
             raise FMDistanceError(f"no result for {feature_set!r}: {reason}")
-        return _loo_result(
-            feature_set, self.names, self.labels, self.neighbours[feature_set], self.distances[feature_set]
-        )
+        nb = self.neighbours[feature_set]
+        if feature_set in self.subsets:
+            k = self.subsets[feature_set]
+            local = np.searchsorted(k, nb)
+            return _loo_result(feature_set, self.names[k], self.labels[k], local, self.distances[feature_set])
+        return _loo_result(feature_set, self.names, self.labels, nb, self.distances[feature_set])
 
     def confusion(self, feature_set: str) -> pd.DataFrame:
         """Confusion counts of one feature set (rows: true label, columns: predicted)."""
@@ -191,6 +202,7 @@ class SweepResult:
         ]
         if best is not None:
             lines.append(f"best: {best} at {self.error(best):.2f}% error")
+        lines.extend(f"note: {n}" for n in self.notes)
         if self.skipped:
             first, why = next(iter(self.skipped.items()))
             lines.append(
@@ -212,7 +224,12 @@ def _labelled(table: ProfileTable) -> ProfileTable:
 
 
 def sweep(
-    table: ProfileTable, feature_sets: Iterable[str] = FEATURE_SETS, *, body_map=None, on_error: str = "skip"
+    table: ProfileTable,
+    feature_sets: Iterable[str] = FEATURE_SETS,
+    *,
+    body_map=None,
+    unmapped: str = "drop",
+    on_error: str = "skip",
 ) -> SweepResult:
     """Leave-one-out 1-NN % error of many feature sets (the paper's Tables 1-4), from stored profiles.
 
@@ -229,7 +246,10 @@ def sweep(
     feature_sets : iterable of str
         Names of :data:`~fmdistance.features.FEATURE_SETS` (default: all 114).
     body_map : optional
-        Body-map overrides, as for :func:`~fmdistance.features.compute_features`.
+        The user's mapping file or overrides, as for :func:`~fmdistance.features.compute_features`.
+    unmapped : {"drop", "warn", "error"}
+        As for :func:`~fmdistance.features.compute_features`. Body-part and per-joint sets leave
+        out rigs that are not humanoid (``SweepResult.subsets``, ``notes``).
     on_error : {"skip", "raise"}
         What to do with a feature set the library cannot give (e.g. a per-channel set on a library
         of several skeletons): record it in ``SweepResult.skipped`` with NaN error, or raise.
@@ -261,13 +281,19 @@ def sweep(
     sub = _labelled(table)
     y = sub.meta["label"].astype(str).to_numpy()
     names = sub.meta["name"].to_numpy() if "name" in sub.meta else np.arange(len(sub))
-    bases: dict[str, np.ndarray | str] = {}
-    rows, neighbours, distances, skipped = [], {}, {}, {}
+    bases: dict[str, tuple[np.ndarray, np.ndarray] | str] = {}
+    rows, neighbours, distances, skipped, subsets = [], {}, {}, {}, {}
+    notes: dict[str, None] = {}
+    everything = np.arange(len(y))
     for spec in specs:
         key = _base_key(spec.name)
         if key not in bases:
             try:
-                bases[key] = compute_features(sub, spec, body_map=body_map)[0]
+                sel, kept, left = select_entries(sub, spec, body_map=body_map)
+                if len(kept) < 2:
+                    raise FeatureSetError(f"{spec.name} can compare fewer than 2 of the labelled takes")
+                bases[key] = (compute_features(sel, spec, body_map=body_map, unmapped=unmapped)[0], kept)
+                notes.update(dict.fromkeys(n.replace(spec.name, "body-part and per-joint sets") for n in left))
             except FeatureSetError as e:
                 if on_error == "raise":
                     raise
@@ -287,20 +313,32 @@ def sweep(
         if isinstance(base, str):
             skipped[spec.name] = base
         else:
-            X = np.ascontiguousarray(normalise(base) if spec.normalized else base, dtype=np.float64)
+            x, kept = base
+            X = np.ascontiguousarray(normalise(x) if spec.normalized else x, dtype=np.float64)
             idx, dist = nearest(X, X, 1, exclude_self=True)
-            neighbours[spec.name], distances[spec.name] = idx[:, 0], dist[:, 0]
-            errors = int((y[idx[:, 0]] != y).sum())
+            yk = y[kept]
+            neighbours[spec.name], distances[spec.name] = kept[idx[:, 0]], dist[:, 0]
+            if len(kept) < len(everything):
+                subsets[spec.name] = kept
+            errors = int((yk[idx[:, 0]] != yk).sum())
+            row["n"] = len(kept)
             row["errors"] = errors
-            row["% error"] = round(100.0 * errors / len(y), 2)
+            row["% error"] = round(100.0 * errors / len(kept), 2)
         rows.append(row)
     results = pd.DataFrame(rows)
     results["errors"] = results["errors"].astype("Int64")
-    return SweepResult(results, names, y, neighbours, distances, skipped, time.perf_counter() - t0)
+    return SweepResult(
+        results, names, y, neighbours, distances, skipped, time.perf_counter() - t0, subsets, tuple(notes)
+    )
 
 
 def pca_curve(
-    table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-norm", max_components: int | None = None, *, body_map=None
+    table: ProfileTable,
+    feature_set: str = "61-LOG-cons-nqua-norm",
+    max_components: int | None = None,
+    *,
+    body_map=None,
+    unmapped: str = "drop",
 ) -> pd.DataFrame:
     """Leave-one-out 1-NN % error against the number of retained principal components (Figure 7).
 
@@ -337,8 +375,9 @@ def pca_curve(
 
     spec = parse_feature_set(feature_set)
     sub = _labelled(table)
+    sub = select_entries(sub, spec, body_map=body_map)[0]
     y = sub.meta["label"].astype(str).to_numpy()
-    x = compute_features(sub, spec, body_map=body_map)[0]
+    x = compute_features(sub, spec, body_map=body_map, unmapped=unmapped)[0]
     X = normalise(x) if spec.normalized else x
     n_max = min(X.shape)
     k_max = n_max if max_components is None else int(max_components)

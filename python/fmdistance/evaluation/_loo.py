@@ -26,6 +26,8 @@ class LooResult:
         Rows: true label, columns: predicted label (counts).
     recall : Series
         Per-class recall (correct / entries of that class).
+    notes : tuple of str
+        What the feature set left out (takes that are not humanoid, joints dropped).
     """
 
     feature_set: str
@@ -35,6 +37,7 @@ class LooResult:
     confusion: pd.DataFrame
     recall: pd.Series
     pca: int | None = None
+    notes: tuple[str, ...] = ()
 
     @property
     def error_rate(self) -> float:
@@ -53,13 +56,20 @@ class LooResult:
 
 
 def leave_one_out(
-    table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-norm", *, pca: int | None = None, body_map=None
+    table: ProfileTable,
+    feature_set: str = "61-LOG-cons-nqua-norm",
+    *,
+    pca: int | None = None,
+    body_map=None,
+    unmapped: str = "drop",
 ) -> LooResult:
     """Leave-one-out 1-NN error of a feature set on the labelled entries of a table.
 
     As in the paper, the normalisation (and PCA) is fitted once on all labelled
     entries; each entry is then classified by the label of its nearest other
-    entry (ties broken by table order). Unlabelled entries are left out.
+    entry (ties broken by table order). Unlabelled entries are left out, and so are, for
+    body-part and per-joint sets, rigs that are not humanoid (:attr:`LooResult.notes` says which).
+    ``body_map`` and ``unmapped`` are those of :class:`~fmdistance.search.MotionSearch`.
 
     Examples
     --------
@@ -79,8 +89,11 @@ def leave_one_out(
     if has.sum() < 2:
         raise FMDistanceError("leave-one-out evaluation needs at least 2 labelled entries")
     sub = table.subset(np.flatnonzero(has.to_numpy())) if not has.all() else table
-    search = MotionSearch(feature_set=feature_set, pca=pca, body_map=body_map).fit(sub)
+    search = MotionSearch(feature_set=feature_set, pca=pca, body_map=body_map, unmapped=unmapped).fit(sub)
+    sub = search.table_
     X = search.features_
+    if len(sub) < 2:
+        raise FMDistanceError(f"leave-one-out evaluation needs at least 2 labelled entries {feature_set} can compare")
     idx, dist = nearest(X, X, 1, exclude_self=True)
     y = sub.meta["label"].astype(str).to_numpy()
     pred = y[idx[:, 0]]
@@ -95,4 +108,6 @@ def leave_one_out(
     confusion.index.name, confusion.columns.name = "label", "predicted"
     correct = pd.Series(y == pred).groupby(y).mean().reindex(classes)
     correct.name = "recall"
-    return LooResult(feature_set, len(y), int((y != pred).sum()), predictions, confusion, correct, pca)
+    return LooResult(
+        feature_set, len(y), int((y != pred).sum()), predictions, confusion, correct, pca, tuple(search.notes_)
+    )

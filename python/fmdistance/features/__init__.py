@@ -1,10 +1,12 @@
 """The paper's feature sets (Figure 3, Tables 1-4) from stored energy profiles.
 
 * :data:`FEATURE_SETS` - the 114 names, in the paper's table order; :func:`parse_feature_set`.
-* :func:`compute_features` - a library's features, unnormalised.
+* :func:`compute_features` - a library's features, unnormalised; :func:`select_entries` - the entries
+  a feature set can compare (body-part and per-joint sets: humanoid rigs only).
 * :class:`FMDistance` - a scikit-learn transformer that also fits the ``norm`` z-normalisation.
-* :func:`body_map` - upper/lower, limb/trunk, right/left and the CMU joint of every joint, from
-  its name; :func:`load_body_map_overrides` for a user's mapping file.
+* :func:`body_map` - upper/lower, limb/trunk, right/left and the CMU joint of every joint (from
+  :func:`fmdistance.rig.map_rig`: names, then the tree); :func:`load_body_map_overrides` for a
+  user's mapping file.
 * :func:`joint_weights` - the ``est`` moments of inertia ``m_j``.
 
 >>> from fmdistance import features
@@ -27,7 +29,7 @@ from ._bodymap import (
     load_body_map_overrides,
     placement_for_names,
 )
-from ._compute import compute_features, feature_coverage
+from ._compute import UNMAPPED, Layout, compute_features, feature_coverage, select_entries
 from ._names import FEATURE_SETS, SIZES, FeatureSetError, FeatureSpec, parse_feature_set
 from ._weights import BODY_MASS, SEGMENTS, joint_weights
 
@@ -42,6 +44,9 @@ __all__ = [
     "parse_feature_set",
     "compute_features",
     "feature_coverage",
+    "select_entries",
+    "Layout",
+    "UNMAPPED",
     "FMDistance",
     "BodyMap",
     "JointPlacement",

@@ -31,20 +31,36 @@ Root horizontal is the sum of the two root translation energies across the groun
 the one along the entry's ``up_axis`` (the table's ``up_axis`` column), as in
 :class:`~fmdistance.EnergyProfile`; a root translation axis the skeleton lacks counts as 0.
 
-Other skeletons
----------------
-Body-part sets (3, 4) group the joints of any skeleton through the body map. Per-joint sets
-(29, 31) always have the 29 CMU joints as columns: each skeleton joint's rotation energy goes to
-its canonical CMU joint (several joints on one are summed, e.g. twist bones); joints with no
-canonical joint (extra fingers, end joints, a BVH ``LHipJoint``, whose CMU bone has no degrees
-of freedom) are left out, which :func:`feature_coverage` lists. Both raise when a joint with
-rotation channels is unplaced (29/31: when a CMU joint has no counterpart), unless
-``unmapped="warn"``, which leaves unplaced joints out and fills missing CMU joints with 0, with an
-:class:`~fmdistance.FMDistanceWarning` naming them. Per-channel sets (59, 61, 62, 62-POS) have one
-column per rotation channel of the skeleton (59 on the CMU skeleton, 93 on a CMU BVH
-conversion) plus the 2 or 3 root columns, so they compare entries of one skeleton signature
-only; a library with several raises :class:`FeatureSetError` listing the groups. Length
-channels and translations of joints other than the root are in no set.
+Other rigs
+----------
+Per-channel sets (59, 61, 62, 62-POS) have one column per rotation channel of the skeleton (59
+on the CMU skeleton, 93 on a CMU BVH conversion) plus the 2 or 3 root columns, so they compare
+entries of one skeleton signature only; a library with several raises :class:`FeatureSetError`
+listing the groups.
+
+Body-part (3, 4) and per-joint (29, 31) sets work on any humanoid rig, through the rig layer's
+joint map (:func:`fmdistance.rig.map_rig`: names, then the shape of the tree):
+
+* In a library of **one rig**, 29/31 have one column per joint of that rig with rotation channels
+  (the sum of its rotation energies; the 29 CMU joints on the CMU skeleton), and 3/4 sum every
+  joint the body map places.
+* Across **several rigs**, takes are compared on the canonical (CMU) joints every rig has: 29/31
+  have one column per such joint (each rig's joints that play it summed, e.g. twist bones), 3/4
+  sum only the joints that play one of them. A canonical joint a rig lacks drops out of every
+  vector, with a note naming it and the rig.
+* Joints with rotation channels that the map cannot place are left out of 3/4 (and of 29/31
+  across rigs), with a note.
+
+``unmapped`` says what to do with those drop-outs: ``"drop"`` (default) leaves them out and
+records a note (:attr:`FMDistance.notes_`), ``"warn"`` also issues an
+:class:`~fmdistance.FMDistanceWarning`, ``"error"`` raises :class:`FeatureSetError` naming them.
+
+A rig that is not humanoid (:attr:`fmdistance.rig.RigMap.humanoid`: under half of the core joints
+map, or legs that do not run opposite the spine) is never compared by body-part or per-joint
+sets: computing them raises, naming the takes and why; :func:`select_entries` (which ``search``,
+``evaluate``, ``sweep``, ``outliers`` and ``report`` use) leaves such takes out with a note.
+Per-channel sets compare them within their own rig. Length channels and translations of joints
+other than the root are in no set.
 """
 
 from __future__ import annotations
@@ -61,75 +77,117 @@ from ..errors import FMDistanceWarning
 from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ProfileTable
-from ._bodymap import CMU_ROTATING_JOINTS, Overrides, _cached, resolve_overrides
+from ._bodymap import CMU_JOINTS, CMU_ROTATING_JOINTS, BodyMap, Overrides, _cached, resolve_overrides
 from ._names import FeatureSetError, FeatureSpec, parse_feature_set
 from ._weights import BODY_MASS, _weights
 
-__all__ = ["compute_features", "feature_coverage", "group_message", "as_table"]
+__all__ = ["compute_features", "feature_coverage", "group_message", "as_table", "select_entries", "UNMAPPED"]
 
-Unmapped = Literal["raise", "warn"]
+Unmapped = Literal["drop", "warn", "error"]
+#: The choices of ``unmapped`` (and of the CLI's ``--unmapped``).
+UNMAPPED: tuple[str, ...] = ("drop", "warn", "error")
 _AXES = "xyz"
 HORIZONTAL, VERTICAL = "root_horizontal", "root_vertical"
 
 
 @dataclass(frozen=True)
+class Layout:
+    """What a fitted feature set compares: one rig's channels or joints, or canonical joints of several.
+
+    Attributes
+    ----------
+    mode : {"channels", "own", "canonical"}
+        ``channels``: per-channel sets, one rig; ``own``: body-part and per-joint sets in a library of
+        one rig (its own joints); ``canonical``: across rigs, the canonical joints in ``canonical``.
+    signature : str or None
+        The rig of ``channels`` and ``own``.
+    canonical : tuple of str
+        The canonical joints every rig has (``canonical`` mode), in CMU order.
+    """
+
+    mode: Literal["channels", "own", "canonical"]
+    signature: str | None = None
+    canonical: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class _Plan:
-    """What one skeleton contributes, for one feature set."""
+    """What one skeleton contributes, for one feature set and layout."""
 
     rot_cols: np.ndarray  # rotation channel columns
     rot_names: tuple[str, ...]
-    rot_weights: np.ndarray  # m_j per rotation column
+    rot_joints: tuple[str, ...]  # the joint of each rotation column
     trans_cols: tuple[int | None, int | None, int | None]  # root x, y, z columns
     trans_names: tuple[str, str, str]
-    joint_matrix: np.ndarray | None  # (R, 29) per-joint sums, or None
+    joint_names: tuple[str, ...]  # per-joint columns
+    joint_matrix: np.ndarray | None  # (R, J) per-joint sums, or None
     group_masks: dict[str, np.ndarray] | None  # body part -> (R,) bool
-    notes: tuple[str, ...]  # what unmapped="warn" left out or filled
+    notes: tuple[str, ...]  # what was left out
 
 
 def _check_unmapped(unmapped: str) -> Unmapped:
-    if unmapped not in ("raise", "warn"):
-        raise FeatureSetError(f"unmapped must be 'raise' or 'warn', got {unmapped!r}")
+    if unmapped == "raise":  # the name before 'error'
+        return "error"
+    if unmapped not in UNMAPPED:
+        raise FeatureSetError(f"unmapped must be one of {list(UNMAPPED)}, got {unmapped!r}")
     return unmapped  # type: ignore[return-value]
 
 
+def _rotating_joints(skeleton: Skeleton) -> list[str]:
+    return list(dict.fromkeys(c.joint for c in skeleton.channels if c.kind == "rotation"))
+
+
+def _rotating_canonical(skeleton: Skeleton, bm: BodyMap) -> set[str]:
+    """The canonical joints that joints of this rig with rotation channels play."""
+    return {p.canonical for j in _rotating_joints(skeleton) if (p := bm.placements.get(j)) and p.canonical}
+
+
+_HOW_TO_MAP = (
+    "map them in a mapping file (CLI --body-map FILE, API body_map=; columns joint,canonical) or leave "
+    "them out (--unmapped drop, the default; unmapped='drop')"
+)
+
+
+def _unplaced_note(skeleton: Skeleton, bm: BodyMap, joints: list[str]) -> str:
+    why = "; ".join(f"{j!r}: {bm.reasons.get(j, 'not recognised')}" for j in joints)
+    return (
+        f"rig {skeleton.signature}: {len(joints)} joint(s) with rotation channels the body map cannot place, "
+        f"left out ({why})"
+    )
+
+
 @lru_cache(maxsize=512)
-def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unmapped) -> _Plan:
+def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unmapped, layout: Layout) -> _Plan:
     chans = skeleton.channels
     rot_cols = np.array([i for i, c in enumerate(chans) if c.kind == "rotation"], dtype=int)
     rot_names = tuple(chans[i].name for i in rot_cols)
+    rot_joints = tuple(chans[i].joint for i in rot_cols)
     root = skeleton.joints[skeleton.root].name
     tcols: dict[str, int] = {c.axis: i for i, c in enumerate(chans) if c.joint == root and c.kind == "translation"}
     trans_cols = tuple(tcols.get(a) for a in _AXES)
     trans_names = tuple(chans[tcols[a]].name if a in tcols else f"{root}.t{a}" for a in _AXES)
-    if spec.weights == "est":
-        w = dict(_weights(skeleton, overrides, True))
-        rot_weights = np.array([w[chans[i].joint] for i in rot_cols], dtype=float)
-    else:
-        rot_weights = np.ones(len(rot_cols))
+    joint_names: tuple[str, ...] = ()
     joint_matrix = None
     masks = None
     notes: list[str] = []
     if spec.kind != "per_channel":
         bm = _cached(skeleton, overrides)
-        rot_joints = [chans[i].joint for i in rot_cols]
+        own = layout.mode == "own"
         moving = list(dict.fromkeys(rot_joints))
-        unplaced = [j for j in moving if j not in bm.placements]
-        if unplaced:
-            why = "; ".join(f"{j!r}: {bm.reasons.get(j, 'not recognised')}" for j in unplaced)
-            msg = (
-                f"skeleton {skeleton.signature}: {len(unplaced)} joint(s) with rotation channels the body map "
-                f"cannot place ({why})"
-            )
-            if unmapped == "raise":
-                raise FeatureSetError(
-                    f"{msg}. Place them with a body-map overrides file (joint,upper_lower,limb_trunk,side"
-                    "[,canonical]; see load_body_map_overrides) or pass unmapped='warn' to leave them out"
-                )
-            notes.append(msg + "; left out")
+        unplaced = [j for j in moving if j not in bm.placements and j not in bm.ignored]
+        if unplaced and not (own and spec.kind == "per_joint"):
+            note = _unplaced_note(skeleton, bm, unplaced)
+            if unmapped == "error":
+                raise FeatureSetError(f"{note.replace(', left out', '')}: {spec.name} needs every one; {_HOW_TO_MAP}")
+            notes.append(note)
+        common = set(layout.canonical)
+
+        def counts(j: str) -> bool:
+            p = bm.placements.get(j)
+            return p is not None and (own or p.canonical in common)
+
         if spec.kind == "body_part":
-            masks = {}
-            placed = np.array([j in bm.placements for j in rot_joints], dtype=bool)
-            masks["total"] = placed
+            masks = {"total": np.array([counts(j) for j in rot_joints], dtype=bool)}
             for key, attr, value in (
                 ("upper", "upper_lower", "upper"),
                 ("lower", "upper_lower", "lower"),
@@ -139,38 +197,38 @@ def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unm
                 ("left", "side", "left"),
             ):
                 masks[key] = np.array(
-                    [j in bm.placements and getattr(bm.placements[j], attr) == value for j in rot_joints], dtype=bool
+                    [counts(j) and getattr(bm.placements[j], attr) == value for j in rot_joints], dtype=bool
                 )
+        elif own:
+            joint_names = tuple(moving)
+            index = {j: k for k, j in enumerate(moving)}
+            joint_matrix = np.zeros((len(rot_cols), len(moving)))
+            for r, j in enumerate(rot_joints):
+                joint_matrix[r, index[j]] = 1.0
         else:
-            index = {c: k for k, c in enumerate(CMU_ROTATING_JOINTS)}
-            joint_matrix = np.zeros((len(rot_cols), len(CMU_ROTATING_JOINTS)))
-            covered = set()
+            joint_names = tuple(c for c in CMU_JOINTS if c in common)
+            index = {c: k for k, c in enumerate(joint_names)}
+            joint_matrix = np.zeros((len(rot_cols), len(joint_names)))
             for r, j in enumerate(rot_joints):
                 p = bm.placements.get(j)
                 if p is not None and p.canonical in index:
                     joint_matrix[r, index[p.canonical]] = 1.0
-                    covered.add(p.canonical)
-            missing = [c for c in CMU_ROTATING_JOINTS if c not in covered]
-            if missing:
-                msg = (
-                    f"skeleton {skeleton.signature} has no joint with rotation channels for the CMU joint(s) {missing}"
+            lacking = [c for c in joint_names if not joint_matrix[:, index[c]].any()]
+            if lacking:
+                raise FeatureSetError(
+                    f"{spec.name} was fitted on canonical joints that rig {skeleton.signature} does not have "
+                    f"({', '.join(lacking)}): fit on a table holding this rig too, to compare on the joints all have"
                 )
-                if unmapped == "raise":
-                    raise FeatureSetError(
-                        f"{msg}, which {spec.name} needs. Map joints to them with the 'canonical' column of a "
-                        "body-map overrides file, use a body-part set (3 or 4), or pass unmapped='warn' to fill "
-                        "them with 0"
-                    )
-                notes.append(msg + "; filled with 0")
     return _Plan(
         rot_cols,
         rot_names,
-        rot_weights,
-        trans_cols,
-        trans_names,
+        rot_joints,
+        trans_cols,  # type: ignore[arg-type]
+        trans_names,  # type: ignore[arg-type]
+        joint_names,
         joint_matrix,
         masks,
-        tuple(notes),  # type: ignore[arg-type]
+        tuple(notes),
     )
 
 
@@ -182,7 +240,7 @@ def _columns(spec: FeatureSpec, plan: _Plan) -> list[str]:
             cols = ["E_total", "E_upper/E_lower", "E_limbs/E_trunk", "E_right/E_left"]
         return cols[: spec.size]
     if spec.kind == "per_joint":
-        cols = list(CMU_ROTATING_JOINTS)
+        cols = list(plan.joint_names)
         return cols + [HORIZONTAL, VERTICAL] if spec.size == 31 else cols
     cols = list(plan.rot_names)
     if spec.size == 61:
@@ -211,12 +269,13 @@ def _group_features(
     quaternion: np.ndarray,
     mean_pose: np.ndarray,
     up: Sequence[str],
+    weights: np.ndarray,
 ) -> np.ndarray:
-    """Features of n entries of one skeleton: (n, K) arrays in, (n, F) out."""
+    """Features of n entries of one skeleton: (n, K) arrays and (n, R) or (R,) weights in, (n, F) out."""
     n = euler.shape[0]
     if spec.transform == "POS":
         return np.hstack([mean_pose[:, plan.rot_cols], _take(mean_pose, plan.trans_cols)])
-    angles = (quaternion if spec.quaternion else euler)[:, plan.rot_cols] * plan.rot_weights
+    angles = (quaternion if spec.quaternion else euler)[:, plan.rot_cols] * weights
     trans = _take(euler, plan.trans_cols) * (BODY_MASS if spec.weights == "est" else 1.0)
     up_index = np.array([_AXES.index(u) for u in up], dtype=int) if n else np.zeros(0, dtype=int)
     vertical = trans[np.arange(n), up_index] if n else np.zeros(0)
@@ -306,6 +365,21 @@ def _validate_energies(sig: str, arrays: dict[str, np.ndarray], k: int) -> None:
             raise FeatureSetError(f"skeleton {sig}: {key} energies must be >= 0 (they are means of squares)")
 
 
+def _weights_of(skeletons: Sequence[Skeleton], spec: FeatureSpec, plan: _Plan, overrides: tuple) -> np.ndarray:
+    """(n, R) ``m_j`` of the rotation columns, from each entry's own body (``est``), or ones (R,)."""
+    if spec.weights != "est":
+        return np.ones(len(plan.rot_cols))
+    rows: dict[int, np.ndarray] = {}
+    out = np.empty((len(skeletons), len(plan.rot_cols)))
+    for k, body in enumerate(skeletons):
+        key = id(body)
+        if key not in rows:
+            w = dict(_weights(body, overrides, True))
+            rows[key] = np.array([w[j] for j in plan.rot_joints], dtype=float)
+        out[k] = rows[key]
+    return out
+
+
 def features_of(
     skeleton: Skeleton,
     spec: FeatureSpec,
@@ -313,26 +387,92 @@ def features_of(
     unmapped: Unmapped,
     arrays: dict[str, np.ndarray],
     up: Sequence[str],
+    layout: Layout | None = None,
+    bodies: Sequence[Skeleton] | None = None,
 ) -> tuple[np.ndarray, list[str], _Plan]:
-    """Features of entries of one skeleton from (n, K) ``euler``, ``quaternion``, ``mean_pose`` arrays."""
-    plan = _plan(skeleton, spec, overrides, unmapped)
+    """Features of entries of one skeleton from (n, K) ``euler``, ``quaternion``, ``mean_pose`` arrays
+    (``bodies``: each entry's own skeleton for ``est``, default ``skeleton``)."""
+    if layout is None:
+        layout = Layout("channels" if spec.kind == "per_channel" else "own", skeleton.signature)
+    if spec.kind != "per_channel":
+        bm = _cached(skeleton, overrides)
+        if not bm.humanoid:
+            raise FeatureSetError(_not_humanoid(spec, [(skeleton, bm, None, 0)]))
+    plan = _plan(skeleton, spec, overrides, unmapped, layout)
     _validate_energies(skeleton.signature, arrays, len(skeleton.channels))
-    x = _group_features(spec, plan, arrays["euler"], arrays["quaternion"], arrays["mean_pose"], up)
+    n = arrays["euler"].shape[0]
+    w = _weights_of(list(bodies) if bodies is not None else [skeleton] * n, spec, plan, overrides)
+    x = _group_features(spec, plan, arrays["euler"], arrays["quaternion"], arrays["mean_pose"], up, w)
     return x, _columns(spec, plan), plan
 
 
-def warn_notes(plans: Iterable[_Plan], stacklevel: int = 3) -> None:
-    for plan in plans:
-        for note in plan.notes:
-            warnings.warn(note, FMDistanceWarning, stacklevel=stacklevel + 1)
+def warn_notes(notes: Iterable[str], stacklevel: int = 3) -> None:
+    for note in notes:
+        warnings.warn(note, FMDistanceWarning, stacklevel=stacklevel + 1)
+
+
+def _example(table: ProfileTable | None, idx) -> str:
+    if table is None or idx is None or not len(idx):
+        return ""
+    return f", e.g. {table.meta['name'].iloc[int(idx[0])]!r}"
+
+
+def _not_humanoid(spec: FeatureSpec, rigs) -> str:
+    parts = []
+    for skel, bm, table, idx in rigs:
+        count = f"{len(idx)} entr{'y' if len(idx) == 1 else 'ies'}" if idx is not None else "it"
+        parts.append(f"rig {skel.signature} ({count}{_example(table, idx)}): {bm.rig.reason}")
+    return (
+        f"{spec.name} compares body parts and joints of humans; not humanoid: " + "; ".join(parts) + ". Body-part "
+        "and per-joint sets (3, 4, 29, 31) leave such takes out: search, evaluate, sweep, outliers and report do so "
+        "(fmdistance.features.select_entries in the API); a per-channel set (59, 61, 62) compares them within "
+        "their own rig"
+    )
+
+
+def _fit_layout(
+    table: ProfileTable, spec: FeatureSpec, overrides: tuple, unmapped: Unmapped
+) -> tuple[Layout, list[str]]:
+    """The layout a library gives a feature set, and notes on the canonical joints left out."""
+    groups = table.groups()
+    if spec.kind == "per_channel":
+        return Layout("channels", next(iter(groups))), []
+    if len(groups) == 1:
+        return Layout("own", next(iter(groups))), []
+    have = {}
+    for sig in groups:
+        skel = table.skeletons[sig]
+        have[sig] = _rotating_canonical(skel, _cached(skel, overrides))
+    common = set.intersection(*have.values())
+    everywhere = set.union(*have.values())
+    dropped = [c for c in CMU_JOINTS if c in everywhere and c not in common]
+    notes = []
+    if dropped:
+        lacking = []
+        for c in dropped:
+            rigs = [f"{sig}{_example(table, groups[sig])}" for sig in groups if c not in have[sig]]
+            lacking.append(f"{c} (not in rig {', '.join(rigs)})")
+        notes.append(
+            f"{spec.name}: the {len(groups)} rigs are compared on the {len(common)} canonical joints all of them "
+            f"have; left out: " + "; ".join(lacking)
+        )
+        if unmapped == "error":
+            raise FeatureSetError(
+                f"{notes[0]}. With unmapped='error' every rig must have them: {_HOW_TO_MAP.replace('them', 'joints')}"
+            )
+    return Layout("canonical", None, tuple(c for c in CMU_JOINTS if c in common)), notes
 
 
 def _compute(
-    table: ProfileTable, spec: FeatureSpec, overrides: tuple, unmapped: Unmapped
-) -> tuple[np.ndarray, list[str], dict[str, _Plan]]:
+    table: ProfileTable, spec: FeatureSpec, overrides: tuple, unmapped: Unmapped, layout: Layout | None = None
+) -> tuple[np.ndarray, list[str], dict[str, _Plan], Layout, list[str]]:
+    """Features of a table: (X, columns, plan per rig, layout, notes). ``layout`` None: fit it on the table."""
     if len(table) == 0:
         raise FeatureSetError("the library is empty: features need at least one entry")
     groups = table.groups()
+    for sig in groups:
+        if table.skeletons.get(sig) is None:
+            raise FeatureSetError(f"the table has entries of skeleton {sig} but no such skeleton in .skeletons")
     if spec.kind == "per_channel" and len(groups) > 1:
         raise FeatureSetError(
             f"{spec.name} compares channel by channel, so all entries must share one skeleton signature; "
@@ -340,23 +480,104 @@ def _compute(
             "Compute it per group (ProfileTable.subset), or use a set that works across skeletons "
             "(3, 4, 29 or 31)."
         )
+    if spec.kind != "per_channel":
+        bad = []
+        for sig, idx in groups.items():
+            bm = _cached(table.skeletons[sig], overrides)
+            if not bm.humanoid:
+                bad.append((table.skeletons[sig], bm, table, idx))
+        if bad:
+            raise FeatureSetError(_not_humanoid(spec, bad))
+    notes: list[str] = []
+    if layout is None:
+        layout, notes = _fit_layout(table, spec, overrides, unmapped)
+    elif layout.mode == "own" and set(groups) != {layout.signature}:
+        other = sorted(set(groups) - {layout.signature})
+        raise FeatureSetError(
+            f"{spec.name} was fitted on a library of one rig ({layout.signature}), on that rig's own joints; "
+            f"got rig {', '.join(other)}. Fit on a table holding both rigs to compare them on the joints both have"
+        )
     n = len(table)
     out: np.ndarray | None = None
     columns: list[str] | None = None
     plans: dict[str, _Plan] = {}
     for sig, idx in groups.items():
-        skel = table.skeletons.get(sig)
-        if skel is None:
-            raise FeatureSetError(f"the table has entries of skeleton {sig} but no such skeleton in .skeletons")
-        x, cols, plan = features_of(skel, spec, overrides, unmapped, table.stacked(sig, idx), _up_axes(table, idx))
+        skel = table.skeletons[sig]
+        bodies = table.bodies_of(idx) if spec.weights == "est" else None
+        x, cols, plan = features_of(
+            skel, spec, overrides, unmapped, table.stacked(sig, idx), _up_axes(table, idx), layout, bodies
+        )
         plans[sig] = plan
         if out is None:
             out = np.zeros((n, x.shape[1]))
             columns = cols
         out[idx] = x
-    warn_notes(plans.values(), stacklevel=4)
-    assert columns is not None
-    return out, columns, plans
+        notes.extend(plan.notes)
+    if unmapped == "warn":
+        warn_notes(notes, stacklevel=4)
+    assert columns is not None and out is not None
+    return out, columns, plans, layout, notes
+
+
+def select_entries(
+    table: ProfileTable | Iterable[EnergyProfile], feature_set: str | FeatureSpec, *, body_map: Overrides = None
+) -> tuple[ProfileTable, np.ndarray, list[str]]:
+    """The entries a feature set can compare: for body-part and per-joint sets, the humanoid ones.
+
+    Parameters
+    ----------
+    table : ProfileTable or iterable of EnergyProfile
+    feature_set : str or FeatureSpec
+    body_map : path or mapping, optional
+        The user's mapping (it can make a rig humanoid).
+
+    Returns
+    -------
+    table : ProfileTable
+        The entries kept (the input itself when all are).
+    kept : ndarray of int
+        Their indices in the input.
+    notes : list of str
+        A note naming the takes left out and why (empty when none is).
+
+    Raises
+    ------
+    FeatureSetError
+        When no entry is humanoid.
+
+    Examples
+    --------
+    >>> import fmdistance
+    >>> from fmdistance.datasets.synthetic import make_motion
+    >>> t, kept, notes = select_entries([fmdistance.profile(make_motion("walk"))], "31-LOG-cons-qua-norm")
+    >>> len(t), kept.tolist(), notes
+    (1, [0], [])
+    """
+    spec = parse_feature_set(feature_set)
+    table = as_table(table)
+    everything = np.arange(len(table))
+    if spec.kind == "per_channel" or len(table) == 0:
+        return table, everything, []
+    overrides = resolve_overrides(body_map)
+    out, left = [], []
+    for sig, idx in table.groups().items():
+        skel = table.skeletons.get(sig)
+        bm = _cached(skel, overrides) if skel is not None else None
+        (out if bm is None or bm.humanoid else left).append((sig, idx, bm))
+    if not left:
+        return table, everything, []
+    parts = [
+        f"{len(idx)} take(s) of rig {sig}{_example(table, idx)} (not humanoid: {bm.rig.reason})"
+        for sig, idx, bm in left
+    ]
+    if not out:
+        raise FeatureSetError(
+            f"{spec.name} compares humans, and no entry is humanoid: " + "; ".join(parts) + ". Use a per-channel set "
+            "(59, 61, 62), which compares takes within their own rig"
+        )
+    kept = np.sort(np.concatenate([idx for _, idx, _ in out]))
+    note = f"{spec.name} leaves out " + "; ".join(parts) + ": body-part and per-joint sets compare humans only"
+    return table.subset(kept), kept, [note]
 
 
 def compute_features(
@@ -364,7 +585,7 @@ def compute_features(
     feature_set: str | FeatureSpec,
     *,
     body_map: Overrides = None,
-    unmapped: Unmapped = "raise",
+    unmapped: Unmapped = "drop",
 ) -> tuple[np.ndarray, list[str]]:
     """The features of every entry of a library, unnormalised (see the module documentation).
 
@@ -377,22 +598,25 @@ def compute_features(
         change the result: z-normalisation is fitted on a library by
         :class:`~fmdistance.features.FMDistance`.
     body_map : path or mapping, optional
-        Body-map overrides (:func:`~fmdistance.features.load_body_map_overrides`).
-    unmapped : {"raise", "warn"}
-        What to do with unplaced joints and CMU joints a skeleton lacks (module documentation).
+        The user's mapping file or overrides (:func:`~fmdistance.features.load_body_map_overrides`).
+    unmapped : {"drop", "warn", "error"}
+        What to do with joints that cannot be placed and canonical joints a rig lacks (module
+        documentation): leave them out, also warn, or raise.
 
     Returns
     -------
     X : ndarray of shape (n_entries, n_features)
     columns : list of str
-        Feature names: paper symbols for 3/4 (``e_all``, ``r_u/l``...), CMU joint names for 29/31,
-        channel names for 59/61/62/62-POS, plus ``root_horizontal``/``root_vertical``.
+        Feature names: paper symbols for 3/4 (``e_all``, ``r_u/l``...); for 29/31 the rig's joint
+        names (one rig) or canonical CMU joint names (several); channel names for 59/61/62/62-POS;
+        plus ``root_horizontal``/``root_vertical``.
 
     Raises
     ------
     FeatureSetError
-        Unknown name; per-channel set on several skeletons; unplaced or missing joints with
-        ``unmapped="raise"``; negative or non-finite energies.
+        Unknown name; per-channel set on several skeletons; a rig that is not humanoid under a
+        body-part or per-joint set (:func:`select_entries` leaves them out); unplaced or missing
+        joints with ``unmapped="error"``; negative or non-finite energies.
 
     Examples
     --------
@@ -408,7 +632,7 @@ def compute_features(
     (2, 61)
     """
     spec = parse_feature_set(feature_set)
-    x, cols, _ = _compute(as_table(table), spec, resolve_overrides(body_map), _check_unmapped(unmapped))
+    x, cols, *_ = _compute(as_table(table), spec, resolve_overrides(body_map), _check_unmapped(unmapped))
     return x, cols
 
 

@@ -19,7 +19,7 @@ from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ProfileTable
 from ._bodymap import resolve_overrides
-from ._compute import _check_unmapped, _compute, as_table, features_of, warn_notes
+from ._compute import Layout, _check_unmapped, _compute, as_table, features_of, warn_notes
 from ._names import FeatureSetError, parse_feature_set
 
 __all__ = ["FMDistance"]
@@ -43,14 +43,15 @@ class FMDistance(TransformerMixin, BaseEstimator):
     feature_set : str, default="61-LOG-cons-nqua-norm"
         One of :data:`~fmdistance.features.FEATURE_SETS` (the paper's best is the default).
     body_map : path or mapping, optional
-        Body-map overrides (:func:`~fmdistance.features.load_body_map_overrides`).
+        The user's mapping file or overrides (:func:`~fmdistance.features.load_body_map_overrides`).
     skeleton : Skeleton, optional
         The skeleton of packed-array input (default: the standard CMU skeleton).
     up_axis : {"y", "z", "x"}, default="y"
         The vertical axis of packed-array input (tables carry theirs per entry).
-    unmapped : {"raise", "warn"}, default="raise"
-        Unplaced joints and missing CMU joints in body-part and per-joint sets: raise, or leave
-        them out / fill with 0 with a warning (:func:`~fmdistance.features.compute_features`).
+    unmapped : {"drop", "warn", "error"}, default="drop"
+        Joints the map cannot place and canonical joints a rig lacks, in body-part and per-joint
+        sets: leave them out with a note (:attr:`notes_`), also warn, or raise
+        (:func:`~fmdistance.features.compute_features`).
 
     Attributes
     ----------
@@ -63,6 +64,11 @@ class FMDistance(TransformerMixin, BaseEstimator):
         The feature names (:meth:`get_feature_names_out`).
     skeleton_signature_ : str or None
         For per-channel sets, the one skeleton signature they were fitted on.
+    layout_ : Layout
+        What the features compare: one rig's channels (per-channel sets) or joints (body-part and
+        per-joint sets on a library of one rig), or the canonical joints all rigs have.
+    notes_ : list of str
+        What was left out when fitting (joints no rig can place, canonical joints a rig lacks).
     n_features_in_ : int
         Only after fitting on a packed array: its column count ``3 K``.
 
@@ -97,7 +103,7 @@ class FMDistance(TransformerMixin, BaseEstimator):
         body_map=None,
         skeleton: Skeleton | None = None,
         up_axis: str = "y",
-        unmapped: str = "raise",
+        unmapped: str = "drop",
     ) -> None:
         self.feature_set = feature_set
         self.body_map = body_map
@@ -117,9 +123,10 @@ class FMDistance(TransformerMixin, BaseEstimator):
         spec = parse_feature_set(self.feature_set)
         overrides = resolve_overrides(self.body_map)
         unmapped = _check_unmapped(self.unmapped)
+        layout = None if reset else self.layout_
         if _is_profiles(X):
-            x, cols, plans = _compute(as_table(X), spec, overrides, unmapped)
-            return spec, x, cols, list(plans), False
+            x, cols, plans, layout, notes = _compute(as_table(X), spec, overrides, unmapped, layout)
+            return spec, x, cols, list(plans), False, layout, notes
         skel = self._array_skeleton()
         k = len(skel.channels)
         X = validate_data(self, X, reset=reset, dtype=np.float64)
@@ -133,9 +140,12 @@ class FMDistance(TransformerMixin, BaseEstimator):
         if up not in ("x", "y", "z"):
             raise FeatureSetError(f"up_axis must be 'x', 'y' or 'z', got {self.up_axis!r}")
         arrays = {"euler": X[:, :k], "quaternion": X[:, k : 2 * k], "mean_pose": X[:, 2 * k :]}
-        x, cols, plan = features_of(skel, spec, overrides, unmapped, arrays, [up] * X.shape[0])
-        warn_notes([plan], stacklevel=3)
-        return spec, x, cols, [skel.signature], True
+        if layout is None:
+            layout = Layout("channels" if spec.kind == "per_channel" else "own", skel.signature)
+        x, cols, plan = features_of(skel, spec, overrides, unmapped, arrays, [up] * X.shape[0], layout)
+        if unmapped == "warn":
+            warn_notes(plan.notes, stacklevel=3)
+        return spec, x, cols, [skel.signature], True, layout, list(plan.notes)
 
     def fit(self, X, y=None):
         """Computes the features of the library ``X`` and fits the normalisation.
@@ -149,7 +159,7 @@ class FMDistance(TransformerMixin, BaseEstimator):
         -------
         self
         """
-        spec, x, cols, sigs, array = self._features(X, reset=True)
+        spec, x, cols, sigs, array, layout, notes = self._features(X, reset=True)
         if not array and hasattr(self, "n_features_in_"):
             del self.n_features_in_
         if spec.normalized:
@@ -165,6 +175,8 @@ class FMDistance(TransformerMixin, BaseEstimator):
         self.scale_ = scale
         self.feature_names_out_ = np.asarray(cols, dtype=object)
         self.skeleton_signature_ = sigs[0] if spec.kind == "per_channel" else None
+        self.layout_ = layout
+        self.notes_ = list(notes)
         return self
 
     def transform(self, X):
@@ -179,7 +191,7 @@ class FMDistance(TransformerMixin, BaseEstimator):
         ndarray of shape (n, n_features_out)
         """
         check_is_fitted(self, "mean_")
-        spec, x, cols, sigs, _ = self._features(X, reset=False)
+        spec, x, cols, sigs, *_ = self._features(X, reset=False)
         if spec != self.spec_:
             raise FeatureSetError(f"feature_set changed to {spec.name!r} after fitting {self.spec_.name!r}; fit again")
         if self.skeleton_signature_ is not None and sigs and sigs[0] != self.skeleton_signature_:

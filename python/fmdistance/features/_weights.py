@@ -12,16 +12,19 @@ shoulders get a bit smaller, knees are next, elbows are next, etc."). Here each
    to 1 over the body).
 2. Each segment is the set of CMU bones that make it up (forearm = ``lradius`` +
    ``lwrist``, hand = ``lhand`` + ``lfingers`` + ``lthumb``, thorax = ``upperback`` +
-   ``thorax`` + both clavicles, ...); a skeleton's joints take part through their
-   canonical CMU name from the :func:`~fmdistance.features.body_map`. A joint
-   without a canonical name (a finger joint, a twist bone, an unplaced joint)
-   belongs to the segment of its nearest ancestor that has one (the pelvis if none).
-3. A joint's bone runs from the joint to its children in the same segment (or to all
-   its children, or to its end sites), with lengths from the skeleton's offsets. A
-   segment's mass is split over its bones in proportion to their lengths; each
-   piece is a point mass at Winter's centre-of-mass fraction along the bone when
-   the segment is a single bone (thigh 0.433, leg 0.433, upper arm 0.436), and at the
-   bone's middle otherwise.
+   ``thorax`` + both clavicles, ...); a skeleton's joints take
+   part through their canonical joint (:func:`fmdistance.rig.map_rig`). A joint without a
+   canonical joint (a finger joint, an end joint, an unplaced joint) belongs to the segment
+   of its nearest ancestor that has one (the pelvis if none).
+3. Lengths come from the rest pose with lost bones put back (:func:`fmdistance.rig.rest_pose`):
+   a bone a converter wrote with zero length (the CMU BVH thorax and wrists) gets the standard
+   body's length for its canonical joint, scaled to the rig (the median ratio of its other
+   bones to the standard body's), so that the same body gives the same weights in ASF/AMC and
+   BVH. A joint's bone runs from the joint to its children in the same segment (or to all its
+   children, or to its end sites). A segment's mass is split over its bones in proportion to
+   their lengths; each piece is a point mass at Winter's centre-of-mass fraction along the bone
+   when the segment is a single bone (upper arm 0.436, thigh 0.433, leg 0.433),
+   and at the bone's middle otherwise.
 4. ``m_j`` is the moment of inertia, about joint ``j``, of the point masses on the
    bones the joint moves (its own bone and everything below it in the tree):
    ``sum(mass * distance**2)``, in ``M * (skeleton length unit)**2``. The root
@@ -37,11 +40,8 @@ On the standard CMU skeleton this gives hips (``lfemur``) > shoulders (``lhumeru
 knees (``ltibia``) > elbows (``lradius``) > wrists, the paper's ordering among the limb
 joints; the trunk joints (root, lower back), which carry the whole body or the upper body,
 come out higher than the hips. Shoulders and knees are close (on the ASF files of 16 CMU
-subjects the shoulder is 0.92 to 1.36 times the knee), so a skeleton with short arms can
-swap them: subjects 05 (left side) and 12 do, and so do the CMU BVH conversions, whose
-arms lack the ``lwrist`` bone length (their ``LeftHand`` -> ``LeftFingerBase`` offset is 0)
-and whose thorax has no length (``Spine1`` -> ``Neck`` is 0). For the same reason ``est``
-features of an AMC take and its BVH conversion differ more than ``cons`` ones.
+subjects the shoulder is 0.92 to 1.36 times the knee), so a skeleton with short arms can swap
+them: subjects 05 (left side) and 12 do.
 """
 
 from __future__ import annotations
@@ -51,6 +51,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..motion import Skeleton
+from ..rig import rest_pose
 from ._bodymap import CMU_ROTATING_JOINTS, BodyMap, JointPlacement, Overrides, _cached, resolve_overrides, tree_order
 
 __all__ = ["SEGMENTS", "BODY_MASS", "joint_weights", "segment_masses"]
@@ -89,20 +90,25 @@ def _segment_of_canonical() -> dict[str, tuple[str, float, float]]:
 _SEGMENT_OF = _segment_of_canonical()
 
 
-def _positions(skeleton: Skeleton) -> np.ndarray:
+def _pose(skeleton: Skeleton, bm: BodyMap) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Joint positions and end-site points of the rest pose, lost bones put back (when the map has a rig)."""
+    if bm.rig is not None:
+        rp = rest_pose(skeleton, bm.rig)
+        return rp.positions, rp.tips
     pos = np.zeros((len(skeleton.joints), 3))
     for i in tree_order(skeleton):
         j = skeleton.joints[i]
         if j.parent is not None:
             pos[i] = pos[j.parent] + np.asarray(j.offset, dtype=float)
-    return pos
+    return pos, [np.array([pos[i] + np.asarray(e, dtype=float) for e in j.end_sites]).reshape(-1, 3)
+                 for i, j in enumerate(skeleton.joints)]  # fmt: skip
 
 
 def segment_masses(skeleton: Skeleton, bm: BodyMap) -> list[tuple[int, float, np.ndarray]]:
     """The point masses of the model: (joint index whose bone carries it, mass / body mass, position)."""
     joints = skeleton.joints
     n = len(joints)
-    pos = _positions(skeleton)
+    pos, tips = _pose(skeleton, bm)
     children: list[list[int]] = [[] for _ in range(n)]
     for i, j in enumerate(joints):
         if j.parent is not None:
@@ -121,9 +127,9 @@ def segment_masses(skeleton: Skeleton, bm: BodyMap) -> list[tuple[int, float, np
             seg[i] = seg[j.parent] if j.parent is not None else "pelvis"
             info.setdefault("pelvis", (0.142, 0.5))
     ends = np.zeros((n, 3))
-    for i, j in enumerate(joints):
+    for i in range(n):
         same = [c for c in children[i] if seg[c] == seg[i]]
-        pts = [pos[c] for c in (same or children[i])] or [pos[i] + np.asarray(e, dtype=float) for e in j.end_sites]
+        pts = [pos[c] for c in (same or children[i])] or list(tips[i])
         ends[i] = np.mean(pts, axis=0) if pts else pos[i]
     lengths = np.linalg.norm(ends - pos, axis=1)
     masses: list[tuple[int, float, np.ndarray]] = []
@@ -149,7 +155,7 @@ def _weights(skeleton: Skeleton, overrides, normalize: bool) -> tuple[tuple[str,
     bm = _cached(skeleton, overrides)
     joints = skeleton.joints
     n = len(joints)
-    pos = _positions(skeleton)
+    pos, _ = _pose(skeleton, bm)
     below = [set([i]) for i in range(n)]
     for i in reversed(tree_order(skeleton)):
         p = joints[i].parent

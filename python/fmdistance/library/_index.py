@@ -44,6 +44,7 @@ from ..profile import _check_up
 from ..profile import profile as _profile
 from . import _options
 from ._library import Library, _skeleton_entry, profile_row
+from ._rig import add_rig_columns
 from ._scan import FoundFile, find_motion_files
 from ._store import absolute
 
@@ -364,8 +365,9 @@ def _rich_progress() -> tuple[Any, Callable[[IndexProgress], None]]:
 
 
 def _settings(
-    roots, labels, key_column, label_column, label_pattern, label_from, fps, fps_table, override, skip, up
-) -> dict[str, Any]:
+    roots, labels, key_column, label_column, label_pattern, label_from, fps, fps_table, override, skip, up,
+    body_map=None, unmapped="drop",
+) -> dict[str, Any]:  # fmt: skip
     def source(x):
         if x is None or isinstance(x, Mapping):
             return None if x is None else {str(k): v for k, v in x.items()}
@@ -383,6 +385,8 @@ def _settings(
         "override_bvh_fps": bool(override),
         "skip_frames": skip,
         "up_axis": up,
+        "body_map": absolute(body_map) if body_map is not None else None,
+        "unmapped": unmapped,
     }
 
 
@@ -404,6 +408,8 @@ def index_library(
     retry_failed: bool = False,
     rebuild: bool = False,
     progress: bool | Callable[[IndexProgress], None] = False,
+    body_map: str | os.PathLike | None = None,
+    unmapped: str = "drop",
 ) -> IndexReport:
     """Indexes the ``.amc`` and ``.bvh`` files under ``roots`` into the library file ``output``.
 
@@ -464,6 +470,13 @@ def index_library(
     progress : bool or callable
         ``True``: a progress bar on standard error (rich) with files/s and MB/s.
         A callable gets an :class:`IndexProgress` after each file read.
+    body_map : path-like, optional
+        A joint mapping file (:func:`fmdistance.rig.read_mapping_file`) for rigs that names and the
+        tree do not map. It decides the ``humanoid`` and ``rig`` columns and is stored in the settings,
+        so that searches and evaluations of the library use it by default.
+    unmapped : {"drop", "warn", "error"}
+        Rigs with joints (with rotation channels) the map cannot place: say nothing, list them in
+        the report's notes, or stop before writing. Stored in the settings as the library's default.
 
     Returns
     -------
@@ -627,6 +640,7 @@ def index_library(
             skeletons[key] = prev_skeletons[key]
 
     ordered = [rows[p] for p in sorted(rows)]
+    report.notes.extend(add_rig_columns(ordered, skeletons, body_map=body_map, unmapped=unmapped))
     report.removed_paths = sorted(set(prev_rows) - set(rows))
     report.removed = len(report.removed_paths)
     report.indexed = len(report.indexed_paths)
@@ -635,7 +649,7 @@ def index_library(
     report.unchanged = report.files - report.indexed - len(report.failed)
     settings = _settings(
         roots, labels, label_key_column, label_column, label_pattern, label_from, fps, fps_table,
-        override_bvh_fps, skip_frames, up,
+        override_bvh_fps, skip_frames, up, body_map, unmapped,
     )  # fmt: skip
     Library(ordered, skeletons, settings=settings).save(out)
     report.seconds = time.perf_counter() - t0

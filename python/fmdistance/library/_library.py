@@ -17,6 +17,7 @@ from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ProfileTable
 from . import _store
+from ._rig import add_rig_columns
 from ._store import ARRAY_COLUMNS, COLUMNS, FORMAT_NAME, FORMAT_VERSION
 
 __all__ = ["Library"]
@@ -169,6 +170,7 @@ class Library:
                     "label": None if label is None else str(label),
                 }
             )
+        add_rig_columns(rows, skeletons)
         return cls(rows, skeletons)
 
     # ------------------------------------------------------------ views
@@ -270,10 +272,11 @@ class Library:
             quaternion=arrays("quaternion"),
             mean_pose=arrays("mean_pose"),
             skeletons=self.skeletons,
+            bodies={k: self._skeletons[k] for i in keep if (k := self._rows[i]["skeleton_key"]) in self._skeletons},
         )
 
     def groups(self) -> pd.DataFrame:
-        """One row per skeleton signature: joints, channels, entries, entries per format and labels."""
+        """One row per skeleton signature: joints, channels, entries, entries per format, labels, humanoid."""
         rows = []
         for sig, skel in self.skeletons.items():
             mine = [r for r in self._rows if r["status"] == "ok" and r["skeleton"] == sig]
@@ -286,10 +289,11 @@ class Library:
                     "amc": sum(r["format"] == "amc" for r in mine),
                     "bvh": sum(r["format"] == "bvh" for r in mine),
                     "labels": len({r["label"] for r in mine if r["label"] is not None}),
+                    "humanoid": mine[0].get("humanoid"),
                     "example": mine[0]["name"],
                 }
             )
-        cols = ["skeleton", "n_joints", "n_channels", "entries", "amc", "bvh", "labels", "example"]
+        cols = ["skeleton", "n_joints", "n_channels", "entries", "amc", "bvh", "labels", "humanoid", "example"]
         return (
             pd.DataFrame(rows, columns=cols)
             .sort_values("entries", ascending=False, kind="stable")

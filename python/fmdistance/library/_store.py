@@ -69,11 +69,15 @@ COLUMNS: dict[str, pa.DataType] = {
     "up_axis": _S,
     "skip_frames": _I,
     "warnings": pa.list_(pa.string()),
+    "humanoid": pa.bool_(),  # whether the rig is a human body (fmdistance.rig.map_rig), with --body-map
+    "rig": _S,  # why, in words
     "euler": _FL,
     "quaternion": _FL,
     "mean_pose": _FL,
 }
 ARRAY_COLUMNS = ("euler", "quaternion", "mean_pose")
+#: Columns a library written before they existed may lack: read as nulls.
+OPTIONAL_COLUMNS = ("humanoid", "rig")
 PATH_COLUMNS = ("path", "root", "asf")
 SCHEMA = pa.schema([pa.field(k, v) for k, v in COLUMNS.items()])
 
@@ -229,6 +233,9 @@ def read_library_file(path: str | os.PathLike) -> tuple[pa.Table, dict[str, Any]
         raise FMDistanceError(
             f"{p} is a library of format version {version!r}; this fmdistance reads versions up to {FORMAT_VERSION}"
         )
+    for c in OPTIONAL_COLUMNS:
+        if c not in table.column_names:
+            table = table.append_column(pa.field(c, COLUMNS[c]), pa.nulls(len(table), type=COLUMNS[c]))
     missing = [c for c in COLUMNS if c not in table.column_names]
     if missing:
         raise FMDistanceError(f"{p}: the library lacks the column(s) {', '.join(missing)}")

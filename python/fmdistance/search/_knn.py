@@ -71,15 +71,23 @@ class MotionSearch:
         A feature-set name such as ``"61-LOG-cons-nqua-norm"``.
     pca : int, optional
         Keep this many principal components of the (normalised) features.
-    body_map : optional
-        Passed to the feature transformer.
+    body_map : path or mapping, optional
+        The user's mapping file or overrides, passed to the feature transformer.
+    unmapped : {"drop", "warn", "error"}, default="drop"
+        Joints the body map cannot place and canonical joints a rig lacks: leave them out (with a
+        note in :attr:`notes_`), also warn, or raise (:func:`~fmdistance.features.compute_features`).
 
     Attributes
     ----------
     table_ : ProfileTable
-        The library searched.
+        The library searched: the entries of the table given to :meth:`fit` that the feature set can
+        compare (body-part and per-joint sets leave out rigs that are not humanoid).
+    kept_ : ndarray of int
+        Their indices in the table given to :meth:`fit`.
     features_ : ndarray of shape (n, d)
-        Its feature vectors.
+        Their feature vectors.
+    notes_ : list of str
+        What was left out: takes that are not humanoid, joints or canonical joints dropped.
 
     Examples
     --------
@@ -94,22 +102,34 @@ class MotionSearch:
     ['walk', 'walk']
     """
 
-    def __init__(self, *, feature_set: str = "61-LOG-cons-nqua-norm", pca: int | None = None, body_map=None):
+    def __init__(
+        self,
+        *,
+        feature_set: str = "61-LOG-cons-nqua-norm",
+        pca: int | None = None,
+        body_map=None,
+        unmapped: str = "drop",
+    ):
         self.feature_set = feature_set
         self.pca = pca
         self.body_map = body_map
+        self.unmapped = unmapped
 
     def fit(self, table: ProfileTable) -> MotionSearch:
-        from ..features import FMDistance
+        from ..features import FMDistance, select_entries
 
         if len(table) == 0:
             raise FMDistanceError("the library has no entries to search")
-        self.transformer_ = FMDistance(feature_set=self.feature_set, body_map=self.body_map).fit(table)
-        X = self.transformer_.transform(table)
+        sub, kept, notes = select_entries(table, self.feature_set, body_map=self.body_map)
+        fm = FMDistance(feature_set=self.feature_set, body_map=self.body_map, unmapped=self.unmapped)
+        self.transformer_ = fm.fit(sub)
+        X = self.transformer_.transform(sub)
         self.pca_ = None
         if self.pca is not None:
             X = self._fit_pca(X)
-        self.table_ = table
+        self.table_ = sub
+        self.kept_ = kept
+        self.notes_ = list(notes) + list(self.transformer_.notes_)
         self.features_ = np.ascontiguousarray(X, dtype=np.float64)
         self.sq_norms_ = (self.features_ * self.features_).sum(axis=1)
         return self
@@ -132,9 +152,15 @@ class MotionSearch:
 
     def query(self, query, k: int = 10, *, exclude: int | None = None) -> pd.DataFrame:
         """The ``k`` nearest library entries of one query (an EnergyProfile, a one-row ProfileTable,
-        or an entry index of the library, which is then left out of its own results)."""
+        or the index of an entry of the table given to :meth:`fit`, which is then left out of its own
+        results). ``index`` in the result is the row of :attr:`table_`."""
         if isinstance(query, int | np.integer):
-            exclude = int(query)
+            hit = np.flatnonzero(self.kept_ == int(query))
+            if not len(hit):
+                raise FMDistanceError(
+                    f"entry {int(query)} is not searched under {self.feature_set}: " + " ".join(self.notes_)
+                )
+            exclude = int(hit[0])
             q = self.features_[exclude : exclude + 1]
         else:
             q = self.transform(query if isinstance(query, ProfileTable) else [query])

@@ -62,14 +62,41 @@ def select_skeleton(table: ProfileTable, signature: str) -> ProfileTable:
 
 
 def restrict_for_query(
-    table: ProfileTable, feature_set: str, query: EnergyProfile | int
+    table: ProfileTable, feature_set: str, query: EnergyProfile | int, *, body_map=None
 ) -> tuple[ProfileTable, EnergyProfile | int, str | None]:
-    """For a per-channel feature set on a library of several skeletons, the entries of the query's
-    skeleton only (with the query's index mapped into them) and a note saying so."""
+    """The entries to search for one query, the query as an index into them if it is one, and a note.
+
+    * A per-channel feature set on a library of several skeletons: the entries of the query's
+      skeleton only.
+    * A body-part or per-joint set and a query file whose rig no entry has: the library with the
+      query added as one more entry (returned as its index), so that they are compared on the
+      canonical joints both have (a library of one rig is otherwise compared on its own joints).
+      A query that is not humanoid is refused: those sets compare humans only.
+    """
+    from ..features import body_map as _body_map
     from ..features import parse_feature_set
 
     groups = table.meta["skeleton"].astype(str)
-    if parse_feature_set(feature_set).cross_skeleton or groups.nunique() <= 1:
+    spec = parse_feature_set(feature_set)
+    if spec.cross_skeleton:
+        if isinstance(query, int):
+            return table, query, None
+        bm = _body_map(query.skeleton, body_map)
+        if not bm.humanoid:
+            raise FMDistanceError(
+                f"the query {query.path or ''} is {bm.rig.summary() if bm.rig else 'not humanoid'}; "
+                f"{feature_set} compares humans only: use a per-channel set (59, 61, 62) against takes of its rig"
+            )
+        sig = query.skeleton.signature
+        if sig in set(groups):
+            return table, query, None
+        extra = ProfileTable.from_profiles([query], names=[Path(query.path).stem if query.path else "query"])
+        note = (
+            f"the query's rig ({sig}) is not in the library: {feature_set} compares it with the library on the "
+            "canonical joints both have"
+        )
+        return table.concat(extra), len(table), note
+    if groups.nunique() <= 1:
         return table, query, None
     sig = groups.iloc[query] if isinstance(query, int) else query.skeleton.signature
     keep = [i for i, s in enumerate(groups) if s == sig]

@@ -1,0 +1,170 @@
+"""Bone lengths that do not depend on the file format: the rest pose with lost bones put back.
+
+Converters drop bone lengths: the CMU BVH files give the thorax (``Spine1`` -> ``Neck``) and the
+wrist (``LeftHand`` -> ``LeftFingerBase``) zero offsets, although the same subject's ASF has
+them, so the same body looks shorter. The rule:
+
+1. A joint's bone is the longest offset leaving it (to a child, or an end site). The **rig's
+   scale** is the median, over the joints that play a canonical joint with a bone on the standard
+   body (:data:`~fmdistance.rig.STANDARD_LENGTHS`; the most proximal joint of each), of their
+   bone length divided by the standard one: body proportions, measured robustly on the whole rig
+   (one lost or odd bone does not move a median).
+2. A joint that plays such a canonical joint but whose bone has zero length (under 1e-6 of the
+   rig's size) gets a length from body proportions: the standard body's ratio of that bone to
+   its neighbour, times the neighbour's length in the rig. The neighbour is the bone just above
+   it in the chain (the one that ends at the joint), else the next non-zero bone down the chain;
+   when neither plays a canonical joint with a standard length, the rig's scale is used. The new
+   bone points along the next non-zero bone down its chain (on the trunk, the chain that
+   continues the trunk; on a limb, its longest chain; for an end joint, its own offset's
+   direction), and everything below it moves out by it, as it sits in the original body.
+
+With fewer than three measurable bones there is no scale and nothing is repaired.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..motion import Skeleton
+from ._canonical import STANDARD_LENGTHS, canonical_class
+from ._geometry import tree
+from ._map import RigMap
+
+__all__ = ["RestPose", "rest_pose", "ZERO_BONE"]
+
+#: A bone shorter than this share of the rig's size counts as lost.
+ZERO_BONE = 1e-6
+
+
+@dataclass(frozen=True)
+class RestPose:
+    """The rest pose of a rig with its lost bones put back.
+
+    Attributes
+    ----------
+    positions : ndarray of shape (n, 3)
+        Joint positions (top node at the origin).
+    tips : list of ndarray
+        Per joint, the absolute positions of its end sites (a repaired end joint gets one).
+    bones : ndarray of shape (n,)
+        Each joint's bone length as the file has it (the longest offset leaving it).
+    scale : float or None
+        The rig's size relative to the standard body (None when it cannot be measured).
+    repaired : tuple of (str, str, float)
+        (joint, canonical joint, length given) for every bone put back.
+    """
+
+    positions: np.ndarray
+    tips: list[np.ndarray]
+    bones: np.ndarray
+    scale: float | None
+    repaired: tuple[tuple[str, str, float], ...]
+
+
+def _trunk(canonical: str | None) -> bool:
+    return canonical is not None and canonical_class(canonical)[1] == "trunk"
+
+
+@lru_cache(maxsize=256)
+def _rest_pose(skeleton: Skeleton, rig: RigMap) -> RestPose:
+    t = tree(skeleton)
+    n = len(skeleton.joints)
+    canon = [m.canonical for m in rig.joints]
+    bones = np.array([t.bone(i) for i in range(n)])
+    eps = ZERO_BONE * t.size
+    first: dict[str, int] = {}
+    for i in t.order:
+        c = canon[i]
+        if c is not None and c not in first:
+            first[c] = i
+    ratios = [bones[i] / STANDARD_LENGTHS[c] for c, i in first.items() if STANDARD_LENGTHS[c] > 0 and bones[i] > eps]
+    scale = float(np.median(ratios)) if len(ratios) >= 3 else None
+    pos = t.positions.copy()
+    tips = [tp.copy() for tp in t.tips]
+    repaired: list[tuple[str, str, float]] = []
+    if scale is None or t.size <= 0:
+        return RestPose(pos, tips, bones, scale, ())
+    for c, i in sorted(first.items(), key=lambda ci: t.order.index(ci[1])):
+        if STANDARD_LENGTHS[c] <= 0 or bones[i] > eps:
+            continue
+        found = _direction(t, canon, i, eps)
+        if found is None:
+            continue
+        direction, below = found
+        length = STANDARD_LENGTHS[c] * _local_scale(t, canon, i, below, eps, scale)
+        v = direction * length
+        if t.children[i]:
+            for k in t.children[i]:
+                for d in t.subtree(k):
+                    pos[d] += v
+                    if len(tips[d]):
+                        tips[d] = tips[d] + v
+        else:
+            tips[i] = np.vstack([tips[i].reshape(-1, 3), pos[i] + v]) if len(tips[i]) else (pos[i] + v)[None, :]
+        repaired.append((skeleton.joints[i].name, c, float(length)))
+    return RestPose(pos, tips, bones, scale, tuple(repaired))
+
+
+def _local_scale(t, canon: list[str | None], i: int, below: int | None, eps: float, scale: float) -> float:
+    """Measured / standard length of the bone above joint ``i`` (ending at it), else of the next one below."""
+    p = t.parents[i]
+    if p is not None and canon[p] is not None and STANDARD_LENGTHS[canon[p]] > 0 and t.link(i) > eps:
+        return t.link(i) / STANDARD_LENGTHS[canon[p]]
+    if below is not None and canon[below] is not None and STANDARD_LENGTHS[canon[below]] > 0:
+        return t.bone(below) / STANDARD_LENGTHS[canon[below]]
+    return scale
+
+
+def _direction(t, canon: list[str | None], i: int, eps: float) -> tuple[np.ndarray, int | None] | None:
+    """The direction of the next non-zero bone down the chain of joint ``i``, and the joint it leaves."""
+    j = i
+    for _ in range(len(canon)):
+        kids = t.children[j]
+        if not kids:
+            off = t.positions[j] - t.positions[t.parents[j]] if t.parents[j] is not None else np.zeros(3)
+            if j == i and np.linalg.norm(off) > eps:
+                return off / np.linalg.norm(off), None
+            if len(t.tips[j]):
+                d = t.tips[j][0] - t.positions[j]
+                if np.linalg.norm(d) > eps:
+                    return d / np.linalg.norm(d), j
+            return None
+        if j != i:
+            far = [k for k in kids if t.link(k) > eps]
+            if far:
+                k = max(far, key=t.branch)
+                d = t.positions[k] - t.positions[j]
+                return d / np.linalg.norm(d), j
+        # continue along the trunk from a trunk joint, else along the longest chain
+        same = [k for k in kids if _trunk(canon[k]) == _trunk(canon[i]) and canon[k] is not None] or kids
+        j = max(same, key=t.branch)
+    return None
+
+
+def rest_pose(skeleton: Skeleton, rig: RigMap) -> RestPose:
+    """The rest pose of ``skeleton`` with its lost bones put back (module documentation).
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    rig : RigMap
+        Its joint map (:func:`~fmdistance.rig.map_rig`), which says which bones exist on a body.
+
+    Returns
+    -------
+    RestPose
+
+    Examples
+    --------
+    >>> from fmdistance.io.cmu import standard_skeleton
+    >>> from fmdistance.rig import map_rig
+    >>> skel = standard_skeleton().skeleton
+    >>> rp = rest_pose(skel, map_rig(skel))
+    >>> round(rp.scale, 3), rp.repaired
+    (1.0, ())
+    """
+    skeleton = getattr(skeleton, "skeleton", skeleton)
+    return _rest_pose(skeleton, rig)
