@@ -6,8 +6,9 @@ the Euclidean distance of those vectors.
 
 The layers, lowest first: :mod:`fmdistance.io` (readers), :class:`Motion`,
 :mod:`fmdistance.rig` (joint maps of any rig), :func:`profile` (energy profiles),
-:mod:`fmdistance.library` (a Parquet index of a folder of takes), :mod:`fmdistance.features` (the paper's feature sets),
-:mod:`fmdistance.search` and :mod:`fmdistance.evaluation`.
+:mod:`fmdistance.library` (a Parquet index of a folder of takes),
+:mod:`fmdistance.features` (the paper's feature sets), :mod:`fmdistance.search` and
+:mod:`fmdistance.evaluation`.
 
 >>> import fmdistance
 >>> sorted(n for n in fmdistance.__all__ if not n[0].isupper())
