@@ -99,7 +99,8 @@ def detect_bind_pose(res: dict, fps: float, *, min_frames: int) -> BindPose:
     rot = np.asarray(res["head_rotation"], dtype=float)
     typical = pose_change_quantile(res["pose_change_hist"], int(res["pose_change_zero"]), 0.5)
     threshold = max(GAP_SECONDS * float(fps), MIN_GAP_STEPS)
-    if fps < MIN_FPS or rot.ndim != 3 or rot.shape[1] == 0 or len(rot) < 2 or typical <= 0.0 or not np.isfinite(typical):
+    degenerate = rot.ndim != 3 or rot.shape[1] == 0 or len(rot) < 2
+    if fps < MIN_FPS or degenerate or typical <= 0.0 or not np.isfinite(typical):
         return BindPose(0, 0.0, threshold)
     limit = min(len(rot) - 1, n // 2, n - min_frames)
     steps = np.asarray(res["pose_change_head"], dtype=float)[: max(limit, 0)] / typical

@@ -9,47 +9,25 @@ subtrees under the root still give the axis, with its sign unknown.
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..motion import Skeleton
+from ._names import parse_name
 from ._root import RootChain
 
 __all__ = ["Lateral", "lateral_axis", "side_of"]
 
-_PARTS = (
-    "hip", "hipjoint", "femur", "thigh", "upleg", "upperleg", "leg", "knee", "tibia", "shin", "calf", "lowerleg",
-    "foot", "ankle", "toe", "toes", "ball", "clavicle", "collar", "shoulder", "humerus", "arm", "upperarm",
-    "forearm", "elbow", "radius", "wrist", "hand", "fingers", "thumb", "index", "middle", "ring", "pinky",
-)  # fmt: skip
-_LEFT, _RIGHT = {"l", "left", "lft"}, {"r", "right", "rgt", "rt"}
-
-
-def _tokens(name: str) -> list[str]:
-    name = name.split(":")[-1]  # namespaces such as mixamorig:
-    name = re.sub(r"(?<=[a-z0-9])(?=[A-Z])|(?<=[A-Z])(?=[A-Z][a-z])", " ", name)
-    return [t for t in re.split(r"[^A-Za-z0-9]+", name.lower()) if t]
-
-
 def side_of(name: str) -> int:
-    """+1 for a left joint, -1 for a right one, 0 when the name does not say.
+    """+1 for a left joint, -1 for a right one, 0 when the name does not say (:func:`parse_name`).
 
     Examples
     --------
     >>> [side_of(n) for n in ("LeftUpLeg", "rfemur", "Bip01 L Thigh", "thigh_r", "DEF-thigh.L", "Spine")]
     [1, -1, 1, -1, 1, 0]
     """
-    toks = _tokens(name)
-    if any(t in _LEFT for t in toks):
-        return 1
-    if any(t in _RIGHT for t in toks):
-        return -1
-    for t in toks:  # CMU style: lfemur, rhipjoint
-        if len(t) > 1 and t[0] in "lr" and t[1:].rstrip("0123456789") in _PARTS:
-            return 1 if t[0] == "l" else -1
-    return 0
+    return {"left": 1, "right": -1}.get(parse_name(name).side or "", 0)
 
 
 @dataclass(frozen=True)
