@@ -300,15 +300,31 @@ def test_map_figures_png_and_html(table, tmp_path):
     ax = fig.axes[0]
     pts = np.concatenate([c._offsets3d[0] for c in ax.collections[:-1]])  # the label groups, then the outlier rings
     assert sorted(pts) == sorted(maps["3-LOG"]["e_all"])
-    assert sorted(t.get_text().strip() for t in ax.texts) == marked
+    # the ringed points carry their rank, not their names (which pile up); a key names each rank
+    texts = [t.get_text().strip() for t in ax.texts]
+    assert sorted(t for t in texts if t.isdigit()) == ["1", "2"]
+    labels = dict(zip(table.meta["name"], table.meta["label"], strict=True))
+    key = [t.get_text() for t in fig.legends[1].get_texts()]
+    assert key == [f" {i + 1}  {n} ({labels[n]})" for i, n in enumerate(marked)]
+    unlabelled = analysis.map_data(table, outliers=marked).assign(label=analysis.UNLABELLED)
+    assert [t.get_text() for t in analysis.plot_map3d(unlabelled).legends[1].get_texts()] == [" 1  01_02", " 2  04_05"]
+    # the axes are explained on the figure
+    note = next(t for t in texts if not t.isdigit())
+    assert "e_all = log(E_total + 1)" in note and "upper against lower body" in note and "limbs against trunk" in note
     assert ax.get_xlabel() == "e_all"
+    assert "PC1" in fig.axes[1].get_xlabel() and "1st principal component" in fig.axes[1].texts[-1].get_text()
     png = analysis.save_png(fig, tmp_path / "map.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
     page = analysis.save_map_html(maps, tmp_path / "map3d.html").read_text(encoding="utf-8")
     for name in table.meta["name"]:
         assert f'"{name}"' in page  # in the hover data
-    assert "hovertemplate" in page and "customdata" in page
+    for path in table.meta["path"]:
+        assert path.replace("/", "\\u002f") in page  # the file too (plotly writes "/" as \\u002f)
+    assert "hovertemplate" in page and "customdata" in page and "file: %{customdata[2]}" in page
+    # it fills the window and follows it: no fixed height, a responsive plot of the whole viewport
+    assert '"responsive": true' in page and "100vh" in page and '"height"' not in page.split("</script>")[-2][-3000:]
+    assert "e_all = log(E_total + 1)" in page
     assert not re.search(r'<script[^>]+src="https?://', page)  # plotly.js embedded: works offline
     assert len(page) > 1_000_000
 
@@ -331,6 +347,32 @@ def test_energy_curves_and_figure():
     assert len(fig.axes[0].patches) == len(spikes)
     with pytest.raises(FMDistanceError, match="curves=True"):
         analysis.energy_spikes(fmdistance.profile(m))
+
+
+def test_energy_figure_colours_every_highlight_and_shades_the_tallest_channel_peaks():
+    from matplotlib.colors import to_hex
+
+    m = _spiky()
+    curves = analysis.energy_curves(fmdistance.profile(m, curves=True))
+    peaks = analysis.channel_peaks(curves, 3)
+    # the injected glitches (frames 150, 300) and the jump of head.ry (frame 420) are the tallest channel peaks
+    assert set(peaks["channel"]) <= {"lhumerus.rz", "rfemur.rx", "head.ry"} and len(peaks) == 3
+    for f, c in zip(peaks["frame"], peaks["channel"], strict=True):
+        assert min(abs(f - g) for g in (*GLITCHES, STEP, STEP + 40)) <= 3, (f, c)
+        assert curves.loc[f, c] == curves.loc[f].max()  # the most energetic channel of that frame
+    assert peaks["energy"].is_monotonic_decreasing and (np.diff(np.sort(peaks["frame"])) >= 8).all()
+    assert peaks["energy"].iloc[-1] > curves.drop(index=[f for g in peaks["frame"] for f in range(g - 7, g + 8)],
+                                                  errors="ignore").max().max()  # fmt: skip
+    top = analysis.top_channels(curves, 12)
+    fig = analysis.plot_energy_curves(curves, highlight=top, peaks=peaks)
+    lines = fig.axes[0].get_lines()
+    grey = to_hex(lines[0].get_color())
+    shown = {ln.get_label(): to_hex(ln.get_color()) for ln in lines[-len(top):]}
+    assert list(shown) == top and grey not in shown.values() and len(set(shown.values())) == len(top)
+    assert all(len({c[1:3], c[3:5], c[5:7]}) > 1 for c in shown.values())  # no grey of any shade
+    assert len(fig.axes[0].patches) == len(peaks)
+    assert sorted(t.get_text() for t in fig.axes[0].texts) == sorted(peaks["channel"])
+    assert "tallest channel peaks" in [t.get_text() for t in fig.legends[0].get_texts()]
 
 
 # ------------------------------------------------------------------------------------------------ outliers
@@ -404,6 +446,53 @@ def test_report_end_to_end(table, result, tmp_path):
     analysis.build_report(table, out, feature_set="29-LOG-cons-qua-norm", sweep_result=result)
     assert "Confusion matrix of 29-LOG-cons-qua-norm" in (out / "report.md").read_text(encoding="utf-8")
     assert [p.name for p in tmp_path.iterdir()] == ["rep"]
+
+
+def test_report_stages_each_stand_alone(table, result, tmp_path):
+    from fmdistance.analysis import _report as rep
+
+    intro = rep.report_intro(table, result)
+    assert intro[0].startswith("30 takes: 30 labelled in 6 classes (") and "((" not in intro[0]
+    assert "not like for like: 30 takes of 6 classes here, the paper has 226 takes of 12" in intro[1]
+    t = table.subset(range(8))
+    t.meta.loc[[0, 1], "label"] = None
+    assert t.meta.label.tolist()[2:] == ["walk"] * 3 + ["run"] * 3
+    expect = "8 takes: 6 labelled in 2 classes (run 3, walk 3), 2 unlabelled; 1 skeleton group(s)."
+    assert rep.report_intro(t)[0] == expect
+
+    part = rep.sweep_part(result)
+    assert set(part.images) == {"ranking.png", "log_lin.png"} and list(part.files) == ["sweep.csv"]
+    md = rep.render_report("t", [], [part])["report.md"]
+    assert "not like for like" in md and "| Table 1" not in md and "Table 1, part A" in md
+
+    scores = analysis.outlier_scores(table)
+    part = rep.outlier_part(scores, 5, 5, "61-LOG-cons-nqua-norm")
+    [(kind, (df, _fmts, _cap))] = [b for b in part.sections[0].blocks if b[0] == "table"]
+    assert "log_energy" in df.columns and "total_energy" not in df.columns and len(df) == 5
+    assert "log_energy: log(E_total + 1)" in part.sections[0].blocks[0][1]
+    assert pd.read_csv(io.StringIO(part.files["outliers.csv"]))["rank"].tolist() == list(range(1, 31))
+
+    part = rep.pca_part(table, result, "61-LOG-cons-nqua-norm")
+    full = pd.read_csv(io.StringIO(part.files["pca.csv"]))
+    [(_, (rows, _f, caption))] = [b for b in part.sections[0].blocks if b[0] == "table"]
+    assert len(full) == 30 and len(rows) < 15 and "every row in pca.csv" in caption
+    assert rows["n_components"].iloc[:5].tolist() == [1, 2, 3, 4, 5] and rows["n_components"].iloc[-1] == 30
+    first_ok = full.loc[full["% error"] <= result.error("61-LOG-cons-nqua-norm"), "n_components"].min()
+    assert first_ok in rows["n_components"].tolist()
+
+    part = rep.map_part(table, "61-LOG-cons-nqua-norm", ["01_01"], title="x")
+    assert set(part.images) == {"map3d.png"} and set(part.files) == {"map3d.html"} and not part.notes
+    part = rep.energy_part(table, "nobody")
+    assert part.sections == [] and part.notes == ["energy of nobody: no entry is named 'nobody'"]
+    part = rep.energy_part(table, "01_01")
+    assert set(part.images) == {"energy.png"}
+    assert any(b[0] == "table" and b[1][2] == "tallest single-channel peaks" for b in part.sections[0].blocks)
+
+    files = rep.render_report("Stages", ["intro"], [part, rep.energy_part(table, "nobody")])
+    assert set(files) == {"energy.png", "report.md", "report.html"} and "## Notes" in files["report.md"]
+    page = rep.write_report(files, tmp_path / "r")
+    assert page == tmp_path / "r" / "report.html"
+    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == sorted(files)
 
 
 def test_report_without_labels_or_files(table, tmp_path):

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import fmdistance
 import pytest
 from fmdistance.cli import EXIT_INPUT, EXIT_OK, EXIT_USAGE, main
 from fmdistance.datasets import synthetic
@@ -34,10 +36,32 @@ def test_profile_table_json_csv(take):
     assert rc == EXIT_OK
     assert "120 fps (file)" in text and "lfemur.rx" in text
     rc, text = run(["profile", str(take), "-O", "json", "--variant", "quaternion"])
-    data = json.loads(text)
+    [data] = json.loads(text)  # a list, also for one file
     assert data["frames"] > 100 and len(data["energies"]) == 62
+    assert [e["channel"] for e in data["energies"]][:2] == ["root.tx", "root.ty"]  # channel order without --top
     rc, text = run(["profile", str(take), "-O", "csv"])
     assert text.splitlines()[0] == "path,channel,kind,energy,mean" and len(text.splitlines()) == 63
+
+
+def test_profile_top_applies_to_every_output(take, tmp_path):
+    other = synthetic.write_demo_take(tmp_path / "run.bvh", "run", seed=3)
+    energies = {}
+    for path in (take, other):
+        p = fmdistance.profile(path)
+        energies[str(path)] = sorted(zip(p.euler.tolist(), p.channel_names, strict=True), reverse=True)[:3]
+    rc, text = run(["profile", str(take), str(other), "--top", "3", "-O", "json"])
+    data = json.loads(text)
+    assert rc == EXIT_OK and isinstance(data, list) and len(data) == 2
+    for d in data:
+        assert [(e["energy"], e["channel"]) for e in d["energies"]] == energies[d["path"]]
+        assert all(re.fullmatch(r"[a-z0-9_]+", k) for k in d)  # snake_case keys
+    rc, text = run(["profile", str(take), str(other), "--top", "3", "-O", "csv"])
+    rows = text.splitlines()[1:]
+    assert len(rows) == 6 and [r.split(",")[1] for r in rows[:3]] == [c for _, c in energies[str(take)]]
+    rc, text = run(["profile", str(take), "--top", "3"])
+    lines = text.splitlines()
+    shown = [line.split()[0] for line in lines[[ln.split()[0] for ln in lines].index("channel") + 1 :]]
+    assert shown == [c for _, c in energies[str(take)]]
 
 
 def test_info(take):

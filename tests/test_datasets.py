@@ -473,6 +473,25 @@ def test_mirror_that_refuses_connections(tmp_path):
     assert not list((tmp_path / "cmu").rglob("*.amc*"))
 
 
+def test_nothing_downloaded_leaves_nothing_behind(server, tmp_path):
+    """No network, or a server without the files: no empty MANIFEST.csv, tables, lock or folders."""
+    mirror = f"http://127.0.0.1:{free_port()}/subjects"
+    for dest in (tmp_path / "new" / "cmu", tmp_path / "existing"):
+        (tmp_path / "existing").mkdir(exist_ok=True)
+        with pytest.raises(FMDistanceError, match="cannot reach the mirror"):
+            download_cmu(["07_01"], dest, mirror=mirror, retries=0, timeout=TIMEOUT)
+    assert not (tmp_path / "new").exists()
+    assert list((tmp_path / "existing").iterdir()) == []
+    report = download_cmu(["05_02"], tmp_path / "gone", mirror=server.mirror, retries=0, timeout=TIMEOUT)
+    assert len(report.failed) == 2 and not report.downloaded  # the server has neither 05/05.asf nor 05/05_02.amc
+    assert not (tmp_path / "gone").exists()
+    # once something was downloaded, the manifest stays, also after a run that fetched nothing more
+    assert get(server, tmp_path / "some", trials=["07_01"]).ok
+    assert read_csv(tmp_path / "some" / "MANIFEST.csv")
+    get(server, tmp_path / "some", trials=["07_09"])
+    assert {r["path"] for r in read_csv(tmp_path / "some" / "MANIFEST.csv")} == {"07/07.asf", "07/07_01.amc"}
+
+
 def test_user_errors_are_fmdistance_errors(server, tmp_path):
     afile = tmp_path / "a-file"
     afile.write_text("")
@@ -546,6 +565,7 @@ def test_cli_unreachable_mirror_is_a_clear_error(tmp_path):
     argv = ["datasets", "cmu", "--trials", "07_01", "--dest", str(tmp_path / "d"), "--mirror", mirror]
     code, text = run_cli(argv + ["--retries", "0"])
     assert code == 1 and text.startswith("fmdistance: error: cannot reach the mirror") and "Traceback" not in text
+    assert not (tmp_path / "d").exists()  # no empty MANIFEST.csv and friends
 
 
 # --------------------------------------------------------------------------- real CMU files

@@ -358,8 +358,12 @@ def test_per_channel_sets_refuse_several_skeletons(name, mixed):
 
 def test_per_channel_transform_refuses_another_skeleton(profiles, twins):
     fm = F.FMDistance(feature_set="61-LOG-cons-nqua-norm").fit(profiles)
-    with pytest.raises(FMDistanceError, match="fitted on skeleton"):
+    with pytest.raises(FMDistanceError, match="the rigs differ") as e:
         fm.transform(twins)
+    # in plain words: which rig, which sets compare across rigs, and one to use
+    msg = str(e.value)
+    assert f"skeleton {profiles[0].skeleton.signature}" in msg and f"skeleton {twins[0].skeleton.signature}" in msg
+    assert "(3, 4, 29, 31)" in msg and msg.endswith("use e.g. 31-LOG-cons-nqua-norm")
     # within the other skeleton it works, with that skeleton's channels (31 joints x 3 + 5 rotations)
     fm = F.FMDistance(feature_set="59-LOG-cons-nqua-norm").fit(twins)
     assert fm.get_feature_names_out()[0] == "Hips.rx" and len(fm.get_feature_names_out()) == 65

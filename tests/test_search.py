@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import DATA, needs_cmu
 from fmdistance.datasets import synthetic
-from fmdistance.errors import FMDistanceError
+from fmdistance.errors import FMDistanceError, FMDistanceWarning
 from fmdistance.evaluation import leave_one_out
 from fmdistance.search import MotionSearch, nearest, resolve_query
 from fmdistance.table import ProfileTable
@@ -54,7 +54,9 @@ def test_search_returns_own_class_first(table):
 
 def test_search_pca_all_components_equals_no_pca(table):
     a = MotionSearch(feature_set="61-LOG-cons-nqua-norm").fit(table)
-    b = MotionSearch(feature_set="61-LOG-cons-nqua-norm", pca=61).fit(table)
+    with pytest.warns(FMDistanceWarning, match=f"pca=61 is more than the {len(table)} principal components.*clipped"):
+        b = MotionSearch(feature_set="61-LOG-cons-nqua-norm", pca=61).fit(table)
+    assert b.pca_.n_components_ == len(table)
     ra, rb = a.query(3, k=6), b.query(3, k=6)
     assert ra["index"].tolist() == rb["index"].tolist()
     np.testing.assert_allclose(ra["distance"], rb["distance"], rtol=1e-8)

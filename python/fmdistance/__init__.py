@@ -12,6 +12,8 @@ a folder of takes), :mod:`fmdistance.features` (the paper's feature sets),
 >>> import fmdistance
 >>> sorted(n for n in fmdistance.__all__ if not n[0].isupper())
 ['index_library', 'leave_one_out', 'open_library', 'profile', 'read']
+>>> {"MotionSearch", "index_library", "open_library"} <= set(dir(fmdistance))
+True
 """
 
 from .errors import FMDistanceError, FMDistanceWarning, MotionFileError, ParseError, TooFewFramesError
@@ -46,6 +48,11 @@ def __getattr__(name: str):
         module, attr = _LAZY[name]
         return getattr(importlib.import_module(module), attr)
     raise AttributeError(f"module 'fmdistance' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    # the lazily loaded names are public too
+    return sorted(set(globals()) | set(__all__))
 
 
 __all__ = [

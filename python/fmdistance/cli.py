@@ -14,20 +14,17 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from ._argtypes import HelpFormatter, use_help_formatter
 from ._argtypes import non_negative_int as _non_negative_int
 from ._argtypes import positive_float as _positive_float
 from ._argtypes import positive_int as _positive_int
+from ._output import json_records, print_frame, short_path
 from .errors import FMDistanceError
 from .io import read
 from .profile import EnergyProfile, profile
+from .table import UNLABELLED
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
-
-
-
-
-
-
 
 
 def _reader_args(p: argparse.ArgumentParser) -> None:
@@ -36,13 +33,17 @@ def _reader_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from the start")
 
 
-def profile_table(p: EnergyProfile, variant: str = "euler") -> list[dict]:
-    """Rows (channel, energy, mean) of a profile, for printing or export."""
+def profile_table(p: EnergyProfile, variant: str = "euler", top: int | None = None) -> list[dict]:
+    """Rows (channel, kind, energy, mean) of a profile for printing or export: in channel order, or the
+    ``top`` most energetic, highest first."""
     e = p.energies(variant)
-    return [
+    rows = [
         {"channel": c.name, "kind": c.kind, "energy": float(e[i]), "mean": float(p.mean_pose[i])}
         for i, c in enumerate(p.channels)
     ]
+    if top:
+        rows = sorted(rows, key=lambda r: -r["energy"])[:top]
+    return rows
 
 
 def _summary(p: EnergyProfile) -> dict:
@@ -69,10 +70,7 @@ def _print_profile(p: EnergyProfile, variant: str, top: int | None, out) -> None
     for w in s["warnings"]:
         print(f"  note: {w}", file=out)
     print(f"  root energy: horizontal {s['root_horizontal']:.4g}, vertical {s['root_vertical']:.4g}", file=out)
-    rows = profile_table(p, variant)
-    rows.sort(key=lambda r: -r["energy"])
-    if top:
-        rows = rows[:top]
+    rows = profile_table(p, variant, top or len(p.channels))
     print(f"  {'channel':<22} {'energy (' + variant + ')':>18} {'log(E+1)':>9} {'mean':>10}", file=out)
     for r in rows:
         print(f"  {r['channel']:<22} {r['energy']:>18.6g} {np.log1p(r['energy']):>9.3f} {r['mean']:>10.4g}", file=out)
@@ -83,14 +81,14 @@ def cmd_profile(args, out) -> int:
     for path in args.files:
         p = profile(path, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames, up_axis=args.up_axis)
         results.append(p)
-    if args.output == "json":
-        data = [{**_summary(p), "energies": profile_table(p, args.variant)} for p in results]
-        json.dump(data if len(data) > 1 else data[0], out, indent=2)
+    if args.output == "json":  # always a list, one object per file
+        data = [{**_summary(p), "energies": profile_table(p, args.variant, args.top)} for p in results]
+        json.dump(data, out, indent=2)
         out.write("\n")
     elif args.output == "csv":
         print("path,channel,kind,energy,mean", file=out)
         for p in results:
-            for r in profile_table(p, args.variant):
+            for r in profile_table(p, args.variant, args.top):
                 print(f"{p.path},{r['channel']},{r['kind']},{r['energy']!r},{r['mean']!r}", file=out)
     else:
         for p in results:
@@ -119,6 +117,14 @@ def cmd_info(args, out) -> int:
     return EXIT_OK
 
 
+def print_index_warnings(report, out, *, examples: int = 3) -> None:
+    """Each kind of quiet problem of an indexing run once, with its count and a few examples."""
+    for kind, items in report.warnings.items():
+        shown = ", ".join(short_path(i) for i in items[:examples])
+        shown = f"e.g. {shown}, ..." if len(items) > examples else shown
+        print(f"warning: {kind}: {len(items)} ({shown})", file=out)
+
+
 def cmd_index(args, out) -> int:
     from .library import index_library
 
@@ -127,6 +133,8 @@ def cmd_index(args, out) -> int:
         args.output,
         jobs=args.jobs,
         labels=args.labels,
+        label_key_column=args.key_column,
+        label_column=args.label_column,
         label_pattern=args.label_pattern,
         label_from=args.label_from,
         fps=args.fps,
@@ -138,6 +146,7 @@ def cmd_index(args, out) -> int:
         progress=not args.no_progress and sys.stderr.isatty(),
     )
     print(report.summary(), file=out)
+    print_index_warnings(report, out)
     return EXIT_OK
 
 
@@ -148,13 +157,12 @@ def _open_table(path):
     return lib, lib.table()
 
 
-def _print_frame(df, fmt: str, out) -> None:
-    if fmt == "json":
-        out.write(df.to_json(orient="records", indent=2) + "\n")
-    elif fmt == "csv":
-        df.to_csv(out, index=False)
-    else:
-        out.write(df.to_string(index=False) + "\n")
+def _unlabelled_note(table, what: str, out) -> int:
+    """Says how many unlabelled entries ``what`` leaves out; returns that number."""
+    n = len(table) - table.n_labelled
+    if n:
+        print(f"note: {n} of {len(table)} entries are {UNLABELLED} and left out of {what}", file=out)
+    return n
 
 
 def cmd_search(args, out) -> int:
@@ -173,9 +181,9 @@ def cmd_search(args, out) -> int:
     res = res[cols]
     if args.output == "table":
         what = table.meta["name"].iloc[q] if isinstance(q, int) else q.path
-        print(f"{len(res)} nearest of {what} under {args.feature_set}"
-              + (f" (PCA {args.pca})" if args.pca else "") + f", among {len(table)} entries:", file=out)  # fmt: skip
-    _print_frame(res, args.output, out)
+        pca = f" (PCA {search.pca_.n_components_})" if search.pca_ is not None else ""
+        print(f"{len(res)} nearest of {what} under {args.feature_set}{pca}, among {len(table)} entries:", file=out)
+    print_frame(res, args.output, out)
     return EXIT_OK
 
 
@@ -186,18 +194,21 @@ def cmd_evaluate(args, out) -> int:
     _lib, table = _open_table(args.library)
     if args.skeleton:
         table = select_skeleton(table, args.skeleton)
+    left_out = len(table) - table.n_labelled
     r = leave_one_out(table, args.feature_set, pca=args.pca)
     if args.output == "json":
+        wrong = r.predictions[r.predictions.label != r.predictions.predicted]
         data = {
-            "feature_set": r.feature_set, "pca": r.pca, "n": r.n, "errors": r.errors,
-            "error_rate": r.error_rate, "accuracy": r.accuracy,
+            "feature_set": r.feature_set, "pca": r.pca, "n": r.n, "unlabelled_left_out": left_out,
+            "errors": r.errors, "error_rate": r.error_rate, "accuracy": r.accuracy,
             "recall": {str(k): float(v) for k, v in r.recall.items()},
             "confusion": {str(k): {str(c): int(v) for c, v in row.items()} for k, row in r.confusion.iterrows()},
-            "misclassified": r.predictions[r.predictions.label != r.predictions.predicted].to_dict("records"),
+            "misclassified": json_records(wrong),
         }  # fmt: skip
         json.dump(data, out, indent=2, default=str)
         out.write("\n")
         return EXIT_OK
+    _unlabelled_note(table, "the evaluation", out)
     print(r.summary(), file=out)
     print("\nPer-class recall:", file=out)
     for k, v in r.recall.items():
@@ -222,11 +233,19 @@ def cmd_reproduce(args, out) -> int:
         trials=args.trials,
         mirror=args.mirror,
         download=not args.no_download,
+        library=args.library,
         jobs=args.jobs,
         progress=not args.no_progress and sys.stderr.isatty(),
     )
     print(r.summary(), file=out)
     print("\n" + r.sweep.summary(), file=out)
+    if not r.complete:
+        print(f"warning: {len(r.missing)} of the {r.requested} requested trials are missing or unreadable "
+              f"(listed in {short_path(r.missing_csv)}); the numbers above are not the paper's experiment",
+              file=out)  # fmt: skip
+        if args.strict:
+            print("fmdistance: error: --strict: not every requested trial was used", file=sys.stderr)
+            return EXIT_INPUT
     return EXIT_OK
 
 
@@ -278,38 +297,48 @@ def cmd_demo(args, out) -> int:
     return EXIT_OK
 
 
+FEATURE_SET_HELP = "feature set name (114 in all, such as 31-LOG-cons-qua-norm; see the README)"
+OUTPUT_HELP = "table for people, csv, or json (snake_case keys)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="fmdistance", description="Fast similarity of motion-capture takes (FMDistance)."
-    )
+        prog="fmdistance", description="Fast similarity of motion-capture takes (FMDistance).",
+        formatter_class=HelpFormatter,
+    )  # fmt: skip
     parser.add_argument("--version", action="version", version=f"fmdistance {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("profile", help="print the energy profile of motion files")
-    p.add_argument("files", nargs="+", type=Path)
+    p.add_argument("files", nargs="+", type=Path, help=".bvh or .amc files")
     _reader_args(p)
-    p.add_argument("--variant", choices=("euler", "quaternion"), default="euler")
-    p.add_argument("--up-axis", choices=("x", "y", "z"), default="y")
-    p.add_argument("--top", type=_non_negative_int, help="show only the N most energetic channels")
-    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
+    p.add_argument("--variant", choices=("euler", "quaternion"), default="euler", help="which energies to show")
+    p.add_argument("--up-axis", choices=("x", "y", "z"), default="y", help="the vertical axis of the root")
+    p.add_argument("--top", type=_non_negative_int, help="only the N most energetic channels (every output format)")
+    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table", help=OUTPUT_HELP)
     p.set_defaults(func=cmd_profile)
 
     p = sub.add_parser("info", help="what the reader understood of a file")
-    p.add_argument("files", nargs="+", type=Path)
+    p.add_argument("files", nargs="+", type=Path, help=".bvh or .amc files")
     _reader_args(p)
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("index", help="index folders of .amc/.bvh files into a library file")
     p.add_argument("dirs", nargs="+", type=Path, help="folders (walked recursively) or files")
     p.add_argument("-o", "--output", type=Path, required=True, help="the library file, e.g. library.fmd")
-    p.add_argument("--jobs", "-j", type=_non_negative_int, help="files read at once (default: all cores)")
-    p.add_argument("--labels", type=Path, help="CSV of labels (columns such as trial,label)")
+    p.add_argument("--jobs", "-j", type=_positive_int, help="files read at once (default: all cores)")
+    p.add_argument("--labels", type=Path, help="CSV of labels: a key column (trial, name, file or path) and a label")
+    p.add_argument("--key-column", help="the column of --labels naming the file (default: trial, name, file, "
+                   "path or the first column)")  # fmt: skip
+    p.add_argument("--label-column", help="the column of --labels with the label (default: label, else the second "
+                   "column), e.g. category_name for the paper's paper226.csv")  # fmt: skip
     p.add_argument("--label-pattern", help="regex with a group named 'label', on the path below its folder")
     p.add_argument("--label-from", choices=("folder",), help="label each file by its folder name")
-    p.add_argument("--fps", type=_positive_float, help="frame rate for AMC files the table does not list")
+    p.add_argument("--fps", type=_positive_float, help="frame rate of AMC files the --fps-table does not list "
+                   "(default: 120, said as assumed)")  # fmt: skip
     p.add_argument("--fps-table", type=Path, help="CSV with trial and fps columns (e.g. CMU's index.csv)")
     p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from each file's start")
-    p.add_argument("--up-axis", choices=("x", "y", "z"), default="y")
+    p.add_argument("--up-axis", choices=("x", "y", "z"), default="y", help="the vertical axis of the root")
     p.add_argument("--retry-failed", action="store_true", help="read again files that failed before")
     p.add_argument("--rebuild", action="store_true", help="read every file again")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -317,21 +346,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("search", help="the nearest motions of a file or library entry")
     p.add_argument("query", help="a motion file, or the name of a library entry (e.g. 02_01)")
-    p.add_argument("--library", "-l", type=Path, required=True)
-    p.add_argument("-k", type=_positive_int, default=10, help="how many neighbours (default 10)")
-    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
-    p.add_argument("--pca", type=_positive_int, help="keep this many principal components")
+    p.add_argument("--library", "-l", type=Path, required=True, help="library file made by fmdistance index")
+    p.add_argument("-k", type=_positive_int, default=10, help="how many neighbours")
+    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm", help=FEATURE_SET_HELP)
+    p.add_argument("--pca", type=_positive_int, help="keep this many principal components (at most the feature "
+                   "or entry count: more is clipped, with a warning)")  # fmt: skip
     p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
     _reader_args(p)
-    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
+    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table", help=OUTPUT_HELP)
     p.set_defaults(func=cmd_search)
 
     p = sub.add_parser("evaluate", help="leave-one-out 1-NN accuracy of a feature set on a labelled library")
-    p.add_argument("--library", "-l", type=Path, required=True)
-    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
-    p.add_argument("--pca", type=_positive_int, help="keep this many principal components")
+    p.add_argument("--library", "-l", type=Path, required=True, help="library file made by fmdistance index")
+    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm", help=FEATURE_SET_HELP)
+    p.add_argument("--pca", type=_positive_int, help="keep this many principal components (at most the feature "
+                   "or entry count: more is clipped, with a warning)")  # fmt: skip
     p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
-    p.add_argument("--output", "-O", choices=("table", "json"), default="table")
+    p.add_argument("--output", "-O", choices=("table", "json"), default="table", help="table for people, or json")
     p.set_defaults(func=cmd_evaluate)
 
     from .analysis._cli import add_parsers as add_analysis_parsers
@@ -343,34 +374,45 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="the paper in one command: download CMU trials, index, sweep, report")
     p.add_argument("--data", type=Path, required=True, help="folder for the CMU files (SS/SS.asf, SS/SS_TT.amc)")
     p.add_argument("-o", "--output", type=Path, help="report folder (default: DATA/report)")
-    p.add_argument("--trials", default="paper226", help="paper226 (default), a subject or trial ids")
+    p.add_argument("--trials", default="paper226", help="paper226 (the paper's 226 trials), a subject or trial ids")
     p.add_argument("--mirror", help="base URL of a server with CMU's layout (default: mocap.cs.cmu.edu)")
     p.add_argument("--no-download", action="store_true", help="use only the files already in DATA")
+    p.add_argument("--library", type=Path, help="the library file (default: DATA/paper226.fmd)")
+    p.add_argument("--strict", action="store_true", help="exit 1 when any requested trial is missing or unreadable")
     p.add_argument("--jobs", "-j", type=_positive_int, help="files read at once (default: all cores)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("demo", help="generate a labelled library, index, evaluate and search it")
     p.add_argument("--out", type=Path, help="folder for the generated files (default: a new temporary folder)")
-    p.add_argument("--per-class", type=_positive_int, default=8, help="takes per motion class (default 8)")
+    p.add_argument("--per-class", type=_positive_int, default=8, help="takes per motion class")
     p.set_defaults(func=cmd_demo)
+    use_help_formatter(parser)
     return parser
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    # a warning is for the person at the terminal: its text only, once
+    print(f"fmdistance: warning: {message}", file=file or sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None, *, out=None) -> int:
     out = out or sys.stdout
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return args.func(args, out)
-    except FMDistanceError as e:
-        print(f"fmdistance: error: {e}", file=sys.stderr)
-        return EXIT_INPUT
-    except KeyboardInterrupt:
-        print("fmdistance: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        return EXIT_OK
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.showwarning = _show_warning
+        try:
+            return args.func(args, out)
+        except FMDistanceError as e:
+            print(f"fmdistance: error: {e}", file=sys.stderr)
+            return EXIT_INPUT
+        except KeyboardInterrupt:
+            print("fmdistance: interrupted", file=sys.stderr)
+            return 130
+        except BrokenPipeError:
+            return EXIT_OK
 
 
 if __name__ == "__main__":

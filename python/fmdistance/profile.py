@@ -69,6 +69,19 @@ class EnergyProfile:
     curves_euler: np.ndarray | None = None
     curves_quaternion: np.ndarray | None = None
 
+    def __repr__(self) -> str:
+        """One line: source, frames, rate, channels, energies in total (never the arrays)."""
+        where = self.path.name if self.path is not None else "motion"
+        rot = np.array([c.kind == "rotation" for c in self.channels], dtype=bool)
+        total = float(np.sum(np.asarray(self.euler)[rot])) if rot.any() else 0.0
+        skipped = f", {self.skipped_frames} skipped" if self.skipped_frames else ""
+        notes = f", {len(self.warnings)} note(s)" if self.warnings else ""
+        return (
+            f"EnergyProfile({where!r}, {self.format}, {self.n_frames} frames{skipped} at {self.fps:g} fps "
+            f"({self.fps_source}), {len(self.channels)} channels, skeleton {self.skeleton.signature}, "
+            f"rotation energy {total:.4g} (deg/s)^2{notes})"
+        )
+
     @property
     def channels(self) -> tuple[Channel, ...]:
         return self.skeleton.channels

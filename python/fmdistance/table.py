@@ -18,7 +18,20 @@ from .errors import FMDistanceError
 from .motion import Skeleton
 from .profile import EnergyProfile
 
-__all__ = ["ProfileTable"]
+__all__ = ["ProfileTable", "UNLABELLED", "has_label"]
+
+#: How an entry without a label is shown (tables, figures, reports, the command line).
+UNLABELLED = "(unlabelled)"
+
+
+def has_label(labels) -> np.ndarray:
+    """Boolean mask of the entries that have a label (not missing, not empty).
+
+    >>> has_label(["walk", None, "", float("nan"), "run"]).tolist()
+    [True, False, False, False, True]
+    """
+    s = pd.Series(list(labels) if not isinstance(labels, pd.Series) else labels, dtype=object)
+    return (s.notna() & (s.astype(str) != "")).to_numpy(dtype=bool)
 
 
 @dataclass
@@ -51,9 +64,42 @@ class ProfileTable:
     def __len__(self) -> int:
         return len(self.meta)
 
+    @property
+    def shape(self) -> tuple[int]:
+        """``(n_entries,)``: a table is a 1-D collection of profiles. With it, scikit-learn indexes a table
+        as it indexes an array (``table[indices]``), so ``cross_val_score``, ``GridSearchCV`` and
+        ``train_test_split`` split tables."""
+        return (len(self),)
+
+    def __repr__(self) -> str:
+        """One line: entries, labels, skeletons, frame rate (never the arrays)."""
+        n = len(self)
+        if n == 0:
+            return "ProfileTable(0 entries)"
+        mask = has_label(self.meta["label"]) if "label" in self.meta else np.zeros(n, dtype=bool)
+        n_lab = int(mask.sum())
+        classes = self.meta["label"][mask].astype(str).nunique() if n_lab else 0
+        labels = f"{n_lab} labelled in {classes} class{'es' if classes != 1 else ''}" if n_lab else "no labels"
+        if 0 < n_lab < n:
+            labels += f" ({n - n_lab} unlabelled)"
+        sigs = self.meta["skeleton"].astype(str).value_counts()
+        if len(sigs) == 1:
+            skel = f"skeleton {sigs.index[0]}"
+        else:
+            skel = f"{len(sigs)} skeletons (" + ", ".join(f"{s}: {c}" for s, c in sigs.head(3).items())
+            skel += ", ...)" if len(sigs) > 3 else ")"
+        fps = sorted(self.meta["fps"].dropna().unique()) if "fps" in self.meta else []
+        rate = "" if not fps else (f", {fps[0]:g} fps" if len(fps) == 1 else f", {fps[0]:g}-{fps[-1]:g} fps")
+        return f"ProfileTable({n} entries, {labels}, {skel}{rate})"
+
     def __getitem__(self, indices) -> ProfileTable:
         """Rows by index (an int, a slice, integers or a boolean mask): a new table, so scikit-learn's
         splitters (``cross_val_score``) can split a table like an array."""
+        if isinstance(indices, tuple):  # scikit-learn's array indexing asks for table[rows, ...]
+            if len(indices) == 2 and indices[1] is Ellipsis:
+                indices = indices[0]
+            else:
+                raise IndexError("a ProfileTable has one axis: index it by rows only")
         if isinstance(indices, int | np.integer):
             indices = [int(indices)]
         elif isinstance(indices, slice):
@@ -132,4 +178,24 @@ class ProfileTable:
 
     @property
     def labels(self) -> np.ndarray:
+        """The label of every entry (``None`` or NaN where there is none; see :meth:`labelled`)."""
         return self.meta["label"].to_numpy()
+
+    @property
+    def n_labelled(self) -> int:
+        """Entries with a label."""
+        return int(has_label(self.meta["label"]).sum()) if "label" in self.meta else 0
+
+    def labelled(self) -> ProfileTable:
+        """The entries that have a label, in table order: what a classifier can be fitted on.
+
+        >>> import fmdistance
+        >>> from fmdistance.datasets import synthetic
+        >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(["walk", "run", "wave"])]
+        >>> t = ProfileTable.from_profiles(ps, labels=["walk", None, "wave"])
+        >>> t.labelled().labels.tolist(), t.n_labelled
+        (['walk', 'wave'], 2)
+        """
+        if "label" not in self.meta:
+            return self.subset([])
+        return self.subset(np.flatnonzero(has_label(self.meta["label"])))

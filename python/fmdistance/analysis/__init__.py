@@ -3,7 +3,7 @@
 * :func:`sweep` - leave-one-out 1-NN % error of all 114 feature sets (Tables 1-4) -> :class:`SweepResult`
   (``tables()``, ``ranking()``, beside :data:`PAPER_ERRORS`); :func:`pca_curve` (Figure 7).
 * :func:`outlier_scores`, :func:`outliers` - unusual takes of a library; :func:`energy_spikes` - frames of
-  one take where the energy spikes; :func:`energy_curves` (Figure 8).
+  one take where the energy spikes; :func:`energy_curves` (Figure 8), :func:`channel_peaks`.
 * Figure data: :func:`ranking_data` (Figure 4), :func:`log_lin_data` (Figure 5), :func:`confusion_data`
   (Figure 6), :func:`map_data` (Figure 1); figures: ``plot_*`` (matplotlib, Agg), :func:`save_png`,
   :func:`map_html` / :func:`save_map_html` (interactive plotly page, works offline).
@@ -16,8 +16,19 @@ matplotlib and plotly are imported only by the functions that draw.
 (114, 2.21)
 """
 
-from ._data import UNLABELLED, confusion_data, log_lin_data, map_data, ranking_data
+from ._data import (
+    UNLABELLED,
+    axis_note,
+    channel_peaks,
+    confusion_data,
+    display_labels,
+    log_lin_data,
+    map_data,
+    ranking_data,
+    short_name,
+)
 from ._figures import (
+    highlight_colours,
     label_colours,
     plot_confusion,
     plot_energy_curves,
@@ -39,6 +50,7 @@ from ._paper import (
     PAPER_N,
     PAPER_OUTLIERS,
     PAPER_PCA_PRESERVED,
+    paper_caveat,
 )
 from ._report import REPORT_FILES, build_report, markdown_table, sweep_figures
 from ._reproduce import ReproduceResult, reproduce
@@ -64,6 +76,10 @@ __all__ = [
     "log_lin_data",
     "confusion_data",
     "map_data",
+    "channel_peaks",
+    "axis_note",
+    "short_name",
+    "display_labels",
     "UNLABELLED",
     "plot_ranking",
     "plot_log_lin",
@@ -72,6 +88,7 @@ __all__ = [
     "plot_map3d",
     "plot_energy_curves",
     "label_colours",
+    "highlight_colours",
     "save_png",
     "save_text",
     "map_html",
@@ -88,4 +105,5 @@ __all__ = [
     "PAPER_3PCA_ERROR",
     "PAPER_PCA_PRESERVED",
     "PAPER_OUTLIERS",
+    "paper_caveat",
 ]

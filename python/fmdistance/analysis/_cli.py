@@ -15,13 +15,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .._argtypes import non_negative_int as _non_negative_int
+from .._argtypes import positive_float as _positive_float
 from .._argtypes import positive_int as _positive_int
+from .._output import json_records, print_frame
 
 __all__ = ["add_parsers", "cmd_sweep", "cmd_outliers", "cmd_report", "cmd_energy"]
 
 EXIT_OK = 0
-
-
+FEATURE_SET_HELP = "feature set name (114 in all, such as 31-LOG-cons-qua-norm; see the README)"
+LIBRARY_HELP = "library file made by fmdistance index"
 
 
 def _table(path):
@@ -30,63 +33,84 @@ def _table(path):
     return Library.open(path).table()
 
 
-def _print_frame(df, fmt: str, out) -> None:
-    if fmt == "json":
-        out.write(df.to_json(orient="records", indent=2) + "\n")
-    elif fmt == "csv":
-        df.to_csv(out, index=False)
-    else:
-        out.write(df.to_string(index=False) + "\n")
+def _say(args):
+    """The rich display of what is being computed (on a terminal, unless --no-progress)."""
+    import sys
+
+    from .._progress import StageProgress
+
+    return StageProgress(enabled=not getattr(args, "no_progress", False) and sys.stderr.isatty())
+
+
+def _unlabelled_note(table, what: str, out) -> None:
+    from ..table import UNLABELLED
+
+    n = len(table) - table.n_labelled
+    if n:
+        print(f"note: {n} of {len(table)} entries are {UNLABELLED} and left out of {what}", file=out)
 
 
 def add_parsers(subparsers) -> None:
-    """Adds the ``sweep``, ``outliers`` and ``report`` commands to an argparse sub-parser set."""
+    """Adds the ``sweep``, ``outliers``, ``report`` and ``energy`` commands to an argparse sub-parser set."""
     from ..features import FEATURE_SETS
 
     p = subparsers.add_parser(
         "sweep", help="leave-one-out 1-NN error of all 114 feature sets (the paper's Tables 1-4) beside the paper's"
     )
-    p.add_argument("--library", "-l", type=Path, required=True)
-    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
+    p.add_argument("--library", "-l", type=Path, required=True, help=LIBRARY_HELP)
+    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table",
+                   help="table for people, csv, or json (snake_case keys)")  # fmt: skip
     p.add_argument("--figures", type=Path, metavar="DIR", help="also write ranking.png and log_lin.png into DIR")
     p.add_argument("--feature-sets", nargs="+", metavar="NAME", default=list(FEATURE_SETS),
                    help="sweep only these feature sets (default: all 114)")  # fmt: skip
+    p.add_argument("--no-progress", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_sweep)
 
     p = subparsers.add_parser("outliers", help="the most unusual takes of a library (neighbour distance, energy)")
-    p.add_argument("--library", "-l", type=Path, required=True)
-    p.add_argument("-n", type=_positive_int, default=10, help="how many to list (default 10)")
-    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
-    p.add_argument("-k", type=_positive_int, default=5, help="the neighbour of the distance score (default 5)")
-    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
+    p.add_argument("--library", "-l", type=Path, required=True, help=LIBRARY_HELP)
+    p.add_argument("-n", type=_positive_int, default=10, help="how many to list")
+    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm", help=FEATURE_SET_HELP)
+    p.add_argument("-k", type=_positive_int, default=5, help="the neighbour of the distance score (1 = nearest)")
+    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table",
+                   help="table for people, csv, or json (snake_case keys)")  # fmt: skip
     p.set_defaults(func=cmd_outliers)
 
     p = subparsers.add_parser("report", help="an HTML + markdown report: sweep, confusion, PCA, 3-D map, outliers")
-    p.add_argument("--library", "-l", type=Path, required=True)
+    p.add_argument("--library", "-l", type=Path, required=True, help=LIBRARY_HELP)
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="folder for the report")
-    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
+    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm", help=FEATURE_SET_HELP)
     p.add_argument("--title", default=None, help="page title (default: from the library's file name)")
-    p.add_argument("-n", type=_positive_int, default=10, help="outliers to list and mark (default 10)")
+    p.add_argument("-n", type=_positive_int, default=10, help="outliers to list and mark")
+    p.add_argument("--no-progress", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_report)
 
     p = subparsers.add_parser("energy", help="energy against time of every channel of one file, and its spikes")
-    p.add_argument("file", type=Path)
+    p.add_argument("file", type=Path, help="a .bvh or .amc file")
     p.add_argument("-o", "--output", type=Path, help="write the figure (PNG) here")
-    p.add_argument("--threshold", type=float, default=10.0, help="robust z-score of a spike (default 10)")
-    p.add_argument("--variant", choices=("euler", "quaternion"), default="euler")
-    p.add_argument("--fps", type=float, help="frame rate (AMC files carry none: 120 is assumed)")
-    p.add_argument("--skip-frames", type=int, default=0, help="frames to drop from the start")
+    p.add_argument("--threshold", type=_positive_float, default=10.0, help="robust z-score of a spike")
+    p.add_argument("--peaks", type=_non_negative_int, default=5, help="tallest single-channel peaks to shade")
+    p.add_argument("--variant", choices=("euler", "quaternion"), default="euler", help="which energies")
+    p.add_argument("--fps", type=_positive_float, help="frame rate (AMC files carry none: 120 is assumed)")
+    p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from the start")
     p.add_argument("--log", action="store_true", help="logarithmic energy axis")
     p.set_defaults(func=cmd_energy)
 
 
 def cmd_sweep(args, out) -> int:
     from . import TABLE_CAPTIONS, sweep, sweep_figures
+    from ._paper import paper_caveat
 
     table = _table(args.library)
-    result = sweep(table, args.feature_sets)
+    if args.output == "table":
+        _unlabelled_note(table, "the sweep", out)
+    with _say(args) as say:
+        result = sweep(table, args.feature_sets,
+                       progress=lambda d, t, _n: say("leave-one-out 1-NN of every feature set", d, t))  # fmt: skip
+    caveat = paper_caveat(result.n, len(result.classes))
     if args.output == "table":
         print(result.summary(), file=out)
+        if caveat:
+            print(f"note: the paper % and diff columns are {caveat}", file=out)
         for name, df in result.tables().items():
             print(f"\n{name}, {TABLE_CAPTIONS[name]}", file=out)
             out.write(df.to_string(index=False, na_rep="-", float_format=lambda v: f"{v:.2f}") + "\n")
@@ -98,7 +122,8 @@ def cmd_sweep(args, out) -> int:
             "classes": result.classes,
             "seconds": result.seconds,
             "skipped": result.skipped,
-            "results": json.loads(result.frame().to_json(orient="records")),
+            "paper_caveat": caveat,
+            "results": json_records(result.frame()),
         }
         json.dump(data, out, indent=2)
         out.write("\n")
@@ -122,9 +147,9 @@ def cmd_outliers(args, out) -> int:
     if args.output == "table":
         print(f"{len(top)} most unusual of {len(table)} takes ({args.feature_set}, k = {args.k}; score: the larger "
               "robust z of the k-th neighbour distance and of log total energy):", file=out)  # fmt: skip
-    cols = ["rank", "name", "label", "score", "reason", "kth_distance", "distance_z", "total_energy", "energy_z",
+    cols = ["rank", "name", "label", "score", "reason", "kth_distance", "distance_z", "log_energy", "energy_z",
             "distance_rank", "energy_rank"]  # fmt: skip
-    _print_frame(top[cols], args.output, out)
+    print_frame(top[[c for c in cols if c in top.columns]], args.output, out)
     return EXIT_OK
 
 
@@ -133,14 +158,17 @@ def cmd_report(args, out) -> int:
 
     table = _table(args.library)
     title = args.title or f"FMDistance analysis of {Path(args.library).name}"
-    page = build_report(table, args.output, feature_set=args.feature_set, title=title, n_outliers=args.n)
+    _unlabelled_note(table, "the classification sections", out)
+    with _say(args) as say:
+        page = build_report(table, args.output, feature_set=args.feature_set, title=title, n_outliers=args.n,
+                            progress=say)  # fmt: skip
     print(f"wrote {page} (and report.md, map3d.html, figures and CSV files beside it)", file=out)
     return EXIT_OK
 
 
 def cmd_energy(args, out) -> int:
     from .. import profile
-    from . import energy_curves, energy_spikes, plot_energy_curves, save_png, top_channels
+    from . import channel_peaks, energy_curves, energy_spikes, plot_energy_curves, save_png, top_channels
 
     p = profile(args.file, fps=args.fps, skip_frames=args.skip_frames, curves=True)
     spikes = energy_spikes(p, args.threshold, variant=args.variant)
@@ -151,9 +179,13 @@ def cmd_energy(args, out) -> int:
         out.write(spikes[cols].to_string(index=False) + "\n")
     else:
         print(f"{name}: no energy spikes (robust z > {args.threshold:g})", file=out)
+    curves = energy_curves(p, args.variant)
+    peaks = channel_peaks(curves, args.peaks)
+    if len(peaks):
+        print(f"{name}: the {len(peaks)} tallest single-channel peaks:", file=out)
+        out.write(peaks.to_string(index=False, float_format=lambda v: f"{v:.4g}") + "\n")
     if args.output:
-        curves = energy_curves(p, args.variant)
-        fig = plot_energy_curves(curves, highlight=top_channels(curves), spikes=spikes,
+        fig = plot_energy_curves(curves, highlight=top_channels(curves), spikes=spikes, peaks=peaks,
                                  title=f"{name}: energy of every channel", log=args.log)  # fmt: skip
         print(f"wrote {save_png(fig, args.output)}", file=out)
     return EXIT_OK

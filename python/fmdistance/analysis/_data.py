@@ -19,14 +19,72 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-from ..table import ProfileTable
+from ..table import UNLABELLED, ProfileTable, has_label
 from ._paper import PAPER_ERRORS
 from ._sweep import SweepResult
 
-__all__ = ["ranking_data", "log_lin_data", "confusion_data", "map_data", "UNLABELLED"]
+__all__ = [
+    "ranking_data",
+    "log_lin_data",
+    "confusion_data",
+    "map_data",
+    "axis_note",
+    "short_name",
+    "channel_peaks",
+    "display_labels",
+    "UNLABELLED",
+]
 
-#: The label shown for entries without one.
-UNLABELLED = "(unlabelled)"
+#: What each coordinate of the body-part sets means (paper equation 6; logs of energies and ratios).
+AXIS_NOTES = {
+    "e_all": "e_all = log(E_total + 1): how much the whole body moves",
+    "r_u/l": "r_u/l = log((E_upper + 1) / (E_lower + 1)): upper against lower body",
+    "r_l/t": "r_l/t = log((E_limbs + 1) / (E_trunk + 1)): limbs against trunk",
+    "r_r/l": "r_r/l = log((E_right + 1) / (E_left + 1)): right against left side",
+}
+
+
+def axis_note(axis: str, feature_set: str = "") -> str:
+    """A short explanation of a map axis (a 3-LOG feature or a principal component).
+
+    >>> axis_note("r_u/l")
+    'r_u/l = log((E_upper + 1) / (E_lower + 1)): upper against lower body'
+    >>> axis_note("PC1 (57.0%)", "61-LOG-cons-nqua-norm")
+    'PC1 (57.0%): 1st principal component of 61-LOG-cons-nqua-norm (57.0% of the variance)'
+    """
+    if axis in AXIS_NOTES:
+        return AXIS_NOTES[axis]
+    if axis.startswith("PC"):
+        k = axis[2:].split(" ", 1)[0]
+        share = axis.split("(", 1)[1].rstrip(")") if "(" in axis else ""
+        nth = {"1": "1st", "2": "2nd", "3": "3rd"}.get(k, f"{k}th")
+        of = f" of {feature_set}" if feature_set else ""
+        return f"{axis}: {nth} principal component{of}" + (f" ({share} of the variance)" if share else "")
+    return axis
+
+
+def short_name(name: str, width: int = 16) -> str:
+    """A take's name cut to ``width`` characters for a figure label, keeping its start and its end
+    (where take numbers usually are).
+
+    >>> short_name("49_15"), short_name("Subject12_retarget_walk_turn_left_take03")
+    ('49_15', 'Subject1…_take03')
+    """
+    name = str(name)
+    if len(name) <= width:
+        return name
+    head = (width - 1) // 2 + (width - 1) % 2
+    return name[:head] + "…" + name[len(name) - (width - 1 - head) :]
+
+
+def display_labels(labels) -> np.ndarray:
+    """Labels as shown to people: :data:`UNLABELLED` where an entry has none.
+
+    >>> display_labels(["walk", None, float("nan"), ""]).tolist()
+    ['walk', '(unlabelled)', '(unlabelled)', '(unlabelled)']
+    """
+    values = pd.Series(list(labels), dtype=object)
+    return np.where(has_label(values), values.astype(str), UNLABELLED).astype(object)
 
 
 def ranking_data(result: SweepResult, *, paper: bool = True) -> pd.DataFrame:
@@ -149,13 +207,15 @@ def map_data(
         components of that set's features (the paper's 3-PCA of 61-LOG-cons-nqua-norm).
     pca : bool
     outliers : iterable of str
-        Names of the takes to mark.
+        Names of the takes to mark, most unusual first.
 
     Returns
     -------
     DataFrame
         ``name``, ``label`` (:data:`UNLABELLED` where missing), three coordinate columns named after
-        the axes (feature names, or ``PC1 (xx.x%)`` with the explained variance), ``outlier``.
+        the axes (feature names, or ``PC1 (xx.x%)`` with the explained variance), ``outlier``,
+        ``outlier_rank`` (the position in ``outliers``, 1 first; 0 for the others), ``path`` (the file,
+        where the table has it).
 
     Examples
     --------
@@ -167,7 +227,7 @@ def map_data(
     >>> t = ProfileTable.from_profiles(ps, labels=kinds, names=[f"t{i}" for i in range(9)])
     >>> m = map_data(t, outliers=["t4"])
     >>> m.columns.tolist(), int(m["outlier"].sum())
-    (['name', 'label', 'e_all', 'r_u/l', 'r_l/t', 'outlier'], 1)
+    (['name', 'label', 'e_all', 'r_u/l', 'r_l/t', 'outlier', 'outlier_rank', 'path'], 1)
     """
     from ..search import MotionSearch
 
@@ -182,11 +242,66 @@ def map_data(
         raise ValueError(f"a 3-D map needs 3 coordinates; {feature_set} has {X.shape[1]} (use pca=True)")
     meta = table.meta
     names = meta["name"].astype(str).to_numpy()
-    labels = meta["label"] if "label" in meta else pd.Series([None] * len(meta))
-    labels = labels.where(labels.notna() & (labels.astype(str) != ""), UNLABELLED).astype(str).to_numpy()
-    marked = set(map(str, outliers))
+    labels = display_labels(meta["label"]) if "label" in meta else np.full(len(meta), UNLABELLED, dtype=object)
+    order = {n: i + 1 for i, n in enumerate(dict.fromkeys(map(str, outliers)))}
     df = pd.DataFrame({"name": names, "label": labels})
     for i, a in enumerate(axes):
         df[a] = X[:, i]
-    df["outlier"] = [n in marked for n in names]
+    df["outlier"] = [n in order for n in names]
+    df["outlier_rank"] = [order.get(n, 0) for n in names]
+    df["path"] = meta["path"].to_numpy() if "path" in meta else None
     return df
+
+
+def channel_peaks(curves: pd.DataFrame, n: int = 5, *, gap: int = 8) -> pd.DataFrame:
+    """The ``n`` tallest single-channel energy peaks of a take (Figure 8), tallest first.
+
+    Each frame's peak is its most energetic channel; frames are taken by that energy, highest first,
+    leaving out those closer than ``gap`` frames to one already taken, so that each peak is one event
+    (a one-frame glitch shows at both edges of the 5-frame smoothing window, 5 frames apart).
+
+    Parameters
+    ----------
+    curves : DataFrame
+        :func:`~fmdistance.analysis.energy_curves`: index ``frame``, one column per channel.
+    n : int
+    gap : int
+
+    Returns
+    -------
+    DataFrame
+        ``frame``, ``channel``, ``energy``, ``ratio`` (the peak over that channel's median energy).
+
+    Examples
+    --------
+    >>> curves = pd.DataFrame({"a.rx": [0.0, 1.0, 9.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+    ...                        "b.ry": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 7.0],
+    ...                        "c.rz": [0.0, 0.0, 8.0, 6.5, 0.0, 0.0, 0.0, 0.0, 0.0]},
+    ...                       index=pd.Index(range(3, 12), name="frame"))
+    >>> channel_peaks(curves, 3, gap=2)[["frame", "channel", "energy"]].values.tolist()
+    [[5, 'a.rx', 9.0], [11, 'b.ry', 7.0], [3, 'b.ry', 1.0]]
+    """
+    cols = ["frame", "channel", "energy", "ratio"]
+    if curves.empty:
+        return pd.DataFrame(columns=cols)
+    values = curves.to_numpy(dtype=float)
+    frames = curves.index.to_numpy()
+    best = np.argmax(values, axis=1)
+    top = values[np.arange(len(values)), best]
+    median = np.median(values, axis=0)
+    taken: list[int] = []
+    for i in np.argsort(-top, kind="stable"):
+        if len(taken) >= int(n) or not top[i] > 0:
+            break
+        if all(abs(int(frames[i]) - int(frames[j])) >= gap for j in taken):
+            taken.append(int(i))
+    rows = [
+        {
+            "frame": int(frames[i]),
+            "channel": str(curves.columns[best[i]]),
+            "energy": float(top[i]),
+            "ratio": float(top[i] / median[best[i]]) if median[best[i]] > 0 else float("inf"),
+        }
+        for i in taken
+    ]
+    return pd.DataFrame(rows, columns=cols)

@@ -30,6 +30,7 @@ __all__ = [
     "plot_energy_curves",
     "save_png",
     "label_colours",
+    "highlight_colours",
 ]
 
 _PAPER_STYLE = {"color": "#7f7f7f", "linestyle": "--"}
@@ -295,14 +296,35 @@ def plot_pca_curve(
 
 
 # ---------------------------------------------------------------------------------------------------- Figure 1
+def _outlier_key(df: pd.DataFrame) -> list[str]:
+    """"rank  name (label)" of each marked take, in rank order (the numbers drawn beside the points);
+    an unlabelled take has its name only."""
+    from ._data import UNLABELLED, short_name
+
+    out = df[df["outlier"]]
+    if "outlier_rank" in out:
+        out = out.sort_values("outlier_rank", kind="stable")
+        ranks = out["outlier_rank"].astype(int).tolist()
+    else:
+        ranks = list(range(1, len(out) + 1))
+    return [
+        f"{r:>2}  {short_name(n)}" + ("" if lab == UNLABELLED else f" ({lab})")
+        for r, n, lab in zip(ranks, out["name"], out["label"], strict=True)
+    ]
+
+
 def plot_map3d(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str | None = None) -> Figure:
-    """Figure 1: 3-D scatter of the takes coloured by label, outliers ringed in red and named.
+    """Figure 1: 3-D scatter of the takes coloured by label, outliers ringed in red and numbered by rank.
+
+    The numbers beside the ringed points are the outliers' ranks; a key beside the legend gives each
+    rank's (shortened) name and label, so that close outliers do not pile their names on each other.
+    Each panel explains its three axes below it.
 
     Parameters
     ----------
     maps : DataFrame or mapping of panel title -> DataFrame
         :func:`~fmdistance.analysis.map_data` frames: ``name``, ``label``, three coordinate columns
-        (their names label the axes), ``outlier``. One panel per frame.
+        (their names label the axes), ``outlier`` and optionally ``outlier_rank``. One panel per frame.
     title : str, optional
 
     Returns
@@ -314,14 +336,18 @@ def plot_map3d(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str | 
     >>> df = pd.DataFrame({"name": ["a", "b", "c"], "label": ["run", "walk", "walk"], "e_all": [0.0, 1.0, 2.0],
     ...                    "r_u/l": [0.0, 1.0, 0.5], "r_l/t": [1.0, 0.0, 0.2], "outlier": [False, False, True]})
     >>> fig = plot_map3d({"3-LOG-est-nqua-norm": df})
-    >>> fig.axes[0].get_xlabel(), [t.get_text().strip() for t in fig.axes[0].texts]
-    ('e_all', ['c'])
+    >>> fig.axes[0].get_xlabel(), [t.get_text().strip() for t in fig.axes[0].texts][:1]
+    ('e_all', ['1'])
     """
+    from matplotlib.lines import Line2D
+
+    from ._data import axis_note
+
     if isinstance(maps, pd.DataFrame):
         maps = {"": maps}
     labels = _legend_order(str(x) for df in maps.values() for x in df["label"])
     colours = label_colours(labels)
-    fig = _figure(6.4 * len(maps) + 1.8, 6.4)
+    fig = _figure(6.0 * len(maps) + 2.6, 7.0)
     for k, (panel, df) in enumerate(maps.items()):
         ax = fig.add_subplot(1, len(maps), k + 1, projection="3d")
         x, y, z = df.columns[2:5]
@@ -333,27 +359,54 @@ def plot_map3d(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str | 
         out = df[df["outlier"]]
         if len(out):
             ax.scatter(out[x], out[y], out[z], s=130, facecolor="none", edgecolor="red", linewidth=1.6,
-                       depthshade=False, label="outlier" if k == 0 else None)  # fmt: skip
-            for _, r in out.iterrows():
-                ax.text(r[x], r[y], r[z], f"  {r['name']}", color="red", fontsize=7)
+                       depthshade=False, label="outlier (rank)" if k == 0 else None)  # fmt: skip
+            ranks = out["outlier_rank"] if "outlier_rank" in out else pd.Series(range(1, len(out) + 1), index=out.index)
+            for (_, r), rank in zip(out.iterrows(), ranks, strict=True):
+                ax.text(r[x], r[y], r[z], f"  {int(rank)}", color="red", fontsize=8, fontweight="bold", ha="left",
+                        va="bottom")  # fmt: skip
         ax.set_xlabel(x, fontsize=9)
         ax.set_ylabel(y, fontsize=9)
         ax.set_zlabel(z, fontsize=9)
         ax.tick_params(labelsize=7)
         if panel:
             ax.set_title(panel, fontsize=10)
-    fig.legend(loc="outside right center", fontsize=8, title="label", markerscale=1.2)
+        ax.text2D(0.5, -0.02, "\n".join(axis_note(str(a)) for a in (x, y, z)), transform=ax.transAxes,
+                  ha="center", va="top", fontsize=7, color="0.25")  # fmt: skip
+    fig.legend(loc="outside right upper", fontsize=8, title="label", markerscale=1.2)
+    key = next((_outlier_key(df) for df in maps.values() if df["outlier"].any()), [])
+    if key:
+        blank = [Line2D([], [], linestyle="none")] * len(key)
+        fig.legend(blank, key, loc="outside right lower", fontsize=7, title="outliers", handlelength=0,
+                   handletextpad=0, prop={"family": "monospace", "size": 7})  # fmt: skip
     if title:
         fig.suptitle(title)
     return fig
 
 
 # ---------------------------------------------------------------------------------------------------- Figure 8
+def highlight_colours(n: int) -> list[str]:
+    """``n`` distinct colours for highlighted lines, none of them grey (grey is for "other channels").
+
+    >>> cs = highlight_colours(12)
+    >>> len(set(cs)), "#7f7f7f" in cs
+    (12, False)
+    """
+    from matplotlib import colormaps
+    from matplotlib.colors import to_hex
+
+    tab10 = [to_hex(colormaps["tab10"](i)) for i in range(10) if i != 7]
+    extra = [to_hex(colormaps["tab20"](i)) for i in range(1, 20, 2) if i != 15]
+    extra += [to_hex(colormaps["Dark2"](i)) for i in range(8) if i != 7]
+    palette = tab10 + [c for c in extra if c not in tab10]
+    return [palette[i % len(palette)] for i in range(int(n))]
+
+
 def plot_energy_curves(
     curves: pd.DataFrame,
     *,
     highlight: Sequence[str] | None = None,
     spikes: pd.DataFrame | None = None,
+    peaks: pd.DataFrame | None = None,
     title: str | None = None,
     log: bool = False,
 ) -> Figure:
@@ -364,10 +417,13 @@ def plot_energy_curves(
     curves : DataFrame
         :func:`~fmdistance.analysis.energy_curves`: index ``frame``, one column per channel.
     highlight : sequence of str, optional
-        Channels drawn in colour and named in the legend (e.g.
+        Channels drawn in colour (never grey) and named in the legend (e.g.
         :func:`~fmdistance.analysis.top_channels`); the others are thin grey lines.
     spikes : DataFrame, optional
-        :func:`~fmdistance.analysis.energy_spikes`: events shaded from ``first`` to ``last``.
+        :func:`~fmdistance.analysis.energy_spikes`: total-energy events, shaded red from ``first`` to ``last``.
+    peaks : DataFrame, optional
+        :func:`~fmdistance.analysis.channel_peaks`: the tallest single-channel peaks, shaded orange and
+        named by channel.
     log : bool
         Logarithmic energy axis.
     title : str, optional
@@ -382,9 +438,10 @@ def plot_energy_curves(
     >>> curves = pd.DataFrame({"a.rx": [0.0, 1.0, 9.0, 1.0], "b.ry": [1.0, 1.0, 1.0, 1.0]},
     ...                       index=pd.Index([3, 4, 5, 6], name="frame"))
     >>> spikes = pd.DataFrame({"first": [5], "last": [5]})
-    >>> fig = plot_energy_curves(curves, highlight=["a.rx"], spikes=spikes)
+    >>> peaks = pd.DataFrame({"frame": [5], "channel": ["a.rx"], "energy": [9.0]})
+    >>> fig = plot_energy_curves(curves, highlight=["a.rx"], spikes=spikes, peaks=peaks)
     >>> [line.get_label() for line in fig.axes[0].get_lines()], len(fig.axes[0].patches)
-    (['other channels (1)', 'a.rx'], 1)
+    (['other channels (1)', 'a.rx'], 2)
     """
     highlight = [c for c in (highlight or []) if c in curves.columns]
     fig = _figure(10.0, 5.0)
@@ -392,14 +449,22 @@ def plot_energy_curves(
     frames = curves.index.to_numpy()
     rest = [c for c in curves.columns if c not in highlight]
     for i, c in enumerate(rest):
-        ax.plot(frames, curves[c].to_numpy(), color="0.65", linewidth=0.6,
+        ax.plot(frames, curves[c].to_numpy(), color="0.72", linewidth=0.6,
                 label=f"other channels ({len(rest)})" if i == 0 else None)  # fmt: skip
-    for c in highlight:
-        ax.plot(frames, curves[c].to_numpy(), linewidth=1.1, label=c)
+    for c, colour in zip(highlight, highlight_colours(len(highlight)), strict=True):
+        ax.plot(frames, curves[c].to_numpy(), linewidth=1.1, label=c, color=colour)
     if spikes is not None and len(spikes):
         for i, (_, s) in enumerate(spikes.iterrows()):
             ax.axvspan(s["first"] - 0.5, s["last"] + 0.5, color="red", alpha=0.15, linewidth=0,
-                       label="energy spike" if i == 0 else None)  # fmt: skip
+                       label="total-energy spike" if i == 0 else None)  # fmt: skip
+    if peaks is not None and len(peaks):
+        for i, (_, pk) in enumerate(peaks.iterrows()):
+            f = float(pk["frame"])
+            ax.axvspan(f - 1.5, f + 1.5, color="orange", alpha=0.35, linewidth=0,
+                       label="tallest channel peaks" if i == 0 else None)  # fmt: skip
+            ax.annotate(str(pk["channel"]), xy=(f, 1.0), xycoords=("data", "axes fraction"), xytext=(2, -4),
+                        textcoords="offset points", rotation=90, ha="left", va="top", fontsize=7,
+                        color="#a05000")  # fmt: skip
     if log:
         ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel("frame (1-based, numbering of the original file)")

@@ -11,12 +11,16 @@ from ._io import save_text
 __all__ = ["map_html", "save_map_html"]
 
 
-def map_html(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str = "FMDistance 3-D map") -> str:
-    """An HTML page with one rotatable 3-D scatter per map; hovering a point names the motion.
+_PAGE_CSS = "<style>html,body{margin:0;padding:0;height:100%;overflow:hidden}</style>"
 
-    The plotly.js library is embedded (``include_plotlyjs=True``), so the page works offline.
-    Points are coloured by label (one legend entry per label, toggling it in every panel);
-    outliers are drawn as red diamonds with their names.
+
+def map_html(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str = "FMDistance 3-D map") -> str:
+    """An HTML page with one rotatable 3-D scatter per map; hovering a point names the motion and its file.
+
+    The plotly.js library is embedded (``include_plotlyjs=True``), so the page works offline. The
+    figure fills the browser window and follows it when it is resized. Points are coloured by
+    label (one legend entry per label, toggling it in every panel); outliers are red diamonds
+    numbered by their rank, and a note under each panel says what its three axes are.
 
     Parameters
     ----------
@@ -32,14 +36,16 @@ def map_html(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str = "F
     Examples
     --------
     >>> df = pd.DataFrame({"name": ["a", "b"], "label": ["x", "y"], "e_all": [0.0, 1.0],
-    ...                    "r_u/l": [0.0, 1.0], "r_l/t": [1.0, 0.0], "outlier": [False, True]})
+    ...                    "r_u/l": [0.0, 1.0], "r_l/t": [1.0, 0.0], "outlier": [False, True],
+    ...                    "path": ["/m/a.bvh", "/m/b.bvh"]})
     >>> page = map_html({"3-LOG": df})
-    >>> page.lower().startswith("<!doctype html>"), "plotly" in page, '"b"' in page
-    (True, True, True)
+    >>> page.lower().startswith("<!doctype html>"), "plotly" in page, '"b"' in page, "b.bvh" in page
+    (True, True, True, True)
     """
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
+    from ._data import axis_note
     from ._figures import _legend_order, label_colours
 
     if isinstance(maps, pd.DataFrame):
@@ -47,46 +53,74 @@ def map_html(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str = "F
     panels = list(maps.items())
     labels = _legend_order(str(x) for _, df in panels for x in df["label"])
     colours = label_colours(labels)
+    n = len(panels)
+    gap = 0.02
     fig = make_subplots(
-        rows=1,
-        cols=len(panels),
-        specs=[[{"type": "scene"}] * len(panels)],
-        subplot_titles=[p for p, _ in panels],
-        horizontal_spacing=0.02,
-    )
+        rows=1, cols=n, specs=[[{"type": "scene"}] * n], subplot_titles=[p for p, _ in panels],
+        horizontal_spacing=gap,
+    )  # fmt: skip
     for k, (_, df) in enumerate(panels):
         x, y, z = df.columns[2:5]
+        paths = df["path"].fillna("").astype(str) if "path" in df else pd.Series([""] * len(df), index=df.index)
+        ranks = df["outlier_rank"] if "outlier_rank" in df else pd.Series(0, index=df.index)
+        data = pd.DataFrame({"name": df["name"], "label": df["label"], "path": paths, "rank": ranks})
         hover = (
-            "<b>%{customdata[0]}</b><br>label: %{customdata[1]}<br>"
+            "<b>%{customdata[0]}</b><br>label: %{customdata[1]}<br>file: %{customdata[2]}<br>"
             f"{x}: %{{x:.3f}}<br>{y}: %{{y:.3f}}<br>{z}: %{{z:.3f}}<extra></extra>"
         )
         for lab in labels:
-            part = df[df["label"] == lab]
-            if not len(part):
+            part = df["label"] == lab
+            if not part.any():
                 continue
             fig.add_trace(
                 go.Scatter3d(
-                    x=part[x], y=part[y], z=part[z], mode="markers", name=lab, legendgroup=lab,
-                    showlegend=k == 0, marker={"size": 4, "color": colours[lab], "line": {"width": 0}},
-                    text=part["name"], customdata=part[["name", "label"]].to_numpy(), hovertemplate=hover,
+                    x=df.loc[part, x], y=df.loc[part, y], z=df.loc[part, z], mode="markers", name=lab,
+                    legendgroup=lab, showlegend=k == 0, marker={"size": 4, "color": colours[lab], "line": {"width": 0}},
+                    customdata=data[part].to_numpy(), hovertemplate=hover,
                 ),
                 row=1, col=k + 1,
             )  # fmt: skip
-        out = df[df["outlier"]]
-        if len(out):
+        out = df["outlier"].astype(bool)
+        if out.any():
+            rank = ranks[out].astype(int)
             fig.add_trace(
                 go.Scatter3d(
-                    x=out[x], y=out[y], z=out[z], mode="markers+text", name="outlier", legendgroup="outlier",
-                    showlegend=k == 0, text=out["name"], textposition="top center", textfont={"color": "red"},
+                    x=df.loc[out, x], y=df.loc[out, y], z=df.loc[out, z], mode="markers+text",
+                    name="outlier (rank)", legendgroup="outlier", showlegend=k == 0,
+                    text=[str(r) if r else "" for r in rank], textposition="middle right",
+                    textfont={"color": "red", "size": 11},
                     marker={"size": 7, "symbol": "diamond-open", "color": "red", "line": {"width": 2}},
-                    customdata=out[["name", "label"]].to_numpy(), hovertemplate=hover,
+                    customdata=data[out].to_numpy(),
+                    hovertemplate="outlier %{customdata[3]}: " + hover,
                 ),
                 row=1, col=k + 1,
             )  # fmt: skip
         scene = "scene" if k == 0 else f"scene{k + 1}"
-        fig.layout[scene].update(xaxis_title=x, yaxis_title=y, zaxis_title=z)
-    fig.update_layout(title=title, height=700, legend={"title": "label"}, margin={"l": 0, "r": 0, "t": 60, "b": 0})
-    return fig.to_html(include_plotlyjs=True, full_html=True)
+        fig.layout[scene].update(
+            xaxis={"title": {"text": x, "font": {"size": 11}}, "tickfont": {"size": 9}},
+            yaxis={"title": {"text": y, "font": {"size": 11}}, "tickfont": {"size": 9}},
+            zaxis={"title": {"text": z, "font": {"size": 11}}, "tickfont": {"size": 9}},
+            aspectmode="cube",
+            camera={"eye": {"x": 1.55, "y": 1.55, "z": 1.0}},  # a little further than plotly's: axis titles fit
+            domain={"x": list(fig.layout[scene].domain.x), "y": [0.13, 0.95]},  # room for the axis notes below
+        )
+        width = (1.0 - gap * (n - 1)) / n
+        fig.add_annotation(
+            text="<br>".join(axis_note(str(a)) for a in (x, y, z)), x=k * (width + gap) + width / 2, y=0.01,
+            xref="paper", yref="paper", xanchor="center", yanchor="bottom", showarrow=False,
+            font={"size": 11, "color": "#444"}, align="left",
+        )  # fmt: skip
+    fig.update_layout(
+        title={"text": title, "x": 0.01, "xanchor": "left"}, autosize=True,
+        legend={"title": {"text": "label"}, "orientation": "h", "x": 0.5, "xanchor": "center", "y": 0.0,
+                "yanchor": "top"},
+        margin={"l": 0, "r": 0, "t": 70, "b": 30},
+    )  # fmt: skip
+    page = fig.to_html(
+        include_plotlyjs=True, full_html=True, default_width="100%", default_height="100vh",
+        config={"responsive": True, "displaylogo": False},
+    )  # fmt: skip
+    return page.replace("<head>", "<head>" + _PAGE_CSS, 1)
 
 
 def save_map_html(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, path, *, title: str = "FMDistance 3-D map"):

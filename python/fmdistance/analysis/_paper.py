@@ -15,6 +15,7 @@ __all__ = [
     "PAPER_PCA_PRESERVED",
     "PAPER_BEST",
     "PAPER_OUTLIERS",
+    "paper_caveat",
 ]
 
 #: Takes the paper evaluated.
@@ -187,3 +188,19 @@ PAPER_PCA_PRESERVED = 18
 #: The takes the paper found noisy through Figure 1 (CMU trial names), shown for comparison only:
 #: nothing in this package looks them up.
 PAPER_OUTLIERS: tuple[str, ...] = ("05_06", "05_08")
+
+
+def paper_caveat(n: int, classes: int) -> str | None:
+    """What a "paper: X%" comparison must say when the data are not the paper's, else ``None``.
+
+    ``n`` labelled takes of ``classes`` classes here, against the paper's 226 of 12.
+
+    >>> paper_caveat(39, 4)
+    'not like for like: 39 takes of 4 classes here, the paper has 226 takes of 12'
+    >>> paper_caveat(226, 12) is None
+    True
+    """
+    if int(n) == PAPER_N and int(classes) == len(PAPER_CLASSES):
+        return None
+    here = f"{n} takes of {classes} classes here"
+    return f"not like for like: {here}, the paper has {PAPER_N} takes of {len(PAPER_CLASSES)}"

@@ -22,14 +22,29 @@ from .. import __version__
 from ..errors import FMDistanceError
 from ..features import FEATURE_SETS
 from ..table import ProfileTable
-from ._data import UNLABELLED, confusion_data, log_lin_data, map_data, ranking_data
+from ._data import UNLABELLED, channel_peaks, confusion_data, display_labels, log_lin_data, map_data, ranking_data
 from ._io import save_text
 from ._outliers import energy_curves, energy_spikes, outlier_scores, top_channels
-from ._paper import PAPER_BEST, PAPER_N
-from ._stats import labelled_indices
+from ._paper import PAPER_BEST, PAPER_CLASSES, PAPER_N, paper_caveat
 from ._sweep import TABLE_CAPTIONS, SweepResult, pca_curve, sweep
 
-__all__ = ["build_report", "sweep_figures", "markdown_table", "REPORT_FILES"]
+__all__ = [
+    "build_report",
+    "sweep_figures",
+    "markdown_table",
+    "REPORT_FILES",
+    "ReportPart",
+    "report_intro",
+    "sweep_part",
+    "confusion_part",
+    "pca_part",
+    "pca_rows",
+    "map_part",
+    "outlier_part",
+    "energy_part",
+    "render_report",
+    "write_report",
+]
 
 #: What :func:`build_report` writes into its folder.
 REPORT_FILES = (
@@ -88,9 +103,18 @@ def markdown_table(df: pd.DataFrame, formats: Mapping[str, str] | None = None, *
 
 
 def _html_table(df: pd.DataFrame, formats: Mapping[str, str] | None = None, *, index: bool = False) -> str:
+    """An HTML table: numbers right-aligned, text left-aligned, everything escaped."""
     if index:
         df = df.reset_index()
-    return _formatted(df, formats).to_html(index=False, border=0, classes="t", escape=True)
+    numeric = [pd.api.types.is_numeric_dtype(df[c]) and not pd.api.types.is_bool_dtype(df[c]) for c in df.columns]
+    f = _formatted(df, formats)
+    align = ['class="n"' if n else 'class="s"' for n in numeric]
+    head = "".join(f"<th {a}>{html.escape(str(c))}</th>" for a, c in zip(align, f.columns, strict=True))
+    rows = [
+        "<tr>" + "".join(f"<td {a}>{html.escape(str(v))}</td>" for a, v in zip(align, row, strict=True)) + "</tr>"
+        for row in f.itertuples(index=False)
+    ]
+    return f'<table class="t"><thead><tr>{head}</tr></thead><tbody>' + "".join(rows) + "</tbody></table>"
 
 
 def _png_bytes(fig) -> bytes:
@@ -143,8 +167,8 @@ body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;max-width:1200px;ma
 color:#222;line-height:1.45}
 h1{font-size:1.7em}h2{margin-top:2em;border-bottom:1px solid #ddd;padding-bottom:.2em}
 table.t{border-collapse:collapse;font-size:.85em;margin:.5em 0 1.2em}
-table.t th,table.t td{padding:.2em .6em;border-bottom:1px solid #eee;text-align:right}
-table.t th{background:#f4f4f4}table.t td:first-child,table.t th:first-child{text-align:left}
+table.t th,table.t td{padding:.2em .6em;border-bottom:1px solid #eee}
+table.t th{background:#f4f4f4}table.t .n{text-align:right}table.t .s{text-align:left}
 .tables{display:flex;flex-wrap:wrap;gap:1.5em}img{max-width:100%;height:auto}
 .cap{font-weight:600;margin-top:1em}code{background:#f4f4f4;padding:0 .2em}
 """
@@ -256,6 +280,305 @@ def _count_text(counts: pd.Series) -> str:
     return ", ".join(f"{k} {v}" for k, v in counts.items())
 
 
+# ------------------------------------------------------------------------------------------------ stages
+#: ``progress(stage, done, total)``: a stage starts with ``done == 0``; ``total`` is None when unknown.
+Progress = Callable[[str, int, "int | None"], None]
+
+
+def _quiet(_stage: str, _done: int, _total: int | None) -> None:
+    pass
+
+
+@dataclass
+class ReportPart:
+    """What one stage adds to a report: sections (in page order), PNG figures, data files and notes.
+
+    ``images`` are embedded in ``report.html`` and written beside it for ``report.md``; ``files``
+    (CSV, HTML) are written beside it; ``notes`` go to the report's last section.
+    """
+
+    sections: list[_Section] = field(default_factory=list)
+    images: dict[str, bytes] = field(default_factory=dict)
+    files: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def section(self, title: str) -> _Section:
+        sec = _Section(title)
+        self.sections.append(sec)
+        return sec
+
+    def figure(self, name: str, fig) -> None:
+        self.images[name] = _png_bytes(fig)
+
+    def csv(self, name: str, df: pd.DataFrame) -> None:
+        self.files[name] = df.to_csv(index=False)
+
+
+def report_intro(table: ProfileTable, result: SweepResult | None = None) -> list[str]:
+    """The report's first paragraphs: what the library holds, what the paper's columns are, and whether
+    they compare like for like.
+
+    >>> import fmdistance
+    >>> from fmdistance.datasets import synthetic
+    >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(["walk", "walk", "run"])]
+    >>> report_intro(ProfileTable.from_profiles(ps, labels=["walk", None, "run"]))[0]
+    '3 takes: 2 labelled in 2 classes (run 1, walk 1), 1 unlabelled; 1 skeleton group(s).'
+    """
+    labels = pd.Series(display_labels(table.meta["label"] if "label" in table.meta else [None] * len(table)))
+    counts = labels[labels != UNLABELLED].value_counts().sort_index().sort_values(ascending=False, kind="stable")
+    n_unlab = int((labels == UNLABELLED).sum())
+    n_lab = int(counts.sum())
+    classes = f"{n_lab} labelled in {len(counts)} classes ({_count_text(counts)})" if n_lab else "none labelled"
+    intro = [
+        f"{len(table)} takes: {classes}" + (f", {n_unlab} unlabelled" if n_unlab and len(counts) else "")
+        + f"; {len(table.groups())} skeleton group(s)."
+    ]
+    if result is not None:
+        caveat = paper_caveat(result.n, len(result.classes))
+        intro.append(
+            f"The 'paper %' columns are the paper's numbers (Onuma, Faloutsos, Hodgins, CMU-CS-07-164: {PAPER_N} CMU "
+            f"takes of {len(PAPER_CLASSES)} classes); 'diff' is this library minus the paper, in percentage points. "
+            + (f"Here they are {caveat}: they compare only as far as the data are alike." if caveat else
+               "This library has as many takes and classes as the paper's.")
+        )  # fmt: skip
+    intro.append(f"Made by fmdistance {__version__} on {_dt.datetime.now().isoformat(timespec='seconds')}.")
+    return intro
+
+
+def sweep_part(result: SweepResult) -> ReportPart:
+    """The sweep in the layout of the paper's Tables 1-4 beside its numbers, the ranking curve (Figure 4)
+    and the log-vs-linear scatter (Figure 5); ``sweep.csv``."""
+    from ._figures import plot_log_lin, plot_ranking
+
+    part = ReportPart()
+    caveat = paper_caveat(result.n, len(result.classes))
+    sec = part.section("Classification error of every feature set (paper Tables 1-4)")
+    sec.text(result.summary().replace("\n", "; "))
+    if caveat:
+        sec.text(f"The paper % and diff columns are {caveat}.")
+    if result.skipped:
+        sec.text("Skipped: " + ", ".join(result.skipped) + ".")
+    for name, df in result.tables().items():
+        sec.table(df, {"% error": ".2f", "paper %": ".2f", "diff": "+.2f"}, caption=f"{name}, {TABLE_CAPTIONS[name]}")
+    part.figure("ranking.png", plot_ranking(ranking_data(result), label=f"this library ({result.n} takes)"))
+    sec.image("ranking.png", "ranking of the feature sets (Figure 4)")
+    sec.table(result.ranking().head(10), {"diff": "+.2f"}, caption="The 10 best feature sets")
+    pairs = log_lin_data(result)
+    if len(pairs):
+        part.figure("log_lin.png", plot_log_lin(pairs))
+        sec.image("log_lin.png", "log vs linear (Figure 5)")
+        better = int((pairs["LOG %"] < pairs["LIN %"]).sum())
+        paper_better = int((pairs["paper LOG %"] < pairs["paper LIN %"]).sum())
+        sec.text(
+            f"LOG has the lower error in {better} of {len(pairs)} LOG/LIN pairs "
+            f"(paper: {paper_better} of {len(pairs)}{'; ' + caveat if caveat else ''})."
+        )
+    part.csv("sweep.csv", result.frame())
+    return part
+
+
+def confusion_part(result: SweepResult, feature_set: str) -> ReportPart:
+    """The confusion matrix (Figure 6), per-class recall and the misclassified takes of one feature set."""
+    from ._figures import plot_confusion
+
+    part = ReportPart()
+    sec = part.section(f"Confusion matrix of {feature_set} (paper Figure 6)")
+    loo = result.result(feature_set)
+    sec.text(loo.summary())
+    conf = confusion_data(result, feature_set)
+    part.figure("confusion.png", plot_confusion(conf, title=f"{feature_set}: rows true, columns predicted"))
+    sec.image("confusion.png", "confusion matrix (Figure 6)")
+    table_conf = pd.DataFrame(conf.to_numpy(), columns=[str(c) for c in conf.columns])
+    table_conf.insert(0, "true \\ predicted", [str(c) for c in conf.index])
+    sec.table(table_conf, caption="counts; rows: true label, columns: predicted")
+    recall = loo.recall.rename("recall").reset_index().rename(columns={"index": "label"})
+    recall["takes"] = [int((loo.predictions["label"] == c).sum()) for c in recall.iloc[:, 0]]
+    sec.table(recall, {"recall": ".3f"}, caption="per-class recall")
+    wrong = loo.predictions[loo.predictions["label"] != loo.predictions["predicted"]]
+    if len(wrong):
+        sec.table(wrong, {"distance": ".3f"}, caption="misclassified takes")
+    return part
+
+
+def pca_rows(curve: pd.DataFrame, baseline: float) -> pd.DataFrame:
+    """The rows of a PCA curve worth a table: 1-5 components, every 5th after, the first at most
+    ``baseline`` (the error without PCA), the lowest error and the last.
+
+    >>> curve = pd.DataFrame({"n_components": range(1, 41), "% error": [40.0 - k for k in range(40)]})
+    >>> pca_rows(curve, 10.0)["n_components"].tolist()
+    [1, 2, 3, 4, 5, 10, 15, 20, 25, 30, 31, 35, 40]
+    """
+    k = curve["n_components"].astype(int)
+    keep = (k <= 5) | (k % 5 == 0) | (k == k.max())
+    reached = curve.index[curve["% error"] <= baseline]
+    if len(reached):
+        keep |= curve.index == reached[0]
+    keep |= curve.index == curve["% error"].idxmin()
+    return curve[keep].reset_index(drop=True)
+
+
+def pca_part(
+    table: ProfileTable,
+    result: SweepResult,
+    feature_set: str,
+    max_components: int | None = None,
+    *,
+    progress: Progress = _quiet,
+) -> ReportPart:
+    """Leave-one-out error against retained principal components (Figure 7); ``pca.csv`` has every row."""
+    from ._figures import plot_pca_curve
+
+    part = ReportPart()
+    sec = part.section(f"Error against retained principal components of {feature_set} (paper Figure 7)")
+    curve = pca_curve(table, feature_set, max_components, progress=lambda d, t, _w: progress("PCA curve", d, t))
+    baseline = result.error(feature_set)
+    paper = feature_set == PAPER_BEST
+    part.figure("pca.png", plot_pca_curve(curve, baseline=baseline, paper=paper))
+    sec.image("pca.png", "PCA curve (Figure 7)")
+    best_k = curve.loc[curve["% error"] <= baseline, "n_components"]
+    caveat = paper_caveat(result.n, len(result.classes)) if paper else None
+    sec.text(
+        f"Without PCA: {baseline:.2f}%. "
+        + (f"The error is at most that from {int(best_k.min())} component(s) on; " if len(best_k) else "")
+        + f"with 3 components: {curve['% error'].iloc[min(2, len(curve) - 1)]:.2f}%."
+        + (f" The paper's points in the figure are {caveat}." if caveat else "")
+    )
+    rows = pca_rows(curve, baseline)
+    caption = "error by number of components" + (
+        f" (selected rows of {len(curve)}; every row in pca.csv)" if len(rows) < len(curve) else ""
+    )
+    sec.table(rows, caption=caption)
+    part.csv("pca.csv", curve)
+    return part
+
+
+OUTLIER_COLUMNS = ["rank", "name", "label", "kth_distance", "distance_z", "log_energy", "energy_z", "score",
+                   "distance_rank", "energy_rank", "reason"]  # fmt: skip
+
+
+def outlier_part(scores: pd.DataFrame, n: int, k: int, feature_set: str) -> ReportPart:
+    """The ``n`` most unusual takes of :func:`~fmdistance.analysis.outlier_scores` with what each column
+    means; ``outliers.csv`` has every take."""
+    part = ReportPart()
+    sec = part.section(f"Outliers ({feature_set}, k = {k})")
+    sec.text(
+        f"kth_distance: distance to the {_ordinal(k)} nearest other take; log_energy: log(E_total + 1) with "
+        "E_total the sum of the mean Euler energies of all rotation channels ((deg/s)^2, the paper's e_all with "
+        "constant weights); distance_z, energy_z: robust z-scores of kth_distance and log_energy over the library "
+        "(median, 1.4826 MAD); score: the larger of the two; rank 1 is the most unusual."
+    )
+    ranked = scores.sort_values("rank")
+    top = ranked.head(int(n)).reset_index(drop=True)
+    shown = top[[c for c in OUTLIER_COLUMNS if c in top.columns]].copy()
+    shown["label"] = display_labels(shown["label"])
+    sec.table(shown, {"kth_distance": ".3f", "log_energy": ".3f", "distance_z": ".2f", "energy_z": ".2f",
+                      "score": ".2f"})  # fmt: skip
+    part.csv("outliers.csv", ranked)
+    return part
+
+
+def map_part(table: ProfileTable, feature_set: str, marked: list[str], *, title: str) -> ReportPart:
+    """The 3-D maps (Figure 1) of 3-LOG-est-nqua-norm and of the first 3 principal components of
+    ``feature_set``, outliers marked: ``map3d.png`` and the interactive ``map3d.html``."""
+    from ._figures import plot_map3d
+    from ._interactive import map_html
+
+    part = ReportPart()
+    maps: dict[str, pd.DataFrame] = {}
+    for panel, fs, pca in (
+        (MAP_FEATURE_SET, MAP_FEATURE_SET, False),
+        (f"first 3 principal components of {feature_set}", feature_set, True),
+    ):
+        try:
+            maps[panel] = map_data(table, fs, pca=pca, outliers=marked)
+        except (FMDistanceError, ValueError) as e:
+            part.notes.append(f"map {panel}: {str(e).splitlines()[0]}")
+    if maps:
+        sec = part.section("3-D maps (paper Figure 1)")
+        fig_title = f"Takes coloured by label; the top {len(marked)} outliers ringed and numbered by rank"
+        part.figure("map3d.png", plot_map3d(maps, title=fig_title))
+        sec.image("map3d.png", "3-D maps (Figure 1)")
+        sec.link("map3d.html", "Interactive 3-D map (rotate, zoom; hover a point for its name and file)")
+        part.files["map3d.html"] = map_html(maps, title=f"{title}: 3-D maps")
+    return part
+
+
+def energy_part(table: ProfileTable, name: str, *, spike_threshold: float = 10.0, n_peaks: int = 5) -> ReportPart:
+    """Energy against time (Figure 8) of one take, with its total-energy spikes and tallest channel peaks;
+    a note instead when its file cannot be read."""
+    from ._figures import plot_energy_curves
+
+    part = ReportPart()
+    hits = np.flatnonzero(table.meta["name"].astype(str).to_numpy() == name)
+    try:
+        if not len(hits):
+            raise FMDistanceError(f"no entry is named {name!r}")
+        p = _profile_of_entry(table, int(hits[0]))
+    except (FMDistanceError, OSError) as e:
+        part.notes.append(f"energy of {name}: {e}")
+        return part
+    sec = part.section(f"Energy against time of the top outlier, {name} (paper Figure 8)")
+    curves = energy_curves(p)
+    spikes = energy_spikes(p, spike_threshold)
+    peaks = channel_peaks(curves, n_peaks)
+    part.figure("energy.png", plot_energy_curves(curves, highlight=top_channels(curves, 8), spikes=spikes,
+                                                 peaks=peaks, title=f"{name}: energy of every channel"))  # fmt: skip
+    sec.image("energy.png", f"energy against time of {name} (Figure 8)")
+    sec.text(
+        f"Red: energy spikes, frames whose total energy over all channels has a robust z-score (over the frames of "
+        f"the take) above {spike_threshold:g}. Orange: the {len(peaks)} tallest single-channel peaks. Frame numbers "
+        "are 1-based frames of the file."
+    )
+    if len(spikes):
+        sec.table(spikes, {"energy": ".3g", "z": ".1f", "ratio": ".1f"}, caption="total-energy spikes")
+    else:
+        sec.text("No total-energy spikes above the threshold.")
+    if len(peaks):
+        sec.table(peaks, {"energy": ".3g", "ratio": ".1f"}, caption="tallest single-channel peaks")
+    return part
+
+
+def render_report(title: str, intro: list[str], parts: Iterable[ReportPart]) -> dict[str, str | bytes]:
+    """Every file of the report: ``report.md``, ``report.html`` (figures embedded), the figures and
+    the data files of the parts; the parts' notes in a last section."""
+    parts = list(parts)
+    sections = [sec for part in parts for sec in part.sections]
+    images = {k: v for part in parts for k, v in part.images.items()}
+    notes = [n for part in parts for n in part.notes]
+    if notes:
+        sec = _Section("Notes")
+        for n in notes:
+            sec.text(n)
+        sections.append(sec)
+    files: dict[str, str | bytes] = dict(images)
+    for part in parts:
+        files.update(part.files)
+    files["report.md"] = _render_md(title, intro, sections)
+    files["report.html"] = _render_html(title, intro, sections, images)
+    return files
+
+
+def write_report(files: Mapping[str, str | bytes], out_dir: str | os.PathLike) -> Path:
+    """Writes the report's files into a temporary folder beside ``out_dir``, then moves them into it
+    (``report.html`` last); returns ``out_dir / "report.html"``."""
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    try:
+        for name, data in files.items():
+            if isinstance(data, bytes):
+                (tmp / name).write_bytes(data)
+            else:
+                save_text(data, tmp / name)
+        for p in tmp.iterdir():
+            os.chmod(p, 0o644)
+        _commit(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir / "report.html"
+
+
 def build_report(
     table: ProfileTable,
     out_dir: str | os.PathLike,
@@ -268,7 +591,9 @@ def build_report(
     k: int = 5,
     max_components: int | None = None,
     spike_threshold: float = 10.0,
-    progress: Callable[[str], None] | None = None,
+    lead: Iterable[str] = (),
+    preface: Iterable[ReportPart] = (),
+    progress: Progress | None = None,
 ) -> Path:
     """Writes one self-contained HTML report and its markdown twin into ``out_dir``; returns the HTML path.
 
@@ -277,10 +602,16 @@ def build_report(
     (Figure 7) of ``feature_set``, the 3-D maps (Figure 1: 3-LOG-est-nqua-norm and the first three
     principal components of ``feature_set``) with the outliers marked (also as an interactive
     ``map3d.html``), the outlier table, and the energy against time of the top outlier (Figure 8, when its
-    file can be read) with its energy spikes. Figures are embedded in ``report.html`` as PNG and also
-    written beside it for ``report.md``; the data behind them goes to ``sweep.csv``, ``pca.csv`` and
-    ``outliers.csv`` (:data:`REPORT_FILES`). Everything is written to a temporary folder first, then
-    renamed into ``out_dir`` (the page last). Without labels the classification sections are left out.
+    file can be read) with its energy spikes and tallest channel peaks. Figures are embedded in
+    ``report.html`` as PNG and also written beside it for ``report.md``; the data behind them goes to
+    ``sweep.csv``, ``pca.csv`` and ``outliers.csv`` (:data:`REPORT_FILES`). Everything is written to a
+    temporary folder first, then renamed into ``out_dir`` (the page last). Without labels the
+    classification sections are left out. Wherever the paper's numbers are shown beside this library's,
+    the report says so when the data are not like the paper's (its 226 takes of 12 classes).
+
+    Each part is made by a stage function of this module (:func:`report_intro`, :func:`sweep_part`,
+    :func:`confusion_part`, :func:`pca_part`, :func:`map_part`, :func:`outlier_part`,
+    :func:`energy_part`), then :func:`render_report` and :func:`write_report`.
 
     Parameters
     ----------
@@ -299,8 +630,13 @@ def build_report(
         Last point of the PCA curve (default: all components).
     spike_threshold : float
         :func:`~fmdistance.analysis.energy_spikes` threshold for the top outlier.
+    lead : iterable of str
+        Paragraphs placed before everything else (e.g. what of the paper's data ``reproduce`` found).
+    preface : iterable of ReportPart
+        Sections placed first (e.g. the per-class table of ``reproduce``); their files are written too.
     progress : callable, optional
-        Called with a short message as each part is made.
+        Called as ``progress(stage, done, total)`` while each part is made (``done == 0`` when a stage
+        starts; ``total`` None when unknown).
 
     Returns
     -------
@@ -320,195 +656,48 @@ def build_report(
     >>> page.name, sorted(p.name for p in page.parent.glob("*.md"))
     ('report.html', ['report.md'])
     """
-    from ._figures import (
-        plot_confusion,
-        plot_energy_curves,
-        plot_log_lin,
-        plot_map3d,
-        plot_pca_curve,
-        plot_ranking,
-    )
-    from ._interactive import map_html
-
-    say = progress or (lambda _m: None)
-    out_dir = Path(out_dir)
+    say = progress or _quiet
     if len(table) < 2:
         raise FMDistanceError("a report needs a library of at least 2 entries")
-    n_labelled = len(labelled_indices(table.meta["label"])) if "label" in table.meta else 0
-    labelled = n_labelled >= 2
-    images: dict[str, bytes] = {}
-    sections: list[_Section] = []
-    notes: list[str] = []
-
-    def figure(name: str, fig) -> None:
-        images[name] = _png_bytes(fig)
-
-    labels = table.meta["label"] if "label" in table.meta else pd.Series([None] * len(table))
-    counts = labels.where(labels.notna() & (labels.astype(str) != ""), UNLABELLED).astype(str).value_counts()
-    groups = table.groups()
-    intro = [
-        f"{len(table)} takes, {n_labelled} labelled, {len(counts) - (UNLABELLED in counts)} classes "
-        f"({_count_text(counts)}); {len(groups)} skeleton group(s).",
-        f"The 'paper %' columns are the paper's numbers (Onuma, Faloutsos, Hodgins, CMU-CS-07-164: {PAPER_N} CMU "
-        "takes of 12 classes); 'diff' is this library minus the paper, in percentage points. They compare "
-        "only as far as the libraries are alike.",
-        f"Made by fmdistance {__version__} on {_dt.datetime.now().isoformat(timespec='seconds')}.",
-    ]
-
+    parts = list(preface)
     result: SweepResult | None = None
-    sec = _Section("Classification error of every feature set (paper Tables 1-4)")
-    sections.append(sec)
-    if labelled:
-        say("sweep")
-        result = sweep_result if sweep_result is not None else sweep(table, feature_sets)
-        sec.text(result.summary().replace("\n", "; "))
-        if result.skipped:
-            sec.text("Skipped: " + ", ".join(result.skipped) + ".")
+    if table.n_labelled >= 2:
+        if sweep_result is None:
+            names = list(feature_sets)
+            say("leave-one-out 1-NN of every feature set", 0, len(names))
+            sweep_result = sweep(table, names, progress=lambda d, t, _n: say("leave-one-out 1-NN of every "
+                                                                               "feature set", d, t))  # fmt: skip
+        result = sweep_result
         if feature_set in result.skipped:
             raise FMDistanceError(
                 f"{feature_set} cannot be computed on this library ({result.skipped[feature_set]}); "
                 "choose another feature_set"
             )
-        for name, df in result.tables().items():
-            fmts = {"% error": ".2f", "paper %": ".2f", "diff": "+.2f"}
-            sec.table(df, fmts, caption=f"{name}, {TABLE_CAPTIONS[name]}")
-        figure("ranking.png", plot_ranking(ranking_data(result), label=f"this library ({result.n} takes)"))
-        sec.image("ranking.png", "ranking of the feature sets (Figure 4)")
-        sec.table(result.ranking().head(10), {"diff": "+.2f"}, caption="The 10 best feature sets")
-        pairs = log_lin_data(result)
-        if len(pairs):
-            figure("log_lin.png", plot_log_lin(pairs))
-            sec.image("log_lin.png", "log vs linear (Figure 5)")
-            better = int((pairs["LOG %"] < pairs["LIN %"]).sum())
-            paper_better = int((pairs["paper LOG %"] < pairs["paper LIN %"]).sum())
-            sec.text(
-                f"LOG has the lower error in {better} of {len(pairs)} LOG/LIN pairs "
-                f"(paper: {paper_better} of {len(pairs)})."
-            )
+        say("tables and figures of the sweep", 0, None)
+        parts.append(sweep_part(result))
+        say("confusion matrix", 0, None)
+        parts.append(confusion_part(result, feature_set))
+        say("PCA curve", 0, None)
+        parts.append(pca_part(table, result, feature_set, max_components, progress=say))
     else:
-        sec.text(f"Left out: the library has {n_labelled} labelled take(s); classification needs at least 2.")
-
-    if result is not None:
-        say("confusion matrix")
-        sec = _Section(f"Confusion matrix of {feature_set} (paper Figure 6)")
-        sections.append(sec)
-        loo = result.result(feature_set)
-        sec.text(loo.summary())
-        conf = confusion_data(result, feature_set)
-        figure("confusion.png", plot_confusion(conf, title=f"{feature_set}: rows true, columns predicted"))
-        sec.image("confusion.png", "confusion matrix (Figure 6)")
-        table_conf = pd.DataFrame(conf.to_numpy(), columns=[str(c) for c in conf.columns])
-        table_conf.insert(0, "true \\ predicted", [str(c) for c in conf.index])
-        sec.table(table_conf, caption="counts; rows: true label, columns: predicted")
-        recall = loo.recall.rename("recall").reset_index().rename(columns={"index": "label"})
-        recall["takes"] = [int((loo.predictions["label"] == c).sum()) for c in recall.iloc[:, 0]]
-        sec.table(recall, {"recall": ".3f"}, caption="per-class recall")
-        wrong = loo.predictions[loo.predictions["label"] != loo.predictions["predicted"]]
-        if len(wrong):
-            sec.table(wrong, {"distance": ".3f"}, caption="misclassified takes")
-
-        say("PCA curve")
-        sec = _Section(f"Error against retained principal components of {feature_set} (paper Figure 7)")
-        sections.append(sec)
-        curve = pca_curve(table, feature_set, max_components)
-        figure("pca.png", plot_pca_curve(curve, baseline=result.error(feature_set), paper=feature_set == PAPER_BEST))
-        sec.image("pca.png", "PCA curve (Figure 7)")
-        best_k = curve.loc[curve["% error"] <= result.error(feature_set), "n_components"]
-        sec.text(
-            f"Without PCA: {result.error(feature_set):.2f}%. "
-            + (f"The error is at most that from {int(best_k.min())} component(s) on; " if len(best_k) else "")
-            + f"with 3 components: {curve['% error'].iloc[min(2, len(curve) - 1)]:.2f}%."
+        left_out = ReportPart()
+        left_out.section("Classification error of every feature set (paper Tables 1-4)").text(
+            f"Left out: the library has {table.n_labelled} labelled take(s); classification needs at least 2."
         )
-        sec.table(curve, caption="error by number of components")
+        parts.append(left_out)
 
-    say("outliers")
+    say("outlier scores", 0, None)
     k_eff = max(1, min(int(k), len(table) - 1))
     scores = outlier_scores(table, feature_set, k=k_eff)
-    top = scores.sort_values("rank").head(int(n_outliers)).reset_index(drop=True)
-    marked = top["name"].astype(str).tolist()
+    ranked = scores.sort_values("rank")
+    marked = ranked["name"].astype(str).head(int(n_outliers)).tolist()
+    say("3-D maps", 0, None)
+    parts.append(map_part(table, feature_set, marked, title=title))
+    parts.append(outlier_part(scores, n_outliers, k_eff, feature_set))
+    if marked:
+        say(f"energy of the top outlier, {marked[0]}", 0, None)
+        parts.append(energy_part(table, marked[0], spike_threshold=spike_threshold))
 
-    say("3-D maps")
-    sec = _Section("3-D maps (paper Figure 1)")
-    maps: dict[str, pd.DataFrame] = {}
-    for panel, fs, pca in (
-        (MAP_FEATURE_SET, MAP_FEATURE_SET, False),
-        (f"first 3 principal components of {feature_set}", feature_set, True),
-    ):
-        try:
-            maps[panel] = map_data(table, fs, pca=pca, outliers=marked)
-        except (FMDistanceError, ValueError) as e:
-            notes.append(f"map {panel}: {str(e).splitlines()[0]}")
-    if maps:
-        sections.append(sec)
-        figure("map3d.png", plot_map3d(maps, title=f"Takes coloured by label; the top {len(marked)} outliers ringed"))
-        sec.image("map3d.png", "3-D maps (Figure 1)")
-        sec.link("map3d.html", "Interactive 3-D map (rotate, zoom; hover a point for its name)")
-        html_map = map_html(maps, title=f"{title}: 3-D maps")
-    else:
-        html_map = None
-
-    sec = _Section(f"Outliers ({feature_set}, k = {k_eff})")
-    sections.append(sec)
-    sec.text(
-        f"kth_distance: distance to the {_ordinal(k_eff)} nearest other take; log_energy: log(E_total + 1) with "
-        "E_total the sum of the mean Euler energies of all rotation channels ((deg/s)^2, the paper's e_all with "
-        "constant weights); distance_z, energy_z: robust z-scores over the library (median, 1.4826 MAD); "
-        "score: the larger of the two; rank 1 is the most unusual."
-    )
-    cols = ["rank", "name", "label", "kth_distance", "distance_z", "total_energy", "energy_z", "score",
-            "distance_rank", "energy_rank", "reason"]  # fmt: skip
-    sec.table(top[cols], {"kth_distance": ".3f", "total_energy": ".3g", "distance_z": ".2f", "energy_z": ".2f",
-                          "score": ".2f"})  # fmt: skip
-
-    say("energy of the top outlier")
-    if len(top):
-        name = str(top["name"].iloc[0])
-        i = int(np.flatnonzero(scores["name"].astype(str).to_numpy() == name)[0])
-        sec = _Section(f"Energy against time of the top outlier, {name} (paper Figure 8)")
-        try:
-            p = _profile_of_entry(table, i)
-        except (FMDistanceError, OSError) as e:
-            notes.append(f"energy of {name}: {e}")
-        else:
-            sections.append(sec)
-            curves = energy_curves(p)
-            spikes = energy_spikes(p, spike_threshold)
-            figure("energy.png", plot_energy_curves(curves, highlight=top_channels(curves, 8), spikes=spikes,
-                                                    title=f"{name}: energy of every channel"))  # fmt: skip
-            sec.image("energy.png", f"energy against time of {name} (Figure 8)")
-            sec.text(
-                f"Energy spikes: frames whose total energy over all channels has a robust z-score (over the "
-                f"frames of the take) above {spike_threshold:g}; frame numbers are 1-based frames of the file."
-            )
-            if len(spikes):
-                sec.table(spikes, {"energy": ".3g", "z": ".1f", "ratio": ".1f"})
-            else:
-                sec.text("No spikes above the threshold.")
-    if notes:
-        sec = _Section("Notes")
-        sections.append(sec)
-        for n in notes:
-            sec.text(n)
-
-    say("writing")
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
-    try:
-        for name, data in images.items():
-            (tmp / name).write_bytes(data)
-        if html_map is not None:
-            save_text(html_map, tmp / "map3d.html")
-        if result is not None:
-            result.frame().to_csv(tmp / "sweep.csv", index=False)
-            if "pca.png" in images:
-                curve.to_csv(tmp / "pca.csv", index=False)
-        scores.sort_values("rank").to_csv(tmp / "outliers.csv", index=False)
-        save_text(_render_md(title, intro, sections), tmp / "report.md")
-        save_text(_render_html(title, intro, sections, images), tmp / "report.html")
-        for p in tmp.iterdir():
-            os.chmod(p, 0o644)
-        _commit(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out_dir / "report.html"
+    say("writing the report", 0, None)
+    files = render_report(title, [*lead, *report_intro(table, result)], parts)
+    return write_report(files, out_dir)

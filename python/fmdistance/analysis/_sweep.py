@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -212,7 +212,12 @@ def _labelled(table: ProfileTable) -> ProfileTable:
 
 
 def sweep(
-    table: ProfileTable, feature_sets: Iterable[str] = FEATURE_SETS, *, body_map=None, on_error: str = "skip"
+    table: ProfileTable,
+    feature_sets: Iterable[str] = FEATURE_SETS,
+    *,
+    body_map=None,
+    on_error: str = "skip",
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> SweepResult:
     """Leave-one-out 1-NN % error of many feature sets (the paper's Tables 1-4), from stored profiles.
 
@@ -233,6 +238,8 @@ def sweep(
     on_error : {"skip", "raise"}
         What to do with a feature set the library cannot give (e.g. a per-channel set on a library
         of several skeletons): record it in ``SweepResult.skipped`` with NaN error, or raise.
+    progress : callable, optional
+        Called as ``progress(done, total, feature_set)`` after each feature set.
 
     Returns
     -------
@@ -294,13 +301,20 @@ def sweep(
             row["errors"] = errors
             row["% error"] = round(100.0 * errors / len(y), 2)
         rows.append(row)
+        if progress is not None:
+            progress(len(rows), len(specs), spec.name)
     results = pd.DataFrame(rows)
     results["errors"] = results["errors"].astype("Int64")
     return SweepResult(results, names, y, neighbours, distances, skipped, time.perf_counter() - t0)
 
 
 def pca_curve(
-    table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-norm", max_components: int | None = None, *, body_map=None
+    table: ProfileTable,
+    feature_set: str = "61-LOG-cons-nqua-norm",
+    max_components: int | None = None,
+    *,
+    body_map=None,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> pd.DataFrame:
     """Leave-one-out 1-NN % error against the number of retained principal components (Figure 7).
 
@@ -316,6 +330,8 @@ def pca_curve(
     max_components : int, optional
         The last ``k`` (default and at most: the feature count, or the entry count if smaller). With
         all components the distances are those without PCA.
+    progress : callable, optional
+        Called as ``progress(k, k_max, "k components")`` after each point.
 
     Returns
     -------
@@ -352,4 +368,6 @@ def pca_curve(
         idx, _ = nearest(Zk, Zk, 1, exclude_self=True)
         errors = int((y[idx[:, 0]] != y).sum())
         rows.append({"n_components": k, "errors": errors, "n": len(y), "% error": round(100.0 * errors / len(y), 2)})
+        if progress is not None:
+            progress(k, k_max, f"{k} component(s)")
     return pd.DataFrame(rows)

@@ -72,6 +72,7 @@ __all__ = [
     "trials_for",
     "normalize_trial",
     "download_cmu",
+    "MirrorUnreachable",
 ]
 
 #: Where CMU serves the files: ``{mirror}/SS/SS.asf`` and ``{mirror}/SS/SS_TT.amc``.
@@ -408,6 +409,10 @@ def _write_tables(dest: Path, manifest: dict[str, dict[str, str]]) -> None:
 
 
 # --------------------------------------------------------------------------- HTTP
+
+
+class MirrorUnreachable(FMDistanceError):
+    """The mirror did not answer at all before the first file failed (wrong URL, no network)."""
 
 
 class _NotFound(Exception):
@@ -803,7 +808,9 @@ def download_cmu(
     if not timeout > 0:
         raise FMDistanceError(f"timeout must be a positive number of seconds, got {timeout}")
     base = _check_mirror(mirror)
+    made = _missing_folders(Path(dest).expanduser())
     dest = _prepare_dest(dest)
+    had_manifest = (dest / MANIFEST_NAME).exists()
     manifest = _read_manifest(dest)
     files = _plan(ids, base)
     report = DownloadReport(dest=dest, mirror=base, trials=ids)
@@ -829,7 +836,9 @@ def download_cmu(
                 manifest.pop(rel, None)
                 _discard(final)
                 _write_manifest(dest, manifest)
-            final.parent.mkdir(parents=True, exist_ok=True)
+            if not final.parent.exists():
+                made.append(final.parent)
+                final.parent.mkdir(parents=True, exist_ok=True)
             try:
                 sha, size, resumed, _got = _fetch(
                     opener, url, final, retries=retries, timeout=timeout, on_bytes=on_bytes
@@ -842,7 +851,7 @@ def download_cmu(
                 report.failed.append((rel, str(e)))
             except _Unreachable as e:
                 if not reached:
-                    raise FMDistanceError(
+                    raise MirrorUnreachable(
                         f"cannot reach the mirror {base}: {e}. Check the URL (--mirror) and the network"
                     ) from None
                 report.failed.append((rel, f"cannot connect to {url}: {e}"))
@@ -857,10 +866,33 @@ def download_cmu(
     finally:
         bar.close()
         try:
-            with contextlib.suppress(OSError):
-                _write_manifest(dest, manifest)
-                _write_tables(dest, manifest)
+            if manifest or had_manifest:
+                with contextlib.suppress(OSError):
+                    _write_manifest(dest, manifest)
+                    _write_tables(dest, manifest)
         finally:
             lock.close()
+            if not manifest and not had_manifest:
+                _leave_nothing(dest, made)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _missing_folders(path: Path) -> list[Path]:
+    """The folders of ``path`` (itself included) that do not exist yet, outermost first."""
+    out: list[Path] = []
+    p = path.absolute()
+    while not p.exists() and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out[::-1]
+
+
+def _leave_nothing(dest: Path, made: list[Path]) -> None:
+    """After a run that downloaded nothing: removes the lock file and the folders the run made, if empty
+    (a ``.part`` of an interrupted transfer is kept, and so is its folder)."""
+    with contextlib.suppress(OSError):
+        (dest / ".fmdistance-download.lock").unlink()
+    for folder in sorted({p.resolve() if p.exists() else p for p in made}, key=lambda p: -len(p.parts)):
+        with contextlib.suppress(OSError):
+            folder.rmdir()  # only when empty

@@ -31,6 +31,29 @@ def _is_profiles(X) -> bool:
     return isinstance(X, Sequence) and not isinstance(X, str) and len(X) > 0 and isinstance(X[0], EnergyProfile)
 
 
+def cross_rig_alternative(spec) -> str:
+    """The body-part or per-joint set closest to a per-channel one (it works across rigs).
+
+    >>> cross_rig_alternative(parse_feature_set("61-LOG-cons-nqua-norm"))
+    '31-LOG-cons-nqua-norm'
+    """
+    if spec.cross_skeleton:
+        return spec.name
+    if spec.transform == "POS":
+        return "31-LOG-cons-qua-norm"
+    size = 31 if spec.size in (61, 62) else 29
+    return "-".join([str(size), *spec.name.split("-")[1:]])
+
+
+def _rig_mismatch(spec, fitted: str, n_fitted: int, got: str, n_got: int) -> str:
+    return (
+        f"the rigs differ: {spec.name} was fitted on takes of skeleton {fitted} ({n_fitted} features) and the "
+        f"take given is of skeleton {got} ({n_got} features). A per-channel set (59, 61, 62, 62-POS) compares "
+        "channel by channel, so it compares only takes of one rig; the body-part and per-joint sets (3, 4, 29, 31) "
+        f"map joints by name and compare across rigs: use e.g. {cross_rig_alternative(spec)}"
+    )
+
+
 class FMDistance(TransformerMixin, BaseEstimator):
     """The features of a paper feature set, fitted (z-normalised) on a library.
 
@@ -183,10 +206,8 @@ class FMDistance(TransformerMixin, BaseEstimator):
         if spec != self.spec_:
             raise FeatureSetError(f"feature_set changed to {spec.name!r} after fitting {self.spec_.name!r}; fit again")
         if self.skeleton_signature_ is not None and sigs and sigs[0] != self.skeleton_signature_:
-            raise FeatureSetError(
-                f"{spec.name} was fitted on skeleton {self.skeleton_signature_} and compares channel by channel; "
-                f"got skeleton {sigs[0]}"
-            )
+            raise FeatureSetError(_rig_mismatch(spec, self.skeleton_signature_, len(self.feature_names_out_),
+                                                sigs[0], len(cols)))  # fmt: skip
         if len(cols) != len(self.feature_names_out_):
             raise FeatureSetError(f"got {len(cols)} features, fitted on {len(self.feature_names_out_)}")
         return (x - self.mean_) / self.scale_

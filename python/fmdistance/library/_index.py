@@ -44,6 +44,7 @@ from ..profile import _check_up
 from ..profile import profile as _profile
 from . import _options
 from ._library import Library, _skeleton_entry, profile_row
+from ._problems import collect_problems
 from ._scan import FoundFile, find_motion_files
 from ._store import absolute
 
@@ -98,6 +99,13 @@ class IndexReport:
     removed_paths: list[str] = field(default_factory=list)
     #: Folders that could not be read, and similar notes.
     notes: list[str] = field(default_factory=list)
+    #: Quiet problems by kind (a plural noun phrase, see ``_problems``) -> the files, keys or folders concerned;
+    #: ``fmdistance index`` prints each kind once, with its count.
+    warnings: dict[str, list[str]] = field(default_factory=dict)
+
+    def warn(self, kind: str, item: str) -> None:
+        """Records one ``item`` (a path, a key) under a kind of quiet problem; each kind is said once, counted."""
+        self.warnings.setdefault(kind, []).append(item)
 
     @property
     def files_per_second(self) -> float:
@@ -633,6 +641,7 @@ def index_library(
     report.indexed_paths.sort()
     report.failed = [(r["path"], f"[{r['error_kind']}] {r['error']}") for r in ordered if r.get("status") != "ok"]
     report.unchanged = report.files - report.indexed - len(report.failed)
+    collect_problems(report, roots, found, ordered, label_map, labelling=labels is not None or rx is not None)
     settings = _settings(
         roots, labels, label_key_column, label_column, label_pattern, label_from, fps, fps_table,
         override_bvh_fps, skip_frames, up,

@@ -1,9 +1,11 @@
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pandas as pd
 
-from ..errors import FMDistanceError
+from ..errors import FMDistanceError, FMDistanceWarning
 from ..table import ProfileTable
 
 _CHUNK = 4096
@@ -120,6 +122,13 @@ class MotionSearch:
         n_max = min(X.shape)
         if not (isinstance(self.pca, int | np.integer) and 1 <= self.pca):
             raise FMDistanceError(f"pca must be a whole number >= 1, got {self.pca!r}")
+        if int(self.pca) > n_max:
+            warnings.warn(
+                f"pca={self.pca} is more than the {n_max} principal components of {self.feature_set} on these "
+                f"{X.shape[0]} entries ({X.shape[1]} features): clipped to {n_max}",
+                FMDistanceWarning,
+                stacklevel=3,
+            )
         self.pca_ = PCA(n_components=min(int(self.pca), n_max), svd_solver="full").fit(X)
         return self.pca_.transform(X)
 

@@ -1,0 +1,77 @@
+"""Quiet problems of an indexing run, counted by kind, so that each is said once.
+
+Each kind is a plural noun phrase, printed with its count ("AMC files read without their ASF ...: 3");
+:meth:`IndexReport.warn <fmdistance.library.IndexReport.warn>` records one item (a file, a key or a
+folder) under its kind, and the command line prints every kind once, with its count and a few
+examples. Adding a kind is one call of ``report.warn(KIND, item)`` where the problem is seen.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from ..table import has_label
+from ._options import candidate_keys
+from ._scan import FoundFile
+from ._store import absolute
+
+__all__ = [
+    "collect_problems",
+    "LABEL_KEYS_UNMATCHED",
+    "LABELS_MATCH_NOTHING",
+    "FILES_UNLABELLED",
+    "AMC_WITHOUT_ASF",
+    "FPS_ASSUMED",
+    "EMPTY_FOLDERS",
+]
+
+LABEL_KEYS_UNMATCHED = "label keys matching no file"
+LABELS_MATCH_NOTHING = "label tables of which no key matches a file (check the key column, --key-column)"
+FILES_UNLABELLED = "files without a label"
+AMC_WITHOUT_ASF = "AMC files read without their ASF (the standard CMU 31-bone layout was assumed)"
+FPS_ASSUMED = "AMC files at an assumed 120 fps (no --fps-table row, no --fps)"
+EMPTY_FOLDERS = "folders with no .amc or .bvh file"
+
+
+def collect_problems(
+    report,
+    roots: Iterable[str | os.PathLike],
+    found: list[FoundFile],
+    rows: Iterable[Mapping[str, Any]],
+    label_map: Mapping[str, object],
+    *,
+    labelling: bool,
+) -> None:
+    """Records on ``report`` (an :class:`~fmdistance.library.IndexReport`) the quiet problems of a run.
+
+    ``rows`` are the library's entries after the run; ``label_map`` the labels table given (keys as
+    :func:`~fmdistance.library.read_labels` reads them); ``labelling`` whether any way of labelling
+    (a table, a pattern, folders) was asked for: only then are unlabelled files a problem.
+    """
+    for root in roots:
+        top = absolute(root)
+        if os.path.isdir(top) and not any(f.root == top for f in found):
+            report.warn(EMPTY_FOLDERS, str(root))
+    if label_map:
+        used = set()
+        for f in found:
+            key = next((k for k in candidate_keys(f.rel, f.path) if k in label_map), None)
+            if key is not None:
+                used.add(key)
+        for key in label_map:
+            if key not in used:
+                report.warn(LABEL_KEYS_UNMATCHED, str(key))
+        if not used and found:
+            example = f"{len(label_map)} keys such as {next(iter(label_map))!r}, files such as {found[0].rel!r}"
+            report.warn(LABELS_MATCH_NOTHING, example)
+    for r in rows:
+        ok = r.get("status", "ok") == "ok"
+        if labelling and not bool(has_label([r.get("label")])[0]):
+            report.warn(FILES_UNLABELLED, str(r["path"]))
+        if ok and r.get("format") == "amc":
+            if r.get("asf") is None:
+                report.warn(AMC_WITHOUT_ASF, str(r["path"]))
+            if r.get("fps_source") == "assumed":
+                report.warn(FPS_ASSUMED, str(r["path"]))
