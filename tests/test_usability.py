@@ -221,6 +221,12 @@ def test_index_says_each_quiet_problem_once_with_its_count(tmp_path, capsys):
     rc, text = run(["index", str(tmp_path / "takes"), "-o", str(tmp_path / "lib.fmd"), "--labels",
                     str(tmp_path / "wrong.csv"), "--fps", "120"])  # fmt: skip
     assert "warning: label tables of which no key matches a file (check the key column, --key-column): 1" in text
+    # a folder of links to folders looks empty: it says why
+    (tmp_path / "links").mkdir()
+    (tmp_path / "links" / "amc").symlink_to(tmp_path / "takes" / "amc", target_is_directory=True)
+    rc, text = run(["index", str(tmp_path / "links"), "-o", str(tmp_path / "l.fmd")])
+    assert "warning: folders with no .amc or .bvh file: 1 (" in text
+    assert "its 1 symbolic link(s) to folders are not followed: give them as folders" in text
     # the Python API has the same counts
     report = index_library([tmp_path / "takes"], tmp_path / "lib.fmd", fps=120)
     assert list(report.warnings) == ["AMC files read without their ASF (the standard CMU 31-bone layout was assumed)"]

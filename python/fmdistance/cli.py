@@ -19,7 +19,7 @@ from ._argtypes import non_negative_int as _non_negative_int
 from ._argtypes import positive_float as _positive_float
 from ._argtypes import positive_int as _positive_int
 from ._output import json_records, print_frame, short_path
-from .errors import FMDistanceError
+from .errors import FMDistanceError, FMDistanceWarning
 from .io import read
 from .profile import EnergyProfile, profile
 from .table import UNLABELLED
@@ -391,9 +391,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    # a warning is for the person at the terminal: its text only, once
-    print(f"fmdistance: warning: {message}", file=file or sys.stderr)
+def _warning_printer(show):
+    """fmdistance's own warnings as their text only (they are for the person at the terminal); the
+    others as Python shows them."""
+
+    def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+        if issubclass(category, FMDistanceWarning):
+            print(f"fmdistance: warning: {message}", file=file or sys.stderr)
+        else:
+            show(message, category, filename, lineno, file, line)
+
+    return show_warning
 
 
 def main(argv: Sequence[str] | None = None, *, out=None) -> int:
@@ -401,8 +409,8 @@ def main(argv: Sequence[str] | None = None, *, out=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     with warnings.catch_warnings():
-        warnings.simplefilter("default")
-        warnings.showwarning = _show_warning
+        warnings.simplefilter("default", FMDistanceWarning)  # each once
+        warnings.showwarning = _warning_printer(warnings.showwarning)
         try:
             return args.func(args, out)
         except FMDistanceError as e:

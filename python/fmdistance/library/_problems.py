@@ -35,6 +35,15 @@ FPS_ASSUMED = "AMC files at an assumed 120 fps (no --fps-table row, no --fps)"
 EMPTY_FOLDERS = "folders with no .amc or .bvh file"
 
 
+def _links_note(folder: str) -> str:
+    """Why a folder may look empty: the symbolic links to folders in it, which the walk does not follow."""
+    try:
+        links = sum(1 for e in os.scandir(folder) if e.is_symlink() and e.is_dir())
+    except OSError:
+        return ""
+    return f" (its {links} symbolic link(s) to folders are not followed: give them as folders)" if links else ""
+
+
 def collect_problems(
     report,
     roots: Iterable[str | os.PathLike],
@@ -53,7 +62,7 @@ def collect_problems(
     for root in roots:
         top = absolute(root)
         if os.path.isdir(top) and not any(f.root == top for f in found):
-            report.warn(EMPTY_FOLDERS, str(root))
+            report.warn(EMPTY_FOLDERS, str(root) + _links_note(top))
     if label_map:
         used = set()
         for f in found:
