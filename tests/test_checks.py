@@ -275,7 +275,7 @@ def test_info_and_profile_say_it(keyframes_bvh: Path, mislabelled_bvh: Path) -> 
     assert main(["profile", str(mislabelled_bvh), "--fps", "120", "-O", "json"], out=out) == 0
     import json
 
-    data = json.loads(out.getvalue())
+    (data,) = json.loads(out.getvalue())  # one shape always: a list
     assert data["fps"] == 120 and data["fps_source"] == "argument" and "fps_out_of_range" not in data["warning_kinds"]
     out = io.StringIO()
     assert main(["info", str(mislabelled_bvh), "--fps", "120"], out=out) == 0

@@ -157,6 +157,19 @@ class EnergyProfile:
         """Joints with rotation channels, in the order of :attr:`mean_rotation`."""
         return tuple(j.name for j in self.skeleton.joints if j.rotation_order)
 
+    def __repr__(self) -> str:
+        """One line: source, frames, rate, channels, energies in total (never the arrays)."""
+        where = self.path.name if self.path is not None else "motion"
+        rot = np.array([c.kind == "rotation" for c in self.channels], dtype=bool)
+        total = float(np.sum(np.asarray(self.euler)[rot])) if rot.any() else 0.0
+        skipped = f", {self.skipped_frames} skipped" if self.skipped_frames else ""
+        notes = f", {len(self.warnings)} note(s)" if self.warnings else ""
+        return (
+            f"EnergyProfile({where!r}, {self.format}, {self.n_frames} frames{skipped} at {self.fps:g} fps "
+            f"({self.fps_source}), {len(self.channels)} channels, skeleton {self.skeleton.signature}, "
+            f"rotation energy {total:.4g} (deg/s)^2{notes})"
+        )
+
     @property
     def channels(self) -> tuple[Channel, ...]:
         return self.skeleton.channels

@@ -1,9 +1,11 @@
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pandas as pd
 
-from ..errors import FMDistanceError
+from ..errors import FMDistanceError, FMDistanceWarning
 from ..table import ProfileTable
 
 _CHUNK = 4096
@@ -140,6 +142,13 @@ class MotionSearch:
         n_max = min(X.shape)
         if not (isinstance(self.pca, int | np.integer) and 1 <= self.pca):
             raise FMDistanceError(f"pca must be a whole number >= 1, got {self.pca!r}")
+        if int(self.pca) > n_max:
+            warnings.warn(
+                f"pca={self.pca} is more than the {n_max} principal components of {self.feature_set} on these "
+                f"{X.shape[0]} entries ({X.shape[1]} features): clipped to {n_max}",
+                FMDistanceWarning,
+                stacklevel=3,
+            )
         self.pca_ = PCA(n_components=min(int(self.pca), n_max), svd_solver="full").fit(X)
         return self.pca_.transform(X)
 
@@ -149,6 +158,25 @@ class MotionSearch:
         if self.pca_ is not None:
             X = self.pca_.transform(X)
         return X
+
+    def _other_rig(self, qt: ProfileTable) -> bool:
+        """Whether a cross-rig set meets a query of a rig the library does not have."""
+        from ..features import parse_feature_set
+
+        if not parse_feature_set(self.feature_set).cross_skeleton:
+            return False
+        return bool(set(qt.meta["skeleton"].astype(str)) - set(self.table_.meta["skeleton"].astype(str)))
+
+    def _query_across_rigs(self, qt: ProfileTable, k: int) -> pd.DataFrame:
+        """The library with the query added, fitted again, so both are compared on the joints both rigs have."""
+        both = MotionSearch(feature_set=self.feature_set, pca=self.pca, body_map=self.body_map, unmapped=self.unmapped)
+        both.fit(self.table_.concat(qt))
+        out = both.query(len(self.table_), k)
+        out.attrs["note"] = (
+            f"the query's rig ({qt.meta['skeleton'].iloc[0]}) is not in the library: {self.feature_set} compares "
+            "it with the library on the canonical joints both have"
+        )
+        return out
 
     def query(self, query, k: int = 10, *, exclude: int | None = None) -> pd.DataFrame:
         """The ``k`` nearest library entries of one query (an EnergyProfile, a one-row ProfileTable,
@@ -163,7 +191,10 @@ class MotionSearch:
             exclude = int(hit[0])
             q = self.features_[exclude : exclude + 1]
         else:
-            q = self.transform(query if isinstance(query, ProfileTable) else [query])
+            qt = query if isinstance(query, ProfileTable) else ProfileTable.from_profiles([query])
+            if len(qt) == 1 and self._other_rig(qt):
+                return self._query_across_rigs(qt, k)
+            q = self.transform(qt)
         kk = k + (1 if exclude is not None else 0)
         idx, dist = nearest(self.features_, q, kk, sq_norms=self.sq_norms_)
         idx, dist = idx[0], dist[0]
