@@ -2,8 +2,10 @@
 
 * :func:`sweep` - leave-one-out 1-NN % error of all 114 feature sets (Tables 1-4) -> :class:`SweepResult`
   (``tables()``, ``ranking()``, beside :data:`PAPER_ERRORS`); :func:`pca_curve` (Figure 7).
-* :func:`outlier_scores`, :func:`outliers` - unusual takes of a library; :func:`energy_spikes` - frames of
-  one take where the energy spikes; :func:`energy_curves` (Figure 8).
+* :func:`outlier_scores`, :func:`outliers` - unusual takes of a library (neighbour distance, energy,
+  glitches); :func:`energy_spikes` - frames of one take where the energy spikes, :func:`label_spikes` -
+  which of them glitches cause (:mod:`fmdistance.glitch`), :func:`glitch_scores` - per take;
+  :func:`energy_curves` (Figure 8).
 * Figure data: :func:`ranking_data` (Figure 4), :func:`log_lin_data` (Figure 5), :func:`confusion_data`
   (Figure 6), :func:`map_data` (Figure 1); figures: ``plot_*`` (matplotlib, Agg), :func:`save_png`,
   :func:`map_html` / :func:`save_map_html` (interactive plotly page, works offline).
@@ -27,6 +29,7 @@ from ._figures import (
     plot_ranking,
     save_png,
 )
+from ._glitch import glitch_scores, label_spikes
 from ._interactive import map_html, save_map_html
 from ._io import save_text
 from ._outliers import energy_curves, energy_spikes, frame_numbers, outlier_scores, outliers, top_channels
@@ -56,6 +59,8 @@ __all__ = [
     "outlier_scores",
     "outliers",
     "energy_spikes",
+    "label_spikes",
+    "glitch_scores",
     "energy_curves",
     "frame_numbers",
     "top_channels",

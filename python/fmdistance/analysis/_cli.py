@@ -53,11 +53,15 @@ def add_parsers(subparsers) -> None:
                    help="sweep only these feature sets (default: all 114)")  # fmt: skip
     p.set_defaults(func=cmd_sweep)
 
-    p = subparsers.add_parser("outliers", help="the most unusual takes of a library (neighbour distance, energy)")
+    p = subparsers.add_parser(
+        "outliers", help="the most unusual takes of a library (neighbour distance, energy, glitches)"
+    )
     p.add_argument("--library", "-l", type=Path, required=True)
     p.add_argument("-n", type=_positive_int, default=10, help="how many to list (default 10)")
     p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm")
     p.add_argument("-k", type=_positive_int, default=5, help="the neighbour of the distance score (default 5)")
+    p.add_argument("--no-glitch", dest="glitch", action="store_false",
+                   help="leave out the glitch criterion (frames whose pose jumps away and back)")  # fmt: skip
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table")
     p.set_defaults(func=cmd_outliers)
 
@@ -69,7 +73,9 @@ def add_parsers(subparsers) -> None:
     p.add_argument("-n", type=_positive_int, default=10, help="outliers to list and mark (default 10)")
     p.set_defaults(func=cmd_report)
 
-    p = subparsers.add_parser("energy", help="energy against time of every channel of one file, and its spikes")
+    p = subparsers.add_parser(
+        "energy", help="energy against time of every channel of one file, its spikes and glitches"
+    )
     p.add_argument("file", type=Path)
     p.add_argument("-o", "--output", type=Path, help="write the figure (PNG) here")
     p.add_argument("--threshold", type=float, default=10.0, help="robust z-score of a spike (default 10)")
@@ -118,12 +124,15 @@ def cmd_outliers(args, out) -> int:
     from . import outliers
 
     table = _table(args.library)
-    top = outliers(table, args.n, feature_set=args.feature_set, k=args.k)
+    top = outliers(table, args.n, feature_set=args.feature_set, k=args.k, glitch=args.glitch)
     if args.output == "table":
-        print(f"{len(top)} most unusual of {len(table)} takes ({args.feature_set}, k = {args.k}; score: the larger "
-              "robust z of the k-th neighbour distance and of log total energy):", file=out)  # fmt: skip
+        print(f"{len(top)} most unusual of {len(table)} takes ({args.feature_set}, k = {args.k}; score: the largest "
+              "of the robust z of the k-th neighbour distance, the robust z of log total energy"
+              + (" and the glitch score" if args.glitch else "") + "):", file=out)  # fmt: skip
     cols = ["rank", "name", "label", "score", "reason", "kth_distance", "distance_z", "total_energy", "energy_z",
-            "distance_rank", "energy_rank"]  # fmt: skip
+            "glitch_score", "glitch_frames", "distance_rank", "energy_rank", "glitch_rank"]  # fmt: skip
+    if not args.glitch:
+        cols = [c for c in cols if not c.startswith("glitch")]
     _print_frame(top[cols], args.output, out)
     return EXIT_OK
 
@@ -140,20 +149,32 @@ def cmd_report(args, out) -> int:
 
 def cmd_energy(args, out) -> int:
     from .. import profile
-    from . import energy_curves, energy_spikes, plot_energy_curves, save_png, top_channels
+    from ..glitch import glitches_of
+    from . import energy_curves, energy_spikes, label_spikes, plot_energy_curves, save_png, top_channels
 
     p = profile(args.file, fps=args.fps, skip_frames=args.skip_frames, curves=True)
-    spikes = energy_spikes(p, args.threshold, variant=args.variant)
+    glitches = glitches_of(args.file, p)
+    spikes = label_spikes(energy_spikes(p, args.threshold, variant=args.variant), glitches)
     name = Path(args.file).name
+    events = glitches.events
+    if len(events):
+        print(f"{name}: {len(events)} glitch(es), {glitches.n_frames} frame(s) whose pose jumps away and back "
+              f"(capture errors; glitch score {glitches.score:.2f}), by frame of the file:", file=out)  # fmt: skip
+        cols = ["first", "last", "frames", "displacement", "angle", "joints"]
+        out.write(events[cols].to_string(index=False, float_format=lambda v: f"{v:.3g}") + "\n")
+    else:
+        print(f"{name}: no glitches (no pose jumps away and back)", file=out)
     if len(spikes):
-        print(f"{name}: {len(spikes)} energy spike(s) (robust z > {args.threshold:g}), by frame of the file:", file=out)
-        cols = [c for c in ("frame", "first", "last", "energy", "z", "channels") if c in spikes.columns]
+        n_glitch = int((spikes["kind"] == "glitch").sum())
+        print(f"{name}: {len(spikes)} energy spike(s) (robust z > {args.threshold:g}): {len(spikes) - n_glitch} "
+              f"burst(s) of motion, {n_glitch} from glitches; by frame of the file:", file=out)  # fmt: skip
+        cols = [c for c in ("frame", "first", "last", "energy", "z", "kind", "channels") if c in spikes.columns]
         out.write(spikes[cols].to_string(index=False) + "\n")
     else:
         print(f"{name}: no energy spikes (robust z > {args.threshold:g})", file=out)
     if args.output:
         curves = energy_curves(p, args.variant)
-        fig = plot_energy_curves(curves, highlight=top_channels(curves), spikes=spikes,
+        fig = plot_energy_curves(curves, highlight=top_channels(curves), spikes=spikes, glitches=events,
                                  title=f"{name}: energy of every channel", log=args.log)  # fmt: skip
         print(f"wrote {save_png(fig, args.output)}", file=out)
     return EXIT_OK

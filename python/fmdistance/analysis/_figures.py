@@ -356,6 +356,7 @@ def plot_energy_curves(
     spikes: pd.DataFrame | None = None,
     title: str | None = None,
     log: bool = False,
+    glitches: pd.DataFrame | None = None,
 ) -> Figure:
     """Figure 8: per-frame energy of every channel (one line per DOF) against the frame number.
 
@@ -367,7 +368,12 @@ def plot_energy_curves(
         Channels drawn in colour and named in the legend (e.g.
         :func:`~fmdistance.analysis.top_channels`); the others are thin grey lines.
     spikes : DataFrame, optional
-        :func:`~fmdistance.analysis.energy_spikes`: events shaded from ``first`` to ``last``.
+        :func:`~fmdistance.analysis.energy_spikes`: events shaded from ``first`` to ``last``; with a
+        ``kind`` column (:func:`~fmdistance.analysis.label_spikes`) bursts of motion in red, spikes
+        that glitches cause in violet.
+    glitches : DataFrame, optional
+        ``Glitches.events`` (:func:`fmdistance.glitch.find_glitches`): marked as dark violet bars
+        along the top of the plot, from ``first`` to ``last``.
     log : bool
         Logarithmic energy axis.
     title : str, optional
@@ -385,6 +391,10 @@ def plot_energy_curves(
     >>> fig = plot_energy_curves(curves, highlight=["a.rx"], spikes=spikes)
     >>> [line.get_label() for line in fig.axes[0].get_lines()], len(fig.axes[0].patches)
     (['other channels (1)', 'a.rx'], 1)
+    >>> spikes["kind"] = ["glitch"]
+    >>> fig = plot_energy_curves(curves, spikes=spikes, glitches=pd.DataFrame({"first": [5], "last": [5]}))
+    >>> sorted(p.get_label() for p in fig.axes[0].patches)
+    ['energy spike from a glitch', 'glitch frames (capture errors)']
     """
     highlight = [c for c in (highlight or []) if c in curves.columns]
     fig = _figure(10.0, 5.0)
@@ -397,9 +407,19 @@ def plot_energy_curves(
     for c in highlight:
         ax.plot(frames, curves[c].to_numpy(), linewidth=1.1, label=c)
     if spikes is not None and len(spikes):
-        for i, (_, s) in enumerate(spikes.iterrows()):
-            ax.axvspan(s["first"] - 0.5, s["last"] + 0.5, color="red", alpha=0.15, linewidth=0,
-                       label="energy spike" if i == 0 else None)  # fmt: skip
+        labels = {"burst": "energy burst (motion)", "glitch": "energy spike from a glitch"}
+        colours = {"burst": "red", "glitch": "darkviolet"}
+        seen: set[str] = set()
+        for _, s in spikes.iterrows():
+            kind = s["kind"] if "kind" in spikes.columns else None
+            label = labels.get(kind, "energy spike")
+            ax.axvspan(s["first"] - 0.5, s["last"] + 0.5, color=colours.get(kind, "red"), alpha=0.15, linewidth=0,
+                       label=label if label not in seen else None)  # fmt: skip
+            seen.add(label)
+    if glitches is not None and len(glitches):
+        for i, (_, g) in enumerate(glitches.iterrows()):
+            ax.axvspan(g["first"] - 0.5, g["last"] + 0.5, ymin=0.965, ymax=1.0, color="indigo", alpha=0.9,
+                       linewidth=0, label="glitch frames (capture errors)" if i == 0 else None)  # fmt: skip
     if log:
         ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel("frame (1-based, numbering of the original file)")

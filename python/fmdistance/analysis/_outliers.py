@@ -14,10 +14,18 @@ Scores of a take in a library (:func:`outlier_scores`)
 ``distance_z``, ``energy_z``
     Robust z-scores over the library (median and 1.4826 MAD) of ``kth_distance`` and
     ``log_energy``.
+``glitch_score``, ``glitch_frames``
+    Capture errors rather than vigorous motion: ``log(1 + severity)`` of the take's frames whose pose
+    jumps away and back, against the take's own scale (:mod:`fmdistance.glitch`), 0 for a take
+    without glitches; stored by the library at index time (:func:`~fmdistance.analysis.glitch_scores`).
+    It is not relative to the library: a leg flipping for a few frames is an error in any library.
+    NaN where it is not known (a table of profiles made in memory).
 ``score`` and ``rank``
-    ``score = max(distance_z, energy_z)``: a take is as unusual as its more unusual criterion;
-    ``rank`` 1 is the highest score (ties: table order). ``reason`` names the criterion that gave it;
-    ``distance_rank`` and ``energy_rank`` are the ranks by each criterion alone.
+    ``score = max(distance_z, energy_z, glitch_score)`` (``max(distance_z, energy_z)`` for a take
+    without glitches): a take is as unusual as its most unusual criterion; ``rank`` 1 is the highest
+    score (ties: table order). ``reason`` names the criterion that gave it (``distance``, ``energy``
+    or ``glitch``); ``distance_rank``, ``energy_rank`` and ``glitch_rank`` are the ranks by each
+    criterion alone.
 
 Spikes within a take (:func:`energy_spikes`)
 --------------------------------------------
@@ -70,8 +78,11 @@ def _rank(score: np.ndarray) -> np.ndarray:
     return rank
 
 
-def outlier_scores(table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-norm", k: int = 5) -> pd.DataFrame:
-    """Per take: distance to its k-th nearest neighbour, robust z of its total energy, and a combined rank.
+def outlier_scores(
+    table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-norm", k: int = 5, *, glitch=True
+) -> pd.DataFrame:
+    """Per take: distance to its k-th nearest neighbour, robust z of its total energy, its glitch score,
+    and a combined rank.
 
     The definitions are in the module documentation. Every entry counts, labelled or not.
 
@@ -82,13 +93,17 @@ def outlier_scores(table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-nor
         The space of the neighbour distance (a per-channel set needs one skeleton signature).
     k : int
         Which neighbour (1 = the nearest); at most the number of entries - 1.
+    glitch : bool or array-like
+        ``True``: the glitch scores of :func:`~fmdistance.analysis.glitch_scores`; ``False``: leave the
+        criterion out; or one glitch score per entry (NaN: not known).
 
     Returns
     -------
     DataFrame
         In table order: ``name``, ``label``, ``kth_distance``, ``distance_z``, ``total_energy``,
-        ``log_energy``, ``energy_z``, ``score``, ``rank``, ``distance_rank`` and ``energy_rank`` (the rank
-        by each criterion alone), ``reason``.
+        ``log_energy``, ``energy_z``, ``glitch_score``, ``glitch_frames``, ``score``, ``rank``,
+        ``distance_rank``, ``energy_rank`` and ``glitch_rank`` (the rank by each criterion alone),
+        ``reason``.
 
     Examples
     --------
@@ -113,7 +128,11 @@ def outlier_scores(table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-nor
     total = _rotation_energy(table)
     log_e = np.log1p(total)
     dz, ez = robust_z(kth), robust_z(log_e)
-    score = np.maximum(dz, ez)
+    gz, g_frames = _glitch_criterion(table, glitch)
+    # a take without glitches (0) or not known (NaN) is ranked by the other two alone
+    glitchy = np.where(gz > 0, gz, np.nan)
+    score = np.fmax(np.maximum(dz, ez), glitchy)
+    reason = np.where(glitchy > np.maximum(dz, ez), "glitch", np.where(dz >= ez, "distance", "energy"))
     meta = table.meta
     return pd.DataFrame(
         {
@@ -124,16 +143,38 @@ def outlier_scores(table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-nor
             "total_energy": total,
             "log_energy": log_e,
             "energy_z": ez,
+            "glitch_score": gz,
+            "glitch_frames": g_frames,
             "score": score,
             "rank": _rank(score),
             "distance_rank": _rank(dz),
             "energy_rank": _rank(ez),
-            "reason": np.where(dz >= ez, "distance", "energy"),
+            "glitch_rank": _rank(np.nan_to_num(gz, nan=-np.inf)),
+            "reason": reason,
         }
     )
 
 
-def outliers(table: ProfileTable, n: int = 10, *, feature_set: str = "61-LOG-cons-nqua-norm", k: int = 5):
+def _glitch_criterion(table: ProfileTable, glitch) -> tuple[np.ndarray, pd.Series]:
+    """(glitch score, glitch frames) per entry, NaN / <NA> where not known or not wanted."""
+    from ._glitch import glitch_scores
+
+    n = len(table)
+    if glitch is True:
+        g = glitch_scores(table)
+        return g["glitch_score"].to_numpy(dtype=float), g["glitch_frames"]
+    frames = pd.Series(pd.array([None] * n, dtype="Int64"))
+    if glitch is False or glitch is None:
+        return np.full(n, np.nan), frames
+    gz = np.asarray(glitch, dtype=float)
+    if gz.shape != (n,):
+        raise FMDistanceError(f"glitch must be True, False or one score per entry ({n}), got shape {gz.shape}")
+    return gz, frames
+
+
+def outliers(
+    table: ProfileTable, n: int = 10, *, feature_set: str = "61-LOG-cons-nqua-norm", k: int = 5, glitch=True
+):
     """The ``n`` highest-ranked takes of :func:`outlier_scores`, most unusual first.
 
     Examples
@@ -146,7 +187,7 @@ def outliers(table: ProfileTable, n: int = 10, *, feature_set: str = "61-LOG-con
     >>> outliers(ProfileTable.from_profiles(ps, labels=kinds), n=3, k=2)["rank"].tolist()
     [1, 2, 3]
     """
-    scores = outlier_scores(table, feature_set=feature_set, k=k)
+    scores = outlier_scores(table, feature_set=feature_set, k=k, glitch=glitch)
     return scores.sort_values("rank").head(int(n)).reset_index(drop=True)
 
 

@@ -23,6 +23,7 @@ from ..errors import FMDistanceError
 from ..features import FEATURE_SETS
 from ..table import ProfileTable
 from ._data import UNLABELLED, confusion_data, log_lin_data, map_data, ranking_data
+from ._glitch import label_spikes
 from ._io import save_text
 from ._outliers import energy_curves, energy_spikes, outlier_scores, top_channels
 from ._paper import PAPER_BEST, PAPER_N
@@ -248,6 +249,18 @@ def _profile_of_entry(table: ProfileTable, i: int):
         return profile(path, **kwargs)
 
 
+def _glitches_of_entry(table: ProfileTable, i: int, p):
+    """The glitches of entry ``i`` (profiled as ``p``), or None when its file cannot be read again."""
+    from ..glitch import glitches_of
+
+    meta = table.meta.iloc[i]
+    asf = meta.get("asf") if isinstance(meta.get("asf"), str) else None
+    try:
+        return glitches_of(meta["path"], p, asf=asf, format=meta.get("format") or None)
+    except (FMDistanceError, OSError):
+        return None
+
+
 def _ordinal(k: int) -> str:
     return f"{k}{'th' if 10 <= k % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(k % 10, 'th')}"
 
@@ -453,12 +466,14 @@ def build_report(
         f"kth_distance: distance to the {_ordinal(k_eff)} nearest other take; log_energy: log(E_total + 1) with "
         "E_total the sum of the mean Euler energies of all rotation channels ((deg/s)^2, the paper's e_all with "
         "constant weights); distance_z, energy_z: robust z-scores over the library (median, 1.4826 MAD); "
-        "score: the larger of the two; rank 1 is the most unusual."
+        "glitch_score: log(1 + severity) of the take's glitch frames, whose pose jumps away and back (capture "
+        "errors, against the take's own scale; 0 without glitches), glitch_frames: how many; "
+        "score: the largest of the three; rank 1 is the most unusual."
     )
-    cols = ["rank", "name", "label", "kth_distance", "distance_z", "total_energy", "energy_z", "score",
-            "distance_rank", "energy_rank", "reason"]  # fmt: skip
+    cols = ["rank", "name", "label", "kth_distance", "distance_z", "total_energy", "energy_z", "glitch_score",
+            "glitch_frames", "score", "distance_rank", "energy_rank", "glitch_rank", "reason"]  # fmt: skip
     sec.table(top[cols], {"kth_distance": ".3f", "total_energy": ".3g", "distance_z": ".2f", "energy_z": ".2f",
-                          "score": ".2f"})  # fmt: skip
+                          "glitch_score": ".2f", "score": ".2f"})  # fmt: skip
 
     say("energy of the top outlier")
     if len(top):
@@ -473,17 +488,26 @@ def build_report(
             sections.append(sec)
             curves = energy_curves(p)
             spikes = energy_spikes(p, spike_threshold)
-            figure("energy.png", plot_energy_curves(curves, highlight=top_channels(curves, 8), spikes=spikes,
-                                                    title=f"{name}: energy of every channel"))  # fmt: skip
+            glitches = _glitches_of_entry(table, i, p)
+            events = glitches.events if glitches is not None else None
+            if glitches is not None:
+                spikes = label_spikes(spikes, glitches)
+            fig = plot_energy_curves(curves, highlight=top_channels(curves, 8), spikes=spikes, glitches=events,
+                                     title=f"{name}: energy of every channel")  # fmt: skip
+            figure("energy.png", fig)
             sec.image("energy.png", f"energy against time of {name} (Figure 8)")
             sec.text(
                 f"Energy spikes: frames whose total energy over all channels has a robust z-score (over the "
-                f"frames of the take) above {spike_threshold:g}; frame numbers are 1-based frames of the file."
+                f"frames of the take) above {spike_threshold:g}; frame numbers are 1-based frames of the file. "
+                "kind: glitch where glitch frames (pose jumps away and back: capture errors, the bars along the "
+                "top) lie under the spike, burst for energetic motion."
             )
             if len(spikes):
                 sec.table(spikes, {"energy": ".3g", "z": ".1f", "ratio": ".1f"})
             else:
                 sec.text("No spikes above the threshold.")
+            if events is not None and len(events):
+                sec.table(events, {"displacement": ".3f", "angle": ".1f", "z": ".1f"}, caption="glitches")
     if notes:
         sec = _Section("Notes")
         sections.append(sec)

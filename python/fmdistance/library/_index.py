@@ -37,6 +37,7 @@ from typing import Any
 
 from .. import __version__
 from ..errors import FMDistanceError, MotionFileError
+from ..glitch import glitch_columns
 from ..io._rate import DEFAULT_FPS, check_fps
 from ..io.amc import find_asf
 from ..motion import Skeleton
@@ -310,6 +311,7 @@ def _process(t: _Task, label: str | None) -> _Result:
     except Exception as e:  # a bug, not bad input: still recorded, so one file cannot stop the run
         return _Result("failed", _failed_row(t, label, e, sha), bytes_read=t.size)
     row = _base_row(t, label) | profile_row(p, "") | {"sha256": sha}
+    row |= glitch_columns(path, p, asf=t.asf.path if t.asf is not None else None, format=t.found.format)
     if t.want.fps_source == "table":
         row["fps_source"] = "table"
     return _Result("indexed", row, skeleton=p.skeleton, bytes_read=t.size)

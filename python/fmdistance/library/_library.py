@@ -192,7 +192,7 @@ class Library:
             df = pd.DataFrame(data, columns=ENTRY_COLUMNS)
             for c in _INT_COLUMNS:
                 df[c] = pd.array(df[c].tolist(), dtype="Int64")
-            for c in ("fps", "duration"):
+            for c in ("fps", "duration", "glitch_score"):
                 df[c] = pd.to_numeric(df[c], errors="coerce").astype("float64")
             self._entries = df
         return self._entries.copy()

@@ -69,11 +69,16 @@ COLUMNS: dict[str, pa.DataType] = {
     "up_axis": _S,
     "skip_frames": _I,
     "warnings": pa.list_(pa.string()),
+    "glitch_frames": _I,  # fmdistance.glitch: frames whose pose jumps away and back (null: not known)
+    "glitch_events": _I,
+    "glitch_score": _F,
     "euler": _FL,
     "quaternion": _FL,
     "mean_pose": _FL,
 }
 ARRAY_COLUMNS = ("euler", "quaternion", "mean_pose")
+#: Columns added since format version 1 first appeared: a file without them reads with nulls.
+OPTIONAL_COLUMNS = ("glitch_frames", "glitch_events", "glitch_score")
 PATH_COLUMNS = ("path", "root", "asf")
 SCHEMA = pa.schema([pa.field(k, v) for k, v in COLUMNS.items()])
 
@@ -229,9 +234,12 @@ def read_library_file(path: str | os.PathLike) -> tuple[pa.Table, dict[str, Any]
         raise FMDistanceError(
             f"{p} is a library of format version {version!r}; this fmdistance reads versions up to {FORMAT_VERSION}"
         )
-    missing = [c for c in COLUMNS if c not in table.column_names]
+    missing = [c for c in COLUMNS if c not in table.column_names and c not in OPTIONAL_COLUMNS]
     if missing:
         raise FMDistanceError(f"{p}: the library lacks the column(s) {', '.join(missing)}")
+    for c in OPTIONAL_COLUMNS:
+        if c not in table.column_names:
+            table = table.append_column(pa.field(c, COLUMNS[c]), pa.nulls(len(table), COLUMNS[c]))
     return table, meta
 
 
