@@ -23,6 +23,7 @@ from ..errors import FMDistanceError
 from ..features import FEATURE_SETS
 from ..table import ProfileTable
 from ._data import UNLABELLED, channel_peaks, confusion_data, display_labels, log_lin_data, map_data, ranking_data
+from ._glitch import label_spikes
 from ._io import save_text
 from ._outliers import energy_curves, energy_spikes, outlier_scores, top_channels
 from ._paper import PAPER_BEST, PAPER_CLASSES, PAPER_N, paper_caveat
@@ -272,6 +273,18 @@ def _profile_of_entry(table: ProfileTable, i: int):
         return profile(path, **kwargs)
 
 
+def _glitches_of_entry(table: ProfileTable, i: int, p):
+    """The glitches of entry ``i`` (profiled as ``p``), or None when its file cannot be read again."""
+    from ..glitch import glitches_of
+
+    meta = table.meta.iloc[i]
+    asf = meta.get("asf") if isinstance(meta.get("asf"), str) else None
+    try:
+        return glitches_of(meta["path"], p, asf=asf, format=meta.get("format") or None)
+    except (FMDistanceError, OSError):
+        return None
+
+
 def _ordinal(k: int) -> str:
     return f"{k}{'th' if 10 <= k % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(k % 10, 'th')}"
 
@@ -455,8 +468,8 @@ def pca_part(
     return part
 
 
-OUTLIER_COLUMNS = ["rank", "name", "label", "kth_distance", "distance_z", "log_energy", "energy_z", "score",
-                   "distance_rank", "energy_rank", "reason"]  # fmt: skip
+OUTLIER_COLUMNS = ["rank", "name", "label", "kth_distance", "distance_z", "log_energy", "energy_z", "glitch_score",
+                   "glitch_frames", "score", "distance_rank", "energy_rank", "glitch_rank", "reason"]  # fmt: skip
 
 
 def outlier_part(scores: pd.DataFrame, n: int, k: int, feature_set: str) -> ReportPart:
@@ -468,14 +481,16 @@ def outlier_part(scores: pd.DataFrame, n: int, k: int, feature_set: str) -> Repo
         f"kth_distance: distance to the {_ordinal(k)} nearest other take; log_energy: log(E_total + 1) with "
         "E_total the sum of the mean Euler energies of all rotation channels ((deg/s)^2, the paper's e_all with "
         "constant weights); distance_z, energy_z: robust z-scores of kth_distance and log_energy over the library "
-        "(median, 1.4826 MAD); score: the larger of the two; rank 1 is the most unusual."
+        "(median, 1.4826 MAD); glitch_score: log(1 + severity) of the take's glitch frames, whose pose jumps away "
+        "and back (capture errors, against the take's own scale; 0 without glitches), glitch_frames: how many; "
+        "score: the largest of the three; rank 1 is the most unusual."
     )
     ranked = scores.sort_values("rank")
     top = ranked.head(int(n)).reset_index(drop=True)
     shown = top[[c for c in OUTLIER_COLUMNS if c in top.columns]].copy()
     shown["label"] = display_labels(shown["label"])
     sec.table(shown, {"kth_distance": ".3f", "log_energy": ".3f", "distance_z": ".2f", "energy_z": ".2f",
-                      "score": ".2f"})  # fmt: skip
+                      "glitch_score": ".2f", "score": ".2f"})  # fmt: skip
     part.csv("outliers.csv", ranked)
     return part
 
@@ -525,15 +540,23 @@ def energy_part(table: ProfileTable, name: str, *, spike_threshold: float = 10.0
     sec = part.section(f"Energy against time of the top outlier, {name} (paper Figure 8)")
     curves = energy_curves(p)
     spikes = energy_spikes(p, spike_threshold)
+    glitches = _glitches_of_entry(table, int(hits[0]), p)
+    events = glitches.events if glitches is not None else None
+    if glitches is not None:
+        spikes = label_spikes(spikes, glitches)
     peaks = channel_peaks(curves, n_peaks)
     part.figure("energy.png", plot_energy_curves(curves, highlight=top_channels(curves, 8), spikes=spikes,
-                                                 peaks=peaks, title=f"{name}: energy of every channel"))  # fmt: skip
+                                                 peaks=peaks, glitches=events,
+                                                 title=f"{name}: energy of every channel"))  # fmt: skip
     sec.image("energy.png", f"energy against time of {name} (Figure 8)")
     sec.text(
-        f"Red: energy spikes, frames whose total energy over all channels has a robust z-score (over the frames of "
-        f"the take) above {spike_threshold:g}. Orange: the {len(peaks)} tallest single-channel peaks. Frame numbers "
-        "are 1-based frames of the file."
+        f"Red: energy spikes of motion, frames whose total energy over all channels has a robust z-score (over the "
+        f"frames of the take) above {spike_threshold:g}; violet: spikes that glitch frames cause (pose jumps away "
+        f"and back: capture errors, the bars along the top). Orange: the {len(peaks)} tallest single-channel "
+        "peaks. Frame numbers are 1-based frames of the file."
     )
+    if events is not None and len(events):
+        sec.table(events, {"displacement": ".3f", "angle": ".1f", "z": ".1f"}, caption="glitches")
     if len(spikes):
         sec.table(spikes, {"energy": ".3g", "z": ".1f", "ratio": ".1f"}, caption="total-energy spikes")
     else:

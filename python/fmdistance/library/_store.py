@@ -71,13 +71,16 @@ COLUMNS: dict[str, pa.DataType] = {
     "warnings": pa.list_(pa.string()),
     "humanoid": pa.bool_(),  # whether the rig is a human body (fmdistance.rig.map_rig), with --body-map
     "rig": _S,  # why, in words
+    "glitch_frames": _I,  # fmdistance.glitch: frames whose pose jumps away and back (null: not known)
+    "glitch_events": _I,
+    "glitch_score": _F,
     "euler": _FL,
     "quaternion": _FL,
     "mean_pose": _FL,
 }
 ARRAY_COLUMNS = ("euler", "quaternion", "mean_pose")
-#: Columns a library written before they existed may lack: read as nulls.
-OPTIONAL_COLUMNS = ("humanoid", "rig")
+#: Columns added since format version 1 first appeared: a file without them reads with nulls.
+OPTIONAL_COLUMNS = ("humanoid", "rig", "glitch_frames", "glitch_events", "glitch_score")
 PATH_COLUMNS = ("path", "root", "asf")
 SCHEMA = pa.schema([pa.field(k, v) for k, v in COLUMNS.items()])
 
@@ -239,6 +242,9 @@ def read_library_file(path: str | os.PathLike) -> tuple[pa.Table, dict[str, Any]
     missing = [c for c in COLUMNS if c not in table.column_names]
     if missing:
         raise FMDistanceError(f"{p}: the library lacks the column(s) {', '.join(missing)}")
+    for c in OPTIONAL_COLUMNS:
+        if c not in table.column_names:
+            table = table.append_column(pa.field(c, COLUMNS[c]), pa.nulls(len(table), COLUMNS[c]))
     return table, meta
 
 
