@@ -34,6 +34,59 @@ def test_nearest_matches_sklearn_brute_force():
     np.testing.assert_allclose(dist, d_ref, rtol=1e-9)
 
 
+def brute_force(X: np.ndarray, Q: np.ndarray, exclude_self: bool) -> list[list[int]]:
+    """Every row of X for each query, sorted by (squared distance, row index): exact on small integers."""
+    out = []
+    for i, q in enumerate(Q):
+        d = ((X - q) ** 2).sum(axis=1)
+        out.append(sorted((j for j in range(len(X)) if not (exclude_self and i == j)), key=lambda j: (d[j], j)))
+    return out
+
+
+@pytest.mark.parametrize("exclude_self", [False, True])
+def test_nearest_breaks_ties_by_the_lower_index_on_thousands_of_tied_cases(exclude_self):
+    """Small integer coordinates: most distances tie, and some rows are the same take twice."""
+    rng = np.random.default_rng(2024 + exclude_self)
+    cases = mismatches = 0
+    while cases < 2000:
+        n = int(rng.integers(2, 16))
+        X = rng.integers(0, 3, size=(n, int(rng.integers(1, 4)))).astype(float)
+        X[rng.integers(0, n)] = X[rng.integers(0, n)]  # the same row twice
+        want = brute_force(X, X, exclude_self)
+        for k in range(1, (n - 1 if exclude_self else n) + 1):
+            idx, dist = nearest(X, X, k, exclude_self=exclude_self)
+            ref = np.array([w[:k] for w in want])
+            mismatches += not np.array_equal(idx, ref)
+            cases += 1
+            ref_d = np.sqrt(np.take_along_axis(((X[:, None] - X[None]) ** 2).sum(axis=2), ref, axis=1))
+            np.testing.assert_array_equal(dist, ref_d)
+    assert mismatches == 0, f"{mismatches} of {cases} cases break ties otherwise than by the lower index"
+
+
+def test_identical_rows_tie_exactly_in_floating_point():
+    """The same take many times over: its copies have one distance to a query wherever they sit in
+    the library (a matrix product alone does not promise that), so they come in index order."""
+    rng = np.random.default_rng(7)
+    base = rng.normal(size=(100, 61)) * rng.uniform(0.1, 50.0, size=61)
+    copies = rng.integers(0, 100, size=3000)
+    X = base[copies]
+    Q = base[:40] + rng.normal(scale=1e-3, size=(40, 61))
+    idx, dist = nearest(X, Q, 60)
+    for i, q in enumerate(Q):
+        d_base = np.sqrt(((base - q) ** 2).sum(axis=1))  # one distance per distinct row
+        want = sorted(range(len(X)), key=lambda j: (d_base[copies[j]], j))[:60]
+        assert idx[i].tolist() == want
+        np.testing.assert_allclose(dist[i], d_base[copies[want]], rtol=1e-12)
+        same = copies[idx[i][:-1]] == copies[idx[i][1:]]
+        assert np.all(dist[i][:-1][same] == dist[i][1:][same])  # bit for bit
+
+
+def test_nearest_refuses_non_finite_values():
+    X = np.array([[0.0], [1.0], [np.nan]])
+    with pytest.raises(FMDistanceError, match="NaN or infinite"):
+        nearest(X, np.array([[0.5]]), 3)
+
+
 def test_nearest_ties_and_exclude_self():
     X = np.array([[0.0], [1.0], [1.0], [2.0]])
     idx, dist = nearest(X, np.array([[1.0]]), 3)

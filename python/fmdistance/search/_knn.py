@@ -6,7 +6,15 @@ import pandas as pd
 from ..errors import FMDistanceError
 from ..table import ProfileTable
 
-_CHUNK = 4096
+_CHUNK = 4096  # queries per matrix product
+_PAIRS = 1 << 20  # candidate pairs whose distance is recomputed at once
+
+
+def _sq_distances(q: np.ndarray, X: np.ndarray, xx: np.ndarray) -> np.ndarray:
+    """||q_i - x_j||^2 by the expansion ``|q|^2 + |x|^2 - 2 q.x`` (one matrix product), clipped at 0."""
+    d = xx[None, :] + (q * q).sum(axis=1)[:, None] - 2.0 * (q @ X.T)
+    np.maximum(d, 0.0, out=d)
+    return d
 
 
 def pairwise_sq_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -17,9 +25,21 @@ def pairwise_sq_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    d = (a * a).sum(axis=1)[:, None] + (b * b).sum(axis=1)[None, :] - 2.0 * (a @ b.T)
-    np.maximum(d, 0.0, out=d)
-    return d
+    return _sq_distances(a, b, (b * b).sum(axis=1))
+
+
+def _direct_sq_distances(q: np.ndarray, X: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """||q[rows] - X[cols]||^2 pair by pair, summed over the columns in a fixed order: the same two
+    vectors always give the same bits, wherever they sit (a matrix product does not promise that)."""
+    out = np.zeros(len(rows))
+    for s in range(0, len(rows), _PAIRS):
+        r, c = rows[s : s + _PAIRS], cols[s : s + _PAIRS]
+        acc = np.zeros(len(r))
+        for j in range(q.shape[1]):
+            diff = q[r, j] - X[c, j]
+            acc += diff * diff
+        out[s : s + _PAIRS] = acc
+    return out
 
 
 def nearest(
@@ -31,9 +51,15 @@ def nearest(
     and is never its own neighbour (leave-one-out). ``sq_norms`` are the rows' squared norms,
     if already known (saves a pass over ``X`` per call).
 
+    A matrix product screens the rows; the distances of the rows that can be among the ``k``
+    nearest (those within the product's rounding error of the ``k``-th) are then computed pair by
+    pair, so equal rows give equal distances and the tie rule holds exactly.
+
     >>> X = np.array([[0.0], [1.0], [3.0]])
     >>> nearest(X, np.array([[0.9]]), 2)
     (array([[1, 0]]), array([[0.1, 0.9]]))
+    >>> nearest(np.array([[0.0], [2.0], [2.0], [4.0]]), np.array([[2.0]]), 2, exclude_self=False)[0]
+    array([[1, 2]])
     """
     X = np.asarray(X, dtype=np.float64)
     queries = np.atleast_2d(np.asarray(queries, dtype=np.float64))
@@ -43,22 +69,28 @@ def nearest(
         raise FMDistanceError(f"need at least {k + (1 if exclude_self else 0)} entries to search, have {n}")
     idx_out = np.empty((len(queries), kk), dtype=np.int64)
     d_out = np.empty((len(queries), kk))
-    xx = (X * X).sum(axis=1) if sq_norms is None else sq_norms
+    xx = (X * X).sum(axis=1) if sq_norms is None else np.asarray(sq_norms, dtype=np.float64)
+    # rounding error of the expansion: a few ulps of |q|^2 + |x|^2 per summed column
+    err = 8.0 * (X.shape[1] + 2) * np.finfo(float).eps
+    xx_max = float(xx.max(initial=0.0))
     for s in range(0, len(queries), _CHUNK):
         q = queries[s : s + _CHUNK]
-        d = xx[None, :] + (q * q).sum(axis=1)[:, None] - 2.0 * (q @ X.T)
-        np.maximum(d, 0.0, out=d)
+        m = len(q)
+        d = _sq_distances(q, X, xx)
         if exclude_self:
-            rows = np.arange(len(q))
-            d[rows, s + rows] = np.inf
-        if kk < n:
-            part = np.argpartition(d, kk - 1, axis=1)[:, :kk]
-        else:
-            part = np.broadcast_to(np.arange(n), (len(q), n)).copy()
-        pd_ = np.take_along_axis(d, part, axis=1)
-        order = np.lexsort((part, pd_), axis=1)  # by distance, then index
-        idx_out[s : s + len(q)] = np.take_along_axis(part, order, axis=1)
-        d_out[s : s + len(q)] = np.sqrt(np.take_along_axis(pd_, order, axis=1))
+            d[np.arange(m), s + np.arange(m)] = np.inf
+        kth = np.partition(d, kk - 1, axis=1)[:, kk - 1]
+        slack = err * ((q * q).sum(axis=1) + xx_max)
+        rows, cols = np.nonzero(d <= (kth + slack)[:, None])  # at least kk per row, row-major
+        if np.any(np.bincount(rows, minlength=m) < kk):
+            raise FMDistanceError("cannot search: the library or the queries hold NaN or infinite values")
+        exact = _direct_sq_distances(q, X, rows, cols)
+        order = np.lexsort((cols, exact, rows))  # by query, then distance, then index
+        rows, cols, exact = rows[order], cols[order], exact[order]
+        start = np.searchsorted(rows, np.arange(m))
+        take = (start[:, None] + np.arange(kk)[None, :]).ravel()
+        idx_out[s : s + m] = cols[take].reshape(m, kk)
+        d_out[s : s + m] = np.sqrt(exact[take]).reshape(m, kk)
     return idx_out, d_out
 
 
@@ -86,12 +118,14 @@ class MotionSearch:
     >>> import fmdistance
     >>> from fmdistance.datasets import synthetic
     >>> from fmdistance.table import ProfileTable
-    >>> kinds = ["walk", "walk", "run", "run", "wave", "wave"]
+    >>> kinds = [k for k in ("walk", "run", "wave") for _ in range(4)]
     >>> profiles = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
-    >>> table = ProfileTable.from_profiles(profiles, labels=kinds, names=[f"t{i}" for i in range(6)])
+    >>> table = ProfileTable.from_profiles(profiles, labels=kinds, names=[f"t{i}" for i in range(12)])
     >>> s = MotionSearch(feature_set="61-LOG-cons-nqua-norm").fit(table)
-    >>> s.query(profiles[0], k=2)["label"].tolist()
-    ['walk', 'walk']
+    >>> s.query(profiles[0], k=1)[["name", "distance"]].values.tolist()  # a library take finds itself
+    [['t0', 0.0]]
+    >>> s.query(4, k=3)["label"].tolist()  # an entry index: that entry is left out of its results
+    ['run', 'run', 'run']
     """
 
     def __init__(self, *, feature_set: str = "61-LOG-cons-nqua-norm", pca: int | None = None, body_map=None):
