@@ -60,8 +60,8 @@ def result(table):
     return analysis.sweep(table)
 
 
-def _motion(kind: str, seed: int) -> Motion:
-    return synthetic.make_motion(kind, seed=seed)
+def _motion(kind: str, seed: int, *, glitches: bool = True) -> Motion:
+    return synthetic.make_motion(kind, seed=seed, glitches=glitches)
 
 
 def _with_channels(m: Motion, channels: np.ndarray) -> Motion:
@@ -74,7 +74,7 @@ STEP = 420
 
 
 def _spiky(seed: int = 4) -> Motion:
-    m = _motion("walk", seed)
+    m = _motion("walk", seed, glitches=False)
     assert m.n_frames > STEP + 60
     x = m.channels.copy()
     names = m.skeleton.channel_names
@@ -366,7 +366,7 @@ def test_spike_frames_are_the_injected_ones(skip):
     assert spikes["channels"].iloc[0].split(",")[:2] == ["lhumerus.rz", "rfemur.rx"]
     assert spikes["channels"].iloc[2].startswith("head.ry")
     assert (spikes["z"] > 10).all() and (spikes["ratio"] > 1).all()
-    clean = analysis.energy_spikes(fmdistance.profile(_motion("walk", 4), curves=True))
+    clean = analysis.energy_spikes(fmdistance.profile(_motion("walk", 4, glitches=False), curves=True))
     assert clean.empty and clean.columns.tolist() == spikes.columns.tolist()
 
 

@@ -4,13 +4,22 @@ from __future__ import annotations
 
 import io
 
-from fmdistance.analysis import reproduce
+import pandas as pd
+from fmdistance.analysis import reproduce, sweep
 from fmdistance.cli import EXIT_INPUT, EXIT_OK, main
 from fmdistance.datasets.synthetic import write_demo_take
+from fmdistance.evaluation import leave_one_out
+from fmdistance.library import Library
 from test_datasets import serving
 
-# paper226 trials, served as generated takes of a matching kind
-TAKES = {"07_01": "walk", "07_02": "walk", "07_03": "walk", "09_01": "run", "09_02": "run", "09_03": "run"}
+# paper226 trials of four categories, served as generated takes of a matching kind
+TAKES = (
+    {t: "walk" for t in ("07_01", "07_02", "07_03", "07_06")}
+    | {t: "run" for t in ("09_01", "09_02", "09_03", "09_04")}
+    | {t: "kick" for t in ("10_01", "10_02", "10_03", "10_05")}
+    | {t: "jump" for t in ("13_11", "13_13", "13_19", "13_32")}
+)
+CATEGORY = {"walk": "Walking", "run": "Running", "kick": "Kicking", "jump": "Jumping"}
 
 
 def mirror_root(tmp_path):
@@ -23,12 +32,22 @@ def mirror_root(tmp_path):
 def test_reproduce_downloads_indexes_sweeps_and_reports(tmp_path):
     with serving(mirror_root(tmp_path)) as srv:
         r = reproduce(tmp_path / "data", tmp_path / "report", trials=",".join(TAKES), mirror=srv.mirror)
-        assert r.downloaded == 8  # 6 AMC + 2 ASF
-        assert r.trials == 6 and r.labelled == 6
-        assert set(r.sweep.frame()["features"]) >= {"61-LOG-cons-nqua-norm", "62-POS-unnorm"}
-        assert r.sweep.error("61-LOG-cons-nqua-norm") == 0.0  # walks and runs apart
+        assert r.downloaded == 20  # 16 AMC + 4 ASF
+        assert r.trials == 16 and r.labelled == 16
+        # the library holds the trials with the paper's categories ...
+        table = Library.open(r.library).table()
+        assert dict(zip(table.meta["name"], table.meta["label"], strict=True)) == {
+            t: CATEGORY[k] for t, k in TAKES.items()
+        }
+        # ... and the sweep is the sweep of that library, set by set
+        pd.testing.assert_frame_equal(r.sweep.results, sweep(table).results)
+        for fs in ("61-LOG-cons-nqua-norm", "3-LOG-est-nqua-norm", "62-POS-unnorm"):
+            assert r.sweep.result(fs).errors == leave_one_out(table, fs).errors
+        # the paper's best set separates the four kinds well; three numbers per take do not
+        assert r.sweep.error("61-LOG-cons-nqua-norm") <= 12.5  # at most 2 of 16
+        assert r.sweep.error("3-LOG-est-nqua-norm") >= r.sweep.error("61-LOG-cons-nqua-norm") + 15
         md = (tmp_path / "report" / "report.md").read_text()
-        assert "61-LOG-cons-nqua-norm" in md and "Walking" in md
+        assert "61-LOG-cons-nqua-norm" in md and "Walking" in md and "Jumping" in md
         # a second run downloads nothing and gives the same numbers
         again = reproduce(tmp_path / "data", tmp_path / "report", trials=",".join(TAKES), mirror=srv.mirror)
         assert again.downloaded == 0
@@ -38,7 +57,8 @@ def test_reproduce_downloads_indexes_sweeps_and_reports(tmp_path):
 def test_reproduce_cli_offline_and_errors(tmp_path, capsys):
     with serving(mirror_root(tmp_path)) as srv:
         out = io.StringIO()
-        rc = main(["reproduce", "--data", str(tmp_path / "d"), "--trials", ",".join(TAKES), "--mirror", srv.mirror,
+        trials = ",".join(list(TAKES)[:8])  # the walks and the runs
+        rc = main(["reproduce", "--data", str(tmp_path / "d"), "--trials", trials, "--mirror", srv.mirror,
                    "--no-progress"], out=out)  # fmt: skip
     assert rc == EXIT_OK, capsys.readouterr().err
     assert "leave-one-out 1-NN error" in out.getvalue() and "report:" in out.getvalue()

@@ -19,8 +19,10 @@ from sklearn.neighbors import KNeighborsClassifier, NearestNeighbors
 
 @pytest.fixture(scope="module")
 def table():
-    kinds = [k for k in synthetic.CLASSES for _ in range(5)]
-    profiles = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
+    """48 generated takes, 8 of each class (seeded as the demo library is)."""
+    kinds = [k for k in synthetic.CLASSES for _ in range(8)]
+    seeds = [ci * 100 + i for ci in range(len(synthetic.CLASSES)) for i in range(8)]
+    profiles = [fmdistance.profile(synthetic.make_motion(k, seed=s)) for k, s in zip(kinds, seeds, strict=True)]
     return ProfileTable.from_profiles(profiles, labels=kinds, names=[f"take{i:02d}" for i in range(len(kinds))])
 
 
@@ -97,12 +99,33 @@ def test_nearest_ties_and_exclude_self():
         nearest(X[:1], X[:1], 1, exclude_self=True)
 
 
-def test_search_returns_own_class_first(table):
+def test_search_ranks_like_a_brute_force_search(table):
+    from fmdistance.features import FMDistance
+
     s = MotionSearch(feature_set="61-LOG-cons-nqua-norm").fit(table)
-    res = s.query(0, k=4)
-    assert 0 not in res["index"].tolist()  # an entry is not its own neighbour
-    assert (res["label"] == table.meta.label[0]).all()
-    assert res["distance"].is_monotonic_increasing
+    X = FMDistance(feature_set="61-LOG-cons-nqua-norm").fit_transform(table)
+    for i in range(len(table)):
+        res = s.query(i, k=5)
+        d = np.linalg.norm(X - X[i], axis=1)
+        d[i] = np.inf  # an entry is not its own neighbour
+        want = np.lexsort((np.arange(len(d)), d))[:5]
+        assert res["index"].tolist() == want.tolist()
+        np.testing.assert_allclose(res["distance"], d[want], rtol=1e-9)
+        assert res["rank"].tolist() == [1, 2, 3, 4, 5]
+        assert res["label"].tolist() == table.meta["label"].iloc[want].tolist()
+
+
+@pytest.mark.parametrize(
+    ("feature_set", "at_least", "at_most"),
+    [("61-LOG-cons-nqua-norm", 0.8, 1.0), ("61-LIN-cons-nqua-norm", 0.5, 0.7), ("3-LOG-est-nqua-norm", 0.35, 0.6)],
+)
+def test_search_finds_the_own_class_as_the_feature_set_allows(table, feature_set, at_least, at_most):
+    """Precision of the 4 nearest: high for the paper's best set, lower without the log, low with 3
+    numbers per take; a search that ignored the features, or lost the log, would leave its band."""
+    s = MotionSearch(feature_set=feature_set).fit(table)
+    labels = table.meta["label"]
+    precision = np.mean([np.mean(s.query(i, k=4)["label"] == labels[i]) for i in range(len(table))])
+    assert at_least <= precision <= at_most, precision
 
 
 def test_search_pca_all_components_equals_no_pca(table):

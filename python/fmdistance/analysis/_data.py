@@ -48,7 +48,7 @@ def ranking_data(result: SweepResult, *, paper: bool = True) -> pd.DataFrame:
     >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
     >>> r = sweep(ProfileTable.from_profiles(ps, labels=kinds), ["3-LOG-cons-nqua-norm", "61-LOG-cons-nqua-norm"])
     >>> ranking_data(r)[["rank", "% error", "paper features", "paper %"]].values.tolist()
-    [[1, 0.0, '61-LOG-cons-nqua-norm', 2.21], [2, 0.0, '3-LOG-cons-nqua-norm', 16.37]]
+    [[1, 11.11, '61-LOG-cons-nqua-norm', 2.21], [2, 22.22, '3-LOG-cons-nqua-norm', 16.37]]
     """
     ours = result.ranking(paper=False)[["rank", "features", "% error"]].reset_index(drop=True)
     if not paper:

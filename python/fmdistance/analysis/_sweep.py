@@ -88,7 +88,7 @@ class SweepResult:
     >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
     >>> r = sweep(ProfileTable.from_profiles(ps, labels=kinds), ["61-LOG-cons-nqua-norm", "3-LIN-est-nqua-unnorm"])
     >>> r.ranking()[["rank", "features", "errors", "paper %"]].values.tolist()
-    [[1, '61-LOG-cons-nqua-norm', 0, 2.21], [2, '3-LIN-est-nqua-unnorm', 0, 37.17]]
+    [[1, '61-LOG-cons-nqua-norm', 1, 2.21], [2, '3-LIN-est-nqua-unnorm', 7, 37.17]]
     >>> list(r.tables())
     ['Table 1', 'Table 3']
     """

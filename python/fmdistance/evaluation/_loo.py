@@ -66,11 +66,13 @@ def leave_one_out(
     >>> import fmdistance
     >>> from fmdistance.datasets import synthetic
     >>> from fmdistance.table import ProfileTable
-    >>> kinds = [k for k in ("walk", "run", "wave") for _ in range(3)]
+    >>> kinds = [k for k in ("walk", "run", "wave") for _ in range(4)]
     >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
     >>> r = leave_one_out(ProfileTable.from_profiles(ps, labels=kinds), "61-LOG-cons-nqua-norm")
     >>> r.n, r.errors
-    (9, 0)
+    (12, 2)
+    >>> r.predictions.query("label != predicted")[["label", "predicted"]].values.tolist()
+    [['run', 'walk'], ['wave', 'walk']]
     """
     from ..search import MotionSearch
 
