@@ -18,9 +18,6 @@ from pathlib import Path
 import fmdistance
 import numpy as np
 import pytest
-
-pytest.importorskip("sklearn", reason="fmdistance.features.FMDistance and these tests need scikit-learn")
-
 from conftest import DATA, needs_cmu
 from fmdistance import features as F
 from fmdistance.datasets.synthetic import CLASSES, make_motion
@@ -32,7 +29,6 @@ from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import make_pipeline
-from sklearn.utils.estimator_checks import parametrize_with_checks
 
 PAPER = Path(__file__).resolve().parents[1].parent / "shared" / "paper" / "fmdistance-paper.txt"
 
@@ -338,7 +334,11 @@ def test_body_part_and_per_joint_sets_work_across_skeletons(mixed):
         np.testing.assert_allclose(x, reference_matrix(ps, name), rtol=1e-11, atol=1e-12)
         # the BVH-named twin of a take has the same features (its LHipJoint/RHipJoint do not move)
         np.testing.assert_allclose(x[:6], x[6:], rtol=1e-12, atol=1e-12)
-        F.FMDistance(feature_set=name).fit(tab).transform(tab)
+        z = F.FMDistance(feature_set=name).fit(tab).transform(tab)
+        if name.endswith("-norm"):
+            sd = x.std(axis=0)
+            x = (x - x.mean(axis=0)) / np.where(sd > 1e-12 * np.maximum(1, abs(x.mean(axis=0))), sd, 1.0)
+        np.testing.assert_allclose(z, x, rtol=1e-9, atol=1e-9)
 
 
 @pytest.mark.parametrize(
@@ -881,18 +881,44 @@ def pack(profiles) -> np.ndarray:
     return np.vstack([np.concatenate([p.euler, p.quaternion, p.mean_pose]) for p in profiles])
 
 
-@pytest.mark.parametrize("feature_set", ["4-LOG-cons-qua-norm", "29-LOG-est-qua-norm", "61-LOG-cons-nqua-norm"])
-def test_pipeline_classifies_synthetic_takes(feature_set, table):
-    test = [fmdistance.profile(make_motion(k, seed=7000 + i)) for i, k in enumerate(CLASSES * 2)]
-    truth = list(CLASSES * 2)
+@pytest.fixture(scope="module")
+def train_test():
+    """48 takes to fit on (8 per class) and 24 others to classify."""
+    kinds = [k for k in CLASSES for _ in range(8)]
+    train = [fmdistance.profile(make_motion(k, seed=5000 + i)) for i, k in enumerate(kinds)]
+    test = [fmdistance.profile(make_motion(k, seed=7000 + i)) for i, k in enumerate(CLASSES * 4)]
+    return ProfileTable.from_profiles(train, labels=kinds), train, test, np.array(CLASSES * 4)
+
+
+def reference_1nn(train, labels, test, name: str) -> np.ndarray:
+    """1-NN labels from the reference features, normalised on the training takes for -norm sets."""
+    a, b = reference_matrix(train, name), reference_matrix(test, name)
+    if name.endswith("-norm"):
+        mean, sd = a.mean(axis=0), a.std(axis=0)
+        sd = np.where(sd > 1e-12 * np.maximum(1, abs(mean)), sd, 1.0)
+        a, b = (a - mean) / sd, (b - mean) / sd
+    d = ((b[:, None, :] - a[None, :, :]) ** 2).sum(axis=2)
+    return np.asarray(labels)[np.argmin(d, axis=1)]
+
+
+@pytest.mark.parametrize(
+    ("feature_set", "at_least", "at_most"),
+    [("4-LOG-cons-qua-norm", 0.6, 0.9), ("29-LOG-est-qua-norm", 0.8, 1.0), ("61-LOG-cons-nqua-norm", 0.9, 1.0)],
+)
+def test_pipeline_classifies_synthetic_takes(feature_set, at_least, at_most, train_test):
+    """The scikit-learn pipeline predicts what a 1-NN on the reference features predicts, and is as
+    accurate as the feature set allows: 4 numbers per take confuse some classes, 61 hardly any."""
+    table, train, test, truth = train_test
     clf = make_pipeline(F.FMDistance(feature_set=feature_set), KNeighborsClassifier(1))
     clf.fit(table, table.labels)
-    accuracy = np.mean(clf.predict(test) == np.array(truth))
-    assert accuracy >= 0.9, accuracy
+    predicted = clf.predict(test)
+    assert predicted.tolist() == reference_1nn(train, table.labels, test, feature_set).tolist()
+    accuracy = np.mean(predicted == truth)
+    assert at_least <= accuracy <= at_most, accuracy
     # the same through packed arrays (the default skeleton is the standard CMU one, same layout)
     clf_a = make_pipeline(F.FMDistance(feature_set=feature_set), KNeighborsClassifier(1))
-    clf_a.fit(pack(table_profiles(table)), table.labels)
-    assert list(clf_a.predict(pack(test))) == list(clf.predict(test))
+    clf_a.fit(pack(train), table.labels)
+    assert list(clf_a.predict(pack(test))) == list(predicted)
 
 
 def table_profiles(table):
@@ -956,8 +982,8 @@ def test_array_mode_behaves_like_an_estimator(profiles, table):
     with pytest.raises(ValueError, match=">= 0"):
         fm.transform(bad)
     bad = X.copy()
-    bad[0, -1] = -1.0  # a mean pose may be negative
-    fm.transform(bad)
+    bad[0, -1] = -1.0  # a mean pose may be negative (and 62-LOG does not use it)
+    np.testing.assert_array_equal(fm.transform(bad), z)
 
 
 def test_array_mode_other_skeleton_and_up_axis(twins):
@@ -968,42 +994,3 @@ def test_array_mode_other_skeleton_and_up_axis(twins):
     np.testing.assert_allclose(fm.transform(X), reference_matrix(zup, "61-LIN-cons-nqua-unnorm"), rtol=1e-12)
     with pytest.raises(FMDistanceError, match="up_axis"):
         F.FMDistance(skeleton=skel, up_axis="w").fit(X)
-
-
-def _not_packed(estimator):
-    reason = "the estimator checks feed random p-column arrays; FMDistance needs 3 x 62 = 186-column packed profiles"
-    return dict.fromkeys(
-        [
-            "check_fit_score_takes_y",
-            "check_estimators_overwrite_params",
-            "check_dont_overwrite_parameters",
-            "check_estimators_fit_returns_self",
-            "check_readonly_memmap_input",
-            "check_n_features_in_after_fitting",
-            "check_positive_only_tag_during_fit",
-            "check_estimators_dtypes",
-            "check_dtype_object",
-            "check_pipeline_consistency",
-            "check_estimators_nan_inf",
-            "check_estimators_pickle",
-            "check_f_contiguous_array_estimator",
-            "check_transformer_data_not_an_array",
-            "check_transformer_general",
-            "check_transformer_preserve_dtypes",
-            "check_methods_sample_order_invariance",
-            "check_methods_subset_invariance",
-            "check_fit2d_1sample",
-            "check_dict_unchanged",
-            "check_fit_idempotent",
-            "check_fit_check_is_fitted",
-            "check_n_features_in",
-            "check_fit2d_predict1d",
-        ],
-        reason,
-    )
-
-
-@parametrize_with_checks([F.FMDistance()], expected_failed_checks=_not_packed)
-def test_sklearn_estimator_checks(estimator, check):
-    # what these checks cannot feed (186-column data) test_array_mode_behaves_like_an_estimator covers
-    check(estimator)

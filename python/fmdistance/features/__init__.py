@@ -11,7 +11,7 @@
 >>> len(features.FEATURE_SETS), features.FEATURE_SETS[0], features.FEATURE_SETS[-1]
 (114, '3-LOG-cons-nqua-norm', '62-POS-unnorm')
 
-:class:`FMDistance` needs scikit-learn; everything else only NumPy and pandas.
+:class:`FMDistance` (and with it scikit-learn) is imported when first used.
 """
 
 from __future__ import annotations
@@ -57,10 +57,8 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    if name == "FMDistance":  # scikit-learn is imported only when the transformer is used
-        try:
-            from ._transformer import FMDistance
-        except ImportError as e:  # pragma: no cover - depends on the environment
-            raise ImportError(f"fmdistance.features.FMDistance needs scikit-learn ({e})") from e
+    if name == "FMDistance":  # scikit-learn takes a while to import: only when the transformer is used
+        from ._transformer import FMDistance
+
         return FMDistance
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -5,14 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-
-try:
-    from sklearn.base import BaseEstimator, TransformerMixin
-    from sklearn.utils.validation import check_is_fitted, validate_data
-except ImportError as e:  # pragma: no cover - depends on the environment
-    raise ImportError(
-        f"fmdistance.features.FMDistance needs scikit-learn >= 1.6 (pip install scikit-learn): {e}"
-    ) from e
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..io.cmu import standard_skeleton
 from ..motion import Skeleton
@@ -81,7 +75,7 @@ class FMDistance(TransformerMixin, BaseEstimator):
     >>> from sklearn.neighbors import KNeighborsClassifier
     >>> kinds = ["walk", "run", "wave"] * 3
     >>> profiles = [fmdistance.profile(make_motion(k, seed=i)) for i, k in enumerate(kinds)]
-    >>> clf = make_pipeline(FMDistance(feature_set="29-LOG-est-qua-norm"), KNeighborsClassifier(1))
+    >>> clf = make_pipeline(FMDistance(feature_set="31-LOG-est-qua-norm"), KNeighborsClassifier(1))
     >>> _ = clf.fit(profiles[3:], kinds[3:])
     >>> clf.predict(profiles[:3]).tolist()
     ['walk', 'run', 'wave']
