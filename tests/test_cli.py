@@ -9,9 +9,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import fmdistance
+import numpy as np
 import pytest
 from fmdistance.cli import EXIT_INPUT, EXIT_OK, EXIT_USAGE, main
 from fmdistance.datasets import synthetic
+from fmdistance.evaluation import leave_one_out
+from fmdistance.library import Library
+from fmdistance.search import MotionSearch
 
 
 def run(argv):
@@ -30,12 +35,23 @@ def take(tmp_path_factory):
 
 
 def test_profile_table_json_csv(take):
+    p = fmdistance.profile(take)
     rc, text = run(["profile", str(take), "--top", "5"])
     assert rc == EXIT_OK
-    assert "120 fps (file)" in text and "lfemur.rx" in text
+    assert "120 fps (file)" in text
+    lines = text.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.split()[:1] == ["channel"])
+    listed = [line.split()[0] for line in lines[header + 1 :]]
+    top = np.argsort(-p.euler, kind="stable")[:5]
+    assert listed == [p.channel_names[i] for i in top]  # the five most energetic channels, highest first
     rc, text = run(["profile", str(take), "-O", "json", "--variant", "quaternion"])
     data = json.loads(text)
-    assert data["frames"] > 100 and len(data["energies"]) == 62
+    assert data["frames"] == p.n_frames and [e["energy"] for e in data["energies"]] == p.quaternion.tolist()
+    # the library's one total energy (rotation channels only), as the outlier scores use it
+    rot = np.array([c.kind == "rotation" for c in p.channels])
+    assert data["total_energy_euler"] == pytest.approx(p.euler[rot].sum(), rel=1e-12)
+    assert data["total_energy_quaternion"] == pytest.approx(p.quaternion[rot].sum(), rel=1e-12)
+    assert data["total_energy_euler"] < float(p.euler.sum())  # root translation (cm^2/s^2) is not added
     rc, text = run(["profile", str(take), "-O", "csv"])
     assert text.splitlines()[0] == "path,channel,kind,energy,mean" and len(text.splitlines()) == 63
 
@@ -61,14 +77,32 @@ def test_bad_input_exit_codes(tmp_path, capsys):
     assert rc == EXIT_USAGE
 
 
+@pytest.mark.parametrize("command", [["index", "takes", "-o", "lib.fmd"], ["reproduce", "--data", "d"]])
+@pytest.mark.parametrize("jobs", ["0", "-2", "two"])
+def test_jobs_is_checked_once_with_a_usage_message(command, jobs, tmp_path, capsys):
+    rc, _ = run([*command, "--jobs", jobs])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and "usage: fmdistance" in err and "--jobs" in err and "Traceback" not in err
+    assert not (tmp_path / "lib.fmd").exists()
+
+
 def test_demo_runs(tmp_path):
-    rc, text = run(["demo", "--out", str(tmp_path), "--per-class", "3"])
+    """The demo prints what the library API finds on the files it wrote, and it convinces: the
+    paper's best set classifies well, three numbers per take do not, the new run finds runs."""
+    rc, text = run(["demo", "--out", str(tmp_path), "--per-class", "5"])
     assert rc == EXIT_OK
-    assert "61-LOG-cons-nqua-norm: leave-one-out 1-NN error" in text
-    assert (tmp_path / "library.fmd").exists() and (tmp_path / "takes" / "amc" / "01.asf").exists()
-    # the search for the new run take finds runs
-    lines = text.split("4. Searching")[1].splitlines()
-    assert "run" in lines[2]
+    assert (tmp_path / "takes" / "amc" / "01.asf").exists()
+    table = Library.open(tmp_path / "library.fmd").table()
+    assert len(table) == 30 and sorted(set(table.labels)) == sorted(synthetic.CLASSES)
+    best, weak = leave_one_out(table, "61-LOG-cons-nqua-norm"), leave_one_out(table, "3-LOG-est-nqua-norm")
+    assert best.summary() in text and weak.summary() in text
+    assert best.error_rate <= 0.1 and weak.error_rate >= best.error_rate + 0.2
+    query = fmdistance.profile(tmp_path / "query" / "99_01.amc", fps=120)
+    want = MotionSearch(feature_set="61-LOG-cons-nqua-norm").fit(table).query(query, k=5)
+    rows = [line.split() for line in text.split("4. Searched")[1].splitlines()[2:7]]
+    assert [r[1] for r in rows] == want["name"].tolist() and [r[2] for r in rows] == want["label"].tolist()
+    np.testing.assert_allclose([float(r[3]) for r in rows], want["distance"], rtol=1e-6)
+    assert want["label"].tolist()[:3] == ["run"] * 3
 
 
 @pytest.fixture(scope="module")
@@ -89,12 +123,20 @@ def test_index_again_is_unchanged(library):
 
 
 def test_search_entry_and_file(library, tmp_path):
-    rc, text = run(["search", "walk_01", "--library", str(library / "lib.fmd"), "-k", "2"])
-    assert rc == EXIT_OK and "walk_0" in text
+    """The command prints what MotionSearch finds on the same library, for an entry and for a file."""
+    table = Library.open(library / "lib.fmd").table()
+    search = MotionSearch(feature_set="61-LOG-cons-nqua-norm").fit(table)
+    rc, text = run(["search", "walk_01", "--library", str(library / "lib.fmd"), "-k", "2", "-O", "csv"])
+    want = search.query(int(np.flatnonzero(table.meta["name"] == "walk_01")[0]), k=2)
+    got = [line.split(",") for line in text.splitlines()[1:]]
+    assert rc == EXIT_OK and [r[1] for r in got] == want["name"].tolist() and "walk_01" not in want["name"].tolist()
     q = synthetic.write_demo_take(tmp_path / "q.bvh", "wave", seed=77)
     rc, text = run(["search", str(q), "--library", str(library / "lib.fmd"), "-k", "3", "-O", "json"])
     rows = json.loads(text)
-    assert rc == EXIT_OK and [r["label"] for r in rows] == ["wave"] * 3
+    want = search.query(fmdistance.profile(q), k=3)
+    assert rc == EXIT_OK and [r["name"] for r in rows] == want["name"].tolist()
+    assert [r["label"] for r in rows] == want["label"].tolist()
+    np.testing.assert_allclose([r["distance"] for r in rows], want["distance"], rtol=1e-9)  # JSON: 10 digits
 
 
 def test_evaluate(library):
@@ -102,7 +144,11 @@ def test_evaluate(library):
     assert rc == EXIT_OK and "leave-one-out 1-NN error" in text and "Confusion matrix" in text
     rc, text = run(["evaluate", "--library", str(library / "lib.fmd"), "-O", "json"])
     data = json.loads(text)
-    assert data["n"] == 18 and 0 <= data["error_rate"] <= 1
+    r = leave_one_out(Library.open(library / "lib.fmd").table(), "61-LOG-cons-nqua-norm")
+    assert data["n"] == r.n == 18 and data["errors"] == r.errors and data["error_rate"] == r.error_rate
+    assert data["confusion"] == {k: {c: int(v) for c, v in row.items()} for k, row in r.confusion.iterrows()}
+    wrong = r.predictions[r.predictions.label != r.predictions.predicted]
+    assert [m["name"] for m in data["misclassified"]] == wrong["name"].tolist()
 
 
 def test_library_errors(library, tmp_path, capsys):
@@ -126,18 +172,18 @@ def test_console_script_end_to_end(take, tmp_path):
 
 
 def test_energy_command_lists_spikes_and_writes_the_figure(tmp_path):
-    import numpy as np
+    from fmdistance.analysis import energy_spikes
     from fmdistance.io.writers import write_bvh
 
-    m = synthetic.make_motion("walk", seed=5, seconds=3.0)
+    m = synthetic.make_motion("walk", seed=5, seconds=3.0, glitches=False)
     m.channels[200, 10] += 90.0  # a one-frame capture glitch at frame 201
     path = write_bvh(tmp_path / "glitch.bvh", m)
     rc, text = run(["energy", str(path), "-o", str(tmp_path / "e.png")])
     assert rc == EXIT_OK and "energy spike" in text
     frames = [int(line.split()[0]) for line in text.splitlines() if line.strip()[:1].isdigit()]
-    assert 201 in frames
-    assert (tmp_path / "e.png").stat().st_size > 10_000
-    assert np.isfinite(m.channels).all()
+    assert frames == [201]  # the glitch, and nothing else
+    assert frames == energy_spikes(fmdistance.profile(path, curves=True))["frame"].tolist()
+    assert (tmp_path / "e.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_mixed_skeletons(tmp_path, capsys):

@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -24,16 +23,15 @@ from .profile import EnergyProfile, profile
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
 
 
-
-
-
-
-
-
 def _reader_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fps", type=_positive_float, help="frame rate (AMC files carry none: 120 is assumed)")
     p.add_argument("--asf", type=Path, help="skeleton of an AMC (default: SS.asf beside SS_TT.amc)")
     p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from the start")
+
+
+def _jobs_arg(p: argparse.ArgumentParser) -> None:
+    # checked here, once, for every command that reads files in parallel: 0 is a usage error (exit 2)
+    p.add_argument("--jobs", "-j", type=_positive_int, help="files read at once (default: all cores)")
 
 
 def profile_table(p: EnergyProfile, variant: str = "euler") -> list[dict]:
@@ -56,8 +54,8 @@ def _summary(p: EnergyProfile) -> dict:
         "channels": len(p.channels),
         "root_horizontal": p.root_horizontal,
         "root_vertical": p.root_vertical,
-        "total_energy_euler": float(np.sum(p.euler)),
-        "total_energy_quaternion": float(np.sum(p.quaternion)),
+        "total_energy_euler": p.total_energy("euler"),
+        "total_energy_quaternion": p.total_energy("quaternion"),
         "warnings": list(p.warnings),
     }
 
@@ -232,49 +230,13 @@ def cmd_reproduce(args, out) -> int:
 
 def cmd_demo(args, out) -> int:
     """Generate a labelled library, index it, evaluate the paper's best feature set, search it."""
-    import csv
+    from .analysis import demo
+    from .datasets.synthetic import CLASSES
 
-    from .datasets import synthetic
-    from .evaluation import leave_one_out
-    from .library import Library, index_library
-    from .search import MotionSearch
-
-    folder = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="fmdistance-demo-"))
-    folder.mkdir(parents=True, exist_ok=True)
-    n_classes = len(synthetic.CLASSES)
-    print(f"1. Generating {args.per_class} takes of each of {n_classes} motions "
-          f"({', '.join(synthetic.CLASSES)}) as ASF/AMC files in {folder / 'takes'}", file=out)  # fmt: skip
-    takes = synthetic.write_demo_library(folder / "takes", per_class=args.per_class, formats=("amc",))
-    labels = folder / "labels.csv"
-    with open(labels, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["trial", "label"])
-        w.writerows((p.stem, label) for p, label in takes)
-    lib_path = folder / "library.fmd"
-    print(f"2. Indexing them into {lib_path} (labels from {labels.name})", file=out)
-    report = index_library([folder / "takes"], lib_path, labels=labels, fps=120, progress=False)
-    print("   " + report.summary().replace("\n", "\n   "), file=out)
-    table = Library.open(lib_path).table()
-    print("3. Leave-one-out 1-NN classification (the paper's section 4.1):", file=out)
-    results = {fs: leave_one_out(table, fs) for fs in ("61-LOG-cons-nqua-norm", "3-LOG-est-nqua-norm", "62-POS-norm")}
-    for r in results.values():
-        print(f"   {r.summary()}", file=out)
-    best = results["61-LOG-cons-nqua-norm"]
-    print("   Confusion matrix of 61-LOG-cons-nqua-norm (rows: true, columns: predicted):", file=out)
-    out.write("   " + best.confusion.to_string().replace("\n", "\n   ") + "\n")
-    query = synthetic.write_demo_take(folder / "query" / "99_01.amc", "run", seed=424242)
-    print(f"4. Searching the library for a new take, {query} (a run):", file=out)
-    res = MotionSearch(feature_set="61-LOG-cons-nqua-norm").fit(table).query(profile(query, fps=120), k=5)
-    out.write("   " + res[["rank", "name", "label", "distance"]].to_string(index=False).replace("\n", "\n   ") + "\n")
-    print(
-        "\nEach take was reduced to one mean kinetic energy per channel (smoothed, differentiated,\n"
-        "squared, averaged, log(x+1)), so takes of any length compare in a few microseconds; the\n"
-        "same motions land next to each other. Try it on your own files:\n"
-        f"  fmdistance index {folder / 'takes'} -o {lib_path} --labels {labels}\n"
-        f"  fmdistance evaluate --library {lib_path} --feature-set 29-LOG-cons-qua-norm\n"
-        f"  fmdistance search {query} --library {lib_path} -k 5",
-        file=out,
-    )
+    where = args.out or "a new temporary folder"
+    print(f"Generating {args.per_class} takes of each of {len(CLASSES)} motions in {where}; indexing, evaluating "
+          "and searching them ...", file=out)  # fmt: skip
+    print(demo(args.out, per_class=args.per_class).report(), file=out)
     return EXIT_OK
 
 
@@ -302,7 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("index", help="index folders of .amc/.bvh files into a library file")
     p.add_argument("dirs", nargs="+", type=Path, help="folders (walked recursively) or files")
     p.add_argument("-o", "--output", type=Path, required=True, help="the library file, e.g. library.fmd")
-    p.add_argument("--jobs", "-j", type=_non_negative_int, help="files read at once (default: all cores)")
+    _jobs_arg(p)
     p.add_argument("--labels", type=Path, help="CSV of labels (columns such as trial,label)")
     p.add_argument("--label-pattern", help="regex with a group named 'label', on the path below its folder")
     p.add_argument("--label-from", choices=("folder",), help="label each file by its folder name")
@@ -346,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", default="paper226", help="paper226 (default), a subject or trial ids")
     p.add_argument("--mirror", help="base URL of a server with CMU's layout (default: mocap.cs.cmu.edu)")
     p.add_argument("--no-download", action="store_true", help="use only the files already in DATA")
-    p.add_argument("--jobs", "-j", type=_positive_int, help="files read at once (default: all cores)")
+    _jobs_arg(p)
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_reproduce)
 

@@ -31,12 +31,43 @@ from .io.asf import AsfSkeleton
 from .io.bvh import profile_bvh_file
 from .motion import Channel, Motion, Skeleton
 
-__all__ = ["EnergyProfile", "profile", "profile_spec", "MIN_FRAMES"]
+__all__ = ["EnergyProfile", "profile", "profile_spec", "total_energy", "MIN_FRAMES"]
 
 #: Fewest frames a profile needs: a 5-frame window and one velocity.
 MIN_FRAMES = int(_core.MIN_FRAMES)
 Variant = Literal["euler", "quaternion"]
 _AXES = "xyz"
+
+
+def total_energy(energies: np.ndarray, skeleton: Skeleton) -> np.ndarray:
+    """``E_total``: the sum of the energies of the rotation channels, in (deg/s)^2.
+
+    The one definition of a take's total energy (the paper's ``e_all`` of equation 6 is its
+    ``log(E_total + 1)`` with constant weights): root translation is left out, its energies are
+    in other units (length/s)^2.
+
+    Parameters
+    ----------
+    energies : array_like of shape (K,) or (n, K)
+        Per-channel energies of one or ``n`` takes of ``skeleton`` (K channels).
+    skeleton : Skeleton
+
+    Returns
+    -------
+    ndarray of shape () or (n,)
+
+    Examples
+    --------
+    >>> from fmdistance.io.cmu import standard_skeleton
+    >>> skel = standard_skeleton().skeleton  # 6 root channels (3 translations), then 56 rotations
+    >>> float(total_energy(np.r_[[100.0, 100.0, 100.0, 1.0, 2.0, 3.0], np.ones(56)], skel))
+    62.0
+    """
+    rot = np.array([c.kind == "rotation" for c in skeleton.channels], dtype=bool)
+    e = np.asarray(energies, dtype=float)
+    if e.shape[-1] != len(rot):
+        raise FMDistanceError(f"{e.shape[-1]} energies for a skeleton of {len(rot)} channels")
+    return e[..., rot].sum(axis=-1)
 
 
 @dataclass(frozen=True)
@@ -89,6 +120,10 @@ class EnergyProfile:
         if variant == "quaternion":
             return self.quaternion
         raise FMDistanceError(f"variant must be 'euler' or 'quaternion', got {variant!r}")
+
+    def total_energy(self, variant: Variant = "euler") -> float:
+        """``E_total`` of this take (:func:`total_energy`: rotation channels only, (deg/s)^2)."""
+        return float(total_energy(self.energies(variant), self.skeleton))
 
     def _root_translation_columns(self) -> dict[str, int]:
         root = self.skeleton.joints[self.skeleton.root].name

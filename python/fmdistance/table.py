@@ -16,7 +16,7 @@ import pandas as pd
 
 from .errors import FMDistanceError
 from .motion import Skeleton
-from .profile import EnergyProfile
+from .profile import EnergyProfile, total_energy
 
 __all__ = ["ProfileTable"]
 
@@ -129,6 +129,17 @@ class ProfileTable:
             mean_pose=[self.mean_pose[i] for i in idx],
             skeletons={s: k for s, k in self.skeletons.items() if s in sigs},
         )
+
+    def total_energy(self, variant: str = "euler") -> np.ndarray:
+        """``E_total`` of every entry, shape (n,) (:func:`~fmdistance.profile.total_energy`: rotation
+        channels only, (deg/s)^2)."""
+        arrays = {"euler": self.euler, "quaternion": self.quaternion}
+        if variant not in arrays:
+            raise FMDistanceError(f"variant must be 'euler' or 'quaternion', got {variant!r}")
+        out = np.zeros(len(self))
+        for sig, idx in self.groups().items():
+            out[idx] = total_energy(np.vstack([arrays[variant][i] for i in idx]), self.skeletons[sig])
+        return out
 
     @property
     def labels(self) -> np.ndarray:

@@ -8,6 +8,7 @@
   (Figure 6), :func:`map_data` (Figure 1); figures: ``plot_*`` (matplotlib, Agg), :func:`save_png`,
   :func:`map_html` / :func:`save_map_html` (interactive plotly page, works offline).
 * :func:`build_report` - one HTML page and a markdown file with all of it.
+* :func:`demo` - generate a labelled library, index, evaluate and search it (``fmdistance demo``).
 
 matplotlib and plotly are imported only by the functions that draw.
 
@@ -17,6 +18,7 @@ matplotlib and plotly are imported only by the functions that draw.
 """
 
 from ._data import UNLABELLED, confusion_data, log_lin_data, map_data, ranking_data
+from ._demo import DEMO_FEATURE_SETS, DemoResult, demo
 from ._figures import (
     label_colours,
     plot_confusion,
@@ -46,6 +48,9 @@ from ._stats import robust_z
 from ._sweep import TABLE_CAPTIONS, TABLE_SIZES, SweepResult, pca_curve, sweep
 
 __all__ = [
+    "demo",
+    "DemoResult",
+    "DEMO_FEATURE_SETS",
     "reproduce",
     "ReproduceResult",
     "sweep",

@@ -52,16 +52,6 @@ from ._stats import robust_z
 __all__ = ["outlier_scores", "outliers", "energy_spikes", "energy_curves", "top_channels", "frame_numbers"]
 
 
-def _rotation_energy(table: ProfileTable) -> np.ndarray:
-    out = np.zeros(len(table))
-    for sig, idx in table.groups().items():
-        skel = table.skeletons[sig]
-        rot = np.array([c.kind == "rotation" for c in skel.channels], dtype=bool)
-        for i in idx:
-            out[i] = float(np.asarray(table.euler[i])[rot].sum())
-    return out
-
-
 def _rank(score: np.ndarray) -> np.ndarray:
     """1 for the highest score; ties in table order."""
     order = np.lexsort((np.arange(len(score)), -score))
@@ -110,7 +100,7 @@ def outlier_scores(table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-nor
     search = MotionSearch(feature_set=feature_set).fit(table)
     _, dist = nearest(search.features_, search.features_, int(k), exclude_self=True, sq_norms=search.sq_norms_)
     kth = dist[:, -1]
-    total = _rotation_energy(table)
+    total = table.total_energy("euler")
     log_e = np.log1p(total)
     dz, ez = robust_z(kth), robust_z(log_e)
     score = np.maximum(dz, ez)
@@ -241,7 +231,7 @@ def energy_spikes(
     --------
     >>> import fmdistance
     >>> from fmdistance.datasets import synthetic
-    >>> m = synthetic.make_motion("walk", seed=1)
+    >>> m = synthetic.make_motion("walk", seed=1, glitches=False)
     >>> m.channels[199, m.skeleton.channel_names.index("lfoot.rx")] += 90.0  # a glitch at frame 200 (1-based)
     >>> s = energy_spikes(fmdistance.profile(m, curves=True))
     >>> s[["frame", "first", "last"]].values.tolist(), s["channels"].iloc[0].split(",")[0]
