@@ -140,3 +140,81 @@ def read_amc_data(path, layout) -> np.ndarray:
             vals = [float(v) for v in t[1:]]
             cur[cols[t[0]] : cols[t[0]] + len(vals)] = vals
     return np.array(frames).reshape(-1, k)
+
+
+# --------------------------------------------------------------------------- channel layouts, from the file text
+# What profile() needs per channel (rotation?, scale to degrees) and per joint (axis, column) in
+# composition order: naive.euler_to_quat(angles, axes) composes R = R(axes[0]) R(axes[1]) ...
+
+
+def bvh_layout(path):
+    """(rotation, scale, joints) of a BVH, from its CHANNELS lines: a joint's rotations compose in
+    the order they are listed (``Zrotation Yrotation Xrotation`` is Rz Ry Rx); angles in degrees."""
+    with open(path, encoding="utf-8-sig") as f:
+        words = f.read().split()
+    rotation, joints = [], []
+    i = 0
+    while words[i].upper() != "MOTION":
+        if words[i].upper() == "CHANNELS":
+            n = int(words[i + 1])
+            names = words[i + 2 : i + 2 + n]
+            axes = []
+            for name in names:
+                is_rot = name.lower().endswith("rotation")
+                if is_rot:
+                    axes.append(("xyz".index(name[0].lower()), len(rotation)))
+                rotation.append(is_rot)
+            if axes:
+                joints.append(axes)
+            i += 2 + n
+        else:
+            i += 1
+    return rotation, [1.0] * len(rotation), joints
+
+
+def asf_layout(path):
+    """(layout, rotation, scale, joints) of an ASF: ``layout`` is [(bone, values per AMC line)], the
+    root's ``order`` first, then each bone's ``dof`` in ``:bonedata`` order. ASF/AMC apply a bone's
+    ``dof`` axes in the order listed (the root's in its ``axis`` order), so they compose reversed:
+    ``dof rx ry rz`` is Rz Ry Rx. Angles are degrees or radians (``:units angle``)."""
+    unit, section = "deg", ""
+    root_order, root_axis, bones = [], "XYZ", []
+    with open(path, encoding="utf-8-sig") as f:
+        for line in f:
+            t = line.split("#")[0].split()
+            if not t:
+                continue
+            if t[0].startswith(":"):
+                section = t[0].lower()
+                if section not in (":units", ":root", ":bonedata"):
+                    section = section if len(t) == 1 else ""
+                continue
+            key = t[0].lower()
+            if section == ":units" and key == "angle":
+                unit = t[1].lower()[:3]
+            elif section == ":root" and key == "order":
+                root_order = [x.lower() for x in t[1:]]
+            elif section == ":root" and key == "axis":
+                root_axis = t[1].upper()
+            elif section == ":bonedata" and key == "name":
+                bones.append([t[1], []])
+            elif section == ":bonedata" and key == "dof":
+                bones[-1][1] = [x.lower() for x in t[1:]]
+    to_deg = 180.0 / np.pi if unit == "rad" else 1.0
+    layout = [("root", len(root_order))] + [(name, len(dof)) for name, dof in bones]
+    rotation, scale, joints = [], [], []
+
+    def add(dofs, applied):
+        cols = {}
+        for d in dofs:
+            cols[d] = len(rotation)
+            rotation.append(d.startswith("r"))
+            scale.append(to_deg if d.startswith("r") else 1.0)
+        axes = [("xyz".index(a), cols["r" + a]) for a in applied if "r" + a in cols]
+        if axes:
+            joints.append(axes[::-1])
+
+    add(root_order, root_axis.lower())
+    for _, dof in bones:
+        add(dof, [d[1] for d in dof if d.startswith("r")])
+    return layout, rotation, scale, joints

@@ -42,7 +42,7 @@ def _pairs():
 
 
 def joint_agreement(amc, bvh):
-    """Relative differences per joint, split by the AMC joint's DOF count."""
+    """Signed relative differences (AMC - BVH) / BVH per joint, split by the AMC joint's DOF count."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         a = fmdistance.profile(amc, fps=120)
@@ -57,7 +57,7 @@ def joint_agreement(amc, bvh):
     rel = {1: [], 2: [], 3: []}
     for joint, e in ja.items():
         other = jb[CMU_TO_BVH[joint]]
-        rel[dof[joint]].append(abs(e - other) / max(other, 1e-6 * scale))
+        rel[dof[joint]].append((e - other) / max(other, 1e-6 * scale))
     return a, b, rel
 
 
@@ -65,9 +65,11 @@ def joint_agreement(amc, bvh):
 @pytest.mark.parametrize("amc,bvh", _pairs(), ids=lambda p: p.stem)
 def test_amc_and_bvh_quaternion_energies_agree(amc, bvh):
     a, b, rel = joint_agreement(amc, bvh)
-    assert max(rel[1] + rel[3]) < 2e-3, rel
-    # 2-DOF joints lose the off-axis part of w: never more energy than the BVH
-    assert all(r < 1.0 for r in rel[2])
+    assert max(abs(r) for r in rel[1] + rel[3]) < 2e-3, rel
+    # 2-DOF joints lose the off-axis part of w: never more energy than the BVH (to its text precision),
+    # and on a moving take some of them visibly less
+    assert max(rel[2]) < 2e-3, rel[2]
+    assert min(rel[2]) < -1e-3, rel[2]
     # root translation is the same data in both files
     np.testing.assert_allclose(
         [a.root_horizontal, a.root_vertical], [b.root_horizontal, b.root_vertical], rtol=1e-3, atol=1e-6

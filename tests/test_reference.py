@@ -1,4 +1,9 @@
-"""The Rust profile agrees with the NumPy reference (tests/naive.py) on random and real motions."""
+"""The Rust profile agrees with the NumPy reference (tests/naive.py) on random and real motions.
+
+On the CMU files the reference takes its channel layout and rotation orders from the file text
+itself (naive.bvh_layout, naive.asf_layout), not from the product's skeleton, so an axis-order
+bug in the readers cannot be copied into the reference.
+"""
 
 from __future__ import annotations
 
@@ -11,9 +16,6 @@ import numpy as np
 import pytest
 from conftest import cmu_files, needs_cmu
 from fmdistance import _core
-from fmdistance.io.amc import find_asf
-from fmdistance.io.asf import read_asf
-from fmdistance.profile import profile_spec
 
 RTOL = 1e-9
 
@@ -107,17 +109,14 @@ def test_constant_motion_has_zero_energy():
     assert np.all(r["euler"] == 0) and np.all(r["quaternion"] == 0)
 
 
-def _skeleton_spec(motion):
-    return profile_spec(motion.skeleton)
-
-
 @needs_cmu
 @pytest.mark.parametrize("path", cmu_files("bvh/*/*.bvh"), ids=lambda p: p.name)
 def test_cmu_bvh_matches_reference(path):
     m = fmdistance.read(path)
-    np.testing.assert_array_equal(m.channels, naive.read_bvh_data(path))
-    rotation, scale, joints = _skeleton_spec(m)
-    ref = naive.profile(m.channels, rotation, scale, joints, 1 / m.fps)
+    data = naive.read_bvh_data(path)
+    np.testing.assert_array_equal(m.channels, data)
+    rotation, scale, joints = naive.bvh_layout(path)
+    ref = naive.profile(data, rotation, scale, joints, 1 / m.fps)
     fast = fmdistance.profile(path)  # streaming from the file
     assert_close(fast.euler, ref["euler"], what="euler")
     assert_close(fast.quaternion, ref["quaternion"], what="quaternion")
@@ -131,12 +130,13 @@ def test_cmu_amc_matches_reference(path):
         warnings.simplefilter("ignore")
         m = fmdistance.read(path, fps=120)
         fast = fmdistance.profile(path, fps=120)
-    asf = find_asf(path)
-    layout = read_asf(asf).layout if asf else None
-    if layout is not None:
-        np.testing.assert_array_equal(m.channels, naive.read_amc_data(path, layout))
-    rotation, scale, joints = _skeleton_spec(m)
-    ref = naive.profile(m.channels, rotation, scale, joints, 1 / 120)
+    asf = path.parent / f"{path.stem.split('_')[0]}.asf"
+    if not asf.is_file():  # read with the standard CMU layout, which every subject's ASF has
+        asf = sorted(path.parents[1].glob("*/*.asf"))[0]
+    layout, rotation, scale, joints = naive.asf_layout(asf)
+    data = naive.read_amc_data(path, layout)
+    np.testing.assert_array_equal(m.channels, data)
+    ref = naive.profile(data, rotation, scale, joints, 1 / 120)
     assert_close(fast.euler, ref["euler"], what="euler")
     assert_close(fast.quaternion, ref["quaternion"], what="quaternion")
     assert_close(fast.mean_pose, ref["mean"], what="mean")
