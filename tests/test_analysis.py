@@ -26,6 +26,8 @@ from fmdistance.search import MotionSearch
 from fmdistance.table import ProfileTable
 from sklearn.decomposition import PCA
 
+PAPER = DATA.parents[1] / "paper" / "fmdistance-paper.txt"
+
 SEVERAL = [
     "61-LOG-cons-nqua-norm",
     "61-LOG-cons-nqua-unnorm",
@@ -99,14 +101,16 @@ def test_paper_errors_are_the_114_tables_entries():
     assert list(analysis.PAPER_ERRORS) == list(FEATURE_SETS)
     for name, v in analysis.PAPER_ERRORS.items():  # every % is a count out of 226
         assert abs(round(v * 2.26) / 2.26 - v) < 0.006, name
-    assert analysis.PAPER_ERRORS["61-LOG-cons-nqua-norm"] == 2.21
-    assert analysis.PAPER_ERRORS["3-LOG-est-nqua-norm"] == 11.50
-    assert analysis.PAPER_ERRORS["62-POS-unnorm"] == 20.80
     assert min(analysis.PAPER_ERRORS.values()) == analysis.PAPER_ERRORS[analysis.PAPER_BEST]
     conf = analysis.PAPER_CONFUSION
     assert sum(sum(r.values()) for r in conf.values()) == analysis.PAPER_N
     wrong = sum(v for t, r in conf.items() for p, v in r.items() if p != t)
     assert round(100 * wrong / analysis.PAPER_N, 2) == analysis.PAPER_ERRORS[analysis.PAPER_BEST]
+    if not PAPER.is_file():
+        pytest.skip(f"paper text not found at {PAPER}: checked against itself only")
+    # every entry as the paper's Tables 1-4 print it
+    rows = re.findall(r"^(\d+-(?:LOG|LIN|POS)[\w-]*)\t.*\t([\d.]+)%$", PAPER.read_text(), flags=re.M)
+    assert {name: float(v) for name, v in rows} == analysis.PAPER_ERRORS
 
 
 # ------------------------------------------------------------------------------------------------ sweep
@@ -187,18 +191,30 @@ def test_sweep_skips_per_channel_sets_on_several_skeletons(tmp_path):
         analysis.sweep(t, ["61-LOG-cons-nqua-norm"], on_error="raise")
 
 
-def test_sweep_runs_in_seconds_on_hundreds_of_entries(table):
-    import time
-
+def test_sweep_of_hundreds_of_entries_does_one_pass_per_set(table, monkeypatch):
+    """The work is bounded by counts (bench/bench_robustness.py times it): 57 feature matrices and one
+    leave-one-out search of all entries per feature set, whatever the library's size."""
     rng = np.random.default_rng(0)
     reps = 10  # 300 entries: the demo takes with jittered energies
     big = table.subset(np.tile(np.arange(len(table)), reps))
     big.euler = [e * rng.uniform(0.8, 1.25, e.shape) for e in big.euler]
     big.quaternion = [q * rng.uniform(0.8, 1.25, q.shape) for q in big.quaternion]
-    t0 = time.perf_counter()
+    searches, features = [], []
+    real_nearest, real_features = sweep_module.nearest, sweep_module.compute_features
+
+    def nearest(X, Q, k, **kw):
+        searches.append((len(X), len(Q), k))
+        return real_nearest(X, Q, k, **kw)
+
+    def compute_features(*args, **kw):
+        features.append(args[1])
+        return real_features(*args, **kw)
+
+    monkeypatch.setattr(sweep_module, "nearest", nearest)
+    monkeypatch.setattr(sweep_module, "compute_features", compute_features)
     r = analysis.sweep(big)
-    assert time.perf_counter() - t0 < 10.0
     assert r.n == 300 and r.results["% error"].notna().all()
+    assert len(features) == 57 and searches == [(300, 300, 1)] * 114
 
 
 # ------------------------------------------------------------------------------------------------ PCA curve
@@ -310,7 +326,9 @@ def test_map_figures_png_and_html(table, tmp_path):
         assert f'"{name}"' in page  # in the hover data
     assert "hovertemplate" in page and "customdata" in page
     assert not re.search(r'<script[^>]+src="https?://', page)  # plotly.js embedded: works offline
-    assert len(page) > 1_000_000
+    from plotly.offline import get_plotlyjs
+
+    assert get_plotlyjs() in page
 
 
 def test_energy_curves_and_figure():

@@ -20,7 +20,6 @@ import faulthandler
 import os
 import random
 import re
-import time
 import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -759,8 +758,7 @@ def test_mutated_inputs_core(base: Base) -> None:
     rng = random.Random(20240611)
     pool = seeds(base)
     kinds: dict[str, int] = {}
-    t0 = time.perf_counter()
-    for n in range(600):
+    for n in range(600):  # bench/bench_robustness.py times inputs like these
         fmt, seed, layout = pool[n % len(pool)]
         data = mutate(rng, seed)
         try:
@@ -781,7 +779,6 @@ def test_mutated_inputs_core(base: Base) -> None:
             kinds[kind] = kinds.get(kind, 0) + 1
         except BaseException as e:  # a PanicException is a BaseException
             pytest.fail(f"{type(e).__name__} from a mutated {fmt} ({data[:80]!r}...): {e}")
-    assert time.perf_counter() - t0 < 20
     assert len(kinds) >= 5, kinds  # the mutations reach many different errors
 
 

@@ -421,10 +421,9 @@ def test_dropped_connection_is_failed_without_stopping_the_others(server, synthe
 
 def test_stalled_server_times_out_and_is_retried(server, synthetic_root, tmp_path):
     server.stall["subjects/07/07_01.amc"] = 1.0
-    t0 = time.perf_counter()
     report = get(server, tmp_path / "cmu", trials=["07_01"], timeout=0.3, retries=1)
-    assert report.ok and len(server.asked("07/07_01.amc")) == 2
-    assert time.perf_counter() - t0 < 5
+    # the first request timed out (a 1 s stall, a 0.3 s timeout), the second was answered
+    assert report.ok and len(server.asked("07/07_01.amc")) == 2 and report.downloaded == ["07/07.asf", "07/07_01.amc"]
 
 
 def test_html_page_instead_of_a_file_is_failed(tmp_path):
@@ -466,10 +465,9 @@ def free_port() -> int:
 
 def test_mirror_that_refuses_connections(tmp_path):
     mirror = f"http://127.0.0.1:{free_port()}/subjects"  # nothing listens there
-    t0 = time.perf_counter()
-    with pytest.raises(FMDistanceError, match=r"cannot reach the mirror .*connection refused"):
+    with pytest.raises(FMDistanceError, match=r"cannot reach the mirror .*connection refused") as e:
         download_cmu(["07_01"], tmp_path / "cmu", mirror=mirror, retries=1, timeout=TIMEOUT)
-    assert time.perf_counter() - t0 < 5
+    assert "(after 2 requests)" in str(e.value)  # retries=1, and it stops at the first file
     assert not list((tmp_path / "cmu").rglob("*.amc*"))
 
 

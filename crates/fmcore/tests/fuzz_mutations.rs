@@ -8,7 +8,10 @@
 //! * an error has a line (`1..=lines in the input`) unless the file is empty;
 //! * the outcome does not depend on how the reader chunks its bytes (each input
 //!   is also fed through a reader that returns a few bytes per call);
-//! * no single input takes more than a second (a crude hang check).
+//! * the parsers stop at the end of their input: through the few-bytes reader, at most a
+//!   few `read` calls come after it has handed out its last byte (a parser that kept
+//!   asking would exceed it). Time is not asserted here: `bench/bench_robustness.py`
+//!   times mutated inputs, and this test prints its slowest.
 //!
 //! `cargo test --release -p fmcore --test fuzz_mutations -- --nocapture` prints
 //! the counts. `FMCORE_FUZZ_ITERS` sets the number of inputs (default 20000) and
@@ -270,14 +273,22 @@ fn mutate(rng: &mut Rng, seed: &[u8]) -> Vec<u8> {
     d
 }
 
-/// A reader that returns a few bytes per call, to cross every buffer boundary.
+/// A reader that returns a few bytes per call, to cross every buffer boundary; it counts the
+/// calls made once it has nothing left.
 struct Chunky<'a> {
     data: &'a [u8],
     rng: Rng,
+    reads_at_end: &'a std::cell::Cell<usize>,
 }
+
+/// Most `read` calls a parser may make after the input ends.
+const READS_AFTER_END: usize = 4;
 
 impl Read for Chunky<'_> {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if self.data.is_empty() {
+            self.reads_at_end.set(self.reads_at_end.get() + 1);
+        }
         let n = (1 + self.rng.below(61)).min(buf.len()).min(self.data.len());
         buf[..n].copy_from_slice(&self.data[..n]);
         self.data = &self.data[n..];
@@ -586,6 +597,7 @@ fn mutated_inputs_never_panic() {
         let seed = &seeds[n % seeds.len()];
         let input = mutate(&mut rng, &seed.data);
         let chunk_seed = rng.next();
+        let reads_at_end = std::cell::Cell::new(0usize);
         let t = Instant::now();
         let got = catch_unwind(AssertUnwindSafe(|| {
             let a = run(seed.fmt, &input[..], seed.layout.as_ref());
@@ -596,6 +608,7 @@ fn mutated_inputs_never_panic() {
                     Chunky {
                         data: &input,
                         rng: Rng(chunk_seed),
+                        reads_at_end: &reads_at_end,
                     },
                     seed.layout.as_ref(),
                 )
@@ -625,6 +638,14 @@ fn mutated_inputs_never_panic() {
                         "input {n} (from {}): {c}\n  {}",
                         seed.name,
                         shown(&input)
+                    ));
+                }
+                if reads_at_end.get() > READS_AFTER_END {
+                    complaints.push(format!(
+                        "input {n} (from {}): {} read calls after the end of its {} bytes",
+                        seed.name,
+                        reads_at_end.get(),
+                        input.len()
                     ));
                 }
                 if let Some(b) = b {
@@ -659,10 +680,6 @@ fn mutated_inputs_never_panic() {
         complaints.is_empty(),
         "{} inputs broke an invariant (see above)",
         complaints.len()
-    );
-    assert!(
-        slowest < Duration::from_secs(1),
-        "one input took {slowest:?}"
     );
     assert!(
         kinds.len() >= 8,
