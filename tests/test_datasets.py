@@ -199,6 +199,23 @@ def test_paper226_has_226_trials_in_12_categories():
     assert len({t.set_index("trial").category_code[x] for x in trials}) == 12
 
 
+def test_paper226_labels_are_the_one_mapping(tmp_path):
+    """labels.csv, cmu_labels and reproduce all label a trial by paper226_labels."""
+    from fmdistance.datasets import paper226_labels
+    from fmdistance.datasets.cmu import cmu_labels
+
+    t = paper226()
+    labels = paper226_labels()
+    assert labels == dict(zip(t.trial, t.category_name, strict=True))
+    t.head(5).to_csv(tmp_path / "mine.csv", index=False)
+    assert paper226_labels(tmp_path / "mine.csv") == {r.trial: r.category_name for r in t.head(5).itertuples()}
+    (tmp_path / "index.csv").write_text("trial,description,fps\n07_01,run/jog,120\n99_01,walk,120\n")
+    # the paper's category wins over a label guessed from CMU's description
+    assert cmu_labels(tmp_path / "index.csv", tmp_path / "mine.csv") == {
+        "99_01": "Walking", **{r.trial: r.category_name for r in t.head(5).itertuples()}
+    }
+
+
 def test_cmu_index_frame_rates():
     ix = cmu_index().set_index("trial")
     assert set(ix.fps) == {60.0, 120.0} and (ix.fps == 120).mean() > 0.8

@@ -70,7 +70,8 @@ def reproduce(
     download : bool
         Fetch trials missing from ``data``; with ``False`` only what is there is used.
     """
-    from ..datasets._download import DEFAULT_MIRROR, _index_map, _paper_map, download_cmu, trials_for
+    from ..datasets import paper226_labels
+    from ..datasets._download import DEFAULT_MIRROR, _index_map, download_cmu, trials_for
     from ..library import Library, index_library
     from ._report import build_report
     from ._sweep import sweep
@@ -87,8 +88,8 @@ def reproduce(
     present = [t for t in wanted if t not in missing]
     if not present:
         raise FMDistanceError(f"none of the {len(wanted)} trials is in {data} (download them, or check --data)")
-    paper, index = _paper_map(), _index_map()
-    labels = {t: paper[t]["category_name"] for t in present if t in paper}
+    paper, index = paper226_labels(), _index_map()
+    labels = {t: paper[t] for t in present if t in paper}
     fps = {t: float(index[t]["fps"]) for t in present if t in index and index[t].get("fps")}
     library = data / "paper226.fmd" if trials == "paper226" else data / "library.fmd"
     roots = sorted({data / t.split("_")[0] for t in present})

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..evaluation import labelled_indices
+from ..features import normalisation
+
 __all__ = ["robust_z", "normalise", "labelled_indices"]
 
 #: MAD -> standard deviation of a normal distribution.
@@ -48,27 +51,14 @@ def robust_z(x: np.ndarray) -> np.ndarray:
 
 
 def normalise(x: np.ndarray) -> np.ndarray:
-    """Z-normalisation of feature columns exactly as :class:`~fmdistance.features.FMDistance` fits it.
-
-    The population standard deviation, with 1 for a (numerically) constant column, so that
-    a sweep that computes the features once gives the same vectors as the transformer.
+    """Z-normalisation of feature columns with :func:`~fmdistance.features.normalisation`, the
+    scaling :class:`~fmdistance.features.FMDistance` fits, so that a sweep that computes the
+    features once gives the same vectors as the transformer.
 
     Examples
     --------
     >>> normalise(np.array([[0.0, 1.0], [2.0, 1.0]])).tolist()
     [[-1.0, 0.0], [1.0, 0.0]]
     """
-    mean = x.mean(axis=0)
-    std = x.std(axis=0)
-    tiny = 10 * np.finfo(float).eps * np.maximum(np.abs(mean), 1.0)
-    scale = np.where(std > tiny, std, 1.0)
+    mean, scale = normalisation(x)
     return (x - mean) / scale
-
-
-def labelled_indices(labels) -> np.ndarray:
-    """Indices of entries with a label (not missing, not empty), as :func:`~fmdistance.evaluation.leave_one_out`."""
-    import pandas as pd
-
-    s = pd.Series(labels)
-    has = s.notna() & (s.astype(str) != "")
-    return np.flatnonzero(has.to_numpy())

@@ -10,12 +10,12 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FMDistanceError
-from ..evaluation import LooResult
+from ..evaluation import LooResult, labelled_table
 from ..features import FEATURE_SETS, FeatureSetError, compute_features, parse_feature_set
 from ..search import nearest
 from ..table import ProfileTable
 from ._paper import PAPER_ERRORS
-from ._stats import labelled_indices, normalise
+from ._stats import normalise
 
 __all__ = ["SweepResult", "sweep", "pca_curve", "TABLE_SIZES", "TABLE_CAPTIONS"]
 
@@ -39,23 +39,6 @@ _M_J = {"cons": "constant", "est": "estimated", None: "N/A"}
 
 def _yes_no(v: bool | None) -> str:
     return "N/A" if v is None else ("Y" if v else "N")
-
-
-def _loo_result(feature_set: str, names, y: np.ndarray, idx: np.ndarray, dist: np.ndarray, pca=None) -> LooResult:
-    """A :class:`~fmdistance.evaluation.LooResult` from each entry's nearest other entry, as leave_one_out makes it."""
-    pred = y[idx]
-    names = np.asarray(names)
-    predictions = pd.DataFrame(
-        {"name": names, "label": y, "predicted": pred, "neighbour": names[idx], "distance": dist}
-    )
-    classes = sorted(set(y))
-    confusion = pd.crosstab(
-        pd.Categorical(y, categories=classes), pd.Categorical(pred, categories=classes), dropna=False
-    )
-    confusion.index.name, confusion.columns.name = "label", "predicted"
-    recall = pd.Series(y == pred).groupby(y).mean().reindex(classes)
-    recall.name = "recall"
-    return LooResult(feature_set, len(y), int((y != pred).sum()), predictions, confusion, recall, pca)
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,7 +156,7 @@ class SweepResult:
         if feature_set not in self.neighbours:
             reason = self.skipped.get(feature_set, "it is not in this sweep")
             raise FMDistanceError(f"no result for {feature_set!r}: {reason}")
-        return _loo_result(
+        return LooResult.from_neighbours(
             feature_set, self.names, self.labels, self.neighbours[feature_set], self.distances[feature_set]
         )
 
@@ -202,13 +185,6 @@ class SweepResult:
 
 def _base_key(name: str) -> str:
     return name.rsplit("-", 1)[0]  # the name without -norm / -unnorm
-
-
-def _labelled(table: ProfileTable) -> ProfileTable:
-    idx = labelled_indices(table.meta["label"])
-    if len(idx) < 2:
-        raise FMDistanceError("a sweep needs at least 2 labelled entries (set labels when indexing the library)")
-    return table if len(idx) == len(table) else table.subset(idx)
 
 
 def sweep(
@@ -258,7 +234,7 @@ def sweep(
     t0 = time.perf_counter()
     names_in = list(dict.fromkeys(feature_sets))
     specs = [parse_feature_set(n) for n in names_in]
-    sub = _labelled(table)
+    sub = labelled_table(table, "a sweep")
     y = sub.meta["label"].astype(str).to_numpy()
     names = sub.meta["name"].to_numpy() if "name" in sub.meta else np.arange(len(sub))
     bases: dict[str, np.ndarray | str] = {}
@@ -336,7 +312,7 @@ def pca_curve(
     from sklearn.decomposition import PCA
 
     spec = parse_feature_set(feature_set)
-    sub = _labelled(table)
+    sub = labelled_table(table, "a PCA curve")
     y = sub.meta["label"].astype(str).to_numpy()
     x = compute_features(sub, spec, body_map=body_map)[0]
     X = normalise(x) if spec.normalized else x

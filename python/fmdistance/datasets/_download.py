@@ -47,7 +47,6 @@ import json
 import os
 import re
 import socket
-import sys
 import tempfile
 import time
 import urllib.error
@@ -68,6 +67,7 @@ __all__ = [
     "DEFAULT_MIRROR",
     "DownloadReport",
     "paper226",
+    "paper226_labels",
     "cmu_index",
     "trials_for",
     "normalize_trial",
@@ -148,6 +148,30 @@ def paper226() -> pd.DataFrame:
 
     cols = ["trial", "category_code", "category_name", "confidence", "description"]
     return pd.DataFrame([{c: r.get(c, "") for c in cols} for r in _paper226_rows()], columns=cols)
+
+
+def paper226_labels(path: str | os.PathLike | None = None) -> dict[str, str]:
+    """trial (``SS_TT``) -> the paper's category name, for its 226 trials.
+
+    The one mapping from the paper's trial list to labels (``labels.csv`` of a download,
+    :func:`~fmdistance.datasets.cmu.cmu_labels` and ``reproduce`` use it).
+
+    Parameters
+    ----------
+    path : path-like, optional
+        A CSV like the packaged list (columns ``trial`` and ``category_name``, e.g. the data's own
+        ``paper226.csv``); by default the list shipped with the package.
+
+    >>> labels = paper226_labels()
+    >>> len(labels), labels["07_01"], labels["09_01"]
+    (226, 'Walking', 'Running')
+    """
+    if path is None:
+        rows = _paper226_rows()
+    else:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = [{k.strip(): (v or "").strip() for k, v in r.items()} for r in csv.DictReader(f)]
+    return {r["trial"]: r["category_name"] for r in rows}
 
 
 def cmu_index() -> pd.DataFrame:
@@ -392,7 +416,7 @@ def _write_tables(dest: Path, manifest: dict[str, dict[str, str]]) -> None:
         {Path(p).stem for p in manifest if p.lower().endswith(".amc") and _TRIAL_RE.match(Path(p).stem)},
         key=_sort_key,
     )
-    index, paper = _index_map(), _paper_map()
+    index, paper, labels = _index_map(), _paper_map(), paper226_labels()
     with _atomic_text(dest / FRAME_RATES_NAME) as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(["trial", "fps"])
@@ -403,8 +427,8 @@ def _write_tables(dest: Path, manifest: dict[str, dict[str, str]]) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(["trial", "label", "category_code"])
         for t in trials:
-            if t in paper:
-                w.writerow([t, paper[t]["category_name"], paper[t]["category_code"]])
+            if t in labels:
+                w.writerow([t, labels[t], paper[t]["category_code"]])
 
 
 # --------------------------------------------------------------------------- HTTP
@@ -718,17 +742,9 @@ class _Bar:
         self.progress = None
         self.received = 0
         if enabled:
-            from rich.console import Console
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+            from .._progress import progress_bar
 
-            self.progress = Progress(
-                TextColumn("{task.description:<16}"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("{task.fields[mb]:.1f} MB"),
-                TimeElapsedColumn(),
-                console=Console(file=sys.stderr),
-            )
+            self.progress = progress_bar("{task.description:<16}", "{task.fields[mb]:.1f} MB")
             self.task = self.progress.add_task("CMU", total=total, mb=0.0)
             self.progress.start()
 

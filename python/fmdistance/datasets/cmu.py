@@ -64,8 +64,9 @@ def cmu_labels(index_csv: str | os.PathLike, paper226_csv: str | os.PathLike | N
         if label:
             out[r["trial"]] = label
     if paper226_csv is not None and Path(paper226_csv).exists():
-        for r in _rows(paper226_csv):
-            out[r["trial"]] = r["category_name"]
+        from ._download import paper226_labels
+
+        out.update(paper226_labels(paper226_csv))
     return out
 
 

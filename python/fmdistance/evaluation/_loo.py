@@ -44,12 +44,56 @@ class LooResult:
     def accuracy(self) -> float:
         return 1.0 - self.error_rate
 
+    @classmethod
+    def from_neighbours(
+        cls, feature_set: str, names, labels, neighbour: np.ndarray, distance: np.ndarray, pca: int | None = None
+    ) -> LooResult:
+        """The result of classifying each entry by the label of ``neighbour[i]`` (its nearest other
+        entry, at ``distance[i]``): predictions, confusion counts and per-class recall.
+
+        The one place a leave-one-out result is built (:func:`leave_one_out` and the sweep both use it).
+        """
+        y = np.asarray(labels).astype(str)
+        names = np.asarray(names)
+        idx = np.asarray(neighbour)
+        pred = y[idx]
+        predictions = pd.DataFrame(
+            {"name": names, "label": y, "predicted": pred, "neighbour": names[idx], "distance": np.asarray(distance)}
+        )
+        classes = sorted(set(y))
+        confusion = pd.crosstab(
+            pd.Categorical(y, categories=classes), pd.Categorical(pred, categories=classes), dropna=False
+        )
+        confusion.index.name, confusion.columns.name = "label", "predicted"
+        recall = pd.Series(y == pred).groupby(y).mean().reindex(classes)
+        recall.name = "recall"
+        return cls(feature_set, len(y), int((y != pred).sum()), predictions, confusion, recall, pca)
+
     def summary(self) -> str:
         pca = f" with PCA {self.pca}" if self.pca else ""
         return (
             f"{self.feature_set}{pca}: leave-one-out 1-NN error {100 * self.error_rate:.2f}% "
             f"({self.errors} of {self.n} misclassified), accuracy {100 * self.accuracy:.2f}%"
         )
+
+
+def labelled_indices(labels) -> np.ndarray:
+    """Indices of the entries that have a label (not missing, not empty): those leave-one-out evaluates.
+
+    >>> labelled_indices(["walk", None, "", "run"]).tolist()
+    [0, 3]
+    """
+    s = pd.Series(labels)
+    has = s.notna() & (s.astype(str) != "")
+    return np.flatnonzero(has.to_numpy())
+
+
+def labelled_table(table: ProfileTable, what: str = "leave-one-out evaluation") -> ProfileTable:
+    """The labelled entries of ``table`` (all of it when every entry has a label); at least two."""
+    idx = labelled_indices(table.meta["label"])
+    if len(idx) < 2:
+        raise FMDistanceError(f"{what} needs at least 2 labelled entries (set labels when indexing the library)")
+    return table if len(idx) == len(table) else table.subset(idx)
 
 
 def leave_one_out(
@@ -76,25 +120,9 @@ def leave_one_out(
     """
     from ..search import MotionSearch
 
-    labels = table.meta["label"]
-    has = labels.notna() & (labels.astype(str) != "")
-    if has.sum() < 2:
-        raise FMDistanceError("leave-one-out evaluation needs at least 2 labelled entries")
-    sub = table.subset(np.flatnonzero(has.to_numpy())) if not has.all() else table
+    sub = labelled_table(table)
     search = MotionSearch(feature_set=feature_set, pca=pca, body_map=body_map).fit(sub)
     X = search.features_
-    idx, dist = nearest(X, X, 1, exclude_self=True)
-    y = sub.meta["label"].astype(str).to_numpy()
-    pred = y[idx[:, 0]]
+    idx, dist = nearest(X, X, 1, exclude_self=True, sq_norms=search.sq_norms_)
     names = sub.meta["name"].to_numpy() if "name" in sub.meta else np.arange(len(sub))
-    predictions = pd.DataFrame(
-        {"name": names, "label": y, "predicted": pred, "neighbour": names[idx[:, 0]], "distance": dist[:, 0]}
-    )
-    classes = sorted(set(y))
-    confusion = pd.crosstab(
-        pd.Categorical(y, categories=classes), pd.Categorical(pred, categories=classes), dropna=False
-    )
-    confusion.index.name, confusion.columns.name = "label", "predicted"
-    correct = pd.Series(y == pred).groupby(y).mean().reindex(classes)
-    correct.name = "recall"
-    return LooResult(feature_set, len(y), int((y != pred).sum()), predictions, confusion, correct, pca)
+    return LooResult.from_neighbours(feature_set, names, sub.meta["label"], idx[:, 0], dist[:, 0], pca)

@@ -1,7 +1,7 @@
 """The paper's feature sets (Figure 3, Tables 1-4) from stored energy profiles.
 
 * :data:`FEATURE_SETS` - the 114 names, in the paper's table order; :func:`parse_feature_set`.
-* :func:`compute_features` - a library's features, unnormalised.
+* :func:`compute_features` - a library's features, unnormalised; :func:`normalisation` - the ``norm`` z-scaling.
 * :class:`FMDistance` - a scikit-learn transformer that also fits the ``norm`` z-normalisation.
 * :func:`body_map` - upper/lower, limb/trunk, right/left and the CMU joint of every joint, from
   its name; :func:`load_body_map_overrides` for a user's mapping file.
@@ -27,7 +27,7 @@ from ._bodymap import (
     load_body_map_overrides,
     placement_for_names,
 )
-from ._compute import compute_features, feature_coverage
+from ._compute import compute_features, feature_coverage, normalisation
 from ._names import FEATURE_SETS, SIZES, FeatureSetError, FeatureSpec, parse_feature_set
 from ._weights import BODY_MASS, SEGMENTS, joint_weights
 
@@ -41,6 +41,7 @@ __all__ = [
     "FeatureSetError",
     "parse_feature_set",
     "compute_features",
+    "normalisation",
     "feature_coverage",
     "FMDistance",
     "BodyMap",

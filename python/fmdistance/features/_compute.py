@@ -86,6 +86,28 @@ class _Plan:
     notes: tuple[str, ...]  # what unmapped="warn" left out or filled
 
 
+def normalisation(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(mean, scale)`` of the ``norm`` feature sets' z-normalisation, fitted on feature rows ``x``.
+
+    The population standard deviation of each column; 1 for a column that is constant up to
+    rounding (its spread at most 10 ulps of its mean), so that it neither blows up nor counts.
+    The normalised features are ``(x - mean) / scale``.
+
+    Examples
+    --------
+    >>> mean, scale = normalisation(np.array([[0.0, 1.0], [2.0, 1.0]]))
+    >>> mean.tolist(), scale.tolist()
+    ([1.0, 1.0], [1.0, 1.0])
+    >>> normalisation(np.array([[0.0], [4.0]]))[1].tolist()
+    [2.0]
+    """
+    x = np.asarray(x, dtype=float)
+    mean = x.mean(axis=0)
+    std = x.std(axis=0)
+    tiny = 10 * np.finfo(float).eps * np.maximum(np.abs(mean), 1.0)
+    return mean, np.where(std > tiny, std, 1.0)
+
+
 def _check_unmapped(unmapped: str) -> Unmapped:
     if unmapped not in ("raise", "warn"):
         raise FeatureSetError(f"unmapped must be 'raise' or 'warn', got {unmapped!r}")

@@ -13,7 +13,7 @@ from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ProfileTable
 from ._bodymap import resolve_overrides
-from ._compute import _check_unmapped, _compute, as_table, features_of, warn_notes
+from ._compute import _check_unmapped, _compute, as_table, features_of, normalisation, warn_notes
 from ._names import FeatureSetError, parse_feature_set
 
 __all__ = ["FMDistance"]
@@ -147,10 +147,7 @@ class FMDistance(TransformerMixin, BaseEstimator):
         if not array and hasattr(self, "n_features_in_"):
             del self.n_features_in_
         if spec.normalized:
-            mean = x.mean(axis=0)
-            std = x.std(axis=0)
-            tiny = 10 * np.finfo(float).eps * np.maximum(np.abs(mean), 1.0)
-            scale = np.where(std > tiny, std, 1.0)
+            mean, scale = normalisation(x)
         else:
             mean = np.zeros(x.shape[1])
             scale = np.ones(x.shape[1])

@@ -319,37 +319,15 @@ def _process(t: _Task, label: str | None) -> _Result:
 
 
 def _rich_progress() -> tuple[Any, Callable[[IndexProgress], None]]:
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        ProgressColumn,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-    from rich.text import Text
+    from .._progress import progress_bar
 
-    class Rate(ProgressColumn):
-        def render(self, task) -> Text:
-            elapsed = task.elapsed or 0.0
-            if elapsed <= 0:
-                return Text("-- files/s  -- MB/s", style="progress.data.speed")
-            files = task.completed / elapsed
-            mb = task.fields.get("bytes", 0) / 1e6 / elapsed
-            return Text(f"{files:,.0f} files/s {mb:,.1f} MB/s", style="progress.data.speed")
+    def rate(task) -> str:
+        elapsed = task.elapsed or 0.0
+        if elapsed <= 0:
+            return "-- files/s  -- MB/s"
+        return f"{task.completed / elapsed:,.0f} files/s {task.fields.get('bytes', 0) / 1e6 / elapsed:,.1f} MB/s"
 
-    bar = Progress(
-        TextColumn("indexing"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        Rate(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=Console(stderr=True),
-        transient=False,
-    )
+    bar = progress_bar("indexing", rate, remaining=True)
     task_id: list[Any] = []
 
     def update(ev: IndexProgress) -> None:
