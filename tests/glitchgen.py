@@ -11,6 +11,12 @@ MAJOR = ("lfemur", "rfemur", "ltibia", "rtibia", "lhumerus", "rhumerus", "lradiu
          "thorax", "root")  # fmt: skip
 
 
+
+def _pulses(t, rate, phase, width):
+    """Smooth bumps in [0, 1], ``rate`` per second."""
+    x = (t * rate + phase / (2 * np.pi)) % 1.0
+    return np.exp(-0.5 * ((x - 0.5) / width) ** 2)
+
 def _with(m: Motion, x: np.ndarray) -> Motion:
     return Motion(channels=x, skeleton=m.skeleton, fps=m.fps, fps_source=m.fps_source, format=m.format)
 
@@ -20,7 +26,7 @@ def vigorous(kind: str, *, seed: int, fps: float = 120.0, seconds: float = 4.0) 
     (spins through +-180 degrees, leaps, fast arm sweeps, kicks) or ``fight`` (punches and kicks)."""
     rng = np.random.default_rng(seed)
     base = {"run": "run", "jump": "jump", "dance": "wave", "fight": "punch"}[kind]
-    m = synthetic.make_motion(base, seed=seed, fps=fps, seconds=seconds)
+    m = synthetic.make_motion(base, seed=seed, fps=fps, seconds=seconds, glitches=False)
     x = m.channels.copy()
     col = {c: i for i, c in enumerate(m.skeleton.channel_names)}
     t = np.arange(len(x)) / fps
@@ -59,21 +65,21 @@ def vigorous(kind: str, *, seed: int, fps: float = 120.0, seconds: float = 4.0) 
             add(f"{side}humerus.rz", s * 80 * np.sin(2 * np.pi * 2.2 * t + ph[3]))
             add(f"{side}humerus.ry", 70 * np.sin(2 * np.pi * 1.7 * t + ph[4] + s))
             add(f"{side}radius.rx", 60 * (1 + np.sin(2 * np.pi * 2.6 * t + ph[5])))
-        add("rfemur.rx", -110 * synthetic._pulses(t, 1.1, ph[6], 0.08))
+        add("rfemur.rx", -110 * _pulses(t, 1.1, ph[6], 0.08))
         add("lfemur.rz", 50 * np.sin(2 * np.pi * 1.3 * t + ph[7]))
         add("thorax.ry", 35 * np.sin(2 * np.pi * 1.6 * t + ph[1]))
         add("lowerback.rx", 30 * np.sin(2 * np.pi * 0.8 * t + ph[2]))
     else:  # fight: fast punches and a roundhouse kick
         for side, shift in (("l", 0.0), ("r", np.pi)):
-            p = synthetic._pulses(t, 1.6, ph[0] + shift, 0.09)  # out and back in some 0.2 s
+            p = _pulses(t, 1.6, ph[0] + shift, 0.09)  # out and back in some 0.2 s
             add(f"{side}humerus.rx", -100 * p)
             add(f"{side}radius.rx", 120 * (1 - p))
-        k = synthetic._pulses(t, 0.7, ph[1], 0.08)
+        k = _pulses(t, 0.7, ph[1], 0.08)
         add("rfemur.rx", -120 * k)
         add("rfemur.rz", 60 * k)
-        add("rtibia.rx", 90 * synthetic._pulses(t, 0.7, ph[1] - 0.4, 0.07))
+        add("rtibia.rx", 90 * _pulses(t, 0.7, ph[1] - 0.4, 0.07))
         add("thorax.ry", 50 * np.sin(2 * np.pi * 0.8 * t + ph[2]))
-        add("root.ry", 120 * synthetic._pulses(t, 0.7, ph[1], 0.1))
+        add("root.ry", 120 * _pulses(t, 0.7, ph[1], 0.1))
     x += rng.normal(0.0, 0.15, size=x.shape)  # capture noise
     return _with(m, x)
 

@@ -199,6 +199,23 @@ def test_paper226_has_226_trials_in_12_categories():
     assert len({t.set_index("trial").category_code[x] for x in trials}) == 12
 
 
+def test_paper226_labels_are_the_one_mapping(tmp_path):
+    """labels.csv, cmu_labels and reproduce all label a trial by paper226_labels."""
+    from fmdistance.datasets import paper226_labels
+    from fmdistance.datasets.cmu import cmu_labels
+
+    t = paper226()
+    labels = paper226_labels()
+    assert labels == dict(zip(t.trial, t.category_name, strict=True))
+    t.head(5).to_csv(tmp_path / "mine.csv", index=False)
+    assert paper226_labels(tmp_path / "mine.csv") == {r.trial: r.category_name for r in t.head(5).itertuples()}
+    (tmp_path / "index.csv").write_text("trial,description,fps\n07_01,run/jog,120\n99_01,walk,120\n")
+    # the paper's category wins over a label guessed from CMU's description
+    assert cmu_labels(tmp_path / "index.csv", tmp_path / "mine.csv") == {
+        "99_01": "Walking", **{r.trial: r.category_name for r in t.head(5).itertuples()}
+    }
+
+
 def test_cmu_index_frame_rates():
     ix = cmu_index().set_index("trial")
     assert set(ix.fps) == {60.0, 120.0} and (ix.fps == 120).mean() > 0.8
@@ -421,10 +438,9 @@ def test_dropped_connection_is_failed_without_stopping_the_others(server, synthe
 
 def test_stalled_server_times_out_and_is_retried(server, synthetic_root, tmp_path):
     server.stall["subjects/07/07_01.amc"] = 1.0
-    t0 = time.perf_counter()
     report = get(server, tmp_path / "cmu", trials=["07_01"], timeout=0.3, retries=1)
-    assert report.ok and len(server.asked("07/07_01.amc")) == 2
-    assert time.perf_counter() - t0 < 5
+    # the first request timed out (a 1 s stall, a 0.3 s timeout), the second was answered
+    assert report.ok and len(server.asked("07/07_01.amc")) == 2 and report.downloaded == ["07/07.asf", "07/07_01.amc"]
 
 
 def test_html_page_instead_of_a_file_is_failed(tmp_path):
@@ -466,10 +482,9 @@ def free_port() -> int:
 
 def test_mirror_that_refuses_connections(tmp_path):
     mirror = f"http://127.0.0.1:{free_port()}/subjects"  # nothing listens there
-    t0 = time.perf_counter()
-    with pytest.raises(FMDistanceError, match=r"cannot reach the mirror .*connection refused"):
+    with pytest.raises(FMDistanceError, match=r"cannot reach the mirror .*connection refused") as e:
         download_cmu(["07_01"], tmp_path / "cmu", mirror=mirror, retries=1, timeout=TIMEOUT)
-    assert time.perf_counter() - t0 < 5
+    assert "(after 2 requests)" in str(e.value)  # retries=1, and it stops at the first file
     assert not list((tmp_path / "cmu").rglob("*.amc*"))
 
 

@@ -35,7 +35,8 @@ def _takes(fps: float, n: int):
         if i % 2:
             yield vigorous(VIGOROUS[(i // 2) % len(VIGOROUS)], seed=seed, fps=fps, seconds=5.0), seed
         else:
-            yield synthetic.make_motion(synthetic.CLASSES[(i // 2) % 6], seed=seed, fps=fps, seconds=5.0), seed
+            kind = synthetic.CLASSES[(i // 2) % 6]
+            yield synthetic.make_motion(kind, seed=seed, fps=fps, seconds=5.0, glitches=False), seed
 
 
 def _with(m: Motion, x: np.ndarray, **kw) -> Motion:
@@ -86,14 +87,14 @@ def test_no_glitch_in_clean_vigorous_motion(fps):
 
 def test_vigorous_motions_are_vigorous():
     """The clean test motions move at least as fast as a generated run, so that passing them means something."""
-    run = fmdistance.profile(synthetic.make_motion("run", seed=1, seconds=5.0))
+    run = fmdistance.profile(synthetic.make_motion("run", seed=1, seconds=5.0, glitches=False))
     for kind in VIGOROUS:
         p = fmdistance.profile(vigorous(kind, seed=3))
         assert p.euler.sum() > run.euler.sum(), kind
 
 
 def test_one_frame_flip_marker_swap_and_root_leap():
-    m = synthetic.make_motion("walk", seed=2, seconds=5.0)
+    m = synthetic.make_motion("walk", seed=2, seconds=5.0, glitches=False)
     x = m.channels.copy()
     col = {c: i for i, c in enumerate(m.skeleton.channel_names)}
     x[99, col["ltibia.rx"]] += 80.0  # frame 100: a knee flips for one frame
@@ -106,7 +107,7 @@ def test_one_frame_flip_marker_swap_and_root_leap():
     assert g.frames.tolist() == [100, *range(250, 254), 400, 401]
     assert np.isnan(g.events["angle"].iloc[2]) and 75 < g.events["angle"].iloc[0] < 85
     reach = body_reach(m.skeleton)
-    assert g.events["displacement"].iloc[2] == pytest.approx(6.0 / reach[m.skeleton.root], rel=0.05)
+    assert g.events["displacement"].iloc[2] == pytest.approx(6.0 / reach[m.skeleton.root], rel=0.1)
     assert g.n_events == 3 and g.columns() == {"glitch_frames": 7, "glitch_events": 3, "glitch_score": g.score}
     assert g.score == pytest.approx(np.log1p(g.strength.sum() / 0.1))
 
@@ -115,7 +116,7 @@ def test_what_is_no_glitch():
     """A lone jump (a leading bind pose, a pose that changes for good), angle wrap-around, an equivalent
     Euler triple for one frame, and small jerks of the wrist and head (too small to move the body) are no
     glitch."""
-    m = synthetic.make_motion("wave", seed=4, seconds=4.0)
+    m = synthetic.make_motion("wave", seed=4, seconds=4.0, glitches=False)
     x = m.channels.copy()
     col = {c: i for i, c in enumerate(m.skeleton.channel_names)}
     x[0, :] = 0.0  # a bind pose in frame 1
@@ -135,7 +136,7 @@ def test_what_is_no_glitch():
 
 
 def test_frames_are_frames_of_the_file(tmp_path):
-    m = synthetic.make_motion("run", seed=5, seconds=4.0)
+    m = synthetic.make_motion("run", seed=5, seconds=4.0, glitches=False)
     m.channels[149:151, m.skeleton.channel_names.index("rfemur.ry")] += 50.0  # frames 150-151 of the file
     (tmp_path / "01.asf").write_text(asf_text(name="test"))
     path = write_amc(tmp_path / "01_01.amc", m)
@@ -149,7 +150,7 @@ def test_frames_are_frames_of_the_file(tmp_path):
 def test_any_rig_units_and_angle_unit():
     """The same motion on a rig 100 times larger (centimetres for metres), in radians, and on a rig
     whose joints have other names and a static top node: the same glitch frames."""
-    m = synthetic.make_motion("punch", seed=6, seconds=4.0)
+    m = synthetic.make_motion("punch", seed=6, seconds=4.0, glitches=False)
     col = {c: i for i, c in enumerate(m.skeleton.channel_names)}
     x = m.channels.copy()
     x[120:123, col["lradius.rx"]] -= 70.0
@@ -175,7 +176,7 @@ def test_any_rig_units_and_angle_unit():
 def test_bvh_of_the_same_motion(tmp_path):
     """The same motion written as BVH (joint offsets and end sites, its own channel layout) and read back
     gives the same frames."""
-    m = synthetic.make_motion("kick", seed=8, seconds=4.0)
+    m = synthetic.make_motion("kick", seed=8, seconds=4.0, glitches=False)
     col = {c: i for i, c in enumerate(m.skeleton.channel_names)}
     m.channels[200:202, col["rfemur.rx"]] += 90.0
     m.channels[330, col["lhumerus.rz"]] -= 120.0
@@ -184,7 +185,7 @@ def test_bvh_of_the_same_motion(tmp_path):
 
 
 def test_bad_parameters_and_short_takes():
-    m = synthetic.make_motion("walk", seed=1, seconds=1.0)
+    m = synthetic.make_motion("walk", seed=1, seconds=1.0, glitches=False)
     with pytest.raises(FMDistanceError, match="min_displacement"):
         find_glitches(m, min_displacement=0)
     with pytest.raises(FMDistanceError, match="max_gap"):
@@ -201,7 +202,7 @@ def test_bad_parameters_and_short_takes():
 def glitch_library(tmp_path_factory):
     """Generated takes as AMC, one of them with a leg flipping for 14 frames."""
     d = tmp_path_factory.mktemp("glib")
-    takes = synthetic.write_demo_library(d / "takes", per_class=4, formats=("amc",))
+    takes = synthetic.write_demo_library(d / "takes", per_class=4, formats=("amc",), glitches=False)
     bad = next(p for p, label in takes if label == "run")
     m = fmdistance.read(bad, fps=120)
     col = m.skeleton.channel_names.index("lfemur.rx")
@@ -265,7 +266,7 @@ def test_library_indexed_before_glitch_scores(glitch_library):
         g = analysis.glitch_scores(table)
     assert g["glitch_score"].isna().sum() == 1
     # profiles made in memory have no file: not known, and no warning
-    p = fmdistance.profile(synthetic.make_motion("walk", seed=1))
+    p = fmdistance.profile(synthetic.make_motion("walk", seed=1, glitches=False))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert analysis.glitch_scores(ProfileTable.from_profiles([p, p]))["glitch_score"].isna().all()

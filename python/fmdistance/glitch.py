@@ -43,7 +43,7 @@ flips back and forth for 60 frames. It is meant to be read beside robust z-score
 Frame numbers are 1-based frames of the file (``Motion.skipped_frames`` counted).
 
 >>> from fmdistance.datasets import synthetic
->>> m = synthetic.make_motion("run", seed=1)
+>>> m = synthetic.make_motion("run", seed=1, glitches=False)
 >>> find_glitches(m).n_frames
 0
 >>> col = m.skeleton.channel_names.index("rfemur.rx")
@@ -416,7 +416,7 @@ def find_glitches(
     Two frames of the left arm swapped with the right one:
 
     >>> from fmdistance.datasets import synthetic
-    >>> m = synthetic.make_motion("wave", seed=2)
+    >>> m = synthetic.make_motion("wave", seed=2, glitches=False)
     >>> names = m.skeleton.channel_names
     >>> left = [names.index(f"lhumerus.r{a}") for a in "xyz"]
     >>> right = [names.index(f"rhumerus.r{a}") for a in "xyz"]

@@ -17,7 +17,7 @@ import pandas as pd
 
 from .errors import FMDistanceError
 from .motion import Skeleton
-from .profile import EnergyProfile
+from .profile import EnergyProfile, total_energy
 
 __all__ = ["ProfileTable", "UNLABELLED", "has_label"]
 
@@ -219,6 +219,17 @@ class ProfileTable:
             skeletons={**self.skeletons, **{s: k for s, k in other.skeletons.items() if s not in self.skeletons}},
             bodies={**self.bodies, **other.bodies},
         )
+
+    def total_energy(self, variant: str = "euler") -> np.ndarray:
+        """``E_total`` of every entry, shape (n,) (:func:`~fmdistance.profile.total_energy`: rotation
+        channels only, (deg/s)^2)."""
+        arrays = {"euler": self.euler, "quaternion": self.quaternion}
+        if variant not in arrays:
+            raise FMDistanceError(f"variant must be 'euler' or 'quaternion', got {variant!r}")
+        out = np.zeros(len(self))
+        for sig, idx in self.groups().items():
+            out[idx] = total_energy(np.vstack([arrays[variant][i] for i in idx]), self.skeletons[sig])
+        return out
 
     @property
     def labels(self) -> np.ndarray:

@@ -10,6 +10,7 @@
   (Figure 6), :func:`map_data` (Figure 1); figures: ``plot_*`` (matplotlib, Agg), :func:`save_png`,
   :func:`map_html` / :func:`save_map_html` (interactive plotly page, works offline).
 * :func:`build_report` - one HTML page and a markdown file with all of it.
+* :func:`demo` - generate a labelled library, index, evaluate and search it (``fmdistance demo``).
 
 matplotlib and plotly are imported only by the functions that draw.
 
@@ -29,6 +30,7 @@ from ._data import (
     ranking_data,
     short_name,
 )
+from ._demo import DEMO_FEATURE_SETS, DemoResult, demo
 from ._figures import (
     highlight_colours,
     label_colours,
@@ -61,6 +63,9 @@ from ._stats import robust_z
 from ._sweep import TABLE_CAPTIONS, TABLE_SIZES, SweepResult, pca_curve, sweep
 
 __all__ = [
+    "demo",
+    "DemoResult",
+    "DEMO_FEATURE_SETS",
     "reproduce",
     "ReproduceResult",
     "sweep",

@@ -52,7 +52,7 @@ def glitch_scores(table: ProfileTable) -> pd.DataFrame:
     --------
     >>> import fmdistance
     >>> from fmdistance.datasets import synthetic
-    >>> p = fmdistance.profile(synthetic.make_motion("walk", seed=1))
+    >>> p = fmdistance.profile(synthetic.make_motion("walk", seed=1, glitches=False))
     >>> glitch_scores(ProfileTable.from_profiles([p, p]))["glitch_score"].isna().tolist()
     [True, True]
     """
@@ -122,7 +122,7 @@ def label_spikes(spikes: pd.DataFrame, glitches: Glitches) -> pd.DataFrame:
     >>> from fmdistance.datasets import synthetic
     >>> from fmdistance.analysis import energy_spikes
     >>> from fmdistance.glitch import find_glitches
-    >>> m = synthetic.make_motion("walk", seed=1)
+    >>> m = synthetic.make_motion("walk", seed=1, glitches=False)
     >>> m.channels[199:201, m.skeleton.channel_names.index("lfemur.rx")] += 90.0  # frames 200-201
     >>> s = label_spikes(energy_spikes(fmdistance.profile(m, curves=True)), find_glitches(m))
     >>> s[["frame", "kind"]].values.tolist()

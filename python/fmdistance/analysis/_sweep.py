@@ -10,12 +10,12 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FMDistanceError
-from ..evaluation import LooResult
+from ..evaluation import LooResult, labelled_table
 from ..features import FEATURE_SETS, FeatureSetError, compute_features, parse_feature_set, select_entries
 from ..search import nearest
 from ..table import ProfileTable
 from ._paper import PAPER_ERRORS
-from ._stats import labelled_indices, normalise
+from ._stats import normalise
 
 __all__ = ["SweepResult", "sweep", "pca_curve", "TABLE_SIZES", "TABLE_CAPTIONS"]
 
@@ -39,23 +39,6 @@ _M_J = {"cons": "constant", "est": "estimated", None: "N/A"}
 
 def _yes_no(v: bool | None) -> str:
     return "N/A" if v is None else ("Y" if v else "N")
-
-
-def _loo_result(feature_set: str, names, y: np.ndarray, idx: np.ndarray, dist: np.ndarray, pca=None) -> LooResult:
-    """A :class:`~fmdistance.evaluation.LooResult` from each entry's nearest other entry, as leave_one_out makes it."""
-    pred = y[idx]
-    names = np.asarray(names)
-    predictions = pd.DataFrame(
-        {"name": names, "label": y, "predicted": pred, "neighbour": names[idx], "distance": dist}
-    )
-    classes = sorted(set(y))
-    confusion = pd.crosstab(
-        pd.Categorical(y, categories=classes), pd.Categorical(pred, categories=classes), dropna=False
-    )
-    confusion.index.name, confusion.columns.name = "label", "predicted"
-    recall = pd.Series(y == pred).groupby(y).mean().reindex(classes)
-    recall.name = "recall"
-    return LooResult(feature_set, len(y), int((y != pred).sum()), predictions, confusion, recall, pca)
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,7 +77,7 @@ class SweepResult:
     >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
     >>> r = sweep(ProfileTable.from_profiles(ps, labels=kinds), ["61-LOG-cons-nqua-norm", "3-LIN-est-nqua-unnorm"])
     >>> r.ranking()[["rank", "features", "errors", "paper %"]].values.tolist()
-    [[1, '61-LOG-cons-nqua-norm', 0, 2.21], [2, '3-LIN-est-nqua-unnorm', 0, 37.17]]
+    [[1, '61-LOG-cons-nqua-norm', 1, 2.21], [2, '3-LIN-est-nqua-unnorm', 7, 37.17]]
     >>> list(r.tables())
     ['Table 1', 'Table 3']
     """
@@ -185,8 +168,10 @@ class SweepResult:
         if feature_set in self.subsets:
             k = self.subsets[feature_set]
             local = np.searchsorted(k, nb)
-            return _loo_result(feature_set, self.names[k], self.labels[k], local, self.distances[feature_set])
-        return _loo_result(feature_set, self.names, self.labels, nb, self.distances[feature_set])
+            return LooResult.from_neighbours(
+                feature_set, self.names[k], self.labels[k], local, self.distances[feature_set]
+            )
+        return LooResult.from_neighbours(feature_set, self.names, self.labels, nb, self.distances[feature_set])
 
     def confusion(self, feature_set: str) -> pd.DataFrame:
         """Confusion counts of one feature set (rows: true label, columns: predicted)."""
@@ -214,13 +199,6 @@ class SweepResult:
 
 def _base_key(name: str) -> str:
     return name.rsplit("-", 1)[0]  # the name without -norm / -unnorm
-
-
-def _labelled(table: ProfileTable) -> ProfileTable:
-    idx = labelled_indices(table.meta["label"])
-    if len(idx) < 2:
-        raise FMDistanceError("a sweep needs at least 2 labelled entries (set labels when indexing the library)")
-    return table if len(idx) == len(table) else table.subset(idx)
 
 
 def sweep(
@@ -281,7 +259,7 @@ def sweep(
     t0 = time.perf_counter()
     names_in = list(dict.fromkeys(feature_sets))
     specs = [parse_feature_set(n) for n in names_in]
-    sub = _labelled(table)
+    sub = labelled_table(table, "a sweep")
     y = sub.meta["label"].astype(str).to_numpy()
     names = sub.meta["name"].to_numpy() if "name" in sub.meta else np.arange(len(sub))
     bases: dict[str, tuple[np.ndarray, np.ndarray] | str] = {}
@@ -382,7 +360,7 @@ def pca_curve(
     from sklearn.decomposition import PCA
 
     spec = parse_feature_set(feature_set)
-    sub = _labelled(table)
+    sub = labelled_table(table, "a PCA curve")
     sub = select_entries(sub, spec, body_map=body_map)[0]
     y = sub.meta["label"].astype(str).to_numpy()
     x = compute_features(sub, spec, body_map=body_map, unmapped=unmapped)[0]

@@ -9,6 +9,7 @@ from ._download import (
     cmu_index,
     download_cmu,
     paper226,
+    paper226_labels,
     trials_for,
 )
 from ._local import NO_ASF, TRIAL_STATUSES, CmuTrials, prepare_cmu
@@ -20,6 +21,7 @@ __all__ = [
     "cmu_index",
     "download_cmu",
     "paper226",
+    "paper226_labels",
     "trials_for",
     "prepare_cmu",
     "CmuTrials",

@@ -3,6 +3,7 @@
 * :data:`FEATURE_SETS` - the 114 names, in the paper's table order; :func:`parse_feature_set`.
 * :func:`compute_features` - a library's features, unnormalised; :func:`select_entries` - the entries
   a feature set can compare (body-part and per-joint sets: humanoid rigs only).
+  :func:`normalisation` - the ``norm`` z-scaling.
 * :class:`FMDistance` - a scikit-learn transformer that also fits the ``norm`` z-normalisation.
 * :func:`body_map` - upper/lower, limb/trunk, right/left and the CMU joint of every joint (from
   :func:`fmdistance.rig.map_rig`: names, then the tree); :func:`load_body_map_overrides` for a
@@ -13,7 +14,7 @@
 >>> len(features.FEATURE_SETS), features.FEATURE_SETS[0], features.FEATURE_SETS[-1]
 (114, '3-LOG-cons-nqua-norm', '62-POS-unnorm')
 
-:class:`FMDistance` needs scikit-learn; everything else only NumPy and pandas.
+:class:`FMDistance` (and with it scikit-learn) is imported when first used.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from ._bodymap import (
     load_body_map_overrides,
     placement_for_names,
 )
-from ._compute import UNMAPPED, Layout, compute_features, feature_coverage, select_entries
+from ._compute import UNMAPPED, Layout, compute_features, feature_coverage, normalisation, select_entries
 from ._names import FEATURE_SETS, SIZES, FeatureSetError, FeatureSpec, parse_feature_set
 from ._weights import BODY_MASS, SEGMENTS, joint_weights
 
@@ -43,6 +44,7 @@ __all__ = [
     "FeatureSetError",
     "parse_feature_set",
     "compute_features",
+    "normalisation",
     "feature_coverage",
     "select_entries",
     "Layout",
@@ -62,10 +64,8 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    if name == "FMDistance":  # scikit-learn is imported only when the transformer is used
-        try:
-            from ._transformer import FMDistance
-        except ImportError as e:  # pragma: no cover - depends on the environment
-            raise ImportError(f"fmdistance.features.FMDistance needs scikit-learn ({e})") from e
+    if name == "FMDistance":  # scikit-learn takes a while to import: only when the transformer is used
+        from ._transformer import FMDistance
+
         return FMDistance
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

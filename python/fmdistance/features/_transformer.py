@@ -5,21 +5,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-
-try:
-    from sklearn.base import BaseEstimator, TransformerMixin
-    from sklearn.utils.validation import check_is_fitted, validate_data
-except ImportError as e:  # pragma: no cover - depends on the environment
-    raise ImportError(
-        f"fmdistance.features.FMDistance needs scikit-learn >= 1.6 (pip install scikit-learn): {e}"
-    ) from e
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..io.cmu import standard_skeleton
 from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ProfileTable
 from ._bodymap import resolve_overrides
-from ._compute import Layout, _check_unmapped, _compute, as_table, features_of, warn_notes
+from ._compute import Layout, _check_unmapped, _compute, as_table, features_of, normalisation, warn_notes
 from ._names import FeatureSetError, parse_feature_set
 
 __all__ = ["FMDistance"]
@@ -110,7 +104,7 @@ class FMDistance(TransformerMixin, BaseEstimator):
     >>> from sklearn.neighbors import KNeighborsClassifier
     >>> kinds = ["walk", "run", "wave"] * 3
     >>> profiles = [fmdistance.profile(make_motion(k, seed=i)) for i, k in enumerate(kinds)]
-    >>> clf = make_pipeline(FMDistance(feature_set="29-LOG-est-qua-norm"), KNeighborsClassifier(1))
+    >>> clf = make_pipeline(FMDistance(feature_set="31-LOG-est-qua-norm"), KNeighborsClassifier(1))
     >>> _ = clf.fit(profiles[3:], kinds[3:])
     >>> clf.predict(profiles[:3]).tolist()
     ['walk', 'run', 'wave']
@@ -186,10 +180,7 @@ class FMDistance(TransformerMixin, BaseEstimator):
         if not array and hasattr(self, "n_features_in_"):
             del self.n_features_in_
         if spec.normalized:
-            mean = x.mean(axis=0)
-            std = x.std(axis=0)
-            tiny = 10 * np.finfo(float).eps * np.maximum(np.abs(mean), 1.0)
-            scale = np.where(std > tiny, std, 1.0)
+            mean, scale = normalisation(x)
         else:
             mean = np.zeros(x.shape[1])
             scale = np.ones(x.shape[1])
