@@ -6,7 +6,8 @@ use std::io::Read;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
-use fmcore::profile::{ChainJoint, ChannelSpec, JointSpec, ProfileResult, ProfileSpec, Profiler};
+use fmcore::profile::{ChainJoint, ChannelSpec, HeadingSpec, JointSpec, ProfileResult, ProfileSpec, Profiler, EXTRA};
+use fmcore::frames::FrameFacts;
 use fmcore::{amc, bvh, Collect, CoreError, FrameSink, Skip};
 use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::create_exception;
@@ -168,7 +169,7 @@ fn amc_dict<'py>(py: Python<'py>, i: &amc::Info) -> PyResult<Bound<'py, PyDict>>
 
 fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let kk = k + 3;
+    let kk = k + EXTRA;
     let nj = r.mean_rotation.len() / 9;
     d.set_item("n_frames", r.n_frames)?;
     d.set_item("n_velocities", r.n_velocities)?;
@@ -178,6 +179,7 @@ fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -
     d.set_item("root_energy", r.root_energy.into_pyarray(py))?;
     d.set_item("root_mean", r.root_mean.into_pyarray(py))?;
     d.set_item("mean_rotation", r.mean_rotation.into_pyarray(py).reshape([nj, 9])?)?;
+    facts_into(py, &d, r.frames)?;
     if curves {
         // K channel columns, and the root's world position apart
         let rows = r.n_velocities as usize;
@@ -194,7 +196,7 @@ fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -
         let (cq, _) = split(&r.curves_quat);
         d.set_item("curves_euler", ce.into_pyarray(py).reshape([rows, k])?)?;
         d.set_item("curves_quaternion", cq.into_pyarray(py).reshape([rows, k])?)?;
-        d.set_item("curves_root", cr.into_pyarray(py).reshape([rows, 3])?)?;
+        d.set_item("curves_root", cr.into_pyarray(py).reshape([rows, EXTRA])?)?;
     }
     let hv = r.head_euler.len() / kk;
     let hf = r.head_values.len() / kk;
@@ -210,11 +212,30 @@ fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -
     d.set_item("pose_change_head", r.pose_change_head.into_pyarray(py))?;
     d.set_item("pose_change_hist", r.pose_change_hist.into_pyarray(py))?;
     d.set_item("pose_change_zero", r.pose_change_zero)?;
+    if !r.tail_vel_stats.is_empty() {
+        let (wv, wf) = (r.tail_vel_stats.len(), r.tail_frame_stats.len());
+        let (hv, hf) = (r.head_vel_stats.len() / wv, r.head_frame_stats.len() / wf);
+        d.set_item("tail_vel_stats", r.tail_vel_stats.into_pyarray(py))?;
+        d.set_item("head_vel_stats", r.head_vel_stats.into_pyarray(py).reshape([hv, wv])?)?;
+        d.set_item("tail_frame_stats", r.tail_frame_stats.into_pyarray(py))?;
+        d.set_item("head_frame_stats", r.head_frame_stats.into_pyarray(py).reshape([hf, wf])?)?;
+    }
+    if !r.window_euler.is_empty() {
+        let rows = r.window_euler.len() / kk;
+        let cols = |all: &[f64], from: usize, to: usize| -> Vec<f64> {
+            all.chunks_exact(kk).flat_map(|row| row[from..to].iter().copied()).collect()
+        };
+        d.set_item("window_euler", cols(&r.window_euler, 0, k).into_pyarray(py).reshape([rows, k])?)?;
+        d.set_item("window_quaternion", cols(&r.window_quat, 0, k).into_pyarray(py).reshape([rows, k])?)?;
+        d.set_item("window_root", cols(&r.window_euler, k, kk).into_pyarray(py).reshape([rows, EXTRA])?)?;
+    }
     Ok(d)
 }
 
 /// A root chain from Python: [(offset xyz, translation column per axis or -1, [(axis, column), ...]), ...].
 type RootArg = Vec<([f64; 3], [i64; 3], Vec<(u8, usize)>)>;
+/// The heading from Python: (lateral axis in the body root's frame, up axis 0-2).
+type HeadingArg = Option<([f64; 3], u8)>;
 
 fn root_chain_spec(root: RootArg) -> Vec<ChainJoint> {
     root.into_iter()
@@ -222,6 +243,15 @@ fn root_chain_spec(root: RootArg) -> Vec<ChainJoint> {
         .collect()
 }
 
+fn facts_into(py: Python<'_>, d: &Bound<'_, PyDict>, f: FrameFacts) -> PyResult<()> {
+    d.set_item("mean_step", f.mean_step.into_pyarray(py))?;
+    d.set_item("hold_counts", f.holds.counts)?;
+    d.set_item("hold_long_frames", f.holds.long_frames)?;
+    d.set_item("hold_longest", f.holds.longest)?;
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
 fn make_spec(
     rotation: Vec<bool>,
     scale: Vec<f64>,
@@ -229,6 +259,8 @@ fn make_spec(
     dt: f64,
     curves: bool,
     root: RootArg,
+    hop: usize,
+    heading: HeadingArg,
     quat_input: bool,
 ) -> PyResult<ProfileSpec> {
     if rotation.len() != scale.len() {
@@ -240,6 +272,8 @@ fn make_spec(
         dt,
         curves,
         root: root_chain_spec(root),
+        hop,
+        heading: heading.map(|(lateral, up)| HeadingSpec { lateral, up }),
         quat_input,
     };
     spec.validate().map_err(PyValueError::new_err)?;
@@ -283,7 +317,7 @@ fn read_bvh_bytes<'py>(py: Python<'py>, data: &[u8]) -> PyResult<(Bound<'py, PyD
 
 /// Profiles a BVH file in one streaming pass: (header, data info, result).
 #[pyfunction]
-#[pyo3(signature = (path, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new()))]
+#[pyo3(signature = (path, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None))]
 #[allow(clippy::too_many_arguments)]
 fn profile_bvh(
     py: Python<'_>,
@@ -295,9 +329,11 @@ fn profile_bvh(
     skip: usize,
     curves: bool,
     root: RootArg,
+    hop: usize,
+    heading: HeadingArg,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let k = rotation.len();
-    let spec = make_spec(rotation, scale, joints, dt, curves, root, false)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, false)?;
     let (h, d, r) = guarded(py, || {
         let mut r = fmcore::lines::LineReader::new(path.open()?);
         let h = bvh::read_header(&mut r)?;
@@ -318,13 +354,17 @@ fn profile_bvh(
 /// rotation order = channel order), at `fps` or at the rate of its `Frame Time`.
 /// Returns (header summary with a skeleton fingerprint, data info, result, fps used).
 #[pyfunction]
-#[pyo3(signature = (path, fps=None, skip=0, curves=false))]
+#[pyo3(signature = (path, fps=None, skip=0, curves=false, hop=0, heading=None, resolve=None))]
+#[allow(clippy::too_many_arguments)]
 fn profile_bvh_file(
     py: Python<'_>,
     path: Src,
     fps: Option<f64>,
     skip: usize,
     curves: bool,
+    hop: usize,
+    heading: HeadingArg,
+    resolve: Option<PyObject>,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>, f64)> {
     if let Some(f) = fps {
         if !(f.is_finite() && f > 0.0) {
@@ -335,7 +375,20 @@ fn profile_bvh_file(
         let mut r = fmcore::lines::LineReader::new(path.open()?);
         let h = bvh::read_header(&mut r)?;
         let rate = fps.unwrap_or_else(|| bvh::fps_from_frame_time(h.frame_time).0);
-        let mut prof = Profiler::new(h.profile_spec(1.0 / rate, curves)).map_err(std::io::Error::other)?;
+        let mut spec = h.profile_spec(1.0 / rate, curves);
+        spec.hop = hop;
+        let mut heading = heading;
+        if let Some(f) = &resolve {
+            // the caller decides the heading from the header, read once
+            heading = Python::with_gil(|py| -> PyResult<HeadingArg> {
+                let hd = header_dict(py, &h)?;
+                f.call1(py, (hd,))?.extract::<HeadingArg>(py)
+            })
+            .map_err(|e| std::io::Error::other(format!("heading resolver failed: {e}")))?;
+        }
+        spec.heading = heading.map(|(lateral, up)| HeadingSpec { lateral, up });
+        spec.validate().map_err(std::io::Error::other)?;
+        let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
         let d = bvh::read_data(&mut r, &h, &mut Skip { inner: &mut prof, skip })?;
         Ok((h, d, prof.finish(), rate))
     })?;
@@ -391,7 +444,7 @@ fn read_amc_bytes<'py>(py: Python<'py>, data: &[u8], bones: Vec<(String, usize)>
 
 /// Profiles an AMC file in one streaming pass: (info, result).
 #[pyfunction]
-#[pyo3(signature = (path, bones, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new()))]
+#[pyo3(signature = (path, bones, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None))]
 #[allow(clippy::too_many_arguments)]
 fn profile_amc(
     py: Python<'_>,
@@ -404,12 +457,14 @@ fn profile_amc(
     skip: usize,
     curves: bool,
     root: RootArg,
+    hop: usize,
+    heading: HeadingArg,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let k = rotation.len();
     if bones.iter().map(|b| b.1).sum::<usize>() != k {
         return Err(PyValueError::new_err("the bone layout and the channel spec disagree on the channel count"));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves, root, false)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, false)?;
     let lay = layout(bones);
     let (info, r) = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
@@ -421,7 +476,7 @@ fn profile_amc(
 
 /// Profiles a (frames x channels) float64 array.
 #[pyfunction]
-#[pyo3(signature = (data, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new()))]
+#[pyo3(signature = (data, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None))]
 #[allow(clippy::too_many_arguments)]
 fn profile_array<'py>(
     py: Python<'py>,
@@ -433,13 +488,15 @@ fn profile_array<'py>(
     skip: usize,
     curves: bool,
     root: RootArg,
+    hop: usize,
+    heading: HeadingArg,
 ) -> PyResult<Bound<'py, PyDict>> {
     let k = rotation.len();
     let shape = data.shape();
     if shape[1] != k {
         return Err(PyValueError::new_err(format!("array has {} channels, spec has {k}", shape[1])));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves, root, false)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, false)?;
     let slice = data.as_slice().map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
     let r = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
@@ -473,7 +530,7 @@ struct ArrayProfiler {
 #[pymethods]
 impl ArrayProfiler {
     #[new]
-    #[pyo3(signature = (rotation, scale, joints, dt, curves=false, root=Vec::new(), quaternions=false))]
+    #[pyo3(signature = (rotation, scale, joints, dt, curves=false, root=Vec::new(), quaternions=false, hop=0, heading=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         rotation: Vec<bool>,
@@ -483,10 +540,12 @@ impl ArrayProfiler {
         curves: bool,
         root: RootArg,
         quaternions: bool,
+        hop: usize,
+        heading: HeadingArg,
     ) -> PyResult<Self> {
         let k = rotation.len();
         let nj = joints.len();
-        let spec = make_spec(rotation, scale, joints, dt, curves, root, quaternions)?;
+        let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, quaternions)?;
         let width = spec.row_width();
         let inner = Profiler::new(spec).map_err(PyValueError::new_err)?;
         Ok(ArrayProfiler { inner: Some(inner), k, nj, quats: quaternions, curves, row: vec![0.0; width] })
@@ -574,6 +633,34 @@ fn root_chain(parents: Vec<i64>, has_translation: Vec<bool>) -> PyResult<Vec<usi
     Ok(fmcore::rig::root_chain(&tree))
 }
 
+/// The frame facts of a (frames x channels) float64 array, without profiling it:
+/// {n_frames, mean_step, hold_counts, hold_long_frames, hold_longest}.
+#[pyfunction]
+#[pyo3(signature = (data, rotation, scale, skip=0))]
+fn frame_facts<'py>(
+    py: Python<'py>,
+    data: PyReadonlyArray2<'py, f64>,
+    rotation: Vec<bool>,
+    scale: Vec<f64>,
+    skip: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let k = rotation.len();
+    if data.shape()[1] != k {
+        return Err(PyValueError::new_err(format!("array has {} channels, spec has {k}", data.shape()[1])));
+    }
+    if scale.len() != k {
+        return Err(PyValueError::new_err("rotation and scale must have one entry per channel"));
+    }
+    let slice = data.as_slice().map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
+    let f = guarded(py, || {
+        fmcore::frames::frame_facts(slice, &rotation, &scale, skip).map_err(|e| CoreError::Io(std::io::Error::other(e)))
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("n_frames", f.n_frames)?;
+    facts_into(py, &d, f)?;
+    Ok(d)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("CoreParseError", m.py().get_type::<CoreParseError>())?;
@@ -583,6 +670,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("POSE_BINS_PER_OCTAVE", fmcore::profile::POSE_BINS_PER_OCTAVE)?;
     m.add("POSE_MIN_OCTAVE", fmcore::profile::POSE_MIN_OCTAVE)?;
     m.add_function(wrap_pyfunction!(root_chain, m)?)?;
+    m.add("HOLD_CAP", fmcore::frames::HOLD_CAP)?;
     m.add_function(wrap_pyfunction!(bvh_header, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh_bytes, m)?)?;
@@ -593,6 +681,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_amc_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(profile_amc, m)?)?;
     m.add_function(wrap_pyfunction!(profile_array, m)?)?;
+    m.add_function(wrap_pyfunction!(frame_facts, m)?)?;
     m.add_class::<ArrayProfiler>()?;
     Ok(())
 }

@@ -177,3 +177,161 @@ def read_amc_data(path, layout) -> np.ndarray:
             vals = [float(v) for v in t[1:]]
             cur[cols[t[0]] : cols[t[0]] + len(vals)] = vals
     return np.array(frames).reshape(-1, k)
+
+
+def heading_stats(channels, skeleton, chain, lateral, up, dt):
+    """The root's motion in the heading frame, the plain way (scipy rotations, numpy.unwrap).
+
+    ``chain``: joint indices from the top node to the body root; ``lateral``: the body's
+    lateral axis in the body root's frame; ``up``: 0, 1 or 2. Returns (8 velocity means,
+    12 frame means) as the core sums them.
+    """
+    from scipy.spatial.transform import Rotation
+
+    n = len(channels)
+    R = np.tile(np.eye(3), (n, 1, 1))
+    p = np.zeros((n, 3))
+    for j in chain:
+        joint = skeleton.joints[j]
+        local = np.tile(np.asarray(joint.offset, dtype=float), (n, 1))
+        by_axis = {}
+        for c in joint.columns:
+            ch = skeleton.channels[c]
+            if ch.kind == "translation":
+                local[:, "xyz".index(ch.axis)] += channels[:, c]
+            else:
+                by_axis[ch.axis] = c
+        p = p + np.einsum("nij,nj->ni", R, local)
+        order = [a for a in joint.rotation_order.lower() if a in by_axis]
+        if order:
+            ang = np.column_stack([channels[:, by_axis[a]] for a in order])
+            if skeleton.angle_unit == "rad":
+                ang = np.degrees(ang)
+            R = R @ Rotation.from_euler("".join(order).upper(), ang, degrees=True).as_matrix()
+    pa, qa = (up + 1) % 3, (up + 2) % 3
+    lat = np.einsum("nij,j->ni", R, np.asarray(lateral, dtype=float) / np.linalg.norm(lateral))
+    h = np.degrees(np.arctan2(-lat[:, pa], lat[:, qa]))
+
+    def turn(v, angle_deg):
+        a = np.radians(angle_deg)
+        out = v.copy()
+        out[:, pa] = v[:, pa] * np.cos(a) + v[:, qa] * np.sin(a)
+        out[:, qa] = -v[:, pa] * np.sin(a) + v[:, qa] * np.cos(a)
+        return out
+
+    hu = np.unwrap(h, period=360.0)
+    sp, sh = smooth(p), smooth(hu)
+    v = np.diff(sp, axis=0) / dt
+    yaw = np.diff(sh) / dt
+    t = turn(v, (sh[:-1] + sh[1:]) / 2)
+    vel = np.concatenate([t.mean(0), (t**2).mean(0), [yaw.mean(), (yaw**2).mean()]])
+    up_h, lat_h = turn(R[:, :, up], h), turn(lat, h)
+    frame = np.concatenate([up_h.mean(0), lat_h.mean(0), (up_h**2).mean(0), (lat_h**2).mean(0)])
+    return vel, frame
+
+
+def frame_facts(x: np.ndarray, rotation: np.ndarray, scale: np.ndarray, cap: int = 64) -> dict:
+    """What the checks of keyframed files read of the frames: mean |change| per channel between
+    consecutive frames (scaled, angles unwrapped with period 360, not smoothed), and the runs of
+    frames equal to the frame before in every channel, counted by length (``cap`` and longer
+    together)."""
+    raw = np.asarray(x, dtype=np.float64)
+    x = raw * scale
+    x[:, rotation] = np.unwrap(x[:, rotation], period=360.0, axis=0)
+    n = len(x)
+    mean_step = np.abs(np.diff(x, axis=0)).mean(axis=0) if n > 1 else np.full(x.shape[1], np.nan)
+    repeats = np.all(raw[1:] == raw[:-1], axis=1)  # frame i + 1 equals frame i in every channel
+    runs = []
+    for i in range(n):
+        if i > 0 and repeats[i - 1]:
+            runs[-1] += 1
+        else:
+            runs.append(1)
+    counts = [0] * (cap + 1)
+    for r in runs:
+        counts[min(r, cap)] += 1
+    return {
+        "n_frames": n,
+        "mean_step": mean_step,
+        "hold_counts": counts,
+        "hold_long_frames": sum(r for r in runs if r >= cap),
+        "hold_longest": max(runs, default=0),
+    }
+
+
+# --------------------------------------------------------------------------- channel layouts, from the file text
+# What profile() needs per channel (rotation?, scale to degrees) and per joint (axis, column) in
+# composition order: naive.euler_to_quat(angles, axes) composes R = R(axes[0]) R(axes[1]) ...
+
+
+def bvh_layout(path):
+    """(rotation, scale, joints) of a BVH, from its CHANNELS lines: a joint's rotations compose in
+    the order they are listed (``Zrotation Yrotation Xrotation`` is Rz Ry Rx); angles in degrees."""
+    with open(path, encoding="utf-8-sig") as f:
+        words = f.read().split()
+    rotation, joints = [], []
+    i = 0
+    while words[i].upper() != "MOTION":
+        if words[i].upper() == "CHANNELS":
+            n = int(words[i + 1])
+            names = words[i + 2 : i + 2 + n]
+            axes = []
+            for name in names:
+                is_rot = name.lower().endswith("rotation")
+                if is_rot:
+                    axes.append(("xyz".index(name[0].lower()), len(rotation)))
+                rotation.append(is_rot)
+            if axes:
+                joints.append(axes)
+            i += 2 + n
+        else:
+            i += 1
+    return rotation, [1.0] * len(rotation), joints
+
+
+def asf_layout(path):
+    """(layout, rotation, scale, joints) of an ASF: ``layout`` is [(bone, values per AMC line)], the
+    root's ``order`` first, then each bone's ``dof`` in ``:bonedata`` order. ASF/AMC apply a bone's
+    ``dof`` axes in the order listed (the root's in its ``axis`` order), so they compose reversed:
+    ``dof rx ry rz`` is Rz Ry Rx. Angles are degrees or radians (``:units angle``)."""
+    unit, section = "deg", ""
+    root_order, root_axis, bones = [], "XYZ", []
+    with open(path, encoding="utf-8-sig") as f:
+        for line in f:
+            t = line.split("#")[0].split()
+            if not t:
+                continue
+            if t[0].startswith(":"):
+                section = t[0].lower()
+                if section not in (":units", ":root", ":bonedata"):
+                    section = section if len(t) == 1 else ""
+                continue
+            key = t[0].lower()
+            if section == ":units" and key == "angle":
+                unit = t[1].lower()[:3]
+            elif section == ":root" and key == "order":
+                root_order = [x.lower() for x in t[1:]]
+            elif section == ":root" and key == "axis":
+                root_axis = t[1].upper()
+            elif section == ":bonedata" and key == "name":
+                bones.append([t[1], []])
+            elif section == ":bonedata" and key == "dof":
+                bones[-1][1] = [x.lower() for x in t[1:]]
+    to_deg = 180.0 / np.pi if unit == "rad" else 1.0
+    layout = [("root", len(root_order))] + [(name, len(dof)) for name, dof in bones]
+    rotation, scale, joints = [], [], []
+
+    def add(dofs, applied):
+        cols = {}
+        for d in dofs:
+            cols[d] = len(rotation)
+            rotation.append(d.startswith("r"))
+            scale.append(to_deg if d.startswith("r") else 1.0)
+        axes = [("xyz".index(a), cols["r" + a]) for a in applied if "r" + a in cols]
+        if axes:
+            joints.append(axes[::-1])
+
+    add(root_order, root_axis.lower())
+    for _, dof in bones:
+        add(dof, [d[1] for d in dof if d.startswith("r")])
+    return layout, rotation, scale, joints

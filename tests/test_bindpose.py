@@ -104,6 +104,7 @@ def test_the_threshold_scales_with_the_frame_rate():
     m = make_motion("walk", seed=0, fps=60.0)
     b = detect_bind_pose(core_result(with_leading(m, tpose(m))), 60.0, min_frames=6)
     assert b.threshold == pytest.approx(GAP_SECONDS * 60.0)
+    assert detect_bind_pose(core_result(with_leading(m, tpose(m))), 5.0, min_frames=6).frames == 0
     assert b.frames == 1 and b.gap > b.threshold
 
 

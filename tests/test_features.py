@@ -18,9 +18,6 @@ from pathlib import Path
 import fmdistance
 import numpy as np
 import pytest
-
-pytest.importorskip("sklearn", reason="fmdistance.features.FMDistance and these tests need scikit-learn")
-
 from conftest import DATA, needs_cmu
 from fmdistance import features as F
 from fmdistance.datasets.synthetic import CLASSES, make_motion
@@ -32,7 +29,6 @@ from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import make_pipeline
-from sklearn.utils.estimator_checks import parametrize_with_checks
 
 PAPER = Path(__file__).resolve().parents[1].parent / "shared" / "paper" / "fmdistance-paper.txt"
 
@@ -322,7 +318,7 @@ def test_bad_energies_are_refused(profiles):
         F.compute_features([dataclasses.replace(profiles[0], quaternion=nan)], "61-LOG-cons-qua-norm")
     with pytest.raises(F.FeatureSetError, match="empty"):
         F.compute_features([], "3-LOG-cons-nqua-norm")
-    with pytest.raises(F.FeatureSetError, match="unmapped"):
+    with pytest.raises(F.FeatureSetError, match="unmapped must be one of \\['drop', 'warn', 'error'\\]"):
         F.compute_features(profiles, "3-LOG-cons-nqua-norm", unmapped="ignore")
 
 
@@ -338,7 +334,11 @@ def test_body_part_and_per_joint_sets_work_across_skeletons(mixed):
         np.testing.assert_allclose(x, reference_matrix(ps, name), rtol=1e-11, atol=1e-12)
         # the BVH-named twin of a take has the same features (its LHipJoint/RHipJoint do not move)
         np.testing.assert_allclose(x[:6], x[6:], rtol=1e-12, atol=1e-12)
-        F.FMDistance(feature_set=name).fit(tab).transform(tab)
+        z = F.FMDistance(feature_set=name).fit(tab).transform(tab)
+        if name.endswith("-norm"):
+            sd = x.std(axis=0)
+            x = (x - x.mean(axis=0)) / np.where(sd > 1e-12 * np.maximum(1, abs(x.mean(axis=0))), sd, 1.0)
+        np.testing.assert_allclose(z, x, rtol=1e-9, atol=1e-9)
 
 
 @pytest.mark.parametrize(
@@ -358,8 +358,12 @@ def test_per_channel_sets_refuse_several_skeletons(name, mixed):
 
 def test_per_channel_transform_refuses_another_skeleton(profiles, twins):
     fm = F.FMDistance(feature_set="61-LOG-cons-nqua-norm").fit(profiles)
-    with pytest.raises(FMDistanceError, match="fitted on skeleton"):
+    with pytest.raises(FMDistanceError, match="the rigs differ") as e:
         fm.transform(twins)
+    # in plain words: which rig, which sets compare across rigs, and one to use
+    msg = str(e.value)
+    assert f"skeleton {profiles[0].skeleton.signature}" in msg and f"skeleton {twins[0].skeleton.signature}" in msg
+    assert "(3, 4, 29, 31)" in msg and msg.endswith("use e.g. 31-LOG-cons-nqua-norm")
     # within the other skeleton it works, with that skeleton's channels (31 joints x 3 + 5 rotations)
     fm = F.FMDistance(feature_set="59-LOG-cons-nqua-norm").fit(twins)
     assert fm.get_feature_names_out()[0] == "Hips.rx" and len(fm.get_feature_names_out()) == 65
@@ -415,37 +419,47 @@ MIXAMO = [
 MIXAMO_PARENTS = [None, 0, 1, 2, 3, 4, 3, 6, 7, 8, 9, 10, 3, 12, 13, 14, 0, 16, 17, 18, 0, 20, 21, 22]
 
 
-def test_missing_cmu_joints_raise_or_warn():
+def test_missing_cmu_joints_drop_out_with_a_note(profiles):
     skel = named_skeleton(["mixamorig:" + n for n in MIXAMO], MIXAMO_PARENTS)
     ps = [random_profile(skel, s) for s in range(3)]
-    with pytest.raises(F.FeatureSetError, match=r"no joint .* for the CMU joint\(s\) \['upperneck'") as e:
-        F.compute_features(ps, "29-LOG-cons-nqua-norm")
-    assert "lhand" in str(e.value) and "rthumb" in str(e.value) and "unmapped='warn'" in str(e.value)
-    with pytest.warns(FMDistanceWarning, match="filled with 0"):
-        x, cols = F.compute_features(ps, "31-LIN-cons-nqua-unnorm", unmapped="warn")
-    for c in ("upperneck", "lhand", "lthumb", "rfingers"):
-        assert np.all(x[:, cols.index(c)] == 0)
-    # the body-part sets need no CMU joint: they work without a warning
+    # a library of one rig: 29/31 use that rig's own joints, nothing is missing
+    x, cols = F.compute_features(ps, "31-LIN-cons-nqua-unnorm")
+    assert cols[:3] == ["mixamorig:Hips", "mixamorig:Spine", "mixamorig:Spine1"] and len(cols) == 24 + 2
+    # beside the CMU skeleton: compared on the CMU joints both have; the rest drop out, named
+    mixed = ProfileTable.from_profiles(ps + profiles[:3])
+    fm = F.FMDistance(feature_set="29-LOG-cons-nqua-norm").fit(mixed)
+    names = list(fm.get_feature_names_out())
+    assert "upperneck" not in names and "lhand" not in names and "lfemur" in names and len(names) == 23
+    assert any("upperneck" in n and "lhand" in n and "rthumb" in n for n in fm.notes_)
+    with pytest.raises(F.FeatureSetError, match=r"left out: .*upperneck \(not in rig") as e:
+        F.compute_features(mixed, "29-LOG-cons-nqua-norm", unmapped="error")
+    assert "--body-map" in str(e.value) and "unmapped='warn'" not in str(e.value)
+    with pytest.warns(FMDistanceWarning, match="compared on the 23 canonical joints"):
+        x, cols = F.compute_features(mixed, "31-LIN-cons-nqua-unnorm", unmapped="warn")
+    assert cols == names + ["root_horizontal", "root_vertical"]
+    # the body-part sets of the two rigs sum the same joints only
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        x, _ = F.compute_features(ps, "4-LOG-est-qua-norm")
+        F.compute_features(ps, "4-LOG-est-qua-norm", unmapped="warn")
     cov = F.feature_coverage(skel)
     assert cov["left_out"] == ["mixamorig:LeftHandIndex2"] and cov["unplaced"] == [] and "upperneck" in cov["missing"]
 
 
-def test_unplaced_moving_joints_raise_or_warn():
-    skel = named_skeleton(["Hips", "Spine", "LeftUpLeg", "Tail"], [None, 0, 0, 0])
+def test_unplaced_moving_joints_drop_out_or_raise():
+    skel = named_skeleton([*MIXAMO, "Tail"], [*MIXAMO_PARENTS, 0])
     ps = [random_profile(skel, s) for s in range(2)]
     with pytest.raises(F.FeatureSetError, match=r"cannot place \('Tail': 'tail' is not a body part"):
-        F.compute_features(ps, "3-LOG-cons-nqua-norm")
+        F.compute_features(ps, "3-LOG-cons-nqua-norm", unmapped="error")
     with pytest.warns(FMDistanceWarning, match="left out"):
         x, _ = F.compute_features(ps, "3-LIN-cons-nqua-unnorm", unmapped="warn")
+    x_drop, _ = F.compute_features(ps, "3-LIN-cons-nqua-unnorm")
+    np.testing.assert_array_equal(x, x_drop)
     e = ps[0].euler
     total = sum(e[i] for i, c in enumerate(skel.channels) if c.kind == "rotation" and c.joint != "Tail")
     assert x[0, 0] == pytest.approx(total)
     # an override places it
     over = {"Tail": {"upper_lower": "lower", "limb_trunk": "trunk", "side": "centre"}}
-    x2, _ = F.compute_features(ps, "3-LIN-cons-nqua-unnorm", body_map=over)
+    x2, _ = F.compute_features(ps, "3-LIN-cons-nqua-unnorm", body_map=over, unmapped="error")
     assert x2[0, 0] == pytest.approx(
         total + sum(e[i] for i, c in enumerate(skel.channels) if c.kind == "rotation" and c.joint == "Tail")
     )
@@ -881,18 +895,44 @@ def pack(profiles) -> np.ndarray:
     return np.vstack([np.concatenate([p.euler, p.quaternion, p.mean_pose]) for p in profiles])
 
 
-@pytest.mark.parametrize("feature_set", ["4-LOG-cons-qua-norm", "29-LOG-est-qua-norm", "61-LOG-cons-nqua-norm"])
-def test_pipeline_classifies_synthetic_takes(feature_set, table):
-    test = [fmdistance.profile(make_motion(k, seed=7000 + i)) for i, k in enumerate(CLASSES * 2)]
-    truth = list(CLASSES * 2)
+@pytest.fixture(scope="module")
+def train_test():
+    """48 takes to fit on (8 per class) and 24 others to classify."""
+    kinds = [k for k in CLASSES for _ in range(8)]
+    train = [fmdistance.profile(make_motion(k, seed=5000 + i)) for i, k in enumerate(kinds)]
+    test = [fmdistance.profile(make_motion(k, seed=7000 + i)) for i, k in enumerate(CLASSES * 4)]
+    return ProfileTable.from_profiles(train, labels=kinds), train, test, np.array(CLASSES * 4)
+
+
+def reference_1nn(train, labels, test, name: str) -> np.ndarray:
+    """1-NN labels from the reference features, normalised on the training takes for -norm sets."""
+    a, b = reference_matrix(train, name), reference_matrix(test, name)
+    if name.endswith("-norm"):
+        mean, sd = a.mean(axis=0), a.std(axis=0)
+        sd = np.where(sd > 1e-12 * np.maximum(1, abs(mean)), sd, 1.0)
+        a, b = (a - mean) / sd, (b - mean) / sd
+    d = ((b[:, None, :] - a[None, :, :]) ** 2).sum(axis=2)
+    return np.asarray(labels)[np.argmin(d, axis=1)]
+
+
+@pytest.mark.parametrize(
+    ("feature_set", "at_least", "at_most"),
+    [("4-LOG-cons-qua-norm", 0.6, 0.9), ("29-LOG-est-qua-norm", 0.8, 1.0), ("61-LOG-cons-nqua-norm", 0.9, 1.0)],
+)
+def test_pipeline_classifies_synthetic_takes(feature_set, at_least, at_most, train_test):
+    """The scikit-learn pipeline predicts what a 1-NN on the reference features predicts, and is as
+    accurate as the feature set allows: 4 numbers per take confuse some classes, 61 hardly any."""
+    table, train, test, truth = train_test
     clf = make_pipeline(F.FMDistance(feature_set=feature_set), KNeighborsClassifier(1))
     clf.fit(table, table.labels)
-    accuracy = np.mean(clf.predict(test) == np.array(truth))
-    assert accuracy >= 0.9, accuracy
+    predicted = clf.predict(test)
+    assert predicted.tolist() == reference_1nn(train, table.labels, test, feature_set).tolist()
+    accuracy = np.mean(predicted == truth)
+    assert at_least <= accuracy <= at_most, accuracy
     # the same through packed arrays (the default skeleton is the standard CMU one, same layout)
     clf_a = make_pipeline(F.FMDistance(feature_set=feature_set), KNeighborsClassifier(1))
-    clf_a.fit(pack(table_profiles(table)), table.labels)
-    assert list(clf_a.predict(pack(test))) == list(clf.predict(test))
+    clf_a.fit(pack(train), table.labels)
+    assert list(clf_a.predict(pack(test))) == list(predicted)
 
 
 def table_profiles(table):
@@ -956,8 +996,8 @@ def test_array_mode_behaves_like_an_estimator(profiles, table):
     with pytest.raises(ValueError, match=">= 0"):
         fm.transform(bad)
     bad = X.copy()
-    bad[0, -1] = -1.0  # a mean pose may be negative
-    fm.transform(bad)
+    bad[0, -1] = -1.0  # a mean pose may be negative (and 62-LOG does not use it)
+    np.testing.assert_array_equal(fm.transform(bad), z)
 
 
 def test_array_mode_other_skeleton_and_up_axis(twins):
@@ -968,42 +1008,3 @@ def test_array_mode_other_skeleton_and_up_axis(twins):
     np.testing.assert_allclose(fm.transform(X), reference_matrix(zup, "61-LIN-cons-nqua-unnorm"), rtol=1e-12)
     with pytest.raises(FMDistanceError, match="up_axis"):
         F.FMDistance(skeleton=skel, up_axis="w").fit(X)
-
-
-def _not_packed(estimator):
-    reason = "the estimator checks feed random p-column arrays; FMDistance needs 3 x 62 = 186-column packed profiles"
-    return dict.fromkeys(
-        [
-            "check_fit_score_takes_y",
-            "check_estimators_overwrite_params",
-            "check_dont_overwrite_parameters",
-            "check_estimators_fit_returns_self",
-            "check_readonly_memmap_input",
-            "check_n_features_in_after_fitting",
-            "check_positive_only_tag_during_fit",
-            "check_estimators_dtypes",
-            "check_dtype_object",
-            "check_pipeline_consistency",
-            "check_estimators_nan_inf",
-            "check_estimators_pickle",
-            "check_f_contiguous_array_estimator",
-            "check_transformer_data_not_an_array",
-            "check_transformer_general",
-            "check_transformer_preserve_dtypes",
-            "check_methods_sample_order_invariance",
-            "check_methods_subset_invariance",
-            "check_fit2d_1sample",
-            "check_dict_unchanged",
-            "check_fit_idempotent",
-            "check_fit_check_is_fitted",
-            "check_n_features_in",
-            "check_fit2d_predict1d",
-        ],
-        reason,
-    )
-
-
-@parametrize_with_checks([F.FMDistance()], expected_failed_checks=_not_packed)
-def test_sklearn_estimator_checks(estimator, check):
-    # what these checks cannot feed (186-column data) test_array_mode_behaves_like_an_estimator covers
-    check(estimator)

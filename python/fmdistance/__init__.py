@@ -5,18 +5,21 @@ reduced to the mean kinetic energy of its channels, and takes are compared by
 the Euclidean distance of those vectors.
 
 The layers, lowest first: :mod:`fmdistance.io` (readers), :class:`Motion`,
-:func:`profile` (energy profiles), :mod:`fmdistance.library` (a Parquet index of
-a folder of takes), :mod:`fmdistance.features` (the paper's feature sets),
-:mod:`fmdistance.search` and :mod:`fmdistance.evaluation`.
+:mod:`fmdistance.rig` (joint maps of any rig), :func:`profile` (energy profiles),
+:mod:`fmdistance.library` (a Parquet index of a folder of takes),
+:mod:`fmdistance.features` (the paper's feature sets), :mod:`fmdistance.search` and
+:mod:`fmdistance.evaluation`.
 
 >>> import fmdistance
 >>> sorted(n for n in fmdistance.__all__ if not n[0].isupper())
 ['index_library', 'leave_one_out', 'open_library', 'profile', 'read']
+>>> {"MotionSearch", "index_library", "open_library"} <= set(dir(fmdistance))
+True
 """
 
 from .errors import FMDistanceError, FMDistanceWarning, MotionFileError, ParseError, TooFewFramesError
 from .io import read
-from .motion import Channel, Joint, Motion, Skeleton
+from .motion import Channel, Joint, Motion, Note, Skeleton
 from .profile import EnergyProfile, profile
 
 __version__ = "0.1.0"
@@ -48,6 +51,11 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'fmdistance' has no attribute {name!r}")
 
 
+def __dir__() -> list[str]:
+    # the lazily loaded names are public too
+    return sorted(set(globals()) | set(__all__))
+
+
 __all__ = [
     "read",
     "profile",
@@ -62,6 +70,7 @@ __all__ = [
     "Skeleton",
     "Joint",
     "Channel",
+    "Note",
     "EnergyProfile",
     "FMDistanceError",
     "FMDistanceWarning",

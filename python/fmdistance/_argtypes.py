@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 
 def positive_float(text: str) -> float:
@@ -31,3 +32,75 @@ def positive_int(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
     return v
+
+
+#: The choices of ``--unmapped`` (the same as :data:`fmdistance.features.UNMAPPED`).
+UNMAPPED_CHOICES = ("drop", "warn", "error")
+
+
+def add_rig_args(p: argparse.ArgumentParser, *, unmapped: bool = True) -> None:
+    """``--body-map FILE`` and ``--unmapped {drop,warn,error}`` (default: the library's, else drop)."""
+    p.add_argument(
+        "--body-map",
+        type=Path,
+        metavar="FILE",
+        help="joint mapping file (CSV joint,canonical or JSON {joint: canonical}) for rigs the names and the "
+        "tree do not map; default: the one the library was indexed with",
+    )
+    if unmapped:
+        p.add_argument(
+            "--unmapped",
+            choices=UNMAPPED_CHOICES,
+            help="joints a rig cannot map and canonical joints a rig lacks: drop them with a note (default), "
+            "warn, or stop with an error",
+        )
+
+
+def rig_options(args: argparse.Namespace, settings: dict | None = None) -> tuple[Path | str | None, str]:
+    """(body_map, unmapped) from the command line, else from the library's settings, else (None, "drop")."""
+    settings = settings or {}
+    body_map = getattr(args, "body_map", None) or settings.get("body_map")
+    unmapped = getattr(args, "unmapped", None) or settings.get("unmapped") or "drop"
+    return body_map, unmapped
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Help that shows each option's default, unless the help text already says it or there is none
+    (``None``, ``False``)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            "default" in text.lower()
+            or default is None
+            or default is False
+            or default is argparse.SUPPRESS
+            or not action.option_strings
+        ):
+            return text
+        shown = " ".join(map(str, default)) if isinstance(default, list | tuple) else default
+        if isinstance(default, list | tuple) and len(default) > 8:
+            shown = f"all {len(default)}"
+        return f"{text} (default: {shown})"
+
+
+def use_help_formatter(parser: argparse.ArgumentParser) -> None:
+    """Gives ``parser`` and every sub-command parser under it the :class:`HelpFormatter`."""
+    parser.formatter_class = HelpFormatter
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                use_help_formatter(sub)
+
+
+def options_without_help(parser: argparse.ArgumentParser, prefix: str = "") -> list[str]:
+    """``"command --option"`` of every argument of ``parser`` and its sub-commands that has no help text."""
+    out = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                out += options_without_help(sub, f"{prefix}{name} ")
+        elif not isinstance(action, argparse._HelpAction | argparse._VersionAction) and not action.help:
+            out.append(prefix + (action.option_strings[-1] if action.option_strings else action.dest))
+    return out

@@ -18,7 +18,9 @@ first real frame can dominate a joint's energy. The rule, on the take alone:
 On the CMU files here the gap is 18 to 127 typical 120-fps steps for the BVH T-pose
 frame, and at most 10 for anything at the start of an AMC take (which has no bind pose);
 :data:`GAP_SECONDS` sits between the two (13 steps at 120 fps), and scales with the
-frame rate, because the rule compares the jump with how far the take moves in that time.
+frame rate, because the rule compares the jump with how far the take moves in that time
+(with a floor of ``MIN_GAP_STEPS`` steps, and no detection below ``MIN_FPS``, where frames are
+keyframes or the rate is wrong).
 """
 
 from __future__ import annotations
@@ -29,12 +31,16 @@ import numpy as np
 
 from . import _core
 
-__all__ = ["BindPose", "detect_bind_pose", "GAP_SECONDS", "HEAD", "pose_change_quantile"]
+__all__ = ["BindPose", "detect_bind_pose", "GAP_SECONDS", "HEAD", "MIN_FPS", "MIN_GAP_STEPS", "pose_change_quantile"]
 
 #: Frames at the start of a take the core keeps apart, so any number of them can be dropped.
 HEAD = int(_core.HEAD)
 #: A bind pose is farther from every later frame than the take's typical motion in this time.
 GAP_SECONDS = 0.11
+#: ... and never closer than this many typical steps, whatever the frame rate.
+MIN_GAP_STEPS = 4.0
+#: Below this rate frames are keyframes or the rate is wrong (:mod:`fmdistance.checks`): no detection.
+MIN_FPS = 10.0
 _BINS = int(_core.POSE_BINS_PER_OCTAVE)
 _MIN_OCTAVE = int(_core.POSE_MIN_OCTAVE)
 
@@ -75,13 +81,13 @@ def pose_change_quantile(hist: np.ndarray, zero: int, q: float) -> float:
     return 0.0 if i == 0 else float(2.0 ** ((i - 1 + 0.5) / _BINS - _MIN_OCTAVE))
 
 
-def _chords(rot: np.ndarray) -> np.ndarray:
-    """(F, F) pose distance between the head frames: the sum over joints of 2 sin(angle / 4)."""
-    # cos(angle) of R_a^T R_b from its trace, per joint
-    tr = np.einsum("ajm,bjm->abj", rot, rot)
+def _chords(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(A, B) pose distance between frames: the sum over joints of 2 sin(angle / 4) of R_a^T R_b."""
+    # cos(angle) from the trace of R_a^T R_b, per joint: a batched product over joints
+    tr = np.ascontiguousarray(a.transpose(1, 0, 2)) @ np.ascontiguousarray(b.transpose(1, 2, 0))  # (J, A, B)
     cos = np.clip((tr - 1.0) / 2.0, -1.0, 1.0)
     half = np.sqrt((1.0 + cos) / 2.0)  # cos(angle / 2)
-    return (2.0 * np.sqrt(np.maximum(0.0, (1.0 - half) / 2.0))).sum(axis=2)
+    return (2.0 * np.sqrt(np.maximum(0.0, (1.0 - half) / 2.0))).sum(axis=0)
 
 
 def detect_bind_pose(res: dict, fps: float, *, min_frames: int) -> BindPose:
@@ -92,14 +98,17 @@ def detect_bind_pose(res: dict, fps: float, *, min_frames: int) -> BindPose:
     n = int(res["n_frames"])
     rot = np.asarray(res["head_rotation"], dtype=float)
     typical = pose_change_quantile(res["pose_change_hist"], int(res["pose_change_zero"]), 0.5)
-    threshold = GAP_SECONDS * float(fps)
-    if rot.ndim != 3 or rot.shape[1] == 0 or len(rot) < 2 or typical <= 0.0 or not np.isfinite(typical):
+    threshold = max(GAP_SECONDS * float(fps), MIN_GAP_STEPS)
+    degenerate = rot.ndim != 3 or rot.shape[1] == 0 or len(rot) < 2
+    if fps < MIN_FPS or degenerate or typical <= 0.0 or not np.isfinite(typical):
         return BindPose(0, 0.0, threshold)
-    d = _chords(rot) / typical
-    best = BindPose(0, 0.0, threshold)
     limit = min(len(rot) - 1, n // 2, n - min_frames)
-    for t in range(max(0, limit)):
-        gap = float(d[: t + 1, t + 1 :].min())
+    steps = np.asarray(res["pose_change_head"], dtype=float)[: max(limit, 0)] / typical
+    # the gap after frame t is at most the step from t to t + 1 (the same chord sum), so only
+    # steps that jump that far can end a bind pose; the latest one that never comes back wins
+    for t in np.flatnonzero(steps >= threshold * (1 - 1e-9))[::-1]:
+        t = int(t)
+        gap = float(_chords(rot[: t + 1], rot[t + 1 :]).min()) / typical
         if gap >= threshold:
-            best = BindPose(t + 1, gap, threshold)
-    return best
+            return BindPose(t + 1, gap, threshold)
+    return BindPose(0, 0.0, threshold)

@@ -32,22 +32,99 @@ import numpy as np
 
 from . import _core
 from .bindpose import BindPose, detect_bind_pose
+from .checks import FrameFacts, check_take, without_checks
 from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
 from .io import _native, _open, detect_format
 from .io.amc import amc_skeleton, angle_scale_unit, resolve_fps
 from .io.asf import AsfSkeleton
+from .io.bvh import _cached_skeleton as skeleton_from_header_cached
 from .io.bvh import profile_bvh_file
 from .io.c3d import read_c3d
 from .io.npz import open_npz
 from .motion import Channel, Motion, Skeleton
-from .rig import root_chain
+from .rig import lateral_axis, root_chain
 
-__all__ = ["EnergyProfile", "profile", "profile_spec", "MIN_FRAMES"]
+__all__ = ["EnergyProfile", "HeadingStats", "profile", "profile_spec", "total_energy", "MIN_FRAMES"]
 
 #: Fewest frames a profile needs: a 5-frame window and one velocity.
 MIN_FRAMES = int(_core.MIN_FRAMES)
 Variant = Literal["euler", "quaternion"]
 _AXES = "xyz"
+
+
+def total_energy(energies: np.ndarray, skeleton: Skeleton) -> np.ndarray:
+    """``E_total``: the sum of the energies of the rotation channels, in (deg/s)^2.
+
+    The one definition of a take's total energy (the paper's ``e_all`` of equation 6 is its
+    ``log(E_total + 1)`` with constant weights): root translation is left out, its energies are
+    in other units (length/s)^2.
+
+    Parameters
+    ----------
+    energies : array_like of shape (K,) or (n, K)
+        Per-channel energies of one or ``n`` takes of ``skeleton`` (K channels).
+    skeleton : Skeleton
+
+    Returns
+    -------
+    ndarray of shape () or (n,)
+
+    Examples
+    --------
+    >>> from fmdistance.io.cmu import standard_skeleton
+    >>> skel = standard_skeleton().skeleton  # 6 root channels (3 translations), then 56 rotations
+    >>> float(total_energy(np.r_[[100.0, 100.0, 100.0, 1.0, 2.0, 3.0], np.ones(56)], skel))
+    62.0
+    """
+    rot = np.array([c.kind == "rotation" for c in skeleton.channels], dtype=bool)
+    e = np.asarray(energies, dtype=float)
+    if e.shape[-1] != len(rot):
+        raise FMDistanceError(f"{e.shape[-1]} energies for a skeleton of {len(rot)} channels")
+    return e[..., rot].sum(axis=-1)
+
+
+@dataclass(frozen=True)
+class HeadingStats:
+    """The root's motion in the body's heading frame, and the body's axes in it.
+
+    The heading is the body's lateral (right-to-left hip) axis turned by the body root's world
+    rotation and projected on the ground; the heading frame turns with it about the up axis, so
+    "forward", "left" and "up" mean the same on every take. Velocities come from the smoothed
+    world position turned by minus the smoothed heading; the yaw rate is the heading's derivative.
+
+    Attributes
+    ----------
+    velocity, velocity_sq : ndarray of shape (3,)
+        Mean and mean square of the root's velocity in the heading frame (length unit/s),
+        along the world's x, y, z axis labels (the lateral axis lies along the ground axis after
+        the up axis in x, y, z order: x for Y-up).
+    yaw_rate, yaw_rate_sq : float
+        Mean (signed: turning left is positive about the up axis) and mean square, in deg/s.
+    up, lateral, up_sq, lateral_sq : ndarray of shape (3,)
+        Mean and mean square of the body's up and lateral axes in the heading frame.
+    signed : bool
+        Whether the rig's names told left from right (otherwise the lateral sign is a guess).
+    """
+
+    velocity: np.ndarray
+    velocity_sq: np.ndarray
+    yaw_rate: float
+    yaw_rate_sq: float
+    up: np.ndarray
+    lateral: np.ndarray
+    up_sq: np.ndarray
+    lateral_sq: np.ndarray
+    signed: bool = True
+
+    @classmethod
+    def from_means(cls, vel: np.ndarray, frame: np.ndarray, signed: bool) -> HeadingStats:
+        return cls(vel[0:3], vel[3:6], float(vel[6]), float(vel[7]), frame[0:3], frame[3:6], frame[6:9],
+                   frame[9:12], signed)  # fmt: skip
+
+    def as_array(self) -> np.ndarray:
+        """The 20 raw numbers: velocity, velocity_sq, yaw_rate, yaw_rate_sq, up, lateral, up_sq, lateral_sq."""
+        return np.concatenate([self.velocity, self.velocity_sq, [self.yaw_rate, self.yaw_rate_sq], self.up,
+                               self.lateral, self.up_sq, self.lateral_sq])  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -81,6 +158,15 @@ class EnergyProfile:
         Where in the file the frame rate came from (``"mocap_framerate"``, ``"POINT:RATE"``).
     missing : ndarray of shape (K,) or None
         Fraction of frames missing per channel, for a motion with gaps (C3D); None otherwise.
+    window_euler, window_quaternion, window_root : ndarray of shape (R, K), (R, K), (R, 3) or None
+        With ``window_hop=h``: row ``r`` sums the per-velocity energies of velocities
+        ``0 .. r h`` (of the frames read, before a bind pose was dropped), so the mean energy of
+        velocities ``a h .. b h`` is ``(row b - row a) / ((b - a) h)``. Windows that start before
+        :attr:`window_offset` (the bind-pose frames dropped) include them.
+    warnings : list of str
+        What the reader and the checks noticed: :class:`~fmdistance.motion.Note`
+        strings with a ``kind`` (``"fps_out_of_range"``, ``"keyframes"``,
+        ``"held_frames"``: see :mod:`fmdistance.checks`), or plain strings.
     """
 
     skeleton: Skeleton
@@ -105,6 +191,13 @@ class EnergyProfile:
     compression: str | None = None
     fps_detail: str | None = None
     missing: np.ndarray | None = None
+    window_hop: int = 0
+    window_euler: np.ndarray | None = None
+    window_quaternion: np.ndarray | None = None
+    window_root: np.ndarray | None = None
+    window_offset: int = 0
+    heading: HeadingStats | None = None
+    heading_source: str = ""
 
     @property
     def body_root(self) -> str:
@@ -115,6 +208,19 @@ class EnergyProfile:
     def rotation_joints(self) -> tuple[str, ...]:
         """Joints with rotation channels, in the order of :attr:`mean_rotation`."""
         return tuple(j.name for j in self.skeleton.joints if j.rotation_order)
+
+    def __repr__(self) -> str:
+        """One line: source, frames, rate, channels, energies in total (never the arrays)."""
+        where = self.path.name if self.path is not None else "motion"
+        rot = np.array([c.kind == "rotation" for c in self.channels], dtype=bool)
+        total = float(np.sum(np.asarray(self.euler)[rot])) if rot.any() else 0.0
+        skipped = f", {self.skipped_frames} skipped" if self.skipped_frames else ""
+        notes = f", {len(self.warnings)} note(s)" if self.warnings else ""
+        return (
+            f"EnergyProfile({where!r}, {self.format}, {self.n_frames} frames{skipped} at {self.fps:g} fps "
+            f"({self.fps_source}), {len(self.channels)} channels, skeleton {self.skeleton.signature}, "
+            f"rotation energy {total:.4g} (deg/s)^2{notes})"
+        )
 
     @property
     def channels(self) -> tuple[Channel, ...]:
@@ -136,6 +242,10 @@ class EnergyProfile:
         if variant == "quaternion":
             return self.quaternion
         raise FMDistanceError(f"variant must be 'euler' or 'quaternion', got {variant!r}")
+
+    def total_energy(self, variant: Variant = "euler") -> float:
+        """``E_total`` of this take (:func:`total_energy`: rotation channels only, (deg/s)^2)."""
+        return float(total_energy(self.energies(variant), self.skeleton))
 
     def _root_translation_columns(self) -> dict[str, int]:
         root = self.skeleton.joints[self.skeleton.root].name
@@ -237,10 +347,10 @@ def _check_quaternions(m: Motion) -> np.ndarray:
     return q
 
 
-def _profile_blocks(skeleton: Skeleton, blocks, dt: float, curves: bool, chain) -> dict:
+def _profile_blocks(skeleton: Skeleton, blocks, dt: float, curves: bool, chain, hop=0, heading=None) -> dict:
     """The core's result for (channels, quaternions) blocks of frames, fed in order."""
     rotation, scale, joints = profile_spec(skeleton)
-    prof = _core.ArrayProfiler(rotation, scale, joints, dt, curves, chain.spec(skeleton), True)
+    prof = _core.ArrayProfiler(rotation, scale, joints, dt, curves, chain.spec(skeleton), True, hop, heading)
     for ch, q in blocks:
         prof.feed(np.ascontiguousarray(ch, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64))
     return prof.finish()
@@ -328,6 +438,9 @@ def _profile_gaps(m: Motion, skip: int, curves: bool) -> tuple[dict, np.ndarray,
     }
     if ce is not None:
         res["curves_euler"], res["curves_quaternion"] = ce, cq
+    # the keyframe and held-frame checks: a gap (NaN) is never a repeat of the frame before
+    facts = _core.frame_facts(np.ascontiguousarray(x), rotation, scale)
+    res.update({key: facts[key] for key in ("mean_step", "hold_counts", "hold_long_frames", "hold_longest")})
     return res, missing, notes
 
 
@@ -350,6 +463,9 @@ def _drop_leading(res: dict, s: int, k: int) -> dict:
     m = (res["tail_mean"] + res["head_values"][s:].sum(axis=0)) / (n - s) - res["head_unwrap"][s]
     out["euler"], out["quaternion"], out["mean"] = e[:k], q[:k], m[:k]
     out["root_energy"], out["root_mean"] = e[k:], m[k:]
+    if "tail_vel_stats" in res:
+        out["vel_stats"] = (res["tail_vel_stats"] + res["head_vel_stats"][s:].sum(axis=0)) / (nv - s)
+        out["frame_stats"] = (res["tail_frame_stats"] + res["head_frame_stats"][s:].sum(axis=0)) / (n - s)
     out["mean_rotation"] = (res["tail_rotation"] + res["head_rotation"][s:].sum(axis=0)) / (n - s)
     for key in ("curves_euler", "curves_quaternion", "curves_root"):
         if key in res:
@@ -358,12 +474,20 @@ def _drop_leading(res: dict, s: int, k: int) -> dict:
 
 
 def _finish(
-    res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain,
-    compression=None, fps_detail=None, missing=None,
+    res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain, hop=0,
+    lateral=None, frame_time=None, compression=None, fps_detail=None, missing=None,
 ):  # fmt: skip
+    if "tail_vel_stats" in res:
+        nv, nf = max(int(res["n_velocities"]), 1), max(int(res["n_frames"]), 1)
+        res = dict(res)
+        res["vel_stats"] = (res["tail_vel_stats"] + res["head_vel_stats"].sum(axis=0)) / nv
+        res["frame_stats"] = (res["tail_frame_stats"] + res["head_frame_stats"].sum(axis=0)) / nf
     n = int(res["n_frames"])
     k = len(skeleton.channels)
     bind = None
+    windows = {key: res.get(key) for key in ("window_euler", "window_quaternion", "window_root")}
+    if windows["window_root"] is not None:
+        windows["window_root"] = windows["window_root"][:, :3]
     if auto and n >= MIN_FRAMES:
         bind = detect_bind_pose(res, fps, min_frames=MIN_FRAMES)
         if bind.frames:
@@ -372,7 +496,7 @@ def _finish(
             notes = [*notes, bind.message()]
         n = int(res["n_frames"])
     if n >= MIN_FRAMES:
-        for key in ("euler", "quaternion", "mean", "root_energy"):
+        for key in ("euler", "quaternion", "mean", "root_energy", *(("vel_stats",) if "vel_stats" in res else ())):
             if not np.all(np.isfinite(res[key])):
                 raise FMDistanceError(
                     f"{path if path is not None else 'motion'}: energies overflow (not finite): a channel value "
@@ -385,6 +509,10 @@ def _finish(
             path=path,
         )
     mean_rotation = np.asarray(res["mean_rotation"], dtype=np.float64).reshape(-1, 3, 3)
+    # the rate and keyframe checks, on the frames profiled (those of a Motion's reader are redone)
+    facts = FrameFacts.from_core(res, skeleton)
+    frame_time = frame_time or res.get("frame_time_text")
+    notes = without_checks(notes) + check_take(fps, fps_source, facts, frame_time_text=frame_time)
     return EnergyProfile(
         skeleton=skeleton,
         euler=res["euler"],
@@ -400,15 +528,30 @@ def _finish(
         skipped_frames=skip,
         curves_euler=res.get("curves_euler") if curves else None,
         curves_quaternion=res.get("curves_quaternion") if curves else None,
-        root_energy=np.asarray(res["root_energy"], dtype=np.float64),
-        root_mean=np.asarray(res["root_mean"], dtype=np.float64),
+        root_energy=np.asarray(res["root_energy"][:3], dtype=np.float64),
+        root_mean=np.asarray(res["root_mean"][:3], dtype=np.float64),
+        heading=HeadingStats.from_means(res["vel_stats"], res["frame_stats"], lateral.signed)
+        if lateral is not None and "vel_stats" in res
+        else None,
+        heading_source=lateral.how if lateral is not None else "",
         mean_rotation=mean_rotation,
         root_chain=chain.names,
         bind_pose=bind,
         compression=compression,
         fps_detail=fps_detail,
         missing=missing,
+        window_hop=int(hop) if windows["window_euler"] is not None else 0,
+        window_offset=bind.frames if bind is not None else 0,
+        **windows,
     )
+
+
+def _heading(skeleton: Skeleton, chain, up: str):
+    """(core argument, Lateral) for the body's heading, or (None, None) where the rig has no sides."""
+    lat = lateral_axis(skeleton, chain, up)
+    if lat is None:
+        return None, None
+    return (tuple(float(v) for v in lat.axis), "xyz".index(up)), lat
 
 
 def _check_skip(skip_frames) -> int | None:
@@ -429,6 +572,7 @@ def profile(
     curves: bool = False,
     up_axis: str | None = None,
     format: str | None = None,
+    window_hop: int = 0,
 ) -> EnergyProfile:
     """The energy profile of a :class:`~fmdistance.Motion` or, streaming, of a file.
 
@@ -449,6 +593,9 @@ def profile(
     up_axis : {"y", "z", "x"}, optional
         The vertical axis of root translation. By default the file's own where its format
         says (AMASS ``.npz``: ``"z"``; C3D: ``POINT:Y_SCREEN``), else ``"y"``.
+    window_hop : int
+        Also keep running sums of the energies every ``window_hop`` velocities (0: none), for
+        the energy of any window of whole hops (:attr:`EnergyProfile.window_euler`).
 
     Examples
     --------
@@ -463,16 +610,20 @@ def profile(
     if isinstance(source, bytes):
         source = os.fsdecode(source)
     explicit = _check_skip(skip_frames)
+    if isinstance(window_hop, bool) or not isinstance(window_hop, int | np.integer) or window_hop < 0:
+        raise FMDistanceError(f"window_hop must be a whole number >= 0, got {window_hop!r}")
+    hop = int(window_hop)
     auto = explicit is None and not keep_leading_frames
     skip_frames = explicit or 0
     if isinstance(source, Motion):
         m = source
         up, notes = _resolve_up(up, m.up_axis, list(m.warnings))
         chain = root_chain(m.skeleton)
+        heading, lat = _heading(m.skeleton, chain, up)
         missing = None
         if m.allow_gaps and not np.isfinite(m.channels).all():
             res, missing, gap_notes = _profile_gaps(m, skip_frames, curves)
-            notes, auto = notes + gap_notes, False
+            notes, auto, lat = notes + gap_notes, False, None
         else:
             _check_finite(m)
             rotation, scale, joints = profile_spec(m.skeleton)
@@ -481,28 +632,41 @@ def profile(
                 if m.quaternions is not None:
                     q = _check_quaternions(m)
                     blocks = [(data[skip_frames:], q[skip_frames:])]
-                    res = _profile_blocks(m.skeleton, blocks, 1.0 / m.fps, curves, chain)
+                    res = _profile_blocks(m.skeleton, blocks, 1.0 / m.fps, curves, chain, hop, heading)
                 else:
                     res = _core.profile_array(
-                        data, rotation, scale, joints, 1.0 / m.fps, skip_frames, curves, chain.spec(m.skeleton)
-                    )
+                        data, rotation, scale, joints, 1.0 / m.fps, skip_frames, curves, chain.spec(m.skeleton), hop,
+                        heading,
+                    )  # fmt: skip
             except ValueError as e:
                 raise FMDistanceError(f"cannot profile {m!r}: {e}") from None
         return _finish(
             res, m.skeleton, fps=m.fps, fps_source=m.fps_source, up=up, path=m.path, fmt=m.format,
             notes=notes, skip=m.skipped_frames + skip_frames, curves=curves,
-            auto=auto and m.skipped_frames == 0, chain=chain, compression=m.compression,
-            fps_detail=m.fps_detail, missing=missing,
+            auto=auto and m.skipped_frames == 0, chain=chain, hop=hop, lateral=lat, frame_time=m.frame_time_raw,
+            compression=m.compression, fps_detail=m.fps_detail, missing=missing,
         )  # fmt: skip
 
     path = source
     fmt = (format or detect_format(path)).lower()
-    stated_up, detail = None, None
+    detail = None
+    if fmt in ("bvh", "amc"):
+        up = up or "y"  # these formats do not say
     if fmt == "c3d":  # whole in memory anyway (ezc3d): through the Motion, gaps and all
         m = read_c3d(path, fps)
         return profile(m, skip_frames=explicit, keep_leading_frames=keep_leading_frames, curves=curves, up_axis=up_axis)
     if fmt == "bvh":
-        skel, res, rate, src, notes, data_notes = profile_bvh_file(path, fps, skip_frames=skip_frames, curves=curves)
+        found: dict = {}
+
+        def resolve(header: dict):
+            found["skeleton"] = sk = skeleton_from_header_cached(header)
+            arg, found["lateral"] = _heading(sk, root_chain(sk), up)
+            return arg
+
+        skel, res, rate, src, notes, data_notes = profile_bvh_file(
+            path, fps, skip_frames=skip_frames, curves=curves, hop=hop, resolve=resolve
+        )
+        lat = found.get("lateral") if found.get("skeleton") is skel else None
         for n in data_notes:
             warnings.warn(f"{path}: {n}", FMDistanceWarning, stacklevel=2)
         notes = data_notes + notes
@@ -514,7 +678,8 @@ def profile(
         # unit and redo in the other one in the rare case they disagree
         rotation, scale, joints = profile_spec(skel)
         root = root_chain(skel).spec(skel)
-        args = (list(skel_asf.layout), rotation, scale, joints, 1.0 / rate, skip_frames, curves, root)
+        heading, lat = _heading(skel, root_chain(skel), up)
+        args = (list(skel_asf.layout), rotation, scale, joints, 1.0 / rate, skip_frames, curves, root, hop, heading)
 
         def run_amc(args):
             with _open.source(path) as src:
@@ -529,13 +694,14 @@ def profile(
         notes = notes + fps_notes
     elif fmt == "npz":
         take = open_npz(path, fps)
-        skel, rate, src, notes = take.skeleton, take.fps, take.fps_source, list(take.notes)
-        stated_up, detail = take.up_axis, take.fps_detail
-        res = _profile_blocks(skel, take.blocks(skip_frames), 1.0 / rate, curves, root_chain(skel))
+        skel, rate, src, notes, detail = take.skeleton, take.fps, take.fps_source, list(take.notes), take.fps_detail
+        up, notes = _resolve_up(up, take.up_axis, notes)
+        heading, lat = _heading(skel, root_chain(skel), up)
+        res = _profile_blocks(skel, take.blocks(skip_frames), 1.0 / rate, curves, root_chain(skel), hop, heading)
     else:
         raise FMDistanceError(f"unknown format {fmt!r}")
-    up, notes = _resolve_up(up, stated_up, notes)
     return _finish(
         res, skel, fps=rate, fps_source=src, up=up, path=path, fmt=fmt, notes=notes, skip=skip_frames,
-        curves=curves, auto=auto, chain=root_chain(skel), compression=_open.compression_of(path), fps_detail=detail,
+        curves=curves, auto=auto, chain=root_chain(skel), hop=hop, lateral=lat, compression=_open.compression_of(path),
+        fps_detail=detail,
     )  # fmt: skip

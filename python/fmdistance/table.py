@@ -8,17 +8,31 @@ share a channel layout, so their arrays stack.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from .errors import FMDistanceError
 from .motion import Skeleton
-from .profile import EnergyProfile
+from .profile import EnergyProfile, total_energy
 
-__all__ = ["ProfileTable"]
+__all__ = ["ProfileTable", "UNLABELLED", "has_label"]
+
+#: How an entry without a label is shown (tables, figures, reports, the command line).
+UNLABELLED = "(unlabelled)"
+
+
+def has_label(labels) -> np.ndarray:
+    """Boolean mask of the entries that have a label (not missing, not empty).
+
+    >>> has_label(["walk", None, "", float("nan"), "run"]).tolist()
+    [True, False, False, False, True]
+    """
+    s = pd.Series(list(labels) if not isinstance(labels, pd.Series) else labels, dtype=object)
+    return (s.notna() & (s.astype(str) != "")).to_numpy(dtype=bool)
 
 
 @dataclass
@@ -33,7 +47,11 @@ class ProfileTable:
     euler, quaternion, mean_pose : list of ndarray
         Entry i's arrays have one value per channel of ``skeletons[meta.skeleton[i]]``.
     skeletons : dict
-        Skeleton signature -> :class:`~fmdistance.Skeleton`.
+        Skeleton signature -> :class:`~fmdistance.Skeleton` (one per channel layout).
+    bodies : dict
+        ``meta.skeleton_key`` -> the entry's own :class:`~fmdistance.Skeleton`, bone lengths included
+        (entries of one signature can be different bodies, e.g. CMU subjects); ``est`` weights use
+        it. Entries whose key is missing use their signature's skeleton.
     """
 
     meta: pd.DataFrame
@@ -41,6 +59,7 @@ class ProfileTable:
     quaternion: list[np.ndarray]
     mean_pose: list[np.ndarray]
     skeletons: dict[str, Skeleton]
+    bodies: dict[str, Skeleton] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = len(self.meta)
@@ -51,9 +70,42 @@ class ProfileTable:
     def __len__(self) -> int:
         return len(self.meta)
 
+    @property
+    def shape(self) -> tuple[int]:
+        """``(n_entries,)``: a table is a 1-D collection of profiles. With it, scikit-learn indexes a table
+        as it indexes an array (``table[indices]``), so ``cross_val_score``, ``GridSearchCV`` and
+        ``train_test_split`` split tables."""
+        return (len(self),)
+
+    def __repr__(self) -> str:
+        """One line: entries, labels, skeletons, frame rate (never the arrays)."""
+        n = len(self)
+        if n == 0:
+            return "ProfileTable(0 entries)"
+        mask = has_label(self.meta["label"]) if "label" in self.meta else np.zeros(n, dtype=bool)
+        n_lab = int(mask.sum())
+        classes = self.meta["label"][mask].astype(str).nunique() if n_lab else 0
+        labels = f"{n_lab} labelled in {classes} class{'es' if classes != 1 else ''}" if n_lab else "no labels"
+        if 0 < n_lab < n:
+            labels += f" ({n - n_lab} unlabelled)"
+        sigs = self.meta["skeleton"].astype(str).value_counts()
+        if len(sigs) == 1:
+            skel = f"skeleton {sigs.index[0]}"
+        else:
+            skel = f"{len(sigs)} skeletons (" + ", ".join(f"{s}: {c}" for s, c in sigs.head(3).items())
+            skel += ", ...)" if len(sigs) > 3 else ")"
+        fps = sorted(self.meta["fps"].dropna().unique()) if "fps" in self.meta else []
+        rate = "" if not fps else (f", {fps[0]:g} fps" if len(fps) == 1 else f", {fps[0]:g}-{fps[-1]:g} fps")
+        return f"ProfileTable({n} entries, {labels}, {skel}{rate})"
+
     def __getitem__(self, indices) -> ProfileTable:
         """Rows by index (an int, a slice, integers or a boolean mask): a new table, so scikit-learn's
         splitters (``cross_val_score``) can split a table like an array."""
+        if isinstance(indices, tuple):  # scikit-learn's array indexing asks for table[rows, ...]
+            if len(indices) == 2 and indices[1] is Ellipsis:
+                indices = indices[0]
+            else:
+                raise IndexError("a ProfileTable has one axis: index it by rows only")
         if isinstance(indices, int | np.integer):
             indices = [int(indices)]
         elif isinstance(indices, slice):
@@ -76,10 +128,13 @@ class ProfileTable:
         if len(labels) != len(profiles) or len(names) != len(profiles):
             raise FMDistanceError("labels and names must have one entry per profile")
         skeletons: dict[str, Skeleton] = {}
+        bodies: dict[str, Skeleton] = {}
         rows = []
         for p, label, name in zip(profiles, labels, names, strict=True):
             sig = p.skeleton.signature
             skeletons.setdefault(sig, p.skeleton)
+            key = body_key(p.skeleton)
+            bodies.setdefault(key, p.skeleton)
             rows.append(
                 {
                     "name": name,
@@ -87,6 +142,7 @@ class ProfileTable:
                     "format": p.format,
                     "label": label,
                     "skeleton": sig,
+                    "skeleton_key": key,
                     "up_axis": p.up_axis,
                     "fps": p.fps,
                     "fps_source": p.fps_source,
@@ -100,6 +156,7 @@ class ProfileTable:
             quaternion=[np.asarray(p.quaternion, dtype=float) for p in profiles],
             mean_pose=[np.asarray(p.mean_pose, dtype=float) for p in profiles],
             skeletons=skeletons,
+            bodies=bodies,
         )
 
     def groups(self) -> dict[str, np.ndarray]:
@@ -128,8 +185,80 @@ class ProfileTable:
             quaternion=[self.quaternion[i] for i in idx],
             mean_pose=[self.mean_pose[i] for i in idx],
             skeletons={s: k for s, k in self.skeletons.items() if s in sigs},
+            bodies=self._bodies_of(meta),
         )
+
+    def _bodies_of(self, meta: pd.DataFrame) -> dict[str, Skeleton]:
+        if "skeleton_key" not in meta or not self.bodies:
+            return {}
+        keys = set(meta["skeleton_key"].dropna().astype(str))
+        return {k: b for k, b in self.bodies.items() if k in keys}
+
+    def body(self, i: int) -> Skeleton:
+        """Entry ``i``'s own skeleton (bone lengths included), else its signature's."""
+        return self.bodies_of([i])[0]
+
+    def bodies_of(self, indices) -> list[Skeleton]:
+        """:meth:`body` of several entries."""
+        idx = np.asarray(indices, dtype=int)
+        sigs = self.meta["skeleton"].to_numpy()[idx]
+        keys = self.meta["skeleton_key"].to_numpy()[idx] if "skeleton_key" in self.meta else [None] * len(idx)
+        out = []
+        for sig, key in zip(sigs, keys, strict=True):
+            body = self.bodies.get(str(key)) if key is not None and not pd.isna(key) else None
+            out.append(body if body is not None else self.skeletons[str(sig)])
+        return out
+
+    def concat(self, other: ProfileTable) -> ProfileTable:
+        """The entries of this table followed by those of ``other``."""
+        return ProfileTable(
+            meta=pd.concat([self.meta, other.meta], ignore_index=True),
+            euler=self.euler + other.euler,
+            quaternion=self.quaternion + other.quaternion,
+            mean_pose=self.mean_pose + other.mean_pose,
+            skeletons={**self.skeletons, **{s: k for s, k in other.skeletons.items() if s not in self.skeletons}},
+            bodies={**self.bodies, **other.bodies},
+        )
+
+    def total_energy(self, variant: str = "euler") -> np.ndarray:
+        """``E_total`` of every entry, shape (n,) (:func:`~fmdistance.profile.total_energy`: rotation
+        channels only, (deg/s)^2)."""
+        arrays = {"euler": self.euler, "quaternion": self.quaternion}
+        if variant not in arrays:
+            raise FMDistanceError(f"variant must be 'euler' or 'quaternion', got {variant!r}")
+        out = np.zeros(len(self))
+        for sig, idx in self.groups().items():
+            out[idx] = total_energy(np.vstack([arrays[variant][i] for i in idx]), self.skeletons[sig])
+        return out
 
     @property
     def labels(self) -> np.ndarray:
+        """The label of every entry (``None`` or NaN where there is none; see :meth:`labelled`)."""
         return self.meta["label"].to_numpy()
+
+    @property
+    def n_labelled(self) -> int:
+        """Entries with a label."""
+        return int(has_label(self.meta["label"]).sum()) if "label" in self.meta else 0
+
+    def labelled(self) -> ProfileTable:
+        """The entries that have a label, in table order: what a classifier can be fitted on.
+
+        >>> import fmdistance
+        >>> from fmdistance.datasets import synthetic
+        >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(["walk", "run", "wave"])]
+        >>> t = ProfileTable.from_profiles(ps, labels=["walk", None, "wave"])
+        >>> t.labelled().labels.tolist(), t.n_labelled
+        (['walk', 'wave'], 2)
+        """
+        if "label" not in self.meta:
+            return self.subset([])
+        return self.subset(np.flatnonzero(has_label(self.meta["label"])))
+
+def body_key(skeleton: Skeleton) -> str:
+    """A short hash of a skeleton's layout and bone lengths: equal for the same body on the same rig."""
+    h = hashlib.sha1(skeleton.signature.encode())
+    for j in skeleton.joints:
+        h.update(repr((j.offset, j.end_sites)).encode())
+    h.update(repr(skeleton.length_scale).encode())
+    return "b" + h.hexdigest()[:15]

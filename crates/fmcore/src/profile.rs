@@ -19,6 +19,10 @@
 //! with [`ProfileSpec::quat_input`] every row carries, after its K channels, one
 //! quaternion per joint, which replaces the one composed from the Euler channels
 //! (the Euler channels still give the Euler energies and the mean pose).
+//!
+//! The same pass gathers the [`FrameFacts`] of the frames (changes per frame,
+//! runs of repeated frames) for the checks of keyframed files.
+use crate::frames::{FrameFacts, FrameStats};
 use crate::quat;
 use crate::FrameSink;
 
@@ -67,6 +71,63 @@ pub struct ProfileSpec {
     /// rotation and the pose change (normalised here; the Euler channels are not used
     /// for them). Rows are then K + 4 J values wide.
     pub quat_input: bool,
+    /// Every `hop` velocities, keep the running sums of the energies (0: none), so the
+    /// mean energy of any window of whole hops is a difference of two rows.
+    pub hop: usize,
+    /// The body's heading and the root's motion in it (needs a root chain). None: not kept.
+    pub heading: Option<HeadingSpec>,
+}
+
+/// How to read the body's heading from the body root's world orientation.
+#[derive(Clone, Debug)]
+pub struct HeadingSpec {
+    /// The body's lateral (right-to-left hip) axis in the body root's own frame.
+    pub lateral: [f64; 3],
+    /// The world's up axis, 0, 1 or 2.
+    pub up: u8,
+}
+
+/// Per-velocity root statistics in the heading frame: velocity (3), its square (3), yaw
+/// rate (deg/s) and its square.
+pub const VEL_STATS: usize = 8;
+/// Per-frame statistics: the body's up and lateral axes in the heading frame (3 + 3) and
+/// their squares (3 + 3).
+pub const FRAME_STATS: usize = 12;
+/// Extra channels after the K real ones: the root's world x, y, z and the heading (degrees).
+pub const EXTRA: usize = 4;
+
+/// Sums of a few per-sample values, the first HEAD samples kept apart (like the energies).
+#[derive(Clone, Default)]
+struct SumStats {
+    w: usize,
+    head: Vec<f64>,
+    block: Vec<f64>,
+    acc: Vec<Acc>,
+}
+
+impl SumStats {
+    fn new(w: usize) -> Self {
+        SumStats { w, head: vec![0.0; HEAD * w], block: vec![0.0; w], acc: vec![Acc::default(); w] }
+    }
+    #[inline]
+    fn push(&mut self, index: usize, v: &[f64]) {
+        if index < HEAD {
+            self.head[index * self.w..(index + 1) * self.w].copy_from_slice(v);
+        } else {
+            for (b, x) in self.block.iter_mut().zip(v) {
+                *b += x;
+            }
+        }
+    }
+    fn flush(&mut self) {
+        for (a, b) in self.acc.iter_mut().zip(self.block.iter_mut()) {
+            a.add(*b);
+            *b = 0.0;
+        }
+    }
+    fn tail(&self) -> Vec<f64> {
+        self.acc.iter().map(|a| a.total()).collect()
+    }
 }
 
 impl ProfileSpec {
@@ -111,6 +172,12 @@ impl ProfileSpec {
                 if *c >= k || self.channels[*c].rotation {
                     return Err(format!("bad root chain translation column {c} (of {k})"));
                 }
+            }
+        }
+        if let Some(h) = &self.heading {
+            let norm = h.lateral.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if h.up > 2 || !(norm.is_finite() && norm > 0.0) || self.root.is_empty() {
+                return Err("the heading needs a root chain, an up axis 0-2 and a non-zero lateral axis".into());
             }
         }
         for (i, c) in self.channels.iter().enumerate() {
@@ -166,7 +233,8 @@ pub struct ProfileResult {
     pub quat: Vec<f64>,
     /// Mean (unwrapped, scaled) value per channel.
     pub mean: Vec<f64>,
-    /// Energy and mean of the body's world position (x, y, z) from the root chain.
+    /// Energy and mean of the body's world position (x, y, z) from the root chain, and of
+    /// the heading (degrees; the energy is the mean squared yaw rate).
     pub root_energy: Vec<f64>,
     pub root_mean: Vec<f64>,
     /// Mean rotation matrix per joint (row-major 3x3, joints in spec order): a mean
@@ -197,6 +265,18 @@ pub struct ProfileResult {
     /// count of steps with no change at all.
     pub pose_change_hist: Vec<u64>,
     pub pose_change_zero: u64,
+    /// Row r: the sums of the Euler and quaternion energies (K + 3 columns) over velocities
+    /// 0 .. r * hop, for r = 0 ..= n_velocities / hop (with `hop` > 0).
+    pub window_euler: Vec<f64>,
+    pub window_quat: Vec<f64>,
+    /// Heading statistics ([`VEL_STATS`] per velocity, [`FRAME_STATS`] per frame): sums over
+    /// velocities / frames HEAD.., and the first HEAD rows apart. Empty without a heading.
+    pub tail_vel_stats: Vec<f64>,
+    pub head_vel_stats: Vec<f64>,
+    pub tail_frame_stats: Vec<f64>,
+    pub head_frame_stats: Vec<f64>,
+    /// The frames' changes and runs of repeats (after the scaling, before smoothing).
+    pub frames: FrameFacts,
 }
 
 /// Frames summed plainly before a compensated add into the totals.
@@ -281,11 +361,36 @@ pub struct Profiler {
     pose_zero: u64,
     /// Pose change of the current step (summed over the chunks).
     pose_step: f64,
+    head_sum_e: Vec<f64>,
+    head_sum_q: Vec<f64>,
+    win_e: Vec<f64>,
+    win_q: Vec<f64>,
+    vel_stats: SumStats,
+    frame_stats: SumStats,
+    /// The body root's world rotation this frame (row-major), with a heading spec.
+    r_world: [f64; 9],
+    frames: FrameStats,
     #[cfg(target_arch = "x86_64")]
     avx2: bool,
 }
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
+
+/// The two ground axes (p, q) for an up axis, in right-handed order (up, p, q cyclic).
+#[inline]
+fn ground_axes(up: u8) -> (usize, usize) {
+    let u = up as usize;
+    ((u + 1) % 3, (u + 2) % 3)
+}
+
+/// `v` turned by minus the heading (sin, cos) about the up axis.
+#[inline]
+fn unturn(v: [f64; 3], pa: usize, qa: usize, sn: f64, cs: f64) -> [f64; 3] {
+    let mut t = v;
+    t[pa] = v[pa] * cs + v[qa] * sn;
+    t[qa] = -v[pa] * sn + v[qa] * cs;
+    t
+}
 
 #[inline]
 fn py_mod(a: f64, b: f64) -> f64 {
@@ -302,7 +407,7 @@ impl Profiler {
     pub fn new(spec: ProfileSpec) -> Result<Self, String> {
         spec.validate()?;
         let k = spec.channels.len();
-        let kk = k + 3;
+        let kk = k + EXTRA;
         let nj = spec.joints.len();
         let mut plain = vec![true; kk];
         for j in &spec.joints {
@@ -310,6 +415,7 @@ impl Profiler {
                 plain[c] = false;
             }
         }
+        let frames = FrameStats::new(&spec.channels.iter().map(|c| c.rotation).collect::<Vec<_>>());
         let mut chunks = Vec::new();
         for group in spec.joints.chunks(L) {
             let mut ch = Chunk {
@@ -340,9 +446,10 @@ impl Profiler {
             chunks.push(ch);
         }
         let mut scale: Vec<f64> = spec.channels.iter().map(|c| c.scale).collect();
-        scale.extend([1.0; 3]);
+        scale.extend([1.0; EXTRA]);
         let mut rot: Vec<f64> = spec.channels.iter().map(|c| if c.rotation { 1.0 } else { 0.0 }).collect();
-        rot.extend([0.0; 3]);
+        // the heading is an angle: unwrapped like a rotation channel
+        rot.extend([0.0, 0.0, 0.0, 1.0]);
         Ok(Profiler {
             k,
             width: spec.row_width(),
@@ -377,6 +484,15 @@ impl Profiler {
             pose_hist: vec![0; POSE_BINS],
             pose_zero: 0,
             pose_step: 0.0,
+            head_sum_e: vec![0.0; kk],
+            head_sum_q: vec![0.0; kk],
+            // row 0: nothing summed yet
+            win_e: if spec.hop > 0 { vec![0.0; kk] } else { Vec::new() },
+            win_q: if spec.hop > 0 { vec![0.0; kk] } else { Vec::new() },
+            vel_stats: SumStats::new(if spec.heading.is_some() { VEL_STATS } else { 0 }),
+            frame_stats: SumStats::new(if spec.heading.is_some() { FRAME_STATS } else { 0 }),
+            r_world: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            frames,
             #[cfg(target_arch = "x86_64")]
             avx2: std::is_x86_feature_detected!("avx2"),
             spec,
@@ -405,7 +521,8 @@ impl Profiler {
         // rotation so far, row-major
         let mut r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0f64];
         let x = &self.x;
-        for cj in &self.spec.root {
+        let last = self.spec.root.len().saturating_sub(1);
+        for (ci, cj) in self.spec.root.iter().enumerate() {
             let mut local = cj.offset;
             for (d, t) in cj.trans.iter().enumerate() {
                 if let Some(c) = t {
@@ -414,6 +531,9 @@ impl Profiler {
             }
             for (d, pd) in p.iter_mut().enumerate() {
                 *pd += r[3 * d] * local[0] + r[3 * d + 1] * local[1] + r[3 * d + 2] * local[2];
+            }
+            if ci == last && self.spec.heading.is_none() {
+                break; // the body root's own rotation does not move it
             }
             for &(a, c) in &cj.rot {
                 let (sn, cs) = (x[c] * DEG).sin_cos();
@@ -432,6 +552,37 @@ impl Profiler {
             }
         }
         self.x[k..k + 3].copy_from_slice(&p);
+        if let Some(h) = &self.spec.heading {
+            self.r_world = r;
+            let l = h.lateral;
+            let lat: [f64; 3] = std::array::from_fn(|d| r[3 * d] * l[0] + r[3 * d + 1] * l[1] + r[3 * d + 2] * l[2]);
+            let (pa, qa) = ground_axes(h.up);
+            // heading h turns the frame's +q axis onto the lateral axis on the ground
+            let head = (-lat[pa]).atan2(lat[qa]) / DEG;
+            self.x[k + 3] = if head.is_finite() { head } else { 0.0 };
+        }
+    }
+
+    /// The body's up and lateral axes in the heading frame (raw heading of this frame).
+    fn frame_heading_stats(&mut self, i: usize) {
+        let Some(h) = &self.spec.heading else { return };
+        let r = &self.r_world;
+        let (pa, qa) = ground_axes(h.up);
+        let (sn, cs) = (self.x[self.k + 3] * DEG).sin_cos();
+        let l = h.lateral;
+        let inv = 1.0 / l.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let lat: [f64; 3] = std::array::from_fn(|d| (r[3 * d] * l[0] + r[3 * d + 1] * l[1] + r[3 * d + 2] * l[2]) * inv);
+        let u = h.up as usize;
+        let up: [f64; 3] = std::array::from_fn(|d| r[3 * d + u]);
+        let mut out = [0.0; FRAME_STATS];
+        for (b, v) in [up, lat].iter().enumerate() {
+            let t = unturn(*v, pa, qa, sn, cs);
+            for d in 0..3 {
+                out[3 * b + d] = t[d];
+                out[6 + 3 * b + d] = t[d] * t[d];
+            }
+        }
+        self.frame_stats.push(i, &out);
     }
 
     #[inline(always)]
@@ -449,6 +600,7 @@ impl Profiler {
         if !self.spec.root.is_empty() {
             self.root_position();
         }
+        self.frames.push(&self.x[..k]);
         let x = &mut self.x[..kk];
         if i > 0 {
             // jumps of half a turn or more are rare: find them first, fix them one by one
@@ -498,6 +650,18 @@ impl Profiler {
         let (r0, r1, r2, r3, r4) =
             (&ring[o[0]..o[0] + kk], &ring[o[1]..o[1] + kk], &ring[o[2]..o[2] + kk], &ring[o[3]..o[3] + kk], &ring[o[4]..o[4] + kk]);
         let inv_dt = self.inv_dt;
+        if i >= WINDOW && self.spec.heading.is_some() {
+            let sm = |c: usize| ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
+            let k = self.k;
+            let v: [f64; 4] = std::array::from_fn(|d| (sm(k + d) - self.prev_s[k + d]) * inv_dt);
+            let mid = 0.5 * (sm(k + 3) + self.prev_s[k + 3]);
+            let h = self.spec.heading.as_ref().map(|h| h.up).unwrap_or(1);
+            let (pa, qa) = ground_axes(h);
+            let (sn, cs) = (mid * DEG).sin_cos();
+            let t = unturn([v[0], v[1], v[2]], pa, qa, sn, cs);
+            let row = [t[0], t[1], t[2], t[0] * t[0], t[1] * t[1], t[2] * t[2], v[3], v[3] * v[3]];
+            self.vel_stats.push(i - WINDOW, &row);
+        }
         let prev_s = &mut self.prev_s[..kk];
         if i >= WINDOW {
             let se = &mut self.scratch_e[..kk];
@@ -638,6 +802,9 @@ impl Profiler {
         debug_assert_eq!(row.len(), self.width);
         self.pose_step = 0.0;
         self.euler_frame(row);
+        if self.spec.heading.is_some() {
+            self.frame_heading_stats(self.n as usize);
+        }
         if !self.chunks.is_empty() {
             if self.spec.quat_input {
                 self.quat_frame::<true>(row);
@@ -652,6 +819,9 @@ impl Profiler {
             let j = (self.n - WINDOW as u64) as usize;
             if j < HEAD {
                 self.push_head(j);
+            }
+            if self.spec.hop > 0 && (j + 1) % self.spec.hop == 0 {
+                self.push_window();
             }
         }
         if self.n > 0 {
@@ -710,9 +880,35 @@ impl Profiler {
         let row = &mut self.head_q[j * kk..(j + 1) * kk];
         row.copy_from_slice(&self.scratch_e);
         Self::quat_row(&self.chunks, row);
+        for c in 0..kk {
+            self.head_sum_e[c] += self.head_e[j * kk + c];
+            self.head_sum_q[c] += self.head_q[j * kk + c];
+        }
+    }
+
+    /// The running sums of the energies so far: head, flushed blocks, the open block.
+    fn push_window(&mut self) {
+        let kk = self.kk;
+        for c in 0..kk {
+            let e = self.head_sum_e[c] + self.e_acc[c].total() + self.e_block[c];
+            self.win_e.push(e);
+            self.win_q.push(if self.plain[c] { e } else { self.head_sum_q[c] + self.q_acc[c].total() });
+        }
+        let start = self.win_q.len() - kk;
+        for ch in &self.chunks {
+            for t in 0..3 {
+                for l in 0..L {
+                    if ch.real[t][l] {
+                        self.win_q[start + ch.col[t][l]] += ch.e_block[t][l];
+                    }
+                }
+            }
+        }
     }
 
     fn flush(&mut self) {
+        self.vel_stats.flush();
+        self.frame_stats.flush();
         for (acc, b) in self.m_acc.iter_mut().zip(self.m_block.iter_mut()) {
             acc.add(*b);
             *b = 0.0;
@@ -788,6 +984,10 @@ impl Profiler {
             mean: mean_all[..k].to_vec(),
             root_energy: euler_all[k..].to_vec(),
             root_mean: mean_all[k..].to_vec(),
+            tail_vel_stats: self.vel_stats.tail(),
+            head_vel_stats: self.vel_stats.head[..hv * self.vel_stats.w].to_vec(),
+            tail_frame_stats: self.frame_stats.tail(),
+            head_frame_stats: self.frame_stats.head[..hf * self.frame_stats.w].to_vec(),
             mean_rotation,
             curves_euler: self.curves_e,
             curves_quat: self.curves_q,
@@ -803,6 +1003,9 @@ impl Profiler {
             pose_change_head: self.pose_head[..steps].to_vec(),
             pose_change_hist: self.pose_hist,
             pose_change_zero: self.pose_zero,
+            window_euler: self.win_e,
+            window_quat: self.win_q,
+            frames: self.frames.finish(),
         }
     }
 }
@@ -849,6 +1052,8 @@ mod tests {
             curves: true,
             root: Vec::new(),
             quat_input: false,
+            hop: 0,
+            heading: None,
         }
     }
 
@@ -867,7 +1072,7 @@ mod tests {
         let data: Vec<f64> = (0..20).map(|i| 3.0 * i as f64).collect();
         let r = profile_rows(&data, spec(1, vec![])).unwrap();
         assert!((r.euler[0] - 36.0).abs() < 1e-9);
-        assert_eq!(r.curves_euler.len(), 15 * 4);
+        assert_eq!(r.curves_euler.len(), 15 * (1 + EXTRA));
     }
 
     #[test]
@@ -965,6 +1170,81 @@ mod tests {
         assert_eq!(s.row_width(), 7);
         // 6 frames of 3 values is not a whole number of 7-value rows
         assert!(profile_rows(&[0.0; 18], s).is_err());
+    }
+
+    #[test]
+    fn head_and_tail_add_up_to_the_whole_take() {
+        let n = HEAD + 40;
+        let data: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).sin() * 50.0).collect();
+        let r = profile_rows(&data, spec(1, vec![JointSpec { axes: vec![(2, 0)] }])).unwrap();
+        let nv = (n - WINDOW) as f64;
+        let head: f64 = r.head_euler.chunks_exact(1 + EXTRA).map(|row| row[0]).sum();
+        assert_eq!(r.head_euler.len(), HEAD * (1 + EXTRA));
+        assert!(((r.tail_euler[0] + head) / nv - r.euler[0]).abs() < 1e-12 * r.euler[0]);
+        let head_q: f64 = r.head_quat.chunks_exact(1 + EXTRA).map(|row| row[0]).sum();
+        assert!(((r.tail_quat[0] + head_q) / nv - r.quat[0]).abs() < 1e-12 * r.quat[0]);
+        let hx: f64 = r.head_values.chunks_exact(1 + EXTRA).map(|row| row[0]).sum();
+        assert!(((r.tail_mean[0] + hx) / n as f64 - r.mean[0]).abs() < 1e-12);
+        // one rotation about z: the mean matrix is the mean of [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+        let c: f64 = data.iter().map(|a| (a * DEG).cos()).sum::<f64>() / n as f64;
+        let sn: f64 = data.iter().map(|a| (a * DEG).sin()).sum::<f64>() / n as f64;
+        let m = &r.mean_rotation;
+        for (got, want) in m.iter().zip([c, -sn, 0.0, sn, c, 0.0, 0.0, 0.0, 1.0]) {
+            assert!((got - want).abs() < 1e-12, "{m:?}");
+        }
+        assert_eq!(r.pose_change_head.len(), HEAD);
+        assert_eq!(r.pose_change_hist.iter().sum::<u64>() + r.pose_change_zero, n as u64 - 1);
+    }
+
+    #[test]
+    fn root_chain_composes_a_static_top_node_and_a_moving_child() {
+        // channels: top tx ty tz rz (static, rotated 90 degrees about z), child tx ty tz
+        let n = 30;
+        let mut data = Vec::new();
+        for i in 0..n {
+            let t = i as f64;
+            data.extend_from_slice(&[5.0, 0.0, 0.0, 90.0, 2.0 * t, 0.0, 1.0]);
+        }
+        let channels = (0..7).map(|c| ChannelSpec { rotation: c == 3, scale: 1.0 }).collect();
+        let root = vec![
+            ChainJoint { offset: [0.0; 3], trans: [Some(0), Some(1), Some(2)], rot: vec![(2, 3)] },
+            ChainJoint { offset: [0.0, 0.0, 3.0], trans: [Some(4), Some(5), Some(6)], rot: vec![] },
+        ];
+        let s = ProfileSpec { channels, joints: vec![JointSpec { axes: vec![(2, 3)] }], dt: 0.5, curves: false, root, hop: 0, heading: None, quat_input: false };
+        let r = profile_rows(&data, s).unwrap();
+        // the child moves 2 per frame along its x, which the top's 90-degree turn maps onto world y
+        assert!(r.root_energy[0].abs() < 1e-12, "{:?}", r.root_energy);
+        assert!((r.root_energy[1] - 16.0).abs() < 1e-9, "{:?}", r.root_energy);
+        assert!(r.root_energy[2].abs() < 1e-12);
+        assert!((r.root_mean[2] - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn window_sums_are_prefix_sums_of_the_curves() {
+        let n = 300;
+        let data: Vec<f64> = (0..n).map(|i| (i as f64 * 0.05).sin() * 80.0 + (i as f64 * 0.31).cos() * 5.0).collect();
+        let mut sp = spec(1, vec![JointSpec { axes: vec![(0, 0)] }]);
+        sp.hop = 7;
+        let r = profile_rows(&data, sp).unwrap();
+        let kk = 1 + EXTRA;
+        let rows = r.window_euler.len() / kk;
+        assert_eq!(rows, (n - WINDOW) / 7 + 1);
+        for row in 0..rows {
+            let upto = row * 7;
+            let e: f64 = r.curves_euler.chunks_exact(kk).take(upto).map(|c| c[0]).sum();
+            let q: f64 = r.curves_quat.chunks_exact(kk).take(upto).map(|c| c[0]).sum();
+            assert!((r.window_euler[row * kk] - e).abs() <= 1e-9 * e.max(1.0), "{row}");
+            assert!((r.window_quat[row * kk] - q).abs() <= 1e-9 * q.max(1.0), "{row}");
+        }
+    }
+
+    #[test]
+    fn profile_gathers_the_frame_facts() {
+        let data: Vec<f64> = (0..40).map(|i| ((i / 4) * 7 % 23) as f64 * 20.0 - 200.0).collect();
+        let r = profile_rows(&data, spec(1, vec![])).unwrap();
+        let f = crate::frames::frame_facts(&data, &[true], &[1.0], 0).unwrap();
+        assert_eq!(r.frames, f);
+        assert_eq!(f.holds.counts[4], 10);
     }
 
     #[test]

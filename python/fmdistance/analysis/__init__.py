@@ -2,12 +2,15 @@
 
 * :func:`sweep` - leave-one-out 1-NN % error of all 114 feature sets (Tables 1-4) -> :class:`SweepResult`
   (``tables()``, ``ranking()``, beside :data:`PAPER_ERRORS`); :func:`pca_curve` (Figure 7).
-* :func:`outlier_scores`, :func:`outliers` - unusual takes of a library; :func:`energy_spikes` - frames of
-  one take where the energy spikes; :func:`energy_curves` (Figure 8).
+* :func:`outlier_scores`, :func:`outliers` - unusual takes of a library (neighbour distance, energy,
+  glitches); :func:`energy_spikes` - frames of one take where the energy spikes, :func:`label_spikes` -
+  which of them glitches cause (:mod:`fmdistance.glitch`), :func:`glitch_scores` - per take;
+  :func:`energy_curves` (Figure 8), :func:`channel_peaks`.
 * Figure data: :func:`ranking_data` (Figure 4), :func:`log_lin_data` (Figure 5), :func:`confusion_data`
   (Figure 6), :func:`map_data` (Figure 1); figures: ``plot_*`` (matplotlib, Agg), :func:`save_png`,
   :func:`map_html` / :func:`save_map_html` (interactive plotly page, works offline).
 * :func:`build_report` - one HTML page and a markdown file with all of it.
+* :func:`demo` - generate a labelled library, index, evaluate and search it (``fmdistance demo``).
 
 matplotlib and plotly are imported only by the functions that draw.
 
@@ -16,8 +19,20 @@ matplotlib and plotly are imported only by the functions that draw.
 (114, 2.21)
 """
 
-from ._data import UNLABELLED, confusion_data, log_lin_data, map_data, ranking_data
+from ._data import (
+    UNLABELLED,
+    axis_note,
+    channel_peaks,
+    confusion_data,
+    display_labels,
+    log_lin_data,
+    map_data,
+    ranking_data,
+    short_name,
+)
+from ._demo import DEMO_FEATURE_SETS, DemoResult, demo
 from ._figures import (
+    highlight_colours,
     label_colours,
     plot_confusion,
     plot_energy_curves,
@@ -27,6 +42,7 @@ from ._figures import (
     plot_ranking,
     save_png,
 )
+from ._glitch import glitch_scores, label_spikes
 from ._interactive import map_html, save_map_html
 from ._io import save_text
 from ._outliers import energy_curves, energy_spikes, frame_numbers, outlier_scores, outliers, top_channels
@@ -39,6 +55,7 @@ from ._paper import (
     PAPER_N,
     PAPER_OUTLIERS,
     PAPER_PCA_PRESERVED,
+    paper_caveat,
 )
 from ._report import REPORT_FILES, build_report, markdown_table, sweep_figures
 from ._reproduce import ReproduceResult, reproduce
@@ -46,6 +63,9 @@ from ._stats import robust_z
 from ._sweep import TABLE_CAPTIONS, TABLE_SIZES, SweepResult, pca_curve, sweep
 
 __all__ = [
+    "demo",
+    "DemoResult",
+    "DEMO_FEATURE_SETS",
     "reproduce",
     "ReproduceResult",
     "sweep",
@@ -56,6 +76,8 @@ __all__ = [
     "outlier_scores",
     "outliers",
     "energy_spikes",
+    "label_spikes",
+    "glitch_scores",
     "energy_curves",
     "frame_numbers",
     "top_channels",
@@ -64,6 +86,10 @@ __all__ = [
     "log_lin_data",
     "confusion_data",
     "map_data",
+    "channel_peaks",
+    "axis_note",
+    "short_name",
+    "display_labels",
     "UNLABELLED",
     "plot_ranking",
     "plot_log_lin",
@@ -72,6 +98,7 @@ __all__ = [
     "plot_map3d",
     "plot_energy_curves",
     "label_colours",
+    "highlight_colours",
     "save_png",
     "save_text",
     "map_html",
@@ -88,4 +115,5 @@ __all__ = [
     "PAPER_3PCA_ERROR",
     "PAPER_PCA_PRESERVED",
     "PAPER_OUTLIERS",
+    "paper_caveat",
 ]

@@ -3,19 +3,19 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from ..errors import FMDistanceError
-from ..evaluation import LooResult
-from ..features import FEATURE_SETS, FeatureSetError, compute_features, parse_feature_set
+from ..evaluation import LooResult, labelled_table
+from ..features import FEATURE_SETS, FeatureSetError, compute_features, parse_feature_set, select_entries
 from ..search import nearest
 from ..table import ProfileTable
 from ._paper import PAPER_ERRORS
-from ._stats import labelled_indices, normalise
+from ._stats import normalise
 
 __all__ = ["SweepResult", "sweep", "pca_curve", "TABLE_SIZES", "TABLE_CAPTIONS"]
 
@@ -41,23 +41,6 @@ def _yes_no(v: bool | None) -> str:
     return "N/A" if v is None else ("Y" if v else "N")
 
 
-def _loo_result(feature_set: str, names, y: np.ndarray, idx: np.ndarray, dist: np.ndarray, pca=None) -> LooResult:
-    """A :class:`~fmdistance.evaluation.LooResult` from each entry's nearest other entry, as leave_one_out makes it."""
-    pred = y[idx]
-    names = np.asarray(names)
-    predictions = pd.DataFrame(
-        {"name": names, "label": y, "predicted": pred, "neighbour": names[idx], "distance": dist}
-    )
-    classes = sorted(set(y))
-    confusion = pd.crosstab(
-        pd.Categorical(y, categories=classes), pd.Categorical(pred, categories=classes), dropna=False
-    )
-    confusion.index.name, confusion.columns.name = "label", "predicted"
-    recall = pd.Series(y == pred).groupby(y).mean().reindex(classes)
-    recall.name = "recall"
-    return LooResult(feature_set, len(y), int((y != pred).sum()), predictions, confusion, recall, pca)
-
-
 @dataclass(frozen=True, eq=False)
 class SweepResult:
     """Leave-one-out 1-NN errors of many feature sets on one labelled library.
@@ -72,12 +55,18 @@ class SweepResult:
     names, labels : ndarray
         The labelled entries evaluated, in table order.
     neighbours, distances : dict
-        Feature set -> (n,) index of each entry's nearest other entry and the distance to it.
+        Feature set -> (n,) index of each entry's nearest other entry and the distance to it (for a
+        set in ``subsets``, one per entry it evaluated).
     skipped : dict
         Feature set -> why it could not be computed on this library (e.g. a per-channel set on
         several skeletons).
     seconds : float
         Time the sweep took.
+    subsets : dict
+        Feature set -> the indices (into ``names``) of the entries it evaluated, for sets that leave
+        some out (body-part and per-joint sets leave out rigs that are not humanoid).
+    notes : tuple of str
+        What the feature sets left out.
 
     Examples
     --------
@@ -88,7 +77,7 @@ class SweepResult:
     >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
     >>> r = sweep(ProfileTable.from_profiles(ps, labels=kinds), ["61-LOG-cons-nqua-norm", "3-LIN-est-nqua-unnorm"])
     >>> r.ranking()[["rank", "features", "errors", "paper %"]].values.tolist()
-    [[1, '61-LOG-cons-nqua-norm', 0, 2.21], [2, '3-LIN-est-nqua-unnorm', 0, 37.17]]
+    [[1, '61-LOG-cons-nqua-norm', 1, 2.21], [2, '3-LIN-est-nqua-unnorm', 7, 37.17]]
     >>> list(r.tables())
     ['Table 1', 'Table 3']
     """
@@ -100,6 +89,8 @@ class SweepResult:
     distances: dict[str, np.ndarray]
     skipped: dict[str, str] = field(default_factory=dict)
     seconds: float = 0.0
+    subsets: dict[str, np.ndarray] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
 
     # ------------------------------------------------------------------ summaries
     @property
@@ -173,9 +164,14 @@ class SweepResult:
         if feature_set not in self.neighbours:
             reason = self.skipped.get(feature_set, "it is not in this sweep")
             raise FMDistanceError(f"no result for {feature_set!r}: {reason}")
-        return _loo_result(
-            feature_set, self.names, self.labels, self.neighbours[feature_set], self.distances[feature_set]
-        )
+        nb = self.neighbours[feature_set]
+        if feature_set in self.subsets:
+            k = self.subsets[feature_set]
+            local = np.searchsorted(k, nb)
+            return LooResult.from_neighbours(
+                feature_set, self.names[k], self.labels[k], local, self.distances[feature_set]
+            )
+        return LooResult.from_neighbours(feature_set, self.names, self.labels, nb, self.distances[feature_set])
 
     def confusion(self, feature_set: str) -> pd.DataFrame:
         """Confusion counts of one feature set (rows: true label, columns: predicted)."""
@@ -191,6 +187,7 @@ class SweepResult:
         ]
         if best is not None:
             lines.append(f"best: {best} at {self.error(best):.2f}% error")
+        lines.extend(f"note: {n}" for n in self.notes)
         if self.skipped:
             first, why = next(iter(self.skipped.items()))
             lines.append(
@@ -204,15 +201,14 @@ def _base_key(name: str) -> str:
     return name.rsplit("-", 1)[0]  # the name without -norm / -unnorm
 
 
-def _labelled(table: ProfileTable) -> ProfileTable:
-    idx = labelled_indices(table.meta["label"])
-    if len(idx) < 2:
-        raise FMDistanceError("a sweep needs at least 2 labelled entries (set labels when indexing the library)")
-    return table if len(idx) == len(table) else table.subset(idx)
-
-
 def sweep(
-    table: ProfileTable, feature_sets: Iterable[str] = FEATURE_SETS, *, body_map=None, on_error: str = "skip"
+    table: ProfileTable,
+    feature_sets: Iterable[str] = FEATURE_SETS,
+    *,
+    body_map=None,
+    unmapped: str = "drop",
+    on_error: str = "skip",
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> SweepResult:
     """Leave-one-out 1-NN % error of many feature sets (the paper's Tables 1-4), from stored profiles.
 
@@ -229,10 +225,15 @@ def sweep(
     feature_sets : iterable of str
         Names of :data:`~fmdistance.features.FEATURE_SETS` (default: all 114).
     body_map : optional
-        Body-map overrides, as for :func:`~fmdistance.features.compute_features`.
+        The user's mapping file or overrides, as for :func:`~fmdistance.features.compute_features`.
+    unmapped : {"drop", "warn", "error"}
+        As for :func:`~fmdistance.features.compute_features`. Body-part and per-joint sets leave
+        out rigs that are not humanoid (``SweepResult.subsets``, ``notes``).
     on_error : {"skip", "raise"}
         What to do with a feature set the library cannot give (e.g. a per-channel set on a library
         of several skeletons): record it in ``SweepResult.skipped`` with NaN error, or raise.
+    progress : callable, optional
+        Called as ``progress(done, total, feature_set)`` after each feature set.
 
     Returns
     -------
@@ -258,16 +259,22 @@ def sweep(
     t0 = time.perf_counter()
     names_in = list(dict.fromkeys(feature_sets))
     specs = [parse_feature_set(n) for n in names_in]
-    sub = _labelled(table)
+    sub = labelled_table(table, "a sweep")
     y = sub.meta["label"].astype(str).to_numpy()
     names = sub.meta["name"].to_numpy() if "name" in sub.meta else np.arange(len(sub))
-    bases: dict[str, np.ndarray | str] = {}
-    rows, neighbours, distances, skipped = [], {}, {}, {}
+    bases: dict[str, tuple[np.ndarray, np.ndarray] | str] = {}
+    rows, neighbours, distances, skipped, subsets = [], {}, {}, {}, {}
+    notes: dict[str, None] = {}
+    everything = np.arange(len(y))
     for spec in specs:
         key = _base_key(spec.name)
         if key not in bases:
             try:
-                bases[key] = compute_features(sub, spec, body_map=body_map)[0]
+                sel, kept, left = select_entries(sub, spec, body_map=body_map)
+                if len(kept) < 2:
+                    raise FeatureSetError(f"{spec.name} can compare fewer than 2 of the labelled takes")
+                bases[key] = (compute_features(sel, spec, body_map=body_map, unmapped=unmapped)[0], kept)
+                notes.update(dict.fromkeys(n.replace(spec.name, "body-part and per-joint sets") for n in left))
             except FeatureSetError as e:
                 if on_error == "raise":
                     raise
@@ -287,20 +294,35 @@ def sweep(
         if isinstance(base, str):
             skipped[spec.name] = base
         else:
-            X = np.ascontiguousarray(normalise(base) if spec.normalized else base, dtype=np.float64)
+            x, kept = base
+            X = np.ascontiguousarray(normalise(x) if spec.normalized else x, dtype=np.float64)
             idx, dist = nearest(X, X, 1, exclude_self=True)
-            neighbours[spec.name], distances[spec.name] = idx[:, 0], dist[:, 0]
-            errors = int((y[idx[:, 0]] != y).sum())
+            yk = y[kept]
+            neighbours[spec.name], distances[spec.name] = kept[idx[:, 0]], dist[:, 0]
+            if len(kept) < len(everything):
+                subsets[spec.name] = kept
+            errors = int((yk[idx[:, 0]] != yk).sum())
+            row["n"] = len(kept)
             row["errors"] = errors
-            row["% error"] = round(100.0 * errors / len(y), 2)
+            row["% error"] = round(100.0 * errors / len(kept), 2)
         rows.append(row)
+        if progress is not None:
+            progress(len(rows), len(specs), spec.name)
     results = pd.DataFrame(rows)
     results["errors"] = results["errors"].astype("Int64")
-    return SweepResult(results, names, y, neighbours, distances, skipped, time.perf_counter() - t0)
+    return SweepResult(
+        results, names, y, neighbours, distances, skipped, time.perf_counter() - t0, subsets, tuple(notes)
+    )
 
 
 def pca_curve(
-    table: ProfileTable, feature_set: str = "61-LOG-cons-nqua-norm", max_components: int | None = None, *, body_map=None
+    table: ProfileTable,
+    feature_set: str = "61-LOG-cons-nqua-norm",
+    max_components: int | None = None,
+    *,
+    body_map=None,
+    unmapped: str = "drop",
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> pd.DataFrame:
     """Leave-one-out 1-NN % error against the number of retained principal components (Figure 7).
 
@@ -316,6 +338,8 @@ def pca_curve(
     max_components : int, optional
         The last ``k`` (default and at most: the feature count, or the entry count if smaller). With
         all components the distances are those without PCA.
+    progress : callable, optional
+        Called as ``progress(k, k_max, "k components")`` after each point.
 
     Returns
     -------
@@ -336,9 +360,10 @@ def pca_curve(
     from sklearn.decomposition import PCA
 
     spec = parse_feature_set(feature_set)
-    sub = _labelled(table)
+    sub = labelled_table(table, "a PCA curve")
+    sub = select_entries(sub, spec, body_map=body_map)[0]
     y = sub.meta["label"].astype(str).to_numpy()
-    x = compute_features(sub, spec, body_map=body_map)[0]
+    x = compute_features(sub, spec, body_map=body_map, unmapped=unmapped)[0]
     X = normalise(x) if spec.normalized else x
     n_max = min(X.shape)
     k_max = n_max if max_components is None else int(max_components)
@@ -352,4 +377,6 @@ def pca_curve(
         idx, _ = nearest(Zk, Zk, 1, exclude_self=True)
         errors = int((y[idx[:, 0]] != y).sum())
         rows.append({"n_components": k, "errors": errors, "n": len(y), "% error": round(100.0 * errors / len(y), 2)})
+        if progress is not None:
+            progress(k, k_max, f"{k} component(s)")
     return pd.DataFrame(rows)

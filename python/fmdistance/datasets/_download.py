@@ -47,7 +47,6 @@ import json
 import os
 import re
 import socket
-import sys
 import tempfile
 import time
 import urllib.error
@@ -68,10 +67,12 @@ __all__ = [
     "DEFAULT_MIRROR",
     "DownloadReport",
     "paper226",
+    "paper226_labels",
     "cmu_index",
     "trials_for",
     "normalize_trial",
     "download_cmu",
+    "MirrorUnreachable",
 ]
 
 #: Where CMU serves the files: ``{mirror}/SS/SS.asf`` and ``{mirror}/SS/SS_TT.amc``.
@@ -148,6 +149,30 @@ def paper226() -> pd.DataFrame:
 
     cols = ["trial", "category_code", "category_name", "confidence", "description"]
     return pd.DataFrame([{c: r.get(c, "") for c in cols} for r in _paper226_rows()], columns=cols)
+
+
+def paper226_labels(path: str | os.PathLike | None = None) -> dict[str, str]:
+    """trial (``SS_TT``) -> the paper's category name, for its 226 trials.
+
+    The one mapping from the paper's trial list to labels (``labels.csv`` of a download,
+    :func:`~fmdistance.datasets.cmu.cmu_labels` and ``reproduce`` use it).
+
+    Parameters
+    ----------
+    path : path-like, optional
+        A CSV like the packaged list (columns ``trial`` and ``category_name``, e.g. the data's own
+        ``paper226.csv``); by default the list shipped with the package.
+
+    >>> labels = paper226_labels()
+    >>> len(labels), labels["07_01"], labels["09_01"]
+    (226, 'Walking', 'Running')
+    """
+    if path is None:
+        rows = _paper226_rows()
+    else:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = [{k.strip(): (v or "").strip() for k, v in r.items()} for r in csv.DictReader(f)]
+    return {r["trial"]: r["category_name"] for r in rows}
 
 
 def cmu_index() -> pd.DataFrame:
@@ -392,7 +417,7 @@ def _write_tables(dest: Path, manifest: dict[str, dict[str, str]]) -> None:
         {Path(p).stem for p in manifest if p.lower().endswith(".amc") and _TRIAL_RE.match(Path(p).stem)},
         key=_sort_key,
     )
-    index, paper = _index_map(), _paper_map()
+    index, paper, labels = _index_map(), _paper_map(), paper226_labels()
     with _atomic_text(dest / FRAME_RATES_NAME) as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(["trial", "fps"])
@@ -403,11 +428,15 @@ def _write_tables(dest: Path, manifest: dict[str, dict[str, str]]) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(["trial", "label", "category_code"])
         for t in trials:
-            if t in paper:
-                w.writerow([t, paper[t]["category_name"], paper[t]["category_code"]])
+            if t in labels:
+                w.writerow([t, labels[t], paper[t]["category_code"]])
 
 
 # --------------------------------------------------------------------------- HTTP
+
+
+class MirrorUnreachable(FMDistanceError):
+    """The mirror did not answer at all before the first file failed (wrong URL, no network)."""
 
 
 class _NotFound(Exception):
@@ -718,17 +747,9 @@ class _Bar:
         self.progress = None
         self.received = 0
         if enabled:
-            from rich.console import Console
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+            from .._progress import progress_bar
 
-            self.progress = Progress(
-                TextColumn("{task.description:<16}"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("{task.fields[mb]:.1f} MB"),
-                TimeElapsedColumn(),
-                console=Console(file=sys.stderr),
-            )
+            self.progress = progress_bar("{task.description:<16}", "{task.fields[mb]:.1f} MB")
             self.task = self.progress.add_task("CMU", total=total, mb=0.0)
             self.progress.start()
 
@@ -803,7 +824,9 @@ def download_cmu(
     if not timeout > 0:
         raise FMDistanceError(f"timeout must be a positive number of seconds, got {timeout}")
     base = _check_mirror(mirror)
+    made = _missing_folders(Path(dest).expanduser())
     dest = _prepare_dest(dest)
+    had_manifest = (dest / MANIFEST_NAME).exists()
     manifest = _read_manifest(dest)
     files = _plan(ids, base)
     report = DownloadReport(dest=dest, mirror=base, trials=ids)
@@ -829,7 +852,9 @@ def download_cmu(
                 manifest.pop(rel, None)
                 _discard(final)
                 _write_manifest(dest, manifest)
-            final.parent.mkdir(parents=True, exist_ok=True)
+            if not final.parent.exists():
+                made.append(final.parent)
+                final.parent.mkdir(parents=True, exist_ok=True)
             try:
                 sha, size, resumed, _got = _fetch(
                     opener, url, final, retries=retries, timeout=timeout, on_bytes=on_bytes
@@ -842,7 +867,7 @@ def download_cmu(
                 report.failed.append((rel, str(e)))
             except _Unreachable as e:
                 if not reached:
-                    raise FMDistanceError(
+                    raise MirrorUnreachable(
                         f"cannot reach the mirror {base}: {e}. Check the URL (--mirror) and the network"
                     ) from None
                 report.failed.append((rel, f"cannot connect to {url}: {e}"))
@@ -857,10 +882,33 @@ def download_cmu(
     finally:
         bar.close()
         try:
-            with contextlib.suppress(OSError):
-                _write_manifest(dest, manifest)
-                _write_tables(dest, manifest)
+            if manifest or had_manifest:
+                with contextlib.suppress(OSError):
+                    _write_manifest(dest, manifest)
+                    _write_tables(dest, manifest)
         finally:
             lock.close()
+            if not manifest and not had_manifest:
+                _leave_nothing(dest, made)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _missing_folders(path: Path) -> list[Path]:
+    """The folders of ``path`` (itself included) that do not exist yet, outermost first."""
+    out: list[Path] = []
+    p = path.absolute()
+    while not p.exists() and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out[::-1]
+
+
+def _leave_nothing(dest: Path, made: list[Path]) -> None:
+    """After a run that downloaded nothing: removes the lock file and the folders the run made, if empty
+    (a ``.part`` of an interrupted transfer is kept, and so is its folder)."""
+    with contextlib.suppress(OSError):
+        (dest / ".fmdistance-download.lock").unlink()
+    for folder in sorted({p.resolve() if p.exists() else p for p in made}, key=lambda p: -len(p.parts)):
+        with contextlib.suppress(OSError):
+            folder.rmdir()  # only when empty

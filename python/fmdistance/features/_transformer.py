@@ -5,21 +5,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-
-try:
-    from sklearn.base import BaseEstimator, TransformerMixin
-    from sklearn.utils.validation import check_is_fitted, validate_data
-except ImportError as e:  # pragma: no cover - depends on the environment
-    raise ImportError(
-        f"fmdistance.features.FMDistance needs scikit-learn >= 1.6 (pip install scikit-learn): {e}"
-    ) from e
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..io.cmu import standard_skeleton
 from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ProfileTable
 from ._bodymap import resolve_overrides
-from ._compute import _check_unmapped, _compute, as_table, features_of, warn_notes
+from ._compute import Layout, _check_unmapped, _compute, as_table, features_of, normalisation, warn_notes
 from ._names import FeatureSetError, parse_feature_set
 
 __all__ = ["FMDistance"]
@@ -29,6 +23,29 @@ def _is_profiles(X) -> bool:
     if isinstance(X, (ProfileTable, EnergyProfile)):
         return True
     return isinstance(X, Sequence) and not isinstance(X, str) and len(X) > 0 and isinstance(X[0], EnergyProfile)
+
+
+def cross_rig_alternative(spec) -> str:
+    """The body-part or per-joint set closest to a per-channel one (it works across rigs).
+
+    >>> cross_rig_alternative(parse_feature_set("61-LOG-cons-nqua-norm"))
+    '31-LOG-cons-nqua-norm'
+    """
+    if spec.cross_skeleton:
+        return spec.name
+    if spec.transform == "POS":
+        return "31-LOG-cons-qua-norm"
+    size = 31 if spec.size in (61, 62) else 29
+    return "-".join([str(size), *spec.name.split("-")[1:]])
+
+
+def _rig_mismatch(spec, fitted: str, n_fitted: int, got: str, n_got: int) -> str:
+    return (
+        f"the rigs differ: {spec.name} was fitted on takes of skeleton {fitted} ({n_fitted} features) and the "
+        f"take given is of skeleton {got} ({n_got} features). A per-channel set (59, 61, 62, 62-POS) compares "
+        "channel by channel, so it compares only takes of one rig; the body-part and per-joint sets (3, 4, 29, 31) "
+        f"map joints by name and compare across rigs: use e.g. {cross_rig_alternative(spec)}"
+    )
 
 
 class FMDistance(TransformerMixin, BaseEstimator):
@@ -43,14 +60,15 @@ class FMDistance(TransformerMixin, BaseEstimator):
     feature_set : str, default="61-LOG-cons-nqua-norm"
         One of :data:`~fmdistance.features.FEATURE_SETS` (the paper's best is the default).
     body_map : path or mapping, optional
-        Body-map overrides (:func:`~fmdistance.features.load_body_map_overrides`).
+        The user's mapping file or overrides (:func:`~fmdistance.features.load_body_map_overrides`).
     skeleton : Skeleton, optional
         The skeleton of packed-array input (default: the standard CMU skeleton).
     up_axis : {"y", "z", "x"}, default="y"
         The vertical axis of packed-array input (tables carry theirs per entry).
-    unmapped : {"raise", "warn"}, default="raise"
-        Unplaced joints and missing CMU joints in body-part and per-joint sets: raise, or leave
-        them out / fill with 0 with a warning (:func:`~fmdistance.features.compute_features`).
+    unmapped : {"drop", "warn", "error"}, default="drop"
+        Joints the map cannot place and canonical joints a rig lacks, in body-part and per-joint
+        sets: leave them out with a note (:attr:`notes_`), also warn, or raise
+        (:func:`~fmdistance.features.compute_features`).
 
     Attributes
     ----------
@@ -63,6 +81,11 @@ class FMDistance(TransformerMixin, BaseEstimator):
         The feature names (:meth:`get_feature_names_out`).
     skeleton_signature_ : str or None
         For per-channel sets, the one skeleton signature they were fitted on.
+    layout_ : Layout
+        What the features compare: one rig's channels (per-channel sets) or joints (body-part and
+        per-joint sets on a library of one rig), or the canonical joints all rigs have.
+    notes_ : list of str
+        What was left out when fitting (joints no rig can place, canonical joints a rig lacks).
     n_features_in_ : int
         Only after fitting on a packed array: its column count ``3 K``.
 
@@ -81,7 +104,7 @@ class FMDistance(TransformerMixin, BaseEstimator):
     >>> from sklearn.neighbors import KNeighborsClassifier
     >>> kinds = ["walk", "run", "wave"] * 3
     >>> profiles = [fmdistance.profile(make_motion(k, seed=i)) for i, k in enumerate(kinds)]
-    >>> clf = make_pipeline(FMDistance(feature_set="29-LOG-est-qua-norm"), KNeighborsClassifier(1))
+    >>> clf = make_pipeline(FMDistance(feature_set="31-LOG-est-qua-norm"), KNeighborsClassifier(1))
     >>> _ = clf.fit(profiles[3:], kinds[3:])
     >>> clf.predict(profiles[:3]).tolist()
     ['walk', 'run', 'wave']
@@ -97,7 +120,7 @@ class FMDistance(TransformerMixin, BaseEstimator):
         body_map=None,
         skeleton: Skeleton | None = None,
         up_axis: str = "y",
-        unmapped: str = "raise",
+        unmapped: str = "drop",
     ) -> None:
         self.feature_set = feature_set
         self.body_map = body_map
@@ -117,9 +140,10 @@ class FMDistance(TransformerMixin, BaseEstimator):
         spec = parse_feature_set(self.feature_set)
         overrides = resolve_overrides(self.body_map)
         unmapped = _check_unmapped(self.unmapped)
+        layout = None if reset else self.layout_
         if _is_profiles(X):
-            x, cols, plans = _compute(as_table(X), spec, overrides, unmapped)
-            return spec, x, cols, list(plans), False
+            x, cols, plans, layout, notes = _compute(as_table(X), spec, overrides, unmapped, layout)
+            return spec, x, cols, list(plans), False, layout, notes
         skel = self._array_skeleton()
         k = len(skel.channels)
         X = validate_data(self, X, reset=reset, dtype=np.float64)
@@ -133,9 +157,12 @@ class FMDistance(TransformerMixin, BaseEstimator):
         if up not in ("x", "y", "z"):
             raise FeatureSetError(f"up_axis must be 'x', 'y' or 'z', got {self.up_axis!r}")
         arrays = {"euler": X[:, :k], "quaternion": X[:, k : 2 * k], "mean_pose": X[:, 2 * k :]}
-        x, cols, plan = features_of(skel, spec, overrides, unmapped, arrays, [up] * X.shape[0])
-        warn_notes([plan], stacklevel=3)
-        return spec, x, cols, [skel.signature], True
+        if layout is None:
+            layout = Layout("channels" if spec.kind == "per_channel" else "own", skel.signature)
+        x, cols, plan = features_of(skel, spec, overrides, unmapped, arrays, [up] * X.shape[0], layout)
+        if unmapped == "warn":
+            warn_notes(plan.notes, stacklevel=3)
+        return spec, x, cols, [skel.signature], True, layout, list(plan.notes)
 
     def fit(self, X, y=None):
         """Computes the features of the library ``X`` and fits the normalisation.
@@ -149,14 +176,11 @@ class FMDistance(TransformerMixin, BaseEstimator):
         -------
         self
         """
-        spec, x, cols, sigs, array = self._features(X, reset=True)
+        spec, x, cols, sigs, array, layout, notes = self._features(X, reset=True)
         if not array and hasattr(self, "n_features_in_"):
             del self.n_features_in_
         if spec.normalized:
-            mean = x.mean(axis=0)
-            std = x.std(axis=0)
-            tiny = 10 * np.finfo(float).eps * np.maximum(np.abs(mean), 1.0)
-            scale = np.where(std > tiny, std, 1.0)
+            mean, scale = normalisation(x)
         else:
             mean = np.zeros(x.shape[1])
             scale = np.ones(x.shape[1])
@@ -165,6 +189,8 @@ class FMDistance(TransformerMixin, BaseEstimator):
         self.scale_ = scale
         self.feature_names_out_ = np.asarray(cols, dtype=object)
         self.skeleton_signature_ = sigs[0] if not spec.cross_skeleton else None
+        self.layout_ = layout
+        self.notes_ = list(notes)
         return self
 
     def transform(self, X):
@@ -179,14 +205,12 @@ class FMDistance(TransformerMixin, BaseEstimator):
         ndarray of shape (n, n_features_out)
         """
         check_is_fitted(self, "mean_")
-        spec, x, cols, sigs, _ = self._features(X, reset=False)
+        spec, x, cols, sigs, *_ = self._features(X, reset=False)
         if spec != self.spec_:
             raise FeatureSetError(f"feature_set changed to {spec.name!r} after fitting {self.spec_.name!r}; fit again")
         if self.skeleton_signature_ is not None and sigs and sigs[0] != self.skeleton_signature_:
-            raise FeatureSetError(
-                f"{spec.name} was fitted on skeleton {self.skeleton_signature_} and compares channel by channel; "
-                f"got skeleton {sigs[0]}"
-            )
+            raise FeatureSetError(_rig_mismatch(spec, self.skeleton_signature_, len(self.feature_names_out_),
+                                                sigs[0], len(cols)))  # fmt: skip
         if len(cols) != len(self.feature_names_out_):
             raise FeatureSetError(f"got {len(cols)} features, fitted on {len(self.feature_names_out_)}")
         return (x - self.mean_) / self.scale_

@@ -78,6 +78,8 @@ def read(
         Frame rate; overrides the file's (BVH ``Frame Time``, ``mocap_framerate``, C3D
         ``POINT:RATE``). AMC files carry none: without it 120 fps is assumed and
         ``fps_source`` says ``"assumed"``; an ``.npz`` without a rate needs it.
+        A rate outside 10-1,000 fps, sparse keyframes and held frames are
+        noted in ``Motion.warnings`` (see :mod:`fmdistance.checks`).
     asf : path-like or AsfSkeleton, optional
         The skeleton of an AMC (default: ``SS.asf`` beside ``SS_TT.amc``).
     skip_frames : int

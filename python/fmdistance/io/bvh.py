@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .. import _core
+from ..checks import check_motion
 from ..errors import FMDistanceWarning
 from ..motion import Channel, Joint, Motion, Skeleton
 from . import _native, _open
@@ -70,20 +71,32 @@ def bvh_skeleton(path: str | os.PathLike) -> tuple[Skeleton, dict[str, Any]]:
     return _cached_skeleton(header), header
 
 
-def profile_bvh_file(path: str | os.PathLike, fps: float | None, *, skip_frames: int = 0, curves: bool = False):
+def profile_bvh_file(
+    path: str | os.PathLike,
+    fps: float | None,
+    *,
+    skip_frames: int = 0,
+    curves: bool = False,
+    hop: int = 0,
+    heading: tuple | None = None,
+    resolve=None,
+):
     """Profiles a BVH in one streaming pass: (skeleton, core result, fps, fps source, notes, data warnings).
 
     Takes of one skeleton share a :class:`Skeleton` object (cached by a fingerprint of the header).
     """
     fps = check_fps(fps, path)
     with _open.source(path) as src:
-        header, info, res, rate = _native.call(path, _core.profile_bvh_file, src, fps, skip_frames, curves)
+        header, info, res, rate = _native.call(
+            path, _core.profile_bvh_file, src, fps, skip_frames, curves, hop, heading, resolve
+        )
     skel = _cached_skeleton(header)
     if skel is None:  # a skeleton not seen before: read its header once more, in full
         skel, _ = bvh_skeleton(path)
     rate2, source, notes = frame_rate(header, fps, path)
     if rate2 != rate:
         raise AssertionError(f"frame rate {rate2} != {rate} for {path}")
+    res["frame_time_text"] = header["frame_time_text"]  # for the rate check's message
     return skel, res, rate, source, notes, list(info["warnings"])
 
 
@@ -109,7 +122,9 @@ def read_bvh(path: str | os.PathLike, fps: float | None = None, *, skip_frames: 
     ----------
     path : path-like
     fps : float, optional
-        Overrides the file's ``Frame Time``.
+        Overrides the file's ``Frame Time`` (``fps_source`` is then ``"argument"``).
+        A rate outside 10-1,000 fps, sparse keyframes and held frames are noted in
+        ``Motion.warnings`` (see :mod:`fmdistance.checks`).
     skip_frames : int
         Frames to drop from the start (for example 1 for a leading T-pose).
     """
@@ -121,7 +136,7 @@ def read_bvh(path: str | os.PathLike, fps: float | None = None, *, skip_frames: 
     notes = list(info["warnings"]) + notes
     for n in info["warnings"]:
         warnings.warn(f"{path}: {n}", FMDistanceWarning, stacklevel=2)
-    return Motion(
+    m = Motion(
         channels=np.ascontiguousarray(data[skip_frames:]),
         skeleton=skeleton,
         fps=rate,
@@ -132,3 +147,5 @@ def read_bvh(path: str | os.PathLike, fps: float | None = None, *, skip_frames: 
         warnings=notes,
         skipped_frames=skip_frames,
     )
+    m.warnings += check_motion(m)
+    return m

@@ -36,14 +36,18 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
+from .. import checks as _checks
 from ..errors import FMDistanceError, MotionFileError
+from ..glitch import glitch_columns
 from ..io._rate import DEFAULT_FPS, check_fps
 from ..io.amc import find_asf
-from ..motion import Skeleton
+from ..motion import Note, Skeleton
 from ..profile import _check_up
 from ..profile import profile as _profile
 from . import _options
 from ._library import Library, _skeleton_entry, profile_row
+from ._problems import collect_problems
+from ._rig import add_rig_columns
 from ._scan import FoundFile, find_motion_files
 from ._store import absolute
 
@@ -98,6 +102,15 @@ class IndexReport:
     removed_paths: list[str] = field(default_factory=list)
     #: Folders that could not be read, and similar notes.
     notes: list[str] = field(default_factory=list)
+    #: (path, notes) of the entries flagged by :mod:`fmdistance.checks` (rate out of range, keyframes).
+    flagged: list[tuple[str, list[Note]]] = field(default_factory=list)
+    #: Quiet problems by kind (a plural noun phrase, see ``_problems``) -> the files, keys or folders concerned;
+    #: ``fmdistance index`` prints each kind once, with its count.
+    warnings: dict[str, list[str]] = field(default_factory=dict)
+
+    def warn(self, kind: str, item: str) -> None:
+        """Records one ``item`` (a path, a key) under a kind of quiet problem; each kind is said once, counted."""
+        self.warnings.setdefault(kind, []).append(item)
 
     @property
     def files_per_second(self) -> float:
@@ -129,6 +142,7 @@ class IndexReport:
                 lines.append(f"  {path}: {msg}")
             if len(self.failed) > max_failed:
                 lines.append(f"  ... and {len(self.failed) - max_failed} more")
+        lines.extend(_checks.summary_lines(self.flagged, max_failed))
         lines.extend(f"note: {n}" for n in self.notes)
         return "\n".join(lines)
 
@@ -315,6 +329,7 @@ def _process(t: _Task, label: str | None) -> _Result:
     except Exception as e:  # a bug, not bad input: still recorded, so one file cannot stop the run
         return _Result("failed", _failed_row(t, label, e, sha), bytes_read=t.size)
     row = _base_row(t, label) | profile_row(p, "") | {"sha256": sha}
+    row |= glitch_columns(path, p, asf=t.asf.path if t.asf is not None else None, format=t.found.format)
     if t.want.fps_source == "table":
         row["fps_source"] = "table"
     return _Result("indexed", row, skeleton=p.skeleton, bytes_read=t.size)
@@ -324,37 +339,15 @@ def _process(t: _Task, label: str | None) -> _Result:
 
 
 def _rich_progress() -> tuple[Any, Callable[[IndexProgress], None]]:
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        ProgressColumn,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-    from rich.text import Text
+    from .._progress import progress_bar
 
-    class Rate(ProgressColumn):
-        def render(self, task) -> Text:
-            elapsed = task.elapsed or 0.0
-            if elapsed <= 0:
-                return Text("-- files/s  -- MB/s", style="progress.data.speed")
-            files = task.completed / elapsed
-            mb = task.fields.get("bytes", 0) / 1e6 / elapsed
-            return Text(f"{files:,.0f} files/s {mb:,.1f} MB/s", style="progress.data.speed")
+    def rate(task) -> str:
+        elapsed = task.elapsed or 0.0
+        if elapsed <= 0:
+            return "-- files/s  -- MB/s"
+        return f"{task.completed / elapsed:,.0f} files/s {task.fields.get('bytes', 0) / 1e6 / elapsed:,.1f} MB/s"
 
-    bar = Progress(
-        TextColumn("indexing"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        Rate(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=Console(stderr=True),
-        transient=False,
-    )
+    bar = progress_bar("indexing", rate, remaining=True)
     task_id: list[Any] = []
 
     def update(ev: IndexProgress) -> None:
@@ -369,8 +362,9 @@ def _rich_progress() -> tuple[Any, Callable[[IndexProgress], None]]:
 
 
 def _settings(
-    roots, labels, key_column, label_column, label_pattern, label_from, fps, fps_table, override, skip, up
-) -> dict[str, Any]:
+    roots, labels, key_column, label_column, label_pattern, label_from, fps, fps_table, override, skip, up,
+    body_map=None, unmapped="drop",
+) -> dict[str, Any]:  # fmt: skip
     def source(x):
         if x is None or isinstance(x, Mapping):
             return None if x is None else {str(k): v for k, v in x.items()}
@@ -388,6 +382,8 @@ def _settings(
         "override_bvh_fps": bool(override),
         "skip_frames": skip,
         "up_axis": up,
+        "body_map": absolute(body_map) if body_map is not None else None,
+        "unmapped": unmapped,
     }
 
 
@@ -409,6 +405,8 @@ def index_library(
     retry_failed: bool = False,
     rebuild: bool = False,
     progress: bool | Callable[[IndexProgress], None] = False,
+    body_map: str | os.PathLike | None = None,
+    unmapped: str = "drop",
 ) -> IndexReport:
     """Indexes the motion files under ``roots`` (``.amc``, ``.bvh``, ``.npz``, ``.c3d``, also compressed)
     into the library file ``output``.
@@ -456,8 +454,12 @@ def index_library(
         A CSV with a key column and ``fps``, such as the CMU ``index.csv``
         (source ``"table"``), keys as for ``labels``.
     override_bvh_fps : bool
-        Also apply ``fps_table`` and ``fps`` to BVH files. By default a BVH
-        keeps the rate its ``Frame Time`` says (source ``"file"``).
+        Also apply ``fps_table`` and ``fps`` to BVH files (for files whose
+        ``Frame Time`` is wrong, such as 1.0 written by tools that never set
+        it). By default a BVH keeps the rate its ``Frame Time`` says (source
+        ``"file"``). Takes whose rate is outside 10-1,000 fps, or that hold
+        keyframes, are indexed with a warning in their entry and listed in
+        :attr:`IndexReport.flagged` (see :mod:`fmdistance.checks`).
     skip_frames : int
         Frames dropped from the start of every file.
     up_axis : {"y", "z", "x"}
@@ -471,6 +473,13 @@ def index_library(
     progress : bool or callable
         ``True``: a progress bar on standard error (rich) with files/s and MB/s.
         A callable gets an :class:`IndexProgress` after each file read.
+    body_map : path-like, optional
+        A joint mapping file (:func:`fmdistance.rig.read_mapping_file`) for rigs that names and the
+        tree do not map. It decides the ``humanoid`` and ``rig`` columns and is stored in the settings,
+        so that searches and evaluations of the library use it by default.
+    unmapped : {"drop", "warn", "error"}
+        Rigs with joints (with rotation channels) the map cannot place: say nothing, list them in
+        the report's notes, or stop before writing. Stored in the settings as the library's default.
 
     Returns
     -------
@@ -635,15 +644,18 @@ def index_library(
             skeletons[key] = prev_skeletons[key]
 
     ordered = [rows[p] for p in sorted(rows)]
+    report.notes.extend(add_rig_columns(ordered, skeletons, body_map=body_map, unmapped=unmapped))
     report.removed_paths = sorted(set(prev_rows) - set(rows))
     report.removed = len(report.removed_paths)
     report.indexed = len(report.indexed_paths)
     report.indexed_paths.sort()
     report.failed = [(r["path"], f"[{r['error_kind']}] {r['error']}") for r in ordered if r.get("status") != "ok"]
     report.unchanged = report.files - report.indexed - len(report.failed)
+    report.flagged = _checks.flagged_rows(ordered)
+    collect_problems(report, roots, found, ordered, label_map, labelling=labels is not None or rx is not None)
     settings = _settings(
         roots, labels, label_key_column, label_column, label_pattern, label_from, fps, fps_table,
-        override_bvh_fps, skip_frames, up,
+        override_bvh_fps, skip_frames, up, body_map, unmapped,
     )  # fmt: skip
     Library(ordered, skeletons, settings=settings).save(out)
     report.seconds = time.perf_counter() - t0

@@ -12,11 +12,13 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
+from ..checks import decode, encode
 from ..errors import FMDistanceError
 from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ProfileTable
 from . import _store
+from ._rig import add_rig_columns
 from ._store import ARRAY_COLUMNS, COLUMNS, FORMAT_NAME, FORMAT_VERSION
 
 __all__ = ["Library"]
@@ -169,6 +171,7 @@ class Library:
                     "label": None if label is None else str(label),
                 }
             )
+        add_rig_columns(rows, skeletons)
         return cls(rows, skeletons)
 
     # ------------------------------------------------------------ views
@@ -192,7 +195,7 @@ class Library:
             df = pd.DataFrame(data, columns=ENTRY_COLUMNS)
             for c in _INT_COLUMNS:
                 df[c] = pd.array(df[c].tolist(), dtype="Int64")
-            for c in ("fps", "duration"):
+            for c in ("fps", "duration", "glitch_score"):
                 df[c] = pd.to_numeric(df[c], errors="coerce").astype("float64")
             self._entries = df
         return self._entries.copy()
@@ -242,7 +245,7 @@ class Library:
             up_axis=r["up_axis"] or "y",
             path=Path(r["path"]) if r["path"] is not None else None,
             format=r["format"] or "array",
-            warnings=list(r["warnings"] or []),
+            warnings=[decode(w) for w in r["warnings"] or []],
             skipped_frames=int(r["skip_frames"] or 0),
         )
 
@@ -270,10 +273,11 @@ class Library:
             quaternion=arrays("quaternion"),
             mean_pose=arrays("mean_pose"),
             skeletons=self.skeletons,
+            bodies={k: self._skeletons[k] for i in keep if (k := self._rows[i]["skeleton_key"]) in self._skeletons},
         )
 
     def groups(self) -> pd.DataFrame:
-        """One row per skeleton signature: joints, channels, entries, entries per format and labels."""
+        """One row per skeleton signature: joints, channels, entries, entries per format, labels, humanoid."""
         rows = []
         for sig, skel in self.skeletons.items():
             mine = [r for r in self._rows if r["status"] == "ok" and r["skeleton"] == sig]
@@ -288,10 +292,12 @@ class Library:
                     "npz": sum(r["format"] == "npz" for r in mine),
                     "c3d": sum(r["format"] == "c3d" for r in mine),
                     "labels": len({r["label"] for r in mine if r["label"] is not None}),
+                    "humanoid": mine[0].get("humanoid"),
                     "example": mine[0]["name"],
                 }
             )
-        cols = ["skeleton", "n_joints", "n_channels", "entries", "amc", "bvh", "npz", "c3d", "labels", "example"]
+        cols = ["skeleton", "n_joints", "n_channels", "entries", "amc", "bvh", "npz", "c3d", "labels", "humanoid"]
+        cols.append("example")
         return (
             pd.DataFrame(rows, columns=cols)
             .sort_values("entries", ascending=False, kind="stable")
@@ -326,7 +332,7 @@ def profile_row(p: EnergyProfile, key: str) -> dict[str, Any]:
         "duration": float(p.duration),
         "up_axis": p.up_axis,
         "skip_frames": int(p.skipped_frames),
-        "warnings": list(p.warnings),
+        "warnings": [encode(w) for w in p.warnings],  # "[kind] message" (checks.encode)
         "euler": np.asarray(p.euler, dtype=np.float64),
         "quaternion": np.asarray(p.quaternion, dtype=np.float64),
         "mean_pose": np.asarray(p.mean_pose, dtype=np.float64),

@@ -1,12 +1,22 @@
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pandas as pd
 
-from ..errors import FMDistanceError
+from ..errors import FMDistanceError, FMDistanceWarning
 from ..table import ProfileTable
 
-_CHUNK = 4096
+_CHUNK = 4096  # queries per matrix product
+_PAIRS = 1 << 20  # candidate pairs whose distance is recomputed at once
+
+
+def _sq_distances(q: np.ndarray, X: np.ndarray, xx: np.ndarray) -> np.ndarray:
+    """||q_i - x_j||^2 by the expansion ``|q|^2 + |x|^2 - 2 q.x`` (one matrix product), clipped at 0."""
+    d = xx[None, :] + (q * q).sum(axis=1)[:, None] - 2.0 * (q @ X.T)
+    np.maximum(d, 0.0, out=d)
+    return d
 
 
 def pairwise_sq_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -17,9 +27,21 @@ def pairwise_sq_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    d = (a * a).sum(axis=1)[:, None] + (b * b).sum(axis=1)[None, :] - 2.0 * (a @ b.T)
-    np.maximum(d, 0.0, out=d)
-    return d
+    return _sq_distances(a, b, (b * b).sum(axis=1))
+
+
+def _direct_sq_distances(q: np.ndarray, X: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """||q[rows] - X[cols]||^2 pair by pair, summed over the columns in a fixed order: the same two
+    vectors always give the same bits, wherever they sit (a matrix product does not promise that)."""
+    out = np.zeros(len(rows))
+    for s in range(0, len(rows), _PAIRS):
+        r, c = rows[s : s + _PAIRS], cols[s : s + _PAIRS]
+        acc = np.zeros(len(r))
+        for j in range(q.shape[1]):
+            diff = q[r, j] - X[c, j]
+            acc += diff * diff
+        out[s : s + _PAIRS] = acc
+    return out
 
 
 def nearest(
@@ -31,9 +53,15 @@ def nearest(
     and is never its own neighbour (leave-one-out). ``sq_norms`` are the rows' squared norms,
     if already known (saves a pass over ``X`` per call).
 
+    A matrix product screens the rows; the distances of the rows that can be among the ``k``
+    nearest (those within the product's rounding error of the ``k``-th) are then computed pair by
+    pair, so equal rows give equal distances and the tie rule holds exactly.
+
     >>> X = np.array([[0.0], [1.0], [3.0]])
     >>> nearest(X, np.array([[0.9]]), 2)
     (array([[1, 0]]), array([[0.1, 0.9]]))
+    >>> nearest(np.array([[0.0], [2.0], [2.0], [4.0]]), np.array([[2.0]]), 2, exclude_self=False)[0]
+    array([[1, 2]])
     """
     X = np.asarray(X, dtype=np.float64)
     queries = np.atleast_2d(np.asarray(queries, dtype=np.float64))
@@ -43,22 +71,28 @@ def nearest(
         raise FMDistanceError(f"need at least {k + (1 if exclude_self else 0)} entries to search, have {n}")
     idx_out = np.empty((len(queries), kk), dtype=np.int64)
     d_out = np.empty((len(queries), kk))
-    xx = (X * X).sum(axis=1) if sq_norms is None else sq_norms
+    xx = (X * X).sum(axis=1) if sq_norms is None else np.asarray(sq_norms, dtype=np.float64)
+    # rounding error of the expansion: a few ulps of |q|^2 + |x|^2 per summed column
+    err = 8.0 * (X.shape[1] + 2) * np.finfo(float).eps
+    xx_max = float(xx.max(initial=0.0))
     for s in range(0, len(queries), _CHUNK):
         q = queries[s : s + _CHUNK]
-        d = xx[None, :] + (q * q).sum(axis=1)[:, None] - 2.0 * (q @ X.T)
-        np.maximum(d, 0.0, out=d)
+        m = len(q)
+        d = _sq_distances(q, X, xx)
         if exclude_self:
-            rows = np.arange(len(q))
-            d[rows, s + rows] = np.inf
-        if kk < n:
-            part = np.argpartition(d, kk - 1, axis=1)[:, :kk]
-        else:
-            part = np.broadcast_to(np.arange(n), (len(q), n)).copy()
-        pd_ = np.take_along_axis(d, part, axis=1)
-        order = np.lexsort((part, pd_), axis=1)  # by distance, then index
-        idx_out[s : s + len(q)] = np.take_along_axis(part, order, axis=1)
-        d_out[s : s + len(q)] = np.sqrt(np.take_along_axis(pd_, order, axis=1))
+            d[np.arange(m), s + np.arange(m)] = np.inf
+        kth = np.partition(d, kk - 1, axis=1)[:, kk - 1]
+        slack = err * ((q * q).sum(axis=1) + xx_max)
+        rows, cols = np.nonzero(d <= (kth + slack)[:, None])  # at least kk per row, row-major
+        if np.any(np.bincount(rows, minlength=m) < kk):
+            raise FMDistanceError("cannot search: the library or the queries hold NaN or infinite values")
+        exact = _direct_sq_distances(q, X, rows, cols)
+        order = np.lexsort((cols, exact, rows))  # by query, then distance, then index
+        rows, cols, exact = rows[order], cols[order], exact[order]
+        start = np.searchsorted(rows, np.arange(m))
+        take = (start[:, None] + np.arange(kk)[None, :]).ravel()
+        idx_out[s : s + m] = cols[take].reshape(m, kk)
+        d_out[s : s + m] = np.sqrt(exact[take]).reshape(m, kk)
     return idx_out, d_out
 
 
@@ -71,45 +105,67 @@ class MotionSearch:
         A feature-set name such as ``"61-LOG-cons-nqua-norm"``.
     pca : int, optional
         Keep this many principal components of the (normalised) features.
-    body_map : optional
-        Passed to the feature transformer.
+    body_map : path or mapping, optional
+        The user's mapping file or overrides, passed to the feature transformer.
+    unmapped : {"drop", "warn", "error"}, default="drop"
+        Joints the body map cannot place and canonical joints a rig lacks: leave them out (with a
+        note in :attr:`notes_`), also warn, or raise (:func:`~fmdistance.features.compute_features`).
 
     Attributes
     ----------
     table_ : ProfileTable
-        The library searched.
+        The library searched: the entries of the table given to :meth:`fit` that the feature set can
+        compare (body-part and per-joint sets leave out rigs that are not humanoid).
+    kept_ : ndarray of int
+        Their indices in the table given to :meth:`fit`.
     features_ : ndarray of shape (n, d)
-        Its feature vectors.
+        Their feature vectors.
+    notes_ : list of str
+        What was left out: takes that are not humanoid, joints or canonical joints dropped.
 
     Examples
     --------
     >>> import fmdistance
     >>> from fmdistance.datasets import synthetic
     >>> from fmdistance.table import ProfileTable
-    >>> kinds = ["walk", "walk", "run", "run", "wave", "wave"]
+    >>> kinds = [k for k in ("walk", "run", "wave") for _ in range(4)]
     >>> profiles = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
-    >>> table = ProfileTable.from_profiles(profiles, labels=kinds, names=[f"t{i}" for i in range(6)])
+    >>> table = ProfileTable.from_profiles(profiles, labels=kinds, names=[f"t{i}" for i in range(12)])
     >>> s = MotionSearch(feature_set="61-LOG-cons-nqua-norm").fit(table)
-    >>> s.query(profiles[0], k=2)["label"].tolist()
-    ['walk', 'walk']
+    >>> s.query(profiles[0], k=1)[["name", "distance"]].values.tolist()  # a library take finds itself
+    [['t0', 0.0]]
+    >>> s.query(4, k=3)["label"].tolist()  # an entry index: that entry is left out of its results
+    ['run', 'run', 'run']
     """
 
-    def __init__(self, *, feature_set: str = "61-LOG-cons-nqua-norm", pca: int | None = None, body_map=None):
+    def __init__(
+        self,
+        *,
+        feature_set: str = "61-LOG-cons-nqua-norm",
+        pca: int | None = None,
+        body_map=None,
+        unmapped: str = "drop",
+    ):
         self.feature_set = feature_set
         self.pca = pca
         self.body_map = body_map
+        self.unmapped = unmapped
 
     def fit(self, table: ProfileTable) -> MotionSearch:
-        from ..features import FMDistance
+        from ..features import FMDistance, select_entries
 
         if len(table) == 0:
             raise FMDistanceError("the library has no entries to search")
-        self.transformer_ = FMDistance(feature_set=self.feature_set, body_map=self.body_map).fit(table)
-        X = self.transformer_.transform(table)
+        sub, kept, notes = select_entries(table, self.feature_set, body_map=self.body_map)
+        fm = FMDistance(feature_set=self.feature_set, body_map=self.body_map, unmapped=self.unmapped)
+        self.transformer_ = fm.fit(sub)
+        X = self.transformer_.transform(sub)
         self.pca_ = None
         if self.pca is not None:
             X = self._fit_pca(X)
-        self.table_ = table
+        self.table_ = sub
+        self.kept_ = kept
+        self.notes_ = list(notes) + list(self.transformer_.notes_)
         self.features_ = np.ascontiguousarray(X, dtype=np.float64)
         self.sq_norms_ = (self.features_ * self.features_).sum(axis=1)
         return self
@@ -120,6 +176,13 @@ class MotionSearch:
         n_max = min(X.shape)
         if not (isinstance(self.pca, int | np.integer) and 1 <= self.pca):
             raise FMDistanceError(f"pca must be a whole number >= 1, got {self.pca!r}")
+        if int(self.pca) > n_max:
+            warnings.warn(
+                f"pca={self.pca} is more than the {n_max} principal components of {self.feature_set} on these "
+                f"{X.shape[0]} entries ({X.shape[1]} features): clipped to {n_max}",
+                FMDistanceWarning,
+                stacklevel=3,
+            )
         self.pca_ = PCA(n_components=min(int(self.pca), n_max), svd_solver="full").fit(X)
         return self.pca_.transform(X)
 
@@ -130,14 +193,42 @@ class MotionSearch:
             X = self.pca_.transform(X)
         return X
 
+    def _other_rig(self, qt: ProfileTable) -> bool:
+        """Whether a cross-rig set meets a query of a rig the library does not have."""
+        from ..features import parse_feature_set
+
+        if not parse_feature_set(self.feature_set).cross_skeleton:
+            return False
+        return bool(set(qt.meta["skeleton"].astype(str)) - set(self.table_.meta["skeleton"].astype(str)))
+
+    def _query_across_rigs(self, qt: ProfileTable, k: int) -> pd.DataFrame:
+        """The library with the query added, fitted again, so both are compared on the joints both rigs have."""
+        both = MotionSearch(feature_set=self.feature_set, pca=self.pca, body_map=self.body_map, unmapped=self.unmapped)
+        both.fit(self.table_.concat(qt))
+        out = both.query(len(self.table_), k)
+        out.attrs["note"] = (
+            f"the query's rig ({qt.meta['skeleton'].iloc[0]}) is not in the library: {self.feature_set} compares "
+            "it with the library on the canonical joints both have"
+        )
+        return out
+
     def query(self, query, k: int = 10, *, exclude: int | None = None) -> pd.DataFrame:
         """The ``k`` nearest library entries of one query (an EnergyProfile, a one-row ProfileTable,
-        or an entry index of the library, which is then left out of its own results)."""
+        or the index of an entry of the table given to :meth:`fit`, which is then left out of its own
+        results). ``index`` in the result is the row of :attr:`table_`."""
         if isinstance(query, int | np.integer):
-            exclude = int(query)
+            hit = np.flatnonzero(self.kept_ == int(query))
+            if not len(hit):
+                raise FMDistanceError(
+                    f"entry {int(query)} is not searched under {self.feature_set}: " + " ".join(self.notes_)
+                )
+            exclude = int(hit[0])
             q = self.features_[exclude : exclude + 1]
         else:
-            q = self.transform(query if isinstance(query, ProfileTable) else [query])
+            qt = query if isinstance(query, ProfileTable) else ProfileTable.from_profiles([query])
+            if len(qt) == 1 and self._other_rig(qt):
+                return self._query_across_rigs(qt, k)
+            q = self.transform(qt)
         kk = k + (1 if exclude is not None else 0)
         idx, dist = nearest(self.features_, q, kk, sq_norms=self.sq_norms_)
         idx, dist = idx[0], dist[0]
