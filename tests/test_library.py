@@ -359,13 +359,15 @@ def test_roots_define_the_library(takes: Path, tmp_path: Path) -> None:
     index_library([takes / "amc", takes / "bvh", takes], out)  # overlapping roots: each file once
     lib = Library.open(out)
     assert len(lib) == 12 and set(lib.entries["root"]) == {str(takes / "amc"), str(takes / "bvh")}
-    r = index_library([takes / "bvh"], out)
+    with pytest.raises(FMDistanceError, match=r"refusing to remove 6 of the 12 entries.*amc.*no longer under"):
+        index_library([takes / "bvh"], out)
+    r = index_library([takes / "bvh"], out, prune=True)
     assert (r.removed, r.unchanged, len(Library.open(out))) == (6, 6, 6)
     before = out.read_bytes()
     with pytest.raises(FMDistanceError, match="does not exist"):
         index_library([takes / "bvh", tmp_path / "unmounted"], out)
     assert out.read_bytes() == before
-    r = index_library([motion_files(takes)[0]], out)  # a single file as a root
+    r = index_library([motion_files(takes)[0]], out, prune=True)  # a single file as a root
     assert r.files == 1
 
 
@@ -524,7 +526,8 @@ def test_failed_write_leaves_previous_library(takes: Path, tmp_path: Path, monke
         index_library([takes], out, labels={"01_01": "changed"})
     assert out.read_bytes() == before_bytes
     assert_same_library(before, Library.open(out))
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["lib.fmd", "takes"]  # no temporary file left
+    # no temporary file left (the lock file stays: it holds no lock once its run ends)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".lib.fmd.lock", "lib.fmd", "takes"]
 
 
 def test_interrupt_leaves_previous_library(takes: Path, tmp_path: Path) -> None:
@@ -606,6 +609,9 @@ def test_sigkill_part_way_leaves_previous_library(tmp_path: Path, demo_takes, mo
     # the next run is not bothered by what the killed one left
     r = index_library([takes], out, labels={"01_01": "new label"}, skip_frames=1)
     assert (r.indexed, len(r.failed)) == (48, 0)
+    # ... and removes the temporary file of the killed write (its process is gone)
+    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")] == []
+    assert len([n for n in r.notes if "killed" in n]) == (1 if mode == "write" else 0)
 
 
 # ---------------------------------------------------------------- the CMU files

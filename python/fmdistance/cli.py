@@ -135,9 +135,16 @@ def cmd_index(args, out) -> int:
         up_axis=args.up_axis,
         retry_failed=args.retry_failed,
         rebuild=args.rebuild,
+        prune=args.prune,
+        wait=not args.no_wait,
+        on_wait=lambda msg: print(f"fmdistance: {msg} (Ctrl-C to stop, --no-wait to fail instead)", file=sys.stderr),
         progress=not args.no_progress and sys.stderr.isatty(),
     )
     print(report.summary(), file=out)
+    if report.nothing_indexed:
+        print(f"fmdistance: error: none of the {report.files} file(s) could be indexed (see the reasons above)",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_INPUT
     return EXIT_OK
 
 
@@ -312,6 +319,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--up-axis", choices=("x", "y", "z"), default="y")
     p.add_argument("--retry-failed", action="store_true", help="read again files that failed before")
     p.add_argument("--rebuild", action="store_true", help="read every file again")
+    p.add_argument("--prune", action="store_true",
+                   help="allow dropping more than half of the entries, or all entries of a folder (refused otherwise)")
+    p.add_argument("--no-wait", action="store_true",
+                   help="fail at once if another run is writing the library (default: wait for it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_index)
 

@@ -1,42 +1,37 @@
-"""Atomic file writes for figures and reports (a temporary file in the same folder, then renamed)."""
+"""Atomic file writes for figures and reports: thin wrappers of :func:`fmdistance.io.writers.atomic_write`."""
 
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO
 
+from ..io.writers import atomic_write
+
 __all__ = ["atomic_write_bytes", "save_text"]
 
 
-def _write_atomically(path: str | os.PathLike, mode: str, write: Callable[[IO], None]) -> Path:
+def atomic_write_bytes(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
+    """Calls ``write(file)`` on a temporary binary file beside ``path`` (folders made as needed),
+    then renames it to ``path`` (see :func:`~fmdistance.io.writers.atomic_write`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, mode, **({"encoding": "utf-8"} if "b" not in mode else {})) as f:
-            write(f)
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; a report is meant to be read
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(path, "wb") as f:
+        write(f)
     return path
 
 
-def atomic_write_bytes(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
-    """Calls ``write(file)`` on a temporary binary file beside ``path``, then renames it to ``path``."""
-    return _write_atomically(path, "wb", write)
-
-
 def save_text(text: str, path: str | os.PathLike) -> Path:
-    """Writes text (UTF-8) atomically: a temporary file in the same folder, then renamed.
+    """Writes text (UTF-8) atomically, making folders as needed.
 
     >>> import pathlib, tempfile
     >>> p = save_text("hello", pathlib.Path(tempfile.mkdtemp()) / "a" / "b.txt")
     >>> p.read_text(), oct(p.stat().st_mode & 0o777)
     ('hello', '0o644')
     """
-    return _write_atomically(path, "w", lambda f: f.write(text))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path, "w") as f:
+        f.write(text)
+    return path

@@ -60,6 +60,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import FMDistanceError, show_path
+from ..io.writers import atomic_write
 
 if TYPE_CHECKING:  # pandas is imported when a table is asked for, not with the package
     import pandas as pd
@@ -341,19 +342,9 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-@contextlib.contextmanager
 def _atomic_text(path: Path):
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    """An atomic UTF-8 text write of a file in the destination (the one implementation, fsynced)."""
+    return atomic_write(path, "w", newline="")
 
 
 def _read_manifest(dest: Path) -> dict[str, dict[str, str]]:

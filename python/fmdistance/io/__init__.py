@@ -5,8 +5,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..errors import MotionFileError, MotionFileNotFoundError, UnsupportedFormatError
+from ..errors import MotionFileError, UnsupportedFormatError
 from ..motion import Motion
+from ._files import open_regular
 from .amc import read_amc
 from .asf import AsfSkeleton, read_asf
 from .bvh import read_bvh
@@ -24,13 +25,11 @@ def detect_format(path: str | os.PathLike) -> str:
         return ext
     if ext == "asf":
         raise UnsupportedFormatError("an ASF is a skeleton, not a motion: read its AMC files", path=path)
-    try:
-        with open(p, "rb") as f:
+    with open_regular(p) as f:  # a FIFO or device is refused, not waited on
+        try:
             head = f.read(256).lstrip(b"\xef\xbb\xbf \t\r\n")
-    except FileNotFoundError:
-        raise MotionFileNotFoundError("no such file", path=path) from None
-    except OSError as e:
-        raise MotionFileError(f"cannot be read: {e.strerror or e}", path=path) from None
+        except OSError as e:
+            raise MotionFileError(f"cannot be read: {e.strerror or e}", path=path) from None
     if head[:9].upper() == b"HIERARCHY":
         return "bvh"
     if head[:1] in (b"#", b":") or head[:1].isdigit():

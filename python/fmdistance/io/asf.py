@@ -17,11 +17,11 @@ from ..errors import (
     EncodingError,
     FormatSyntaxError,
     MotionFileError,
-    MotionFileNotFoundError,
     NonFiniteError,
     NumberError,
 )
 from ..motion import Channel, Joint, Skeleton
+from ._files import MAX_ASF_BYTES, MAX_NAME_CHARS, MAX_VALUE, read_regular
 
 __all__ = ["AsfSkeleton", "read_asf", "parse_asf"]
 
@@ -105,6 +105,11 @@ def _num(tok: str, lines: _Lines, line: int) -> float:
         raise lines.error(f"malformed number '{tok}'", NumberError, line, lines.column(line, tok)) from None
     if not math.isfinite(v):
         raise lines.error(f"value '{tok}' is not a finite number", NonFiniteError, line, lines.column(line, tok))
+    if abs(v) > MAX_VALUE:
+        raise lines.error(
+            f"value '{tok}' is out of range (at most {MAX_VALUE:g} in magnitude)", NumberError, line,
+            lines.column(line, tok),
+        )  # fmt: skip
     return v
 
 
@@ -112,12 +117,7 @@ def read_asf(path: str | os.PathLike) -> AsfSkeleton:
     """Reads an ASF file."""
     if isinstance(path, bytes):
         path = os.fsdecode(path)
-    try:
-        raw = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise MotionFileNotFoundError("no such file", path=path) from None
-    except OSError as e:
-        raise MotionFileError(f"cannot be read: {e.strerror or e}", path=path) from None
+    raw = read_regular(path, MAX_ASF_BYTES)  # a FIFO or device is refused, not read
     return parse_asf(raw, path=path)
 
 
@@ -242,6 +242,8 @@ def _bone(lines: _Lines) -> Bone:
     if "name" not in fields or not fields["name"][1]:
         raise lines.error("bone without a name", line=start)
     name = fields["name"][1][0]
+    if len(name) > MAX_NAME_CHARS:
+        raise lines.error(f"bone name of {len(name)} characters (at most {MAX_NAME_CHARS})", line=fields["name"][0])
 
     def vec(key: str, default: tuple[float, float, float]) -> tuple[float, float, float]:
         if key not in fields:

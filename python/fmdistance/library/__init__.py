@@ -20,8 +20,9 @@ out a :class:`~fmdistance.table.ProfileTable`.
 [['01_01', 'amc', 'assumed'], ['02_01', 'amc', 'assumed']]
 """
 
-from ._index import RACY_SECONDS, IndexProgress, IndexReport, index_library
+from ._index import RACY_SECONDS, IndexProgress, IndexReport, RemovalRefusedError, index_library
 from ._library import ENTRY_COLUMNS, Library
+from ._lock import LibraryBusyError, LibraryLock
 from ._options import KEY_COLUMNS, read_fps_table, read_labels
 from ._scan import MOTION_SUFFIXES, FoundFile, find_motion_files
 from ._store import COLUMNS, FORMAT_NAME, FORMAT_VERSION
@@ -31,6 +32,9 @@ __all__ = [
     "IndexReport",
     "IndexProgress",
     "Library",
+    "LibraryLock",
+    "LibraryBusyError",
+    "RemovalRefusedError",
     "read_labels",
     "read_fps_table",
     "find_motion_files",

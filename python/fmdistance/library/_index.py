@@ -17,6 +17,13 @@ A file whose mtime lies within :data:`RACY_SECONDS` of the moment the previous
 library was written is hashed even if its stat matches (it may have changed
 again within the file system's timestamp resolution).
 
+A run is a pipeline of small stages, each a function a test can stand on:
+:func:`scan` (find the files) -> :func:`plan` (what to keep, what to read) ->
+:func:`check_removals` (refuse to drop much without ``prune``) ->
+:func:`profile_batch` (read the files, in parallel) -> :func:`merge` (the new
+rows and skeletons) -> :func:`store` (write atomically). :func:`index_library`
+runs them while holding the library's lock (:class:`LibraryLock`).
+
 Labels and ``up_axis`` never need the file: they are worked out anew on every
 run from the options given, for every entry. The library a run leaves is the
 one a run from scratch with the same options would leave; a rerun with the
@@ -25,29 +32,52 @@ same options is ``index_library(output=path, **Library.open(path).settings)``.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import re
+import threading
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
+from .. import __version__, _core
 from ..errors import FMDistanceError, MotionFileError
+from ..io._files import open_regular
 from ..io._rate import DEFAULT_FPS, check_fps
 from ..io.amc import find_asf
+from ..io.writers import remove_stale_temporaries
 from ..motion import Skeleton
 from ..profile import _check_up
 from ..profile import profile as _profile
 from . import _options
 from ._library import Library, _skeleton_entry, profile_row
+from ._lock import LibraryLock
 from ._scan import FoundFile, find_motion_files
 from ._store import absolute
 
-__all__ = ["index_library", "IndexReport", "IndexProgress", "RACY_SECONDS"]
+__all__ = [
+    "index_library",
+    "IndexReport",
+    "IndexProgress",
+    "IndexOptions",
+    "IndexPlan",
+    "PreviousLibrary",
+    "RemovalRefusedError",
+    "RACY_SECONDS",
+    "make_options",
+    "scan",
+    "load_previous",
+    "plan",
+    "check_removals",
+    "profile_batch",
+    "merge",
+    "store",
+]
 
 #: Files modified this close (seconds) to the previous write of the library are re-hashed on the next run.
 RACY_SECONDS = 2.0
@@ -96,8 +126,15 @@ class IndexReport:
     jobs: int = 1
     indexed_paths: list[str] = field(default_factory=list)
     removed_paths: list[str] = field(default_factory=list)
-    #: Folders that could not be read, and similar notes.
+    #: Folders that could not be read, files skipped, temporary files of killed runs removed, and similar notes.
     notes: list[str] = field(default_factory=list)
+    #: Entries of the library written that have a profile (0 with files found: nothing could be indexed).
+    ok: int = 0
+
+    @property
+    def nothing_indexed(self) -> bool:
+        """Files were found but the library holds no profile of any: every file failed."""
+        return self.files > 0 and self.ok == 0
 
     @property
     def files_per_second(self) -> float:
@@ -144,10 +181,16 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def _sha256(path: str) -> str:
+class _Cancelled(Exception):
+    """The run was interrupted: a worker stops where it is."""
+
+
+def _sha256(path: str, stop: _Stop | None = None) -> str:
     h = hashlib.sha256()
-    with open(path, "rb") as f:
+    with open_regular(path) as f:  # a file replaced by a FIFO or device since the scan is refused
         while chunk := f.read(_HASH_CHUNK):
+            if stop is not None and stop.is_set():
+                raise _Cancelled
             h.update(chunk)
     return h.hexdigest()
 
@@ -174,6 +217,8 @@ class _AsfState:
         if self.path is not None and self.sha256 is None and self.error is None:
             try:
                 self.sha256 = _sha256(self.path)
+            except MotionFileError as e:
+                self.error = e.message
             except OSError as e:
                 self.error = e.strerror or str(e)
         return self.sha256
@@ -288,31 +333,73 @@ class _Result:
     bytes_read: int = 0
 
 
-def _process(t: _Task, label: str | None) -> _Result:
+def _process(t: _Task, label: str | None, stop: _Stop | None = None) -> _Result:
     path = t.found.path
     try:
-        sha = _sha256(path)
-    except OSError as e:
+        sha = _sha256(path, stop)
+    except (OSError, MotionFileError) as e:
         return _Result("failed", _failed_row(t, label, e, None))
     if t.may_keep and t.prev is not None and sha == t.prev.get("sha256"):
         return _Result("unchanged", _kept_row(t.prev, t, label), bytes_read=t.size)
+    if stop is not None and stop.is_set():
+        raise _Cancelled
     try:
-        p = _profile(
-            path,
-            fps=t.want.fps,
-            asf=t.asf.path if t.asf is not None else None,
-            skip_frames=t.want.skip_frames,
-            up_axis=t.up_axis,
-            format=t.found.format,
-        )
+        with stop.scope() if stop is not None else contextlib.nullcontext():
+            p = _profile(
+                path,
+                fps=t.want.fps,
+                asf=t.asf.path if t.asf is not None else None,
+                skip_frames=t.want.skip_frames,
+                up_axis=t.up_axis,
+                format=t.found.format,
+            )
     except (FMDistanceError, OSError) as e:
+        if stop is not None and stop.is_set():
+            raise _Cancelled from None
         return _Result("failed", _failed_row(t, label, e, sha), bytes_read=t.size)
     except Exception as e:  # a bug, not bad input: still recorded, so one file cannot stop the run
         return _Result("failed", _failed_row(t, label, e, sha), bytes_read=t.size)
+    return _Result("indexed", _indexed_row(t, label, p, sha), skeleton=p.skeleton, bytes_read=t.size)
+
+
+def _indexed_row(t: _Task, label: str | None, p, sha: str) -> dict[str, Any]:
+    """The entry of a file profiled in this run: file facts, then what :func:`profile_row` takes from the profile.
+
+    New per-entry columns come from the profile: add them to :func:`profile_row` (and to ``COLUMNS``).
+    """
     row = _base_row(t, label) | profile_row(p, "") | {"sha256": sha}
     if t.want.fps_source == "table":
         row["fps_source"] = "table"
-    return _Result("indexed", row, skeleton=p.skeleton, bytes_read=t.size)
+    return row
+
+
+class _Stop:
+    """Set on Ctrl-C: workers stop hashing, and the native reader of each stops reading at its next chunk."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        make = getattr(_core, "CancelFlag", None)
+        self.flag = make() if make is not None else None
+
+    def set(self) -> None:
+        self.event.set()
+        if self.flag is not None:
+            self.flag.set()
+
+    def is_set(self) -> bool:
+        return self.event.is_set()
+
+    @contextlib.contextmanager
+    def scope(self) -> Iterator[None]:
+        """The native reader of this thread watches the flag while in the block."""
+        if self.flag is None:
+            yield
+            return
+        _core.set_thread_cancel(self.flag)
+        try:
+            yield
+        finally:
+            _core.set_thread_cancel(None)
 
 
 # ---------------------------------------------------------------- progress display
@@ -360,7 +447,33 @@ def _rich_progress() -> tuple[Any, Callable[[IndexProgress], None]]:
     return bar, update
 
 
-# ---------------------------------------------------------------- the run
+# ---------------------------------------------------------------- stage 0: options
+
+
+@dataclass(frozen=True)
+class IndexOptions:
+    """The checked options of a run (see :func:`index_library` for each)."""
+
+    jobs: int
+    label_map: dict[str, str]
+    label_rx: re.Pattern | None
+    fps: float | None
+    fps_map: dict[str, float]
+    override_bvh_fps: bool
+    skip_frames: int
+    up_axis: str
+    retry_failed: bool
+    rebuild: bool
+    prune: bool
+    #: What the library stores as its settings (a rerun with them gives the same library).
+    settings: dict[str, Any]
+
+    def label_of(self, f: FoundFile) -> str | None:
+        hit = _options.match_key(self.label_map, f.rel, f.path)
+        return str(hit) if hit is not None else _options.pattern_label(self.label_rx, f.rel)
+
+    def want(self, f: FoundFile) -> _Want:
+        return _want(f, self.fps, self.fps_map, self.override_bvh_fps, self.skip_frames)
 
 
 def _settings(
@@ -386,6 +499,323 @@ def _settings(
     }
 
 
+def make_options(
+    roots: list[str | os.PathLike],
+    *,
+    jobs: int | None = None,
+    labels: str | os.PathLike | Mapping[str, str] | None = None,
+    label_key_column: str | None = None,
+    label_column: str | None = None,
+    label_pattern: str | re.Pattern | None = None,
+    label_from: str | None = None,
+    fps: float | None = None,
+    fps_table: str | os.PathLike | Mapping[str, float] | None = None,
+    override_bvh_fps: bool = False,
+    skip_frames: int = 0,
+    up_axis: str = "y",
+    retry_failed: bool = False,
+    rebuild: bool = False,
+    prune: bool = False,
+) -> IndexOptions:
+    """Checks the options of a run and reads its label and frame-rate tables.
+
+    Raises
+    ------
+    FMDistanceError
+        For a bad value, naming it; nothing has been read or written yet.
+    """
+    up = _check_up(up_axis)
+    if isinstance(skip_frames, bool) or not isinstance(skip_frames, int) or skip_frames < 0:
+        raise FMDistanceError(f"skip_frames must be a whole number >= 0, got {skip_frames!r}")
+    if jobs is None:
+        jobs = _cores()
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise FMDistanceError(f"jobs must be a whole number >= 1, got {jobs!r}")
+    fps = check_fps(fps, "all files")
+    label_map = {}
+    if labels is not None:
+        label_map = _options.read_labels(labels, key_column=label_key_column, label_column=label_column)
+    rx = _options.label_regex(label_pattern, label_from)
+    fps_map = _options.read_fps_table(fps_table) if fps_table is not None else {}
+    settings = _settings(
+        roots, labels, label_key_column, label_column, label_pattern, label_from, fps, fps_table,
+        override_bvh_fps, skip_frames, up,
+    )  # fmt: skip
+    return IndexOptions(
+        jobs=jobs, label_map=label_map, label_rx=rx, fps=fps, fps_map=fps_map,
+        override_bvh_fps=bool(override_bvh_fps), skip_frames=skip_frames, up_axis=up,
+        retry_failed=bool(retry_failed), rebuild=bool(rebuild), prune=bool(prune), settings=settings,
+    )  # fmt: skip
+
+
+def _check_output(output: str | os.PathLike) -> Path:
+    out = Path(absolute(output))
+    if out.is_dir():
+        raise FMDistanceError(f"output {output} is a folder; give a file name such as library.fmd")
+    if not out.parent.is_dir():
+        raise FMDistanceError(f"the folder of {output} does not exist")
+    return out
+
+
+# ---------------------------------------------------------------- stage 1: scan
+
+
+def scan(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFile], list[str]]:
+    """The motion files under ``roots`` and notes on what was skipped (:func:`find_motion_files`)."""
+    return find_motion_files(roots)
+
+
+# ---------------------------------------------------------------- stage 2: the previous library and the plan
+
+
+@dataclass
+class PreviousLibrary:
+    """What a run knows of the library it replaces (empty when there is none)."""
+
+    #: path -> row of every previous entry.
+    rows: dict[str, dict[str, Any]] = field(default_factory=dict)
+    skeletons: dict[str, Skeleton] = field(default_factory=dict)
+    #: Written by this very fmdistance version (else every file is profiled again).
+    same_code: bool = False
+    #: Files modified after this (ns) may have changed within the timestamp resolution: hash them.
+    racy_after: int | None = None
+    #: ``rebuild``: its rows are not reused (only :func:`check_removals` looks at them).
+    ignored: bool = False
+
+
+def load_previous(out: Path, *, rebuild: bool = False) -> PreviousLibrary:
+    """The library at ``out``, if any.
+
+    Raises
+    ------
+    FMDistanceError
+        When ``out`` exists but is not a readable library, unless ``rebuild``
+        (then it is ignored): a foreign or damaged file is never overwritten
+        silently.
+    """
+    if not out.exists():
+        return PreviousLibrary()
+    try:
+        lib = Library.open(out)
+    except FMDistanceError:
+        if rebuild:
+            return PreviousLibrary(ignored=True)
+        raise
+    try:
+        racy_after = out.stat().st_mtime_ns - int(RACY_SECONDS * 1e9)
+    except OSError:
+        racy_after = None
+    return PreviousLibrary(
+        rows={r["path"]: r for r in lib.records()},
+        skeletons=dict(lib._skeletons),
+        same_code=lib.meta.get("fmdistance") == __version__,
+        racy_after=racy_after,
+        ignored=rebuild,
+    )
+
+
+@dataclass
+class IndexPlan:
+    """What a run will do with each file found."""
+
+    #: path -> entry decided without reading the file (kept as it was, or failed to stat).
+    rows: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: Files to read (hash, and profile unless the hash says the content is unchanged), with their labels.
+    tasks: list[tuple[_Task, str | None]] = field(default_factory=list)
+    #: Files that failed in planning (their stat), counted as failures of this run.
+    failed_now: int = 0
+    #: Previous entries whose files were not found: dropped.
+    removed: list[str] = field(default_factory=list)
+
+
+def plan(found: list[FoundFile], previous: PreviousLibrary, options: IndexOptions) -> IndexPlan:
+    """Decides, file by file, what can be kept as it is and what must be read (see the module doc)."""
+    prev_rows = {} if previous.ignored else previous.rows
+    out = IndexPlan(removed=sorted(set(previous.rows) - {f.path for f in found}))
+    asf_cache: dict[str | None, _AsfState] = {}
+
+    def asf_state(amc: str) -> _AsfState:
+        p = find_asf(amc)
+        key = absolute(p) if p is not None else None
+        if key not in asf_cache:
+            st = _AsfState(key)
+            if key is not None:
+                try:
+                    s = os.stat(key)
+                    st.size, st.mtime_ns = s.st_size, s.st_mtime_ns
+                except OSError as e:
+                    st.error = e.strerror or str(e)
+            asf_cache[key] = st
+        return asf_cache[key]
+
+    for f in found:
+        label = options.label_of(f)
+        want = options.want(f)
+        asf = asf_state(f.path) if f.format == "amc" else None
+        prev = prev_rows.get(f.path)
+        try:
+            s = os.stat(f.path)
+        except OSError as e:
+            t = _Task(f, None, None, want, asf, prev, False, options.up_axis)  # type: ignore[arg-type]
+            out.rows[f.path] = _failed_row(t, label, e, None)
+            out.failed_now += 1
+            continue
+        t = _Task(f, s.st_size, s.st_mtime_ns, want, asf, prev, False, options.up_axis)
+        if prev is None or (prev.get("status") == "failed" and options.retry_failed):
+            out.tasks.append((t, label))
+            continue
+        if not previous.same_code or not _same_options(prev, want) or not _same_asf(prev, asf):
+            out.tasks.append((t, label))
+            continue
+        stat_same = (prev.get("size"), prev.get("mtime_ns")) == (t.size, t.mtime_ns) and prev.get("sha256")
+        racy = previous.racy_after is not None and t.mtime_ns >= previous.racy_after
+        if stat_same and not racy:
+            out.rows[f.path] = _kept_row(prev, t, label)
+            continue
+        t.may_keep = True
+        out.tasks.append((t, label))
+    # ASFs hashed here, once each; then the largest files first, so that the pool ends together
+    for t, _label in out.tasks:
+        if t.asf is not None:
+            t.asf.ensure_hash()
+    out.tasks.sort(key=lambda tl: -(tl[0].size or 0))
+    return out
+
+
+class RemovalRefusedError(FMDistanceError):
+    """A run would drop more than half of the library, or every entry of a folder, and ``prune`` was not given."""
+
+
+def check_removals(previous: PreviousLibrary, removed: list[str], roots: list[str], *, prune: bool) -> None:
+    """Refuses (before anything is read) a run that would drop much of the library without ``prune``.
+
+    Much is more than half of the entries, or every entry under one folder: an
+    unmounted disk or a renamed folder looks just like deleted files, and a
+    library is slow to rebuild.
+
+    Raises
+    ------
+    RemovalRefusedError
+        Saying what would be dropped and why, and that ``prune`` (``--prune``)
+        drops it; nothing is written.
+    """
+    if prune or not removed or not previous.rows:
+        return
+    gone = Counter(previous.rows[p].get("root") for p in removed)
+    had = Counter(r.get("root") for r in previous.rows.values())
+    emptied = sorted(str(root) for root, n in gone.items() if n == had[root])
+    if not emptied and 2 * len(removed) <= len(previous.rows):
+        return
+    given = {absolute(r) for r in roots}
+    why = []
+    for root in emptied[:5]:
+        inside = root in given or any(root.startswith(g.rstrip(os.sep) + os.sep) for g in given)
+        what = "no motion files were found under it (is a disk unmounted, or the folder renamed?)" if inside else (
+            "it is no longer under the folders given"
+        )
+        why.append(f"all {had[root]} entries of {root}: {what}")
+    if len(emptied) > 5:
+        why.append(f"and the entries of {len(emptied) - 5} more folder(s)")
+    if not why:
+        why.append("their files are gone")
+    raise RemovalRefusedError(
+        f"refusing to remove {len(removed)} of the {len(previous.rows)} entries of the library "
+        f"(" + "; ".join(why) + "). Nothing was written; the library is as it was. If the files are "
+        "meant to be gone, rerun with --prune (prune=True) to remove their entries"
+    )
+
+
+# ---------------------------------------------------------------- stage 3: profile a batch
+
+
+def profile_batch(
+    tasks: list[tuple[_Task, str | None]],
+    *,
+    jobs: int = 1,
+    on_done: Callable[[_Task, _Result], None] | None = None,
+) -> list[_Result]:
+    """Reads the planned files (``jobs`` threads): one :class:`_Result` per task, in the order they finished.
+
+    ``on_done(task, result)`` is called in the calling thread after each file.
+    A ``KeyboardInterrupt`` stops the workers at once (hashing and the native
+    readers watch a flag) and waits for them, so nothing runs on after it.
+    """
+    results: list[_Result] = []
+    stop = _Stop()
+
+    def finished(t: _Task, r: _Result) -> None:
+        results.append(r)
+        if on_done is not None:
+            on_done(t, r)
+
+    if jobs == 1 or len(tasks) <= 1:
+        for t, label in tasks:
+            finished(t, _process(t, label, stop))
+        return results
+    pool = ThreadPoolExecutor(max_workers=min(jobs, len(tasks)), thread_name_prefix="fmdistance-index")
+    try:
+        pending: dict[Future, _Task] = {pool.submit(_process, t, label, stop): t for t, label in tasks}
+        while pending:
+            ready, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            for fut in ready:
+                finished(pending.pop(fut), fut.result())
+    except BaseException:
+        stop.set()  # the running workers stop at their next chunk; the queued ones are cancelled
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    return results
+
+
+# ---------------------------------------------------------------- stage 4: merge
+
+
+def merge(
+    plan_: IndexPlan, results: list[_Result], previous: PreviousLibrary, report: IndexReport
+) -> tuple[list[dict[str, Any]], dict[str, Skeleton]]:
+    """The rows (sorted by path) and skeletons of the new library; fills the counts of ``report``."""
+    rows = dict(plan_.rows)
+    skeletons: dict[str, Skeleton] = {}
+    report.failed_now += plan_.failed_now
+    for r in results:
+        report.bytes += r.bytes_read
+        if r.outcome == "indexed":
+            key, _ = _skeleton_entry(r.skeleton, skeletons)  # type: ignore[arg-type]
+            r.row["skeleton_key"] = key
+            report.indexed_paths.append(r.row["path"])
+        elif r.outcome == "unchanged":
+            report.rehashed += 1
+        else:
+            report.failed_now += 1
+        rows[r.row["path"]] = r.row
+    for r in rows.values():
+        key = r.get("skeleton_key")
+        if r.get("status") == "ok" and key not in skeletons:
+            skeletons[key] = previous.skeletons[key]
+    ordered = [rows[p] for p in sorted(rows)]
+    report.removed_paths = list(plan_.removed)
+    report.removed = len(report.removed_paths)
+    report.indexed = len(report.indexed_paths)
+    report.indexed_paths.sort()
+    report.failed = [(r["path"], f"[{r['error_kind']}] {r['error']}") for r in ordered if r.get("status") != "ok"]
+    report.unchanged = report.files - report.indexed - len(report.failed)
+    report.ok = sum(r.get("status") == "ok" for r in ordered)
+    return ordered, skeletons
+
+
+# ---------------------------------------------------------------- stage 5: store
+
+
+def store(
+    rows: list[dict[str, Any]], skeletons: Mapping[str, Skeleton], settings: Mapping[str, Any], out: Path
+) -> Path:
+    """Writes the library atomically (read back before it replaces the old one)."""
+    return Library(rows, skeletons, settings=settings).save(out)
+
+
+# ---------------------------------------------------------------- the run
+
+
 def index_library(
     roots: Iterable[str | os.PathLike],
     output: str | os.PathLike,
@@ -403,6 +833,9 @@ def index_library(
     up_axis: str = "y",
     retry_failed: bool = False,
     rebuild: bool = False,
+    prune: bool = False,
+    wait: bool | float = True,
+    on_wait: Callable[[str], None] | None = None,
     progress: bool | Callable[[IndexProgress], None] = False,
 ) -> IndexReport:
     """Indexes the ``.amc`` and ``.bvh`` files under ``roots`` into the library file ``output``.
@@ -419,7 +852,7 @@ def index_library(
     roots : iterable of path-like
         Folders, walked recursively (hidden names skipped), or single files.
         The library holds exactly the files found under them: entries of files
-        under other folders are dropped.
+        under other folders are dropped (but see ``prune``).
     output : path-like
         The library file (conventionally ``*.fmd``). Paths of files under its
         folder are stored relative to it, other paths absolute.
@@ -459,8 +892,20 @@ def index_library(
     retry_failed : bool
         Profile again files that failed before even if nothing changed.
     rebuild : bool
-        Ignore an existing library at ``output`` (also one that cannot be read)
-        and profile everything.
+        Do not reuse an existing library at ``output`` (also one that cannot be
+        read) and profile everything.
+    prune : bool
+        Allow the run to drop more than half of the entries, or every entry of
+        a folder. Without it such a run is refused (:class:`RemovalRefusedError`)
+        before anything is read, since an unmounted disk or a renamed folder
+        looks just like deleted files.
+    wait : bool or float
+        Another run writing the same library holds its lock
+        (:class:`~fmdistance.library.LibraryLock`): wait for it (``True``),
+        fail at once (``False``, :class:`~fmdistance.library.LibraryBusyError`),
+        or wait at most this many seconds.
+    on_wait : callable, optional
+        Called with a message naming the holder when the run has to wait.
     progress : bool or callable
         ``True``: a progress bar on standard error (rich) with files/s and MB/s.
         A callable gets an :class:`IndexProgress` after each file read.
@@ -468,175 +913,62 @@ def index_library(
     Returns
     -------
     IndexReport
+        :attr:`IndexReport.nothing_indexed` says that files were found but none
+        could be profiled.
 
     Raises
     ------
     FMDistanceError
-        For bad options, a root that does not exist, or an existing ``output``
-        that is not a readable library (unless ``rebuild``); nothing is written.
+        For bad options, a root that does not exist, an existing ``output``
+        that is not a readable library (unless ``rebuild``), a run that would
+        drop much of the library without ``prune``, or a library that another
+        run holds when not waiting; nothing is written.
     KeyboardInterrupt
-        Passed on; the library file is left as it was.
+        Passed on at once (the files being read are abandoned); the library
+        file is left as it was.
     """
     t0 = time.perf_counter()
     roots = list(roots)
-    up = _check_up(up_axis)
-    if isinstance(skip_frames, bool) or not isinstance(skip_frames, int) or skip_frames < 0:
-        raise FMDistanceError(f"skip_frames must be a whole number >= 0, got {skip_frames!r}")
-    if jobs is None:
-        jobs = _cores()
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise FMDistanceError(f"jobs must be a whole number >= 1, got {jobs!r}")
-    fps = check_fps(fps, "all files")
-    label_map = {}
-    if labels is not None:
-        label_map = _options.read_labels(labels, key_column=label_key_column, label_column=label_column)
-    rx = _options.label_regex(label_pattern, label_from)
-    fps_map = _options.read_fps_table(fps_table) if fps_table is not None else {}
-    out = Path(absolute(output))
-    if out.is_dir():
-        raise FMDistanceError(f"output {output} is a folder; give a file name such as library.fmd")
-    if not out.parent.is_dir():
-        raise FMDistanceError(f"the folder of {output} does not exist")
-
-    previous: Library | None = None
-    racy_after: int | None = None
-    if out.exists() and not rebuild:
-        previous = Library.open(out)  # raises for a foreign or damaged file: never overwrite it silently
-        try:
-            racy_after = out.stat().st_mtime_ns - int(RACY_SECONDS * 1e9)
-        except OSError:
-            racy_after = None
-    same_code = previous is not None and previous.meta.get("fmdistance") == __version__
-    prev_rows = {r["path"]: r for r in previous.records()} if previous is not None else {}
-    prev_skeletons = dict(previous._skeletons) if previous is not None else {}
-
-    found, notes = find_motion_files(roots)
-    report = IndexReport(output=out, files=len(found), jobs=jobs, notes=notes)
-
-    def label_of(f: FoundFile) -> str | None:
-        hit = _options.match_key(label_map, f.rel, f.path)
-        return str(hit) if hit is not None else _options.pattern_label(rx, f.rel)
-
-    # plan: which files can be kept as they are, which must be read
-    asf_cache: dict[str | None, _AsfState] = {}
-
-    def asf_state(amc: str) -> _AsfState:
-        p = find_asf(amc)
-        key = absolute(p) if p is not None else None
-        if key not in asf_cache:
-            st = _AsfState(key)
-            if key is not None:
-                try:
-                    s = os.stat(key)
-                    st.size, st.mtime_ns = s.st_size, s.st_mtime_ns
-                except OSError as e:
-                    st.error = e.strerror or str(e)
-            asf_cache[key] = st
-        return asf_cache[key]
-
-    rows: dict[str, dict[str, Any]] = {}
-    skeletons: dict[str, Skeleton] = {}
-    tasks: list[tuple[_Task, str | None]] = []
-    for f in found:
-        label = label_of(f)
-        want = _want(f, fps, fps_map, override_bvh_fps, skip_frames)
-        asf = asf_state(f.path) if f.format == "amc" else None
-        prev = prev_rows.get(f.path)
-        try:
-            s = os.stat(f.path)
-        except OSError as e:
-            t = _Task(f, None, None, want, asf, prev, False, up)  # type: ignore[arg-type]
-            rows[f.path] = _failed_row(t, label, e, None)
-            report.failed_now += 1
-            continue
-        t = _Task(f, s.st_size, s.st_mtime_ns, want, asf, prev, False, up)
-        if prev is None or (prev.get("status") == "failed" and retry_failed):
-            tasks.append((t, label))
-            continue
-        if not same_code or not _same_options(prev, want):
-            tasks.append((t, label))
-            continue
-        if not _same_asf(prev, asf):
-            tasks.append((t, label))
-            continue
-        stat_same = (prev.get("size"), prev.get("mtime_ns")) == (t.size, t.mtime_ns) and prev.get("sha256")
-        racy = racy_after is not None and t.mtime_ns >= racy_after
-        if stat_same and not racy:
-            rows[f.path] = _kept_row(prev, t, label)
-            continue
-        t.may_keep = True
-        tasks.append((t, label))
-
-    # read what must be read, largest first, in parallel (ASFs hashed here, once each)
-    for t, _label in tasks:
-        if t.asf is not None:
-            t.asf.ensure_hash()
-    tasks.sort(key=lambda tl: -(tl[0].size or 0))
-    total, bytes_total = len(tasks), sum(t.size for t, _ in tasks)
-    bar, callback = (None, None)
-    if progress is True and total:
-        bar, callback = _rich_progress()
-    elif callable(progress):
-        callback = progress
-    done = bytes_done = 0
-    results: list[_Result] = []
-
-    def finished(t: _Task, r: _Result) -> None:
-        nonlocal done, bytes_done
-        done += 1
-        bytes_done += t.size
-        results.append(r)
-        if callback is not None:
-            elapsed = time.perf_counter() - t0
-            callback(IndexProgress(done, total, bytes_done, bytes_total, elapsed, t.found.path, r.outcome))
-
-    if bar is not None:
-        bar.start()
-    try:
-        if jobs == 1 or total <= 1:
-            for t, label in tasks:
-                finished(t, _process(t, label))
-        else:
-            pool = ThreadPoolExecutor(max_workers=min(jobs, total), thread_name_prefix="fmdistance-index")
-            try:
-                pending: dict[Future, _Task] = {pool.submit(_process, t, label): t for t, label in tasks}
-                while pending:
-                    ready, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                    for fut in ready:
-                        finished(pending.pop(fut), fut.result())
-            finally:
-                pool.shutdown(wait=False, cancel_futures=True)
-    finally:
-        if bar is not None:
-            bar.stop()
-
-    for r in results:
-        report.bytes += r.bytes_read
-        if r.outcome == "indexed":
-            key, _ = _skeleton_entry(r.skeleton, skeletons)  # type: ignore[arg-type]
-            r.row["skeleton_key"] = key
-            report.indexed_paths.append(r.row["path"])
-        elif r.outcome == "unchanged":
-            report.rehashed += 1
-        else:
-            report.failed_now += 1
-        rows[r.row["path"]] = r.row
-    for r in rows.values():
-        key = r.get("skeleton_key")
-        if r.get("status") == "ok" and key not in skeletons:
-            skeletons[key] = prev_skeletons[key]
-
-    ordered = [rows[p] for p in sorted(rows)]
-    report.removed_paths = sorted(set(prev_rows) - set(rows))
-    report.removed = len(report.removed_paths)
-    report.indexed = len(report.indexed_paths)
-    report.indexed_paths.sort()
-    report.failed = [(r["path"], f"[{r['error_kind']}] {r['error']}") for r in ordered if r.get("status") != "ok"]
-    report.unchanged = report.files - report.indexed - len(report.failed)
-    settings = _settings(
-        roots, labels, label_key_column, label_column, label_pattern, label_from, fps, fps_table,
-        override_bvh_fps, skip_frames, up,
+    options = make_options(
+        roots, jobs=jobs, labels=labels, label_key_column=label_key_column, label_column=label_column,
+        label_pattern=label_pattern, label_from=label_from, fps=fps, fps_table=fps_table,
+        override_bvh_fps=override_bvh_fps, skip_frames=skip_frames, up_axis=up_axis,
+        retry_failed=retry_failed, rebuild=rebuild, prune=prune,
     )  # fmt: skip
-    Library(ordered, skeletons, settings=settings).save(out)
+    out = _check_output(output)
+    found, notes = scan(roots)
+    report = IndexReport(output=out, files=len(found), jobs=options.jobs, notes=notes)
+    with LibraryLock(out, wait=wait, on_wait=on_wait):
+        for tmp in remove_stale_temporaries(out):
+            report.notes.append(f"removed {tmp.name}, a temporary file left by an earlier run that was killed")
+        previous = load_previous(out, rebuild=options.rebuild)
+        todo = plan(found, previous, options)
+        check_removals(previous, todo.removed, roots, prune=options.prune)
+
+        total, bytes_total = len(todo.tasks), sum(t.size for t, _ in todo.tasks)
+        bar, callback = (None, None)
+        if progress is True and total:
+            bar, callback = _rich_progress()
+        elif callable(progress):
+            callback = progress
+        done = bytes_done = 0
+
+        def on_done(t: _Task, r: _Result) -> None:
+            nonlocal done, bytes_done
+            done += 1
+            bytes_done += t.size
+            if callback is not None:
+                elapsed = time.perf_counter() - t0
+                callback(IndexProgress(done, total, bytes_done, bytes_total, elapsed, t.found.path, r.outcome))
+
+        if bar is not None:
+            bar.start()
+        try:
+            results = profile_batch(todo.tasks, jobs=options.jobs, on_done=on_done)
+        finally:
+            if bar is not None:
+                bar.stop()
+        rows, skeletons = merge(todo, results, previous, report)
+        store(rows, skeletons, options.settings, out)
     report.seconds = time.perf_counter() - t0
     return report

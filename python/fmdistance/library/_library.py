@@ -95,12 +95,12 @@ class Library:
             When there is no file at ``path``, or it is not Parquet, is damaged,
             is another program's Parquet file, or is of a newer format version.
         """
-        table, meta = _store.read_library_file(path)
+        table, meta, skeleton_dicts = _store.read_library_file(path)
         base = Path(_store.absolute(path)).parent
         try:
-            skeletons = {k: _store.skeleton_from_dict(d) for k, d in (meta.get("skeletons") or {}).items()}
-        except (KeyError, TypeError, ValueError, IndexError) as e:
-            raise FMDistanceError(f"{path}: the skeletons in the library metadata are damaged ({e})") from None
+            skeletons = {k: _store.skeleton_from_dict(d) for k, d in skeleton_dicts.items()}
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
+            raise FMDistanceError(f"{path}: the skeletons stored in the library are damaged ({e})") from None
         arrays = {c: _store.array_column(table, c) for c in ARRAY_COLUMNS}
         rows = table.drop_columns(list(ARRAY_COLUMNS)).to_pylist()
         for i, r in enumerate(rows):
@@ -121,9 +121,9 @@ class Library:
             "fmdistance": __version__,
             "written_at": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "settings": self.settings,
-            "skeletons": {k: _store.skeleton_to_dict(s) for k, s in sorted(self._skeletons.items()) if k in used},
         }
-        return _store.build_table(self._rows, target.parent, meta)
+        skeletons = {k: _store.skeleton_to_dict(s) for k, s in self._skeletons.items() if k in used}
+        return _store.build_table(self._rows, target.parent, meta, skeletons)
 
     def save(self, path: str | os.PathLike | None = None) -> Path:
         """Writes the library atomically to ``path`` (default: where it was read from) and returns the path.

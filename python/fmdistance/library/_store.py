@@ -2,22 +2,31 @@
 
 Row columns are listed in :data:`COLUMNS`. The energy arrays are
 ``list<float64>`` columns (null for a file that failed). The Parquet schema
-metadata holds, under the key ``fmdistance``, a JSON object with the format
-name and version, the fmdistance version that wrote it, the settings of the
-run, and the skeletons: ``skeleton_key`` -> joints, channels and units. A
-``skeleton_key`` is a hash of the whole skeleton (offsets and units included),
-so that every row's skeleton is kept exactly; ``skeleton`` is the
-:attr:`Skeleton.signature` that says which rows can be compared channel by
-channel.
+metadata holds, under the key ``fmdistance``, a small JSON object: the format
+name and version, the fmdistance version that wrote it and the settings of the
+run.
 
-Files are written atomically: a temporary file in the same folder, flushed and
-fsynced, then renamed over the target (and the folder fsynced), so a reader
-sees the old library or the new one, never a part.
+Skeletons (format version 2) are a table of their own inside the file: the
+column :data:`SKELETON_COLUMN` holds the JSON of each distinct skeleton once,
+on the first row that uses it (null on the others), so the file's metadata
+stays small however many skeletons or joints a library has (Parquet readers
+refuse footers over about 100 MB). A ``skeleton_key`` is a hash of the whole
+skeleton (offsets and units included), so that every row's skeleton is kept
+exactly; ``skeleton`` is the :attr:`Skeleton.signature` that says which rows
+can be compared channel by channel. Version 1 files (skeletons in the
+metadata) are read as before and written as version 2.
+
+A column this version knows but a file lacks (a column added since the file
+was written) reads as nulls; only :data:`REQUIRED_COLUMNS` must be present.
+
+Files are written atomically (:func:`fmdistance.io.writers.atomic_write`): a
+temporary file in the same folder, flushed and fsynced, read back and checked,
+then renamed over the target (and the folder fsynced), so a reader sees the old
+library or the new one, never a part, and never a file it cannot open.
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import os
@@ -32,11 +41,20 @@ from ..errors import FMDistanceError
 from ..io.writers import atomic_write
 from ..motion import Channel, Joint, Skeleton
 
-__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "COLUMNS", "ARRAY_COLUMNS", "write_library_file", "read_library_file"]
+__all__ = [
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "COLUMNS",
+    "ARRAY_COLUMNS",
+    "REQUIRED_COLUMNS",
+    "SKELETON_COLUMN",
+    "write_library_file",
+    "read_library_file",
+]
 
 FORMAT_NAME = "fmdistance-library"
-#: Bumped when the layout changes in a way older readers cannot follow.
-FORMAT_VERSION = 1
+#: Bumped when the layout changes in a way older readers cannot follow (2: skeletons in a column).
+FORMAT_VERSION = 2
 META_KEY = b"fmdistance"
 
 _S, _I, _F = pa.string(), pa.int64(), pa.float64()
@@ -75,7 +93,11 @@ COLUMNS: dict[str, pa.DataType] = {
 }
 ARRAY_COLUMNS = ("euler", "quaternion", "mean_pose")
 PATH_COLUMNS = ("path", "root", "asf")
-SCHEMA = pa.schema([pa.field(k, v) for k, v in COLUMNS.items()])
+#: Columns a file must have to be read (the rest read as nulls when absent).
+REQUIRED_COLUMNS = ("path", "status", "skeleton_key", *ARRAY_COLUMNS)
+#: The stored column of skeleton JSON (not a row column: :class:`Library` rows do not carry it).
+SKELETON_COLUMN = "skeleton_def"
+SCHEMA = pa.schema([pa.field(k, v) for k, v in COLUMNS.items()] + [pa.field(SKELETON_COLUMN, _S)])
 
 
 # ---------------------------------------------------------------- skeletons
@@ -160,15 +182,6 @@ def absolute(p: str | os.PathLike) -> str:
 # ---------------------------------------------------------------- write / read
 
 
-def _fsync_dir(folder: Path) -> None:
-    with contextlib.suppress(OSError):  # not possible everywhere (Windows); the rename is atomic regardless
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
 def _array_column(values: list[np.ndarray | None]) -> pa.Array:
     sizes = np.array([0 if v is None else len(v) for v in values], dtype=np.int64)
     offsets = np.zeros(len(values) + 1, dtype=np.int32 if sizes.sum() < 2**31 else np.int64)
@@ -178,8 +191,14 @@ def _array_column(values: list[np.ndarray | None]) -> pa.Array:
     return pa.ListArray.from_arrays(pa.array(offsets), pa.array(flat, type=pa.float64()), mask=mask)
 
 
-def build_table(rows: list[dict[str, Any]], base: Path, meta: dict[str, Any]) -> pa.Table:
-    """The Arrow table of ``rows`` (absolute paths; arrays as ndarrays or None)."""
+def build_table(
+    rows: list[dict[str, Any]], base: Path, meta: dict[str, Any], skeletons: dict[str, dict[str, Any]]
+) -> pa.Table:
+    """The Arrow table of ``rows`` (absolute paths; arrays as ndarrays or None).
+
+    ``skeletons`` maps each ``skeleton_key`` to its :func:`skeleton_to_dict`;
+    its JSON is stored on the first row with that key.
+    """
     cols = {}
     for name, typ in COLUMNS.items():
         if name in ARRAY_COLUMNS:
@@ -191,31 +210,78 @@ def build_table(rows: list[dict[str, Any]], base: Path, meta: dict[str, Any]) ->
         if name == "warnings":
             values = [list(v) if v is not None else [] for v in values]
         cols[name] = pa.array(values, type=typ)
+    defs: list[str | None] = []
+    placed: set[str] = set()
+    for r in rows:
+        key = r.get("skeleton_key")
+        if key is not None and key not in placed and key in skeletons:
+            placed.add(key)
+            defs.append(json.dumps(skeletons[key], sort_keys=True, separators=(",", ":")))
+        else:
+            defs.append(None)
+    cols[SKELETON_COLUMN] = pa.array(defs, type=_S)
     table = pa.table(cols, schema=SCHEMA)
     return table.replace_schema_metadata({META_KEY: json.dumps(meta, sort_keys=True).encode()})
 
 
+def _check_written(path: Path, table: pa.Table) -> None:
+    """Reads a just-written file back as a library (footer, metadata, skeletons, row count)."""
+    try:
+        back, _meta, skeletons = read_library_file(path, columns=["path", "skeleton_key", SKELETON_COLUMN])
+    except FMDistanceError as e:
+        raise FMDistanceError(f"the library just written cannot be read back, so it was not kept: {e}") from None
+    if back.num_rows != table.num_rows:
+        raise FMDistanceError(
+            f"the library just written holds {back.num_rows} rows instead of {table.num_rows}, so it was not kept"
+        )
+    keys = {k for k in table.column("skeleton_key").to_pylist() if k is not None}
+    lost = keys - set(skeletons)
+    if lost:
+        raise FMDistanceError(f"the library just written lacks {len(lost)} skeleton(s), so it was not kept")
+
+
 def write_library_file(path: str | os.PathLike, table: pa.Table) -> Path:
-    """Writes ``table`` to ``path`` atomically (temp file beside it, fsync, rename, fsync folder)."""
+    """Writes ``table`` to ``path`` atomically (temp file beside it, fsync, read back, rename, fsync folder)."""
     target = Path(path)
-    with atomic_write(target, "wb") as f:
-        pq.write_table(table, f, compression="zstd")
-    _fsync_dir(target.parent)
+    # no min/max statistics of skeleton JSON in the footer: they would grow it with the skeletons
+    stats = [c for c in table.column_names if c != SKELETON_COLUMN]
+    with atomic_write(target, "wb", verify=lambda tmp: _check_written(tmp, table)) as f:
+        pq.write_table(table, f, compression="zstd", write_statistics=stats)
     return target
 
 
-def read_library_file(path: str | os.PathLike) -> tuple[pa.Table, dict[str, Any]]:
-    """The table and metadata of a library file; :class:`FMDistanceError` when it is not one."""
+def _null_column(typ: pa.DataType, n: int) -> pa.Array:
+    return pa.nulls(n, type=typ)
+
+
+def read_library_file(
+    path: str | os.PathLike, columns: list[str] | None = None
+) -> tuple[pa.Table, dict[str, Any], dict[str, dict[str, Any]]]:
+    """The table, metadata and skeleton dicts (key -> :func:`skeleton_to_dict`) of a library file.
+
+    ``columns`` reads only those (and the skeletons). Columns of :data:`COLUMNS`
+    the file lacks come back as nulls. Raises :class:`FMDistanceError` when the
+    file is not a library this version can read, saying why.
+    """
     p = Path(path)
     if not p.exists():
         raise FMDistanceError(f"no library at {p}")
     if p.is_dir():
         raise FMDistanceError(f"{p} is a folder, not a library file")
     try:
-        table = pq.read_table(p)
+        pf = pq.ParquetFile(p)
+        names = pf.schema_arrow.names
     except (pa.ArrowException, OSError) as e:
-        raise FMDistanceError(f"{p} is not a readable fmdistance library (not Parquet, or damaged): {e}") from None
-    raw = (table.schema.metadata or {}).get(META_KEY)
+        hint = ""
+        if "thrift" in str(e).lower() or "size limit" in str(e).lower():
+            hint = (
+                " (its metadata is too large to read: a library written by fmdistance before format version 2 "
+                "with very many or very large skeletons; rebuild it with --rebuild)"
+            )
+        raise FMDistanceError(
+            f"{p} is not a readable fmdistance library (not Parquet, or damaged): {e}{hint}"
+        ) from None
+    raw = (pf.schema_arrow.metadata or {}).get(META_KEY)
     if raw is None:
         raise FMDistanceError(f"{p} is a Parquet file but not an fmdistance library (no fmdistance metadata)")
     try:
@@ -223,16 +289,47 @@ def read_library_file(path: str | os.PathLike) -> tuple[pa.Table, dict[str, Any]
     except ValueError as e:
         raise FMDistanceError(f"{p}: the library metadata is damaged ({e})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
-        raise FMDistanceError(f"{p} is a Parquet file but not an fmdistance library (format {meta.get('format')!r})")
+        fmt = meta.get("format") if isinstance(meta, dict) else None
+        raise FMDistanceError(f"{p} is a Parquet file but not an fmdistance library (format {fmt!r})")
     version = meta.get("version")
-    if not isinstance(version, int) or version > FORMAT_VERSION:
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+        raise FMDistanceError(f"{p}: the library metadata has no valid format version ({version!r})")
+    if version > FORMAT_VERSION:
         raise FMDistanceError(
-            f"{p} is a library of format version {version!r}; this fmdistance reads versions up to {FORMAT_VERSION}"
+            f"{p} is a library of format version {version}, written by a newer fmdistance "
+            f"({meta.get('fmdistance', '?')}); this fmdistance reads versions up to {FORMAT_VERSION}: upgrade it"
         )
-    missing = [c for c in COLUMNS if c not in table.column_names]
+    missing = [c for c in REQUIRED_COLUMNS if c not in names]
     if missing:
         raise FMDistanceError(f"{p}: the library lacks the column(s) {', '.join(missing)}")
-    return table, meta
+    wanted = list(COLUMNS) if columns is None else list(columns)
+    want_defs = version >= 2 and SKELETON_COLUMN in names
+    read = [c for c in wanted if c in names and c != SKELETON_COLUMN]
+    if want_defs:
+        read.append(SKELETON_COLUMN)
+    try:
+        table = pf.read(columns=read)
+    except (pa.ArrowException, OSError) as e:
+        raise FMDistanceError(f"{p} is damaged: its rows cannot be read ({e})") from None
+    skeletons: dict[str, dict[str, Any]] = {}
+    try:
+        if want_defs:
+            keys = table.column("skeleton_key").to_pylist() if "skeleton_key" in table.column_names else []
+            defs = table.column(SKELETON_COLUMN).to_pylist()
+            for k, d in zip(keys, defs, strict=True):
+                if d is not None:
+                    skeletons[k] = json.loads(d)
+            table = table.drop_columns([SKELETON_COLUMN])
+        elif version == 1:
+            skeletons = dict(meta.get("skeletons") or {})
+    except (ValueError, TypeError) as e:
+        raise FMDistanceError(f"{p}: the skeletons stored in the library are damaged ({e})") from None
+    for c in wanted:  # columns added after the file was written
+        if c not in table.column_names and c in COLUMNS and c != SKELETON_COLUMN:
+            table = table.append_column(pa.field(c, COLUMNS[c]), _null_column(COLUMNS[c], table.num_rows))
+    if columns is None:
+        table = table.select(list(COLUMNS))
+    return table, meta, skeletons
 
 
 def array_column(table: pa.Table, name: str) -> list[np.ndarray | None]:
