@@ -3,6 +3,8 @@
 //! the Python layer turns them into `fmdistance.errors` classes with the path.
 use std::fs::File;
 use std::io::Read;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
@@ -39,8 +41,39 @@ fn guarded<T: Send, F: FnOnce() -> Result<T, CoreError> + Send>(py: Python<'_>, 
     }
 }
 
+/// Regular files only: a FIFO or a device is refused before any byte is read.
 fn open(path: &PathBuf) -> Result<File, CoreError> {
-    Ok(File::open(path)?)
+    fmcore::files::open_regular(path)
+}
+
+/// A flag that stops the native readers watching it (see `set_thread_cancel`) at their next chunk.
+#[pyclass(module = "fmdistance._core")]
+struct CancelFlag {
+    flag: Arc<AtomicBool>,
+}
+
+#[pymethods]
+impl CancelFlag {
+    #[new]
+    fn new() -> Self {
+        CancelFlag { flag: Arc::new(AtomicBool::new(false)) }
+    }
+
+    /// Makes the readers that watch this flag stop (with an InterruptedError).
+    fn set(&self) {
+        self.flag.store(true, Ordering::Relaxed);
+    }
+
+    fn is_set(&self) -> bool {
+        self.flag.load(Ordering::Relaxed)
+    }
+}
+
+/// The flag the readers started on this thread from now on watch (None: none).
+#[pyfunction]
+#[pyo3(signature = (flag=None))]
+fn set_thread_cancel(flag: Option<PyRef<'_, CancelFlag>>) {
+    fmcore::lines::set_thread_cancel(flag.map(|f| f.flag.clone()));
 }
 
 fn header_dict<'py>(py: Python<'py>, h: &bvh::Header) -> PyResult<Bound<'py, PyDict>> {
@@ -63,6 +96,7 @@ fn header_dict<'py>(py: Python<'py>, h: &bvh::Header) -> PyResult<Bound<'py, PyD
     d.set_item("frame_time", h.frame_time)?;
     d.set_item("frame_time_text", &h.frame_time_text)?;
     d.set_item("header_lines", h.header_lines)?;
+    d.set_item("frame_time_column", h.frame_time_column)?;
     d.set_item("fingerprint", h.fingerprint())?;
     Ok(d)
 }
@@ -202,6 +236,9 @@ fn profile_bvh_file(
     let (h, d, r, rate) = guarded(py, || {
         let mut r = fmcore::lines::LineReader::new(open(&path)?);
         let h = bvh::read_header(&mut r)?;
+        if fps.is_none() {
+            h.check_frame_time()?; // the file's own rate is used: it must be a sane one
+        }
         let rate = fps.unwrap_or_else(|| bvh::fps_from_frame_time(h.frame_time).0);
         let mut prof = Profiler::new(h.profile_spec(1.0 / rate, curves)).map_err(std::io::Error::other)?;
         let d = bvh::read_data(&mut r, &h, &mut Skip { inner: &mut prof, skip })?;
@@ -213,6 +250,8 @@ fn profile_bvh_file(
     hd.set_item("frames_declared", h.frames_declared)?;
     hd.set_item("frame_time", h.frame_time)?;
     hd.set_item("frame_time_text", &h.frame_time_text)?;
+    hd.set_item("header_lines", h.header_lines)?;
+    hd.set_item("frame_time_column", h.frame_time_column)?;
     hd.set_item("fingerprint", h.fingerprint())?;
     let k = h.n_channels;
     Ok((hd, data_dict(py, &d)?, result_dict(py, r, k, curves)?, rate))
@@ -324,6 +363,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("CoreParseError", m.py().get_type::<CoreParseError>())?;
     m.add("MIN_FRAMES", fmcore::profile::MIN_FRAMES)?;
     m.add("WINDOW", fmcore::profile::WINDOW)?;
+    m.add_class::<CancelFlag>()?;
+    m.add_function(wrap_pyfunction!(set_thread_cancel, m)?)?;
+    m.add("MAX_VALUE", fmcore::limits::MAX_VALUE)?;
+    m.add("MAX_NAME_BYTES", fmcore::limits::MAX_NAME_BYTES)?;
+    m.add("MIN_FRAME_TIME", fmcore::limits::MIN_FRAME_TIME)?;
+    m.add("MAX_FRAME_TIME", fmcore::limits::MAX_FRAME_TIME)?;
     m.add_function(wrap_pyfunction!(bvh_header, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh_bytes, m)?)?;

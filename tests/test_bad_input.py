@@ -603,8 +603,8 @@ def test_valid_inputs_still_read(base: Base, tmp_path: Path) -> None:
     assert fmdistance.read(write(tmp_path / "a", "bvh", text)).n_frames == BVH_FRAMES
     crlf = b"\xef\xbb\xbf" + base.bvh.replace(b"\n", b"\r\n")
     assert fmdistance.read(write(tmp_path / "b", "bvh", crlf)).n_frames == BVH_FRAMES
-    small = base.bvh.replace(b"Frame Time: 0.008333333333", b"Frame Time: 1e-6")
-    assert fmdistance.read(write(tmp_path / "c", "bvh", small)).fps == pytest.approx(1e6)
+    small = base.bvh.replace(b"Frame Time: 0.008333333333", b"Frame Time: 2e-5")  # 50 kHz: odd, not absurd
+    assert fmdistance.read(write(tmp_path / "c", "bvh", small)).fps == pytest.approx(5e4)
     amc = b"\xef\xbb\xbf" + base.amc.replace(b"\n", b"\r\n")
     assert fmdistance.read(write(tmp_path / "d", "amc", amc, base.asf)).n_frames == AMC_FRAMES
 
@@ -696,13 +696,19 @@ def test_profile_bytes_path(base: Base, tmp_path: Path) -> None:
     assert fmdistance.profile(os.fsencode(path)).n_frames == BVH_FRAMES
 
 
-@pytest.mark.parametrize("value", [b"1e300", b"1.7e308"])
-def test_huge_values_do_not_give_silent_nan(value: bytes, base: Base, tmp_path: Path) -> None:
-    data, _ = replace_token(base.bvh, bvh_frame_line(base.bvh, 3), 0, value)
+@pytest.mark.parametrize("value", [b"1e300", b"1.7e308", b"-2e15"])
+def test_huge_values_are_refused_with_their_line(value: bytes, base: Base, tmp_path: Path) -> None:
+    """Finite values too large for energies (they used to end in "energies overflow" without a line)
+    are refused by the parser, naming line and column, when read and when profiled."""
+    line = bvh_frame_line(base.bvh, 3)
+    data, column = replace_token(base.bvh, line, 0, value)
     path = write(tmp_path, "bvh", data)
-    assert np.isfinite(fmdistance.read(path).channels).all()  # the parser is fine: these are finite numbers
-    with pytest.raises(E.FMDistanceError, match="not finite"):
-        fmdistance.profile(path)
+    for read in (fmdistance.read, fmdistance.profile):
+        with pytest.raises(E.NumberError, match="out of range") as info:
+            read(path)
+        assert (info.value.line, info.value.column) == (line, column)
+    ok, _ = replace_token(base.bvh, line, 0, b"1e15")  # the bound itself is a number like any other
+    assert np.isfinite(fmdistance.profile(write(tmp_path / "ok", "bvh", ok)).euler).all()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -777,7 +783,7 @@ def test_mutated_inputs_core(base: Base) -> None:
             assert kind in E.KIND_TO_ERROR and isinstance(message, str) and message
             assert isinstance(line, int) and isinstance(column, int) and column >= 0
             assert line >= 1 or kind == "empty", f"{kind} error without a line: {message}"
-            assert line <= data.count(b"\n") + 1, (line, message)
+            assert line <= len(re.split(rb"\r\n|\r|\n", data)), (line, message)  # LF, CRLF and CR end lines
             kinds[kind] = kinds.get(kind, 0) + 1
         except BaseException as e:  # a PanicException is a BaseException
             pytest.fail(f"{type(e).__name__} from a mutated {fmt} ({data[:80]!r}...): {e}")

@@ -228,7 +228,10 @@ def test_lock_api(tmp_path: Path) -> None:
 
 def test_killed_holder_does_not_keep_the_lock(tmp_path: Path) -> None:
     lib = tmp_path / "lib.fmd"
-    code = f"from fmdistance.library import LibraryLock; l = LibraryLock({str(lib)!r}).acquire(); print('held', flush=True); input()"
+    code = (
+        f"from fmdistance.library import LibraryLock; lock = LibraryLock({str(lib)!r}).acquire(); "
+        "print('held', flush=True); input()"
+    )
     holder = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                               text=True, env=child_env())  # fmt: skip
     try:

@@ -26,6 +26,7 @@ __all__ = [
     "UnknownBoneError",
     "DuplicateBoneError",
     "EncodingError",
+    "NotRegularFileError",
     "SkeletonMismatchError",
     "TooFewFramesError",
     "FMDistanceWarning",
@@ -161,7 +162,11 @@ class AssumedValueWarning(FMDistanceWarning):
     """A value the file does not carry (frame rate, skeleton) was assumed."""
 
 
-KIND_TO_ERROR: dict[str, type[ParseError]] = {
+class NotRegularFileError(MotionFileError):
+    """The path is a FIFO, a device, a socket or a folder, not a regular file: it is not read."""
+
+
+KIND_TO_ERROR: dict[str, type[MotionFileError]] = {
     "empty": EmptyFileError,
     "syntax": FormatSyntaxError,
     "number": NumberError,
@@ -173,4 +178,5 @@ KIND_TO_ERROR: dict[str, type[ParseError]] = {
     "unknown_bone": UnknownBoneError,
     "duplicate_bone": DuplicateBoneError,
     "encoding": EncodingError,
+    "not_regular": NotRegularFileError,
 }

@@ -156,11 +156,17 @@ def _profile_spec(skeleton: Skeleton) -> tuple[list[bool], list[float], list[lis
 
 
 def _check_finite(m: Motion) -> None:
+    from .io._files import MAX_VALUE
+
     bad = ~np.isfinite(m.channels)
+    what = "non-finite"
+    if not bad.any():
+        bad = np.abs(m.channels) > MAX_VALUE
+        what = f"out-of-range (over {MAX_VALUE:g} in magnitude, energies would overflow)"
     if bad.any():
         frame, col = (int(v) for v in np.argwhere(bad)[0])
         raise FMDistanceError(
-            f"{m!r} has {int(bad.sum())} non-finite value(s); the first at frame {frame + 1}, "
+            f"{m!r} has {int(bad.sum())} {what} value(s); the first at frame {frame + 1}, "
             f"channel {m.skeleton.channels[col].name} ({m.channels[frame, col]})"
         )
 

@@ -2,8 +2,10 @@
 use std::io::Read;
 
 use crate::error::{show, CoreError, ErrorKind, ParseError};
+use crate::limits::{MAX_FRAME_TIME, MAX_JOINTS, MAX_NAME_BYTES, MIN_FRAME_TIME};
 use crate::lines::{is_blank, tokens, LineReader};
-use crate::num::{parse_f64, parse_row};
+use crate::num::{parse_f64, parse_f64_any, parse_row};
+use std::collections::HashSet;
 use crate::profile::{ChannelSpec, JointSpec, ProfileSpec};
 use crate::FrameSink;
 use std::hash::{Hash, Hasher};
@@ -78,9 +80,31 @@ pub struct Header {
     pub frame_time_text: String,
     /// Line of `Frame Time:`; data starts after it.
     pub header_lines: u64,
+    /// Column of the frame time value.
+    pub frame_time_column: u64,
 }
 
 impl Header {
+    /// Refuses a `Frame Time` outside [`MIN_FRAME_TIME`], [`MAX_FRAME_TIME`] seconds, naming its line:
+    /// called where the file's own rate is used (a rate given by the caller makes it irrelevant).
+    pub fn check_frame_time(&self) -> Result<(), ParseError> {
+        let t = self.frame_time;
+        if (MIN_FRAME_TIME..=MAX_FRAME_TIME).contains(&t) {
+            return Ok(());
+        }
+        Err(ParseError::new(
+            ErrorKind::Number,
+            format!(
+                "Frame Time {} s (a rate of {:.3e} fps) is outside {MIN_FRAME_TIME:e} to {MAX_FRAME_TIME} s: \
+                 the file's rate cannot be right; give the rate (--fps)",
+                self.frame_time_text,
+                1.0 / t
+            ),
+            self.header_lines,
+            self.frame_time_column,
+        ))
+    }
+
     /// The profile spec a BVH implies: rotation channels in degrees, and each
     /// joint's rotation order its channel order (R = R(first) R(second) ...).
     pub fn profile_spec(&self, dt: f64, curves: bool) -> ProfileSpec {
@@ -232,6 +256,7 @@ pub fn read_header<R: Read>(r: &mut LineReader<R>) -> Result<Header, CoreError> 
     }
     t.expect("HIERARCHY")?;
     let mut joints: Vec<Joint> = Vec::new();
+    let mut names: HashSet<String> = HashSet::new();
     let mut stack: Vec<Option<usize>> = Vec::new(); // None = End Site block
     let mut has_channels: Vec<bool> = Vec::new();
     loop {
@@ -260,8 +285,18 @@ pub fn read_header<R: Read>(r: &mut LineReader<R>) -> Result<Header, CoreError> 
                     return Err(syntax(format!("'{word}' without a joint name"), l, c));
                 }
                 let name = rest.iter().map(|(_, s)| s.as_str()).collect::<Vec<_>>().join(" ");
-                if joints.iter().any(|j| j.name == name) {
-                    return Err(syntax(format!("joint name '{name}' used twice"), l, c));
+                if name.len() > MAX_NAME_BYTES {
+                    return Err(syntax(
+                        format!("joint name of {} characters (at most {MAX_NAME_BYTES})", name.chars().count()),
+                        l,
+                        rest[0].0,
+                    ));
+                }
+                if joints.len() >= MAX_JOINTS {
+                    return Err(syntax(format!("more than {MAX_JOINTS} joints"), l, c));
+                }
+                if !names.insert(name.clone()) {
+                    return Err(syntax(format!("joint name '{}' used twice", show(name.as_bytes())), l, c));
                 }
                 if !brace_on_line {
                     t.expect("{")?;
@@ -376,7 +411,7 @@ pub fn read_header<R: Read>(r: &mut LineReader<R>) -> Result<Header, CoreError> 
         return Err(syntax(format!("expected 'Frame Time:', found 'Frame {}'", show(tw2.as_bytes())), tl2, tc2));
     }
     let (vl, vc, vt) = t.next("the frame time")?;
-    let frame_time = parse_f64(vt.as_bytes(), vl, vc)?;
+    let frame_time = parse_f64_any(vt.as_bytes(), vl, vc)?;
     if frame_time <= 0.0 {
         return Err(syntax(format!("frame time must be positive, found '{vt}'"), vl, vc));
     }
@@ -396,6 +431,7 @@ pub fn read_header<R: Read>(r: &mut LineReader<R>) -> Result<Header, CoreError> 
         frame_time,
         frame_time_text: vt,
         header_lines: vl,
+        frame_time_column: vc as u64,
     })
 }
 
@@ -486,6 +522,46 @@ mod tests {
             CoreError::Parse(p) => assert_eq!((p.kind, p.line, p.column), (ErrorKind::Syntax, 18, 13)),
             e => panic!("{e}"),
         }
+    }
+
+    #[test]
+    fn absurd_frame_time_is_refused_with_its_line() {
+        let huge = SMALL.replace("Frame Time: 0.0083333", "Frame Time: 1e308");
+        let (h, _) = parse(huge.as_bytes(), &mut Collect::default()).unwrap(); // readable, with a rate given
+        let e = h.check_frame_time().unwrap_err();
+        assert_eq!((e.kind, e.line, e.column), (ErrorKind::Number, 18, 13));
+        assert!(SMALL.contains("0.0083333"));
+        let (h, _) = parse(SMALL.as_bytes(), &mut Collect::default()).unwrap();
+        h.check_frame_time().unwrap();
+        let one_fps = SMALL.replace("Frame Time: 0.0083333", "Frame Time: 1.0");
+        parse(one_fps.as_bytes(), &mut Collect::default()).unwrap().0.check_frame_time().unwrap();
+    }
+
+    #[test]
+    fn names_are_bounded_and_wide_skeletons_linear() {
+        let long = SMALL.replace("ROOT Hips", &format!("ROOT {}", "n".repeat(MAX_NAME_BYTES + 1)));
+        match parse(long.as_bytes(), &mut Collect::default()).unwrap_err() {
+            CoreError::Parse(p) => assert_eq!((p.kind, p.line, p.column), (ErrorKind::Syntax, 2, 6)),
+            e => panic!("{e}"),
+        }
+        // 100,000 joints in one flat level: the duplicate-name check is a hash set, not a scan
+        let n = 100_000;
+        let mut text = String::from("HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 3 Xrotation Yrotation Zrotation\n");
+        for i in 0..n {
+            text.push_str(&format!("JOINT j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 1 Xrotation\n}}\n"));
+        }
+        text.push_str("}\nMOTION\nFrames: 0\nFrame Time: 0.01\n");
+        let (h, d) = parse(text.as_bytes(), &mut Collect::default()).unwrap();
+        assert_eq!((h.joints.len(), h.n_channels, d.frames), (n + 1, n + 3, 0));
+        let dup = text.replace("JOINT j7\n", "JOINT j3\n");
+        assert!(parse(dup.as_bytes(), &mut Collect::default()).is_err());
+    }
+
+    #[test]
+    fn bare_cr_file_reads_like_lf() {
+        let cr = SMALL.replace("\r\n", "\n").replace('\n', "\r");
+        let (h, d) = parse(cr.as_bytes(), &mut Collect::default()).unwrap();
+        assert_eq!((h.joints.len(), d.frames, h.header_lines), (2, 2, 18));
     }
 
     #[test]

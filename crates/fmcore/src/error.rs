@@ -25,6 +25,8 @@ pub enum ErrorKind {
     DuplicateBone,
     /// Bytes that are not UTF-8 where text is required (names, keywords).
     Encoding,
+    /// The path is a FIFO, a device, a socket or a folder, not a regular file.
+    NotRegular,
 }
 
 impl ErrorKind {
@@ -41,6 +43,7 @@ impl ErrorKind {
             ErrorKind::UnknownBone => "unknown_bone",
             ErrorKind::DuplicateBone => "duplicate_bone",
             ErrorKind::Encoding => "encoding",
+            ErrorKind::NotRegular => "not_regular",
         }
     }
 }

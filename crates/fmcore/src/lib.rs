@@ -7,12 +7,15 @@
 pub mod amc;
 pub mod bvh;
 pub mod error;
+pub mod files;
+pub mod limits;
 pub mod lines;
 pub mod num;
 pub mod profile;
 pub mod quat;
 
 pub use error::{CoreError, ErrorKind, ParseError};
+pub use lines::CancelFlag;
 
 /// Receives parsed frames one at a time, so a parser never needs to hold a file.
 pub trait FrameSink {

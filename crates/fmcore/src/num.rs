@@ -1,5 +1,6 @@
 //! Number parsing for frame lines.
 use crate::error::{show, ErrorKind, ParseError};
+use crate::limits::MAX_VALUE;
 use crate::lines::is_space;
 
 const POW10: [f64; 23] = [
@@ -58,11 +59,30 @@ fn fast_decimal(s: &[u8]) -> Option<(f64, usize)> {
     Some((if neg { -v } else { v }, i))
 }
 
-/// Parses one finite f64 from a whole token.
+/// Parses one finite f64 of at most [`MAX_VALUE`] in magnitude from a whole token.
 pub fn parse_f64(tok: &[u8], line: u64, col: usize) -> Result<f64, ParseError> {
+    in_range(parse_f64_any(tok, line, col)?, tok, line, col)
+}
+
+/// Parses one finite f64 from a whole token, of any magnitude (callers check their own range).
+pub fn parse_f64_any(tok: &[u8], line: u64, col: usize) -> Result<f64, ParseError> {
     match fast_float2::parse_partial::<f64, _>(tok) {
         Ok((v, n)) if n == tok.len() => finite(v, tok, line, col),
         _ => Err(bad_number(tok, line, col)),
+    }
+}
+
+#[inline]
+fn in_range(v: f64, tok: &[u8], line: u64, col: usize) -> Result<f64, ParseError> {
+    if v.abs() <= MAX_VALUE {
+        Ok(v)
+    } else {
+        Err(ParseError::new(
+            ErrorKind::Number,
+            format!("value '{}' is out of range: at most {MAX_VALUE:e} in magnitude (energies would overflow)", show(tok)),
+            line,
+            col as u64,
+        ))
     }
 }
 
@@ -107,14 +127,14 @@ pub fn parse_row(line: &[u8], from: usize, out: &mut [f64], line_no: u64, what: 
         }
         let rest = &line[i..];
         if let Some((v, len)) = fast_decimal(rest) {
-            out[k] = v;
+            out[k] = in_range(v, &rest[..len], line_no, i + 1)?;
             k += 1;
             i += len;
             continue;
         }
         match fast_float2::parse_partial::<f64, _>(rest) {
             Ok((v, len)) if len > 0 && (len == rest.len() || is_space(rest[len])) => {
-                out[k] = finite(v, &rest[..len], line_no, i + 1)?;
+                out[k] = in_range(finite(v, &rest[..len], line_no, i + 1)?, &rest[..len], line_no, i + 1)?;
                 k += 1;
                 i += len;
             }
@@ -180,6 +200,12 @@ mod tests {
         assert_eq!((e.kind, e.column), (ErrorKind::NonFinite, 3));
         let e = parse_row(b"1 2 -inf", 0, &mut out, 1, "values").unwrap_err();
         assert_eq!(e.kind, ErrorKind::NonFinite);
+        let e = parse_row(b"1 1e308 3", 0, &mut out, 4, "values").unwrap_err();
+        assert_eq!((e.kind, e.line, e.column), (ErrorKind::Number, 4, 3));
+        assert!(e.message.contains("out of range"));
+        let e = parse_row(b"1 -9000000000000000 3", 0, &mut out, 1, "values").unwrap_err();
+        assert_eq!((e.kind, e.column), (ErrorKind::Number, 3)); // the fast path checks too
+        parse_row(b"1e15 -1e15 0", 0, &mut out, 1, "values").unwrap();
         let e = parse_row(b"1 \xff 3", 0, &mut out, 1, "values").unwrap_err();
         assert_eq!(e.kind, ErrorKind::Number);
         assert!(e.message.contains("\\xff"));

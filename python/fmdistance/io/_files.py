@@ -14,7 +14,7 @@ import os
 import stat
 from typing import BinaryIO
 
-from ..errors import MotionFileError, MotionFileNotFoundError
+from ..errors import MotionFileError, MotionFileNotFoundError, NotRegularFileError
 
 __all__ = ["open_regular", "read_regular", "not_regular_reason", "NotRegularFileError", "MAX_NAME_CHARS", "MAX_VALUE"]
 
@@ -24,10 +24,6 @@ MAX_NAME_CHARS = 1000
 MAX_VALUE = 1e15
 #: Largest ASF file read (bytes); real ones are a few kilobytes.
 MAX_ASF_BYTES = 64 << 20
-
-
-class NotRegularFileError(MotionFileError):
-    """The path is a FIFO, a device, a socket or a folder, not a regular file."""
 
 
 def not_regular_reason(mode: int) -> str | None:

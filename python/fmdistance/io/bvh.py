@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import os
 import warnings
 from collections import OrderedDict
@@ -14,7 +16,7 @@ from .. import _core
 from ..errors import FMDistanceWarning
 from ..motion import Channel, Joint, Motion, Skeleton
 from . import _native
-from ._rate import check_fps, fps_from_frame_time
+from ._rate import check_fps, check_frame_time, fps_from_frame_time
 
 __all__ = ["read_bvh", "bvh_skeleton"]
 
@@ -47,6 +49,19 @@ def skeleton_from_header(header: dict[str, Any]) -> Skeleton:
     return Skeleton(joints=tuple(joints), channels=tuple(channels), angle_unit="deg")
 
 
+@contextlib.contextmanager
+def _gc_paused():
+    """No cyclic garbage collection while a header's many small objects are made (none of them cyclic):
+    collections triggered by the allocations would make wide skeletons cost more than linear time."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 _SKELETONS: OrderedDict[tuple[int, int], Skeleton] = OrderedDict()
 _CACHE_SIZE = 256
 
@@ -55,7 +70,8 @@ def _cached_skeleton(header: dict[str, Any]) -> Skeleton | None:
     key = (header["fingerprint"], header.get("n_joints", len(header.get("joints", ()))))
     skel = _SKELETONS.get(key)
     if skel is None and "joints" in header:
-        skel = skeleton_from_header(header)
+        with _gc_paused():
+            skel = skeleton_from_header(header)
         _SKELETONS[key] = skel
         if len(_SKELETONS) > _CACHE_SIZE:
             _SKELETONS.popitem(last=False)
@@ -65,7 +81,8 @@ def _cached_skeleton(header: dict[str, Any]) -> Skeleton | None:
 def bvh_skeleton(path: str | os.PathLike) -> tuple[Skeleton, dict[str, Any]]:
     """Reads only the header: the skeleton and the raw header fields."""
     path = os.fsdecode(path) if isinstance(path, bytes) else path
-    header = _native.call(path, _core.bvh_header, os.fspath(path))
+    with _gc_paused():
+        header = _native.call(path, _core.bvh_header, os.fspath(path))
     return _cached_skeleton(header), header
 
 
@@ -87,6 +104,8 @@ def profile_bvh_file(path: str | os.PathLike, fps: float | None, *, skip_frames:
 
 def frame_rate(header: dict[str, Any], fps: float | None, path) -> tuple[float, str, list[str]]:
     notes: list[str] = []
+    if fps is None:
+        check_frame_time(header, path)  # the file's own rate is used: a sane one, or an error naming its line
     file_fps, snapped = fps_from_frame_time(header["frame_time"])
     if snapped:
         notes.append(
@@ -112,7 +131,8 @@ def read_bvh(path: str | os.PathLike, fps: float | None = None, *, skip_frames: 
         Frames to drop from the start (for example 1 for a leading T-pose).
     """
     path = os.fsdecode(path) if isinstance(path, bytes) else path
-    header, data, info = _native.call(path, _core.read_bvh, os.fspath(path))
+    with _gc_paused():
+        header, data, info = _native.call(path, _core.read_bvh, os.fspath(path))
     skeleton = _cached_skeleton(header)
     rate, source, notes = frame_rate(header, fps, path)
     notes = list(info["warnings"]) + notes

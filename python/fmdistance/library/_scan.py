@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import os
+import stat
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import FMDistanceError, show_path
+from ..io._files import not_regular_reason
 from ._store import absolute
 
 __all__ = ["FoundFile", "find_motion_files", "MOTION_SUFFIXES"]
@@ -46,8 +48,10 @@ def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFil
 
     Folders are walked recursively in sorted order; hidden files and folders
     (names starting with ``.``) are skipped, symbolic links to folders are not
-    followed, and so are files whose names are not valid UTF-8 (a note says
-    which). A root may also be a single motion file. A file reached from two
+    followed, and so are files whose names are not valid UTF-8 and paths that
+    are not regular files, such as a FIFO or a link to a device (a note says
+    which: reading them could hang or never end). A root may also be a single
+    motion file. A file reached from two
     roots is listed once, under the first.
 
     Raises
@@ -70,6 +74,12 @@ def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFil
             seen.setdefault(top, FoundFile(top, os.path.dirname(top), os.path.basename(top), fmt))
             continue
         if not os.path.isdir(top):
+            try:
+                reason = not_regular_reason(os.stat(top).st_mode)
+            except OSError:
+                reason = None
+            if reason is not None:
+                raise FMDistanceError(f"{root} is {reason}")
             raise FMDistanceError(f"{root} does not exist (or is not a folder)")
 
         def onerror(e: OSError) -> None:
@@ -84,6 +94,14 @@ def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFil
                 path = os.path.join(folder, name)
                 if not _encodable(path):
                     notes.append(f"{show_path(path)}: skipped, the name is not valid UTF-8 (it cannot be stored)")
+                    continue
+                try:
+                    mode = os.stat(path).st_mode  # links followed: a link to a take is a take
+                except OSError:
+                    mode = stat.S_IFREG  # missing or unreadable: recorded with its reason when read
+                reason = not_regular_reason(mode)
+                if reason is not None:
+                    notes.append(f"{show_path(path)}: skipped, {reason}")
                     continue
                 rel = Path(os.path.relpath(path, top)).as_posix()
                 seen.setdefault(path, FoundFile(path, top, rel, fmt))
