@@ -16,6 +16,11 @@ __all__ = ["add_datasets_parser", "cmd_datasets"]
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
 
 
+def _non_negative_float(text: str) -> float:
+    v = _positive_float(text) if text.strip() not in ("0", "0.0") else 0.0
+    return v
+
+
 
 
 
@@ -42,6 +47,8 @@ def add_datasets_parser(subparsers) -> argparse.ArgumentParser:
     c.add_argument("--mirror", default=DEFAULT_MIRROR, help=f"base URL with CMU's layout (default {DEFAULT_MIRROR})")
     c.add_argument("--retries", type=_non_negative_int, default=3, help="retries of a failing file (default 3)")
     c.add_argument("--timeout", type=_positive_float, default=30.0, help="seconds to wait for the server (default 30)")
+    c.add_argument("--min-rate", type=_non_negative_float, default=1024,
+                   help="slowest transfer accepted, bytes/s over any --timeout seconds (default 1024)")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.add_argument("--list", action="store_true", help="print the trials and their categories; download nothing")
     c.set_defaults(func=cmd_datasets)
@@ -84,6 +91,7 @@ def cmd_datasets(args, out) -> int:
         progress=not args.no_progress and sys.stderr.isatty(),
         retries=args.retries,
         timeout=args.timeout,
+        min_rate=args.min_rate,
     )
     print(report.summary(), file=out)
     d = report.dest

@@ -22,6 +22,17 @@ How a download stays consistent:
   the hash is of the bytes received, and guards the local copy from then on.
 * A rerun skips files whose size and SHA-256 match the manifest, and fetches
   again files that are missing, not in the manifest, or corrupted.
+* Nothing waits or grows without end: a server that answers no headers within
+  ``timeout`` seconds, or sends the body slower than ``min_rate`` bytes per
+  second over any ``timeout`` seconds, is cut (and resumed like any
+  interrupted transfer); a file larger than a CMU file can be (an ASF over
+  1 MB, an AMC over 64 MB) is refused, announced or not, and its part removed;
+  a full disk stops the run with a clear error and removes the partial file.
+* Nothing is written outside ``dest``: a symbolic link (or a hard-linked
+  ``.part``) anywhere under it is never written through; that file fails with
+  the reason. Compressed answers (``Content-Encoding``) are refused, since they
+  can be neither resumed nor checked byte for byte, and a redirect to anything
+  but http(s) is reported as such.
 * ``frame_rates.csv`` (``trial,fps`` from CMU's index) and ``labels.csv``
   (``trial,label,category_code`` for trials among the paper's 226) are written
   for the complete AMC files, so that
@@ -38,6 +49,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import errno
 import functools
 import hashlib
 import http.client
@@ -47,8 +59,10 @@ import json
 import os
 import re
 import socket
+import stat
 import sys
 import tempfile
+import threading
 import time
 import urllib.error
 import urllib.parse
@@ -84,6 +98,10 @@ LABELS_NAME = "labels.csv"
 MANIFEST_COLUMNS = ("path", "bytes", "sha256", "url")
 
 _CHUNK = 1 << 16
+#: Largest file accepted, by suffix: what a CMU file can be, with room to spare (the largest AMC is ~25 MB).
+MAX_BYTES = {".asf": 1 << 20, ".amc": 64 << 20}
+#: Default slowest transfer accepted (bytes per second, averaged over each ``timeout`` seconds).
+MIN_RATE = 1024
 #: Seconds before the first retry of a failed request; doubled for each further one (at most 8 s).
 _BACKOFF_S = 0.5
 #: Requests for one file at most, however many of them made progress.
@@ -350,11 +368,11 @@ def _atomic_text(path: Path):
 def _read_manifest(dest: Path) -> dict[str, dict[str, str]]:
     """path -> row of ``MANIFEST.csv``; rows that cannot be understood are dropped (those files are fetched again)."""
     p = dest / MANIFEST_NAME
+    if not _is_plain_file(p):  # missing, or a link, FIFO...: not read (and replaced when written)
+        return {}
     try:
         with open(p, newline="", encoding="utf-8") as f:
             rows = list(csv.DictReader(f))
-    except FileNotFoundError:
-        return {}
     except (OSError, UnicodeDecodeError, csv.Error):
         return {}
     out: dict[str, dict[str, str]] = {}
@@ -375,6 +393,16 @@ def _write_manifest(dest: Path, manifest: dict[str, dict[str, str]]) -> None:
     with _atomic_text(dest / CHECKSUMS_NAME) as f:
         for r in rows:
             f.write(f"{r['sha256']}  {r['path']}\n")
+
+
+def _save_manifest(dest: Path, manifest: dict[str, dict[str, str]]) -> None:
+    """:func:`_write_manifest`, a full disk raising :class:`_DiskFull` (the run stops cleanly)."""
+    try:
+        _write_manifest(dest, manifest)
+    except OSError as e:
+        if e.errno in (errno.ENOSPC, errno.EDQUOT):
+            raise _DiskFull(e.strerror or str(e)) from None
+        raise FMDistanceError(f"cannot write {show_path(dest / MANIFEST_NAME)}: {e.strerror or e}") from None
 
 
 def _write_tables(dest: Path, manifest: dict[str, dict[str, str]]) -> None:
@@ -413,14 +441,24 @@ class _Unreachable(Exception):
     """No HTTP answer at all (connection refused, name not found, timeout while connecting)."""
 
 
+class _Refused(_NotFound):
+    """The answer cannot be used as it is (too large, compressed, redirected elsewhere, a link in the way)."""
+
+
+class _DiskFull(Exception):
+    """The destination's disk is full (or over quota): the run stops."""
+
+
 class _Incomplete(Exception):
     """The transfer stopped early, or the answer could not be used; ``.part`` may hold a prefix.
 
     ``received`` is the number of bytes the attempt received before it stopped."""
 
-    def __init__(self, message: str, received: int = 0) -> None:
+    def __init__(self, message: str, received: int = 0, *, slow: bool = False) -> None:
         super().__init__(message)
         self.received = received
+        #: Cut for being too slow: counts against the retries even if some bytes came.
+        self.slow = slow
 
 
 def _check_mirror(mirror: str) -> str:
@@ -444,11 +482,73 @@ def _is_loopback(host: str | None) -> bool:
         return False
 
 
-def _opener(base: str) -> urllib.request.OpenerDirector:
+class _Watch:
+    """The socket of the request in flight, so that a timer can cut a server that never finishes its headers."""
+
+    def __init__(self) -> None:
+        self.sock: socket.socket | None = None
+        self.cut = False
+
+    def kill(self) -> None:
+        self.cut = True
+        sock = self.sock
+        if sock is not None:
+            with contextlib.suppress(OSError):
+                sock.shutdown(socket.SHUT_RDWR)
+
+
+def _watched(cls: type[http.client.HTTPConnection], watch: _Watch) -> type[http.client.HTTPConnection]:
+    class Conn(cls):  # type: ignore[misc, valid-type]
+        def connect(self) -> None:
+            super().connect()
+            watch.sock = self.sock
+
+    return Conn
+
+
+class _HTTPHandler(urllib.request.HTTPHandler):
+    def __init__(self, watch: _Watch) -> None:
+        super().__init__()
+        self.watch = watch
+
+    def http_open(self, req):
+        return self.do_open(_watched(http.client.HTTPConnection, self.watch), req)
+
+
+class _HTTPSHandler(urllib.request.HTTPSHandler):
+    def __init__(self, watch: _Watch) -> None:
+        super().__init__()
+        self.watch = watch
+
+    def https_open(self, req):
+        return self.do_open(
+            _watched(http.client.HTTPSConnection, self.watch), req, context=self._context
+        )
+
+
+class _Redirects(urllib.request.HTTPRedirectHandler):
+    """Follows redirects to http(s) only, and says where any other would have gone."""
+
+    def redirect_request(self, req, fp, code, msg, headers, newurl):
+        target = urllib.parse.urljoin(req.full_url, newurl)
+        scheme = urllib.parse.urlsplit(target).scheme.lower()
+        if scheme not in ("http", "https"):
+            raise _Refused(
+                f"the server redirected {req.full_url} (HTTP {code}) to {target}: only http:// and https:// "
+                "redirects are followed"
+            )
+        return super().redirect_request(req, fp, code, msg, headers, newurl)
+
+
+def _opener(base: str, watch: _Watch | None = None) -> urllib.request.OpenerDirector:
+    watch = watch or _Watch()
+    handlers: list = [_HTTPHandler(watch), _HTTPSHandler(watch), _Redirects()]
     # a server on this machine is never reached through a proxy from the environment
     if _is_loopback(urllib.parse.urlsplit(base).hostname):
-        return urllib.request.build_opener(urllib.request.ProxyHandler({}))
-    return urllib.request.build_opener()
+        handlers.append(urllib.request.ProxyHandler({}))
+    opener = urllib.request.build_opener(*handlers)
+    opener.watch = watch  # type: ignore[attr-defined]
+    return opener
 
 
 def _prepare_dest(dest: str | os.PathLike) -> Path:
@@ -467,7 +567,12 @@ def _prepare_dest(dest: str | os.PathLike) -> Path:
 
 def _lock(dest: Path):
     """An open lock file held for the run, so that two downloads into one folder do not share ``.part`` files."""
-    f = open(dest / ".fmdistance-download.lock", "a+b")  # held open until the run ends
+    path = dest / ".fmdistance-download.lock"
+    try:  # never through a link planted under that name
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0), 0o644)
+    except OSError as e:
+        raise FMDistanceError(f"cannot create the lock file {show_path(path)}: {e.strerror or e}") from None
+    f = os.fdopen(fd, "a+b")  # held open until the run ends
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX: no lock
@@ -521,10 +626,107 @@ def _content_range(value: str | None) -> tuple[int, int | None] | None:
 
 
 def _read_meta(meta: Path) -> dict:
+    if not _is_plain_file(meta):
+        return {}
     try:
         return json.loads(meta.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
+
+
+def _is_plain_file(p: Path) -> bool:
+    """A regular file that is not a symbolic link (``lstat``: nothing followed)."""
+    try:
+        return stat.S_ISREG(os.lstat(p).st_mode)
+    except OSError:
+        return False
+
+
+def _no_link(p: Path, dest: Path) -> None:
+    """Refuses a path under ``dest`` that is a symbolic link or anything but a file (or absent)."""
+    try:
+        st = os.lstat(p)
+    except FileNotFoundError:
+        return
+    except OSError as e:
+        raise _Refused(f"{show_path(p)} cannot be checked: {e.strerror or e}") from None
+    if stat.S_ISLNK(st.st_mode):
+        raise _Refused(
+            f"{show_path(p.relative_to(dest))} is a symbolic link: fmdistance never writes through links under "
+            "the destination; remove it and rerun"
+        )
+    if not stat.S_ISREG(st.st_mode):
+        raise _Refused(f"{show_path(p.relative_to(dest))} is not a regular file; remove it and rerun")
+
+
+def _safe_folder(dest: Path, rel: str) -> Path:
+    """The folder of ``dest/rel``, made if needed: a real folder under ``dest``, no link on the way."""
+    parts = Path(rel).parts
+    folder = dest
+    for name in parts[:-1]:
+        if name in ("", ".", "..") or os.sep in name:
+            raise _Refused(f"{rel!r} is not a path under the destination")
+        folder = folder / name
+        try:
+            st = os.lstat(folder)
+        except FileNotFoundError:
+            try:
+                os.mkdir(folder)
+            except FileExistsError:
+                pass
+            except OSError as e:
+                if e.errno in (errno.ENOSPC, errno.EDQUOT):
+                    raise _DiskFull(str(e)) from None
+                raise _Refused(f"cannot make the folder {show_path(folder)}: {e.strerror or e}") from None
+            st = os.lstat(folder)
+        if stat.S_ISLNK(st.st_mode):
+            raise _Refused(
+                f"{show_path(folder.relative_to(dest))}/ is a symbolic link: fmdistance never writes through links "
+                "under the destination; remove it (or make it a real folder) and rerun"
+            )
+        if not stat.S_ISDIR(st.st_mode):
+            raise _Refused(f"{show_path(folder.relative_to(dest))} is in the way: it is not a folder")
+    if not os.path.realpath(folder).startswith(str(dest)):  # pragma: no cover - guarded above
+        raise _Refused(f"{show_path(folder)} is not inside {show_path(dest)}")
+    return folder / parts[-1]
+
+
+def _open_part(part: Path, dest: Path, append: bool) -> int:
+    """Opens the ``.part`` for writing without following a link; refuses one that is linked elsewhere."""
+    flags = os.O_WRONLY | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+    flags |= os.O_APPEND if append else 0  # truncated only after the checks below
+    try:
+        fd = os.open(part, flags, 0o644)
+    except OSError as e:
+        if e.errno == errno.ELOOP or os.path.islink(part):
+            raise _Refused(
+                f"{show_path(part.relative_to(dest))} is a symbolic link: fmdistance never writes through links "
+                "under the destination; remove it and rerun"
+            ) from None
+        if e.errno in (errno.ENOSPC, errno.EDQUOT):
+            raise _DiskFull(e.strerror or str(e)) from None
+        raise _Refused(f"cannot write {show_path(part)}: {e.strerror or e}") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode) or st.st_nlink > 1:
+        os.close(fd)
+        raise _Refused(
+            f"{show_path(part.relative_to(dest))} is "
+            + ("a hard link to another file" if stat.S_ISREG(st.st_mode) else "not a regular file")
+            + ": fmdistance never writes into it; remove it and rerun"
+        )
+    if not append:
+        os.ftruncate(fd, 0)
+    return fd
+
+
+def _write_meta(meta: Path, info: dict) -> None:
+    try:
+        with atomic_write(meta, "w") as f:  # a rename: a link at that name is replaced, never followed
+            f.write(json.dumps(info))
+    except OSError as e:
+        if e.errno in (errno.ENOSPC, errno.EDQUOT):
+            raise _DiskFull(e.strerror or str(e)) from None
+        raise _Refused(f"cannot write {show_path(meta)}: {e.strerror or e}") from None
 
 
 def _discard(*paths: Path) -> None:
@@ -539,28 +741,49 @@ def _looks_like_html(path: Path) -> bool:
     return head.startswith((b"<!doctype html", b"<html", b"<?xml", b"<head", b"<body"))
 
 
+def _size(n: int) -> str:
+    return f"{n >> 20} MB" if n >= 1 << 20 else f"{n} bytes"
+
+
+def _max_bytes(url: str) -> int:
+    return MAX_BYTES.get(os.path.splitext(urllib.parse.urlsplit(url).path)[1].lower(), max(MAX_BYTES.values()))
+
+
 def _fetch_once(
     opener: urllib.request.OpenerDirector,
     url: str,
     part: Path,
     meta: Path,
     *,
+    dest: Path,
     timeout: float,
+    min_rate: float,
     on_bytes: Callable[[int], None],
 ) -> tuple[bool, int]:
     """One request; appends to or replaces ``part``. Returns (resumed, bytes received); raises when not complete."""
+    _no_link(part, dest)
+    _no_link(meta, dest)
     have = part.stat().st_size if part.exists() else 0
     info = _read_meta(meta) if have else {}
     if have and info.get("url") not in (None, url):
         _discard(part, meta)  # a prefix of another URL's file
         have, info = 0, {}
+    limit = _max_bytes(url)
     headers = {"User-Agent": _user_agent(), "Accept-Encoding": "identity"}
     if have:
         headers["Range"] = f"bytes={have}-"
         if info.get("validator"):
             headers["If-Range"] = info["validator"]
+    watch: _Watch = getattr(opener, "watch", None) or _Watch()
+    watch.cut, watch.sock = False, None
+    # the whole answer up to its headers within `timeout` (a socket timeout alone restarts with every byte)
+    timer = threading.Timer(timeout, watch.kill)
+    timer.daemon = True
+    timer.start()
     try:
         resp = opener.open(urllib.request.Request(url, headers=headers), timeout=timeout)
+    except _Refused:
+        raise
     except urllib.error.HTTPError as e:
         with contextlib.closing(e):
             if e.code == 416 and have:
@@ -574,47 +797,95 @@ def _fetch_once(
             if e.code in (408, 425, 429) or e.code >= 500:
                 raise _Incomplete(f"HTTP {e.code} {e.reason} from {url}") from None
             raise _NotFound(f"HTTP {e.code} {e.reason} from {url}") from None
-    except urllib.error.URLError as e:
+    except (urllib.error.URLError, TimeoutError, ConnectionError, http.client.HTTPException, OSError) as e:
+        if watch.cut:
+            raise _Incomplete(f"no complete answer from the server within {timeout:g} s: {url}", slow=True) from None
         raise _Unreachable(_reason(e)) from None
-    except (TimeoutError, ConnectionError, http.client.HTTPException, OSError) as e:
-        raise _Unreachable(_reason(e)) from None
+    finally:
+        timer.cancel()
+    if watch.cut:  # the headers were cut short: what came is not an answer
+        resp.close()
+        raise _Incomplete(f"no complete answer from the server within {timeout:g} s: {url}", slow=True)
     received = 0
     with contextlib.closing(resp):
         status = resp.status
         length = resp.headers.get("Content-Length")
         length = int(length) if length and length.strip().isdigit() else None
+        encoding = (resp.headers.get("Content-Encoding") or "identity").strip().lower()
+        if encoding not in ("identity", ""):
+            raise _Refused(
+                f"the server sent {url} compressed (Content-Encoding: {encoding}) although fmdistance asked for the "
+                "file as it is: refused, since a compressed answer can be neither resumed nor checked byte for byte"
+            )
         if status == 206 and have:
             cr = _content_range(resp.headers.get("Content-Range"))
             if cr is None or cr[0] != have:
                 _discard(part, meta)
                 raise _Restart(f"the server sent another part of {url} than asked (Content-Range {cr})")
             total = cr[1] if cr[1] is not None else (have + length if length is not None else None)
-            start, mode, resumed = have, "ab", True
+            start, append, resumed = have, True, True
         elif status == 200:  # the whole file: also the answer of a server that ignores Range
-            start, total, mode, resumed = 0, length, "wb", False
+            start, total, append, resumed = 0, length, False, False
         elif status == 206:
             raise _Incomplete(f"the server sent part of {url} where the whole file was asked for")
         else:
             raise _NotFound(f"unexpected HTTP {status} from {url}")
+        if total is not None and total > limit:
+            _discard(part, meta)
+            raise _Refused(
+                f"the server announces {total} bytes for {url}; a CMU file of this kind is at most "
+                f"{_size(limit)}: refused"
+            )
         validator = resp.headers.get("ETag") or resp.headers.get("Last-Modified")
         if validator and validator.startswith("W/"):
             validator = None  # a weak ETag cannot be used with If-Range
-        meta.write_text(json.dumps({"url": url, "validator": validator, "total": total}), encoding="utf-8")
-        with open(part, mode) as f:
+        _write_meta(meta, {"url": url, "validator": validator, "total": total})
+        fd = _open_part(part, dest, append)
+        size = start
+        window_t, window_bytes = time.monotonic(), 0
+        with os.fdopen(fd, "ab" if append else "wb") as f:
             try:
                 while True:
-                    chunk = resp.read(_CHUNK)
+                    try:
+                        chunk = resp.read1(_CHUNK)  # what has arrived: a slow server cannot hold a full read
+                    except (http.client.HTTPException, OSError, ValueError) as e:
+                        raise _Incomplete(f"download interrupted: {_reason(e)}", received) from None
                     if not chunk:
                         break
-                    f.write(chunk)
+                    if size + len(chunk) > limit:
+                        f.close()
+                        _discard(part, meta)
+                        raise _Refused(
+                            f"{url} goes on past {_size(limit)}, more than a CMU file of this kind can be: "
+                            "refused, and its part removed"
+                        )
+                    try:
+                        f.write(chunk)
+                    except OSError as e:
+                        if e.errno in (errno.ENOSPC, errno.EDQUOT):
+                            raise _DiskFull(e.strerror or str(e)) from None
+                        raise _Refused(f"cannot write {show_path(part)}: {e.strerror or e}") from None
+                    size += len(chunk)
                     received += len(chunk)
+                    window_bytes += len(chunk)
                     on_bytes(len(chunk))
-            except (http.client.HTTPException, OSError, ValueError) as e:
-                raise _Incomplete(f"download interrupted: {_reason(e)}", received) from None
+                    now = time.monotonic()
+                    if now - window_t >= timeout:
+                        if window_bytes < min_rate * (now - window_t):
+                            raise _Incomplete(
+                                f"too slow: {window_bytes} bytes in the last {now - window_t:.0f} s "
+                                f"(less than {min_rate:g} bytes/s)",
+                                received,
+                                slow=True,
+                            )
+                        window_t, window_bytes = now, 0
             finally:
-                f.flush()
-                os.fsync(f.fileno())
-    size = start + received
+                try:
+                    f.flush()
+                    os.fsync(f.fileno())
+                except (OSError, ValueError) as e:
+                    if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT):
+                        raise _DiskFull(e.strerror or str(e)) from None
     if total is not None and size < total:
         raise _Incomplete(f"download interrupted after {size} of {total} bytes", received)
     if total is not None and size > total:
@@ -632,24 +903,30 @@ def _fetch(
     url: str,
     final: Path,
     *,
+    dest: Path,
     retries: int,
     timeout: float,
+    min_rate: float,
     on_bytes: Callable[[int], None],
 ) -> tuple[str, int, bool, int]:
     """Fetches ``url`` to ``final`` via ``final.part``: returns (sha256, size, resumed, bytes received).
 
     A request that moves the ``.part`` beyond anything it held before does not
     count against ``retries``; one that does not (an error, a cut without
-    progress) does, with a growing pause before the next.
+    progress, a transfer cut for being too slow) does, with a growing pause
+    before the next.
     """
     part = final.with_name(final.name + ".part")
     meta = final.with_name(final.name + ".part.json")
+    _no_link(final, dest)
     failures, requests, received, resumed_any, restarted = 0, 0, 0, False, False
-    best = part.stat().st_size if part.exists() else 0
+    best = part.stat().st_size if _is_plain_file(part) else 0
     while True:
         requests += 1
         try:
-            resumed, got = _fetch_once(opener, url, part, meta, timeout=timeout, on_bytes=on_bytes)
+            resumed, got = _fetch_once(
+                opener, url, part, meta, dest=dest, timeout=timeout, min_rate=min_rate, on_bytes=on_bytes
+            )
             received += got
             resumed_any |= resumed
             break
@@ -660,8 +937,8 @@ def _fetch(
             best = 0
         except _Incomplete as e:
             received += e.received
-            size = part.stat().st_size if part.exists() else 0
-            progressed = size > best
+            size = part.stat().st_size if _is_plain_file(part) else 0
+            progressed = size > best and not e.slow
             best = max(best, size)
             if not progressed:
                 failures += 1
@@ -675,6 +952,9 @@ def _fetch(
             if failures > retries or requests >= _MAX_REQUESTS_PER_FILE:
                 raise _Unreachable(f"{e} (after {_n_requests(requests)})") from None
             time.sleep(min(_BACKOFF_S * 2 ** (failures - 1), 8.0))
+        except _DiskFull:
+            _discard(part, meta)  # the partial file is removed: a full disk must not keep it
+            raise
     if part.stat().st_size == 0:
         _discard(part, meta)
         raise _NotFound(f"the server sent an empty file: {url}")
@@ -683,19 +963,26 @@ def _fetch(
         raise _NotFound(f"the server sent a web page, not a motion file: {url}")
     sha = _sha256(part)
     size = part.stat().st_size
-    os.replace(part, final)
+    _no_link(final, dest)
+    os.replace(part, final)  # a rename: never through a link
     _discard(meta)
     return sha, size, resumed_any, received
 
 
 def _local_state(final: Path, entry: dict[str, str] | None) -> str:
-    """``"ok"`` (matches the manifest), ``"corrupt"`` (differs), ``"unknown"`` (not in it) or ``"missing"``."""
-    if not final.is_file():
+    """``"ok"`` (matches the manifest), ``"corrupt"`` (differs), ``"unknown"`` (not in it) or ``"missing"``.
+
+    Only a plain file counts (``lstat``): a link or a FIFO under that name is not followed or read."""
+    try:
+        st = os.lstat(final)
+    except OSError:
         return "missing"
+    if stat.S_ISLNK(st.st_mode) or not stat.S_ISREG(st.st_mode):
+        return "foreign"
     if entry is None:
         return "unknown"
     try:
-        if final.stat().st_size != int(entry["bytes"]) or _sha256(final) != entry["sha256"]:
+        if st.st_size != int(entry["bytes"]) or _sha256(final) != entry["sha256"]:
             return "corrupt"
     except OSError:
         return "corrupt"
@@ -745,6 +1032,7 @@ def download_cmu(
     progress: bool = False,
     retries: int = 3,
     timeout: float = 30,
+    min_rate: float = MIN_RATE,
 ) -> DownloadReport:
     """Downloads CMU trials (each subject's ASF and each trial's AMC) into ``dest``.
 
@@ -767,7 +1055,11 @@ def download_cmu(
         Further requests for a file after one that failed without progress
         (a request that brings more bytes of it does not count).
     timeout : float
-        Seconds to wait for a connection or for data.
+        Seconds to wait for a connection, for the headers of an answer, or for
+        data.
+    min_rate : float
+        Slowest transfer accepted, in bytes per second over any ``timeout``
+        seconds; a slower one is cut (and counts against ``retries``).
 
     Returns
     -------
@@ -780,7 +1072,8 @@ def download_cmu(
     FMDistanceError
         A bad trial id or specification, a mirror that is not an http(s) URL
         or cannot be reached at all (nothing answered before the first file
-        failed), or a destination that cannot be written.
+        failed), a destination that cannot be written, or a disk that fills
+        up (the partial file is removed, complete files are kept).
     """
     t0 = time.perf_counter()
     if isinstance(trials, str | os.PathLike):
@@ -793,6 +1086,8 @@ def download_cmu(
         raise FMDistanceError(f"retries must be 0 or more, got {retries}")
     if not timeout > 0:
         raise FMDistanceError(f"timeout must be a positive number of seconds, got {timeout}")
+    if not min_rate >= 0:
+        raise FMDistanceError(f"min_rate must be 0 or more bytes per second, got {min_rate}")
     base = _check_mirror(mirror)
     dest = _prepare_dest(dest)
     manifest = _read_manifest(dest)
@@ -809,22 +1104,36 @@ def download_cmu(
 
     try:
         for rel, url in files:
-            final = dest / rel
-            state = _local_state(final, manifest.get(rel))
-            if state == "ok":
-                report.skipped.append(rel)
-                bar.advance(rel)
-                continue
-            if state == "corrupt":
-                report.redownloaded.append(rel)
-                manifest.pop(rel, None)
-                _discard(final)
-                _write_manifest(dest, manifest)
-            final.parent.mkdir(parents=True, exist_ok=True)
             try:
+                final = _safe_folder(dest, rel)  # a real folder under dest: no link on the way
+                state = _local_state(final, manifest.get(rel))
+                if state == "ok":
+                    report.skipped.append(rel)
+                    bar.advance(rel)
+                    continue
+                if state == "foreign":
+                    _no_link(final, dest)  # raises, saying what is in the way
+                if state == "corrupt":
+                    report.redownloaded.append(rel)
+                    manifest.pop(rel, None)
+                    _discard(final)
+                    _save_manifest(dest, manifest)
                 sha, size, resumed, _got = _fetch(
-                    opener, url, final, retries=retries, timeout=timeout, on_bytes=on_bytes
-                )
+                    opener, url, final, dest=dest, retries=retries, timeout=timeout, min_rate=min_rate,
+                    on_bytes=on_bytes,
+                )  # fmt: skip
+                manifest[rel] = {"path": rel, "bytes": str(size), "sha256": sha, "url": url}
+                _save_manifest(dest, manifest)
+            except _DiskFull as e:
+                done = len(report.downloaded) + len(report.skipped)
+                raise FMDistanceError(
+                    f"the disk of {show_path(dest)} is full ({e}): stopped at {rel}, whose partial file was "
+                    f"removed; the {done} file(s) complete before it are kept and recorded in {MANIFEST_NAME}. "
+                    "Free some space and rerun the same command to go on"
+                ) from None
+            except _Refused as e:
+                reached = True
+                report.failed.append((rel, str(e)))
             except _NotFound as e:
                 reached = True
                 report.failed.append((rel, str(e)))
@@ -839,8 +1148,6 @@ def download_cmu(
                 report.failed.append((rel, f"cannot connect to {url}: {e}"))
             else:
                 reached = True
-                manifest[rel] = {"path": rel, "bytes": str(size), "sha256": sha, "url": url}
-                _write_manifest(dest, manifest)
                 report.downloaded.append(rel)
                 if resumed:
                     report.resumed.append(rel)
