@@ -90,7 +90,23 @@ def save_png(fig: Figure, path: str | os.PathLike, *, dpi: int = 120) -> Path:
     >>> p.read_bytes()[:4] == b"\\x89PNG"
     True
     """
-    return atomic_write_bytes(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
+    return atomic_write_bytes(path, lambda f: write_png(fig, f, dpi=dpi))
+
+
+def write_png(fig: Figure, file, *, dpi: int = 120) -> None:
+    """Draws ``fig`` as PNG into an open binary file, every text as plain text.
+
+    Labels and take names are data: a ``$`` in one (``take_$5``) must not start
+    matplotlib's math text, which fails on unbalanced ``$`` and would lose the
+    whole figure. Text made while drawing (tick labels) is plain too.
+    """
+    import matplotlib
+    from matplotlib.text import Text
+
+    with matplotlib.rc_context({"text.parse_math": False, "text.usetex": False}):
+        for t in fig.findobj(Text):
+            t.set_parse_math(False)
+        fig.savefig(file, format="png", dpi=dpi)
 
 
 # ---------------------------------------------------------------------------------------------------- Figure 4
@@ -403,7 +419,7 @@ def plot_energy_curves(
     if log:
         ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel("frame (1-based, numbering of the original file)")
-    ax.set_ylabel("energy per channel, (deg/s)$^2$ or (unit/s)$^2$")
+    ax.set_ylabel("energy per channel, (deg/s)\u00b2 or (unit/s)\u00b2")
     ax.set_title(title or "Energy against time, one line per channel (paper Figure 8)")
     ax.set_xlim(frames[0] if len(frames) else 0, frames[-1] if len(frames) else 1)
     ax.grid(True, alpha=0.3)

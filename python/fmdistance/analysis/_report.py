@@ -67,6 +67,15 @@ def _formatted(df: pd.DataFrame, formats: Mapping[str, str] | None = None) -> pd
     return out
 
 
+def _md(text: object) -> str:
+    """Text from the data (labels, take names) for markdown: raw HTML in it is shown, never rendered.
+
+    >>> _md("<b>walk</b> & run")
+    '&lt;b&gt;walk&lt;/b&gt; &amp; run'
+    """
+    return html.escape(str(text), quote=False)
+
+
 def markdown_table(df: pd.DataFrame, formats: Mapping[str, str] | None = None, *, index: bool = False) -> str:
     """A GitHub-flavoured markdown table of a DataFrame (floats with 2 decimals unless ``formats`` says).
 
@@ -79,7 +88,7 @@ def markdown_table(df: pd.DataFrame, formats: Mapping[str, str] | None = None, *
         df = df.reset_index()
     numeric = [pd.api.types.is_numeric_dtype(df[c]) and not pd.api.types.is_bool_dtype(df[c]) for c in df.columns]
     f = _formatted(df, formats)
-    esc = lambda s: str(s).replace("|", "\\|")  # noqa: E731
+    esc = lambda s: _md(s).replace("|", "\\|")  # noqa: E731
     lines = ["| " + " | ".join(esc(c) for c in f.columns) + " |"]
     lines.append("| " + " | ".join("---:" if n else "---" for n in numeric) + " |")
     for row in f.itertuples(index=False):
@@ -94,8 +103,10 @@ def _html_table(df: pd.DataFrame, formats: Mapping[str, str] | None = None, *, i
 
 
 def _png_bytes(fig) -> bytes:
+    from ._figures import write_png
+
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    write_png(fig, buf, dpi=110)  # labels drawn as plain text ('$' is not math)
     return buf.getvalue()
 
 
@@ -120,21 +131,22 @@ class _Section:
 
 
 def _render_md(title: str, intro: list[str], sections: list[_Section]) -> str:
-    out = [f"# {title}", ""] + [line for s in intro for line in (s, "")]
+    alt = lambda s: _md(s).replace("[", "\\[").replace("]", "\\]")  # noqa: E731
+    out = [f"# {_md(title)}", ""] + [line for s in intro for line in (_md(s), "")]
     for sec in sections:
-        out += [f"## {sec.title}", ""]
+        out += [f"## {_md(sec.title)}", ""]
         for kind, v in sec.blocks:
             if kind == "text":
-                out += [v, ""]
+                out += [_md(v), ""]
             elif kind == "table":
                 df, fmts, caption = v
                 if caption:
-                    out += [f"**{caption}**", ""]
+                    out += [f"**{_md(caption)}**", ""]
                 out += [markdown_table(df, fmts), ""]
             elif kind == "image":
-                out += [f"![{v[1]}]({v[0]})", ""]
+                out += [f"![{alt(v[1])}]({v[0]})", ""]
             elif kind == "link":
-                out += [f"[{v[1]}]({v[0]})", ""]
+                out += [f"[{alt(v[1])}]({v[0]})", ""]
     return "\n".join(out).rstrip() + "\n"
 
 

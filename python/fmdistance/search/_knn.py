@@ -133,6 +133,12 @@ class MotionSearch:
     def query(self, query, k: int = 10, *, exclude: int | None = None) -> pd.DataFrame:
         """The ``k`` nearest library entries of one query (an EnergyProfile, a one-row ProfileTable,
         or an entry index of the library, which is then left out of its own results)."""
+        n = len(self.features_)
+        for what, i in (("query", query), ("exclude", exclude)):
+            if isinstance(i, int | np.integer) and not isinstance(i, bool) and not 0 <= int(i) < n:
+                raise FMDistanceError(
+                    f"{what} entry index {int(i)} is out of range: the library has {n} entries (0 to {n - 1})"
+                )
         if isinstance(query, int | np.integer):
             exclude = int(query)
             q = self.features_[exclude : exclude + 1]
