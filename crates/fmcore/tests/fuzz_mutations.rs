@@ -344,7 +344,9 @@ fn run<R: Read>(fmt: Fmt, src: R, layout: Option<&Layout>) -> Outcome {
 
 /// Checks what must hold for any input; returns a complaint if something does not.
 fn check(input: &[u8], out: &Outcome) -> Option<String> {
-    let lines = input.iter().filter(|&&b| b == b'\n').count() as u64 + 1;
+    // LF, CRLF and a bare CR each end a line
+    let crlf = input.windows(2).filter(|w| w == b"\r\n").count();
+    let lines = (input.iter().filter(|&&b| b == b'\n' || b == b'\r').count() - crlf) as u64 + 1;
     match out {
         Outcome::Parsed {
             rows,
