@@ -330,6 +330,47 @@ def test_exit_code_when_nothing_could_be_indexed(tmp_path: Path) -> None:
     assert not index_library([empty], tmp_path / "empty.fmd").nothing_indexed  # nothing found is not a failure
 
 
+FULL_DISK_CHILD = textwrap.dedent(
+    """
+    import json, os, sys
+    from fmdistance.cli import main
+    takes, lib, filler = sys.argv[1:]
+    first = main(["index", takes, "-o", lib, "--no-progress"])
+    before = open(lib, "rb").read()
+    st = os.statvfs(os.path.dirname(lib))
+    with open(filler, "wb") as f:  # leave a few KB: too little for the new library
+        f.write(b"x" * max(st.f_bavail * st.f_frsize - 8192, 0))
+    second = main(["index", takes, "-o", lib, "--no-progress", "--skip-frames", "1"])
+    print(json.dumps({"first": first, "second": second, "same": open(lib, "rb").read() == before,
+                      "files": sorted(os.listdir(os.path.dirname(lib)))}))
+    """
+)
+
+
+def test_a_full_disk_leaves_the_old_library(takes: Path, tmp_path: Path) -> None:
+    """On a small file system that fills up, the new library cannot be written: exit 1 with a clear
+    message, the old library byte for byte, no temporary file left."""
+    if shutil.which("unshare") is None:
+        pytest.skip("unshare is not installed: no small file system to fill")
+    small = tmp_path / "small"
+    small.mkdir()
+    probe = subprocess.run(["unshare", "-rm", "sh", "-c", f"mount -t tmpfs -o size=64k none {small}"],
+                           capture_output=True, text=True)  # fmt: skip
+    if probe.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here (unshare -rm): {probe.stderr.strip()}")
+    script = tmp_path / "child.py"
+    script.write_text(FULL_DISK_CHILD)
+    cmd = (f"mount -t tmpfs -o size=512k none {small} && exec {sys.executable} {script} {takes} "
+           f"{small / 'lib.fmd'} {small / 'filler'}")  # fmt: skip
+    r = subprocess.run(["unshare", "-rm", "sh", "-c", cmd], capture_output=True, text=True, timeout=300,
+                       env=child_env())  # fmt: skip
+    assert "Traceback" not in r.stderr, r.stderr
+    result = json.loads(r.stdout.strip().splitlines()[-1])
+    assert (result["first"], result["second"], result["same"]) == (EXIT_OK, EXIT_INPUT, True), r.stderr
+    assert "cannot write the library" in r.stderr and "No space left on device" in r.stderr
+    assert result["files"] == [".lib.fmd.lock", "filler", "lib.fmd"]
+
+
 def test_store_refuses_a_table_it_cannot_write(tmp_path: Path) -> None:
     table = pa.table({"x": [1]})
     with pytest.raises(FMDistanceError, match="cannot be read back"):
