@@ -11,8 +11,8 @@ import argparse
 import gzip
 import json
 import os
+import queue
 import random
-import select
 import shutil
 import signal
 import subprocess
@@ -44,7 +44,8 @@ for line in sys.stdin:
             fn(path)
             out[name] = "ok"
         except FMDistanceError as e:
-            out[name] = "clear" if str(e) and (path in str(e) or path.split("/")[-1] in str(e)) else "unclear"
+            named = path in str(e) or path.split("/")[-1] in str(e) or ".asf" in str(e)  # the file, or its ASF
+            out[name] = "clear" if str(e) and named else "unclear"
         except Exception as e:
             out[name] = "crash " + type(e).__name__
     print("done " + json.dumps(out), flush=True)
@@ -148,41 +149,60 @@ def bad_inputs(d: Path) -> list[Path]:
     return out
 
 
+class _Child:
+    """The reader child, its output lines read by a thread into a queue (select on a buffered pipe lies)."""
+
+    def __init__(self) -> None:
+        self.proc = subprocess.Popen([sys.executable, "-c", READER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.DEVNULL, text=True, env=ENV)  # fmt: skip
+        self.lines: queue.Queue = queue.Queue()
+        threading.Thread(target=self._pump, daemon=True).start()
+
+    def _pump(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.put(line)
+        self.lines.put(None)
+
+    def ask(self, path: Path) -> dict | None:
+        self.proc.stdin.write(str(path) + "\n")
+        self.proc.stdin.flush()
+        deadline = time.monotonic() + HANG_S
+        while True:
+            try:
+                line = self.lines.get(timeout=max(deadline - time.monotonic(), 0.001))
+            except queue.Empty:
+                return None
+            if line is None:
+                return None
+            if line.startswith("done "):
+                return json.loads(line[5:])
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait()
+
+
 def probe_readers(inputs: list[Path]) -> Counter:
     counts: Counter = Counter()
     child = None
-    pending = list(inputs)
-    while pending:
-        if child is None or child.poll() is not None:
-            child = subprocess.Popen([sys.executable, "-c", READER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.DEVNULL, text=True, env=ENV)  # fmt: skip
-        path = pending.pop(0)
-        child.stdin.write(str(path) + "\n")
-        child.stdin.flush()
-        deadline = time.monotonic() + HANG_S
-        result = None
-        while time.monotonic() < deadline:
-            ready, _, _ = select.select([child.stdout], [], [], max(deadline - time.monotonic(), 0))
-            if not ready:
-                break
-            line = child.stdout.readline()
-            if not line:
-                break
-            if line.startswith("done "):
-                result = json.loads(line[5:])
-                break
+    for path in inputs:
+        if child is None:
+            child = _Child()
+        result = child.ask(path)
         counts["inputs"] += 1
         if result is None:
-            counts["hang" if child.poll() is None else "crash (process died)"] += 1
-            child.kill()
-            child.wait()
+            counts["hang" if child.proc.poll() is None else "crash (process died)"] += 1
+            print(f"  (no answer for {path} within {HANG_S:g} s)", flush=True)
+            child.close()
             child = None
             continue
         for call, outcome in result.items():
             counts[f"{call}: {outcome}"] += 1
+            if outcome not in ("ok", "clear"):
+                print(f"  ({call} of {path}: {outcome})", flush=True)
     if child is not None:
-        child.stdin.close()
-        child.wait()
+        child.close()
     return counts
 
 
@@ -216,6 +236,8 @@ def probe_library(d: Path, inputs_dir: Path, kills: int) -> Counter:
         r = fmd("index", str(inputs_dir), "-o", str(d / "hostile.fmd"), "--no-progress", timeout=600)
         c["index runs"] += 1
         c["crashes"] += "Traceback" in r.stderr
+        if "Traceback" in r.stderr:
+            print(r.stderr[-3000:])
         c["clear ends"] += r.returncode in (0, 1) and "Traceback" not in r.stderr
     except subprocess.TimeoutExpired:
         c["hangs"] += 1
@@ -272,6 +294,8 @@ def probe_library(d: Path, inputs_dir: Path, kills: int) -> Counter:
         _out, err = p.communicate(timeout=HANG_S)
         c["ctrl-c"] += 1
         c["crashes"] += "Traceback" in err
+        if "Traceback" in err or p.returncode != 130:
+            print(f"  (Ctrl-C: exit {p.returncode}) {err[-2000:]}")
         c["data-loss events"] += names(lib) != before
     except subprocess.TimeoutExpired:
         c["hangs"] += 1
@@ -339,7 +363,7 @@ def probe_downloader(d: Path) -> Counter:
     threading.Thread(target=srv.serve_forever, daemon=True).start()
     url = f"http://127.0.0.1:{srv.server_address[1]}"
     outside = d / "outside"
-    outside.mkdir()
+    outside.mkdir(parents=True)
     (outside / "victim").write_text("precious")
     for mode in ("trickle", "slow_headers", "endless", "gzip", "ftp", "link_part", "link_folder", "plain"):
         srv.mode = "plain" if mode.startswith("link") else mode
