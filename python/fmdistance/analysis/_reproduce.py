@@ -92,7 +92,8 @@ def reproduce(
     fps = {t: float(index[t]["fps"]) for t in present if t in index and index[t].get("fps")}
     library = data / "paper226.fmd" if trials == "paper226" else data / "library.fmd"
     roots = sorted({data / t.split("_")[0] for t in present})
-    index_library(roots, library, labels=labels, fps_table=fps, jobs=jobs, progress=progress)
+    # this library is reproduce's own cache of the chosen trials: another choice may drop whole subjects
+    index_library(roots, library, labels=labels, fps_table=fps, jobs=jobs, progress=progress, prune=True)
     table = Library.open(library).table()
     keep = [i for i, name in enumerate(table.meta["name"]) if name in set(present)]
     table = table.subset(keep)
