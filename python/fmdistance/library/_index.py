@@ -748,10 +748,9 @@ def profile_batch(
         if on_done is not None:
             on_done(t, r)
 
-    if jobs == 1 or len(tasks) <= 1:
-        for t, label in tasks:
-            finished(t, _process(t, label, stop))
+    if not tasks:
         return results
+    # workers even for jobs=1: the calling thread stays free to take Ctrl-C while a file is read
     pool = ThreadPoolExecutor(max_workers=min(jobs, len(tasks)), thread_name_prefix="fmdistance-index")
     try:
         pending: dict[Future, _Task] = {pool.submit(_process, t, label, stop): t for t, label in tasks}
