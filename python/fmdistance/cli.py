@@ -32,7 +32,10 @@ def _reader_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fps", type=_positive_float,
                    help="frame rate: overrides a BVH's Frame Time; AMC files carry none (120 is assumed)")  # fmt: skip
     p.add_argument("--asf", type=Path, help="skeleton of an AMC (default: SS.asf beside SS_TT.amc)")
-    p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from the start")
+    p.add_argument("--skip-frames", type=_non_negative_int, default=None,
+                   help="frames to drop from the start (default: leading bind-pose frames, found on the take)")
+    p.add_argument("--keep-leading-frames", action="store_true",
+                   help="keep every frame: no bind-pose detection (--skip-frames N still wins)")  # fmt: skip
 
 
 def _label(note: str) -> str:
@@ -68,6 +71,10 @@ def _summary(p: EnergyProfile) -> dict:
         "channels": len(p.channels),
         "root_horizontal": p.root_horizontal,
         "root_vertical": p.root_vertical,
+        "body_root": p.body_root,
+        "root_chain": list(p.root_chain),
+        "skipped_frames": p.skipped_frames,
+        "bind_pose_frames": p.bind_pose.frames if p.bind_pose is not None else 0,
         "total_energy_euler": p.total_energy("euler"),
         "total_energy_quaternion": p.total_energy("quaternion"),
         "warnings": list(p.warnings),
@@ -81,7 +88,11 @@ def _print_profile(p: EnergyProfile, variant: str, top: int | None, out) -> None
           f"{s['duration_s']:.2f} s, {s['channels']} channels", file=out)  # fmt: skip
     for w in p.warnings:
         print(f"  {_label(w)}: {w}", file=out)
-    print(f"  root energy: horizontal {s['root_horizontal']:.4g}, vertical {s['root_vertical']:.4g}", file=out)
+    print(f"  root energy: horizontal {s['root_horizontal']:.4g}, vertical {s['root_vertical']:.4g} "
+          f"(world position of {p.body_root})", file=out)  # fmt: skip
+    if p.skipped_frames:
+        why = "a bind pose found on the take" if p.bind_pose is not None and p.bind_pose.frames else "--skip-frames"
+        print(f"  skipped frames: {p.skipped_frames} ({why})", file=out)
     rows = profile_table(p, variant, top or len(p.channels))
     print(f"  {'channel':<22} {'energy (' + variant + ')':>18} {'log(E+1)':>9} {'mean':>10}", file=out)
     for r in rows:
@@ -91,7 +102,8 @@ def _print_profile(p: EnergyProfile, variant: str, top: int | None, out) -> None
 def cmd_profile(args, out) -> int:
     results = []
     for path in args.files:
-        p = profile(path, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames, up_axis=args.up_axis)
+        p = profile(path, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames, up_axis=args.up_axis,
+                    keep_leading_frames=args.keep_leading_frames)  # fmt: skip
         results.append(p)
     if args.output == "json":  # always a list, one object per file
         data = [{**_summary(p), "energies": profile_table(p, args.variant, args.top)} for p in results]
@@ -112,7 +124,8 @@ def cmd_info(args, out) -> int:
     for path in args.files:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            m = read(path, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames)
+            m = read(path, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames or 0)
+            p = _info_profile(m, args)
         sk = m.skeleton
         print(f"{m.path}: {m.format.upper()}, {m.n_frames} frames, {m.n_channels} channels, {len(sk.joints)} joints",
               file=out)  # fmt: skip
@@ -121,6 +134,7 @@ def cmd_info(args, out) -> int:
         print(f"  units: angles {sk.angle_unit}, lengths {sk.length_unit}; skeleton signature {sk.signature}", file=out)
         for w in [*m.warnings, *(str(c.message) for c in caught)]:
             print(f"  {_label(w)}: {w}", file=out)
+        _print_root(p, out)
         print(f"  {'joint':<20} {'parent':<18} {'channels':<28} rotation order", file=out)
         for j in sk.joints:
             parent = sk.joints[j.parent].name if j.parent is not None else "-"
@@ -128,6 +142,32 @@ def cmd_info(args, out) -> int:
             print(f"  {j.name:<20} {parent:<18} {chans:<28} {j.rotation_order or '-'}", file=out)
         _print_rig(sk, args.body_map, out)
     return EXIT_OK
+
+
+def _info_profile(m, args) -> EnergyProfile | None:
+    """The take's profile for ``info`` (bind pose, body root), or None where it has too few frames."""
+    from .errors import TooFewFramesError
+
+    try:
+        return profile(m, keep_leading_frames=args.keep_leading_frames or args.skip_frames is not None)
+    except TooFewFramesError:
+        return None
+
+
+def _print_root(p: EnergyProfile | None, out) -> None:
+    """Which joint carries the body, why, and the leading frames left out."""
+    if p is None:
+        return
+    from .rig import root_chain
+
+    print(f"  body root: {root_chain(p.skeleton).describe()}", file=out)
+    if p.heading_source:
+        print(f"  heading: the lateral axis {p.heading_source}", file=out)
+    b = p.bind_pose
+    if b is not None and b.frames:
+        print(f"  bind pose: {b.message()}", file=out)
+    elif b is not None:
+        print("  bind pose: none found at the start", file=out)
 
 
 def _print_rig(skeleton, body_map, out) -> None:
@@ -188,15 +228,23 @@ def cmd_index(args, out) -> int:
         fps_table=args.fps_table,
         override_bvh_fps=args.override_bvh_fps,
         skip_frames=args.skip_frames,
+        keep_leading_frames=args.keep_leading_frames,
         up_axis=args.up_axis,
         retry_failed=args.retry_failed,
         rebuild=args.rebuild,
+        prune=args.prune,
+        wait=not args.no_wait,
+        on_wait=lambda msg: print(f"fmdistance: {msg} (Ctrl-C to stop, --no-wait to fail instead)", file=sys.stderr),
         progress=not args.no_progress and sys.stderr.isatty(),
         body_map=args.body_map,
         unmapped=args.unmapped or "drop",
     )
     print(report.summary(), file=out)
     print_index_warnings(report, out)
+    if report.nothing_indexed:
+        print(f"fmdistance: error: none of the {report.files} file(s) could be indexed (see the reasons above)",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_INPUT
     return EXIT_OK
 
 
@@ -222,7 +270,8 @@ def cmd_search(args, out) -> int:
     body_map, unmapped = rig_options(args, lib.settings)
     if args.skeleton:
         table = select_skeleton(table, args.skeleton)
-    q = resolve_query(table, args.query, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames)
+    q = resolve_query(table, args.query, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames,
+                      keep_leading_frames=args.keep_leading_frames)  # fmt: skip
     table, q, note = restrict_for_query(table, args.feature_set, q, body_map=body_map)
     search = MotionSearch(feature_set=args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped)
     search.fit(table)
@@ -364,10 +413,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps-table", type=Path, help="CSV with trial and fps columns (e.g. CMU's index.csv)")
     p.add_argument("--override-bvh-fps", action="store_true",
                    help="apply --fps and --fps-table to BVH files too, instead of their Frame Time")  # fmt: skip
-    p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from each file's start")
+    p.add_argument("--skip-frames", type=_non_negative_int, default=None,
+                   help="frames to drop from each file's start (default: leading bind-pose frames, found on each take)")
+    p.add_argument("--keep-leading-frames", action="store_true",
+                   help="keep every frame: no bind-pose detection (--skip-frames N still wins)")  # fmt: skip
     p.add_argument("--up-axis", choices=("x", "y", "z"), default="y", help="the vertical axis of the root")
     p.add_argument("--retry-failed", action="store_true", help="read again files that failed before")
     p.add_argument("--rebuild", action="store_true", help="read every file again")
+    p.add_argument("--prune", action="store_true",
+                   help="allow dropping more than half of the entries, or all entries of a folder (refused otherwise)")
+    p.add_argument("--no-wait", action="store_true",
+                   help="fail at once if another run is writing the library (default: wait for it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_rig_args(p)
     p.set_defaults(func=cmd_index)

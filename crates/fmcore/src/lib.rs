@@ -8,7 +8,9 @@
 pub mod amc;
 pub mod bvh;
 pub mod error;
+pub mod files;
 pub mod frames;
+pub mod limits;
 pub mod lines;
 pub mod num;
 pub mod profile;
@@ -16,6 +18,7 @@ pub mod quat;
 pub mod rig;
 
 pub use error::{CoreError, ErrorKind, ParseError};
+pub use lines::CancelFlag;
 
 /// Receives parsed frames one at a time, so a parser never needs to hold a file.
 pub trait FrameSink {

@@ -292,13 +292,18 @@ def _group_features(
     mean_pose: np.ndarray,
     up: Sequence[str],
     weights: np.ndarray,
+    root: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Features of n entries of one skeleton: (n, K) arrays and (n, R) or (R,) weights in, (n, F) out."""
+    """Features of n entries of one skeleton: (n, K) arrays and (n, R) or (R,) weights in, (n, F) out.
+
+    ``root``: (n, 3) energies of the body root's world position (the profile's ``root_energy``); without
+    it, the top node's translation channels."""
     n = euler.shape[0]
     if spec.transform == "POS":
         return np.hstack([mean_pose[:, plan.rot_cols], _take(mean_pose, plan.trans_cols)])
     angles = (quaternion if spec.quaternion else euler)[:, plan.rot_cols] * weights
-    trans = _take(euler, plan.trans_cols) * (BODY_MASS if spec.weights == "est" else 1.0)
+    root_e = root if root is not None and root.shape == (n, 3) else _take(euler, plan.trans_cols)
+    trans = root_e * (BODY_MASS if spec.weights == "est" else 1.0)
     up_index = np.array([_AXES.index(u) for u in up], dtype=int) if n else np.zeros(0, dtype=int)
     vertical = trans[np.arange(n), up_index] if n else np.zeros(0)
     horizontal = trans.sum(axis=1) - vertical
@@ -424,7 +429,9 @@ def features_of(
     _validate_energies(skeleton.signature, arrays, len(skeleton.channels))
     n = arrays["euler"].shape[0]
     w = _weights_of(list(bodies) if bodies is not None else [skeleton] * n, spec, plan, overrides)
-    x = _group_features(spec, plan, arrays["euler"], arrays["quaternion"], arrays["mean_pose"], up, w)
+    x = _group_features(
+        spec, plan, arrays["euler"], arrays["quaternion"], arrays["mean_pose"], up, w, arrays.get("root")
+    )
     return x, _columns(spec, plan), plan
 
 

@@ -32,6 +32,7 @@ LABELS_MATCH_NOTHING = "label tables of which no key matches a file (check the k
 FILES_UNLABELLED = "files without a label"
 AMC_WITHOUT_ASF = "AMC files read without their ASF (the standard CMU 31-bone layout was assumed)"
 FPS_ASSUMED = "AMC files at an assumed 120 fps (no --fps-table row, no --fps)"
+BIND_POSE_DROPPED = "files with leading bind-pose frames dropped (--keep-leading-frames keeps them)"
 EMPTY_FOLDERS = "folders with no .amc or .bvh file"
 
 
@@ -84,3 +85,5 @@ def collect_problems(
                 report.warn(AMC_WITHOUT_ASF, str(r["path"]))
             if r.get("fps_source") == "assumed":
                 report.warn(FPS_ASSUMED, str(r["path"]))
+        if ok and r.get("bind_pose_frames"):
+            report.warn(BIND_POSE_DROPPED, str(r["path"]))

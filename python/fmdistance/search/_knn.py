@@ -165,6 +165,7 @@ class MotionSearch:
             X = self._fit_pca(X)
         self.table_ = sub
         self.kept_ = kept
+        self.n_input_ = len(table)
         self.notes_ = list(notes) + list(self.transformer_.notes_)
         self.features_ = np.ascontiguousarray(X, dtype=np.float64)
         self.sq_norms_ = (self.features_ * self.features_).sum(axis=1)
@@ -216,6 +217,13 @@ class MotionSearch:
         """The ``k`` nearest library entries of one query (an EnergyProfile, a one-row ProfileTable,
         or the index of an entry of the table given to :meth:`fit`, which is then left out of its own
         results). ``index`` in the result is the row of :attr:`table_`."""
+        sizes = {"query": getattr(self, "n_input_", len(self.features_)), "exclude": len(self.features_)}
+        for what, i in (("query", query), ("exclude", exclude)):
+            n = sizes[what]
+            if isinstance(i, int | np.integer) and not isinstance(i, bool) and not 0 <= int(i) < n:
+                raise FMDistanceError(
+                    f"{what} entry index {int(i)} is out of range: the library has {n} entries (0 to {n - 1})"
+                )
         if isinstance(query, int | np.integer):
             hit = np.flatnonzero(self.kept_ == int(query))
             if not len(hit):
