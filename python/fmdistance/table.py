@@ -35,6 +35,18 @@ def has_label(labels) -> np.ndarray:
     return (s.notna() & (s.astype(str) != "")).to_numpy(dtype=bool)
 
 
+#: Meta columns with the energy of the body root's world position along x, y, z.
+ROOT_COLUMNS = ("root_energy_x", "root_energy_y", "root_energy_z")
+
+
+def root_columns(p: EnergyProfile) -> dict[str, float | None]:
+    """The body root's world-position energies of a profile as meta columns (None where not known)."""
+    e = getattr(p, "root_energy", None)
+    if e is None:
+        return dict.fromkeys(ROOT_COLUMNS)
+    return {c: float(v) for c, v in zip(ROOT_COLUMNS, e, strict=True)}
+
+
 @dataclass
 class ProfileTable:
     """N profiles: ``meta`` (one row each) and per-entry arrays.
@@ -148,6 +160,7 @@ class ProfileTable:
                     "fps_source": p.fps_source,
                     "n_frames": p.n_frames,
                     "duration": p.duration,
+                    **root_columns(p),
                 }
             )
         return cls(
@@ -169,11 +182,17 @@ class ProfileTable:
     def stacked(self, signature: str, indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """(n, K) arrays ``euler``, ``quaternion``, ``mean_pose`` of one skeleton's entries."""
         idx = self.groups()[signature] if indices is None else indices
-        return {
+        out = {
             "euler": np.vstack([self.euler[i] for i in idx]) if len(idx) else np.zeros((0, 0)),
             "quaternion": np.vstack([self.quaternion[i] for i in idx]) if len(idx) else np.zeros((0, 0)),
             "mean_pose": np.vstack([self.mean_pose[i] for i in idx]) if len(idx) else np.zeros((0, 0)),
         }
+        # the body root's world position (fmdistance.rig.root_chain), where every entry has it
+        if all(c in self.meta for c in ROOT_COLUMNS) and len(idx):
+            root = self.meta.loc[np.asarray(idx, dtype=int), list(ROOT_COLUMNS)].to_numpy(dtype=float)
+            if np.all(np.isfinite(root)):
+                out["root"] = root
+        return out
 
     def subset(self, indices) -> ProfileTable:
         idx = list(np.asarray(indices, dtype=int))

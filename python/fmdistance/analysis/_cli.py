@@ -110,7 +110,10 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--peaks", type=_non_negative_int, default=5, help="tallest single-channel peaks to shade")
     p.add_argument("--variant", choices=("euler", "quaternion"), default="euler", help="which energies")
     p.add_argument("--fps", type=_positive_float, help="frame rate (AMC files carry none: 120 is assumed)")
-    p.add_argument("--skip-frames", type=_non_negative_int, default=0, help="frames to drop from the start")
+    p.add_argument("--skip-frames", type=_non_negative_int, default=None,
+                   help="frames to drop from the start (default: leading bind-pose frames, found on the take)")
+    p.add_argument("--keep-leading-frames", action="store_true",
+                   help="keep every frame: no bind-pose detection (--skip-frames N still wins)")  # fmt: skip
     p.add_argument("--log", action="store_true", help="logarithmic energy axis")
     p.set_defaults(func=cmd_energy)
 
@@ -205,7 +208,8 @@ def cmd_energy(args, out) -> int:
         top_channels,
     )
 
-    p = profile(args.file, fps=args.fps, skip_frames=args.skip_frames, curves=True)
+    p = profile(args.file, fps=args.fps, skip_frames=args.skip_frames, curves=True,
+                keep_leading_frames=args.keep_leading_frames)  # fmt: skip
     glitches = glitches_of(args.file, p)
     spikes = label_spikes(energy_spikes(p, args.threshold, variant=args.variant), glitches)
     name = Path(args.file).name

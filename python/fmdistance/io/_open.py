@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import IO
 
 from ..errors import MotionFileError, MotionFileNotFoundError, UnsupportedFormatError
+from ._files import open_regular
 
 __all__ = ["COMPRESSIONS", "compression_of", "inner_name", "open_binary", "source", "read_head", "read_bytes"]
 
@@ -123,16 +124,17 @@ def open_binary(path: str | os.PathLike, compression: str | None = None) -> Iter
     comp = compression if compression is not None else compression_of(p)
     try:
         with contextlib.ExitStack() as stack:
+            raw = stack.enter_context(open_regular(p))  # a FIFO or device is refused, not waited on
             if comp is None:
-                f = stack.enter_context(open(p, "rb"))
+                f = raw
             elif comp == "gzip":
-                f = stack.enter_context(gzip.open(p, "rb"))
+                f = stack.enter_context(gzip.open(raw, "rb"))
             elif comp == "bz2":
-                f = stack.enter_context(bz2.open(p, "rb"))
+                f = stack.enter_context(bz2.open(raw, "rb"))
             elif comp == "xz":
-                f = stack.enter_context(lzma.open(p, "rb"))
+                f = stack.enter_context(lzma.open(raw, "rb"))
             elif comp == "zip":
-                zf = stack.enter_context(zipfile.ZipFile(p))
+                zf = stack.enter_context(zipfile.ZipFile(raw))
                 f = stack.enter_context(zf.open(_zip_member(zf, path)))
             else:
                 raise ValueError(f"unknown compression {comp!r}")

@@ -16,7 +16,7 @@ from ..checks import decode, encode
 from ..errors import FMDistanceError
 from ..motion import Skeleton
 from ..profile import EnergyProfile
-from ..table import ProfileTable
+from ..table import ROOT_COLUMNS, ProfileTable, root_columns
 from . import _store
 from ._rig import add_rig_columns
 from ._store import ARRAY_COLUMNS, COLUMNS, FORMAT_NAME, FORMAT_VERSION
@@ -97,12 +97,12 @@ class Library:
             When there is no file at ``path``, or it is not Parquet, is damaged,
             is another program's Parquet file, or is of a newer format version.
         """
-        table, meta = _store.read_library_file(path)
+        table, meta, skeleton_dicts = _store.read_library_file(path)
         base = Path(_store.absolute(path)).parent
         try:
-            skeletons = {k: _store.skeleton_from_dict(d) for k, d in (meta.get("skeletons") or {}).items()}
-        except (KeyError, TypeError, ValueError, IndexError) as e:
-            raise FMDistanceError(f"{path}: the skeletons in the library metadata are damaged ({e})") from None
+            skeletons = {k: _store.skeleton_from_dict(d) for k, d in skeleton_dicts.items()}
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
+            raise FMDistanceError(f"{path}: the skeletons stored in the library are damaged ({e})") from None
         arrays = {c: _store.array_column(table, c) for c in ARRAY_COLUMNS}
         rows = table.drop_columns(list(ARRAY_COLUMNS)).to_pylist()
         for i, r in enumerate(rows):
@@ -123,9 +123,9 @@ class Library:
             "fmdistance": __version__,
             "written_at": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "settings": self.settings,
-            "skeletons": {k: _store.skeleton_to_dict(s) for k, s in sorted(self._skeletons.items()) if k in used},
         }
-        return _store.build_table(self._rows, target.parent, meta)
+        skeletons = {k: _store.skeleton_to_dict(s) for k, s in self._skeletons.items() if k in used}
+        return _store.build_table(self._rows, target.parent, meta, skeletons)
 
     def save(self, path: str | os.PathLike | None = None) -> Path:
         """Writes the library atomically to ``path`` (default: where it was read from) and returns the path.
@@ -246,7 +246,10 @@ class Library:
             path=Path(r["path"]) if r["path"] is not None else None,
             format=r["format"] or "array",
             warnings=[decode(w) for w in r["warnings"] or []],
-            skipped_frames=int(r["skip_frames"] or 0),
+            skipped_frames=int(r.get("skipped_frames") or r["skip_frames"] or 0),
+            root_energy=np.array([r[c] for c in ROOT_COLUMNS], dtype=float)
+            if all(r.get(c) is not None for c in ROOT_COLUMNS)
+            else None,
         )
 
     def table(self, include_failed: bool = False) -> ProfileTable:
@@ -331,7 +334,10 @@ def profile_row(p: EnergyProfile, key: str) -> dict[str, Any]:
         "n_frames": int(p.n_frames),
         "duration": float(p.duration),
         "up_axis": p.up_axis,
-        "skip_frames": int(p.skipped_frames),
+        "skipped_frames": int(p.skipped_frames),
+        "bind_pose_frames": int(p.bind_pose.frames) if p.bind_pose is not None else 0,
+        "body_root": p.body_root,
+        **root_columns(p),
         "warnings": [encode(w) for w in p.warnings],  # "[kind] message" (checks.encode)
         "euler": np.asarray(p.euler, dtype=np.float64),
         "quaternion": np.asarray(p.quaternion, dtype=np.float64),

@@ -14,8 +14,9 @@ def resolve_query(
     *,
     fps: float | None = None,
     asf=None,
-    skip_frames: int = 0,
+    skip_frames: int | None = None,
     up_axis: str | None = None,
+    keep_leading_frames: bool = False,
 ) -> EnergyProfile | int:
     """A query as the library entry it names (its index) or, for a file, its profile.
 
@@ -33,7 +34,9 @@ def resolve_query(
             hits = [i for i, q in enumerate(table.meta["path"]) if q is not None and str(Path(q).resolve()) == resolved]
             if hits:
                 return hits[0]
-        return profile(p, fps=fps, asf=asf, skip_frames=skip_frames, up_axis=up_axis)
+        return profile(
+            p, fps=fps, asf=asf, skip_frames=skip_frames, up_axis=up_axis, keep_leading_frames=keep_leading_frames
+        )
     names = table.meta["name"].astype(str)
     hits = list(names.index[names == str(query)])
     if not hits and "path" in table.meta:
