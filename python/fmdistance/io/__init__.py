@@ -8,7 +8,6 @@ from pathlib import Path
 from ..errors import MotionFileError, UnsupportedFormatError
 from ..motion import Motion
 from . import _open
-from ._files import open_regular
 from .amc import read_amc
 from .asf import AsfSkeleton, read_asf
 from .bvh import read_bvh
