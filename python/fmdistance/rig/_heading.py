@@ -103,7 +103,10 @@ def _lateral_axis(skeleton: Skeleton, chain: RootChain, up_axis: str) -> Lateral
                 return s
         return 0
 
-    children = kids.get(root, [])
+    # the legs are among the few largest branches under the body root (a flat tree of thousands of
+    # end joints is not a body: look at a handful at most)
+    sizes = {c: len(subtree(c)) for c in kids.get(root, [])}
+    children = sorted((c for c in sizes if sizes[c] >= 2), key=lambda c: (-sizes[c], c))[:8]
     centre = {c: pos[subtree(c)].mean(axis=0) - pos[root] for c in children}
     left = [c for c in children if side(c) > 0]
     right = [c for c in children if side(c) < 0]
@@ -118,7 +121,7 @@ def _lateral_axis(skeleton: Skeleton, chain: RootChain, up_axis: str) -> Lateral
         best = None
         for a in children:
             for b in children:
-                if a < b and len(subtree(a)) == len(subtree(b)):
+                if a < b and sizes[a] == sizes[b]:
                     d = centre[a] - centre[b]
                     d[up] = 0.0
                     spread = float(np.linalg.norm(d))
