@@ -340,6 +340,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_analysis_parsers(sub)
     add_datasets_parser(sub)
 
+    # fmdistance serve: the web app (fmdistance.web; fastapi and uvicorn load only when it runs)
+    from .web._cli import add_serve_parser
+
+    add_serve_parser(sub)
+
     p = sub.add_parser("reproduce", help="the paper in one command: download CMU trials, index, sweep, report")
     p.add_argument("--data", type=Path, required=True, help="folder for the CMU files (SS/SS.asf, SS/SS_TT.amc)")
     p.add_argument("-o", "--output", type=Path, help="report folder (default: DATA/report)")

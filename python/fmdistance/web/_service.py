@@ -1,0 +1,429 @@
+"""What each API route answers, as plain dicts: calls into the library API, no web framework here.
+
+Poses travel compactly: every point's world position (from :func:`fmdistance.kinematics.forward_kinematics`)
+quantised to 16-bit integers on one scale per take, little-endian, base64 in the JSON. A client
+decodes ``xyz = origin + q * scale``. At 1/65534 of the take's largest extent, the error is far
+below what a screen shows (0.3 mm on a 20 m walk), and a minute at 120 fps of a 31-joint skeleton
+is about 1.6 MB before compression.
+"""
+
+from __future__ import annotations
+
+import base64
+import os
+import re
+import secrets
+import shutil
+import tempfile
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..errors import FMDistanceError
+from ..kinematics import Poses, forward_kinematics
+from ..motion import Motion
+from ._state import CachedJSON, Snapshot, _clean, read_entry_motion
+
+__all__ = [
+    "encode_poses",
+    "take_detail",
+    "take_poses",
+    "take_energy",
+    "neighbours",
+    "search_upload",
+    "map_points",
+    "outlier_rows",
+    "UploadError",
+]
+
+DEFAULT_FEATURE_SET = "61-LOG-cons-nqua-norm"
+#: The default where entries of several skeletons are compared at once (the paper's best body-part set).
+CROSS_FEATURE_SET = "31-LOG-cons-nqua-norm"
+MAP_FEATURE_SET = "3-LOG-est-nqua-norm"
+
+
+def default_feature_set(table) -> str:
+    """The paper's best set, or its best cross-skeleton one for a table of several skeletons."""
+    return DEFAULT_FEATURE_SET if table.meta["skeleton"].nunique() <= 1 else CROSS_FEATURE_SET
+_SAFE_NAME = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+class UploadError(FMDistanceError):
+    """An uploaded file that cannot be searched with (its message names the file as uploaded)."""
+
+
+# ------------------------------------------------------------------------------------------------ poses
+def encode_poses(poses: Poses, *, skipped_frames: int = 0) -> dict[str, Any]:
+    """The JSON form of :class:`~fmdistance.kinematics.Poses` (see the module documentation).
+
+    Examples
+    --------
+    >>> from fmdistance.datasets import synthetic
+    >>> p = forward_kinematics(synthetic.make_motion("wave", seed=1, seconds=1.0))
+    >>> d = encode_poses(p)
+    >>> q = np.frombuffer(base64.b64decode(d["data"]), dtype="<i2").reshape(d["n_frames"], d["n_points"], 3)
+    >>> err = np.abs(np.asarray(d["origin"]) + q * d["scale"] - p.positions).max()
+    >>> bool(err <= d["scale"] / 2 + 1e-9), d["encoding"]
+    (True, 'int16-le-base64')
+    """
+    lo, hi = poses.bounds()
+    scale = float(max(np.max(hi - lo), 1e-9)) / 65534.0
+    q = np.rint((poses.positions - lo) / scale) - 32767.0
+    data = np.clip(q, -32767, 32767).astype("<i2")
+    origin = lo + 32767.0 * scale
+    return {
+        "n_frames": poses.n_frames,
+        "n_points": len(poses.names),
+        "n_joints": poses.n_joints,
+        "names": list(poses.names),
+        "parents": list(poses.parents),
+        "fps": poses.fps,
+        "up_axis": poses.up_axis,
+        "skipped_frames": int(skipped_frames),
+        "bounds": [lo.tolist(), hi.tolist()],
+        "origin": origin.tolist(),
+        "scale": scale,
+        "encoding": "int16-le-base64",
+        "data": base64.b64encode(data.tobytes()).decode("ascii"),
+    }
+
+
+def _sides(m: Motion, poses: Poses) -> list[str]:
+    """Body side of each point (left, right, centre; '' where the body map cannot tell), for colouring."""
+    from ..features import body_map
+
+    try:
+        bm = body_map(m.skeleton)
+    except FMDistanceError:
+        return [""] * len(poses.names)
+    joints = [bm[n].side if n in bm else "" for n in poses.names[: poses.n_joints]]
+    return joints + [joints[p] for p in poses.parents[poses.n_joints :]]
+
+
+def _motion_poses(m: Motion, up_axis: str, skipped: int) -> dict[str, Any]:
+    poses = forward_kinematics(m, up_axis=up_axis)
+    return encode_poses(poses, skipped_frames=skipped) | {"sides": _sides(m, poses)}
+
+
+def _entry_up(row: pd.Series) -> str:
+    up = row.get("up_axis")
+    return up if isinstance(up, str) and up in ("x", "y", "z") else "y"
+
+
+def _entry_skip(row: pd.Series) -> int:
+    v = row.get("skip_frames")
+    return int(v) if v is not None and pd.notna(v) else 0
+
+
+def _require_ok(row: pd.Series) -> None:
+    if row.get("status") != "ok":
+        raise FMDistanceError(f"{row.get('name')} could not be indexed: {row.get('error')}")
+
+
+def _motion(state, snap: Snapshot, take_id: str, row: pd.Series) -> Motion:
+    return state.motions.get((snap.stamp, take_id), lambda: read_entry_motion(row))
+
+
+def take_poses(state, snap: Snapshot, take_id: str) -> CachedJSON:
+    """Joint positions of every frame of an entry's file, as JSON (cached per entry)."""
+    row = snap.row(take_id)
+
+    def make():
+        m = _motion(state, snap, take_id, row)
+        return CachedJSON(_motion_poses(m, _entry_up(row), _entry_skip(row)))
+
+    return state.poses.get((snap.stamp, take_id), make)
+
+
+# ------------------------------------------------------------------------------------------------ energy
+def _energy_of(profile, *, variant: str, threshold: float, n_channels: int) -> dict[str, Any]:
+    from ..analysis import energy_curves, energy_spikes, top_channels
+
+    curves = energy_curves(profile, variant)
+    spikes = energy_spikes(profile, threshold, variant=variant)
+    top = top_channels(curves, n_channels)
+    return {
+        "variant": variant,
+        "fps": float(profile.fps),
+        "frames": curves.index.to_numpy().tolist(),
+        "total": curves.sum(axis=1).to_numpy(dtype=np.float32).tolist(),
+        "channels": [{"name": c, "values": curves[c].to_numpy(dtype=np.float32).tolist()} for c in top],
+        "spikes": [{k: _clean(v) for k, v in r.items()} for r in spikes.to_dict("records")],
+        "threshold": float(threshold),
+        "skipped_frames": int(profile.skipped_frames),
+        "unit": "(deg/s)^2",
+    }
+
+
+def take_energy(state, snap: Snapshot, take_id: str, *, variant: str, threshold: float) -> CachedJSON:
+    """Energy against time (Figure 8) of an entry, its top channels and its spikes (cached)."""
+    from ..profile import profile
+
+    row = snap.row(take_id)
+    _require_ok(row)
+
+    def make():
+        m = _motion(state, snap, take_id, row)
+        p = profile(m, skip_frames=_entry_skip(row), curves=True, up_axis=_entry_up(row))
+        return CachedJSON(_energy_of(p, variant=variant, threshold=threshold, n_channels=6))
+
+    return state.energy.get((snap.stamp, take_id, variant, float(threshold)), make)
+
+
+# ------------------------------------------------------------------------------------------------ takes
+def take_detail(snap: Snapshot, take_id: str) -> dict[str, Any]:
+    """An entry's row, its skeleton and its most energetic channels."""
+    row = snap.row(take_id)
+    out = snap.record(snap.row_of[take_id])
+    out["skeleton_info"] = None
+    out["top_channels"] = []
+    k = snap.row_of[take_id]
+    skel = snap.library.skeleton_of(k)
+    if skel is not None:
+        out["skeleton_info"] = {
+            "signature": skel.signature,
+            "n_joints": len(skel.joints),
+            "n_channels": len(skel.channels),
+            "angle_unit": skel.angle_unit,
+            "length_unit": skel.length_unit,
+        }
+    if row.get("status") == "ok":
+        p = snap.library.profile(k)
+        e = p.as_series("euler").sort_values(ascending=False, kind="stable").head(8)
+        out["top_channels"] = [{"channel": str(c), "energy": float(v)} for c, v in e.items()]
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ search
+def _hits(search, res: pd.DataFrame, snap: Snapshot) -> list[dict[str, Any]]:
+    meta = search.table_.meta
+    hits = []
+    for r in res.itertuples(index=False):
+        i = int(r.index)
+        tid = str(meta["id"].iloc[i])
+        row = snap.entries.iloc[snap.row_of[tid]]
+        hits.append(
+            {
+                "rank": int(r.rank),
+                "id": tid,
+                "name": _clean(row["name"]),
+                "label": _clean(row["label"]),
+                "distance": float(r.distance),
+                "format": _clean(row["format"]),
+                "duration": _clean(row["duration"]),
+                "fps": _clean(row["fps"]),
+                # whole-take search; a window search (issue 11) fills these with the matching window
+                "start_s": None,
+                "end_s": None,
+                "start_frame": None,
+                "end_frame": None,
+            }
+        )
+    return hits
+
+
+def _run_search(
+    snap: Snapshot, query, *, k: int, feature_set: str, pca: int | None, fallback: bool = False
+) -> tuple[list, str | None, str]:
+    """Hits, a note, and the feature set used. With ``fallback``, a per-channel set that no entry of the
+    query's skeleton can answer gives way to the cross-skeleton default (and the note says so)."""
+    from ..features import parse_feature_set
+    from ..search import restrict_for_query
+
+    def run(fs: str):
+        table, mapped, note = restrict_for_query(snap.table, fs, query)
+        signature = None if table is snap.table else str(table.meta["skeleton"].iloc[0])
+        search = snap.search(fs, pca, signature)
+        return _hits(search, search.query(mapped, k=k), snap), note
+
+    try:
+        hits, note = run(feature_set)
+    except FMDistanceError:
+        if not fallback or isinstance(query, int) or parse_feature_set(feature_set).cross_skeleton:
+            raise
+        hits, note = run(CROSS_FEATURE_SET)
+        note = (
+            f"{feature_set} compares channels and no library entry has this file's skeleton "
+            f"({query.skeleton.signature}): searched with {CROSS_FEATURE_SET}, which compares body parts "
+            "across skeletons"
+        )
+        feature_set = CROSS_FEATURE_SET
+    return hits, note, feature_set
+
+
+def neighbours(snap: Snapshot, take_id: str, *, k: int, feature_set: str, pca: int | None) -> dict[str, Any]:
+    """The k nearest other entries of an entry."""
+    row = snap.row(take_id)
+    _require_ok(row)
+    hits, note, feature_set = _run_search(snap, snap.table_row_of[take_id], k=k, feature_set=feature_set, pca=pca)
+    return {
+        "query": {"kind": "entry", "id": take_id, "name": _clean(row["name"]), "label": _clean(row["label"])},
+        "feature_set": feature_set,
+        "pca": pca,
+        "k": k,
+        "note": note,
+        "mode": "take",
+        "hits": hits,
+    }
+
+
+def _safe_filename(name: str | None, default: str) -> str:
+    base = os.path.basename((name or "").replace("\\", "/")).strip() or default
+    base = _SAFE_NAME.sub("_", base).lstrip(".") or default
+    return base[:120]
+
+
+def search_upload(
+    state,
+    snap: Snapshot,
+    files: list[tuple[str | None, bytes]],
+    *,
+    k: int,
+    feature_set: str,
+    pca: int | None,
+    fps: float | None,
+    fallback: bool = False,
+) -> dict[str, Any]:
+    """Neighbours of an uploaded BVH or AMC file (with its ASF, if given), read with the usual readers.
+
+    The files are written to a private temporary folder for the readers and removed at once; nothing
+    goes into the library. The query's poses are kept in memory for a while so the page can play it.
+    """
+    from ..io import read
+    from ..profile import profile
+
+    motions = [(n, b) for n, b in files if not (n or "").lower().endswith(".asf")]
+    asfs = [(n, b) for n, b in files if (n or "").lower().endswith(".asf")]
+    if len(motions) != 1:
+        n = len(motions)
+        raise UploadError(f"upload one .bvh or .amc file (and, for an AMC, its .asf); got {n} motion file(s)")
+    if len(asfs) > 1:
+        raise UploadError("upload at most one .asf skeleton with the AMC")
+    shown, data = motions[0]
+    shown = shown or "upload"
+    name = _safe_filename(shown, "upload.bvh")
+    suffix = Path(name).suffix.lower()
+    if suffix not in (".bvh", ".amc"):
+        head = data[:256].lstrip(b"\xef\xbb\xbf \t\r\n")
+        if head[:9].upper() == b"HIERARCHY":
+            suffix = ".bvh"
+        elif head[:1] in (b"#", b":") or head[:1].isdigit():
+            suffix = ".amc"
+        else:
+            raise UploadError(f"{shown}: not a BVH or AMC file (expected a .bvh or .amc motion)")
+        name = Path(name).stem + suffix
+    tmp = Path(tempfile.mkdtemp(prefix="fmdistance-upload-"))
+    try:
+        path = tmp / name
+        path.write_bytes(data)
+        asf_path = None
+        if asfs:
+            asf_path = tmp / _safe_filename(asfs[0][0], "skeleton.asf")
+            asf_path.write_bytes(asfs[0][1])
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                m = read(path, fps=fps, asf=asf_path)
+                p = profile(m)
+        except FMDistanceError as e:
+            msg = str(e).replace(str(tmp) + os.sep, "")
+            if asfs:
+                msg = msg.replace(asf_path.name, asfs[0][0] or asf_path.name)
+            raise UploadError(msg.replace(name, shown)) from None
+        notes = [*p.warnings, *(str(c.message).replace(str(tmp) + os.sep, "") for c in caught)]
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    uid = secrets.token_hex(8)
+    up = p.up_axis
+    state.uploads.put(uid, {"poses": CachedJSON(_motion_poses(m, up, p.skipped_frames)), "name": shown})
+    hits, note, feature_set = _run_search(snap, p, k=k, feature_set=feature_set, pca=pca, fallback=fallback)
+    return {
+        "query": {
+            "kind": "upload",
+            "id": uid,
+            "name": shown,
+            "label": None,
+            "format": p.format,
+            "n_frames": int(m.n_frames),
+            "fps": float(m.fps),
+            "fps_source": m.fps_source,
+            "duration": float(m.duration),
+            "skeleton": p.skeleton.signature,
+            "warnings": list(dict.fromkeys(notes)),
+        },
+        "feature_set": feature_set,
+        "pca": pca,
+        "k": k,
+        "note": note,
+        "mode": "take",
+        "hits": hits,
+    }
+
+
+# ------------------------------------------------------------------------------------------------ map, outliers
+def _restricted(snap: Snapshot, skeleton: str | None):
+    from ..search import select_skeleton
+
+    return snap.table if not skeleton else select_skeleton(snap.table, skeleton)
+
+
+def outlier_rows(
+    snap: Snapshot, *, feature_set: str | None, k: int, skeleton: str | None = None
+) -> list[dict[str, Any]]:
+    """Every entry's outlier scores (:func:`fmdistance.analysis.outlier_scores`), most unusual first."""
+    from ..analysis import outlier_scores
+
+    table = _restricted(snap, skeleton)
+    feature_set = feature_set or default_feature_set(table)
+
+    def make():
+        kk = min(int(k), len(table) - 1)
+        scores = outlier_scores(table, feature_set=feature_set, k=max(kk, 1))
+        scores.insert(0, "id", table.meta["id"].to_numpy())
+        scores = scores.sort_values("rank", kind="stable")
+        return [{c: _clean(v) for c, v in r.items()} for r in scores.to_dict("records")]
+
+    return snap.analyses.get(("outliers", feature_set, int(k), skeleton), make)
+
+
+def map_points(
+    snap: Snapshot, *, feature_set: str, pca: bool | None, n_outliers: int, skeleton: str | None = None
+) -> dict[str, Any]:
+    """Three coordinates per entry (:func:`fmdistance.analysis.map_data`), with the outliers marked."""
+    from ..analysis import map_data
+    from ..features import parse_feature_set
+
+    spec = parse_feature_set(feature_set)
+    use_pca = spec.size != 3 if pca is None else bool(pca)
+
+    def make():
+        table = _restricted(snap, skeleton)
+        try:
+            df = map_data(table, feature_set, pca=use_pca)
+        except ValueError as e:
+            raise FMDistanceError(str(e)) from None
+        # outliers as the Outliers page ranks them by default
+        out_fs = default_feature_set(table)
+        marked: set[str] = set()
+        if n_outliers > 0 and len(table) > 2:
+            out = outlier_rows(snap, feature_set=out_fs, k=5, skeleton=skeleton)
+            marked = {r["id"] for r in out[: int(n_outliers)]}
+        axes = [str(c) for c in df.columns[2:5]]
+        ids = table.meta["id"].to_numpy()
+        pts = df[axes].to_numpy(dtype=float)
+        return {
+            "feature_set": feature_set,
+            "pca": use_pca,
+            "axes": axes,
+            "outlier_feature_set": out_fs,
+            "points": [
+                {"id": str(i), "name": str(n), "x": float(p[0]), "y": float(p[1]), "z": float(p[2]),
+                 "outlier": str(i) in marked}
+                for i, n, p in zip(ids, df["name"], pts, strict=True)
+            ],  # fmt: skip
+        }
+
+    return snap.analyses.get(("map", feature_set, use_pca, int(n_outliers), skeleton), make)
