@@ -114,8 +114,12 @@ def _entry_up(row: pd.Series) -> str:
 
 
 def _entry_skip(row: pd.Series) -> int:
-    v = row.get("skip_frames")
-    return int(v) if v is not None and pd.notna(v) else 0
+    """The leading frames the entry's profile left out (as given, or the bind pose found)."""
+    for key in ("skipped_frames", "skip_frames"):
+        v = row.get(key)
+        if v is not None and pd.notna(v):
+            return int(v)
+    return 0
 
 
 def _require_ok(row: pd.Series) -> None:
@@ -235,6 +239,10 @@ def _run_search(
 
     def run(fs: str):
         table, mapped, note = restrict_for_query(snap.table, fs, query)
+        if not isinstance(query, int) and isinstance(mapped, int | np.integer):
+            # a file of a rig no entry has, under a cross-rig set: the search compares it on the joints both have
+            search = snap.search(fs, pca, None)
+            return _hits(search, search.query(query, k=k), snap), note
         signature = None if table is snap.table else str(table.meta["skeleton"].iloc[0])
         search = snap.search(fs, pca, signature)
         return _hits(search, search.query(mapped, k=k), snap), note

@@ -48,7 +48,9 @@ BASE_COLUMNS = (
 )  # fmt: skip
 #: Columns the pages never show (file bookkeeping).
 INTERNAL_COLUMNS = (
-    "path", "root", "skeleton_key", "size", "mtime_ns", "sha256", "asf", "asf_size", "asf_mtime_ns", "asf_sha256",
+    "path", "root", "skeleton_key", "skipped_frames", "mean_rotation", "body_root", "bind_pose_frames",
+    "root_energy_x", "root_energy_y", "root_energy_z", "size", "mtime_ns", "sha256", "asf", "asf_size",
+    "asf_mtime_ns", "asf_sha256",
     "warnings",
 )  # fmt: skip
 
@@ -119,6 +121,8 @@ def _records(entries: pd.DataFrame, metadata: list[str], base: str) -> list[dict
     out = []
     for r in entries.to_dict("records"):
         d = {c: _clean(r[c]) for c in cols}
+        if r.get("skipped_frames") is not None and pd.notna(r.get("skipped_frames")):
+            d["skip_frames"] = int(r["skipped_frames"])  # the frames the profile left out (a bind pose found)
         d["path"] = _relative(r["path"], base) if isinstance(r.get("path"), str) else None
         d["metadata"] = {c: _clean(r[c]) for c in metadata}
         d["warnings"] = [str(w) for w in (r.get("warnings") if r.get("warnings") is not None else [])]
