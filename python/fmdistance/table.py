@@ -161,6 +161,9 @@ class ProfileTable:
                     "n_frames": p.n_frames,
                     "duration": p.duration,
                     **root_columns(p),
+                    "mean_rotation": np.asarray(p.mean_rotation, dtype=float).ravel()
+                    if getattr(p, "mean_rotation", None) is not None
+                    else None,
                 }
             )
         return cls(
@@ -187,6 +190,12 @@ class ProfileTable:
             "quaternion": np.vstack([self.quaternion[i] for i in idx]) if len(idx) else np.zeros((0, 0)),
             "mean_pose": np.vstack([self.mean_pose[i] for i in idx]) if len(idx) else np.zeros((0, 0)),
         }
+        if "mean_rotation" in self.meta and len(idx):
+            rots = [self.meta["mean_rotation"].iloc[int(i)] for i in idx]
+            if all(r is not None and not (isinstance(r, float) and np.isnan(r)) for r in rots):
+                sizes = {len(r) for r in rots}
+                if len(sizes) == 1:
+                    out["mean_rotation"] = np.vstack([np.asarray(r, dtype=float) for r in rots])
         # the body root's world position (fmdistance.rig.root_chain), where every entry has it
         if all(c in self.meta for c in ROOT_COLUMNS) and len(idx):
             root = self.meta.loc[np.asarray(idx, dtype=int), list(ROOT_COLUMNS)].to_numpy(dtype=float)

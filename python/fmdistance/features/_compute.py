@@ -294,6 +294,9 @@ def _columns(spec: FeatureSpec, plan: _Plan) -> list[str]:
     if spec.kind == "per_joint":
         cols = list(plan.joint_names)
         return cols + [HORIZONTAL, VERTICAL] if spec.size == 31 else cols
+    if spec.transform == "RPOS":
+        joints = list(dict.fromkeys(plan.rot_joints))
+        return [f"{j}.R{r}{c}" for j in joints for r in range(3) for c in range(3)]
     cols = list(plan.rot_names)
     if spec.size == 61:
         return cols + [HORIZONTAL, VERTICAL]
@@ -323,6 +326,7 @@ def _group_features(
     up: Sequence[str],
     weights: np.ndarray,
     root: np.ndarray | None = None,
+    mean_rotation: np.ndarray | None = None,
 ) -> np.ndarray:
     """Features of n entries of one skeleton: (n, K) arrays and (n, R) or (R,) weights in, (n, F) out.
 
@@ -338,6 +342,13 @@ def _group_features(
         horizontal = e.sum(axis=2) - vertical
         x = np.stack([horizontal, vertical], axis=2).reshape(n, -1)
         return np.log1p(x) if spec.log else x
+    if spec.transform == "RPOS":
+        if mean_rotation is None:
+            raise FeatureSetError(
+                f"{spec.name} needs each entry's mean rotation matrices (EnergyProfile.mean_rotation): profile the "
+                "takes again, or index the library again (libraries written before fmdistance kept them lack them)"
+            )
+        return mean_rotation
     if spec.transform == "POS":
         return np.hstack([mean_pose[:, plan.rot_cols], _take(mean_pose, plan.trans_cols)])
     angles = (quaternion if spec.quaternion else euler)[:, plan.rot_cols] * weights
@@ -469,7 +480,8 @@ def features_of(
     n = arrays["euler"].shape[0]
     w = _weights_of(list(bodies) if bodies is not None else [skeleton] * n, spec, plan, overrides)
     x = _group_features(
-        spec, plan, arrays["euler"], arrays["quaternion"], arrays["mean_pose"], up, w, arrays.get("root")
+        spec, plan, arrays["euler"], arrays["quaternion"], arrays["mean_pose"], up, w, arrays.get("root"),
+        arrays.get("mean_rotation"),
     )
     return x, _columns(spec, plan), plan
 

@@ -45,6 +45,10 @@ FEATURE_SETS: tuple[str, ...] = _table_order()
 MARKER_SETS: tuple[str, ...] = ("M-LOG-norm", "M-LOG-unnorm", "M-LIN-norm", "M-LIN-unnorm")
 _MARKER = re.compile(r"^M-(?P<transform>LOG|LIN)-(?P<norm>norm|unnorm)$")
 
+#: The mean pose without wrap-around: each joint's mean rotation matrix (9 numbers per joint, from
+#: the profile's ``mean_rotation``); not in the paper, so not in :data:`FEATURE_SETS` or the sweep.
+ROT_POS_SETS: tuple[str, ...] = ("ROT-POS-norm", "ROT-POS-unnorm")
+
 _PATTERN = re.compile(
     r"^(?P<size>\d+)-(?:(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)|(?P<pos>POS))-(?P<norm>norm|unnorm)$"
 )
@@ -152,6 +156,8 @@ def parse_feature_set(name: str | FeatureSpec) -> FeatureSpec:
         return name
     if not isinstance(name, str):
         raise FeatureSetError(f"a feature set is named by a string, got {type(name).__name__} {name!r}; {_FORMS}")
+    if name.strip() in ROT_POS_SETS:
+        return FeatureSpec(name.strip(), 9, "RPOS", None, None, name.strip().endswith("-norm"))
     mk = _MARKER.match(name.strip())
     if mk is not None:
         return FeatureSpec(mk.group(0), 0, mk["transform"], None, None, mk["norm"] == "norm")

@@ -338,6 +338,7 @@ def profile_row(p: EnergyProfile, key: str) -> dict[str, Any]:
         "bind_pose_frames": int(p.bind_pose.frames) if p.bind_pose is not None else 0,
         "body_root": p.body_root,
         **root_columns(p),
+        "mean_rotation": np.asarray(p.mean_rotation, dtype=np.float64).ravel() if p.mean_rotation is not None else None,
         "warnings": [encode(w) for w in p.warnings],  # "[kind] message" (checks.encode)
         "euler": np.asarray(p.euler, dtype=np.float64),
         "quaternion": np.asarray(p.quaternion, dtype=np.float64),

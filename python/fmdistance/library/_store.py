@@ -92,6 +92,7 @@ COLUMNS: dict[str, pa.DataType] = {
     "root_energy_x": _F,
     "root_energy_y": _F,
     "root_energy_z": _F,
+    "mean_rotation": _FL,  # each rotating joint's mean rotation matrix, row-major (ROT-POS sets)
     "warnings": pa.list_(pa.string()),
     "humanoid": pa.bool_(),  # whether the rig is a human body (fmdistance.rig.map_rig), with --body-map
     "rig": _S,  # why, in words
@@ -106,7 +107,7 @@ ARRAY_COLUMNS = ("euler", "quaternion", "mean_pose")
 #: Columns added since format version 1 first appeared: a file without them reads with nulls.
 OPTIONAL_COLUMNS = (
     "humanoid", "rig", "glitch_frames", "glitch_events", "glitch_score", "skipped_frames", "bind_pose_frames",
-    "body_root", "root_energy_x", "root_energy_y", "root_energy_z",
+    "body_root", "root_energy_x", "root_energy_y", "root_energy_z", "mean_rotation",
 )  # fmt: skip
 PATH_COLUMNS = ("path", "root", "asf")
 #: Columns a file must have to be read (the rest read as nulls when absent).
