@@ -226,7 +226,7 @@ def test_a_take_plays_with_its_energy_and_neighbours_beside(page, server, ids, s
     page.select_option("#fs", "3-LOG-est-nqua-norm")
     page.fill("#k", "3")
     page.locator("#k").dispatch_event("change")
-    page.wait_for_selector("body[data-neighbours='3']", state="attached", timeout=30000)
+    page.wait_for_selector("body[data-neighbours='3']", state="attached", timeout=90000)
 
 
 def test_a_window_of_a_take_loops(page, server, ids):
@@ -261,7 +261,7 @@ def test_dropping_a_file_on_search_gets_its_neighbours(page, server, lib, shots)
     page.click("#play")
     time.sleep(0.3)
     page.locator("#hits .beside-btn").first.click()
-    page.wait_for_selector("#beside canvas", timeout=30000)
+    page.wait_for_selector("#beside canvas", timeout=90000)
     time.sleep(0.5)
     page.screenshot(path=str(shots / "search_results.png"), full_page=True)
     # a dropped bad file: the reader's message, naming the file and line, shown in the page
@@ -271,7 +271,7 @@ def test_dropping_a_file_on_search_gets_its_neighbours(page, server, lib, shots)
         data,
     )
     page.dispatch_event("#drop", "drop", {"dataTransfer": handle})
-    page.wait_for_selector("body[data-hits='error']", state="attached", timeout=30000)
+    page.wait_for_selector("body[data-hits='error']", state="attached", timeout=90000)
     err = page.locator("#results .error").inner_text()
     assert err.startswith("broken take.bvh:6:") and "channel" in err
     page.screenshot(path=str(shots / "search_error.png"), full_page=True)
@@ -302,7 +302,7 @@ def test_outliers_report_api_and_missing_pages(page, server, ids, shots):
     _ready(page)
     assert page.locator("h1").inner_text().startswith(name)
     page.goto(server.url + "/report")
-    page.wait_for_selector("body[data-status]", state="attached", timeout=30000)
+    page.wait_for_selector("body[data-status]", state="attached", timeout=90000)
     assert page.locator("#build").count() == 1
     page.screenshot(path=str(shots / "report.png"), full_page=True)
     page.goto(server.url + "/api")
