@@ -183,3 +183,23 @@ def test_motion_and_file_paths_agree(tmp_path, reference):
     np.testing.assert_allclose(from_motion.root_mean, from_file.root_mean, rtol=1e-12)
     np.testing.assert_allclose(from_file.root_mean, pos.mean(axis=0) + [1, 2, 3], rtol=1e-3)
     assert "Armature -> Hips" in root_chain(from_motion.skeleton).describe()
+
+
+def test_the_library_and_the_root_features_use_the_body_root(tmp_path, reference):
+    """A library of a static-top-node rig: 61 and 31 get the body's root energy, not the top node's zeros."""
+    pos, angles = body_motion()
+    hier = f"ROOT Reference\n{{\n\tOFFSET 0 0 0\n\tCHANNELS {SIX}\n" + hips_block("\t", "JOINT", SIX) + "}\n"
+    rows = np.hstack([np.zeros((N, 6)), pos, limb_columns(angles)])
+    folder = tmp_path / "takes"
+    folder.mkdir()
+    write(folder / "ref.bvh", hier, rows)
+    write(folder / "ref2.bvh", hier, rows * np.r_[np.ones(6), [1.5, 1.0, 1.5], np.ones(12)])
+    fmdistance.index_library([folder], tmp_path / "lib.fmd")
+    table = fmdistance.open_library(tmp_path / "lib.fmd").table()
+    assert set(table.meta["body_root"]) == {"Hips"}
+    from fmdistance.features import compute_features
+
+    x, cols = compute_features(table, "61-LIN-cons-nqua-unnorm")
+    h = cols.index("root_horizontal")
+    i = int(np.flatnonzero(table.meta["name"] == "ref")[0])
+    assert x[i, h] == pytest.approx(reference.root_horizontal, rel=1e-6)
