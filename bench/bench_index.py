@@ -1,0 +1,170 @@
+"""Throughput of ``fmdistance index`` end to end, and of the core's profile pass alone.
+
+A benchmark, not a test: it prints figures (``--json OUT`` also writes them). In one run, on the
+shared CMU files (warm page cache, MB = 10**6 bytes of file on disk, median of ``--repeat`` runs):
+
+* ``index``: ``fmdistance index ROOT -o FRESH.fmd --jobs J`` as a subprocess (wall time, Python
+  start and imports included) and as :func:`fmdistance.library.index_library` in this process
+  (the run's own ``IndexReport.seconds``: scan, hash, profile, glitches, rows, rig columns, write);
+  a fresh output every run;
+* ``core``: the native profile pass alone on one core, file by file (``_core.profile_bvh_file``,
+  ``_core.profile_amc``), and, where the core has it, the batch call that indexing uses
+  (``_core.profile_files``: read once, SHA-256, parse, profile, glitch steps) on one thread;
+* ``numpy``: a NumPy ``loadtxt`` reader (BVH: ``np.loadtxt`` after ``Frame Time:``; AMC: lines split
+  in Python, see ``bench_read_profile.py``), as the yardstick the figures are divided by.
+
+Run from the repository root::
+
+    PYTHONPATH=python .venv/bin/python bench/bench_index.py [--data ../shared/data/cmu] [--jobs 2] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_read_profile import numpy_read_amc, numpy_read_bvh  # noqa: E402
+
+DEFAULT_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"
+
+
+def _files(root: Path, ext: str) -> list[Path]:
+    return sorted(p for p in root.rglob(f"*{ext}") if p.is_file())
+
+
+def _mb(files: list[Path]) -> float:
+    return sum(p.stat().st_size for p in files) / 1e6
+
+
+def index_cli(root: Path, jobs: int, repeat: int) -> list[float]:
+    """Wall seconds of ``python -m fmdistance index`` runs, each to a fresh library."""
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat):
+            lib = Path(tmp) / f"cli{i}.fmd"
+            t0 = time.perf_counter()
+            subprocess.run(
+                [sys.executable, "-m", "fmdistance", "index", str(root), "-o", str(lib), "--jobs", str(jobs)],
+                check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=os.environ.copy(),
+            )  # fmt: skip
+            out.append(time.perf_counter() - t0)
+    return out
+
+
+def index_api(root: Path, jobs: int, repeat: int) -> list[float]:
+    """``IndexReport.seconds`` of in-process runs, each to a fresh library."""
+    from fmdistance.library import index_library
+
+    out = []
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for i in range(repeat):
+            rep = index_library([root], Path(tmp) / f"api{i}.fmd", jobs=jobs)
+            out.append(rep.seconds)
+    return out
+
+
+def core_bvh(files: list[Path]) -> float:
+    from fmdistance import _core
+
+    t0 = time.perf_counter()
+    for p in files:
+        _core.profile_bvh_file(str(p))
+    return time.perf_counter() - t0
+
+
+def core_amc(files: list[Path]) -> float:
+    from fmdistance import _core
+    from fmdistance.io.amc import amc_skeleton
+    from fmdistance.profile import profile_spec
+    from fmdistance.rig import root_chain
+
+    args = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for p in files:
+            sk, _ = amc_skeleton(p)
+            rot, scale, joints = profile_spec(sk.skeleton)
+            args.append((str(p), list(sk.layout), rot, scale, joints, 1 / 120, 0, False,
+                         root_chain(sk.skeleton).spec(sk.skeleton)))  # fmt: skip
+    t0 = time.perf_counter()
+    for a in args:
+        _core.profile_amc(*a)
+    return time.perf_counter() - t0
+
+
+def core_batch(files: list[Path]) -> float | None:
+    """The batch call indexing makes, on one thread (None where the core has none)."""
+    from fmdistance.library import _index
+
+    fn = getattr(_index, "bench_batch_pass", None)
+    if fn is None:
+        return None
+    return fn([str(p) for p in files], threads=1)
+
+
+def numpy_pass(files: list[Path], reader) -> float:
+    t0 = time.perf_counter()
+    for p in files:
+        reader(p)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-cli", action="store_true", help="skip the subprocess runs")
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args()
+    results: dict = {"jobs": a.jobs, "repeat": a.repeat, "cores": os.cpu_count()}
+    sets = {"bvh": (a.data / "bvh", ".bvh", core_bvh, numpy_read_bvh),
+            "amc": (a.data / "asfamc", ".amc", core_amc, numpy_read_amc)}  # fmt: skip
+    med = statistics.median
+    for name, (root, ext, core, reader) in sets.items():
+        files = _files(root, ext)
+        if not files:
+            print(f"{name}: no files under {root}, skipped")
+            continue
+        mb = _mb(files)
+        for f in files:  # warm the page cache
+            f.read_bytes()
+        r: dict = {"files": len(files), "mb": mb}
+        r["index_api_s"] = index_api(root, a.jobs, a.repeat)
+        if not a.no_cli:
+            r["index_cli_s"] = index_cli(root, a.jobs, a.repeat)
+        r["core_s"] = [core(files) for _ in range(a.repeat)]
+        batch = [core_batch(files) for _ in range(a.repeat)]
+        if batch[0] is not None:
+            r["batch_1thread_s"] = batch
+        r["numpy_s"] = [numpy_pass(files, reader) for _ in range(max(1, a.repeat - 1))]
+        np_rate = mb / med(r["numpy_s"])
+        print(f"{name}: {len(files)} files, {mb:.1f} MB; jobs {a.jobs}; median of {a.repeat}")
+        rows = [("index (in process, IndexReport.seconds)", "index_api_s"),
+                ("index (CLI subprocess, wall)", "index_cli_s"),
+                ("core profile pass, 1 core", "core_s"),
+                ("batch pass (hash+parse+profile+glitch steps), 1 thread", "batch_1thread_s"),
+                ("numpy loadtxt reader, 1 core", "numpy_s")]  # fmt: skip
+        for label, key in rows:
+            if key in r:
+                rate = mb / med(r[key])
+                r[key.replace("_s", "_mb_per_s")] = rate
+                print(f"  {label:58s} {med(r[key]):7.3f} s  {rate:8.1f} MB/s  x{rate / np_rate:6.1f} numpy")
+        results[name] = r
+    if a.json:
+        a.json.write_text(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()
