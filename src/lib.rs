@@ -1,6 +1,8 @@
 //! PyO3 bindings of `fmcore`: a few functions that read or profile a file or an array.
 //! Errors in the bytes of a file raise `CoreParseError(kind, message, line, column)`;
 //! the Python layer turns them into `fmdistance.errors` classes with the path.
+mod batch;
+
 use std::fs::File;
 use std::io::Read;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -732,5 +734,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(profile_array, m)?)?;
     m.add_function(wrap_pyfunction!(frame_facts, m)?)?;
     m.add_class::<ArrayProfiler>()?;
+    m.add_function(wrap_pyfunction!(batch::profile_files, m)?)?;
     Ok(())
 }

@@ -552,6 +552,20 @@ def _finish(
     )
 
 
+def _finish_bvh(path, parts, found: dict, *, up, skip, curves, auto, hop, compression="?") -> EnergyProfile:
+    """The profile of a BVH from :func:`~fmdistance.io.bvh.profile_bvh_file`'s answer ``parts``;
+    ``found`` holds the skeleton and lateral axis the heading was resolved with."""
+    skel, res, rate, src, notes, data_notes = parts
+    lat = found.get("lateral") if found.get("skeleton") is skel else None
+    for n in data_notes:
+        warnings.warn(f"{path}: {n}", FMDistanceWarning, stacklevel=3)
+    return _finish(
+        res, skel, fps=rate, fps_source=src, up=up, path=path, fmt="bvh", notes=data_notes + notes, skip=skip,
+        curves=curves, auto=auto, chain=root_chain(skel), hop=hop, lateral=lat,
+        compression=_open.compression_of(path) if compression == "?" else compression,
+    )  # fmt: skip
+
+
 def _heading(skeleton: Skeleton, chain, up: str):
     """(core argument, Lateral) for the body's heading, or (None, None) where the rig has no sides."""
     lat = lateral_axis(skeleton, chain, up)
@@ -669,13 +683,8 @@ def profile(
             arg, found["lateral"] = _heading(sk, root_chain(sk), up)
             return arg
 
-        skel, res, rate, src, notes, data_notes = profile_bvh_file(
-            path, fps, skip_frames=skip_frames, curves=curves, hop=hop, resolve=resolve
-        )
-        lat = found.get("lateral") if found.get("skeleton") is skel else None
-        for n in data_notes:
-            warnings.warn(f"{path}: {n}", FMDistanceWarning, stacklevel=2)
-        notes = data_notes + notes
+        parts = profile_bvh_file(path, fps, skip_frames=skip_frames, curves=curves, hop=hop, resolve=resolve)
+        return _finish_bvh(path, parts, found, up=up, skip=skip_frames, curves=curves, auto=auto, hop=hop)
     elif fmt == "amc":
         skel_asf, notes = amc_skeleton(path, asf)
         skel = skel_asf.skeleton

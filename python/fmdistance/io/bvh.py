@@ -106,6 +106,11 @@ def profile_bvh_file(
         header, info, res, rate = _native.call(
             path, _core.profile_bvh_file, src, fps, skip_frames, curves, hop, heading, resolve
         )
+    return profiled_bvh(path, fps, header, info, res, rate)
+
+
+def profiled_bvh(path, fps: float | None, header: dict, info: dict, res: dict, rate: float):
+    """:func:`profile_bvh_file`'s answer from what the core returned (also for a batch of files)."""
     skel = _cached_skeleton(header)
     if skel is None:  # a skeleton not seen before: read its header once more, in full
         skel, _ = bvh_skeleton(path)

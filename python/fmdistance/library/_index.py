@@ -56,7 +56,7 @@ from ..io.writers import remove_stale_temporaries
 from ..motion import Note, Skeleton
 from ..profile import _check_up
 from ..profile import profile as _profile
-from . import _options
+from . import _batch, _options
 from ._library import Library, _skeleton_entry, profile_row
 from ._lock import LibraryLock
 from ._problems import collect_problems
@@ -85,6 +85,8 @@ __all__ = [
 
 #: Files modified this close (seconds) to the previous write of the library are re-hashed on the next run.
 RACY_SECONDS = 2.0
+#: Plain BVH and AMC files go through the native batch path (:mod:`._batch`); False: file by file.
+_BATCH = True
 _HASH_CHUNK = 1 << 20
 
 
@@ -353,6 +355,17 @@ class _Result:
     bytes_read: int = 0
 
 
+def _profile_options(t: _Task) -> dict[str, Any]:
+    """The :func:`fmdistance.profile` options of a task (both the per-file and the batch path use them)."""
+    return {
+        "fps": t.want.fps,
+        "asf": t.asf.path if t.asf is not None else None,
+        "skip_frames": t.want.skip_frames,
+        "up_axis": t.up_axis,
+        "format": t.found.format,
+    }
+
+
 def _process(t: _Task, label: str | None, stop: _Stop | None = None) -> _Result:
     path = t.found.path
     try:
@@ -365,14 +378,7 @@ def _process(t: _Task, label: str | None, stop: _Stop | None = None) -> _Result:
         raise _Cancelled
     try:
         with stop.scope() if stop is not None else contextlib.nullcontext():
-            p = _profile(
-                path,
-                fps=t.want.fps,
-                asf=t.asf.path if t.asf is not None else None,
-                skip_frames=t.want.skip_frames,
-                up_axis=t.up_axis,
-                format=t.found.format,
-            )
+            p = _profile(path, **_profile_options(t))
     except (FMDistanceError, OSError) as e:
         if stop is not None and stop.is_set():
             raise _Cancelled from None
@@ -382,13 +388,40 @@ def _process(t: _Task, label: str | None, stop: _Stop | None = None) -> _Result:
     return _Result("indexed", _indexed_row(t, label, p, sha), skeleton=p.skeleton, bytes_read=t.size)
 
 
-def _indexed_row(t: _Task, label: str | None, p, sha: str) -> dict[str, Any]:
+def _batch_result(t: _Task, label: str | None, d: dict[str, Any], specs, stop: _Stop) -> _Result:
+    """The entry of a file the core profiled in a batch (:mod:`._batch`): what :func:`_process` gives."""
+    sha = d.get("sha256")
+    opts = _profile_options(t)
+    job = {"path": t.found.path} | opts
+    if sha is None:  # not read at all
+        e = _batch.finish_error(job, d)
+        if isinstance(e, InterruptedError) or stop.is_set():
+            raise _Cancelled
+        return _Result("failed", _failed_row(t, label, e, None))
+    try:
+        p, frames = _batch.finish_one(job, d, specs, hop=opts.get("window_hop", 0))
+        if p is None:  # rare: redone by the per-file path
+            return _process(t, label, stop)
+    except (FMDistanceError, OSError) as e:
+        if isinstance(e, InterruptedError) or stop.is_set():
+            raise _Cancelled from None
+        return _Result("failed", _failed_row(t, label, e, sha), bytes_read=t.size)
+    except Exception as e:  # a bug, not bad input: still recorded, so one file cannot stop the run
+        return _Result("failed", _failed_row(t, label, e, sha), bytes_read=t.size)
+    glitch = _batch.glitch_entry(p, frames, t.want.skip_frames)
+    return _Result("indexed", _indexed_row(t, label, p, sha, glitch), skeleton=p.skeleton, bytes_read=t.size)
+
+
+def _indexed_row(t: _Task, label: str | None, p, sha: str, glitch: dict[str, Any] | None = None) -> dict[str, Any]:
     """The entry of a file profiled in this run: file facts, then what :func:`profile_row` takes from the profile.
 
     New per-entry columns come from the profile: add them to :func:`profile_row` (and to ``COLUMNS``).
+    ``glitch``: the glitch columns found on the frames already read (else the file is read again).
     """
     row = _base_row(t, label) | profile_row(p, "") | {"sha256": sha}
-    row |= glitch_columns(t.found.path, p, asf=t.asf.path if t.asf is not None else None, format=t.found.format)
+    if glitch is None:
+        glitch = glitch_columns(t.found.path, p, asf=t.asf.path if t.asf is not None else None, format=t.found.format)
+    row |= glitch
     if t.want.fps_source == "table":
         row["fps_source"] = "table"
     return row
@@ -765,6 +798,29 @@ def profile_batch(
 
     if not tasks:
         return results
+    in_batch = [_BATCH and _batch.batchable(t.found.format, t.found.path, t.may_keep) for t, _ in tasks]
+    fast = [tl for tl, b in zip(tasks, in_batch, strict=True) if b]
+    slow = [tl for tl, b in zip(tasks, in_batch, strict=True) if not b]
+    if fast:
+        ups = {t.up_axis for t, _ in fast}
+
+        def on_result(i: int, d: dict[str, Any], specs) -> None:
+            t, label = fast[i]
+            finished(t, _batch_result(t, label, d, specs, stop))
+
+        jobs_ = [{"path": t.found.path} | _profile_options(t) for t, _ in fast]
+        hop = {j.get("window_hop", 0) for j in jobs_}
+        try:
+            _batch.run_batches(
+                jobs_, [t.size or 0 for t, _ in fast], threads=jobs, up=ups.pop() if len(ups) == 1 else None,
+                cancel=stop.flag, on_result=on_result, hop=hop.pop() if len(hop) == 1 else 0,
+            )  # fmt: skip
+        except BaseException:
+            stop.set()
+            raise
+    if not slow:
+        return results
+    tasks = slow
     # workers even for jobs=1: the calling thread stays free to take Ctrl-C while a file is read
     pool = ThreadPoolExecutor(max_workers=min(jobs, len(tasks)), thread_name_prefix="fmdistance-index")
     try:

@@ -1,0 +1,251 @@
+//! A batch of files profiled in parallel (rayon), each read once for both its SHA-256 and its
+//! parse: what `fmdistance index` calls for plain (uncompressed) BVH and AMC files.
+use std::collections::HashMap;
+use std::io::Read;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::sync::Mutex;
+
+use fmcore::profile::{HeadingSpec, ProfileResult, Profiler};
+use fmcore::{amc, bvh, Collect, CoreError, FrameSink};
+use numpy::{IntoPyArray, PyArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rayon::prelude::*;
+use sha2::{Digest, Sha256};
+
+use crate::{amc_dict, data_dict, header_dict, make_spec, result_dict, to_py, CancelFlag, HeadingArg, RootArg};
+
+/// One file: (path, "bvh" or "amc", rate (BVH: an override or None; AMC: the rate), frames to skip,
+/// index of its AMC spec or -1).
+type Item = (PathBuf, String, Option<f64>, usize, i64);
+/// What the AMC files of one ASF share: (bones, rotation, scale, joints, root chain, heading).
+type AmcArg = (Vec<(String, usize)>, Vec<bool>, Vec<f64>, Vec<Vec<(u8, usize)>>, RootArg, HeadingArg);
+
+/// The profiler and, when asked, a copy of every frame it sees (for the glitch detector).
+struct Tee<'a> {
+    prof: &'a mut Profiler,
+    keep: Option<&'a mut Collect>,
+    skip: usize,
+}
+
+impl FrameSink for Tee<'_> {
+    #[inline]
+    fn frame(&mut self, row: &[f64]) {
+        if self.skip > 0 {
+            self.skip -= 1;
+            return;
+        }
+        self.prof.frame(row);
+        if let Some(c) = self.keep.as_deref_mut() {
+            c.frame(row);
+        }
+    }
+}
+
+enum Parsed {
+    Bvh { h: bvh::Header, d: bvh::DataInfo, r: ProfileResult, rate: f64 },
+    Amc { info: amc::Info, r: ProfileResult, k: usize },
+}
+
+struct Done {
+    sha: Option<String>,
+    out: Result<(Parsed, Collect), CoreError>,
+    panic: Option<String>,
+}
+
+fn hex(d: &[u8]) -> String {
+    const H: &[u8; 16] = b"0123456789abcdef";
+    let mut s = String::with_capacity(d.len() * 2);
+    for b in d {
+        s.push(H[(b >> 4) as usize] as char);
+        s.push(H[(b & 15) as usize] as char);
+    }
+    s
+}
+
+fn io_err(msg: String) -> CoreError {
+    CoreError::Io(std::io::Error::other(msg))
+}
+
+struct Shared<'a> {
+    amc: &'a [(amc::Layout, AmcArg)],
+    curves: bool,
+    hop: usize,
+    keep: bool,
+    resolve: Option<&'a PyObject>,
+    headings: Mutex<HashMap<u64, HeadingArg>>,
+}
+
+fn bvh_heading(s: &Shared<'_>, h: &bvh::Header) -> Result<HeadingArg, CoreError> {
+    let Some(f) = s.resolve else { return Ok(None) };
+    let fp = h.fingerprint();
+    if let Some(hit) = s.headings.lock().unwrap().get(&fp) {
+        return Ok(*hit);
+    }
+    // the caller decides the heading from the header, once per skeleton of the batch
+    let got = Python::with_gil(|py| -> PyResult<HeadingArg> {
+        let hd = header_dict(py, h)?;
+        f.call1(py, (hd,))?.extract::<HeadingArg>(py)
+    })
+    .map_err(|e| io_err(format!("heading resolver failed: {e}")))?;
+    s.headings.lock().unwrap().insert(fp, got);
+    Ok(got)
+}
+
+fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done {
+    let (path, fmt, rate, skip, amc_ix) = item;
+    let cancelled = || cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed));
+    let interrupted = || CoreError::Io(std::io::Error::new(std::io::ErrorKind::Interrupted, "reading was cancelled"));
+    if cancelled() {
+        return Done { sha: None, out: Err(interrupted()), panic: None };
+    }
+    let bytes = match fmcore::files::open_regular(path).and_then(|mut f| {
+        let mut v = Vec::with_capacity(f.metadata().map(|m| m.len() as usize + 1).unwrap_or(0));
+        f.read_to_end(&mut v)?;
+        Ok(v)
+    }) {
+        Ok(b) => b,
+        Err(e) => return Done { sha: None, out: Err(e), panic: None },
+    };
+    let sha = Some(hex(&Sha256::digest(&bytes)));
+    if cancelled() {
+        return Done { sha, out: Err(interrupted()), panic: None };
+    }
+    fmcore::lines::set_thread_cancel(cancel.clone());
+    let run = || -> Result<(Parsed, Collect), CoreError> {
+        let mut frames = Collect::default();
+        if fmt == "bvh" {
+            let mut r = fmcore::lines::LineReader::new(&bytes[..]);
+            let h = bvh::read_header(&mut r)?;
+            if rate.is_none() {
+                h.check_frame_time()?; // the file's own rate is used: it must be a sane one
+            }
+            let fps = rate.unwrap_or_else(|| bvh::fps_from_frame_time(h.frame_time).0);
+            let mut spec = h.profile_spec(1.0 / fps, s.curves);
+            spec.hop = s.hop;
+            spec.heading = bvh_heading(s, &h)?.map(|(lateral, up)| HeadingSpec { lateral, up });
+            spec.validate().map_err(io_err)?;
+            let mut prof = Profiler::new(spec).map_err(io_err)?;
+            let keep = if s.keep { Some(&mut frames) } else { None };
+            let d = bvh::read_data(&mut r, &h, &mut Tee { prof: &mut prof, keep, skip: *skip })?;
+            Ok((Parsed::Bvh { h, d, r: prof.finish(), rate: fps }, frames))
+        } else {
+            let (lay, (_, rotation, scale, joints, root, heading)) = usize::try_from(*amc_ix)
+                .ok()
+                .and_then(|i| s.amc.get(i))
+                .ok_or_else(|| io_err("an AMC file without its spec".into()))?;
+            let fps = rate.ok_or_else(|| io_err("an AMC file without its rate".into()))?;
+            let spec = make_spec(
+                rotation.clone(), scale.clone(), joints.clone(), 1.0 / fps, s.curves, root.clone(), s.hop, *heading, false,
+            )
+            .map_err(|e| io_err(e.to_string()))?;
+            let mut prof = Profiler::new(spec).map_err(io_err)?;
+            let keep = if s.keep { Some(&mut frames) } else { None };
+            let info = amc::parse(&bytes[..], lay, &mut Tee { prof: &mut prof, keep, skip: *skip })?;
+            Ok((Parsed::Amc { info, r: prof.finish(), k: rotation.len() }, frames))
+        }
+    };
+    let done = match catch_unwind(AssertUnwindSafe(run)) {
+        Ok(out) => Done { sha, out, panic: None },
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            Done { sha, out: Err(io_err(String::new())), panic: Some(msg) }
+        }
+    };
+    fmcore::lines::set_thread_cancel(None);
+    done
+}
+
+/// Profiles a batch of files on `threads` threads (0: all cores), each file read once for its
+/// SHA-256 and its parse. Returns one dict per item, in order: `sha256` (None when the file
+/// could not be read) and either `error` (the exception a single-file call would raise) or
+/// `header` (BVH: as `bvh_header`, with its fingerprint) / `info` (AMC), `data` (BVH data info),
+/// `result` (as `profile_bvh`), `rate` and, with `keep_frames`, `frames` (the frames profiled,
+/// frames x channels float64).
+///
+/// `resolve(header)` gives a BVH's heading argument from its header, called once per skeleton
+/// fingerprint. `cancel` stops the files being read at their next chunk and the rest at once.
+#[pyfunction]
+#[pyo3(signature = (items, amc_specs=Vec::new(), threads=0, curves=false, hop=0, keep_frames=false, resolve=None, cancel=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn profile_files<'py>(
+    py: Python<'py>,
+    items: Vec<Item>,
+    amc_specs: Vec<AmcArg>,
+    threads: usize,
+    curves: bool,
+    hop: usize,
+    keep_frames: bool,
+    resolve: Option<PyObject>,
+    cancel: Option<PyRef<'py, CancelFlag>>,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    for (_, fmt, rate, _, ix) in &items {
+        if fmt != "bvh" && fmt != "amc" {
+            return Err(PyValueError::new_err(format!("format must be 'bvh' or 'amc', got {fmt:?}")));
+        }
+        if let Some(f) = rate {
+            if !(f.is_finite() && *f > 0.0) {
+                return Err(PyValueError::new_err(format!("fps must be positive, got {f}")));
+            }
+        }
+        if fmt == "amc" && (usize::try_from(*ix).map_or(true, |i| i >= amc_specs.len()) || rate.is_none()) {
+            return Err(PyValueError::new_err("an AMC item needs its rate and the index of its spec"));
+        }
+    }
+    let amc: Vec<(amc::Layout, AmcArg)> =
+        amc_specs.into_iter().map(|a| (amc::Layout { bones: a.0.clone() }, a)).collect();
+    let cancel = cancel.map(|c| c.flag.clone());
+    let shared = Shared { amc: &amc, curves, hop, keep: keep_frames, resolve: resolve.as_ref(), headings: Mutex::new(HashMap::new()) };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("fmdistance-core-{i}"))
+        .build()
+        .map_err(|e| PyValueError::new_err(format!("cannot start the threads: {e}")))?;
+    let done: Vec<Done> =
+        py.allow_threads(|| pool.install(|| items.par_iter().map(|it| one(&shared, it, &cancel)).collect()));
+    let mut out = Vec::with_capacity(done.len());
+    for d in done {
+        let o = PyDict::new(py);
+        o.set_item("sha256", d.sha)?;
+        if let Some(msg) = d.panic {
+            let e = pyo3::exceptions::PyRuntimeError::new_err(format!(
+                "internal error in the fmdistance native core (please report): {msg}"
+            ));
+            o.set_item("error", e.into_value(py))?;
+            out.push(o);
+            continue;
+        }
+        match d.out {
+            Err(e) => o.set_item("error", to_py(e).into_value(py))?,
+            Ok((parsed, frames)) => {
+                let k = match parsed {
+                    Parsed::Bvh { h, d, r, rate } => {
+                        let k = h.n_channels;
+                        o.set_item("header", header_dict(py, &h)?)?;
+                        o.set_item("data", data_dict(py, &d)?)?;
+                        o.set_item("result", result_dict(py, r, k, curves)?)?;
+                        o.set_item("rate", rate)?;
+                        k
+                    }
+                    Parsed::Amc { info, r, k } => {
+                        o.set_item("info", amc_dict(py, &info)?)?;
+                        o.set_item("result", result_dict(py, r, k, curves)?)?;
+                        k
+                    }
+                };
+                if keep_frames {
+                    o.set_item("frames", frames.data.into_pyarray(py).reshape([frames.rows, k])?)?;
+                }
+            }
+        }
+        out.push(o);
+    }
+    Ok(out)
+}
