@@ -249,3 +249,156 @@ pub fn profile_files<'py>(
     }
     Ok(out)
 }
+
+/// The glitch detector's rule 2 (cheap tests) for one skeleton: rotation joints as their
+/// (axis, column) factors in rotation order with weights, translation joints as columns per axis
+/// (-1: none) with weights; angles times `to_rad` are radians.
+type GlitchSpec = (Vec<Vec<(u8, usize)>>, Vec<f64>, f64, Vec<[i64; 3]>, Vec<f64>);
+
+#[inline(always)]
+fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    let [aw, ax, ay, az] = a;
+    let [bw, bx, by, bz] = b;
+    [
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ]
+}
+
+#[inline(always)]
+fn median5(a: f64, b: f64, c: f64, d: f64, e: f64) -> f64 {
+    // numpy's sorting network in fmdistance.glitch._median5, operation for operation
+    let f = a.min(b).max(c.min(d));
+    let g = a.max(b).min(c.max(d));
+    e.min(f).max(e.max(f).min(g))
+}
+
+/// How many steps of one track pass the cheap jump tests (loosened by a relative 1e-6, so that
+/// the answer is a superset of the exact rule's whatever the last bits of sin and cos: the first
+/// test's threshold is at least 0.01, far above the rounding of a step).
+fn cheap_jumps(steps: &[[f64; 3]], weight: f64, min_disp: f64, min_ratio: f64) -> usize {
+    let n = steps.len();
+    if n == 0 {
+        return 0;
+    }
+    let at = |i: isize| steps[i.clamp(0, n as isize - 1) as usize];
+    let thr = (min_disp / weight).powi(2);
+    let mut count = 0;
+    for t in 0..n as isize {
+        let mut r2 = 0.0;
+        let mut m2 = 0.0;
+        for c in 0..3 {
+            let m = median5(at(t - 2)[c], at(t - 1)[c], at(t)[c], at(t + 1)[c], at(t + 2)[c]);
+            let d = steps[t as usize][c] - m;
+            r2 += d * d;
+            m2 += m * m;
+        }
+        let loose = r2 * (1.0 + 1e-6) + 1e-12;
+        if loose > thr && loose > min_ratio * min_ratio * m2 {
+            count += 1;
+            if count >= 2 {
+                return count;
+            }
+        }
+    }
+    count
+}
+
+fn candidates(x: &[f64], k: usize, start: usize, spec: &GlitchSpec, min_disp: f64, min_ratio: f64) -> (Vec<usize>, Vec<usize>, bool) {
+    let (rot, rot_w, to_rad, trans, trans_w) = spec;
+    let rows = if k > 0 { x.len() / k } else { 0 };
+    let x = &x[(start.min(rows)) * k..];
+    let n = rows.saturating_sub(start);
+    if x.iter().any(|v| !v.is_finite()) {
+        return (Vec::new(), Vec::new(), false);
+    }
+    let (mut out_r, mut out_t) = (Vec::new(), Vec::new());
+    if n < 4 {
+        return (out_r, out_t, true);
+    }
+    let half = to_rad / 2.0;
+    // frame by frame (row-major input), every joint's step into a joint-major buffer
+    let nj = rot.len();
+    let mut all = vec![[0.0; 3]; nj * (n - 1)];
+    let mut prev = vec![[1.0, 0.0, 0.0, 0.0]; nj];
+    for f in 0..n {
+        let row = &x[f * k..(f + 1) * k];
+        for (ji, factors) in rot.iter().enumerate() {
+            let mut q = [1.0, 0.0, 0.0, 0.0];
+            for (i, &(axis, col)) in factors.iter().enumerate() {
+                let (s, c) = fmcore::quat::sin_cos(row[col] * half);
+                let mut h = [c, 0.0, 0.0, 0.0];
+                h[1 + axis as usize] = s;
+                q = if i == 0 { h } else { qmul(q, h) };
+            }
+            if f > 0 {
+                let [aw, ax, ay, az] = prev[ji];
+                let [bw, bx, by, bz] = q;
+                let dw = aw * bw + ax * bx + ay * by + az * bz;
+                let sign = if dw < 0.0 { -2.0 } else { 2.0 };
+                all[ji * (n - 1) + f - 1] = [
+                    (aw * bx - ax * bw - ay * bz + az * by) * sign,
+                    (aw * by + ax * bz - ay * bw - az * bx) * sign,
+                    (aw * bz - ax * by + ay * bx - az * bw) * sign,
+                ];
+            }
+            prev[ji] = q;
+        }
+    }
+    for ji in 0..nj {
+        if cheap_jumps(&all[ji * (n - 1)..(ji + 1) * (n - 1)], rot_w[ji], min_disp, min_ratio) >= 2 {
+            out_r.push(ji);
+        }
+    }
+    let mut steps = vec![[0.0; 3]; n - 1];
+    for (ji, cols) in trans.iter().enumerate() {
+        let val = |f: usize, a: usize| usize::try_from(cols[a]).map_or(0.0, |c| x[f * k + c]);
+        for f in 1..n {
+            steps[f - 1] = [val(f, 0) - val(f - 1, 0), val(f, 1) - val(f - 1, 1), val(f, 2) - val(f - 1, 2)];
+        }
+        if cheap_jumps(&steps, trans_w[ji], min_disp, min_ratio) >= 2 {
+            out_t.push(ji);
+        }
+    }
+    (out_r, out_t, true)
+}
+
+/// The joints of each motion that may hold a glitch: those whose steps pass the cheap tests of
+/// `fmdistance.glitch` at least twice (a superset of the exact rule's), on `threads` threads.
+/// Items are (frames x channels float64 array, first frame, spec index); answers are
+/// (rotation joints, translation joints, finite) with joints as indices into the spec's lists.
+#[pyfunction]
+#[pyo3(signature = (items, specs, min_displacement, min_ratio, threads=0))]
+pub fn glitch_candidates<'py>(
+    py: Python<'py>,
+    items: Vec<(numpy::PyReadonlyArray2<'py, f64>, usize, usize)>,
+    specs: Vec<GlitchSpec>,
+    min_displacement: f64,
+    min_ratio: f64,
+    threads: usize,
+) -> PyResult<Vec<(Vec<usize>, Vec<usize>, bool)>> {
+    use numpy::PyUntypedArrayMethods;
+    let mut views = Vec::with_capacity(items.len());
+    for (a, start, s) in &items {
+        if *s >= specs.len() {
+            return Err(PyValueError::new_err("glitch spec index out of range"));
+        }
+        let k = a.shape()[1];
+        views.push((a.as_slice().map_err(|_| PyValueError::new_err("frames must be C-contiguous"))?, k, *start, *s));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| PyValueError::new_err(format!("cannot start the threads: {e}")))?;
+    let specs = &specs;
+    Ok(py.allow_threads(|| {
+        pool.install(|| {
+            views
+                .par_iter()
+                .map(|&(x, k, start, s)| candidates(x, k, start, &specs[s], min_displacement, min_ratio))
+                .collect()
+        })
+    }))
+}

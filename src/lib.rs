@@ -735,5 +735,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(frame_facts, m)?)?;
     m.add_class::<ArrayProfiler>()?;
     m.add_function(wrap_pyfunction!(batch::profile_files, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::glitch_candidates, m)?)?;
     Ok(())
 }

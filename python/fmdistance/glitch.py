@@ -71,6 +71,7 @@ __all__ = [
     "find_glitches",
     "glitches_of",
     "glitch_columns",
+    "glitch_spec",
     "body_reach",
     "GLITCH_COLUMNS",
     "EVENT_COLUMNS",
@@ -383,6 +384,7 @@ def find_glitches(
     min_ratio: float = 1.5,
     max_gap: float = 0.2,
     tolerance: float = 0.5,
+    candidates: tuple[list[int], list[int]] | None = None,
 ) -> Glitches:
     """Frames of ``motion`` whose pose jumps away and back (the rule: module documentation).
 
@@ -401,6 +403,10 @@ def find_glitches(
         The longest time, in seconds (at least one frame), between the two jumps of a glitch.
     tolerance : float
         How closely the second jump must undo the first, as a fraction of the smaller jump.
+    candidates : (list of int, list of int), optional
+        Only these of the rotation and translation tracks (indices into :func:`glitch_spec`'s lists)
+        can hold a glitch: the native core's cheap pass (``_core.glitch_candidates``) has ruled out
+        the others. The rule works track by track, so the answer is the same.
 
     Returns
     -------
@@ -443,15 +449,18 @@ def find_glitches(
         reach = _cached_reach(skel)
         size = float(reach[skel.root])
         tracks = []  # (names, rotation?, track, steps as three (N - 1, P) components, weights (P,))
-        rot = [i for i, j in enumerate(skel.joints) if j.rotation_order and (reach[i] > 0 or not size > 0)]
+        rot = _rotation_tracks(skel, reach)
+        if candidates is not None:
+            rot = [rot[i] for i in candidates[0]]
         if rot:
             w = reach[rot] / size if size > 0 else np.ones(len(rot))  # no bone lengths: unit reach
             q = _joint_quaternions(x, skel, rot)
             tracks.append(([skel.joints[i].name for i in rot], True, q, _step_vectors(q), w))
         if size > 0:  # translations need a length scale
-            tr = [(i, c) for i, j in enumerate(skel.joints) for c in j.columns
-                  if skel.channels[c].kind == "translation" and skel.channels[c].axis]  # fmt: skip
+            tr = _translation_tracks(skel)
             joints = sorted({i for i, _ in tr})
+            if candidates is not None:
+                joints = [joints[i] for i in candidates[1]]
             if joints:
                 pos = [np.zeros((n, len(joints))) for _ in range(3)]
                 for i, c in tr:
@@ -472,6 +481,50 @@ def find_glitches(
                     strength[a : b + 1] = np.maximum(strength[a : b + 1], d)
                     found.append((a, b, d, angle, float(min(z[s[i], p], z[s[j], p])), names[p]))
     return Glitches(_events(found, first), strength, first, float(min_displacement), params)
+
+
+def _rotation_tracks(skel: Skeleton, reach: np.ndarray) -> list[int]:
+    size = float(reach[skel.root])
+    return [i for i, j in enumerate(skel.joints) if j.rotation_order and (reach[i] > 0 or not size > 0)]
+
+
+def _translation_tracks(skel: Skeleton) -> list[tuple[int, int]]:
+    return [(i, c) for i, j in enumerate(skel.joints) for c in j.columns
+            if skel.channels[c].kind == "translation" and skel.channels[c].axis]  # fmt: skip
+
+
+def glitch_spec(skeleton: Skeleton) -> tuple:
+    """What the native core's cheap pass (``_core.glitch_candidates``) needs for a skeleton's tracks:
+    (rotation joints as (axis, column) factors in rotation order, their weights, degrees-to-radians
+    factor, translation joints as a column per axis (-1: none), their weights)."""
+    hit = _GLITCH_SPECS.get(id(skeleton))
+    if hit is not None and hit[0] is skeleton:
+        return hit[1]
+    reach = _cached_reach(skeleton)
+    size = float(reach[skeleton.root])
+    rot = _rotation_tracks(skeleton, reach)
+    factors = []
+    for i in rot:
+        jt = skeleton.joints[i]
+        by_axis = {skeleton.channels[c].axis: c for c in jt.columns if skeleton.channels[c].kind == "rotation"}
+        factors.append([("xyz".index(a), by_axis[a]) for a in jt.rotation_order.lower()])
+    w = reach[rot] / size if size > 0 else np.ones(len(rot))
+    trans: list[list[int]] = []
+    if size > 0:
+        tr = _translation_tracks(skeleton)
+        joints = sorted({i for i, _ in tr})
+        trans = [[-1, -1, -1] for _ in joints]
+        for i, c in tr:
+            trans[joints.index(i)]["xyz".index(skeleton.channels[c].axis)] = c
+    to_rad = 1.0 if skeleton.angle_unit == "rad" else math.pi / 180.0
+    spec = (factors, [float(v) for v in w], to_rad, trans, [1.0 / size] * len(trans))
+    if len(_GLITCH_SPECS) > 256:
+        _GLITCH_SPECS.clear()
+    _GLITCH_SPECS[id(skeleton)] = (skeleton, spec)
+    return spec
+
+
+_GLITCH_SPECS: dict = {}
 
 
 def _events(found: list[tuple], first: int) -> list[dict]:

@@ -192,12 +192,12 @@ def run_batches(
     threads: int,
     up: str | None,
     cancel=None,
-    on_result: Callable[[int, dict[str, Any], _Specs], None],
+    on_batch: Callable[[list[int], list[dict[str, Any]], _Specs], None],
     hop: int = 0,
     curves: bool = False,
 ) -> None:
-    """Profiles ``jobs`` batch by batch; ``on_result(index, core_dict, specs)`` runs in the calling
-    thread for each file while the core reads the next batch.
+    """Profiles ``jobs`` batch by batch; ``on_batch(indices, core_dicts, specs)`` runs in the calling
+    thread for each batch while the core reads the next one.
 
     A ``KeyboardInterrupt`` sets ``cancel`` (the core stops at its next chunk) and waits for the
     core before it is passed on.
@@ -220,8 +220,7 @@ def run_batches(
             got = fut.result()
             if b + 1 < len(batches):
                 fut = submit(batches[b + 1])
-            for i, d in zip(ix, got, strict=True):
-                on_result(i, d, specs)
+            on_batch(ix, got, specs)
     except BaseException:
         if cancel is not None:
             cancel.set()
@@ -258,11 +257,39 @@ def finish_error(job: dict[str, Any], d: dict[str, Any]) -> BaseException:
     return d["error"] if d.get("options") else _mapped(job["path"], d["error"])
 
 
-def glitch_entry(p, frames: np.ndarray, explicit_skip: int | None) -> dict[str, Any]:
-    """The glitch columns of an entry from the frames the core read (:func:`fmdistance.glitch.glitch_columns`)."""
+def glitch_entry(p, frames: np.ndarray, explicit_skip: int | None, candidates=None) -> dict[str, Any]:
+    """The glitch columns of an entry from the frames the core read (:func:`fmdistance.glitch.glitch_columns`);
+    ``candidates``: the tracks the core's cheap pass left (None: all)."""
     from ..glitch import GLITCH_COLUMNS, find_glitches
 
     try:
-        return find_glitches(glitch_motion(p, frames, explicit_skip)).columns()
+        return find_glitches(glitch_motion(p, frames, explicit_skip), candidates=candidates).columns()
     except Exception:  # noqa: BLE001 - as glitch_columns: null is "not known", never a failed entry
         return dict.fromkeys(GLITCH_COLUMNS)
+
+
+def glitch_entries(items: list[tuple[Any, np.ndarray, int | None]], *, threads: int) -> list[dict[str, Any]]:
+    """:func:`glitch_entry` of each (profile, frames, explicit skip), the tracks that cannot hold a glitch
+    ruled out first by the core on ``threads`` threads (the exact rule then runs on the few left)."""
+    from ..glitch import glitch_spec
+
+    specs: list[tuple] = []
+    where: dict[int, int] = {}
+    args = []
+    for p, frames, explicit in items:
+        key = id(p.skeleton)
+        if key not in where:
+            where[key] = len(specs)
+            specs.append(glitch_spec(p.skeleton))
+        start = int(p.skipped_frames) - int(explicit or 0)
+        args.append((np.ascontiguousarray(frames, dtype=np.float64), start, where[key]))
+    cands = _core.glitch_candidates(args, specs, _MIN_DISPLACEMENT, _MIN_RATIO, threads)
+    out = []
+    for (p, frames, explicit), (rot, trans, finite) in zip(items, cands, strict=True):
+        out.append(glitch_entry(p, frames, explicit, (rot, trans) if finite else None))
+    return out
+
+
+#: The default rule of :func:`fmdistance.glitch.find_glitches`, which library entries use.
+_MIN_DISPLACEMENT = 0.1
+_MIN_RATIO = 1.5

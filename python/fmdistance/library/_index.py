@@ -388,8 +388,28 @@ def _process(t: _Task, label: str | None, stop: _Stop | None = None) -> _Result:
     return _Result("indexed", _indexed_row(t, label, p, sha), skeleton=p.skeleton, bytes_read=t.size)
 
 
-def _batch_result(t: _Task, label: str | None, d: dict[str, Any], specs, stop: _Stop) -> _Result:
-    """The entry of a file the core profiled in a batch (:mod:`._batch`): what :func:`_process` gives."""
+def _batch_results(
+    staged: list[tuple[_Task, str | None, dict[str, Any]]], specs, stop: _Stop, jobs: int
+) -> list[tuple[_Task, _Result]]:
+    """The entries of a batch the core profiled (:mod:`._batch`): what :func:`_process` gives for each."""
+    out: list[Any] = []
+    ok = []
+    for t, label, d in staged:
+        r = _batch_result(t, label, d, specs, stop)
+        out.append((t, r))
+        if isinstance(r, tuple):
+            ok.append(len(out) - 1)
+    glitch = _batch.glitch_entries([(out[i][1][0], out[i][1][1], out[i][0].want.skip_frames) for i in ok],
+                                   threads=jobs)  # fmt: skip
+    for i, g in zip(ok, glitch, strict=True):
+        t, (p, _frames, sha, label) = out[i]
+        out[i] = (t, _Result("indexed", _indexed_row(t, label, p, sha, g), skeleton=p.skeleton, bytes_read=t.size))
+    return out
+
+
+def _batch_result(t: _Task, label: str | None, d: dict[str, Any], specs, stop: _Stop) -> _Result | tuple:
+    """The entry of a file the core profiled in a batch, or (profile, frames, sha, label) of one to
+    finish with its glitch columns."""
     sha = d.get("sha256")
     opts = _profile_options(t)
     job = {"path": t.found.path} | opts
@@ -408,8 +428,7 @@ def _batch_result(t: _Task, label: str | None, d: dict[str, Any], specs, stop: _
         return _Result("failed", _failed_row(t, label, e, sha), bytes_read=t.size)
     except Exception as e:  # a bug, not bad input: still recorded, so one file cannot stop the run
         return _Result("failed", _failed_row(t, label, e, sha), bytes_read=t.size)
-    glitch = _batch.glitch_entry(p, frames, t.want.skip_frames)
-    return _Result("indexed", _indexed_row(t, label, p, sha, glitch), skeleton=p.skeleton, bytes_read=t.size)
+    return p, frames, sha, label
 
 
 def _indexed_row(t: _Task, label: str | None, p, sha: str, glitch: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -804,16 +823,17 @@ def profile_batch(
     if fast:
         ups = {t.up_axis for t, _ in fast}
 
-        def on_result(i: int, d: dict[str, Any], specs) -> None:
-            t, label = fast[i]
-            finished(t, _batch_result(t, label, d, specs, stop))
+        def on_batch(ix: list[int], got: list[dict[str, Any]], specs) -> None:
+            staged = [(*fast[i], d) for i, d in zip(ix, got, strict=True)]
+            for t, r in _batch_results(staged, specs, stop, jobs):
+                finished(t, r)
 
         jobs_ = [{"path": t.found.path} | _profile_options(t) for t, _ in fast]
         hop = {j.get("window_hop", 0) for j in jobs_}
         try:
             _batch.run_batches(
                 jobs_, [t.size or 0 for t, _ in fast], threads=jobs, up=ups.pop() if len(ups) == 1 else None,
-                cancel=stop.flag, on_result=on_result, hop=hop.pop() if len(hop) == 1 else 0,
+                cancel=stop.flag, on_batch=on_batch, hop=hop.pop() if len(hop) == 1 else 0,
             )  # fmt: skip
         except BaseException:
             stop.set()
