@@ -22,12 +22,102 @@ use crate::{amc_dict, data_dict, header_dict, make_spec, result_dict, to_py, Can
 /// index of its AMC spec or -1).
 type Item = (PathBuf, String, Option<f64>, usize, i64);
 /// What the AMC files of one ASF share: (bones, rotation, scale, joints, root chain, heading).
-type AmcArg = (Vec<(String, usize)>, Vec<bool>, Vec<f64>, Vec<Vec<(u8, usize)>>, RootArg, HeadingArg);
+/// The last is the factor that turns its angles into radians (for the glitch steps).
+type AmcArg = (Vec<(String, usize)>, Vec<bool>, Vec<f64>, Vec<Vec<(u8, usize)>>, RootArg, HeadingArg, f64);
 
-/// The profiler and, when asked, a copy of every frame it sees (for the glitch detector).
+/// Each joint's rotation step from frame to frame (the glitch detector's rule 1): the chord
+/// vector of `q_t* q_(t+1)`, the quaternions composed in rotation order from the Euler channels
+/// times `to_rad` (as `fmdistance.glitch` does; only the last bits of sin and cos may differ).
+struct Steps {
+    /// (axis, column) of every factor, joint after joint; `ends[j]` ends joint j's factors.
+    factors: Vec<(u8, usize)>,
+    ends: Vec<usize>,
+    half: f64,
+    prev: Vec<[f64; 4]>,
+    q: Vec<[f64; 4]>,
+    ang: Vec<f64>,
+    sin: Vec<f64>,
+    cos: Vec<f64>,
+    started: bool,
+    /// (frames - 1) x joints x 3, row-major.
+    out: Vec<f64>,
+}
+
+impl Steps {
+    fn new(joints: &[Vec<(u8, usize)>], to_rad: f64) -> Self {
+        let mut factors = Vec::new();
+        let mut ends = Vec::new();
+        for j in joints {
+            factors.extend_from_slice(j);
+            ends.push(factors.len());
+        }
+        let nf = factors.len();
+        let nj = joints.len();
+        Steps {
+            factors,
+            ends,
+            half: to_rad / 2.0,
+            prev: vec![[1.0, 0.0, 0.0, 0.0]; nj],
+            q: vec![[1.0, 0.0, 0.0, 0.0]; nj],
+            ang: vec![0.0; nf.div_ceil(4) * 4],
+            sin: vec![0.0; nf.div_ceil(4) * 4],
+            cos: vec![0.0; nf.div_ceil(4) * 4],
+            started: false,
+            out: Vec::new(),
+        }
+    }
+
+    fn frame(&mut self, row: &[f64]) {
+        for (a, &(_, col)) in self.ang.iter_mut().zip(&self.factors) {
+            *a = row[col] * self.half;
+        }
+        for ((a, s), c) in self.ang.chunks_exact(4).zip(self.sin.chunks_exact_mut(4)).zip(self.cos.chunks_exact_mut(4)) {
+            let x = [a[0], a[1], a[2], a[3]];
+            if x.iter().all(|v| v.abs() < 1e5) {
+                let (sv, cv) = fmcore::quat::sin_cos_v(x);
+                s.copy_from_slice(&sv);
+                c.copy_from_slice(&cv);
+            } else {
+                for l in 0..4 {
+                    (s[l], c[l]) = fmcore::quat::sin_cos(x[l]);
+                }
+            }
+        }
+        let mut from = 0;
+        for (j, &end) in self.ends.iter().enumerate() {
+            let mut q = [1.0, 0.0, 0.0, 0.0];
+            for i in from..end {
+                let mut h = [self.cos[i], 0.0, 0.0, 0.0];
+                h[1 + self.factors[i].0 as usize] = self.sin[i];
+                q = if i == from { h } else { qmul(q, h) };
+            }
+            from = end;
+            self.q[j] = q;
+        }
+        if self.started {
+            for (a, b) in self.prev.iter().zip(&self.q) {
+                let [aw, ax, ay, az] = *a;
+                let [bw, bx, by, bz] = *b;
+                let dw = aw * bw + ax * bx + ay * by + az * bz;
+                let sign = if dw < 0.0 { -2.0 } else { 2.0 };
+                self.out.extend_from_slice(&[
+                    (aw * bx - ax * bw - ay * bz + az * by) * sign,
+                    (aw * by + ax * bz - ay * bw - az * bx) * sign,
+                    (aw * bz - ax * by + ay * bx - az * bw) * sign,
+                ]);
+            }
+        }
+        std::mem::swap(&mut self.prev, &mut self.q);
+        self.started = true;
+    }
+}
+
+/// The profiler and, when asked, a copy of every frame it sees and the rotation steps (for the
+/// glitch detector).
 struct Tee<'a> {
     prof: &'a mut Profiler,
     keep: Option<&'a mut Collect>,
+    steps: Option<&'a mut Steps>,
     skip: usize,
 }
 
@@ -42,6 +132,9 @@ impl FrameSink for Tee<'_> {
         if let Some(c) = self.keep.as_deref_mut() {
             c.frame(row);
         }
+        if let Some(st) = self.steps.as_deref_mut() {
+            st.frame(row);
+        }
     }
 }
 
@@ -52,7 +145,7 @@ enum Parsed {
 
 struct Done {
     sha: Option<String>,
-    out: Result<(Parsed, Collect), CoreError>,
+    out: Result<(Parsed, Collect, Option<Steps>), CoreError>,
     panic: Option<String>,
 }
 
@@ -115,7 +208,7 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
         return Done { sha, out: Err(interrupted()), panic: None };
     }
     fmcore::lines::set_thread_cancel(cancel.clone());
-    let run = || -> Result<(Parsed, Collect), CoreError> {
+    let run = || -> Result<(Parsed, Collect, Option<Steps>), CoreError> {
         let mut frames = Collect::default();
         if fmt == "bvh" {
             let mut r = fmcore::lines::LineReader::new(&bytes[..]);
@@ -128,12 +221,16 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
             spec.hop = s.hop;
             spec.heading = bvh_heading(s, &h)?.map(|(lateral, up)| HeadingSpec { lateral, up });
             spec.validate().map_err(io_err)?;
+            let mut steps = s.keep.then(|| {
+                let joints: Vec<Vec<(u8, usize)>> = spec.joints.iter().map(|j| j.axes.clone()).collect();
+                Steps::new(&joints, std::f64::consts::PI / 180.0)
+            });
             let mut prof = Profiler::new(spec).map_err(io_err)?;
             let keep = if s.keep { Some(&mut frames) } else { None };
-            let d = bvh::read_data(&mut r, &h, &mut Tee { prof: &mut prof, keep, skip: *skip })?;
-            Ok((Parsed::Bvh { h, d, r: prof.finish(), rate: fps }, frames))
+            let d = bvh::read_data(&mut r, &h, &mut Tee { prof: &mut prof, keep, steps: steps.as_mut(), skip: *skip })?;
+            Ok((Parsed::Bvh { h, d, r: prof.finish(), rate: fps }, frames, steps))
         } else {
-            let (lay, (_, rotation, scale, joints, root, heading)) = usize::try_from(*amc_ix)
+            let (lay, (_, rotation, scale, joints, root, heading, to_rad)) = usize::try_from(*amc_ix)
                 .ok()
                 .and_then(|i| s.amc.get(i))
                 .ok_or_else(|| io_err("an AMC file without its spec".into()))?;
@@ -142,10 +239,11 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
                 rotation.clone(), scale.clone(), joints.clone(), 1.0 / fps, s.curves, root.clone(), s.hop, *heading, false,
             )
             .map_err(|e| io_err(e.to_string()))?;
+            let mut steps = s.keep.then(|| Steps::new(joints, *to_rad));
             let mut prof = Profiler::new(spec).map_err(io_err)?;
             let keep = if s.keep { Some(&mut frames) } else { None };
-            let info = amc::parse(&bytes[..], lay, &mut Tee { prof: &mut prof, keep, skip: *skip })?;
-            Ok((Parsed::Amc { info, r: prof.finish(), k: rotation.len() }, frames))
+            let info = amc::parse(&bytes[..], lay, &mut Tee { prof: &mut prof, keep, steps: steps.as_mut(), skip: *skip })?;
+            Ok((Parsed::Amc { info, r: prof.finish(), k: rotation.len() }, frames, steps))
         }
     };
     let done = match catch_unwind(AssertUnwindSafe(run)) {
@@ -224,7 +322,7 @@ pub fn profile_files<'py>(
         }
         match d.out {
             Err(e) => o.set_item("error", to_py(e).into_value(py))?,
-            Ok((parsed, frames)) => {
+            Ok((parsed, frames, steps)) => {
                 let k = match parsed {
                     Parsed::Bvh { h, d, r, rate } => {
                         let k = h.n_channels;
@@ -243,6 +341,11 @@ pub fn profile_files<'py>(
                 if keep_frames {
                     o.set_item("frames", frames.data.into_pyarray(py).reshape([frames.rows, k])?)?;
                 }
+                if let Some(st) = steps {
+                    let nj = st.ends.len();
+                    let rows = if nj > 0 { st.out.len() / (nj * 3) } else { frames.rows.saturating_sub(1) };
+                    o.set_item("steps", st.out.into_pyarray(py).reshape([rows, nj, 3])?)?;
+                }
             }
         }
         out.push(o);
@@ -250,10 +353,9 @@ pub fn profile_files<'py>(
     Ok(out)
 }
 
-/// The glitch detector's rule 2 (cheap tests) for one skeleton: rotation joints as their
-/// (axis, column) factors in rotation order with weights, translation joints as columns per axis
-/// (-1: none) with weights; angles times `to_rad` are radians.
-type GlitchSpec = (Vec<Vec<(u8, usize)>>, Vec<f64>, f64, Vec<[i64; 3]>, Vec<f64>);
+/// The glitch detector's rule 2 (cheap tests) for one skeleton: rotation tracks as indices into
+/// the steps' joints with weights, translation joints as a column per axis (-1: none) with weights.
+type GlitchSpec = (Vec<usize>, Vec<f64>, Vec<[i64; 3]>, Vec<f64>);
 
 #[inline(always)]
 fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
@@ -306,8 +408,17 @@ fn cheap_jumps(steps: &[[f64; 3]], weight: f64, min_disp: f64, min_ratio: f64) -
     count
 }
 
-fn candidates(x: &[f64], k: usize, start: usize, spec: &GlitchSpec, min_disp: f64, min_ratio: f64) -> (Vec<usize>, Vec<usize>, bool) {
-    let (rot, rot_w, to_rad, trans, trans_w) = spec;
+fn candidates(
+    x: &[f64],
+    k: usize,
+    steps: &[f64],
+    nj: usize,
+    start: usize,
+    spec: &GlitchSpec,
+    min_disp: f64,
+    min_ratio: f64,
+) -> (Vec<usize>, Vec<usize>, bool) {
+    let (rot, rot_w, trans, trans_w) = spec;
     let rows = if k > 0 { x.len() / k } else { 0 };
     let x = &x[(start.min(rows)) * k..];
     let n = rows.saturating_sub(start);
@@ -318,47 +429,24 @@ fn candidates(x: &[f64], k: usize, start: usize, spec: &GlitchSpec, min_disp: f6
     if n < 4 {
         return (out_r, out_t, true);
     }
-    let half = to_rad / 2.0;
-    // frame by frame (row-major input), every joint's step into a joint-major buffer
-    let nj = rot.len();
-    let mut all = vec![[0.0; 3]; nj * (n - 1)];
-    let mut prev = vec![[1.0, 0.0, 0.0, 0.0]; nj];
-    for f in 0..n {
-        let row = &x[f * k..(f + 1) * k];
-        for (ji, factors) in rot.iter().enumerate() {
-            let mut q = [1.0, 0.0, 0.0, 0.0];
-            for (i, &(axis, col)) in factors.iter().enumerate() {
-                let (s, c) = fmcore::quat::sin_cos(row[col] * half);
-                let mut h = [c, 0.0, 0.0, 0.0];
-                h[1 + axis as usize] = s;
-                q = if i == 0 { h } else { qmul(q, h) };
-            }
-            if f > 0 {
-                let [aw, ax, ay, az] = prev[ji];
-                let [bw, bx, by, bz] = q;
-                let dw = aw * bw + ax * bx + ay * by + az * bz;
-                let sign = if dw < 0.0 { -2.0 } else { 2.0 };
-                all[ji * (n - 1) + f - 1] = [
-                    (aw * bx - ax * bw - ay * bz + az * by) * sign,
-                    (aw * by + ax * bz - ay * bw - az * bx) * sign,
-                    (aw * bz - ax * by + ay * bx - az * bw) * sign,
-                ];
-            }
-            prev[ji] = q;
+    // the steps of frames start.. (a step leads from one frame to the next)
+    let steps = &steps[start.min(rows) * nj * 3..];
+    let mut one = vec![[0.0; 3]; n - 1];
+    for (ti, &ji) in rot.iter().enumerate() {
+        for (t, s) in one.iter_mut().enumerate() {
+            let b = (t * nj + ji) * 3;
+            *s = [steps[b], steps[b + 1], steps[b + 2]];
+        }
+        if cheap_jumps(&one, rot_w[ti], min_disp, min_ratio) >= 2 {
+            out_r.push(ti);
         }
     }
-    for ji in 0..nj {
-        if cheap_jumps(&all[ji * (n - 1)..(ji + 1) * (n - 1)], rot_w[ji], min_disp, min_ratio) >= 2 {
-            out_r.push(ji);
-        }
-    }
-    let mut steps = vec![[0.0; 3]; n - 1];
     for (ji, cols) in trans.iter().enumerate() {
         let val = |f: usize, a: usize| usize::try_from(cols[a]).map_or(0.0, |c| x[f * k + c]);
         for f in 1..n {
-            steps[f - 1] = [val(f, 0) - val(f - 1, 0), val(f, 1) - val(f - 1, 1), val(f, 2) - val(f - 1, 2)];
+            one[f - 1] = [val(f, 0) - val(f - 1, 0), val(f, 1) - val(f - 1, 1), val(f, 2) - val(f - 1, 2)];
         }
-        if cheap_jumps(&steps, trans_w[ji], min_disp, min_ratio) >= 2 {
+        if cheap_jumps(&one, trans_w[ji], min_disp, min_ratio) >= 2 {
             out_t.push(ji);
         }
     }
@@ -367,13 +455,14 @@ fn candidates(x: &[f64], k: usize, start: usize, spec: &GlitchSpec, min_disp: f6
 
 /// The joints of each motion that may hold a glitch: those whose steps pass the cheap tests of
 /// `fmdistance.glitch` at least twice (a superset of the exact rule's), on `threads` threads.
-/// Items are (frames x channels float64 array, first frame, spec index); answers are
+/// Items are (frames x channels float64 array, their steps as `profile_files` gives them, first
+/// frame, spec index); answers are
 /// (rotation joints, translation joints, finite) with joints as indices into the spec's lists.
 #[pyfunction]
 #[pyo3(signature = (items, specs, min_displacement, min_ratio, threads=0))]
 pub fn glitch_candidates<'py>(
     py: Python<'py>,
-    items: Vec<(numpy::PyReadonlyArray2<'py, f64>, usize, usize)>,
+    items: Vec<(numpy::PyReadonlyArray2<'py, f64>, numpy::PyReadonlyArray3<'py, f64>, usize, usize)>,
     specs: Vec<GlitchSpec>,
     min_displacement: f64,
     min_ratio: f64,
@@ -381,12 +470,20 @@ pub fn glitch_candidates<'py>(
 ) -> PyResult<Vec<(Vec<usize>, Vec<usize>, bool)>> {
     use numpy::PyUntypedArrayMethods;
     let mut views = Vec::with_capacity(items.len());
-    for (a, start, s) in &items {
+    for (a, st, start, s) in &items {
         if *s >= specs.len() {
             return Err(PyValueError::new_err("glitch spec index out of range"));
         }
-        let k = a.shape()[1];
-        views.push((a.as_slice().map_err(|_| PyValueError::new_err("frames must be C-contiguous"))?, k, *start, *s));
+        let (k, nj) = (a.shape()[1], st.shape()[1]);
+        if st.shape()[0] + 1 != a.shape()[0].max(1) || st.shape()[2] != 3 {
+            return Err(PyValueError::new_err("steps must be (frames - 1) x joints x 3"));
+        }
+        if specs[*s].0.iter().any(|&j| j >= nj) {
+            return Err(PyValueError::new_err("a rotation track beyond the steps' joints"));
+        }
+        let x = a.as_slice().map_err(|_| PyValueError::new_err("frames must be C-contiguous"))?;
+        let sv = st.as_slice().map_err(|_| PyValueError::new_err("steps must be C-contiguous"))?;
+        views.push((x, k, sv, nj, *start, *s));
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -397,7 +494,7 @@ pub fn glitch_candidates<'py>(
         pool.install(|| {
             views
                 .par_iter()
-                .map(|&(x, k, start, s)| candidates(x, k, start, &specs[s], min_displacement, min_ratio))
+                .map(|&(x, k, st, nj, start, s)| candidates(x, k, st, nj, start, &specs[s], min_displacement, min_ratio))
                 .collect()
         })
     }))

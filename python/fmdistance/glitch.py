@@ -115,10 +115,15 @@ def _plan(skeleton: Skeleton, joints: tuple[int, ...]) -> tuple[np.ndarray, np.n
 _PLANS: dict = {}
 
 
+def to_radians(skeleton: Skeleton) -> float:
+    """The factor that turns the skeleton's angles into radians."""
+    return 1.0 if skeleton.angle_unit == "rad" else math.pi / 180.0
+
+
 def _joint_quaternions(channels: np.ndarray, skeleton: Skeleton, joints: list[int]) -> list[np.ndarray]:
     """Each joint's rotation per frame as (w, x, y, z) arrays of shape (N, J), composed in its rotation
     order (``"ZYX"``: Rz Ry Rx)."""
-    to_rad = 1.0 if skeleton.angle_unit == "rad" else math.pi / 180.0
+    to_rad = to_radians(skeleton)
     cols, used, axes = _plan(skeleton, tuple(joints))
     q: list[np.ndarray] = []
     for k in range(len(cols)):  # the k-th factor of every joint at once (identity where it has none)
@@ -495,19 +500,15 @@ def _translation_tracks(skel: Skeleton) -> list[tuple[int, int]]:
 
 def glitch_spec(skeleton: Skeleton) -> tuple:
     """What the native core's cheap pass (``_core.glitch_candidates``) needs for a skeleton's tracks:
-    (rotation joints as (axis, column) factors in rotation order, their weights, degrees-to-radians
-    factor, translation joints as a column per axis (-1: none), their weights)."""
+    (rotation tracks as indices among the joints with rotations, whose steps the core computes while
+    it reads, their weights, translation joints as a column per axis (-1: none), their weights)."""
     hit = _GLITCH_SPECS.get(id(skeleton))
     if hit is not None and hit[0] is skeleton:
         return hit[1]
     reach = _cached_reach(skeleton)
     size = float(reach[skeleton.root])
     rot = _rotation_tracks(skeleton, reach)
-    factors = []
-    for i in rot:
-        jt = skeleton.joints[i]
-        by_axis = {skeleton.channels[c].axis: c for c in jt.columns if skeleton.channels[c].kind == "rotation"}
-        factors.append([("xyz".index(a), by_axis[a]) for a in jt.rotation_order.lower()])
+    among = {j: n for n, j in enumerate(i for i, jt in enumerate(skeleton.joints) if jt.rotation_order)}
     w = reach[rot] / size if size > 0 else np.ones(len(rot))
     trans: list[list[int]] = []
     if size > 0:
@@ -516,8 +517,7 @@ def glitch_spec(skeleton: Skeleton) -> tuple:
         trans = [[-1, -1, -1] for _ in joints]
         for i, c in tr:
             trans[joints.index(i)]["xyz".index(skeleton.channels[c].axis)] = c
-    to_rad = 1.0 if skeleton.angle_unit == "rad" else math.pi / 180.0
-    spec = (factors, [float(v) for v in w], to_rad, trans, [1.0 / size] * len(trans))
+    spec = ([among[i] for i in rot], [float(v) for v in w], trans, [1.0 / size] * len(trans))
     if len(_GLITCH_SPECS) > 256:
         _GLITCH_SPECS.clear()
     _GLITCH_SPECS[id(skeleton)] = (skeleton, spec)

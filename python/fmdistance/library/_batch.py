@@ -24,6 +24,7 @@ import numpy as np
 
 from .. import _core
 from ..errors import FMDistanceError, FMDistanceWarning
+from ..glitch import to_radians
 from ..io import _native, _open
 from ..io._rate import check_fps as _check_fps
 from ..io.amc import amc_skeleton, angle_scale_unit, resolve_fps
@@ -76,7 +77,8 @@ class _Specs:
             rotation, scale, joints = profile_spec(skel)
             chain = root_chain(skel)
             heading, lat = _heading(skel, chain, up)
-            self.amc.append((list(skel_asf.layout), rotation, scale, joints, chain.spec(skel), heading))
+            self.amc.append((list(skel_asf.layout), rotation, scale, joints, chain.spec(skel), heading,
+                             to_radians(skel)))  # fmt: skip
             self._amc_ix[key] = len(self.amc) - 1
             self._amc_keep.append((skel_asf, lat))
         i = self._amc_ix[key]
@@ -268,24 +270,26 @@ def glitch_entry(p, frames: np.ndarray, explicit_skip: int | None, candidates=No
         return dict.fromkeys(GLITCH_COLUMNS)
 
 
-def glitch_entries(items: list[tuple[Any, np.ndarray, int | None]], *, threads: int) -> list[dict[str, Any]]:
-    """:func:`glitch_entry` of each (profile, frames, explicit skip), the tracks that cannot hold a glitch
+def glitch_entries(
+    items: list[tuple[Any, np.ndarray, np.ndarray, int | None]], *, threads: int
+) -> list[dict[str, Any]]:
+    """:func:`glitch_entry` of each (profile, frames, steps, explicit skip), the tracks that cannot hold a glitch
     ruled out first by the core on ``threads`` threads (the exact rule then runs on the few left)."""
     from ..glitch import glitch_spec
 
     specs: list[tuple] = []
     where: dict[int, int] = {}
     args = []
-    for p, frames, explicit in items:
+    for p, frames, steps, explicit in items:
         key = id(p.skeleton)
         if key not in where:
             where[key] = len(specs)
             specs.append(glitch_spec(p.skeleton))
         start = int(p.skipped_frames) - int(explicit or 0)
-        args.append((np.ascontiguousarray(frames, dtype=np.float64), start, where[key]))
+        args.append((frames, steps, start, where[key]))
     cands = _core.glitch_candidates(args, specs, _MIN_DISPLACEMENT, _MIN_RATIO, threads)
     out = []
-    for (p, frames, explicit), (rot, trans, finite) in zip(items, cands, strict=True):
+    for (p, frames, _steps, explicit), (rot, trans, finite) in zip(items, cands, strict=True):
         out.append(glitch_entry(p, frames, explicit, (rot, trans) if finite else None))
     return out
 

@@ -399,17 +399,16 @@ def _batch_results(
         out.append((t, r))
         if isinstance(r, tuple):
             ok.append(len(out) - 1)
-    glitch = _batch.glitch_entries([(out[i][1][0], out[i][1][1], out[i][0].want.skip_frames) for i in ok],
-                                   threads=jobs)  # fmt: skip
+    glitch = _batch.glitch_entries([(*out[i][1][:3], out[i][0].want.skip_frames) for i in ok], threads=jobs)
     for i, g in zip(ok, glitch, strict=True):
-        t, (p, _frames, sha, label) = out[i]
+        t, (p, _frames, _steps, sha, label) = out[i]
         out[i] = (t, _Result("indexed", _indexed_row(t, label, p, sha, g), skeleton=p.skeleton, bytes_read=t.size))
     return out
 
 
 def _batch_result(t: _Task, label: str | None, d: dict[str, Any], specs, stop: _Stop) -> _Result | tuple:
-    """The entry of a file the core profiled in a batch, or (profile, frames, sha, label) of one to
-    finish with its glitch columns."""
+    """The entry of a file the core profiled in a batch, or (profile, frames, steps, sha, label) of
+    one to finish with its glitch columns."""
     sha = d.get("sha256")
     opts = _profile_options(t)
     job = {"path": t.found.path} | opts
@@ -428,7 +427,7 @@ def _batch_result(t: _Task, label: str | None, d: dict[str, Any], specs, stop: _
         return _Result("failed", _failed_row(t, label, e, sha), bytes_read=t.size)
     except Exception as e:  # a bug, not bad input: still recorded, so one file cannot stop the run
         return _Result("failed", _failed_row(t, label, e, sha), bytes_read=t.size)
-    return p, frames, sha, label
+    return p, frames, d["steps"], sha, label
 
 
 def _indexed_row(t: _Task, label: str | None, p, sha: str, glitch: dict[str, Any] | None = None) -> dict[str, Any]:
