@@ -276,6 +276,7 @@ def cmd_index(args, out) -> int:
         progress=not args.no_progress and sys.stderr.isatty(),
         body_map=args.body_map,
         unmapped=args.unmapped or "drop",
+        dask_scheduler=args.dask_scheduler,
     )
     print(report.summary(), file=out)
     print_index_warnings(report, out)
@@ -465,6 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-wait", action="store_true",
                    help="fail at once if another run is writing the library (default: wait for it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--dask-scheduler", metavar="ADDRESS",
+                   help="profile the files on a Dask cluster: a scheduler address (tcp://host:8786; the files "
+                   "must be where the workers see them) or 'local' for a LocalCluster here; needs fmdistance[dask]")
     add_rig_args(p)
     p.set_defaults(func=cmd_index)
 

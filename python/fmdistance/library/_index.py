@@ -929,6 +929,7 @@ def index_library(
     progress: bool | Callable[[IndexProgress], None] = False,
     body_map: str | os.PathLike | None = None,
     unmapped: str = "drop",
+    dask_scheduler: str | None = None,
 ) -> IndexReport:
     """Indexes the motion files under ``roots`` (``.amc``, ``.bvh``, ``.npz``, ``.c3d``, also compressed)
     into the library file ``output``.
@@ -1017,6 +1018,11 @@ def index_library(
     unmapped : {"drop", "warn", "error"}
         Rigs with joints (with rotation channels) the map cannot place: say nothing, list them in
         the report's notes, or stop before writing. Stored in the settings as the library's default.
+    dask_scheduler : str, optional
+        Profile the files on a Dask cluster: a scheduler address (``tcp://host:8786``) or ``"local"``
+        (a ``LocalCluster`` on this machine). The files must be where the workers see them, under
+        the same paths. The library is the one a local run writes (:mod:`._dask`); needs the
+        ``dask`` extra.
 
     Returns
     -------
@@ -1072,7 +1078,13 @@ def index_library(
         if bar is not None:
             bar.start()
         try:
-            results = profile_batch(todo.tasks, jobs=options.jobs, on_done=on_done)
+            if dask_scheduler is not None:
+                from ._dask import profile_on_dask
+
+                results = profile_on_dask(todo.tasks, scheduler=str(dask_scheduler), on_done=on_done)
+                report.notes.append(f"files profiled on the Dask cluster {dask_scheduler}")
+            else:
+                results = profile_batch(todo.tasks, jobs=options.jobs, on_done=on_done)
         finally:
             if bar is not None:
                 bar.stop()
