@@ -277,6 +277,7 @@ def cmd_index(args, out) -> int:
         body_map=args.body_map,
         unmapped=args.unmapped or "drop",
         dask_scheduler=args.dask_scheduler,
+        part_rows=args.part_rows,
     )
     print(report.summary(), file=out)
     print_index_warnings(report, out)
@@ -469,6 +470,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dask-scheduler", metavar="ADDRESS",
                    help="profile the files on a Dask cluster: a scheduler address (tcp://host:8786; the files "
                    "must be where the workers see them) or 'local' for a LocalCluster here; needs fmdistance[dask]")
+    p.add_argument("--part-rows", type=_positive_int, metavar="N",
+                   help="write the library as a folder of Parquet parts of N entries and a manifest (for very "
+                   "large libraries; every command reads it)")
     add_rig_args(p)
     p.set_defaults(func=cmd_index)
 

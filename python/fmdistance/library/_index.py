@@ -56,7 +56,7 @@ from ..io.writers import remove_stale_temporaries
 from ..motion import Note, Skeleton
 from ..profile import _check_up
 from ..profile import profile as _profile
-from . import _batch, _options
+from . import _batch, _options, _store
 from ._library import Library, _skeleton_entry, profile_row
 from ._lock import LibraryLock
 from ._problems import collect_problems
@@ -613,9 +613,13 @@ def make_options(
     )  # fmt: skip
 
 
-def _check_output(output: str | os.PathLike) -> Path:
+def _check_output(output: str | os.PathLike, parts: bool = False) -> Path:
     out = Path(absolute(output))
-    if out.is_dir():
+    if parts and out.exists() and not out.is_dir():
+        raise FMDistanceError(f"output {output} is a file; a library of parts (part_rows) is a folder")
+    if parts and out.is_dir() and any(out.iterdir()) and not _store.is_parts_library(out):
+        raise FMDistanceError(f"output {output} is a folder that is not an fmdistance library")
+    if out.is_dir() and not _store.is_parts_library(out) and not (parts and not any(out.iterdir())):
         raise FMDistanceError(f"output {output} is a folder; give a file name such as library.fmd")
     if not out.parent.is_dir():
         raise FMDistanceError(f"the folder of {output} does not exist")
@@ -896,10 +900,15 @@ def merge(
 
 
 def store(
-    rows: list[dict[str, Any]], skeletons: Mapping[str, Skeleton], settings: Mapping[str, Any], out: Path
+    rows: list[dict[str, Any]],
+    skeletons: Mapping[str, Skeleton],
+    settings: Mapping[str, Any],
+    out: Path,
+    part_rows: int | None = None,
 ) -> Path:
-    """Writes the library atomically (read back before it replaces the old one)."""
-    return Library(rows, skeletons, settings=settings).save(out)
+    """Writes the library atomically (read back before it replaces the old one); with ``part_rows``,
+    or where ``out`` already is a folder of parts, as Parquet parts and a manifest."""
+    return Library(rows, skeletons, settings=settings).save(out, part_rows=part_rows)
 
 
 # ---------------------------------------------------------------- the run
@@ -930,6 +939,7 @@ def index_library(
     body_map: str | os.PathLike | None = None,
     unmapped: str = "drop",
     dask_scheduler: str | None = None,
+    part_rows: int | None = None,
 ) -> IndexReport:
     """Indexes the motion files under ``roots`` (``.amc``, ``.bvh``, ``.npz``, ``.c3d``, also compressed)
     into the library file ``output``.
@@ -1023,6 +1033,11 @@ def index_library(
         (a ``LocalCluster`` on this machine). The files must be where the workers see them, under
         the same paths. The library is the one a local run writes (:mod:`._dask`); needs the
         ``dask`` extra.
+    part_rows : int, optional
+        Write the library as a folder ``output`` of Parquet parts of this many entries each and a
+        manifest (for libraries too large for one file); each part is written and read back on its
+        own, the manifest last. An ``output`` that already is such a folder stays one. Every command
+        reads both kinds.
 
     Returns
     -------
@@ -1049,7 +1064,9 @@ def index_library(
         override_bvh_fps=override_bvh_fps, skip_frames=skip_frames, keep_leading_frames=keep_leading_frames,
         up_axis=up_axis, retry_failed=retry_failed, rebuild=rebuild, prune=prune, body_map=body_map, unmapped=unmapped,
     )  # fmt: skip
-    out = _check_output(output)
+    if part_rows is not None and (isinstance(part_rows, bool) or not isinstance(part_rows, int) or part_rows < 1):
+        raise FMDistanceError(f"part_rows must be a whole number >= 1, got {part_rows!r}")
+    out = _check_output(output, parts=part_rows is not None)
     found, notes = scan(roots)
     report = IndexReport(output=out, files=len(found), jobs=options.jobs, notes=notes)
     with LibraryLock(out, wait=wait, on_wait=on_wait):
@@ -1093,6 +1110,6 @@ def index_library(
         report.flagged = _checks.flagged_rows(rows)
         labelling = bool(options.label_map) or options.label_rx is not None or labels is not None
         collect_problems(report, roots, found, rows, options.label_map, labelling=labelling)
-        store(rows, skeletons, options.settings, out)
+        store(rows, skeletons, options.settings, out, part_rows)
     report.seconds = time.perf_counter() - t0
     return report

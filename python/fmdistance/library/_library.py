@@ -116,6 +116,10 @@ class Library:
         """The library as a ``pyarrow.Table`` with the metadata it is saved with (paths
         relative to the folder of ``path``, default: :attr:`path`)."""
         target = Path(_store.absolute(path if path is not None else (self.path or "library.fmd")))
+        meta, skeletons = self._meta_and_skeletons()
+        return _store.build_table(self._rows, target.parent, meta, skeletons)
+
+    def _meta_and_skeletons(self) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
         used = {r["skeleton_key"] for r in self._rows if r["skeleton_key"] is not None}
         meta = {
             "format": FORMAT_NAME,
@@ -124,18 +128,30 @@ class Library:
             "written_at": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "settings": self.settings,
         }
-        skeletons = {k: _store.skeleton_to_dict(s) for k, s in self._skeletons.items() if k in used}
-        return _store.build_table(self._rows, target.parent, meta, skeletons)
+        return meta, {k: _store.skeleton_to_dict(s) for k, s in self._skeletons.items() if k in used}
 
-    def save(self, path: str | os.PathLike | None = None) -> Path:
+    def save(self, path: str | os.PathLike | None = None, *, part_rows: int | None = None) -> Path:
         """Writes the library atomically to ``path`` (default: where it was read from) and returns the path.
 
         Paths under the file's folder are stored relative to it, so the folder
-        can be moved as a whole.
+        can be moved as a whole. With ``part_rows`` (or when ``path`` already is
+        one), the library is a folder of Parquet parts of that many entries and a
+        manifest (:func:`~fmdistance.library._store.write_library_parts`), for
+        libraries too large for one file; every command reads both kinds.
         """
         if path is None and self.path is None:
             raise FMDistanceError("this library has no path yet: give save() one")
         target = Path(_store.absolute(path if path is not None else self.path))
+        if part_rows is not None or _store.is_parts_library(target):
+            if part_rows is None:  # a folder library keeps its part size
+                part_rows = int(_store.parts_of(target).get("part_rows") or _store.PART_ROWS)
+            meta, skeletons = self._meta_and_skeletons()
+            try:
+                _store.write_library_parts(target, self._rows, target.parent, meta, skeletons, part_rows)
+            except OSError as e:
+                raise FMDistanceError(f"cannot write the library {target}: {e.strerror or e}") from e
+            self.path = target
+            return target
         table = self.to_arrow(target)
         try:
             _store.write_library_file(target, table)

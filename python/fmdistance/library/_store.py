@@ -27,9 +27,11 @@ library or the new one, never a part, and never a file it cannot open.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -283,8 +285,10 @@ def read_library_file(
     p = Path(path)
     if not p.exists():
         raise FMDistanceError(f"no library at {p}")
+    if is_parts_library(p):
+        return read_library_parts(p, columns)
     if p.is_dir():
-        raise FMDistanceError(f"{p} is a folder, not a library file")
+        raise FMDistanceError(f"{p} is a folder, not a library file (nor a library of parts: no {MANIFEST})")
     try:
         pf = pq.ParquetFile(p)
         names = pf.schema_arrow.names
@@ -364,3 +368,108 @@ def array_column(table: pa.Table, name: str) -> list[np.ndarray | None]:
         else:
             out.append(np.array(values[offsets[i] : offsets[i + 1]], dtype=np.float64))
     return out
+
+
+# ---------------------------------------------------------------- libraries of Parquet parts
+
+#: The file of a parts library that lists its parts; written last, it is the commit point of a write.
+MANIFEST = "manifest.json"
+#: Entries per part by default (a few hundred MB of Parquet at most for real rigs).
+PART_ROWS = 50_000
+
+
+def is_parts_library(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a folder library: Parquet parts and a :data:`MANIFEST`."""
+    p = Path(path)
+    return p.is_dir() and (p / MANIFEST).is_file()
+
+
+def write_library_parts(
+    folder: str | os.PathLike,
+    rows: list[dict[str, Any]],
+    base: Path,
+    meta: dict[str, Any],
+    skeletons: dict[str, dict[str, Any]],
+    part_rows: int = PART_ROWS,
+) -> Path:
+    """Writes a library as a folder of Parquet parts (each a library file of ``part_rows`` entries
+    with the skeletons its rows use, written atomically and read back one by one) and then its
+    manifest (atomically: the commit point); parts of the previous write are removed after it.
+
+    A write killed at any point leaves the previous library readable as it was.
+    """
+    target = Path(folder)
+    if target.exists() and not target.is_dir():
+        raise FMDistanceError(f"{target} is a file; a library of parts is a folder")
+    if target.is_dir() and any(target.iterdir()) and not is_parts_library(target):
+        raise FMDistanceError(f"{target} is a folder that is not an fmdistance library: not written into")
+    if isinstance(part_rows, bool) or not isinstance(part_rows, int) or part_rows < 1:
+        raise FMDistanceError(f"part_rows must be a whole number >= 1, got {part_rows!r}")
+    target.mkdir(exist_ok=True)
+    old = set(_manifest(target)["parts_files"]) if is_parts_library(target) else set()
+    token = uuid.uuid4().hex[:10]
+    parts = []
+    for i, start in enumerate(range(0, max(len(rows), 1), part_rows)):
+        chunk = rows[start : start + part_rows]
+        used = {r.get("skeleton_key") for r in chunk}
+        table = build_table(chunk, base, meta, {k: v for k, v in skeletons.items() if k in used})
+        name = f"part-{token}-{i:05d}.parquet"
+        write_library_file(target / name, table)
+        parts.append({"file": name, "rows": table.num_rows})
+    manifest = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "kind": "parts", "rows": len(rows),
+                "part_rows": part_rows, "parts": parts, "fmdistance": meta.get("fmdistance")}  # fmt: skip
+    with atomic_write(target / MANIFEST) as f:
+        json.dump(manifest, f, indent=1, sort_keys=True)
+    keep = {p["file"] for p in parts}
+    for name in os.listdir(target):  # the previous write's parts, and those of writes killed before
+        if name.startswith("part-") and name.endswith(".parquet") and name not in keep:
+            if name in old or not name.startswith(f"part-{token}"):
+                with contextlib.suppress(OSError):
+                    os.unlink(target / name)
+    return target
+
+
+def parts_of(folder: str | os.PathLike) -> dict[str, Any]:
+    """The manifest of a folder library (``parts``, ``rows``, ``part_rows``, ...)."""
+    return _manifest(Path(folder))
+
+
+def _manifest(folder: Path) -> dict[str, Any]:
+    path = folder / MANIFEST
+    try:
+        m = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise FMDistanceError(f"{folder}: the manifest of the library cannot be read ({e})") from None
+    if not isinstance(m, dict) or m.get("format") != FORMAT_NAME or not isinstance(m.get("parts"), list):
+        raise FMDistanceError(f"{folder}: {MANIFEST} is not an fmdistance library manifest")
+    if not isinstance(m.get("version"), int) or m["version"] > FORMAT_VERSION:
+        raise FMDistanceError(
+            f"{folder} is a library of format version {m.get('version')!r}; this fmdistance reads versions up "
+            f"to {FORMAT_VERSION}: upgrade it"
+        )
+    try:
+        m["parts_files"] = [str(p["file"]) for p in m["parts"]]
+    except (KeyError, TypeError):
+        raise FMDistanceError(f"{folder}: {MANIFEST} lists its parts wrongly") from None
+    return m
+
+
+def read_library_parts(
+    folder: str | os.PathLike, columns: list[str] | None = None
+) -> tuple[pa.Table, dict[str, Any], dict[str, dict[str, Any]]]:
+    """:func:`read_library_file` for a folder library: its parts in manifest order, as one table."""
+    p = Path(folder)
+    m = _manifest(p)
+    tables, meta, skeletons = [], None, {}
+    for part in m["parts"]:
+        t, part_meta, sk = read_library_file(p / part["file"], columns)
+        if t.num_rows != part.get("rows"):
+            raise FMDistanceError(
+                f"{p}: part {part['file']} holds {t.num_rows} rows, the manifest says {part.get('rows')}"
+            )
+        tables.append(t)
+        skeletons.update(sk)
+        meta = meta or part_meta
+    if not tables:
+        raise FMDistanceError(f"{p}: the manifest lists no parts")
+    return pa.concat_tables(tables), dict(meta or {}), skeletons
