@@ -5,7 +5,8 @@ shared CMU files (warm page cache, MB = 10**6 bytes of file on disk, median of `
 
 * ``index``: ``fmdistance index ROOT -o FRESH.fmd --jobs J`` as a subprocess (wall time, Python
   start and imports included) and as :func:`fmdistance.library.index_library` in this process
-  (the run's own ``IndexReport.seconds``: scan, hash, profile, glitches, rows, rig columns, write);
+  (the run's own ``IndexReport.seconds``: scan, hash, profile, glitches, rows, rig columns, write),
+  and the same with the per-file path indexing took before the native batch (``_index._BATCH``);
   a fresh output every run;
 * ``core``: the native profile pass alone on one core, file by file (``_core.profile_bvh_file``,
   ``_core.profile_amc``), and, where the core has it, the batch call that indexing uses
@@ -61,16 +62,22 @@ def index_cli(root: Path, jobs: int, repeat: int) -> list[float]:
     return out
 
 
-def index_api(root: Path, jobs: int, repeat: int) -> list[float]:
-    """``IndexReport.seconds`` of in-process runs, each to a fresh library."""
-    from fmdistance.library import index_library
+def index_api(root: Path, jobs: int, repeat: int, batch: bool = True) -> list[float]:
+    """``IndexReport.seconds`` of in-process runs, each to a fresh library (``batch=False``: the
+    per-file path that indexing took before the native batch, for a figure of the same run)."""
+    from fmdistance.library import _index, index_library
 
     out = []
-    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for i in range(repeat):
-            rep = index_library([root], Path(tmp) / f"api{i}.fmd", jobs=jobs)
-            out.append(rep.seconds)
+    old = _index._BATCH
+    _index._BATCH = batch
+    try:
+        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for i in range(repeat):
+                rep = index_library([root], Path(tmp) / f"api{i}.fmd", jobs=jobs)
+                out.append(rep.seconds)
+    finally:
+        _index._BATCH = old
     return out
 
 
@@ -105,12 +112,11 @@ def core_amc(files: list[Path]) -> float:
 
 def core_batch(files: list[Path]) -> float | None:
     """The batch call indexing makes, on one thread (None where the core has none)."""
-    from fmdistance.library import _index
-
-    fn = getattr(_index, "bench_batch_pass", None)
-    if fn is None:
+    try:
+        from fmdistance.library._batch import bench_pass
+    except ImportError:
         return None
-    return fn([str(p) for p in files], threads=1)
+    return bench_pass([str(p) for p in files], threads=1)
 
 
 def numpy_pass(files: list[Path], reader) -> float:
@@ -126,6 +132,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-cli", action="store_true", help="skip the subprocess runs")
+    ap.add_argument("--only", choices=("bvh", "amc"), help="one format only")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
     results: dict = {"jobs": a.jobs, "repeat": a.repeat, "cores": os.cpu_count()}
@@ -133,6 +140,8 @@ def main() -> None:
             "amc": (a.data / "asfamc", ".amc", core_amc, numpy_read_amc)}  # fmt: skip
     med = statistics.median
     for name, (root, ext, core, reader) in sets.items():
+        if a.only and name != a.only:
+            continue
         files = _files(root, ext)
         if not files:
             print(f"{name}: no files under {root}, skipped")
@@ -142,6 +151,7 @@ def main() -> None:
             f.read_bytes()
         r: dict = {"files": len(files), "mb": mb}
         r["index_api_s"] = index_api(root, a.jobs, a.repeat)
+        r["index_per_file_s"] = index_api(root, a.jobs, a.repeat, batch=False)
         if not a.no_cli:
             r["index_cli_s"] = index_cli(root, a.jobs, a.repeat)
         r["core_s"] = [core(files) for _ in range(a.repeat)]
@@ -152,6 +162,7 @@ def main() -> None:
         np_rate = mb / med(r["numpy_s"])
         print(f"{name}: {len(files)} files, {mb:.1f} MB; jobs {a.jobs}; median of {a.repeat}")
         rows = [("index (in process, IndexReport.seconds)", "index_api_s"),
+                ("index, per-file path as before the batch (same run)", "index_per_file_s"),
                 ("index (CLI subprocess, wall)", "index_cli_s"),
                 ("core profile pass, 1 core", "core_s"),
                 ("batch pass (hash+parse+profile+glitch steps), 1 thread", "batch_1thread_s"),

@@ -68,6 +68,23 @@ impl Steps {
     }
 
     fn frame(&mut self, row: &[f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above)
+            unsafe { self.frame_avx2(row) };
+            return;
+        }
+        self.frame_impl(row);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn frame_avx2(&mut self, row: &[f64]) {
+        self.frame_impl(row)
+    }
+
+    #[inline(always)]
+    fn frame_impl(&mut self, row: &[f64]) {
         for (a, &(_, col)) in self.ang.iter_mut().zip(&self.factors) {
             *a = row[col] * self.half;
         }
@@ -225,6 +242,15 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
                 let joints: Vec<Vec<(u8, usize)>> = spec.joints.iter().map(|j| j.axes.clone()).collect();
                 Steps::new(&joints, std::f64::consts::PI / 180.0)
             });
+            if s.keep {
+                // the declared frame count, within what the bytes can hold (two bytes a value at least)
+                let most = bytes.len() / (2 * h.n_channels.max(1));
+                let n = usize::try_from(h.frames_declared).unwrap_or(usize::MAX).min(most);
+                frames.data.reserve(n * h.n_channels);
+                if let Some(st) = steps.as_mut() {
+                    st.out.reserve(n * st.ends.len() * 3);
+                }
+            }
             let mut prof = Profiler::new(spec).map_err(io_err)?;
             let keep = if s.keep { Some(&mut frames) } else { None };
             let d = bvh::read_data(&mut r, &h, &mut Tee { prof: &mut prof, keep, steps: steps.as_mut(), skip: *skip })?;

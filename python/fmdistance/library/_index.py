@@ -870,11 +870,15 @@ def merge(
     rows = dict(plan_.rows)
     skeletons: dict[str, Skeleton] = {}
     report.failed_now += plan_.failed_now
+    keys: dict[int, tuple[Skeleton, str]] = {}  # takes of one rig share their Skeleton: its key once
     for r in results:
         report.bytes += r.bytes_read
         if r.outcome == "indexed":
-            key, _ = _skeleton_entry(r.skeleton, skeletons)  # type: ignore[arg-type]
-            r.row["skeleton_key"] = key
+            hit = keys.get(id(r.skeleton))
+            if hit is None or hit[0] is not r.skeleton:
+                key, _ = _skeleton_entry(r.skeleton, skeletons)  # type: ignore[arg-type]
+                keys[id(r.skeleton)] = hit = (r.skeleton, key)  # type: ignore[assignment]
+            r.row["skeleton_key"] = hit[1]
             report.indexed_paths.append(r.row["path"])
         elif r.outcome == "unchanged":
             report.rehashed += 1
