@@ -39,8 +39,8 @@ struct Steps {
     sin: Vec<f64>,
     cos: Vec<f64>,
     started: bool,
-    /// (frames - 1) x joints x 3, row-major.
-    out: Vec<f64>,
+    /// Per joint, its steps (frames - 1 of them): each track's own stream, read track by track.
+    out: Vec<Vec<[f64; 3]>>,
 }
 
 impl Steps {
@@ -63,7 +63,7 @@ impl Steps {
             sin: vec![0.0; nf.div_ceil(4) * 4],
             cos: vec![0.0; nf.div_ceil(4) * 4],
             started: false,
-            out: Vec::new(),
+            out: vec![Vec::new(); nj],
         }
     }
 
@@ -112,12 +112,12 @@ impl Steps {
             self.q[j] = q;
         }
         if self.started {
-            for (a, b) in self.prev.iter().zip(&self.q) {
+            for ((a, b), out) in self.prev.iter().zip(&self.q).zip(self.out.iter_mut()) {
                 let [aw, ax, ay, az] = *a;
                 let [bw, bx, by, bz] = *b;
                 let dw = aw * bw + ax * bx + ay * by + az * bz;
                 let sign = if dw < 0.0 { -2.0 } else { 2.0 };
-                self.out.extend_from_slice(&[
+                out.push([
                     (aw * bx - ax * bw - ay * bz + az * by) * sign,
                     (aw * by + ax * bz - ay * bw - az * bx) * sign,
                     (aw * bz - ax * by + ay * bx - az * bw) * sign,
@@ -248,7 +248,9 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
                 let n = usize::try_from(h.frames_declared).unwrap_or(usize::MAX).min(most);
                 frames.data.reserve(n * h.n_channels);
                 if let Some(st) = steps.as_mut() {
-                    st.out.reserve(n * st.ends.len() * 3);
+                    for o in st.out.iter_mut() {
+                        o.reserve(n);
+                    }
                 }
             }
             let mut prof = Profiler::new(spec).map_err(io_err)?;
@@ -369,8 +371,9 @@ pub fn profile_files<'py>(
                 }
                 if let Some(st) = steps {
                     let nj = st.ends.len();
-                    let rows = if nj > 0 { st.out.len() / (nj * 3) } else { frames.rows.saturating_sub(1) };
-                    o.set_item("steps", st.out.into_pyarray(py).reshape([rows, nj, 3])?)?;
+                    let rows = frames.rows.saturating_sub(1);
+                    let flat: Vec<f64> = st.out.iter().flat_map(|v| v.iter().flatten().copied()).collect();
+                    o.set_item("steps", flat.into_pyarray(py).reshape([nj, rows, 3])?)?;
                 }
             }
         }
@@ -455,18 +458,19 @@ fn candidates(
     if n < 4 {
         return (out_r, out_t, true);
     }
-    // the steps of frames start.. (a step leads from one frame to the next)
-    let steps = &steps[start.min(rows) * nj * 3..];
+    // the steps of frames start.. of each track (a step leads from one frame to the next)
+    let per = rows.saturating_sub(1);
     let mut one = vec![[0.0; 3]; n - 1];
     for (ti, &ji) in rot.iter().enumerate() {
-        for (t, s) in one.iter_mut().enumerate() {
-            let b = (t * nj + ji) * 3;
-            *s = [steps[b], steps[b + 1], steps[b + 2]];
+        let track = &steps[(ji * per + start.min(rows)) * 3..(ji + 1) * per * 3];
+        for (s, v) in one.iter_mut().zip(track.chunks_exact(3)) {
+            *s = [v[0], v[1], v[2]];
         }
         if cheap_jumps(&one, rot_w[ti], min_disp, min_ratio) >= 2 {
             out_r.push(ti);
         }
     }
+    let _ = nj;
     for (ji, cols) in trans.iter().enumerate() {
         let val = |f: usize, a: usize| usize::try_from(cols[a]).map_or(0.0, |c| x[f * k + c]);
         for f in 1..n {
@@ -481,7 +485,8 @@ fn candidates(
 
 /// The joints of each motion that may hold a glitch: those whose steps pass the cheap tests of
 /// `fmdistance.glitch` at least twice (a superset of the exact rule's), on `threads` threads.
-/// Items are (frames x channels float64 array, their steps as `profile_files` gives them, first
+/// Items are (frames x channels float64 array, their steps as `profile_files` gives them (joints x
+/// (frames - 1) x 3), first
 /// frame, spec index); answers are
 /// (rotation joints, translation joints, finite) with joints as indices into the spec's lists.
 #[pyfunction]
@@ -500,9 +505,9 @@ pub fn glitch_candidates<'py>(
         if *s >= specs.len() {
             return Err(PyValueError::new_err("glitch spec index out of range"));
         }
-        let (k, nj) = (a.shape()[1], st.shape()[1]);
-        if st.shape()[0] + 1 != a.shape()[0].max(1) || st.shape()[2] != 3 {
-            return Err(PyValueError::new_err("steps must be (frames - 1) x joints x 3"));
+        let (k, nj) = (a.shape()[1], st.shape()[0]);
+        if st.shape()[1] != a.shape()[0].saturating_sub(1) || st.shape()[2] != 3 {
+            return Err(PyValueError::new_err("steps must be joints x (frames - 1) x 3"));
         }
         if specs[*s].0.iter().any(|&j| j >= nj) {
             return Err(PyValueError::new_err("a rotation track beyond the steps' joints"));

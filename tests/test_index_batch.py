@@ -173,7 +173,7 @@ def test_core_candidates_keep_every_glitch() -> None:
 
 
 def _steps(rows: np.ndarray, joints, to_rad: float) -> np.ndarray:
-    """The chord steps ``_core.profile_files`` computes while reading, in NumPy."""
+    """The chord steps ``_core.profile_files`` computes while reading, in NumPy: (joints, frames - 1, 3)."""
     n = len(rows)
     q = np.zeros((n, len(joints), 4))
     for j, factors in enumerate(joints):
@@ -193,9 +193,9 @@ def _steps(rows: np.ndarray, joints, to_rad: float) -> np.ndarray:
     sign = np.where(dw < 0, -2.0, 2.0)
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.ascontiguousarray(np.stack([(aw * bx - ax * bw - ay * bz + az * by) * sign,
-                                          (aw * by + ax * bz - ay * bw - az * bx) * sign,
-                                          (aw * bz - ax * by + ay * bx - az * bw) * sign], -1))  # fmt: skip
+    steps = np.stack([(aw * bx - ax * bw - ay * bz + az * by) * sign, (aw * by + ax * bz - ay * bw - az * bx) * sign,
+                      (aw * bz - ax * by + ay * bx - az * bw) * sign], -1)  # fmt: skip
+    return np.ascontiguousarray(steps.transpose(1, 0, 2))
 
 
 def test_core_steps_match_numpy(tmp_path: Path) -> None:
