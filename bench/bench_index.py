@@ -11,6 +11,8 @@ shared CMU files (warm page cache, MB = 10**6 bytes of file on disk, median of `
 * ``core``: the native profile pass alone on one core, file by file (``_core.profile_bvh_file``,
   ``_core.profile_amc``), and, where the core has it, the batch call that indexing uses
   (``_core.profile_files``: read once, SHA-256, parse, profile, glitch steps) on one thread;
+* the one-thread passes also by their CPU time (``time.process_time``), which other load on a
+  shared machine moves less than the wall time;
 * ``numpy``: a NumPy ``loadtxt`` reader (BVH: ``np.loadtxt`` after ``Frame Time:``; AMC: lines split
   in Python, see ``bench_read_profile.py``), as the yardstick the figures are divided by.
 
@@ -154,11 +156,17 @@ def main() -> None:
         r["index_per_file_s"] = index_api(root, a.jobs, a.repeat, batch=False)
         if not a.no_cli:
             r["index_cli_s"] = index_cli(root, a.jobs, a.repeat)
-        r["core_s"] = [core(files) for _ in range(a.repeat)]
-        batch = [core_batch(files) for _ in range(a.repeat)]
-        if batch[0] is not None:
-            r["batch_1thread_s"] = batch
-        r["numpy_s"] = [numpy_pass(files, reader) for _ in range(max(1, a.repeat - 1))]
+        cpu: dict[str, list[float]] = {}
+        passes = [("core_s", core, (files,), a.repeat), ("batch_1thread_s", core_batch, (files,), a.repeat),
+                  ("numpy_s", numpy_pass, (files, reader), max(1, a.repeat - 1))]  # fmt: skip
+        for key, fn, args, n in passes:
+            for _ in range(n):
+                c0 = time.process_time()
+                wall = fn(*args)
+                if wall is not None:
+                    r.setdefault(key, []).append(wall)
+                    cpu.setdefault(key, []).append(time.process_time() - c0)
+        r["cpu_s"] = cpu
         np_rate = mb / med(r["numpy_s"])
         print(f"{name}: {len(files)} files, {mb:.1f} MB; jobs {a.jobs}; median of {a.repeat}")
         rows = [("index (in process, IndexReport.seconds)", "index_api_s"),
@@ -171,7 +179,12 @@ def main() -> None:
             if key in r:
                 rate = mb / med(r[key])
                 r[key.replace("_s", "_mb_per_s")] = rate
-                print(f"  {label:58s} {med(r[key]):7.3f} s  {rate:8.1f} MB/s  x{rate / np_rate:6.1f} numpy")
+                line = f"  {label:58s} {med(r[key]):7.3f} s  {rate:8.1f} MB/s  x{rate / np_rate:6.1f} numpy"
+                if key in cpu:  # one thread: its CPU time, less moved by other load on the machine
+                    c_rate, c_np = mb / med(cpu[key]), mb / med(cpu["numpy_s"])
+                    r[key.replace("_s", "_cpu_mb_per_s")] = c_rate
+                    line += f"   (CPU time: {c_rate:6.1f} MB/s, x{c_rate / c_np:4.1f} numpy)"
+                print(line)
         results[name] = r
     if a.json:
         a.json.write_text(json.dumps(results, indent=2))
