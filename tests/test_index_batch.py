@@ -252,3 +252,18 @@ def test_a_changed_file_still_goes_by_its_hash(tmp_path: Path) -> None:
     p.write_bytes(data)  # new mtime, same content
     rep = index_library([root], out, jobs=2)
     assert rep.indexed == 0 and rep.unchanged == 1
+
+
+def test_more_rigs_than_the_skeleton_cache_holds(tmp_path: Path, monkeypatch) -> None:
+    """Every entry keeps its heading when the skeleton cache lets skeletons go within a run."""
+    from fmdistance.io import bvh as bvh_io
+
+    monkeypatch.setattr(bvh_io, "_CACHE_SIZE", 1)
+    root = tmp_path / "takes"
+    root.mkdir()
+    for name, rig in sorted(rigs.CONVENTIONS.items()):
+        for i in range(2):
+            rigs.write_rig(root / f"{name}{i}.bvh", rig, z_up=name in rigs.Z_UP, frames=120, seed=i)
+    a, b = _index_both(tmp_path, [root])
+    assert _same(a, b) == 2 * len(rigs.CONVENTIONS)
+    assert all(r["status"] == "ok" for r in b.records())

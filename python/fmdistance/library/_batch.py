@@ -8,7 +8,7 @@ one the per-file path makes; compressed files, ``.npz``, ``.c3d`` and files whos
 still hold (``may_keep``) take the per-file path.
 
 Skeletons are shared by fingerprint of the header (BVH) or by ASF (AMC); the heading of a BVH rig is
-resolved once per fingerprint and batch.
+resolved once per fingerprint and run.
 """
 
 from __future__ import annotations
@@ -59,6 +59,11 @@ def _mapped(path: str, exc: BaseException) -> BaseException:
     return exc
 
 
+def _fingerprint(header: dict) -> tuple[int, int]:
+    """A BVH header's skeleton key, as the skeleton cache of :mod:`fmdistance.io.bvh` has it."""
+    return header["fingerprint"], len(header["joints"])
+
+
 class _Specs:
     """What the core needs per skeleton, built once per batch run (AMC: per ASF; BVH: per fingerprint)."""
 
@@ -67,7 +72,7 @@ class _Specs:
         self.amc: list[tuple] = []
         self._amc_ix: dict[int, int] = {}
         self._amc_keep: list[Any] = []
-        #: fingerprint -> {"skeleton", "lateral"}, as profile()'s resolver leaves them
+        #: (fingerprint, joints) -> {"skeleton", "arg", "lateral"}, as profile()'s resolver leaves them
         self.bvh: dict[int, dict] = {}
 
     def amc_index(self, skel_asf, up: str) -> tuple[int, Any]:
@@ -85,14 +90,16 @@ class _Specs:
         return i, self._amc_keep[i][1]
 
     def resolve(self, header: dict):
-        """The core's heading callback for a BVH header (once per fingerprint and batch)."""
-        from ..profile import _heading as heading_of
-
+        """The core's heading callback for a BVH header (once per fingerprint: the first answer is kept
+        for the whole run, with the skeleton it was made for)."""
+        hit = self.bvh.get(_fingerprint(header))
+        if hit is not None:
+            return hit["arg"]
         found: dict = {}
         found["skeleton"] = sk = _cached_skeleton(header)
-        arg, found["lateral"] = heading_of(sk, root_chain(sk), self.up)
-        self.bvh[header["fingerprint"]] = found
-        return arg
+        found["arg"], found["lateral"] = _heading(sk, root_chain(sk), self.up)
+        self.bvh[_fingerprint(header)] = found
+        return found["arg"]
 
 
 def profile_files(
@@ -150,7 +157,11 @@ def finish_one(job: dict[str, Any], d: dict[str, Any], specs: _Specs, *, hop: in
     if job["format"] == "bvh":
         header = d["header"]
         parts = profiled_bvh(path, _check_fps(job["fps"], path), header, d["data"], res, d["rate"])
-        found = specs.bvh.get(header["fingerprint"], {})
+        found = specs.bvh.get(_fingerprint(header), {})
+        if found.get("skeleton") is not None and found["skeleton"] is not parts[0]:
+            # equal headers, equal skeletons: the one the heading was resolved with (the skeleton cache
+            # may have let it go since, with more rigs in a run than it holds)
+            parts = (found["skeleton"], *parts[1:])
         p = _finish_bvh(path, parts, found, up=up, skip=skip, curves=curves, auto=auto, hop=hop, compression=None)
         return p, frames
     a = d["amc"]
