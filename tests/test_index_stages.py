@@ -170,6 +170,10 @@ def test_indexed_row_is_the_one_place_of_profile_columns(takes: Path) -> None:
     p = __import__("fmdistance").profile(t.found.path, up_axis=t.up_axis)
     from fmdistance.glitch import GLITCH_COLUMNS
 
-    # plus the glitch columns, which read the frames (fmdistance.glitch), not only the profile
+    from fmdistance.subsequence._windows import BLOCKS_KEY
+
+    # plus the glitch columns, which read the frames (fmdistance.glitch), not only the profile, and the
+    # window blocks (stored beside the library, fmdistance.subsequence)
     expected = set(profile_row(p, "")) | set(_index._base_row(t, label)) | {"sha256"} | set(GLITCH_COLUMNS)
+    expected |= {"window_hop", BLOCKS_KEY}
     assert set(r.row) == expected

@@ -527,7 +527,8 @@ def test_failed_write_leaves_previous_library(takes: Path, tmp_path: Path, monke
     assert out.read_bytes() == before_bytes
     assert_same_library(before, Library.open(out))
     # no temporary file left (the lock file stays: it holds no lock once its run ends)
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".lib.fmd.lock", "lib.fmd", "takes"]
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == [".lib.fmd.lock", "lib.fmd", "lib.fmd.windows.parquet", "takes"]
 
 
 def test_interrupt_leaves_previous_library(takes: Path, tmp_path: Path) -> None:

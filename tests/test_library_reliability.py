@@ -368,7 +368,7 @@ def test_a_full_disk_leaves_the_old_library(takes: Path, tmp_path: Path) -> None
     result = json.loads(r.stdout.strip().splitlines()[-1])
     assert (result["first"], result["second"], result["same"]) == (EXIT_OK, EXIT_INPUT, True), r.stderr
     assert "cannot write the library" in r.stderr and "No space left on device" in r.stderr
-    assert result["files"] == [".lib.fmd.lock", "filler", "lib.fmd"]
+    assert result["files"] == [".lib.fmd.lock", "filler", "lib.fmd", "lib.fmd.windows.parquet"]
 
 
 def test_store_refuses_a_table_it_cannot_write(tmp_path: Path) -> None:

@@ -56,6 +56,7 @@ from ..io.writers import remove_stale_temporaries
 from ..motion import Note, Skeleton
 from ..profile import _check_up
 from ..profile import profile as _profile
+from ..subsequence import _windows
 from . import _options
 from ._library import Library, _skeleton_entry, profile_row
 from ._lock import LibraryLock
@@ -247,6 +248,7 @@ class _Want:
     fps_value: float | None  # stored fps for comparison (None for a BVH's own rate)
     fps_source: str
     skip_frames: int | None
+    window_hop: float = 0.0  # seconds between window blocks (0: none; fmdistance.subsequence)
 
 
 @dataclass
@@ -264,6 +266,8 @@ class _Task:
 
 def _same_options(prev: dict[str, Any], want: _Want) -> bool:
     if prev.get("skip_frames") != want.skip_frames or prev.get("fps_source") != want.fps_source:
+        return False
+    if (prev.get("window_hop") or 0.0) != want.window_hop and prev.get("status") == "ok":
         return False
     return want.fps_source == "file" or prev.get("fps") == want.fps_value
 
@@ -372,6 +376,7 @@ def _process(t: _Task, label: str | None, stop: _Stop | None = None) -> _Result:
                 skip_frames=t.want.skip_frames,
                 up_axis=t.up_axis,
                 format=t.found.format,
+                window_hop=_windows.profile_hop(t.want.window_hop, t.want.fps),
             )
     except (FMDistanceError, OSError) as e:
         if stop is not None and stop.is_set():
@@ -387,7 +392,7 @@ def _indexed_row(t: _Task, label: str | None, p, sha: str) -> dict[str, Any]:
 
     New per-entry columns come from the profile: add them to :func:`profile_row` (and to ``COLUMNS``).
     """
-    row = _base_row(t, label) | profile_row(p, "") | {"sha256": sha}
+    row = _base_row(t, label) | profile_row(p, "") | {"sha256": sha} | _windows.row_windows(p, t.want.window_hop)
     row |= glitch_columns(t.found.path, p, asf=t.asf.path if t.asf is not None else None, format=t.found.format)
     if t.want.fps_source == "table":
         row["fps_source"] = "table"
@@ -468,18 +473,21 @@ class IndexOptions:
     settings: dict[str, Any]
     body_map: str | os.PathLike | None = None
     unmapped: str = "drop"
+    window_hop: float = 0.0
 
     def label_of(self, f: FoundFile) -> str | None:
         hit = _options.match_key(self.label_map, f.rel, f.path)
         return str(hit) if hit is not None else _options.pattern_label(self.label_rx, f.rel)
 
     def want(self, f: FoundFile) -> _Want:
-        return _want(f, self.fps, self.fps_map, self.override_bvh_fps, self.skip_frames)
+        w = _want(f, self.fps, self.fps_map, self.override_bvh_fps, self.skip_frames)
+        w.window_hop = self.window_hop
+        return w
 
 
 def _settings(
     roots, labels, key_column, label_column, label_pattern, label_from, fps, fps_table, override, skip, up,
-    body_map=None, unmapped="drop",
+    body_map=None, unmapped="drop", window_hop=0.0, windows=None,
 ) -> dict[str, Any]:  # fmt: skip
     def source(x):
         if x is None or isinstance(x, Mapping):
@@ -500,6 +508,8 @@ def _settings(
         "up_axis": up,
         "body_map": absolute(body_map) if body_map is not None else None,
         "unmapped": unmapped,
+        "window_hop": window_hop,
+        "windows": windows,
     }
 
 
@@ -523,6 +533,8 @@ def make_options(
     prune: bool = False,
     body_map: str | os.PathLike | None = None,
     unmapped: str = "drop",
+    window_hop: float | None = _windows.DEFAULT_HOP,
+    windows: Iterable[float] | None = None,
 ) -> IndexOptions:
     """Checks the options of a run and reads its label and frame-rate tables.
 
@@ -550,15 +562,17 @@ def make_options(
         label_map = _options.read_labels(labels, key_column=label_key_column, label_column=label_column)
     rx = _options.label_regex(label_pattern, label_from)
     fps_map = _options.read_fps_table(fps_table) if fps_table is not None else {}
+    window_hop = _windows.check_hop(window_hop)
+    windows = _windows.check_lengths(windows)
     settings = _settings(
         roots, labels, label_key_column, label_column, label_pattern, label_from, fps, fps_table,
-        override_bvh_fps, skip_frames, up, body_map, unmapped,
+        override_bvh_fps, skip_frames, up, body_map, unmapped, window_hop, windows,
     )  # fmt: skip
     return IndexOptions(
         jobs=jobs, label_map=label_map, label_rx=rx, fps=fps, fps_map=fps_map,
         override_bvh_fps=bool(override_bvh_fps), skip_frames=skip_frames, up_axis=up,
         retry_failed=bool(retry_failed), rebuild=bool(rebuild), prune=bool(prune), settings=settings,
-        body_map=body_map, unmapped=unmapped,
+        body_map=body_map, unmapped=unmapped, window_hop=window_hop,
     )  # fmt: skip
 
 
@@ -619,8 +633,10 @@ def load_previous(out: Path, *, rebuild: bool = False) -> PreviousLibrary:
         racy_after = out.stat().st_mtime_ns - int(RACY_SECONDS * 1e9)
     except OSError:
         racy_after = None
+    rows = {r["path"]: r for r in lib.records()}
+    _windows.attach_previous_windows(out, rows)
     return PreviousLibrary(
-        rows={r["path"]: r for r in lib.records()},
+        rows=rows,
         skeletons=dict(lib._skeletons),
         same_code=lib.meta.get("fmdistance") == __version__,
         racy_after=racy_after,
@@ -823,8 +839,10 @@ def merge(
 def store(
     rows: list[dict[str, Any]], skeletons: Mapping[str, Skeleton], settings: Mapping[str, Any], out: Path
 ) -> Path:
-    """Writes the library atomically (read back before it replaces the old one)."""
-    return Library(rows, skeletons, settings=settings).save(out)
+    """Writes the library atomically (read back before it replaces the old one), then its window blocks."""
+    path = Library(rows, skeletons, settings=settings).save(out)
+    _windows.store_windows(rows, out, settings.get("window_hop") or 0.0)
+    return path
 
 
 # ---------------------------------------------------------------- the run
@@ -854,6 +872,8 @@ def index_library(
     progress: bool | Callable[[IndexProgress], None] = False,
     body_map: str | os.PathLike | None = None,
     unmapped: str = "drop",
+    window_hop: float | None = _windows.DEFAULT_HOP,
+    windows: Iterable[float] | None = None,
 ) -> IndexReport:
     """Indexes the motion files under ``roots`` (``.amc``, ``.bvh``, ``.npz``, ``.c3d``, also compressed)
     into the library file ``output``.
@@ -942,6 +962,12 @@ def index_library(
     unmapped : {"drop", "warn", "error"}
         Rigs with joints (with rotation channels) the map cannot place: say nothing, list them in
         the report's notes, or stop before writing. Stored in the settings as the library's default.
+    window_hop : float, optional
+        Seconds between the window blocks stored beside the library for subsequence search
+        (:mod:`fmdistance.subsequence`; default 0.25; 0 or None: none).
+    windows : iterable of float, optional
+        Window lengths in seconds that ``find`` and ``segment`` use by default (1, 2, 4, 8);
+        recorded in the settings (windows of any length are made from the blocks when read).
 
     Returns
     -------
@@ -967,6 +993,7 @@ def index_library(
         label_pattern=label_pattern, label_from=label_from, fps=fps, fps_table=fps_table,
         override_bvh_fps=override_bvh_fps, skip_frames=skip_frames, keep_leading_frames=keep_leading_frames,
         up_axis=up_axis, retry_failed=retry_failed, rebuild=rebuild, prune=prune, body_map=body_map, unmapped=unmapped,
+        window_hop=window_hop, windows=windows,
     )  # fmt: skip
     out = _check_output(output)
     found, notes = scan(roots)

@@ -1,0 +1,53 @@
+"""Subsequence search: where in a library of long takes something like a query happens.
+
+The mean energy of any window of a take is a difference of two prefix sums of its per-velocity
+energies, so every window of every take is cheap. At index time each take's energies are summed
+over blocks of about 0.25 s (:mod:`~fmdistance.subsequence._windows`, stored beside the library in
+``LIB.fmd.windows.parquet``); on load, windows of 1, 2, 4 and 8 s (or any length) at every block
+are turned into the paper's features exactly as whole takes are.
+
+* :class:`WindowSearch` - the ``k`` best-matching windows of a query (a file, an entry, or a part of
+  an entry: ``"02_01@3.5-6"``), one hit per event (non-maximum suppression).
+* :func:`segment` - change points of a long take's window energies, each segment labelled by its
+  nearest labelled library entry.
+* :func:`window_blocks_of`, :func:`read_windows` - the stored blocks.
+
+>>> from fmdistance.subsequence import windows_path
+>>> windows_path("lib.fmd").name
+'lib.fmd.windows.parquet'
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from ._windows import DEFAULT_HOP, DEFAULT_LENGTHS, WindowBlocks, read_windows, window_blocks_of, windows_path
+
+if TYPE_CHECKING:
+    from ._find import WindowSearch, parse_query
+    from ._segment import Segmentation, segment
+
+__all__ = [
+    "DEFAULT_HOP",
+    "DEFAULT_LENGTHS",
+    "WindowBlocks",
+    "WindowSearch",
+    "Segmentation",
+    "parse_query",
+    "read_windows",
+    "segment",
+    "window_blocks_of",
+    "windows_path",
+]
+
+
+def __getattr__(name: str) -> Any:  # the search and segmentation load the library code: only when used
+    if name in ("WindowSearch", "parse_query"):
+        from . import _find
+
+        return getattr(_find, name)
+    if name in ("segment", "Segmentation"):
+        from . import _segment
+
+        return getattr(_segment, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
