@@ -207,8 +207,10 @@ def _load_path(p: str, base: Path) -> str:
 def _list_column(arrays: list[np.ndarray]) -> pa.Array:
     sizes = np.array([a.size for a in arrays], dtype=np.int64)
     offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int32 if sizes.sum() < 2**31 else np.int64)
-    values = np.concatenate([np.ascontiguousarray(a, dtype=np.float32).ravel() for a in arrays]) if arrays else (
-        np.zeros(0, dtype=np.float32)
+    values = (
+        np.concatenate([np.ascontiguousarray(a, dtype=np.float32).ravel() for a in arrays])
+        if arrays
+        else (np.zeros(0, dtype=np.float32))
     )
     if offsets.dtype == np.int64:
         return pa.LargeListArray.from_arrays(pa.array(offsets), pa.array(values)).cast(pa.list_(pa.float32()))
@@ -305,7 +307,7 @@ def read_windows(library: str | os.PathLike) -> tuple[dict[str, WindowBlocks], d
     for i, p in enumerate(paths):
         nb, k = int(cols["n_blocks"][i]), int(cols["n_channels"][i])
 
-        def arr(c: str, width: int) -> np.ndarray:
+        def arr(c: str, width: int, i: int = i, nb: int = nb) -> np.ndarray:
             off, vals = flat[c]
             return vals[off[i] : off[i + 1]].reshape(nb, width)
 
