@@ -252,6 +252,7 @@ def print_index_warnings(report, out, *, examples: int = 3) -> None:
 
 def cmd_index(args, out) -> int:
     from .library import index_library
+    from .subsequence._cli import window_options
 
     report = index_library(
         args.dirs,
@@ -276,6 +277,7 @@ def cmd_index(args, out) -> int:
         progress=not args.no_progress and sys.stderr.isatty(),
         body_map=args.body_map,
         unmapped=args.unmapped or "drop",
+        **window_options(args),
     )
     print(report.summary(), file=out)
     print_index_warnings(report, out)
@@ -466,6 +468,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fail at once if another run is writing the library (default: wait for it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_rig_args(p)
+    from .subsequence._cli import add_window_options  # --window-hop, --windows
+
+    add_window_options(p)
     p.set_defaults(func=cmd_index)
 
     p = sub.add_parser("search", help="the nearest motions of a file or library entry")
@@ -493,9 +498,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .analysis._cli import add_parsers as add_analysis_parsers
     from .datasets._cli import add_datasets_parser
+    from .subsequence._cli import add_parsers as add_subsequence_parsers
 
     add_analysis_parsers(sub)
     add_datasets_parser(sub)
+    add_subsequence_parsers(sub)  # find, segment
 
     # fmdistance serve: the web app (fmdistance.web; fastapi and uvicorn load only when it runs)
     from .web._cli import add_serve_parser

@@ -1,0 +1,458 @@
+"""``find``: the windows of a library's takes that best match a query, one hit per event.
+
+A query (a file, a library entry, or ``ENTRY@START-END`` in seconds: a piece of an entry) becomes
+one energy vector; the windows compared with it are those of the configured length nearest its
+duration (or the length asked for), at every block of every take. Features and normalisation are
+the take features' (``norm`` z-scaling fitted on the windows of that length). Search is exact
+(brute force over all windows); hits of one take never overlap by more than ``overlap`` of the
+window length (greedy non-maximum suppression), so one event is one hit.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..errors import FMDistanceError
+from ..features._bodymap import resolve_overrides
+from ..features._compute import Layout, _check_unmapped, _fit_layout, normalisation, select_entries
+from ..features._names import parse_feature_set
+from ..motion import Skeleton
+from ..profile import EnergyProfile
+from ..table import ROOT_COLUMNS
+from ._features import check_energy_set, energy_features, window_energies
+from ._windows import DEFAULT_LENGTHS, read_windows, windows_path
+
+__all__ = ["WindowSearch", "parse_query", "Query", "EXACT_LIMIT"]
+
+#: Up to this many windows the search is exact brute force (it is also exact above: no approximate index yet).
+EXACT_LIMIT = 100_000
+_PIECE = re.compile(r"^(?P<entry>.+)@(?P<a>[^@]*)-(?P<b>[^@-]*)$")
+_NUMBER = re.compile(r"^\s*\d+(\.\d*)?\s*$|^\s*\.\d+\s*$")
+
+
+def parse_query(text: str) -> tuple[str, float | None, float | None]:
+    """``"ENTRY@START-END"`` -> (entry, start, end) in seconds; anything without ``@`` -> (text, None, None).
+
+    Raises
+    ------
+    FMDistanceError
+        For an ``@`` piece that is not two numbers of seconds with start < end.
+
+    Examples
+    --------
+    >>> parse_query("02_01@1.5-4")
+    ('02_01', 1.5, 4.0)
+    >>> parse_query("walk.bvh")
+    ('walk.bvh', None, None)
+    """
+    text = str(text)
+    if "@" not in text or Path(text).is_file():
+        return text, None, None
+    m = _PIECE.match(text)
+    if m is None or not _NUMBER.match(m["a"]) or not _NUMBER.match(m["b"]):
+        raise FMDistanceError(
+            f"query {text!r}: a piece of an entry is written ENTRY@START-END with START and END in seconds, "
+            "e.g. 02_01@1.5-4"
+        )
+    a, b = float(m["a"]), float(m["b"])
+    if not a < b:
+        raise FMDistanceError(f"query {text!r}: the piece must end after it starts ({a:g} s to {b:g} s)")
+    return m["entry"], a, b
+
+
+@dataclass
+class Query:
+    """A query's energies, its skeleton and how long it is."""
+
+    euler: np.ndarray
+    quaternion: np.ndarray
+    root: np.ndarray
+    skeleton: Skeleton
+    body: Skeleton
+    up: str
+    duration: float
+    what: str
+    entry: int | None = None
+    span: tuple[float, float] | None = None
+
+
+@dataclass
+class _Length:
+    """The windows of one length: features (normalised), take row and first block of each."""
+
+    n_blocks: int
+    features: np.ndarray
+    take: np.ndarray
+    start: np.ndarray
+    mean: np.ndarray
+    scale: np.ndarray
+    layout: Layout | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+class WindowSearch:
+    """Subsequence search: the windows of a library's takes nearest to a query.
+
+    Parameters
+    ----------
+    feature_set : str
+        An energy feature set (``61-LOG-cons-nqua-norm`` by default; POS sets are not made of
+        energies). ``norm`` z-scales on the windows of each length.
+    lengths : sequence of float, optional
+        Window lengths in seconds to choose from (the one nearest a query's duration, on a log
+        scale); default: the library's ``windows`` setting, else 1, 2, 4 and 8 s.
+    overlap : float
+        Largest fraction of the window length two hits of one take may share (0: none).
+    body_map, unmapped
+        As for :class:`~fmdistance.search.MotionSearch`.
+
+    Attributes
+    ----------
+    library_ : Library
+    table_ : ProfileTable
+        The entries searched (those with windows that the feature set can compare).
+    blocks_ : list of WindowBlocks
+        The blocks of each entry of :attr:`table_`.
+    hop_ : float
+        Seconds per block.
+    notes_ : list of str
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from fmdistance.datasets import synthetic
+    >>> from fmdistance.library import index_library
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = synthetic.write_demo_library(d / "takes", per_class=1)
+    >>> _ = index_library([d / "takes"], d / "lib.fmd", label_pattern=r"(?P<label>[a-z]+)_\\d+")
+    >>> s = WindowSearch().fit(d / "lib.fmd")
+    >>> hits = s.find("run_01@1-3", k=3)
+    >>> top = hits.iloc[0]
+    >>> top["name"], float(top["start_s"]), round(float(top["distance"]), 3)
+    ('run_01', 1.0, 0.0)
+    """
+
+    def __init__(
+        self,
+        *,
+        feature_set: str = "61-LOG-cons-nqua-norm",
+        lengths=None,
+        overlap: float = 0.0,
+        body_map=None,
+        unmapped: str = "drop",
+    ):
+        self.feature_set = feature_set
+        self.lengths = lengths
+        self.overlap = overlap
+        self.body_map = body_map
+        self.unmapped = unmapped
+
+    # ------------------------------------------------------------------ fitting
+
+    def fit(self, library) -> WindowSearch:
+        """Reads the library (a path or a :class:`~fmdistance.library.Library`) and its window blocks.
+
+        Raises
+        ------
+        FMDistanceError
+            When the library has no windows (indexed before they were stored, or with
+            ``--window-hop 0``), saying how to add them.
+        """
+        from ..library import Library
+        from ._windows import check_lengths
+
+        lib = library if isinstance(library, Library) else Library.open(library)
+        self.library_ = lib
+        self.spec_ = parse_feature_set(self.feature_set)
+        check_energy_set(self.spec_)
+        if not 0.0 <= float(self.overlap) < 1.0:
+            raise FMDistanceError(f"overlap must be a fraction in [0, 1), got {self.overlap!r}")
+        if lib.path is None:
+            raise FMDistanceError("the library has no file, so no windows beside it: save and index it first")
+        blocks, meta = read_windows(lib.path)
+        table = lib.table()
+        self._full, self._all_blocks = table, blocks
+        if not blocks:
+            raise FMDistanceError(
+                f"{lib.path} has no window profiles (no {windows_path(lib.path).name} beside it: indexed with an "
+                "fmdistance before subsequence search, or with --window-hop 0). Add them by indexing again: "
+                f"fmdistance index {' '.join(map(str, lib.settings.get('roots') or ['FOLDERS']))} -o {lib.path} "
+                "(each take is read once more)"
+            )
+        shas = table.meta["sha256"].tolist() if "sha256" in table.meta else [None] * len(table)
+        have = [i for i, (p, s) in enumerate(zip(table.meta["path"], shas, strict=True))
+                if p in blocks and blocks[p].sha256 == s and blocks[p].n_blocks > 0]  # fmt: skip
+        self.notes_: list[str] = []
+        if len(have) < len(table):
+            self.notes_.append(
+                f"{len(table) - len(have)} of {len(table)} entries have no windows (too short, with gaps, or changed "
+                "since the windows were written: index again) and are not searched"
+            )
+        if not have:
+            raise FMDistanceError(f"no entry of {lib.path} has windows: index the library again")
+        table = table.subset(have)
+        table, kept, notes = select_entries(table, self.spec_, body_map=self.body_map)
+        self.notes_ += notes
+        self.table_ = table
+        self.blocks_ = [blocks[p] for p in table.meta["path"]]
+        self.hop_ = float(meta.get("window_hop") or self.blocks_[0].hop_seconds)
+        lengths = self.lengths if self.lengths is not None else lib.settings.get("windows")
+        self.lengths_ = check_lengths(lengths) or list(DEFAULT_LENGTHS)
+        self.overrides_ = resolve_overrides(self.body_map)
+        self.unmapped_ = _check_unmapped(self.unmapped)
+        self.layout_, notes = _fit_layout(table, self.spec_, self.overrides_, self.unmapped_)
+        self.notes_ += notes
+        self.n_frames_ = int(sum(b.n_blocks * b.hop_frames for b in self.blocks_))
+        self._cache: dict[tuple[int, str | None], _Length] = {}
+        return self
+
+    def _groups(self) -> dict[tuple[str, str], np.ndarray]:
+        """Entries that share a skeleton signature (and, for ``est``, a body)."""
+        meta = self.table_.meta
+        sig = meta["skeleton"].astype(str).to_numpy()
+        key = meta["skeleton_key"].astype(str).to_numpy() if self.spec_.weights == "est" else np.full(len(meta), "")
+        out: dict[tuple[str, str], list[int]] = {}
+        for i, g in enumerate(zip(sig, key, strict=True)):
+            out.setdefault(g, []).append(i)
+        return {g: np.asarray(v) for g, v in out.items()}
+
+    def windows(self, n_blocks: int, signature: str | None = None) -> _Length:
+        """The features of every window of ``n_blocks`` blocks (computed once per length); a per-channel
+        set compares the takes of one skeleton ``signature`` (default: the library's only one)."""
+        sigs = list(dict.fromkeys(self.table_.meta["skeleton"].astype(str)))
+        if not self.spec_.cross_skeleton:
+            signature = signature or sigs[0]
+            if signature not in sigs:
+                raise FMDistanceError(
+                    f"{self.spec_.name} compares channel by channel, and no take of the library has the query's "
+                    f"skeleton ({signature}): use a set that works across rigs (3, 4, 29 or 31)"
+                )
+        else:
+            signature = None
+        hit = self._cache.get((n_blocks, signature))
+        if hit is not None:
+            return hit
+        parts, takes, starts = [], [], []
+        ups = self.table_.meta["up_axis"].astype(str).str.lower().to_numpy() if "up_axis" in self.table_.meta else None
+        layout = self.layout_ if signature is None else Layout("channels", signature)
+        for (sig, _key), idx in self._groups().items():
+            if signature is not None and sig != signature:
+                continue
+            w = window_energies([self.blocks_[i] for i in idx], n_blocks)
+            if not len(w.take):
+                continue
+            rows = idx[w.take]
+            skel = self.table_.skeletons[sig]
+            body = self.table_.bodies_of(idx[:1])[0] if self.spec_.weights == "est" else None
+            up = ups[rows] if ups is not None else ["y"] * len(rows)
+            x = energy_features(skel, self.spec_, self.overrides_, self.unmapped_, w.euler, w.quaternion, w.root,
+                                list(up), layout, [body] * len(rows) if body is not None else None)  # fmt: skip
+            parts.append(x.astype(np.float32))
+            takes.append(rows)
+            starts.append(w.start)
+        if not parts:
+            raise FMDistanceError(f"no take of the library is {n_blocks * self.hop_:g} s long or longer")
+        x = np.concatenate(parts)
+        if self.spec_.normalized:
+            mean, scale = normalisation(x.astype(np.float64))
+        else:
+            mean, scale = np.zeros(x.shape[1]), np.ones(x.shape[1])
+        feats = ((x - mean) / scale).astype(np.float32)
+        out = _Length(n_blocks, np.ascontiguousarray(feats), np.concatenate(takes), np.concatenate(starts), mean, scale,
+                      layout=layout)  # fmt: skip
+        if signature is not None and len(sigs) > 1:
+            out.notes.append(f"{self.spec_.name} compares channel by channel: only the takes of skeleton {signature} "
+                             f"({int(np.unique(out.take).size)} of {len(self.table_)}) are searched")  # fmt: skip
+        self._cache[(n_blocks, signature)] = out
+        return out
+
+    # ------------------------------------------------------------------ queries
+
+    def _entry_query(self, i: int, span: tuple[float, float] | None, what: str) -> Query:
+        t = self._full
+        meta = t.meta.iloc[i]
+        skel = t.skeletons[str(meta["skeleton"])]
+        body = t.bodies_of([i])[0]
+        up = str(meta.get("up_axis") or "y").lower()
+        if span is None:
+            root = np.array([meta[c] for c in ROOT_COLUMNS], dtype=float)
+            if not np.all(np.isfinite(root)):
+                root = np.zeros(3)
+            return Query(np.asarray(t.euler[i]), np.asarray(t.quaternion[i]), root, skel, body, up,
+                         float(meta["duration"]), what, entry=i)  # fmt: skip
+        path = meta["path"]
+        b = self._all_blocks.get(path)
+        if b is None or b.n_blocks == 0 or b.sha256 != meta.get("sha256"):
+            raise FMDistanceError(f"entry {meta['name']!r} has no windows, so no piece of it can be a query")
+        a_s, b_s = span
+        dur = (b.start_frame + b.n_blocks * b.hop_frames + 4) / b.fps
+        if a_s >= dur:
+            raise FMDistanceError(f"query {what!r}: entry {meta['name']!r} is {dur:.2f} s long; the piece starts after")
+        ja = int(np.clip(round((a_s * b.fps - b.start_frame) / b.hop_frames), 0, b.n_blocks - 1))
+        jb = int(np.clip(round((b_s * b.fps - b.start_frame) / b.hop_frames), ja + 1, b.n_blocks))
+        nv = (jb - ja) * b.hop_frames
+        e = b.euler[ja:jb].astype(np.float64).sum(axis=0) / nv
+        q = b.quaternion[ja:jb].astype(np.float64).sum(axis=0) / nv
+        r = b.root[ja:jb].astype(np.float64).sum(axis=0) / nv
+        start = (b.start_frame + ja * b.hop_frames) / b.fps
+        return Query(e, q, r, skel, body, up, nv / b.fps, what, entry=i, span=(start, start + nv / b.fps))
+
+    def query_of(self, query, **read) -> Query:
+        """A :class:`Query` from a profile, an entry index, a file, an entry name or ``ENTRY@START-END``."""
+        from ..search import resolve_query
+
+        if isinstance(query, EnergyProfile):
+            return _profile_query(query, str(query.path or "motion"))
+        if isinstance(query, int | np.integer) and not isinstance(query, bool):
+            n = len(self._full)
+            if not 0 <= int(query) < n:
+                raise FMDistanceError(f"entry {int(query)} is out of range: the library has {n} entries")
+            return self._entry_query(int(query), None, f"entry {int(query)}")
+        if not isinstance(query, str | os.PathLike):
+            raise FMDistanceError(f"a query is a file, an entry name or ENTRY@START-END, got {type(query).__name__}")
+        text = os.fspath(query)
+        entry, a, b = parse_query(text)
+        hit = resolve_query(self._full, entry, **read)
+        if isinstance(hit, int):
+            return self._entry_query(hit, (a, b) if a is not None else None, text)
+        if a is not None:
+            raise FMDistanceError(f"query {text!r}: {entry} is a file, not a library entry; ENTRY@START-END takes an "
+                                  "entry of the library (index the file, or cut it)")  # fmt: skip
+        return _profile_query(hit, text)
+
+    def length_for(self, duration: float, length: float | None = None) -> int:
+        """Blocks per window: ``length`` seconds, else the configured length nearest ``duration``."""
+        longest = max(b.n_blocks for b in self.blocks_)
+        if length is not None:
+            if not (isinstance(length, int | float) and math.isfinite(length) and length > 0):
+                raise FMDistanceError(f"length must be a number of seconds > 0, got {length!r}")
+            n = max(1, round(float(length) / self.hop_))
+            if n > longest:
+                raise FMDistanceError(f"a window of {length:g} s is longer than any take of the library (the longest: "
+                                      f"{longest * self.hop_:.2f} s of windows)")  # fmt: skip
+            return n
+        if duration > longest * self.hop_ + 1e-9 + 5 / min(b.fps for b in self.blocks_):
+            raise FMDistanceError(
+                f"the query ({duration:.2f} s) is longer than any take of the library (the longest has "
+                f"{longest * self.hop_:.2f} s of windows): nothing to match it with. Search a piece of it "
+                "(ENTRY@START-END), or give --length"
+            )
+        fits = [s for s in self.lengths_ if max(1, round(s / self.hop_)) <= longest]
+        if not fits:
+            return max(1, min(longest, round(duration / self.hop_)))
+        best = min(fits, key=lambda s: abs(math.log(s / max(duration, 1e-9))))
+        return max(1, round(best / self.hop_))
+
+    def _query_features(self, q: Query, win: _Length) -> np.ndarray:
+        layout = win.layout or self.layout_
+        x = energy_features(q.skeleton, self.spec_, self.overrides_, self.unmapped_, q.euler[None], q.quaternion[None],
+                            q.root[None], [q.up], layout, [q.body])  # fmt: skip
+        if x.shape[1] != win.features.shape[1]:
+            raise FMDistanceError(
+                f"the query gives {x.shape[1]} features under {self.spec_.name}, the library's windows "
+                f"{win.features.shape[1]}: its rig does not map onto the library's"
+            )
+        return ((x[0] - win.mean) / win.scale).astype(np.float32)
+
+    def find(self, query, k: int = 10, *, length: float | None = None, **read) -> pd.DataFrame:
+        """The ``k`` best windows of the library for ``query``, one per event.
+
+        Parameters
+        ----------
+        query : EnergyProfile, int, path-like or str
+            A profile, an entry index, a motion file, an entry name, or ``"ENTRY@START-END"`` (seconds).
+        k : int
+        length : float, optional
+            Window length in seconds (default: the configured length nearest the query's duration).
+        **read
+            ``fps``, ``asf``, ``skip_frames``, ``up_axis``, ``keep_leading_frames`` for a query file.
+
+        Returns
+        -------
+        DataFrame
+            ``rank, name, label, path, start_s, end_s, start_frame, end_frame, length_s, distance, search,
+            index`` (``index``: the row of :attr:`table_`; frames are 0-based file frames, ``end_frame``
+            the last one the window's energies use; ``search`` is ``"exact"``). ``attrs`` holds the
+            query's duration and the window length.
+        """
+        if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
+            raise FMDistanceError(f"k must be a whole number >= 1, got {k!r}")
+        q = self.query_of(query, **read)
+        n = self.length_for(q.duration, length)
+        win = self.windows(n, q.skeleton.signature)
+        qf = self._query_features(q, win)
+        diff = win.features - qf
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        picks = _suppress(d2, win.take, win.start, n, int(k), float(self.overlap))
+        return self._frame(picks, d2, win, n, q)
+
+    def _frame(self, picks: np.ndarray, d2: np.ndarray, win: _Length, n: int, q: Query) -> pd.DataFrame:
+        meta = self.table_.meta
+        rows = win.take[picks]
+        starts = win.start[picks]
+        hop = np.array([self.blocks_[i].hop_frames for i in rows], dtype=np.int64)
+        first = np.array([self.blocks_[i].start_frame for i in rows], dtype=np.int64)
+        fps = np.array([self.blocks_[i].fps for i in rows], dtype=float)
+        start_frame = first + starts * hop
+        end_frame = start_frame + n * hop + 4
+        cols = [c for c in ("name", "label", "path") if c in meta.columns]
+        out = meta.iloc[rows][cols].reset_index(drop=True)
+        out.insert(0, "rank", np.arange(1, len(out) + 1))
+        out["start_s"] = start_frame / fps
+        out["end_s"] = end_frame / fps
+        out["start_frame"] = start_frame
+        out["end_frame"] = end_frame
+        out["length_s"] = n * hop / fps
+        out["distance"] = np.sqrt(np.maximum(d2[picks].astype(np.float64), 0.0))
+        out["search"] = "exact"
+        out["index"] = rows
+        out.attrs.update(notes=self.notes_ + win.notes, query=q.what, query_duration_s=q.duration,
+                         window_s=n * self.hop_, n_windows=int(len(d2)),
+                         n_takes=int(np.unique(win.take).size), search="exact", query_span=q.span)  # fmt: skip
+        return out
+
+
+def _profile_query(p: EnergyProfile, what: str) -> Query:
+    root = np.asarray(p.root_energy if p.root_energy is not None else np.zeros(3), dtype=float)
+    return Query(np.asarray(p.euler), np.asarray(p.quaternion), root, p.skeleton, p.skeleton, p.up_axis,
+                 float(p.duration), what)  # fmt: skip
+
+
+def _suppress(d2: np.ndarray, take: np.ndarray, start: np.ndarray, n: int, k: int, overlap: float) -> np.ndarray:
+    """Greedy non-maximum suppression: the best window, then the best not overlapping a chosen one of its
+    take by more than ``overlap`` of the length, ... until ``k``."""
+    gap = max(1, math.ceil(n * (1.0 - overlap) - 1e-9))  # starts closer than this overlap too much
+    total = len(d2)
+    m = min(total, k * (2 * gap - 1) + k)  # enough candidates: each pick suppresses < 2 gap of them
+    while True:
+        cand = np.argpartition(d2, m - 1)[:m] if m < total else np.arange(total)
+        cand = cand[np.lexsort((cand, d2[cand]))]
+        chosen: list[int] = []
+        by_take: dict[int, list[int]] = {}
+        for c in cand:
+            t, s = int(take[c]), int(start[c])
+            if any(abs(s - o) < gap for o in by_take.get(t, ())):
+                continue
+            chosen.append(int(c))
+            by_take.setdefault(t, []).append(s)
+            if len(chosen) == k:
+                break
+        if len(chosen) == k or m >= total:
+            return np.asarray(chosen, dtype=np.int64)
+        m = min(total, 4 * m)
+
+
+def find(query, library, k: int = 10, **kwargs: Any) -> pd.DataFrame:
+    """One-shot :meth:`WindowSearch.find` (the features of the windows are computed for this query only)."""
+    length = kwargs.pop("length", None)
+    read = {key: kwargs.pop(key) for key in ("fps", "asf", "skip_frames", "up_axis", "keep_leading_frames")
+            if key in kwargs}  # fmt: skip
+    return WindowSearch(**kwargs).fit(library).find(query, k, length=length, **read)
