@@ -94,7 +94,7 @@ def add_parsers(sub) -> None:
     p.add_argument("file", type=Path, help="a motion file (.bvh, .amc, .npz, ...)")
     p.add_argument("--library", "-l", type=Path, help="label each segment by its nearest labelled entry")
     p.add_argument("--penalty", type=positive_float, metavar="P",
-                   help="cost of a change point: larger gives fewer segments (default 3: about one per change of "
+                   help="cost of a change point: larger gives fewer segments (default 1: about one per change of "
                    "activity)")  # fmt: skip
     p.add_argument(
         "--window",
