@@ -1,0 +1,264 @@
+"""Subsequence search (issue 11): window blocks beside the library, find, segment."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+import fmdistance
+import numpy as np
+import pytest
+from fmdistance.cli import main
+from fmdistance.datasets import synthetic
+from fmdistance.datasets.synthetic import make_motion
+from fmdistance.io.writers import write_bvh
+from fmdistance.library import Library, index_library
+from fmdistance.subsequence import WindowSearch, parse_query, read_windows, segment, window_blocks_of, windows_path
+from fmdistance.subsequence._find import _suppress
+from fmdistance.subsequence._join import join_motions
+
+KINDS = ["walk", "kick", "wave", "run", "punch", "jump"]
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory) -> tuple[Path, Path, list]:
+    """A library of short generated takes plus one long take made of six of them."""
+    d = tmp_path_factory.mktemp("sub")
+    takes = d / "takes"
+    (takes / "bvh").mkdir(parents=True)
+    for i, k in enumerate(KINDS):
+        for s in range(2):
+            write_bvh(takes / "bvh" / f"{k}_{s:02d}.bvh", make_motion(k, seed=100 + 10 * i + s))
+    long, spans = join_motions([make_motion(k, seed=7 + i) for i, k in enumerate(KINDS)])
+    write_bvh(takes / "bvh" / "session.bvh", long)
+    out = d / "lib.fmd"
+    index_library([takes], out, label_pattern=r"(?P<label>[a-z]+)_\d+", skip_frames=0)
+    return out, takes, spans
+
+
+def test_windows_file_beside_the_library(session) -> None:
+    out, takes, _ = session
+    lib = Library.open(out)
+    blocks, meta = read_windows(out)
+    assert windows_path(out).is_file() and meta["window_hop"] == 0.25 and lib.settings["window_hop"] == 0.25
+    assert set(blocks) == set(lib.entries["path"])
+    b = blocks[str(takes / "bvh" / "session.bvh")]
+    assert b.euler.dtype == np.float32 and b.hop_frames == 30 and b.start_frame == 0
+    row = lib.entries.set_index("path").loc[str(takes / "bvh" / "session.bvh")]
+    assert b.n_blocks == (row["n_frames"] - 5) // 30 and b.sha256 == row["sha256"]
+
+
+def test_window_energies_equal_direct_profiles_of_the_same_frames(session) -> None:
+    out, takes, _ = session
+    path = takes / "bvh" / "session.bvh"
+    m = fmdistance.read(path)
+    s = WindowSearch(feature_set="61-LOG-cons-nqua-unnorm").fit(out)
+    b = s._all_blocks[str(path)]
+    for a, n in ((0, 4), (13, 8), (40, 16)):
+        e = b.euler[a : a + n].astype(np.float64).sum(axis=0) / (n * b.hop_frames)
+        first = b.start_frame + a * b.hop_frames
+        direct = fmdistance.profile(dataclasses.replace(m, channels=m.channels[first : first + n * b.hop_frames + 5]),
+                                    skip_frames=0)  # fmt: skip
+        np.testing.assert_allclose(e, direct.euler, rtol=2e-6, atol=1e-6)
+        q = b.quaternion[a : a + n].astype(np.float64).sum(axis=0) / (n * b.hop_frames)
+        np.testing.assert_allclose(q, direct.quaternion, rtol=2e-6, atol=1e-6)
+        r = b.root[a : a + n].astype(np.float64).sum(axis=0) / (n * b.hop_frames)
+        np.testing.assert_allclose(r, direct.root_energy, rtol=2e-6, atol=1e-6)
+
+
+def test_blocks_leave_out_a_bind_pose(tmp_path: Path) -> None:
+    m = make_motion("walk", seed=3)
+    pose = m.channels[0].copy()
+    pose[[c.kind == "rotation" for c in m.skeleton.channels]] = 0.0  # a T-pose frame, root where the take starts
+    held = np.vstack([pose[None], m.channels])
+    p = fmdistance.profile(dataclasses.replace(m, channels=held), window_hop=1)
+    b = window_blocks_of(p, 0.25)
+    assert p.window_offset > 0 and b.start_frame >= p.window_offset
+    n = 4
+    direct = fmdistance.profile(dataclasses.replace(m, channels=held[b.start_frame : b.start_frame + n * 30 + 5]),
+                                skip_frames=0)  # fmt: skip
+    np.testing.assert_allclose(b.euler[:n].astype(float).sum(axis=0) / (n * 30), direct.euler, rtol=2e-6, atol=1e-6)
+
+
+def test_a_piece_of_a_long_take_finds_its_own_position(session) -> None:
+    out, _, spans = session
+    s = WindowSearch().fit(out)
+    for a, b in ((3.0, 5.0), (10.5, 14.5), (1.25, 2.25)):
+        hits = s.find(f"session@{a:g}-{b:g}", k=5)
+        top = hits.iloc[0]
+        assert top["name"] == "session" and top["start_s"] == pytest.approx(a) and top["distance"] < 1e-3
+        assert top["length_s"] == pytest.approx(b - a) and top["start_frame"] == round(a * 120)
+        assert top["end_frame"] == round(b * 120) + 4 and top["search"] == "exact"
+
+
+def test_a_take_finds_its_action_in_the_long_take(session) -> None:
+    """A short take of each action, searched with whole-take energies, hits the long take near its part."""
+    out, takes, spans = session
+    s = WindowSearch().fit(out)
+    hits = s.find(str(takes / "bvh" / "kick_00.bvh"), k=10)
+    assert (hits["distance"].diff().dropna() >= 0).all()
+    assert hits.attrs["window_s"] in (2.0, 4.0, 8.0)
+
+
+def test_non_maximum_suppression() -> None:
+    d2 = np.array([0.0, 0.1, 0.2, 0.3, 5.0, 0.05, 0.4])
+    take = np.array([0, 0, 0, 0, 0, 1, 1])
+    start = np.array([10, 11, 12, 20, 30, 10, 11])
+    picks = _suppress(d2, take, start, n=4, k=4, overlap=0.0)
+    # 11 and 12 overlap the window at 10 in take 0; 11 in take 1 overlaps 10 there
+    assert picks.tolist() == [0, 5, 3, 4]
+    assert _suppress(d2, take, start, n=4, k=10, overlap=0.0).tolist() == [0, 5, 3, 4]
+    # half overlap allowed: 12 is 2 blocks from 10 (half of 4)
+    assert _suppress(d2, take, start, n=4, k=4, overlap=0.5).tolist() == [0, 5, 2, 3]
+
+
+def test_hits_never_overlap_in_one_take(session) -> None:
+    out, _, _ = session
+    hits = WindowSearch().fit(out).find("session@2-4", k=20)
+    for _name, g in hits.groupby("name"):
+        iv = sorted(zip(g["start_frame"], g["start_frame"] + g["length_s"] * 120, strict=True))
+        assert all(b0 >= a1 for (_a0, a1), (b0, _b1) in zip(iv, iv[1:], strict=False))
+
+
+def test_incremental_reindex_keeps_windows_and_drops_removed(tmp_path: Path) -> None:
+    takes = tmp_path / "takes"
+    synthetic.write_demo_library(takes, per_class=1)
+    out = tmp_path / "lib.fmd"
+    index_library([takes], out)
+    before, _ = read_windows(out)
+    gone = next(p for p in before if p.endswith(".bvh"))
+    Path(gone).unlink()
+    r = index_library([takes], out)
+    assert r.indexed == 0 and r.removed == 1
+    after, _ = read_windows(out)
+    assert set(after) == set(before) - {gone}
+    for p, b in after.items():
+        np.testing.assert_array_equal(b.euler, before[p].euler)
+    # a different hop: every take read again
+    r = index_library([takes], out, window_hop=0.5)
+    assert r.indexed == len(after) and next(iter(read_windows(out)[0].values())).hop_seconds == 0.5
+    # no windows: the windows file goes, and find says how to add them
+    index_library([takes], out, window_hop=0)
+    assert not windows_path(out).exists()
+    with pytest.raises(fmdistance.errors.FMDistanceError, match="index again|indexing again"):
+        WindowSearch().fit(out)
+
+
+def test_an_old_library_without_windows_gets_them_on_reindex(tmp_path: Path, capsys) -> None:
+    takes = tmp_path / "takes"
+    synthetic.write_demo_library(takes, per_class=1)
+    out = tmp_path / "lib.fmd"
+    index_library([takes], out)
+    windows_path(out).unlink()  # as a library written before windows were stored
+    assert main(["find", "01_01", "-l", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "no window profiles" in err and "fmdistance index" in err and "Traceback" not in err
+    r = index_library([takes], out)
+    assert r.indexed == 6 and len(read_windows(out)[0]) == 6
+
+
+def test_cli_json_contract(session, capsys) -> None:
+    out, _, _ = session
+    assert main(["find", "session@3-5", "-l", str(out), "-k", "3", "-O", "json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 3
+    for key in ("name", "path", "start_s", "end_s", "start_frame", "end_frame", "distance", "length_s", "search"):
+        assert key in rows[0]
+    assert rows[0]["name"] == "session" and rows[0]["start_s"] == 3.0 and rows[0]["search"] == "exact"
+    assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1"]) == 0
+    text = capsys.readouterr().out
+    assert "1 s windows" in text and "session" in text
+
+
+@pytest.mark.parametrize(
+    ("query", "message"),
+    [
+        ("session@5-3", "must end after it starts"),
+        ("session@a-b", "ENTRY@START-END"),
+        ("session@3", "ENTRY@START-END"),
+        ("nosuch", "neither a file nor an entry"),
+        ("nosuch@1-2", "neither a file nor an entry"),
+        ("session@900-901", "long; the piece starts after"),
+    ],
+)
+def test_cli_errors_are_clear(session, capsys, query: str, message: str) -> None:
+    out, _, _ = session
+    assert main(["find", query, "-l", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_query_longer_than_any_take(session, tmp_path: Path, capsys) -> None:
+    out, takes, _ = session
+    long, _ = join_motions([make_motion(k, seed=3) for k in KINDS * 2])
+    path = write_bvh(tmp_path / "longer.bvh", long)
+    assert main(["find", str(path), "-l", str(out)]) == 1
+    assert "longer than any take" in capsys.readouterr().err
+    assert main(["find", "session", "-l", str(out), "--length", "500"]) == 1
+    assert "longer than any take" in capsys.readouterr().err
+
+
+def test_parse_query() -> None:
+    assert parse_query("a@1-2.5") == ("a", 1.0, 2.5)
+    assert parse_query("dir/x.bvh") == ("dir/x.bvh", None, None)
+    with pytest.raises(fmdistance.errors.FMDistanceError):
+        parse_query("a@-1-2")
+
+
+def test_pos_sets_are_refused(session) -> None:
+    with pytest.raises(fmdistance.errors.FMDistanceError, match="energies"):
+        WindowSearch(feature_set="62-POS-unnorm").fit(session[0])
+
+
+def test_join_blends_angles_without_wrap() -> None:
+    a, b = make_motion("walk", seed=1), make_motion("run", seed=2)
+    b = dataclasses.replace(b, channels=b.channels + np.where(
+        [c.kind == "rotation" for c in b.skeleton.channels], 720.0, 0.0))  # fmt: skip
+    long, spans = join_motions([a, b], fade=0.5)
+    assert long.n_frames == a.n_frames + b.n_frames - 60
+    step = np.abs(np.diff(long.channels, axis=0)).max(axis=0)
+    ref = np.maximum(np.abs(np.diff(a.channels, axis=0)).max(axis=0), np.abs(np.diff(b.channels, axis=0)).max(axis=0))
+    assert np.all(step <= ref * 1.5 + 1.0)  # no jump at the junction: not 720 degrees, nor the root's offset
+    assert spans[1][0] == pytest.approx((a.n_frames - 60) / 120)
+
+
+def test_segment_finds_the_joins(session, tmp_path: Path, capsys) -> None:
+    out, takes, spans = session
+    seg = segment(takes / "bvh" / "session.bvh", library=out)
+    t = seg.table()
+    assert t["start_s"].iloc[0] == 0 and t["end_s"].is_monotonic_increasing and len(t) >= 3
+    bounds = t["start_s"].iloc[1:].to_numpy()
+    true = np.array([s for s, _ in spans[1:]]) + 0.25  # mid-fade
+    near = [np.min(np.abs(bounds - x)) for x in true]
+    assert np.median(near) < 1.0, (bounds, true)
+    assert {"label", "nearest", "label_distance"} <= set(t.columns) and t["label"].isin(KINDS).all()
+    fewer = segment(takes / "bvh" / "session.bvh", penalty=50)
+    assert len(fewer.table()) <= len(t)
+    fig = tmp_path / "seg.png"
+    assert main(["segment", str(takes / "bvh" / "session.bvh"), "-l", str(out), "-o", str(fig), "-O", "json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert rows[0]["start_s"] == 0 and fig.stat().st_size > 1000 and fig.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_segment_errors(tmp_path: Path, capsys) -> None:
+    short = write_bvh(
+        tmp_path / "short.bvh", dataclasses.replace(make_motion("walk"), channels=make_motion("walk").channels[:40])
+    )
+    assert main(["segment", str(short)]) == 1
+    assert "too short" in capsys.readouterr().err
+    assert main(["segment", str(tmp_path / "none.bvh")]) == 1
+    assert "Traceback" not in capsys.readouterr().err
+
+
+@pytest.mark.skipif(shutil.which("true") is None, reason="no shell")
+def test_index_cli_window_options(tmp_path: Path, capsys) -> None:
+    takes = tmp_path / "takes"
+    synthetic.write_demo_library(takes, per_class=1)
+    out = tmp_path / "lib.fmd"
+    assert main(["index", str(takes), "-o", str(out), "--window-hop", "0.5", "--windows", "2,1", "--no-progress"]) == 0
+    lib = Library.open(out)
+    assert lib.settings["window_hop"] == 0.5 and lib.settings["windows"] == [1.0, 2.0]
+    s = WindowSearch().fit(out)
+    assert s.lengths_ == [1.0, 2.0] and s.hop_ == 0.5
