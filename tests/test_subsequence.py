@@ -100,6 +100,9 @@ def test_a_take_finds_its_action_in_the_long_take(session) -> None:
     hits = s.find(str(takes / "bvh" / "kick_00.bvh"), k=10)
     assert (hits["distance"].diff().dropna() >= 0).all()
     assert hits.attrs["window_s"] in (2.0, 4.0, 8.0)
+    # a whole entry: where else it happens (its own take left out), also through MotionSearch.find
+    others = fmdistance.MotionSearch().find("kick_00", k=5, library=out, length=2)
+    assert len(others) == 5 and "kick_00" not in set(others["name"]) and np.isfinite(others["distance"]).all()
 
 
 def test_non_maximum_suppression() -> None:

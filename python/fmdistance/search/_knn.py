@@ -213,6 +213,15 @@ class MotionSearch:
         )
         return out
 
+    def find(self, query, k: int = 10, *, library, length: float | None = None, **read) -> pd.DataFrame:
+        """Subsequence search: the ``k`` windows of the takes of ``library`` (a path or Library, indexed
+        with windows) nearest ``query``, one per event, under this search's feature set (see
+        :class:`fmdistance.subsequence.WindowSearch`, which keeps the windows' features for more queries)."""
+        from ..subsequence import WindowSearch
+
+        ws = WindowSearch(feature_set=self.feature_set, body_map=self.body_map, unmapped=self.unmapped)
+        return ws.fit(library).find(query, k, length=length, **read)
+
     def query(self, query, k: int = 10, *, exclude: int | None = None) -> pd.DataFrame:
         """The ``k`` nearest library entries of one query (an EnergyProfile, a one-row ProfileTable,
         or the index of an entry of the table given to :meth:`fit`, which is then left out of its own

@@ -11,6 +11,7 @@ are turned into the paper's features exactly as whole takes are.
 * :func:`segment` - change points of a long take's window energies, each segment labelled by its
   nearest labelled library entry.
 * :func:`window_blocks_of`, :func:`read_windows` - the stored blocks.
+* :func:`join_motions`, :func:`write_demo_session` - long takes made of short ones (cross-faded).
 
 >>> from fmdistance.subsequence import windows_path
 >>> windows_path("lib.fmd").name
@@ -25,6 +26,7 @@ from ._windows import DEFAULT_HOP, DEFAULT_LENGTHS, WindowBlocks, read_windows, 
 
 if TYPE_CHECKING:
     from ._find import WindowSearch, parse_query
+    from ._join import join_motions, write_demo_session
     from ._segment import Segmentation, segment
 
 __all__ = [
@@ -38,6 +40,8 @@ __all__ = [
     "segment",
     "window_blocks_of",
     "windows_path",
+    "join_motions",
+    "write_demo_session",
 ]
 
 
@@ -46,6 +50,10 @@ def __getattr__(name: str) -> Any:  # the search and segmentation load the libra
         from . import _find
 
         return getattr(_find, name)
+    if name in ("join_motions", "write_demo_session"):
+        from . import _join
+
+        return getattr(_join, name)
     if name in ("segment", "Segmentation"):
         from . import _segment
 

@@ -44,10 +44,18 @@ class WindowEnergies:
     start: np.ndarray
 
 
-def window_energies(blocks: Sequence[WindowBlocks], n_blocks: int) -> WindowEnergies:
+def window_energies(
+    blocks: Sequence[WindowBlocks],
+    n_blocks: int,
+    *,
+    need: Sequence[str] = ("euler", "quaternion", "root"),
+    prefix: dict | None = None,
+) -> WindowEnergies:
     """Every window of ``n_blocks`` consecutive blocks of each take (hop: one block), vectorised.
 
     Takes shorter than ``n_blocks`` blocks give none. All takes must have the same channel count.
+    Only the arrays in ``need`` are computed (the others are empty); ``prefix`` (a dict) keeps the
+    prefix sums between calls on the same ``blocks``, so another length costs a gather only.
     """
     n = int(n_blocks)
     if n < 1:
@@ -63,20 +71,22 @@ def window_energies(blocks: Sequence[WindowBlocks], n_blocks: int) -> WindowEner
     hop = np.array([b.hop_frames for b in blocks], dtype=np.float64)
     velocities = (n * hop)[take][:, None]
 
-    def windows(arrays: list[np.ndarray], width: int) -> np.ndarray:
-        if not total:
-            return np.zeros((0, width))
-        cum = np.zeros((int(sizes.sum()) + 1, width))
-        np.cumsum(np.concatenate(arrays, axis=0), axis=0, dtype=np.float64, out=cum[1:])
+    def windows(what: str, width: int) -> np.ndarray:
+        if not total or what not in need:
+            return np.zeros((0 if what not in need else total, width))
+        cum = prefix.get(what) if prefix is not None else None
+        if cum is None:
+            cum = np.zeros((int(sizes.sum()) + 1, width))
+            cum[1:] = np.concatenate([getattr(b, what) for b in blocks], axis=0)
+            np.cumsum(cum, axis=0, out=cum)
+            if prefix is not None:
+                prefix[what] = cum
         out = cum[g + n] - cum[g]
         out /= velocities
         np.maximum(out, 0.0, out=out)  # float32 blocks: never a negative mean of squares
         return out
 
-    return WindowEnergies(
-        windows([b.euler for b in blocks], k), windows([b.quaternion for b in blocks], k),
-        windows([b.root for b in blocks], 3), take, start,
-    )  # fmt: skip
+    return WindowEnergies(windows("euler", k), windows("quaternion", k), windows("root", 3), take, start)
 
 
 def check_energy_set(spec: FeatureSpec) -> None:

@@ -96,6 +96,8 @@ class _Length:
     scale: np.ndarray
     layout: Layout | None = None
     notes: list[str] = field(default_factory=list)
+    sq_norms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    n_takes: int = 0
 
 
 class WindowSearch:
@@ -212,6 +214,7 @@ class WindowSearch:
         self.notes_ += notes
         self.n_frames_ = int(sum(b.n_blocks * b.hop_frames for b in self.blocks_))
         self._cache: dict[tuple[int, str | None], _Length] = {}
+        self._prefix: dict[tuple, dict] = {}  # prefix sums per rig group, shared by all lengths
         return self
 
     def _groups(self) -> dict[tuple[str, str], np.ndarray]:
@@ -246,7 +249,13 @@ class WindowSearch:
         for (sig, _key), idx in self._groups().items():
             if signature is not None and sig != signature:
                 continue
-            w = window_energies([self.blocks_[i] for i in idx], n_blocks)
+            need = ("quaternion" if self.spec_.quaternion else "euler", "root")
+            cache = self._prefix.setdefault((sig, _key, id(self.blocks_)), {})
+            w = window_energies([self.blocks_[i] for i in idx], n_blocks, need=need, prefix=cache)
+            if not len(w.euler):
+                w.euler = np.zeros_like(w.quaternion)
+            if not len(w.quaternion):
+                w.quaternion = w.euler
             if not len(w.take):
                 continue
             rows = idx[w.take]
@@ -268,6 +277,8 @@ class WindowSearch:
         feats = ((x - mean) / scale).astype(np.float32)
         out = _Length(n_blocks, np.ascontiguousarray(feats), np.concatenate(takes), np.concatenate(starts), mean, scale,
                       layout=layout)  # fmt: skip
+        out.sq_norms = np.einsum("ij,ij->i", out.features, out.features, dtype=np.float64)
+        out.n_takes = int(np.unique(out.take).size)
         if signature is not None and len(sigs) > 1:
             out.notes.append(f"{self.spec_.name} compares channel by channel: only the takes of skeleton {signature} "
                              f"({int(np.unique(out.take).size)} of {len(self.table_)}) are searched")  # fmt: skip
@@ -380,8 +391,9 @@ class WindowSearch:
         DataFrame
             ``rank, name, label, path, start_s, end_s, start_frame, end_frame, length_s, distance, search,
             index`` (``index``: the row of :attr:`table_`; frames are 0-based file frames, ``end_frame``
-            the last one the window's energies use; ``search`` is ``"exact"``). ``attrs`` holds the
-            query's duration and the window length.
+            the last one the window's energies use; ``search`` is ``"exact"``). A whole library entry as
+            the query leaves its own take out; a piece of one does not. ``attrs`` holds the query's
+            duration, the window length and notes.
         """
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
             raise FMDistanceError(f"k must be a whole number >= 1, got {k!r}")
@@ -389,13 +401,28 @@ class WindowSearch:
         n = self.length_for(q.duration, length)
         win = self.windows(n, q.skeleton.signature)
         qf = self._query_features(q, win)
-        diff = win.features - qf
-        d2 = np.einsum("ij,ij->i", diff, diff)
+        # |x - q|^2 = |x|^2 - 2 x.q + |q|^2 (one matrix-vector product), then exact for the hits
+        d2 = win.sq_norms - 2.0 * (win.features @ qf).astype(np.float64) + float(qf.astype(np.float64) @ qf)
+        if q.entry is not None and q.span is None:  # a whole entry: where else (its own take left out)
+            own = np.flatnonzero(self._meta_arrays()["path"] == self._full.meta["path"].iloc[q.entry])
+            d2[np.isin(win.take, own)] = np.inf
+            if not np.isfinite(d2).any():
+                raise FMDistanceError(f"{q.what}: no other take has windows this long to compare it with")
         picks = _suppress(d2, win.take, win.start, n, int(k), float(self.overlap))
-        return self._frame(picks, d2, win, n, q)
+        diff = win.features[picks].astype(np.float64) - qf.astype(np.float64)
+        exact = np.einsum("ij,ij->i", diff, diff)
+        order = np.argsort(exact, kind="stable")
+        return self._frame(picks[order], exact[order], win, n, q)
+
+    def _meta_arrays(self) -> dict[str, np.ndarray]:
+        """name, label and path of :attr:`table_` as arrays (pandas row lookups are slow)."""
+        key = id(self.table_)
+        if getattr(self, "_meta", (None,))[0] != key:
+            self._meta = (key, {c: self.table_.meta[c].to_numpy(dtype=object) for c in ("name", "label", "path")
+                                if c in self.table_.meta})  # fmt: skip
+        return self._meta[1]
 
     def _frame(self, picks: np.ndarray, d2: np.ndarray, win: _Length, n: int, q: Query) -> pd.DataFrame:
-        meta = self.table_.meta
         rows = win.take[picks]
         starts = win.start[picks]
         hop = np.array([self.blocks_[i].hop_frames for i in rows], dtype=np.int64)
@@ -403,20 +430,15 @@ class WindowSearch:
         fps = np.array([self.blocks_[i].fps for i in rows], dtype=float)
         start_frame = first + starts * hop
         end_frame = start_frame + n * hop + 4
-        cols = [c for c in ("name", "label", "path") if c in meta.columns]
-        out = meta.iloc[rows][cols].reset_index(drop=True)
-        out.insert(0, "rank", np.arange(1, len(out) + 1))
-        out["start_s"] = start_frame / fps
-        out["end_s"] = end_frame / fps
-        out["start_frame"] = start_frame
-        out["end_frame"] = end_frame
-        out["length_s"] = n * hop / fps
-        out["distance"] = np.sqrt(np.maximum(d2[picks].astype(np.float64), 0.0))
-        out["search"] = "exact"
-        out["index"] = rows
+        cols: dict[str, Any] = {"rank": np.arange(1, len(rows) + 1)}
+        cols |= {c: values[rows] for c, values in self._meta_arrays().items()}
+        cols |= {"start_s": start_frame / fps, "end_s": end_frame / fps, "start_frame": start_frame,
+                 "end_frame": end_frame, "length_s": n * hop / fps, "distance": np.sqrt(np.maximum(d2, 0.0)),
+                 "search": np.full(len(rows), "exact", dtype=object), "index": rows}  # fmt: skip
+        out = pd.DataFrame(cols)
         out.attrs.update(notes=self.notes_ + win.notes, query=q.what, query_duration_s=q.duration,
-                         window_s=n * self.hop_, n_windows=int(len(d2)),
-                         n_takes=int(np.unique(win.take).size), search="exact", query_span=q.span)  # fmt: skip
+                         window_s=n * self.hop_, n_windows=int(len(win.take)),
+                         n_takes=win.n_takes, search="exact", query_span=q.span)  # fmt: skip
         return out
 
 
@@ -438,6 +460,8 @@ def _suppress(d2: np.ndarray, take: np.ndarray, start: np.ndarray, n: int, k: in
         chosen: list[int] = []
         by_take: dict[int, list[int]] = {}
         for c in cand:
+            if not np.isfinite(d2[c]):  # left out (the query's own take), and all after it
+                break
             t, s = int(take[c]), int(start[c])
             if any(abs(s - o) < gap for o in by_take.get(t, ())):
                 continue
@@ -445,7 +469,7 @@ def _suppress(d2: np.ndarray, take: np.ndarray, start: np.ndarray, n: int, k: in
             by_take.setdefault(t, []).append(s)
             if len(chosen) == k:
                 break
-        if len(chosen) == k or m >= total:
+        if len(chosen) == k or m >= total or not np.isfinite(d2[cand[-1]]):
             return np.asarray(chosen, dtype=np.int64)
         m = min(total, 4 * m)
 

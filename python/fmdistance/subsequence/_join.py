@@ -6,14 +6,16 @@ Used to build test and benchmark sessions whose true segments are known (:func:`
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
 from ..errors import FMDistanceError
 from ..motion import Motion
 
-__all__ = ["join_motions"]
+__all__ = ["join_motions", "write_demo_session"]
 
 
 def join_motions(motions: Sequence[Motion], *, fade: float = 0.5, up_axis: str = "y") -> tuple[Motion, list[tuple]]:
@@ -61,3 +63,39 @@ def join_motions(motions: Sequence[Motion], *, fade: float = 0.5, up_axis: str =
         # what follows moves on from the blend's end
         spans.append((start, (len(out) - 1) / fps))
     return dataclasses.replace(first, channels=out, path=None, quaternions=None), spans
+
+
+def write_demo_session(
+    path: str | os.PathLike, kinds: Sequence[str] | None = None, *, seed: int = 0, fade: float = 0.5
+) -> tuple[Path, list[tuple[str, float, float]]]:
+    """Writes a generated long take: one generated take of each of ``kinds`` (default: every class of
+    :mod:`fmdistance.datasets.synthetic`, twice, shuffled) joined by :func:`join_motions`, as ``.bvh`` or
+    ``.amc`` (with ``SS.asf`` beside it, as :func:`~fmdistance.datasets.synthetic.write_demo_take`).
+
+    Returns
+    -------
+    path : Path
+    segments : list of (kind, start_s, end_s)
+        What the session holds where.
+    """
+    from ..datasets.synthetic import CLASSES, asf_text, make_motion
+    from ..io.writers import atomic_write, write_amc, write_bvh
+
+    rng = np.random.default_rng(seed)
+    if kinds is None:
+        kinds = [str(k) for k in rng.permutation(list(CLASSES) * 2)]
+    motions = [make_motion(k, seed=seed * 1000 + 500 + i) for i, k in enumerate(kinds)]
+    long, spans = join_motions(motions, fade=fade)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix.lower() == ".bvh":
+        write_bvh(path, long)
+    elif path.suffix.lower() == ".amc":
+        asf = path.parent / f"{path.stem.split('_')[0]}.asf"
+        if not asf.exists():
+            with atomic_write(asf) as f:
+                f.write(asf_text(name="fmdistance-synthetic"))
+        write_amc(path, long)
+    else:
+        raise FMDistanceError(f"a session is written as .bvh or .amc, got {path.name}")
+    return path, [(k, a, b) for k, (a, b) in zip(kinds, spans, strict=True)]
