@@ -133,12 +133,27 @@ def main() -> int:
     t_nowin = time.perf_counter()
     index_library([sess_dir], lib0, jobs=1, window_hop=0)
     t_nowin = time.perf_counter() - t_nowin
+    # the cost of the window blocks on indexing: the CMU folders, with and without, alternating, best of 3
+    overhead = {}
+    for folder in ("asfamc", "bvh"):
+        if not (data / folder).is_dir():
+            continue
+        best = {0.25: np.inf, 0.0: np.inf}
+        for rep in range(3):
+            for hop in (0.25, 0.0):
+                t = time.perf_counter()
+                index_library([data / folder], work / f"cmu_{folder}_{hop}_{rep}.fmd", jobs=1, window_hop=hop)
+                best[hop] = min(best[hop], time.perf_counter() - t)
+        overhead[folder] = best
     total_s = sum(e - s for _, _, s, e in truth)
     print("actions: " + ", ".join(f"{a} ({len(pool[a])})" for a in actions))
     print(f"{args.sessions} sessions of {len(truth)} CMU takes ({len(actions)} actions), {total_s / 60:.1f} min; "
           f"{len(queries)} queries not in them (built in {time.perf_counter() - t0:.0f} s)")  # fmt: skip
-    print(f"indexing the sessions: {t_idx:.2f} s with windows, {t_nowin:.2f} s without "
-          f"(+{100 * (t_idx - t_nowin) / t_nowin:.0f}%)")  # fmt: skip
+    for folder, best in overhead.items():
+        n_files = sum(1 for f in (data / folder).glob("*/*") if f.suffix in (".amc", ".bvh"))
+        print(f"indexing CMU {folder}/ ({n_files} files, 1 job, best of 3): {best[0.25]:.2f} s with windows, "
+              f"{best[0.0]:.2f} s without (+{100 * (best[0.25] - best[0.0]) / best[0.0]:.0f}%)")  # fmt: skip
+    print(f"indexing the sessions (2 files, once): {t_idx:.2f} s with windows, {t_nowin:.2f} s without")
 
     truth_df = pd.DataFrame(truth, columns=["name", "action", "start", "end"])
 
@@ -249,6 +264,14 @@ def main() -> int:
     print(f"speed over {frames / 120 / 3600:.1f} h ({frames / 1e6:.2f} M frames at 120 fps, {len(win.take)} windows "
           f"of 2 s): first query of a length {1000 * t_build:.0f} ms (features of every window), then "
           f"{1000 * np.median(times):.1f} ms/query median, {1000 * max(times):.1f} max (exact search)")  # fmt: skip
+    # MASS over the same 10 hours (one long series of the tiled signal)
+    xs = np.vstack([((sig_of[Path(p).stem] - mu) / sd) @ proj for p in ws.table_.meta["path"]])
+    qs = xs[:8]  # a 2 s query (8 blocks)
+    t = time.perf_counter()
+    d = sum(stumpy.mass(qs[:, j], xs[:, j]) for j in range(proj.shape[1]))
+    t_mass = time.perf_counter() - t
+    print(f"MASS over the same {len(xs)} blocks (6 dims, 2 s query): {1000 * t_mass:.0f} ms/query "
+          f"({d.shape[0]} offsets)")
     disk = windows_path(lib).stat().st_size / 2**20 * reps
     print(f"memory for that: blocks {ram:.0f} MiB in RAM (float32) + {win.features.nbytes / 2**20:.0f} MiB of "
           f"features per length; windows file about {disk:.0f} MiB on disk (the sessions' "

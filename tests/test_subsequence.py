@@ -228,6 +228,7 @@ def test_join_blends_angles_without_wrap() -> None:
 
 
 def test_segment_finds_the_joins(session, tmp_path: Path, capsys) -> None:
+    pytest.importorskip("ruptures", reason="segment needs ruptures (pip install 'fmdistance[subsequence]')")
     out, takes, spans = session
     seg = segment(takes / "bvh" / "session.bvh", library=out)
     t = seg.table()
@@ -246,6 +247,7 @@ def test_segment_finds_the_joins(session, tmp_path: Path, capsys) -> None:
 
 
 def test_segment_errors(tmp_path: Path, capsys) -> None:
+    pytest.importorskip("ruptures", reason="segment needs ruptures (pip install 'fmdistance[subsequence]')")
     short = write_bvh(
         tmp_path / "short.bvh", dataclasses.replace(make_motion("walk"), channels=make_motion("walk").channels[:40])
     )

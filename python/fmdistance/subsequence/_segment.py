@@ -139,7 +139,10 @@ def segment(
     -------
     Segmentation
     """
-    import ruptures
+    try:
+        import ruptures
+    except ImportError:
+        raise FMDistanceError("segment needs the ruptures package: pip install 'fmdistance[subsequence]'") from None
 
     pen = DEFAULT_PENALTY if penalty is None else float(penalty)
     if not (math.isfinite(pen) and pen > 0):
