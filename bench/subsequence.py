@@ -271,7 +271,7 @@ def main() -> int:
     d = sum(stumpy.mass(qs[:, j], xs[:, j]) for j in range(proj.shape[1]))
     t_mass = time.perf_counter() - t
     print(f"MASS over the same {len(xs)} blocks (6 dims, 2 s query): {1000 * t_mass:.0f} ms/query "
-          f"({d.shape[0]} offsets)")
+          f"({d.shape[0]} offsets)")  # fmt: skip
     disk = windows_path(lib).stat().st_size / 2**20 * reps
     print(f"memory for that: blocks {ram:.0f} MiB in RAM (float32) + {win.features.nbytes / 2**20:.0f} MiB of "
           f"features per length; windows file about {disk:.0f} MiB on disk (the sessions' "

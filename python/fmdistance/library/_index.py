@@ -376,7 +376,7 @@ def _process(t: _Task, label: str | None, stop: _Stop | None = None) -> _Result:
                 skip_frames=t.want.skip_frames,
                 up_axis=t.up_axis,
                 format=t.found.format,
-                window_hop=_windows.profile_hop(t.want.window_hop, t.want.fps),
+                window_hop=_windows.profile_hop(t.want.window_hop, t.want.fps, path, t.found.format),
             )
     except (FMDistanceError, OSError) as e:
         if stop is not None and stop.is_set():

@@ -121,12 +121,21 @@ def check_lengths(lengths) -> list[float] | None:
     return out
 
 
-def profile_hop(window_hop: float, fps: float | None) -> int:
-    """The ``window_hop`` (velocities) to profile with: the hop in frames when the rate is known
-    before reading (AMC), else 1 (every running sum; :func:`window_blocks_of` takes every n-th)."""
+def profile_hop(window_hop: float, fps: float | None, path=None, format: str | None = None) -> int:
+    """The ``window_hop`` (velocities) to profile with: the hop in frames when the rate is known before
+    reading (AMC, or a BVH's ``Frame Time``, read from its header), else 1 (every running sum;
+    :func:`window_blocks_of` takes every n-th)."""
     if not window_hop:
         return 0
-    if fps is None:
+    if fps is None and path is not None and format == "bvh":
+        try:
+            from ..io._rate import fps_from_frame_time
+            from ..io.bvh import bvh_skeleton
+
+            fps, _ = fps_from_frame_time(bvh_skeleton(path)[1]["frame_time"])
+        except Exception:  # a bad header: the profile says what is wrong with it
+            fps = None
+    if fps is None or not np.isfinite(fps) or fps <= 0:
         return 1
     return max(1, round(window_hop * float(fps)))
 
