@@ -133,13 +133,13 @@ def main() -> int:
     t_nowin = time.perf_counter()
     index_library([sess_dir], lib0, jobs=1, window_hop=0)
     t_nowin = time.perf_counter() - t_nowin
-    # the cost of the window blocks on indexing: the CMU folders, with and without, alternating, best of 3
+    # the cost of the window blocks on indexing: the CMU folders, with and without, alternating, best of 5
     overhead = {}
     for folder in ("asfamc", "bvh"):
         if not (data / folder).is_dir():
             continue
         best = {0.25: np.inf, 0.0: np.inf}
-        for rep in range(3):
+        for rep in range(5):
             for hop in (0.25, 0.0):
                 t = time.perf_counter()
                 index_library([data / folder], work / f"cmu_{folder}_{hop}_{rep}.fmd", jobs=1, window_hop=hop)
@@ -151,7 +151,7 @@ def main() -> int:
           f"{len(queries)} queries not in them (built in {time.perf_counter() - t0:.0f} s)")  # fmt: skip
     for folder, best in overhead.items():
         n_files = sum(1 for f in (data / folder).glob("*/*") if f.suffix in (".amc", ".bvh"))
-        print(f"indexing CMU {folder}/ ({n_files} files, 1 job, best of 3): {best[0.25]:.2f} s with windows, "
+        print(f"indexing CMU {folder}/ ({n_files} files, 1 job, best of 5): {best[0.25]:.2f} s with windows, "
               f"{best[0.0]:.2f} s without (+{100 * (best[0.25] - best[0.0]) / best[0.0]:.0f}%)")  # fmt: skip
     print(f"indexing the sessions (2 files, once): {t_idx:.2f} s with windows, {t_nowin:.2f} s without")
 
