@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 from pathlib import Path
 
 import fmdistance
@@ -257,7 +256,6 @@ def test_segment_errors(tmp_path: Path, capsys) -> None:
     assert "Traceback" not in capsys.readouterr().err
 
 
-@pytest.mark.skipif(shutil.which("true") is None, reason="no shell")
 def test_index_cli_window_options(tmp_path: Path, capsys) -> None:
     takes = tmp_path / "takes"
     synthetic.write_demo_library(takes, per_class=1)
