@@ -265,3 +265,14 @@ def test_index_cli_window_options(tmp_path: Path, capsys) -> None:
     assert lib.settings["window_hop"] == 0.5 and lib.settings["windows"] == [1.0, 2.0]
     s = WindowSearch().fit(out)
     assert s.lengths_ == [1.0, 2.0] and s.hop_ == 0.5
+
+
+def test_a_query_of_another_rig_under_a_cross_rig_set(session, tmp_path: Path) -> None:
+    """An AMC query against a BVH library: per-channel sets refuse, body-part and per-joint sets compare
+    them on the canonical joints both have, and say so."""
+    out, _, _ = session
+    amc = synthetic.write_demo_take(tmp_path / "07_01.amc", "kick", seed=5)
+    with pytest.raises(fmdistance.errors.FMDistanceError, match="across rigs"):
+        WindowSearch().fit(out).find(str(amc))
+    hits = WindowSearch(feature_set="31-LOG-cons-qua-norm").fit(out).find(str(amc), k=3, length=2)
+    assert len(hits) == 3 and any("canonical joints" in n for n in hits.attrs["notes"])

@@ -82,6 +82,7 @@ class Query:
     what: str
     entry: int | None = None
     span: tuple[float, float] | None = None
+    profile: EnergyProfile | None = None
 
 
 @dataclass
@@ -213,7 +214,7 @@ class WindowSearch:
         self.layout_, notes = _fit_layout(table, self.spec_, self.overrides_, self.unmapped_)
         self.notes_ += notes
         self.n_frames_ = int(sum(b.n_blocks * b.hop_frames for b in self.blocks_))
-        self._cache: dict[tuple[int, str | None], _Length] = {}
+        self._cache: dict[tuple[int, str | None, Layout | None], _Length] = {}
         self._prefix: dict[tuple, dict] = {}  # prefix sums per rig group, shared by all lengths
         return self
 
@@ -227,9 +228,10 @@ class WindowSearch:
             out.setdefault(g, []).append(i)
         return {g: np.asarray(v) for g, v in out.items()}
 
-    def windows(self, n_blocks: int, signature: str | None = None) -> _Length:
+    def windows(self, n_blocks: int, signature: str | None = None, layout: Layout | None = None) -> _Length:
         """The features of every window of ``n_blocks`` blocks (computed once per length); a per-channel
-        set compares the takes of one skeleton ``signature`` (default: the library's only one)."""
+        set compares the takes of one skeleton ``signature`` (default: the library's only one). ``layout``:
+        another layout of a cross-rig set (default: the one fitted on the library)."""
         sigs = list(dict.fromkeys(self.table_.meta["skeleton"].astype(str)))
         if not self.spec_.cross_skeleton:
             signature = signature or sigs[0]
@@ -240,12 +242,14 @@ class WindowSearch:
                 )
         else:
             signature = None
-        hit = self._cache.get((n_blocks, signature))
+        key = (n_blocks, signature, layout)
+        hit = self._cache.get(key)
         if hit is not None:
             return hit
         parts, takes, starts = [], [], []
         ups = self.table_.meta["up_axis"].astype(str).str.lower().to_numpy() if "up_axis" in self.table_.meta else None
-        layout = self.layout_ if signature is None else Layout("channels", signature)
+        if layout is None:
+            layout = self.layout_ if signature is None else Layout("channels", signature)
         for (sig, _key), idx in self._groups().items():
             if signature is not None and sig != signature:
                 continue
@@ -279,10 +283,13 @@ class WindowSearch:
                       layout=layout)  # fmt: skip
         out.sq_norms = np.einsum("ij,ij->i", out.features, out.features, dtype=np.float64)
         out.n_takes = int(np.unique(out.take).size)
+        if key[2] is not None:
+            out.notes.append(f"the query's rig is not in the library: {self.spec_.name} compares them on the "
+                             f"{len(layout.canonical)} canonical joints both have")  # fmt: skip
         if signature is not None and len(sigs) > 1:
             out.notes.append(f"{self.spec_.name} compares channel by channel: only the takes of skeleton {signature} "
                              f"({int(np.unique(out.take).size)} of {len(self.table_)}) are searched")  # fmt: skip
-        self._cache[(n_blocks, signature)] = out
+        self._cache[key] = out
         return out
 
     # ------------------------------------------------------------------ queries
@@ -362,6 +369,19 @@ class WindowSearch:
         best = min(fits, key=lambda s: abs(math.log(s / max(duration, 1e-9))))
         return max(1, round(best / self.hop_))
 
+    def _layout_for(self, q: Query) -> Layout | None:
+        """For a query of a rig the library lacks under a cross-rig set: the canonical joints both have."""
+        sigs = set(self.table_.meta["skeleton"].astype(str))
+        if not self.spec_.cross_skeleton or q.skeleton.signature in sigs:
+            return None
+        if q.profile is None:
+            return None
+        from ..table import ProfileTable
+
+        both = self.table_.concat(ProfileTable.from_profiles([q.profile]))
+        layout, _notes = _fit_layout(both, self.spec_, self.overrides_, self.unmapped_)
+        return layout
+
     def _query_features(self, q: Query, win: _Length) -> np.ndarray:
         layout = win.layout or self.layout_
         x = energy_features(q.skeleton, self.spec_, self.overrides_, self.unmapped_, q.euler[None], q.quaternion[None],
@@ -399,7 +419,7 @@ class WindowSearch:
             raise FMDistanceError(f"k must be a whole number >= 1, got {k!r}")
         q = self.query_of(query, **read)
         n = self.length_for(q.duration, length)
-        win = self.windows(n, q.skeleton.signature)
+        win = self.windows(n, q.skeleton.signature, self._layout_for(q))
         qf = self._query_features(q, win)
         # |x - q|^2 = |x|^2 - 2 x.q + |q|^2 (one matrix-vector product), then exact for the hits
         d2 = win.sq_norms - 2.0 * (win.features @ qf).astype(np.float64) + float(qf.astype(np.float64) @ qf)
@@ -445,7 +465,7 @@ class WindowSearch:
 def _profile_query(p: EnergyProfile, what: str) -> Query:
     root = np.asarray(p.root_energy if p.root_energy is not None else np.zeros(3), dtype=float)
     return Query(np.asarray(p.euler), np.asarray(p.quaternion), root, p.skeleton, p.skeleton, p.up_axis,
-                 float(p.duration), what)  # fmt: skip
+                 float(p.duration), what, profile=p)  # fmt: skip
 
 
 def _suppress(d2: np.ndarray, take: np.ndarray, start: np.ndarray, n: int, k: int, overlap: float) -> np.ndarray:
