@@ -67,6 +67,7 @@ def main() -> int:
     ap.add_argument("--queries", type=int, default=3, help="queries per action")
     ap.add_argument("--hours", type=float, default=10.0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-index-timing", action="store_true", help="skip indexing the CMU folders twice")
     ap.add_argument("--verbose", action="store_true", help="print the queries whose top hit is wrong")
     ap.add_argument(
         "--feature-sets",
@@ -135,7 +136,7 @@ def main() -> int:
     t_nowin = time.perf_counter() - t_nowin
     # the cost of the window blocks on indexing: the CMU folders, with and without, alternating, best of 5
     overhead = {}
-    for folder in ("asfamc", "bvh"):
+    for folder in ("asfamc", "bvh") if not args.no_index_timing else ():
         if not (data / folder).is_dir():
             continue
         best = {0.25: np.inf, 0.0: np.inf}
@@ -169,6 +170,7 @@ def main() -> int:
 
     profiles = {p: fmdistance.profile(p) for _, p in queries}
     modes = (("iou", "length = the query's duration, IoU >= 0.5"),
+             ("iou-default", "nearest of 1/2/4/8 s, IoU >= 0.5"),
              ("inside", "nearest of 1/2/4/8 s, >= half the window in the segment"))  # fmt: skip
     for fs in args.feature_sets.split(","):
         ws = WindowSearch(feature_set=fs).fit(lib)
@@ -181,7 +183,7 @@ def main() -> int:
                 t = time.perf_counter()
                 hits = ws.find(prof, k=10, length=length)
                 times.append(time.perf_counter() - t)
-                ok = [right(h, a, mode) for _, h in hits.iterrows()]
+                ok = [right(h, a, mode.split("-")[0]) for _, h in hits.iterrows()]
                 if args.verbose and not ok[0]:
                     h = hits.iloc[0]
                     got = truth_df[(truth_df.name == h["name"]) & (truth_df.end > h["start_s"])
