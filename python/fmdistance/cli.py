@@ -252,6 +252,7 @@ def print_index_warnings(report, out, *, examples: int = 3) -> None:
 
 def cmd_index(args, out) -> int:
     from .library import index_library
+    from .subsequence._cli import window_options
 
     report = index_library(
         args.dirs,
@@ -278,6 +279,7 @@ def cmd_index(args, out) -> int:
         unmapped=args.unmapped or "drop",
         dask_scheduler=args.dask_scheduler,
         part_rows=args.part_rows,
+        **window_options(args),
     )
     print(report.summary(), file=out)
     print_index_warnings(report, out)
@@ -474,6 +476,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the library as a folder of Parquet parts of N entries and a manifest (for very "
                    "large libraries; every command reads it)")
     add_rig_args(p)
+    from .subsequence._cli import add_window_options  # --window-hop, --windows
+
+    add_window_options(p)
     p.set_defaults(func=cmd_index)
 
     p = sub.add_parser("search", help="the nearest motions of a file or library entry")
@@ -501,9 +506,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .analysis._cli import add_parsers as add_analysis_parsers
     from .datasets._cli import add_datasets_parser
+    from .subsequence._cli import add_parsers as add_subsequence_parsers
 
     add_analysis_parsers(sub)
     add_datasets_parser(sub)
+    add_subsequence_parsers(sub)  # find, segment
 
     # fmdistance serve: the web app (fmdistance.web; fastapi and uvicorn load only when it runs)
     from .web._cli import add_serve_parser

@@ -56,6 +56,7 @@ from ..io.writers import remove_stale_temporaries
 from ..motion import Note, Skeleton
 from ..profile import _check_up
 from ..profile import profile as _profile
+from ..subsequence import _windows
 from . import _batch, _options, _store
 from ._library import Library, _skeleton_entry, profile_row
 from ._lock import LibraryLock
@@ -249,6 +250,7 @@ class _Want:
     fps_value: float | None  # stored fps for comparison (None for a BVH's own rate)
     fps_source: str
     skip_frames: int | None
+    window_hop: float = 0.0  # seconds between window blocks (0: none; fmdistance.subsequence)
 
 
 @dataclass
@@ -262,10 +264,13 @@ class _Task:
     #: The content may equal the previous entry's and nothing else changed: keep it if the hash says so.
     may_keep: bool
     up_axis: str | None  # None: the file's own (formats that say theirs)
+    hop: int | None = None  # the window hop in frames, once known (:func:`_profile_options`)
 
 
 def _same_options(prev: dict[str, Any], want: _Want) -> bool:
     if prev.get("skip_frames") != want.skip_frames or prev.get("fps_source") != want.fps_source:
+        return False
+    if (prev.get("window_hop") or 0.0) != want.window_hop and prev.get("status") == "ok":
         return False
     return want.fps_source == "file" or prev.get("fps") == want.fps_value
 
@@ -363,7 +368,15 @@ def _profile_options(t: _Task) -> dict[str, Any]:
         "skip_frames": t.want.skip_frames,
         "up_axis": t.up_axis,
         "format": t.found.format,
+        "window_hop": _task_hop(t),
     }
+
+
+def _task_hop(t: _Task) -> int:
+    """The task's window hop in frames (a BVH's rate read from its header once)."""
+    if t.hop is None:
+        t.hop = _windows.profile_hop(t.want.window_hop, t.want.fps, t.found.path, t.found.format)
+    return t.hop
 
 
 def _process(t: _Task, label: str | None, stop: _Stop | None = None) -> _Result:
@@ -436,7 +449,7 @@ def _indexed_row(t: _Task, label: str | None, p, sha: str, glitch: dict[str, Any
     New per-entry columns come from the profile: add them to :func:`profile_row` (and to ``COLUMNS``).
     ``glitch``: the glitch columns found on the frames already read (else the file is read again).
     """
-    row = _base_row(t, label) | profile_row(p, "") | {"sha256": sha}
+    row = _base_row(t, label) | profile_row(p, "") | {"sha256": sha} | _windows.row_windows(p, t.want.window_hop)
     if glitch is None:
         glitch = glitch_columns(t.found.path, p, asf=t.asf.path if t.asf is not None else None, format=t.found.format)
     row |= glitch
@@ -519,18 +532,21 @@ class IndexOptions:
     settings: dict[str, Any]
     body_map: str | os.PathLike | None = None
     unmapped: str = "drop"
+    window_hop: float = 0.0
 
     def label_of(self, f: FoundFile) -> str | None:
         hit = _options.match_key(self.label_map, f.rel, f.path)
         return str(hit) if hit is not None else _options.pattern_label(self.label_rx, f.rel)
 
     def want(self, f: FoundFile) -> _Want:
-        return _want(f, self.fps, self.fps_map, self.override_bvh_fps, self.skip_frames)
+        w = _want(f, self.fps, self.fps_map, self.override_bvh_fps, self.skip_frames)
+        w.window_hop = self.window_hop
+        return w
 
 
 def _settings(
     roots, labels, key_column, label_column, label_pattern, label_from, fps, fps_table, override, skip, up,
-    body_map=None, unmapped="drop",
+    body_map=None, unmapped="drop", window_hop=0.0, windows=None,
 ) -> dict[str, Any]:  # fmt: skip
     def source(x):
         if x is None or isinstance(x, Mapping):
@@ -551,6 +567,8 @@ def _settings(
         "up_axis": up,
         "body_map": absolute(body_map) if body_map is not None else None,
         "unmapped": unmapped,
+        "window_hop": window_hop,
+        "windows": windows,
     }
 
 
@@ -574,6 +592,8 @@ def make_options(
     prune: bool = False,
     body_map: str | os.PathLike | None = None,
     unmapped: str = "drop",
+    window_hop: float | None = _windows.DEFAULT_HOP,
+    windows: Iterable[float] | None = None,
 ) -> IndexOptions:
     """Checks the options of a run and reads its label and frame-rate tables.
 
@@ -601,15 +621,17 @@ def make_options(
         label_map = _options.read_labels(labels, key_column=label_key_column, label_column=label_column)
     rx = _options.label_regex(label_pattern, label_from)
     fps_map = _options.read_fps_table(fps_table) if fps_table is not None else {}
+    window_hop = _windows.check_hop(window_hop)
+    windows = _windows.check_lengths(windows)
     settings = _settings(
         roots, labels, label_key_column, label_column, label_pattern, label_from, fps, fps_table,
-        override_bvh_fps, skip_frames, up, body_map, unmapped,
+        override_bvh_fps, skip_frames, up, body_map, unmapped, window_hop, windows,
     )  # fmt: skip
     return IndexOptions(
         jobs=jobs, label_map=label_map, label_rx=rx, fps=fps, fps_map=fps_map,
         override_bvh_fps=bool(override_bvh_fps), skip_frames=skip_frames, up_axis=up,
         retry_failed=bool(retry_failed), rebuild=bool(rebuild), prune=bool(prune), settings=settings,
-        body_map=body_map, unmapped=unmapped,
+        body_map=body_map, unmapped=unmapped, window_hop=window_hop,
     )  # fmt: skip
 
 
@@ -674,8 +696,10 @@ def load_previous(out: Path, *, rebuild: bool = False) -> PreviousLibrary:
         racy_after = out.stat().st_mtime_ns - int(RACY_SECONDS * 1e9)
     except OSError:
         racy_after = None
+    rows = {r["path"]: r for r in lib.records()}
+    _windows.attach_previous_windows(out, rows)
     return PreviousLibrary(
-        rows={r["path"]: r for r in lib.records()},
+        rows=rows,
         skeletons=dict(lib._skeletons),
         same_code=lib.meta.get("fmdistance") == __version__,
         racy_after=racy_after,
@@ -832,12 +856,20 @@ def profile_batch(
                 finished(t, r)
 
         jobs_ = [{"path": t.found.path} | _profile_options(t) for t, _ in fast]
-        hop = {j.get("window_hop", 0) for j in jobs_}
+        up = ups.pop() if len(ups) == 1 else None
+        by_hop: dict[int, list[int]] = {}  # one core call takes one window hop (frames)
+        for i, j in enumerate(jobs_):
+            by_hop.setdefault(j.get("window_hop", 0), []).append(i)
         try:
-            _batch.run_batches(
-                jobs_, [t.size or 0 for t, _ in fast], threads=jobs, up=ups.pop() if len(ups) == 1 else None,
-                cancel=stop.flag, on_batch=on_batch, hop=hop.pop() if len(hop) == 1 else 0,
-            )  # fmt: skip
+            for hop, members in by_hop.items():
+
+                def on_group(ix: list[int], got: list[dict[str, Any]], specs, members=members) -> None:
+                    on_batch([members[i] for i in ix], got, specs)
+
+                _batch.run_batches(
+                    [jobs_[i] for i in members], [fast[i][0].size or 0 for i in members], threads=jobs, up=up,
+                    cancel=stop.flag, on_batch=on_group, hop=hop,
+                )  # fmt: skip
         except BaseException:
             stop.set()
             raise
@@ -911,8 +943,10 @@ def store(
     part_rows: int | None = None,
 ) -> Path:
     """Writes the library atomically (read back before it replaces the old one); with ``part_rows``,
-    or where ``out`` already is a folder of parts, as Parquet parts and a manifest."""
-    return Library(rows, skeletons, settings=settings).save(out, part_rows=part_rows)
+    or where ``out`` already is a folder of parts, as Parquet parts and a manifest. Then its window blocks."""
+    path = Library(rows, skeletons, settings=settings).save(out, part_rows=part_rows)
+    _windows.store_windows(rows, out, settings.get("window_hop") or 0.0)
+    return path
 
 
 # ---------------------------------------------------------------- the run
@@ -944,6 +978,8 @@ def index_library(
     unmapped: str = "drop",
     dask_scheduler: str | None = None,
     part_rows: int | None = None,
+    window_hop: float | None = _windows.DEFAULT_HOP,
+    windows: Iterable[float] | None = None,
 ) -> IndexReport:
     """Indexes the motion files under ``roots`` (``.amc``, ``.bvh``, ``.npz``, ``.c3d``, also compressed)
     into the library file ``output``.
@@ -1042,6 +1078,12 @@ def index_library(
         manifest (for libraries too large for one file); each part is written and read back on its
         own, the manifest last. An ``output`` that already is such a folder stays one. Every command
         reads both kinds.
+    window_hop : float, optional
+        Seconds between the window blocks stored beside the library for subsequence search
+        (:mod:`fmdistance.subsequence`; default 0.25; 0 or None: none).
+    windows : iterable of float, optional
+        Window lengths in seconds that ``find`` and ``segment`` use by default (1, 2, 4, 8);
+        recorded in the settings (windows of any length are made from the blocks when read).
 
     Returns
     -------
@@ -1067,6 +1109,7 @@ def index_library(
         label_pattern=label_pattern, label_from=label_from, fps=fps, fps_table=fps_table,
         override_bvh_fps=override_bvh_fps, skip_frames=skip_frames, keep_leading_frames=keep_leading_frames,
         up_axis=up_axis, retry_failed=retry_failed, rebuild=rebuild, prune=prune, body_map=body_map, unmapped=unmapped,
+        window_hop=window_hop, windows=windows,
     )  # fmt: skip
     if part_rows is not None and (isinstance(part_rows, bool) or not isinstance(part_rows, int) or part_rows < 1):
         raise FMDistanceError(f"part_rows must be a whole number >= 1, got {part_rows!r}")
