@@ -340,7 +340,15 @@ def cmd_evaluate(args, out) -> int:
     if args.skeleton:
         table = select_skeleton(table, args.skeleton)
     left_out = len(table) - table.n_labelled
-    r = leave_one_out(table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped)
+    r = leave_one_out(
+        table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
+        exclude_same=args.exclude_same, groups=args.group_by, metric=args.metric, folds=args.folds,
+    )  # fmt: skip
+    baseline = None
+    if args.baseline:
+        from .evaluation._dtw import dtw_leave_one_out
+
+        baseline = dtw_leave_one_out(table, exclude_same=args.exclude_same, groups=args.group_by)
     if args.output == "json":
         wrong = r.predictions[r.predictions.label != r.predictions.predicted]
         data = {
@@ -350,13 +358,18 @@ def cmd_evaluate(args, out) -> int:
             "confusion": {str(k): {str(c): int(v) for c, v in row.items()} for k, row in r.confusion.iterrows()},
             "misclassified": json_records(wrong),
             "notes": list(r.notes),
+            "protocol": r.protocol, "metric": r.metric,
         }  # fmt: skip
+        if baseline is not None:
+            data["baseline"] = baseline.as_dict()
         json.dump(data, out, indent=2, default=str)
         out.write("\n")
         return EXIT_OK
     _unlabelled_note(table, "the evaluation", out)
     print(r.summary(), file=out)
     _print_notes(r.notes, "table", out)
+    if baseline is not None:
+        print(baseline.summary(r), file=out)
     print("\nPer-class recall:", file=out)
     for k, v in r.recall.items():
         n = int((r.predictions.label == k).sum())
@@ -487,6 +500,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pca", type=_positive_int, help="keep this many principal components (at most the feature "
                    "or entry count: more is clipped, with a warning)")  # fmt: skip
     p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
+    p.add_argument("--exclude-same", metavar="COLUMN", help="neighbours only from entries whose COLUMN (a label-CSV "
+                   "column such as style or subject) differs: content across styles, action across subjects")
+    p.add_argument("--group-by", metavar="COLUMN", help="leave-one-group-out for a learned metric: fitted without "
+                   "the query's COLUMN group (default with --exclude-same: its column)")
+    p.add_argument("--metric", choices=("euclidean", "lda"), default="euclidean", help="euclidean (the paper) or "
+                   "lda: shrinkage LDA, fitted honestly (leave-one-group-out, else --folds-fold; never on the query)")
+    p.add_argument("--folds", type=_positive_int, default=10, help="folds of the learned metric's fit without a "
+                   "group (default 10)")
+    p.add_argument("--baseline", choices=("dtw",), help="also run DTW-1NN (dtaidistance; 15 fps, z-normalised "
+                   "channels; re-reads the files) on the same protocol, and print both accuracies and ms/query")
     add_rig_args(p)
     p.add_argument("--output", "-O", choices=("table", "json"), default="table", help="table for people, or json")
     p.set_defaults(func=cmd_evaluate)

@@ -39,6 +39,13 @@ def has_label(labels) -> np.ndarray:
 ROOT_COLUMNS = ("root_energy_x", "root_energy_y", "root_energy_z")
 
 
+def heading_column(p: EnergyProfile) -> np.ndarray | None:
+    """The 20 raw heading numbers of a profile (:meth:`~fmdistance.profile.HeadingStats.as_array`), or None
+    where the rig has no sides."""
+    h = getattr(p, "heading", None)
+    return None if h is None else np.asarray(h.as_array(), dtype=float)
+
+
 def root_columns(p: EnergyProfile) -> dict[str, float | None]:
     """The body root's world-position energies of a profile as meta columns (None where not known)."""
     e = getattr(p, "root_energy", None)
@@ -129,9 +136,15 @@ class ProfileTable:
 
     @classmethod
     def from_profiles(
-        cls, profiles: Iterable[EnergyProfile], *, labels: Iterable | None = None, names: Iterable[str] | None = None
+        cls,
+        profiles: Iterable[EnergyProfile],
+        *,
+        labels: Iterable | None = None,
+        names: Iterable[str] | None = None,
+        columns: dict[str, Iterable] | None = None,
     ) -> ProfileTable:
-        """A table from :class:`~fmdistance.EnergyProfile` objects (labels and names optional)."""
+        """A table from :class:`~fmdistance.EnergyProfile` objects (labels and names optional; ``columns``:
+        more meta columns, e.g. ``{"style": [...], "subject": [...]}``, one value per profile)."""
         profiles = list(profiles)
         labels = list(labels) if labels is not None else [None] * len(profiles)
         if names is None:
@@ -164,10 +177,19 @@ class ProfileTable:
                     "mean_rotation": np.asarray(p.mean_rotation, dtype=float).ravel()
                     if getattr(p, "mean_rotation", None) is not None
                     else None,
+                    "heading": heading_column(p),
                 }
             )
+        meta = pd.DataFrame(rows)
+        for col, values in (columns or {}).items():
+            values = list(values)
+            if len(values) != len(profiles):
+                raise FMDistanceError(f"column {col!r} has {len(values)} values for {len(profiles)} profiles")
+            if col in meta.columns:
+                raise FMDistanceError(f"column {col!r} is a built-in meta column; name it otherwise")
+            meta[col] = values
         return cls(
-            meta=pd.DataFrame(rows),
+            meta=meta,
             euler=[np.asarray(p.euler, dtype=float) for p in profiles],
             quaternion=[np.asarray(p.quaternion, dtype=float) for p in profiles],
             mean_pose=[np.asarray(p.mean_pose, dtype=float) for p in profiles],
@@ -196,6 +218,10 @@ class ProfileTable:
                 sizes = {len(r) for r in rots}
                 if len(sizes) == 1:
                     out["mean_rotation"] = np.vstack([np.asarray(r, dtype=float) for r in rots])
+        if "heading" in self.meta and len(idx):
+            hs = [self.meta["heading"].iloc[int(i)] for i in idx]
+            if all(h is not None and not (isinstance(h, float) and np.isnan(h)) for h in hs):
+                out["heading"] = np.vstack([np.asarray(h, dtype=float) for h in hs])
         # the body root's world position (fmdistance.rig.root_chain), where every entry has it
         if all(c in self.meta for c in ROOT_COLUMNS) and len(idx):
             root = self.meta.loc[np.asarray(idx, dtype=int), list(ROOT_COLUMNS)].to_numpy(dtype=float)

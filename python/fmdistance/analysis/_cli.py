@@ -73,6 +73,8 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--figures", type=Path, metavar="DIR", help="also write ranking.png and log_lin.png into DIR")
     p.add_argument("--feature-sets", nargs="+", metavar="NAME", default=list(FEATURE_SETS),
                    help="sweep only these feature sets (default: all 114)")  # fmt: skip
+    p.add_argument("--exclude-same", metavar="COLUMN", help="neighbours only from entries whose COLUMN (a label-CSV "
+                   "column such as style or subject) differs")  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="no progress display")
     add_rig_args(p)
     p.set_defaults(func=cmd_sweep)
@@ -127,7 +129,8 @@ def cmd_sweep(args, out) -> int:
         _unlabelled_note(table, "the sweep", out)
     with _say(args) as say:
         result = sweep(table, args.feature_sets, body_map=body_map, unmapped=unmapped,
-                       progress=lambda d, t, _n: say("leave-one-out 1-NN of every feature set", d, t))  # fmt: skip
+                       progress=lambda d, t, _n: say("leave-one-out 1-NN of every feature set", d, t),
+                       exclude_same=args.exclude_same)  # fmt: skip
     caveat = paper_caveat(result.n, len(result.classes))
     if args.output == "table":
         print(result.summary(), file=out)

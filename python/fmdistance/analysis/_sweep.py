@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FMDistanceError
-from ..evaluation import LooResult, labelled_table
+from ..evaluation import LooResult, labelled_table, resolve_protocol
 from ..features import FEATURE_SETS, FeatureSetError, compute_features, parse_feature_set, select_entries
 from ..search import nearest
 from ..table import ProfileTable
@@ -91,6 +91,8 @@ class SweepResult:
     seconds: float = 0.0
     subsets: dict[str, np.ndarray] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    #: Which protocol produced the numbers (:class:`~fmdistance.evaluation.Protocol`).
+    protocol: str = "leave-one-out (neighbours: every other entry)"
 
     # ------------------------------------------------------------------ summaries
     @property
@@ -168,10 +170,13 @@ class SweepResult:
         if feature_set in self.subsets:
             k = self.subsets[feature_set]
             local = np.searchsorted(k, nb)
+            local = np.where(nb >= 0, local, -1)
             return LooResult.from_neighbours(
-                feature_set, self.names[k], self.labels[k], local, self.distances[feature_set]
+                feature_set, self.names[k], self.labels[k], local, self.distances[feature_set], protocol=self.protocol
             )
-        return LooResult.from_neighbours(feature_set, self.names, self.labels, nb, self.distances[feature_set])
+        return LooResult.from_neighbours(
+            feature_set, self.names, self.labels, nb, self.distances[feature_set], protocol=self.protocol
+        )
 
     def confusion(self, feature_set: str) -> pd.DataFrame:
         """Confusion counts of one feature set (rows: true label, columns: predicted)."""
@@ -182,8 +187,8 @@ class SweepResult:
         ok = self.results["% error"].notna().sum()
         best = self.best() if ok else None
         lines = [
-            f"leave-one-out 1-NN over {ok} feature set(s) on {self.n} labelled takes of {len(self.classes)} classes "
-            f"({self.seconds:.2f} s)"
+            f"1-NN over {ok} feature set(s) on {self.n} labelled takes of {len(self.classes)} classes "
+            f"({self.seconds:.2f} s); protocol: {self.protocol}"
         ]
         if best is not None:
             lines.append(f"best: {best} at {self.error(best):.2f}% error")
@@ -209,6 +214,7 @@ def sweep(
     unmapped: str = "drop",
     on_error: str = "skip",
     progress: Callable[[int, int, str], None] | None = None,
+    exclude_same=None,
 ) -> SweepResult:
     """Leave-one-out 1-NN % error of many feature sets (the paper's Tables 1-4), from stored profiles.
 
@@ -234,6 +240,11 @@ def sweep(
         of several skeletons): record it in ``SweepResult.skipped`` with NaN error, or raise.
     progress : callable, optional
         Called as ``progress(done, total, feature_set)`` after each feature set.
+    exclude_same : str or sequence, optional
+        A meta column (or one value per entry): each query's neighbours come only from entries whose
+        value differs, as in :func:`~fmdistance.evaluation.leave_one_out`; ``n`` and ``errors`` then
+        count the queries that have a candidate. Nothing in a sweep is learned, so it needs no
+        ``groups``.
 
     Returns
     -------
@@ -260,6 +271,8 @@ def sweep(
     names_in = list(dict.fromkeys(feature_sets))
     specs = [parse_feature_set(n) for n in names_in]
     sub = labelled_table(table, "a sweep")
+    proto = resolve_protocol(sub, exclude_same=exclude_same)
+    codes = proto.exclude if proto.exclude_column is not None else None
     y = sub.meta["label"].astype(str).to_numpy()
     names = sub.meta["name"].to_numpy() if "name" in sub.meta else np.arange(len(sub))
     bases: dict[str, tuple[np.ndarray, np.ndarray] | str] = {}
@@ -296,22 +309,25 @@ def sweep(
         else:
             x, kept = base
             X = np.ascontiguousarray(normalise(x) if spec.normalized else x, dtype=np.float64)
-            idx, dist = nearest(X, X, 1, exclude_self=True)
+            idx, dist = nearest(X, X, 1, exclude_self=True, groups=None if codes is None else codes[kept])
             yk = y[kept]
-            neighbours[spec.name], distances[spec.name] = kept[idx[:, 0]], dist[:, 0]
+            nb = idx[:, 0]
+            ok = nb >= 0  # -1: no candidate under the protocol
+            neighbours[spec.name], distances[spec.name] = np.where(ok, kept[np.maximum(nb, 0)], -1), dist[:, 0]
             if len(kept) < len(everything):
                 subsets[spec.name] = kept
-            errors = int((yk[idx[:, 0]] != yk).sum())
-            row["n"] = len(kept)
+            errors = int((yk[nb[ok]] != yk[ok]).sum())
+            row["n"] = int(ok.sum())
             row["errors"] = errors
-            row["% error"] = round(100.0 * errors / len(kept), 2)
+            row["% error"] = round(100.0 * errors / max(int(ok.sum()), 1), 2) if ok.any() else np.nan
         rows.append(row)
         if progress is not None:
             progress(len(rows), len(specs), spec.name)
     results = pd.DataFrame(rows)
     results["errors"] = results["errors"].astype("Int64")
     return SweepResult(
-        results, names, y, neighbours, distances, skipped, time.perf_counter() - t0, subsets, tuple(notes)
+        results, names, y, neighbours, distances, skipped, time.perf_counter() - t0, subsets, tuple(notes),
+        proto.describe(),
     )
 
 

@@ -8,6 +8,7 @@ import pandas as pd
 from ..errors import FMDistanceError
 from ..search import nearest
 from ..table import ProfileTable
+from ._protocol import Protocol, resolve_protocol
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,10 @@ class LooResult:
     recall: pd.Series
     pca: int | None = None
     notes: tuple[str, ...] = ()
+    protocol: str = "leave-one-out (neighbours: every other entry)"
+    metric: str = "euclidean"
+    #: Queries left out because no entry could be their neighbour under the protocol.
+    no_candidates: int = 0
 
     @property
     def error_rate(self) -> float:
@@ -57,18 +62,30 @@ class LooResult:
         distance: np.ndarray,
         pca: int | None = None,
         notes: tuple[str, ...] = (),
+        *,
+        protocol: str = "leave-one-out (neighbours: every other entry)",
+        metric: str = "euclidean",
     ) -> LooResult:
         """The result of classifying each entry by the label of ``neighbour[i]`` (its nearest other
         entry, at ``distance[i]``): predictions, confusion counts and per-class recall.
 
         The one place a leave-one-out result is built (:func:`leave_one_out` and the sweep both use it).
         """
-        y = np.asarray(labels).astype(str)
-        names = np.asarray(names)
+        y_all = np.asarray(labels).astype(str)
+        names_all = np.asarray(names)
         idx = np.asarray(neighbour)
-        pred = y[idx]
+        ok = idx >= 0  # -1: the protocol left this query no candidate
+        dropped = int((~ok).sum())
+        if dropped:
+            notes = (
+                *notes,
+                f"{dropped} quer{'y' if dropped == 1 else 'ies'} had no candidate neighbour under the protocol "
+                "(every other entry shares its group, or too few are left to fit the metric) and are left out",
+            )
+        y, names, idx, distance = y_all[ok], names_all[ok], idx[ok], np.asarray(distance)[ok]
+        pred = y_all[idx]
         predictions = pd.DataFrame(
-            {"name": names, "label": y, "predicted": pred, "neighbour": names[idx], "distance": np.asarray(distance)}
+            {"name": names, "label": y, "predicted": pred, "neighbour": names_all[idx], "distance": distance}
         )
         classes = sorted(set(y))
         confusion = pd.crosstab(
@@ -77,13 +94,20 @@ class LooResult:
         confusion.index.name, confusion.columns.name = "label", "predicted"
         recall = pd.Series(y == pred).groupby(y).mean().reindex(classes)
         recall.name = "recall"
-        return cls(feature_set, len(y), int((y != pred).sum()), predictions, confusion, recall, pca, tuple(notes))
+        return cls(
+            feature_set, len(y), int((y != pred).sum()), predictions, confusion, recall, pca, tuple(notes),
+            protocol, metric, dropped,
+        )  # fmt: skip
 
     def summary(self) -> str:
         pca = f" with PCA {self.pca}" if self.pca else ""
+        metric = "" if self.metric == "euclidean" else f", {self.metric} metric"
+        plain = self.protocol.startswith("leave-one-out")
+        said = "" if plain and self.metric == "euclidean" else f"; protocol: {self.protocol}"
         return (
-            f"{self.feature_set}{pca}: leave-one-out 1-NN error {100 * self.error_rate:.2f}% "
-            f"({self.errors} of {self.n} misclassified), accuracy {100 * self.accuracy:.2f}%"
+            f"{self.feature_set}{pca}{metric}: {'leave-one-out 1-NN' if plain else '1-NN'} error "
+            f"{100 * self.error_rate:.2f}% ({self.errors} of {self.n} misclassified), accuracy "
+            f"{100 * self.accuracy:.2f}%{said}"
         )
 
 
@@ -113,14 +137,31 @@ def leave_one_out(
     pca: int | None = None,
     body_map=None,
     unmapped: str = "drop",
+    exclude_same=None,
+    groups=None,
+    metric: str = "euclidean",
+    folds: int = 10,
 ) -> LooResult:
-    """Leave-one-out 1-NN error of a feature set on the labelled entries of a table.
+    """1-NN error of a feature set on the labelled entries of a table, under an honest protocol if asked.
 
-    As in the paper, the normalisation (and PCA) is fitted once on all labelled
-    entries; each entry is then classified by the label of its nearest other
-    entry (ties broken by table order). Unlabelled entries are left out, and so are, for
-    body-part and per-joint sets, rigs that are not humanoid (:attr:`LooResult.notes` says which).
-    ``body_map`` and ``unmapped`` are those of :class:`~fmdistance.search.MotionSearch`.
+    As in the paper, the normalisation (and PCA) is fitted once on all labelled entries (it sees
+    no labels); each entry is then classified by the label of its nearest other entry (ties broken
+    by table order). Unlabelled entries are left out, and so are, for body-part and per-joint sets,
+    rigs that are not humanoid (:attr:`LooResult.notes` says which). ``body_map`` and ``unmapped``
+    are those of :class:`~fmdistance.search.MotionSearch`.
+
+    Parameters
+    ----------
+    exclude_same : str or sequence, optional
+        A meta column (``"style"``, ``"subject"``) or one value per entry: a query's neighbours come
+        only from entries whose value differs (:mod:`fmdistance.evaluation._protocol`).
+    groups : str or sequence, optional
+        Leave-one-group-out for a learned metric: the metric a query is classified with is fitted
+        without the query's group (default: the ``exclude_same`` groups, else ``folds``-fold).
+    metric : {"euclidean", "lda"}
+        ``lda``: shrinkage LDA (:func:`fmdistance.features.fit_lda`), never fitted on the query.
+    folds : int
+        Folds of the k-fold fit of a learned metric when no group is named.
 
     Examples
     --------
@@ -134,17 +175,74 @@ def leave_one_out(
     (12, 2)
     >>> r.predictions.query("label != predicted")[["label", "predicted"]].values.tolist()
     [['run', 'walk'], ['wave', 'walk']]
+    >>> t = ProfileTable.from_profiles(ps, labels=kinds, columns={"session": [i % 2 for i in range(12)]})
+    >>> r = leave_one_out(t, "61-LOG-cons-nqua-norm", exclude_same="session", metric="lda")
+    >>> print(r.protocol)
+    neighbours only from entries of another session (exclude same session); metric fitted leave-one-session-out \
+(the query's session never in the fit)
     """
+    from ..features._metric import check_metric
     from ..search import MotionSearch
 
+    metric = check_metric(metric)
     sub = labelled_table(table)
     search = MotionSearch(feature_set=feature_set, pca=pca, body_map=body_map, unmapped=unmapped).fit(sub)
     sub = search.table_
     X = search.features_
     if len(sub) < 2:
         raise FMDistanceError(f"leave-one-out evaluation needs at least 2 labelled entries {feature_set} can compare")
-    idx, dist = nearest(X, X, 1, exclude_self=True, sq_norms=search.sq_norms_)
+    proto = resolve_protocol(sub, exclude_same=exclude_same, groups=groups, folds=folds)
+    y = sub.meta["label"].astype(str).to_numpy()
+    if metric == "lda":
+        idx, dist = learned_neighbours(X, y, proto)
+    else:
+        gr = proto.exclude if proto.exclude_column is not None else None
+        idx, dist = nearest(X, X, 1, exclude_self=True, sq_norms=search.sq_norms_, groups=gr)
+        idx, dist = idx[:, 0], dist[:, 0]
     names = sub.meta["name"].to_numpy() if "name" in sub.meta else np.arange(len(sub))
     return LooResult.from_neighbours(
-        feature_set, names, sub.meta["label"], idx[:, 0], dist[:, 0], pca, tuple(search.notes_)
-    )
+        feature_set, names, sub.meta["label"], idx, dist, pca, tuple(search.notes_),
+        protocol=proto.describe(learned=metric != "euclidean"), metric=metric,
+    )  # fmt: skip
+
+
+def masked_nearest(Z: np.ndarray, queries: np.ndarray, exclude: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest row of ``Z`` for each of the rows ``queries`` of ``Z``, leaving out the rows ``j`` with
+    ``exclude[j] == exclude[query]`` (the query itself among them): (index, distance), -1 / inf where
+    none is left. Ties go to the lower index."""
+    from ..search._knn import pairwise_sq_distances
+
+    idx = np.full(len(queries), -1, dtype=np.int64)
+    dist = np.full(len(queries), np.inf)
+    for s in range(0, len(queries), 1024):
+        q = np.asarray(queries[s : s + 1024])
+        d = pairwise_sq_distances(Z[q], Z)
+        d[exclude[q][:, None] == exclude[None, :]] = np.inf
+        d[np.arange(len(q)), q] = np.inf
+        j = np.argmin(d, axis=1)
+        best = d[np.arange(len(q)), j]
+        fin = np.isfinite(best)
+        idx[s : s + len(q)][fin] = j[fin]
+        dist[s : s + len(q)][fin] = np.sqrt(best[fin])
+    return idx, dist
+
+
+def learned_neighbours(X: np.ndarray, y: np.ndarray, proto: Protocol) -> tuple[np.ndarray, np.ndarray]:
+    """Each entry's nearest neighbour in an LDA space fitted without it: for each held-out set of the
+    protocol (a group, or a fold) LDA is fitted on the other entries only, then the held-out entries
+    are queried in that space against every entry the protocol allows."""
+    from ..features import _metric
+
+    n = len(X)
+    idx = np.full(n, -1, dtype=np.int64)
+    dist = np.full(n, np.inf)
+    for held in proto.fit_folds(n):
+        train = np.setdiff1d(np.arange(n), held)
+        try:
+            m = _metric.fit_lda(X[train], y[train])
+        except FMDistanceError:
+            continue  # too little to learn from without them: these queries are left out
+        Z = m.transform(X)
+        i, d = masked_nearest(Z, held, proto.exclude)
+        idx[held], dist[held] = i, d
+    return idx, dist

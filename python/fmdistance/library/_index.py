@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
 import re
 import threading
@@ -468,10 +469,17 @@ class IndexOptions:
     settings: dict[str, Any]
     body_map: str | os.PathLike | None = None
     unmapped: str = "drop"
+    #: key -> the label CSV's other columns (entry metadata: style, subject, ...).
+    meta_map: dict[str, dict[str, str]] = field(default_factory=dict)
 
     def label_of(self, f: FoundFile) -> str | None:
         hit = _options.match_key(self.label_map, f.rel, f.path)
         return str(hit) if hit is not None else _options.pattern_label(self.label_rx, f.rel)
+
+    def metadata_of(self, f: FoundFile) -> str | None:
+        """The file's metadata from the label CSV, as a JSON object, or None."""
+        hit = _options.match_key(self.meta_map, f.rel, f.path)
+        return json.dumps(hit, sort_keys=True) if hit else None
 
     def want(self, f: FoundFile) -> _Want:
         return _want(f, self.fps, self.fps_map, self.override_bvh_fps, self.skip_frames)
@@ -545,9 +553,12 @@ def make_options(
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise FMDistanceError(f"jobs must be a whole number >= 1, got {jobs!r}")
     fps = check_fps(fps, "all files")
-    label_map = {}
+    label_map: dict[str, str] = {}
+    meta_map: dict[str, dict[str, str]] = {}
     if labels is not None:
         label_map = _options.read_labels(labels, key_column=label_key_column, label_column=label_column)
+        if not isinstance(labels, Mapping):
+            meta_map = _options.read_label_metadata(labels, key_column=label_key_column, label_column=label_column)
     rx = _options.label_regex(label_pattern, label_from)
     fps_map = _options.read_fps_table(fps_table) if fps_table is not None else {}
     settings = _settings(
@@ -558,7 +569,7 @@ def make_options(
         jobs=jobs, label_map=label_map, label_rx=rx, fps=fps, fps_map=fps_map,
         override_bvh_fps=bool(override_bvh_fps), skip_frames=skip_frames, up_axis=up,
         retry_failed=bool(retry_failed), rebuild=bool(rebuild), prune=bool(prune), settings=settings,
-        body_map=body_map, unmapped=unmapped,
+        body_map=body_map, unmapped=unmapped, meta_map=meta_map,
     )  # fmt: skip
 
 
@@ -1002,6 +1013,9 @@ def index_library(
             if bar is not None:
                 bar.stop()
         rows, skeletons = merge(todo, results, previous, report)
+        metadata = {f.path: options.metadata_of(f) for f in found}
+        for r in rows:  # the label CSV's other columns, as this run's labels
+            r["metadata"] = metadata.get(r["path"])
         report.notes.extend(add_rig_columns(rows, skeletons, body_map=options.body_map, unmapped=options.unmapped))
         report.flagged = _checks.flagged_rows(rows)
         labelling = bool(options.label_map) or options.label_rx is not None or labels is not None

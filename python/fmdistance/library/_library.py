@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -16,7 +17,7 @@ from ..checks import decode, encode
 from ..errors import FMDistanceError
 from ..motion import Skeleton
 from ..profile import EnergyProfile
-from ..table import ROOT_COLUMNS, ProfileTable, root_columns
+from ..table import ROOT_COLUMNS, ProfileTable, heading_column, root_columns
 from . import _store
 from ._rig import add_rig_columns
 from ._store import ARRAY_COLUMNS, COLUMNS, FORMAT_NAME, FORMAT_VERSION
@@ -26,6 +27,19 @@ __all__ = ["Library"]
 #: Columns of :attr:`Library.entries` (every stored column but the arrays), ``name`` first.
 ENTRY_COLUMNS = ["name"] + [c for c in COLUMNS if c not in ARRAY_COLUMNS and c != "name"]
 _INT_COLUMNS = [c for c, t in COLUMNS.items() if str(t) == "int64"]
+
+
+def metadata_columns(meta: pd.DataFrame) -> pd.DataFrame:
+    """``meta`` with each key of its ``metadata`` JSON objects (the label CSV's other columns) as a column
+    of its own (missing: None). A key that names a built-in column is kept as ``meta_<key>``."""
+    if "metadata" not in meta.columns:
+        return meta
+    parsed = [json.loads(v) if isinstance(v, str) and v else {} for v in meta["metadata"]]
+    keys = list(dict.fromkeys(k for d in parsed for k in d))
+    for k in keys:
+        col = k if k not in meta.columns else f"meta_{k}"
+        meta[col] = [d.get(k) for d in parsed]
+    return meta
 
 
 class Library:
@@ -266,6 +280,7 @@ class Library:
         meta = e.iloc[keep].reset_index(drop=True)
         if not include_failed or not meta["n_frames"].isna().any():
             meta["n_frames"] = meta["n_frames"].astype("int64")
+        meta = metadata_columns(meta)
 
         def arrays(name: str) -> list[np.ndarray]:
             return [self._rows[i][name] if self._rows[i][name] is not None else empty for i in keep]
@@ -339,6 +354,7 @@ def profile_row(p: EnergyProfile, key: str) -> dict[str, Any]:
         "body_root": p.body_root,
         **root_columns(p),
         "mean_rotation": np.asarray(p.mean_rotation, dtype=np.float64).ravel() if p.mean_rotation is not None else None,
+        "heading": heading_column(p),
         "warnings": [encode(w) for w in p.warnings],  # "[kind] message" (checks.encode)
         "euler": np.asarray(p.euler, dtype=np.float64),
         "quaternion": np.asarray(p.quaternion, dtype=np.float64),

@@ -124,6 +124,28 @@ def read_labels(
     return out
 
 
+def read_label_metadata(
+    source: str | os.PathLike, *, key_column: str | None = None, label_column: str | None = None
+) -> dict[str, dict[str, str]]:
+    """Key -> the other columns of a label CSV (not the key, not the label): entry metadata such as
+    ``style``, ``subject`` or ``session``. Empty values are left out; rows without a key too."""
+    header, rows = _read_csv(source, "labels")
+    key = _pick(header, key_column, KEY_COLUMNS, source, "labels") or header[0]
+    label = _pick(header, label_column, ("label",), source, "labels")
+    if label is None:
+        label = next(h for h in header if h != key)
+    others = [h for h in header if h not in (key, label) and h]
+    out: dict[str, dict[str, str]] = {}
+    for _line, row in rows:
+        k = (row.get(key) or "").strip()
+        if not k:
+            continue
+        extra = {h: v.strip() for h in others if (v := row.get(h)) is not None and v.strip() != ""}
+        if extra:
+            out[_norm_key(k)] = extra
+    return out
+
+
 def _fps_value(value: object, where: str) -> float:
     try:
         v = float(value)  # type: ignore[arg-type]

@@ -93,6 +93,8 @@ COLUMNS: dict[str, pa.DataType] = {
     "root_energy_y": _F,
     "root_energy_z": _F,
     "mean_rotation": _FL,  # each rotating joint's mean rotation matrix, row-major (ROT-POS sets)
+    "heading": _FL,  # the root's motion in the heading frame: HeadingStats.as_array(), 20 (plus sets); null: no sides
+    "metadata": _S,  # JSON object: the label CSV's other columns (style, subject, ...), or null
     "warnings": pa.list_(pa.string()),
     "humanoid": pa.bool_(),  # whether the rig is a human body (fmdistance.rig.map_rig), with --body-map
     "rig": _S,  # why, in words
@@ -107,7 +109,7 @@ ARRAY_COLUMNS = ("euler", "quaternion", "mean_pose")
 #: Columns added since format version 1 first appeared: a file without them reads with nulls.
 OPTIONAL_COLUMNS = (
     "humanoid", "rig", "glitch_frames", "glitch_events", "glitch_score", "skipped_frames", "bind_pose_frames",
-    "body_root", "root_energy_x", "root_energy_y", "root_energy_z", "mean_rotation",
+    "body_root", "root_energy_x", "root_energy_y", "root_energy_z", "mean_rotation", "heading", "metadata",
 )  # fmt: skip
 PATH_COLUMNS = ("path", "root", "asf")
 #: Columns a file must have to be read (the rest read as nulls when absent).

@@ -45,13 +45,22 @@ def _direct_sq_distances(q: np.ndarray, X: np.ndarray, rows: np.ndarray, cols: n
 
 
 def nearest(
-    X: np.ndarray, queries: np.ndarray, k: int, *, exclude_self: bool = False, sq_norms: np.ndarray | None = None
+    X: np.ndarray,
+    queries: np.ndarray,
+    k: int,
+    *,
+    exclude_self: bool = False,
+    sq_norms: np.ndarray | None = None,
+    groups: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact k nearest rows of ``X`` for each query row: (indices, distances), nearest first.
 
     Ties are broken by the lower row index. With ``exclude_self``, query i must be row i of ``X``
     and is never its own neighbour (leave-one-out). ``sq_norms`` are the rows' squared norms,
-    if already known (saves a pass over ``X`` per call).
+    if already known (saves a pass over ``X`` per call). ``groups`` (one int per row of ``X``; query
+    i must then be row i of ``X``) excludes candidate j for query i when ``groups[i] == groups[j]``
+    (the query itself included); a query with fewer than ``k`` candidates left gets index -1 and
+    distance inf in the slots it cannot fill.
 
     A matrix product screens the rows; the distances of the rows that can be among the ``k``
     nearest (those within the product's rounding error of the ``k``-th) are then computed pair by
@@ -62,10 +71,20 @@ def nearest(
     (array([[1, 0]]), array([[0.1, 0.9]]))
     >>> nearest(np.array([[0.0], [2.0], [2.0], [4.0]]), np.array([[2.0]]), 2, exclude_self=False)[0]
     array([[1, 2]])
+    >>> nearest(X, X, 1, groups=np.array([0, 0, 1]))[0].ravel()  # row 1's only other candidate is row 2
+    array([2, 2, 1])
     """
     X = np.asarray(X, dtype=np.float64)
     queries = np.atleast_2d(np.asarray(queries, dtype=np.float64))
     n = X.shape[0]
+    if groups is not None:
+        groups = np.asarray(groups).ravel()
+        if len(groups) != n or len(queries) != n:
+            raise FMDistanceError(
+                f"groups needs one value per row of X and the queries to be X's rows; got {len(groups)} groups, "
+                f"{n} rows, {len(queries)} queries"
+            )
+        exclude_self = True
     kk = min(k, n - 1 if exclude_self else n)
     if kk < 1:
         raise FMDistanceError(f"need at least {k + (1 if exclude_self else 0)} entries to search, have {n}")
@@ -81,18 +100,26 @@ def nearest(
         d = _sq_distances(q, X, xx)
         if exclude_self:
             d[np.arange(m), s + np.arange(m)] = np.inf
+        same = None
+        if groups is not None:
+            same = groups[s : s + m, None] == groups[None, :]
+            d[same] = np.inf
         kth = np.partition(d, kk - 1, axis=1)[:, kk - 1]
         slack = err * ((q * q).sum(axis=1) + xx_max)
         rows, cols = np.nonzero(d <= (kth + slack)[:, None])  # at least kk per row, row-major
         if np.any(np.bincount(rows, minlength=m) < kk):
             raise FMDistanceError("cannot search: the library or the queries hold NaN or infinite values")
         exact = _direct_sq_distances(q, X, rows, cols)
+        if same is not None:
+            exact[same[rows, cols]] = np.inf
         order = np.lexsort((cols, exact, rows))  # by query, then distance, then index
         rows, cols, exact = rows[order], cols[order], exact[order]
         start = np.searchsorted(rows, np.arange(m))
         take = (start[:, None] + np.arange(kk)[None, :]).ravel()
         idx_out[s : s + m] = cols[take].reshape(m, kk)
         d_out[s : s + m] = np.sqrt(exact[take]).reshape(m, kk)
+        if same is not None:
+            idx_out[s : s + m][~np.isfinite(d_out[s : s + m])] = -1
     return idx_out, d_out
 
 
