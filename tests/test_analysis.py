@@ -539,7 +539,9 @@ def test_cli_commands(demo, result, tmp_path):
     assert "Table 1, part A" in text and "61-LOG-cons-nqua-norm" in text and "paper %" in text
     assert (tmp_path / "figs" / "ranking.png").exists() and (tmp_path / "figs" / "log_lin.png").exists()
     csv = pd.read_csv(io.StringIO(_run(["sweep", "-l", str(demo), "-O", "csv"])))
-    np.testing.assert_allclose(csv["% error"], result.results["% error"])
+    paper = csv[csv["in paper"]]  # the plus sets follow, marked as not in the paper
+    np.testing.assert_allclose(paper["% error"], result.results["% error"])
+    assert csv[~csv["in paper"]]["features"].str.startswith("plus-").sum() == 16
     data = json.loads(_run(["sweep", "-l", str(demo), "-O", "json", "--feature-sets", "3-LOG-est-nqua-norm"]))
     assert data["n"] == 30 and [r["features"] for r in data["results"]] == ["3-LOG-est-nqua-norm"]
 

@@ -220,8 +220,11 @@ class ProfileTable:
                     out["mean_rotation"] = np.vstack([np.asarray(r, dtype=float) for r in rots])
         if "heading" in self.meta and len(idx):
             hs = [self.meta["heading"].iloc[int(i)] for i in idx]
-            if all(h is not None and not (isinstance(h, float) and np.isnan(h)) for h in hs):
-                out["heading"] = np.vstack([np.asarray(h, dtype=float) for h in hs])
+            have = [h is not None and not (isinstance(h, float) and np.isnan(h)) for h in hs]
+            if any(have):  # rows without one (a library indexed before they were kept) are NaN
+                out["heading"] = np.vstack(
+                    [np.asarray(h, dtype=float) if ok else np.full(20, np.nan) for h, ok in zip(hs, have, strict=True)]
+                )
         # the body root's world position (fmdistance.rig.root_chain), where every entry has it
         if all(c in self.meta for c in ROOT_COLUMNS) and len(idx):
             root = self.meta.loc[np.asarray(idx, dtype=int), list(ROOT_COLUMNS)].to_numpy(dtype=float)

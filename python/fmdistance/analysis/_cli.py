@@ -62,17 +62,18 @@ def _unlabelled_note(table, what: str, out) -> None:
 
 def add_parsers(subparsers) -> None:
     """Adds the ``sweep``, ``outliers``, ``report`` and ``energy`` commands to an argparse sub-parser set."""
-    from ..features import FEATURE_SETS
+    from ..features import FEATURE_SETS, PLUS_SETS
 
     p = subparsers.add_parser(
-        "sweep", help="leave-one-out 1-NN error of all 114 feature sets (the paper's Tables 1-4) beside the paper's"
+        "sweep", help="leave-one-out 1-NN error of all 114 feature sets (the paper's Tables 1-4) beside the paper's, "
+        "and of the plus sets (not in the paper)"
     )
     p.add_argument("--library", "-l", type=Path, required=True, help=LIBRARY_HELP)
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table",
                    help="table for people, csv, or json (snake_case keys)")  # fmt: skip
     p.add_argument("--figures", type=Path, metavar="DIR", help="also write ranking.png and log_lin.png into DIR")
-    p.add_argument("--feature-sets", nargs="+", metavar="NAME", default=list(FEATURE_SETS),
-                   help="sweep only these feature sets (default: all 114)")  # fmt: skip
+    p.add_argument("--feature-sets", nargs="+", metavar="NAME", default=[*FEATURE_SETS, *PLUS_SETS],
+                   help="sweep only these feature sets (default: the paper's 114 and the 16 plus sets)")  # fmt: skip
     p.add_argument("--exclude-same", metavar="COLUMN", help="neighbours only from entries whose COLUMN (a label-CSV "
                    "column such as style or subject) differs")  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="no progress display")
@@ -99,6 +100,8 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm", help=FEATURE_SET_HELP)
     p.add_argument("--title", default=None, help="page title (default: from the library's file name)")
     p.add_argument("-n", type=_positive_int, default=10, help="outliers to list and mark")
+    p.add_argument("--exclude-same", metavar="COLUMN", help="the sweep's neighbours only from entries whose COLUMN "
+                   "differs (the report says which protocol produced each number)")  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="no progress display")
     add_rig_args(p)
     p.set_defaults(func=cmd_report)
@@ -139,6 +142,12 @@ def cmd_sweep(args, out) -> int:
         for name, df in result.tables().items():
             print(f"\n{name}, {TABLE_CAPTIONS[name]}", file=out)
             out.write(df.to_string(index=False, na_rep="-", float_format=lambda v: f"{v:.2f}") + "\n")
+        beyond = result.beyond_paper()
+        if len(beyond):
+            best = beyond.attrs.get("best_paper")
+            vs = f"; vs best paper: minus {best[0]} ({best[1]:.2f}%)" if best else ""
+            print(f"\nBeyond the paper: the plus sets (not in the paper{vs})", file=out)
+            out.write(beyond.to_string(index=False, na_rep="-", float_format=lambda v: f"{v:.2f}") + "\n")
     elif args.output == "csv":
         _notes(result.notes, "csv", out)
         result.frame().to_csv(out, index=False)
@@ -149,6 +158,7 @@ def cmd_sweep(args, out) -> int:
             "seconds": result.seconds,
             "skipped": result.skipped,
             "notes": list(result.notes),
+            "protocol": result.protocol,
             "paper_caveat": caveat,
             "results": json_records(result.frame()),
         }
@@ -193,7 +203,8 @@ def cmd_report(args, out) -> int:
     _unlabelled_note(table, "the classification sections", out)
     with _say(args) as say:
         page = build_report(table, args.output, feature_set=args.feature_set, title=title, n_outliers=args.n,
-                            body_map=body_map, unmapped=unmapped, progress=say)  # fmt: skip
+                            body_map=body_map, unmapped=unmapped, progress=say,
+                            exclude_same=args.exclude_same)  # fmt: skip
     print(f"wrote {page} (and report.md, map3d.html, figures and CSV files beside it)", file=out)
     return EXIT_OK
 

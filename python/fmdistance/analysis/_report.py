@@ -20,7 +20,7 @@ import pandas as pd
 
 from .. import __version__
 from ..errors import FMDistanceError
-from ..features import FEATURE_SETS
+from ..features import FEATURE_SETS, PLUS_SETS
 from ..table import ProfileTable
 from ._data import UNLABELLED, channel_peaks, confusion_data, display_labels, log_lin_data, map_data, ranking_data
 from ._glitch import label_spikes
@@ -398,6 +398,18 @@ def sweep_part(result: SweepResult) -> ReportPart:
             f"LOG has the lower error in {better} of {len(pairs)} LOG/LIN pairs "
             f"(paper: {paper_better} of {len(pairs)}{'; ' + caveat if caveat else ''})."
         )
+    beyond = result.beyond_paper()
+    if len(beyond):
+        sec = part.section("Beyond the paper: the plus feature sets (not in the paper)")
+        best = beyond.attrs.get("best_paper")
+        sec.text(
+            "These sets are not in the paper (fmdistance.features._plus: joint-angle energies, mean rotation "
+            "matrices and the root's signed motion in the body's heading frame, each block balanced on the library)"
+            + (f"; 'vs best paper' is each one's error minus that of the best paper set here, {best[0]} "
+               f"({best[1]:.2f}%)." if best else ".")
+            + f" Protocol: {result.protocol}."
+        )  # fmt: skip
+        sec.table(beyond, {"% error": ".2f", "vs best paper": "+.2f"}, caption="plus sets, best first")
     part.csv("sweep.csv", result.frame())
     return part
 
@@ -626,7 +638,8 @@ def build_report(
     feature_set: str = PAPER_BEST,
     title: str = "FMDistance analysis",
     sweep_result: SweepResult | None = None,
-    feature_sets: Iterable[str] = FEATURE_SETS,
+    feature_sets: Iterable[str] = (*FEATURE_SETS, *PLUS_SETS),
+    exclude_same=None,
     n_outliers: int = 10,
     k: int = 5,
     max_components: int | None = None,
@@ -665,7 +678,11 @@ def build_report(
     sweep_result : SweepResult, optional
         A sweep already computed on ``table`` (e.g. by a ``reproduce`` command), else one is run.
     feature_sets : iterable of str
-        What to sweep when ``sweep_result`` is not given.
+        What to sweep when ``sweep_result`` is not given (default: the paper's 114 and the plus sets,
+        which the report marks as not in the paper).
+    exclude_same : str, optional
+        The sweep's protocol (:func:`~fmdistance.analysis.sweep`): neighbours only from entries whose
+        meta column differs. The report states the protocol beside the numbers.
     n_outliers, k : int
         How many outliers to list and mark, and the neighbour of the distance score.
     max_components : int, optional
@@ -712,6 +729,7 @@ def build_report(
             sweep_result = sweep(
                 table, names, body_map=body_map, unmapped=unmapped,
                 progress=lambda d, t, _n: say("leave-one-out 1-NN of every feature set", d, t),
+                exclude_same=exclude_same,
             )  # fmt: skip
         result = sweep_result
         if feature_set in result.skipped:

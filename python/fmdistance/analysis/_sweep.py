@@ -12,6 +12,7 @@ import pandas as pd
 from ..errors import FMDistanceError
 from ..evaluation import LooResult, labelled_table, resolve_protocol
 from ..features import FEATURE_SETS, FeatureSetError, compute_features, parse_feature_set, select_entries
+from ..features._plus import scaling as plus_scaling
 from ..search import nearest
 from ..table import ProfileTable
 from ._paper import PAPER_ERRORS
@@ -152,10 +153,26 @@ class SweepResult:
         df = df.sort_values("% error", kind="stable").reset_index(drop=True)
         df.insert(0, "rank", np.arange(1, len(df) + 1))
         cols = ["rank", "features", "% error", "errors", "n"]
+        if not df["in paper"].all():
+            cols.append("in paper")
         if paper:
             df["paper rank"] = df["paper %"].rank(method="min").astype("Int64")
             cols += ["paper %", "paper rank", "diff"]
         return df[cols]
+
+    def beyond_paper(self) -> pd.DataFrame:
+        """The sets this sweep holds that the paper does not (the ``plus`` family), best first, each beside
+        the best paper set of this sweep (``vs best paper``: its error minus that set's, in points)."""
+        df = self.frame(paper=False)
+        ours = df[~df["in paper"] & df["% error"].notna()].sort_values("% error", kind="stable")
+        paper = df[df["in paper"] & df["% error"].notna()]
+        cols = ["features", "transform", "m_j", "quaternion", "normalized", "n", "errors", "% error"]
+        out = ours[cols].reset_index(drop=True)
+        if len(paper):
+            best = paper.sort_values("% error", kind="stable").iloc[0]
+            out["vs best paper"] = (out["% error"] - float(best["% error"])).round(2)
+            out.attrs["best_paper"] = (str(best["features"]), float(best["% error"]))
+        return out
 
     def best(self) -> str:
         """The feature set with the lowest error (the first in sweep order on ties)."""
@@ -286,7 +303,8 @@ def sweep(
                 sel, kept, left = select_entries(sub, spec, body_map=body_map)
                 if len(kept) < 2:
                     raise FeatureSetError(f"{spec.name} can compare fewer than 2 of the labelled takes")
-                bases[key] = (compute_features(sel, spec, body_map=body_map, unmapped=unmapped)[0], kept)
+                x_all, cols = compute_features(sel, spec, body_map=body_map, unmapped=unmapped)
+                bases[key] = (x_all, kept, cols)
                 notes.update(dict.fromkeys(n.replace(spec.name, "body-part and per-joint sets") for n in left))
             except FeatureSetError as e:
                 if on_error == "raise":
@@ -300,6 +318,7 @@ def sweep(
             "m_j": _M_J[spec.weights],
             "quaternion": _yes_no(spec.quaternion),
             "normalized": _yes_no(spec.normalized),
+            "in paper": spec.in_paper,
             "n": len(y),
             "errors": pd.NA,
             "% error": np.nan,
@@ -307,8 +326,12 @@ def sweep(
         if isinstance(base, str):
             skipped[spec.name] = base
         else:
-            x, kept = base
-            X = np.ascontiguousarray(normalise(x) if spec.normalized else x, dtype=np.float64)
+            x, kept, cols = base
+            if spec.kind == "plus":  # blocks balanced on the library (fmdistance.features._plus)
+                mean, scale = plus_scaling(x, cols, spec.normalized)
+                X = np.ascontiguousarray((x - mean) / scale, dtype=np.float64)
+            else:
+                X = np.ascontiguousarray(normalise(x) if spec.normalized else x, dtype=np.float64)
             idx, dist = nearest(X, X, 1, exclude_self=True, groups=None if codes is None else codes[kept])
             yk = y[kept]
             nb = idx[:, 0]

@@ -31,7 +31,16 @@ from ._bodymap import (
     placement_for_names,
 )
 from ._compute import UNMAPPED, Layout, compute_features, feature_coverage, normalisation, select_entries
-from ._names import FEATURE_SETS, MARKER_SETS, ROT_POS_SETS, SIZES, FeatureSetError, FeatureSpec, parse_feature_set
+from ._names import (
+    FEATURE_SETS,
+    MARKER_SETS,
+    PLUS_SETS,
+    ROT_POS_SETS,
+    SIZES,
+    FeatureSetError,
+    FeatureSpec,
+    parse_feature_set,
+)
 from ._weights import BODY_MASS, SEGMENTS, joint_weights
 
 if TYPE_CHECKING:
@@ -40,6 +49,7 @@ if TYPE_CHECKING:
 __all__ = [
     "FEATURE_SETS",
     "ROT_POS_SETS",
+    "PLUS_SETS",
     "MARKER_SETS",
     "SIZES",
     "FeatureSpec",

@@ -76,7 +76,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Literal
 
@@ -86,6 +86,7 @@ from ..errors import FMDistanceWarning
 from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ProfileTable
+from . import _plus
 from ._bodymap import CMU_JOINTS, CMU_ROTATING_JOINTS, BodyMap, Overrides, _cached, resolve_overrides
 from ._names import MARKER_SETS, FeatureSetError, FeatureSpec, parse_feature_set
 from ._weights import BODY_MASS, _weights
@@ -134,6 +135,8 @@ class _Plan:
     notes: tuple[str, ...]  # what was left out
     point_cols: np.ndarray | None = None  # marker sets: (P, 3) x, y, z columns (-1: none) per point
     point_names: tuple[str, ...] = ()
+    rpos_index: np.ndarray | None = None  # plus sets: the non-root joints' places in the mean_rotation rows
+    rpos_names: tuple[str, ...] = ()
 
 
 def normalisation(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -210,6 +213,8 @@ def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unm
             f"skeleton {skeleton.signature} has no rotation channels (a marker set, such as a C3D take), which "
             f"{spec.name} compares; use a marker set: {', '.join(MARKER_SETS)}"
         )
+    if spec.kind == "plus":
+        return _plus.plan(skeleton, rot_cols, _Plan)
     rot_names = tuple(chans[i].name for i in rot_cols)
     rot_joints = tuple(chans[i].joint for i in rot_cols)
     root = skeleton.joints[skeleton.root].name
@@ -294,6 +299,8 @@ def _columns(spec: FeatureSpec, plan: _Plan) -> list[str]:
     if spec.kind == "per_joint":
         cols = list(plan.joint_names)
         return cols + [HORIZONTAL, VERTICAL] if spec.size == 31 else cols
+    if spec.kind == "plus":
+        return _plus.columns(plan)
     if spec.transform == "RPOS":
         joints = list(dict.fromkeys(plan.rot_joints))
         return [f"{j}.R{r}{c}" for j in joints for r in range(3) for c in range(3)]
@@ -327,6 +334,7 @@ def _group_features(
     weights: np.ndarray,
     root: np.ndarray | None = None,
     mean_rotation: np.ndarray | None = None,
+    heading: np.ndarray | None = None,
 ) -> np.ndarray:
     """Features of n entries of one skeleton: (n, K) arrays and (n, R) or (R,) weights in, (n, F) out.
 
@@ -342,6 +350,8 @@ def _group_features(
         horizontal = e.sum(axis=2) - vertical
         x = np.stack([horizontal, vertical], axis=2).reshape(n, -1)
         return np.log1p(x) if spec.log else x
+    if spec.kind == "plus":
+        return _plus.features(spec, plan, euler, quaternion, weights, mean_rotation, heading)
     if spec.transform == "RPOS":
         if mean_rotation is None:
             raise FeatureSetError(
@@ -481,8 +491,10 @@ def features_of(
     w = _weights_of(list(bodies) if bodies is not None else [skeleton] * n, spec, plan, overrides)
     x = _group_features(
         spec, plan, arrays["euler"], arrays["quaternion"], arrays["mean_pose"], up, w, arrays.get("root"),
-        arrays.get("mean_rotation"),
+        arrays.get("mean_rotation"), arrays.get("heading"),
     )
+    if spec.kind == "plus" and arrays.get("heading") is None and n:
+        plan = replace(plan, notes=(*plan.notes, _plus.no_heading_note(spec, skeleton)))
     return x, _columns(spec, plan), plan
 
 

@@ -3,6 +3,11 @@
 A name is ``<size>-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>`` with size one
 of 3, 4, 29, 31, 59, 61, 62 (112 names), or ``62-POS-<norm|unnorm>`` (2 more).
 
+The ``plus`` sets (:data:`PLUS_SETS`, beyond the paper) are
+``plus-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>``: three blocks (joint-angle energies, mean
+rotation matrices, the root's signed motion in the body's heading frame), see
+:mod:`fmdistance.features._compute`.
+
 Marker sets (:data:`MARKER_SETS`, for C3D takes, beyond the paper) are
 ``M-<LOG|LIN>-<norm|unnorm>``: the paper's method on points, per marker the energy of
 its horizontal and of its vertical speed.
@@ -16,12 +21,12 @@ from typing import Literal
 
 from ..errors import FMDistanceError
 
-__all__ = ["FEATURE_SETS", "MARKER_SETS", "FeatureSpec", "FeatureSetError", "parse_feature_set", "SIZES"]
+__all__ = ["FEATURE_SETS", "PLUS_SETS", "MARKER_SETS", "FeatureSpec", "FeatureSetError", "parse_feature_set", "SIZES"]
 
 #: The feature-set sizes (the CMU counts) in the paper's table order.
 SIZES: tuple[int, ...] = (3, 4, 29, 31, 59, 61, 62)
 
-Kind = Literal["body_part", "per_joint", "per_channel", "marker"]
+Kind = Literal["body_part", "per_joint", "per_channel", "marker", "plus"]
 
 
 class FeatureSetError(FMDistanceError, ValueError):
@@ -49,13 +54,24 @@ _MARKER = re.compile(r"^M-(?P<transform>LOG|LIN)-(?P<norm>norm|unnorm)$")
 #: the profile's ``mean_rotation``); not in the paper, so not in :data:`FEATURE_SETS` or the sweep.
 ROT_POS_SETS: tuple[str, ...] = ("ROT-POS-norm", "ROT-POS-unnorm")
 
+#: The ``plus`` family (not in the paper): E (non-root joint-angle energies), RPOS (mean rotation matrix of each
+#: non-root joint) and ROOT (the root's signed motion in the heading frame), each block balanced on the library.
+PLUS_SETS: tuple[str, ...] = tuple(
+    f"plus-{t}-{w}-{q}-{n}"
+    for n in ("norm", "unnorm")
+    for q in ("nqua", "qua")
+    for t, w in (("LOG", "cons"), ("LOG", "est"), ("LIN", "cons"), ("LIN", "est"))
+)
+_PLUS = re.compile(r"^plus-(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)-(?P<norm>norm|unnorm)$")
+
 _PATTERN = re.compile(
     r"^(?P<size>\d+)-(?:(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)|(?P<pos>POS))-(?P<norm>norm|unnorm)$"
 )
 
 _FORMS = (
     "valid forms: '<3|4|29|31|59|61|62>-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>' "
-    "(e.g. '61-LOG-cons-nqua-norm'), '62-POS-<norm|unnorm>', or for markers 'M-<LOG|LIN>-<norm|unnorm>'"
+    "(e.g. '61-LOG-cons-nqua-norm'), '62-POS-<norm|unnorm>', beyond the paper "
+    "'plus-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>', or for markers 'M-<LOG|LIN>-<norm|unnorm>'"
 )
 
 
@@ -97,11 +113,20 @@ class FeatureSpec:
     weights: Literal["cons", "est"] | None
     quaternion: bool | None
     normalized: bool
+    #: ``"paper"``, or ``"plus"`` for the :data:`PLUS_SETS` (not in the paper).
+    family: str = "paper"
+
+    @property
+    def in_paper(self) -> bool:
+        """Whether the paper has this set (the 114 of :data:`FEATURE_SETS`)."""
+        return self.name in FEATURE_SETS
 
     @property
     def kind(self) -> Kind:
-        """``"body_part"`` (3, 4), ``"per_joint"`` (29, 31), ``"per_channel"`` (59, 61, 62, 62-POS)
-        or ``"marker"`` (M sets)."""
+        """``"body_part"`` (3, 4), ``"per_joint"`` (29, 31), ``"per_channel"`` (59, 61, 62, 62-POS),
+        ``"marker"`` (M sets) or ``"plus"``."""
+        if self.family == "plus":
+            return "plus"
         if self.size == 0:
             return "marker"
         if self.size in (3, 4):
@@ -113,7 +138,7 @@ class FeatureSpec:
     @property
     def cross_skeleton(self) -> bool:
         """Whether entries of different skeletons can be compared (through the body map)."""
-        return self.kind not in ("per_channel", "marker")
+        return self.kind not in ("per_channel", "marker", "plus")
 
     @property
     def log(self) -> bool:
@@ -158,6 +183,11 @@ def parse_feature_set(name: str | FeatureSpec) -> FeatureSpec:
         raise FeatureSetError(f"a feature set is named by a string, got {type(name).__name__} {name!r}; {_FORMS}")
     if name.strip() in ROT_POS_SETS:
         return FeatureSpec(name.strip(), 9, "RPOS", None, None, name.strip().endswith("-norm"))
+    pl = _PLUS.match(name.strip())
+    if pl is not None:
+        return FeatureSpec(
+            pl.group(0), 0, pl["transform"], pl["weights"], pl["qua"] == "qua", pl["norm"] == "norm", "plus"
+        )  # type: ignore[arg-type]
     mk = _MARKER.match(name.strip())
     if mk is not None:
         return FeatureSpec(mk.group(0), 0, mk["transform"], None, None, mk["norm"] == "norm")

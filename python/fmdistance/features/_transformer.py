@@ -15,6 +15,7 @@ from ..table import ProfileTable
 from ._bodymap import resolve_overrides
 from ._compute import Layout, _check_unmapped, _compute, as_table, features_of, normalisation, warn_notes
 from ._names import FeatureSetError, parse_feature_set
+from ._plus import scaling as plus_scaling
 
 __all__ = ["FMDistance"]
 
@@ -179,7 +180,9 @@ class FMDistance(TransformerMixin, BaseEstimator):
         spec, x, cols, sigs, array, layout, notes = self._features(X, reset=True)
         if not array and hasattr(self, "n_features_in_"):
             del self.n_features_in_
-        if spec.normalized:
+        if spec.kind == "plus":
+            mean, scale = plus_scaling(x, cols, spec.normalized)  # blocks balanced, norm or unnorm
+        elif spec.normalized:
             mean, scale = normalisation(x)
         else:
             mean = np.zeros(x.shape[1])
