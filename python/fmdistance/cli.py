@@ -310,8 +310,15 @@ def cmd_search(args, out) -> int:
         table = select_skeleton(table, args.skeleton)
     q = resolve_query(table, args.query, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames,
                       keep_leading_frames=args.keep_leading_frames)  # fmt: skip
-    table, q, note = restrict_for_query(table, args.feature_set, q, body_map=body_map)
-    search = MotionSearch(feature_set=args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped)
+    metric = args.metric
+    feature_set = args.feature_set
+    if metric.lower() not in ("euclidean", "lda"):
+        from .features import SavedMetric
+
+        metric = SavedMetric.load(metric)
+        feature_set = metric.feature_set
+    table, q, note = restrict_for_query(table, feature_set, q, body_map=body_map)
+    search = MotionSearch(feature_set=feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped, metric=metric)
     search.fit(table)
     _print_notes(([note] if note else []) + search.notes_, args.output, out)
     res = search.query(q, k=args.k)
@@ -320,7 +327,8 @@ def cmd_search(args, out) -> int:
     if args.output == "table":
         what = table.meta["name"].iloc[q] if isinstance(q, int) else q.path
         pca = f" (PCA {search.pca_.n_components_})" if search.pca_ is not None else ""
-        print(f"{len(res)} nearest of {what} under {args.feature_set}{pca}, among {len(table)} entries:", file=out)
+        how = "" if args.metric == "euclidean" else f", metric {args.metric}"
+        print(f"{len(res)} nearest of {what} under {feature_set}{pca}{how}, among {len(table)} entries:", file=out)
     print_frame(res, args.output, out)
     return EXIT_OK
 
@@ -489,6 +497,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pca", type=_positive_int, help="keep this many principal components (at most the feature "
                    "or entry count: more is clipped, with a warning)")  # fmt: skip
     p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
+    p.add_argument("--metric", default="euclidean", metavar="METRIC", help="euclidean (the paper), lda (fitted on "
+                   "the library's labels), or a metric file written by fmdistance fit-metric (it brings its own "
+                   "feature set)")  # fmt: skip
     _reader_args(p)
     add_rig_args(p)
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table", help=OUTPUT_HELP)
@@ -524,6 +535,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .web._cli import add_serve_parser
 
     add_serve_parser(sub)
+
+    from .features._cli import add_fit_metric_parser
+
+    add_fit_metric_parser(sub)
 
     p = sub.add_parser("reproduce", help="the paper in one command: download CMU trials, index, sweep, report")
     p.add_argument("--data", type=Path, required=True, help="folder for the CMU files (SS/SS.asf, SS/SS_TT.amc)")

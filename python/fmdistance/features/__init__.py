@@ -31,6 +31,7 @@ from ._bodymap import (
     placement_for_names,
 )
 from ._compute import UNMAPPED, Layout, compute_features, feature_coverage, normalisation, select_entries
+from ._metric import METRICS, LinearMetric, fit_lda
 from ._names import (
     FEATURE_SETS,
     MARKER_SETS,
@@ -41,6 +42,7 @@ from ._names import (
     FeatureSpec,
     parse_feature_set,
 )
+from ._saved import SavedMetric, fit_metric
 from ._weights import BODY_MASS, SEGMENTS, joint_weights
 
 if TYPE_CHECKING:
@@ -50,6 +52,11 @@ __all__ = [
     "FEATURE_SETS",
     "ROT_POS_SETS",
     "PLUS_SETS",
+    "METRICS",
+    "LinearMetric",
+    "fit_lda",
+    "SavedMetric",
+    "fit_metric",
     "MARKER_SETS",
     "SIZES",
     "FeatureSpec",

@@ -155,7 +155,7 @@ def scaling(x: np.ndarray, cols, normalized: bool) -> tuple[np.ndarray, np.ndarr
     --------
     >>> x = np.array([[0.0, 0.0, 10.0], [2.0, 4.0, 10.0]])
     >>> mean, scale = scaling(x, ["E/a", "E/b", "ROOT/c"], True)
-    >>> float((((x - mean) / scale) ** 2).mean(axis=0)[:2].sum())  # the E block: total variance 1
+    >>> round(float((((x - mean) / scale) ** 2).mean(axis=0)[:2].sum()), 9)  # the E block: total variance 1
     1.0
     >>> scaling(x, ["E/a", "E/b", "ROOT/c"], False)[1].round(4).tolist()  # E: sqrt(1 + 4); ROOT: constant
     [2.2361, 2.2361, 1.0]

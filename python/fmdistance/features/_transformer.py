@@ -11,9 +11,10 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from ..io.cmu import standard_skeleton
 from ..motion import Skeleton
 from ..profile import EnergyProfile
-from ..table import ProfileTable
+from ..table import ProfileTable, has_label
 from ._bodymap import resolve_overrides
 from ._compute import Layout, _check_unmapped, _compute, as_table, features_of, normalisation, warn_notes
+from ._metric import check_metric, fit_lda
 from ._names import FeatureSetError, parse_feature_set
 from ._plus import scaling as plus_scaling
 
@@ -38,6 +39,19 @@ def cross_rig_alternative(spec) -> str:
         return "31-LOG-cons-qua-norm"
     size = 31 if spec.size in (61, 62) else 29
     return "-".join([str(size), *spec.name.split("-")[1:]])
+
+
+def _labels_of(X, y, n: int) -> list:
+    """The labels of an lda fit: ``y``, else a table's (or profiles') own."""
+    if y is not None:
+        labels = list(y)
+    elif isinstance(X, ProfileTable):
+        labels = list(X.meta["label"]) if "label" in X.meta else [None] * n
+    else:
+        raise FeatureSetError("metric='lda' learns from labels: pass y to fit, or a ProfileTable with labels")
+    if len(labels) != n:
+        raise FeatureSetError(f"y has {len(labels)} labels for {n} entries")
+    return labels
 
 
 def _rig_mismatch(spec, fitted: str, n_fitted: int, got: str, n_got: int) -> str:
@@ -70,6 +84,11 @@ class FMDistance(TransformerMixin, BaseEstimator):
         Joints the map cannot place and canonical joints a rig lacks, in body-part and per-joint
         sets: leave them out with a note (:attr:`notes_`), also warn, or raise
         (:func:`~fmdistance.features.compute_features`).
+    metric : {"euclidean", "lda"}, default="euclidean"
+        ``lda``: after the normalisation, project onto the first ``C - 1`` directions of a shrinkage
+        LDA fitted on the labelled entries (:func:`~fmdistance.features.fit_lda`; ``y``, or the
+        table's labels when ``y`` is None), so the Euclidean distance of :meth:`transform` rows is
+        the learned metric. Not in the paper.
 
     Attributes
     ----------
@@ -87,6 +106,10 @@ class FMDistance(TransformerMixin, BaseEstimator):
         per-joint sets on a library of one rig), or the canonical joints all rigs have.
     notes_ : list of str
         What was left out when fitting (joints no rig can place, canonical joints a rig lacks).
+    columns_ : ndarray of str
+        The feature set's own columns (before an ``lda`` projection).
+    metric_ : LinearMetric or None
+        The fitted ``lda`` projection (None for ``euclidean``).
     n_features_in_ : int
         Only after fitting on a packed array: its column count ``3 K``.
 
@@ -122,12 +145,14 @@ class FMDistance(TransformerMixin, BaseEstimator):
         skeleton: Skeleton | None = None,
         up_axis: str = "y",
         unmapped: str = "drop",
+        metric: str = "euclidean",
     ) -> None:
         self.feature_set = feature_set
         self.body_map = body_map
         self.skeleton = skeleton
         self.up_axis = up_axis
         self.unmapped = unmapped
+        self.metric = metric
 
     # ------------------------------------------------------------------------------------------------------------
     def _array_skeleton(self) -> Skeleton:
@@ -136,6 +161,9 @@ class FMDistance(TransformerMixin, BaseEstimator):
         if not isinstance(skel, Skeleton):
             raise FeatureSetError(f"skeleton must be a fmdistance Skeleton, got {type(skel).__name__}")
         return skel
+
+    def _overrides(self) -> tuple:
+        return resolve_overrides(self.body_map)
 
     def _features(self, X, *, reset: bool):
         spec = parse_feature_set(self.feature_set)
@@ -171,12 +199,15 @@ class FMDistance(TransformerMixin, BaseEstimator):
         Parameters
         ----------
         X : ProfileTable, list of EnergyProfile, or array of shape (n, 3 K)
-        y : ignored
+        y : array-like of str, optional
+            Labels, for ``metric="lda"`` (default: a table's own labels); unlabelled entries
+            (None, empty) are left out of that fit. Ignored for ``euclidean``.
 
         Returns
         -------
         self
         """
+        metric = check_metric(self.metric)
         spec, x, cols, sigs, array, layout, notes = self._features(X, reset=True)
         if not array and hasattr(self, "n_features_in_"):
             del self.n_features_in_
@@ -190,10 +221,18 @@ class FMDistance(TransformerMixin, BaseEstimator):
         self.spec_ = spec
         self.mean_ = mean
         self.scale_ = scale
-        self.feature_names_out_ = np.asarray(cols, dtype=object)
+        self.columns_ = np.asarray(cols, dtype=object)
+        self.feature_names_out_ = self.columns_
         self.skeleton_signature_ = sigs[0] if not spec.cross_skeleton else None
         self.layout_ = layout
         self.notes_ = list(notes)
+        self.metric_ = None
+        if metric == "lda":
+            labels = _labels_of(X, y, len(x))
+            keep = has_label(labels)
+            self.metric_ = fit_lda(((x - mean) / scale)[keep], np.asarray(labels, dtype=object)[keep])
+            k = self.metric_.components.shape[1]
+            self.feature_names_out_ = np.asarray([f"lda{i}" for i in range(k)], dtype=object)
         return self
 
     def transform(self, X):
@@ -212,11 +251,12 @@ class FMDistance(TransformerMixin, BaseEstimator):
         if spec != self.spec_:
             raise FeatureSetError(f"feature_set changed to {spec.name!r} after fitting {self.spec_.name!r}; fit again")
         if self.skeleton_signature_ is not None and sigs and sigs[0] != self.skeleton_signature_:
-            raise FeatureSetError(_rig_mismatch(spec, self.skeleton_signature_, len(self.feature_names_out_),
+            raise FeatureSetError(_rig_mismatch(spec, self.skeleton_signature_, len(self.columns_),
                                                 sigs[0], len(cols)))  # fmt: skip
-        if len(cols) != len(self.feature_names_out_):
-            raise FeatureSetError(f"got {len(cols)} features, fitted on {len(self.feature_names_out_)}")
-        return (x - self.mean_) / self.scale_
+        if len(cols) != len(self.columns_):
+            raise FeatureSetError(f"got {len(cols)} features, fitted on {len(self.columns_)}")
+        z = (x - self.mean_) / self.scale_
+        return self.metric_.transform(z) if self.metric_ is not None else z
 
     def get_feature_names_out(self, input_features=None):
         """The feature names (paper symbols, CMU joint or channel names)."""

@@ -137,6 +137,11 @@ class MotionSearch:
     unmapped : {"drop", "warn", "error"}, default="drop"
         Joints the body map cannot place and canonical joints a rig lacks: leave them out (with a
         note in :attr:`notes_`), also warn, or raise (:func:`~fmdistance.features.compute_features`).
+    metric : {"euclidean", "lda"} or SavedMetric, default="euclidean"
+        ``lda``: search in the space of a shrinkage LDA fitted on the library's labelled entries
+        (:class:`~fmdistance.features.FMDistance` ``metric="lda"``). A
+        :class:`~fmdistance.features.SavedMetric` (``fmdistance fit-metric``) brings its own
+        feature set, normalisation and projection; a library of another feature layout is refused.
 
     Attributes
     ----------
@@ -149,6 +154,8 @@ class MotionSearch:
         Their feature vectors.
     notes_ : list of str
         What was left out: takes that are not humanoid, joints or canonical joints dropped.
+    feature_set_ : str
+        The feature set searched (a saved metric's own).
 
     Examples
     --------
@@ -172,20 +179,36 @@ class MotionSearch:
         pca: int | None = None,
         body_map=None,
         unmapped: str = "drop",
+        metric="euclidean",
     ):
         self.feature_set = feature_set
         self.pca = pca
         self.body_map = body_map
         self.unmapped = unmapped
+        self.metric = metric
 
     def fit(self, table: ProfileTable) -> MotionSearch:
-        from ..features import FMDistance, select_entries
+        from ..features import FMDistance, SavedMetric, select_entries
+        from ..features._metric import check_metric
 
         if len(table) == 0:
             raise FMDistanceError("the library has no entries to search")
-        sub, kept, notes = select_entries(table, self.feature_set, body_map=self.body_map)
-        fm = FMDistance(feature_set=self.feature_set, body_map=self.body_map, unmapped=self.unmapped)
-        self.transformer_ = fm.fit(sub)
+        saved = self.metric if isinstance(self.metric, SavedMetric) else None
+        if saved is not None:
+            if self.feature_set not in (saved.feature_set, "61-LOG-cons-nqua-norm"):
+                raise FMDistanceError(
+                    f"the metric was fitted on {saved.feature_set}, not {self.feature_set}: leave the feature set "
+                    "out, or fit a metric on that one"
+                )
+            sub, kept, notes = select_entries(table, saved.feature_set, body_map=saved.transformer.body_map)
+            notes = list(notes) + saved.check(sub)
+            self.transformer_ = saved.transformer
+        else:
+            sub, kept, notes = select_entries(table, self.feature_set, body_map=self.body_map)
+            fm = FMDistance(feature_set=self.feature_set, body_map=self.body_map, unmapped=self.unmapped,
+                            metric=check_metric(self.metric))  # fmt: skip
+            self.transformer_ = fm.fit(sub)
+        self.feature_set_ = saved.feature_set if saved is not None else self.feature_set
         X = self.transformer_.transform(sub)
         self.pca_ = None
         if self.pca is not None:
@@ -206,7 +229,7 @@ class MotionSearch:
             raise FMDistanceError(f"pca must be a whole number >= 1, got {self.pca!r}")
         if int(self.pca) > n_max:
             warnings.warn(
-                f"pca={self.pca} is more than the {n_max} principal components of {self.feature_set} on these "
+                f"pca={self.pca} is more than the {n_max} principal components of {self.feature_set_} on these "
                 f"{X.shape[0]} entries ({X.shape[1]} features): clipped to {n_max}",
                 FMDistanceWarning,
                 stacklevel=3,
@@ -225,17 +248,18 @@ class MotionSearch:
         """Whether a cross-rig set meets a query of a rig the library does not have."""
         from ..features import parse_feature_set
 
-        if not parse_feature_set(self.feature_set).cross_skeleton:
+        if not parse_feature_set(self.feature_set_).cross_skeleton:
             return False
         return bool(set(qt.meta["skeleton"].astype(str)) - set(self.table_.meta["skeleton"].astype(str)))
 
     def _query_across_rigs(self, qt: ProfileTable, k: int) -> pd.DataFrame:
         """The library with the query added, fitted again, so both are compared on the joints both rigs have."""
-        both = MotionSearch(feature_set=self.feature_set, pca=self.pca, body_map=self.body_map, unmapped=self.unmapped)
+        both = MotionSearch(feature_set=self.feature_set_, pca=self.pca, body_map=self.body_map, unmapped=self.unmapped,
+                            metric=self.metric)  # fmt: skip
         both.fit(self.table_.concat(qt))
         out = both.query(len(self.table_), k)
         out.attrs["note"] = (
-            f"the query's rig ({qt.meta['skeleton'].iloc[0]}) is not in the library: {self.feature_set} compares "
+            f"the query's rig ({qt.meta['skeleton'].iloc[0]}) is not in the library: {self.feature_set_} compares "
             "it with the library on the canonical joints both have"
         )
         return out
@@ -255,7 +279,7 @@ class MotionSearch:
             hit = np.flatnonzero(self.kept_ == int(query))
             if not len(hit):
                 raise FMDistanceError(
-                    f"entry {int(query)} is not searched under {self.feature_set}: " + " ".join(self.notes_)
+                    f"entry {int(query)} is not searched under {self.feature_set_}: " + " ".join(self.notes_)
                 )
             exclude = int(hit[0])
             q = self.features_[exclude : exclude + 1]
