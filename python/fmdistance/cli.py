@@ -352,10 +352,12 @@ def cmd_evaluate(args, out) -> int:
         table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
         exclude_same=args.exclude_same, groups=args.group_by, metric=args.metric, folds=args.folds,
     )  # fmt: skip
-    baseline = None
+    baseline, ms = None, None
     if args.baseline:
+        from .evaluation import query_ms
         from .evaluation._dtw import dtw_leave_one_out
 
+        ms = query_ms(table, args.feature_set, metric=args.metric, body_map=body_map, unmapped=unmapped)
         baseline = dtw_leave_one_out(table, exclude_same=args.exclude_same, groups=args.group_by)
     if args.output == "json":
         wrong = r.predictions[r.predictions.label != r.predictions.predicted]
@@ -369,6 +371,7 @@ def cmd_evaluate(args, out) -> int:
             "protocol": r.protocol, "metric": r.metric,
         }  # fmt: skip
         if baseline is not None:
+            data["ms_per_query"] = ms
             data["baseline"] = baseline.as_dict()
         json.dump(data, out, indent=2, default=str)
         out.write("\n")
@@ -377,7 +380,7 @@ def cmd_evaluate(args, out) -> int:
     print(r.summary(), file=out)
     _print_notes(r.notes, "table", out)
     if baseline is not None:
-        print(baseline.summary(r), file=out)
+        print(baseline.summary(r, ms), file=out)
     print("\nPer-class recall:", file=out)
     for k, v in r.recall.items():
         n = int((r.predictions.label == k).sum())

@@ -246,3 +246,30 @@ def learned_neighbours(X: np.ndarray, y: np.ndarray, proto: Protocol) -> tuple[n
         i, d = masked_nearest(Z, held, proto.exclude)
         idx[held], dist[held] = i, d
     return idx, dist
+
+
+def query_ms(
+    table: ProfileTable,
+    feature_set: str = "61-LOG-cons-nqua-norm",
+    *,
+    metric: str = "euclidean",
+    n_queries: int = 50,
+    body_map=None,
+    unmapped: str = "drop",
+) -> float:
+    """Milliseconds per query of a search of the labelled library: a fitted
+    :class:`~fmdistance.search.MotionSearch` (``metric`` included) takes a stored profile, computes its
+    features and finds its nearest entries, for up to ``n_queries`` entries (their profiles were made
+    at index time, as a search's are). What ``evaluate`` prints beside the DTW baseline's time."""
+    import time
+
+    from ..search import MotionSearch
+
+    sub = labelled_table(table)
+    s = MotionSearch(feature_set=feature_set, body_map=body_map, unmapped=unmapped, metric=metric).fit(sub)
+    picks = np.linspace(0, len(s.table_) - 1, min(n_queries, len(s.table_))).astype(int)
+    queries = [s.table_.subset([int(i)]) for i in picks]
+    t0 = time.perf_counter()
+    for q in queries:
+        s.query(q, k=1)
+    return 1000.0 * (time.perf_counter() - t0) / len(queries)
