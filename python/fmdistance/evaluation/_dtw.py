@@ -23,6 +23,7 @@ Needs the optional extra: ``pip install 'fmdistance[dtw]'``.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -129,6 +130,7 @@ def dtw_series(motion, up_axis: str = "y", fps: float = DTW_FPS) -> np.ndarray:
 
 
 def _read_all(table: ProfileTable) -> list[np.ndarray]:
+    from ..errors import AssumedValueWarning
     from ..io import read
 
     meta = table.meta
@@ -143,7 +145,9 @@ def _read_all(table: ProfileTable) -> list[np.ndarray]:
         skip = int(skip) if skip is not None and not (isinstance(skip, float) and np.isnan(skip)) else 0
         up = str(meta["up_axis"].iloc[i]) if "up_axis" in meta else "y"
         try:
-            m = read(path, fps=float(meta["fps"].iloc[i]), asf=asf, skip_frames=skip)
+            with warnings.catch_warnings():  # what the reader assumes was said when the library was indexed
+                warnings.simplefilter("ignore", AssumedValueWarning)
+                m = read(path, fps=float(meta["fps"].iloc[i]), asf=asf, skip_frames=skip)
         except FileNotFoundError:
             raise FMDistanceError(f"the DTW baseline re-reads the files: {path} is gone") from None
         out.append(dtw_series(m, up))

@@ -9,6 +9,7 @@ Mahalanobis distance of the within-class scatter restricted to the discriminant 
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,7 +91,9 @@ def fit_lda(z: np.ndarray, y) -> LinearMetric:
     # Ledoit-Wolf can shrink by 0 on classes of two or three takes, leaving a singular scatter: then more
     for shrinkage in ("auto", 0.1, 0.5, 1.0):
         try:
-            lda = LinearDiscriminantAnalysis(solver="eigen", shrinkage=shrinkage).fit(z[:, live], y)
+            with warnings.catch_warnings():  # a class of one take: sklearn says so, and it is fine here
+                warnings.filterwarnings("ignore", message="Only one sample available", category=UserWarning)
+                lda = LinearDiscriminantAnalysis(solver="eigen", shrinkage=shrinkage).fit(z[:, live], y)
             break
         except np.linalg.LinAlgError:
             continue
