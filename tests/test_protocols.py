@@ -183,3 +183,19 @@ def test_cli_evaluate_exclude_same_and_group_by(labelled_library, capsys):
     assert main(["evaluate", "-l", str(lib), "--exclude-same", "colour"]) == 1
     err = capsys.readouterr().err
     assert "no column 'colour'" in err and "style, subject" in err and "Traceback" not in err
+
+
+def test_cli_sweep_and_report_state_the_protocol(labelled_library, tmp_path, capsys):
+    _, lib = labelled_library
+    sets = ["61-LOG-cons-nqua-norm", "plus-LOG-cons-nqua-norm"]
+    assert main(["sweep", "-l", str(lib), "--exclude-same", "style", "--feature-sets", *sets, "-O", "json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert "exclude same style" in data["protocol"]
+    rows = {r["features"]: r for r in data["results"]}
+    assert rows["61-LOG-cons-nqua-norm"]["in_paper"] and not rows["plus-LOG-cons-nqua-norm"]["in_paper"]
+    out = tmp_path / "rep"
+    args = ["report", "-l", str(lib), "-o", str(out), "--exclude-same", "style", "--no-progress"]
+    assert main(args) == 0
+    md = (out / "report.md").read_text()
+    assert "protocol: neighbours only from entries of another style" in md
+    assert "Beyond the paper: the plus feature sets (not in the paper)" in md

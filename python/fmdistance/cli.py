@@ -432,7 +432,8 @@ def cmd_demo(args, out) -> int:
     return EXIT_OK
 
 
-FEATURE_SET_HELP = "feature set name (114 in all, such as 31-LOG-cons-qua-norm; see the README)"
+FEATURE_SET_HELP = ("feature set name (the paper's 114, such as 31-LOG-cons-qua-norm, or beyond the paper "
+                    "plus-LOG-cons-nqua-norm; see the README)")
 OUTPUT_HELP = "table for people, csv, or json (snake_case keys)"
 
 

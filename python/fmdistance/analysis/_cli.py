@@ -24,7 +24,8 @@ from .._output import json_records, print_frame
 __all__ = ["add_parsers", "cmd_sweep", "cmd_outliers", "cmd_report", "cmd_energy"]
 
 EXIT_OK = 0
-FEATURE_SET_HELP = "feature set name (114 in all, such as 31-LOG-cons-qua-norm; see the README)"
+FEATURE_SET_HELP = ("feature set name (the paper's 114, such as 31-LOG-cons-qua-norm, or beyond the paper "
+                    "plus-LOG-cons-nqua-norm; see the README)")
 LIBRARY_HELP = "library file made by fmdistance index"
 
 

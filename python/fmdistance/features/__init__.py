@@ -1,6 +1,10 @@
 """The paper's feature sets (Figure 3, Tables 1-4) from stored energy profiles.
 
 * :data:`FEATURE_SETS` - the 114 names, in the paper's table order; :func:`parse_feature_set`.
+* :data:`PLUS_SETS` - beyond the paper: joint-angle energies, mean rotation matrices and the root's
+  signed motion in the heading frame, each block balanced on the library (:mod:`._plus`).
+* :func:`fit_lda`, :class:`FMDistance` ``metric="lda"``, :func:`fit_metric` / :class:`SavedMetric` -
+  the learned metric (beyond the paper), and a fitted one saved to a file.
 * :func:`compute_features` - a library's features, unnormalised; :func:`select_entries` - the entries
   a feature set can compare (body-part and per-joint sets: humanoid rigs only).
   :func:`normalisation` - the ``norm`` z-scaling.

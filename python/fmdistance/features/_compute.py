@@ -13,6 +13,9 @@ What each set holds (CMU counts; ``E`` is a mean energy times its weight ``m``):
 61        59 plus root horizontal and vertical.
 62        59 plus root x, y, z translation.
 62-POS    the mean of the same 62 channels over time (angles in degrees, root position).
+plus-*    beyond the paper: E (the joint-angle energies below the body root), RPOS (their joints'
+          mean rotation matrices), ROOT (the root's signed motion in the heading frame); see
+          :mod:`fmdistance.features._plus`.
 ========  ====================================================================================
 
 ``LOG`` is ``log(x + 1)`` of every feature; for 3 and 4 it is exactly equation 6:
