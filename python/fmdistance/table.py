@@ -213,13 +213,15 @@ class ProfileTable:
             "mean_pose": np.vstack([self.mean_pose[i] for i in idx]) if len(idx) else np.zeros((0, 0)),
         }
         if "mean_rotation" in self.meta and len(idx):
-            rots = [self.meta["mean_rotation"].iloc[int(i)] for i in idx]
+            col = self.meta["mean_rotation"].to_numpy()  # one pass through pandas, not one per entry
+            rots = [col[int(i)] for i in idx]
             if all(r is not None and not (isinstance(r, float) and np.isnan(r)) for r in rots):
                 sizes = {len(r) for r in rots}
                 if len(sizes) == 1:
                     out["mean_rotation"] = np.vstack([np.asarray(r, dtype=float) for r in rots])
         if "heading" in self.meta and len(idx):
-            hs = [self.meta["heading"].iloc[int(i)] for i in idx]
+            col = self.meta["heading"].to_numpy()
+            hs = [col[int(i)] for i in idx]
             have = [h is not None and not (isinstance(h, float) and np.isnan(h)) for h in hs]
             if any(have):  # rows without one (a library indexed before they were kept) are NaN
                 out["heading"] = np.vstack(
@@ -227,7 +229,8 @@ class ProfileTable:
                 )
         # the body root's world position (fmdistance.rig.root_chain), where every entry has it
         if all(c in self.meta for c in ROOT_COLUMNS) and len(idx):
-            root = self.meta.loc[np.asarray(idx, dtype=int), list(ROOT_COLUMNS)].to_numpy(dtype=float)
+            at = np.asarray(idx, dtype=int)
+            root = np.column_stack([self.meta[c].to_numpy(dtype=float)[at] for c in ROOT_COLUMNS])
             if np.all(np.isfinite(root)):
                 out["root"] = root
         return out
