@@ -235,3 +235,14 @@ def test_an_old_library_without_heading_asks_for_a_rebuild():
     t.meta.loc[1, "heading"] = None
     with pytest.raises(fmdistance.FMDistanceError, match="index the library again"):
         compute_features(t, "plus-LOG-cons-nqua-norm")
+
+
+def test_library_heading_is_null_where_the_rig_has_no_sides(tmp_path):
+    (tmp_path / "takes").mkdir()
+    for k in range(3):
+        snake_bvh(tmp_path / "takes" / f"s{k}.bvh", k)
+    fmdistance.index_library([tmp_path / "takes"], tmp_path / "lib.fmd")
+    t = fmdistance.open_library(tmp_path / "lib.fmd").table()
+    assert t.meta["heading"].isna().all()
+    fm = FMDistance(feature_set="plus-LOG-cons-nqua-norm").fit(t)
+    assert any("ROOT block" in n for n in fm.notes_)
