@@ -314,8 +314,15 @@ def cmd_search(args, out) -> int:
         table = select_skeleton(table, args.skeleton)
     q = resolve_query(table, args.query, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames,
                       keep_leading_frames=args.keep_leading_frames)  # fmt: skip
-    table, q, note = restrict_for_query(table, args.feature_set, q, body_map=body_map)
-    search = MotionSearch(feature_set=args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped)
+    metric = args.metric
+    feature_set = args.feature_set
+    if metric.lower() not in ("euclidean", "lda"):
+        from .features import SavedMetric
+
+        metric = SavedMetric.load(metric)
+        feature_set = metric.feature_set
+    table, q, note = restrict_for_query(table, feature_set, q, body_map=body_map)
+    search = MotionSearch(feature_set=feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped, metric=metric)
     search.fit(table)
     _print_notes(([note] if note else []) + search.notes_, args.output, out)
     res = search.query(q, k=args.k)
@@ -324,7 +331,8 @@ def cmd_search(args, out) -> int:
     if args.output == "table":
         what = table.meta["name"].iloc[q] if isinstance(q, int) else q.path
         pca = f" (PCA {search.pca_.n_components_})" if search.pca_ is not None else ""
-        print(f"{len(res)} nearest of {what} under {args.feature_set}{pca}, among {len(table)} entries:", file=out)
+        how = "" if args.metric == "euclidean" else f", metric {args.metric}"
+        print(f"{len(res)} nearest of {what} under {feature_set}{pca}{how}, among {len(table)} entries:", file=out)
     print_frame(res, args.output, out)
     return EXIT_OK
 
@@ -344,7 +352,17 @@ def cmd_evaluate(args, out) -> int:
     if args.skeleton:
         table = select_skeleton(table, args.skeleton)
     left_out = len(table) - table.n_labelled
-    r = leave_one_out(table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped)
+    r = leave_one_out(
+        table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
+        exclude_same=args.exclude_same, groups=args.group_by, metric=args.metric, folds=args.folds,
+    )  # fmt: skip
+    baseline, ms = None, None
+    if args.baseline:
+        from .evaluation import query_ms
+        from .evaluation._dtw import dtw_leave_one_out
+
+        ms = query_ms(table, args.feature_set, metric=args.metric, body_map=body_map, unmapped=unmapped)
+        baseline = dtw_leave_one_out(table, exclude_same=args.exclude_same, groups=args.group_by)
     if args.output == "json":
         wrong = r.predictions[r.predictions.label != r.predictions.predicted]
         data = {
@@ -354,13 +372,19 @@ def cmd_evaluate(args, out) -> int:
             "confusion": {str(k): {str(c): int(v) for c, v in row.items()} for k, row in r.confusion.iterrows()},
             "misclassified": json_records(wrong),
             "notes": list(r.notes),
+            "protocol": r.protocol, "metric": r.metric,
         }  # fmt: skip
+        if baseline is not None:
+            data["ms_per_query"] = ms
+            data["baseline"] = baseline.as_dict()
         json.dump(data, out, indent=2, default=str)
         out.write("\n")
         return EXIT_OK
     _unlabelled_note(table, "the evaluation", out)
     print(r.summary(), file=out)
     _print_notes(r.notes, "table", out)
+    if baseline is not None:
+        print(baseline.summary(r, ms), file=out)
     print("\nPer-class recall:", file=out)
     for k, v in r.recall.items():
         n = int((r.predictions.label == k).sum())
@@ -412,7 +436,8 @@ def cmd_demo(args, out) -> int:
     return EXIT_OK
 
 
-FEATURE_SET_HELP = "feature set name (114 in all, such as 31-LOG-cons-qua-norm; see the README)"
+FEATURE_SET_HELP = ("feature set name (the paper's 114, such as 31-LOG-cons-qua-norm, or beyond the paper "
+                    "plus-LOG-cons-nqua-norm; see the README)")
 OUTPUT_HELP = "table for people, csv, or json (snake_case keys)"
 
 
@@ -489,6 +514,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pca", type=_positive_int, help="keep this many principal components (at most the feature "
                    "or entry count: more is clipped, with a warning)")  # fmt: skip
     p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
+    p.add_argument("--metric", default="euclidean", metavar="METRIC", help="euclidean (the paper), lda (fitted on "
+                   "the library's labels), or a metric file written by fmdistance fit-metric (it brings its own "
+                   "feature set)")  # fmt: skip
     _reader_args(p)
     add_rig_args(p)
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table", help=OUTPUT_HELP)
@@ -500,6 +528,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pca", type=_positive_int, help="keep this many principal components (at most the feature "
                    "or entry count: more is clipped, with a warning)")  # fmt: skip
     p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
+    p.add_argument("--exclude-same", metavar="COLUMN", help="neighbours only from entries whose COLUMN (a label-CSV "
+                   "column such as style or subject) differs: content across styles, action across subjects")
+    p.add_argument("--group-by", metavar="COLUMN", help="leave-one-group-out for a learned metric: fitted without "
+                   "the query's COLUMN group (default with --exclude-same: its column)")
+    p.add_argument("--metric", choices=("euclidean", "lda"), default="euclidean", help="euclidean (the paper) or "
+                   "lda: shrinkage LDA, fitted honestly (leave-one-group-out, else --folds-fold; never on the query)")
+    p.add_argument("--folds", type=_positive_int, default=10, help="folds of the learned metric's fit without a "
+                   "group (default 10)")
+    p.add_argument("--baseline", choices=("dtw",), help="also run DTW-1NN (dtaidistance; 15 fps, z-normalised "
+                   "channels; re-reads the files) on the same protocol, and print both accuracies and ms/query")
     add_rig_args(p)
     p.add_argument("--output", "-O", choices=("table", "json"), default="table", help="table for people, or json")
     p.set_defaults(func=cmd_evaluate)
@@ -516,6 +554,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .web._cli import add_serve_parser
 
     add_serve_parser(sub)
+
+    from .features._cli import add_fit_metric_parser
+
+    add_fit_metric_parser(sub)
 
     p = sub.add_parser("reproduce", help="the paper in one command: download CMU trials, index, sweep, report")
     p.add_argument("--data", type=Path, required=True, help="folder for the CMU files (SS/SS.asf, SS/SS_TT.amc)")

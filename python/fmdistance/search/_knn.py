@@ -45,13 +45,22 @@ def _direct_sq_distances(q: np.ndarray, X: np.ndarray, rows: np.ndarray, cols: n
 
 
 def nearest(
-    X: np.ndarray, queries: np.ndarray, k: int, *, exclude_self: bool = False, sq_norms: np.ndarray | None = None
+    X: np.ndarray,
+    queries: np.ndarray,
+    k: int,
+    *,
+    exclude_self: bool = False,
+    sq_norms: np.ndarray | None = None,
+    groups: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact k nearest rows of ``X`` for each query row: (indices, distances), nearest first.
 
     Ties are broken by the lower row index. With ``exclude_self``, query i must be row i of ``X``
     and is never its own neighbour (leave-one-out). ``sq_norms`` are the rows' squared norms,
-    if already known (saves a pass over ``X`` per call).
+    if already known (saves a pass over ``X`` per call). ``groups`` (one int per row of ``X``; query
+    i must then be row i of ``X``) excludes candidate j for query i when ``groups[i] == groups[j]``
+    (the query itself included); a query with fewer than ``k`` candidates left gets index -1 and
+    distance inf in the slots it cannot fill.
 
     A matrix product screens the rows; the distances of the rows that can be among the ``k``
     nearest (those within the product's rounding error of the ``k``-th) are then computed pair by
@@ -62,10 +71,20 @@ def nearest(
     (array([[1, 0]]), array([[0.1, 0.9]]))
     >>> nearest(np.array([[0.0], [2.0], [2.0], [4.0]]), np.array([[2.0]]), 2, exclude_self=False)[0]
     array([[1, 2]])
+    >>> nearest(X, X, 1, groups=np.array([0, 0, 1]))[0].ravel()  # row 1's only other candidate is row 2
+    array([2, 2, 1])
     """
     X = np.asarray(X, dtype=np.float64)
     queries = np.atleast_2d(np.asarray(queries, dtype=np.float64))
     n = X.shape[0]
+    if groups is not None:
+        groups = np.asarray(groups).ravel()
+        if len(groups) != n or len(queries) != n:
+            raise FMDistanceError(
+                f"groups needs one value per row of X and the queries to be X's rows; got {len(groups)} groups, "
+                f"{n} rows, {len(queries)} queries"
+            )
+        exclude_self = True
     kk = min(k, n - 1 if exclude_self else n)
     if kk < 1:
         raise FMDistanceError(f"need at least {k + (1 if exclude_self else 0)} entries to search, have {n}")
@@ -81,18 +100,26 @@ def nearest(
         d = _sq_distances(q, X, xx)
         if exclude_self:
             d[np.arange(m), s + np.arange(m)] = np.inf
+        same = None
+        if groups is not None:
+            same = groups[s : s + m, None] == groups[None, :]
+            d[same] = np.inf
         kth = np.partition(d, kk - 1, axis=1)[:, kk - 1]
         slack = err * ((q * q).sum(axis=1) + xx_max)
         rows, cols = np.nonzero(d <= (kth + slack)[:, None])  # at least kk per row, row-major
         if np.any(np.bincount(rows, minlength=m) < kk):
             raise FMDistanceError("cannot search: the library or the queries hold NaN or infinite values")
         exact = _direct_sq_distances(q, X, rows, cols)
+        if same is not None:
+            exact[same[rows, cols]] = np.inf
         order = np.lexsort((cols, exact, rows))  # by query, then distance, then index
         rows, cols, exact = rows[order], cols[order], exact[order]
         start = np.searchsorted(rows, np.arange(m))
         take = (start[:, None] + np.arange(kk)[None, :]).ravel()
         idx_out[s : s + m] = cols[take].reshape(m, kk)
         d_out[s : s + m] = np.sqrt(exact[take]).reshape(m, kk)
+        if same is not None:
+            idx_out[s : s + m][~np.isfinite(d_out[s : s + m])] = -1
     return idx_out, d_out
 
 
@@ -110,6 +137,11 @@ class MotionSearch:
     unmapped : {"drop", "warn", "error"}, default="drop"
         Joints the body map cannot place and canonical joints a rig lacks: leave them out (with a
         note in :attr:`notes_`), also warn, or raise (:func:`~fmdistance.features.compute_features`).
+    metric : {"euclidean", "lda"} or SavedMetric, default="euclidean"
+        ``lda``: search in the space of a shrinkage LDA fitted on the library's labelled entries
+        (:class:`~fmdistance.features.FMDistance` ``metric="lda"``). A
+        :class:`~fmdistance.features.SavedMetric` (``fmdistance fit-metric``) brings its own
+        feature set, normalisation and projection; a library of another feature layout is refused.
 
     Attributes
     ----------
@@ -122,6 +154,8 @@ class MotionSearch:
         Their feature vectors.
     notes_ : list of str
         What was left out: takes that are not humanoid, joints or canonical joints dropped.
+    feature_set_ : str
+        The feature set searched (a saved metric's own).
 
     Examples
     --------
@@ -145,20 +179,36 @@ class MotionSearch:
         pca: int | None = None,
         body_map=None,
         unmapped: str = "drop",
+        metric="euclidean",
     ):
         self.feature_set = feature_set
         self.pca = pca
         self.body_map = body_map
         self.unmapped = unmapped
+        self.metric = metric
 
     def fit(self, table: ProfileTable) -> MotionSearch:
-        from ..features import FMDistance, select_entries
+        from ..features import FMDistance, SavedMetric, select_entries
+        from ..features._metric import check_metric
 
         if len(table) == 0:
             raise FMDistanceError("the library has no entries to search")
-        sub, kept, notes = select_entries(table, self.feature_set, body_map=self.body_map)
-        fm = FMDistance(feature_set=self.feature_set, body_map=self.body_map, unmapped=self.unmapped)
-        self.transformer_ = fm.fit(sub)
+        saved = self.metric if isinstance(self.metric, SavedMetric) else None
+        if saved is not None:
+            if self.feature_set not in (saved.feature_set, "61-LOG-cons-nqua-norm"):
+                raise FMDistanceError(
+                    f"the metric was fitted on {saved.feature_set}, not {self.feature_set}: leave the feature set "
+                    "out, or fit a metric on that one"
+                )
+            sub, kept, notes = select_entries(table, saved.feature_set, body_map=saved.transformer.body_map)
+            notes = list(notes) + saved.check(sub)
+            self.transformer_ = saved.transformer
+        else:
+            sub, kept, notes = select_entries(table, self.feature_set, body_map=self.body_map)
+            fm = FMDistance(feature_set=self.feature_set, body_map=self.body_map, unmapped=self.unmapped,
+                            metric=check_metric(self.metric))  # fmt: skip
+            self.transformer_ = fm.fit(sub)
+        self.feature_set_ = saved.feature_set if saved is not None else self.feature_set
         X = self.transformer_.transform(sub)
         self.pca_ = None
         if self.pca is not None:
@@ -179,7 +229,7 @@ class MotionSearch:
             raise FMDistanceError(f"pca must be a whole number >= 1, got {self.pca!r}")
         if int(self.pca) > n_max:
             warnings.warn(
-                f"pca={self.pca} is more than the {n_max} principal components of {self.feature_set} on these "
+                f"pca={self.pca} is more than the {n_max} principal components of {self.feature_set_} on these "
                 f"{X.shape[0]} entries ({X.shape[1]} features): clipped to {n_max}",
                 FMDistanceWarning,
                 stacklevel=3,
@@ -198,17 +248,18 @@ class MotionSearch:
         """Whether a cross-rig set meets a query of a rig the library does not have."""
         from ..features import parse_feature_set
 
-        if not parse_feature_set(self.feature_set).cross_skeleton:
+        if not parse_feature_set(self.feature_set_).cross_skeleton:
             return False
         return bool(set(qt.meta["skeleton"].astype(str)) - set(self.table_.meta["skeleton"].astype(str)))
 
     def _query_across_rigs(self, qt: ProfileTable, k: int) -> pd.DataFrame:
         """The library with the query added, fitted again, so both are compared on the joints both rigs have."""
-        both = MotionSearch(feature_set=self.feature_set, pca=self.pca, body_map=self.body_map, unmapped=self.unmapped)
+        both = MotionSearch(feature_set=self.feature_set_, pca=self.pca, body_map=self.body_map, unmapped=self.unmapped,
+                            metric=self.metric)  # fmt: skip
         both.fit(self.table_.concat(qt))
         out = both.query(len(self.table_), k)
         out.attrs["note"] = (
-            f"the query's rig ({qt.meta['skeleton'].iloc[0]}) is not in the library: {self.feature_set} compares "
+            f"the query's rig ({qt.meta['skeleton'].iloc[0]}) is not in the library: {self.feature_set_} compares "
             "it with the library on the canonical joints both have"
         )
         return out
@@ -237,7 +288,7 @@ class MotionSearch:
             hit = np.flatnonzero(self.kept_ == int(query))
             if not len(hit):
                 raise FMDistanceError(
-                    f"entry {int(query)} is not searched under {self.feature_set}: " + " ".join(self.notes_)
+                    f"entry {int(query)} is not searched under {self.feature_set_}: " + " ".join(self.notes_)
                 )
             exclude = int(hit[0])
             q = self.features_[exclude : exclude + 1]
