@@ -169,21 +169,24 @@ def main() -> int:
         return False
 
     profiles = {p: fmdistance.profile(p) for _, p in queries}
-    modes = (("iou", "length = the query's duration, IoU >= 0.5"),
-             ("iou-default", "nearest of 1/2/4/8 s, IoU >= 0.5"),
-             ("inside", "nearest of 1/2/4/8 s, >= half the window in the segment"))  # fmt: skip
+    # (mode, window length = the query's duration?, refined extents?, label)
+    modes = (("iou", False, True, "default: nearest of 1/2/4/8 s, refined extents, IoU >= 0.5"),
+             ("iou", True, True, "length = the query's duration, refined extents, IoU >= 0.5"),
+             ("iou", True, False, "length = the query's duration, not refined, IoU >= 0.5"),
+             ("iou", False, False, "nearest of 1/2/4/8 s, not refined, IoU >= 0.5"),
+             ("inside", False, False, "nearest of 1/2/4/8 s, not refined, >= half the hit in the segment"))  # fmt: skip
     for fs in args.feature_sets.split(","):
         ws = WindowSearch(feature_set=fs).fit(lib)
-        for mode, label in modes:
+        for mode, exact_length, refine, label in modes:
             top1 = rec = 0
             times = []
             for a, p in queries:
                 prof = profiles[p]
-                length = min(prof.duration, 40.0) if mode == "iou" else None
+                length = min(prof.duration, 40.0) if exact_length else None
                 t = time.perf_counter()
-                hits = ws.find(prof, k=10, length=length)
+                hits = ws.find(prof, k=10, length=length, refine=refine)
                 times.append(time.perf_counter() - t)
-                ok = [right(h, a, mode.split("-")[0]) for _, h in hits.iterrows()]
+                ok = [right(h, a, mode) for _, h in hits.iterrows()]
                 if args.verbose and not ok[0]:
                     h = hits.iloc[0]
                     got = truth_df[(truth_df.name == h["name"]) & (truth_df.end > h["start_s"])

@@ -20,7 +20,7 @@ from ..features._names import FeatureSpec
 from ..motion import Skeleton
 from ._windows import WindowBlocks
 
-__all__ = ["WindowEnergies", "window_energies", "energy_features", "check_energy_set"]
+__all__ = ["WindowEnergies", "window_energies", "extent_energies", "energy_features", "check_energy_set"]
 
 
 @dataclass
@@ -74,16 +74,60 @@ def window_energies(
     def windows(what: str, width: int) -> np.ndarray:
         if not total or what not in need:
             return np.zeros((0 if what not in need else total, width))
-        cum = prefix.get(what) if prefix is not None else None
-        if cum is None:
-            cum = np.zeros((int(sizes.sum()) + 1, width))
-            cum[1:] = np.concatenate([getattr(b, what) for b in blocks], axis=0)
-            np.cumsum(cum, axis=0, out=cum)
-            if prefix is not None:
-                prefix[what] = cum
+        cum = _prefix_sums(blocks, what, width, prefix)
         out = cum[g + n] - cum[g]
         out /= velocities
         np.maximum(out, 0.0, out=out)  # float32 blocks: never a negative mean of squares
+        return out
+
+    return WindowEnergies(windows("euler", k), windows("quaternion", k), windows("root", 3), take, start)
+
+
+def _prefix_sums(blocks: Sequence[WindowBlocks], what: str, width: int, prefix: dict | None) -> np.ndarray:
+    """Prefix sums (float64) of the blocks of all ``blocks`` one after another, kept in ``prefix``."""
+    cum = prefix.get(what) if prefix is not None else None
+    if cum is None:
+        sizes = [b.n_blocks for b in blocks]
+        cum = np.zeros((int(sum(sizes)) + 1, width))
+        if sum(sizes):
+            cum[1:] = np.concatenate([getattr(b, what) for b in blocks], axis=0)
+        np.cumsum(cum, axis=0, out=cum)
+        if prefix is not None:
+            prefix[what] = cum
+    return cum
+
+
+def extent_energies(
+    blocks: Sequence[WindowBlocks],
+    take: np.ndarray,
+    start: np.ndarray,
+    length: np.ndarray,
+    *,
+    need: Sequence[str] = ("euler", "quaternion", "root"),
+    prefix: dict | None = None,
+) -> WindowEnergies:
+    """Mean energies of windows of any lengths: ``length[i]`` blocks from block ``start[i]`` of ``blocks[take[i]]``.
+
+    The same prefix sums as :func:`window_energies` (shared through ``prefix``); every window must lie
+    inside its take.
+    """
+    take = np.asarray(take, dtype=np.int64)
+    start = np.asarray(start, dtype=np.int64)
+    length = np.asarray(length, dtype=np.int64)
+    sizes = np.array([b.n_blocks for b in blocks], dtype=np.int64)
+    if len(take) and (np.any(length < 1) or np.any(start < 0) or np.any(start + length > sizes[take])):
+        raise FMDistanceError("a window must lie inside its take and hold at least one block")
+    k = blocks[0].euler.shape[1] if len(blocks) else 0
+    g = np.concatenate([[0], np.cumsum(sizes)])[:-1][take] + start
+    hop = np.array([b.hop_frames for b in blocks], dtype=np.float64)
+    velocities = (length * hop[take])[:, None] if len(take) else np.ones((0, 1))
+
+    def windows(what: str, width: int) -> np.ndarray:
+        if what not in need:
+            return np.zeros((0, width))
+        cum = _prefix_sums(blocks, what, width, prefix)
+        out = (cum[g + length] - cum[g]) / velocities
+        np.maximum(out, 0.0, out=out)
         return out
 
     return WindowEnergies(windows("euler", k), windows("quaternion", k), windows("root", 3), take, start)

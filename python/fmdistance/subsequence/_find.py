@@ -27,7 +27,7 @@ from ..features._names import parse_feature_set
 from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ROOT_COLUMNS
-from ._features import check_energy_set, energy_features, window_energies
+from ._features import check_energy_set, energy_features, extent_energies, window_energies
 from ._windows import DEFAULT_LENGTHS, read_windows, windows_path
 
 __all__ = ["WindowSearch", "parse_query", "Query", "EXACT_LIMIT"]
@@ -114,6 +114,15 @@ class WindowSearch:
         scale); default: the library's ``windows`` setting, else 1, 2, 4 and 8 s.
     overlap : float
         Largest fraction of the window length two hits of one take may share (0: none).
+    refine : bool
+        Refine each hit's extent (default True): after the search at one window length, each of the
+        best windows moves its start and end, block by block, to the extent nearest the query (its
+        energies' features under the search length's normalisation) among those of one to two query
+        durations (and the search length) that keep at least half of the window or of themselves in
+        it; hits are then ranked by that distance and kept apart as before. A hit so covers the event
+        rather than a window-sized piece of it. Extents shorter than the query are not tried: their
+        mean energies are noisier and match wrong places by chance. False: every hit is one window of
+        the search length.
     body_map, unmapped
         As for :class:`~fmdistance.search.MotionSearch`.
 
@@ -149,12 +158,14 @@ class WindowSearch:
         feature_set: str = "61-LOG-cons-nqua-norm",
         lengths=None,
         overlap: float = 0.0,
+        refine: bool = True,
         body_map=None,
         unmapped: str = "drop",
     ):
         self.feature_set = feature_set
         self.lengths = lengths
         self.overlap = overlap
+        self.refine = refine
         self.body_map = body_map
         self.unmapped = unmapped
 
@@ -393,7 +404,9 @@ class WindowSearch:
             )
         return ((x[0] - win.mean) / win.scale).astype(np.float32)
 
-    def find(self, query, k: int = 10, *, length: float | None = None, **read) -> pd.DataFrame:
+    def find(
+        self, query, k: int = 10, *, length: float | None = None, refine: bool | None = None, **read
+    ) -> pd.DataFrame:
         """The ``k`` best windows of the library for ``query``, one per event.
 
         Parameters
@@ -402,7 +415,10 @@ class WindowSearch:
             A profile, an entry index, a motion file, an entry name, or ``"ENTRY@START-END"`` (seconds).
         k : int
         length : float, optional
-            Window length in seconds (default: the configured length nearest the query's duration).
+            Window length in seconds of the search (default: the configured length nearest the query's
+            duration).
+        refine : bool, optional
+            Refine each hit's extent (default: the ``refine`` the search was made with); see the class.
         **read
             ``fps``, ``asf``, ``skip_frames``, ``up_axis``, ``keep_leading_frames`` for a query file.
 
@@ -411,7 +427,8 @@ class WindowSearch:
         DataFrame
             ``rank, name, label, path, start_s, end_s, start_frame, end_frame, length_s, distance, search,
             index`` (``index``: the row of :attr:`table_`; frames are 0-based file frames, ``end_frame``
-            the last one the window's energies use; ``search`` is ``"exact"``). A whole library entry as
+            the last one the hit's energies use; ``length_s`` the hit's length, which refinement varies;
+            ``search`` is ``"exact"``). A whole library entry as
             the query leaves its own take out; a piece of one does not. ``attrs`` holds the query's
             duration, the window length and notes.
         """
@@ -428,11 +445,95 @@ class WindowSearch:
             d2[np.isin(win.take, own)] = np.inf
             if not np.isfinite(d2).any():
                 raise FMDistanceError(f"{q.what}: no other take has windows this long to compare it with")
-        picks = _suppress(d2, win.take, win.start, n, int(k), float(self.overlap))
-        diff = win.features[picks].astype(np.float64) - qf.astype(np.float64)
-        exact = np.einsum("ij,ij->i", diff, diff)
-        order = np.argsort(exact, kind="stable")
-        return self._frame(picks[order], exact[order], win, n, q)
+        refine = self.refine if refine is None else refine
+        want = int(k) * (2 if refine else 1)  # refined hits may grow into one another: some spare
+        while True:
+            picks = _suppress(d2, win.take, win.start, n, want, float(self.overlap))
+            diff = win.features[picks].astype(np.float64) - qf.astype(np.float64)
+            exact = np.einsum("ij,ij->i", diff, diff)
+            rows, starts, lengths = win.take[picks], win.start[picks].astype(np.int64), np.full(len(picks), n)
+            if not refine:
+                break
+            starts, lengths, exact = self._refine(q, qf, win, n, rows, starts, exact)
+            keep = _distinct(rows, starts, lengths, exact, float(self.overlap))
+            if len(keep) >= k or len(picks) < want:
+                rows, starts, lengths, exact = rows[keep], starts[keep], lengths[keep], exact[keep]
+                break
+            want *= 2
+        order = np.argsort(exact, kind="stable")[: int(k)]
+        return self._frame(rows[order], starts[order], lengths[order], exact[order], win, n, q)
+
+    def _extent_distances(self, qf: np.ndarray, win: _Length, rows: np.ndarray, starts: np.ndarray,
+                          lengths: np.ndarray) -> np.ndarray:  # fmt: skip
+        """Squared distances to the query's features of windows of any lengths (``starts``, ``lengths`` in
+        blocks of the takes ``rows``), normalised as the windows of ``win``."""
+        out = np.full(len(rows), np.inf)
+        ups = self.table_.meta["up_axis"].astype(str).str.lower().to_numpy() if "up_axis" in self.table_.meta else None
+        need = ("quaternion" if self.spec_.quaternion else "euler", "root")
+        for (sig, _key), idx in self._groups().items():
+            pos = np.full(len(self.table_), -1, dtype=np.int64)
+            pos[idx] = np.arange(len(idx))
+            sel = np.flatnonzero(pos[rows] >= 0)
+            if not len(sel):
+                continue
+            cache = self._prefix.setdefault((sig, _key, id(self.blocks_)), {})
+            w = extent_energies([self.blocks_[i] for i in idx], pos[rows[sel]], starts[sel], lengths[sel], need=need,
+                                prefix=cache)  # fmt: skip
+            if not len(w.euler):
+                w.euler = np.zeros_like(w.quaternion)
+            if not len(w.quaternion):
+                w.quaternion = w.euler
+            body = self.table_.bodies_of(idx[:1])[0] if self.spec_.weights == "est" else None
+            up = list(ups[rows[sel]]) if ups is not None else ["y"] * len(sel)
+            x = energy_features(self.table_.skeletons[sig], self.spec_, self.overrides_, self.unmapped_, w.euler,
+                                w.quaternion, w.root, up, win.layout or self.layout_,
+                                [body] * len(sel) if body is not None else None)  # fmt: skip
+            diff = (x - win.mean) / win.scale - qf.astype(np.float64)
+            out[sel] = np.einsum("ij,ij->i", diff, diff)
+        return out
+
+    def _refine(self, q: Query, qf: np.ndarray, win: _Length, n: int, rows: np.ndarray, starts: np.ndarray,
+                d2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+        """Each hit's extent (first block, blocks) of 1 to 2 query durations nearest the query, keeping half
+        of the window or of itself in the window: a coarse grid of starts and lengths around it, then finer
+        grids down to one block."""
+        size = np.array([self.blocks_[i].n_blocks for i in rows], dtype=np.int64)
+        qn = max(1, round(q.duration / self.hop_))
+        lo, hi = min(n, max(1, qn)), max(n, 2 * qn)
+        a, m, best = starts.copy(), np.full(len(rows), n, dtype=np.int64), d2.copy()
+
+        def improve(da: np.ndarray, db: np.ndarray) -> bool:
+            """Tries every hit moved by each (start, end) shift in blocks; keeps the nearest."""
+            na = (a[:, None] + da[None, :]).ravel()
+            nm = (m[:, None] - da[None, :] + db[None, :]).ravel()
+            who = np.repeat(np.arange(len(rows)), len(da))
+            inside = np.minimum(na + nm, (starts + n)[who]) - np.maximum(na, starts[who])
+            ok = (na >= 0) & (nm >= lo) & (nm <= hi) & (na + nm <= size[who]) & (2 * inside >= np.minimum(nm, n))
+            d = np.full(len(na), np.inf)
+            d[ok] = self._extent_distances(qf, win, rows[who[ok]], na[ok], nm[ok])
+            d = d.reshape(len(rows), len(da))
+            j = np.argmin(d, axis=1)
+            better = d[np.arange(len(rows)), j] < best - 1e-12
+            a[better] = na.reshape(len(rows), -1)[better, j[better]]
+            m[better] = nm.reshape(len(rows), -1)[better, j[better]]
+            best[better] = d[better, j[better]]
+            return bool(better.any())
+
+        reach = max(n, qn)
+        step = max(1, math.ceil(max(reach, hi - lo) / 8))
+        shifts = np.arange(-reach, reach + 1, step)
+        ends = np.arange(lo, hi + 1, step) - n  # lengths lo..hi, from each start
+        da, dl = np.meshgrid(shifts, ends, indexing="ij")
+        improve(da.ravel(), (da + dl).ravel())
+        s3 = np.array([-1, 0, 1])
+        fa, fb = (v.ravel() for v in np.meshgrid(s3, s3, indexing="ij"))
+        while step > 1:
+            step = max(1, step // 2)
+            improve(fa * step, fb * step)
+        for _ in range(8):  # at one block, until nothing nearer
+            if not improve(fa, fb):
+                break
+        return a, m, best
 
     def _meta_arrays(self) -> dict[str, np.ndarray]:
         """name, label and path of :attr:`table_` as arrays (pandas row lookups are slow)."""
@@ -442,18 +543,17 @@ class WindowSearch:
                                 if c in self.table_.meta})  # fmt: skip
         return self._meta[1]
 
-    def _frame(self, picks: np.ndarray, d2: np.ndarray, win: _Length, n: int, q: Query) -> pd.DataFrame:
-        rows = win.take[picks]
-        starts = win.start[picks]
+    def _frame(self, rows: np.ndarray, starts: np.ndarray, lengths: np.ndarray, d2: np.ndarray, win: _Length, n: int,
+               q: Query) -> pd.DataFrame:  # fmt: skip
         hop = np.array([self.blocks_[i].hop_frames for i in rows], dtype=np.int64)
         first = np.array([self.blocks_[i].start_frame for i in rows], dtype=np.int64)
         fps = np.array([self.blocks_[i].fps for i in rows], dtype=float)
         start_frame = first + starts * hop
-        end_frame = start_frame + n * hop + 4
+        end_frame = start_frame + lengths * hop + 4
         cols: dict[str, Any] = {"rank": np.arange(1, len(rows) + 1)}
         cols |= {c: values[rows] for c, values in self._meta_arrays().items()}
         cols |= {"start_s": start_frame / fps, "end_s": end_frame / fps, "start_frame": start_frame,
-                 "end_frame": end_frame, "length_s": n * hop / fps, "distance": np.sqrt(np.maximum(d2, 0.0)),
+                 "end_frame": end_frame, "length_s": lengths * hop / fps, "distance": np.sqrt(np.maximum(d2, 0.0)),
                  "search": np.full(len(rows), "exact", dtype=object), "index": rows}  # fmt: skip
         out = pd.DataFrame(cols)
         out.attrs.update(notes=self.notes_ + win.notes, query=q.what, query_duration_s=q.duration,
@@ -494,9 +594,26 @@ def _suppress(d2: np.ndarray, take: np.ndarray, start: np.ndarray, n: int, k: in
         m = min(total, 4 * m)
 
 
+def _distinct(rows: np.ndarray, starts: np.ndarray, lengths: np.ndarray, d2: np.ndarray, overlap: float) -> np.ndarray:
+    """The hits (indices, nearest first) that share no more than ``overlap`` of the shorter one's blocks
+    with a nearer hit of their take."""
+    chosen: list[int] = []
+    by_take: dict[int, list[tuple[int, int]]] = {}
+    for i in np.argsort(d2, kind="stable"):
+        if not np.isfinite(d2[i]):
+            break
+        t, a, b = int(rows[i]), int(starts[i]), int(starts[i] + lengths[i])
+        if any(min(b, e) - max(a, s) > overlap * min(b - a, e - s) + 1e-9 for s, e in by_take.get(t, ())):
+            continue
+        chosen.append(int(i))
+        by_take.setdefault(t, []).append((a, b))
+    return np.asarray(chosen, dtype=np.int64)
+
+
 def find(query, library, k: int = 10, **kwargs: Any) -> pd.DataFrame:
     """One-shot :meth:`WindowSearch.find` (the features of the windows are computed for this query only)."""
     length = kwargs.pop("length", None)
+    refine = kwargs.pop("refine", None)
     read = {key: kwargs.pop(key) for key in ("fps", "asf", "skip_frames", "up_axis", "keep_leading_frames")
             if key in kwargs}  # fmt: skip
-    return WindowSearch(**kwargs).fit(library).find(query, k, length=length, **read)
+    return WindowSearch(**kwargs).fit(library).find(query, k, length=length, refine=refine, **read)
