@@ -2,7 +2,8 @@
 
 Long takes: ``--sessions`` sessions, each joining one trial of each of ``--actions`` paper226 actions
 (120 fps AMC) in a random order with 0.5 s cross-fades (fmdistance.subsequence._join.join_motions:
-angles blended without wrap, root path continued). Queries: other trials of those actions, in no
+angles blended without wrap, root path continued); a take's true segment runs from the middle of
+the fade before it to the middle of the one after. Queries: other trials of those actions, in no
 session. A hit is right when it overlaps a true segment of the query's action with IoU >= 0.5.
 Reported: top-1 rate and recall@10 (a right hit among the 10) of ``find`` (window length = the
 query's duration, and the default nearest of 1/2/4/8 s with "inside" = at least half the window in
@@ -117,11 +118,16 @@ def main() -> int:
             used.add(p)
             motions.append(m)
             names.append(a)
-        long, spans = join_motions(motions, fade=0.5)
+        fade = 0.5
+        long, spans = join_motions(motions, fade=fade)
         name = f"session{s:02d}"
         fmdistance.io.writers.write_amc(sess_dir / f"{name}.amc", long)
         shutil.copy(asf0, sess_dir / f"{name}.asf")
-        truth += [(name, a, a0, a1) for a, (a0, a1) in zip(names, spans, strict=True)]
+        # a take's true segment runs from the middle of the fade before it to the middle of the one after
+        # (join_motions' spans hold both fades whole, so neighbours would share 0.5 s)
+        half = fade / 2
+        truth += [(name, a, a0 + half * (i > 0), a1 - half * (i < len(spans) - 1))
+                  for i, (a, (a0, a1)) in enumerate(zip(names, spans, strict=True))]  # fmt: skip
     queries = []
     for a in actions:
         rest = [p for p in pool[a] if p not in used]

@@ -12,10 +12,12 @@ import pytest
 from fmdistance.cli import main
 from fmdistance.datasets import synthetic
 from fmdistance.datasets.synthetic import make_motion
+from fmdistance.errors import FMDistanceError
 from fmdistance.io.writers import write_bvh
 from fmdistance.library import Library, index_library
 from fmdistance.subsequence import WindowSearch, parse_query, read_windows, segment, window_blocks_of, windows_path
-from fmdistance.subsequence._find import _suppress
+from fmdistance.subsequence._features import extent_energies, window_energies
+from fmdistance.subsequence._find import _distinct, _suppress
 from fmdistance.subsequence._join import join_motions
 
 KINDS = ["walk", "kick", "wave", "run", "punch", "jump"]
@@ -172,6 +174,11 @@ def test_cli_json_contract(session, capsys) -> None:
     assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1"]) == 0
     text = capsys.readouterr().out
     assert "1 s windows" in text and "session" in text
+    # refined by default (the 2 s piece found whole through 1 s windows); --no-refine: one window each
+    assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1", "-O", "json"]) == 0
+    assert json.loads(capsys.readouterr().out)[0]["length_s"] == 2.0
+    assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1", "--no-refine", "-O", "json"]) == 0
+    assert {r["length_s"] for r in json.loads(capsys.readouterr().out)} == {1.0}
 
 
 @pytest.mark.parametrize(
@@ -276,3 +283,60 @@ def test_a_query_of_another_rig_under_a_cross_rig_set(session, tmp_path: Path) -
         WindowSearch().fit(out).find(str(amc))
     hits = WindowSearch(feature_set="31-LOG-cons-qua-norm").fit(out).find(str(amc), k=3, length=2)
     assert len(hits) == 3 and any("canonical joints" in n for n in hits.attrs["notes"])
+
+
+@pytest.mark.parametrize(("a", "b", "length"), [(10.5, 14.5, 1.0), (3.0, 5.0, 8.0), (20.25, 23.75, 2.0)])
+def test_refinement_recovers_a_piece_searched_at_another_length(session, a, b, length) -> None:
+    """Searched with windows of another length, the hit's extent is refined to the piece itself."""
+    out, _, _ = session
+    s = WindowSearch().fit(out)
+    top = s.find(f"session@{a:g}-{b:g}", k=3, length=length).iloc[0]
+    assert top["name"] == "session" and top["distance"] < 1e-3
+    assert top["start_s"] == pytest.approx(a) and top["length_s"] == pytest.approx(b - a)
+    assert top["start_frame"] == round(a * 120) and top["end_frame"] == round(b * 120) + 4
+    plain = s.find(f"session@{a:g}-{b:g}", k=3, length=length, refine=False)
+    assert (plain["length_s"] == length).all() and plain.attrs["window_s"] == length
+
+
+def test_refined_hits_cover_more_of_their_segment(session) -> None:
+    """Whole takes as queries: refined hits overlap the true segment of their action at least as well
+    as the fixed windows do, on average, and never overlap one another in a take."""
+    out, takes, spans = session
+    s = WindowSearch().fit(out)
+
+    def iou(h, seg) -> float:
+        inter = max(0.0, min(h["end_s"], seg[1]) - max(h["start_s"], seg[0]))
+        return inter / (max(h["end_s"], seg[1]) - min(h["start_s"], seg[0]))
+
+    got = {True: [], False: []}
+    for kind, seg in zip(KINDS, spans, strict=True):
+        for refine in (True, False):
+            hits = s.find(str(takes / "bvh" / f"{kind}_01.bvh"), k=10, refine=refine)
+            assert (hits["distance"].diff().dropna() >= 0).all()
+            mine = hits[hits["name"] == "session"]
+            got[refine].append(max((iou(h, seg) for _, h in mine.iterrows()), default=0.0))
+            iv = sorted(zip(mine["start_s"], mine["start_s"] + mine["length_s"], strict=True))
+            assert all(b0 >= a1 - 1e-9 for (_a0, a1), (b0, _b1) in zip(iv, iv[1:], strict=False))
+    assert np.mean(got[True]) >= np.mean(got[False]) - 1e-9
+
+
+def test_extent_energies_equal_window_energies(session) -> None:
+    out, _, _ = session
+    blocks = list(read_windows(out)[0].values())
+    w = window_energies(blocks, 6)
+    e = extent_energies(blocks, w.take, w.start, np.full(len(w.take), 6))
+    np.testing.assert_allclose(e.quaternion, w.quaternion, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(e.root, w.root, rtol=1e-12, atol=1e-12)
+    with pytest.raises(FMDistanceError, match="inside its take"):
+        extent_energies(blocks, [0], [blocks[0].n_blocks - 1], [2])
+
+
+def test_distinct_keeps_refined_hits_apart() -> None:
+    rows = np.array([0, 0, 0, 1, 0])
+    starts = np.array([10, 12, 20, 10, 14])
+    lengths = np.array([4, 8, 4, 4, 2])
+    d2 = np.array([0.1, 0.0, 0.2, 0.3, 0.05])
+    # 12..20 first; 10..14 and 14..16 overlap it; 20..24 touches it only; take 1 is another take
+    assert _distinct(rows, starts, lengths, d2, 0.0).tolist() == [1, 2, 3]
+    # half of the shorter one may be shared: 10..14 shares 2 of 4 blocks with 12..20
+    assert _distinct(rows, starts, lengths, d2, 0.5).tolist() == [1, 0, 2, 3]

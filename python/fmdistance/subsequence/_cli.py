@@ -80,6 +80,13 @@ def add_parsers(sub) -> None:
         help="largest fraction of a window two hits in one take may share (default 0: none)",
     )
     p.add_argument(
+        "--no-refine",
+        dest="refine",
+        action="store_false",
+        help="report every hit as one window of the search length (default: each hit's start and end refined, "
+        "block by block, to the extent of 1-2 query durations nearest the query)",
+    )
+    p.add_argument(
         "--feature-set",
         "-f",
         default="61-LOG-cons-nqua-norm",
@@ -165,8 +172,8 @@ def cmd_find(args, out) -> int:
 
     lib = Library.open(args.library)
     body_map, unmapped = rig_options(args, lib.settings)
-    s = WindowSearch(feature_set=args.feature_set, lengths=args.windows, overlap=args.overlap, body_map=body_map,
-                     unmapped=unmapped).fit(lib)  # fmt: skip
+    s = WindowSearch(feature_set=args.feature_set, lengths=args.windows, overlap=args.overlap, refine=args.refine,
+                     body_map=body_map, unmapped=unmapped).fit(lib)  # fmt: skip
     res = s.find(args.query, k=args.k, length=args.length, **_read(args))
     _notes(res.attrs.get("notes", []), args.output, out)
     cols = ["rank", "name", "label", "start_s", "end_s", "start_frame", "end_frame", "length_s", "distance", "search",

@@ -227,6 +227,7 @@ class WindowSearch:
         self.n_frames_ = int(sum(b.n_blocks * b.hop_frames for b in self.blocks_))
         self._cache: dict[tuple[int, str | None, Layout | None], _Length] = {}
         self._prefix: dict[tuple, dict] = {}  # prefix sums per rig group, shared by all lengths
+        self._extent_ctx: tuple = (None,)  # what refining needs per rig group (see _extent_distances)
         return self
 
     def _groups(self) -> dict[tuple[str, str], np.ndarray]:
@@ -468,25 +469,31 @@ class WindowSearch:
         """Squared distances to the query's features of windows of any lengths (``starts``, ``lengths`` in
         blocks of the takes ``rows``), normalised as the windows of ``win``."""
         out = np.full(len(rows), np.inf)
-        ups = self.table_.meta["up_axis"].astype(str).str.lower().to_numpy() if "up_axis" in self.table_.meta else None
+        key = (id(self.table_), id(self.blocks_))
+        if getattr(self, "_extent_ctx", (None,))[0] != key:  # what every call needs, once per fitted library
+            meta = self.table_.meta
+            ups = meta["up_axis"].astype(str).str.lower().to_numpy() if "up_axis" in meta else np.full(len(meta), "y")
+            groups = []
+            for (sig, gkey), idx in self._groups().items():
+                pos = np.full(len(meta), -1, dtype=np.int64)
+                pos[idx] = np.arange(len(idx))
+                body = self.table_.bodies_of(idx[:1])[0] if self.spec_.weights == "est" else None
+                groups.append((sig, pos, [self.blocks_[i] for i in idx],
+                               self._prefix.setdefault((sig, gkey, id(self.blocks_)), {}), body))  # fmt: skip
+            self._extent_ctx = (key, ups, groups)
+        _key, ups, groups = self._extent_ctx
         need = ("quaternion" if self.spec_.quaternion else "euler", "root")
-        for (sig, _key), idx in self._groups().items():
-            pos = np.full(len(self.table_), -1, dtype=np.int64)
-            pos[idx] = np.arange(len(idx))
+        for sig, pos, blocks, cache, body in groups:
             sel = np.flatnonzero(pos[rows] >= 0)
             if not len(sel):
                 continue
-            cache = self._prefix.setdefault((sig, _key, id(self.blocks_)), {})
-            w = extent_energies([self.blocks_[i] for i in idx], pos[rows[sel]], starts[sel], lengths[sel], need=need,
-                                prefix=cache)  # fmt: skip
+            w = extent_energies(blocks, pos[rows[sel]], starts[sel], lengths[sel], need=need, prefix=cache)
             if not len(w.euler):
                 w.euler = np.zeros_like(w.quaternion)
             if not len(w.quaternion):
                 w.quaternion = w.euler
-            body = self.table_.bodies_of(idx[:1])[0] if self.spec_.weights == "est" else None
-            up = list(ups[rows[sel]]) if ups is not None else ["y"] * len(sel)
             x = energy_features(self.table_.skeletons[sig], self.spec_, self.overrides_, self.unmapped_, w.euler,
-                                w.quaternion, w.root, up, win.layout or self.layout_,
+                                w.quaternion, w.root, list(ups[rows[sel]]), win.layout or self.layout_,
                                 [body] * len(sel) if body is not None else None)  # fmt: skip
             diff = (x - win.mean) / win.scale - qf.astype(np.float64)
             out[sel] = np.einsum("ij,ij->i", diff, diff)
@@ -525,15 +532,15 @@ class WindowSearch:
         ends = np.arange(lo, hi + 1, step) - n  # lengths lo..hi, from each start
         da, dl = np.meshgrid(shifts, ends, indexing="ij")
         improve(da.ravel(), (da + dl).ravel())
-        s3 = np.array([-1, 0, 1])
-        fa, fb = (v.ravel() for v in np.meshgrid(s3, s3, indexing="ij"))
-        while step > 1:
+        s5 = np.arange(-2, 3)
+        fa, fb = (v.ravel() for v in np.meshgrid(s5, s5, indexing="ij"))  # start and end each moved by 0-2 steps
+        while True:
             step = max(1, step // 2)
-            improve(fa * step, fb * step)
-        for _ in range(8):  # at one block, until nothing nearer
-            if not improve(fa, fb):
-                break
-        return a, m, best
+            for _ in range(4 if step > 1 else 8):  # at this step, until nothing nearer
+                if not improve(fa * step, fb * step):
+                    break
+            if step == 1:
+                return a, m, best
 
     def _meta_arrays(self) -> dict[str, np.ndarray]:
         """name, label and path of :attr:`table_` as arrays (pandas row lookups are slow)."""
