@@ -181,7 +181,9 @@ def cmd_find(args, out) -> int:
     res = res[[c for c in cols if c in res.columns]]
     if args.output == "table":
         a = res.attrs
-        print(f"{len(res)} best {a['window_s']:g} s windows for {a['query']} ({a['query_duration_s']:.2f} s) under "
+        how = f"{a['window_s']:g} s windows"
+        how = f"hits ({how}, extents refined)" if a.get("refined") else how
+        print(f"{len(res)} best {how} for {a['query']} ({a['query_duration_s']:.2f} s) under "
               f"{args.feature_set}, among {a['n_windows']} windows of {a['n_takes']} takes ({a['search']} search):",
               file=out)  # fmt: skip
         shown = res.copy()

@@ -431,7 +431,8 @@ class WindowSearch:
             the last one the hit's energies use; ``length_s`` the hit's length, which refinement varies;
             ``search`` is ``"exact"``). A whole library entry as
             the query leaves its own take out; a piece of one does not. ``attrs`` holds the query's
-            duration, the window length and notes.
+            duration, the window length (``window_s``), whether extents were refined (``refined``) and
+            notes.
         """
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
             raise FMDistanceError(f"k must be a whole number >= 1, got {k!r}")
@@ -462,7 +463,9 @@ class WindowSearch:
                 break
             want *= 2
         order = np.argsort(exact, kind="stable")[: int(k)]
-        return self._frame(rows[order], starts[order], lengths[order], exact[order], win, n, q)
+        out = self._frame(rows[order], starts[order], lengths[order], exact[order], win, n, q)
+        out.attrs["refined"] = bool(refine)
+        return out
 
     def _extent_distances(self, qf: np.ndarray, win: _Length, rows: np.ndarray, starts: np.ndarray,
                           lengths: np.ndarray) -> np.ndarray:  # fmt: skip
