@@ -25,118 +25,16 @@ type Item = (PathBuf, String, Option<f64>, usize, i64);
 /// The last is the factor that turns its angles into radians (for the glitch steps).
 type AmcArg = (Vec<(String, usize)>, Vec<bool>, Vec<f64>, Vec<Vec<(u8, usize)>>, RootArg, HeadingArg, f64);
 
-/// Each joint's rotation step from frame to frame (the glitch detector's rule 1): the chord
-/// vector of `q_t* q_(t+1)`, the quaternions composed in rotation order from the Euler channels
-/// times `to_rad` (as `fmdistance.glitch` does; only the last bits of sin and cos may differ).
-struct Steps {
-    /// (axis, column) of every factor, joint after joint; `ends[j]` ends joint j's factors.
-    factors: Vec<(u8, usize)>,
-    ends: Vec<usize>,
-    half: f64,
-    prev: Vec<[f64; 4]>,
-    q: Vec<[f64; 4]>,
-    ang: Vec<f64>,
-    sin: Vec<f64>,
-    cos: Vec<f64>,
-    started: bool,
-    /// Per joint, its steps (frames - 1 of them): each track's own stream, read track by track.
-    out: Vec<Vec<[f64; 3]>>,
-}
-
-impl Steps {
-    fn new(joints: &[Vec<(u8, usize)>], to_rad: f64) -> Self {
-        let mut factors = Vec::new();
-        let mut ends = Vec::new();
-        for j in joints {
-            factors.extend_from_slice(j);
-            ends.push(factors.len());
-        }
-        let nf = factors.len();
-        let nj = joints.len();
-        Steps {
-            factors,
-            ends,
-            half: to_rad / 2.0,
-            prev: vec![[1.0, 0.0, 0.0, 0.0]; nj],
-            q: vec![[1.0, 0.0, 0.0, 0.0]; nj],
-            ang: vec![0.0; nf.div_ceil(4) * 4],
-            sin: vec![0.0; nf.div_ceil(4) * 4],
-            cos: vec![0.0; nf.div_ceil(4) * 4],
-            started: false,
-            out: vec![Vec::new(); nj],
-        }
-    }
-
-    fn frame(&mut self, row: &[f64]) {
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above)
-            unsafe { self.frame_avx2(row) };
-            return;
-        }
-        self.frame_impl(row);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn frame_avx2(&mut self, row: &[f64]) {
-        self.frame_impl(row)
-    }
-
-    #[inline(always)]
-    fn frame_impl(&mut self, row: &[f64]) {
-        for (a, &(_, col)) in self.ang.iter_mut().zip(&self.factors) {
-            *a = row[col] * self.half;
-        }
-        for ((a, s), c) in self.ang.chunks_exact(4).zip(self.sin.chunks_exact_mut(4)).zip(self.cos.chunks_exact_mut(4)) {
-            let x = [a[0], a[1], a[2], a[3]];
-            if x.iter().all(|v| v.abs() < 1e5) {
-                let (sv, cv) = fmcore::quat::sin_cos_v(x);
-                s.copy_from_slice(&sv);
-                c.copy_from_slice(&cv);
-            } else {
-                for l in 0..4 {
-                    (s[l], c[l]) = fmcore::quat::sin_cos(x[l]);
-                }
-            }
-        }
-        let mut from = 0;
-        for (j, &end) in self.ends.iter().enumerate() {
-            let mut q = [1.0, 0.0, 0.0, 0.0];
-            for i in from..end {
-                let mut h = [self.cos[i], 0.0, 0.0, 0.0];
-                h[1 + self.factors[i].0 as usize] = self.sin[i];
-                q = if i == from { h } else { qmul(q, h) };
-            }
-            from = end;
-            self.q[j] = q;
-        }
-        if self.started {
-            for ((a, b), out) in self.prev.iter().zip(&self.q).zip(self.out.iter_mut()) {
-                let [aw, ax, ay, az] = *a;
-                let [bw, bx, by, bz] = *b;
-                let dw = aw * bw + ax * bx + ay * by + az * bz;
-                let sign = if dw < 0.0 { -2.0 } else { 2.0 };
-                out.push([
-                    (aw * bx - ax * bw - ay * bz + az * by) * sign,
-                    (aw * by + ax * bz - ay * bw - az * bx) * sign,
-                    (aw * bz - ax * by + ay * bx - az * bw) * sign,
-                ]);
-            }
-        }
-        std::mem::swap(&mut self.prev, &mut self.q);
-        self.started = true;
-    }
-}
-
-/// The profiler and, when asked, a copy of every frame it sees and the rotation steps (for the
-/// glitch detector).
+/// The profiler and, when asked, a copy of every frame it sees (for the glitch detector; the
+/// profiler keeps the rotation steps).
 struct Tee<'a> {
     prof: &'a mut Profiler,
     keep: Option<&'a mut Collect>,
-    steps: Option<&'a mut Steps>,
     skip: usize,
 }
+
+/// Per joint, its rotation steps (frames - 1 of them), as the profiler kept them.
+type Steps = Vec<Vec<[f64; 3]>>;
 
 impl FrameSink for Tee<'_> {
     #[inline]
@@ -148,9 +46,6 @@ impl FrameSink for Tee<'_> {
         self.prof.frame(row);
         if let Some(c) = self.keep.as_deref_mut() {
             c.frame(row);
-        }
-        if let Some(st) = self.steps.as_deref_mut() {
-            st.frame(row);
         }
     }
 }
@@ -238,27 +133,20 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
             spec.hop = s.hop;
             spec.heading = bvh_heading(s, &h)?.map(|(lateral, up)| HeadingSpec { lateral, up });
             spec.validate().map_err(io_err)?;
-            let mut steps = s.keep.then(|| {
-                let joints: Vec<Vec<(u8, usize)>> = spec.joints.iter().map(|j| j.axes.clone()).collect();
-                Steps::new(&joints, std::f64::consts::PI / 180.0)
-            });
+            let mut prof = Profiler::new(spec).map_err(io_err)?;
             if s.keep {
                 // the declared frame count, within what the bytes can hold (two bytes a value at least)
                 let most = bytes.len() / (2 * h.n_channels.max(1));
                 let n = usize::try_from(h.frames_declared).unwrap_or(usize::MAX).min(most);
                 frames.data.reserve(n * h.n_channels);
-                if let Some(st) = steps.as_mut() {
-                    for o in st.out.iter_mut() {
-                        o.reserve(n);
-                    }
-                }
+                prof.keep_steps(n);
             }
-            let mut prof = Profiler::new(spec).map_err(io_err)?;
             let keep = if s.keep { Some(&mut frames) } else { None };
-            let d = bvh::read_data(&mut r, &h, &mut Tee { prof: &mut prof, keep, steps: steps.as_mut(), skip: *skip })?;
+            let d = bvh::read_data(&mut r, &h, &mut Tee { prof: &mut prof, keep, skip: *skip })?;
+            let steps = prof.take_steps();
             Ok((Parsed::Bvh { h, d, r: prof.finish(), rate: fps }, frames, steps))
         } else {
-            let (lay, (_, rotation, scale, joints, root, heading, to_rad)) = usize::try_from(*amc_ix)
+            let (lay, (_, rotation, scale, joints, root, heading, _)) = usize::try_from(*amc_ix)
                 .ok()
                 .and_then(|i| s.amc.get(i))
                 .ok_or_else(|| io_err("an AMC file without its spec".into()))?;
@@ -267,10 +155,13 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
                 rotation.clone(), scale.clone(), joints.clone(), 1.0 / fps, s.curves, root.clone(), s.hop, *heading, false,
             )
             .map_err(|e| io_err(e.to_string()))?;
-            let mut steps = s.keep.then(|| Steps::new(joints, *to_rad));
             let mut prof = Profiler::new(spec).map_err(io_err)?;
+            if s.keep {
+                prof.keep_steps(0);
+            }
             let keep = if s.keep { Some(&mut frames) } else { None };
-            let info = amc::parse(&bytes[..], lay, &mut Tee { prof: &mut prof, keep, steps: steps.as_mut(), skip: *skip })?;
+            let info = amc::parse(&bytes[..], lay, &mut Tee { prof: &mut prof, keep, skip: *skip })?;
+            let steps = prof.take_steps();
             Ok((Parsed::Amc { info, r: prof.finish(), k: rotation.len() }, frames, steps))
         }
     };
@@ -370,9 +261,12 @@ pub fn profile_files<'py>(
                     o.set_item("frames", frames.data.into_pyarray(py).reshape([frames.rows, k])?)?;
                 }
                 if let Some(st) = steps {
-                    let nj = st.ends.len();
+                    let nj = st.len();
                     let rows = frames.rows.saturating_sub(1);
-                    let flat: Vec<f64> = st.out.iter().flat_map(|v| v.iter().flatten().copied()).collect();
+                    let mut flat: Vec<f64> = Vec::with_capacity(nj * rows * 3);
+                    for v in &st {
+                        flat.extend_from_slice(v.as_flattened());
+                    }
                     o.set_item("steps", flat.into_pyarray(py).reshape([nj, rows, 3])?)?;
                 }
             }
@@ -385,18 +279,6 @@ pub fn profile_files<'py>(
 /// The glitch detector's rule 2 (cheap tests) for one skeleton: rotation tracks as indices into
 /// the steps' joints with weights, translation joints as a column per axis (-1: none) with weights.
 type GlitchSpec = (Vec<usize>, Vec<f64>, Vec<[i64; 3]>, Vec<f64>);
-
-#[inline(always)]
-fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    let [aw, ax, ay, az] = a;
-    let [bw, bx, by, bz] = b;
-    [
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ]
-}
 
 #[inline(always)]
 fn median5(a: f64, b: f64, c: f64, d: f64, e: f64) -> f64 {

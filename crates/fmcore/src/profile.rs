@@ -370,6 +370,10 @@ pub struct Profiler {
     /// The body root's world rotation this frame (row-major), with a heading spec.
     r_world: [f64; 9],
     frames: FrameStats,
+    /// With [`Profiler::keep_steps`]: each joint's rotation step from frame to frame, the chord
+    /// vector of `q_t* q_(t+1)` of the quaternions this pass composes anyway (the glitch detector's
+    /// rule 1, track by track).
+    steps: Option<Vec<Vec<[f64; 3]>>>,
     #[cfg(target_arch = "x86_64")]
     avx2: bool,
 }
@@ -493,10 +497,24 @@ impl Profiler {
             frame_stats: SumStats::new(if spec.heading.is_some() { FRAME_STATS } else { 0 }),
             r_world: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
             frames,
+            steps: None,
             #[cfg(target_arch = "x86_64")]
             avx2: std::is_x86_feature_detected!("avx2"),
             spec,
         })
+    }
+
+    /// Keeps each joint's rotation steps from now on (room for `reserve` per joint); see
+    /// [`Profiler::take_steps`].
+    pub fn keep_steps(&mut self, reserve: usize) {
+        self.steps = Some((0..self.n_joints).map(|_| Vec::with_capacity(reserve)).collect());
+    }
+
+    /// The steps kept since [`Profiler::keep_steps`]: per joint of the spec, one per frame after the
+    /// first, `2 sign(a.b) vec(conj(a) b)` of consecutive rotations a, b (the identity for a joint
+    /// without axes).
+    pub fn take_steps(&mut self) -> Option<Vec<Vec<[f64; 3]>>> {
+        self.steps.take()
     }
 
     pub fn channels(&self) -> usize {
@@ -755,6 +773,21 @@ impl Profiler {
             }
             if i > 0 {
                 let p = &ch.prev_raw;
+                if let Some(st) = self.steps.as_mut() {
+                    // the chord vector is the same for either sign of p: p is the previous frame's
+                    // quaternion in the hemisphere of the one before, q this frame's as composed
+                    for l in 0..L.min(nj - ci * L) {
+                        let (aw, ax, ay, az) = (p[0][l], p[1][l], p[2][l], p[3][l]);
+                        let (bw, bx, by, bz) = (q[0][l], q[1][l], q[2][l], q[3][l]);
+                        let dw = aw * bw + ax * bx + ay * by + az * bz;
+                        let sign = if dw < 0.0 { -2.0 } else { 2.0 };
+                        st[ci * L + l].push([
+                            (aw * bx - ax * bw - ay * bz + az * by) * sign,
+                            (aw * by + ax * bz - ay * bw - az * bx) * sign,
+                            (aw * bz - ax * by + ay * bx - az * bw) * sign,
+                        ]);
+                    }
+                }
                 let dot = vmap(|l| q[0][l] * p[0][l] + q[1][l] * p[1][l] + q[2][l] * p[2][l] + q[3][l] * p[3][l]);
                 // chord between the unit quaternions: padded lanes (identity) add 0
                 let chord = vmap(|l| (2.0 - 2.0 * dot[l].abs()).max(0.0).sqrt());
