@@ -13,6 +13,8 @@ resolved once per fingerprint and run.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import os
 import warnings
 from collections.abc import Callable, Iterator
@@ -198,6 +200,19 @@ def chunks(jobs: list[Any], sizes: list[int]) -> Iterator[list[int]]:
         yield cur
 
 
+@contextlib.contextmanager
+def _gc_paused() -> Iterator[None]:
+    """The cyclic garbage collector off for the block: the entries of a run make many containers and
+    no cycles, and each collection would walk every one of them again."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def run_batches(
     jobs: list[dict[str, Any]],
     sizes: list[int],
@@ -226,14 +241,15 @@ def run_batches(
                            hop=hop, curves=curves)  # fmt: skip
 
     try:
-        fut = submit(batches[0])
-        for b, ix in enumerate(batches):
-            while not wait_futures([fut], timeout=0.25).done:
-                pass  # the calling thread stays free to take Ctrl-C
-            got = fut.result()
-            if b + 1 < len(batches):
-                fut = submit(batches[b + 1])
-            on_batch(ix, got, specs)
+        with _gc_paused():
+            fut = submit(batches[0])
+            for b, ix in enumerate(batches):
+                while not wait_futures([fut], timeout=0.25).done:
+                    pass  # the calling thread stays free to take Ctrl-C
+                got = fut.result()
+                if b + 1 < len(batches):
+                    fut = submit(batches[b + 1])
+                on_batch(ix, got, specs)
     except BaseException:
         if cancel is not None:
             cancel.set()
@@ -275,6 +291,10 @@ def glitch_entry(p, frames: np.ndarray, explicit_skip: int | None, candidates=No
     ``candidates``: the tracks the core's cheap pass left (None: all)."""
     from ..glitch import GLITCH_COLUMNS, find_glitches
 
+    if candidates is not None and not candidates[0] and not candidates[1]:
+        # the core found every value finite and no track that can hold a glitch: the rule would find
+        # none (the columns of an empty Glitches)
+        return {"glitch_frames": 0, "glitch_events": 0, "glitch_score": 0.0}
     try:
         return find_glitches(glitch_motion(p, frames, explicit_skip), candidates=candidates).columns()
     except Exception:  # noqa: BLE001 - as glitch_columns: null is "not known", never a failed entry
