@@ -296,20 +296,38 @@ fn cheap_jumps(steps: &[[f64; 3]], weight: f64, min_disp: f64, min_ratio: f64) -
     if n == 0 {
         return 0;
     }
-    let at = |i: isize| steps[i.clamp(0, n as isize - 1) as usize];
     let thr = (min_disp / weight).powi(2);
-    let mut count = 0;
-    for t in 0..n as isize {
+    let ratio2 = min_ratio * min_ratio;
+    let test = |s: &[f64; 3], w: [&[f64; 3]; 5]| -> bool {
         let mut r2 = 0.0;
         let mut m2 = 0.0;
         for c in 0..3 {
-            let m = median5(at(t - 2)[c], at(t - 1)[c], at(t)[c], at(t + 1)[c], at(t + 2)[c]);
-            let d = steps[t as usize][c] - m;
+            let m = median5(w[0][c], w[1][c], w[2][c], w[3][c], w[4][c]);
+            let d = s[c] - m;
             r2 += d * d;
             m2 += m * m;
         }
         let loose = r2 * (1.0 + 1e-6) + 1e-12;
-        if loose > thr && loose > min_ratio * min_ratio * m2 {
+        loose > thr && loose > ratio2 * m2
+    };
+    // the ends: windows padded with the end values
+    let clamped = |t: usize| {
+        let at = |i: isize| &steps[i.clamp(0, n as isize - 1) as usize];
+        let t = t as isize;
+        test(&steps[t as usize], [at(t - 2), at(t - 1), at(t), at(t + 1), at(t + 2)])
+    };
+    let mut count = 0;
+    let mut ends: Vec<usize> = (0..n.min(2)).collect();
+    ends.extend((n.saturating_sub(2).max(2)..n).filter(|&t| t >= 2));
+    for t in ends {
+        count += usize::from(clamped(t));
+    }
+    if count >= 2 {
+        return count;
+    }
+    // the inside: whole windows
+    for w in steps.windows(5) {
+        if test(&w[2], [&w[0], &w[1], &w[2], &w[3], &w[4]]) {
             count += 1;
             if count >= 2 {
                 return count;
@@ -345,10 +363,7 @@ fn candidates(
     let mut one = vec![[0.0; 3]; n - 1];
     for (ti, &ji) in rot.iter().enumerate() {
         let track = &steps[(ji * per + start.min(rows)) * 3..(ji + 1) * per * 3];
-        for (s, v) in one.iter_mut().zip(track.chunks_exact(3)) {
-            *s = [v[0], v[1], v[2]];
-        }
-        if cheap_jumps(&one, rot_w[ti], min_disp, min_ratio) >= 2 {
+        if cheap_jumps(track.as_chunks::<3>().0, rot_w[ti], min_disp, min_ratio) >= 2 {
             out_r.push(ti);
         }
     }
