@@ -298,6 +298,19 @@ fn cheap_jumps(steps: &[[f64; 3]], weight: f64, min_disp: f64, min_ratio: f64) -
     }
     let thr = (min_disp / weight).powi(2);
     let ratio2 = min_ratio * min_ratio;
+    // a step is off its window's median by at most the track's range, axis by axis: a track whose
+    // ranges cannot reach the threshold holds no jump
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for v in steps {
+        for c in 0..3 {
+            lo[c] = lo[c].min(v[c]);
+            hi[c] = hi[c].max(v[c]);
+        }
+    }
+    let reach: f64 = (0..3).map(|c| (hi[c] - lo[c]).powi(2)).sum();
+    if reach.is_finite() && reach * (1.0 + 1e-3) + 1e-12 <= thr {
+        return 0;
+    }
     let test = |s: &[f64; 3], w: [&[f64; 3]; 5]| -> bool {
         let mut r2 = 0.0;
         let mut m2 = 0.0;
