@@ -61,6 +61,15 @@ struct Done {
     panic: Option<String>,
 }
 
+/// A vector of 3-vectors as its flat values, in place.
+fn flat3(v: Vec<[f64; 3]>) -> Vec<f64> {
+    let mut v = std::mem::ManuallyDrop::new(v);
+    let (ptr, len, cap) = (v.as_mut_ptr(), v.len(), v.capacity());
+    // SAFETY: [f64; 3] is three f64 with f64's alignment and no padding, so the allocation holds
+    // len * 3 f64 of a capacity of cap * 3, with the layout a Vec<f64> of that capacity frees
+    unsafe { Vec::from_raw_parts(ptr.cast::<f64>(), len * 3, cap * 3) }
+}
+
 fn hex(d: &[u8]) -> String {
     const H: &[u8; 16] = b"0123456789abcdef";
     let mut s = String::with_capacity(d.len() * 2);
@@ -185,7 +194,8 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
 /// could not be read) and either `error` (the exception a single-file call would raise) or
 /// `header` (BVH: as `bvh_header`, with its fingerprint) / `info` (AMC), `data` (BVH data info),
 /// `result` (as `profile_bvh`), `rate` and, with `keep_frames`, `frames` (the frames profiled,
-/// frames x channels float64).
+/// frames x channels float64) and `steps` (per joint of the spec, its rotation steps: (frames - 1)
+/// x 3 float64).
 ///
 /// `resolve(header)` gives a BVH's heading argument from its header, called once per skeleton
 /// fingerprint. `cancel` stops the files being read at their next chunk and the rest at once.
@@ -261,13 +271,13 @@ pub fn profile_files<'py>(
                     o.set_item("frames", frames.data.into_pyarray(py).reshape([frames.rows, k])?)?;
                 }
                 if let Some(st) = steps {
-                    let nj = st.len();
-                    let rows = frames.rows.saturating_sub(1);
-                    let mut flat: Vec<f64> = Vec::with_capacity(nj * rows * 3);
-                    for v in &st {
-                        flat.extend_from_slice(v.as_flattened());
+                    // one array per joint, each the joint's own buffer (no copy)
+                    let mut tracks = Vec::with_capacity(st.len());
+                    for v in st {
+                        let rows = v.len();
+                        tracks.push(flat3(v).into_pyarray(py).reshape([rows, 3])?);
                     }
-                    o.set_item("steps", flat.into_pyarray(py).reshape([nj, rows, 3])?)?;
+                    o.set_item("steps", tracks)?;
                 }
             }
         }
@@ -353,8 +363,7 @@ fn cheap_jumps(steps: &[[f64; 3]], weight: f64, min_disp: f64, min_ratio: f64) -
 fn candidates(
     x: &[f64],
     k: usize,
-    steps: &[f64],
-    nj: usize,
+    steps: &[&[f64]],
     start: usize,
     spec: &GlitchSpec,
     min_disp: f64,
@@ -372,15 +381,13 @@ fn candidates(
         return (out_r, out_t, true);
     }
     // the steps of frames start.. of each track (a step leads from one frame to the next)
-    let per = rows.saturating_sub(1);
     let mut one = vec![[0.0; 3]; n - 1];
     for (ti, &ji) in rot.iter().enumerate() {
-        let track = &steps[(ji * per + start.min(rows)) * 3..(ji + 1) * per * 3];
+        let track = &steps[ji][start.min(rows) * 3..];
         if cheap_jumps(track.as_chunks::<3>().0, rot_w[ti], min_disp, min_ratio) >= 2 {
             out_r.push(ti);
         }
     }
-    let _ = nj;
     for (ji, cols) in trans.iter().enumerate() {
         let val = |f: usize, a: usize| usize::try_from(cols[a]).map_or(0.0, |c| x[f * k + c]);
         for f in 1..n {
@@ -393,38 +400,62 @@ fn candidates(
     (out_r, out_t, true)
 }
 
+/// Steps as `profile_files` gives them (one (frames - 1) x 3 array per joint) or stacked (joints x
+/// (frames - 1) x 3).
+#[derive(FromPyObject)]
+pub enum StepsArg<'py> {
+    Stacked(numpy::PyReadonlyArray3<'py, f64>),
+    Tracks(Vec<numpy::PyReadonlyArray2<'py, f64>>),
+}
+
 /// The joints of each motion that may hold a glitch: those whose steps pass the cheap tests of
 /// `fmdistance.glitch` at least twice (a superset of the exact rule's), on `threads` threads.
-/// Items are (frames x channels float64 array, their steps as `profile_files` gives them (joints x
-/// (frames - 1) x 3), first
-/// frame, spec index); answers are
-/// (rotation joints, translation joints, finite) with joints as indices into the spec's lists.
+/// Items are (frames x channels float64 array, their steps (see [`StepsArg`]), first frame, spec
+/// index); answers are (rotation joints, translation joints, finite) with joints as indices into
+/// the spec's lists.
 #[pyfunction]
 #[pyo3(signature = (items, specs, min_displacement, min_ratio, threads=0))]
 pub fn glitch_candidates<'py>(
     py: Python<'py>,
-    items: Vec<(numpy::PyReadonlyArray2<'py, f64>, numpy::PyReadonlyArray3<'py, f64>, usize, usize)>,
+    items: Vec<(numpy::PyReadonlyArray2<'py, f64>, StepsArg<'py>, usize, usize)>,
     specs: Vec<GlitchSpec>,
     min_displacement: f64,
     min_ratio: f64,
     threads: usize,
 ) -> PyResult<Vec<(Vec<usize>, Vec<usize>, bool)>> {
     use numpy::PyUntypedArrayMethods;
+    let shape_err = || PyValueError::new_err("steps must be (frames - 1) x 3 per joint");
     let mut views = Vec::with_capacity(items.len());
     for (a, st, start, s) in &items {
         if *s >= specs.len() {
             return Err(PyValueError::new_err("glitch spec index out of range"));
         }
-        let (k, nj) = (a.shape()[1], st.shape()[0]);
-        if st.shape()[1] != a.shape()[0].saturating_sub(1) || st.shape()[2] != 3 {
-            return Err(PyValueError::new_err("steps must be joints x (frames - 1) x 3"));
-        }
-        if specs[*s].0.iter().any(|&j| j >= nj) {
+        let k = a.shape()[1];
+        let per = a.shape()[0].saturating_sub(1);
+        let tracks: Vec<&[f64]> = match st {
+            StepsArg::Stacked(st) => {
+                if st.shape()[1] != per || st.shape()[2] != 3 {
+                    return Err(shape_err());
+                }
+                let sv = st.as_slice().map_err(|_| PyValueError::new_err("steps must be C-contiguous"))?;
+                (0..st.shape()[0]).map(|j| &sv[j * per * 3..(j + 1) * per * 3]).collect()
+            }
+            StepsArg::Tracks(ts) => {
+                let mut v = Vec::with_capacity(ts.len());
+                for t in ts {
+                    if t.shape()[0] != per || t.shape()[1] != 3 {
+                        return Err(shape_err());
+                    }
+                    v.push(t.as_slice().map_err(|_| PyValueError::new_err("steps must be C-contiguous"))?);
+                }
+                v
+            }
+        };
+        if specs[*s].0.iter().any(|&j| j >= tracks.len()) {
             return Err(PyValueError::new_err("a rotation track beyond the steps' joints"));
         }
         let x = a.as_slice().map_err(|_| PyValueError::new_err("frames must be C-contiguous"))?;
-        let sv = st.as_slice().map_err(|_| PyValueError::new_err("steps must be C-contiguous"))?;
-        views.push((x, k, sv, nj, *start, *s));
+        views.push((x, k, tracks, *start, *s));
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -435,7 +466,7 @@ pub fn glitch_candidates<'py>(
         pool.install(|| {
             views
                 .par_iter()
-                .map(|&(x, k, st, nj, start, s)| candidates(x, k, st, nj, start, &specs[s], min_displacement, min_ratio))
+                .map(|(x, k, st, start, s)| candidates(x, *k, st, *start, &specs[*s], min_displacement, min_ratio))
                 .collect()
         })
     }))
