@@ -25,118 +25,16 @@ type Item = (PathBuf, String, Option<f64>, usize, i64);
 /// The last is the factor that turns its angles into radians (for the glitch steps).
 type AmcArg = (Vec<(String, usize)>, Vec<bool>, Vec<f64>, Vec<Vec<(u8, usize)>>, RootArg, HeadingArg, f64);
 
-/// Each joint's rotation step from frame to frame (the glitch detector's rule 1): the chord
-/// vector of `q_t* q_(t+1)`, the quaternions composed in rotation order from the Euler channels
-/// times `to_rad` (as `fmdistance.glitch` does; only the last bits of sin and cos may differ).
-struct Steps {
-    /// (axis, column) of every factor, joint after joint; `ends[j]` ends joint j's factors.
-    factors: Vec<(u8, usize)>,
-    ends: Vec<usize>,
-    half: f64,
-    prev: Vec<[f64; 4]>,
-    q: Vec<[f64; 4]>,
-    ang: Vec<f64>,
-    sin: Vec<f64>,
-    cos: Vec<f64>,
-    started: bool,
-    /// Per joint, its steps (frames - 1 of them): each track's own stream, read track by track.
-    out: Vec<Vec<[f64; 3]>>,
-}
-
-impl Steps {
-    fn new(joints: &[Vec<(u8, usize)>], to_rad: f64) -> Self {
-        let mut factors = Vec::new();
-        let mut ends = Vec::new();
-        for j in joints {
-            factors.extend_from_slice(j);
-            ends.push(factors.len());
-        }
-        let nf = factors.len();
-        let nj = joints.len();
-        Steps {
-            factors,
-            ends,
-            half: to_rad / 2.0,
-            prev: vec![[1.0, 0.0, 0.0, 0.0]; nj],
-            q: vec![[1.0, 0.0, 0.0, 0.0]; nj],
-            ang: vec![0.0; nf.div_ceil(4) * 4],
-            sin: vec![0.0; nf.div_ceil(4) * 4],
-            cos: vec![0.0; nf.div_ceil(4) * 4],
-            started: false,
-            out: vec![Vec::new(); nj],
-        }
-    }
-
-    fn frame(&mut self, row: &[f64]) {
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above)
-            unsafe { self.frame_avx2(row) };
-            return;
-        }
-        self.frame_impl(row);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn frame_avx2(&mut self, row: &[f64]) {
-        self.frame_impl(row)
-    }
-
-    #[inline(always)]
-    fn frame_impl(&mut self, row: &[f64]) {
-        for (a, &(_, col)) in self.ang.iter_mut().zip(&self.factors) {
-            *a = row[col] * self.half;
-        }
-        for ((a, s), c) in self.ang.chunks_exact(4).zip(self.sin.chunks_exact_mut(4)).zip(self.cos.chunks_exact_mut(4)) {
-            let x = [a[0], a[1], a[2], a[3]];
-            if x.iter().all(|v| v.abs() < 1e5) {
-                let (sv, cv) = fmcore::quat::sin_cos_v(x);
-                s.copy_from_slice(&sv);
-                c.copy_from_slice(&cv);
-            } else {
-                for l in 0..4 {
-                    (s[l], c[l]) = fmcore::quat::sin_cos(x[l]);
-                }
-            }
-        }
-        let mut from = 0;
-        for (j, &end) in self.ends.iter().enumerate() {
-            let mut q = [1.0, 0.0, 0.0, 0.0];
-            for i in from..end {
-                let mut h = [self.cos[i], 0.0, 0.0, 0.0];
-                h[1 + self.factors[i].0 as usize] = self.sin[i];
-                q = if i == from { h } else { qmul(q, h) };
-            }
-            from = end;
-            self.q[j] = q;
-        }
-        if self.started {
-            for ((a, b), out) in self.prev.iter().zip(&self.q).zip(self.out.iter_mut()) {
-                let [aw, ax, ay, az] = *a;
-                let [bw, bx, by, bz] = *b;
-                let dw = aw * bw + ax * bx + ay * by + az * bz;
-                let sign = if dw < 0.0 { -2.0 } else { 2.0 };
-                out.push([
-                    (aw * bx - ax * bw - ay * bz + az * by) * sign,
-                    (aw * by + ax * bz - ay * bw - az * bx) * sign,
-                    (aw * bz - ax * by + ay * bx - az * bw) * sign,
-                ]);
-            }
-        }
-        std::mem::swap(&mut self.prev, &mut self.q);
-        self.started = true;
-    }
-}
-
-/// The profiler and, when asked, a copy of every frame it sees and the rotation steps (for the
-/// glitch detector).
+/// The profiler and, when asked, a copy of every frame it sees (for the glitch detector; the
+/// profiler keeps the rotation steps).
 struct Tee<'a> {
     prof: &'a mut Profiler,
     keep: Option<&'a mut Collect>,
-    steps: Option<&'a mut Steps>,
     skip: usize,
 }
+
+/// Per joint, its rotation steps (frames - 1 of them), as the profiler kept them.
+type Steps = Vec<Vec<[f64; 3]>>;
 
 impl FrameSink for Tee<'_> {
     #[inline]
@@ -148,9 +46,6 @@ impl FrameSink for Tee<'_> {
         self.prof.frame(row);
         if let Some(c) = self.keep.as_deref_mut() {
             c.frame(row);
-        }
-        if let Some(st) = self.steps.as_deref_mut() {
-            st.frame(row);
         }
     }
 }
@@ -164,6 +59,15 @@ struct Done {
     sha: Option<String>,
     out: Result<(Parsed, Collect, Option<Steps>), CoreError>,
     panic: Option<String>,
+}
+
+/// A vector of 3-vectors as its flat values, in place.
+fn flat3(v: Vec<[f64; 3]>) -> Vec<f64> {
+    let mut v = std::mem::ManuallyDrop::new(v);
+    let (ptr, len, cap) = (v.as_mut_ptr(), v.len(), v.capacity());
+    // SAFETY: [f64; 3] is three f64 with f64's alignment and no padding, so the allocation holds
+    // len * 3 f64 of a capacity of cap * 3, with the layout a Vec<f64> of that capacity frees
+    unsafe { Vec::from_raw_parts(ptr.cast::<f64>(), len * 3, cap * 3) }
 }
 
 fn hex(d: &[u8]) -> String {
@@ -238,27 +142,20 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
             spec.hop = s.hop;
             spec.heading = bvh_heading(s, &h)?.map(|(lateral, up)| HeadingSpec { lateral, up });
             spec.validate().map_err(io_err)?;
-            let mut steps = s.keep.then(|| {
-                let joints: Vec<Vec<(u8, usize)>> = spec.joints.iter().map(|j| j.axes.clone()).collect();
-                Steps::new(&joints, std::f64::consts::PI / 180.0)
-            });
+            let mut prof = Profiler::new(spec).map_err(io_err)?;
             if s.keep {
                 // the declared frame count, within what the bytes can hold (two bytes a value at least)
                 let most = bytes.len() / (2 * h.n_channels.max(1));
                 let n = usize::try_from(h.frames_declared).unwrap_or(usize::MAX).min(most);
                 frames.data.reserve(n * h.n_channels);
-                if let Some(st) = steps.as_mut() {
-                    for o in st.out.iter_mut() {
-                        o.reserve(n);
-                    }
-                }
+                prof.keep_steps(n);
             }
-            let mut prof = Profiler::new(spec).map_err(io_err)?;
             let keep = if s.keep { Some(&mut frames) } else { None };
-            let d = bvh::read_data(&mut r, &h, &mut Tee { prof: &mut prof, keep, steps: steps.as_mut(), skip: *skip })?;
+            let d = bvh::read_data(&mut r, &h, &mut Tee { prof: &mut prof, keep, skip: *skip })?;
+            let steps = prof.take_steps();
             Ok((Parsed::Bvh { h, d, r: prof.finish(), rate: fps }, frames, steps))
         } else {
-            let (lay, (_, rotation, scale, joints, root, heading, to_rad)) = usize::try_from(*amc_ix)
+            let (lay, (_, rotation, scale, joints, root, heading, _)) = usize::try_from(*amc_ix)
                 .ok()
                 .and_then(|i| s.amc.get(i))
                 .ok_or_else(|| io_err("an AMC file without its spec".into()))?;
@@ -267,10 +164,13 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
                 rotation.clone(), scale.clone(), joints.clone(), 1.0 / fps, s.curves, root.clone(), s.hop, *heading, false,
             )
             .map_err(|e| io_err(e.to_string()))?;
-            let mut steps = s.keep.then(|| Steps::new(joints, *to_rad));
             let mut prof = Profiler::new(spec).map_err(io_err)?;
+            if s.keep {
+                prof.keep_steps(0);
+            }
             let keep = if s.keep { Some(&mut frames) } else { None };
-            let info = amc::parse(&bytes[..], lay, &mut Tee { prof: &mut prof, keep, steps: steps.as_mut(), skip: *skip })?;
+            let info = amc::parse(&bytes[..], lay, &mut Tee { prof: &mut prof, keep, skip: *skip })?;
+            let steps = prof.take_steps();
             Ok((Parsed::Amc { info, r: prof.finish(), k: rotation.len() }, frames, steps))
         }
     };
@@ -294,7 +194,8 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
 /// could not be read) and either `error` (the exception a single-file call would raise) or
 /// `header` (BVH: as `bvh_header`, with its fingerprint) / `info` (AMC), `data` (BVH data info),
 /// `result` (as `profile_bvh`), `rate` and, with `keep_frames`, `frames` (the frames profiled,
-/// frames x channels float64).
+/// frames x channels float64) and `steps` (per joint of the spec, its rotation steps: (frames - 1)
+/// x 3 float64).
 ///
 /// `resolve(header)` gives a BVH's heading argument from its header, called once per skeleton
 /// fingerprint. `cancel` stops the files being read at their next chunk and the rest at once.
@@ -370,10 +271,13 @@ pub fn profile_files<'py>(
                     o.set_item("frames", frames.data.into_pyarray(py).reshape([frames.rows, k])?)?;
                 }
                 if let Some(st) = steps {
-                    let nj = st.ends.len();
-                    let rows = frames.rows.saturating_sub(1);
-                    let flat: Vec<f64> = st.out.iter().flat_map(|v| v.iter().flatten().copied()).collect();
-                    o.set_item("steps", flat.into_pyarray(py).reshape([nj, rows, 3])?)?;
+                    // one array per joint, each the joint's own buffer (no copy)
+                    let mut tracks = Vec::with_capacity(st.len());
+                    for v in st {
+                        let rows = v.len();
+                        tracks.push(flat3(v).into_pyarray(py).reshape([rows, 3])?);
+                    }
+                    o.set_item("steps", tracks)?;
                 }
             }
         }
@@ -385,18 +289,6 @@ pub fn profile_files<'py>(
 /// The glitch detector's rule 2 (cheap tests) for one skeleton: rotation tracks as indices into
 /// the steps' joints with weights, translation joints as a column per axis (-1: none) with weights.
 type GlitchSpec = (Vec<usize>, Vec<f64>, Vec<[i64; 3]>, Vec<f64>);
-
-#[inline(always)]
-fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    let [aw, ax, ay, az] = a;
-    let [bw, bx, by, bz] = b;
-    [
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ]
-}
 
 #[inline(always)]
 fn median5(a: f64, b: f64, c: f64, d: f64, e: f64) -> f64 {
@@ -414,20 +306,51 @@ fn cheap_jumps(steps: &[[f64; 3]], weight: f64, min_disp: f64, min_ratio: f64) -
     if n == 0 {
         return 0;
     }
-    let at = |i: isize| steps[i.clamp(0, n as isize - 1) as usize];
     let thr = (min_disp / weight).powi(2);
-    let mut count = 0;
-    for t in 0..n as isize {
+    let ratio2 = min_ratio * min_ratio;
+    // a step is off its window's median by at most the track's range, axis by axis: a track whose
+    // ranges cannot reach the threshold holds no jump
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for v in steps {
+        for c in 0..3 {
+            lo[c] = lo[c].min(v[c]);
+            hi[c] = hi[c].max(v[c]);
+        }
+    }
+    let reach: f64 = (0..3).map(|c| (hi[c] - lo[c]).powi(2)).sum();
+    if reach.is_finite() && reach * (1.0 + 1e-3) + 1e-12 <= thr {
+        return 0;
+    }
+    let test = |s: &[f64; 3], w: [&[f64; 3]; 5]| -> bool {
         let mut r2 = 0.0;
         let mut m2 = 0.0;
         for c in 0..3 {
-            let m = median5(at(t - 2)[c], at(t - 1)[c], at(t)[c], at(t + 1)[c], at(t + 2)[c]);
-            let d = steps[t as usize][c] - m;
+            let m = median5(w[0][c], w[1][c], w[2][c], w[3][c], w[4][c]);
+            let d = s[c] - m;
             r2 += d * d;
             m2 += m * m;
         }
         let loose = r2 * (1.0 + 1e-6) + 1e-12;
-        if loose > thr && loose > min_ratio * min_ratio * m2 {
+        loose > thr && loose > ratio2 * m2
+    };
+    // the ends: windows padded with the end values
+    let clamped = |t: usize| {
+        let at = |i: isize| &steps[i.clamp(0, n as isize - 1) as usize];
+        let t = t as isize;
+        test(&steps[t as usize], [at(t - 2), at(t - 1), at(t), at(t + 1), at(t + 2)])
+    };
+    let mut count = 0;
+    let mut ends: Vec<usize> = (0..n.min(2)).collect();
+    ends.extend((n.saturating_sub(2).max(2)..n).filter(|&t| t >= 2));
+    for t in ends {
+        count += usize::from(clamped(t));
+    }
+    if count >= 2 {
+        return count;
+    }
+    // the inside: whole windows
+    for w in steps.windows(5) {
+        if test(&w[2], [&w[0], &w[1], &w[2], &w[3], &w[4]]) {
             count += 1;
             if count >= 2 {
                 return count;
@@ -440,8 +363,7 @@ fn cheap_jumps(steps: &[[f64; 3]], weight: f64, min_disp: f64, min_ratio: f64) -
 fn candidates(
     x: &[f64],
     k: usize,
-    steps: &[f64],
-    nj: usize,
+    steps: &[&[f64]],
     start: usize,
     spec: &GlitchSpec,
     min_disp: f64,
@@ -459,18 +381,13 @@ fn candidates(
         return (out_r, out_t, true);
     }
     // the steps of frames start.. of each track (a step leads from one frame to the next)
-    let per = rows.saturating_sub(1);
     let mut one = vec![[0.0; 3]; n - 1];
     for (ti, &ji) in rot.iter().enumerate() {
-        let track = &steps[(ji * per + start.min(rows)) * 3..(ji + 1) * per * 3];
-        for (s, v) in one.iter_mut().zip(track.chunks_exact(3)) {
-            *s = [v[0], v[1], v[2]];
-        }
-        if cheap_jumps(&one, rot_w[ti], min_disp, min_ratio) >= 2 {
+        let track = &steps[ji][start.min(rows) * 3..];
+        if cheap_jumps(track.as_chunks::<3>().0, rot_w[ti], min_disp, min_ratio) >= 2 {
             out_r.push(ti);
         }
     }
-    let _ = nj;
     for (ji, cols) in trans.iter().enumerate() {
         let val = |f: usize, a: usize| usize::try_from(cols[a]).map_or(0.0, |c| x[f * k + c]);
         for f in 1..n {
@@ -483,38 +400,62 @@ fn candidates(
     (out_r, out_t, true)
 }
 
+/// Steps as `profile_files` gives them (one (frames - 1) x 3 array per joint) or stacked (joints x
+/// (frames - 1) x 3).
+#[derive(FromPyObject)]
+pub enum StepsArg<'py> {
+    Stacked(numpy::PyReadonlyArray3<'py, f64>),
+    Tracks(Vec<numpy::PyReadonlyArray2<'py, f64>>),
+}
+
 /// The joints of each motion that may hold a glitch: those whose steps pass the cheap tests of
 /// `fmdistance.glitch` at least twice (a superset of the exact rule's), on `threads` threads.
-/// Items are (frames x channels float64 array, their steps as `profile_files` gives them (joints x
-/// (frames - 1) x 3), first
-/// frame, spec index); answers are
-/// (rotation joints, translation joints, finite) with joints as indices into the spec's lists.
+/// Items are (frames x channels float64 array, their steps (see [`StepsArg`]), first frame, spec
+/// index); answers are (rotation joints, translation joints, finite) with joints as indices into
+/// the spec's lists.
 #[pyfunction]
 #[pyo3(signature = (items, specs, min_displacement, min_ratio, threads=0))]
 pub fn glitch_candidates<'py>(
     py: Python<'py>,
-    items: Vec<(numpy::PyReadonlyArray2<'py, f64>, numpy::PyReadonlyArray3<'py, f64>, usize, usize)>,
+    items: Vec<(numpy::PyReadonlyArray2<'py, f64>, StepsArg<'py>, usize, usize)>,
     specs: Vec<GlitchSpec>,
     min_displacement: f64,
     min_ratio: f64,
     threads: usize,
 ) -> PyResult<Vec<(Vec<usize>, Vec<usize>, bool)>> {
     use numpy::PyUntypedArrayMethods;
+    let shape_err = || PyValueError::new_err("steps must be (frames - 1) x 3 per joint");
     let mut views = Vec::with_capacity(items.len());
     for (a, st, start, s) in &items {
         if *s >= specs.len() {
             return Err(PyValueError::new_err("glitch spec index out of range"));
         }
-        let (k, nj) = (a.shape()[1], st.shape()[0]);
-        if st.shape()[1] != a.shape()[0].saturating_sub(1) || st.shape()[2] != 3 {
-            return Err(PyValueError::new_err("steps must be joints x (frames - 1) x 3"));
-        }
-        if specs[*s].0.iter().any(|&j| j >= nj) {
+        let k = a.shape()[1];
+        let per = a.shape()[0].saturating_sub(1);
+        let tracks: Vec<&[f64]> = match st {
+            StepsArg::Stacked(st) => {
+                if st.shape()[1] != per || st.shape()[2] != 3 {
+                    return Err(shape_err());
+                }
+                let sv = st.as_slice().map_err(|_| PyValueError::new_err("steps must be C-contiguous"))?;
+                (0..st.shape()[0]).map(|j| &sv[j * per * 3..(j + 1) * per * 3]).collect()
+            }
+            StepsArg::Tracks(ts) => {
+                let mut v = Vec::with_capacity(ts.len());
+                for t in ts {
+                    if t.shape()[0] != per || t.shape()[1] != 3 {
+                        return Err(shape_err());
+                    }
+                    v.push(t.as_slice().map_err(|_| PyValueError::new_err("steps must be C-contiguous"))?);
+                }
+                v
+            }
+        };
+        if specs[*s].0.iter().any(|&j| j >= tracks.len()) {
             return Err(PyValueError::new_err("a rotation track beyond the steps' joints"));
         }
         let x = a.as_slice().map_err(|_| PyValueError::new_err("frames must be C-contiguous"))?;
-        let sv = st.as_slice().map_err(|_| PyValueError::new_err("steps must be C-contiguous"))?;
-        views.push((x, k, sv, nj, *start, *s));
+        views.push((x, k, tracks, *start, *s));
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -525,7 +466,7 @@ pub fn glitch_candidates<'py>(
         pool.install(|| {
             views
                 .par_iter()
-                .map(|&(x, k, st, nj, start, s)| candidates(x, k, st, nj, start, &specs[s], min_displacement, min_ratio))
+                .map(|(x, k, st, start, s)| candidates(x, *k, st, *start, &specs[*s], min_displacement, min_ratio))
                 .collect()
         })
     }))
