@@ -1,0 +1,265 @@
+"""Search and evaluation at scale: leave-one-out 1-NN, the 114-set sweep, ``fmdistance search`` from
+the command line, and approximate (faiss) search, on generated data shaped like real profiles.
+
+    python bench/bench_scale.py [--only loo,sweep,cli,ann] [--loo-sizes 10000,100000]
+                                [--sweep-takes 3000] [--cli-sizes 3000,1000000]
+                                [--ann-sizes 1000000,10000000] [--dim 62] [--queries 1000]
+
+* ``loo``: ``nearest(X, X, 1, exclude_self=True)`` on clustered 62-dimensional vectors (the size of
+  62-LOG sets, z-normalised), wall time and peak traced memory (numpy reports its buffers to
+  ``tracemalloc``), and the process's peak resident memory.
+* ``sweep``: :func:`fmdistance.analysis.sweep` over the 114 feature sets on a table of generated takes
+  (profiles of :mod:`fmdistance.datasets.synthetic` motions, jittered per take and channel).
+* ``cli``: wall time of ``python -m fmdistance search ENTRY -l LIB`` in a fresh process, median of
+  runs after one warm-up run (which fills the feature cache); the library file is written column by
+  column, so 10^6 entries take seconds to make.
+* ``ann``: :mod:`fmdistance.search._ann` (faiss) recall@10 against exact search and ms per query
+  (single queries and batches), with build time and index memory.
+
+Figures are printed; nothing is asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def clustered(n: int, dim: int, seed: int = 0, clusters: int = 200, dtype=np.float64) -> np.ndarray:
+    """z-normalised-looking vectors: ``clusters`` centres, spread per dimension like log energies."""
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(size=(clusters, dim)).astype(dtype)
+    spread = rng.uniform(0.1, 0.5, size=dim).astype(dtype)
+    X = np.empty((n, dim), dtype=dtype)
+    step = 1_000_000
+    for s in range(0, n, step):
+        m = min(step, n - s)
+        c = rng.integers(0, clusters, size=m)
+        X[s : s + m] = centres[c] + rng.standard_normal(size=(m, dim), dtype=np.float32).astype(dtype) * spread
+    return X
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+# ------------------------------------------------------------------------------------------ loo
+def bench_loo(sizes: list[int], dim: int) -> None:
+    from fmdistance.search import nearest
+
+    print(f"Leave-one-out 1-NN: nearest(X, X, 1, exclude_self=True), {dim} features, clustered")
+    print(f"  {'entries':>9} {'seconds':>9} {'peak traced MB':>15} {'peak RSS MB':>12}")
+    for n in sizes:
+        X = clustered(n, dim, seed=1)
+        tracemalloc.start()
+        t = time.perf_counter()
+        nearest(X, X, 1, exclude_self=True)
+        dt = time.perf_counter() - t
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        print(f"  {n:>9} {dt:>9.2f} {peak / 2**20:>15.0f} {peak_rss_mb():>12.0f}", flush=True)
+
+
+# ------------------------------------------------------------------------------------------ tables
+def base_profiles(per_class: int = 20, seed: int = 0):
+    import fmdistance
+    from fmdistance.datasets import synthetic
+
+    kinds = [k for k in synthetic.CLASSES for _ in range(per_class)]
+    return [fmdistance.profile(synthetic.make_motion(k, seed=seed + i)) for i, k in enumerate(kinds)], kinds
+
+
+def jittered_rows(n: int, seed: int = 0):
+    """Library rows of ``n`` takes: the generated profiles, each copied with its energies jittered
+    (log-normal, per take and channel), so the classes overlap as real ones do."""
+    from fmdistance.library._library import Library
+
+    profiles, kinds = base_profiles()
+    lib = Library.from_profiles(profiles, labels=kinds, names=[f"b{i}" for i in range(len(profiles))])
+    base = lib.records()
+    rng = np.random.default_rng(seed)
+    rows = []
+    for i in range(n):
+        b = base[i % len(base)]
+        r = dict(b)
+        k = len(b["euler"])
+        g = np.exp(0.35 * rng.standard_normal(k))
+        r["euler"] = b["euler"] * g
+        r["quaternion"] = b["quaternion"] * g
+        r["mean_pose"] = b["mean_pose"] + 0.01 * rng.standard_normal(k)
+        r["name"] = f"take{i:07d}"
+        r["path"] = f"/takes/take{i:07d}.bvh"
+        rows.append(r)
+    return rows, lib._skeletons
+
+
+def generated_table(n: int, seed: int = 0):
+    from fmdistance.library._library import Library
+
+    rows, skeletons = jittered_rows(n, seed)
+    return Library(rows, skeletons).table()
+
+
+def write_big_library(path: Path, n: int, seed: int = 0) -> None:
+    """A library file of ``n`` jittered takes written column by column (no per-row Python)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from fmdistance.library import _store
+    from fmdistance.library._library import Library
+
+    rows, skeletons = jittered_rows(120, seed)
+    small = Library(rows, skeletons).to_arrow(path)
+    rng = np.random.default_rng(seed)
+    pick = pa.array(np.arange(n) % len(rows))
+    cols = {}
+    for name in small.column_names:
+        col = small.column(name).combine_chunks()
+        if name == _store.SKELETON_COLUMN:
+            defs = [None] * n
+            for i, d in enumerate(col.to_pylist()):
+                if d is not None:
+                    defs[i] = d
+            cols[name] = pa.array(defs, type=pa.string())
+        elif name in ("name", "path"):
+            fmt = "take{:07d}" if name == "name" else "takes/take{:07d}.bvh"
+            cols[name] = pa.array([fmt.format(i) for i in range(n)], type=pa.string())
+        elif name in _store.ARRAY_COLUMNS:
+            base = np.stack(col.to_numpy(zero_copy_only=False))
+            k = base.shape[1]
+            vals = base[np.arange(n) % len(rows)]
+            if name == "mean_pose":
+                vals = vals + 0.01 * rng.standard_normal(vals.shape)
+            else:
+                vals = vals * np.exp(0.35 * rng.standard_normal(vals.shape))
+            offsets = pa.array(np.arange(n + 1, dtype=np.int64) * k)
+            cols[name] = pa.LargeListArray.from_arrays(offsets, pa.array(vals.ravel())).cast(pa.list_(pa.float64()))
+        else:
+            cols[name] = col.take(pick)
+    table = pa.table(cols, schema=small.schema)
+    pq.write_table(table, path, compression="zstd")
+
+
+# ------------------------------------------------------------------------------------------ sweep
+def bench_sweep(n: int) -> None:
+    from fmdistance.analysis import sweep
+
+    table = generated_table(n)
+    sweep(table.subset(list(range(60))))  # imports and first-call costs out of the figure
+    times = []
+    for _ in range(2):
+        t = time.perf_counter()
+        r = sweep(table)
+        times.append(time.perf_counter() - t)
+    best = r.best()
+    print(f"\nSweep of {len(r.results)} feature sets on {n} generated takes: {statistics.median(times):.2f} s "
+          f"(runs {', '.join(f'{x:.2f}' for x in times)}); best {best} at {r.error(best):.2f}% error")  # fmt: skip
+
+
+# ------------------------------------------------------------------------------------------ cli
+def cli_time(lib: Path, query: str, extra: list[str], repeat: int) -> tuple[float, str]:
+    env = dict(os.environ, PYTHONPATH=str(REPO / "python"))
+    cmd = [sys.executable, "-m", "fmdistance", "search", query, "-l", str(lib), "-k", "10", *extra]
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True).stdout  # warm-up, fills the cache
+    ts = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts), out
+
+
+def bench_cli(sizes: list[int], repeat: int) -> None:
+    env = dict(os.environ, PYTHONPATH=str(REPO / "python"))
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], env=env, check=True)
+    bare = time.perf_counter() - t
+    print(f"\nfmdistance search from the command line (a bare `python -c pass` takes {bare:.3f} s)")
+    with tempfile.TemporaryDirectory() as d:
+        for n in sizes:
+            lib = Path(d) / f"lib{n}.fmd"
+            t = time.perf_counter()
+            write_big_library(lib, n)
+            made = time.perf_counter() - t
+            mb = lib.stat().st_size / 2**20
+            wall, out = cli_time(lib, "take0000003", [], repeat)
+            line = next((x for x in out.splitlines() if "nearest" in x), "")
+            print(f"  {n:>9} entries ({mb:.0f} MB, written in {made:.1f} s): {wall:.3f} s wall, median of {repeat}",
+                  flush=True)  # fmt: skip
+            print(f"  {'':>9} {line.strip()}")
+            for extra in (["--exact"], ["-O", "json"]):
+                try:
+                    w, _ = cli_time(lib, "take0000003", extra, repeat)
+                    print(f"  {'':>9} with {' '.join(extra)}: {w:.3f} s")
+                except subprocess.CalledProcessError:
+                    pass
+
+
+# ------------------------------------------------------------------------------------------ ann
+def bench_ann(sizes: list[int], dim: int, n_queries: int, k: int = 10) -> None:
+    from fmdistance.search import _ann, nearest
+
+    print(f"\nApproximate search (faiss), {dim} features float32, k={k}, {n_queries} queries held out")
+    for n in sizes:
+        X = clustered(n + n_queries, dim, seed=2, clusters=max(200, n // 5000), dtype=np.float32)
+        Q, X = X[:n_queries].copy(), X[n_queries:]
+        t = time.perf_counter()
+        truth, _ = nearest(X, Q, k)
+        exact_s = time.perf_counter() - t
+        t = time.perf_counter()
+        index = _ann.build(X)
+        build = time.perf_counter() - t
+        idx, _ = index.query(Q[:50], k)  # warm-up
+        t = time.perf_counter()
+        idx, _ = index.query(Q, k)
+        batch_ms = (time.perf_counter() - t) / n_queries * 1e3
+        singles = []
+        for q in Q[:200]:
+            t = time.perf_counter()
+            index.query(q[None, :], k)
+            singles.append(time.perf_counter() - t)
+        recall = np.mean([len(set(a) & set(b)) / k for a, b in zip(idx, truth, strict=True)])
+        print(f"  {n:>9} vectors: {index.kind}; recall@{k} {recall:.4f}; {batch_ms:.3f} ms/query in a batch, "
+              f"{statistics.median(singles) * 1e3:.3f} ms single; build {build:.1f} s; index "
+              f"{index.nbytes / 2**20:.0f} MB; exact {exact_s / n_queries * 1e3:.2f} ms/query", flush=True)  # fmt: skip
+        del X, index
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", default="loo,sweep,cli,ann")
+    ap.add_argument("--loo-sizes", default="10000,100000")
+    ap.add_argument("--sweep-takes", type=int, default=3000)
+    ap.add_argument("--cli-sizes", default="3000,1000000")
+    ap.add_argument("--cli-repeat", type=int, default=5)
+    ap.add_argument("--ann-sizes", default="1000000,10000000")
+    ap.add_argument("--dim", type=int, default=62)
+    ap.add_argument("--queries", type=int, default=1000)
+    args = ap.parse_args()
+    only = set(args.only.split(","))
+    ints = lambda s: [int(float(x)) for x in s.split(",") if x]  # noqa: E731
+    print(json.dumps({"cpus": os.cpu_count(), "python": sys.version.split()[0]}))
+    if "loo" in only:
+        bench_loo(ints(args.loo_sizes), args.dim)
+    if "sweep" in only:
+        bench_sweep(args.sweep_takes)
+    if "cli" in only:
+        bench_cli(ints(args.cli_sizes), args.cli_repeat)
+    if "ann" in only:
+        bench_ann(ints(args.ann_sizes), args.dim, args.queries)
+
+
+if __name__ == "__main__":
+    main()
