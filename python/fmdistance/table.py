@@ -185,13 +185,26 @@ class ProfileTable:
     def stacked(self, signature: str, indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """(n, K) arrays ``euler``, ``quaternion``, ``mean_pose`` of one skeleton's entries."""
         idx = self.groups()[signature] if indices is None else indices
+        key = (signature, np.asarray(idx, dtype=np.int64).tobytes())
+        memo = self.__dict__.setdefault("_stacked_memo", {})
+        if key in memo:  # feature sets of one table share it (a sweep asks for it once per set)
+            return dict(memo[key])
+        out = self._stack(idx)
+        for a in out.values():
+            a.setflags(write=False)  # shared between calls: read-only
+        memo.clear()  # one entry: enough for a sweep, and no table's arrays kept twice over
+        memo[key] = out
+        return dict(out)
+
+    def _stack(self, idx) -> dict[str, np.ndarray]:
         out = {
             "euler": np.vstack([self.euler[i] for i in idx]) if len(idx) else np.zeros((0, 0)),
             "quaternion": np.vstack([self.quaternion[i] for i in idx]) if len(idx) else np.zeros((0, 0)),
             "mean_pose": np.vstack([self.mean_pose[i] for i in idx]) if len(idx) else np.zeros((0, 0)),
         }
         if "mean_rotation" in self.meta and len(idx):
-            rots = [self.meta["mean_rotation"].iloc[int(i)] for i in idx]
+            col = self.meta["mean_rotation"].to_numpy()
+            rots = [col[int(i)] for i in idx]
             if all(r is not None and not (isinstance(r, float) and np.isnan(r)) for r in rots):
                 sizes = {len(r) for r in rots}
                 if len(sizes) == 1:

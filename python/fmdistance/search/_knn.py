@@ -167,10 +167,10 @@ class ExactIndex:
                 qa[:, d + 1] = qq * (1.0 - eps)
             best_d = np.full((m, kk), np.inf)
             best_i = np.full((m, kk), n, dtype=np.int64)
-            G = np.empty((m, _BX), dtype=np.float32)
+            G = np.empty(m * min(_BX, n), dtype=np.float32)
             for c0 in range(0, n, _BX):
                 b = min(_BX, n - c0)
-                g = G[:, :b]
+                g = G[: m * b].reshape(m, b)  # contiguous, so the product writes into it
                 if few:  # lower bounds of the squared distances
                     np.matmul(q32, np.asarray(X[c0 : c0 + b], dtype=np.float32).T, out=g)
                     g *= -2.0
