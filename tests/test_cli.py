@@ -158,7 +158,10 @@ def test_search_entry_and_file(library, tmp_path):
     want = search.query(fmdistance.profile(q), k=3)
     assert rc == EXIT_OK and [r["name"] for r in rows] == want["name"].tolist()
     assert [r["label"] for r in rows] == want["label"].tolist()
-    np.testing.assert_allclose([r["distance"] for r in rows], want["distance"], rtol=1e-9)  # JSON: 10 digits
+    # the second search answers from the feature cache the first one filled: float32 features
+    assert any(p.name.endswith(".npy") for p in (library / ".lib.fmd.cache").iterdir())
+    np.testing.assert_allclose([r["distance"] for r in rows], want["distance"], rtol=1e-6)
+    assert {r["search"] for r in rows} == {"exact"}
 
 
 def test_evaluate(library):

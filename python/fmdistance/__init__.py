@@ -18,13 +18,18 @@ True
 """
 
 from .errors import FMDistanceError, FMDistanceWarning, MotionFileError, ParseError, TooFewFramesError
-from .io import read
-from .motion import Channel, Joint, Motion, Note, Skeleton
-from .profile import EnergyProfile, profile
+from .profile import EnergyProfile, profile  # eager: the function, not the submodule, is fmdistance.profile
 
 __version__ = "0.1.0"
 
+# everything loads on first use, so that a command (``fmdistance search``) imports only what it needs
 _LAZY = {
+    "read": ("fmdistance.io", "read"),
+    "Motion": ("fmdistance.motion", "Motion"),
+    "Skeleton": ("fmdistance.motion", "Skeleton"),
+    "Joint": ("fmdistance.motion", "Joint"),
+    "Channel": ("fmdistance.motion", "Channel"),
+    "Note": ("fmdistance.motion", "Note"),
     "Library": ("fmdistance.library", "Library"),
     "index_library": ("fmdistance.library", "index_library"),
     "ProfileTable": ("fmdistance.table", "ProfileTable"),

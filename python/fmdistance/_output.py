@@ -5,13 +5,14 @@ from __future__ import annotations
 import json
 import os
 import re
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from .errors import show_path
-from .table import UNLABELLED, has_label
 
-__all__ = ["json_key", "json_records", "print_frame", "short_path", "LABEL_COLUMNS"]
+if TYPE_CHECKING:  # pandas loads when a frame is printed, not with the command line
+    import pandas as pd
+
+__all__ = ["json_key", "json_records", "print_frame", "print_records", "short_path", "LABEL_COLUMNS"]
 
 #: Columns that hold labels: in text tables a missing one reads :data:`~fmdistance.table.UNLABELLED`.
 LABEL_COLUMNS = ("label", "predicted")
@@ -37,6 +38,8 @@ def json_records(df: pd.DataFrame) -> list[dict]:
 
 
 def _for_people(df: pd.DataFrame) -> pd.DataFrame:
+    from .table import UNLABELLED, has_label
+
     out = df.copy()
     for c in LABEL_COLUMNS:
         if c in out:
@@ -55,6 +58,36 @@ def print_frame(df: pd.DataFrame, fmt: str, out) -> None:
         df.to_csv(out, index=False)
     else:
         out.write(_for_people(df).to_string(index=False) + "\n")
+
+
+def _cell(v: object) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return f"{v:.6f}"
+    return str(v)
+
+
+def print_records(rows: list[dict], columns: list[str], fmt: str, out) -> None:
+    """Rows of dicts as :func:`print_frame` writes a frame, without pandas (the fast paths of the
+    command line): a right-aligned text table, CSV, or JSON records."""
+    if fmt == "json":
+        json.dump([{json_key(c): r.get(c) for c in columns} for r in rows], out, indent=2)
+        out.write("\n")
+        return
+    if fmt == "csv":
+        import csv
+
+        w = csv.writer(out, lineterminator="\n")
+        w.writerow(columns)
+        w.writerows([["" if r.get(c) is None else r.get(c) for c in columns] for r in rows])
+        return
+    unlabelled = "(unlabelled)"  # fmdistance.table.UNLABELLED, without importing pandas
+    cells = [[unlabelled if c in LABEL_COLUMNS and not r.get(c) else _cell(r.get(c)) for c in columns] for r in rows]
+    widths = [max([len(c)] + [len(row[j]) for row in cells]) for j, c in enumerate(columns)]
+    lines = [" ".join(c.rjust(w) for c, w in zip(columns, widths, strict=True))]
+    lines += [" ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)) for row in cells]
+    out.write("\n".join(lines) + "\n")
 
 
 def short_path(path: object) -> str:

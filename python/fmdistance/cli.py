@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import pickle
 import sys
 import warnings
 from collections.abc import Sequence
@@ -17,13 +18,12 @@ from ._argtypes import HelpFormatter, add_rig_args, rig_options, use_help_format
 from ._argtypes import non_negative_int as _non_negative_int
 from ._argtypes import positive_float as _positive_float
 from ._argtypes import positive_int as _positive_int
-from ._output import json_records, print_frame, short_path
+from ._output import json_records, print_frame, print_records, short_path
 from .checks import KINDS as _FLAG_KINDS
 from .checks import kind_of as _kind_of
 from .errors import FMDistanceError, FMDistanceWarning
 from .io import read
 from .profile import EnergyProfile, profile
-from .table import UNLABELLED
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
 
@@ -295,6 +295,8 @@ def _open_table(path):
 
 def _unlabelled_note(table, what: str, out) -> int:
     """Says how many unlabelled entries ``what`` leaves out; returns that number."""
+    from .table import UNLABELLED
+
     n = len(table) - table.n_labelled
     if n:
         print(f"note: {n} of {len(table)} entries are {UNLABELLED} and left out of {what}", file=out)
@@ -302,27 +304,65 @@ def _unlabelled_note(table, what: str, out) -> int:
 
 
 def cmd_search(args, out) -> int:
+    from .search._fast import COLUMNS, cached_query
+
+    exact = True if args.exact else None
+    profile_options = {"fps": args.fps, "asf": args.asf, "skip_frames": args.skip_frames,
+                       "keep_leading_frames": args.keep_leading_frames}  # fmt: skip
+    if not args.pca and not args.skeleton and args.library.is_file():
+        # a warm feature cache answers without opening the library (no pandas, pyarrow, scikit-learn)
+        hit = cached_query(args.library, args.query, feature_set=args.feature_set, k=args.k,
+                           body_map=getattr(args, "body_map", None), unmapped=getattr(args, "unmapped", None),
+                           exact=exact, profile_options=profile_options)  # fmt: skip
+        if hit is not None:
+            _print_notes(hit.notes, args.output, out)
+            if args.output == "table":
+                print(f"{len(hit.rows)} nearest of {hit.what} under {args.feature_set}, among {hit.n_searched} "
+                      f"entries ({_search_words(hit.search)}):", file=out)  # fmt: skip
+            rows = [r | {"search": hit.search} for r in hit.rows] if args.output != "table" else hit.rows
+            print_records(rows, [*COLUMNS, "search"] if args.output != "table" else list(COLUMNS), args.output, out)
+            return EXIT_OK
     from .search import MotionSearch, resolve_query, restrict_for_query, select_skeleton
 
     lib, table = _open_table(args.library)
+    full = table
     body_map, unmapped = rig_options(args, lib.settings)
     if args.skeleton:
         table = select_skeleton(table, args.skeleton)
-    q = resolve_query(table, args.query, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames,
-                      keep_leading_frames=args.keep_leading_frames)  # fmt: skip
+    q = resolve_query(table, args.query, **profile_options)
+    n_before = len(table)
     table, q, note = restrict_for_query(table, args.feature_set, q, body_map=body_map)
-    search = MotionSearch(feature_set=args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped)
+    search = MotionSearch(feature_set=args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
+                          exact=exact)  # fmt: skip
     search.fit(table)
+    if not args.pca and not args.skeleton and len(table) <= n_before:
+        from .search._fast import fill_cache
+
+        signature = None if len(table) == n_before else str(table.meta["skeleton"].iloc[0])
+        try:  # best effort: a search never fails for its cache
+            fill_cache(args.library, lib, full, search, signature, note)
+        except (OSError, TypeError, AttributeError, ValueError, pickle.PicklingError):
+            pass
     _print_notes(([note] if note else []) + search.notes_, args.output, out)
     res = search.query(q, k=args.k)
-    cols = [c for c in ("rank", "name", "label", "distance", "format", "path") if c in res.columns]
+    kind = res.attrs.get("search", "exact")
+    if res.attrs.get("note") and res.attrs["note"] not in (note,):
+        _print_notes([res.attrs["note"]], args.output, out)
+    cols = [c for c in COLUMNS if c in res.columns]
     res = res[cols]
     if args.output == "table":
         what = table.meta["name"].iloc[q] if isinstance(q, int) else q.path
         pca = f" (PCA {search.pca_.n_components_})" if search.pca_ is not None else ""
-        print(f"{len(res)} nearest of {what} under {args.feature_set}{pca}, among {len(table)} entries:", file=out)
+        print(f"{len(res)} nearest of {what} under {args.feature_set}{pca}, among {len(table)} entries "
+              f"({_search_words(kind)}):", file=out)  # fmt: skip
+    else:
+        res = res.assign(search=kind)
     print_frame(res, args.output, out)
     return EXIT_OK
+
+
+def _search_words(kind: str) -> str:
+    return "exact search" if kind == "exact" else f"approximate search, {kind.replace('-', ' ')}"
 
 
 def _print_notes(notes, fmt: str, out) -> None:
@@ -412,7 +452,13 @@ FEATURE_SET_HELP = "feature set name (114 in all, such as 31-LOG-cons-qua-norm; 
 OUTPUT_HELP = "table for people, csv, or json (snake_case keys)"
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: The commands this module defines: running one of them builds only their parsers (the other
+#: modules' parsers import their packages: pandas, matplotlib...), so ``search`` starts fast.
+_OWN_COMMANDS = ("profile", "info", "index", "search", "evaluate", "reproduce", "demo")
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or with ``command`` (one of this module's) of the ones defined here."""
     parser = argparse.ArgumentParser(
         prog="fmdistance", description="Fast similarity of motion-capture takes (FMDistance).",
         formatter_class=HelpFormatter,
@@ -476,6 +522,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pca", type=_positive_int, help="keep this many principal components (at most the feature "
                    "or entry count: more is clipped, with a warning)")  # fmt: skip
     p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
+    p.add_argument("--exact", action="store_true",
+                   help="brute-force search (default: exact up to 100000 entries, faiss HNSW above)")  # fmt: skip
     _reader_args(p)
     add_rig_args(p)
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table", help=OUTPUT_HELP)
@@ -491,16 +539,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", "-O", choices=("table", "json"), default="table", help="table for people, or json")
     p.set_defaults(func=cmd_evaluate)
 
-    from .analysis._cli import add_parsers as add_analysis_parsers
-    from .datasets._cli import add_datasets_parser
+    if command not in _OWN_COMMANDS:
+        from .analysis._cli import add_parsers as add_analysis_parsers
+        from .datasets._cli import add_datasets_parser
 
-    add_analysis_parsers(sub)
-    add_datasets_parser(sub)
+        add_analysis_parsers(sub)
+        add_datasets_parser(sub)
 
-    # fmdistance serve: the web app (fmdistance.web; fastapi and uvicorn load only when it runs)
-    from .web._cli import add_serve_parser
+        # fmdistance serve: the web app (fmdistance.web; fastapi and uvicorn load only when it runs)
+        from .web._cli import add_serve_parser
 
-    add_serve_parser(sub)
+        add_serve_parser(sub)
 
     p = sub.add_parser("reproduce", help="the paper in one command: download CMU trials, index, sweep, report")
     p.add_argument("--data", type=Path, required=True, help="folder for the CMU files (SS/SS.asf, SS/SS_TT.amc)")
@@ -537,7 +586,9 @@ def _warning_printer(show):
 
 def main(argv: Sequence[str] | None = None, *, out=None) -> int:
     out = out or sys.stdout
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    first = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(first if first in _OWN_COMMANDS else None)
     args = parser.parse_args(argv)
     with warnings.catch_warnings():
         warnings.simplefilter("default", FMDistanceWarning)  # each once

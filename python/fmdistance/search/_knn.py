@@ -1,12 +1,16 @@
 from __future__ import annotations
 
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from ..errors import FMDistanceError, FMDistanceWarning
-from ..table import ProfileTable
+
+if TYPE_CHECKING:  # the kernel loads without pandas (the command line's cached search)
+    import pandas as pd
+
+    from ..table import ProfileTable
 
 _PAIRS = 1 << 20  # candidate pairs whose distance is recomputed at once
 #: Block of the screening pass: queries x library rows whose float32 distances are held at once
@@ -81,6 +85,7 @@ class ExactIndex:
 
     kind = "exact"
     exact = True
+    note: str | None = None  # why this index was chosen, when it was not what was asked for
 
     def __init__(self, X: np.ndarray, *, sq_norms: np.ndarray | None = None) -> None:
         X = np.asarray(X)
@@ -317,6 +322,10 @@ class MotionSearch:
     unmapped : {"drop", "warn", "error"}, default="drop"
         Joints the body map cannot place and canonical joints a rig lacks: leave them out (with a
         note in :attr:`notes_`), also warn, or raise (:func:`~fmdistance.features.compute_features`).
+    exact : bool, optional
+        ``True``: brute-force search; ``False``: approximate (faiss HNSW); default: exact up to
+        :data:`~fmdistance.search.APPROXIMATE_ABOVE` entries, approximate above. Results say which
+        (``attrs["search"]``).
 
     Attributes
     ----------
@@ -354,11 +363,13 @@ class MotionSearch:
         pca: int | None = None,
         body_map=None,
         unmapped: str = "drop",
+        exact: bool | None = None,
     ):
         self.feature_set = feature_set
         self.pca = pca
         self.body_map = body_map
         self.unmapped = unmapped
+        self.exact = exact
 
     def fit(self, table: ProfileTable) -> MotionSearch:
         from ..features import FMDistance, select_entries
@@ -377,9 +388,21 @@ class MotionSearch:
         self.n_input_ = len(table)
         self.notes_ = list(notes) + list(self.transformer_.notes_)
         self.features_ = np.ascontiguousarray(X, dtype=np.float64)
-        self.index_ = ExactIndex(self.features_)
-        self.sq_norms_ = self.index_.xx
+        self.sq_norms_ = _row_sq_norms(self.features_)
+        self._index = None
         return self
+
+    @property
+    def index_(self):
+        """The search index over :attr:`features_`, made at the first query: exact up to
+        :data:`~fmdistance.search.APPROXIMATE_ABOVE` entries, faiss HNSW above (``exact`` decides)."""
+        if getattr(self, "_index", None) is None:
+            from ._ann import build
+
+            self._index = build(self.features_, exact=self.exact)
+            if isinstance(self._index, ExactIndex):
+                self._index.xx = self.sq_norms_
+        return self._index
 
     def _fit_pca(self, X: np.ndarray) -> np.ndarray:
         from sklearn.decomposition import PCA
@@ -414,7 +437,8 @@ class MotionSearch:
 
     def _query_across_rigs(self, qt: ProfileTable, k: int) -> pd.DataFrame:
         """The library with the query added, fitted again, so both are compared on the joints both rigs have."""
-        both = MotionSearch(feature_set=self.feature_set, pca=self.pca, body_map=self.body_map, unmapped=self.unmapped)
+        both = MotionSearch(feature_set=self.feature_set, pca=self.pca, body_map=self.body_map, unmapped=self.unmapped,
+                            exact=self.exact)  # fmt: skip
         both.fit(self.table_.concat(qt))
         out = both.query(len(self.table_), k)
         out.attrs["note"] = (
@@ -443,6 +467,8 @@ class MotionSearch:
             exclude = int(hit[0])
             q = self.features_[exclude : exclude + 1]
         else:
+            from ..table import ProfileTable
+
             qt = query if isinstance(query, ProfileTable) else ProfileTable.from_profiles([query])
             if len(qt) == 1 and self._other_rig(qt):
                 return self._query_across_rigs(qt, k)
@@ -459,4 +485,7 @@ class MotionSearch:
         out.insert(0, "rank", np.arange(1, len(out) + 1))
         out["distance"] = dist
         out["index"] = idx
+        out.attrs["search"] = self.index_.kind  # "exact", or the approximate method
+        if self.index_.note:
+            out.attrs["note"] = self.index_.note
         return out
