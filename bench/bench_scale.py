@@ -152,6 +152,49 @@ def write_big_library(path: Path, n: int, seed: int = 0) -> None:
     pq.write_table(table, path, compression="zstd")
 
 
+def prefill_cache(path: Path, feature_set: str = "61-LOG-cons-nqua-norm") -> None:
+    """Fills the search cache of a big generated library as its first search would (features of all
+    entries, normalisation fitted on all), from the packed arrays: opening 10^6 entries as a Library
+    (one Python dict per row) would take minutes."""
+    import pyarrow.parquet as pq
+    from fmdistance.features import FMDistance
+    from fmdistance.library import _store
+    from fmdistance.search._cache import FeatureCache
+    from fmdistance.search._fast import fill_cache
+
+    t = pq.read_table(path, columns=["name", "label", "path", "format", "skeleton", *_store.ARRAY_COLUMNS])
+    base = Path(path).parent
+    meta = t.select(["name", "label", "path", "format", "skeleton"]).to_pandas()
+    meta["path"] = [str(base / p) for p in meta["path"]]
+    packed = np.hstack([np.stack(t.column(c).to_numpy()) for c in _store.ARRAY_COLUMNS])
+    rows, skeletons = jittered_rows(1)
+    skel = next(iter(skeletons.values()))
+    fm = FMDistance(feature_set=feature_set, skeleton=skel).fit(packed)
+
+    class Fitted:  # what fill_cache reads of a fitted MotionSearch
+        pass
+
+    s = Fitted()
+    s.feature_set, s.body_map, s.unmapped = feature_set, None, "drop"
+    s.features_ = fm.transform(packed)
+    s.kept_ = np.arange(len(meta))
+    s.notes_, s.transformer_ = [], fm
+
+    class Lib:
+        settings: dict = {}
+
+    class Table:
+        def __init__(self, meta):
+            self.meta = meta
+
+        def __len__(self) -> int:
+            return len(self.meta)
+
+    tab = Table(meta)
+    FeatureCache(path).store_meta(Lib(), tab)
+    fill_cache(path, Lib(), tab, s, None, None)
+
+
 # ------------------------------------------------------------------------------------------ sweep
 def bench_sweep(n: int) -> None:
     from fmdistance.analysis import sweep
@@ -194,6 +237,10 @@ def bench_cli(sizes: list[int], repeat: int) -> None:
             write_big_library(lib, n)
             made = time.perf_counter() - t
             mb = lib.stat().st_size / 2**20
+            if n > 20_000:
+                t = time.perf_counter()
+                prefill_cache(lib)
+                print(f"  {'':>9} (cache filled from the packed arrays in {time.perf_counter() - t:.1f} s)")
             wall, out = cli_time(lib, "take0000003", [], repeat)
             line = next((x for x in out.splitlines() if "nearest" in x), "")
             print(f"  {n:>9} entries ({mb:.0f} MB, written in {made:.1f} s): {wall:.3f} s wall, median of {repeat}",

@@ -128,7 +128,8 @@ class HNSWIndex:
 def load(path: str | os.PathLike, X: np.ndarray, *, ef_search: int = EF_SEARCH) -> HNSWIndex:
     """An HNSW index written by :meth:`HNSWIndex.save`, over the library vectors ``X``."""
     faiss = _faiss()
-    index = faiss.read_index(str(path))
+    # the vectors memory-mapped, not read (faiss >= 1.9): the graph alone is loaded
+    index = faiss.read_index(str(path), getattr(faiss, "IO_FLAG_MMAP_IFC", 0))
     if index.ntotal != len(X) or index.d != X.shape[1]:
         raise FMDistanceError(f"{path}: the index does not match the library's vectors")
     return HNSWIndex(X, ef_search=ef_search, index=index)
