@@ -26,9 +26,13 @@ __all__ = ["APPROXIMATE_ABOVE", "HNSWIndex", "available", "build", "load"]
 
 #: Libraries (or window sets) of more vectors than this are searched approximately by default.
 APPROXIMATE_ABOVE = 100_000
-#: HNSW graph degree and search breadth: recall@10 >= 0.99 on profile-shaped vectors up to 10^7
-#: (bench/bench_scale.py --only ann).
+#: HNSW graph degree, build breadth and the least search breadth. At 10^6 profile-shaped vectors
+#: efSearch 128 gave recall@10 0.984 (bench/bench_scale.py --only ann), so :class:`HNSWIndex` tunes
+#: efSearch on the library itself after building (:data:`TARGET_RECALL`).
 HNSW_M, EF_CONSTRUCTION, EF_SEARCH = 32, 80, 128
+#: The recall@10 the efSearch tuning aims at, on leave-one-out queries of a sample of the library.
+TARGET_RECALL = 0.995
+_EF_STEPS = (128, 192, 256, 384, 512, 768, 1024)
 
 
 def available() -> bool:
@@ -64,7 +68,6 @@ class HNSWIndex:
                  ef_search: int = EF_SEARCH, index=None) -> None:  # fmt: skip
         faiss = _faiss()
         self.X = X
-        self.ef_search = int(ef_search)
         if index is None:
             X32 = np.ascontiguousarray(X, dtype=np.float32)
             if not np.isfinite(X32).all():
@@ -72,9 +75,36 @@ class HNSWIndex:
             index = faiss.IndexHNSWFlat(X32.shape[1], int(m))
             index.hnsw.efConstruction = int(ef_construction)
             index.add(X32)
+            self.index = index
+            self.ef_search, self.recall_estimate_ = self._tune(int(ef_search))
+            index.hnsw.efSearch = self.ef_search  # stored with the graph by save()
+        else:
+            self.ef_search = max(int(ef_search), int(index.hnsw.efSearch))
+            self.recall_estimate_ = None
         self.index = index
         self.kind = "faiss-hnsw"
         self.note = None
+
+    def _tune(self, ef_min: int, k: int = 10, sample: int = 200) -> tuple[int, float]:
+        """The least efSearch (from ``ef_min``) whose recall@k on ``sample`` library rows as
+        leave-one-out queries reaches :data:`TARGET_RECALL`, and that recall."""
+        n = self.index.ntotal
+        if n <= k + 1:
+            return ef_min, 1.0
+        rows = np.random.default_rng(0).choice(n, size=min(sample, n), replace=False)
+        Q = np.asarray(self.X[np.sort(rows)])
+        truth = ExactIndex(self.X).query(Q, k + 1)[0]
+        truth = [set(t[t != r][:k]) for t, r in zip(truth, np.sort(rows), strict=True)]
+        recall = 0.0
+        ef = ef_min
+        for ef in [e for e in _EF_STEPS if e >= ef_min] or [ef_min]:
+            self.index.hnsw.efSearch = ef
+            _, got = self.index.search(np.ascontiguousarray(Q, dtype=np.float32), k + 1)
+            hits = [len(set(g[g != r][:k]) & t) for g, r, t in zip(got, np.sort(rows), truth, strict=True)]
+            recall = float(np.sum(hits)) / (k * len(truth))
+            if recall >= TARGET_RECALL:
+                break
+        return ef, recall
 
     @property
     def nbytes(self) -> int:
