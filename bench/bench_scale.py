@@ -65,9 +65,10 @@ def bench_loo(sizes: list[int], dim: int) -> None:
     for n in sizes:
         X = clustered(n, dim, seed=1)
         tracemalloc.start()
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         nearest(X, X, 1, exclude_self=True)
         dt = time.perf_counter() - t
+        print(f"  {'':>9} (CPU time {time.process_time() - c:.2f} s: the machine's other load does not count)")
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         print(f"  {n:>9} {dt:>9.2f} {peak / 2**20:>15.0f} {peak_rss_mb():>12.0f}", flush=True)
@@ -201,14 +202,16 @@ def bench_sweep(n: int) -> None:
 
     table = generated_table(n)
     sweep(table.subset(list(range(60))))  # imports and first-call costs out of the figure
-    times = []
+    times, cpu = [], []
     for _ in range(2):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         r = sweep(table)
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
     best = r.best()
     print(f"\nSweep of {len(r.results)} feature sets on {n} generated takes: {statistics.median(times):.2f} s "
-          f"(runs {', '.join(f'{x:.2f}' for x in times)}); best {best} at {r.error(best):.2f}% error")  # fmt: skip
+          f"(runs {', '.join(f'{x:.2f}' for x in times)}; CPU {', '.join(f'{x:.2f}' for x in cpu)} s); "
+          f"best {best} at {r.error(best):.2f}% error")  # fmt: skip
 
 
 # ------------------------------------------------------------------------------------------ cli
