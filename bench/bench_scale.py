@@ -281,8 +281,9 @@ def bench_ann(sizes: list[int], dim: int, n_queries: int, k: int = 10) -> None:
             index.query(q[None, :], k)
             singles.append(time.perf_counter() - t)
         recall = np.mean([len(set(a) & set(b)) / k for a, b in zip(idx, truth, strict=True)])
-        print(f"  {n:>9} vectors: {index.kind} efSearch {getattr(index, 'ef_search', '-')} (tuned: recall "
-              f"{getattr(index, 'recall_estimate_', None)} on library rows)")  # fmt: skip
+        tuned = getattr(index, "recall_estimate_", None)
+        print(f"  {n:>9} vectors: {index.kind} efSearch {getattr(index, 'ef_search', '-')} "
+              f"(tuned: recall {tuned} on rows held out of the graph)")  # fmt: skip
         print(f"  {n:>9} vectors: {index.kind}; recall@{k} {recall:.4f}; {batch_ms:.3f} ms/query in a batch, "
               f"{statistics.median(singles) * 1e3:.3f} ms single; build {build:.1f} s; index "
               f"{index.nbytes / 2**20:.0f} MB; exact {exact_s / n_queries * 1e3:.2f} ms/query", flush=True)  # fmt: skip

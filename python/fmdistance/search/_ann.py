@@ -30,7 +30,7 @@ APPROXIMATE_ABOVE = 100_000
 #: efSearch 128 gave recall@10 0.984 (bench/bench_scale.py --only ann), so :class:`HNSWIndex` tunes
 #: efSearch on the library itself after building (:data:`TARGET_RECALL`).
 HNSW_M, EF_CONSTRUCTION, EF_SEARCH = 32, 80, 128
-#: The recall@10 the efSearch tuning aims at, on leave-one-out queries of a sample of the library.
+#: The recall@10 the efSearch tuning aims at, on library rows held out of the graph while tuning.
 TARGET_RECALL = 0.995
 _EF_STEPS = (128, 192, 256, 384, 512, 768, 1024)
 
@@ -74,9 +74,12 @@ class HNSWIndex:
                 raise FMDistanceError("cannot search: the library holds NaN or infinite values")
             index = faiss.IndexHNSWFlat(X32.shape[1], int(m))
             index.hnsw.efConstruction = int(ef_construction)
-            index.add(X32)
+            # the last rows are held out while tuning: queries that are not in the graph, as real ones
+            held = min(200, len(X32) // 10)
+            index.add(X32[: len(X32) - held])
             self.index = index
-            self.ef_search, self.recall_estimate_ = self._tune(int(ef_search))
+            self.ef_search, self.recall_estimate_ = self._tune(int(ef_search), held)
+            index.add(X32[len(X32) - held :])
             index.hnsw.efSearch = self.ef_search  # stored with the graph by save()
         else:
             self.ef_search = max(int(ef_search), int(index.hnsw.efSearch))
@@ -85,23 +88,20 @@ class HNSWIndex:
         self.kind = "faiss-hnsw"
         self.note = None
 
-    def _tune(self, ef_min: int, k: int = 10, sample: int = 200) -> tuple[int, float]:
-        """The least efSearch (from ``ef_min``) whose recall@k on ``sample`` library rows as
-        leave-one-out queries reaches :data:`TARGET_RECALL`, and that recall."""
+    def _tune(self, ef_min: int, held: int, k: int = 10) -> tuple[int, float]:
+        """The least efSearch (from ``ef_min``) whose recall@k on the ``held`` last rows, queried
+        against the graph of the others, reaches :data:`TARGET_RECALL`, and that recall."""
         n = self.index.ntotal
-        if n <= k + 1:
+        if held < 1 or n <= k:
             return ef_min, 1.0
-        rows = np.random.default_rng(0).choice(n, size=min(sample, n), replace=False)
-        Q = np.asarray(self.X[np.sort(rows)])
-        truth = ExactIndex(self.X).query(Q, k + 1)[0]
-        truth = [set(t[t != r][:k]) for t, r in zip(truth, np.sort(rows), strict=True)]
-        recall = 0.0
-        ef = ef_min
+        Q = np.asarray(self.X[n : n + held])
+        truth = [set(t) for t in ExactIndex(self.X[:n]).query(Q, k)[0]]
+        recall, ef = 0.0, ef_min
+        Q32 = np.ascontiguousarray(Q, dtype=np.float32)
         for ef in [e for e in _EF_STEPS if e >= ef_min] or [ef_min]:
             self.index.hnsw.efSearch = ef
-            _, got = self.index.search(np.ascontiguousarray(Q, dtype=np.float32), k + 1)
-            hits = [len(set(g[g != r][:k]) & t) for g, r, t in zip(got, np.sort(rows), truth, strict=True)]
-            recall = float(np.sum(hits)) / (k * len(truth))
+            _, got = self.index.search(Q32, k)
+            recall = sum(len(set(g) & t) for g, t in zip(got, truth, strict=True)) / (k * len(truth))
             if recall >= TARGET_RECALL:
                 break
         return ef, recall
