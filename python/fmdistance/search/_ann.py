@@ -75,7 +75,7 @@ class HNSWIndex:
             index = faiss.IndexHNSWFlat(X32.shape[1], int(m))
             index.hnsw.efConstruction = int(ef_construction)
             # the last rows are held out while tuning: queries that are not in the graph, as real ones
-            held = min(200, len(X32) // 10)
+            held = min(1000, len(X32) // 10)
             index.add(X32[: len(X32) - held])
             self.index = index
             self.ef_search, self.recall_estimate_ = self._tune(int(ef_search), held)
@@ -89,7 +89,7 @@ class HNSWIndex:
         self.note = None
 
     def _tune(self, ef_min: int, held: int, k: int = 10) -> tuple[int, float]:
-        """The least efSearch (from ``ef_min``) whose recall@k on the ``held`` last rows, queried
+        """The least efSearch (from ``ef_min``) whose recall@k on the ``held`` last rows (up to 1,000), queried
         against the graph of the others, reaches :data:`TARGET_RECALL`, and that recall."""
         n = self.index.ntotal
         if held < 1 or n <= k:
