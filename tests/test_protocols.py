@@ -44,7 +44,7 @@ def test_nearest_groups_fills_minus_one_when_no_candidate():
     idx, dist = nearest(X, X, 2, groups=np.array([0, 0, 0, 1]))
     assert idx[3].tolist() == [2, 1] and idx[0].tolist() == [3, -1]
     assert np.isinf(dist[0, 1])
-    with pytest.raises(FMDistanceError, match="one value per row"):
+    with pytest.raises(FMDistanceError, match="one value per (row|query)"):
         nearest(X, X[:2], 1, groups=np.array([0, 0, 0, 1]))
 
 

@@ -207,6 +207,18 @@ class ProfileTable:
     def stacked(self, signature: str, indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """(n, K) arrays ``euler``, ``quaternion``, ``mean_pose`` of one skeleton's entries."""
         idx = self.groups()[signature] if indices is None else indices
+        key = (signature, np.asarray(idx, dtype=np.int64).tobytes())
+        memo = self.__dict__.setdefault("_stacked_memo", {})
+        if key in memo:  # feature sets of one table share it (a sweep asks for it once per set)
+            return dict(memo[key])
+        out = self._stack(idx)
+        for a in out.values():
+            a.setflags(write=False)  # shared between calls: read-only
+        memo.clear()  # one entry: enough for a sweep, and no table's arrays kept twice over
+        memo[key] = out
+        return dict(out)
+
+    def _stack(self, idx) -> dict[str, np.ndarray]:
         out = {
             "euler": np.vstack([self.euler[i] for i in idx]) if len(idx) else np.zeros((0, 0)),
             "quaternion": np.vstack([self.quaternion[i] for i in idx]) if len(idx) else np.zeros((0, 0)),
