@@ -157,12 +157,14 @@ def test_format_version_1_files_still_open(takes: Path, tmp_path: Path) -> None:
 
 SLOW_RUN = textwrap.dedent(
     """
-    import sys, time
+    import os, sys, time
     from fmdistance.library import index_library
-    root, out = sys.argv[1:]
+    root, out, gate = sys.argv[1:]
     def progress(ev):
         print("file", ev.done, flush=True)
-        time.sleep(0.3)
+        deadline = time.monotonic() + 120
+        while ev.done == 1 and not os.path.exists(gate) and time.monotonic() < deadline:
+            time.sleep(0.05)  # holds the lock until the test has seen the other run wait for it
     index_library([root], out, rebuild=True, jobs=1, progress=progress)
     print("done", flush=True)
     """
@@ -176,8 +178,10 @@ def test_concurrent_runs_lose_nothing(takes: Path, tmp_path: Path) -> None:
     index_library([takes], out)
     script = tmp_path / "slow.py"
     script.write_text(SLOW_RUN)
+    gate = tmp_path / "go"
     a = subprocess.Popen(
-        [sys.executable, str(script), str(takes), str(out)], stdout=subprocess.PIPE, text=True, env=child_env()
+        [sys.executable, str(script), str(takes), str(out), str(gate)], stdout=subprocess.PIPE, text=True,
+        env=child_env(),
     )
     b = None
     try:
@@ -194,12 +198,14 @@ def test_concurrent_runs_lose_nothing(takes: Path, tmp_path: Path) -> None:
         waited = b.stderr.readline()
         assert f"waiting for fmdistance pid {a.pid}" in waited, waited
         assert a.poll() is None  # B waited while A still ran
+        gate.write_text("")
         rest_a = a.stdout.read()
         assert a.wait(timeout=120) == 0 and rest_a.strip().endswith("done")
         b_out, b_err = b.communicate(timeout=120)
         assert b.returncode == EXIT_OK, b_err
         assert "indexed 5, unchanged 12" in b_out
     finally:
+        gate.write_text("")
         for p in (a, b):
             if p is not None and p.poll() is None:
                 p.kill()
