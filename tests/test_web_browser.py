@@ -229,6 +229,34 @@ def test_a_take_plays_with_its_energy_and_neighbours_beside(page, server, ids, s
     page.wait_for_selector("body[data-neighbours='3']", state="attached", timeout=90000)
 
 
+def test_an_older_slower_answer_does_not_replace_a_newer_one(page, server, ids):
+    """Change the feature set, then k, while the first answer is held back: the page keeps the
+    answer to the last request (k=3), also once the older one (k=5) arrives."""
+    held = []
+
+    def hold_first_est(route):
+        if "feature_set=3-LOG-est" in route.request.url and not held:
+            held.append(route)  # answered below, after the newer request
+        else:
+            route.continue_()
+
+    page.route("**/neighbours*", hold_first_est)
+    page.goto(f"{server.url}/take/{ids[GLITCH_NAME]}")
+    _ready(page, "neighbours")
+    assert page.get_attribute("body", "data-neighbours") == "5"
+    page.select_option("#fs", "3-LOG-est-nqua-norm")
+    page.wait_for_function("() => true")  # let the change handler send its request
+    assert held, "the first est request was not seen"
+    page.fill("#k", "3")
+    page.locator("#k").dispatch_event("change")
+    page.wait_for_selector("body[data-neighbours='3']", state="attached", timeout=90000)
+    with page.expect_response(lambda r: "feature_set=3-LOG-est" in r.url and "k=5" in r.url, timeout=90000):
+        held[0].continue_()
+    page.wait_for_timeout(500)  # time for the late answer to be (wrongly) drawn
+    assert page.get_attribute("body", "data-neighbours") == "3"
+    assert page.locator("#nbtable tbody tr").count() == 3
+
+
 def test_a_window_of_a_take_loops(page, server, ids):
     page.goto(f"{server.url}/take/{ids['01_01']}?from=1&to=1.5")
     _ready(page, "player")

@@ -33,6 +33,7 @@
 
   const clock = new Player.Clock();
   let lastQuery = null;
+  let request = 0; // only the latest search is shown (an older, slower answer may come back later)
 
   function render(r, queryPoses) {
     clock.views = [];
@@ -91,28 +92,32 @@
     form.append("k", k.value);
     if (fs.value !== info.default_feature_set) form.append("feature_set", fs.value); // else the server picks, and may fall back
     if (fps.value) form.append("fps", fps.value);
+    const mine = ++request;
     out.replaceChildren(el("p", { class: "spinner" }, `Reading ${motion[0].name} and searching...`));
     delete document.body.dataset.hits;
     try {
       const r = await FMD.api("/api/search", { method: "POST", body: form });
       lastQuery = () => searchFiles(files);
       const poses = await FMD.api(`/api/uploads/${r.query.id}/poses`).catch(() => null);
+      if (mine !== request) return;
       render(r, poses);
-    } catch (e) { FMD.showError(out, e); document.body.dataset.hits = "error"; }
+    } catch (e) { if (mine === request) { FMD.showError(out, e); document.body.dataset.hits = "error"; } }
   }
 
   async function searchEntry() {
     const name = entry.value.trim();
     const t = takes.takes.find((x) => x.name === name) || takes.takes.find((x) => x.id === name);
     if (!t) { FMD.showError(out, new Error(`No take of the library is named ${JSON.stringify(name)}.`)); return; }
+    const mine = ++request;
     out.replaceChildren(el("p", { class: "spinner" }, "Searching..."));
     try {
       const [r, poses] = await Promise.all([
         FMD.api(`/api/takes/${encodeURIComponent(t.id)}/neighbours` + FMD.qs({ k: k.value, feature_set: fs.value })),
         FMD.api(`/api/takes/${encodeURIComponent(t.id)}/poses`).catch(() => null)]);
       lastQuery = searchEntry;
+      if (mine !== request) return;
       render(r, poses);
-    } catch (e) { FMD.showError(out, e); }
+    } catch (e) { if (mine === request) FMD.showError(out, e); }
   }
 
   drop.addEventListener("click", () => fileIn.click());

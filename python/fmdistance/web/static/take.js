@@ -182,11 +182,14 @@
       return v;
     } catch (e) { FMD.showError(box, e); return null; }
   }
+  let nbRequest = 0; // only the latest request's answer is shown (an older, slower one may come back later)
   async function loadNeighbours() {
+    const mine = ++nbRequest;
     nbBox.replaceChildren(el("p", { class: "spinner" }, "Searching..."));
     allBtn.disabled = true;
     try {
       const r = await FMD.api(`/api/takes/${encodeURIComponent(id)}/neighbours` + FMD.qs({ k: kIn.value, feature_set: fsSel.value }));
+      if (mine !== nbRequest) return;
       const rows = r.hits.map((h) => el("tr", { dataset: { id: h.id } },
         el("td", { class: "num" }, h.rank), el("td", {}, FMD.takeLink(h.id, h.name)), el("td", {}, h.label || ""),
         el("td", { class: "num" }, FMD.fmt(h.distance)),
@@ -197,7 +200,7 @@
       allBtn.disabled = r.hits.length === 0;
       allBtn.onclick = () => Promise.all(r.hits.map(playBeside));
       document.body.dataset.neighbours = String(r.hits.length);
-    } catch (e) { FMD.showError(nbBox, e); }
+    } catch (e) { if (mine === nbRequest) FMD.showError(nbBox, e); }
   }
   fsSel.addEventListener("change", loadNeighbours);
   kIn.addEventListener("change", loadNeighbours);
