@@ -123,7 +123,7 @@ def motion_from_world(
     scale = float(np.ptp(rest_pos.reshape(-1, 3), axis=0).max()) if nj > 1 else 1.0
     scale = scale if scale > 0 else max(float(np.abs(pos).max()), 1.0)
     held = 0 if keep_held else trailing_held(rot, pos, scale)
-    if held >= 2:
+    if held >= 1:
         rot, pos, n = rot[: n - held], pos[: n - held], n - held
         warnings.append(
             Note(

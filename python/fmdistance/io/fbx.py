@@ -366,16 +366,18 @@ def _read_scene(scene, ufbx, path: Path, fps, stack, skip_frames: int, keep_held
         raise ParseError(f"animation stack {names[chosen]!r} has a bad time span ({begin} to {end} s)", path=path)
     if fps is not None:
         rate, src, detail = float(fps), "argument", None
+        step = 1.0 / rate
     else:
         raw, detail = _rate(scene, ufbx)
         if not (math.isfinite(raw) and MIN_FPS <= raw <= MAX_FPS):
             raise ParseError(f"the file's frame rate {raw!r} fps cannot be right: give the rate (--fps)", path=path)
         rate, _snapped = fps_from_frame_time(1.0 / raw)
         src = "file"
+        step = 1.0 / raw  # samples on the keys themselves (a custom 120.0005 fps is 120 fps, keyed at 120.0005)
     joints = _joints(all_nodes, ufbx)
     if not joints:
         raise NotMotionError("no animation: the file holds no node to animate", path=path)
-    n_frames = int(math.floor((end - begin) * rate + 1e-6)) + 1
+    n_frames = int(math.floor((end - begin) / step + 1e-6)) + 1
     if n_frames * len(joints) > MAX_JOINT_FRAMES:
         raise ParseError(
             f"stack {names[chosen]!r} spans {n_frames:,} frames of {len(joints)} joints at {rate:g} fps: over "
@@ -415,7 +417,7 @@ def _read_scene(scene, ufbx, path: Path, fps, stack, skip_frames: int, keep_held
         r, t = _matrix(bind.get(ids[i], all_nodes[i].node_to_world))
         rest_rot[k], rest_pos[k] = r, t
     for f in range(n_frames):
-        ev = scene.evaluate(anim, begin + f / rate)
+        ev = scene.evaluate(anim, begin + f * step)
         evn = list(ev.nodes)
         try:
             for k, i in enumerate(pick):
