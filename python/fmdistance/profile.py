@@ -34,12 +34,11 @@ from . import _core
 from .bindpose import BindPose, detect_bind_pose
 from .checks import FrameFacts, check_take, without_checks
 from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
-from .io import _native, _open, detect_format
+from .io import _formats, _native, _open, detect_format
 from .io.amc import amc_skeleton, angle_scale_unit, resolve_fps
 from .io.asf import AsfSkeleton
 from .io.bvh import _cached_skeleton as skeleton_from_header_cached
 from .io.bvh import profile_bvh_file
-from .io.c3d import read_c3d
 from .io.npz import open_npz
 from .motion import Channel, Motion, Skeleton
 from .rig import lateral_axis, root_chain
@@ -672,8 +671,9 @@ def profile(
     detail = None
     if fmt in ("bvh", "amc"):
         up = up or "y"  # these formats do not say
-    if fmt == "c3d":  # whole in memory anyway (ezc3d): through the Motion, gaps and all
-        m = read_c3d(path, fps)
+    whole = _formats.by_name(fmt)
+    if whole is not None and not whole.streams:  # C3D, FBX, glTF: read whole (ezc3d, ufbx), through the Motion
+        m = whole.read(path, fps)
         return profile(m, skip_frames=explicit, keep_leading_frames=keep_leading_frames, curves=curves, up_axis=up_axis)
     if fmt == "bvh":
         found: dict = {}

@@ -7,41 +7,46 @@ from pathlib import Path
 
 from ..errors import MotionFileError, UnsupportedFormatError
 from ..motion import Motion
-from . import _open
+from . import _formats, _open
 from .amc import read_amc
 from .asf import AsfSkeleton, read_asf
 from .bvh import read_bvh
 from .c3d import read_c3d
+from .fbx import read_fbx
+from .gltf import read_gltf
 from .npz import read_npz
 
-__all__ = ["read", "read_bvh", "read_amc", "read_asf", "read_npz", "read_c3d", "detect_format", "AsfSkeleton"]
+__all__ = [
+    "read", "read_bvh", "read_amc", "read_asf", "read_npz", "read_c3d", "read_fbx", "read_gltf", "detect_format",
+    "AsfSkeleton",
+]  # fmt: skip
 
-FORMATS = ("bvh", "amc", "npz", "c3d")
+#: The formats' names (see :mod:`fmdistance.io._formats`, the registry).
+FORMATS = _formats.names()
 _MAGIC = ((b"\x1f\x8b", "gzip"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "xz"))
 
 
 def _sniff(head: bytes, path) -> str | None:
     """A format from a file's first (decompressed) bytes."""
-    text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
-    if text[:9].upper() == b"HIERARCHY":
-        return "bvh"
-    if head[:4] in (b"PK\x03\x04", b"PK\x05\x06"):
-        return "npz"  # a zip: NumPy's savez
-    if len(head) >= 512 and head[1:2] == b"\x50":
-        return "c3d"  # the C3D header's key byte
-    if text[:1] in (b"#", b":") or text[:1].isdigit():
-        return "amc"
-    return None
+    f = _formats.sniff(head)
+    return f.name if f is not None else None
 
 
 def detect_format(path: str | os.PathLike) -> str:
-    """``"bvh"``, ``"amc"``, ``"npz"`` or ``"c3d"`` from the extension (that of the name without a
-    ``.gz``/``.bz2``/``.xz`` suffix, or of a ``.zip``'s one member), else from the first bytes."""
+    """``"bvh"``, ``"amc"``, ``"npz"``, ``"c3d"``, ``"fbx"`` or ``"gltf"`` from the extension (that of the
+    name without a ``.gz``/``.bz2``/``.xz`` suffix, or of a ``.zip``'s one member), else from the first
+    bytes. A take of a file of several (``walk.fbx#Run``) is of its file's format."""
     p = Path(os.fsdecode(path) if isinstance(path, bytes) else path)
+    from .fbx import split_take
+
+    base, take = split_take(p)
+    if take is not None:
+        p = Path(base)
     name = _open.inner_name(p)
+    fmt = _formats.by_extension(Path(name).suffix)
+    if fmt is not None:
+        return fmt.name
     ext = Path(name).suffix.lower().lstrip(".")
-    if ext in FORMATS:
-        return ext
     if ext == "asf":
         raise UnsupportedFormatError("an ASF is a skeleton, not a motion: read its AMC files", path=path)
     head = _open.read_head(p, 512)
@@ -50,7 +55,8 @@ def detect_format(path: str | os.PathLike) -> str:
         packed = next((c for magic, c in _MAGIC if head.startswith(magic)), None)
         hint = f"; it looks {packed}-compressed: name it with its suffix (such as .bvh.gz)" if packed else ""
         raise UnsupportedFormatError(
-            "not a motion file fmdistance reads (expected .bvh, .amc, .npz or .c3d, optionally .gz/.bz2/.xz/.zip)"
+            f"not a motion file fmdistance reads (expected {', '.join(_formats.extensions())}, "
+            "optionally .gz/.bz2/.xz/.zip)"
             + hint,
             path=path,
         )
@@ -70,8 +76,10 @@ def read(
     Parameters
     ----------
     path : path-like
-        A ``.bvh``, ``.amc``, AMASS/SMPL ``.npz`` (:mod:`fmdistance.io.npz`) or ``.c3d``
-        (:mod:`fmdistance.io.c3d`, needs ``fmdistance[c3d]``) file, optionally compressed
+        A ``.bvh``, ``.amc``, AMASS/SMPL ``.npz`` (:mod:`fmdistance.io.npz`), ``.c3d``
+        (:mod:`fmdistance.io.c3d`, needs ``fmdistance[c3d]``), ``.fbx`` (:mod:`fmdistance.io.fbx`,
+        needs ``fmdistance[fbx]``) or glTF ``.glb``/``.gltf`` (:mod:`fmdistance.io.gltf`) file (one take
+        of several as ``file.fbx#take``), optionally compressed
         (``.gz``, ``.bz2``, ``.xz``, or a ``.zip`` of one file): read transparently, and
         :attr:`Motion.compression` says which.
     fps : float, optional
@@ -84,7 +92,7 @@ def read(
         The skeleton of an AMC (default: ``SS.asf`` beside ``SS_TT.amc``).
     skip_frames : int
         Frames to drop from the start, such as a leading T-pose.
-    format : {"bvh", "amc", "npz", "c3d"}, optional
+    format : {"bvh", "amc", "npz", "c3d", "fbx", "gltf"}, optional
         Overrides detection from the extension.
 
     Examples
@@ -112,9 +120,13 @@ def read(
         m = read_npz(path, fps, skip_frames=skip_frames)
     elif fmt == "c3d":
         m = read_c3d(path, fps, skip_frames=skip_frames)
+    elif _formats.by_name(fmt) is not None:
+        m = _formats.by_name(fmt).read(path, fps, skip_frames=skip_frames)  # type: ignore[union-attr]
     else:
         m = None
     if m is not None:
-        m.compression = _open.compression_of(path)
+        from .fbx import split_take
+
+        m.compression = _open.compression_of(split_take(path)[0])
         return m
     raise UnsupportedFormatError(f"unknown format {format!r} (expected one of {', '.join(FORMATS)})", path=path)

@@ -57,12 +57,16 @@ def matrix_to_quaternion(r: np.ndarray) -> np.ndarray:
     k = np.argmax(t, axis=-1)
     q = np.empty(r.shape[:-2] + (4,))
     s = np.sqrt(np.maximum(np.take_along_axis(t, k[..., None], -1)[..., 0], 1e-300)) * 2  # 4 |q_k|
+    r00, r01, r02 = r[..., 0, 0], r[..., 0, 1], r[..., 0, 2]
+    r10, r11, r12 = r[..., 1, 0], r[..., 1, 1], r[..., 1, 2]
+    r20, r21, r22 = r[..., 2, 0], r[..., 2, 1], r[..., 2, 2]
+    q4 = s / 4
     cands = [
-        np.stack([s / 4, (r[..., 2, 1] - r[..., 1, 2]) / s, (r[..., 0, 2] - r[..., 2, 0]) / s, (r[..., 1, 0] - r[..., 0, 1]) / s], -1),
-        np.stack([(r[..., 2, 1] - r[..., 1, 2]) / s, s / 4, (r[..., 0, 1] + r[..., 1, 0]) / s, (r[..., 0, 2] + r[..., 2, 0]) / s], -1),
-        np.stack([(r[..., 0, 2] - r[..., 2, 0]) / s, (r[..., 0, 1] + r[..., 1, 0]) / s, s / 4, (r[..., 1, 2] + r[..., 2, 1]) / s], -1),
-        np.stack([(r[..., 1, 0] - r[..., 0, 1]) / s, (r[..., 0, 2] + r[..., 2, 0]) / s, (r[..., 1, 2] + r[..., 2, 1]) / s, s / 4], -1),
-    ]  # fmt: skip
+        np.stack([q4, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s], -1),
+        np.stack([(r21 - r12) / s, q4, (r01 + r10) / s, (r02 + r20) / s], -1),
+        np.stack([(r02 - r20) / s, (r01 + r10) / s, q4, (r12 + r21) / s], -1),
+        np.stack([(r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, q4], -1),
+    ]
     for i, c in enumerate(cands):
         q = np.where((k == i)[..., None], c, q)
     q = q * np.where(q[..., :1] < 0, -1.0, 1.0)
@@ -154,7 +158,10 @@ def motion_from_world(
         mine: list[int] = []
         rest_off = rest_pos[j] - (rest_pos[p] if p is not None else 0.0)
         moving = p is None or (n > 0 and np.abs(offs[:, j] - offs[:1, j]).max() > FIXED_OFFSET_TOL * scale)
-        offset = tuple(float(v) for v in (rest_off if p is None or n == 0 else (offs[:, j].mean(axis=0) if not moving else rest_off)))
+        offset = tuple(
+            float(v)
+            for v in (rest_off if p is None or n == 0 else (offs[:, j].mean(axis=0) if not moving else rest_off))
+        )
         if moving:
             for a, axis in enumerate("xyz"):
                 mine.append(len(channels))

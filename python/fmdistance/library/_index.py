@@ -50,6 +50,7 @@ from .. import __version__, _core
 from .. import checks as _checks
 from ..errors import FMDistanceError, MotionFileError
 from ..glitch import glitch_columns
+from ..io import _formats
 from ..io._files import open_regular
 from ..io._rate import DEFAULT_FPS, check_fps
 from ..io.amc import find_asf
@@ -292,9 +293,9 @@ def _same_asf(prev: dict[str, Any], asf: _AsfState | None) -> bool:
 
 
 #: Formats whose files carry their own frame rate (all but AMC), kept unless ``override_bvh_fps``.
-_OWN_RATE = ("bvh", "npz", "c3d")
+_OWN_RATE = tuple(f.name for f in _formats.FORMATS if f.own_rate)
 #: Formats whose files do not say their vertical axis: ``up_axis`` applies to them; the others keep their own.
-_UP_FROM_OPTION = ("bvh", "amc")
+_UP_FROM_OPTION = tuple(f.name for f in _formats.FORMATS if not f.own_up)
 
 
 def _want(

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import FMDistanceError, show_path
+from ..io import _formats
 from ..io._files import not_regular_reason
 from ._store import absolute
 
@@ -16,7 +17,7 @@ __all__ = ["FoundFile", "find_motion_files", "MOTION_SUFFIXES"]
 
 #: File suffixes indexed (case-insensitive) and the format each means; each also with a
 #: compression suffix (``.bvh.gz``, ``.amc.bz2``, ``.npz.xz``), and a ``.zip`` holding one of them.
-MOTION_SUFFIXES = {".amc": "amc", ".bvh": "bvh", ".npz": "npz", ".c3d": "c3d"}
+MOTION_SUFFIXES = _formats.extensions()  # the format registry: .amc .bvh .npz .c3d .fbx .glb .gltf
 _PACKED = (".gz", ".bz2", ".xz")
 
 
@@ -113,7 +114,7 @@ def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFil
                 if note:
                     notes.append(note)
                     continue
-                raise FMDistanceError(f"{root} is not a folder or a motion file (.amc, .bvh, .npz, .c3d)")
+                raise FMDistanceError(f"{root} is not a folder or a motion file ({', '.join(MOTION_SUFFIXES)})")
             seen.setdefault(top, FoundFile(top, os.path.dirname(top), os.path.basename(top), fmt))
             continue
         if not os.path.isdir(top):

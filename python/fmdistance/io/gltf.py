@@ -1,0 +1,567 @@
+"""glTF 2.0 reader (``.gltf`` with its buffers, ``.glb``): pure Python and NumPy.
+
+What is read
+------------
+Skeleton
+    The joints of the file's skins (all skins, in file order), each one's parent the nearest
+    joint above it in the node tree; a file with no skin uses the node tree of its scene
+    (nodes with a mesh, camera or light and no children left out). Nodes above the top
+    joints (an armature) are folded into the world transform.
+Animations
+    Every animation is an entry: :func:`gltf_takes` lists them, ``read("walk.glb#Run")`` (or
+    ``animation="Run"``, or its number) picks one; without a name the first is read, with a
+    note naming the others. Channels of ``translation``, ``rotation`` and ``scale`` are
+    evaluated (``weights``, morph targets, are not motion of the skeleton); samplers ``STEP``,
+    ``LINEAR`` (slerp for rotations) and ``CUBICSPLINE`` (Hermite, tangents scaled by the key
+    interval), quaternions normalised.
+Frame rate
+    From the key times: the median spacing of the keys; frames are sampled from the first key
+    to the last at that rate (:attr:`Motion.fps_detail` says so).
+Units and axes
+    glTF's own: metres, Y up, right-handed (nothing to convert).
+
+Rotations are relative to the rest pose (the nodes' own transforms), as in a BVH (see
+:mod:`fmdistance.io._world`); the Euler channels are in composition order :data:`EULER_ORDER`.
+
+Bounds
+------
+Every accessor is checked against its buffer view and buffer before it is read, so absurd
+counts are refused without allocating. External buffers must lie in the file's folder (no
+``..``, no absolute path: no path traversal), ``data:`` URIs are capped at
+:data:`MAX_DATA_URI_BYTES`, and NaN or infinite keys are refused.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import json
+import math
+import os
+import struct
+import urllib.parse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MotionFileError, NonFiniteError, NotMotionError, ParseError, UnsupportedFormatError
+from ..motion import Motion, Note
+from . import _open
+from ._rate import MAX_FPS, MIN_FPS, check_fps, fps_from_frame_time
+from ._world import motion_from_world
+from .fbx import split_take
+
+__all__ = ["read_gltf", "gltf_takes", "is_gltf", "EULER_ORDER", "MAX_DATA_URI_BYTES", "MAX_FILE_BYTES"]
+
+#: Composition order of the Euler channels (``R = Rz Ry Rx``).
+EULER_ORDER = "ZYX"
+#: Largest ``data:`` URI decoded (bytes of base64 text).
+MAX_DATA_URI_BYTES = 256 << 20
+#: Largest .glb, .gltf or external buffer read (bytes).
+MAX_FILE_BYTES = 2 << 30
+#: Largest frames x joints sampled from one animation.
+MAX_JOINT_FRAMES = 20_000_000
+_GLB_MAGIC = b"glTF"
+_COMPONENTS = {5120: ("b", 1), 5121: ("B", 1), 5122: ("h", 2), 5123: ("H", 2), 5125: ("I", 4), 5126: ("f", 4)}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+_NORM = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
+
+
+def is_gltf(head: bytes) -> bool:
+    """Whether a file's first bytes are a GLB header or glTF JSON (an ``"asset"`` object)."""
+    if head.startswith(_GLB_MAGIC):
+        return True
+    text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
+    return text.startswith(b"{") and b'"asset"' in head
+
+
+class _Doc:
+    """A parsed glTF: its JSON and its buffers (loaded on first use)."""
+
+    def __init__(self, path: Path, gltf: dict, glb_bin: bytes | None) -> None:
+        self.path, self.json, self._bin = path, gltf, glb_bin
+        self._buffers: dict[int, bytes] = {}
+
+    def fail(self, message: str) -> ParseError:
+        return ParseError(message, path=self.path)
+
+    def list(self, key: str) -> list:
+        v = self.json.get(key, [])
+        if not isinstance(v, list):
+            raise self.fail(f"glTF {key!r} must be a list")
+        return v
+
+    def item(self, key: str, i) -> dict:
+        items = self.list(key)
+        if not isinstance(i, int) or isinstance(i, bool) or not 0 <= i < len(items) or not isinstance(items[i], dict):
+            raise self.fail(f"glTF refers to {key}[{i!r}], which does not exist (there are {len(items)})")
+        return items[i]
+
+    def buffer(self, i: int) -> bytes:
+        if i in self._buffers:
+            return self._buffers[i]
+        b = self.item("buffers", i)
+        uri = b.get("uri")
+        if uri is None:
+            if self._bin is None or i != 0:
+                raise self.fail(f"buffer {i} has no uri and the file has no GLB binary chunk")
+            data = self._bin
+        elif not isinstance(uri, str):
+            raise self.fail(f"buffer {i} has a uri that is not a string")
+        elif uri.startswith("data:"):
+            data = _data_uri(uri, self, i)
+        else:
+            data = _external(uri, self, i)
+        size = b.get("byteLength")
+        if not isinstance(size, int) or size < 0 or size > len(data):
+            raise self.fail(f"buffer {i} says {size!r} bytes, it holds {len(data)}: truncated or corrupt")
+        self._buffers[i] = data
+        return data
+
+    def accessor(self, i: int) -> np.ndarray:
+        """An accessor's values as float64 (count, width), bounds checked before any copy."""
+        a = self.item("accessors", i)
+        ctype, kind, count = a.get("componentType"), a.get("type"), a.get("count")
+        if ctype not in _COMPONENTS or kind not in _WIDTH:
+            raise self.fail(f"accessor {i} has an unknown componentType {ctype!r} or type {kind!r}")
+        if not isinstance(count, int) or count < 0:
+            raise self.fail(f"accessor {i} has a bad count {count!r}")
+        if "sparse" in a:
+            raise self.fail(f"accessor {i} is sparse: sparse accessors are not read for animation")
+        code, size = _COMPONENTS[ctype]
+        width = _WIDTH[kind]
+        if "bufferView" not in a:
+            return np.zeros((count, width))
+        v = self.item("bufferViews", a["bufferView"])
+        data = self.buffer(v.get("buffer", -1))
+        vo, vl = v.get("byteOffset", 0), v.get("byteLength")
+        ao = a.get("byteOffset", 0)
+        stride = v.get("byteStride") or size * width
+        if not all(isinstance(x, int) and x >= 0 for x in (vo, vl, ao, stride)):
+            raise self.fail(f"accessor {i} or its buffer view has a bad offset, length or stride")
+        if vo + vl > len(data):
+            raise self.fail(f"buffer view {a['bufferView']} runs past the end of its buffer: truncated or corrupt")
+        need = ao + (count - 1) * stride + size * width if count else 0
+        if need > vl or stride < size * width:
+            raise self.fail(
+                f"accessor {i} declares {count:,} values that do not fit its buffer view ({vl:,} bytes): "
+                "an absurd count or a truncated file"
+            )
+        dt = np.dtype(code).newbyteorder("<")
+        raw = np.ndarray((count, width), dtype=dt, buffer=data, offset=vo + ao, strides=(stride, size))
+        out = raw.astype(np.float64)
+        if a.get("normalized") and ctype in _NORM:
+            out = np.maximum(out / _NORM[ctype], -1.0)
+        return out
+
+
+def _data_uri(uri: str, doc: _Doc, i: int) -> bytes:
+    head, _, payload = uri.partition(",")
+    if len(payload) > MAX_DATA_URI_BYTES:
+        raise doc.fail(f"buffer {i} is a data URI of {len(payload):,} bytes: over the cap of {MAX_DATA_URI_BYTES:,}")
+    if not head.endswith(";base64"):
+        return urllib.parse.unquote_to_bytes(payload)
+    try:
+        return base64.b64decode(payload, validate=True)
+    except (binascii.Error, ValueError):
+        raise doc.fail(f"buffer {i} is a data URI that is not valid base64") from None
+
+
+def _external(uri: str, doc: _Doc, i: int) -> bytes:
+    rel = urllib.parse.unquote(uri)
+    folder = doc.path.parent.resolve()
+    parsed = urllib.parse.urlparse(uri)
+    if parsed.scheme or os.path.isabs(rel) or rel.startswith(("/", "\\")):
+        raise doc.fail(f"buffer {i} refers to {uri!r}: only files in the glTF's folder are read")
+    target = (folder / rel).resolve()
+    if not target.is_relative_to(folder):
+        raise doc.fail(f"buffer {i} refers to {uri!r}, outside the glTF's folder: refused (no path traversal)")
+    try:
+        from ._files import read_regular
+
+        return read_regular(target, MAX_FILE_BYTES)
+    except MotionFileError as e:
+        raise doc.fail(f"buffer {i} ({uri!r}): {e.message if hasattr(e, 'message') else e}") from None
+
+
+def _load(path: Path) -> _Doc:
+    with _open.open_binary(path) as f:
+        data = f.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:
+        raise MotionFileError(f"larger than {MAX_FILE_BYTES >> 20} MB: refused", path=path)
+    if not data.strip():
+        raise ParseError("an empty glTF file", path=path)
+    glb_bin = None
+    if data.startswith(_GLB_MAGIC):
+        if len(data) < 20:
+            raise ParseError("a truncated GLB file: the header ends early", path=path)
+        _, version, length = struct.unpack_from("<4sII", data, 0)
+        if version != 2:
+            raise UnsupportedFormatError(f"a GLB of version {version}: only glTF 2.0 is read", path=path)
+        if length > len(data):
+            raise ParseError(f"a truncated GLB file: it says {length:,} bytes, it has {len(data):,}", path=path)
+        pos, chunks = 12, []
+        while pos + 8 <= length:
+            clen, ctype = struct.unpack_from("<II", data, pos)
+            if pos + 8 + clen > length:
+                raise ParseError(f"a truncated GLB chunk at byte {pos} ({clen:,} bytes declared)", path=path)
+            chunks.append((ctype, data[pos + 8 : pos + 8 + clen]))
+            pos += 8 + ((clen + 3) & ~3)
+        if not chunks or chunks[0][0] != 0x4E4F534A:
+            raise ParseError("a GLB whose first chunk is not JSON", path=path)
+        text = chunks[0][1]
+        glb_bin = next((c for t, c in chunks[1:] if t == 0x004E4942), None)
+    else:
+        text = data
+    try:
+        gltf = json.loads(text.decode("utf-8-sig"))
+    except (UnicodeDecodeError, ValueError) as e:
+        raise ParseError(f"the glTF JSON cannot be read: {e}", path=path) from None
+    if not isinstance(gltf, dict) or not isinstance(gltf.get("asset"), dict):
+        raise UnsupportedFormatError('not a glTF file (no "asset" object)', path=path)
+    version = str(gltf["asset"].get("version", ""))
+    if not version.startswith("2."):
+        raise UnsupportedFormatError(f"glTF version {version!r}: only glTF 2.0 is read", path=path)
+    return _Doc(path, gltf, glb_bin)
+
+
+def gltf_takes(path: str | os.PathLike) -> list[str]:
+    """The names of a glTF file's animations (``animation_N`` for an unnamed one)."""
+    doc = _load(Path(path))
+    return [_anim_name(a, i) for i, a in enumerate(doc.list("animations"))]
+
+
+def _anim_name(a, i: int) -> str:
+    name = a.get("name") if isinstance(a, dict) else None
+    return name if isinstance(name, str) and name else f"animation_{i}"
+
+
+# --------------------------------------------------------------------------- math
+
+
+def _quat_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of glTF quaternions (..., 4) ``[x, y, z, w]``."""
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    out = np.empty(q.shape[:-1] + (3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - w * z)
+    out[..., 0, 2] = 2 * (x * z + w * y)
+    out[..., 1, 0] = 2 * (x * y + w * z)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - w * x)
+    out[..., 2, 0] = 2 * (x * z - w * y)
+    out[..., 2, 1] = 2 * (y * z + w * x)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def _slerp(a: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
+    dot = np.einsum("ni,ni->n", a, b)
+    b = np.where(dot[:, None] < 0, -b, b)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    small = theta < 1e-6
+    s = np.where(small, 1.0, np.sin(theta))
+    wa = np.where(small, 1 - u, np.sin((1 - u) * theta) / s)
+    wb = np.where(small, u, np.sin(u * theta) / s)
+    out = wa[:, None] * a + wb[:, None] * b
+    return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+
+def sample(times: np.ndarray, values: np.ndarray, interpolation: str, t: np.ndarray, *, rotation: bool) -> np.ndarray:
+    """A glTF sampler (keys ``times``, outputs ``values``) evaluated at ``t``, clamped at the ends.
+
+    ``values`` is (keys, width), or (3 keys, width) for ``CUBICSPLINE`` (in-tangent, value,
+    out-tangent per key). Rotations are normalised quaternions.
+
+    >>> k = np.array([0.0, 1.0]); v = np.array([[0.0], [2.0]])
+    >>> sample(k, v, "LINEAR", np.array([0.25, 2.0]), rotation=False).ravel().tolist()
+    [0.5, 2.0]
+    >>> sample(k, v, "STEP", np.array([0.75]), rotation=False).ravel().tolist()
+    [0.0]
+    """
+    n = len(times)
+    if interpolation == "CUBICSPLINE":
+        tin, val, tout = values[0::3], values[1::3], values[2::3]
+    else:
+        val = values
+    if n == 1:
+        out = np.repeat(val[:1], len(t), axis=0)
+        return out / np.linalg.norm(out, axis=1, keepdims=True) if rotation else out
+    k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, n - 2)
+    t0, t1 = times[k], times[k + 1]
+    dt = t1 - t0
+    u = np.clip((t - t0) / np.where(dt > 0, dt, 1.0), 0.0, 1.0)
+    if interpolation == "STEP":
+        out = np.where((u >= 1.0)[:, None], val[k + 1], val[k])
+    elif interpolation == "CUBICSPLINE":
+        u2, u3 = u * u, u * u * u
+        h00, h10 = 2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u
+        h01, h11 = -2 * u3 + 3 * u2, u3 - u2
+        d = dt[:, None]
+        out = (
+            h00[:, None] * val[k]
+            + h10[:, None] * d * tout[k]
+            + h01[:, None] * val[k + 1]
+            + h11[:, None] * d * tin[k + 1]
+        )
+    elif rotation:
+        out = _slerp(val[k], val[k + 1], u)
+    else:
+        out = val[k] + u[:, None] * (val[k + 1] - val[k])
+    if rotation:
+        out = out / np.linalg.norm(out, axis=1, keepdims=True)
+    return out
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def _trs(node: dict, doc: _Doc, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if "matrix" in node:
+        m = np.asarray(node["matrix"], dtype=np.float64)
+        if m.shape != (16,) or not np.isfinite(m).all():
+            raise doc.fail(f"node {i} has a matrix that is not 16 finite numbers")
+        m = m.reshape(4, 4).T  # column-major
+        s = np.linalg.norm(m[:3, :3], axis=0)
+        r = m[:3, :3] / np.where(s > 0, s, 1.0)
+        if np.linalg.det(r) < 0:
+            s[0], r[:, 0] = -s[0], -r[:, 0]
+        from ._world import matrix_to_quaternion
+
+        w, x, y, z = matrix_to_quaternion(r)
+        return m[:3, 3].copy(), np.array([x, y, z, w]), s
+    try:
+        t = np.asarray(node.get("translation", [0, 0, 0]), dtype=np.float64)
+        q = np.asarray(node.get("rotation", [0, 0, 0, 1]), dtype=np.float64)
+        s = np.asarray(node.get("scale", [1, 1, 1]), dtype=np.float64)
+    except (TypeError, ValueError):
+        raise doc.fail(f"node {i} has a translation, rotation or scale that is not numbers") from None
+    if (
+        t.shape != (3,)
+        or q.shape != (4,)
+        or s.shape != (3,)
+        or not (np.isfinite(t).all() and np.isfinite(q).all() and np.isfinite(s).all())
+    ):
+        raise doc.fail(f"node {i} has a bad translation, rotation or scale")
+    if np.linalg.norm(q) == 0:
+        raise doc.fail(f"node {i} has a zero rotation quaternion")
+    return t, q, s
+
+
+def read_gltf(
+    path: str | os.PathLike,
+    fps: float | None = None,
+    *,
+    animation: str | int | None = None,
+    skip_frames: int = 0,
+    keep_held: bool = False,
+) -> Motion:
+    """Reads one animation of a glTF 2.0 file (``.gltf`` or ``.glb``) into a :class:`~fmdistance.Motion`.
+
+    Parameters
+    ----------
+    path : path-like
+        A ``.gltf`` (buffers beside it or in data URIs) or ``.glb``, or ``file.glb#animation``.
+    fps : float, optional
+        Sampling rate; overrides the one from the key times.
+    animation : str or int, optional
+        The animation's name or position (default: the one after ``#``, else the first).
+    skip_frames : int
+        Frames to drop from the start.
+    keep_held : bool
+        Keep trailing frames that only hold the last pose.
+    """
+    base, take = split_take(path)
+    if animation is None:
+        animation = take
+    p = Path(base)
+    fps = check_fps(fps, p)
+    doc = _load(p)
+    nodes = doc.list("nodes")
+    anims = doc.list("animations")
+    names = [_anim_name(a, i) for i, a in enumerate(anims)]
+    if not anims:
+        meshes = len(doc.list("meshes"))
+        raise NotMotionError(
+            f"no animation: the file holds {len(nodes)} nodes, {meshes} meshes and no animation", path=p
+        )
+    notes: list = []
+    if animation is None:
+        chosen = 0
+        if len(anims) > 1:
+            others = ", ".join(repr(n) for n in names[1:])
+            notes.append(
+                Note(
+                    f"{len(anims)} animations: read {names[0]!r}; the others ({others}) as {p.name}#NAME", kind="takes"
+                )
+            )
+    elif isinstance(animation, int) or (animation not in names and str(animation).isdigit()):
+        chosen = int(animation)
+        if not 0 <= chosen < len(anims):
+            raise MotionFileError(f"no animation {chosen} (the file has {len(anims)})", path=p)
+    elif animation in names:
+        chosen = names.index(animation)
+    else:
+        raise MotionFileError(f"no animation {animation!r} (the file has {', '.join(map(repr, names))})", path=p)
+    anim = anims[chosen]
+    if not isinstance(anim, dict):
+        raise doc.fail(f"animation {chosen} is not an object")
+
+    # the node tree
+    parent: list[int | None] = [None] * len(nodes)
+    for i in range(len(nodes)):
+        node = doc.item("nodes", i)
+        for c in node.get("children", []):
+            doc.item("nodes", c)
+            if parent[c] is not None or c == i:
+                raise doc.fail(f"node {c} has two parents (or is its own): the node tree is not a tree")
+            parent[c] = i
+    order: list[int] = []  # parents first; a cycle leaves nodes out
+    kids: dict[int | None, list[int]] = {}
+    for i, pa in enumerate(parent):
+        kids.setdefault(pa, []).append(i)
+    stack = list(reversed(kids.get(None, [])))
+    while stack:
+        i = stack.pop()
+        order.append(i)
+        stack.extend(reversed(kids.get(i, [])))
+    if len(order) != len(nodes):
+        raise doc.fail("the node tree has a cycle")
+
+    # the skeleton
+    joints: list[int] = []
+    for s in doc.list("skins"):
+        for j in s.get("joints", []) if isinstance(s, dict) else []:
+            doc.item("nodes", j)
+            if j not in joints:
+                joints.append(j)
+    if not joints:
+        joints = [i for i in order if not (kids.get(i) is None and any(k in nodes[i] for k in ("mesh", "camera")))]
+    rank = {n: r for r, n in enumerate(order)}
+    joints.sort(key=rank.__getitem__)
+    slot = {n: k for k, n in enumerate(joints)}
+    jparents: list[int | None] = []
+    for n in joints:
+        up = parent[n]
+        while up is not None and up not in slot:
+            up = parent[up]
+        jparents.append(None if up is None else slot[up])
+
+    # the samplers
+    samplers = anim.get("samplers", [])
+    channels = anim.get("channels", [])
+    if not isinstance(samplers, list) or not isinstance(channels, list):
+        raise doc.fail(f"animation {names[chosen]!r} has bad samplers or channels")
+    tracks = []
+    lo, hi, steps = math.inf, -math.inf, []
+    for c in channels:
+        target = c.get("target", {}) if isinstance(c, dict) else {}
+        what, node = target.get("path"), target.get("node")
+        if what not in ("translation", "rotation", "scale") or node is None:
+            continue
+        doc.item("nodes", node)
+        si = c.get("sampler")
+        if not isinstance(si, int) or not 0 <= si < len(samplers) or not isinstance(samplers[si], dict):
+            raise doc.fail(f"animation {names[chosen]!r} has a channel with no sampler {si!r}")
+        s = samplers[si]
+        interp = s.get("interpolation", "LINEAR")
+        if interp not in ("STEP", "LINEAR", "CUBICSPLINE"):
+            raise doc.fail(f"sampler {si} has an unknown interpolation {interp!r}")
+        times = doc.accessor(s.get("input"))[:, 0]
+        values = doc.accessor(s.get("output"))
+        width = 4 if what == "rotation" else 3
+        per = 3 if interp == "CUBICSPLINE" else 1
+        if len(times) == 0 or values.shape != (len(times) * per, width):
+            raise doc.fail(
+                f"sampler {si} has {len(times)} key times and {values.shape[0]} values of width {values.shape[1]} "
+                f"(expected {len(times) * per} of width {width})"
+            )
+        if not (np.isfinite(times).all() and np.isfinite(values).all()):
+            raise NonFiniteError(f"sampler {si} (node {node} {what}) has a NaN or infinite key", path=p)
+        if np.any(np.diff(times) <= 0):
+            raise doc.fail(f"sampler {si} has key times that do not increase")
+        if what == "rotation" and np.any(np.linalg.norm(values[per // 2 :: per], axis=1) == 0):
+            raise doc.fail(f"sampler {si} has a zero rotation quaternion")
+        tracks.append((node, what, times, values, interp))
+        lo, hi = min(lo, float(times[0])), max(hi, float(times[-1]))
+        if len(times) > 1:
+            steps.append(np.diff(times))
+    if not tracks:
+        raise NotMotionError(
+            f"no animation: animation {names[chosen]!r} moves no node (no translation, rotation or scale)", path=p
+        )
+    if fps is not None:
+        rate, src, detail, step = float(fps), "argument", None, 1.0 / float(fps)
+    else:
+        if not steps:
+            raise doc.fail("every sampler has one key: no frame rate can be told from the key times (give --fps)")
+        step = float(np.median(np.concatenate(steps)))
+        raw = 1.0 / step
+        if not MIN_FPS <= raw <= MAX_FPS:
+            raise doc.fail(f"the key times say {raw:.6g} fps, which cannot be right: give the rate (--fps)")
+        rate, _ = fps_from_frame_time(step)
+        src, detail = "file", f"glTF key times (median spacing {step:.6g} s)"
+    n_frames = int(math.floor((hi - lo) / step + 1e-6)) + 1
+    if n_frames * max(len(joints), 1) > MAX_JOINT_FRAMES:
+        raise doc.fail(f"animation {names[chosen]!r} spans {n_frames:,} frames of {len(joints)} joints: over the limit")
+    t = lo + np.arange(n_frames) * step
+    longest = max((tr[2] for tr in tracks), key=len)
+    gaps = np.diff(longest)
+    if (
+        fps is None and len(longest) == n_frames and longest[0] == lo and longest[-1] == hi
+        and np.abs(gaps - step).max() < 0.01 * step
+    ):  # fmt: skip
+        t = longest.copy()  # every frame keyed (a baked take): sample on the keys, not a drifting grid
+
+    # local transforms of every node over the frames, then world ones down the tree
+    rest = [_trs(doc.item("nodes", i), doc, i) for i in range(len(nodes))]
+    loc_t = {i: np.broadcast_to(rest[i][0], (n_frames, 3)) for i in range(len(nodes))}
+    loc_q = {i: np.broadcast_to(rest[i][1], (n_frames, 4)) for i in range(len(nodes))}
+    loc_s = {i: np.broadcast_to(rest[i][2], (n_frames, 3)) for i in range(len(nodes))}
+    for node, what, times, values, interp in tracks:
+        v = sample(times, values, interp, t, rotation=what == "rotation")
+        {"translation": loc_t, "rotation": loc_q, "scale": loc_s}[what][node] = v
+    need = set()
+    for j in joints:
+        n = j
+        while n is not None and n not in need:
+            need.add(n)
+            n = parent[n]
+    world_m: dict[int, np.ndarray] = {}
+    rest_m: dict[int, np.ndarray] = {}
+    for i in order:
+        if i not in need:
+            continue
+        m = np.zeros((n_frames, 4, 4))
+        m[:, :3, :3] = _quat_matrix(loc_q[i]) * loc_s[i][:, None, :]
+        m[:, :3, 3] = loc_t[i]
+        m[:, 3, 3] = 1.0
+        r = np.eye(4)
+        r[:3, :3] = _quat_matrix(rest[i][1]) * rest[i][2][None, :]
+        r[:3, 3] = rest[i][0]
+        pa = parent[i]
+        world_m[i] = m if pa is None else world_m[pa] @ m
+        rest_m[i] = r if pa is None else rest_m[pa] @ r
+    from ._world import orthonormal
+
+    w = np.stack([world_m[j] for j in joints], axis=1)
+    rw = np.stack([rest_m[j] for j in joints], axis=0)
+    rot = w[..., :3, :3]
+    if np.isfinite(rot).all():
+        rot = orthonormal(rot)
+    meta = {
+        "unit": "metres (glTF)",
+        "axes": "right-handed Y up (glTF)",
+        "generator": str(doc.json["asset"].get("generator", "")),
+        "take": names[chosen],
+        "takes": names,
+        "skeleton": "skin joints" if doc.list("skins") else "node tree (no skin)",
+    }
+    return motion_from_world(
+        names=[str(nodes[j].get("name") or f"node_{j}") for j in joints], parents=jparents, rot=rot,
+        pos=w[..., :3, 3], rest_rot=orthonormal(rw[:, :3, :3]), rest_pos=rw[:, :3, 3], fps=rate, fps_source=src,
+        fps_detail=detail, path=p, fmt="gltf", euler_orders=[EULER_ORDER] * len(joints), length_unit="metres",
+        metadata=meta, warnings=notes, skip_frames=skip_frames, keep_held=keep_held,
+    )  # fmt: skip
