@@ -57,9 +57,8 @@ def matrix_to_quaternion(r: np.ndarray) -> np.ndarray:
     k = np.argmax(t, axis=-1)
     q = np.empty(r.shape[:-2] + (4,))
     s = np.sqrt(np.maximum(np.take_along_axis(t, k[..., None], -1)[..., 0], 1e-300)) * 2  # 4 |q_k|
-    r00, r01, r02 = r[..., 0, 0], r[..., 0, 1], r[..., 0, 2]
-    r10, r11, r12 = r[..., 1, 0], r[..., 1, 1], r[..., 1, 2]
-    r20, r21, r22 = r[..., 2, 0], r[..., 2, 1], r[..., 2, 2]
+    r01, r02, r12 = r[..., 0, 1], r[..., 0, 2], r[..., 1, 2]
+    r10, r20, r21 = r[..., 1, 0], r[..., 2, 0], r[..., 2, 1]
     q4 = s / 4
     cands = [
         np.stack([q4, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s], -1),
