@@ -22,7 +22,7 @@ from ._output import json_records, print_frame, print_records, short_path
 from .checks import KINDS as _FLAG_KINDS
 from .checks import kind_of as _kind_of
 from .errors import FMDistanceError, FMDistanceWarning
-from .io import read
+from .io import _formats, read
 from .profile import EnergyProfile, profile
 
 EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
@@ -145,7 +145,10 @@ def cmd_info(args, out) -> int:
         meta = _metadata_text(m.metadata)
         if meta:
             print(f"  file metadata: {meta}", file=out)
-        if m.quaternions is not None:
+        if m.quaternions is not None and m.format in ("fbx", "gltf"):
+            print("  rotations: evaluated world transforms of the node tree, relative to the rest pose: quaternion "
+                  "energies from them, Euler channels derived in each joint's order", file=out)  # fmt: skip
+        elif m.quaternions is not None:
             print("  rotations: stored per joint (axis-angle): quaternion energies from them, Euler channels "
                   f"derived in {sk.joints[0].rotation_order} order", file=out)  # fmt: skip
         for w in [*m.warnings, *(str(c.message) for c in caught)]:
@@ -164,17 +167,21 @@ def _up_text(m) -> str:
     if m.up_axis is None:
         return "y (the file does not say; --up-axis sets another)"
     why = {"npz": "AMASS world frame, z-up", "c3d": m.metadata.get("up_from", "assumed")}.get(m.format, "the file's")
+    why = m.metadata["axes"] if m.format in ("fbx", "gltf") and "axes" in m.metadata else why
     return f"{m.up_axis} ({why})"
 
 
 def _metadata_text(meta: dict) -> str:
     parts = []
-    for key in ("gender", "subject", "unit", "surface_model_type"):
+    for key in ("gender", "subject", "unit", "surface_model_type", "take", "fbx_version", "fbx_encoding", "creator",
+                "generator", "skeleton"):  # fmt: skip
         if meta.get(key) is not None:
             parts.append(f"{key} {meta[key]}")
     if "betas" in meta:
         b = meta["betas"]
         parts.append(f"{len(b)} betas [" + ", ".join(f"{v:.3g}" for v in b[:4]) + (", ...]" if len(b) > 4 else "]"))
+    if len(meta.get("takes") or ()) > 1:
+        parts.append(f"{len(meta['takes'])} takes ({', '.join(map(repr, meta['takes']))}: read one as FILE#TAKE)")
     if "missing_fraction" in meta:
         parts.append(f"{100 * meta['missing_fraction']:.1f}% of marker samples missing")
     if meta.get("analog_channels"):
@@ -511,7 +518,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     add_rig_args(p, unmapped=False)
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("index", help="index folders of motion files (.amc, .bvh, .npz, .c3d, compressed too)")
+    exts = ", ".join(_formats.extensions())
+    p = sub.add_parser("index", help=f"index folders of motion files ({exts}, compressed too)")
     p.add_argument("dirs", nargs="+", type=Path, help="folders (walked recursively) or files")
     p.add_argument("-o", "--output", type=Path, required=True, help="the library file, e.g. library.fmd")
     _jobs_arg(p)

@@ -56,8 +56,7 @@ def detect_format(path: str | os.PathLike) -> str:
         hint = f"; it looks {packed}-compressed: name it with its suffix (such as .bvh.gz)" if packed else ""
         raise UnsupportedFormatError(
             f"not a motion file fmdistance reads (expected {', '.join(_formats.extensions())}, "
-            "optionally .gz/.bz2/.xz/.zip)"
-            + hint,
+            "optionally .gz/.bz2/.xz/.zip)" + hint,
             path=path,
         )
     return fmt

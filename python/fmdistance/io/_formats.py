@@ -13,7 +13,7 @@ import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
-__all__ = ["Format", "FORMATS", "by_name", "by_extension", "sniff", "extensions", "names"]
+__all__ = ["Format", "FORMATS", "by_name", "by_extension", "sniff", "extensions", "names", "help_text"]
 
 
 def _bvh(head: bytes, text: bytes) -> bool:

@@ -54,6 +54,7 @@ from ..io import _formats
 from ..io._files import open_regular
 from ..io._rate import DEFAULT_FPS, check_fps
 from ..io.amc import find_asf
+from ..io.fbx import split_take
 from ..io.writers import remove_stale_temporaries
 from ..motion import Note, Skeleton
 from ..profile import _check_up
@@ -384,7 +385,7 @@ def _task_hop(t: _Task) -> int:
 def _process(t: _Task, label: str | None, stop: _Stop | None = None) -> _Result:
     path = t.found.path
     try:
-        sha = _sha256(path, stop)
+        sha = _sha256(split_take(path)[0], stop)  # a take (walk.fbx#Run): its file's content
     except (OSError, MotionFileError) as e:
         return _Result("failed", _failed_row(t, label, e, None))
     if t.may_keep and t.prev is not None and sha == t.prev.get("sha256"):
@@ -760,7 +761,7 @@ def plan(found: list[FoundFile], previous: PreviousLibrary, options: IndexOption
         up_f = options.up_axis if f.format in _UP_FROM_OPTION else None  # .npz and .c3d keep their own
         prev = prev_rows.get(f.path)
         try:
-            s = os.stat(f.path)
+            s = os.stat(split_take(f.path)[0])
         except OSError as e:
             t = _Task(f, None, None, want, asf, prev, False, up_f)  # type: ignore[arg-type]
             out.rows[f.path] = _failed_row(t, label, e, None)

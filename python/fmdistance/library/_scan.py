@@ -83,6 +83,38 @@ def _zip_names(path: str) -> list[str]:
         return []
 
 
+def takes_of(path: str, fmt: str) -> list[str]:
+    """The takes of a file whose format may hold several (FBX stacks, glTF animations), when it has
+    more than one; else ``[]`` (the file is one entry). A file that cannot be read is one entry,
+    whose error its profile records."""
+    f = _formats.by_name(fmt)
+    if f is None or not f.takes:
+        return []
+    try:
+        if fmt == "fbx":
+            from ..io.fbx import fbx_takes
+
+            names = [t.name for t in fbx_takes(path)]
+        else:
+            from ..io.gltf import gltf_takes
+
+            names = gltf_takes(path)
+    except (FMDistanceError, OSError):
+        return []
+    return names if len(names) > 1 and len(set(names)) == len(names) else []
+
+
+def _add(seen: dict[str, FoundFile], path: str, root: str, rel: str, fmt: str) -> None:
+    """One entry per take of a file of several (``walk.fbx#Run``), else one for the file."""
+    if path in seen:
+        return
+    takes = takes_of(path, fmt)
+    if not takes:
+        seen[path] = FoundFile(path, root, rel, fmt)
+    for t in takes:
+        seen.setdefault(f"{path}#{t}", FoundFile(f"{path}#{t}", root, f"{rel}#{t}", fmt))
+
+
 def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFile], list[str]]:
     """The motion files under ``roots`` (``.amc``, ``.bvh``, ``.npz``, ``.c3d``, also compressed,
     see :data:`MOTION_SUFFIXES`), and notes on folders that could not be read and files skipped.
@@ -115,7 +147,7 @@ def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFil
                     notes.append(note)
                     continue
                 raise FMDistanceError(f"{root} is not a folder or a motion file ({', '.join(MOTION_SUFFIXES)})")
-            seen.setdefault(top, FoundFile(top, os.path.dirname(top), os.path.basename(top), fmt))
+            _add(seen, top, os.path.dirname(top), os.path.basename(top), fmt)
             continue
         if not os.path.isdir(top):
             try:
@@ -152,5 +184,5 @@ def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFil
                     notes.append(f"{show_path(path)}: skipped, {reason}")
                     continue
                 rel = Path(os.path.relpath(path, top)).as_posix()
-                seen.setdefault(path, FoundFile(path, top, rel, fmt))
+                _add(seen, path, top, rel, fmt)
     return sorted(seen.values(), key=lambda f: f.path), notes

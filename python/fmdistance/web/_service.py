@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FMDistanceError
+from ..io import _formats
 from ..kinematics import Poses, forward_kinematics
 from ..motion import Motion
 from ._state import CachedJSON, Snapshot, _clean, read_entry_motion
@@ -314,14 +315,11 @@ def search_upload(
     shown = shown or "upload"
     name = _safe_filename(shown, "upload.bvh")
     suffix = Path(name).suffix.lower()
-    if suffix not in (".bvh", ".amc"):
-        head = data[:256].lstrip(b"\xef\xbb\xbf \t\r\n")
-        if head[:9].upper() == b"HIERARCHY":
-            suffix = ".bvh"
-        elif head[:1] in (b"#", b":") or head[:1].isdigit():
-            suffix = ".amc"
-        else:
-            raise UploadError(f"{shown}: not a BVH or AMC file (expected a .bvh or .amc motion)")
+    if _formats.by_extension(suffix) is None:  # the format registry: by content when the name does not say
+        fmt = _formats.sniff(data[:1024])
+        if fmt is None:
+            raise UploadError(f"{shown}: not a motion file (expected {', '.join(_formats.extensions())})")
+        suffix = fmt.extensions[0]
         name = Path(name).stem + suffix
     tmp = Path(tempfile.mkdtemp(prefix="fmdistance-upload-"))
     try:

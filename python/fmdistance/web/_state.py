@@ -101,9 +101,10 @@ def read_entry_motion(row: pd.Series) -> Motion:
         When the file is gone or cannot be read.
     """
     from ..io import read
+    from ..io.fbx import split_take
 
     path = row.get("path")
-    if not isinstance(path, str) or not Path(path).is_file():
+    if not isinstance(path, str) or not Path(split_take(path)[0]).is_file():  # a take: walk.fbx#Run
         raise FMDistanceError(f"the file of {row.get('name')!r} is no longer at {path!r}: index the library again")
     kwargs: dict[str, Any] = {}
     if row.get("fps_source") not in (None, "file") and pd.notna(row.get("fps")):
