@@ -38,9 +38,12 @@ array headers are walked and a file whose arrays would inflate past ``max_array_
 
 from __future__ import annotations
 
-import math
+import io
+import json
 import os
 import struct
+import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -195,87 +198,75 @@ class FbxTake:
     stop: float
 
 
-def _load(path, max_array_bytes: int):
-    ufbx = _ufbx()
+#: Largest memory (bytes of address space) the ufbx worker process may take; 0: no cap.
+MAX_WORKER_BYTES = 8 << 30
+_WORKER = Path(__file__).with_name("_ufbx_worker.py")
+
+
+def _bytes(path, max_array_bytes: int) -> bytes:
     data = _read_limited(path, MAX_FILE_BYTES)
     if not data.strip():
         raise ParseError("an empty FBX file", path=path)
     if not is_fbx(data[:1024]):
         raise UnsupportedFormatError("not an FBX file (neither the binary magic nor an ASCII FBX header)", path=path)
     check_binary_arrays(data, path, max_array_bytes)
+    return data
+
+
+def _run_worker(path, data: bytes, opts: dict) -> tuple[dict, dict]:
+    """Runs ufbx on ``data`` in a child process (see :mod:`fmdistance.io._ufbx_worker`)."""
+    _ufbx()  # the clear message when it is not installed
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    opts = dict(opts, max_memory=MAX_WORKER_BYTES + 4 * len(data) if MAX_WORKER_BYTES else 0)
+    payload = json.dumps(opts).encode() + b"\n" + data
     try:
-        return ufbx.load_memory(
-            data, ignore_geometry=True, ignore_embedded=True, load_external_files=False, node_depth_limit=1000
+        done = subprocess.run(
+            [sys.executable, "-P", str(_WORKER)], input=payload, capture_output=True, env=env, check=False
         )
-    except ufbx.TruncatedFileError:
-        raise ParseError("a truncated FBX file", path=path) from None
-    except ufbx.UnsupportedVersionError as e:
-        raise UnsupportedFormatError(f"an FBX version ufbx does not read ({e})", path=path) from None
-    except ufbx.UnrecognizedFileFormatError:
-        raise UnsupportedFormatError("not an FBX file ufbx recognises", path=path) from None
-    except ufbx.UfbxError as e:
-        raise ParseError(f"cannot be read as FBX: {type(e).__name__}: {e}", path=path) from None
+    except OSError as e:
+        raise MotionFileError(f"cannot start the FBX reader process: {e}", path=path) from None
+    out = done.stdout
+    line, _, rest = out.partition(b"\n")
+    try:
+        head = json.loads(line) if line else None
+    except ValueError:
+        head = None
+    if done.returncode != 0 or head is None:
+        why = done.stderr.decode(errors="replace").strip().splitlines()[-1:] or [f"exit status {done.returncode}"]
+        raise ParseError(f"ufbx could not read it (the reader process failed: {why[0]})", path=path)
+    kind = head.get("error")
+    if kind == "not_motion":
+        raise NotMotionError(head["message"], path=path)
+    if kind == "unsupported":
+        raise UnsupportedFormatError(head["message"], path=path)
+    if kind == "no_stack":
+        raise MotionFileError(head["message"], path=path)
+    if kind is not None:
+        raise ParseError(head["message"], path=path)
+    arrays = {}
+    if rest:
+        with np.load(io.BytesIO(rest), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    return head, arrays
 
 
 def fbx_takes(path: str | os.PathLike, *, max_array_bytes: int = MAX_ARRAY_BYTES) -> list[FbxTake]:
     """The animation stacks of an FBX file (an empty list when it has none)."""
-    scene = _load(path, max_array_bytes)
-
-    def takes(scene) -> list[FbxTake]:
-        stacks = list(scene.anim_stacks)
-        return [FbxTake(str(s.name), float(s.time_begin), float(s.time_end)) for s in stacks]
-
-    return _with_scene(scene, takes, scene)
+    p = Path(split_take(path)[0])
+    head, _ = _run_worker(p, _bytes(p, int(max_array_bytes)), {"mode": "takes"})
+    return [FbxTake(t["name"], t["start"], t["stop"]) for t in head["takes"]]
 
 
-def _matrix(m) -> tuple[np.ndarray, np.ndarray]:
-    a = np.asarray(m, dtype=np.float64)  # rows: the matrix's columns c0 c1 c2 c3
-    return a[:3].T, a[3]
-
-
-def _axes(settings) -> tuple[np.ndarray, str]:
-    ax = settings.axes
+def _axes(codes: list[int]) -> tuple[np.ndarray, str]:
     try:
-        right, up, front = (_AXIS_VEC[int(a)] for a in (ax.right, ax.up, ax.front))
+        right, up, front = (_AXIS_VEC[c] for c in codes)
     except KeyError:
         return np.eye(3), "unknown (taken as Y up)"
     a = np.array([right, up, front], dtype=np.float64)
     if abs(abs(np.linalg.det(a)) - 1) > 1e-9:
         return np.eye(3), "inconsistent (taken as Y up)"
     hand = "right-handed" if np.linalg.det(a) > 0 else "left-handed"
-    names = "/".join(_AXIS_NAME[int(v)] for v in (ax.right, ax.up, ax.front))
-    return a, f"{hand}, right/up/front {names}"
-
-
-def _rate(scene, ufbx) -> tuple[float, str]:
-    settings = scene.settings
-    mode = settings.time_mode
-    if int(mode) != int(ufbx.TimeMode.DEFAULT):
-        fps = float(settings.frames_per_second)
-        label = mode.name.lstrip("E").lower() if hasattr(mode, "name") else str(mode)
-        return fps, f"FBX time mode ({label}: {fps:.6g} fps)"
-    times: set[float] = set()
-    for curve in scene.anim_curves:
-        for k in curve.keyframes:
-            times.add(round(float(k.time), 9))
-            if len(times) > 100_000:
-                break
-    t = np.array(sorted(times))
-    steps = np.diff(t)
-    steps = steps[steps > 0]
-    if len(steps):
-        return 1.0 / float(np.median(steps)), "FBX key spacing (the time mode is the default)"
-    return float(settings.frames_per_second), "FBX default time mode (no keys to measure)"
-
-
-def _joints(all_nodes: list, ufbx) -> list:
-    bone = int(ufbx.ElementType.BONE)
-    nodes = [n for n in all_nodes if not n.is_root]
-    picked = [n for n in nodes if int(n.attrib_type) == bone]
-    if not picked:
-        skip = {int(ufbx.ElementType.MESH), int(ufbx.ElementType.CAMERA), int(ufbx.ElementType.LIGHT)}
-        picked = [n for n in nodes if int(n.attrib_type) not in skip]
-    return picked
+    return a, f"{hand}, right/up/front {'/'.join(_AXIS_NAME[c] for c in codes)}"
 
 
 def read_fbx(
@@ -304,148 +295,54 @@ def read_fbx(
     keep_held : bool
         Keep trailing frames that only hold the last pose.
     """
-    ufbx = _ufbx()
     base, take = split_take(path)
     if stack is None:
         stack = take
     p = Path(base)
     fps = check_fps(fps, p)
-    scene = _load(p, int(max_array_bytes))
-    return _with_scene(scene, _read_scene, scene, ufbx, p, fps, stack, skip_frames, keep_held)
-
-
-def _with_scene(scene, fn, *args):
-    """``fn(*args)``, then the scene freed once no wrapper of it is left (ufbx 0.0.5 can crash when a
-    wrapper outlives its scene): an error's traceback, which holds ``fn``'s locals, is dropped first."""
-    err: BaseException | None = None
-    out = None
-    try:
-        out = fn(*args)
-    except BaseException as e:  # re-raised below, after the scene is freed
-        err = e
-        err.__traceback__ = None
-    if err is None:
-        scene.free()
-        return out
-    scene.free()
-    raise err
-
-
-def _read_scene(scene, ufbx, path: Path, fps, stack, skip_frames: int, keep_held: bool) -> Motion:
-    # Every wrapper the binding hands out is kept until the scene is freed (ufbx 0.0.5 can crash
-    # when a wrapper of a live scene is dropped and the element wrapped again): one list of each.
-    stacks = list(scene.anim_stacks)
-    n_curves = len(scene.anim_curves)
-    all_nodes = list(scene.nodes)
-    nodes = [n for n in all_nodes if not n.is_root]
-    if not stacks or n_curves == 0:
-        what = f"{len(nodes)} nodes, {len(scene.meshes)} meshes"
-        raise NotMotionError(f"no animation: the file holds {what} and no animation stack that moves them", path=path)
-    names = [str(s.name) for s in stacks]
+    data = _bytes(p, int(max_array_bytes))
+    opts = {"mode": "read", "stack": stack, "fps": fps, "min_fps": MIN_FPS, "max_fps": MAX_FPS,
+            "max_joint_frames": MAX_JOINT_FRAMES}  # fmt: skip
+    head, arrays = _run_worker(p, data, opts)
+    names = [t["name"] for t in head["takes"]]
+    chosen = int(head["chosen"])
     notes: list = []
-    if stack is None:
-        chosen = 0
-        if len(stacks) > 1:
-            others = ", ".join(repr(n) for n in names[1:])
-            notes.append(
-                Note(f"{len(stacks)} animation stacks: read {names[0]!r}; the others ({others}) as "
-                     f"{path.name}{TAKE_SEP}NAME", kind="takes")
-            )  # fmt: skip
-    elif isinstance(stack, int) or (isinstance(stack, str) and stack not in names and stack.isdigit()):
-        chosen = int(stack)
-        if not 0 <= chosen < len(stacks):
-            raise MotionFileError(f"no animation stack {chosen} (the file has {len(stacks)})", path=path)
-    elif stack in names:
-        chosen = names.index(stack)
-    else:
-        raise MotionFileError(f"no animation stack {stack!r} (the file has {', '.join(map(repr, names))})", path=path)
-    st = stacks[chosen]
-    anim = st.anim
-    begin, end = float(st.time_begin), float(st.time_end)
-    if not (math.isfinite(begin) and math.isfinite(end)) or end < begin:
-        raise ParseError(f"animation stack {names[chosen]!r} has a bad time span ({begin} to {end} s)", path=path)
+    if stack is None and len(names) > 1:
+        others = ", ".join(repr(n) for n in names[1:])
+        notes.append(Note(f"{len(names)} animation stacks: read {names[0]!r}; the others ({others}) as "
+                          f"{p.name}{TAKE_SEP}NAME", kind="takes"))  # fmt: skip
     if fps is not None:
         rate, src, detail = float(fps), "argument", None
-        step = 1.0 / rate
     else:
-        raw, detail = _rate(scene, ufbx)
-        if not (math.isfinite(raw) and MIN_FPS <= raw <= MAX_FPS):
-            raise ParseError(f"the file's frame rate {raw!r} fps cannot be right: give the rate (--fps)", path=path)
-        rate, _snapped = fps_from_frame_time(1.0 / raw)
-        src = "file"
-        step = 1.0 / raw  # samples on the keys themselves (a custom 120.0005 fps is 120 fps, keyed at 120.0005)
-    joints = _joints(all_nodes, ufbx)
-    if not joints:
-        raise NotMotionError("no animation: the file holds no node to animate", path=path)
-    n_frames = int(math.floor((end - begin) / step + 1e-6)) + 1
-    if n_frames * len(joints) > MAX_JOINT_FRAMES:
-        raise ParseError(
-            f"stack {names[chosen]!r} spans {n_frames:,} frames of {len(joints)} joints at {rate:g} fps: over "
-            f"fbx.MAX_JOINT_FRAMES ({MAX_JOINT_FRAMES:,})",
-            path=path,
-        )
-    ids = [int(n.element_id) for n in all_nodes]
-    index = {e: i for i, e in enumerate(ids)}
-    parent_of = []
-    for n in all_nodes:
-        up = n.parent
-        parent_of.append(None if up is None else index.get(int(up.element_id)))
-        del up
-    pick = [index[int(n.element_id)] for n in joints]
-    slot = {i: k for k, i in enumerate(pick)}
-    parents: list[int | None] = []
-    for i in pick:
-        up = parent_of[i]
-        while up is not None and up not in slot:
-            up = parent_of[up]
-        parents.append(None if up is None else slot[up])
-    a, axes_text = _axes(scene.settings)
-    unit = float(scene.settings.unit_meters) or 1.0
-    rot = np.empty((n_frames, len(joints), 3, 3))
-    pos = np.empty((n_frames, len(joints), 3))
-    rest_rot = np.empty((len(joints), 3, 3))
-    rest_pos = np.empty((len(joints), 3))
-    bind = {}
-    poses = list(scene.poses)
-    bone_poses = [list(pose.bone_poses) if pose.is_bind_pose else [] for pose in poses]
-    bone_nodes = [[bp.bone_node for bp in bps] for bps in bone_poses]
-    for bps, bns in zip(bone_poses, bone_nodes, strict=True):
-        for bp, bn in zip(bps, bns, strict=True):
-            if bn is not None:
-                bind.setdefault(int(bn.element_id), bp.bone_to_world)
-    for k, i in enumerate(pick):
-        r, t = _matrix(bind.get(ids[i], all_nodes[i].node_to_world))
-        rest_rot[k], rest_pos[k] = r, t
-    for f in range(n_frames):
-        ev = scene.evaluate(anim, begin + f * step)
-        evn = list(ev.nodes)
-        try:
-            for k, i in enumerate(pick):
-                rot[f, k], pos[f, k] = _matrix(evn[i].node_to_world)
-        finally:
-            ev.free()
-        del evn
+        rate, _snapped = fps_from_frame_time(1.0 / float(head["raw_fps"]))
+        src, detail = "file", head["fps_detail"]
+    world, rest = arrays["world"], arrays["rest"]
+    rot, pos = np.swapaxes(world[..., :3, :], -1, -2), world[..., 3, :]
+    rest_rot, rest_pos = np.swapaxes(rest[:, :3, :], -1, -2), rest[:, 3, :]
+    a, axes_text = _axes(head["axes"])
+    unit = float(head["unit_meters"]) or 1.0
     # unit and axes: P' = unit A P, R' = A R A^T (a proper rotation even for a left-handed file)
     if np.isfinite(rot).all():  # else the Motion names the joint and frame
         rot = a @ orthonormal(rot) @ a.T
     rest_rot = a @ orthonormal(rest_rot) @ a.T
     pos = unit * pos @ a.T
     rest_pos = unit * rest_pos @ a.T
-    order = [_ORDERS.get(int(n.rotation_order), "ZYX") for n in joints]
     unit_text = f"{unit:g} m per file unit" + (" (centimetres)" if abs(unit - 0.01) < 1e-12 else "")
-    md = scene.metadata
-    version = int(md.version)
+    version = int(head["version"])
     meta = {
         "unit": f"{unit_text}, converted to metres",
         "axes": f"{axes_text}, converted to right-handed Y up",
         "fbx_version": f"{version // 1000}.{(version % 1000) // 100}",
-        "fbx_encoding": "ASCII" if md.ascii else "binary",
-        "creator": str(md.creator),
+        "fbx_encoding": "ASCII" if head["ascii"] else "binary",
+        "creator": head["creator"],
         "take": names[chosen],
         "takes": names,
+        "rest": "the bind pose" if head["bind_pose"] else "the nodes' own transforms (no bind pose in the file)",
     }
+    parents = [None if q < 0 else int(q) for q in head["parents"]]
+    orders = head["orders"]
     return motion_from_world(
-        names=[str(n.name) for n in joints], parents=parents, rot=rot, pos=pos, rest_rot=rest_rot,
-        rest_pos=rest_pos, fps=rate, fps_source=src, fps_detail=detail, path=path, fmt="fbx", euler_orders=order,
+        names=head["names"], parents=parents, rot=rot, pos=pos, rest_rot=rest_rot, rest_pos=rest_pos, fps=rate,
+        fps_source=src, fps_detail=detail, path=p, fmt="fbx", euler_orders=[_ORDERS.get(o, "ZYX") for o in orders],
         length_unit="metres", metadata=meta, warnings=notes, skip_frames=skip_frames, keep_held=keep_held,
     )  # fmt: skip

@@ -78,8 +78,9 @@ def is_gltf(head: bytes) -> bool:
 class _Doc:
     """A parsed glTF: its JSON and its buffers (loaded on first use)."""
 
-    def __init__(self, path: Path, gltf: dict, glb_bin: bytes | None) -> None:
+    def __init__(self, path: Path, gltf: dict, glb_bin: bytes | None, max_data_uri_bytes: int) -> None:
         self.path, self.json, self._bin = path, gltf, glb_bin
+        self.max_data_uri_bytes = max_data_uri_bytes
         self._buffers: dict[int, bytes] = {}
 
     def fail(self, message: str) -> ParseError:
@@ -157,8 +158,11 @@ class _Doc:
 
 def _data_uri(uri: str, doc: _Doc, i: int) -> bytes:
     head, _, payload = uri.partition(",")
-    if len(payload) > MAX_DATA_URI_BYTES:
-        raise doc.fail(f"buffer {i} is a data URI of {len(payload):,} bytes: over the cap of {MAX_DATA_URI_BYTES:,}")
+    if len(payload) > doc.max_data_uri_bytes:
+        raise doc.fail(
+            f"buffer {i} is a data URI of {len(payload):,} bytes: over the cap of {doc.max_data_uri_bytes:,} "
+            "(max_data_uri_bytes)"
+        )
     if not head.endswith(";base64"):
         return urllib.parse.unquote_to_bytes(payload)
     try:
@@ -184,7 +188,7 @@ def _external(uri: str, doc: _Doc, i: int) -> bytes:
         raise doc.fail(f"buffer {i} ({uri!r}): {e.message if hasattr(e, 'message') else e}") from None
 
 
-def _load(path: Path) -> _Doc:
+def _load(path: Path, max_data_uri_bytes: int = MAX_DATA_URI_BYTES) -> _Doc:
     with _open.open_binary(path) as f:
         data = f.read(MAX_FILE_BYTES + 1)
     if len(data) > MAX_FILE_BYTES:
@@ -222,7 +226,7 @@ def _load(path: Path) -> _Doc:
     version = str(gltf["asset"].get("version", ""))
     if not version.startswith("2."):
         raise UnsupportedFormatError(f"glTF version {version!r}: only glTF 2.0 is read", path=path)
-    return _Doc(path, gltf, glb_bin)
+    return _Doc(path, gltf, glb_bin, int(max_data_uri_bytes))
 
 
 def gltf_takes(path: str | os.PathLike) -> list[str]:
@@ -357,6 +361,7 @@ def read_gltf(
     animation: str | int | None = None,
     skip_frames: int = 0,
     keep_held: bool = False,
+    max_data_uri_bytes: int = MAX_DATA_URI_BYTES,
 ) -> Motion:
     """Reads one animation of a glTF 2.0 file (``.gltf`` or ``.glb``) into a :class:`~fmdistance.Motion`.
 
@@ -372,13 +377,15 @@ def read_gltf(
         Frames to drop from the start.
     keep_held : bool
         Keep trailing frames that only hold the last pose.
+    max_data_uri_bytes : int
+        Refuse a ``data:`` URI buffer longer than this.
     """
     base, take = split_take(path)
     if animation is None:
         animation = take
     p = Path(base)
     fps = check_fps(fps, p)
-    doc = _load(p)
+    doc = _load(p, max_data_uri_bytes)
     nodes = doc.list("nodes")
     anims = doc.list("animations")
     names = [_anim_name(a, i) for i, a in enumerate(anims)]

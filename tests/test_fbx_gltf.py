@@ -1,0 +1,530 @@
+"""FBX and glTF readers (issue 31): the shared CMU conversions against their BVH, generated files for
+what those do not cover (several takes, cm and Z-up, step and cubic samplers, no animation), bad files,
+and the format registry."""
+
+from __future__ import annotations
+
+import base64
+import json
+import struct
+import zlib
+from pathlib import Path
+
+import fmdistance
+import numpy as np
+import pytest
+from conftest import DATA, cmu_files, needs_cmu
+from fmdistance.errors import MotionFileError, NonFiniteError, NotMotionError, ParseError
+from fmdistance.io import _formats, detect_format
+from fmdistance.io.gltf import read_gltf, sample
+from fmdistance.kinematics import forward_kinematics
+
+try:
+    import ufbx  # noqa: F401
+
+    HAVE_UFBX = True
+except ImportError:
+    HAVE_UFBX = False
+needs_ufbx = pytest.mark.skipif(
+    not HAVE_UFBX, reason="reading FBX needs the ufbx package (pip install fmdistance[fbx])"
+)
+
+TRIALS = [p.relative_to(DATA / "fbx").with_suffix("").as_posix() for p in cmu_files("fbx/*/*.fbx")]
+
+
+# ----------------------------------------------------------------------------------------------- helpers
+
+
+def positions_by_name(m) -> dict[str, np.ndarray]:
+    p = forward_kinematics(m)
+    return {n: p.positions[:, i] for i, n in enumerate(p.names[: p.n_joints])}
+
+
+def joint_log_energies(p) -> dict[str, float]:
+    """log(E + 1) of each joint's quaternion energy (its rotation channels summed), and of the root's
+    horizontal and vertical translation."""
+    out: dict[str, float] = {}
+    for c, e in zip(p.skeleton.channels, p.quaternion, strict=True):
+        if c.kind == "rotation":
+            out[c.joint] = out.get(c.joint, 0.0) + float(e)
+    out = {k: float(np.log1p(v)) for k, v in out.items()}
+    out["root horizontal"] = float(np.log1p(p.root_horizontal))
+    out["root vertical"] = float(np.log1p(p.root_vertical))
+    return out
+
+
+@pytest.fixture(scope="module")
+def bvh_of():
+    cache: dict[str, tuple] = {}
+
+    def get(trial: str):
+        if trial not in cache:
+            m = fmdistance.read(DATA / "bvh" / f"{trial}.bvh")
+            cache[trial] = (m, positions_by_name(m), fmdistance.profile(m))
+        return cache[trial]
+
+    return get
+
+
+SEC = 46186158000  # FBX ticks per second
+
+
+def ascii_fbx(*, up: str = "Z", unit_cm: float = 1.0, stacks=(("Walk", 1.0, 90.0), ("Run", 0.5, -90.0)),
+              time_mode: int = 6, mesh_only: bool = False) -> str:  # fmt: skip
+    """An ASCII FBX 7.4: bones Hips (100 up) > Knee (50 down) > Foot (40 down) in the file's unit and axes;
+    each stack turns the knee about X from 0 to its angle over its length with linear keys (30 fps)."""
+    up_axis, front_axis, front_sign = (2, 1, -1) if up == "Z" else (1, 2, 1)
+
+    def along_up(v: float) -> tuple[float, float, float]:
+        return (0, 0, v) if up == "Z" else (0, v, 0)
+
+    objs, conns = [], []
+    bones = (("Hips", 0, along_up(100)), ("Knee", 2001, along_up(-50)), ("Foot", 2002, along_up(-40)))
+    for i, (name, parent, t) in enumerate(bones):
+        kind = "Mesh" if mesh_only else "LimbNode"
+        if not mesh_only:
+            objs.append(
+                f'\tNodeAttribute: {1001 + i}, "NodeAttribute::{name}", "LimbNode" {{\n\t\tTypeFlags: "Skeleton"\n\t}}'
+            )
+            conns.append(f'\tC: "OO",{1001 + i},{2001 + i}')
+        objs.append(
+            f'\tModel: {2001 + i}, "Model::{name}", "{kind}" {{\n\t\tVersion: 232\n\t\tProperties70:  {{\n'
+            f'\t\t\tP: "Lcl Translation", "Lcl Translation", "", "A",{t[0]},{t[1]},{t[2]}\n\t\t}}\n\t}}'
+        )
+        conns.append(f'\tC: "OO",{2001 + i},{parent}')
+    for k, (name, length, angle) in enumerate(() if mesh_only else stacks):
+        b = 3001 + 10 * k
+        stop = int(round(length * SEC))
+        objs += [
+            f'\tAnimationStack: {b}, "AnimStack::{name}", "" {{\n\t\tProperties70:  {{\n'
+            f'\t\t\tP: "LocalStart", "KTime", "Time", "",0\n'
+            f'\t\t\tP: "LocalStop", "KTime", "Time", "",{stop}\n\t\t}}\n\t}}',
+            f'\tAnimationLayer: {b + 1}, "AnimLayer::Base{k}", "" {{\n\t}}',
+            f'\tAnimationCurveNode: {b + 2}, "AnimCurveNode::R", "" {{\n\t\tProperties70:  {{\n'
+            f'\t\t\tP: "d|X", "Number", "", "A",0\n\t\t\tP: "d|Y", "Number", "", "A",0\n'
+            f'\t\t\tP: "d|Z", "Number", "", "A",0\n\t\t}}\n\t}}',
+            f'\tAnimationCurve: {b + 3}, "AnimCurve::", "" {{\n\t\tDefault: 0\n\t\tKeyVer: 4008\n'
+            f"\t\tKeyTime: *2 {{\n\t\t\ta: 0,{stop}\n\t\t}}\n\t\tKeyValueFloat: *2 {{\n\t\t\ta: 0,{angle}\n\t\t}}\n"
+            "\t\tKeyAttrFlags: *1 {\n\t\t\ta: 24836\n\t\t}\n"
+            "\t\tKeyAttrDataFloat: *4 {\n\t\t\ta: 0,0,255790911,0\n\t\t}\n"
+            "\t\tKeyAttrRefCount: *1 {\n\t\t\ta: 2\n\t\t}\n\t}",
+        ]
+        conns += [f'\tC: "OO",{b + 1},{b}', f'\tC: "OO",{b + 2},{b + 1}', f'\tC: "OP",{b + 2},2002, "Lcl Rotation"',
+                  f'\tC: "OP",{b + 3},{b + 2}, "d|X"']  # fmt: skip
+    axes = (("UpAxis", up_axis), ("UpAxisSign", 1), ("FrontAxis", front_axis), ("FrontAxisSign", front_sign),
+            ("CoordAxis", 0), ("CoordAxisSign", 1))  # fmt: skip
+    settings = "\n".join(f'\t\tP: "{k}", "int", "Integer", "",{v}' for k, v in axes)
+    return (
+        "; FBX 7.4.0 project file\nFBXHeaderExtension:  {\n\tFBXHeaderVersion: 1003\n\tFBXVersion: 7400\n}\n"
+        f"GlobalSettings:  {{\n\tVersion: 1000\n\tProperties70:  {{\n{settings}\n"
+        f'\t\tP: "UnitScaleFactor", "double", "Number", "",{unit_cm}\n'
+        f'\t\tP: "TimeMode", "enum", "", "",{time_mode}\n\t}}\n}}\n'
+        "Objects:  {\n" + "\n".join(objs) + "\n}\nConnections:  {\n" + "\n".join(conns) + "\n}\n"
+    )
+
+
+def binary_fbx(records: list[bytes], version: int = 7400) -> bytes:
+    """A binary FBX of the given top-level records (32-bit offsets: version < 7500)."""
+    out = bytearray(b"Kaydara FBX Binary  \x00\x1a\x00" + struct.pack("<I", version))
+    for r in records:
+        out += r
+    out += b"\x00" * 13
+    return bytes(out)
+
+
+def fbx_record(name: bytes, props: bytes, nprops: int, start: int) -> bytes:
+    end = start + 13 + len(name) + len(props)
+    return struct.pack("<IIIB", end, nprops, len(props), len(name)) + name + props
+
+
+def glb(doc: dict, binary: bytes) -> bytes:
+    js = json.dumps(doc).encode()
+    js += b" " * (-len(js) % 4)
+    binary += b"\x00" * (-len(binary) % 4)
+    body = struct.pack("<II", len(js), 0x4E4F534A) + js + struct.pack("<II", len(binary), 0x004E4942) + binary
+    return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+
+
+class GltfBuilder:
+    """glTF 2.0 documents written in code: float accessors in one buffer."""
+
+    def __init__(self) -> None:
+        self.data = bytearray()
+        self.doc: dict = {"asset": {"version": "2.0"}, "nodes": [], "accessors": [], "bufferViews": [],
+                          "buffers": [], "animations": [], "scenes": [{"nodes": [0]}], "scene": 0}  # fmt: skip
+
+    def accessor(self, values, kind: str) -> int:
+        a = np.asarray(values, dtype="<f4")
+        off = len(self.data)
+        self.data += a.tobytes()
+        self.doc["bufferViews"].append({"buffer": 0, "byteOffset": off, "byteLength": a.nbytes})
+        n = a.shape[0]
+        self.doc["accessors"].append({"bufferView": len(self.doc["bufferViews"]) - 1, "componentType": 5126,
+                                      "count": n, "type": kind})  # fmt: skip
+        return len(self.doc["accessors"]) - 1
+
+    def animation(self, name: str, tracks) -> None:
+        """tracks: (node, path, times, values, interpolation)."""
+        samplers, channels = [], []
+        for node, path, times, values, interp in tracks:
+            kind = "VEC4" if path == "rotation" else "VEC3"
+            samplers.append({"input": self.accessor(times, "SCALAR"), "output": self.accessor(values, kind),
+                             "interpolation": interp})  # fmt: skip
+            channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": path}})
+        self.doc["animations"].append({"name": name, "samplers": samplers, "channels": channels})
+
+    def glb(self) -> bytes:
+        self.doc["buffers"] = [{"byteLength": len(self.data)}]
+        return glb(self.doc, bytes(self.data))
+
+    def gltf(self, folder: Path, name: str = "take.gltf", *, embed: bool = False, uri: str = "take.bin") -> Path:
+        if embed:
+            b64 = base64.b64encode(bytes(self.data)).decode()
+            self.doc["buffers"] = [{"byteLength": len(self.data), "uri": "data:application/octet-stream;base64," + b64}]
+        else:
+            (folder / uri).parent.mkdir(parents=True, exist_ok=True)
+            (folder / uri).write_bytes(bytes(self.data))
+            self.doc["buffers"] = [{"byteLength": len(self.data), "uri": uri}]
+        path = folder / name
+        path.write_text(json.dumps(self.doc))
+        return path
+
+
+def leg(b: GltfBuilder, *, skin: bool = True) -> None:
+    """Hips (1 m up) > Knee (0.5 m down) > Foot (0.4 m down), with a skin of the three."""
+    b.doc["nodes"] = [
+        {"name": "Hips", "translation": [0, 1, 0], "children": [1]},
+        {"name": "Knee", "translation": [0, -0.5, 0], "children": [2]},
+        {"name": "Foot", "translation": [0, -0.4, 0]},
+    ]
+    if skin:
+        b.doc["skins"] = [{"joints": [0, 1, 2]}]
+
+
+def qx(deg: float) -> list[float]:
+    h = np.radians(deg) / 2
+    return [float(np.sin(h)), 0.0, 0.0, float(np.cos(h))]
+
+
+def foot_at(deg: float) -> np.ndarray:
+    """The foot's world position when the knee turns by ``deg`` about x."""
+    a = np.radians(deg)
+    return np.array([0.0, 0.5 - 0.4 * np.cos(a), -0.4 * np.sin(a)])
+
+
+# ----------------------------------------------------------------------------- the shared CMU conversions
+
+
+@needs_cmu
+@pytest.mark.parametrize("kind", ["fbx", "glb"])
+@pytest.mark.parametrize("trial", TRIALS)
+def test_shared_conversions_give_the_bvh_joint_positions_and_energies(trial, kind, bvh_of):
+    if kind == "fbx" and not HAVE_UFBX:
+        pytest.skip("reading FBX needs the ufbx package (pip install fmdistance[fbx])")
+    path = DATA / ("fbx" if kind == "fbx" else "gltf") / f"{trial}.{kind}"
+    m = fmdistance.read(path)
+    bvh, bvh_pos, bvh_prof = bvh_of(trial)
+    assert m.format == ("fbx" if kind == "fbx" else "gltf") and m.fps == bvh.fps == 120.0
+    pos = positions_by_name(m)
+    assert set(pos) == set(bvh_pos) and m.n_frames == bvh.n_frames
+    size = np.ptp(np.concatenate(list(bvh_pos.values())), axis=0).max()
+    for name, x in pos.items():  # every frame, the bind-pose frame 0 included
+        np.testing.assert_allclose(x, bvh_pos[name], rtol=0, atol=1e-4 * size, err_msg=name)
+    mine, ref = joint_log_energies(fmdistance.profile(m)), joint_log_energies(bvh_prof)
+    assert set(mine) == set(ref)
+    worst = max(abs(mine[k] - ref[k]) for k in ref)
+    assert worst < 0.01, worst
+
+
+@needs_cmu
+@needs_ufbx
+def test_four_formats_library_each_fbx_and_glb_finds_its_own_bvh(tmp_path):
+    from fmdistance.features import FMDistance
+
+    roots = []
+    for t in TRIALS:
+        roots += [DATA / "bvh" / f"{t}.bvh", DATA / "fbx" / f"{t}.fbx", DATA / "gltf" / f"{t}.glb"]
+        if (DATA / "asfamc" / f"{t}.amc").is_file():
+            roots.append(DATA / "asfamc" / f"{t}.amc")
+    out = tmp_path / "four.fmd"
+    fmdistance.index_library(roots, out, fps_table=DATA / "index.csv", labels=None)
+    table = fmdistance.open_library(out).table()
+    fmt = table.meta["format"].astype(str).to_numpy()
+    assert {"bvh", "fbx", "gltf"} <= set(fmt)
+    x = np.asarray(FMDistance(feature_set="31-LOG-cons-qua-norm").fit_transform(table), dtype=float)
+    names = table.meta["name"].astype(str).to_numpy()
+    bvh = np.flatnonzero(fmt == "bvh")
+    for kind in ("fbx", "gltf"):
+        hits = [
+            names[bvh[np.argmin(np.linalg.norm(x[bvh] - x[i], axis=1))]] == names[i]
+            for i in np.flatnonzero(fmt == kind)
+        ]
+        assert len(hits) == len(TRIALS) and all(hits), (kind, sum(hits))
+
+
+@needs_cmu
+@needs_ufbx
+def test_info_states_units_axes_and_rate_source(capsys):
+    from fmdistance.cli import main
+
+    assert main(["info", str(DATA / "fbx" / "35" / "35_18.fbx")]) == 0
+    out = capsys.readouterr().out
+    assert "FBX time mode" in out and "centimetres" in out and "converted to right-handed Y up" in out
+    assert "hold the pose" in out  # the baked scene range past the take's end, dropped and said
+    assert main(["info", str(DATA / "gltf" / "35" / "35_18.glb")]) == 0
+    out = capsys.readouterr().out
+    assert "glTF key times" in out and "skin joints" in out
+
+
+# ------------------------------------------------------------------------------------- generated FBX
+
+
+@needs_ufbx
+def test_ascii_fbx_in_centimetres_and_z_up_is_converted_to_metres_y_up(tmp_path):
+    path = tmp_path / "leg.fbx"
+    path.write_text(ascii_fbx(up="Z", unit_cm=1.0))
+    m = fmdistance.read(path)
+    assert m.fps == 30 and m.n_frames == 31 and "FBX time mode" in m.fps_detail
+    assert "centimetres" in m.metadata["unit"] and "+Z" in m.metadata["axes"]
+    pos = positions_by_name(m)
+    np.testing.assert_allclose(pos["Hips"], np.tile([0, 1, 0], (31, 1)), atol=1e-9)
+    np.testing.assert_allclose(pos["Knee"][0], [0, 0.5, 0], atol=1e-9)
+    angles = np.linspace(0, 90, 31)
+    np.testing.assert_allclose(pos["Foot"], np.array([foot_at(a) for a in angles]), atol=1e-6)
+    y_up = tmp_path / "leg_y.fbx"
+    y_up.write_text(ascii_fbx(up="Y", unit_cm=100.0))  # metres, Y up: the same figure
+    np.testing.assert_allclose(positions_by_name(fmdistance.read(y_up))["Knee"][0], [0, 50, 0], atol=1e-9)
+
+
+@needs_ufbx
+def test_every_fbx_stack_is_a_take(tmp_path):
+    path = tmp_path / "two.fbx"
+    path.write_text(ascii_fbx())
+    first = fmdistance.read(path)
+    assert first.metadata["takes"] == ["Walk", "Run"] and any(getattr(w, "kind", "") == "takes" for w in first.warnings)
+    run = fmdistance.read(f"{path}#Run")
+    assert run.n_frames == 16 and run.metadata["take"] == "Run"
+    assert detect_format(f"{path}#Run") == "fbx"
+    with pytest.raises(MotionFileError, match="no animation stack 'Jump'"):
+        fmdistance.read(f"{path}#Jump")
+    from fmdistance.library._scan import find_motion_files
+
+    found, _ = find_motion_files([tmp_path])
+    assert sorted(f.rel for f in found) == ["two.fbx#Run", "two.fbx#Walk"]
+    lib = tmp_path / "lib.fmd"
+    fmdistance.index_library([tmp_path], lib)
+    entries = fmdistance.open_library(lib).entries
+    assert sorted(entries["path"].str.rsplit("#", n=1).str[1]) == ["Run", "Walk"]
+    assert (entries["status"] == "ok").all() and set(entries["fps_source"]) == {"file"}
+
+
+@needs_ufbx
+def test_fbx_without_animation_says_so(tmp_path):
+    path = tmp_path / "statue.fbx"
+    path.write_text(ascii_fbx(mesh_only=True))
+    with pytest.raises(NotMotionError, match="no animation"):
+        fmdistance.read(path)
+
+
+@needs_ufbx
+def test_fbx_arrays_that_would_inflate_past_the_limit_are_refused_before_reading(tmp_path):
+    small = zlib.compress(b"\x00" * 1000)
+    # an array claiming 10^9 doubles (8 GB) in a few bytes of zlib
+    props = b"d" + struct.pack("<III", 1_000_000_000, 1, len(small)) + small
+    path = tmp_path / "bomb.fbx"
+    path.write_bytes(binary_fbx([fbx_record(b"Vertices", props, 1, 27)]))
+    with pytest.raises(ParseError, match="inflate"):
+        fmdistance.read(path)
+    from fmdistance.io.fbx import read_fbx
+
+    honest = zlib.compress(np.zeros(1000).tobytes())
+    path.write_bytes(
+        binary_fbx([fbx_record(b"Vertices", b"d" + struct.pack("<III", 1000, 1, len(honest)) + honest, 1, 27)])
+    )
+    with pytest.raises(ParseError, match="max_array_bytes"):
+        read_fbx(path, max_array_bytes=4000)  # 8000 bytes declared: over a settable limit
+
+
+@needs_cmu
+@needs_ufbx
+@pytest.mark.parametrize("cut", [20, 30, 500, 0.5, 0.999])
+def test_truncated_binary_fbx_files_are_refused_clearly(tmp_path, cut):
+    data = (DATA / "fbx" / "35" / "35_18.fbx").read_bytes()
+    path = tmp_path / "cut.fbx"
+    path.write_bytes(data[: int(len(data) * cut) if isinstance(cut, float) else cut])
+    with pytest.raises(MotionFileError, match="truncated|cut.fbx"):
+        fmdistance.read(path)
+
+
+@needs_ufbx
+def test_truncated_ascii_fbx_is_refused_clearly(tmp_path):
+    whole = ascii_fbx().encode()
+    path = tmp_path / "cut.fbx"
+    path.write_bytes(whole[: len(whole) // 3])  # cut in the middle of the objects
+    with pytest.raises(MotionFileError):
+        fmdistance.read(path)
+
+
+# ------------------------------------------------------------------------------------ generated glTF
+
+
+def test_gltf_samplers_step_linear_and_cubic():
+    t = np.array([0.0, 1.0, 2.0])
+    v = np.array([[0.0], [1.0], [0.0]])
+    at = np.array([0.0, 0.5, 1.0, 1.5, 3.0])
+    np.testing.assert_allclose(sample(t, v, "LINEAR", at, rotation=False).ravel(), [0, 0.5, 1, 0.5, 0])
+    np.testing.assert_allclose(sample(t, v, "STEP", at, rotation=False).ravel(), [0, 0, 1, 1, 0])
+    # cubic: in-tangent, value, out-tangent per key; zero tangents give smoothstep between keys
+    cub = np.array([[0.0], [0.0], [0.0], [0.0], [1.0], [0.0], [0.0], [0.0], [0.0]])
+    np.testing.assert_allclose(sample(t, cub, "CUBICSPLINE", np.array([0.5, 1.0]), rotation=False).ravel(), [0.5, 1])
+    slope = np.array([[0.0], [0.0], [2.0], [2.0], [1.0], [0.0], [0.0], [0.0], [0.0]])  # out-tangent 2 at t = 0
+    assert sample(t, slope, "CUBICSPLINE", np.array([0.25]), rotation=False)[0, 0] > 0.25 * 0.5
+    q = sample(t[:2], np.array([qx(0), qx(90)]), "LINEAR", np.array([0.5]), rotation=True)
+    np.testing.assert_allclose(q[0], qx(45), atol=1e-12)  # slerp, unit length
+    q = sample(t[:2], np.array([[0, 0, 0, 2.0], [0, 0, 0, 2.0]]), "STEP", np.array([0.5]), rotation=True)
+    np.testing.assert_allclose(q[0], [0, 0, 0, 1])  # normalised
+
+
+@pytest.mark.parametrize("interp", ["LINEAR", "STEP", "CUBICSPLINE"])
+def test_gltf_animations_are_takes_and_samplers_are_evaluated(tmp_path, interp):
+    b = GltfBuilder()
+    leg(b)
+    times = np.arange(11) / 10.0
+    angles = np.linspace(0, 90, 11)
+    keys = np.array([qx(a) for a in angles])
+    if interp == "CUBICSPLINE":
+        keys = np.stack([np.zeros_like(keys), keys, np.zeros_like(keys)], axis=1).reshape(-1, 4)
+    b.animation("Bend", [(1, "rotation", times, keys, interp)])
+    b.animation("Lift", [(0, "translation", times[:6], [[0, 1 + i / 10, 0] for i in range(6)], "LINEAR")])
+    path = tmp_path / "leg.glb"
+    path.write_bytes(b.glb())
+    m = fmdistance.read(path)
+    assert m.format == "gltf" and m.fps == 10 and m.n_frames == 11 and m.metadata["takes"] == ["Bend", "Lift"]
+    foot = positions_by_name(m)["Foot"]
+    np.testing.assert_allclose(foot, np.array([foot_at(a) for a in angles]), atol=1e-6)
+    lift = fmdistance.read(f"{path}#Lift")
+    np.testing.assert_allclose(positions_by_name(lift)["Hips"][:, 1], 1 + np.arange(6) / 10, atol=1e-6)
+    assert read_gltf(path, animation=1).n_frames == 6
+    from fmdistance.library._scan import find_motion_files
+
+    assert sorted(f.rel for f in find_motion_files([tmp_path])[0]) == ["leg.glb#Bend", "leg.glb#Lift"]
+
+
+def test_gltf_step_keys_hold_between_keys_on_an_uneven_key_grid(tmp_path):
+    b = GltfBuilder()
+    leg(b)
+    # keys at 0, 0.1 and 1.0 s: the rate is the median spacing's (odd spacing sampled on a grid)
+    times = np.array([0.0, 0.1, 0.2, 1.0])
+    keys = np.array([qx(0), qx(0), qx(90), qx(60)])
+    b.animation("Step", [(1, "rotation", times, keys, "STEP")])
+    path = b.gltf(tmp_path)
+    m = fmdistance.read(path)
+    assert m.fps == 10 and m.n_frames == 11
+    foot = positions_by_name(m)["Foot"]
+    np.testing.assert_allclose(foot[1], foot_at(0), atol=1e-6)
+    np.testing.assert_allclose(foot[2:10], np.tile(foot_at(90), (8, 1)), atol=1e-6)  # held until the next key
+    np.testing.assert_allclose(foot[10], foot_at(60), atol=1e-6)
+
+
+def test_gltf_without_skin_uses_the_node_tree_and_a_mesh_only_file_has_no_animation(tmp_path):
+    b = GltfBuilder()
+    leg(b, skin=False)
+    b.animation("Bend", [(1, "rotation", [0.0, 1.0], [qx(0), qx(30)], "LINEAR")])
+    path = tmp_path / "noskin.glb"
+    path.write_bytes(b.glb())
+    m = fmdistance.read(path, fps=4)
+    assert m.fps_source == "argument" and m.n_frames == 5 and m.joints[0].name == "Hips"
+    assert m.metadata["skeleton"] == "node tree (no skin)"
+    still = GltfBuilder()
+    leg(still)
+    still.doc["meshes"] = [{"primitives": []}]
+    still.doc["animations"] = []
+    path = tmp_path / "statue.glb"
+    path.write_bytes(still.glb())
+    with pytest.raises(NotMotionError, match="no animation"):
+        fmdistance.read(path)
+    from fmdistance.library._scan import find_motion_files
+
+    assert {f.rel for f in find_motion_files([tmp_path])[0]} == {"noskin.glb", "statue.glb"}
+
+
+def test_gltf_buffers_in_the_folder_are_read_and_outside_it_refused(tmp_path):
+    b = GltfBuilder()
+    leg(b)
+    b.animation("Bend", [(1, "rotation", [0.0, 0.5, 1.0], [qx(0), qx(45), qx(90)], "LINEAR")])
+    take = tmp_path / "take"
+    take.mkdir()
+    assert fmdistance.read(b.gltf(take, uri="bin/take.bin")).n_frames == 3
+    assert fmdistance.read(b.gltf(take, "embedded.gltf", embed=True)).n_frames == 3
+    for uri in ("../secret.bin", "/etc/passwd", "file:///etc/passwd", "bin/../../secret.bin"):
+        (tmp_path / "secret.bin").write_bytes(bytes(b.data))
+        doc = dict(b.doc, buffers=[{"byteLength": len(b.data), "uri": uri}])
+        path = take / "evil.gltf"
+        path.write_text(json.dumps(doc))
+        with pytest.raises(ParseError, match="only files in the glTF's folder|outside the glTF's folder"):
+            fmdistance.read(path)
+    with pytest.raises(ParseError, match="over the cap"):
+        read_gltf(take / "embedded.gltf", max_data_uri_bytes=10)
+
+
+def test_bad_gltf_files_get_clear_errors(tmp_path):
+    b = GltfBuilder()
+    leg(b)
+    b.animation("Bend", [(1, "rotation", [0.0, 1.0], [qx(0), qx(90)], "LINEAR")])
+    good = b.glb()
+    path = tmp_path / "bad.glb"
+    for data, match in (
+        (good[:10], "truncated"),
+        (good[: len(good) - 7], "truncated"),
+        (good[:12] + b"\xff" * 8, "truncated|chunk"),
+    ):
+        path.write_bytes(data)
+        with pytest.raises(MotionFileError, match=match):
+            fmdistance.read(path)
+    huge = json.loads(json.dumps(b.doc))
+    huge["accessors"][0]["count"] = 10**12  # an absurd count: refused before any allocation
+    huge["buffers"] = [{"byteLength": len(b.data)}]
+    path.write_bytes(glb(huge, bytes(b.data)))
+    with pytest.raises(ParseError, match="absurd count|do not fit"):
+        fmdistance.read(path)
+    nan = GltfBuilder()
+    leg(nan)
+    nan.animation("Bend", [(1, "rotation", [0.0, 1.0], [qx(0), [np.nan, 0, 0, 1]], "LINEAR")])
+    path.write_bytes(nan.glb())
+    with pytest.raises(NonFiniteError, match="NaN"):
+        fmdistance.read(path)
+    back = GltfBuilder()
+    leg(back)
+    back.animation("Bend", [(1, "rotation", [1.0, 0.0], [qx(0), qx(90)], "LINEAR")])
+    path.write_bytes(back.glb())
+    with pytest.raises(ParseError, match="do not increase"):
+        fmdistance.read(path)
+
+
+# ----------------------------------------------------------------------------------------- the registry
+
+
+def test_the_registry_lists_every_reader_and_sniffs_content(tmp_path):
+    assert set(_formats.names()) == {"bvh", "amc", "npz", "c3d", "fbx", "gltf"}
+    assert _formats.extensions()[".glb"] == "gltf" and _formats.extensions()[".fbx"] == "fbx"
+    from fmdistance.library._scan import MOTION_SUFFIXES
+
+    assert MOTION_SUFFIXES == _formats.extensions()
+    b = GltfBuilder()
+    leg(b)
+    b.animation("Bend", [(1, "rotation", [0.0, 1.0], [qx(0), qx(90)], "LINEAR")])
+    unnamed = tmp_path / "take.bin3"
+    unnamed.write_bytes(b.glb())
+    assert detect_format(unnamed) == "gltf"
+    (tmp_path / "t.dat").write_text(ascii_fbx())
+    assert detect_format(tmp_path / "t.dat") == "fbx"
+    assert _formats.sniff(b"HIERARCHY\nROOT").name == "bvh" and _formats.sniff(b":FULLY-SPECIFIED").name == "amc"
+
+
+def test_cli_help_lists_the_registry_formats(capsys):
+    from fmdistance.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert all(ext in out for ext in _formats.extensions())
