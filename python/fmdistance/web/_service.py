@@ -318,7 +318,10 @@ def search_upload(
     if _formats.by_extension(suffix) is None:  # the format registry: by content when the name does not say
         fmt = _formats.sniff(data[:1024])
         if fmt is None:
-            raise UploadError(f"{shown}: not a motion file (expected {', '.join(_formats.extensions())})")
+            raise UploadError(
+                f"{shown}: not a BVH or AMC file, nor another motion file fmdistance reads "
+                f"(expected {', '.join(_formats.extensions())})"
+            )
         suffix = fmt.extensions[0]
         name = Path(name).stem + suffix
     tmp = Path(tempfile.mkdtemp(prefix="fmdistance-upload-"))
