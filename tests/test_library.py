@@ -29,6 +29,7 @@ from fmdistance.library import (
     read_fps_table,
     read_labels,
 )
+from fmdistance.library._scan import MOTION_SUFFIXES
 
 HOUR = 3600
 
@@ -622,7 +623,7 @@ def test_sigkill_part_way_leaves_previous_library(tmp_path: Path, demo_takes, mo
 def test_index_all_of_cmu(tmp_path: Path) -> None:
     out = tmp_path / "cmu.fmd"
     r = index_library([DATA], out, fps_table=DATA / "index.csv")
-    n = len(list(DATA.rglob("*.amc"))) + len(list(DATA.rglob("*.bvh")))
+    n = sum(len(list(DATA.rglob(f"*{ext}"))) for ext in MOTION_SUFFIXES)  # AMC, BVH, and the FBX/GLB conversions
     print(r.summary())
     # every file of this set reads; the subject without an ASF (35) is read with the standard layout
     assert r.failed == [], r.summary()
