@@ -146,7 +146,7 @@ class Motion:
     fps: float
     fps_source: FpsSource
     path: Path | None = None
-    format: Literal["bvh", "amc", "npz", "c3d", "array"] = "array"
+    format: Literal["bvh", "amc", "npz", "c3d", "fbx", "gltf", "array"] = "array"
     #: The frame time as the file wrote it (BVH ``Frame Time:``), if any.
     frame_time_raw: str | None = None
     #: What a reader or a check noticed (:class:`Note`, or plain strings).

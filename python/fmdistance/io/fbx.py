@@ -257,6 +257,24 @@ def fbx_takes(path: str | os.PathLike, *, max_array_bytes: int = MAX_ARRAY_BYTES
     return [FbxTake(t["name"], t["start"], t["stop"]) for t in head["takes"]]
 
 
+def may_hold_several_takes(path: str | os.PathLike) -> bool:
+    """Whether an FBX file may hold more than one animation stack, from its bytes alone (FBX 7: the
+    stacks' class names, ``AnimStack``); True when unsure (FBX 6, unreadable). Lets the scanner skip
+    the ufbx worker for the usual file of one take."""
+    try:
+        data = _read_limited(Path(split_take(path)[0]), MAX_FILE_BYTES)
+    except MotionFileError:
+        return True
+    if data.startswith(_BINARY_MAGIC) and len(data) >= 27:
+        if struct.unpack_from("<I", data, 23)[0] < 7000:
+            return True
+        return data.count(b"\x00\x01AnimStack") > 1
+    head = data[:1024]
+    if b"FBX 6" in head or b"FBXVersion: 6" in data[:4096]:
+        return True
+    return data.count(b'"AnimStack::') > 1
+
+
 def _axes(codes: list[int]) -> tuple[np.ndarray, str]:
     try:
         right, up, front = (_AXIS_VEC[c] for c in codes)

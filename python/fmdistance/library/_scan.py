@@ -92,9 +92,9 @@ def takes_of(path: str, fmt: str) -> list[str]:
         return []
     try:
         if fmt == "fbx":
-            from ..io.fbx import fbx_takes
+            from ..io.fbx import fbx_takes, may_hold_several_takes
 
-            names = [t.name for t in fbx_takes(path)]
+            names = [t.name for t in fbx_takes(path)] if may_hold_several_takes(path) else []
         else:
             from ..io.gltf import gltf_takes
 
