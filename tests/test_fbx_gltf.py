@@ -332,6 +332,25 @@ def test_fbx_without_animation_says_so(tmp_path):
 
 
 @needs_ufbx
+@pytest.mark.parametrize(("key", "error", "match"), [
+    ("nan", NonFiniteError, "non-finite"), ("1e400", NonFiniteError, "non-finite"),
+])  # fmt: skip
+def test_fbx_nan_keys_are_refused(tmp_path, key, error, match):
+    path = tmp_path / "nan.fbx"
+    path.write_text(ascii_fbx(stacks=(("A", 1.0, key),)))
+    with pytest.raises(error, match=match):
+        fmdistance.read(path)
+
+
+@needs_ufbx
+def test_an_absurd_fbx_time_span_is_refused_before_sampling(tmp_path):
+    path = tmp_path / "long.fbx"
+    path.write_text(ascii_fbx(stacks=(("A", 1e6, 9.0),)))  # 30 million frames at 30 fps
+    with pytest.raises(ParseError, match="MAX_JOINT_FRAMES"):
+        fmdistance.read(path)
+
+
+@needs_ufbx
 def test_fbx_arrays_that_would_inflate_past_the_limit_are_refused_before_reading(tmp_path):
     small = zlib.compress(b"\x00" * 1000)
     # an array claiming 10^9 doubles (8 GB) in a few bytes of zlib

@@ -62,7 +62,7 @@ MAX_ARRAY_BYTES = 1 << 30
 #: Largest FBX file read (bytes).
 MAX_FILE_BYTES = 4 << 30
 #: Largest frames x joints sampled from one stack (bounds the memory of the evaluated poses).
-MAX_JOINT_FRAMES = 20_000_000
+MAX_JOINT_FRAMES = 5_000_000
 #: Separates a file from a take's name: ``walk.fbx#Run``.
 TAKE_SEP = "#"
 

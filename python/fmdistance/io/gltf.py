@@ -60,7 +60,7 @@ MAX_DATA_URI_BYTES = 256 << 20
 #: Largest .glb, .gltf or external buffer read (bytes).
 MAX_FILE_BYTES = 2 << 30
 #: Largest frames x joints sampled from one animation.
-MAX_JOINT_FRAMES = 20_000_000
+MAX_JOINT_FRAMES = 5_000_000
 _GLB_MAGIC = b"glTF"
 _COMPONENTS = {5120: ("b", 1), 5121: ("B", 1), 5122: ("h", 2), 5123: ("H", 2), 5125: ("I", 4), 5126: ("f", 4)}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
