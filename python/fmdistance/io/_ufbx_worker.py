@@ -37,7 +37,7 @@ def _rate(scene, ufbx) -> tuple[float, str]:
     _KEEP.extend((settings, mode))
     if int(mode) != int(ufbx.TimeMode.DEFAULT):
         fps = float(settings.frames_per_second)
-        label = mode.name.lstrip("E").lower() if hasattr(mode, "name") else str(mode)
+        label = mode.name.lstrip("E").lower().replace("_", " ") if hasattr(mode, "name") else str(mode)
         return fps, f"FBX time mode ({label}: {fps:.6g} fps)"
     times: set[float] = set()
     curves = list(scene.anim_curves)

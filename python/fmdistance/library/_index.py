@@ -314,11 +314,17 @@ def _want(
     return _Want(None, DEFAULT_FPS, "assumed", skip_frames)
 
 
+def _entry_name(path: str) -> str:
+    """``walk`` for ``/x/walk.bvh``; ``walk#Run`` for a take of a file of several (``/x/walk.fbx#Run``)."""
+    base, take = split_take(path)
+    return Path(base).stem + (f"#{take}" if take is not None else "")
+
+
 def _base_row(t: _Task, label: str | None, asf_sha256: str | None = None) -> dict[str, Any]:
     asf = t.asf
     return {
         "path": t.found.path,
-        "name": Path(t.found.path).stem,
+        "name": _entry_name(t.found.path),
         "root": t.found.root,
         "format": t.found.format,
         "label": label,
