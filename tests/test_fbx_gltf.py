@@ -297,6 +297,15 @@ def test_ascii_fbx_in_centimetres_and_z_up_is_converted_to_metres_y_up(tmp_path)
 
 
 @needs_ufbx
+def test_fbx_rate_from_key_spacing_when_the_time_mode_is_the_default(tmp_path):
+    path = tmp_path / "default.fbx"
+    path.write_text(ascii_fbx(time_mode=0, stacks=(("A", 0.5, 90.0),)))  # keys 0.5 s apart
+    m = fmdistance.read(path)
+    assert (m.fps, m.n_frames) == (2.0, 2) and "key spacing" in m.fps_detail
+    assert fmdistance.read(path, fps=10).n_frames == 6
+
+
+@needs_ufbx
 def test_every_fbx_stack_is_a_take(tmp_path):
     path = tmp_path / "two.fbx"
     path.write_text(ascii_fbx())
