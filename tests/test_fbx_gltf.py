@@ -123,6 +123,39 @@ def ascii_fbx(*, up: str = "Z", unit_cm: float = 1.0, stacks=(("Walk", 1.0, 90.0
     )
 
 
+def ascii_fbx6(stacks=(("Walk", 1.0, 90.0), ("Run", 0.5, -90.0))) -> str:
+    """The same leg as :func:`ascii_fbx` (Y up, centimetres) in FBX 6.1: ``Takes`` instead of stacks."""
+    models = []
+    for name, t in (("Hips", (0, 100, 0)), ("Knee", (0, -50, 0)), ("Foot", (0, -40, 0))):
+        models.append(
+            f'\tModel: "Model::{name}", "Limb" {{\n\t\tVersion: 232\n\t\tProperties60:  {{\n'
+            f'\t\t\tProperty: "Lcl Translation", "Lcl Translation", "A+",{t[0]},{t[1]},{t[2]}\n\t\t}}\n'
+            f'\t\tTypeFlags: "Skeleton"\n\t}}'
+        )
+    takes = []
+    for name, length, angle in stacks:
+        stop = int(round(length * SEC))
+        takes.append(
+            f'\tTake: "{name}" {{\n\t\tFileName: "{name}.tak"\n\t\tLocalTime: 0,{stop}\n\t\tReferenceTime: 0,{stop}\n'
+            '\t\tModel: "Model::Knee" {\n\t\t\tVersion: 1.1\n\t\t\tChannel: "Transform" {\n\t\t\t\tChannel: "R" {\n'
+            '\t\t\t\t\tChannel: "X" {\n\t\t\t\t\t\tDefault: 0\n\t\t\t\t\t\tKeyVer: 4005\n\t\t\t\t\t\tKeyCount: 2\n'
+            f"\t\t\t\t\t\tKey: 0,0,L,{stop},{angle},L\n\t\t\t\t\t\tColor: 1,1,1\n\t\t\t\t\t}}\n"
+            "\t\t\t\t\tLayerType: 2\n\t\t\t\t}\n\t\t\t}\n\t\t}\n\t}"
+        )
+    return (
+        "; FBX 6.1.0 project file\nFBXHeaderExtension:  {\n\tFBXHeaderVersion: 1003\n\tFBXVersion: 6100\n}\n"
+        "Objects:  {\n" + "\n".join(models) + "\n\tGlobalSettings:  {\n\t\tVersion: 1000\n\t\tProperties60:  {\n"
+        '\t\t\tProperty: "UpAxis", "int", "",1\n\t\t\tProperty: "UpAxisSign", "int", "",1\n'
+        '\t\t\tProperty: "FrontAxis", "int", "",2\n\t\t\tProperty: "FrontAxisSign", "int", "",1\n'
+        '\t\t\tProperty: "CoordAxis", "int", "",0\n\t\t\tProperty: "CoordAxisSign", "int", "",1\n'
+        '\t\t\tProperty: "UnitScaleFactor", "double", "",1\n\t\t\tProperty: "TimeMode", "enum", "",6\n\t\t}\n\t}\n}\n'
+        'Connections:  {\n\tConnect: "OO", "Model::Hips", "Model::Scene"\n'
+        '\tConnect: "OO", "Model::Knee", "Model::Hips"\n'
+        '\tConnect: "OO", "Model::Foot", "Model::Knee"\n}\n'
+        'Takes:  {\n\tCurrent: "Walk"\n' + "\n".join(takes) + "\n}\n"
+    )
+
+
 def binary_fbx(records: list[bytes], version: int = 7400) -> bytes:
     """A binary FBX of the given top-level records (32-bit offsets: version < 7500)."""
     out = bytearray(b"Kaydara FBX Binary  \x00\x1a\x00" + struct.pack("<I", version))
@@ -331,6 +364,17 @@ def test_every_fbx_stack_is_a_take(tmp_path):
     frames = {row["path"].rsplit("#", 1)[1]: read_entry_motion(row).n_frames for _, row in entries.iterrows()}
     assert frames == {"Walk": 31, "Run": 16}
     assert fmdistance.profile(f"{path}#Run").n_frames == 16
+
+
+@needs_ufbx
+def test_fbx_6_1_takes_are_read(tmp_path):
+    path = tmp_path / "six.fbx"
+    path.write_text(ascii_fbx6())
+    m = fmdistance.read(path)
+    assert m.metadata["fbx_version"] == "6.1" and m.metadata["takes"] == ["Walk", "Run"] and m.n_frames == 31
+    np.testing.assert_allclose(positions_by_name(m)["Foot"][-1], foot_at(90), atol=1e-6)
+    run = fmdistance.read(f"{path}#Run")
+    np.testing.assert_allclose(positions_by_name(run)["Foot"][-1], foot_at(-90), atol=1e-6)
 
 
 @needs_ufbx
