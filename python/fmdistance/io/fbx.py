@@ -33,7 +33,10 @@ Bounds
 ------
 Binary FBX arrays are zlib-compressed inside the file; before ufbx reads anything, the
 array headers are walked and a file whose arrays would inflate past ``max_array_bytes``
-(default :data:`MAX_ARRAY_BYTES`) is refused, as are truncated records and absurd counts.
+(default :data:`MAX_ARRAY_BYTES`) is refused, as are truncated records and absurd counts. ufbx
+then runs in a child process (:mod:`fmdistance.io._ufbx_worker`: the Python binding 0.0.5 can crash
+when the garbage collector frees its objects), with its address space capped at
+:data:`MAX_WORKER_BYTES`; a crash there is an error for that file, not for the caller.
 """
 
 from __future__ import annotations
