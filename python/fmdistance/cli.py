@@ -174,8 +174,8 @@ def _up_text(m) -> str:
 def _metadata_text(meta: dict) -> str:
     parts = []
     for key in ("gender", "subject", "unit", "surface_model_type", "take", "fbx_version", "fbx_encoding", "creator",
-                "generator", "skeleton"):  # fmt: skip
-        if meta.get(key) is not None:
+                "generator", "skeleton", "rest"):  # fmt: skip
+        if meta.get(key) not in (None, ""):
             parts.append(f"{key} {meta[key]}")
     if "betas" in meta:
         b = meta["betas"]
