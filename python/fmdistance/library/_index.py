@@ -50,9 +50,11 @@ from .. import __version__, _core
 from .. import checks as _checks
 from ..errors import FMDistanceError, MotionFileError
 from ..glitch import glitch_columns
+from ..io import _formats
 from ..io._files import open_regular
 from ..io._rate import DEFAULT_FPS, check_fps
 from ..io.amc import find_asf
+from ..io.fbx import split_take
 from ..io.writers import remove_stale_temporaries
 from ..motion import Note, Skeleton
 from ..profile import _check_up
@@ -292,9 +294,9 @@ def _same_asf(prev: dict[str, Any], asf: _AsfState | None) -> bool:
 
 
 #: Formats whose files carry their own frame rate (all but AMC), kept unless ``override_bvh_fps``.
-_OWN_RATE = ("bvh", "npz", "c3d")
+_OWN_RATE = tuple(f.name for f in _formats.FORMATS if f.own_rate)
 #: Formats whose files do not say their vertical axis: ``up_axis`` applies to them; the others keep their own.
-_UP_FROM_OPTION = ("bvh", "amc")
+_UP_FROM_OPTION = tuple(f.name for f in _formats.FORMATS if not f.own_up)
 
 
 def _want(
@@ -312,11 +314,17 @@ def _want(
     return _Want(None, DEFAULT_FPS, "assumed", skip_frames)
 
 
+def _entry_name(path: str) -> str:
+    """``walk`` for ``/x/walk.bvh``; ``walk#Run`` for a take of a file of several (``/x/walk.fbx#Run``)."""
+    base, take = split_take(path)
+    return Path(base).stem + (f"#{take}" if take is not None else "")
+
+
 def _base_row(t: _Task, label: str | None, asf_sha256: str | None = None) -> dict[str, Any]:
     asf = t.asf
     return {
         "path": t.found.path,
-        "name": Path(t.found.path).stem,
+        "name": _entry_name(t.found.path),
         "root": t.found.root,
         "format": t.found.format,
         "label": label,
@@ -383,7 +391,7 @@ def _task_hop(t: _Task) -> int:
 def _process(t: _Task, label: str | None, stop: _Stop | None = None) -> _Result:
     path = t.found.path
     try:
-        sha = _sha256(path, stop)
+        sha = _sha256(split_take(path)[0], stop)  # a take (walk.fbx#Run): its file's content
     except (OSError, MotionFileError) as e:
         return _Result("failed", _failed_row(t, label, e, None))
     if t.may_keep and t.prev is not None and sha == t.prev.get("sha256"):
@@ -759,7 +767,7 @@ def plan(found: list[FoundFile], previous: PreviousLibrary, options: IndexOption
         up_f = options.up_axis if f.format in _UP_FROM_OPTION else None  # .npz and .c3d keep their own
         prev = prev_rows.get(f.path)
         try:
-            s = os.stat(f.path)
+            s = os.stat(split_take(f.path)[0])
         except OSError as e:
             t = _Task(f, None, None, want, asf, prev, False, up_f)  # type: ignore[arg-type]
             out.rows[f.path] = _failed_row(t, label, e, None)
