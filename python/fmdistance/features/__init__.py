@@ -3,6 +3,7 @@
 * :data:`FEATURE_SETS` - the 114 names, in the paper's table order; :func:`parse_feature_set`.
 * :data:`PLUS_SETS` - beyond the paper: joint-angle energies, mean rotation matrices and the root's
   signed motion in the heading frame, each block balanced on the library (:mod:`._plus`).
+* :data:`POSE_SETS` - the plus blocks and where the hands, feet and head are in the mean pose (:mod:`._pose`).
 * :func:`fit_lda`, :class:`FMDistance` ``metric="lda"``, :func:`fit_metric` / :class:`SavedMetric` -
   the learned metric (beyond the paper), and a fitted one saved to a file.
 * :func:`compute_features` - a library's features, unnormalised; :func:`select_entries` - the entries
@@ -40,6 +41,7 @@ from ._names import (
     FEATURE_SETS,
     MARKER_SETS,
     PLUS_SETS,
+    POSE_SETS,
     ROT_POS_SETS,
     SIZES,
     FeatureSetError,
@@ -56,6 +58,7 @@ __all__ = [
     "FEATURE_SETS",
     "ROT_POS_SETS",
     "PLUS_SETS",
+    "POSE_SETS",
     "METRICS",
     "LinearMetric",
     "fit_lda",

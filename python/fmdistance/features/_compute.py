@@ -140,6 +140,8 @@ class _Plan:
     point_names: tuple[str, ...] = ()
     rpos_index: np.ndarray | None = None  # plus sets: the non-root joints' places in the mean_rotation rows
     rpos_names: tuple[str, ...] = ()
+    pose: object | None = None  # pose sets: the rig's mean-pose skeleton (fmdistance.features._pose.PosePlan)
+    pose_set: bool = False
 
 
 def normalisation(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -217,7 +219,7 @@ def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unm
             f"{spec.name} compares; use a marker set: {', '.join(MARKER_SETS)}"
         )
     if spec.kind == "plus":
-        return _plus.plan(skeleton, rot_cols, _Plan)
+        return _plus.plan(skeleton, rot_cols, _Plan, spec)
     rot_names = tuple(chans[i].name for i in rot_cols)
     rot_joints = tuple(chans[i].joint for i in rot_cols)
     root = skeleton.joints[skeleton.root].name
@@ -498,6 +500,8 @@ def features_of(
     )
     if spec.kind == "plus" and arrays.get("heading") is None and n:
         plan = replace(plan, notes=(*plan.notes, _plus.no_heading_note(spec, skeleton)))
+    if plan.pose_set and plan.pose is None and n:
+        plan = replace(plan, notes=(*plan.notes, _plus.no_pose_note(spec, skeleton)))
     return x, _columns(spec, plan), plan
 
 

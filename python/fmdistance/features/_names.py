@@ -6,7 +6,8 @@ of 3, 4, 29, 31, 59, 61, 62 (112 names), or ``62-POS-<norm|unnorm>`` (2 more).
 The ``plus`` sets (:data:`PLUS_SETS`, beyond the paper) are
 ``plus-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>``: three blocks (joint-angle energies, mean
 rotation matrices, the root's signed motion in the body's heading frame), see
-:mod:`fmdistance.features._compute`.
+:mod:`fmdistance.features._compute`. The ``pose`` sets (:data:`POSE_SETS`) add two blocks of where the
+hands, feet and head are (:mod:`fmdistance.features._pose`).
 
 Marker sets (:data:`MARKER_SETS`, for C3D takes, beyond the paper) are
 ``M-<LOG|LIN>-<norm|unnorm>``: the paper's method on points, per marker the energy of
@@ -21,7 +22,7 @@ from typing import Literal
 
 from ..errors import FMDistanceError
 
-__all__ = ["FEATURE_SETS", "PLUS_SETS", "MARKER_SETS", "FeatureSpec", "FeatureSetError", "parse_feature_set", "SIZES"]
+__all__ = ["FEATURE_SETS", "PLUS_SETS", "POSE_SETS", "MARKER_SETS", "FeatureSpec", "FeatureSetError", "parse_feature_set", "SIZES"]
 
 #: The feature-set sizes (the CMU counts) in the paper's table order.
 SIZES: tuple[int, ...] = (3, 4, 29, 31, 59, 61, 62)
@@ -62,7 +63,10 @@ PLUS_SETS: tuple[str, ...] = tuple(
     for q in ("nqua", "qua")
     for t, w in (("LOG", "cons"), ("LOG", "est"), ("LIN", "cons"), ("LIN", "est"))
 )
-_PLUS = re.compile(r"^plus-(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)-(?P<norm>norm|unnorm)$")
+#: The ``pose`` family (not in the paper): the plus blocks and PM, CT (where the hands, feet and head are in the
+#: mean pose, in body heights, in the body root's frame), see :mod:`fmdistance.features._pose`.
+POSE_SETS: tuple[str, ...] = tuple("pose" + name[len("plus") :] for name in PLUS_SETS)
+_PLUS = re.compile(r"^(?P<family>plus|pose)-(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)-(?P<norm>norm|unnorm)$")
 
 _PATTERN = re.compile(
     r"^(?P<size>\d+)-(?:(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)|(?P<pos>POS))-(?P<norm>norm|unnorm)$"
@@ -71,7 +75,7 @@ _PATTERN = re.compile(
 _FORMS = (
     "valid forms: '<3|4|29|31|59|61|62>-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>' "
     "(e.g. '61-LOG-cons-nqua-norm'), '62-POS-<norm|unnorm>', beyond the paper "
-    "'plus-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>', or for markers 'M-<LOG|LIN>-<norm|unnorm>'"
+    "'plus-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>' and 'pose-...' (the same parts), or for markers 'M-<LOG|LIN>-<norm|unnorm>'"
 )
 
 
@@ -113,7 +117,7 @@ class FeatureSpec:
     weights: Literal["cons", "est"] | None
     quaternion: bool | None
     normalized: bool
-    #: ``"paper"``, or ``"plus"`` for the :data:`PLUS_SETS` (not in the paper).
+    #: ``"paper"``, ``"plus"`` for the :data:`PLUS_SETS` or ``"pose"`` for the :data:`POSE_SETS` (not in the paper).
     family: str = "paper"
 
     @property
@@ -125,7 +129,7 @@ class FeatureSpec:
     def kind(self) -> Kind:
         """``"body_part"`` (3, 4), ``"per_joint"`` (29, 31), ``"per_channel"`` (59, 61, 62, 62-POS),
         ``"marker"`` (M sets) or ``"plus"``."""
-        if self.family == "plus":
+        if self.family in ("plus", "pose"):
             return "plus"
         if self.size == 0:
             return "marker"
@@ -186,7 +190,7 @@ def parse_feature_set(name: str | FeatureSpec) -> FeatureSpec:
     pl = _PLUS.match(name.strip())
     if pl is not None:
         return FeatureSpec(
-            pl.group(0), 0, pl["transform"], pl["weights"], pl["qua"] == "qua", pl["norm"] == "norm", "plus"
+            pl.group(0), 0, pl["transform"], pl["weights"], pl["qua"] == "qua", pl["norm"] == "norm", pl["family"]
         )  # type: ignore[arg-type]
     mk = _MARKER.match(name.strip())
     if mk is not None:

@@ -42,8 +42,8 @@ from ._names import FeatureSetError, FeatureSpec
 
 __all__ = ["BLOCKS", "ROOT_NAMES", "plan", "columns", "features", "scaling", "blocks_of"]
 
-#: The block names, in column order.
-BLOCKS: tuple[str, ...] = ("E", "RPOS", "ROOT")
+#: The block names, in column order (PM and CT: the pose sets only, :mod:`fmdistance.features._pose`).
+BLOCKS: tuple[str, ...] = ("E", "RPOS", "ROOT", "PM", "CT")
 _XYZ = "xyz"
 #: The ROOT block's columns.
 ROOT_NAMES: tuple[str, ...] = (
@@ -58,9 +58,11 @@ ROOT_NAMES: tuple[str, ...] = (
 )
 
 
-def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type):
-    """The plan of a plus set on one rig: the non-root rotation channels and joints."""
+def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, spec: FeatureSpec | None = None):
+    """The plan of a plus set on one rig: the non-root rotation channels and joints (a pose set: and its
+    mean-pose skeleton, :func:`fmdistance.features._pose.pose_plan`)."""
     from ..rig import root_chain
+    from ._pose import pose_plan
 
     chain = set(root_chain(skeleton).names)
     chans = skeleton.channels
@@ -79,14 +81,21 @@ def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type):
         (),
         rpos_index=np.array(keep, dtype=int),
         rpos_names=tuple(rotating[k] for k in keep),
+        pose=pose_plan(skeleton) if spec is not None and spec.family == "pose" else None,
+        pose_set=spec is not None and spec.family == "pose",
     )
 
 
 def columns(p) -> list[str]:
     """``E/<channel>``, ``RPOS/<joint>.R<row><col>``, ``ROOT/<name>``."""
     e = [f"E/{c}" for c in p.rot_names]
+    from ._pose import CT_NAMES, PM_NAMES
+
     r = [f"RPOS/{j}.R{a}{b}" for j in p.rpos_names for a in range(3) for b in range(3)]
-    return e + r + [f"ROOT/{n}" for n in ROOT_NAMES]
+    out = e + r + [f"ROOT/{n}" for n in ROOT_NAMES]
+    if p.pose_set:
+        out += [f"PM/{n}" for n in PM_NAMES] + [f"CT/{n}" for n in CT_NAMES]
+    return out
 
 
 def root_block(heading: np.ndarray, log: bool) -> np.ndarray:
@@ -131,6 +140,11 @@ def features(
                 "indexed before fmdistance kept them): index the library again with --rebuild"
             )
         root = root_block(heading, spec.log)
+    if p.pose_set:
+        from ._pose import pose_blocks
+
+        pm, ct = pose_blocks(p.pose, mean_rotation)
+        return np.hstack([e, rot, root, pm, ct])
     return np.hstack([e, rot, root])
 
 
@@ -141,8 +155,15 @@ def no_heading_note(spec: FeatureSpec, skeleton: Skeleton) -> str:
     )
 
 
+def no_pose_note(spec: FeatureSpec, skeleton: Skeleton) -> str:
+    return (
+        f"{spec.name}: rig {skeleton.signature} has no head, hands or feet that the joint map can find, so its PM "
+        "and CT blocks (where they are in the mean pose) are left empty"
+    )
+
+
 def blocks_of(cols) -> dict[str, np.ndarray]:
-    """Block name -> its column indices, from ``E/``, ``RPOS/``, ``ROOT/`` column names."""
+    """Block name -> its column indices, from ``E/``, ``RPOS/``, ``ROOT/``, ``PM/``, ``CT/`` column names."""
     names = np.array([str(c).split("/", 1)[0] for c in cols])
     return {b: np.flatnonzero(names == b) for b in BLOCKS if (names == b).any()}
 
