@@ -22,7 +22,10 @@ from typing import Literal
 
 from ..errors import FMDistanceError
 
-__all__ = ["FEATURE_SETS", "PLUS_SETS", "POSE_SETS", "MARKER_SETS", "FeatureSpec", "FeatureSetError", "parse_feature_set", "SIZES"]
+__all__ = [
+    "FEATURE_SETS", "PLUS_SETS", "POSE_SETS", "MARKER_SETS", "FeatureSpec", "FeatureSetError", "parse_feature_set",
+    "SIZES",
+]  # fmt: skip
 
 #: The feature-set sizes (the CMU counts) in the paper's table order.
 SIZES: tuple[int, ...] = (3, 4, 29, 31, 59, 61, 62)
@@ -66,7 +69,9 @@ PLUS_SETS: tuple[str, ...] = tuple(
 #: The ``pose`` family (not in the paper): the plus blocks and PM, CT (where the hands, feet and head are in the
 #: mean pose, in body heights, in the body root's frame), see :mod:`fmdistance.features._pose`.
 POSE_SETS: tuple[str, ...] = tuple("pose" + name[len("plus") :] for name in PLUS_SETS)
-_PLUS = re.compile(r"^(?P<family>plus|pose)-(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)-(?P<norm>norm|unnorm)$")
+_PLUS = re.compile(
+    r"^(?P<family>plus|pose)-(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)-(?P<norm>norm|unnorm)$"
+)
 
 _PATTERN = re.compile(
     r"^(?P<size>\d+)-(?:(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)|(?P<pos>POS))-(?P<norm>norm|unnorm)$"
@@ -75,7 +80,8 @@ _PATTERN = re.compile(
 _FORMS = (
     "valid forms: '<3|4|29|31|59|61|62>-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>' "
     "(e.g. '61-LOG-cons-nqua-norm'), '62-POS-<norm|unnorm>', beyond the paper "
-    "'plus-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>' and 'pose-...' (the same parts), or for markers 'M-<LOG|LIN>-<norm|unnorm>'"
+    "'plus-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>' and 'pose-...' (the same parts), or for markers "
+    "'M-<LOG|LIN>-<norm|unnorm>'"
 )
 
 
