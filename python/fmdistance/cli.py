@@ -307,13 +307,47 @@ def _unlabelled_note(table, what: str, out) -> int:
     return n
 
 
+def _rerank_arg(value: str) -> str:
+    """``dtw`` or ``dtw:K`` (K >= 1), else a usage error."""
+    method, _, k = value.strip().lower().partition(":")
+    if method != "dtw" or (k and not (k.isdigit() and int(k) >= 1)):
+        raise argparse.ArgumentTypeError(f"expected dtw or dtw:K, K a whole number >= 1 (e.g. dtw:50), got {value!r}")
+    return value
+
+
+def _grouped_lines(table, r, column: str) -> tuple[str, dict]:
+    """With ``--exclude-same``: the plain leave-one-out accuracy of the same set, and the accuracy on the queries
+    whose label another ``column`` group also has (the others cannot be right)."""
+
+    from .table import has_label
+
+    meta = table.meta[has_label(table.meta["label"])]
+    groups = dict(zip(meta["name"].astype(str), meta[column].astype(str), strict=False))
+    by_label: dict[str, set] = {}
+    for name, label in zip(meta["name"].astype(str), meta["label"].astype(str), strict=False):
+        by_label.setdefault(label, set()).add(groups[name])
+    pred = r.predictions
+    able = np.array([len(by_label.get(str(lab), set()) - {groups.get(str(n))}) > 0
+                     for n, lab in zip(pred["name"], pred["label"], strict=True)], dtype=bool)  # fmt: skip
+    acc = float((pred["label"] == pred["predicted"])[able].mean()) if able.any() else float("nan")
+    return (
+        f"on the {int(able.sum())} of {len(pred)} queries whose label another {column} also has: accuracy "
+        f"{100 * acc:.2f}%", {"answerable": int(able.sum()), "answerable_accuracy": acc},
+    )
+
+
 def cmd_search(args, out) -> int:
     from .search._fast import COLUMNS, cached_query
 
     exact = True if args.exact else None
     profile_options = {"fps": args.fps, "asf": args.asf, "skip_frames": args.skip_frames,
                        "keep_leading_frames": args.keep_leading_frames}  # fmt: skip
-    if not args.pca and not args.skeleton and args.metric == "euclidean" and args.library.is_file():
+    rerank = None
+    if getattr(args, "rerank", None):
+        from .evaluation._dtw import parse_rerank
+
+        rerank = parse_rerank(args.rerank)
+    if not rerank and not args.pca and not args.skeleton and args.metric == "euclidean" and args.library.is_file():
         # a warm feature cache answers without opening the library (no pandas, pyarrow, scikit-learn)
         hit = cached_query(args.library, args.query, feature_set=args.feature_set, k=args.k,
                            body_map=getattr(args, "body_map", None), unmapped=getattr(args, "unmapped", None),
@@ -355,11 +389,19 @@ def cmd_search(args, out) -> int:
         except (OSError, TypeError, AttributeError, ValueError, pickle.PicklingError):
             pass
     _print_notes(([note] if note else []) + search.notes_, args.output, out)
-    res = search.query(q, k=args.k)
+    res = search.query(q, k=max(args.k, rerank) if rerank else args.k)
+    if rerank:
+        from .evaluation._dtw import _series_of_row, rerank_dtw
+
+        shortlisted = len(res)
+        res = rerank_dtw(res, search.table_, _series_of_row(table.meta, q) if isinstance(q, int) else q, k=args.k)
+        _print_notes([f"the {shortlisted} nearest under {feature_set} re-ranked by DTW (dtaidistance, 15 fps, "
+                      f"channels z-normalised over the query and its shortlist) in {res.attrs['dtw_ms']:.0f} ms"],
+                     args.output, out)  # fmt: skip
     kind = res.attrs.get("search", "exact")
     if res.attrs.get("note") and res.attrs["note"] not in (note,):
         _print_notes([res.attrs["note"]], args.output, out)
-    cols = [c for c in COLUMNS if c in res.columns]
+    cols = [c for c in COLUMNS if c in res.columns] + (["dtw"] if "dtw" in res.columns else [])
     res = res[cols]
     if args.output == "table":
         what = table.meta["name"].iloc[q] if isinstance(q, int) else q.path
@@ -403,6 +445,20 @@ def cmd_evaluate(args, out) -> int:
 
         ms = query_ms(table, args.feature_set, metric=args.metric, body_map=body_map, unmapped=unmapped)
         baseline = dtw_leave_one_out(table, exclude_same=args.exclude_same, groups=args.group_by)
+    grouped, grouped_data, plain = None, {}, None
+    if args.exclude_same:  # leave-one-group-out beside plain leave-one-out, so siblings are not taken for skill
+        grouped, grouped_data = _grouped_lines(table, r, args.exclude_same)
+        plain = leave_one_out(table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
+                              metric=args.metric, folds=args.folds)  # fmt: skip
+        grouped_data["plain_loo_accuracy"] = plain.accuracy
+    reranked = None
+    if getattr(args, "rerank", None):
+        from .evaluation._dtw import parse_rerank, rerank_leave_one_out
+
+        reranked = rerank_leave_one_out(
+            table, args.feature_set, shortlist=parse_rerank(args.rerank), exclude_same=args.exclude_same,
+            groups=args.group_by, body_map=body_map, unmapped=unmapped,
+        )  # fmt: skip
     if args.output == "json":
         wrong = r.predictions[r.predictions.label != r.predictions.predicted]
         data = {
@@ -417,14 +473,21 @@ def cmd_evaluate(args, out) -> int:
         if baseline is not None:
             data["ms_per_query"] = ms
             data["baseline"] = baseline.as_dict()
+        if reranked is not None:
+            data["rerank"] = reranked.as_dict()
+        data.update(grouped_data)
         json.dump(data, out, indent=2, default=str)
         out.write("\n")
         return EXIT_OK
     _unlabelled_note(table, "the evaluation", out)
     print(r.summary(), file=out)
+    if grouped is not None:
+        print(f"  {grouped}; plain leave-one-out (siblings allowed): accuracy {100 * plain.accuracy:.2f}%", file=out)
     _print_notes(r.notes, "table", out)
     if baseline is not None:
         print(baseline.summary(r, ms), file=out)
+    if reranked is not None:
+        print(reranked.summary(), file=out)
     print("\nPer-class recall:", file=out)
     for k, v in r.recall.items():
         n = int((r.predictions.label == k).sum())
@@ -565,6 +628,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                    "feature set)")  # fmt: skip
     p.add_argument("--exact", action="store_true",
                    help="brute-force search (default: exact up to 100000 entries, faiss HNSW above)")  # fmt: skip
+    p.add_argument("--rerank", metavar="dtw[:K]", type=_rerank_arg, help="two-stage search: shortlist the K "
+                   "nearest (default 50), re-read their files and re-rank them by exact DTW (needs fmdistance[dtw]); "
+                   "prints the cost")
     _reader_args(p)
     add_rig_args(p)
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table", help=OUTPUT_HELP)
@@ -586,6 +652,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                    "group (default 10)")
     p.add_argument("--baseline", choices=("dtw",), help="also run DTW-1NN (dtaidistance; 15 fps, z-normalised "
                    "channels; re-reads the files) on the same protocol, and print both accuracies and ms/query")
+    p.add_argument("--rerank", metavar="dtw[:K]", type=_rerank_arg, help="also evaluate the two-stage search: "
+                   "the feature set's K nearest (default 50; those the protocol allows), re-ranked by exact DTW "
+                   "(re-reads the files)")
     add_rig_args(p)
     p.add_argument("--output", "-O", choices=("table", "json"), default="table", help="table for people, or json")
     p.set_defaults(func=cmd_evaluate)

@@ -33,7 +33,10 @@ from ..table import ProfileTable
 from ._loo import LooResult, labelled_table
 from ._protocol import resolve_protocol
 
-__all__ = ["DtwResult", "dtw_leave_one_out", "dtw_series", "DTW_FPS"]
+__all__ = [
+    "DtwResult", "dtw_leave_one_out", "dtw_series", "DTW_FPS", "parse_rerank", "dtw_to", "rerank_dtw",
+    "RerankResult", "rerank_leave_one_out", "DEFAULT_SHORTLIST",
+]  # fmt: skip
 
 #: The frame rate the baseline compares at.
 DTW_FPS = 15.0
@@ -129,29 +132,30 @@ def dtw_series(motion, up_axis: str = "y", fps: float = DTW_FPS) -> np.ndarray:
     return np.ascontiguousarray(_moving_decimate(x, float(motion.fps) / fps), dtype=np.float64)
 
 
-def _read_all(table: ProfileTable) -> list[np.ndarray]:
+def _series_of_row(meta, i: int) -> np.ndarray:
+    """The :func:`dtw_series` of entry ``i`` of a library table, its file read again."""
     from ..errors import AssumedValueWarning
     from ..io import read
 
-    meta = table.meta
-    out = []
-    for i in range(len(table)):
-        path = meta["path"].iloc[i] if "path" in meta else None
-        if path is None or (isinstance(path, float) and np.isnan(path)):
-            raise FMDistanceError(f"the DTW baseline re-reads the files; entry {meta['name'].iloc[i]!r} has no path")
-        asf = meta["asf"].iloc[i] if "asf" in meta else None
-        asf = asf if isinstance(asf, str) and asf else None
-        skip = meta["skipped_frames"].iloc[i] if "skipped_frames" in meta else 0
-        skip = int(skip) if skip is not None and not (isinstance(skip, float) and np.isnan(skip)) else 0
-        up = str(meta["up_axis"].iloc[i]) if "up_axis" in meta else "y"
-        try:
-            with warnings.catch_warnings():  # what the reader assumes was said when the library was indexed
-                warnings.simplefilter("ignore", AssumedValueWarning)
-                m = read(path, fps=float(meta["fps"].iloc[i]), asf=asf, skip_frames=skip)
-        except FileNotFoundError:
-            raise FMDistanceError(f"the DTW baseline re-reads the files: {path} is gone") from None
-        out.append(dtw_series(m, up))
-    return out
+    path = meta["path"].iloc[i] if "path" in meta else None
+    if path is None or (isinstance(path, float) and np.isnan(path)):
+        raise FMDistanceError(f"the DTW baseline re-reads the files; entry {meta['name'].iloc[i]!r} has no path")
+    asf = meta["asf"].iloc[i] if "asf" in meta else None
+    asf = asf if isinstance(asf, str) and asf else None
+    skip = meta["skipped_frames"].iloc[i] if "skipped_frames" in meta else 0
+    skip = int(skip) if skip is not None and not (isinstance(skip, float) and np.isnan(skip)) else 0
+    up = str(meta["up_axis"].iloc[i]) if "up_axis" in meta else "y"
+    try:
+        with warnings.catch_warnings():  # what the reader assumes was said when the library was indexed
+            warnings.simplefilter("ignore", AssumedValueWarning)
+            m = read(path, fps=float(meta["fps"].iloc[i]), asf=asf, skip_frames=skip)
+    except FileNotFoundError:
+        raise FMDistanceError(f"the DTW baseline re-reads the files: {path} is gone") from None
+    return dtw_series(m, up)
+
+
+def _read_all(table: ProfileTable) -> list[np.ndarray]:
+    return [_series_of_row(table.meta, i) for i in range(len(table))]
 
 
 def dtw_distance_matrix(series: list[np.ndarray]) -> np.ndarray:
@@ -206,3 +210,202 @@ def dtw_leave_one_out(
         int(ok.sum()), errors, proto.describe(), 2000.0 * dtw_s / max(n, 1), reading, nb,
         sub.meta["name"].to_numpy(), y,
     )  # fmt: skip
+
+
+# ---------------------------------------------------------------- two-stage search: shortlist, then DTW
+
+#: Entries the fmdistance stage shortlists for ``--rerank dtw`` (``dtw:K`` says otherwise).
+DEFAULT_SHORTLIST = 50
+
+
+def parse_rerank(spec: str | None) -> int | None:
+    """The shortlist size of a ``--rerank`` value: ``dtw`` (:data:`DEFAULT_SHORTLIST`) or ``dtw:K``; None for None.
+
+    >>> parse_rerank("dtw"), parse_rerank("dtw:20"), parse_rerank(None)
+    (50, 20, None)
+    """
+    if spec is None:
+        return None
+    text = str(spec).strip().lower()
+    method, _, k = text.partition(":")
+    if method != "dtw":
+        raise FMDistanceError(f"--rerank: unknown method {spec!r}; use 'dtw' or 'dtw:K' (K entries shortlisted)")
+    if not k:
+        return DEFAULT_SHORTLIST
+    if not k.isdigit() or int(k) < 1:
+        raise FMDistanceError(f"--rerank {spec!r}: K must be a whole number >= 1 (e.g. dtw:50)")
+    return int(k)
+
+
+def _normalised(series: list[np.ndarray]) -> list[np.ndarray]:
+    """The series z-normalised per channel over all of them together (a constant channel: scale 1)."""
+    allx = np.vstack(series)
+    mean, sd = allx.mean(axis=0), allx.std(axis=0)
+    sd = np.where(sd > 1e-12 * np.maximum(np.abs(mean), 1.0), sd, 1.0)
+    return [np.ascontiguousarray((x - mean) / sd, dtype=np.float64) for x in series]
+
+
+def dtw_to(query: np.ndarray, candidates: list[np.ndarray], *, normalise: bool = True) -> np.ndarray:
+    """The multivariate DTW distance of one series to each of ``candidates`` (dtaidistance, squared Euclidean
+    inner distance, no window), channels z-normalised over the query and the candidates together when
+    ``normalise`` (the re-rank's rule: only the series compared are read)."""
+    try:
+        from dtaidistance import dtw_ndim
+    except ImportError:
+        raise FMDistanceError(
+            "the DTW re-rank needs dtaidistance: pip install 'fmdistance[dtw]' (or pip install dtaidistance)"
+        ) from None
+    if not candidates:
+        return np.zeros(0)
+    widths = {query.shape[1], *(c.shape[1] for c in candidates)}
+    if len(widths) > 1:
+        raise FMDistanceError(
+            "the DTW re-rank compares channel by channel: the query and its shortlist must share one skeleton"
+        )
+    s = _normalised([query, *candidates]) if normalise else [np.ascontiguousarray(x) for x in (query, *candidates)]
+    return np.array([float(dtw_ndim.distance_fast(s[0], c)) for c in s[1:]], dtype=float)
+
+
+def rerank_dtw(result, table: ProfileTable, query, *, k: int | None = None):
+    """Re-ranks a search's shortlist by exact DTW (the Python side of ``search --rerank dtw:K``).
+
+    Parameters
+    ----------
+    result : DataFrame
+        :meth:`MotionSearch.query`'s answer (its ``index`` column: rows of ``table``), the shortlist.
+    table : ProfileTable
+        The table the search was fitted on (``MotionSearch.table_``): the files are re-read from its paths.
+    query : int, Motion, EnergyProfile or ndarray
+        The query: an entry of ``table``, a :class:`~fmdistance.Motion`, a profile made from a file, or its
+        :func:`dtw_series` already made.
+    k : int, optional
+        How many to keep (default: all of the shortlist).
+
+    Returns
+    -------
+    DataFrame
+        The shortlist sorted by ``dtw`` (its DTW distance, added as a column; ``rank`` renumbered), with
+        ``attrs["dtw_ms"]``: the milliseconds the re-rank took (reading the files and the distances).
+    """
+    from ..motion import Motion
+    from ..profile import EnergyProfile
+
+    t0 = time.perf_counter()
+    if isinstance(query, np.ndarray):
+        q = np.asarray(query, dtype=float)
+    elif isinstance(query, int | np.integer):
+        q = _series_of_row(table.meta, int(query))
+    elif isinstance(query, Motion):
+        q = dtw_series(query, query.up_axis or "y")
+    elif isinstance(query, EnergyProfile):
+        if query.path is None:
+            raise FMDistanceError("the DTW re-rank reads the query's frames: give the Motion, or a profile of a file")
+        from ..io import read
+
+        m = read(query.path, fps=query.fps, skip_frames=query.skipped_frames)
+        q = dtw_series(m, query.up_axis)
+    else:
+        raise FMDistanceError(f"the DTW re-rank takes an entry index, a Motion or an EnergyProfile, got {query!r}")
+    rows = [int(i) for i in result["index"]]
+    cands = [_series_of_row(table.meta, i) for i in rows]
+    d = dtw_to(q, cands)
+    out = result.copy()
+    out["dtw"] = d
+    out = out.sort_values("dtw", kind="stable").reset_index(drop=True)
+    if k is not None:
+        out = out.head(int(k))
+    if "rank" in out:
+        out["rank"] = np.arange(1, len(out) + 1)
+    out.attrs = dict(result.attrs)
+    out.attrs["dtw_ms"] = 1000.0 * (time.perf_counter() - t0)
+    return out
+
+
+@dataclass(frozen=True)
+class RerankResult:
+    """1-NN accuracy of the two-stage search (an fmdistance shortlist of ``shortlist``, then DTW) under a protocol.
+
+    Attributes
+    ----------
+    n, errors : int
+    shortlist : int
+    feature_set, protocol : str
+    ms_per_query : float
+        Milliseconds of DTW per query (its ``shortlist`` distances), the fmdistance stage not counted.
+    neighbour : ndarray of int
+        Each labelled entry's neighbour (-1: none under the protocol).
+    recall_at_k : float
+        How often the shortlist held the entry DTW alone would pick (its 1-NN under the protocol); NaN when
+        DTW's own neighbours were not given.
+    """
+
+    n: int
+    errors: int
+    shortlist: int
+    feature_set: str
+    protocol: str
+    ms_per_query: float
+    neighbour: np.ndarray
+    labels: np.ndarray
+    recall_at_k: float = float("nan")
+
+    @property
+    def accuracy(self) -> float:
+        return 1.0 - self.errors / self.n if self.n else float("nan")
+
+    def summary(self) -> str:
+        return (
+            f"{self.feature_set} shortlist of {self.shortlist}, re-ranked by DTW: accuracy {100 * self.accuracy:.2f}% "
+            f"({self.errors} of {self.n} misclassified), {self.ms_per_query:.1f} ms/query of DTW; protocol: "
+            f"{self.protocol}"
+        )
+
+    def as_dict(self) -> dict:
+        return {
+            "method": f"{self.feature_set}+dtw:{self.shortlist}", "n": self.n, "errors": self.errors,
+            "accuracy": self.accuracy, "ms_per_query": self.ms_per_query, "protocol": self.protocol,
+        }  # fmt: skip
+
+
+def rerank_leave_one_out(
+    table: ProfileTable,
+    feature_set: str = "pose-LOG-cons-nqua-unnorm",
+    *,
+    shortlist: int = DEFAULT_SHORTLIST,
+    exclude_same=None,
+    groups=None,
+    series: list[np.ndarray] | None = None,
+    body_map=None,
+    unmapped: str = "drop",
+) -> RerankResult:
+    """1-NN accuracy of the two-stage search on the labelled entries of ``table``: each query's ``shortlist``
+    nearest entries under ``feature_set`` (those the protocol allows), then the nearest of them by DTW
+    (:func:`dtw_to`: channels z-normalised over the query and its shortlist). ``series``: the labelled
+    entries' :func:`dtw_series`, already read."""
+    from ..search import MotionSearch, nearest
+
+    sub = labelled_table(table, "the DTW re-rank")
+    search = MotionSearch(feature_set=feature_set, body_map=body_map, unmapped=unmapped).fit(sub)
+    if len(search.table_) != len(sub):
+        raise FMDistanceError(f"{feature_set} leaves out some entries; the re-rank needs every labelled entry")
+    proto = resolve_protocol(sub, exclude_same=exclude_same, groups=groups)
+    raw = series if series is not None else _read_all(sub)
+    X = search.features_
+    gr = proto.exclude if proto.exclude_column is not None else None
+    kk = min(int(shortlist), len(sub) - 1)
+    idx, _ = nearest(X, X, kk, exclude_self=True, sq_norms=search.sq_norms_, groups=gr)
+    n = len(sub)
+    nb = np.full(n, -1, dtype=np.int64)
+    secs = 0.0
+    for i in range(n):
+        cand = [int(j) for j in idx[i] if j >= 0]
+        if not cand:
+            continue
+        t0 = time.perf_counter()
+        d = dtw_to(raw[i], [raw[j] for j in cand])
+        secs += time.perf_counter() - t0
+        nb[i] = cand[int(np.argmin(d))]
+    ok = nb >= 0
+    y = sub.meta["label"].astype(str).to_numpy()
+    errors = int((y[nb[ok]] != y[ok]).sum())
+    return RerankResult(int(ok.sum()), errors, kk, feature_set, proto.describe(), 1000.0 * secs / max(n, 1), nb, y)
