@@ -71,11 +71,13 @@ class Recorder:
 
     def __init__(self):
         self.fits = []
+        self.groups = []
         self.real = metric_module.fit_lda
 
-    def __call__(self, z, y):
+    def __call__(self, z, y, **kw):
         self.fits.append((np.array(z, copy=True), np.asarray(y)))
-        return self.real(z, y)
+        self.groups.append(kw.get("groups"))
+        return self.real(z, y, **kw)
 
 
 def rows_in(fit_rows: np.ndarray, row: np.ndarray) -> bool:
@@ -95,6 +97,8 @@ def test_a_query_and_its_group_never_enter_the_fit(table, monkeypatch, protocol)
         held = set(style[~inside])
         assert len(held) == 1, "each fit leaves out exactly one style, whole"
         assert set(style[inside]).isdisjoint(held)
+    for (rows, _y), groups in zip(rec.fits, rec.groups, strict=True):  # the shrinkage's CV folds: the fit's groups
+        assert groups is not None and len(groups) == len(rows) and len(set(groups)) == 2
     # and each query was classified in the fit that left its style out
     assert "leave-one-style-out" in r.protocol
 

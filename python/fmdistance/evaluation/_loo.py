@@ -230,7 +230,9 @@ def masked_nearest(Z: np.ndarray, queries: np.ndarray, exclude: np.ndarray) -> t
 def learned_neighbours(X: np.ndarray, y: np.ndarray, proto: Protocol) -> tuple[np.ndarray, np.ndarray]:
     """Each entry's nearest neighbour in an LDA space fitted without it: for each held-out set of the
     protocol (a group, or a fold) LDA is fitted on the other entries only, then the held-out entries
-    are queried in that space against every entry the protocol allows."""
+    are queried in that space against every entry the protocol allows. The shrinkage is chosen by
+    cross-validation inside each fit (:func:`fmdistance.features.fit_lda`, by the protocol's groups where it
+    has them): nested, so the held-out entries never choose it."""
     from ..features import _metric
 
     n = len(X)
@@ -239,7 +241,8 @@ def learned_neighbours(X: np.ndarray, y: np.ndarray, proto: Protocol) -> tuple[n
     for held in proto.fit_folds(n):
         train = np.setdiff1d(np.arange(n), held)
         try:
-            m = _metric.fit_lda(X[train], y[train])
+            fit_groups = proto.fit_groups[train] if proto.fit_groups is not None else None
+            m = _metric.fit_lda(X[train], y[train], groups=fit_groups)  # shrinkage: nested CV on the fit's rows
         except FMDistanceError:
             continue  # too little to learn from without them: these queries are left out
         Z = m.transform(X)
