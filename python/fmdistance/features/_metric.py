@@ -10,8 +10,9 @@ The shrinkage is chosen by cross-validation on the entries it is fitted on (``sh
 default): each value of :data:`SHRINKAGE_GRID` is scored by the 1-NN accuracy of held-out entries
 against the others in the space fitted without them (folds of whole groups when ``groups`` is given,
 so a value is judged on new groups, as the search will use it; else 5 shuffled folds); the best wins,
-a tie going to the smaller shrinkage (the least bias the data allow). Evaluating such a metric (``leave_one_out(metric="lda")``) is
-then nested: the outer held-out group is in neither the fit nor the choice. ``shrinkage="auto"`` is
+a tie going to the smaller shrinkage (the least bias the data allow). Evaluating such a metric
+(``leave_one_out(metric="lda")``) is then nested: the outer held-out group is in neither the fit nor the
+choice. ``shrinkage="auto"`` is
 Ledoit-Wolf (sklearn's), a number fixes it.
 """
 
@@ -141,9 +142,9 @@ def choose_shrinkage(z: np.ndarray, y, *, groups=None, folds: int = 5, grid=SHRI
 def _fold_scores(zt: np.ndarray, yt: np.ndarray, zq: np.ndarray, yq: np.ndarray, grid) -> np.ndarray:
     """Held-out rows classified right (1-NN among the fitted rows) in the LDA space of each shrinkage.
 
-    One eigendecomposition serves every value: sklearn's eigen solver with shrinkage ``s`` uses the
-    within-class covariance ``(1 - s) S + s tr(S) / d I`` (``S``: the class covariances weighted by the
-    class priors), so in the eigenbasis of ``S`` only its diagonal changes."""
+    sklearn's eigen solver with shrinkage ``s`` uses the within-class covariance ``(1 - s) S + s tr(S) / d I``
+    (``S``: the class covariances weighted by the class priors) and the between-class one
+    ``(1 - s) B + s tr(B) / d I``: one eigendecomposition of ``S`` whitens for every value."""
     classes, inv = np.unique(yt, return_inverse=True)
     mean = zt.mean(axis=0)
     means = np.stack([zt[inv == c].mean(axis=0) for c in range(len(classes))])
@@ -156,15 +157,19 @@ def _fold_scores(zt: np.ndarray, yt: np.ndarray, zq: np.ndarray, yq: np.ndarray,
     e = np.maximum(e, 0.0)
     mu = float(e.sum()) / max(len(e), 1)
     mb = (means - mean) * np.sqrt(prior)[:, None]  # between-class scatter = mb.T @ mb
+    total = zt - mean
+    beta = (float((total * total).sum()) / len(zt) - float(e.sum())) / max(len(e), 1)
     out = np.zeros(len(grid))
     for i, s in enumerate(grid):
         lam = (1.0 - s) * e + s * mu
         if not np.all(lam > 1e-12 * max(mu, 1e-300)):
             continue
         w = v / np.sqrt(lam)  # whitening of the shrunk within-class covariance
-        _, sv, vt = np.linalg.svd(mb @ w, full_matrices=False)
-        keep = vt[: max(1, min(len(classes) - 1, int((sv > 1e-12 * max(sv.max(initial=0.0), 1e-300)).sum())))]
-        proj = w @ keep.T
+        a = mb @ w
+        # sklearn shrinks the total covariance too: the between-class part gains s * beta * I
+        m = (1.0 - s) * (a.T @ a) + s * beta * np.diag(1.0 / lam)
+        _, u = np.linalg.eigh(m)
+        proj = w @ u[:, ::-1][:, : max(1, len(classes) - 1)]
         a, b = (zq - mean) @ proj, (zt - mean) @ proj
         d = (a * a).sum(1)[:, None] - 2 * a @ b.T + (b * b).sum(1)[None, :]
         out[i] = float((yt[np.argmin(d, axis=1)] == yq).sum())

@@ -148,8 +148,17 @@ def pose_plan(skeleton: Skeleton) -> PosePlan | None:
     height = max(float(np.linalg.norm(head - rest[eff[3]])), float(np.linalg.norm(head - rest[eff[4]])))
     if not height > 0:
         return None
-    return PosePlan(order, parent, offsets, frames, slot, np.array(eff, dtype=int), height, len(rotating),
-                    names.index(rc.names[-1]) if rc.names else int(skeleton.root))
+    return PosePlan(
+        order,
+        parent,
+        offsets,
+        frames,
+        slot,
+        np.array(eff, dtype=int),
+        height,
+        len(rotating),
+        names.index(rc.names[-1]) if rc.names else int(skeleton.root),
+    )
 
 
 def mean_pose_positions(plan: PosePlan, mean_rotation: np.ndarray) -> np.ndarray:
