@@ -16,9 +16,18 @@ shared AMC and BVH files that ``paper226.csv`` labels; subject as group): action
 the queries whose action another subject also did (the others cannot be right), and plain
 leave-one-out.
 
+``--ablation`` instead measures, on the same protocols, each idea of issue 25 as a block added to (or
+replacing one of) the plus blocks, computed in NumPy from the frames (per-frame energies of the Rust pass
+with ``curves=True``, forward kinematics): LF (log energies minus their mean over the channels: level-free),
+TS (10/50/90% quantiles of each body part's log energy over 0.25 s blocks, minus the part's mean), PER
+(the dominant frequency of each body part's energy, log Hz), SYM (left-right log energy differences of
+arms and legs, and the correlations of the left and right limbs' energy curves: phase), POSE (the
+effectors' positions in the heading frame from the frames, mean and spread), and the shipped PM and CT.
+
 Usage::
 
     python bench/bench_accuracy.py [--subjects 4] [--seed 1] [--cmu PATH] [--shortlist 20] [--markdown]
+    python bench/bench_accuracy.py --ablation
 
 The CMU data used here was obtained from mocap.cs.cmu.edu. The database was created with funding from NSF
 EIA-0196217.
@@ -28,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import sys
 import tempfile
 import time
 import warnings
@@ -91,6 +101,7 @@ def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, s
     right[key] = (rr.neighbour >= 0) & (y[np.maximum(rr.neighbour, 0)] == y)
     ms[key] = ms[POSE] + rr.ms_per_query
     base = right["DTW-1NN"][mask]
+    print(f"  ({name}: done)", file=sys.stderr, flush=True)
     return [
         {"protocol": name, "n": int(mask.sum()), "method": m, "accuracy": float(v[mask].mean()),
          "p vs DTW": "-" if m == "DTW-1NN" else f"{mcnemar(v[mask], base):.3g}", "ms/query": ms[m]}
@@ -107,7 +118,7 @@ def print_rows(title: str, rows: list[dict], markdown: bool) -> None:
         print("| " + " | ".join("---" for _ in cols) + " |")
     for r in rows:
         vals = [fmt[c].format(r[c]) if c in fmt else str(r[c]) for c in cols]
-        print(("| " + " | ".join(vals) + " |") if markdown else "  ".join(f"{v:<12}" for v in vals))
+        print(("| " + " | ".join(vals) + " |") if markdown else "  ".join(f"{v:<12}" for v in vals), flush=True)
 
 
 def generated(args) -> None:
@@ -157,6 +168,158 @@ def cmu(args, fmt: str) -> None:
                f"{table.meta['subject'].nunique()} subjects", rows, args.markdown)  # fmt: skip
 
 
+# ---------------------------------------------------------------- --ablation: the ideas of issue 25, one by one
+
+PARTS = ("trunk", "left_arm", "right_arm", "left_leg", "right_leg")
+
+
+def _balanced(x: np.ndarray) -> np.ndarray:
+    """A block centred and divided by the square root of its total variance (the unnorm rule)."""
+    x = np.asarray(x, dtype=float)
+    x = x - x.mean(axis=0)
+    tv = float((x * x).mean(axis=0).sum())
+    return x / np.sqrt(tv) if tv > 0 else x
+
+
+def _part_curves(p) -> np.ndarray:
+    """(frames, 5) per-frame rotation energy of each body part (trunk, arms, legs) from the profile's curves."""
+    from fmdistance.features._bodymap import _cached
+
+    bm = _cached(p.skeleton, ())
+    part = {}
+    for j, pl in bm.placements.items():
+        part[j] = "trunk" if pl.limb_trunk == "trunk" else f"{pl.side}_{'arm' if pl.upper_lower == 'upper' else 'leg'}"
+    cols = {k: [i for i, c in enumerate(p.skeleton.channels) if c.kind == "rotation" and part.get(c.joint) == k]
+            for k in PARTS}  # fmt: skip
+    return np.stack([p.curves_euler[:, cols[k]].sum(axis=1) for k in PARTS], axis=1)
+
+
+def _idea_blocks(motions, profiles) -> dict[str, np.ndarray]:
+    from fmdistance.features._bodymap import _cached
+    from fmdistance.kinematics import forward_kinematics
+
+    ts, per, sym, pose = [], [], [], []
+    for m, p in zip(motions, profiles, strict=True):
+        pc = np.log1p(_part_curves(p))
+        h = max(1, int(round(m.fps * 0.25)))
+        nb = max(1, len(pc) // h)
+        blocks = pc[: nb * h].reshape(nb, -1, len(PARTS)).mean(axis=1) if len(pc) >= h else pc.mean(0, keepdims=True)
+        ts.append((np.quantile(blocks, (0.1, 0.5, 0.9), axis=0) - blocks.mean(axis=0)).ravel())
+        row = []
+        for k in range(len(PARTS)):
+            x = pc[:, k] - pc[:, k].mean()
+            spec = np.abs(np.fft.rfft(x * np.hanning(len(x)), 4 * len(x))) ** 2
+            fr = np.fft.rfftfreq(4 * len(x), 1.0 / m.fps)
+            ok = (fr > 0.3) & (fr < 6.0)
+            row.append(np.log(fr[ok][np.argmax(spec[ok])]))
+        per.append(row)
+
+        def corr(a, b):
+            a, b = a - a.mean(), b - b.mean()
+            d = np.sqrt((a * a).sum() * (b * b).sum())
+            return float((a * b).sum() / d) if d > 0 else 0.0
+
+        la, ra, ll, rl = (pc[:, k] for k in (1, 2, 3, 4))
+        sym.append(
+            [la.mean() - ra.mean(), ll.mean() - rl.mean(), corr(la, ra), corr(ll, rl), corr(la, rl), corr(ra, ll)]
+        )
+        fk = forward_kinematics(m)
+        pos = fk.positions[p.skipped_frames :: 4]
+        names = list(fk.names)
+        canon = {}
+        for j, pl in _cached(m.skeleton, ()).placements.items():
+            if pl.canonical:
+                canon.setdefault(pl.canonical, j)
+        up = "xyz".index(p.up_axis)
+        upv = np.eye(3)[up]
+        ix = {
+            e: names.index(canon[e]) for e in ("root", "head", "lhand", "rhand", "lfoot", "rfoot", "lfemur", "rfemur")
+        }
+        lat = pos[:, ix["lfemur"]] - pos[:, ix["rfemur"]]
+        lat[:, up] = 0
+        lat /= np.linalg.norm(lat, axis=1, keepdims=True) + 1e-12
+        fwd = np.cross(lat, upv)
+        height = float(np.median(pos[:, :, up].max(axis=1) - pos[:, :, up].min(axis=1)))
+        ground = pos[:, :, up].min(axis=1)
+        loc = []
+        for e in ("head", "lhand", "rhand", "lfoot", "rfoot"):
+            v = pos[:, ix[e]] - pos[:, ix["root"]]
+            loc.append(np.stack([(v * fwd).sum(1), (v * lat).sum(1), pos[:, ix[e], up] - ground], axis=1) / height)
+        f = np.concatenate(loc, axis=1)
+        pose.append(np.concatenate([f.mean(axis=0), f.std(axis=0)]))
+    return {"TS": np.array(ts), "PER": np.array(per), "SYM": np.array(sym), "POSE": np.array(pose)}
+
+
+def _nn_right(X: np.ndarray, y: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    d = ((X[:, None] - X[None]) ** 2).sum(-1)
+    d[groups[:, None] == groups[None, :]] = np.inf
+    np.fill_diagonal(d, np.inf)
+    return y[np.argmin(d, axis=1)] == y
+
+
+def ablation_table(title: str, table: ProfileTable, motions, profiles, protocols, dtw_series_list) -> None:
+    from fmdistance.evaluation._dtw import _normalised, dtw_distance_matrix
+
+    x, cols = fmdistance.features.compute_features(table, "pose-LOG-cons-nqua-unnorm")
+    block = np.array([c.split("/", 1)[0] for c in cols])
+    e = x[:, block == "E"]
+    raw = {b: x[:, block == b] for b in ("E", "RPOS", "ROOT", "PM", "CT")}
+    raw["LF"] = e - e.mean(axis=1, keepdims=True)
+    raw.update(_idea_blocks(motions, profiles))
+    blocks = {k: _balanced(v) for k, v in raw.items()}
+    D = dtw_distance_matrix(_normalised(dtw_series_list))
+    np.fill_diagonal(D, np.inf)
+    combos = [("E", "RPOS", "ROOT"), ("LF", "RPOS", "ROOT"), ("E", "LF", "RPOS", "ROOT"), ("E", "RPOS", "ROOT", "TS"),
+              ("E", "RPOS", "ROOT", "PER"), ("E", "RPOS", "ROOT", "SYM"), ("E", "RPOS", "ROOT", "POSE"),
+              ("E", "RPOS", "ROOT", "PM"), ("E", "RPOS", "ROOT", "CT"), ("E", "RPOS", "ROOT", "PM", "CT"),
+              ("LF", "RPOS", "ROOT", "PM", "CT"), ("E", "RPOS", "ROOT", "PM", "CT", "TS"),
+              ("E", "RPOS", "ROOT", "PM", "CT", "SYM")]  # fmt: skip
+    print(f"\n## Ablation, {title} (blocks balanced as unnorm; 1-NN accuracy)\n")
+    names = list(protocols)
+    print("| blocks | " + " | ".join(names) + " |")
+    print("| --- |" + " --- |" * len(names))
+    ans = {}
+    for k, (y, g) in protocols.items():
+        dd = D.copy()
+        dd[g[:, None] == g[None, :]] = np.inf
+        ans[k] = np.array([np.any((y == y[i]) & (g != g[i])) for i in range(len(y))])
+        right = y[np.argmin(dd, axis=1)] == y
+        ans[k] = (ans[k], right)
+    print("| DTW-1NN | " + " | ".join(f"{ans[k][1][ans[k][0]].mean():.3f}" for k in names) + " |")
+    for c in combos:
+        X = np.hstack([blocks[b] for b in c])
+        accs = [_nn_right(X, *protocols[k])[ans[k][0]].mean() for k in names]
+        print(f"| {' + '.join(c)} | " + " | ".join(f"{a:.3f}" for a in accs) + " |")
+
+
+def ablation(args) -> None:
+    takes = make_styled_takes(subjects=args.subjects, seed=args.seed)
+    motions = [tk.motion for tk in takes]
+    profiles = [fmdistance.profile(m, curves=True) for m in motions]
+    table = ProfileTable.from_profiles(profiles, names=[tk.name for tk in takes])
+    meta = {k: np.array([getattr(tk, k) for tk in takes]) for k in ("content", "style", "subject")}
+    protocols = {"content across styles": (meta["content"], meta["style"]),
+                 "style across contents": (meta["style"], meta["content"]),
+                 "content across subjects": (meta["content"], meta["subject"]),
+                 "content, plain LOO": (meta["content"], np.arange(len(takes)))}  # fmt: skip
+    ablation_table(f"generated ({len(takes)} takes)", table, motions, profiles, protocols,
+                   [dtw_series(m) for m in motions])  # fmt: skip
+    root = Path(args.cmu)
+    if not root.is_dir():
+        return
+    labels = {r["trial"]: r["category_name"] for r in csv.DictReader(open(root / "paper226.csv", encoding="utf-8"))}
+    for fmt, ext in (("asfamc", "amc"), ("bvh", "bvh")):
+        found = sorted(p for p in (root / fmt).glob(f"*/*.{ext}") if p.stem in labels)
+        motions = [fmdistance.read(p, **({"fps": 120} if ext == "amc" else {})) for p in found]
+        profiles = [fmdistance.profile(m, curves=True) for m in motions]
+        table = ProfileTable.from_profiles(profiles, names=[p.stem for p in found])
+        y = np.array([labels[p.stem] for p in found])
+        subject = np.array([p.stem.split("_")[0] for p in found])
+        protocols = {"action across subjects (answerable)": (y, subject), "action, plain LOO": (y, np.arange(len(y)))}
+        ablation_table(f"CMU {ext} ({len(found)} takes)", table, motions, profiles, protocols,
+                       [dtw_series(m, p.up_axis) for m, p in zip(motions, profiles, strict=True)])  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--subjects", type=int, default=4, help="generated subjects (takes: 8 contents x 5 styles x N)")
@@ -164,9 +327,14 @@ def main() -> None:
     ap.add_argument("--cmu", default=str(CMU), help="the shared CMU folder (asfamc/, bvh/, paper226.csv)")
     ap.add_argument("--shortlist", type=int, default=20, help="K of the DTW re-rank")
     ap.add_argument("--markdown", action="store_true", help="markdown tables (for the README)")
+    ap.add_argument("--ablation", action="store_true", help="each idea of issue 25 as a block, measured (NumPy)")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     t0 = time.perf_counter()
+    if args.ablation:
+        ablation(args)
+        print(f"\n{time.perf_counter() - t0:.0f} s in all")
+        return
     generated(args)
     if Path(args.cmu).is_dir():
         cmu(args, "asfamc")
