@@ -146,3 +146,51 @@ def test_dtw_rerank_distances_and_order():
     short = pd.DataFrame({"rank": [1, 2, 3], "name": table.meta["name"], "index": [2, 0, 1]})
     with pytest.raises(fmdistance.errors.FMDistanceError, match="no path"):
         rerank_dtw(short, table, takes[0])
+
+
+@pytest.fixture(scope="module")
+def styled_library(tmp_path_factory):
+    from fmdistance.cli import main
+    from fmdistance.datasets.styled import make_styled_takes, write_styled_library
+
+    d = tmp_path_factory.mktemp("styled")
+    takes = make_styled_takes(contents=("walk", "run", "wave"), styles=("neutral", "tired"), subjects=2, seed=0)
+    labels = write_styled_library(d / "takes", takes)
+    lib = d / "lib.fmd"
+    assert main(["index", str(d / "takes"), "-o", str(lib), "--labels", str(labels), "--label-column", "content",
+                 "--no-progress"]) == 0  # fmt: skip
+    return lib
+
+
+def test_cli_evaluate_grouped_beside_plain_and_rerank(styled_library, capsys):
+    pytest.importorskip("dtaidistance")
+    import json
+
+    from fmdistance.cli import main
+
+    args = ["evaluate", "-l", str(styled_library), "-f", "pose-LOG-cons-nqua-unnorm", "--exclude-same", "style"]
+    assert main([*args, "--rerank", "dtw:3", "-O", "json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["answerable"] == 12 and 0.0 <= data["plain_loo_accuracy"] <= 1.0
+    assert data["rerank"]["method"] == "pose-LOG-cons-nqua-unnorm+dtw:3" and data["rerank"]["n"] == 12
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "plain leave-one-out (siblings allowed)" in text and "queries whose label another style also has" in text
+    with pytest.raises(SystemExit) as e:
+        main([*args, "--rerank", "dtw:0"])
+    assert e.value.code == 2
+
+
+def test_cli_search_rerank_sorts_the_shortlist_by_dtw(styled_library, capsys):
+    pytest.importorskip("dtaidistance")
+    import json
+
+    from fmdistance.cli import main
+
+    assert main(["search", "walk_neutral_s0", "-l", str(styled_library), "-f", "pose-LOG-cons-nqua-unnorm", "-k", "3",
+                 "--rerank", "dtw:6", "-O", "json"]) == 0  # fmt: skip
+    captured = capsys.readouterr()
+    rows = json.loads(captured.out)
+    assert len(rows) == 3 and [r["rank"] for r in rows] == [1, 2, 3]
+    d = [r["dtw"] for r in rows]
+    assert d == sorted(d) and "re-ranked by DTW" in captured.err
