@@ -47,7 +47,7 @@ import fmdistance
 import numpy as np
 from fmdistance.datasets.styled import make_styled_takes
 from fmdistance.evaluation import leave_one_out, query_ms
-from fmdistance.evaluation._dtw import _read_all, dtw_leave_one_out, dtw_series, rerank_leave_one_out
+from fmdistance.evaluation._dtw import _read_all, dtw_series, rerank_leave_one_out
 from fmdistance.table import ProfileTable
 
 CMU = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
@@ -79,7 +79,17 @@ def answerable(table: ProfileTable, column: str | None) -> np.ndarray:
     return np.array([np.any((y == y[i]) & (g != g[i])) for i in range(len(y))], dtype=bool)
 
 
-def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, shortlist: int) -> list[dict]:
+def dtw_matrix(series) -> tuple[np.ndarray, float]:
+    """DTW-1NN's distances of every pair (channels z-normalised over the library, as ``evaluate --baseline dtw``)
+    and its ms per query (one query's distances to the library: twice the matrix time over n)."""
+    from fmdistance.evaluation._dtw import _normalised, dtw_distance_matrix
+
+    t0 = time.perf_counter()
+    D = dtw_distance_matrix(_normalised(series))
+    return D, 2000.0 * (time.perf_counter() - t0) / len(series)
+
+
+def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, shortlist: int, dtw) -> list[dict]:
     y = table.meta["label"].astype(str).to_numpy()
     mask = answerable(table, exclude)
     right: dict[str, np.ndarray] = {}
@@ -93,9 +103,12 @@ def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, s
         ok = dict(zip(r.predictions["name"], r.predictions["label"] == r.predictions["predicted"], strict=True))
         right[f"{fs} + LDA"] = np.array([bool(ok.get(n, False)) for n in table.meta["name"]])
         ms[f"{fs} + LDA"] = query_ms(table, fs, metric="lda")
-    d = dtw_leave_one_out(table, exclude_same=exclude, series=series)
-    right["DTW-1NN"] = (d.neighbour >= 0) & (y[np.maximum(d.neighbour, 0)] == y)
-    ms["DTW-1NN"] = d.ms_per_query
+    D, dtw_ms = dtw
+    dd = D.copy()
+    g = table.meta[exclude].astype(str).to_numpy() if exclude else np.arange(len(table)).astype(str)
+    dd[g[:, None] == g[None, :]] = np.inf
+    right["DTW-1NN"] = y[np.argmin(dd, axis=1)] == y
+    ms["DTW-1NN"] = dtw_ms
     rr = rerank_leave_one_out(table, POSE, shortlist=shortlist, exclude_same=exclude, series=series)
     key = f"{POSE} -> DTW re-rank of {rr.shortlist}"
     right[key] = (rr.neighbour >= 0) & (y[np.maximum(rr.neighbour, 0)] == y)
@@ -130,6 +143,7 @@ def generated(args) -> None:
                  "subject": [tk.subject for tk in takes]},
     )  # fmt: skip
     series = [dtw_series(tk.motion) for tk in takes]
+    dtw = dtw_matrix(series)
     rows = []
     protocols = (
         ("content across styles", "content", "style"),
@@ -138,7 +152,7 @@ def generated(args) -> None:
         ("content, plain LOO", "content", None),
     )
     for name, label, ex in protocols:
-        rows += protocol_rows(name, relabel(table, label), ex, series, args.shortlist)
+        rows += protocol_rows(name, relabel(table, label), ex, series, args.shortlist, dtw)
     print_rows(f"Generated: {len(table)} takes (fmdistance.datasets.styled, {args.subjects} subjects, "
                f"seed {args.seed})", rows, args.markdown)  # fmt: skip
 
@@ -162,8 +176,10 @@ def cmu(args, fmt: str) -> None:
         fmdistance.index_library([root / fmt], lib, labels=csv_path, fps=120 if ext == "amc" else None)
         table = fmdistance.open_library(lib).table().labelled()
         series = _read_all(table)
-        rows = protocol_rows("action across subjects (answerable queries)", table, "subject", series, args.shortlist)
-        rows += protocol_rows("action, plain LOO", table, None, series, args.shortlist)
+        dtw = dtw_matrix(series)
+        rows = protocol_rows("action across subjects (answerable queries)", table, "subject", series, args.shortlist,
+                             dtw)  # fmt: skip
+        rows += protocol_rows("action, plain LOO", table, None, series, args.shortlist, dtw)
     print_rows(f"CMU {ext}: {len(table)} takes of paper226.csv, {table.meta['label'].nunique()} actions, "
                f"{table.meta['subject'].nunique()} subjects", rows, args.markdown)  # fmt: skip
 
@@ -330,6 +346,9 @@ def main() -> None:
     ap.add_argument("--ablation", action="store_true", help="each idea of issue 25 as a block, measured (NumPy)")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1, user_api="blas")  # a shared machine: threaded BLAS on small matrices only waits
     t0 = time.perf_counter()
     if args.ablation:
         ablation(args)
