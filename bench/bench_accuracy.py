@@ -26,7 +26,7 @@ effectors' positions in the heading frame from the frames, mean and spread), and
 
 Usage::
 
-    python bench/bench_accuracy.py [--subjects 4] [--seed 1] [--cmu PATH] [--shortlist 20] [--markdown]
+    python bench/bench_accuracy.py [--subjects 4] [--seed 1] [--cmu PATH] [--shortlist 5,20] [--markdown]
     python bench/bench_accuracy.py --ablation
 
 The CMU data used here was obtained from mocap.cs.cmu.edu. The database was created with funding from NSF
@@ -89,7 +89,7 @@ def dtw_matrix(series) -> tuple[np.ndarray, float]:
     return D, 2000.0 * (time.perf_counter() - t0) / len(series)
 
 
-def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, shortlist: int, dtw) -> list[dict]:
+def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, shortlist, dtw) -> list[dict]:
     y = table.meta["label"].astype(str).to_numpy()
     mask = answerable(table, exclude)
     right: dict[str, np.ndarray] = {}
@@ -109,10 +109,11 @@ def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, s
     dd[g[:, None] == g[None, :]] = np.inf
     right["DTW-1NN"] = y[np.argmin(dd, axis=1)] == y
     ms["DTW-1NN"] = dtw_ms
-    rr = rerank_leave_one_out(table, POSE, shortlist=shortlist, exclude_same=exclude, series=series)
-    key = f"{POSE} -> DTW re-rank of {rr.shortlist}"
-    right[key] = (rr.neighbour >= 0) & (y[np.maximum(rr.neighbour, 0)] == y)
-    ms[key] = ms[POSE] + rr.ms_per_query
+    for k in shortlist:
+        rr = rerank_leave_one_out(table, POSE, shortlist=k, exclude_same=exclude, series=series)
+        key = f"{POSE} -> DTW re-rank of {rr.shortlist}"
+        right[key] = (rr.neighbour >= 0) & (y[np.maximum(rr.neighbour, 0)] == y)
+        ms[key] = ms[POSE] + rr.ms_per_query
     base = right["DTW-1NN"][mask]
     print(f"  ({name}: done)", file=sys.stderr, flush=True)
     return [
@@ -341,10 +342,11 @@ def main() -> None:
     ap.add_argument("--subjects", type=int, default=4, help="generated subjects (takes: 8 contents x 5 styles x N)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--cmu", default=str(CMU), help="the shared CMU folder (asfamc/, bvh/, paper226.csv)")
-    ap.add_argument("--shortlist", type=int, default=20, help="K of the DTW re-rank")
+    ap.add_argument("--shortlist", default="5,20", help="K of the DTW re-rank, comma-separated (default 5,20)")
     ap.add_argument("--markdown", action="store_true", help="markdown tables (for the README)")
     ap.add_argument("--ablation", action="store_true", help="each idea of issue 25 as a block, measured (NumPy)")
     args = ap.parse_args()
+    args.shortlist = [int(k) for k in str(args.shortlist).split(",") if k.strip()]
     warnings.simplefilter("ignore")
     from threadpoolctl import threadpool_limits
 
