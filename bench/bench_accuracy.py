@@ -276,8 +276,9 @@ def _nn_right(X: np.ndarray, y: np.ndarray, groups: np.ndarray) -> np.ndarray:
 
 def ablation_table(title: str, table: ProfileTable, motions, profiles, protocols, dtw_series_list) -> None:
     from fmdistance.evaluation._dtw import _normalised, dtw_distance_matrix
+    from fmdistance.features import compute_features
 
-    x, cols = fmdistance.features.compute_features(table, "pose-LOG-cons-nqua-unnorm")
+    x, cols = compute_features(table, "pose-LOG-cons-nqua-unnorm")
     block = np.array([c.split("/", 1)[0] for c in cols])
     e = x[:, block == "E"]
     raw = {b: x[:, block == b] for b in ("E", "RPOS", "ROOT", "PM", "CT")}
