@@ -123,7 +123,30 @@ def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, s
     ]  # fmt: skip
 
 
+ALL_ROWS: list[tuple[str, dict]] = []  # (data set, row): the summary table at the end
+
+
+def print_summary() -> None:
+    """One markdown table: a row per method, a column per data set and protocol (accuracy, McNemar p against
+    DTW), and the median ms/query over them."""
+    cols = list(dict.fromkeys(f"{d}: {r['protocol']} (n={r['n']})" for d, r in ALL_ROWS))
+    methods = list(dict.fromkeys(r["method"] for _, r in ALL_ROWS))
+    cell = {(m, f"{d}: {r['protocol']} (n={r['n']})"): r for d, r in ALL_ROWS for m in [r["method"]]}
+    print("\n## Summary: 1-NN accuracy (McNemar p against DTW-1NN), median ms/query\n")
+    print("| method | " + " | ".join(cols) + " | ms/query |")
+    print("| --- |" + " --- |" * (len(cols) + 1))
+    for m in methods:
+        vals = []
+        for c in cols:
+            r = cell.get((m, c))
+            vals.append("-" if r is None else f"{r['accuracy']:.3f}" + ("" if r["p vs DTW"] == "-" else
+                                                                         f" ({r['p vs DTW']})"))  # fmt: skip
+        med = float(np.median([r["ms/query"] for _, r in ALL_ROWS if r["method"] == m]))
+        print(f"| {m} | " + " | ".join(vals) + f" | {med:.1f} |")
+
+
 def print_rows(title: str, rows: list[dict], markdown: bool) -> None:
+    ALL_ROWS.extend((title.split(":")[0], r) for r in rows)
     print(f"\n## {title}\n")
     cols = ["protocol", "n", "method", "accuracy", "p vs DTW", "ms/query"]
     fmt = {"accuracy": "{:.3f}", "ms/query": "{:.2f}"}
@@ -363,6 +386,7 @@ def main() -> None:
         cmu(args, "bvh")
     else:
         print(f"\n(CMU data not found at {args.cmu}: skipped)")
+    print_summary()
     print(f"\n{time.perf_counter() - t0:.0f} s in all")
 
 
