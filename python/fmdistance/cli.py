@@ -540,7 +540,7 @@ def cmd_demo(args, out) -> int:
 
 
 FEATURE_SET_HELP = ("feature set name (the paper's 114, such as 31-LOG-cons-qua-norm, or beyond the paper "
-                    "plus-LOG-cons-nqua-norm; see the README)")
+                    "plus-LOG-cons-nqua-norm or pose-LOG-cons-nqua-unnorm; see the README)")
 OUTPUT_HELP = "table for people, csv, or json (snake_case keys)"
 
 
