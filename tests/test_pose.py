@@ -194,3 +194,16 @@ def test_cli_search_rerank_sorts_the_shortlist_by_dtw(styled_library, capsys):
     assert len(rows) == 3 and [r["rank"] for r in rows] == [1, 2, 3]
     d = [r["dtw"] for r in rows]
     assert d == sorted(d) and "re-ranked by DTW" in captured.err
+
+
+def test_a_rig_without_hands_and_feet_has_empty_pose_blocks_and_a_note(tmp_path):
+    import rigs
+
+    crab, pos = rigs.crab()
+    path = rigs.write_rig(tmp_path / "crab.bvh", crab, positions=pos, frames=120)
+    p = fmdistance.profile(path)
+    assert _pose.pose_plan(p.skeleton) is None
+    fm = FMDistance(feature_set="pose-LOG-cons-nqua-norm").fit(ProfileTable.from_profiles([p, p]))
+    pm = [k for k, c in enumerate(fm.columns_) if c.startswith(("PM/", "CT/"))]
+    assert len(pm) == 23 and not np.any(fm.transform(ProfileTable.from_profiles([p]))[:, pm])
+    assert any("PM and CT blocks" in n for n in fm.notes_)
