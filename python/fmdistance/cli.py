@@ -394,7 +394,14 @@ def cmd_search(args, out) -> int:
         from .evaluation._dtw import _series_of_row, rerank_dtw
 
         shortlisted = len(res)
-        res = rerank_dtw(res, search.table_, _series_of_row(table.meta, q) if isinstance(q, int) else q, k=args.k)
+        if isinstance(q, int):
+            q_series = _series_of_row(table.meta, q)
+        else:  # a file: read with the options it was profiled with
+            from .evaluation._dtw import dtw_series
+            from .io import read
+
+            q_series = dtw_series(read(args.query, fps=args.fps, asf=args.asf, skip_frames=q.skipped_frames), q.up_axis)
+        res = rerank_dtw(res, search.table_, q_series, k=args.k)
         _print_notes([f"the {shortlisted} nearest under {feature_set} re-ranked by DTW (dtaidistance, 15 fps, "
                       f"channels z-normalised over the query and its shortlist) in {res.attrs['dtw_ms']:.0f} ms"],
                      args.output, out)  # fmt: skip
