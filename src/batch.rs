@@ -48,6 +48,10 @@ impl FrameSink for Tee<'_> {
             c.frame(row);
         }
     }
+
+    fn refused(&self) -> Option<&str> {
+        self.keep.as_deref().and_then(|c| c.refused())
+    }
 }
 
 enum Parsed {
@@ -147,7 +151,7 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
                 // the declared frame count, within what the bytes can hold (two bytes a value at least)
                 let most = bytes.len() / (2 * h.n_channels.max(1));
                 let n = usize::try_from(h.frames_declared).unwrap_or(usize::MAX).min(most);
-                frames.data.reserve(n * h.n_channels);
+                frames.try_reserve(n.saturating_mul(h.n_channels)); // a hint: frames grow as they come
                 prof.keep_steps(n);
             }
             let keep = if s.keep { Some(&mut frames) } else { None };

@@ -320,6 +320,16 @@ fn make_spec(
     Ok(spec)
 }
 
+/// Sets (and returns) the most bytes of frames a reader holds (`n` None: only returns it).
+#[pyfunction]
+#[pyo3(signature = (n=None))]
+fn max_frame_bytes(n: Option<u64>) -> u64 {
+    if let Some(n) = n {
+        fmcore::limits::set_max_frame_bytes(n);
+    }
+    fmcore::limits::max_frame_bytes()
+}
+
 /// Reads a BVH header only (stops at the `Frame Time:` line).
 #[pyfunction]
 fn bvh_header(py: Python<'_>, path: Src) -> PyResult<Bound<'_, PyDict>> {
@@ -722,6 +732,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_NAME_BYTES", fmcore::limits::MAX_NAME_BYTES)?;
     m.add("MIN_FRAME_TIME", fmcore::limits::MIN_FRAME_TIME)?;
     m.add("MAX_FRAME_TIME", fmcore::limits::MAX_FRAME_TIME)?;
+    m.add_function(wrap_pyfunction!(max_frame_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(bvh_header, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh, m)?)?;
     m.add_function(wrap_pyfunction!(read_bvh_bytes, m)?)?;

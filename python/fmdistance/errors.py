@@ -29,6 +29,7 @@ __all__ = [
     "DuplicateBoneError",
     "EncodingError",
     "NotRegularFileError",
+    "TooLargeError",
     "SkeletonMismatchError",
     "TooFewFramesError",
     "FMDistanceWarning",
@@ -176,6 +177,10 @@ class NotRegularFileError(MotionFileError):
     """The path is a FIFO, a device, a socket or a folder, not a regular file: it is not read."""
 
 
+class TooLargeError(MotionFileError, MemoryError):
+    """Reading the file would take more memory than the limit allows (:func:`fmdistance.io.set_max_array_bytes`)."""
+
+
 KIND_TO_ERROR: dict[str, type[MotionFileError]] = {
     "empty": EmptyFileError,
     "syntax": FormatSyntaxError,
@@ -189,4 +194,5 @@ KIND_TO_ERROR: dict[str, type[MotionFileError]] = {
     "duplicate_bone": DuplicateBoneError,
     "encoding": EncodingError,
     "not_regular": NotRegularFileError,
+    "too_large": TooLargeError,
 }

@@ -86,6 +86,9 @@ pub fn parse<R: Read, S: FrameSink>(src: R, layout: &Layout, sink: &mut S) -> Re
             }
         }
         sink.frame(row);
+        if let Some(why) = sink.refused() {
+            return Err(err(ErrorKind::TooLarge, why.to_string(), frame.line, 0));
+        }
         *frames += 1;
         Ok(())
     };

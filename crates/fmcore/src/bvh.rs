@@ -486,6 +486,9 @@ pub fn read_data<R: Read, S: FrameSink>(
         }
         parse_row(line, 0, &mut row, no, "channel values")?;
         sink.frame(&row);
+        if let Some(why) = sink.refused() {
+            return Err(ParseError::new(ErrorKind::TooLarge, why, no, 0).into());
+        }
         frames += 1;
         last_line = no;
     }
@@ -603,6 +606,20 @@ mod tests {
         match e {
             CoreError::Parse(p) => assert_eq!((p.kind, p.line), (ErrorKind::Syntax, 15)),
             _ => panic!(),
+        }
+    }
+
+    #[test]
+    fn frames_over_the_limit_are_an_error_not_an_abort() {
+        let mut text = String::from("HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 3 Xrotation Yrotation Zrotation\n");
+        text.push_str(" End Site\n {\n  OFFSET 0 1 0\n }\n}\nMOTION\nFrames: 1000000000\nFrame Time: 0.01\n");
+        for _ in 0..100 {
+            text.push_str("1 2 3\n");
+        }
+        let e = parse(text.as_bytes(), &mut Collect::with_limit(50 * 3 * 8));
+        match e {
+            Err(CoreError::Parse(p)) => assert_eq!((p.kind, p.line), (ErrorKind::TooLarge, 13 + 50)),
+            other => panic!("expected a too-large error, got {:?}", other.map(|_| ())),
         }
     }
 }

@@ -27,6 +27,8 @@ pub enum ErrorKind {
     Encoding,
     /// The path is a FIFO, a device, a socket or a folder, not a regular file.
     NotRegular,
+    /// The frames would take more memory than the limit allows (or than can be had).
+    TooLarge,
 }
 
 impl ErrorKind {
@@ -44,6 +46,7 @@ impl ErrorKind {
             ErrorKind::DuplicateBone => "duplicate_bone",
             ErrorKind::Encoding => "encoding",
             ErrorKind::NotRegular => "not_regular",
+            ErrorKind::TooLarge => "too_large",
         }
     }
 }

@@ -8,13 +8,15 @@ from pathlib import Path
 from ..errors import MotionFileError, UnsupportedFormatError
 from ..motion import Motion
 from . import _open
+from ._limits import array_limit, max_array_bytes, set_max_array_bytes
 from .amc import read_amc
 from .asf import AsfSkeleton, read_asf
 from .bvh import read_bvh
 from .c3d import read_c3d
 from .npz import read_npz
 
-__all__ = ["read", "read_bvh", "read_amc", "read_asf", "read_npz", "read_c3d", "detect_format", "AsfSkeleton"]
+__all__ = ["read", "read_bvh", "read_amc", "read_asf", "read_npz", "read_c3d", "detect_format", "AsfSkeleton",
+           "max_array_bytes", "set_max_array_bytes", "array_limit"]
 
 FORMATS = ("bvh", "amc", "npz", "c3d")
 _MAGIC = ((b"\x1f\x8b", "gzip"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "xz"))

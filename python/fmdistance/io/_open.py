@@ -167,9 +167,12 @@ def read_head(path: str | os.PathLike, n: int = 256) -> bytes:
 
 
 def read_bytes(path: str | os.PathLike) -> bytes:
-    """All decompressed bytes (for formats that need the whole file, such as ``.npz`` inside a ``.gz``)."""
+    """All decompressed bytes (for formats that need the whole file, such as ``.npz`` inside a ``.gz``),
+    refused once over :func:`~fmdistance.io.max_array_bytes` (a compressed bomb)."""
+    from ._limits import read_limited
+
     with open_binary(path) as f:
-        return f.read()
+        return read_limited(f, path)
 
 
 def seekable(path: str | os.PathLike) -> str | io.BytesIO:

@@ -52,6 +52,7 @@ from ..errors import MotionFileError, NonFiniteError, NotMotionError, ParseError
 from ..motion import Channel, Joint, Motion, Skeleton
 from ..rotations import axis_angle_to_quaternion, quaternion_to_euler
 from . import _open
+from ._limits import check_npy_member
 from ._rate import check_fps
 
 __all__ = ["read_npz", "open_npz", "NpzTake", "is_motion_npz", "smpl_skeleton", "EULER_ORDER", "FPS_KEYS", "MODELS"]
@@ -204,6 +205,7 @@ def _load(path) -> np.lib.npyio.NpzFile:
 
 
 def _array(z, key: str, path) -> np.ndarray:
+    check_npy_member(z.zip, key, path)  # the declared shape, before numpy allocates it
     try:
         return z[key]
     except ValueError as e:
@@ -237,7 +239,7 @@ def _poses(z, files: list[str], path) -> tuple[np.ndarray, str]:
     if "poses" in files:
         p = _numeric(_array(z, "poses", path), "poses", path)
         if p.ndim == 2 and p.shape[1] % 3 == 0:
-            p = p.reshape(p.shape[0], -1, 3)
+            p = p.reshape(p.shape[0], p.shape[1] // 3, 3)  # (not -1: a file of no frames has size 0)
         if p.ndim != 3 or p.shape[2] != 3:
             raise ParseError(
                 f"'poses' has shape {p.shape}: expected (frames, 3 x joints) or (frames, joints, 3)", path=path

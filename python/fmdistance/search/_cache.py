@@ -12,7 +12,13 @@ Per generation: ``meta.json`` (the library's settings, entry count, skeleton sig
 ``names``, ``labels``, ``paths``, ``formats``, ``skeletons`` as UTF-8 byte arrays (``.npy``); per
 feature set (and body map, ``unmapped`` option, and the skeleton group searched): the float32 feature
 matrix (``.npy``, memory-mapped when read), the entries it holds, its notes, the fitted transformer
-(for queries that are files) and, for large libraries, the faiss HNSW graph.
+(for queries that are files: its settings as JSON, its normalisation as ``.npy``) and, for large
+libraries, the faiss HNSW graph.
+
+Nothing here is ever unpickled (a library folder may be writable by others): arrays are read with
+``allow_pickle=False`` and checked against the manifest written with them (``meta.json``, the
+matrix's ``.json``: counts, shapes, finite values); a file that does not match is treated as absent,
+so the next search goes the full way and writes it again.
 
 The command line reads this without pandas, pyarrow or scikit-learn; the first search of a library
 (or of a feature set) goes the full way and fills it.
@@ -23,7 +29,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +38,7 @@ from .. import __version__
 
 __all__ = ["FeatureCache", "cache_dirs", "generation"]
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: no pickle (the transformer as JSON + .npy)
 _META_FIELDS = ("names", "labels", "paths", "formats", "skeletons")
 
 
@@ -71,6 +76,68 @@ def _body_map_id(body_map) -> Any:
 def _bytes(values) -> np.ndarray:
     enc = [b"" if v is None or (isinstance(v, float) and v != v) else str(v).encode("utf-8") for v in values]
     return np.array(enc, dtype=f"S{max([len(e) for e in enc] + [1])}")
+
+
+#: What reading a damaged or foreign cache file may raise (it is then treated as absent).
+_DAMAGED = (OSError, ValueError, EOFError, IndexError, KeyError, TypeError, AttributeError, UnicodeDecodeError)
+
+
+def _load(path: Path, *, mmap: bool = False) -> np.ndarray:
+    """A ``.npy`` file, never unpickled (object arrays are refused)."""
+    return np.load(path, mmap_mode="r" if mmap else None, allow_pickle=False)
+
+
+def transformer_state(fm) -> tuple[dict, np.ndarray] | None:
+    """A fitted :class:`~fmdistance.features.FMDistance` as JSON settings and a ``(2, d)`` float64 array
+    (mean, scale); None when it cannot be stored so (an LDA metric, a packed-array fit, a body map
+    that is not a path or JSON)."""
+    if getattr(fm, "metric_", None) is not None or getattr(fm, "skeleton", None) is not None:
+        return None
+    if hasattr(fm, "n_features_in_"):
+        return None
+    body_map = fm.body_map
+    if isinstance(body_map, os.PathLike):
+        body_map = os.fspath(body_map)
+    try:
+        json.dumps(body_map)
+    except (TypeError, ValueError):
+        return None
+    lay = fm.layout_
+    state = {
+        "feature_set": fm.spec_.name, "body_map": body_map, "up_axis": fm.up_axis, "unmapped": fm.unmapped,
+        "columns": [str(c) for c in fm.columns_], "skeleton_signature": fm.skeleton_signature_,
+        "layout": {"mode": lay.mode, "signature": lay.signature, "canonical": list(lay.canonical)},
+        "notes": [str(n) for n in fm.notes_],
+    }  # fmt: skip
+    arrays = np.stack([np.asarray(fm.mean_, dtype=np.float64), np.asarray(fm.scale_, dtype=np.float64)])
+    return state, arrays
+
+
+def transformer_from_state(state: dict, arrays: np.ndarray):
+    """The :class:`~fmdistance.features.FMDistance` of :func:`transformer_state` (ValueError when the
+    two do not fit together)."""
+    from ..features._compute import Layout
+    from ..features._names import parse_feature_set
+    from ..features._transformer import FMDistance
+
+    cols = state["columns"]
+    if not isinstance(cols, list) or arrays.dtype != np.float64 or arrays.shape != (2, len(cols)):
+        raise ValueError("the transformer's arrays do not match its columns")
+    if not (np.isfinite(arrays).all() and (arrays[1] > 0).all()):
+        raise ValueError("the transformer's normalisation is not finite and positive")
+    fm = FMDistance(feature_set=str(state["feature_set"]), body_map=state["body_map"],
+                    up_axis=str(state["up_axis"]), unmapped=str(state["unmapped"]))  # fmt: skip
+    fm.spec_ = parse_feature_set(fm.feature_set)
+    fm.mean_, fm.scale_ = np.array(arrays[0]), np.array(arrays[1])
+    fm.columns_ = np.asarray([str(c) for c in cols], dtype=object)
+    fm.feature_names_out_ = fm.columns_
+    sig = state["skeleton_signature"]
+    fm.skeleton_signature_ = None if sig is None else str(sig)
+    lay = state["layout"]
+    fm.layout_ = Layout(str(lay["mode"]), lay["signature"], tuple(str(c) for c in lay["canonical"]))
+    fm.notes_ = [str(n) for n in state["notes"]]
+    fm.metric_ = None
+    return fm
 
 
 def text(value: bytes) -> str | None:
@@ -174,12 +241,17 @@ class FeatureCache:
             return None
         try:
             out = json.loads(p.read_text())
+            n = int(out["n"])
+            if not isinstance(out.get("signatures"), dict):
+                return None
             for c in _META_FIELDS:
                 q = self._find(f"{c}.npy")
                 if q is None:
                     return None
-                out[c] = np.load(q, mmap_mode="r")
-        except (OSError, ValueError):
+                out[c] = _load(q, mmap=True)
+                if out[c].shape != (n,) or out[c].dtype.kind != "S":
+                    return None  # not what the manifest says: rebuilt by the next full search
+        except _DAMAGED:
             return None
         return out
 
@@ -191,12 +263,13 @@ class FeatureCache:
         info = {"feature_set": search.feature_set, "notes": list(search.notes_), "n_table": int(n_table),
                 "n": len(X), "d": int(X.shape[1]), **(extra or {})}  # fmt: skip
 
-        def transformer(path: Path) -> None:
-            with open(path, "wb") as f:
-                pickle.dump(search.transformer_, f, protocol=pickle.HIGHEST_PROTOCOL)
-
-        return self._write({f"{key}.npy": self._npy(X), f"{key}.rows.npy": self._npy(rows),
-                            f"{key}.fm.pkl": transformer, f"{key}.json": self._json(info)})  # fmt: skip
+        files = {f"{key}.npy": self._npy(X), f"{key}.rows.npy": self._npy(rows)}
+        fm = transformer_state(search.transformer_)
+        if fm is not None:
+            files[f"{key}.fm.json"] = self._json(fm[0])
+            files[f"{key}.fm.npy"] = self._npy(fm[1])
+        files[f"{key}.json"] = self._json(info)  # last: it says the rest is there
+        return self._write(files)
 
     def features(self, key: str) -> dict | None:
         """``{"X", "rows", "notes", "n_table", ...}`` of one feature matrix, or None when not cached."""
@@ -208,21 +281,26 @@ class FeatureCache:
             xp, rp = self._find(f"{key}.npy"), self._find(f"{key}.rows.npy")
             if xp is None or rp is None:
                 return None
-            out["X"] = np.load(xp, mmap_mode="r")
-            out["rows"] = np.load(rp, mmap_mode="r")
-        except (OSError, ValueError):
+            X, rows = _load(xp, mmap=True), _load(rp, mmap=True)
+            n, d = int(out["n"]), int(out["d"])
+            if X.dtype != np.float32 or X.shape != (n, d) or rows.dtype != np.int64 or rows.shape != (n,):
+                return None  # not what the manifest says: rebuilt by the next full search
+            if n and not (np.isfinite(X).all() and rows[0] >= 0 and (np.diff(rows) > 0).all()):
+                return None
+            out["X"], out["rows"] = X, rows
+        except _DAMAGED:
             return None
         out["key"] = key
         return out
 
     def transformer(self, key: str):
-        p = self._find(f"{key}.fm.pkl")
-        if p is None:
+        """The fitted transformer of a cached matrix (None when absent or damaged: never unpickled)."""
+        p, q = self._find(f"{key}.fm.json"), self._find(f"{key}.fm.npy")
+        if p is None or q is None:
             return None
         try:
-            with open(p, "rb") as f:
-                return pickle.load(f)
-        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError):
+            return transformer_from_state(json.loads(p.read_text()), _load(q))
+        except _DAMAGED:
             return None
 
     def index(self, key: str, X: np.ndarray, *, exact: bool | None):

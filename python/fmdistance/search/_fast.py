@@ -87,6 +87,8 @@ def cached_query(
     if entry is None:
         return None
     X, rows = entry["X"], entry["rows"]
+    if len(rows) and rows[-1] >= len(meta["names"]):
+        return None  # a matrix of other entries than the manifest's: the full path writes it again
     if q_profile is None:
         at = int(np.searchsorted(rows, pos))
         if at >= len(rows) or rows[at] != pos:
