@@ -28,7 +28,10 @@ def non_negative_int(text: str) -> int:
 
 
 def positive_int(text: str) -> int:
-    v = non_negative_int(text)
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
     return v

@@ -469,6 +469,10 @@ def cmd_demo(args, out) -> int:
     from .analysis import demo
     from .datasets.synthetic import CLASSES
 
+    if args.out is not None:
+        from ._outpath import output_folder
+
+        output_folder(args.out, "demo folder")
     where = args.out or "a new temporary folder"
     print(f"Generating {args.per_class} takes of each of {len(CLASSES)} motions in {where}; indexing, evaluating "
           "and searching them ...", file=out)  # fmt: skip

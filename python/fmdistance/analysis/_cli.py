@@ -197,8 +197,10 @@ def cmd_outliers(args, out) -> int:
 
 
 def cmd_report(args, out) -> int:
+    from .._outpath import output_folder
     from . import build_report
 
+    output_folder(args.output, "report folder")  # before anything is read or locked
     table, (body_map, unmapped) = _table(args.library, args)
     title = args.title or f"FMDistance analysis of {Path(args.library).name}"
     _unlabelled_note(table, "the classification sections", out)
@@ -223,6 +225,10 @@ def cmd_energy(args, out) -> int:
         top_channels,
     )
 
+    if args.output:
+        from .._outpath import output_file
+
+        output_file(args.output, "figure", "energy.png")  # before the work, not after it
     p = profile(args.file, fps=args.fps, skip_frames=args.skip_frames, curves=True,
                 keep_leading_frames=args.keep_leading_frames)  # fmt: skip
     glitches = glitches_of(args.file, p)

@@ -47,6 +47,7 @@ class Bone:
     axis_order: str
     dof: tuple[str, ...]
     line: int
+    unknown: tuple[str, ...] = ()  # keywords of the bone that fmdistance does not know
 
 
 @dataclass(frozen=True)
@@ -221,7 +222,24 @@ def parse_asf(data: bytes | str, *, path=None) -> AsfSkeleton:
         raise FormatSyntaxError("no ':root' section with an 'order' line", path=path)
     if not seen_bonedata:
         raise FormatSyntaxError("no ':bonedata' section", path=path)
+    unknown = sorted({k for b in bones for k in b.unknown})
+    if unknown:  # once per file, not per bone
+        import warnings
+
+        from ..errors import FMDistanceWarning, show_path
+
+        first = min(b.line for b in bones if b.unknown)
+        warnings.warn(
+            f"{show_path(path)}:{first}: bone keyword(s) {', '.join(repr(k) for k in unknown[:8])} not known "
+            f"(known: {', '.join(_BONE_KEYS)}): skipped",
+            FMDistanceWarning,
+            stacklevel=3,
+        )
     return _build(bones, hierarchy, root_order, root_axis, root_position, angle_unit, length_scale, path, name)
+
+
+#: The keywords of an ASF bone (others are skipped with one warning per file).
+_BONE_KEYS = ("id", "name", "direction", "length", "axis", "dof", "limits", "bodymass", "cofmass")
 
 
 def _bone(lines: _Lines) -> Bone:
@@ -279,7 +297,7 @@ def _bone(lines: _Lines) -> Bone:
                 raise lines.error(f"bone '{name}': unknown dof '{d}'", line=fl)
         if len(set(dof)) != len(dof):
             raise lines.error(f"bone '{name}': a dof listed twice", line=fl)
-    return Bone(name, direction, length, axis, axis_order, dof, start)
+    return Bone(name, direction, length, axis, axis_order, dof, start, tuple(k for k in fields if k not in _BONE_KEYS))
 
 
 def _composition(axes_in_application_order: str) -> str:

@@ -192,6 +192,15 @@ class IndexReport:
 # ---------------------------------------------------------------- helpers
 
 
+#: Reading threads per core worth running (reading waits on the disk now and then); more only costs memory.
+JOBS_PER_CORE = 4
+
+
+def max_jobs() -> int:
+    """The most files read at once that this machine can use: :data:`JOBS_PER_CORE` per core."""
+    return JOBS_PER_CORE * _cores()
+
+
 def _cores() -> int:
     """Cores this process may run on (the affinity mask where there is one, as in a container)."""
     try:
@@ -536,6 +545,8 @@ class IndexOptions:
     window_hop: float = 0.0
     #: key -> the label CSV's other columns (entry metadata: style, subject, ...).
     meta_map: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: The jobs asked for, when more than the machine can use (then ``jobs`` is :func:`max_jobs`).
+    jobs_asked: int | None = None
 
     def label_of(self, f: FoundFile) -> str | None:
         hit = _options.match_key(self.label_map, f.rel, f.path)
@@ -623,6 +634,9 @@ def make_options(
         jobs = _cores()
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise FMDistanceError(f"jobs must be a whole number >= 1, got {jobs!r}")
+    jobs_asked = None
+    if jobs > max_jobs():
+        jobs_asked, jobs = jobs, max_jobs()
     fps = check_fps(fps, "all files")
     label_map: dict[str, str] = {}
     meta_map: dict[str, dict[str, str]] = {}
@@ -642,7 +656,7 @@ def make_options(
         jobs=jobs, label_map=label_map, label_rx=rx, fps=fps, fps_map=fps_map,
         override_bvh_fps=bool(override_bvh_fps), skip_frames=skip_frames, up_axis=up,
         retry_failed=bool(retry_failed), rebuild=bool(rebuild), prune=bool(prune), settings=settings,
-        body_map=body_map, unmapped=unmapped, window_hop=window_hop, meta_map=meta_map,
+        body_map=body_map, unmapped=unmapped, window_hop=window_hop, meta_map=meta_map, jobs_asked=jobs_asked,
     )  # fmt: skip
 
 
@@ -699,10 +713,11 @@ def load_previous(out: Path, *, rebuild: bool = False) -> PreviousLibrary:
         return PreviousLibrary()
     try:
         lib = Library.open(out)
-    except FMDistanceError:
+    except FMDistanceError as e:
         if rebuild:
             return PreviousLibrary(ignored=True)
-        raise
+        raise FMDistanceError(f"{e}. To index into {out} anyway, replacing it, run again with --rebuild "
+                              "(index_library(..., rebuild=True))") from None
     try:
         racy_after = out.stat().st_mtime_ns - int(RACY_SECONDS * 1e9)
     except OSError:
@@ -1127,6 +1142,9 @@ def index_library(
     out = _check_output(output, parts=part_rows is not None)
     found, notes = scan(roots)
     report = IndexReport(output=out, files=len(found), jobs=options.jobs, notes=notes)
+    if options.jobs_asked is not None:
+        report.notes.append(f"jobs {options.jobs_asked} is more than this machine can use: reading with "
+                            f"{options.jobs} ({JOBS_PER_CORE} per core)")  # fmt: skip
     with LibraryLock(out, wait=wait, on_wait=on_wait):
         for tmp in remove_stale_temporaries(out):
             report.notes.append(f"removed {tmp.name}, a temporary file left by an earlier run that was killed")

@@ -58,6 +58,7 @@ def serve(
     max_upload_bytes: int | None = None,
     log_level: str = "warning",
     ready=None,
+    allow_hosts=(),
 ) -> None:
     """Runs the app with uvicorn until interrupted.
 
@@ -77,18 +78,22 @@ def serve(
         uvicorn's log level.
     ready : callable, optional
         Called with the URL once the server listens.
+    allow_hosts : iterable of str
+        More ``Host`` names to answer to, beyond this machine's own and ``host`` (every other is
+        refused: DNS rebinding).
     """
     try:
         import uvicorn
 
-        from ._app import DEFAULT_MAX_UPLOAD
+        from ._app import DEFAULT_MAX_UPLOAD, allowed_hosts
     except ImportError as e:
         raise _need_extra(e) from None
     import socket
 
     from ..errors import FMDistanceError
 
-    app = create_app(library, report_dir=report_dir, max_upload_bytes=max_upload_bytes or DEFAULT_MAX_UPLOAD)
+    app = create_app(library, report_dir=report_dir, max_upload_bytes=max_upload_bytes or DEFAULT_MAX_UPLOAD,
+                     hosts=allowed_hosts(host, allow_hosts))  # fmt: skip
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_STREAM)
     try:

@@ -18,7 +18,7 @@ from ..errors import FMDistanceError
 from ._routes import router
 from ._state import ID_PATTERN, LibraryState
 
-__all__ = ["create_app", "DEFAULT_MAX_UPLOAD", "STATIC"]
+__all__ = ["create_app", "allowed_hosts", "DEFAULT_MAX_UPLOAD", "STATIC"]
 
 log = logging.getLogger("fmdistance.web")
 
@@ -35,6 +35,97 @@ _SECURITY_HEADERS = {
     "X-Content-Type-Options": "nosniff",
     "Referrer-Policy": "no-referrer",
 }
+
+
+#: The names this machine answers to from its own browser.
+LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
+_WILDCARD = ("0.0.0.0", "", "::")
+_SAFE_METHODS = ("GET", "HEAD", "OPTIONS")
+
+
+def allowed_hosts(host: str | None = None, extra=()) -> frozenset[str]:
+    """The ``Host`` names the app answers to: this machine's own, the address it listens on, ``extra``.
+
+    A server listening on every address (``0.0.0.0``) also answers to IP addresses and this machine's
+    names. Any other name (``evil.example.com`` pointed at this machine: DNS rebinding) is refused.
+    """
+    import socket
+
+    names = {*LOCAL_HOSTS, *(str(h).lower().strip("[]") for h in extra)}
+    if host is not None and host not in _WILDCARD:
+        names.add(host.lower().strip("[]"))
+    if host in _WILDCARD:
+        names.update({"*ip*", socket.gethostname().lower(), socket.getfqdn().lower()})
+    return frozenset(names)
+
+
+def _host_name(value: str) -> str:
+    """The name of a ``Host`` header, without its port (``[::1]:8000`` -> ``::1``)."""
+    value = value.strip().lower()
+    if value.startswith("["):
+        return value[1 : value.find("]")] if "]" in value else value
+    return value.rsplit(":", 1)[0] if value.count(":") == 1 else value
+
+
+def _is_ip(name: str) -> bool:
+    import ipaddress
+
+    try:
+        ipaddress.ip_address(name)
+    except ValueError:
+        return False
+    return True
+
+
+class _Guard:
+    """Refuses what a hostile web page could make the user's browser send (pure ASGI, before any route).
+
+    * a ``Host`` the server was not started for (DNS rebinding): 421;
+    * a state-changing request (POST, PUT, PATCH, DELETE) from another origin (``Origin`` not this
+      server's, or ``Sec-Fetch-Site`` neither ``same-origin`` nor ``none``): 403;
+    * a body on ``/api/report`` that is not JSON (a cross-origin form or ``text/plain`` needs no
+      preflight; JSON does): 415.
+    """
+
+    def __init__(self, app, hosts: frozenset[str]) -> None:
+        self.app = app
+        self.hosts = hosts
+
+    def _host_ok(self, name: str) -> bool:
+        return name in self.hosts or ("*ip*" in self.hosts and _is_ip(name))
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers") or []}
+        host = headers.get("host", "")
+        if not self._host_ok(_host_name(host)):
+            shown = sorted(h for h in self.hosts if h != "*ip*")
+            msg = (f"this server answers only to {', '.join(shown)} (the request was for {host[:100]!r}); "
+                   "start it with --allow-host NAME to be reached by another name")  # fmt: skip
+            return await _refuse(421, msg)(scope, receive, send)
+        if scope["method"] not in _SAFE_METHODS:
+            origin = headers.get("origin")
+            site = headers.get("sec-fetch-site")
+            if site is not None and site not in ("same-origin", "none"):
+                return await _refuse(403, f"a {site} request may not change or upload anything here")(
+                    scope, receive, send
+                )
+            if origin is not None and origin.lower() not in (f"http://{host.lower()}", f"https://{host.lower()}"):
+                return await _refuse(403, f"a request from {origin[:100]!r} may not change or upload anything here")(
+                    scope, receive, send
+                )
+            if scope["path"] == "/api/report":
+                kind = headers.get("content-type", "").split(";")[0].strip().lower()
+                if kind not in ("", "application/json"):
+                    return await _refuse(415, f"/api/report takes no body or JSON, not {kind[:60]!r}")(
+                        scope, receive, send
+                    )
+        return await self.app(scope, receive, send)
+
+
+def _refuse(status: int, detail: str) -> JSONResponse:
+    return JSONResponse({"detail": detail}, status_code=status, headers={"Cache-Control": "no-store"})
 
 
 class UploadTooLarge(Exception):
@@ -107,6 +198,8 @@ def create_app(
     *,
     report_dir: str | os.PathLike | None = None,
     max_upload_bytes: int = DEFAULT_MAX_UPLOAD,
+    hosts=None,
+    upload_limits=None,
 ) -> FastAPI:
     """The web app of one library (see :mod:`fmdistance.web`).
 
@@ -119,18 +212,28 @@ def create_app(
         page offers to build one.
     max_upload_bytes : int
         Largest request body (a file dropped on the Search page).
+    hosts : iterable of str, optional
+        The ``Host`` names answered (default: :func:`allowed_hosts`, this machine's own names); any
+        other is refused (DNS rebinding).
+    upload_limits : UploadLimits, optional
+        What one uploaded file may cost (channels, frames, seconds, memory) and how many are read at
+        once (default :class:`~fmdistance.web._uploads.UploadLimits`).
 
     Raises
     ------
     FMDistanceError
         When the library cannot be opened.
     """
+    from ._uploads import UploadBusy, UploadLimits, UploadReader
+
     state = LibraryState(library, report_dir=report_dir)
+    state.upload_reader = UploadReader(upload_limits or UploadLimits())
 
     @contextlib.asynccontextmanager
     async def lifespan(app):
         yield
         state.close()
+        state.upload_reader.close()
 
     app = FastAPI(
         lifespan=lifespan,
@@ -148,6 +251,7 @@ def create_app(
     app.state.max_upload_bytes = int(max_upload_bytes)
     app.add_middleware(GZipMiddleware, minimum_size=2048, compresslevel=5)
     app.add_middleware(_BodyLimit, max_bytes=max_upload_bytes)
+    app.add_middleware(_Guard, hosts=frozenset(hosts) if hosts is not None else allowed_hosts())  # outermost
 
     @app.middleware("http")
     async def headers(request: Request, call_next):
@@ -161,6 +265,10 @@ def create_app(
     @app.exception_handler(FMDistanceError)
     async def fmd_error(request: Request, exc: FMDistanceError):
         return JSONResponse({"detail": str(exc)}, status_code=400)
+
+    @app.exception_handler(UploadBusy)
+    async def busy(request: Request, exc: UploadBusy):
+        return JSONResponse({"detail": str(exc)}, status_code=503, headers={"Retry-After": "5"})
 
     @app.exception_handler(UploadTooLarge)
     async def too_large(request: Request, exc: UploadTooLarge):

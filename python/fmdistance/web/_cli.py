@@ -25,6 +25,9 @@ def add_serve_parser(subparsers) -> None:
     p.add_argument("--report", type=Path, metavar="DIR", help="serve this report (fmdistance report -o DIR)")
     p.add_argument("--max-upload-mb", type=positive_float, default=64.0,
                    help="largest file the Search page takes (default 64)")  # fmt: skip
+    p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                   help="also answer requests made to this host name (default: this machine's own names and "
+                   "--host; others are refused, so a web page cannot rebind its name to this server)")  # fmt: skip
     p.set_defaults(func=cmd_serve)
 
 
@@ -55,5 +58,6 @@ def cmd_serve(args, out) -> int:
         report_dir=args.report,
         max_upload_bytes=int(args.max_upload_mb * 2**20),
         ready=ready,
+        allow_hosts=args.allow_host,
     )
     return 0

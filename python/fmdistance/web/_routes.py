@@ -76,7 +76,7 @@ def library_info(request: Request):
         "feature_sets": list(FEATURE_SETS),
         "default_feature_set": S.default_feature_set(snap.table),
         "map_feature_set": S.MAP_FEATURE_SET,
-        "report": state.report.status,
+        "report": state.report.check(),
         "max_upload_bytes": request.app.state.max_upload_bytes,
         "version": __version__,
     }
@@ -222,6 +222,7 @@ def outliers(
 
 def _report_status(request: Request) -> dict:
     r = _state(request).report
+    r.check()
     seconds = r.finished - r.started if r.finished and r.started else None
     return {
         "status": r.status,

@@ -15,7 +15,6 @@ import re
 import secrets
 import shutil
 import tempfile
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -284,6 +283,12 @@ def _safe_filename(name: str | None, default: str) -> str:
     return base[:120]
 
 
+def _default_limits():
+    from ._uploads import UploadLimits
+
+    return UploadLimits()
+
+
 def search_upload(
     state,
     snap: Snapshot,
@@ -299,10 +304,8 @@ def search_upload(
 
     The files are written to a private temporary folder for the readers and removed at once; nothing
     goes into the library. The query's poses are kept in memory for a while so the page can play it.
+    Reading is bounded (:mod:`fmdistance.web._uploads`: limits, a worker process, a few at a time).
     """
-    from ..io import read
-    from ..profile import profile
-
     motions = [(n, b) for n, b in files if not (n or "").lower().endswith(".asf")]
     asfs = [(n, b) for n, b in files if (n or "").lower().endswith(".asf")]
     if len(motions) != 1:
@@ -323,6 +326,11 @@ def search_upload(
         else:
             raise UploadError(f"{shown}: not a BVH or AMC file (expected a .bvh or .amc motion)")
         name = Path(name).stem + suffix
+    from ._uploads import UploadReader, check_declared
+
+    reader = getattr(state, "upload_reader", None) or UploadReader(_default_limits())
+    if suffix == ".bvh":
+        check_declared(data, shown, reader.limits)  # refused before it is read
     tmp = Path(tempfile.mkdtemp(prefix="fmdistance-upload-"))
     try:
         path = tmp / name
@@ -332,21 +340,17 @@ def search_upload(
             asf_path = tmp / _safe_filename(asfs[0][0], "skeleton.asf")
             asf_path.write_bytes(asfs[0][1])
         try:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                m = read(path, fps=fps, asf=asf_path)
-                p = profile(m)
+            got = reader.read(path, asf_path, fps, shown)
         except FMDistanceError as e:
-            msg = str(e).replace(str(tmp) + os.sep, "")
+            msg = str(e)
             if asfs:
                 msg = msg.replace(asf_path.name, asfs[0][0] or asf_path.name)
-            raise UploadError(msg.replace(name, shown)) from None
-        notes = [*p.warnings, *(str(c.message).replace(str(tmp) + os.sep, "") for c in caught)]
+            raise type(e)(msg) from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    p, notes = got["profile"], got["notes"]
     uid = secrets.token_hex(8)
-    up = p.up_axis
-    state.uploads.put(uid, {"poses": CachedJSON(_motion_poses(m, up, p.skipped_frames)), "name": shown})
+    state.uploads.put(uid, {"poses": CachedJSON(got["poses"]), "name": shown})
     hits, note, feature_set = _run_search(snap, p, k=k, feature_set=feature_set, pca=pca, fallback=fallback)
     return {
         "query": {
@@ -355,10 +359,7 @@ def search_upload(
             "name": shown,
             "label": None,
             "format": p.format,
-            "n_frames": int(m.n_frames),
-            "fps": float(m.fps),
-            "fps_source": m.fps_source,
-            "duration": float(m.duration),
+            **got["facts"],
             "skeleton": p.skeleton.signature,
             "warnings": list(dict.fromkeys(notes)),
         },

@@ -298,6 +298,7 @@ class ReportBuilder:
         self.error: str | None = None
         self.started: float | None = None
         self.finished: float | None = None
+        self.built_for: tuple[int, int] | None = None  # the library generation (snapshot stamp) it shows
         if given is not None and not (given / "report.html").is_file():
             raise FMDistanceError(f"{given} holds no report.html: make one with 'fmdistance report -o {given}'")
 
@@ -307,17 +308,26 @@ class ReportBuilder:
             return self.given
         return self._tmp / "report" if self._tmp is not None else None  # the last one built, even if stale
 
-    def start(self) -> str:
-        """Starts building the report in the background (once); returns the status."""
+    def start(self, snapshot: Snapshot | None = None) -> str:
+        """Starts building the report of ``snapshot`` (default: the library as it is now) in the
+        background (once); returns the status."""
         if self.given is not None:
             return self.status
         with self._lock:
             if self.status == "building":
                 return self.status
             self.status, self.error, self.started, self.finished = "building", None, time.time(), None
-        snap = self.state.snapshot()
-        threading.Thread(target=self._build, args=(snap,), daemon=True, name="fmdistance-report").start()
+        snap = snapshot if snapshot is not None else self.state.snapshot()
+        self._thread = threading.Thread(target=self._build, args=(snap,), daemon=True, name="fmdistance-report")
+        self._thread.start()
         return "building"
+
+    def wait(self, timeout: float | None = None) -> str:
+        """Waits for a build in progress to end; returns the status."""
+        t = getattr(self, "_thread", None)
+        if t is not None:
+            t.join(timeout)
+        return self.status
 
     def _build(self, snap: Snapshot) -> None:
         from ..analysis import build_report
@@ -336,13 +346,32 @@ class ReportBuilder:
             return
         with self._lock:
             old, self._tmp = self._tmp, tmp
-            self.status, self.finished = "ready", time.time()
+            self.built_for = snap.stamp
+            # the library may have been indexed again while this was built: then it shows the old one
+            self.status, self.finished = ("ready" if self._current(snap) else "stale"), time.time()
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
 
+    def _current(self, snap: Snapshot) -> bool:
+        """Whether ``snap`` is the library as it is on disk now (and as the server holds it)."""
+        try:
+            st = os.stat(self.state.path)
+        except OSError:
+            return False
+        return snap.stamp == (st.st_mtime_ns, st.st_size) and self.state._snapshot is snap
+
+    def check(self) -> str:
+        """The status, after seeing whether the library changed since the report was built."""
+        self.state.snapshot()  # reloads (and marks the report stale) when the file changed
+        with self._lock:
+            if self.given is None and self.status == "ready" and self.built_for != self.state._snapshot.stamp:
+                self.status = "stale"
+        return self.status
+
     def library_changed(self) -> None:
-        if self.given is None and self.status == "ready":
-            self.status = "stale"
+        with self._lock:
+            if self.given is None and self.status == "ready":
+                self.status = "stale"
 
     def close(self) -> None:
         if self._tmp is not None:
