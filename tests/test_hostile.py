@@ -472,3 +472,27 @@ def test_a_report_of_an_older_library_generation_is_stale_not_ready(lib, tmp_pat
     assert state.report.check() == "stale"  # (a report of the current generation is "ready": test_web)
     state.close()
 
+
+
+# ------------------------------------------------------------------------------------------------ 10. CI skips
+def test_under_ci_an_unexpected_skip_fails_and_an_expected_one_does_not(tmp_path):
+    tests = Path(__file__).parent
+    (tmp_path / "test_skips.py").write_text(
+        "import pytest\n"
+        "def test_needs_a_browser():\n    pytest.skip('no chromium found (apt-get install chromium)')\n"
+        "def test_needs_a_mount():\n    pytest.skip('unshare is not installed: no small file system to fill')\n"
+        "def test_runs():\n    pass\n"
+    )
+    (tmp_path / "test_extra.py").write_text("import pytest\npytest.importorskip('no_such_module_fmd')\n")
+    path = os.pathsep.join([str(tests), os.environ.get("PYTHONPATH", "")])
+    argv = [sys.executable, "-m", "pytest", "-p", "conftest", "-p", "no:cacheprovider", "-q", str(tmp_path)]
+    results = {}
+    for ci in ("true", ""):
+        env = os.environ | {"CI": ci, "PYTHONPATH": path}
+        results[ci] = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    strict, lax = results["true"], results[""]
+    assert strict.returncode == 1, strict.stdout
+    assert "1 failed, 1 passed, 2 skipped" in strict.stdout and "CI does not expect" in strict.stdout
+    assert "skipped: 2 (CI=true" in strict.stdout and "FAILED (skipped, which CI does not expect): test_extra.py" \
+        in strict.stdout
+    assert lax.returncode == 0 and "1 passed, 3 skipped" in lax.stdout and "skipped: 3" in lax.stdout, lax.stdout

@@ -285,18 +285,21 @@ def test_ctrl_c_stops_index_at_once_without_traceback(tmp_path: Path) -> None:
     assert "left" not in out_text
 
 
+# The child says "reading" from the public progress callback once the first file is done, and holds
+# the run there (mid-run, whatever the batch sizes) until the test's SIGINT arrives: no race, no
+# private name patched.
 CTRL_C_CHILD = """
 import sys, threading
+import fmdistance.library as library
 from fmdistance import cli
-from fmdistance.library import _index
-real = _index._process
-started = threading.Event()
-def process(*args):
-    if not started.is_set():
-        started.set()
-        print("reading", flush=True)
-    return real(*args)
-_index._process = process
+real = library.index_library
+def index_library(*args, **kw):
+    def progress(ev):
+        if ev.done == 1:
+            print("reading", flush=True)
+            threading.Event().wait(120)  # the SIGINT raises KeyboardInterrupt here
+    return real(*args, **{**kw, "progress": progress})
+library.index_library = index_library
 sys.exit(cli.main(["index", sys.argv[1], "-o", sys.argv[2], "--prune", "--no-progress", "--jobs", "2"]))
 """
 

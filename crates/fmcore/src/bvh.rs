@@ -616,9 +616,9 @@ mod tests {
         for _ in 0..100 {
             text.push_str("1 2 3\n");
         }
-        let e = parse(text.as_bytes(), &mut Collect::with_limit(50 * 3 * 8));
+        let e = parse(text.as_bytes(), &mut Collect::with_limit(50 * 3 * 8)); // 50 frames fit, the 51st (line 64) not
         match e {
-            Err(CoreError::Parse(p)) => assert_eq!((p.kind, p.line), (ErrorKind::TooLarge, 13 + 50)),
+            Err(CoreError::Parse(p)) => assert_eq!((p.kind, p.line), (ErrorKind::TooLarge, 14 + 50)),
             other => panic!("expected a too-large error, got {:?}", other.map(|_| ())),
         }
     }
