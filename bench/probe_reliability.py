@@ -1,8 +1,12 @@
-"""Adversarial probes of issue 8, rerun: bad inputs, kill -9 during indexing, concurrent runs, Ctrl-C,
-an emptied root and a hostile HTTP server on 127.0.0.1. Prints counts of inputs tried, clear errors,
-hangs, crashes and data-loss events. It asserts nothing: the tests do; this says how it went.
+"""Adversarial probes of issues 8 and 22, rerun: bad inputs, kill -9 during indexing, concurrent runs,
+Ctrl-C, an emptied root, a hostile HTTP server on 127.0.0.1 (round 1); planted pickles and damaged
+feature caches, compressed bombs, hostile requests to ``fmdistance serve`` (another Host, another
+Origin, form bodies, costly uploads), and the command lines that gave tracebacks (round 2). Prints
+counts of inputs tried, clear errors, tracebacks, hangs and losses (data lost, a request a hostile
+page should not get through, code run from a file, a process killed by a signal). It asserts
+nothing: the tests do; this says how it went.
 
-Run: PYTHONPATH=python python bench/probe_reliability.py [--kills N]
+Run: PYTHONPATH=python python bench/probe_reliability.py [--kills N] [--round2-only]
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ import argparse
 import gzip
 import json
 import os
+import pickle
 import queue
 import random
 import shutil
@@ -391,13 +396,330 @@ def probe_downloader(d: Path) -> Counter:
     return c
 
 
+# ---------------------------------------------------------------- round 2 (issue 22)
+
+COLUMNS = ("tried", "clear", "traceback", "hang", "lost")
+
+
+class Tally:
+    """Per group of probes: tried, clear, traceback, hang, lost (see the module doc)."""
+
+    def __init__(self) -> None:
+        self.rows: dict[str, Counter] = {}
+
+    def add(self, group: str, outcome: str, what: str = "") -> None:
+        c = self.rows.setdefault(group, Counter())
+        c["tried"] += 1
+        c[outcome] += 1
+        if outcome != "clear":
+            print(f"  ({group}: {outcome}: {what})", flush=True)
+
+    def cli(self, group: str, argv, *, ok=(0, 1), says: str | None = None, env=None, timeout: float = 120,
+            what: str = "") -> subprocess.CompletedProcess | None:
+        """One command: clear when it ends with an exit code in ``ok`` (and ``says`` in its output), no traceback."""
+        try:
+            r = subprocess.run([sys.executable, "-m", "fmdistance", *map(str, argv)], capture_output=True, text=True,
+                               env=ENV | (env or {}), timeout=timeout, stdin=subprocess.DEVNULL)  # fmt: skip
+        except subprocess.TimeoutExpired:
+            self.add(group, "hang", what or " ".join(map(str, argv))[:120])
+            return None
+        text = r.stdout + r.stderr
+        if "Traceback" in text:
+            self.add(group, "traceback", (what or str(argv[:3])) + " " + r.stderr[-300:])
+        elif r.returncode < 0:
+            self.add(group, "lost", f"{what or argv[:3]}: killed by signal {-r.returncode}")
+        elif r.returncode not in ok or (says is not None and says not in text):
+            self.add(group, "lost", f"{what or argv[:3]}: exit {r.returncode}: {text[-300:]}")
+        else:
+            self.add(group, "clear")
+        return r
+
+    def print(self) -> None:
+        print(f"  {'probe':<34}" + "".join(f"{c:>10}" for c in COLUMNS))
+        total: Counter = Counter()
+        for g, c in self.rows.items():
+            total.update(c)
+            print(f"  {g:<34}" + "".join(f"{c[k]:>10}" for k in COLUMNS))
+        print(f"  {'all':<34}" + "".join(f"{total[k]:>10}" for k in COLUMNS))
+
+
+class _Plant:
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (str(self.marker), "w"))
+
+
+def _search(lib: Path, query: str) -> tuple[int, str, str]:
+    """``fmdistance search`` in this process (a traceback is what escapes ``main``), as JSON."""
+    import contextlib
+    import io
+    import traceback
+
+    from fmdistance.cli import main as cli_main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err):
+        try:
+            rc = cli_main(["search", query, "-l", str(lib), "-k", "4", "-O", "json"], out=out)
+        except SystemExit as e:
+            rc = int(e.code or 0)
+        except Exception:  # noqa: BLE001 - what the probe counts
+            return -1, "", traceback.format_exc()
+    return rc, out.getvalue(), err.getvalue()
+
+
+def _same(a: str, b: str) -> bool:
+    """Two JSON answers with the same entries in the same order and distances within float32 rounding."""
+    x, y = json.loads(a), json.loads(b)
+    return [r["name"] for r in x] == [r["name"] for r in y] and all(
+        abs(r["distance"] - s["distance"]) <= 1e-5 * max(abs(s["distance"]), 1) for r, s in zip(x, y, strict=True)
+    )
+
+
+def _cache_probes(t: Tally, d: Path) -> None:
+    import numpy as np
+
+    takes = d / "takes"
+    made = synthetic.write_demo_library(takes, per_class=2, formats=("bvh",), glitches=False)
+    (d / "labels.csv").write_text("trial,label\n" + "".join(f"{p.stem},{k}\n" for p, k in made))
+    lib = d / "lib.fmd"
+    fmd("index", str(takes), "-o", str(lib), "--labels", str(d / "labels.csv"), "--no-progress")
+    query = str(synthetic.write_demo_take(d / "query.bvh", "run", seed=99, glitches=False))
+    cache = d / ".lib.fmd.cache"
+    os.environ["FMDISTANCE_CACHE_DIR"] = str(d / "user-cache")
+
+    def want() -> tuple[str, str]:
+        shutil.rmtree(cache, ignore_errors=True)
+        return _search(lib, query)[1], _search(lib, "walk_01")[1]
+
+    good = want()
+    files = sorted(cache.iterdir())
+    marker = d / "pwned"
+    for p in files:
+        if p.suffix == ".npy":
+            np.save(p, np.array([_Plant(marker)], dtype=object), allow_pickle=True)
+        elif p.name.endswith(".json") and not p.name.endswith(("meta.json", ".fm.json")):
+            (p.parent / (p.name[:-5] + ".fm.pkl")).write_bytes(pickle.dumps(_Plant(marker)))
+    for q, w in ((query, good[0]), ("walk_01", good[1])):
+        rc, out, err = _search(lib, q)
+        ran = marker.exists()
+        t.add("cache: planted pickle", "lost" if ran else "traceback" if "Traceback" in err
+              else "clear" if rc == 0 and _same(out, w) else "lost", f"query {q}")  # fmt: skip
+    for how in ("empty", "truncated", "garbage", "nan", "shape"):
+        for role in ("meta.json", "names.npy", "paths.npy", ".npy", ".rows.npy", ".json", ".fm.json", ".fm.npy"):
+            want()
+            key = next(p.name.split(".")[1] for p in cache.iterdir() if p.name.endswith(".fm.json"))
+            gen = next(p.name.split(".")[0] for p in cache.iterdir())
+            p = cache / (f"{gen}.{role}" if not role.startswith(".") else f"{gen}.{key}{role}")
+            data = p.read_bytes()
+            if how == "empty":
+                p.write_bytes(b"")
+            elif how == "truncated":
+                p.write_bytes(data[: len(data) // 2])
+            elif how == "garbage":
+                p.write_bytes(bytes(range(256)) * 4)
+            elif p.suffix == ".npy":
+                a = np.load(p)
+                np.save(p, np.full(a.shape, np.nan) if how == "nan" else a[:-1])
+            else:
+                obj = json.loads(data)
+                obj.update({"n": obj.get("n", 0) + 1} if "n" in obj else {"columns": obj.get("columns", [])[:-1]})
+                p.write_text(json.dumps(obj))
+            results = [_search(lib, q) for q in (query, "walk_01", query)]  # the third: from the rebuilt cache
+            bad = any("Traceback" in r[2] for r in results)
+            same = all(r[0] == 0 for r in results) and _same(results[0][1], good[0]) and _same(
+                results[1][1], good[1]) and _same(results[2][1], good[0])
+            t.add("cache: damaged file", "traceback" if bad else "clear" if same else "lost", f"{how} {role}")
+
+
+def _bomb_probes(t: Tally, d: Path) -> None:
+    import lzma
+
+    import numpy as np
+
+    head = ("HIERARCHY\nROOT hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation "
+            "Xrotation Yrotation\n End Site\n {\n  OFFSET 0 1 0\n }\n}\nMOTION\nFrames: {n}\n"
+            "Frame Time: 0.01\n")  # fmt: skip
+    n = 2_000_000  # 96 MB of frames; the limit below is 64 MiB
+    line = "0.1 0.2 0.3 0.4 0.5 0.6\n"
+    bombs = {}
+    openers = {".bvh.xz": lambda p: lzma.open(p, "wt", preset=0), ".bvh.gz": lambda p: gzip.open(p, "wt", 1)}
+    for suffix, opener in openers.items():
+        p = d / f"bomb{suffix}"
+        with opener(p) as f:
+            f.write(head.replace("{n}", str(n)))
+            for _ in range(n // 100_000):
+                f.write(line * 100_000)
+        bombs[suffix] = p
+    lim = {"FMDISTANCE_MAX_ARRAY_MB": "64"}
+    for p in bombs.values():
+        t.cli("bomb: info (whole frames)", ["info", p], ok=(1,), says="more than 64 MiB", env=lim)
+        t.cli("bomb: profile (streams)", ["profile", p], ok=(0,), env=lim)
+    idx = d / "bombs"
+    idx.mkdir()
+    for p in bombs.values():
+        shutil.copy(p, idx / p.name)
+    t.cli("bomb: index (streams)", ["index", idx, "-o", d / "bombs.fmd", "--no-progress"], ok=(0,), env=lim)
+    import io
+    import zipfile
+
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": "<f8", "fortran_order": False, "shape": (4_000_000, 156)})
+    buf.write(b"\0" * 4096)
+    npz = d / "declares_5gb.npz"
+    with zipfile.ZipFile(npz, "w") as z:
+        z.writestr("poses.npy", buf.getvalue())
+    t.cli("bomb: .npz declaring 5 GB", ["info", npz], ok=(1,), says="declares")
+    big = d / "big.npz"
+    np.savez_compressed(big, poses=np.zeros((120_000, 156)), trans=np.zeros((120_000, 3)), mocap_framerate=120.0)
+    gz = d / "big.npz.gz"
+    gz.write_bytes(gzip.compress(big.read_bytes()))
+    t.cli("bomb: .npz.gz over the limit", ["info", gz], ok=(1,), says="more than", env=lim)
+
+
+def _cli_probes(t: Tally, d: Path) -> None:
+    import numpy as np
+
+    takes = d / "takes"
+    synthetic.write_demo_library(takes, per_class=2, formats=("bvh", "amc"), glitches=False)
+    lib = d / "lib.fmd"
+    fmd("index", str(takes), "-o", str(lib), "--no-progress")
+    z = d / "zero.npz"
+    np.savez(z, poses=np.zeros((0, 156)), trans=np.zeros((0, 3)), mocap_framerate=120.0)
+    t.cli("cli: zero-frame .npz", ["info", z], ok=(0,))
+    t.cli("cli: zero-frame .npz", ["profile", z], ok=(1,), says="frame")
+    a_file = d / "a_file"
+    a_file.write_text("x")
+    take = next(takes.rglob("*.bvh"))
+    t.cli("cli: output paths", ["report", "--library", lib, "-o", a_file], ok=(1,), says="is a file")
+    t.cli("cli: output paths", ["report", "--library", lib, "-o", "/dev/null"], ok=(1,), says="not a folder")
+    t.cli("cli: output paths", ["energy", take, "-o", d], ok=(1,), says="is a folder")
+    t.cli("cli: output paths", ["energy", take, "-o", d / "no" / "e.png"], ok=(1,), says="does not exist")
+    t.cli("cli: output paths", ["demo", "--out", a_file, "--per-class", "1"], ok=(1,), says="is a file")
+    if Path("/dev/.null.lock").exists():
+        t.add("cli: output paths", "lost", "/dev/.null.lock was created")
+    for k in ("-1", "0"):
+        t.cli("cli: bounds in messages", ["search", "walk_01", "-l", lib, "-k", k], ok=(2,), says=">= 1")
+    ten = d / "ten"
+    ten.mkdir()
+    for f in sorted(takes.rglob("*.bvh"))[:10]:
+        shutil.copy(f, ten / f.name)
+    t.cli("cli: index --jobs 100000", ["index", ten, "-o", d / "ten.fmd", "--jobs", "100000", "--no-progress"],
+          ok=(0,), says="more than this machine can use", timeout=120)  # fmt: skip
+    bad = d / "damaged.fmd"
+    bad.write_bytes(b"PAR1" + b"\0" * 100)
+    t.cli("cli: index on a damaged library", ["index", ten, "-o", bad, "--no-progress"], ok=(1,), says="--rebuild")
+    asf = next(takes.rglob("*.asf"))
+    odd = d / "odd"
+    shutil.copytree(asf.parent, odd)
+    o = odd / asf.name
+    o.write_text(o.read_text().replace("   dof ", "   colour red\n   dof "))
+    amc = next(odd.glob("*.amc"))
+    r = t.cli("cli: unknown ASF keyword", ["info", amc, "--asf", o], ok=(0,), says="'colour'")
+    if r is not None and (r.stdout + r.stderr).count("'colour'") != 1:
+        t.add("cli: unknown ASF keyword warned once", "lost", "warned more or less than once")
+
+
+def _web_probes(t: Tally, d: Path) -> None:
+    import httpx
+
+    takes = d / "takes"
+    synthetic.write_demo_library(takes, per_class=2, formats=("bvh",), glitches=False)
+    lib = d / "lib.fmd"
+    fmd("index", str(takes), "-o", str(lib), "--no-progress")
+    proc = subprocess.Popen([sys.executable, "-m", "fmdistance", "serve", "--library", str(lib), "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)  # fmt: skip
+    try:
+        line = proc.stdout.readline()
+        url = line.split(" at ", 1)[1].split(" ", 1)[0].rsplit("/library", 1)[0]
+        port = url.rsplit(":", 1)[1]
+
+        def rss() -> float:
+            with open(f"/proc/{proc.pid}/status") as f:
+                return next(int(x.split()[1]) for x in f if x.startswith("VmRSS")) / 1024
+
+        with httpx.Client(base_url=url, timeout=120) as c:
+            for host in ("evil.example.com", f"evil.example.com:{port}", f"127.0.0.1.nip.io:{port}", "", "x" * 300):
+                r = c.get("/api/takes", headers={"Host": host})
+                t.add("web: another Host", _refused(r, 400, 421), f"{host[:40]} {r.status_code}")
+            cross = [{"Origin": "http://evil.example.com"}, {"Origin": "null"}, {"Sec-Fetch-Site": "cross-site"},
+                     {"Origin": f"http://localhost:{int(port) + 1}"}]  # fmt: skip
+            for h in cross:
+                r = c.post("/api/report", headers=h | {"Content-Type": "text/plain"}, content=b"x")
+                t.add("web: cross-origin POST", _refused(r, 403), f"report {h} {r.status_code}")
+                r = c.post("/api/search", headers=h, files={"file": ("q.bvh", take_bytes(takes))})
+                t.add("web: cross-origin POST", _refused(r, 403), f"search {h} {r.status_code}")
+            for kind in ("text/plain", "application/x-www-form-urlencoded"):
+                r = c.post("/api/report", headers={"Content-Type": kind}, content=b"a=b")
+                t.add("web: form body to /api/report", _refused(r, 415), f"{kind} {r.status_code}")
+            before = rss()
+            wide = ["HIERARCHY", "ROOT r", "{", "OFFSET 0 0 0", "CHANNELS 3 Xrotation Yrotation Zrotation"]
+            for i in range(66_000):
+                wide += [f"JOINT j{i}", "{", "OFFSET 0 1 0", "CHANNELS 3 Xrotation Yrotation Zrotation", "}"]
+            wide += ["}", "MOTION", "Frames: 6", "Frame Time: 0.01"] + [" ".join(["0.5"] * 198_003)] * 6
+            data = ("\n".join(wide) + "\n").encode()
+            t0 = time.perf_counter()
+            r = c.post("/api/search", files={"file": ("wide.bvh", data)})
+            took = time.perf_counter() - t0
+            ok = r.status_code == 400 and "channels" in r.json().get("detail", "")
+            t.add("web: costly upload", "clear" if ok else "lost", f"200k channels: {r.status_code} {r.text[:100]}")
+            print(f"  (a {len(data) / 1e6:.1f} MB upload of 198,003 channels: {r.status_code} in {took:.2f} s; "
+                  f"server RSS {before:.0f} -> {rss():.0f} MB)")  # fmt: skip
+            long = ["HIERARCHY", "ROOT r", "{", "OFFSET 0 0 0", "CHANNELS 3 Xrotation Yrotation Zrotation", "End Site",
+                    "{", "OFFSET 0 1 0", "}", "}", "MOTION", "Frames: 1500000", "Frame Time: 0.01"]  # fmt: skip
+            data = ("\n".join(long) + "\n" + "0.5 0.5 0.5\n" * 1_500_000).encode()
+            before = rss()
+            t0 = time.perf_counter()
+            r = c.post("/api/search", files={"file": ("long.bvh", data)})
+            took = time.perf_counter() - t0
+            t.add("web: costly upload", "clear" if r.status_code in (200, 400) else "lost", f"long {r.status_code}")
+            print(f"  (a {len(data) / 1e6:.1f} MB upload of 1.5 million frames: {r.status_code} in {took:.2f} s; "
+                  f"server RSS {before:.0f} -> {rss():.0f} MB)")  # fmt: skip
+            for body in (b"HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 zero\n}\n", b"\xff\xfe garbage", b""):
+                r = c.post("/api/search", files={"file": ("my take.bvh", body)})
+                detail = r.json().get("detail", "")
+                leak = "fmdistance-upload" in detail or "/tmp" in detail
+                t.add("web: upload error names", "lost" if leak else "clear" if r.status_code == 400 else "lost",
+                      detail[:100])  # fmt: skip
+    finally:
+        proc.terminate()
+        proc.wait(30)
+
+
+def _refused(r, *codes: int) -> str:
+    return "clear" if r.status_code in codes else "lost"
+
+
+def take_bytes(takes: Path) -> bytes:
+    return next(takes.rglob("*.bvh")).read_bytes()
+
+
+def probe_round2(d: Path) -> Tally:
+    t = Tally()
+    for name, fn in (("cache", _cache_probes), ("bombs", _bomb_probes), ("cli", _cli_probes), ("web", _web_probes)):
+        (d / name).mkdir(parents=True)
+        try:
+            fn(t, d / name)
+        except Exception as e:  # noqa: BLE001 - a probe that breaks is reported, the others still run
+            t.add(f"{name}: probe itself", "traceback", f"{type(e).__name__}: {e}")
+    return t
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--kills", type=int, default=33)
+    ap.add_argument("--round2-only", action="store_true", help="only the probes of issue 22")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         t = time.perf_counter()
+        print("round 2 (issue 22): caches, bombs, command lines, the web app:")
+        probe_round2(d / "round2").print()
+        if args.round2_only:
+            print(f"({time.perf_counter() - t:.0f} s)")
+            return
         inputs_dir = d / "inputs"
         inputs_dir.mkdir()
         inputs = bad_inputs(inputs_dir)
