@@ -285,7 +285,8 @@ class FeatureCache:
             n, d = int(out["n"]), int(out["d"])
             if X.dtype != np.float32 or X.shape != (n, d) or rows.dtype != np.int64 or rows.shape != (n,):
                 return None  # not what the manifest says: rebuilt by the next full search
-            if n and not (np.isfinite(X).all() and rows[0] >= 0 and (np.diff(rows) > 0).all()):
+            finite = all(np.isfinite(X[i : i + 65536]).all() for i in range(0, n, 65536))  # no n x d temporary
+            if n and not (finite and rows[0] >= 0 and (np.diff(rows) > 0).all()):
                 return None
             out["X"], out["rows"] = X, rows
         except _DAMAGED:
