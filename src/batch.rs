@@ -121,7 +121,12 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
         return Done { sha: None, out: Err(interrupted()), panic: None };
     }
     let bytes = match fmcore::files::open_regular(path).and_then(|mut f| {
-        let mut v = Vec::with_capacity(f.metadata().map(|m| m.len() as usize + 1).unwrap_or(0));
+        let len = f.metadata().map(|m| m.len() as usize + 1).unwrap_or(0);
+        let mut v = Vec::new();
+        // fallible: a file larger than the memory there is fails alone, without aborting the process
+        v.try_reserve_exact(len).map_err(|_| {
+            std::io::Error::new(std::io::ErrorKind::OutOfMemory, format!("the file ({} MB) does not fit in memory", len >> 20))
+        })?;
         f.read_to_end(&mut v)?;
         Ok(v)
     }) {
