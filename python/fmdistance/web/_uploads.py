@@ -107,9 +107,11 @@ def _work(conn, path: str, asf: str | None, fps: float | None, limits: UploadLim
         from ..profile import profile
         from ._service import _motion_poses
 
-        if limits.memory_bytes:
+        try:
             import resource
-
+        except ImportError:  # pragma: no cover - not POSIX: time and concurrency still bound it
+            resource = None
+        if limits.memory_bytes and resource is not None:
             try:
                 with open("/proc/self/statm") as f:  # what the worker holds already (address space)
                     held = int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
