@@ -48,6 +48,10 @@ impl FrameSink for Tee<'_> {
             c.frame(row);
         }
     }
+
+    fn refused(&self) -> Option<&str> {
+        self.keep.as_deref().and_then(|c| c.refused())
+    }
 }
 
 enum Parsed {
@@ -117,7 +121,12 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
         return Done { sha: None, out: Err(interrupted()), panic: None };
     }
     let bytes = match fmcore::files::open_regular(path).and_then(|mut f| {
-        let mut v = Vec::with_capacity(f.metadata().map(|m| m.len() as usize + 1).unwrap_or(0));
+        let len = f.metadata().map(|m| m.len() as usize + 1).unwrap_or(0);
+        let mut v = Vec::new();
+        // fallible: a file larger than the memory there is fails alone, without aborting the process
+        v.try_reserve_exact(len).map_err(|_| {
+            std::io::Error::new(std::io::ErrorKind::OutOfMemory, format!("the file ({} MB) does not fit in memory", len >> 20))
+        })?;
         f.read_to_end(&mut v)?;
         Ok(v)
     }) {
@@ -147,7 +156,7 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
                 // the declared frame count, within what the bytes can hold (two bytes a value at least)
                 let most = bytes.len() / (2 * h.n_channels.max(1));
                 let n = usize::try_from(h.frames_declared).unwrap_or(usize::MAX).min(most);
-                frames.data.reserve(n * h.n_channels);
+                frames.try_reserve(n.saturating_mul(h.n_channels)); // a hint: frames grow as they come
                 prof.keep_steps(n);
             }
             let keep = if s.keep { Some(&mut frames) } else { None };

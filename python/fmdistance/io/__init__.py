@@ -8,6 +8,7 @@ from pathlib import Path
 from ..errors import MotionFileError, UnsupportedFormatError
 from ..motion import Motion
 from . import _formats, _open
+from ._limits import array_limit, max_array_bytes, set_max_array_bytes
 from .amc import read_amc
 from .asf import AsfSkeleton, read_asf
 from .bvh import read_bvh
@@ -18,7 +19,7 @@ from .npz import read_npz
 
 __all__ = [
     "read", "read_bvh", "read_amc", "read_asf", "read_npz", "read_c3d", "read_fbx", "read_gltf", "detect_format",
-    "AsfSkeleton",
+    "AsfSkeleton", "max_array_bytes", "set_max_array_bytes", "array_limit",
 ]  # fmt: skip
 
 #: The formats' names (see :mod:`fmdistance.io._formats`, the registry).
