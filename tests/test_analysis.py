@@ -332,7 +332,7 @@ def test_map_figures_png_and_html(table, tmp_path):
     png = analysis.save_png(fig, tmp_path / "map.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
-    page = analysis.save_map_html(maps, tmp_path / "map3d.html").read_text(encoding="utf-8")
+    page = analysis.save_map_html(maps, tmp_path / "map3d.html", plotly_js="inline").read_text(encoding="utf-8")
     for name in table.meta["name"]:
         assert f'"{name}"' in page  # in the hover data
     for path in table.meta["path"]:
@@ -499,7 +499,7 @@ def test_report_stages_each_stand_alone(table, result, tmp_path):
     assert first_ok in rows["n_components"].tolist()
 
     part = rep.map_part(table, "61-LOG-cons-nqua-norm", ["01_01"], title="x")
-    assert set(part.images) == {"map3d.png"} and set(part.files) == {"map3d.html"} and not part.notes
+    assert set(part.images) == {"map3d.png"} and set(part.files) == {"map3d.html", "plotly.min.js"} and not part.notes
     part = rep.energy_part(table, "nobody")
     assert part.sections == [] and part.notes == ["energy of nobody: no entry is named 'nobody'"]
     part = rep.energy_part(table, "01_01")

@@ -90,7 +90,8 @@ def test_a_second_run_downloads_nothing_and_gives_the_same_numbers(served):
     assert again.sweep.error("3-LOG-est-nqua-norm") == r.sweep.error("3-LOG-est-nqua-norm")
 
 
-def test_cli_warns_and_strict_exits_1(tmp_path, capsys):
+def test_cli_warns_and_strict_exits_1(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the report and the library go to the working directory
     argv = ["reproduce", "--data", str(tmp_path / "d"), "--trials", ",".join(REQUESTED), "--no-progress"]
     with serving(mirror_root(tmp_path)) as srv:
         out = io.StringIO()
@@ -98,7 +99,9 @@ def test_cli_warns_and_strict_exits_1(tmp_path, capsys):
         assert rc == EXIT_OK, capsys.readouterr().err
         text = out.getvalue()
         assert "7 of the 10 requested trials used" in text and f"(paper: 2.21%; {CAVEAT})" in text
-        assert f"warning: 3 of the 10 requested trials are missing or unreadable (listed in {tmp_path}" in text
+        assert "warning: 3 of the 10 requested trials are missing or unreadable (listed in report/" in text
+        assert (tmp_path / "report" / "report.html").is_file() and (tmp_path / "library.fmd").is_file()
+        assert not (tmp_path / "d" / "report").exists() and not list((tmp_path / "d").glob("*.fmd"))
         rc = main([*argv, "--mirror", srv.mirror, "--strict"], out=io.StringIO())
         assert rc == EXIT_INPUT and "--strict" in capsys.readouterr().err
     # everything requested is there: --strict passes
@@ -108,7 +111,8 @@ def test_cli_warns_and_strict_exits_1(tmp_path, capsys):
     assert rc == EXIT_OK
 
 
-def test_no_download_lists_what_is_not_there(tmp_path, capsys):
+def test_no_download_lists_what_is_not_there(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     for i, (trial, kind) in enumerate(TAKES.items()):
         write_demo_take(tmp_path / "d" / trial[:2] / f"{trial}.amc", kind, seed=i)
     r = reproduce(tmp_path / "d", trials=",".join([*TAKES, *ABSENT]), download=False)
@@ -118,3 +122,34 @@ def test_no_download_lists_what_is_not_there(tmp_path, capsys):
     rc = main(["reproduce", "--data", str(tmp_path / "empty"), "--no-download", "--trials", "07_01"], out=io.StringIO())
     err = capsys.readouterr().err
     assert rc == EXIT_INPUT and "none of the 1 trials" in err and "not downloaded: 1" in err and "Traceback" not in err
+
+
+def test_data_folder_one_level_above_the_subject_folders(tmp_path, capsys, monkeypatch):
+    """``--data cmu`` of a download laid out ``cmu/asfamc/SS/SS_TT.amc`` (issue 27): the subject folders are
+    found below, the CLI says where, and the report and library go to the working directory (the data
+    folder may be read-only)."""
+    data = tmp_path / "cmu"
+    for i, (trial, kind) in enumerate(TAKES.items()):
+        write_demo_take(data / "asfamc" / trial[:2] / f"{trial}.amc", kind, seed=i)
+    (data / "bvh" / "07").mkdir(parents=True)  # another format's subject folders beside: not these
+    (data / "bvh" / "07" / "07_01.bvh").write_text("HIERARCHY\n")
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    data.chmod(0o555)
+    try:
+        out = io.StringIO()
+        rc = main(["reproduce", "--data", str(data), "--trials", ",".join(TAKES), "--no-download", "--strict",
+                   "--no-progress"], out=out)  # fmt: skip
+    finally:
+        data.chmod(0o755)
+    err = capsys.readouterr().err
+    assert rc == EXIT_OK, err
+    text = out.getvalue()
+    assert f"CMU subject folders found in {data / 'asfamc'} (below {data})" in text
+    assert "the report goes to report, the library to library.fmd" in text
+    assert "6 of the 6 requested trials used (found 6)" in text
+    assert (work / "report" / "report.html").is_file() and (work / "library.fmd").is_file()
+    assert sorted(p.name for p in data.iterdir()) == ["asfamc", "bvh"]
+    r = reproduce(data, trials=",".join(TAKES), download=False)
+    assert r.data == data / "asfamc" and r.used == 6 and r.report == work / "report" / "report.html"

@@ -139,7 +139,8 @@ def cmd_info(args, out) -> int:
               f"{len(sk.joints)} joints{packed}", file=out)  # fmt: skip
         raw = f", file says {m.frame_time_raw} s" if m.frame_time_raw else ""
         raw += f", from {m.fps_detail}" if m.fps_detail else ""
-        print(f"  frame rate: {m.fps:g} fps ({m.fps_source}{raw}), duration {m.duration:.3f} s", file=out)
+        print(f"  frame rate: {m.fps:g} fps ({m.fps_source}{raw}), duration {m.duration:.3f} s "
+              "((frames - 1) / fps)", file=out)  # fmt: skip
         print(f"  up axis: {_up_text(m)}", file=out)
         print(f"  units: angles {sk.angle_unit}, lengths {sk.length_unit}; skeleton signature {sk.signature}", file=out)
         meta = _metadata_text(m.metadata)
@@ -440,15 +441,22 @@ def cmd_evaluate(args, out) -> int:
 
 def cmd_reproduce(args, out) -> int:
     from .analysis import reproduce
+    from .analysis._reproduce import default_outputs, locate_cmu_data
 
-    print(f"Reproducing the FMDistance paper on {args.data} (trials: {args.trials}) ...", file=out)
+    data = locate_cmu_data(args.data)
+    if data != args.data:
+        print(f"CMU subject folders found in {data} (below {args.data}): using them", file=out)
+    report_dir, library = default_outputs(args.trials)
+    report_dir, library = args.output or report_dir, args.library or library
+    print(f"Reproducing the FMDistance paper on {data} (trials: {args.trials}); the report goes to "
+          f"{short_path(report_dir)}, the library to {short_path(library)} ...", file=out)  # fmt: skip
     r = reproduce(
-        args.data,
-        args.output,
+        data,
+        report_dir,
         trials=args.trials,
         mirror=args.mirror,
         download=not args.no_download,
-        library=args.library,
+        library=library,
         jobs=args.jobs,
         progress=not args.no_progress and sys.stderr.isatty(),
     )
@@ -607,12 +615,14 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         add_serve_parser(sub)
 
     p = sub.add_parser("reproduce", help="the paper in one command: download CMU trials, index, sweep, report")
-    p.add_argument("--data", type=Path, required=True, help="folder for the CMU files (SS/SS.asf, SS/SS_TT.amc)")
-    p.add_argument("-o", "--output", type=Path, help="report folder (default: DATA/report)")
+    p.add_argument("--data", type=Path, required=True,
+                   help="folder of the CMU files (SS/SS.asf, SS/SS_TT.amc), or one holding it up to 3 levels down "
+                   "(e.g. cmu/ of cmu/asfamc/SS/...)")  # fmt: skip
+    p.add_argument("-o", "--output", type=Path, help="report folder (default: ./report, in the working directory)")
     p.add_argument("--trials", default="paper226", help="paper226 (the paper's 226 trials), a subject or trial ids")
     p.add_argument("--mirror", help="base URL of a server with CMU's layout (default: mocap.cs.cmu.edu)")
     p.add_argument("--no-download", action="store_true", help="use only the files already in DATA")
-    p.add_argument("--library", type=Path, help="the library file (default: DATA/paper226.fmd)")
+    p.add_argument("--library", type=Path, help="the library file (default: ./paper226.fmd)")
     p.add_argument("--strict", action="store_true", help="exit 1 when any requested trial is missing or unreadable")
     _jobs_arg(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

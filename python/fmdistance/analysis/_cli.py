@@ -103,6 +103,9 @@ def add_parsers(subparsers) -> None:
     p.add_argument("-n", type=_positive_int, default=10, help="outliers to list and mark")
     p.add_argument("--exclude-same", metavar="COLUMN", help="the sweep's neighbours only from entries whose COLUMN "
                    "differs (the report says which protocol produced each number)")  # fmt: skip
+    p.add_argument("--plotly-js", choices=("dir", "inline", "cdn"), default="dir",
+                   help="where map3d.html gets plotly.js: dir = one shared plotly.min.js beside it (offline), "
+                   "inline = inside the page (4.5 MB more), cdn = plotly's CDN (needs the network)")  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="no progress display")
     add_rig_args(p)
     p.set_defaults(func=cmd_report)
@@ -205,8 +208,9 @@ def cmd_report(args, out) -> int:
     with _say(args) as say:
         page = build_report(table, args.output, feature_set=args.feature_set, title=title, n_outliers=args.n,
                             body_map=body_map, unmapped=unmapped, progress=say,
-                            exclude_same=args.exclude_same)  # fmt: skip
-    print(f"wrote {page} (and report.md, map3d.html, figures and CSV files beside it)", file=out)
+                            exclude_same=args.exclude_same, plotly_js=args.plotly_js)  # fmt: skip
+    js = ", plotly.min.js" if args.plotly_js == "dir" else ""
+    print(f"wrote {page} (and report.md, map3d.html{js}, figures and CSV files beside it)", file=out)
     return EXIT_OK
 
 

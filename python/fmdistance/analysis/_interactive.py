@@ -1,23 +1,48 @@
-"""The 3-D map (Figure 1) as one self-contained interactive HTML page (plotly, the library embedded)."""
+"""The 3-D map (Figure 1) as an interactive HTML page (plotly): plotly.js inlined, in one shared file beside
+the page (:data:`PLOTLY_JS`, still offline), or from plotly's CDN."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 
 import pandas as pd
 
+from ..errors import FMDistanceError
 from ._io import save_text
 
-__all__ = ["map_html", "save_map_html"]
+__all__ = ["map_html", "save_map_html", "plotly_js_text", "PLOTLY_JS", "PLOTLY_JS_MODES"]
+
+#: The shared copy of plotly.js that pages made with ``plotly_js="dir"`` load from their own folder.
+PLOTLY_JS = "plotly.min.js"
+#: Where a page gets plotly.js: ``dir`` (:data:`PLOTLY_JS` beside it), ``inline`` (in the page), ``cdn``.
+PLOTLY_JS_MODES = ("dir", "inline", "cdn")
 
 
 _PAGE_CSS = "<style>html,body{margin:0;padding:0;height:100%;overflow:hidden}</style>"
 
 
-def map_html(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str = "FMDistance 3-D map") -> str:
+def plotly_js_text() -> str:
+    """The minified plotly.js of the installed plotly package (what :data:`PLOTLY_JS` holds)."""
+    from plotly.offline import get_plotlyjs
+
+    return get_plotlyjs()
+
+
+def _include(plotly_js: str) -> bool | str:
+    if plotly_js not in PLOTLY_JS_MODES:
+        raise FMDistanceError(f"plotly_js must be one of {', '.join(PLOTLY_JS_MODES)}; got {plotly_js!r}")
+    return {"inline": True, "cdn": "cdn", "dir": "directory"}[plotly_js]
+
+
+def map_html(
+    maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str = "FMDistance 3-D map", plotly_js: str = "inline"
+) -> str:
     """An HTML page with one rotatable 3-D scatter per map; hovering a point names the motion and its file.
 
-    The plotly.js library is embedded (``include_plotlyjs=True``), so the page works offline. The
+    With ``plotly_js="inline"`` the plotly.js library (some 4.5 MB) is embedded, so the page works offline
+    on its own; ``"dir"`` loads it from :data:`PLOTLY_JS` beside the page (offline too, one copy for
+    every page of a folder: :func:`save_map_html` writes it); ``"cdn"`` from plotly's CDN. The
     figure fills the browser window and follows it when it is resized. Points are coloured by
     label (one legend entry per label, toggling it in every panel); outliers are red diamonds
     numbered by their rank, and a note under each panel says what its three axes are.
@@ -27,6 +52,8 @@ def map_html(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str = "F
     maps : DataFrame or mapping of panel title -> DataFrame
         :func:`~fmdistance.analysis.map_data` frames.
     title : str
+    plotly_js : {"inline", "dir", "cdn"}
+        Where the page gets plotly.js.
 
     Returns
     -------
@@ -42,6 +69,7 @@ def map_html(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str = "F
     >>> page.lower().startswith("<!doctype html>"), "plotly" in page, '"b"' in page, "b.bvh" in page
     (True, True, True, True)
     """
+    include = _include(plotly_js)
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
@@ -117,21 +145,31 @@ def map_html(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str = "F
         margin={"l": 0, "r": 0, "t": 70, "b": 30},
     )  # fmt: skip
     page = fig.to_html(
-        include_plotlyjs=True, full_html=True, default_width="100%", default_height="100vh",
+        include_plotlyjs=include, full_html=True, default_width="100%", default_height="100vh",
         config={"responsive": True, "displaylogo": False},
     )  # fmt: skip
     return page.replace("<head>", "<head>" + _PAGE_CSS, 1)
 
 
-def save_map_html(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, path, *, title: str = "FMDistance 3-D map"):
-    """Writes :func:`map_html` to ``path`` atomically and returns the path.
+def save_map_html(
+    maps: Mapping[str, pd.DataFrame] | pd.DataFrame, path, *, title: str = "FMDistance 3-D map", plotly_js: str = "dir"
+):
+    """Writes :func:`map_html` to ``path`` atomically and returns the path; with ``plotly_js="dir"`` (the
+    default) also :data:`PLOTLY_JS` beside it, once (a folder of maps shares one copy).
 
     Examples
     --------
     >>> import pathlib, tempfile
     >>> df = pd.DataFrame({"name": ["a", "b"], "label": ["x", "y"], "PC1": [0.0, 1.0], "PC2": [0.0, 1.0],
     ...                    "PC3": [1.0, 0.0], "outlier": [False, False]})
-    >>> save_map_html(df, pathlib.Path(tempfile.mkdtemp()) / "map3d.html").name
-    'map3d.html'
+    >>> out = save_map_html(df, pathlib.Path(tempfile.mkdtemp()) / "map3d.html")
+    >>> out.name, sorted(p.name for p in out.parent.iterdir())
+    ('map3d.html', ['map3d.html', 'plotly.min.js'])
     """
-    return save_text(map_html(maps, title=title), path)
+    page = save_text(map_html(maps, title=title, plotly_js=plotly_js), path)
+    if plotly_js == "dir":
+        js = Path(path).parent / PLOTLY_JS
+        text = plotly_js_text()
+        if not js.is_file() or js.stat().st_size != len(text.encode("utf-8")):
+            save_text(text, js)
+    return page

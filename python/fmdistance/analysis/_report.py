@@ -52,6 +52,7 @@ REPORT_FILES = (
     "report.html",
     "report.md",
     "map3d.html",
+    "plotly.min.js",
     "sweep.csv",
     "outliers.csv",
     "pca.csv",
@@ -520,12 +521,14 @@ def outlier_part(scores: pd.DataFrame, n: int, k: int, feature_set: str) -> Repo
 
 
 def map_part(
-    table: ProfileTable, feature_set: str, marked: list[str], *, title: str, body_map=None, unmapped: str = "drop"
+    table: ProfileTable, feature_set: str, marked: list[str], *, title: str, body_map=None, unmapped: str = "drop",
+    plotly_js: str = "dir",
 ) -> ReportPart:
     """The 3-D maps (Figure 1) of 3-LOG-est-nqua-norm and of the first 3 principal components of
-    ``feature_set``, outliers marked: ``map3d.png`` and the interactive ``map3d.html``."""
+    ``feature_set``, outliers marked: ``map3d.png`` and the interactive ``map3d.html`` (its plotly.js as
+    ``plotly_js`` says: :func:`~fmdistance.analysis.map_html`; ``dir`` writes ``plotly.min.js`` beside)."""
     from ._figures import plot_map3d
-    from ._interactive import map_html
+    from ._interactive import PLOTLY_JS, map_html, plotly_js_text
 
     part = ReportPart()
     maps: dict[str, pd.DataFrame] = {}
@@ -543,7 +546,9 @@ def map_part(
         part.figure("map3d.png", plot_map3d(maps, title=fig_title))
         sec.image("map3d.png", "3-D maps (Figure 1)")
         sec.link("map3d.html", "Interactive 3-D map (rotate, zoom; hover a point for its name and file)")
-        part.files["map3d.html"] = map_html(maps, title=f"{title}: 3-D maps")
+        part.files["map3d.html"] = map_html(maps, title=f"{title}: 3-D maps", plotly_js=plotly_js)
+        if plotly_js == "dir":
+            part.files[PLOTLY_JS] = plotly_js_text()
     return part
 
 
@@ -649,6 +654,7 @@ def build_report(
     progress: Progress | None = None,
     body_map=None,
     unmapped: str = "drop",
+    plotly_js: str = "dir",
 ) -> Path:
     """Writes one self-contained HTML report and its markdown twin into ``out_dir``; returns the HTML path.
 
@@ -698,6 +704,9 @@ def build_report(
         starts; ``total`` None when unknown).
         The user's mapping file and what to do with joints it cannot map, as for
         :func:`~fmdistance.features.compute_features`.
+    plotly_js : {"dir", "inline", "cdn"}
+        Where ``map3d.html`` gets plotly.js: ``dir`` (default) a shared ``plotly.min.js`` beside it (works
+        offline), ``inline`` inside the page (some 4.5 MB more), ``cdn`` plotly's CDN (needs the network).
 
     Returns
     -------
@@ -717,7 +726,11 @@ def build_report(
     >>> page.name, sorted(p.name for p in page.parent.glob("*.md"))
     ('report.html', ['report.md'])
     """
+    from ._interactive import PLOTLY_JS_MODES
+
     say = progress or _quiet
+    if plotly_js not in PLOTLY_JS_MODES:
+        raise FMDistanceError(f"plotly_js must be one of {', '.join(PLOTLY_JS_MODES)}; got {plotly_js!r}")
     if len(table) < 2:
         raise FMDistanceError("a report needs a library of at least 2 entries")
     parts = list(preface)
@@ -757,7 +770,8 @@ def build_report(
     ranked = scores.sort_values("rank")
     marked = ranked["name"].astype(str).head(int(n_outliers)).tolist()
     say("3-D maps", 0, None)
-    parts.append(map_part(table, feature_set, marked, title=title, body_map=body_map, unmapped=unmapped))
+    parts.append(map_part(table, feature_set, marked, title=title, body_map=body_map, unmapped=unmapped,
+                          plotly_js=plotly_js))  # fmt: skip
     parts.append(outlier_part(scores, n_outliers, k_eff, feature_set))
     if marked:
         say(f"energy of the top outlier, {marked[0]}", 0, None)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import os
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +16,7 @@ from .._output import short_path
 from ..errors import FMDistanceError
 from ._paper import PAPER_BEST, PAPER_CLASSES, PAPER_ERRORS, PAPER_N, paper_caveat
 
-__all__ = ["reproduce", "ReproduceResult", "MISSING_CSV"]
+__all__ = ["reproduce", "ReproduceResult", "MISSING_CSV", "locate_cmu_data", "default_outputs"]
 
 #: The list of the requested trials that were not used, written beside the report.
 MISSING_CSV = "missing_trials.csv"
@@ -135,6 +136,69 @@ class ReproduceResult:
         return "\n".join(lines)
 
 
+_SUBJECT = re.compile(r"^\d{1,3}$")
+
+
+def _subject_folders(folder: Path) -> int:
+    """How many CMU subject folders (``SS`` holding an ``SS_TT.amc``) ``folder`` holds."""
+    n = 0
+    try:
+        subs = [e for e in os.scandir(folder) if e.is_dir() and _SUBJECT.match(e.name)]
+    except OSError:
+        return 0
+    for sub in subs:
+        try:
+            if any(f.name.lower().startswith(sub.name + "_") and f.name.lower().endswith(".amc")
+                   for f in os.scandir(sub.path)):  # fmt: skip
+                n += 1
+        except OSError:
+            continue
+    return n
+
+
+def locate_cmu_data(data: str | os.PathLike, *, depth: int = 3) -> Path:
+    """The folder at or below ``data`` (up to ``depth`` levels) that holds CMU's subject folders
+    (``SS/SS_TT.amc``): ``data`` itself when it does, or when no folder below does (a download then
+    goes into it); else the one below with the most subject folders (the shallowest on a tie), such
+    as ``data/asfamc`` of a download laid out ``cmu/asfamc/SS/...``.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "asfamc" / "07").mkdir(parents=True), (d / "asfamc" / "07" / "07_01.amc").write_text("")
+    >>> locate_cmu_data(d) == d / "asfamc", locate_cmu_data(d / "asfamc") == d / "asfamc"
+    (True, True)
+    """
+    data = Path(data).expanduser()
+    if not data.is_dir() or _subject_folders(data):
+        return data
+    best: tuple[int, int, str] | None = None
+    level = [data]
+    for d in range(1, depth + 1):
+        below = []
+        for folder in level:
+            try:
+                below += sorted(Path(e.path) for e in os.scandir(folder)
+                                if e.is_dir() and not e.name.startswith(".") and not _SUBJECT.match(e.name))  # fmt: skip
+            except OSError:
+                continue
+        for folder in below:
+            n = _subject_folders(folder)
+            if n and (best is None or (-n, d) < (best[0], best[1])):
+                best = (-n, d, str(folder))
+        level = below
+    return Path(best[2]) if best is not None else data
+
+
+def default_outputs(trials: str = "paper226") -> tuple[Path, Path]:
+    """Where :func:`reproduce` writes by default: ``report/`` and the library (``paper226.fmd``, or
+    ``library.fmd`` for other trials) in the working directory, never inside the (often shared or
+    read-only) data folder."""
+    cwd = Path.cwd()
+    return cwd / "report", cwd / ("paper226.fmd" if trials == "paper226" else "library.fmd")
+
+
 @functools.cache
 def _paper_classes() -> dict[str, tuple[str, int]]:
     """code -> (name, takes) of the paper's 12 classes, from the shipped list of its 226 trials."""
@@ -181,10 +245,12 @@ def reproduce(
     Parameters
     ----------
     data : path-like
-        Folder laid out as CMU's ``subjects/``: ``SS/SS.asf`` and ``SS/SS_TT.amc``. A trial whose
+        Folder laid out as CMU's ``subjects/``: ``SS/SS.asf`` and ``SS/SS_TT.amc``, or a folder that holds
+        such a folder up to three levels down (``cmu/`` of ``cmu/asfamc/SS/...``:
+        :func:`locate_cmu_data`; ``ReproduceResult.data`` is the folder used). A trial whose
         subject's ASF is absent is read with the standard CMU layout (as ``index`` does).
     out_dir : path-like, optional
-        Report folder (default ``data/report``).
+        Report folder (default ``report`` in the working directory: :func:`default_outputs`).
     trials : str
         ``"paper226"`` (default), a subject or a list of trial ids (see ``trials_for``).
     mirror : str, optional
@@ -192,7 +258,8 @@ def reproduce(
     download : bool
         Fetch trials missing from ``data``; with ``False`` only what is there is used.
     library : path-like, optional
-        The library file (default ``data/paper226.fmd``, or ``data/library.fmd`` for other trials).
+        The library file (default ``paper226.fmd`` in the working directory, or ``library.fmd`` for other
+        trials).
     jobs : int, optional
         Files read at once.
     progress : bool or callable
@@ -204,17 +271,18 @@ def reproduce(
     from ._report import build_report
     from ._sweep import sweep
 
-    data = Path(data)
-    out = Path(out_dir) if out_dir is not None else data / "report"
+    data = locate_cmu_data(data)
+    default_out, default_library = default_outputs(trials)
+    out = Path(out_dir) if out_dir is not None else default_out
     local = prepare_cmu(trials, data, download=download, mirror=mirror, progress=bool(progress))
     usable = local.usable
     if not len(usable):
         why = "; ".join(f"{s}: {n}" for s, n in local.trials["status"].value_counts().items())
         raise FMDistanceError(
-            f"none of the {len(local.trials)} trials is in {data} ({why}); download them, or check --data"
+            f"none of the {len(local.trials)} trials is in {data} ({why}), nor in a folder up to 3 levels "
+            "below it; download them, or give --data the folder that holds the subject folders (SS/SS_TT.amc)"
         )
-    default = "paper226.fmd" if trials == "paper226" else "library.fmd"
-    library = Path(library) if library is not None else data / default
+    library = Path(library) if library is not None else default_library
     roots = sorted({data / t.split("_")[0] for t in usable["trial"]})
     # this library is reproduce's own cache of the chosen trials: another choice may drop whole subjects
     index_library(roots, library, labels=local.labels(), fps_table=local.frame_rates(), jobs=jobs,

@@ -7,6 +7,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, Field
 
 Scalar = str | int | float | bool | None
+#: The one definition of a take's duration (the CLI's ``info``, the pages and the API all use it).
+DURATION = "seconds from the first frame to the last: (n_frames - 1) / fps"
 
 
 class TakeRow(BaseModel):
@@ -23,12 +25,17 @@ class TakeRow(BaseModel):
     n_channels: int | None = None
     fps: float | None = None
     fps_source: str | None = None
-    n_frames: int | None = None
-    duration: float | None = Field(None, description="seconds")
+    n_frames: int | None = Field(None, description="frames in the file (all of them, as the player plays them)")
+    duration: float | None = Field(None, description=DURATION)
+    profiled_frames: int | None = Field(None, description="frames the energy profile covers (n_frames - skip_frames)")
     up_axis: str | None = None
     skip_frames: int | None = Field(None, description="leading frames left out of the profile (bind pose)")
     path: str | None = Field(None, description="relative to the library's folder when under it")
-    metadata: dict[str, Scalar] = Field(default_factory=dict, description="the library's other columns")
+    metadata: dict[str, Scalar] = Field(
+        default_factory=dict,
+        description="the library's other columns, one key per column (metadata_columns): the label CSV's "
+        "(style, actor, session...; numbers where every value is one), then the library's own",
+    )
     warnings: list[str] = Field(default_factory=list)
 
 
@@ -37,7 +44,8 @@ class TakeList(BaseModel):
     ok: int
     failed: int
     labels: dict[str, int] = Field(description="entries per label ('' for unlabelled)")
-    metadata_columns: list[str]
+    metadata_columns: list[str] = Field(description="the keys of each take's metadata, in order")
+    csv_columns: list[str] = Field(default_factory=list, description="those that came from the label CSV")
     takes: list[TakeRow]
 
 
@@ -57,6 +65,7 @@ class LibraryInfo(BaseModel):
     labels: int
     skeletons: list[SkeletonGroup]
     metadata_columns: list[str]
+    csv_columns: list[str] = Field(default_factory=list, description="metadata columns from the label CSV")
     colour_columns: list[str] = Field(description="columns the map can colour by")
     feature_sets: list[str]
     default_feature_set: str
@@ -146,7 +155,7 @@ class SearchQuery(BaseModel):
     n_frames: int | None = None
     fps: float | None = None
     fps_source: str | None = None
-    duration: float | None = None
+    duration: float | None = Field(None, description=DURATION)
     skeleton: str | None = None
     warnings: list[str] = Field(default_factory=list)
 
@@ -158,7 +167,7 @@ class SearchHit(BaseModel):
     label: str | None
     distance: float
     format: str | None = None
-    duration: float | None = None
+    duration: float | None = Field(None, description=DURATION)
     fps: float | None = None
     start_s: float | None = Field(None, description="window hits (subsequence search): start of the window")
     end_s: float | None = None

@@ -72,6 +72,7 @@ def library_info(request: Request):
             for r in groups.to_dict("records")
         ],
         "metadata_columns": snap.metadata_columns,
+        "csv_columns": snap.csv_columns,
         "colour_columns": _colour_columns(snap),
         "feature_sets": list(FEATURE_SETS),
         "default_feature_set": S.default_feature_set(snap.table),
@@ -87,9 +88,19 @@ def takes(
     request: Request,
     status: Annotated[str | None, Query(description="only 'ok' or 'failed' entries", pattern="^(ok|failed)$")] = None,
     label: Annotated[str | None, Query(description="only entries of this label ('' for unlabelled)")] = None,
-    q: Annotated[str | None, Query(description="only entries whose name, path or error contains this")] = None,
+    q: Annotated[str | None, Query(description="only entries whose name, path, error or metadata contains this")] = None,
+    where: Annotated[list[str] | None, Query(
+        description="only entries whose metadata column has this value: COLUMN=VALUE (repeat for several)",
+        max_length=32)] = None,
 ):
     snap = _snap(request)
+    conditions = []
+    for w in where or []:
+        col, eq, val = w.partition("=")
+        if not eq or col not in snap.metadata_columns:
+            have = ", ".join(snap.metadata_columns) or "none"
+            raise HTTPException(400, f"where={w!r}: expected COLUMN=VALUE with a metadata column ({have})")
+        conditions.append((col, val))
 
     def listing(rows):
         labels: dict[str, int] = {}
@@ -102,10 +113,11 @@ def takes(
             "failed": len(rows) - n_ok,
             "labels": dict(sorted(labels.items())),
             "metadata_columns": snap.metadata_columns,
+            "csv_columns": snap.csv_columns,
             "takes": rows,
         }
 
-    if status is None and label is None and not q:
+    if status is None and label is None and not q and not conditions:
         return _send(request, snap.cached("takes", lambda: listing(snap.records)))
     rows = snap.records
     if status is not None:
@@ -115,7 +127,13 @@ def takes(
     if q:
         needle = q.lower()
         fields = ("name", "path", "error", "label")
-        rows = [r for r in rows if any(needle in str(r.get(c) or "").lower() for c in fields)]
+        rows = [
+            r for r in rows
+            if any(needle in str(r.get(c) or "").lower() for c in fields)
+            or any(needle in str(v).lower() for v in r["metadata"].values() if v is not None)
+        ]  # fmt: skip
+    for col, val in conditions:
+        rows = [r for r in rows if ("" if r["metadata"].get(col) is None else str(r["metadata"][col])) == val]
     return listing(rows)
 
 
@@ -163,7 +181,7 @@ def take_neighbours(
     snap = _snap(request)
     _known(snap, take_id)
     fs = feature_set or S.default_feature_set(snap.table)
-    return S.neighbours(snap, take_id, k=k, feature_set=fs, pca=pca)
+    return S.neighbours(snap, take_id, k=k, feature_set=fs, pca=pca, fallback=feature_set is None)
 
 
 @router.post("/search", response_model=M.SearchResult, responses={**_ERRORS, 413: {"model": M.Problem}},

@@ -209,6 +209,7 @@ def _hits(search, res: pd.DataFrame, snap: Snapshot) -> list[dict[str, Any]]:
         i = int(r.index)
         tid = str(meta["id"].iloc[i])
         row = snap.entries.iloc[snap.row_of[tid]]
+        rec = snap.records[snap.row_of[tid]]
         hits.append(
             {
                 "rank": int(r.rank),
@@ -217,7 +218,7 @@ def _hits(search, res: pd.DataFrame, snap: Snapshot) -> list[dict[str, Any]]:
                 "label": _clean(row["label"]),
                 "distance": float(r.distance),
                 "format": _clean(row["format"]),
-                "duration": _clean(row["duration"]),
+                "duration": rec.get("duration"),  # the file's, as the Take page shows it
                 "fps": _clean(row["fps"]),
                 # whole-take search; a window search (issue 11) fills these with the matching window
                 "start_s": None,
@@ -250,7 +251,20 @@ def _run_search(
     try:
         hits, note = run(feature_set)
     except FMDistanceError:
-        if not fallback or isinstance(query, int) or parse_feature_set(feature_set).cross_skeleton:
+        cross = parse_feature_set(feature_set).cross_skeleton
+        if isinstance(query, int) and cross:
+            # an entry of a rig that is not humanoid: body-part sets compare humans only
+            row = snap.entries.iloc[snap.row_of[str(snap.table.meta["id"].iloc[query])]]
+            rig = _rig_text(row)
+            if not fallback:
+                raise FMDistanceError(
+                    f"{row['name']} is {rig}: {feature_set} compares humans only; choose a per-channel set "
+                    "(59, 61, 62) to compare it with takes of its own rig"
+                ) from None
+            hits, note = run(DEFAULT_FEATURE_SET)
+            note = f"{row['name']} is {rig}: compared with takes of its own rig under {DEFAULT_FEATURE_SET}"
+            return hits, note, DEFAULT_FEATURE_SET
+        if not fallback or isinstance(query, int) or cross:
             raise
         hits, note = run(CROSS_FEATURE_SET)
         note = (
@@ -262,11 +276,27 @@ def _run_search(
     return hits, note, feature_set
 
 
-def neighbours(snap: Snapshot, take_id: str, *, k: int, feature_set: str, pca: int | None) -> dict[str, Any]:
-    """The k nearest other entries of an entry."""
+def _rig_text(row: pd.Series) -> str:
+    """'not humanoid (only 3 of the 11 core joints map)' from an entry's ``rig`` column, short."""
+    rig = row.get("rig")
+    if not isinstance(rig, str) or not rig:
+        return "not humanoid"
+    head, _, why = rig.partition(": ")
+    why = why.split(" (by ")[0].split(";")[0]
+    return f"{head} ({why})" if why else head
+
+
+def neighbours(
+    snap: Snapshot, take_id: str, *, k: int, feature_set: str, pca: int | None, fallback: bool = False
+) -> dict[str, Any]:
+    """The k nearest other entries of an entry. With ``fallback`` (no set asked for), an entry that the
+    cross-skeleton default cannot compare (a rig that is not humanoid) is compared with takes of its own
+    rig under the per-channel default, and the note says so."""
     row = snap.row(take_id)
     _require_ok(row)
-    hits, note, feature_set = _run_search(snap, snap.table_row_of[take_id], k=k, feature_set=feature_set, pca=pca)
+    hits, note, feature_set = _run_search(
+        snap, snap.table_row_of[take_id], k=k, feature_set=feature_set, pca=pca, fallback=fallback
+    )
     return {
         "query": {"kind": "entry", "id": take_id, "name": _clean(row["name"]), "label": _clean(row["label"])},
         "feature_set": feature_set,

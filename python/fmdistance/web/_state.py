@@ -116,13 +116,72 @@ def read_entry_motion(row: pd.Series) -> Motion:
         return read(path, **kwargs)
 
 
+def _typed(values: list[Any]) -> list[Any]:
+    """A metadata column's values (text from the label CSV) as numbers when every value given is one,
+    so that it sorts and colours as numbers; else as they are."""
+    given = [v for v in values if v is not None and v == v]
+    if not given or not all(isinstance(v, str) for v in given):
+        return values
+    if any(re.match(r"^\s*[+-]?0\d", v) for v in given):
+        return values  # codes such as "01": kept as written
+    try:
+        nums = [float(v) for v in given]
+    except ValueError:
+        return values
+    if not all(math.isfinite(x) for x in nums):
+        return values
+    whole = all(x.is_integer() and "." not in v.lower() and "e" not in v.lower() for x, v in zip(nums, given))
+    out = []
+    for v in values:
+        if v is None or v != v:
+            out.append(None)
+        else:
+            out.append(int(float(v)) if whole else float(v))
+    return out
+
+
+def expand_metadata(entries: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """``entries`` with each key of the label CSV's metadata (the ``metadata`` JSON objects: style, actor,
+    session...) as a column of its own, numbers where every value is one, and the names of those columns
+    (the JSON column itself is dropped)."""
+    from ..library._library import metadata_columns
+
+    before = set(entries.columns)
+    out = metadata_columns(entries)
+    added = [c for c in out.columns if c not in before]
+    for c in added:
+        out[c] = pd.Series(_typed(out[c].tolist()), index=out.index, dtype=object)
+    return out.drop(columns=["metadata"], errors="ignore"), added
+
+
+def _file_frames(r: dict[str, Any]) -> tuple[int | None, int]:
+    """Frames in an entry's file (what the player plays) and the leading ones its profile left out."""
+    skipped = r.get("skipped_frames")
+    skipped = int(skipped) if skipped is not None and pd.notna(skipped) else 0
+    n = r.get("n_frames")
+    return (int(n) + skipped if n is not None and pd.notna(n) else None), skipped
+
+
+def duration_of(n_frames: int | None, fps: float | None) -> float | None:
+    """THE duration of a take, everywhere: ``(n_frames - 1) / fps``, seconds from the first frame to the last."""
+    if n_frames is None or fps is None or not (fps > 0):
+        return None
+    return max(int(n_frames) - 1, 0) / float(fps)
+
+
 def _records(entries: pd.DataFrame, metadata: list[str], base: str) -> list[dict[str, Any]]:
     cols = [c for c in ("id", *BASE_COLUMNS) if c in entries.columns]
     out = []
     for r in entries.to_dict("records"):
         d = {c: _clean(r[c]) for c in cols}
+        n, skipped = _file_frames(r)
+        if n is not None:
+            # the file's frames and duration, as the player plays it; the profile's part apart
+            d["profiled_frames"] = d.get("n_frames")
+            d["n_frames"] = n
+            d["duration"] = duration_of(n, d.get("fps"))
         if r.get("skipped_frames") is not None and pd.notna(r.get("skipped_frames")):
-            d["skip_frames"] = int(r["skipped_frames"])  # the frames the profile left out (a bind pose found)
+            d["skip_frames"] = skipped  # the frames the profile left out (a bind pose found)
         d["path"] = _relative(r["path"], base) if isinstance(r.get("path"), str) else None
         d["metadata"] = {c: _clean(r[c]) for c in metadata}
         d["warnings"] = [str(w) for w in (r.get("warnings") if r.get("warnings") is not None else [])]
@@ -180,6 +239,7 @@ class Snapshot:
     table_row_of: dict[str, int]  # id -> row of ``table``
     stamp: tuple[int, int]
     metadata_columns: list[str]
+    csv_columns: list[str] = field(default_factory=list)  # those of the label CSV (style, actor, ...)
     records: list[dict[str, Any]] = field(default_factory=list)  # what /api/takes lists, in entry order
     loaded_at: float = field(default_factory=time.time)
     searches: _LRU = field(default_factory=lambda: _LRU(16))
@@ -194,7 +254,7 @@ class Snapshot:
         lib = Library.open(path)  # raises a clear error for a missing or damaged file
         if st is None:
             st = os.stat(path)
-        entries = lib.entries
+        entries, user_columns = expand_metadata(lib.entries)
         base = os.path.dirname(os.path.abspath(path))
         pairs = enumerate(zip(entries["path"], entries["name"], strict=True))
         ids = [entry_id(p, base, f"{n}\0{i}") for i, (p, n) in pairs]
@@ -203,7 +263,8 @@ class Snapshot:
         table = lib.table()
         ok = [ids[k] for k in range(len(entries)) if entries["status"].iloc[k] == "ok"]
         table.meta["id"] = ok
-        extra = [c for c in entries.columns if c not in ("id", *BASE_COLUMNS, *INTERNAL_COLUMNS)]
+        built_in = [c for c in entries.columns if c not in ("id", *BASE_COLUMNS, *INTERNAL_COLUMNS, *user_columns)]
+        extra = [*user_columns, *built_in]  # the label CSV's columns first
         records = _records(entries, extra, base)
         return cls(
             records=records,
@@ -214,6 +275,7 @@ class Snapshot:
             table_row_of={i: k for k, i in enumerate(ok)},
             stamp=(st.st_mtime_ns, st.st_size),
             metadata_columns=extra,
+            csv_columns=user_columns,
         )
 
     # ---------------------------------------------------------------- lookups

@@ -72,8 +72,20 @@ const FMD = (() => {
     }).catch((e) => { lib.textContent = "library unavailable: " + e.message; });
   }
 
+  /** A red box of one line: the message's first sentence (to 160 characters); the rest under "more". */
+  function errorBox(text) {
+    const full = String(text ?? "").trim();
+    let first = full.split("\n")[0];
+    const stop = first.search(/[.;](\s|$)/);
+    if (stop > 20) first = first.slice(0, stop);
+    if (first.length > 160) first = first.slice(0, first.lastIndexOf(" ", 150) > 60 ? first.lastIndexOf(" ", 150) : 150) + "\u2026";
+    const box = el("div", { class: "error", role: "alert", title: full }, el("span", { class: "why" }, first));
+    if (first !== full) box.append(el("details", {}, el("summary", {}, "more"), el("div", { class: "full" }, full)));
+    return box;
+  }
+
   function showError(where, err) {
-    where.replaceChildren(el("div", { class: "error", role: "alert" }, err && err.message ? err.message : String(err)));
+    where.replaceChildren(errorBox(err && err.message ? err.message : String(err)));
   }
 
   function fmt(v, digits = 3) {
@@ -141,5 +153,5 @@ const FMD = (() => {
     return el("a", { href: `/take/${encodeURIComponent(id)}${extra || ""}` }, name ?? id);
   }
 
-  return { el, escapeHtml, api, ApiError, qs, library, header, showError, fmt, seconds, decodePoses, featureSelect, param, takeLink, plotly };
+  return { el, escapeHtml, api, ApiError, qs, library, header, showError, errorBox, fmt, seconds, decodePoses, featureSelect, param, takeLink, plotly };
 })();

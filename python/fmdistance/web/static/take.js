@@ -26,8 +26,13 @@
   for (const [k, v] of Object.entries(take.metadata || {})) addKV(k, FMD.fmt(v));
   addKV("format", take.format);
   addKV("status", take.status);
-  addKV("duration", FMD.seconds(take.duration));
-  addKV("frames", take.n_frames);
+  // one duration everywhere (the player's clock too): (frames - 1) / fps of the file's frames
+  if (take.duration !== null && take.duration !== undefined) {
+    details.append(el("dt", {}, "duration"), el("dd", { id: "duration", title: "seconds from the first frame to the last: (frames - 1) / fps" },
+      FMD.seconds(take.duration), el("span", { class: "muted" }, " (frames \u2212 1) / fps")));
+  }
+  addKV("frames", take.n_frames === null || take.n_frames === undefined ? null
+    : take.skip_frames ? `${take.n_frames} (the profile: ${take.profiled_frames}, from frame ${take.skip_frames + 1})` : String(take.n_frames));
   addKV("frame rate", take.fps ? `${FMD.fmt(take.fps)} fps (${take.fps_source})` : null);
   addKV("skeleton", take.skeleton_info ? `${take.skeleton_info.signature}: ${take.skeleton_info.n_joints} joints, ${take.skeleton_info.n_channels} channels` : take.skeleton);
   addKV("file", take.path);
@@ -36,7 +41,7 @@
   if (take.top_channels.length) addKV("most energetic", take.top_channels.slice(0, 5).map((c) => c.channel).join(", "));
 
   if (take.status !== "ok") {
-    main.append(el("div", { class: "error", role: "alert" }, `${take.error_kind || "error"}: ${take.error}`), el("div", { class: "card" }, details));
+    main.append(FMD.errorBox(`${take.error_kind || "error"}: ${take.error}`), el("div", { class: "card" }, details));
     document.body.dataset.ready = "1";
     return;
   }
@@ -188,7 +193,9 @@
     nbBox.replaceChildren(el("p", { class: "spinner" }, "Searching..."));
     allBtn.disabled = true;
     try {
-      const r = await FMD.api(`/api/takes/${encodeURIComponent(id)}/neighbours` + FMD.qs({ k: kIn.value, feature_set: fsSel.value }));
+      // the default set is not sent: the server may then compare a rig that is not humanoid with its own rig
+      const fs = fsSel.value === info.default_feature_set ? "" : fsSel.value;
+      const r = await FMD.api(`/api/takes/${encodeURIComponent(id)}/neighbours` + FMD.qs({ k: kIn.value, feature_set: fs }));
       if (mine !== nbRequest) return;
       const rows = r.hits.map((h) => el("tr", { dataset: { id: h.id } },
         el("td", { class: "num" }, h.rank), el("td", {}, FMD.takeLink(h.id, h.name)), el("td", {}, h.label || ""),
@@ -196,6 +203,7 @@
         el("td", {}, el("button", { class: "beside-btn", onclick: () => playBeside(h) }, "beside"))));
       nbBox.replaceChildren(
         r.note ? el("div", { class: "note" }, r.note) : "",
+        r.hits.length ? "" : el("p", { class: "muted", id: "nohits" }, "No other take to compare it with."),
         el("table", { class: "data", id: "nbtable" }, el("thead", {}, el("tr", {}, ["#", "take", "label", "distance", ""].map((h) => el("th", {}, h)))), el("tbody", {}, rows)));
       allBtn.disabled = r.hits.length === 0;
       allBtn.onclick = () => Promise.all(r.hits.map(playBeside));
