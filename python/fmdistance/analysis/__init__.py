@@ -43,7 +43,7 @@ from ._figures import (
     save_png,
 )
 from ._glitch import glitch_scores, label_spikes
-from ._interactive import map_html, save_map_html
+from ._interactive import PLOTLY_JS, PLOTLY_JS_MODES, map_html, plotly_js_text, save_map_html
 from ._io import save_text
 from ._outliers import energy_curves, energy_spikes, frame_numbers, outlier_scores, outliers, top_channels
 from ._paper import (
@@ -102,6 +102,9 @@ __all__ = [
     "save_png",
     "save_text",
     "map_html",
+    "plotly_js_text",
+    "PLOTLY_JS",
+    "PLOTLY_JS_MODES",
     "save_map_html",
     "build_report",
     "sweep_figures",

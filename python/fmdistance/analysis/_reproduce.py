@@ -179,10 +179,10 @@ def locate_cmu_data(data: str | os.PathLike, *, depth: int = 3) -> Path:
         below = []
         for folder in level:
             try:
-                below += sorted(Path(e.path) for e in os.scandir(folder)
-                                if e.is_dir() and not e.name.startswith(".") and not _SUBJECT.match(e.name))  # fmt: skip
+                subs = [e for e in os.scandir(folder) if e.is_dir() and not e.name.startswith(".")]
             except OSError:
                 continue
+            below += sorted(Path(e.path) for e in subs if not _SUBJECT.match(e.name))
         for folder in below:
             n = _subject_folders(folder)
             if n and (best is None or (-n, d) < (best[0], best[1])):

@@ -88,7 +88,7 @@ def takes(
     request: Request,
     status: Annotated[str | None, Query(description="only 'ok' or 'failed' entries", pattern="^(ok|failed)$")] = None,
     label: Annotated[str | None, Query(description="only entries of this label ('' for unlabelled)")] = None,
-    q: Annotated[str | None, Query(description="only entries whose name, path, error or metadata contains this")] = None,
+    q: Annotated[str | None, Query(description="only entries whose name, path, error or metadata has this")] = None,
     where: Annotated[list[str] | None, Query(
         description="only entries whose metadata column has this value: COLUMN=VALUE (repeat for several)",
         max_length=32)] = None,

@@ -130,7 +130,7 @@ def _typed(values: list[Any]) -> list[Any]:
         return values
     if not all(math.isfinite(x) for x in nums):
         return values
-    whole = all(x.is_integer() and "." not in v.lower() and "e" not in v.lower() for x, v in zip(nums, given))
+    whole = all(x.is_integer() and not set(v.lower()) & set(".e") for x, v in zip(nums, given, strict=True))
     out = []
     for v in values:
         if v is None or v != v:

@@ -31,8 +31,10 @@
     details.append(el("dt", {}, "duration"), el("dd", { id: "duration", title: "seconds from the first frame to the last: (frames - 1) / fps" },
       FMD.seconds(take.duration), el("span", { class: "muted" }, " (frames \u2212 1) / fps")));
   }
-  addKV("frames", take.n_frames === null || take.n_frames === undefined ? null
-    : take.skip_frames ? `${take.n_frames} (the profile: ${take.profiled_frames}, from frame ${take.skip_frames + 1})` : String(take.n_frames));
+  if (take.n_frames !== null && take.n_frames !== undefined) {
+    details.append(el("dt", {}, "frames"), el("dd", { id: "frames" },
+      take.skip_frames ? `${take.n_frames} (the profile: ${take.profiled_frames}, from frame ${take.skip_frames + 1})` : String(take.n_frames)));
+  }
   addKV("frame rate", take.fps ? `${FMD.fmt(take.fps)} fps (${take.fps_source})` : null);
   addKV("skeleton", take.skeleton_info ? `${take.skeleton_info.signature}: ${take.skeleton_info.n_joints} joints, ${take.skeleton_info.n_channels} channels` : take.skeleton);
   addKV("file", take.path);
