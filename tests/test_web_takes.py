@@ -61,6 +61,11 @@ def test_info_states_the_definition(lib):
     assert cli.main(["info", str(lib["takes"] / "bvh" / f"{BIND_NAME}.bvh")], out=out) == cli.EXIT_OK
     m = fmdistance.read(lib["takes"] / "bvh" / f"{BIND_NAME}.bvh")
     assert f"duration {(m.n_frames - 1) / m.fps:.3f} s ((frames - 1) / fps)" in out.getvalue()
+    out = io.StringIO()
+    assert cli.main(["profile", str(lib["takes"] / "bvh" / f"{BIND_NAME}.bvh")], out=out) == cli.EXIT_OK
+    first = out.getvalue().splitlines()[0]  # the same frames and duration, the profiled part apart
+    assert f"{m.n_frames} frames ({m.n_frames - BIND_FRAMES} profiled) at 120 fps" in first
+    assert f", {(m.n_frames - 1) / m.fps:.2f} s," in first
 
 
 # ------------------------------------------------------------------------------------------------ item 6

@@ -90,8 +90,11 @@ def _print_profile(p: EnergyProfile, variant: str, top: int | None, out) -> None
     s = _summary(p)
     packed = f" ({s['compression']}-compressed)" if s["compression"] else ""
     src = s["fps_source"] + (f", {s['fps_detail']}" if s["fps_detail"] else "")
-    print(f"{s['path']}: {s['format']}{packed}, {s['frames']} frames at {s['fps']:g} fps ({src}), "
-          f"{s['duration_s']:.2f} s, {s['channels']} channels, up axis {s['up_axis']}", file=out)  # fmt: skip
+    # the file's frames and duration, as `info` and the web app give them; the profiled part apart
+    n = s["frames"] + s["skipped_frames"]
+    part = f" ({s['frames']} profiled)" if s["skipped_frames"] else ""
+    print(f"{s['path']}: {s['format']}{packed}, {n} frames{part} at {s['fps']:g} fps ({src}), "
+          f"{max(n - 1, 0) / s['fps']:.2f} s, {s['channels']} channels, up axis {s['up_axis']}", file=out)  # fmt: skip
     for w in p.warnings:
         print(f"  {_label(w)}: {w}", file=out)
     print(f"  root energy: horizontal {s['root_horizontal']:.4g}, vertical {s['root_vertical']:.4g} "

@@ -42,12 +42,13 @@
   const skels = [...new Set(takes.map((t) => t.skeleton).filter(Boolean))].sort();
   const skeleton = el("select", { id: "skeleton" }, options(skels, state.skeleton, (s) => s.slice(0, 12)));
   const size = el("select", { id: "pagesize" }, SIZES.map((n) => el("option", { value: n, selected: n === state.size }, String(n))));
-  // a filter per column of the label CSV (style, actor, session...): its values, at most 200 of them
+  // a filter per column of the label CSV (style, actor, session...) of at most 50 values (free text such as a
+  // description is left to the text filter)
   const whereSel = {};
   for (const c of csvCols) {
     const vals = [...new Set(takes.map((t) => text(t.metadata[c])).filter((v) => v !== ""))]
       .sort((a, b) => a.localeCompare(b, undefined, { numeric: true }));
-    if (vals.length === 0 || vals.length > 200) continue;
+    if (vals.length === 0 || vals.length > 50) continue;
     whereSel[c] = el("select", { id: "where-" + c, dataset: { col: c } }, options(vals, state.where[c]));
   }
   const counts = el("div", { id: "counts", class: "muted" });
