@@ -13,6 +13,7 @@ measured in a real browser too: from navigation to the table drawn, and to the f
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import statistics
@@ -52,6 +53,10 @@ def build(folder: Path, n_entries: int) -> tuple[Path, Path, str]:
         stem = f"{i // 100:03d}_{i % 100:02d}" if i else "50_01"
         os.symlink(src, sub / f"{stem}.amc")
         r.update(path=str(sub / f"{stem}.amc"), name=stem)
+        # the label CSV's other columns, as `index --labels` stores them (style, actor, session, tempo)
+        r["metadata"] = json.dumps({"style": ("calm", "brisk", "jerky", "heavy", "light")[i % 5],
+                                    "actor": f"actor{i % 7 + 1}", "session": f"{i % 12 + 1:02d}",
+                                    "tempo": str(60 + (i * 37) % 120)})  # fmt: skip
         rows.append(r)
     lib = Library(rows, skeletons, path=folder / "library.fmd", settings=base.settings)
     lib.save()
@@ -130,6 +135,20 @@ def bench_browser(url: str, long_id: str, chromium: str, repeat: int) -> None:
             t.append(time.perf_counter() - s)
         rows = page.locator("#takes tbody tr").count()
         print(f"  Library page, navigation to table drawn ({rows} rows on the first page): {ms(t)}")
+        heights = page.evaluate("() => [...document.querySelectorAll('#takes tbody tr')].map(r => r.offsetHeight)")
+        tall = page.evaluate("() => document.documentElement.scrollHeight")
+        print(f"  its rows: {statistics.median(heights):.0f} px high (median; tallest {max(heights)} px), "
+              f"the page {tall} px; columns: {page.locator('#takes thead th').count()}")
+        # a sort (a click on a header) and a filter (typing) redraw the table: time of the handler, in the page
+        click = ("() => { const t = performance.now(); document.querySelector(\"th[data-col='duration']\").click(); "
+                 "return performance.now() - t; }")  # fmt: skip
+        sort = [page.evaluate(click) / 1e3 for _ in range(repeat)]
+        filt = []
+        for k in range(repeat):
+            filt.append(page.evaluate(
+                "(q) => { const f = document.getElementById('filter'); const t = performance.now(); f.value = q; "
+                "f.dispatchEvent(new Event('input')); return performance.now() - t; }", "0" if k % 2 else "1") / 1e3)
+        print(f"  sort by a column: {ms(sort)}; filter by text: {ms(filt)} (table redrawn, in the page)")
         page.goto(url + f"/take/{long_id}")
         page.wait_for_selector("body[data-player]", state="attached", timeout=120000)
         t, first, req = [], [], []

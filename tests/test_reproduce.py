@@ -35,7 +35,8 @@ def mirror_root(tmp_path):
 def served(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("repro")
     with serving(mirror_root(tmp)) as srv:
-        r = reproduce(tmp / "data", tmp / "report", trials=",".join(REQUESTED), mirror=srv.mirror)
+        r = reproduce(tmp / "data", tmp / "report", trials=",".join(REQUESTED), mirror=srv.mirror,
+                      library=tmp / "library.fmd")  # fmt: skip
         yield tmp, srv, r
 
 
@@ -85,7 +86,8 @@ def test_summary_and_report_say_what_data_they_had_and_carry_the_caveat(served):
 
 def test_a_second_run_downloads_nothing_and_gives_the_same_numbers(served):
     tmp, srv, r = served
-    again = reproduce(tmp / "data", tmp / "report", trials=",".join(REQUESTED), mirror=srv.mirror)
+    again = reproduce(tmp / "data", tmp / "report", trials=",".join(REQUESTED), mirror=srv.mirror,
+                      library=tmp / "library.fmd")  # fmt: skip
     assert again.downloaded == 0 and again.counts() == {"found": 7, "not on the server": 2, "unreadable": 1}
     assert again.sweep.error("3-LOG-est-nqua-norm") == r.sweep.error("3-LOG-est-nqua-norm")
 
