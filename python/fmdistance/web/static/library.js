@@ -25,10 +25,12 @@
     page: Math.max(0, Number(FMD.param("page", "1")) - 1 || 0), size: SIZES.includes(size0) ? size0 : 100,
     where: Object.fromEntries(csvCols.map((c) => [c, FMD.param("f." + c, "")])),
   };
+  // the label CSV's columns beside the label; the library's own (rig, glitch scores...) after the status
+  const own = meta.filter((c) => !csvCols.includes(c));
   const COLS = [
-    ["name", "Name"], ["label", "Label"], ...meta.map((c) => ["meta:" + c, c]),
+    ["name", "Name"], ["label", "Label"], ...csvCols.filter((c) => meta.includes(c)).map((c) => ["meta:" + c, c]),
     ["format", "Format"], ["duration", "Duration"], ["n_frames", "Frames"], ["fps", "FPS"],
-    ["skeleton", "Skeleton"], ["status", "Status"], ["error", "Error / notes"],
+    ["skeleton", "Skeleton"], ["status", "Status"], ...own.map((c) => ["meta:" + c, c]), ["error", "Error / notes"],
   ];
   const NUMERIC = new Set(["duration", "n_frames", "fps", ...meta.filter((c) => takes.some((t) => typeof t.metadata[c] === "number")).map((c) => "meta:" + c)]);
   const value = (t, c) => (c.startsWith("meta:") ? t.metadata[c.slice(5)] : t[c]);
