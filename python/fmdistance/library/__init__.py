@@ -21,7 +21,7 @@ out a :class:`~fmdistance.table.ProfileTable`.
 """
 
 from ._index import RACY_SECONDS, IndexProgress, IndexReport, RemovalRefusedError, index_library
-from ._library import ENTRY_COLUMNS, Library
+from ._library import ENTRY_COLUMNS, Library, metadata_columns
 from ._lock import LibraryBusyError, LibraryLock
 from ._options import KEY_COLUMNS, read_fps_table, read_labels
 from ._scan import MOTION_SUFFIXES, FoundFile, find_motion_files
@@ -41,6 +41,7 @@ __all__ = [
     "FoundFile",
     "COLUMNS",
     "ENTRY_COLUMNS",
+    "metadata_columns",
     "KEY_COLUMNS",
     "MOTION_SUFFIXES",
     "FORMAT_NAME",

@@ -144,7 +144,7 @@ def expand_metadata(entries: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
     """``entries`` with each key of the label CSV's metadata (the ``metadata`` JSON objects: style, actor,
     session...) as a column of its own, numbers where every value is one, and the names of those columns
     (the JSON column itself is dropped)."""
-    from ..library._library import metadata_columns
+    from ..library import metadata_columns
 
     before = set(entries.columns)
     out = metadata_columns(entries)
