@@ -48,7 +48,7 @@ def test_the_family_has_16_names_and_no_paper_set_changed():
     assert (spec.kind, spec.transform, spec.weights, spec.quaternion, spec.normalized) == (
         "plus", "LOG", "est", True, False,
     )  # fmt: skip
-    assert not spec.in_paper and not spec.cross_skeleton and parse_feature_set("61-LOG-cons-nqua-norm").in_paper
+    assert not spec.in_paper and spec.cross_skeleton and parse_feature_set("61-LOG-cons-nqua-norm").in_paper
     with pytest.raises(fmdistance.FMDistanceError, match="plus-<LOG|LIN>"):
         parse_feature_set("plus-LOG-cons-nqua")
 

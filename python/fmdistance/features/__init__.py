@@ -35,6 +35,7 @@ from ._bodymap import (
     placement_for_names,
 )
 from ._compute import UNMAPPED, Layout, compute_features, feature_coverage, normalisation, select_entries
+from ._default import DEFAULT_FEATURE_SET, MIXED_RIG_FEATURE_SET, default_feature_set, default_note
 from ._metric import METRICS, LinearMetric, fit_lda
 from ._names import (
     FEATURE_SETS,
@@ -53,6 +54,10 @@ if TYPE_CHECKING:
     from ._transformer import FMDistance
 
 __all__ = [
+    "DEFAULT_FEATURE_SET",
+    "MIXED_RIG_FEATURE_SET",
+    "default_feature_set",
+    "default_note",
     "FEATURE_SETS",
     "ROT_POS_SETS",
     "PLUS_SETS",

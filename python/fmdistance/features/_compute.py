@@ -39,7 +39,9 @@ Other rigs
 Per-channel sets (59, 61, 62, 62-POS) have one column per rotation channel of the skeleton (59
 on the CMU skeleton, 93 on a CMU BVH conversion) plus the 2 or 3 root columns, so they compare
 entries of one skeleton signature only; a library with several raises :class:`FeatureSetError`
-listing the groups.
+listing the groups. The plus sets compare one rig channel by channel too; across humanoid rigs they
+compare the canonical joints every rig has (:func:`fmdistance.features._plus.canonical_plan`), and
+takes that are not humanoid are left out, as for the body-part and per-joint sets.
 
 Body-part (3, 4) and per-joint (29, 31) sets work on any humanoid rig, through the rig layer's
 joint map (:func:`fmdistance.rig.map_rig`: names, then the shape of the tree):
@@ -217,7 +219,18 @@ def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unm
             f"{spec.name} compares; use a marker set: {', '.join(MARKER_SETS)}"
         )
     if spec.kind == "plus":
-        return _plus.plan(skeleton, rot_cols, _Plan)
+        if layout.mode != "canonical":
+            return _plus.plan(skeleton, rot_cols, _Plan)
+        bm = _cached(skeleton, overrides)
+        from ..rig import root_chain
+
+        chain = set(root_chain(skeleton).names)
+        unplaced = [j for j in _rotating_joints(skeleton) if j not in bm.placements and j not in bm.ignored
+                    and j not in chain]  # fmt: skip
+        notes = [_unplaced_note(skeleton, bm, unplaced)] if unplaced else []
+        if unplaced and unmapped == "error":
+            raise FeatureSetError(f"{notes[0].replace(', left out', '')}: {spec.name} needs every one; {_HOW_TO_MAP}")
+        return _plus.canonical_plan(skeleton, rot_cols, _Plan, bm, layout.canonical, notes)
     rot_names = tuple(chans[i].name for i in rot_cols)
     rot_joints = tuple(chans[i].joint for i in rot_cols)
     root = skeleton.joints[skeleton.root].name
@@ -484,7 +497,7 @@ def features_of(
     (``bodies``: each entry's own skeleton for ``est``, default ``skeleton``)."""
     if layout is None:
         layout = Layout("channels" if not spec.cross_skeleton else "own", skeleton.signature)
-    if spec.cross_skeleton:
+    if spec.cross_skeleton and (spec.kind != "plus" or layout.mode == "canonical"):
         bm = _cached(skeleton, overrides)
         if not bm.humanoid:
             raise FeatureSetError(_not_humanoid(spec, [(skeleton, bm, None, 0)]))
@@ -537,7 +550,8 @@ def _fit_layout(
     have = {}
     for sig in groups:
         skel = table.skeletons[sig]
-        have[sig] = _rotating_canonical(skel, _cached(skel, overrides))
+        bm = _cached(skel, overrides)
+        have[sig] = _plus.canonical_joints(skel, bm) if spec.kind == "plus" else _rotating_canonical(skel, bm)
     common = set.intersection(*have.values())
     everywhere = set.union(*have.values())
     dropped = [c for c in CMU_JOINTS if c in everywhere and c not in common]
@@ -575,7 +589,7 @@ def _compute(
             "Compute it per group (ProfileTable.subset), or use a set that works across skeletons "
             "(3, 4, 29 or 31)."
         )
-    if spec.cross_skeleton:
+    if spec.cross_skeleton and (spec.kind != "plus" or len(groups) > 1 or (layout and layout.mode == "canonical")):
         bad = []
         for sig, idx in groups.items():
             bm = _cached(table.skeletons[sig], overrides)
@@ -651,8 +665,8 @@ def select_entries(
     spec = parse_feature_set(feature_set)
     table = as_table(table)
     everything = np.arange(len(table))
-    if not spec.cross_skeleton or len(table) == 0:
-        return table, everything, []
+    if not spec.cross_skeleton or len(table) == 0 or (spec.kind == "plus" and len(table.groups()) == 1):
+        return table, everything, []  # a plus set compares one rig's own channels, whatever its body
     overrides = resolve_overrides(body_map)
     out, left = [], []
     for sig, idx in table.groups().items():

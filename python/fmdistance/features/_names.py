@@ -137,8 +137,9 @@ class FeatureSpec:
 
     @property
     def cross_skeleton(self) -> bool:
-        """Whether entries of different skeletons can be compared (through the body map)."""
-        return self.kind not in ("per_channel", "marker", "plus")
+        """Whether entries of different skeletons can be compared (through the body map; the plus sets
+        compare one rig's own channels, several humanoid rigs' canonical joints)."""
+        return self.kind not in ("per_channel", "marker")
 
     @property
     def log(self) -> bool:

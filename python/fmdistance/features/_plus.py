@@ -82,9 +82,61 @@ def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type):
     )
 
 
+def canonical_joints(skeleton: Skeleton, bm) -> set[str]:
+    """The canonical joints below the body root that joints of this rig with rotation channels play."""
+    from ..rig import root_chain
+
+    chain = set(root_chain(skeleton).names)
+    rotating = [j.name for j in skeleton.joints if j.rotation_order and j.name not in chain]
+    return {p.canonical for j in rotating if (p := bm.placements.get(j)) is not None and p.canonical}
+
+
+def canonical_plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, bm, canonical, notes=()):
+    """The plan of a plus set across humanoid rigs: the canonical joints below the body root that every
+    rig has (``canonical``, CMU order), through the body map. E holds one energy per canonical joint
+    (the sum of the rotation channels of the rig's joints that play it: twist bones add to their
+    limb); RPOS the mean rotation of the first joint (nearest the root) that plays it."""
+    from ..rig import root_chain
+
+    chain = set(root_chain(skeleton).names)
+    chans = skeleton.channels
+    rotating = [j.name for j in skeleton.joints if j.rotation_order]
+    wanted = [c for c in canonical if c != "root"]
+    players: dict[str, list[str]] = {c: [] for c in wanted}
+    for j in rotating:
+        p = bm.placements.get(j)
+        if j not in chain and p is not None and p.canonical in players:
+            players[p.canonical].append(j)
+    lacking = [c for c in wanted if not players[c]]
+    if lacking:
+        raise FeatureSetError(
+            f"the plus set was fitted on canonical joints that rig {skeleton.signature} does not have "
+            f"({', '.join(lacking)}): fit on a library holding this rig too, to compare on the joints all have"
+        )
+    of = {j: c for c, js in players.items() for j in js}
+    cols = np.array([c for c in rot_cols if chans[c].joint in of], dtype=int)
+    index = {c: k for k, c in enumerate(wanted)}
+    matrix = np.zeros((len(cols), len(wanted)))
+    for r, c in enumerate(cols):
+        matrix[r, index[of[chans[c].joint]]] = 1.0
+    return plan_type(
+        cols,
+        tuple(chans[i].name for i in cols),
+        tuple(chans[i].joint for i in cols),
+        (None, None, None),
+        ("", "", ""),
+        tuple(wanted),
+        matrix,
+        None,
+        tuple(notes),
+        rpos_index=np.array([rotating.index(players[c][0]) for c in wanted], dtype=int),
+        rpos_names=tuple(wanted),
+    )
+
+
 def columns(p) -> list[str]:
-    """``E/<channel>``, ``RPOS/<joint>.R<row><col>``, ``ROOT/<name>``."""
-    e = [f"E/{c}" for c in p.rot_names]
+    """``E/<channel>`` (``E/<canonical joint>`` across rigs), ``RPOS/<joint>.R<row><col>``, ``ROOT/<name>``."""
+    e = [f"E/{c}" for c in (p.joint_names if p.joint_matrix is not None else p.rot_names)]
     r = [f"RPOS/{j}.R{a}{b}" for j in p.rpos_names for a in range(3) for b in range(3)]
     return e + r + [f"ROOT/{n}" for n in ROOT_NAMES]
 
@@ -112,6 +164,8 @@ def features(
     """The three blocks side by side, unnormalised (:func:`scaling` balances them)."""
     n = euler.shape[0]
     e = (quaternion if spec.quaternion else euler)[:, p.rot_cols] * weights
+    if p.joint_matrix is not None:  # across rigs: one energy per canonical joint
+        e = e @ p.joint_matrix
     if spec.log:
         e = np.log1p(e)
     if mean_rotation is None:

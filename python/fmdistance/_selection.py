@@ -1,0 +1,76 @@
+"""Which entries and which feature set a command works on: one ``--skeleton`` option and one default
+for every command that reads a library (``search``, ``evaluate``, ``outliers``, ``report``, ``sweep``,
+``fit-metric``), with errors that name command-line options."""
+
+from __future__ import annotations
+
+import argparse
+
+from ._output import short_path
+from .errors import FMDistanceError
+
+__all__ = ["SKELETON_HELP", "add_skeleton_arg", "choose", "rig_groups_text"]
+
+SKELETON_HELP = ("only the entries of this skeleton signature (a unique prefix is enough; fmdistance info FILE "
+                 "prints a file's)")  # fmt: skip
+FEATURE_SET_DEFAULT_HELP = (" (default: 61-LOG-cons-nqua-norm on a library of one rig; 31-LOG-cons-qua-norm, which "
+                            "compares the joints of humanoid rigs, on a library of several)")  # fmt: skip
+
+
+def add_skeleton_arg(p: argparse.ArgumentParser) -> None:
+    """``--skeleton SIG``: the same selection on every command that reads a library."""
+    p.add_argument("--skeleton", metavar="SIG", help=SKELETON_HELP)
+
+
+def rig_groups_text(table, *, limit: int = 8) -> str:
+    """One line per skeleton signature: its entries and an example file."""
+    meta = table.meta
+    lines = []
+    counts = meta["skeleton"].astype(str).value_counts(sort=True)
+    for sig, n in counts.head(limit).items():
+        rows = meta[meta["skeleton"].astype(str) == sig]
+        where = rows["path"].iloc[0] if "path" in rows and rows["path"].iloc[0] is not None else rows["name"].iloc[0]
+        hum = ""
+        if "humanoid" in rows:
+            hum = ", humanoid" if bool(rows["humanoid"].iloc[0]) else ", not humanoid"
+        lines.append(f"  --skeleton {sig}: {n} entr{'y' if n == 1 else 'ies'}{hum}, e.g. {short_path(where)}")
+    if len(counts) > limit:
+        lines.append(f"  ... and {len(counts) - limit} more")
+    return "\n".join(lines)
+
+
+def choose(table, args, *, body_map=None) -> tuple[object, str, list[str]]:
+    """The entries (after ``--skeleton``), the feature set (``-f``, else the library's default) and
+    notes to print (the default chosen for several rigs).
+
+    Raises :class:`~fmdistance.FMDistanceError` in the words of the command line where the set
+    cannot compare the entries: a per-channel set on several rigs, or a set that compares humans on
+    a library without one."""
+    from .features import FeatureSetError, default_feature_set, default_note, parse_feature_set, select_entries
+    from .search import select_skeleton
+
+    skeleton = getattr(args, "skeleton", None)
+    if skeleton:
+        table = select_skeleton(table, skeleton)
+    given = getattr(args, "feature_set", None)
+    feature_set = given or default_feature_set(table)
+    notes = [] if given else [n for n in [default_note(table)] if n]
+    spec = parse_feature_set(feature_set)
+    n_rigs = table.meta["skeleton"].nunique() if len(table) else 0
+    if not spec.cross_skeleton and n_rigs > 1:
+        raise FMDistanceError(
+            f"{feature_set} compares channel by channel, so it compares takes of one rig, and this library holds "
+            f"{n_rigs} rigs:\n{rig_groups_text(table)}\nPick one with --skeleton SIG, or compare across rigs with "
+            "a set that maps joints to the body: leave -f out (31-LOG-cons-qua-norm, the default for several "
+            "rigs), or -f 3, 4, 29 or 31 sets such as -f 29-LOG-cons-qua-norm"
+        )
+    if spec.cross_skeleton and len(table):
+        try:
+            select_entries(table, spec, body_map=body_map)
+        except FeatureSetError:
+            raise FMDistanceError(
+                f"{feature_set} compares humans (body parts and joints), and no rig of this library is humanoid:\n"
+                f"{rig_groups_text(table)}\nCompare one rig channel by channel: --skeleton SIG "
+                "-f 61-LOG-cons-nqua-norm (or a mapping file for its joints: --body-map FILE)"
+            ) from None
+    return table, feature_set, notes
