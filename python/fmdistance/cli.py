@@ -19,6 +19,7 @@ from ._argtypes import non_negative_int as _non_negative_int
 from ._argtypes import positive_float as _positive_float
 from ._argtypes import positive_int as _positive_int
 from ._output import json_records, print_frame, print_records, short_path
+from ._selection import FEATURE_SET_DEFAULT_HELP, SKELETON_HELP
 from .checks import KINDS as _FLAG_KINDS
 from .checks import kind_of as _kind_of
 from .errors import FMDistanceError, FMDistanceWarning
@@ -313,15 +314,24 @@ def cmd_search(args, out) -> int:
     exact = True if args.exact else None
     profile_options = {"fps": args.fps, "asf": args.asf, "skip_frames": args.skip_frames,
                        "keep_leading_frames": args.keep_leading_frames}  # fmt: skip
-    if not args.pca and not args.skeleton and args.metric == "euclidean" and args.library.is_file():
+    fast_set = args.feature_set
+    if fast_set is None and args.library.is_file():
+        from .features._default import default_feature_set, default_note
+        from .search._cache import FeatureCache
+
+        meta = FeatureCache(args.library).meta()
+        sigs = list((meta or {}).get("signatures") or [])
+        fast_set = default_feature_set(sigs) if sigs else None
+    if fast_set and not args.pca and not args.skeleton and args.metric == "euclidean" and args.library.is_file():
         # a warm feature cache answers without opening the library (no pandas, pyarrow, scikit-learn)
-        hit = cached_query(args.library, args.query, feature_set=args.feature_set, k=args.k,
+        hit = cached_query(args.library, args.query, feature_set=fast_set, k=args.k,
                            body_map=getattr(args, "body_map", None), unmapped=getattr(args, "unmapped", None),
                            exact=exact, profile_options=profile_options)  # fmt: skip
         if hit is not None:
-            _print_notes(hit.notes, args.output, out)
+            chosen = [default_note(sigs)] if args.feature_set is None and default_note(sigs) else []
+            _print_notes(chosen + hit.notes, args.output, out)
             if args.output == "table":
-                print(f"{len(hit.rows)} nearest of {hit.what} under {args.feature_set}, among {hit.n_searched} "
+                print(f"{len(hit.rows)} nearest of {hit.what} under {fast_set}, among {hit.n_searched} "
                       f"entries ({_search_words(hit.search)}):", file=out)  # fmt: skip
             rows = [r | {"search": hit.search} for r in hit.rows] if args.output != "table" else hit.rows
             print_records(rows, [*COLUMNS, "search"] if args.output != "table" else list(COLUMNS), args.output, out)
@@ -336,13 +346,14 @@ def cmd_search(args, out) -> int:
     q = resolve_query(table, args.query, **profile_options)
     n_before = len(table)
     metric = args.metric
-    feature_set = args.feature_set
+    feature_set, chosen = _search_default(table, q, args.feature_set, body_map)
     if metric.lower() not in ("euclidean", "lda"):
         from .features import SavedMetric
 
         metric = SavedMetric.load(metric)
-        feature_set = metric.feature_set
+        feature_set, chosen = metric.feature_set, []
     table, q, note = restrict_for_query(table, feature_set, q, body_map=body_map)
+    _print_notes(chosen, args.output, out)
     search = MotionSearch(feature_set=feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
                           metric=metric, exact=exact)  # fmt: skip
     search.fit(table)
@@ -365,12 +376,33 @@ def cmd_search(args, out) -> int:
         what = table.meta["name"].iloc[q] if isinstance(q, int) else q.path
         pca = f" (PCA {search.pca_.n_components_})" if search.pca_ is not None else ""
         how = "" if args.metric == "euclidean" else f", metric {args.metric}"
-        print(f"{len(res)} nearest of {what} under {feature_set}{pca}{how}, among {len(table)} entries "
+        print(f"{len(res)} nearest of {what} under {feature_set}{pca}{how}, among {len(search.table_)} entries "
               f"({_search_words(kind)}):", file=out)  # fmt: skip
     else:
         res = res.assign(search=kind)
     print_frame(res, args.output, out)
     return EXIT_OK
+
+
+def _search_default(table, q, given: str | None, body_map) -> tuple[str, list[str]]:
+    """The feature set of a search (``-f``, else the library's default) and a note on the default chosen.
+    A query that is not humanoid, under the default for several rigs, is compared with its own rig's
+    takes channel by channel."""
+    from .features import DEFAULT_FEATURE_SET, default_feature_set, default_note
+    from .features import body_map as _body_map
+
+    if given:
+        return given, []
+    feature_set = default_feature_set(table)
+    if feature_set == DEFAULT_FEATURE_SET:
+        return feature_set, []
+    skel = table.skeletons.get(str(table.meta["skeleton"].iloc[q])) if isinstance(q, int) else q.skeleton
+    if skel is not None and not _body_map(skel, body_map).humanoid:
+        return DEFAULT_FEATURE_SET, [
+            f"the query's rig ({skel.signature}) is not humanoid: it is compared channel by channel with the takes "
+            f"of its own rig under {DEFAULT_FEATURE_SET} (the default for several rigs compares humans)"
+        ]
+    return feature_set, [n for n in [default_note(table)] if n]
 
 
 def _search_words(kind: str) -> str:
@@ -384,14 +416,19 @@ def _print_notes(notes, fmt: str, out) -> None:
 
 
 def cmd_evaluate(args, out) -> int:
+    from ._selection import choose
     from .evaluation import leave_one_out
-    from .search import select_skeleton
+    from .features import select_entries
 
     lib, table = _open_table(args.library)
     body_map, unmapped = rig_options(args, lib.settings)
-    if args.skeleton:
-        table = select_skeleton(table, args.skeleton)
-    left_out = len(table) - table.n_labelled
+    if args.json:
+        args.output = "json"
+    table, feature_set, chosen = choose(table, args, body_map=body_map)
+    args.feature_set = feature_set
+    _print_notes(chosen, args.output, out)
+    compared = select_entries(table, feature_set, body_map=body_map)[0]  # what the note counts, as report does
+    left_out = len(compared) - compared.n_labelled
     r = leave_one_out(
         table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
         exclude_same=args.exclude_same, groups=args.group_by, metric=args.metric, folds=args.folds,
@@ -411,6 +448,8 @@ def cmd_evaluate(args, out) -> int:
             "recall": {str(k): float(v) for k, v in r.recall.items()},
             "confusion": {str(k): {str(c): int(v) for c, v in row.items()} for k, row in r.confusion.iterrows()},
             "misclassified": json_records(wrong),
+            "misclassified_pairs": [{"label": str(a), "predicted": str(b), "count": int(n)}
+                                    for (a, b), n in _pairs(wrong).items()],  # fmt: skip
             "notes": list(r.notes),
             "protocol": r.protocol, "metric": r.metric,
         }  # fmt: skip
@@ -420,7 +459,7 @@ def cmd_evaluate(args, out) -> int:
         json.dump(data, out, indent=2, default=str)
         out.write("\n")
         return EXIT_OK
-    _unlabelled_note(table, "the evaluation", out)
+    _unlabelled_note(compared, "the evaluation", out)
     print(r.summary(), file=out)
     _print_notes(r.notes, "table", out)
     if baseline is not None:
@@ -433,9 +472,28 @@ def cmd_evaluate(args, out) -> int:
     out.write(r.confusion.to_string() + "\n")
     wrong = r.predictions[r.predictions.label != r.predictions.predicted]
     if len(wrong):
-        print("\nMisclassified:", file=out)
-        out.write(wrong.to_string(index=False) + "\n")
+        _print_misclassified(wrong, r.n, None if args.all else args.show, out)
     return EXIT_OK
+
+
+def _pairs(wrong):
+    """Misclassified takes counted by (true label, predicted label), most first."""
+    return wrong.groupby(["label", "predicted"], sort=False).size().sort_values(ascending=False, kind="stable")
+
+
+def _print_misclassified(wrong, n: int, show: int | None, out) -> None:
+    """A summary of the errors by (label, predicted), then the ``show`` takes nearest a take of another
+    label (the most confident errors), or every one (``show`` None)."""
+    pairs = _pairs(wrong)
+    head = ", ".join(f"{a} as {b} {c}" for (a, b), c in pairs.head(8).items())
+    more = f", and {len(pairs) - 8} more pairs" if len(pairs) > 8 else ""
+    print(f"\nMisclassified: {len(wrong)} of {n} ({head}{more})", file=out)
+    ranked = wrong.sort_values("distance", kind="stable")
+    if show is not None and len(ranked) > show:
+        print(f"The {show} nearest a take of another label (--all lists all {len(wrong)}; -O json for tools):",
+              file=out)  # fmt: skip
+        ranked = ranked.head(show)
+    out.write(ranked.to_string(index=False) + "\n")
 
 
 def cmd_reproduce(args, out) -> int:
@@ -556,10 +614,10 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("query", help="a motion file, or the name of a library entry (e.g. 02_01)")
     p.add_argument("--library", "-l", type=Path, required=True, help="library file made by fmdistance index")
     p.add_argument("-k", type=_positive_int, default=10, help="how many neighbours")
-    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm", help=FEATURE_SET_HELP)
+    p.add_argument("--feature-set", "-f", help=FEATURE_SET_HELP + FEATURE_SET_DEFAULT_HELP)
     p.add_argument("--pca", type=_positive_int, help="keep this many principal components (at most the feature "
                    "or entry count: more is clipped, with a warning)")  # fmt: skip
-    p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
+    p.add_argument("--skeleton", metavar="SIG", help=SKELETON_HELP)
     p.add_argument("--metric", default="euclidean", metavar="METRIC", help="euclidean (the paper), lda (fitted on "
                    "the library's labels), or a metric file written by fmdistance fit-metric (it brings its own "
                    "feature set)")  # fmt: skip
@@ -572,10 +630,10 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="leave-one-out 1-NN accuracy of a feature set on a labelled library")
     p.add_argument("--library", "-l", type=Path, required=True, help="library file made by fmdistance index")
-    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm", help=FEATURE_SET_HELP)
+    p.add_argument("--feature-set", "-f", help=FEATURE_SET_HELP + FEATURE_SET_DEFAULT_HELP)
     p.add_argument("--pca", type=_positive_int, help="keep this many principal components (at most the feature "
                    "or entry count: more is clipped, with a warning)")  # fmt: skip
-    p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
+    p.add_argument("--skeleton", metavar="SIG", help=SKELETON_HELP)
     p.add_argument("--exclude-same", metavar="COLUMN", help="neighbours only from entries whose COLUMN (a label-CSV "
                    "column such as style or subject) differs: content across styles, action across subjects")
     p.add_argument("--group-by", metavar="COLUMN", help="leave-one-group-out for a learned metric: fitted without "
@@ -588,6 +646,10 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                    "channels; re-reads the files) on the same protocol, and print both accuracies and ms/query")
     add_rig_args(p)
     p.add_argument("--output", "-O", choices=("table", "json"), default="table", help="table for people, or json")
+    p.add_argument("--json", action="store_true", help="the same as -O json (every misclassified take, for tools)")
+    p.add_argument("--show", type=_positive_int, default=10, metavar="N",
+                   help="misclassified takes to list after the summary: the N nearest a take of another label")
+    p.add_argument("--all", action="store_true", help="list every misclassified take")
     p.set_defaults(func=cmd_evaluate)
 
     if command not in _OWN_COMMANDS:

@@ -20,6 +20,7 @@ from .._argtypes import non_negative_int as _non_negative_int
 from .._argtypes import positive_float as _positive_float
 from .._argtypes import positive_int as _positive_int
 from .._output import json_records, print_frame
+from .._selection import FEATURE_SET_DEFAULT_HELP, add_skeleton_arg, choose
 
 __all__ = ["add_parsers", "cmd_sweep", "cmd_outliers", "cmd_report", "cmd_energy"]
 
@@ -53,12 +54,30 @@ def _say(args):
     return StageProgress(enabled=not getattr(args, "no_progress", False) and sys.stderr.isatty())
 
 
-def _unlabelled_note(table, what: str, out) -> None:
+def _unlabelled_note(table, what: str, out, feature_set: str | None = None, body_map=None) -> None:
+    """How many unlabelled entries ``what`` leaves out, counted among the entries the feature set
+    compares (``evaluate`` counts the same way)."""
+    from ..features import select_entries
     from ..table import UNLABELLED
 
+    if feature_set is not None:
+        table = select_entries(table, feature_set, body_map=body_map)[0]
     n = len(table) - table.n_labelled
     if n:
         print(f"note: {n} of {len(table)} entries are {UNLABELLED} and left out of {what}", file=out)
+
+
+def _selected(args, out):
+    """The library's table after ``--skeleton``, the feature set (``-f`` or the default), the rig options;
+    prints what the default chose."""
+    from ..library import Library
+
+    lib = Library.open(args.library)
+    body_map, unmapped = rig_options(args, lib.settings)
+    table, feature_set, notes = choose(lib.table(), args, body_map=body_map)
+    _notes(notes, getattr(args, "output", "table") if getattr(args, "output", "table") in ("csv", "json") else
+           "table", out)  # fmt: skip
+    return table, feature_set, body_map, unmapped
 
 
 def add_parsers(subparsers) -> None:
@@ -78,6 +97,7 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--exclude-same", metavar="COLUMN", help="neighbours only from entries whose COLUMN (a label-CSV "
                    "column such as style or subject) differs")  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="no progress display")
+    add_skeleton_arg(p)
     add_rig_args(p)
     p.set_defaults(func=cmd_sweep)
 
@@ -86,24 +106,27 @@ def add_parsers(subparsers) -> None:
     )
     p.add_argument("--library", "-l", type=Path, required=True, help=LIBRARY_HELP)
     p.add_argument("-n", type=_positive_int, default=10, help="how many to list")
-    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm", help=FEATURE_SET_HELP)
+    p.add_argument("--feature-set", "-f", help=FEATURE_SET_HELP + FEATURE_SET_DEFAULT_HELP)
     p.add_argument("-k", type=_positive_int, default=5, help="the neighbour of the distance score (1 = nearest)")
     p.add_argument("--no-glitch", dest="glitch", action="store_false",
-                   help="leave out the glitch criterion (frames whose pose jumps away and back)")  # fmt: skip
+                   help="leave out the glitch criterion (frames whose pose jumps away and back; by default "
+                   "it is on: the glitch score is one of the three criteria)")  # fmt: skip
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table",
                    help="table for people, csv, or json (snake_case keys)")  # fmt: skip
+    add_skeleton_arg(p)
     add_rig_args(p)
     p.set_defaults(func=cmd_outliers)
 
     p = subparsers.add_parser("report", help="an HTML + markdown report: sweep, confusion, PCA, 3-D map, outliers")
     p.add_argument("--library", "-l", type=Path, required=True, help=LIBRARY_HELP)
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="folder for the report")
-    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm", help=FEATURE_SET_HELP)
+    p.add_argument("--feature-set", "-f", help=FEATURE_SET_HELP + FEATURE_SET_DEFAULT_HELP)
     p.add_argument("--title", default=None, help="page title (default: from the library's file name)")
     p.add_argument("-n", type=_positive_int, default=10, help="outliers to list and mark")
     p.add_argument("--exclude-same", metavar="COLUMN", help="the sweep's neighbours only from entries whose COLUMN "
                    "differs (the report says which protocol produced each number)")  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="no progress display")
+    add_skeleton_arg(p)
     add_rig_args(p)
     p.set_defaults(func=cmd_report)
 
@@ -125,12 +148,23 @@ def add_parsers(subparsers) -> None:
 
 
 def cmd_sweep(args, out) -> int:
+    from ..library import Library
     from . import TABLE_CAPTIONS, sweep, sweep_figures
     from ._paper import paper_caveat
 
-    table, (body_map, unmapped) = _table(args.library, args)
+    lib = Library.open(args.library)
+    body_map, unmapped = rig_options(args, lib.settings)
+    table = lib.table()
+    if args.skeleton:
+        from ..search import select_skeleton
+
+        table = select_skeleton(table, args.skeleton)
     if args.output == "table":
         _unlabelled_note(table, "the sweep", out)
+        if table.meta["skeleton"].nunique() > 1:
+            print(f"note: the library holds {table.meta['skeleton'].nunique()} rigs (skeleton signatures): per-channel "
+                  "sets (59, 61, 62) compare one rig, so they are skipped; --skeleton SIG sweeps one rig",
+                  file=out)  # fmt: skip
     with _say(args) as say:
         result = sweep(table, args.feature_sets, body_map=body_map, unmapped=unmapped,
                        progress=lambda d, t, _n: say("leave-one-out 1-NN of every feature set", d, t),
@@ -180,15 +214,16 @@ def _stderr():
 def cmd_outliers(args, out) -> int:
     from . import outliers
 
-    table, (body_map, unmapped) = _table(args.library, args)
-    top = outliers(table, args.n, feature_set=args.feature_set, k=args.k, glitch=args.glitch, body_map=body_map,
+    table, feature_set, body_map, unmapped = _selected(args, out)
+    top = outliers(table, args.n, feature_set=feature_set, k=args.k, glitch=args.glitch, body_map=body_map,
                    unmapped=unmapped)  # fmt: skip
     _notes(top.attrs.get("notes", []), args.output, out)
+    n_scored = int(top.attrs.get("n_scored", len(table)))
     if args.output == "table":
-        print(f"{len(top)} most unusual of {len(table)} takes ({args.feature_set}, k = {args.k}; score: the largest "
+        print(f"{len(top)} most unusual of {n_scored} takes ({feature_set}, k = {args.k}; score: the largest "
               "of the robust z of the k-th neighbour distance, the robust z of log total energy"
               + (" and the glitch score" if args.glitch else "") + "):", file=out)  # fmt: skip
-    cols = ["rank", "name", "label", "score", "reason", "kth_distance", "distance_z", "log_energy", "energy_z",
+    cols = ["rank", "name", "path", "label", "score", "reason", "kth_distance", "distance_z", "log_energy", "energy_z",
             "glitch_score", "glitch_frames", "distance_rank", "energy_rank", "glitch_rank"]  # fmt: skip
     if not args.glitch:
         cols = [c for c in cols if not c.startswith("glitch")]
@@ -199,11 +234,11 @@ def cmd_outliers(args, out) -> int:
 def cmd_report(args, out) -> int:
     from . import build_report
 
-    table, (body_map, unmapped) = _table(args.library, args)
+    table, feature_set, body_map, unmapped = _selected(args, out)
     title = args.title or f"FMDistance analysis of {Path(args.library).name}"
-    _unlabelled_note(table, "the classification sections", out)
+    _unlabelled_note(table, "the classification sections", out, feature_set, body_map)
     with _say(args) as say:
-        page = build_report(table, args.output, feature_set=args.feature_set, title=title, n_outliers=args.n,
+        page = build_report(table, args.output, feature_set=feature_set, title=title, n_outliers=args.n,
                             body_map=body_map, unmapped=unmapped, progress=say,
                             exclude_same=args.exclude_same)  # fmt: skip
     print(f"wrote {page} (and report.md, map3d.html, figures and CSV files beside it)", file=out)

@@ -207,8 +207,10 @@ def map_data(
         the distance sees them (z-normalised for ``-norm``). With ``pca``, the first three principal
         components of that set's features (the paper's 3-PCA of 61-LOG-cons-nqua-norm).
     pca : bool
-    outliers : iterable of str
-        Names of the takes to mark, most unusual first.
+    outliers : iterable of int or str
+        The takes to mark, most unusual first: rows of ``table`` (ints, as the ``entry`` column of
+        :func:`~fmdistance.analysis.outlier_scores`), or source paths or names (a name marks every
+        entry of that name: names repeat across sources).
 
     Returns
     -------
@@ -216,7 +218,8 @@ def map_data(
         ``name``, ``label`` (:data:`UNLABELLED` where missing), three coordinate columns named after
         the axes (feature names, or ``PC1 (xx.x%)`` with the explained variance), ``outlier``,
         ``outlier_rank`` (the position in ``outliers``, 1 first; 0 for the others), ``path`` (the file,
-        where the table has it).
+        where the table has it), ``entry`` (the row of ``table``). Only the entries the feature set
+        compares have a row (body-part sets leave out rigs that are not humanoid).
 
     Examples
     --------
@@ -228,7 +231,7 @@ def map_data(
     >>> t = ProfileTable.from_profiles(ps, labels=kinds, names=[f"t{i}" for i in range(9)])
     >>> m = map_data(t, outliers=["t4"])
     >>> m.columns.tolist(), int(m["outlier"].sum())
-    (['name', 'label', 'e_all', 'r_u/l', 'r_l/t', 'outlier', 'outlier_rank', 'path'], 1)
+    (['name', 'label', 'e_all', 'r_u/l', 'r_l/t', 'outlier', 'outlier_rank', 'path', 'entry'], 1)
     """
     from ..search import MotionSearch
 
@@ -246,13 +249,25 @@ def map_data(
     meta = table.meta
     names = meta["name"].astype(str).to_numpy()
     labels = display_labels(meta["label"]) if "label" in meta else np.full(len(meta), UNLABELLED, dtype=object)
-    order = {n: i + 1 for i, n in enumerate(dict.fromkeys(map(str, outliers)))}
+    entries = np.asarray(search.kept_, dtype=int)
+    paths = meta["path"].astype(str).to_numpy() if "path" in meta else np.full(len(meta), "", dtype=object)
+    order: dict = {}
+    for o in outliers:
+        key = int(o) if isinstance(o, int | np.integer) else str(o)
+        order.setdefault(key, len(order) + 1)
+
+    def rank_of(i: int) -> int:
+        hits = [order[key] for key in (int(entries[i]), str(paths[i]), str(names[i])) if key in order]
+        return min(hits) if hits else 0
+
+    ranks = [rank_of(i) for i in range(len(meta))]
     df = pd.DataFrame({"name": names, "label": labels})
     for i, a in enumerate(axes):
         df[a] = X[:, i]
-    df["outlier"] = [n in order for n in names]
-    df["outlier_rank"] = [order.get(n, 0) for n in names]
+    df["outlier"] = [r > 0 for r in ranks]
+    df["outlier_rank"] = ranks
     df["path"] = meta["path"].to_numpy() if "path" in meta else None
+    df["entry"] = entries
     return df
 
 

@@ -94,7 +94,10 @@ def outlier_scores(
     Returns
     -------
     DataFrame
-        In table order: ``name``, ``label``, ``kth_distance``, ``distance_z``, ``total_energy``,
+        In table order, one row per entry the feature set compares (body-part and per-joint sets
+        leave out rigs that are not humanoid, said in ``attrs["notes"]``): ``name``, ``path`` (the
+        source file: names repeat across sources), ``entry`` (the row of ``table``), ``label``,
+        ``kth_distance``, ``distance_z``, ``total_energy``,
         ``log_energy``, ``energy_z``, ``glitch_score``, ``glitch_frames``, ``score``, ``rank``,
         ``distance_rank``, ``energy_rank`` and ``glitch_rank`` (the rank by each criterion alone),
         ``reason``.
@@ -108,7 +111,7 @@ def outlier_scores(
     >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
     >>> s = outlier_scores(ProfileTable.from_profiles(ps, labels=kinds), k=3)
     >>> s.columns.tolist()[:4], sorted(s["rank"]) == list(range(1, 13))
-    (['name', 'label', 'kth_distance', 'distance_z'], True)
+    (['name', 'path', 'entry', 'label'], True)
     """
     from ..search import MotionSearch
 
@@ -118,12 +121,17 @@ def outlier_scores(
         raise FMDistanceError(f"k must be a whole number from 1 to {len(table) - 1} (entries - 1), got {k!r}")
     search = MotionSearch(feature_set=feature_set, body_map=body_map, unmapped=unmapped).fit(table)
     table = search.table_
+    if not 1 <= k <= len(table) - 1:  # the set left some entries out (rigs that are not humanoid)
+        raise FMDistanceError(
+            f"k = {k} needs more than {k} entries that {feature_set} compares; it compares {len(table)}: "
+            + " ".join(search.notes_)
+        )
     _, dist = nearest(search.features_, search.features_, int(k), exclude_self=True, sq_norms=search.sq_norms_)
     kth = dist[:, -1]
     total = table.total_energy("euler")
     log_e = np.log1p(total)
     dz, ez = robust_z(kth), robust_z(log_e)
-    gz, g_frames = _glitch_criterion(table, glitch)
+    gz, g_frames = _glitch_criterion(table, glitch, search.kept_)
     # a take without glitches (0) or not known (NaN) is ranked by the other two alone
     glitchy = np.where(gz > 0, gz, np.nan)
     score = np.fmax(np.maximum(dz, ez), glitchy)
@@ -132,6 +140,8 @@ def outlier_scores(
     out = pd.DataFrame(
         {
             "name": meta["name"].to_numpy() if "name" in meta else np.arange(len(table)),
+            "path": meta["path"].to_numpy() if "path" in meta else None,
+            "entry": np.asarray(search.kept_, dtype=int),
             "label": meta["label"].to_numpy() if "label" in meta else None,
             "kth_distance": kth,
             "distance_z": dz,
@@ -152,8 +162,9 @@ def outlier_scores(
     return out
 
 
-def _glitch_criterion(table: ProfileTable, glitch) -> tuple[np.ndarray, pd.Series]:
-    """(glitch score, glitch frames) per entry, NaN / <NA> where not known or not wanted."""
+def _glitch_criterion(table: ProfileTable, glitch, kept=None) -> tuple[np.ndarray, pd.Series]:
+    """(glitch score, glitch frames) per entry, NaN / <NA> where not known or not wanted (``kept``: the
+    rows of the input table that ``table`` holds, for scores given per input entry)."""
     from ._glitch import glitch_scores
 
     n = len(table)
@@ -164,6 +175,8 @@ def _glitch_criterion(table: ProfileTable, glitch) -> tuple[np.ndarray, pd.Serie
     if glitch is False or glitch is None:
         return np.full(n, np.nan), frames
     gz = np.asarray(glitch, dtype=float)
+    if kept is not None and gz.ndim == 1 and len(gz) > n and len(gz) > int(np.max(kept, initial=0)):
+        gz = gz[np.asarray(kept, dtype=int)]
     if gz.shape != (n,):
         raise FMDistanceError(f"glitch must be True, False or one score per entry ({n}), got shape {gz.shape}")
     return gz, frames

@@ -492,7 +492,30 @@ def pca_part(
     return part
 
 
-OUTLIER_COLUMNS = ["rank", "name", "label", "kth_distance", "distance_z", "log_energy", "energy_z", "glitch_score",
+def entry_files(scores: pd.DataFrame) -> list[str]:
+    """How the report names entries: the source file relative to the folder all the entries share (take
+    names repeat across sources), or the name where there is no path.
+
+    >>> entry_files(pd.DataFrame({"name": ["take_1", "take_1"], "path": ["/d/a/take_1.bvh", "/d/b/take_1.bvh"]}))
+    ['a/take_1.bvh', 'b/take_1.bvh']
+    """
+    names = scores["name"].astype(str).tolist() if "name" in scores else [""] * len(scores)
+    if "path" not in scores:
+        return names
+    paths = [str(p) if isinstance(p, str) and p else "" for p in scores["path"]]
+    real = [p for p in paths if p]
+    root = ""
+    if len(real) > 1:
+        try:
+            root = os.path.commonpath(real)
+        except ValueError:  # paths on different drives
+            root = ""
+    elif len(real) == 1:
+        root = os.path.dirname(real[0])
+    return [os.path.relpath(p, root) if p and root else (p or n) for p, n in zip(paths, names, strict=True)]
+
+
+OUTLIER_COLUMNS = ["rank", "file", "label", "kth_distance", "distance_z", "log_energy", "energy_z", "glitch_score",
                    "glitch_frames", "score", "distance_rank", "energy_rank", "glitch_rank", "reason"]  # fmt: skip
 
 
@@ -510,6 +533,7 @@ def outlier_part(scores: pd.DataFrame, n: int, k: int, feature_set: str) -> Repo
         "score: the largest of the three; rank 1 is the most unusual."
     )
     ranked = scores.sort_values("rank")
+    ranked = ranked.assign(file=entry_files(ranked))
     top = ranked.head(int(n)).reset_index(drop=True)
     shown = top[[c for c in OUTLIER_COLUMNS if c in top.columns]].copy()
     shown["label"] = display_labels(shown["label"])
@@ -520,7 +544,7 @@ def outlier_part(scores: pd.DataFrame, n: int, k: int, feature_set: str) -> Repo
 
 
 def map_part(
-    table: ProfileTable, feature_set: str, marked: list[str], *, title: str, body_map=None, unmapped: str = "drop"
+    table: ProfileTable, feature_set: str, marked: list, *, title: str, body_map=None, unmapped: str = "drop"
 ) -> ReportPart:
     """The 3-D maps (Figure 1) of 3-LOG-est-nqua-norm and of the first 3 principal components of
     ``feature_set``, outliers marked: ``map3d.png`` and the interactive ``map3d.html``."""
@@ -547,13 +571,21 @@ def map_part(
     return part
 
 
-def energy_part(table: ProfileTable, name: str, *, spike_threshold: float = 10.0, n_peaks: int = 5) -> ReportPart:
-    """Energy against time (Figure 8) of one take, with its total-energy spikes and tallest channel peaks;
-    a note instead when its file cannot be read."""
+def energy_part(
+    table: ProfileTable, name: str | int, *, spike_threshold: float = 10.0, n_peaks: int = 5, shown: str | None = None
+) -> ReportPart:
+    """Energy against time (Figure 8) of one take (a row of ``table``, or a name), with its total-energy
+    spikes and tallest channel peaks; a note instead when its file cannot be read. ``shown``: how the
+    report names it (default: the name)."""
     from ._figures import plot_energy_curves
 
     part = ReportPart()
-    hits = np.flatnonzero(table.meta["name"].astype(str).to_numpy() == name)
+    if isinstance(name, int | np.integer):
+        hits = np.array([int(name)]) if 0 <= int(name) < len(table) else np.zeros(0, dtype=int)
+        name = (shown or str(table.meta["name"].iloc[int(name)])) if len(hits) else str(name)
+    else:
+        hits = np.flatnonzero(table.meta["name"].astype(str).to_numpy() == name)
+        name = shown or name
     try:
         if not len(hits):
             raise FMDistanceError(f"no entry is named {name!r}")
@@ -735,7 +767,7 @@ def build_report(
         if feature_set in result.skipped:
             raise FMDistanceError(
                 f"{feature_set} cannot be computed on this library ({result.skipped[feature_set]}); "
-                "choose another feature_set"
+                "choose another feature set (-f NAME)"
             )
         say("tables and figures of the sweep", 0, None)
         parts.append(sweep_part(result))
@@ -755,13 +787,14 @@ def build_report(
     k_eff = max(1, min(int(k), len(table) - 1))
     scores = outlier_scores(table, feature_set, k=k_eff, body_map=body_map, unmapped=unmapped)
     ranked = scores.sort_values("rank")
-    marked = ranked["name"].astype(str).head(int(n_outliers)).tolist()
+    marked = [int(e) for e in ranked["entry"].head(int(n_outliers))]  # by entry: names repeat across sources
     say("3-D maps", 0, None)
     parts.append(map_part(table, feature_set, marked, title=title, body_map=body_map, unmapped=unmapped))
     parts.append(outlier_part(scores, n_outliers, k_eff, feature_set))
     if marked:
-        say(f"energy of the top outlier, {marked[0]}", 0, None)
-        parts.append(energy_part(table, marked[0], spike_threshold=spike_threshold))
+        top_file = entry_files(ranked)[0]
+        say(f"energy of the top outlier, {top_file}", 0, None)
+        parts.append(energy_part(table, marked[0], spike_threshold=spike_threshold, shown=top_file))
 
     say("writing the report", 0, None)
     files = render_report(title, [*lead, *report_intro(table, result)], parts)

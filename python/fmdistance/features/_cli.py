@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .._argtypes import add_rig_args, rig_options
+from .._selection import add_skeleton_arg, choose
 
 __all__ = ["add_fit_metric_parser", "cmd_fit_metric"]
 
@@ -22,31 +23,31 @@ def add_fit_metric_parser(sub) -> None:
     p.add_argument("--library", "-l", type=Path, required=True, help="library file made by fmdistance index")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="FILE", help="the metric file (.fmm) to write")
     p.add_argument("--feature-set", "-f", default="plus-LOG-cons-nqua-norm",
-                   help="the feature set it projects (default: plus-LOG-cons-nqua-norm, not in the paper)")  # fmt: skip
-    p.add_argument("--skeleton", help="only the entries of this skeleton signature (a prefix is enough)")
+                   help="the feature set it projects (default: plus-LOG-cons-nqua-norm, not in the paper; on a "
+                   "library of several humanoid rigs it compares their canonical joints)")  # fmt: skip
+    add_skeleton_arg(p)
     add_rig_args(p)
     p.set_defaults(func=cmd_fit_metric)
 
 
 def cmd_fit_metric(args, out) -> int:
     from ..library import Library
-    from ..search import select_skeleton
+    from ._compute import select_entries
     from ._saved import fit_metric
 
     lib = Library.open(args.library)
-    table = lib.table()
     body_map, unmapped = rig_options(args, lib.settings)
-    if args.skeleton:
-        table = select_skeleton(table, args.skeleton)
-    m = fit_metric(table, args.feature_set, library=args.library, body_map=body_map, unmapped=unmapped)
+    table, feature_set, chosen = choose(lib.table(), args, body_map=body_map)
+    fitted, _kept, left_out = select_entries(table, feature_set, body_map=body_map)
+    m = fit_metric(table, feature_set, library=args.library, body_map=body_map, unmapped=unmapped)
     path = m.save(args.output)
     t = m.transformer
     print(
-        f"wrote {path}: lda on {args.feature_set} ({len(t.columns_)} features -> {t.metric_.components.shape[1]} "
-        f"components), fitted on {int(table.n_labelled)} labelled of {m.n_entries} entries "
+        f"wrote {path}: lda on {feature_set} ({len(t.columns_)} features -> {t.metric_.components.shape[1]} "
+        f"components), fitted on {int(fitted.n_labelled)} labelled of {m.n_entries} entries "
         f"({len(t.metric_.classes)} classes); library {m.fingerprint}, layout {m.layout_fingerprint}",
         file=out,
     )
-    for n in t.notes_:
+    for n in [*chosen, *left_out, *t.notes_]:
         print(f"note: {n}", file=out)
     return EXIT_OK

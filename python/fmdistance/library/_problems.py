@@ -19,6 +19,7 @@ from ._store import absolute
 
 __all__ = [
     "collect_problems",
+    "rig_count_note",
     "LABEL_KEYS_UNMATCHED",
     "LABELS_MATCH_NOTHING",
     "FILES_UNLABELLED",
@@ -43,6 +44,34 @@ def _links_note(folder: str) -> str:
     except OSError:
         return ""
     return f" (its {links} symbolic link(s) to folders are not followed: give them as folders)" if links else ""
+
+
+def rig_count_note(rows: Iterable[Mapping[str, Any]], *, shown: int = 6) -> str | None:
+    """How many rigs the library holds, counted as ``fmdistance info`` and ``--skeleton`` count them (one
+    skeleton signature each), with how many takes each has and whether it is humanoid; None for one rig.
+
+    >>> rows = [{"status": "ok", "skeleton": s, "humanoid": h} for s, h in [("a", True), ("a", True), ("b", False)]]
+    >>> rig_count_note(rows).split(": ", 1)[1]
+    'a 2 takes (humanoid), b 1 take (not humanoid)'
+    """
+    counts: dict[str, list] = {}
+    for r in rows:
+        if r.get("status", "ok") == "ok" and r.get("skeleton"):
+            c = counts.setdefault(str(r["skeleton"]), [0, r.get("humanoid")])
+            c[0] += 1
+    if len(counts) <= 1:
+        return None
+    order = sorted(counts.items(), key=lambda kv: -kv[1][0])
+    parts = []
+    for sig, (n, humanoid) in order[:shown]:
+        kind = "" if humanoid is None else (" (humanoid)" if humanoid else " (not humanoid)")
+        parts.append(f"{sig} {n} take{'s' if n != 1 else ''}{kind}")
+    more = f", and {len(order) - shown} more" if len(order) > shown else ""
+    total = sum(n for n, _ in counts.values())
+    return (
+        f"the library holds {total} takes of {len(counts)} rigs (skeleton signatures, as fmdistance info prints "
+        f"them; --skeleton SIG picks one): " + ", ".join(parts) + more
+    )
 
 
 def collect_problems(
@@ -76,6 +105,10 @@ def collect_problems(
         if not used and found:
             example = f"{len(label_map)} keys such as {next(iter(label_map))!r}, files such as {found[0].rel!r}"
             report.warn(LABELS_MATCH_NOTHING, example)
+    rows = list(rows)
+    note = rig_count_note(rows)
+    if note and hasattr(report, "notes"):
+        report.notes.append(note)
     for r in rows:
         ok = r.get("status", "ok") == "ok"
         if labelling and not bool(has_label([r.get("label")])[0]):

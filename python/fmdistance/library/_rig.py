@@ -53,7 +53,7 @@ def add_rig_columns(
         seen.add(rig.signature)
         takes = [r for r in rows if r.get("skeleton_key") in by_key and by_key[r["skeleton_key"]][0].signature
                  == rig.signature]  # fmt: skip
-        example = f", e.g. {takes[0].get('name') or takes[0].get('path')}" if takes else ""
+        example = f", e.g. {takes[0].get('path') or takes[0].get('name')}" if takes else ""  # names repeat
         if not rig.humanoid:
             notes.append(f"rig {rig.signature} ({len(takes)} take(s){example}) is {rig.summary()}")
         if unplaced and unmapped != "drop" and rig.humanoid:  # other rigs are not mapped joint by joint
