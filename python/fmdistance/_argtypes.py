@@ -77,6 +77,7 @@ class HelpFormatter(argparse.HelpFormatter):
             or default is False
             or default is argparse.SUPPRESS
             or not action.option_strings
+            or isinstance(action, argparse._StoreFalseAction)  # "(default: True)" of a --no-x flag says nothing
         ):
             return text
         shown = " ".join(map(str, default)) if isinstance(default, list | tuple) else default

@@ -268,6 +268,7 @@ def map_data(
     df["outlier_rank"] = ranks
     df["path"] = meta["path"].to_numpy() if "path" in meta else None
     df["entry"] = entries
+    df.attrs["notes"] = list(search.notes_)  # e.g. takes a body-part set leaves out
     return df
 
 

@@ -27,8 +27,10 @@ def _non_negative_float(text: str) -> float:
 
 def add_datasets_parser(subparsers) -> argparse.ArgumentParser:
     """Adds ``datasets`` (with its sub-command ``cmu``) to the ``fmdistance`` sub-commands."""
-    p = subparsers.add_parser("datasets", help="list or download public motion-capture data (CMU)")
-    sub = p.add_subparsers(dest="dataset", required=True)
+    p = subparsers.add_parser("datasets", help="list or download public motion-capture data (CMU); alone, what "
+                              "it can fetch")  # fmt: skip
+    p.set_defaults(func=cmd_datasets_overview)
+    sub = p.add_subparsers(dest="dataset", metavar="DATASET")
     c = sub.add_parser(
         "cmu",
         help="CMU Graphics Lab trials (ASF + AMC) from mocap.cs.cmu.edu or a mirror",
@@ -71,6 +73,18 @@ def _print_list(trials: list[str], out) -> None:
     print(f"# {len(trials)} trials of {subjects} subjects, {len(counts)} of the paper's categories", file=out)
     for (code, name), n in sorted(counts.items()):
         print(f"# {code} {name}: {n}", file=out)
+
+
+def cmd_datasets_overview(args, out) -> int:
+    """Bare ``fmdistance datasets``: what it can fetch, and the commands that list and download it."""
+    index = _index_map()
+    subjects = len({t.split("_")[0] for t in index})
+    print("Data sets fmdistance can fetch:", file=out)
+    print(f"  cmu  CMU Graphics Lab motion capture (ASF + AMC, mocap.cs.cmu.edu): {len(index)} trials of {subjects} "
+          f"subjects; 'paper226' is the paper's {len(_paper_map())} labelled trials", file=out)  # fmt: skip
+    print("List trials:  fmdistance datasets cmu --list [--trials paper226|all|05|05_02,05_03]", file=out)
+    print("Download:     fmdistance datasets cmu --dest DIR [--trials paper226]", file=out)
+    return EXIT_OK
 
 
 def cmd_datasets(args, out) -> int:

@@ -190,22 +190,27 @@ class MapOut(BaseModel):
     pca: bool
     axes: list[str]
     outlier_feature_set: str
+    notes: list[str] = Field(default_factory=list, description="what was left out, e.g. takes of rigs not humanoid")
     points: list[MapPoint]
 
 
 class OutlierRow(BaseModel):
     id: str
     name: Any
+    path: Any = Field(None, description="the source file (take names repeat across sources)")
     label: Any = None
     kth_distance: float | None
     distance_z: float | None
     total_energy: float | None
     log_energy: float | None
     energy_z: float | None
+    glitch_score: float | None = Field(None, description="log(1 + severity) of frames whose pose jumps away and back")
+    glitch_frames: int | None = None
     score: float | None
     rank: int
     distance_rank: int
     energy_rank: int
+    glitch_rank: int | None = None
     reason: str
 
 

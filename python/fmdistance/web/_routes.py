@@ -212,12 +212,24 @@ def map_(
 @router.get("/outliers", response_model=list[M.OutlierRow], responses=_ERRORS, summary="The most unusual takes")
 def outliers(
     request: Request,
+    response: Response,
     n: Annotated[int, Query(ge=1, le=100000)] = 25,
     feature_set: FeatureSet = None,
     k: Annotated[int, Query(ge=1, le=100, description="the neighbour of the distance score")] = 5,
     skeleton: Skeleton = None,
 ):
-    return S.outlier_rows(_snap(request), feature_set=feature_set, k=k, skeleton=skeleton)[:n]
+    """Rows as ``fmdistance outliers`` scores them (the same default feature set and columns); the
+    ``X-Fmdistance-Feature-Set`` header names the set, ``X-Fmdistance-Notes`` (a JSON list) says what was
+    left out, e.g. how many takes have a rig that is not humanoid."""
+    import json
+
+    snap = _snap(request)
+    notes: list[str] = []
+    rows = S.outlier_rows(snap, feature_set=feature_set, k=k, skeleton=skeleton, notes=notes)[:n]
+    used = feature_set or S.default_feature_set(S._restricted(snap, skeleton))
+    response.headers["X-Fmdistance-Feature-Set"] = used
+    response.headers["X-Fmdistance-Notes"] = json.dumps(notes, ensure_ascii=True)
+    return rows
 
 
 def _report_status(request: Request) -> dict:

@@ -39,15 +39,10 @@ __all__ = [
     "UploadError",
 ]
 
-DEFAULT_FEATURE_SET = "61-LOG-cons-nqua-norm"
-#: The default where entries of several skeletons are compared at once (the paper's best body-part set).
-CROSS_FEATURE_SET = "31-LOG-cons-nqua-norm"
+from ..features._default import DEFAULT_FEATURE_SET, default_feature_set  # noqa: F401 (one default, the CLI's)
+from ..features._default import MIXED_RIG_FEATURE_SET as CROSS_FEATURE_SET
+
 MAP_FEATURE_SET = "3-LOG-est-nqua-norm"
-
-
-def default_feature_set(table) -> str:
-    """The paper's best set, or its best cross-skeleton one for a table of several skeletons."""
-    return DEFAULT_FEATURE_SET if table.meta["skeleton"].nunique() <= 1 else CROSS_FEATURE_SET
 _SAFE_NAME = re.compile(r"[^A-Za-z0-9._-]+")
 
 
@@ -378,23 +373,35 @@ def _restricted(snap: Snapshot, skeleton: str | None):
     return snap.table if not skeleton else select_skeleton(snap.table, skeleton)
 
 
-def outlier_rows(
-    snap: Snapshot, *, feature_set: str | None, k: int, skeleton: str | None = None
-) -> list[dict[str, Any]]:
-    """Every entry's outlier scores (:func:`fmdistance.analysis.outlier_scores`), most unusual first."""
+def _scored(snap: Snapshot, table, feature_set: str, k: int):
+    """Outlier scores of the entries of ``table`` the set compares, as the CLI's ``outliers`` gives them:
+    (rows most unusual first, each with its entry id and source path; the notes on what was left out)."""
     from ..analysis import outlier_scores
+    from ..features import select_entries
 
+    compared = len(select_entries(table, feature_set)[0])
+    kk = max(min(int(k), compared - 1), 1)
+    scores = outlier_scores(table, feature_set=feature_set, k=kk)
+    # each score row names the table row it scores: the set may leave entries out (rigs that are not humanoid)
+    scores.insert(0, "id", table.meta["id"].to_numpy()[scores["entry"].to_numpy(dtype=int)])
+    scores = scores.sort_values("rank", kind="stable").drop(columns=["entry"])
+    rows = [{c: _clean(v) for c, v in r.items()} for r in scores.to_dict("records")]
+    return rows, list(scores.attrs.get("notes", []))
+
+
+def outlier_rows(
+    snap: Snapshot, *, feature_set: str | None, k: int, skeleton: str | None = None, notes: list | None = None
+) -> list[dict[str, Any]]:
+    """The outlier scores (:func:`fmdistance.analysis.outlier_scores`) of every entry the feature set
+    compares (default: the CLI's, :func:`~fmdistance.features.default_feature_set`), most unusual first.
+    ``notes``, a list, receives what was left out (takes whose rig is not humanoid, with how many)."""
     table = _restricted(snap, skeleton)
     feature_set = feature_set or default_feature_set(table)
-
-    def make():
-        kk = min(int(k), len(table) - 1)
-        scores = outlier_scores(table, feature_set=feature_set, k=max(kk, 1))
-        scores.insert(0, "id", table.meta["id"].to_numpy())
-        scores = scores.sort_values("rank", kind="stable")
-        return [{c: _clean(v) for c, v in r.items()} for r in scores.to_dict("records")]
-
-    return snap.analyses.get(("outliers", feature_set, int(k), skeleton), make)
+    rows, said = snap.analyses.get(("outliers", feature_set, int(k), skeleton),
+                                   lambda: _scored(snap, table, feature_set, k))  # fmt: skip
+    if notes is not None:
+        notes.extend(said)
+    return rows
 
 
 def map_points(
@@ -416,17 +423,24 @@ def map_points(
         # outliers as the Outliers page ranks them by default
         out_fs = default_feature_set(table)
         marked: set[str] = set()
+        notes = list(dict.fromkeys(df.attrs.get("notes", [])))
         if n_outliers > 0 and len(table) > 2:
-            out = outlier_rows(snap, feature_set=out_fs, k=5, skeleton=skeleton)
+            said: list[str] = []
+            try:
+                out = outlier_rows(snap, feature_set=out_fs, k=5, skeleton=skeleton, notes=said)
+            except FMDistanceError as e:  # e.g. too few takes the outlier set compares: the map still draws
+                out, said = [], [f"outliers not marked: {e}"]
             marked = {r["id"] for r in out[: int(n_outliers)]}
+            notes += [n for n in said if n not in notes]
         axes = [str(c) for c in df.columns[2:5]]
-        ids = table.meta["id"].to_numpy()
+        ids = table.meta["id"].to_numpy()[df["entry"].to_numpy(dtype=int)]  # the rows the map set compares
         pts = df[axes].to_numpy(dtype=float)
         return {
             "feature_set": feature_set,
             "pca": use_pca,
             "axes": axes,
             "outlier_feature_set": out_fs,
+            "notes": notes,
             "points": [
                 {"id": str(i), "name": str(n), "x": float(p[0]), "y": float(p[1]), "z": float(p[2]),
                  "outlier": str(i) in marked}
