@@ -207,6 +207,7 @@ def outliers(
     scores = outlier_scores(table, feature_set=feature_set, k=k, glitch=glitch, body_map=body_map, unmapped=unmapped)
     top = scores.sort_values("rank").head(int(n)).reset_index(drop=True)
     top.attrs["notes"] = list(scores.attrs.get("notes", []))
+    top.attrs["n_scored"] = len(scores)  # the entries the set compares
     return top
 
 
