@@ -223,11 +223,16 @@ def test_mixed_skeletons(tmp_path, capsys):
     lib = str(tmp_path / "lib.fmd")
     rc, _ = run(["index", str(tmp_path / "takes"), "-o", lib, "--labels", str(tmp_path / "labels.csv"), "--fps", "120"])
     assert rc == EXIT_OK
-    rc, text = run(["search", "walk_02", "--library", lib, "-k", "3"])
+    rc, text = run(["search", "walk_02", "--library", lib, "-k", "3", "-f", "61-LOG-cons-nqua-norm"])
     assert rc == EXIT_OK and "note: 61-LOG-cons-nqua-norm compares channels" in text
     rc, text = run(["search", "walk_02", "--library", lib, "-k", "3", "-f", "29-LOG-cons-qua-norm"])
     assert rc == EXIT_OK and "note:" not in text
-    rc, _ = run(["evaluate", "--library", lib])
-    assert rc == EXIT_INPUT and "skeleton" in capsys.readouterr().err
+    # by default a library of several rigs is compared under a set that works across them, said in a note
+    rc, text = run(["search", "walk_02", "--library", lib, "-k", "3"])
+    assert rc == EXIT_OK and "compared under 31-LOG-cons-qua-norm" in text
+    rc, text = run(["evaluate", "--library", lib])
+    assert rc == EXIT_OK and "compared under 31-LOG-cons-qua-norm" in text
+    rc, _ = run(["evaluate", "--library", lib, "-f", "61-LOG-cons-nqua-norm"])
+    assert rc == EXIT_INPUT and "--skeleton" in capsys.readouterr().err
     rc, text = run(["evaluate", "--library", lib, "-f", "31-LOG-cons-qua-norm"])
     assert rc == EXIT_OK and "leave-one-out" in text

@@ -84,7 +84,7 @@ def test_library_info_counts_entries_skeletons_and_failures(client, lib):
     assert len(info["skeletons"]) == 2  # the AMC and BVH takes lay their channels out differently
     assert sum(g["entries"] for g in info["skeletons"]) == info["ok"]
     # across two skeletons the default is a body-part set, which compares them
-    assert info["default_feature_set"] == "31-LOG-cons-nqua-norm"
+    assert info["default_feature_set"] == "31-LOG-cons-qua-norm"
     assert "61-LOG-cons-nqua-norm" in info["feature_sets"] and info["max_upload_bytes"] == CAP_MB * 2**20
 
 
@@ -249,7 +249,7 @@ def test_map_is_map_data_with_outliers_marked(client, table):
     assert m["axes"] == list(want.columns[2:5]) and m["pca"] is False
     assert [p["name"] for p in m["points"]] == want["name"].tolist()
     np.testing.assert_allclose([p["x"] for p in m["points"]], want["e_all"].to_numpy(), rtol=1e-9)
-    scores = analysis.outlier_scores(table, feature_set="31-LOG-cons-nqua-norm", k=5)
+    scores = analysis.outlier_scores(table, feature_set=fmdistance.features.default_feature_set(table), k=5)
     top = set(scores.sort_values("rank")["name"].head(3))
     assert {p["name"] for p in m["points"] if p["outlier"]} == top
     pca = client.get("/api/map", params={"feature_set": "31-LOG-cons-nqua-norm"}).json()
@@ -263,7 +263,8 @@ def test_map_is_map_data_with_outliers_marked(client, table):
 
 def test_outliers_are_outlier_scores(client, table):
     rows = client.get("/api/outliers", params={"n": 50, "k": 3}).json()
-    want = analysis.outlier_scores(table, feature_set="31-LOG-cons-nqua-norm", k=3).sort_values("rank")
+    want = analysis.outlier_scores(table, feature_set=fmdistance.features.default_feature_set(table), k=3)
+    want = want.sort_values("rank")
     assert [r["name"] for r in rows] == want["name"].tolist()
     np.testing.assert_allclose([r["score"] for r in rows], want["score"].to_numpy(), rtol=1e-9)
     assert len(client.get("/api/outliers", params={"n": 2}).json()) == 2
@@ -374,7 +375,7 @@ def test_a_reindex_while_running_is_picked_up(lib, tmp_path):
             q = lib["queries"]["bvh"]
             r = c.post("/api/search", files={"file": (q.name, q.read_bytes())}).json()
             assert "feature_set" in r, r
-            assert r["feature_set"] == "31-LOG-cons-nqua-norm" and "compares channels" in r["note"]
+            assert r["feature_set"] == "31-LOG-cons-qua-norm" and "compares channels" in r["note"]
             assert len(r["hits"]) == min(10, n + 1)
             r = c.post("/api/search", files={"file": (q.name, q.read_bytes())},
                        data={"feature_set": "61-LOG-cons-nqua-norm"})  # fmt: skip
@@ -395,7 +396,7 @@ def test_the_report_is_built_on_request_and_served(client):
         time.sleep(1)
     assert s["status"] == "ready", s
     page = client.get(s["url"])
-    assert page.status_code == 200 and "Confusion matrix of 31-LOG-cons-nqua-norm" in page.text
+    assert page.status_code == 200 and "Confusion matrix of 31-LOG-cons-qua-norm" in page.text
     map3d = client.get("/report/files/map3d.html")
     assert map3d.status_code == 200 and "'unsafe-inline'" in map3d.headers["content-security-policy"]
     assert "'unsafe-inline'" not in client.get("/library").headers["content-security-policy"].split("script-src")[1]

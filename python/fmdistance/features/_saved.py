@@ -87,7 +87,9 @@ class SavedMetric:
             )
         except FMDistanceError as e:
             raise FMDistanceError(
-                f"{where} ({self.feature_set}, fitted on {self.library}) cannot be used here: {e}"
+                f"{where} ({self.feature_set}, fitted on {self.library}) cannot be used here: it was fitted on "
+                f"another feature layout ({e}). Fit a metric on this library: fmdistance fit-metric --library LIB "
+                "-o FILE"
             ) from None
         want = [str(c) for c in t.columns_]  # type: ignore[attr-defined]
         got = [str(c) for c in cols]
