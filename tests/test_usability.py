@@ -249,7 +249,9 @@ def test_every_option_has_help_and_defaults_are_shown():
     assert options_without_help(parser) == []
     sub = next(a for a in parser._actions if a.dest == "command").choices
     text = sub["search"].format_help()
-    assert "(default: 10)" in text and "(default: 61-LOG-cons-nqua-norm)" in text and "(default: table)" in text
+    flat = " ".join(text.split())
+    assert "(default: 10)" in text and "(default: table)" in text
+    assert "(default: 61-LOG-cons-nqua-norm on a library of one rig; 31-LOG-cons-qua-norm" in flat
     assert "(default: None)" not in text and "(default: False)" not in text
     assert "(default: y)" in sub["index"].format_help()
 

@@ -540,6 +540,7 @@ def outlier_part(scores: pd.DataFrame, n: int, k: int, feature_set: str) -> Repo
     sec.table(shown, {"kth_distance": ".3f", "log_energy": ".3f", "distance_z": ".2f", "energy_z": ".2f",
                       "glitch_score": ".2f", "score": ".2f"})  # fmt: skip
     part.csv("outliers.csv", ranked)
+    part.notes.extend(scores.attrs.get("notes", []))  # e.g. how many takes a rig that is not humanoid left out
     return part
 
 

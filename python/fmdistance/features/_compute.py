@@ -520,8 +520,13 @@ def warn_notes(notes: Iterable[str], stacklevel: int = 3) -> None:
 
 
 def _example(table: ProfileTable | None, idx) -> str:
+    """An example entry of a group: its file (folder and name: take names repeat across sources), else its name."""
     if table is None or idx is None or not len(idx):
         return ""
+    path = table.meta["path"].iloc[int(idx[0])] if "path" in table.meta else None
+    if isinstance(path, str) and path:
+        parts = path.replace("\\", "/").rstrip("/").split("/")
+        return f", e.g. {'/'.join(parts[-2:])}"
     return f", e.g. {table.meta['name'].iloc[int(idx[0])]!r}"
 
 
