@@ -141,7 +141,8 @@ def test_sweep_search_and_fit_metric_run_with_defaults(zoo, tmp_path, capsys):
     assert rc == EXIT_OK, err
     assert "fitted on 9 labelled of 10 entries" in text and "3 take(s) of rig" in text
     # one rig: its 3 takes of 3 classes are too few for the metric, said in words
-    rc, _, err = run(["fit-metric", "-l", lib, "-o", str(tmp_path / "m.fmm"), "--skeleton", zoo["sigs"]["smpl"]], capsys)
+    smpl = zoo["sigs"]["smpl"]
+    rc, _, err = run(["fit-metric", "-l", lib, "-o", str(tmp_path / "m.fmm"), "--skeleton", smpl], capsys)
     assert rc == 1 and "(3) than classes (3)" in err
 
 

@@ -260,7 +260,8 @@ def test_rigs_are_compared_on_the_joints_all_have(takes):
         assert c not in cols
     assert {"root", "lfemur", "rradius", "lwrist", "head", "thorax"} <= set(cols)
     note = " ".join(fm.notes_)
-    assert "lthumb (not in rig" in note and "lhand (not in rig" in note and "'s1'" in note and "'m1'" in note
+    assert "lthumb (not in rig" in note and "lhand (not in rig" in note
+    assert "/smpl-1.bvh" in note and "/mixamo-1.bvh" in note
     x = fm.transform(tab)
     np.testing.assert_allclose(x[0], x[1], atol=1e-9)  # same motion, same joints compared
     with pytest.raises(F.FeatureSetError, match="lthumb"):
