@@ -6,6 +6,7 @@ neighbours, and markup in names and labels stays text. Screenshots of each page 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import time
 from pathlib import Path
@@ -323,9 +324,14 @@ def test_outliers_report_api_and_missing_pages(page, server, ids, shots):
     _ready(page)
     rows = page.locator("#otable tbody tr")
     assert rows.count() == 20  # every take with a profile
+    # the CLI's columns: the glitch take carries a glitch score; takes are named by source file
+    head = page.locator("#otable thead").inner_text()
+    assert "glitch score" in head and "take (source file)" in head
+    glitch = page.locator("#otable tbody tr", has_text=GLITCH_NAME)
+    assert glitch.locator("a").inner_text() == f"bvh/{GLITCH_NAME}.bvh"
     page.screenshot(path=str(shots / "outliers.png"), full_page=True)
     first = rows.first.locator("a")
-    name = first.inner_text()
+    name = Path(first.inner_text()).stem
     first.click()
     _ready(page)
     assert page.locator("h1").inner_text().startswith(name)
@@ -339,3 +345,40 @@ def test_outliers_report_api_and_missing_pages(page, server, ids, shots):
     page.screenshot(path=str(shots / "api.png"), full_page=True)
     page.goto(server.url + "/take/0123456789ab")
     assert "Not found" in page.locator("h1").inner_text()
+
+
+@pytest.fixture(scope="module")
+def mixed_server(tmp_path_factory):
+    """A library of two humanoid rigs and a crab, built in code."""
+    import rigs
+    from fmdistance.library import index_library
+
+    d = tmp_path_factory.mktemp("mixedweb")
+    for conv in ("mixamo", "smpl"):
+        for seed in (1, 2, 3):
+            rigs.write_rig(d / "takes" / conv / f"take_{seed}.bvh", rigs.CONVENTIONS[conv], seed=seed)
+    joints, pos = rigs.crab()
+    for seed in (1, 2):
+        rigs.write_rig(d / "takes" / "crab" / f"take_{seed}.bvh", joints, positions=pos, seed=seed)
+    index_library([d / "takes"], d / "mixed.fmd", progress=False)
+    s = Server(d / "mixed.fmd")
+    yield s
+    s.stop()
+
+
+def test_outliers_and_map_pages_on_a_library_with_a_crab(page, mixed_server, shots):
+    page.goto(mixed_server.url + "/outliers")
+    _ready(page)
+    rows = page.locator("#otable tbody tr")
+    assert rows.count() == 6  # the crab's 2 takes are left out, with a note saying so
+    assert "Scored under 31-LOG-cons-qua-norm" in page.locator("#ofs").inner_text()
+    assert "2 take(s) of rig" in page.locator("#outliers .note").first.inner_text()
+    files = rows.locator("td:nth-child(2) a").all_inner_texts()
+    assert sorted(files) == sorted(f"{c}/take_{s}.bvh" for c in ("mixamo", "smpl") for s in (1, 2, 3))
+    page.screenshot(path=str(shots / "outliers-mixed.png"), full_page=True)
+    page.goto(mixed_server.url + "/map")
+    _ready(page)
+    assert "2 take(s) of rig" in page.locator("#mapstatus .note").first.inner_text()
+    marked = [t for t in page.locator("#outlist a").all_inner_texts() if t != "all scores"]
+    assert marked and all(re.search(r"\b(mixamo|smpl)/take_\d\.bvh$", t) for t in marked)  # files, not names
+    page.screenshot(path=str(shots / "map-mixed.png"), full_page=True)

@@ -431,7 +431,11 @@ def map_points(
             except FMDistanceError as e:  # e.g. too few takes the outlier set compares: the map still draws
                 out, said = [], [f"outliers not marked: {e}"]
             marked = {r["id"] for r in out[: int(n_outliers)]}
-            notes += [n for n in said if n not in notes]
+            notes += said
+        # the takes left out, once (both sets leave out the same rigs); the joint-by-joint detail is the CLI's
+        seen: set[str] = set()
+        notes = [n for n in notes if ("leaves out" in n or "not marked" in n)
+                 and not (n.split(" ", 1)[-1] in seen or seen.add(n.split(" ", 1)[-1]))]  # fmt: skip
         axes = [str(c) for c in df.columns[2:5]]
         ids = table.meta["id"].to_numpy()[df["entry"].to_numpy(dtype=int)]  # the rows the map set compares
         pts = df[axes].to_numpy(dtype=float)

@@ -11,6 +11,7 @@
     [info, takes] = await Promise.all([FMD.library(), FMD.api("/api/takes?status=ok")]);
   } catch (e) { FMD.showError(main, e); return; }
   const byId = new Map(takes.takes.map((t) => [t.id, t]));
+  const fileOf = (p) => (byId.get(p.id) || {}).path || p.name; // names repeat across sources: say the file
   const fs = FMD.featureSelect(info, FMD.param("feature_set", info.map_feature_set), "fs");
   const pca = el("select", { id: "pca" }, [["", "when not 3-D"], ["true", "always"], ["false", "never"]].map(([v, t]) => el("option", { value: v, selected: v === FMD.param("pca", "") }, t)));
   const colour = el("select", { id: "colour" }, info.colour_columns.map((c) => el("option", { value: c, selected: c === FMD.param("colour", "label") }, c)));
@@ -38,11 +39,12 @@
     history.replaceState(null, "", location.pathname + FMD.qs({ feature_set: fs.value, pca: pca.value, colour: colour.value, outliers: nOut.value, skeleton, highlight }));
     let m;
     try { m = await FMD.api("/api/map" + u); } catch (e) { FMD.showError(status, e); Plotly.purge(plot); return; }
-    status.replaceChildren(el("div", { class: "muted" }, `${m.points.length} takes under ${m.feature_set}` + (m.pca ? " (first three principal components)" : "") + `; outliers by ${m.outlier_feature_set}.`));
+    status.replaceChildren(el("div", { class: "muted" }, `${m.points.length} takes under ${m.feature_set}` + (m.pca ? " (first three principal components)" : "") + `; outliers by ${m.outlier_feature_set}.`),
+      ...(m.notes || []).map((t) => el("p", { class: "note" }, "note: " + t)));
     const c = colour.value;
     const pts = m.points.map((p) => ({ ...p, v: valueOf(byId.get(p.id), c) }));
     const numeric = pts.length > 0 && pts.every((p) => p.v === null || typeof p.v === "number") && pts.some((p) => typeof p.v === "number") && c !== "label";
-    const hover = (p) => `<b>${FMD.escapeHtml(p.name)}</b><br>${FMD.escapeHtml(c)}: ${FMD.escapeHtml(p.v ?? "(none)")}`;
+    const hover = (p) => `<b>${FMD.escapeHtml(fileOf(p))}</b><br>${FMD.escapeHtml(c)}: ${FMD.escapeHtml(p.v ?? "(none)")}`;
     const base = (list) => ({ type: "scatter3d", mode: "markers", x: list.map((p) => p.x), y: list.map((p) => p.y), z: list.map((p) => p.z),
       customdata: list.map((p) => p.id), text: list.map(hover), hovertemplate: "%{text}<extra></extra>" });
     const traces = [];
@@ -55,7 +57,7 @@
       keys.forEach((k, i) => traces.push({ ...base(groups.get(k)), name: FMD.escapeHtml(k), marker: { size: 4, color: k === "(none)" ? "#b0b6c2" : PALETTE[i % PALETTE.length], line: { width: 0 } } }));
     }
     const outs = pts.filter((p) => p.outlier);
-    if (outs.length) traces.push({ ...base(outs), name: "outlier", mode: "markers+text", text: outs.map((p) => FMD.escapeHtml(p.name)), hovertext: outs.map(hover), hovertemplate: "%{hovertext}<extra>outlier</extra>",
+    if (outs.length) traces.push({ ...base(outs), name: "outlier", mode: "markers+text", text: outs.map((p) => FMD.escapeHtml(fileOf(p))), hovertext: outs.map(hover), hovertemplate: "%{hovertext}<extra>outlier</extra>",
       textposition: "top center", textfont: { color: "#c62f2f", size: 10 }, marker: { size: 7, symbol: "diamond-open", color: "#c62f2f", line: { width: 2 } } });
     const hl = pts.find((p) => p.id === highlight);
     if (hl) traces.push({ ...base([hl]), name: "this take", mode: "markers+text", text: [FMD.escapeHtml(hl.name)], hovertext: [hover(hl)], hovertemplate: "%{hovertext}<extra></extra>", textposition: "top center", marker: { size: 11, color: "#f2c200", line: { color: "#1d2330", width: 2 } } });
@@ -65,7 +67,7 @@
     const gd = await Plotly.react(plot, traces, layout, { displaylogo: false, responsive: true });
     gd.removeAllListeners && gd.removeAllListeners("plotly_click");
     gd.on("plotly_click", (ev) => { const p = ev.points && ev.points[0]; if (p && p.customdata) location.href = `/take/${encodeURIComponent(p.customdata)}`; });
-    outList.replaceChildren(outs.length ? el("p", {}, "Outliers marked: ", ...outs.map((p, i) => [i ? ", " : "", FMD.takeLink(p.id, p.name)]), " (", el("a", { href: "/outliers" }, "all scores"), ")") : "");
+    outList.replaceChildren(outs.length ? el("p", {}, "Outliers marked: ", ...outs.map((p, i) => [i ? ", " : "", FMD.takeLink(p.id, fileOf(p))]), " (", el("a", { href: "/outliers" }, "all scores"), ")") : "");
     document.body.dataset.ready = "1";
     document.body.dataset.points = String(pts.length);
   }
