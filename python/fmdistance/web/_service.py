@@ -433,9 +433,11 @@ def map_points(
             marked = {r["id"] for r in out[: int(n_outliers)]}
             notes += said
         # the takes left out, once (both sets leave out the same rigs); the joint-by-joint detail is the CLI's
-        seen: set[str] = set()
-        notes = [n for n in notes if ("leaves out" in n or "not marked" in n)
-                 and not (n.split(" ", 1)[-1] in seen or seen.add(n.split(" ", 1)[-1]))]  # fmt: skip
+        kept: dict[str, str] = {}
+        for n in notes:
+            if "leaves out" in n or "not marked" in n:
+                kept.setdefault(n.split(" ", 1)[-1], n)  # the same words after the set's name: said once
+        notes = list(kept.values())
         axes = [str(c) for c in df.columns[2:5]]
         ids = table.meta["id"].to_numpy()[df["entry"].to_numpy(dtype=int)]  # the rows the map set compares
         pts = df[axes].to_numpy(dtype=float)
