@@ -318,3 +318,16 @@ def test_web_outliers_agree_with_the_cli(web, zoo):
     np.testing.assert_allclose([r["score"] for r in rows], [r["score"] for r in cli_rows], rtol=1e-9)
     one = web.get("/api/outliers", params={"n": 10, "k": 1, "skeleton": zoo["sigs"]["crab"][:6]})
     assert one.status_code == 200 and one.headers["x-fmdistance-feature-set"] == F.DEFAULT_FEATURE_SET
+
+
+def test_web_neighbours_of_a_crab_under_the_default(web):
+    takes = {t["path"]: t["id"] for t in web.get("/api/takes").json()["takes"]}
+    crab = next(i for p, i in takes.items() if p.endswith("crab/take_1.bvh"))
+    r = web.get(f"/api/takes/{crab}/neighbours", params={"k": 2})
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["feature_set"] == F.DEFAULT_FEATURE_SET and "not humanoid" in body["note"]
+    assert {h["id"] for h in body["hits"]} <= {i for p, i in takes.items() if "/crab/" in p}
+    human = next(i for p, i in takes.items() if p.endswith("smpl/take_1.bvh"))
+    body = web.get(f"/api/takes/{human}/neighbours", params={"k": 2}).json()
+    assert body["feature_set"] == MIXED_DEFAULT and body["hits"][0]["name"] == "take_1"

@@ -163,7 +163,7 @@ def take_neighbours(
     snap = _snap(request)
     _known(snap, take_id)
     fs = feature_set or S.default_feature_set(snap.table)
-    return S.neighbours(snap, take_id, k=k, feature_set=fs, pca=pca)
+    return S.neighbours(snap, take_id, k=k, feature_set=fs, pca=pca, fallback=feature_set is None)
 
 
 @router.post("/search", response_model=M.SearchResult, responses={**_ERRORS, 413: {"model": M.Problem}},

@@ -245,6 +245,14 @@ def _run_search(
     try:
         hits, note = run(feature_set)
     except FMDistanceError:
+        if fallback and parse_feature_set(feature_set).cross_skeleton:
+            # the default for several rigs compares humans: a take of another body is compared with its own rig
+            hits, note = run(DEFAULT_FEATURE_SET)
+            note = (
+                f"this take's rig is not humanoid, and {feature_set} compares humans: searched with "
+                f"{DEFAULT_FEATURE_SET} among the takes of its own rig" + (f" ({note})" if note else "")
+            )
+            return hits, note, DEFAULT_FEATURE_SET
         if not fallback or isinstance(query, int) or parse_feature_set(feature_set).cross_skeleton:
             raise
         hits, note = run(CROSS_FEATURE_SET)
@@ -257,11 +265,14 @@ def _run_search(
     return hits, note, feature_set
 
 
-def neighbours(snap: Snapshot, take_id: str, *, k: int, feature_set: str, pca: int | None) -> dict[str, Any]:
-    """The k nearest other entries of an entry."""
+def neighbours(
+    snap: Snapshot, take_id: str, *, k: int, feature_set: str, pca: int | None, fallback: bool = False
+) -> dict[str, Any]:
+    """The k nearest other entries of an entry (``fallback``: the set is the default, which may give way)."""
     row = snap.row(take_id)
     _require_ok(row)
-    hits, note, feature_set = _run_search(snap, snap.table_row_of[take_id], k=k, feature_set=feature_set, pca=pca)
+    hits, note, feature_set = _run_search(snap, snap.table_row_of[take_id], k=k, feature_set=feature_set, pca=pca,
+                                          fallback=fallback)  # fmt: skip
     return {
         "query": {"kind": "entry", "id": take_id, "name": _clean(row["name"]), "label": _clean(row["label"])},
         "feature_set": feature_set,
