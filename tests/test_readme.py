@@ -51,7 +51,7 @@ def test_readme_commands_name_real_options():
     for line in re.findall(r"^fmdistance (.+)$", text, flags=re.M):
         words = line.split("#")[0].split()
         cmd = commands[words[0]]
-        if words[0] == "datasets":
+        if words[0] == "datasets" and len(words) > 1:  # bare `datasets` lists what it can fetch
             cmd = next(a for a in cmd._actions if a.dest == "dataset").choices[words[1]]
         known = {o for a in cmd._actions for o in a.option_strings}
         for w in words:
