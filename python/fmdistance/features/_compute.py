@@ -537,9 +537,8 @@ def _not_humanoid(spec: FeatureSpec, rigs) -> str:
         parts.append(f"rig {skel.signature} ({count}{_example(table, idx)}): {bm.rig.reason}")
     return (
         f"{spec.name} compares body parts and joints of humans; not humanoid: " + "; ".join(parts) + ". Body-part "
-        "and per-joint sets (3, 4, 29, 31) leave such takes out: search, evaluate, sweep, outliers and report do so "
-        "(fmdistance.features.select_entries in the API); a per-channel set (59, 61, 62) compares them within "
-        "their own rig"
+        "and per-joint sets (3, 4, 29, 31) leave such takes out: search, evaluate, sweep, outliers and report do so; "
+        "a per-channel set (59, 61, 62) compares them within their own rig (--skeleton SIG -f 61-LOG-cons-nqua-norm)"
     )
 
 
@@ -591,8 +590,8 @@ def _compute(
         raise FeatureSetError(
             f"{spec.name} compares channel by channel, so all entries must share one skeleton signature; "
             f"this library has {len(groups)} skeleton groups:\n{group_message(table)}\n"
-            "Compute it per group (ProfileTable.subset), or use a set that works across skeletons "
-            "(3, 4, 29 or 31)."
+            "Pick one rig (--skeleton SIG on the command line or in the web app), or use a set that works "
+            "across skeletons (3, 4, 29 or 31: -f 31-LOG-cons-qua-norm)."
         )
     if spec.cross_skeleton and (spec.kind != "plus" or len(groups) > 1 or (layout and layout.mode == "canonical")):
         bad = []
