@@ -331,3 +331,15 @@ def test_web_neighbours_of_a_crab_under_the_default(web):
     human = next(i for p, i in takes.items() if p.endswith("smpl/take_1.bvh"))
     body = web.get(f"/api/takes/{human}/neighbours", params={"k": 2}).json()
     assert body["feature_set"] == MIXED_DEFAULT and body["hits"][0]["name"] == "take_1"
+
+
+def test_a_library_without_a_humanoid_rig_says_which_options_work(zoo, tmp_path, capsys):
+    lib = tmp_path / "beasts.fmd"
+    rc, text, _ = run(["index", str(zoo["takes"] / "crab"), str(zoo["takes"] / "dog"), "-o", str(lib)])
+    assert rc == EXIT_OK, text
+    rc, _, err = run(["outliers", "-l", str(lib), "-k", "1"], capsys)
+    assert rc == 1 and "no rig of this library is humanoid" in err and "Traceback" not in err
+    assert f"--skeleton {zoo['sigs']['crab']}" in err and "-f 61-LOG-cons-nqua-norm" in err
+    rc, text, err = run(["outliers", "-l", str(lib), "-k", "1", "--skeleton", zoo["sigs"]["dog"]], capsys)
+    assert rc == EXIT_OK, err
+    assert "2 most unusual of 2 takes (61-LOG-cons-nqua-norm" in text
