@@ -382,3 +382,15 @@ def test_outliers_and_map_pages_on_a_library_with_a_crab(page, mixed_server, sho
     marked = [t for t in page.locator("#outlist a").all_inner_texts() if t != "all scores"]
     assert marked and all(re.search(r"\b(mixamo|smpl)/take_\d\.bvh$", t) for t in marked)  # files, not names
     page.screenshot(path=str(shots / "map-mixed.png"), full_page=True)
+    # a crab's Take page: its neighbours under the default come from its own rig
+    import json
+    import urllib.request
+
+    with urllib.request.urlopen(mixed_server.url + "/api/takes", timeout=60) as r:
+        crab = next(t["id"] for t in json.load(r)["takes"] if t["path"].endswith("crab/take_1.bvh"))
+    page.goto(mixed_server.url + f"/take/{crab}")
+    page.wait_for_selector("body[data-neighbours]", state="attached", timeout=60000)
+    assert page.locator("body").get_attribute("data-neighbours") == "1"
+    assert "take_2" in page.locator("#neighbours").inner_text() and "not humanoid" in page.locator(
+        "#neighbours").inner_text()
+    page.screenshot(path=str(shots / "take-crab.png"), full_page=True)

@@ -112,7 +112,7 @@
     out.replaceChildren(el("p", { class: "spinner" }, "Searching..."));
     try {
       const [r, poses] = await Promise.all([
-        FMD.api(`/api/takes/${encodeURIComponent(t.id)}/neighbours` + FMD.qs({ k: k.value, feature_set: fs.value })),
+        FMD.api(`/api/takes/${encodeURIComponent(t.id)}/neighbours` + FMD.qs({ k: k.value, feature_set: fs.value !== info.default_feature_set ? fs.value : "" })), // the default may give way (a rig that is not humanoid)
         FMD.api(`/api/takes/${encodeURIComponent(t.id)}/poses`).catch(() => null)]);
       lastQuery = searchEntry;
       if (mine !== request) return;

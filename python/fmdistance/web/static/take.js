@@ -188,7 +188,7 @@
     nbBox.replaceChildren(el("p", { class: "spinner" }, "Searching..."));
     allBtn.disabled = true;
     try {
-      const r = await FMD.api(`/api/takes/${encodeURIComponent(id)}/neighbours` + FMD.qs({ k: kIn.value, feature_set: fsSel.value }));
+      const r = await FMD.api(`/api/takes/${encodeURIComponent(id)}/neighbours` + FMD.qs({ k: kIn.value, feature_set: fsSel.value !== info.default_feature_set ? fsSel.value : "" }));
       if (mine !== nbRequest) return;
       const rows = r.hits.map((h) => el("tr", { dataset: { id: h.id } },
         el("td", { class: "num" }, h.rank), el("td", {}, FMD.takeLink(h.id, h.name)), el("td", {}, h.label || ""),
