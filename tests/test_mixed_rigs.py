@@ -343,3 +343,20 @@ def test_a_library_without_a_humanoid_rig_says_which_options_work(zoo, tmp_path,
     rc, text, err = run(["outliers", "-l", str(lib), "-k", "1", "--skeleton", zoo["sigs"]["dog"]], capsys)
     assert rc == EXIT_OK, err
     assert "2 most unusual of 2 takes (61-LOG-cons-nqua-norm" in text
+
+
+def test_a_warm_search_with_the_default_starts_without_pandas(zoo):
+    import os
+    import subprocess
+    import sys
+
+    lib = str(zoo["library"])
+    assert run(["search", "smpl/take_1.bvh", "-l", lib, "-k", "2"])[0] == EXIT_OK  # fills the feature cache
+    code = (
+        "import sys; from fmdistance.cli import main; "
+        f"rc = main(['search', 'smpl/take_1.bvh', '-l', {lib!r}, '-k', '2']); "
+        "print('PANDAS', 'pandas' in sys.modules, rc)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=os.environ.copy())
+    assert "PANDAS False 0" in out.stdout, out.stdout + out.stderr
+    assert f"under {MIXED_DEFAULT}" in out.stdout and "compared under" in out.stdout

@@ -316,7 +316,7 @@ def cmd_search(args, out) -> int:
                        "keep_leading_frames": args.keep_leading_frames}  # fmt: skip
     fast_set = args.feature_set
     if fast_set is None and args.library.is_file():
-        from .features._default import default_feature_set, default_note
+        from ._feature_defaults import default_feature_set, default_note
         from .search._cache import FeatureCache
 
         meta = FeatureCache(args.library).meta()
