@@ -30,14 +30,6 @@ FEATURE_SET_HELP = ("feature set name (the paper's 114, such as 31-LOG-cons-qua-
 LIBRARY_HELP = "library file made by fmdistance index"
 
 
-def _table(path, args=None):
-    """The library's table and (body_map, unmapped) from the command line or the library's settings."""
-    from ..library import Library
-
-    lib = Library.open(path)
-    return lib.table(), rig_options(args, lib.settings) if args is not None else (None, "drop")
-
-
 def _notes(notes, fmt: str, out) -> None:
     import sys
 
@@ -75,8 +67,8 @@ def _selected(args, out):
     lib = Library.open(args.library)
     body_map, unmapped = rig_options(args, lib.settings)
     table, feature_set, notes = choose(lib.table(), args, body_map=body_map)
-    _notes(notes, getattr(args, "output", "table") if getattr(args, "output", "table") in ("csv", "json") else
-           "table", out)  # fmt: skip
+    fmt = args.output if args.output in ("csv", "json") else "table"  # report's --output is its folder
+    _notes(notes, fmt, out)
     return table, feature_set, body_map, unmapped
 
 
