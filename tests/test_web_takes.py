@@ -14,6 +14,7 @@ pytest.importorskip("uvicorn", reason="the web extra is not installed (pip insta
 httpx = pytest.importorskip("httpx", reason="the web tests talk HTTP with httpx (pip install httpx)")
 
 from fmdistance import cli  # noqa: E402
+from fmdistance._feature_defaults import MIXED_RIG_FEATURE_SET as CROSS_DEFAULT  # noqa: E402
 from fmdistance.evaluation import resolve_protocol  # noqa: E402
 from webtools import BIND_FRAMES, BIND_NAME, META_COLUMNS, Server, build_metadata_library  # noqa: E402
 
@@ -117,5 +118,5 @@ def test_a_rig_that_is_not_humanoid_is_compared_with_its_own_rig(client, takes):
     assert "\n" not in detail and len(detail) < 250 and "dog_01" not in detail  # about this take only
     # the humans are still compared under the cross-skeleton default
     walk = client.get(f"/api/takes/{takes['walk_01']['id']}/neighbours").json()
-    assert walk["feature_set"] == "31-LOG-cons-nqua-norm" and {"crab_01", "dog_01"}.isdisjoint(
+    assert walk["feature_set"] == CROSS_DEFAULT and {"crab_01", "dog_01"}.isdisjoint(
         h["name"] for h in walk["hits"])  # fmt: skip
