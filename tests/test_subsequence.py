@@ -85,10 +85,11 @@ def test_blocks_leave_out_a_bind_pose(tmp_path: Path) -> None:
 
 def test_a_piece_of_a_long_take_finds_its_own_position(session) -> None:
     out, _, spans = session
-    s = WindowSearch().fit(out)
+    s = WindowSearch(keep_self=True).fit(out)
     for a, b in ((3.0, 5.0), (10.5, 14.5), (1.25, 2.25)):
         hits = s.find(f"session@{a:g}-{b:g}", k=5)
         top = hits.iloc[0]
+        assert hits.attrs["n_excluded"] == 0 and hits.attrs["grid_s"] == 0.25 and (hits["grid_s"] == 0.25).all()
         assert top["name"] == "session" and top["start_s"] == pytest.approx(a) and top["distance"] < 1e-3
         assert top["length_s"] == pytest.approx(b - a) and top["start_frame"] == round(a * 120)
         assert top["end_frame"] == round(b * 120) + 4 and top["search"] == "exact"
@@ -100,7 +101,8 @@ def test_a_take_finds_its_action_in_the_long_take(session) -> None:
     s = WindowSearch().fit(out)
     hits = s.find(str(takes / "bvh" / "kick_00.bvh"), k=10)
     assert (hits["distance"].diff().dropna() >= 0).all()
-    assert hits.attrs["window_s"] in (2.0, 4.0, 8.0)
+    # the window is as long as the query (on the 0.25 s grid), not a length of a fixed set
+    assert hits.attrs["window_s"] == round((hits.attrs["query_duration_s"] - 4 / 120) * 4) / 4
     # a whole entry: where else it happens (its own take left out), also through MotionSearch.find
     others = fmdistance.MotionSearch().find("kick_00", k=5, library=out, length=2)
     assert len(others) == 5 and "kick_00" not in set(others["name"]) and np.isfinite(others["distance"]).all()
@@ -165,17 +167,25 @@ def test_an_old_library_without_windows_gets_them_on_reindex(tmp_path: Path, cap
 
 def test_cli_json_contract(session, capsys) -> None:
     out, _, _ = session
-    assert main(["find", "session@3-5", "-l", str(out), "-k", "3", "-O", "json"]) == 0
+    assert main(["find", "session@3-5", "-l", str(out), "-k", "3", "-O", "json", "--keep-self"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert len(rows) == 3
-    for key in ("name", "path", "start_s", "end_s", "start_frame", "end_frame", "distance", "length_s", "search"):
+    for key in ("name", "path", "start_s", "end_s", "start_frame", "end_frame", "distance", "length_s", "search",
+                "match", "grid_s"):  # fmt: skip
         assert key in rows[0]
     assert rows[0]["name"] == "session" and rows[0]["start_s"] == 3.0 and rows[0]["search"] == "exact"
+    assert all(r["grid_s"] == 0.25 for r in rows)
+    # by default the piece does not find itself: hits in session never overlap 3-5 s, and stderr says so
+    assert main(["find", "session@3-5", "-l", str(out), "-k", "5", "-O", "json"]) == 0
+    captured = capsys.readouterr()
+    rows = json.loads(captured.out)
+    assert all(r["name"] != "session" or r["end_s"] <= 3.0 + 4 / 120 + 1e-9 or r["start_s"] >= 5.0 for r in rows)
+    assert "left out (trivial matches" in captured.err
     assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1"]) == 0
     text = capsys.readouterr().out
-    assert "1 s windows" in text and "session" in text
+    assert "1 s windows" in text and "session" in text and "0.25 s grid" in text
     # refined by default (the 2 s piece found whole through 1 s windows); --no-refine: one window each
-    assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1", "-O", "json"]) == 0
+    assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1", "-O", "json", "--keep-self"]) == 0
     assert json.loads(capsys.readouterr().out)[0]["length_s"] == 2.0
     assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1", "--no-refine", "-O", "json"]) == 0
     assert {r["length_s"] for r in json.loads(capsys.readouterr().out)} == {1.0}
@@ -199,14 +209,18 @@ def test_cli_errors_are_clear(session, capsys, query: str, message: str) -> None
     assert message in err and "Traceback" not in err
 
 
-def test_query_longer_than_any_take(session, tmp_path: Path, capsys) -> None:
+def test_query_longer_than_any_take_compares_whole_takes(session, tmp_path: Path, capsys) -> None:
+    """A query longer than every take: each take is compared over its whole length, and the hit says so."""
     out, takes, _ = session
     long, _ = join_motions([make_motion(k, seed=3) for k in KINDS * 2])
     path = write_bvh(tmp_path / "longer.bvh", long)
-    assert main(["find", str(path), "-l", str(out)]) == 1
-    assert "longer than any take" in capsys.readouterr().err
-    assert main(["find", "session", "-l", str(out), "--length", "500"]) == 1
-    assert "longer than any take" in capsys.readouterr().err
+    assert main(["find", str(path), "-l", str(out), "-k", "13", "-O", "json"]) == 0
+    captured = capsys.readouterr()
+    rows = json.loads(captured.out)
+    assert len(rows) == 13 and {r["match"] for r in rows} == {"whole take"} and "whole length" in captured.err
+    assert all(r["start_frame"] == 0 for r in rows)
+    hits = WindowSearch().fit(out).find("session", k=5, length=500)
+    assert (hits["match"] == "whole take").all() and "session" not in set(hits["name"])
 
 
 def test_parse_query() -> None:
@@ -289,20 +303,23 @@ def test_a_query_of_another_rig_under_a_cross_rig_set(session, tmp_path: Path) -
 def test_refinement_recovers_a_piece_searched_at_another_length(session, a, b, length) -> None:
     """Searched with windows of another length, the hit's extent is refined to the piece itself."""
     out, _, _ = session
-    s = WindowSearch().fit(out)
+    s = WindowSearch(keep_self=True).fit(out)
     top = s.find(f"session@{a:g}-{b:g}", k=3, length=length).iloc[0]
     assert top["name"] == "session" and top["distance"] < 1e-3
     assert top["start_s"] == pytest.approx(a) and top["length_s"] == pytest.approx(b - a)
     assert top["start_frame"] == round(a * 120) and top["end_frame"] == round(b * 120) + 4
     plain = s.find(f"session@{a:g}-{b:g}", k=3, length=length, refine=False)
-    assert (plain["length_s"] == length).all() and plain.attrs["window_s"] == length
+    whole = plain["match"] == "whole take"  # takes shorter than the window: compared over all of them
+    assert (plain["length_s"][~whole] == length).all() and (plain["length_s"][whole] < length).all()
+    assert plain.attrs["window_s"] == length
 
 
 def test_refined_hits_cover_more_of_their_segment(session) -> None:
-    """Whole takes as queries: refined hits overlap the true segment of their action at least as well
-    as the fixed windows do, on average, and never overlap one another in a take."""
+    """Whole takes as queries, searched with windows of a fixed set of lengths: refined hits overlap the
+    true segment of their action at least as well as the fixed windows do, on average, and never overlap
+    one another in a take."""
     out, takes, spans = session
-    s = WindowSearch().fit(out)
+    s = WindowSearch(lengths=fmdistance.subsequence.DEFAULT_LENGTHS).fit(out)
 
     def iou(h, seg) -> float:
         inter = max(0.0, min(h["end_s"], seg[1]) - max(h["start_s"], seg[0]))

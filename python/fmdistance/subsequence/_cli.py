@@ -65,13 +65,20 @@ def add_parsers(sub) -> None:
         "--length",
         type=positive_float,
         metavar="S",
-        help="window length in seconds (default: of the library's lengths, the nearest the query's)",
+        help="window length in seconds (default: the query's own, or of the library's lengths the nearest it); "
+        "takes shorter than it are compared over their whole length",
     )
     p.add_argument(
         "--windows",
         type=_lengths,
         metavar="S,S,...",
-        help="window lengths to choose from (default: the library's, else 1,2,4,8)",
+        help="window lengths to choose from, e.g. 1,2,4,8 (default: the library's --windows, else the query's own "
+        "length)",
+    )
+    p.add_argument(
+        "--keep-self",
+        action="store_true",
+        help="keep the windows of the query's own take that overlap it (default: left out, and counted)",
     )
     p.add_argument(
         "--overlap",
@@ -174,18 +181,20 @@ def cmd_find(args, out) -> int:
     body_map, unmapped = rig_options(args, lib.settings)
     s = WindowSearch(feature_set=args.feature_set, lengths=args.windows, overlap=args.overlap, refine=args.refine,
                      body_map=body_map, unmapped=unmapped).fit(lib)  # fmt: skip
-    res = s.find(args.query, k=args.k, length=args.length, **_read(args))
+    res = s.find(args.query, k=args.k, length=args.length, keep_self=args.keep_self, **_read(args))
     _notes(res.attrs.get("notes", []), args.output, out)
-    cols = ["rank", "name", "label", "start_s", "end_s", "start_frame", "end_frame", "length_s", "distance", "search",
-            "path"]  # fmt: skip
+    cols = ["rank", "name", "label", "start_s", "end_s", "start_frame", "end_frame", "length_s", "distance", "match",
+            "grid_s", "search", "path"]  # fmt: skip
     res = res[[c for c in cols if c in res.columns]]
     if args.output == "table":
         a = res.attrs
         how = f"{a['window_s']:g} s windows"
         how = f"hits ({how}, extents refined)" if a.get("refined") else how
-        print(f"{len(res)} best {how} for {a['query']} ({a['query_duration_s']:.2f} s) under "
-              f"{args.feature_set}, among {a['n_windows']} windows of {a['n_takes']} takes ({a['search']} search):",
-              file=out)  # fmt: skip
+        span = a.get("query_span")
+        piece = f", read as {span[0]:.2f}-{span[1]:.2f} s" if span else ""
+        print(f"{len(res)} best {how} for {a['query']} ({a['query_duration_s']:.2f} s{piece}) under "
+              f"{args.feature_set}, among {a['n_windows']} windows of {a['n_takes']} takes ({a['search']} search; "
+              f"starts and lengths on a {a['grid_s']:g} s grid):", file=out)  # fmt: skip
         shown = res.copy()
         for c in ("start_s", "end_s", "length_s"):
             shown[c] = shown[c].round(2)

@@ -1,11 +1,20 @@
 """``find``: the windows of a library's takes that best match a query, one hit per event.
 
 A query (a file, a library entry, or ``ENTRY@START-END`` in seconds: a piece of an entry) becomes
-one energy vector; the windows compared with it are those of the configured length nearest its
-duration (or the length asked for), at every block of every take. Features and normalisation are
-the take features' (``norm`` z-scaling fitted on the windows of that length). Search is exact
+one energy vector; the windows compared with it are as long as the query (in blocks of the
+library's grid; or the configured length nearest its duration, or the length asked for), at every
+block of every take; a take shorter than that is compared over its whole length (one window, its
+hit's ``match`` says ``"whole take"``). Features and normalisation are the take features' (``norm``
+z-scaling fitted on the library's windows of that length only, never on the query). Search is exact
 (brute force over all windows); hits of one take never overlap by more than ``overlap`` of the
 window length (greedy non-maximum suppression), so one event is one hit.
+
+Positions are on the library's grid: a window starts at a block (``grid_s``, 0.25 s unless the
+library was indexed with another ``--window-hop``; every hit carries it), and a query piece is read
+from the block nearest each of its ends (``attrs["query_span"]``). Ties are broken by the library
+row (:attr:`WindowSearch.table_` order), then the start. A piece of an entry (or a whole entry) as
+the query leaves out the windows of its own take that overlap it (the whole take for a whole entry:
+trivial matches), and says how many (``attrs["n_excluded"]``; ``keep_self=True`` keeps them).
 """
 
 from __future__ import annotations
@@ -28,12 +37,15 @@ from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ROOT_COLUMNS
 from ._features import check_energy_set, energy_features, extent_energies, window_energies
-from ._windows import DEFAULT_LENGTHS, read_windows, windows_path
+from ._windows import read_windows, windows_path
 
 __all__ = ["WindowSearch", "parse_query", "Query", "EXACT_LIMIT"]
 
-#: Up to this many windows the search is exact brute force (it is also exact above: no approximate index yet).
+#: Up to this many windows the search is exact brute force (it is also exact above: find never searches
+#: approximately).
 EXACT_LIMIT = 100_000
+#: Window lengths whose features are kept between queries (each query length is one).
+_KEEP_LENGTHS = 8
 _PIECE = re.compile(r"^(?P<entry>.+)@(?P<a>[^@]*)-(?P<b>[^@-]*)$")
 _NUMBER = re.compile(r"^\s*\d+(\.\d*)?\s*$|^\s*\.\d+\s*$")
 
@@ -83,11 +95,16 @@ class Query:
     entry: int | None = None
     span: tuple[float, float] | None = None
     profile: EnergyProfile | None = None
+    #: Seconds of velocities (frames less the filter's 4 and one difference), what windows are measured in.
+    velocity_s: float | None = None
+    #: For a piece of an entry: its first block and the block after its last, in the entry's blocks.
+    blocks: tuple[int, int] | None = None
 
 
 @dataclass
 class _Length:
-    """The windows of one length: features (normalised), take row and first block of each."""
+    """The windows of one length: features (normalised), take row, first block and blocks of each (a take
+    shorter than ``n_blocks`` has one window, all of it)."""
 
     n_blocks: int
     features: np.ndarray
@@ -99,6 +116,8 @@ class _Length:
     notes: list[str] = field(default_factory=list)
     sq_norms: np.ndarray = field(default_factory=lambda: np.zeros(0))
     n_takes: int = 0
+    length: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    n_whole: int = 0
 
 
 class WindowSearch:
@@ -111,7 +130,7 @@ class WindowSearch:
         energies). ``norm`` z-scales on the windows of each length.
     lengths : sequence of float, optional
         Window lengths in seconds to choose from (the one nearest a query's duration, on a log
-        scale); default: the library's ``windows`` setting, else 1, 2, 4 and 8 s.
+        scale); default: the library's ``windows`` setting, else the query's own length (on the grid).
     overlap : float
         Largest fraction of the window length two hits of one take may share (0: none).
     refine : bool
@@ -123,6 +142,10 @@ class WindowSearch:
         rather than a window-sized piece of it. Extents shorter than the query are not tried: their
         mean energies are noisier and match wrong places by chance. False: every hit is one window of
         the search length.
+    keep_self : bool
+        Keep the windows of the query's own take that overlap the query (a piece of an entry, or a
+        whole entry: its whole take). Default False: they are left out, and the answer says how many
+        (``attrs["n_excluded"]``).
     body_map, unmapped
         As for :class:`~fmdistance.search.MotionSearch`.
 
@@ -146,10 +169,12 @@ class WindowSearch:
     >>> _ = synthetic.write_demo_library(d / "takes", per_class=1)
     >>> _ = index_library([d / "takes"], d / "lib.fmd", label_pattern=r"(?P<label>[a-z]+)_\\d+")
     >>> s = WindowSearch().fit(d / "lib.fmd")
-    >>> hits = s.find("run_01@1-3", k=3)
+    >>> hits = s.find("run_01@1-3", k=3, keep_self=True)
     >>> top = hits.iloc[0]
-    >>> top["name"], float(top["start_s"]), round(float(top["distance"]), 3)
-    ('run_01', 1.0, 0.0)
+    >>> top["name"], float(top["start_s"]), round(float(top["distance"]), 3), float(top["grid_s"])
+    ('run_01', 1.0, 0.0, 0.25)
+    >>> s.find("run_01@1-3", k=3).attrs["n_excluded"] > 0  # by default the piece does not find itself
+    True
     """
 
     def __init__(
@@ -159,6 +184,7 @@ class WindowSearch:
         lengths=None,
         overlap: float = 0.0,
         refine: bool = True,
+        keep_self: bool = False,
         body_map=None,
         unmapped: str = "drop",
     ):
@@ -166,6 +192,7 @@ class WindowSearch:
         self.lengths = lengths
         self.overlap = overlap
         self.refine = refine
+        self.keep_self = keep_self
         self.body_map = body_map
         self.unmapped = unmapped
 
@@ -219,7 +246,8 @@ class WindowSearch:
         self.blocks_ = [blocks[p] for p in table.meta["path"]]
         self.hop_ = float(meta.get("window_hop") or self.blocks_[0].hop_seconds)
         lengths = self.lengths if self.lengths is not None else lib.settings.get("windows")
-        self.lengths_ = check_lengths(lengths) or list(DEFAULT_LENGTHS)
+        #: None: each query's own length
+        self.lengths_ = check_lengths(lengths)
         self.overrides_ = resolve_overrides(self.body_map)
         self.unmapped_ = _check_unmapped(self.unmapped)
         self.layout_, notes = _fit_layout(table, self.spec_, self.overrides_, self.unmapped_)
@@ -258,16 +286,31 @@ class WindowSearch:
         hit = self._cache.get(key)
         if hit is not None:
             return hit
-        parts, takes, starts = [], [], []
+        parts, takes, starts, sizes = [], [], [], []
         ups = self.table_.meta["up_axis"].astype(str).str.lower().to_numpy() if "up_axis" in self.table_.meta else None
         if layout is None:
             layout = self.layout_ if signature is None else Layout("channels", signature)
+        n_whole = 0
         for (sig, _key), idx in self._groups().items():
             if signature is not None and sig != signature:
                 continue
             need = ("quaternion" if self.spec_.quaternion else "euler", "root")
+            group = [self.blocks_[i] for i in idx]
             cache = self._prefix.setdefault((sig, _key, id(self.blocks_)), {})
-            w = window_energies([self.blocks_[i] for i in idx], n_blocks, need=need, prefix=cache)
+            w = window_energies(group, n_blocks, need=need, prefix=cache)
+            size = np.full(len(w.take), n_blocks, dtype=np.int64)
+            nb = np.array([b.n_blocks for b in group], dtype=np.int64)
+            short = np.flatnonzero((nb < n_blocks) & (nb > 0))
+            if len(short):  # a take shorter than the window: compared over its whole length
+                e = extent_energies(group, short, np.zeros(len(short), dtype=np.int64), nb[short], need=need,
+                                    prefix=cache)  # fmt: skip
+                for what in ("euler", "quaternion", "root"):
+                    a, b = getattr(w, what), getattr(e, what)
+                    setattr(w, what, np.concatenate([a, b]) if len(b) else a)
+                w.take = np.concatenate([w.take, short])
+                w.start = np.concatenate([w.start, np.zeros(len(short), dtype=np.int64)])
+                size = np.concatenate([size, nb[short]])
+                n_whole += len(short)
             if not len(w.euler):
                 w.euler = np.zeros_like(w.quaternion)
             if not len(w.quaternion):
@@ -283,16 +326,20 @@ class WindowSearch:
             parts.append(x.astype(np.float32))
             takes.append(rows)
             starts.append(w.start)
+            sizes.append(size)
         if not parts:
-            raise FMDistanceError(f"no take of the library is {n_blocks * self.hop_:g} s long or longer")
+            raise FMDistanceError(f"no take of the library has windows of {n_blocks * self.hop_:g} s to compare")
         x = np.concatenate(parts)
-        if self.spec_.normalized:
+        take, start, size = np.concatenate(takes), np.concatenate(starts), np.concatenate(sizes)
+        order = np.lexsort((start, take))  # by library row, then start: the tie rule
+        x, take, start, size = x[order], take[order], start[order], size[order]
+        if self.spec_.normalized:  # fitted on the library's windows only
             mean, scale = normalisation(x.astype(np.float64))
         else:
             mean, scale = np.zeros(x.shape[1]), np.ones(x.shape[1])
         feats = ((x - mean) / scale).astype(np.float32)
-        out = _Length(n_blocks, np.ascontiguousarray(feats), np.concatenate(takes), np.concatenate(starts), mean, scale,
-                      layout=layout)  # fmt: skip
+        out = _Length(n_blocks, np.ascontiguousarray(feats), take, start, mean, scale, layout=layout, length=size,
+                      n_whole=n_whole)  # fmt: skip
         out.sq_norms = np.einsum("ij,ij->i", out.features, out.features, dtype=np.float64)
         out.n_takes = int(np.unique(out.take).size)
         if key[2] is not None:
@@ -301,6 +348,8 @@ class WindowSearch:
         if signature is not None and len(sigs) > 1:
             out.notes.append(f"{self.spec_.name} compares channel by channel: only the takes of skeleton {signature} "
                              f"({int(np.unique(out.take).size)} of {len(self.table_)}) are searched")  # fmt: skip
+        if len(self._cache) >= _KEEP_LENGTHS:  # the oldest length goes
+            self._cache.pop(next(iter(self._cache)))
         self._cache[key] = out
         return out
 
@@ -316,8 +365,10 @@ class WindowSearch:
             root = np.array([meta[c] for c in ROOT_COLUMNS], dtype=float)
             if not np.all(np.isfinite(root)):
                 root = np.zeros(3)
-            return Query(np.asarray(t.euler[i]), np.asarray(t.quaternion[i]), root, skel, body, up,
-                         float(meta["duration"]), what, entry=i)  # fmt: skip
+            dur = float(meta["duration"])
+            fps = float(meta["fps"]) if "fps" in meta and np.isfinite(meta["fps"]) else 0.0
+            return Query(np.asarray(t.euler[i]), np.asarray(t.quaternion[i]), root, skel, body, up, dur, what, entry=i,
+                         velocity_s=max(dur - 4 / fps, 0.0) if fps > 0 else dur)  # fmt: skip
         path = meta["path"]
         b = self._all_blocks.get(path)
         if b is None or b.n_blocks == 0 or b.sha256 != meta.get("sha256"):
@@ -333,7 +384,8 @@ class WindowSearch:
         q = b.quaternion[ja:jb].astype(np.float64).sum(axis=0) / nv
         r = b.root[ja:jb].astype(np.float64).sum(axis=0) / nv
         start = (b.start_frame + ja * b.hop_frames) / b.fps
-        return Query(e, q, r, skel, body, up, nv / b.fps, what, entry=i, span=(start, start + nv / b.fps))
+        return Query(e, q, r, skel, body, up, nv / b.fps, what, entry=i, span=(start, start + nv / b.fps),
+                     velocity_s=nv / b.fps, blocks=(ja, jb))  # fmt: skip
 
     def query_of(self, query, **read) -> Query:
         """A :class:`Query` from a profile, an entry index, a file, an entry name or ``ENTRY@START-END``."""
@@ -359,26 +411,15 @@ class WindowSearch:
         return _profile_query(hit, text)
 
     def length_for(self, duration: float, length: float | None = None) -> int:
-        """Blocks per window: ``length`` seconds, else the configured length nearest ``duration``."""
-        longest = max(b.n_blocks for b in self.blocks_)
+        """Blocks per window: ``length`` seconds, else the configured length nearest ``duration``, else
+        ``duration`` itself (seconds of velocities), on the grid. Takes shorter than it are compared whole."""
         if length is not None:
             if not (isinstance(length, int | float) and math.isfinite(length) and length > 0):
                 raise FMDistanceError(f"length must be a number of seconds > 0, got {length!r}")
-            n = max(1, round(float(length) / self.hop_))
-            if n > longest:
-                raise FMDistanceError(f"a window of {length:g} s is longer than any take of the library (the longest: "
-                                      f"{longest * self.hop_:.2f} s of windows)")  # fmt: skip
-            return n
-        if duration > longest * self.hop_ + 1e-9 + 5 / min(b.fps for b in self.blocks_):
-            raise FMDistanceError(
-                f"the query ({duration:.2f} s) is longer than any take of the library (the longest has "
-                f"{longest * self.hop_:.2f} s of windows): nothing to match it with. Search a piece of it "
-                "(ENTRY@START-END), or give --length"
-            )
-        fits = [s for s in self.lengths_ if max(1, round(s / self.hop_)) <= longest]
-        if not fits:
-            return max(1, min(longest, round(duration / self.hop_)))
-        best = min(fits, key=lambda s: abs(math.log(s / max(duration, 1e-9))))
+            return max(1, round(float(length) / self.hop_))
+        if not self.lengths_:
+            return max(1, round(duration / self.hop_))
+        best = min(self.lengths_, key=lambda s: abs(math.log(s / max(duration, 1e-9))))
         return max(1, round(best / self.hop_))
 
     def _layout_for(self, q: Query) -> Layout | None:
@@ -406,7 +447,14 @@ class WindowSearch:
         return ((x[0] - win.mean) / win.scale).astype(np.float32)
 
     def find(
-        self, query, k: int = 10, *, length: float | None = None, refine: bool | None = None, **read
+        self,
+        query,
+        k: int = 10,
+        *,
+        length: float | None = None,
+        refine: bool | None = None,
+        keep_self: bool | None = None,
+        **read,
     ) -> pd.DataFrame:
         """The ``k`` best windows of the library for ``query``, one per event.
 
@@ -416,55 +464,73 @@ class WindowSearch:
             A profile, an entry index, a motion file, an entry name, or ``"ENTRY@START-END"`` (seconds).
         k : int
         length : float, optional
-            Window length in seconds of the search (default: the configured length nearest the query's
-            duration).
+            Window length in seconds of the search (default: the query's own length, or of the
+            configured lengths the nearest it). Takes shorter than it are compared whole.
         refine : bool, optional
             Refine each hit's extent (default: the ``refine`` the search was made with); see the class.
+        keep_self : bool, optional
+            Keep the windows of the query's own take that overlap it (default: the search's ``keep_self``).
         **read
             ``fps``, ``asf``, ``skip_frames``, ``up_axis``, ``keep_leading_frames`` for a query file.
 
         Returns
         -------
         DataFrame
-            ``rank, name, label, path, start_s, end_s, start_frame, end_frame, length_s, distance, search,
-            index`` (``index``: the row of :attr:`table_`; frames are 0-based file frames, ``end_frame``
-            the last one the hit's energies use; ``length_s`` the hit's length, which refinement varies;
-            ``search`` is ``"exact"``). A whole library entry as
-            the query leaves its own take out; a piece of one does not. ``attrs`` holds the query's
-            duration, the window length (``window_s``), whether extents were refined (``refined``) and
-            notes.
+            ``rank, name, label, path, start_s, end_s, start_frame, end_frame, length_s, distance, match,
+            grid_s, search, index`` (``index``: the row of :attr:`table_`; frames are 0-based file frames,
+            ``end_frame`` the last one the hit's energies use; ``length_s`` the hit's length, which
+            refinement varies; ``match`` is ``"window"``, or ``"whole take"`` for a take shorter than
+            the window, compared over all of it; ``grid_s`` the step of the starts and lengths, in
+            seconds; ``search`` is ``"exact"``). Hits are ordered by distance, then library row, then
+            start. ``attrs`` holds the query's duration, its span on the grid (``query_span``), the
+            window length (``window_s``), ``grid_s``, whether extents were refined (``refined``), how
+            many windows of the query's own take were left out (``n_excluded``) and notes.
         """
         if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
             raise FMDistanceError(f"k must be a whole number >= 1, got {k!r}")
         q = self.query_of(query, **read)
-        n = self.length_for(q.duration, length)
+        n = self.length_for(q.velocity_s if q.velocity_s is not None else q.duration, length)
         win = self.windows(n, q.skeleton.signature, self._layout_for(q))
         qf = self._query_features(q, win)
         # |x - q|^2 = |x|^2 - 2 x.q + |q|^2 (one matrix-vector product), then exact for the hits
         d2 = win.sq_norms - 2.0 * (win.features @ qf).astype(np.float64) + float(qf.astype(np.float64) @ qf)
-        if q.entry is not None and q.span is None:  # a whole entry: where else (its own take left out)
+        keep_self = self.keep_self if keep_self is None else bool(keep_self)
+        excluded, n_excluded = None, 0
+        if q.entry is not None and not keep_self:  # trivial matches: the query's own take where it overlaps it
             own = np.flatnonzero(self._meta_arrays()["path"] == self._full.meta["path"].iloc[q.entry])
-            d2[np.isin(win.take, own)] = np.inf
+            if len(own):
+                a, b = q.blocks if q.blocks is not None else (0, np.iinfo(np.int64).max)
+                excluded = (int(own[0]), int(a), int(b))
+                hit = (win.take == own[0]) & (win.start < b) & (win.start + win.length > a)
+                n_excluded = int(hit.sum())
+                d2[hit] = np.inf
             if not np.isfinite(d2).any():
-                raise FMDistanceError(f"{q.what}: no other take has windows this long to compare it with")
+                raise FMDistanceError(f"{q.what}: no other window to compare it with (keep_self=True, --keep-self, "
+                                      "keeps its own take's)")  # fmt: skip
         refine = self.refine if refine is None else refine
         want = int(k) * (2 if refine else 1)  # refined hits may grow into one another: some spare
         while True:
             picks = _suppress(d2, win.take, win.start, n, want, float(self.overlap))
             diff = win.features[picks].astype(np.float64) - qf.astype(np.float64)
             exact = np.einsum("ij,ij->i", diff, diff)
-            rows, starts, lengths = win.take[picks], win.start[picks].astype(np.int64), np.full(len(picks), n)
+            rows, starts, lengths = win.take[picks], win.start[picks].astype(np.int64), win.length[picks]
             if not refine:
                 break
-            starts, lengths, exact = self._refine(q, qf, win, n, rows, starts, exact)
+            starts, lengths, exact = self._refine(q, qf, win, n, rows, starts, lengths, exact, excluded)
             keep = _distinct(rows, starts, lengths, exact, float(self.overlap))
             if len(keep) >= k or len(picks) < want:
                 rows, starts, lengths, exact = rows[keep], starts[keep], lengths[keep], exact[keep]
                 break
             want *= 2
-        order = np.argsort(exact, kind="stable")[: int(k)]
+        order = np.lexsort((starts, rows, exact))[: int(k)]  # distance, then library row, then start
         out = self._frame(rows[order], starts[order], lengths[order], exact[order], win, n, q)
         out.attrs["refined"] = bool(refine)
+        out.attrs["n_excluded"] = n_excluded
+        if n_excluded:
+            what = "its own take" if q.blocks is None else "its own take that overlap it"
+            out.attrs["notes"] = out.attrs["notes"] + [
+                f"{n_excluded} windows of {what} left out (trivial matches; keep_self=True or --keep-self keeps them)"
+            ]
         return out
 
     def _extent_distances(self, qf: np.ndarray, win: _Length, rows: np.ndarray, starts: np.ndarray,
@@ -503,22 +569,27 @@ class WindowSearch:
         return out
 
     def _refine(self, q: Query, qf: np.ndarray, win: _Length, n: int, rows: np.ndarray, starts: np.ndarray,
-                d2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+                lengths: np.ndarray, d2: np.ndarray,
+                excluded: tuple[int, int, int] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
         """Each hit's extent (first block, blocks) of 1 to 2 query durations nearest the query, keeping half
         of the window or of itself in the window: a coarse grid of starts and lengths around it, then finer
-        grids down to one block."""
+        grids down to one block. ``excluded``: (row, first block, block after the last) no extent may overlap."""
         size = np.array([self.blocks_[i].n_blocks for i in rows], dtype=np.int64)
-        qn = max(1, round(q.duration / self.hop_))
+        qn = max(1, round((q.velocity_s if q.velocity_s is not None else q.duration) / self.hop_))
         lo, hi = min(n, max(1, qn)), max(n, 2 * qn)
-        a, m, best = starts.copy(), np.full(len(rows), n, dtype=np.int64), d2.copy()
+        length0 = np.asarray(lengths, dtype=np.int64)
+        a, m, best = starts.copy(), length0.copy(), d2.copy()
 
         def improve(da: np.ndarray, db: np.ndarray) -> bool:
             """Tries every hit moved by each (start, end) shift in blocks; keeps the nearest."""
             na = (a[:, None] + da[None, :]).ravel()
             nm = (m[:, None] - da[None, :] + db[None, :]).ravel()
             who = np.repeat(np.arange(len(rows)), len(da))
-            inside = np.minimum(na + nm, (starts + n)[who]) - np.maximum(na, starts[who])
-            ok = (na >= 0) & (nm >= lo) & (nm <= hi) & (na + nm <= size[who]) & (2 * inside >= np.minimum(nm, n))
+            inside = np.minimum(na + nm, (starts + length0)[who]) - np.maximum(na, starts[who])
+            ok = (na >= 0) & (nm >= lo) & (nm <= hi) & (na + nm <= size[who])
+            ok &= 2 * inside >= np.minimum(nm, length0[who])
+            if excluded is not None:
+                ok &= ~((rows[who] == excluded[0]) & (na < excluded[2]) & (na + nm > excluded[1]))
             d = np.full(len(na), np.inf)
             d[ok] = self._extent_distances(qf, win, rows[who[ok]], na[ok], nm[ok])
             d = d.reshape(len(rows), len(da))
@@ -562,20 +633,27 @@ class WindowSearch:
         end_frame = start_frame + lengths * hop + 4
         cols: dict[str, Any] = {"rank": np.arange(1, len(rows) + 1)}
         cols |= {c: values[rows] for c, values in self._meta_arrays().items()}
+        size = np.array([self.blocks_[i].n_blocks for i in rows], dtype=np.int64)
+        whole = (size < n) & (starts == 0) & (lengths == size)
         cols |= {"start_s": start_frame / fps, "end_s": end_frame / fps, "start_frame": start_frame,
                  "end_frame": end_frame, "length_s": lengths * hop / fps, "distance": np.sqrt(np.maximum(d2, 0.0)),
+                 "match": np.where(whole, "whole take", "window").astype(object), "grid_s": hop / fps,
                  "search": np.full(len(rows), "exact", dtype=object), "index": rows}  # fmt: skip
         out = pd.DataFrame(cols)
-        out.attrs.update(notes=self.notes_ + win.notes, query=q.what, query_duration_s=q.duration,
-                         window_s=n * self.hop_, n_windows=int(len(win.take)),
-                         n_takes=win.n_takes, search="exact", query_span=q.span)  # fmt: skip
+        notes = self.notes_ + win.notes
+        if win.n_whole:
+            notes = notes + [f"{win.n_whole} takes shorter than the {n * self.hop_:g} s window are compared over their "
+                             "whole length (match: whole take)"]  # fmt: skip
+        out.attrs.update(notes=notes, query=q.what, query_duration_s=q.duration, window_s=n * self.hop_,
+                         n_windows=int(len(win.take)), n_takes=win.n_takes, search="exact", query_span=q.span,
+                         grid_s=self.hop_)  # fmt: skip
         return out
 
 
 def _profile_query(p: EnergyProfile, what: str) -> Query:
     root = np.asarray(p.root_energy if p.root_energy is not None else np.zeros(3), dtype=float)
     return Query(np.asarray(p.euler), np.asarray(p.quaternion), root, p.skeleton, p.skeleton, p.up_axis,
-                 float(p.duration), what, profile=p)  # fmt: skip
+                 float(p.duration), what, profile=p, velocity_s=max(int(p.n_frames) - 5, 1) / float(p.fps))  # fmt: skip
 
 
 def _suppress(d2: np.ndarray, take: np.ndarray, start: np.ndarray, n: int, k: int, overlap: float) -> np.ndarray:
@@ -624,6 +702,8 @@ def find(query, library, k: int = 10, **kwargs: Any) -> pd.DataFrame:
     """One-shot :meth:`WindowSearch.find` (the features of the windows are computed for this query only)."""
     length = kwargs.pop("length", None)
     refine = kwargs.pop("refine", None)
+    keep_self = kwargs.pop("keep_self", None)
     read = {key: kwargs.pop(key) for key in ("fps", "asf", "skip_frames", "up_axis", "keep_leading_frames")
             if key in kwargs}  # fmt: skip
-    return WindowSearch(**kwargs).fit(library).find(query, k, length=length, refine=refine, **read)
+    search = WindowSearch(**kwargs).fit(library)
+    return search.find(query, k, length=length, refine=refine, keep_self=keep_self, **read)
