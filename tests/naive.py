@@ -335,3 +335,82 @@ def asf_layout(path):
     for _, dof in bones:
         add(dof, [d[1] for d in dof if d.startswith("r")])
     return layout, rotation, scale, joints
+
+
+# --------------------------------------------------------------------------- subsequence search (find), brute force
+# Every start frame of every take, each window's energies from the profile above (profile() is the only
+# definition of an energy used here), the 61-LOG-cons-nqua features written out, z-normalised over the
+# library's windows, Euclidean distance to the query, then greedy non-overlap in order of (distance, take,
+# start). Nothing here is shared with fmdistance.subsequence.
+
+
+def bvh_frame_rate(path) -> float:
+    """1 / ``Frame Time``, snapped to the whole rate it stands for when within a relative 1e-4 of one."""
+    with open(path, encoding="utf-8-sig") as f:
+        line = next(t for t in f if t.strip().lower().startswith("frame time"))
+    fps = 1.0 / float(line.split(":")[1])
+    return float(round(fps)) if abs(fps - round(fps)) <= 1e-4 * fps else fps
+
+
+def energy_features_61(x: np.ndarray, rotation, scale, dt: float, up: int = 1) -> np.ndarray:
+    """61-LOG-cons-nqua features of the frames ``x``: log(1 + E) of each rotation channel's Euler energy,
+    then of the root's horizontal and vertical energy (its translation channels, x y z, up axis ``up``)."""
+    e = profile(x, rotation, scale, [], dt)["euler"]  # Euler energies only: no joints to make quaternions of
+    rot = np.asarray(rotation, dtype=bool)
+    trans = e[~rot][:3]
+    vertical = trans[up]
+    horizontal = trans.sum() - vertical
+    return np.log1p(np.concatenate([e[rot], [horizontal, vertical]]))
+
+
+def z_scale(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Column means and population standard deviations; 1 for a column constant up to rounding."""
+    mean = rows.mean(axis=0)
+    std = np.sqrt(((rows - mean) ** 2).mean(axis=0))
+    tiny = 10 * np.finfo(float).eps * np.maximum(np.abs(mean), 1.0)
+    return mean, np.where(std > tiny, std, 1.0)
+
+
+def subsequence_search(takes, query: np.ndarray, n: int, k: int, *, step: int = 1, exclude=None,
+                       normalise: bool = True) -> list[tuple[int, int, int, float]]:  # fmt: skip
+    """The ``k`` best windows of ``n`` velocities (``n + 5`` frames) of ``takes``, one per event.
+
+    ``takes``: (frames, rotation, scale, dt) per take; windows start at every ``step``-th frame and
+    a take with fewer than ``n`` velocities is one window, all of it. ``query``: its frames, with
+    the same rotation, scale and dt as the takes. ``exclude``: (take, first velocity, velocity
+    after the last) whose overlapping windows are left out. Two hits of one take start at least
+    ``n`` frames apart (no overlap); the order is distance, then take, then start.
+
+    Returns
+    -------
+    list of (take, start frame, velocities, distance)
+    """
+    windows, feats = [], []
+    for t, (x, rotation, scale, dt) in enumerate(takes):
+        velocities = (len(x) - 5) // step * step
+        if velocities < 1:
+            continue
+        if velocities < n:
+            starts, size = [0], velocities
+        else:
+            starts, size = range(0, velocities - n + 1, step), n
+        for s in starts:
+            windows.append((t, s, size))
+            feats.append(energy_features_61(x[s : s + size + 5], rotation, scale, dt))
+    feats = np.array(feats)
+    x_q, rotation, scale, dt = query
+    q = energy_features_61(x_q, rotation, scale, dt)
+    mean, sd = z_scale(feats) if normalise else (0.0, 1.0)
+    dist = [float(np.sqrt((((f - mean) / sd - (q - mean) / sd) ** 2).sum())) for f in feats]
+    order = sorted(range(len(windows)), key=lambda i: (dist[i], windows[i][0], windows[i][1]))
+    hits: list[tuple[int, int, int, float]] = []
+    for i in order:
+        t, s, size = windows[i]
+        if exclude is not None and t == exclude[0] and s < exclude[2] and s + size > exclude[1]:
+            continue
+        if any(t == h[0] and abs(s - h[1]) < n for h in hits):
+            continue
+        hits.append((t, s, size, dist[i]))
+        if len(hits) == k:
+            break
+    return hits

@@ -45,7 +45,7 @@ __all__ = ["WindowSearch", "parse_query", "Query", "EXACT_LIMIT"]
 #: approximately).
 EXACT_LIMIT = 100_000
 #: Window lengths whose features are kept between queries (each query length is one).
-_KEEP_LENGTHS = 8
+_KEEP_LENGTHS = 4
 _PIECE = re.compile(r"^(?P<entry>.+)@(?P<a>[^@]*)-(?P<b>[^@-]*)$")
 _NUMBER = re.compile(r"^\s*\d+(\.\d*)?\s*$|^\s*\.\d+\s*$")
 
@@ -323,7 +323,7 @@ class WindowSearch:
             up = ups[rows] if ups is not None else ["y"] * len(rows)
             x = energy_features(skel, self.spec_, self.overrides_, self.unmapped_, w.euler, w.quaternion, w.root,
                                 list(up), layout, [body] * len(rows) if body is not None else None)  # fmt: skip
-            parts.append(x.astype(np.float32))
+            parts.append(x)
             takes.append(rows)
             starts.append(w.start)
             sizes.append(size)
@@ -334,7 +334,7 @@ class WindowSearch:
         order = np.lexsort((start, take))  # by library row, then start: the tie rule
         x, take, start, size = x[order], take[order], start[order], size[order]
         if self.spec_.normalized:  # fitted on the library's windows only
-            mean, scale = normalisation(x.astype(np.float64))
+            mean, scale = normalisation(x)
         else:
             mean, scale = np.zeros(x.shape[1]), np.ones(x.shape[1])
         feats = ((x - mean) / scale).astype(np.float32)

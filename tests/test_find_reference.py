@@ -1,0 +1,138 @@
+"""``find`` against the brute-force reference of tests/naive.py (issue 23): the same hits, distances and order.
+
+Libraries of generated takes at random frame rates and lengths (some shorter than the query), indexed
+with window blocks of 1 to 5 frames; queries are pieces of a take with ends off any grid, or files of
+their own. The reference searches every start frame on the blocks' step from the raw frames of the
+files (naive.read_bvh_data, naive.profile), so it shares nothing with the fast path but the files.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import naive
+import numpy as np
+import pytest
+from fmdistance.datasets.synthetic import make_motion
+from fmdistance.io.writers import write_bvh
+from fmdistance.library import index_library
+from fmdistance.subsequence import WindowSearch, read_windows
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+KINDS = ["walk", "kick", "wave", "run", "punch", "jump"]
+
+
+def _library(d: Path, fps: float, step: int, seconds: list[float], kinds: list[str]) -> tuple[WindowSearch, list]:
+    (d / "takes").mkdir(parents=True)
+    for i, (kind, sec) in enumerate(zip(kinds, seconds, strict=True)):
+        write_bvh(d / "takes" / f"t{i:02d}.bvh", make_motion(kind, seed=i, fps=fps, seconds=sec, glitches=False))
+    out = d / "lib.fmd"
+    index_library([d / "takes"], out, skip_frames=0, window_hop=step / fps, progress=False)
+    assert all(b.start_frame == 0 and b.hop_frames == step for b in read_windows(out)[0].values())
+    s = WindowSearch(refine=False).fit(out)
+    return s, [_frames(p) for p in map(str, s.table_.meta["path"])]
+
+
+def _frames(path) -> tuple:
+    rotation, scale, _joints = naive.bvh_layout(path)
+    return naive.read_bvh_data(path), rotation, scale, 1.0 / naive.bvh_frame_rate(path)
+
+
+def _same(hits, ref, fps: float) -> None:
+    """The fast hits are the reference's: take, start frame, velocities, distance (1e-6), order."""
+    got = [(int(r.index), int(r.start_frame), round(r.length_s * fps), float(r.distance)) for r in hits.itertuples()]
+    assert len(got) == len(ref), (got, ref)
+    np.testing.assert_allclose([g[3] for g in got], [r[3] for r in ref], rtol=1e-6, atol=1e-6)
+    assert [g[:3] for g in got] == [r[:3] for r in ref], (got, ref)
+    assert (hits["distance"].diff().dropna() >= 0).all()
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    fps=st.one_of(st.sampled_from([24.0, 30.0, 50.0, 60.0]), st.floats(20.0, 64.0).map(lambda f: round(f, 3))),
+    step=st.integers(1, 5),
+    seconds=st.lists(st.floats(0.25, 3.0).map(lambda f: round(f, 3)), min_size=2, max_size=5).map(
+        lambda v: [max(v[0], 1.0), *v[1:]]  # one take of a second or more, the others of any length
+    ),
+    which=st.integers(0, 4),
+    ends=st.tuples(st.floats(0.0, 1.0), st.floats(0.0, 1.0)),
+    k=st.integers(1, 6),
+    data=st.data(),
+)
+def test_a_piece_of_a_take_matches_the_reference(fps, step, seconds, which, ends, k, data) -> None:
+    kinds = [data.draw(st.sampled_from(KINDS)) for _ in seconds]
+    with tempfile.TemporaryDirectory() as tmp:
+        s, takes = _library(Path(tmp), fps, step, seconds, kinds)
+        t = which % len(takes)
+        x = takes[t][0]
+        blocks = (len(x) - 5) // step
+        if blocks < 1:
+            return
+        duration = len(x) / fps
+        a, b = sorted(ends)
+        a, b = round(a * duration, 4), round(max(b * duration, a * duration + 1e-3) + 1e-3, 4)
+        if not a < b:
+            return
+        # the piece on the grid, as documented: the block nearest each end, at least one block
+        ja = int(np.clip(round(a * fps / step), 0, blocks - 1))
+        jb = int(np.clip(round(b * fps / step), ja + 1, blocks))
+        if a * fps >= blocks * step + 4:  # starts after the take's last frame with energies
+            return
+        name = s.table_.meta["name"].iloc[t]
+        for keep in (False, True):
+            try:
+                hits = s.find(f"{name}@{a:g}-{b:g}", k=k, keep_self=keep)
+            except Exception as e:  # only when every window overlaps the piece
+                assert not keep and "no other window" in str(e)
+                continue
+            assert hits.attrs["query_span"][0] == pytest.approx(ja * step / fps)
+            n = (jb - ja) * step
+            q = (x[ja * step : jb * step + 5], *takes[t][1:])
+            ref = naive.subsequence_search(takes, q, n, k, step=step, exclude=None if keep else (t, ja * step, jb * step))
+            _same(hits, ref, fps)
+            np.testing.assert_allclose(hits["grid_s"], step * takes[t][3], rtol=1e-12)  # the files rate
+            assert set(hits["match"]) <= {"window", "whole take"}
+            assert ((hits["match"] == "whole take") == (hits["length_s"] * fps < n - 1e-6)).all()
+
+
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    fps=st.sampled_from([25.0, 30.0, 48.0]),
+    step=st.integers(1, 4),
+    seconds=st.lists(st.floats(0.3, 2.5).map(lambda f: round(f, 3)), min_size=2, max_size=4),
+    query_s=st.floats(0.3, 2.0).map(lambda f: round(f, 3)),
+    kind=st.sampled_from(KINDS),
+)
+def test_a_query_file_matches_the_reference(fps, step, seconds, query_s, kind) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        s, takes = _library(d, fps, step, seconds, ["walk", "kick", "wave", "run"][: len(seconds)])
+        path = write_bvh(d / "query.bvh", make_motion(kind, seed=99, fps=fps, seconds=query_s, glitches=False))
+        hits = s.find(str(path), k=4, skip_frames=0)
+        q = _frames(path)
+        n = max(1, round((len(q[0]) - 5) / step)) * step
+        _same(hits, naive.subsequence_search(takes, q, n, 4, step=step), fps)
+        assert hits.attrs["n_excluded"] == 0
+
+
+def test_ties_go_to_the_earlier_take_then_the_earlier_start(tmp_path: Path) -> None:
+    """Two takes with the same frames: every window of the second ties with one of the first, and the
+    hits alternate first take, second take (by library row), each pair in the same place."""
+    fps = 30.0
+    (tmp_path / "takes").mkdir()
+    m = make_motion("walk", seed=4, fps=fps, seconds=2.0, glitches=False)
+    for name in ("a", "b"):
+        write_bvh(tmp_path / "takes" / f"{name}.bvh", m)
+    write_bvh(tmp_path / "takes" / "c.bvh", make_motion("kick", seed=5, fps=fps, seconds=1.5, glitches=False))
+    out = tmp_path / "lib.fmd"
+    index_library([tmp_path / "takes"], out, skip_frames=0, window_hop=1 / fps, progress=False)
+    s = WindowSearch(refine=False).fit(out)
+    takes = [_frames(p) for p in map(str, s.table_.meta["path"])]
+    hits = s.find("c@0.2-0.9", k=6)
+    _same(hits, naive.subsequence_search(takes, (takes[2][0][6:32], *takes[2][1:]), 21, 6, exclude=(2, 6, 27)), fps)
+    names = hits["name"].tolist()
+    pairs = list(zip(names[0::2], names[1::2], strict=True))
+    assert pairs[0] == ("a", "b") and hits["distance"].iloc[0] == hits["distance"].iloc[1]
+    assert hits["start_frame"].iloc[0] == hits["start_frame"].iloc[1]
