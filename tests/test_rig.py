@@ -325,7 +325,7 @@ def test_search_for_a_query_of_another_rig_compares_on_common_joints(takes, tmp_
 
     lib = table_of([takes["mixamo", 1], takes["mixamo", 2]], ["m1", "m2"])
     tab, q, note = restrict_for_query(lib, "29-LOG-cons-qua-norm", takes["unreal", 2])
-    assert len(tab) == 3 and q == 2 and "not in the library" in note
+    assert tab is lib and q is takes["unreal", 2] and "not in the library" in note  # the library alone
     res = MotionSearch(feature_set="29-LOG-cons-qua-norm").fit(tab).query(q, k=2)
     assert res["name"].tolist()[0] == "m2"
     joints, pos = rigs.crab()

@@ -346,7 +346,8 @@ def cmd_search(args, out) -> int:
     search = MotionSearch(feature_set=feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
                           metric=metric, exact=exact)  # fmt: skip
     search.fit(table)
-    if not args.pca and not args.skeleton and args.metric == "euclidean" and len(table) <= n_before:
+    other_rig = not isinstance(q, int) and q.skeleton.signature not in set(table.meta["skeleton"].astype(str))
+    if not args.pca and not args.skeleton and args.metric == "euclidean" and len(table) <= n_before and not other_rig:
         from .search._fast import fill_cache
 
         signature = None if len(table) == n_before else str(table.meta["skeleton"].iloc[0])

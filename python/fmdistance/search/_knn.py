@@ -401,17 +401,22 @@ class MotionSearch:
                             metric=check_metric(self.metric))  # fmt: skip
             self.transformer_ = fm.fit(sub)
         self.feature_set_ = saved.feature_set if saved is not None else self.feature_set
+        return self._adopt(sub, kept, notes, len(table))
+
+    def _adopt(self, sub: ProfileTable, kept: np.ndarray, notes: list[str], n_input: int) -> MotionSearch:
+        """The library ``sub`` as searched under the fitted :attr:`transformer_` (PCA fitted on it)."""
         X = self.transformer_.transform(sub)
         self.pca_ = None
         if self.pca is not None:
             X = self._fit_pca(X)
         self.table_ = sub
         self.kept_ = kept
-        self.n_input_ = len(table)
+        self.n_input_ = n_input
         self.notes_ = list(notes) + list(self.transformer_.notes_)
         self.features_ = np.ascontiguousarray(X, dtype=np.float64)
         self.sq_norms_ = _row_sq_norms(self.features_)
         self._index = None
+        self._across: dict[str, MotionSearch] = {}
         return self
 
     @property
@@ -455,17 +460,63 @@ class MotionSearch:
 
         if not parse_feature_set(self.feature_set_).cross_skeleton:
             return False
-        return bool(set(qt.meta["skeleton"].astype(str)) - set(self.table_.meta["skeleton"].astype(str)))
+        other = set(qt.meta["skeleton"].astype(str)) - set(self.table_.meta["skeleton"].astype(str))
+        return bool(other - {getattr(self, "_query_rig", None)})
 
-    def _query_across_rigs(self, qt: ProfileTable, k: int) -> pd.DataFrame:
-        """The library with the query added, fitted again, so both are compared on the joints both rigs have."""
+    def across_rigs(self, qt: ProfileTable) -> MotionSearch:
+        """The search of this library for queries of the rig of ``qt`` (one the library lacks): its features
+        on the canonical joints both rigs have, with the normalisation (and an ``lda`` metric, PCA) fitted
+        on the library only, so that no query changes the library's distances. Made once per rig."""
+        from ..features import FMDistance, SavedMetric
+        from ..features._bodymap import resolve_overrides
+        from ..features._compute import _check_unmapped, _compute, normalisation
+        from ..features._metric import check_metric, fit_lda
+        from ..features._plus import scaling as plus_scaling
+        from ..table import has_label
+
+        sig = str(qt.meta["skeleton"].iloc[0])
+        cache = self.__dict__.setdefault("_across", {})
+        if sig in cache:
+            return cache[sig]
+        if isinstance(self.metric, SavedMetric):
+            raise FMDistanceError(
+                f"the saved metric was fitted on the library's rigs; the query's rig ({sig}) is not one of them"
+            )
+        metric = check_metric(self.metric)
+        # the layout only: the canonical joints the library's rigs and the query's all have
+        fm = FMDistance(feature_set=self.feature_set_, body_map=self.body_map, unmapped=self.unmapped)
+        fm.fit(self.table_.concat(qt))
+        spec = fm.spec_
+        x, cols, *_ = _compute(self.table_, spec, resolve_overrides(self.body_map), _check_unmapped(self.unmapped),
+                               fm.layout_)  # fmt: skip
+        if spec.kind == "plus":
+            mean, scale = plus_scaling(x, cols, spec.normalized)
+        elif spec.normalized:
+            mean, scale = normalisation(x)
+        else:
+            mean, scale = np.zeros(x.shape[1]), np.ones(x.shape[1])
+        fm.mean_, fm.scale_ = mean, scale
+        if metric == "lda":
+            labels = np.asarray(self.table_.meta["label"], dtype=object)
+            keep = has_label(labels)
+            fm.metric = "lda"
+            fm.metric_ = fit_lda(((x - mean) / scale)[keep], labels[keep])
+            fm.feature_names_out_ = np.asarray([f"lda{i}" for i in range(fm.metric_.components.shape[1])], dtype=object)
         both = MotionSearch(feature_set=self.feature_set_, pca=self.pca, body_map=self.body_map, unmapped=self.unmapped,
                             metric=self.metric, exact=self.exact)  # fmt: skip
-        both.fit(self.table_.concat(qt))
-        out = both.query(len(self.table_), k)
+        both.transformer_ = fm
+        both.feature_set_ = self.feature_set_
+        both._adopt(self.table_, self.kept_, list(self.notes_), self.n_input_)
+        both._query_rig = sig
+        cache[sig] = both
+        return both
+
+    def _query_across_rigs(self, qt: ProfileTable, k: int) -> pd.DataFrame:
+        """A query of a rig the library lacks: compared on the joints both rigs have (:meth:`across_rigs`)."""
+        out = self.across_rigs(qt).query(qt, k)
         out.attrs["note"] = (
             f"the query's rig ({qt.meta['skeleton'].iloc[0]}) is not in the library: {self.feature_set_} compares "
-            "it with the library on the canonical joints both have"
+            "it with the library on the canonical joints both have (normalised on the library)"
         )
         return out
 

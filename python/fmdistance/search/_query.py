@@ -71,10 +71,11 @@ def restrict_for_query(
 
     * A per-channel feature set on a library of several skeletons: the entries of the query's
       skeleton only.
-    * A body-part or per-joint set and a query file whose rig no entry has: the library with the
-      query added as one more entry (returned as its index), so that they are compared on the
-      canonical joints both have (a library of one rig is otherwise compared on its own joints).
-      A query that is not humanoid is refused: those sets compare humans only.
+    * A body-part or per-joint set and a query file whose rig no entry has: the library and the
+      query as they are, with a note; :meth:`MotionSearch.query` compares them on the canonical
+      joints both have, normalised on the library only (:meth:`MotionSearch.across_rigs`), so the
+      query never changes the library's distances. A query that is not humanoid is refused: those
+      sets compare humans only.
     """
     from ..features import body_map as _body_map
     from ..features import parse_feature_set
@@ -93,12 +94,11 @@ def restrict_for_query(
         sig = query.skeleton.signature
         if sig in set(groups):
             return table, query, None
-        extra = ProfileTable.from_profiles([query], names=[Path(query.path).stem if query.path else "query"])
         note = (
             f"the query's rig ({sig}) is not in the library: {feature_set} compares it with the library on the "
-            "canonical joints both have"
+            "canonical joints both have (normalised on the library)"
         )
-        return table.concat(extra), len(table), note
+        return table, query, note
     if groups.nunique() <= 1:
         return table, query, None
     sig = groups.iloc[query] if isinstance(query, int) else query.skeleton.signature
