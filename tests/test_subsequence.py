@@ -257,7 +257,9 @@ def test_segment_finds_the_joins(session, tmp_path: Path, capsys) -> None:
     true = np.array([s for s, _ in spans[1:]]) + 0.25  # mid-fade
     near = [np.min(np.abs(bounds - x)) for x in true]
     assert np.median(near) < 1.0, (bounds, true)
-    assert {"label", "nearest", "label_distance"} <= set(t.columns) and t["label"].isin(KINDS).all()
+    assert {"label", "nearest", "label_distance", "confidence"} <= set(t.columns)
+    # every action is in the library (two takes each): most segments are labelled, the rest "unknown"
+    assert t["label"].isin([*KINDS, "unknown"]).all() and t["label"].isin(KINDS).sum() >= len(t) - 1
     fewer = segment(takes / "bvh" / "session.bvh", penalty=50)
     assert len(fewer.table()) <= len(t)
     fig = tmp_path / "seg.png"
@@ -357,3 +359,43 @@ def test_distinct_keeps_refined_hits_apart() -> None:
     assert _distinct(rows, starts, lengths, d2, 0.0).tolist() == [1, 2, 3]
     # half of the shorter one may be shared: 10..14 shares 2 of 4 blocks with 12..20
     assert _distinct(rows, starts, lengths, d2, 0.5).tolist() == [1, 0, 2, 3]
+
+
+def test_segment_partitions_and_says_unknown(tmp_path: Path, capsys) -> None:
+    """walk + jump + kick joined, against a library with no jump: the segments partition the take, the
+    jump's middle is "unknown", walk and kick keep their labels, and the threshold is printed."""
+    pytest.importorskip("ruptures", reason="segment needs ruptures (pip install 'fmdistance[subsequence]')")
+    (tmp_path / "lib").mkdir()
+    for i, kind in enumerate(["walk", "kick", "wave", "run", "punch"]):
+        for s in range(3):
+            write_bvh(tmp_path / "lib" / f"{kind}_{s:02d}.bvh", make_motion(kind, seed=100 + 10 * i + s))
+    lib = tmp_path / "lib.fmd"
+    index_library([tmp_path / "lib"], lib, label_pattern=r"(?P<label>[a-z]+)_\d+", skip_frames=0)
+    long, spans = join_motions([make_motion("walk", seed=1), make_motion("jump", seed=2), make_motion("kick", seed=3)])
+    path = write_bvh(tmp_path / "session.bvh", long)
+    seg = segment(path, library=lib)
+    t = seg.table()
+    # a partition of the file's frames: no overlap, no gap
+    assert t["start_frame"].iloc[0] == 0 and t["end_frame"].iloc[-1] == long.n_frames - 1
+    assert (t["start_frame"].iloc[1:].to_numpy() == t["end_frame"].iloc[:-1].to_numpy() + 1).all()
+    np.testing.assert_allclose(t["start_s"].iloc[1:], t["end_s"].iloc[:-1])
+    assert t["length_s"].sum() == pytest.approx(long.n_frames / 120)
+
+    def at(seconds: float):
+        return t[(t["start_s"] <= seconds) & (t["end_s"] > seconds)].iloc[0]
+
+    middles = [(a + b) / 2 for a, b in spans]
+    assert at(middles[0])["label"] == "walk" and at(middles[2])["label"] == "kick"
+    assert at(middles[1])["label"] == "unknown" and at(middles[1])["label_distance"] > seg.threshold
+    assert ((t["label"] == "unknown") == (t["label_distance"] > seg.threshold)).all()
+    assert t["confidence"].between(0, 1).all() and at(middles[1])["confidence"] < at(middles[2])["confidence"]
+    assert any("95% quantile" in n and f"{seg.threshold:.4g}" in n for n in seg.notes)
+    # the threshold the user sets: nothing, or everything, unknown
+    assert (segment(path, library=lib, unknown_above=1e9).table()["label"] != "unknown").all()
+    assert (segment(path, library=lib, unknown_above=0).table()["label"] == "unknown").all()
+    assert main(["segment", str(path), "-l", str(lib), "--unknown-above", "0"]) == 0
+    text = capsys.readouterr().out
+    assert "unknown" in text and "farther than 0 " in text
+    with pytest.raises(SystemExit) as bad:
+        main(["segment", str(path), "-l", str(lib), "--unknown-above", "-1"])
+    assert bad.value.code == 2 and "distance >= 0" in capsys.readouterr().err

@@ -133,11 +133,28 @@ def add_parsers(sub) -> None:
         default="31-LOG-cons-qua-norm",
         help="feature set that labels segments against the library (default 31-LOG-cons-qua-norm)",
     )
+    p.add_argument(
+        "--unknown-above",
+        type=_distance,
+        metavar="D",
+        help="label a segment 'unknown' when every labelled entry is farther than D (default: the 95%% quantile of "
+        "the library's own nearest-neighbour distances, printed)",
+    )
     p.add_argument("-o", "--figure", type=Path, metavar="FIG.png", help="also draw energy, segments and labels")
     _query_reader_args(p)
     add_rig_args(p)
     p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table", help=_OUTPUT_HELP)
     p.set_defaults(func=cmd_segment)
+
+
+def _distance(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a distance (a number >= 0), got {text!r}") from None
+    if not 0 <= v < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a distance >= 0, got {text!r}")
+    return v
 
 
 def _fraction(text: str) -> float:
@@ -211,14 +228,14 @@ def cmd_segment(args, out) -> int:
 
     body_map, unmapped = rig_options(args)
     seg = segment(args.file, library=args.library, penalty=args.penalty, window=args.window, hop=args.hop,
-                  min_length=args.min_length, feature_set=args.feature_set, body_map=body_map, unmapped=unmapped,
-                  **_read(args))  # fmt: skip
+                  min_length=args.min_length, feature_set=args.feature_set, unknown_above=args.unknown_above,
+                  body_map=body_map, unmapped=unmapped, **_read(args))  # fmt: skip
     _notes(seg.notes, args.output, out)
     table = seg.table()
     if args.output == "table":
         print(f"{len(table)} segment(s) of {args.file} ({seg.duration:.2f} s), penalty {seg.penalty:g}:", file=out)
         shown = table.copy()
-        for c in ("start_s", "end_s", "length_s", "energy", "label_distance"):
+        for c in ("start_s", "end_s", "length_s", "energy", "label_distance", "confidence"):
             if c in shown:
                 shown[c] = shown[c].round(2)
         print_frame(shown, "table", out)

@@ -3,9 +3,18 @@
 The take is profiled once with running sums; every ``window`` seconds long window at each ``hop``
 gives its per-channel energies, ``log(x + 1)`` and z-scaled over the take; PELT (:mod:`ruptures`,
 an L2 cost) finds the change points, with a cost per change of ``penalty x dims x log(windows)``
-(so that the default suits any rig and take length). A segment is labelled, when a library is
-given, by its nearest labelled entry under a take feature set (its energies are exactly the
-profile of its frames).
+(so that the default suits any rig and take length). The segments partition the take's frames:
+each starts where the one before ends (``end_frame`` is its last frame; the first starts at frame
+0, the last ends at the take's last frame), so none overlap and none leave a gap.
+
+With a library, each segment is compared with its labelled entries under a take feature set (the
+segment's energies are exactly the profile of its frames). It takes the nearest one's label when
+that entry is no farther than a threshold, else ``"unknown"``: by default the 95th percentile
+(:data:`UNKNOWN_QUANTILE`) of the library's own nearest-neighbour distances (each labelled entry
+to the nearest other), so a stretch is unknown when it is farther from everything labelled than
+nearly every library entry is from its nearest neighbour. ``confidence`` is the share of those
+library distances that are at least the segment's: 1 closer than any entry is to its nearest
+neighbour, 0 farther than all of them.
 """
 
 from __future__ import annotations
@@ -24,10 +33,14 @@ from ..profile import EnergyProfile, profile
 from ._features import window_energies
 from ._windows import DEFAULT_HOP, window_blocks_of
 
-__all__ = ["Segmentation", "segment", "DEFAULT_PENALTY"]
+__all__ = ["Segmentation", "segment", "DEFAULT_PENALTY", "UNKNOWN", "UNKNOWN_QUANTILE"]
 
 #: Cost of one change point, in units of ``dims x log(windows)`` of the z-scaled signal.
 DEFAULT_PENALTY = 1.0
+#: The default "unknown" threshold: this quantile of the library's own nearest-neighbour distances.
+UNKNOWN_QUANTILE = 0.95
+#: The label of a segment farther than the threshold from every labelled entry.
+UNKNOWN = "unknown"
 
 
 @dataclass
@@ -38,7 +51,9 @@ class Segmentation:
     ----------
     segments : DataFrame
         ``segment, start_s, end_s, start_frame, end_frame, length_s, energy`` (``log(1 + E_total)`` of the
-        segment) and, with a library, ``label, nearest, label_distance``.
+        segment) and, with a library, ``label`` (``"unknown"`` beyond :attr:`threshold`), ``nearest``
+        (the nearest labelled entry, whatever its distance), ``label_distance`` and ``confidence``.
+        A partition: each segment's ``start_frame`` is the ``end_frame + 1`` of the one before.
     times : ndarray
         Centre (s) of each sliding window.
     energy : ndarray
@@ -55,6 +70,8 @@ class Segmentation:
     penalty: float
     path: str = ""
     notes: list[str] = field(default_factory=list)
+    #: Distance beyond which a segment is "unknown" (None without a library).
+    threshold: float | None = None
 
     def table(self) -> pd.DataFrame:
         return self.segments
@@ -115,6 +132,7 @@ def segment(
     hop: float = DEFAULT_HOP,
     min_length: float = 1.0,
     feature_set: str = "31-LOG-cons-qua-norm",
+    unknown_above: float | None = None,
     body_map=None,
     unmapped: str = "drop",
     **read,
@@ -132,6 +150,10 @@ def segment(
         Seconds: sliding window, step, shortest segment.
     feature_set : str
         Take feature set for the labels.
+    unknown_above : float, optional
+        A segment farther than this from every labelled entry is labelled ``"unknown"`` (default: the
+        :data:`UNKNOWN_QUANTILE` quantile of the library's own nearest-neighbour distances, given in
+        the notes and :attr:`Segmentation.threshold`).
     **read
         ``fps``, ``asf``, ``skip_frames``, ``keep_leading_frames``, ``up_axis`` for reading the file.
 
@@ -150,6 +172,9 @@ def segment(
     for what, v in (("window", window), ("hop", hop), ("min_length", min_length)):
         if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
             raise FMDistanceError(f"{what} must be seconds > 0, got {v!r}")
+    if unknown_above is not None and not (isinstance(unknown_above, int | float) and unknown_above >= 0
+                                          and math.isfinite(unknown_above)):  # fmt: skip
+        raise FMDistanceError(f"unknown_above must be a distance >= 0, got {unknown_above!r}")
     read = {k: v for k, v in read.items() if v is not None and v is not False}
     p = profile(source, window_hop=1, **read)
     blocks = window_blocks_of(p, hop)
@@ -173,6 +198,7 @@ def segment(
     bounds = [0] + [min(blocks.n_blocks, c + n // 2) for c in cps[:-1]] + [blocks.n_blocks]
     rows = []
     segs = []
+    last_frame = int(p.skipped_frames) + int(p.n_frames) - 1  # of the file
     for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
         nv = (b - a) * blocks.hop_frames
         e = blocks.euler[a:b].astype(np.float64).sum(axis=0) / nv
@@ -181,20 +207,24 @@ def segment(
         seg = dataclasses.replace(p, euler=e, quaternion=q, root_energy=r, n_frames=nv + 5, window_euler=None,
                                   window_quaternion=None, window_root=None, window_hop=0)  # fmt: skip
         segs.append(seg)
-        sf = blocks.start_frame + a * blocks.hop_frames
-        ef = blocks.start_frame + b * blocks.hop_frames + 4
+        # a partition of the file's frames: from the segment's first block (frame 0 for the first) to the
+        # frame before the next segment's first block (the file's last frame for the last)
+        sf = 0 if i == 0 else blocks.start_frame + a * blocks.hop_frames
+        ef = last_frame if b == bounds[-1] else blocks.start_frame + b * blocks.hop_frames - 1
         energy_i = float(np.log1p(seg.total_energy()))
-        rows.append({"segment": i + 1, "start_s": sf / blocks.fps, "end_s": ef / blocks.fps, "start_frame": sf,
-                     "end_frame": ef, "length_s": nv / blocks.fps, "energy": energy_i})  # fmt: skip
+        rows.append({"segment": i + 1, "start_s": sf / blocks.fps, "end_s": (ef + 1) / blocks.fps, "start_frame": sf,
+                     "end_frame": ef, "length_s": (ef + 1 - sf) / blocks.fps, "energy": energy_i})  # fmt: skip
     table = pd.DataFrame(rows)
+    threshold = None
     if library is not None:
-        table, more = _label(table, segs, library, feature_set, body_map, unmapped)
+        table, more, threshold = _label(table, segs, library, feature_set, body_map, unmapped, unknown_above)
         notes += more
     times = (blocks.start_frame + (np.arange(n_win) + n / 2) * blocks.hop_frames + 2.5) / blocks.fps
-    return Segmentation(table, times, energy, p.duration, pen, where, notes)
+    return Segmentation(table, times, energy, p.duration, pen, where, notes, threshold)
 
 
-def _label(table: pd.DataFrame, segs: list[EnergyProfile], library, feature_set, body_map, unmapped):
+def _label(table: pd.DataFrame, segs: list[EnergyProfile], library, feature_set, body_map, unmapped,
+           unknown_above: float | None = None) -> tuple[pd.DataFrame, list[str], float | None]:  # fmt: skip
     from ..library import Library
     from ..search import MotionSearch
     from ..table import has_label
@@ -203,14 +233,36 @@ def _label(table: pd.DataFrame, segs: list[EnergyProfile], library, feature_set,
     t = lib.table()
     keep = np.flatnonzero(has_label(t.meta["label"])) if "label" in t.meta else np.zeros(0, dtype=int)
     if not len(keep):
-        return table, [f"{lib.path}: no labelled entries, so the segments are not labelled"]
+        return table, [f"{lib.path}: no labelled entries, so the segments are not labelled"], None
     s = MotionSearch(feature_set=feature_set, body_map=body_map, unmapped=unmapped).fit(t.subset(keep))
-    labels, names, dists = [], [], []
+    notes = list(s.notes_)
+    # the library's own nearest-neighbour distances: how far a labelled entry usually is from the next one
+    if len(s.features_) >= 2:
+        own = s.index_.query(s.features_, 1, exclude_self=True)[1][:, 0]
+    else:
+        own = np.zeros(0)
+    if unknown_above is not None:
+        threshold = float(unknown_above)
+        notes.append(f"segments farther than {threshold:.4g} from every labelled entry are {UNKNOWN} (as asked)")
+    elif len(own):
+        threshold = float(np.quantile(own, UNKNOWN_QUANTILE))
+        notes.append(
+            f"segments farther than {threshold:.4g} from every labelled entry are {UNKNOWN}: the "
+            f"{UNKNOWN_QUANTILE:.0%} quantile of the {len(own)} labelled entries' distances to their nearest "
+            "neighbour (--unknown-above sets it)"
+        )
+    else:
+        threshold = math.inf
+        notes.append(f"one labelled entry: no distances to set an {UNKNOWN} threshold from, every segment is labelled")
+    labels, names, dists, confidence = [], [], [], []
     for seg in segs:
         hit = s.query(seg, k=1)
-        labels.append(hit["label"].iloc[0])
+        d = float(hit["distance"].iloc[0])
+        labels.append(hit["label"].iloc[0] if d <= threshold else UNKNOWN)
         names.append(hit["name"].iloc[0])
-        dists.append(float(hit["distance"].iloc[0]))
+        dists.append(d)
+        confidence.append(float(np.mean(own >= d)) if len(own) else float("nan"))
     table = table.copy()
     table["label"], table["nearest"], table["label_distance"] = labels, names, dists
-    return table, list(s.notes_)
+    table["confidence"] = confidence
+    return table, notes, threshold
