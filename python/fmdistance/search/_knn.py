@@ -329,7 +329,10 @@ class MotionSearch:
     exact : bool, optional
         ``True``: brute-force search; ``False``: approximate (faiss HNSW); default: exact up to
         :data:`~fmdistance.search.APPROXIMATE_ABOVE` entries, approximate above. Results say which
-        (``attrs["search"]``).
+        (``attrs["search"]``). :meth:`find` (windows) is always exact.
+    recall : float, optional
+        The recall@10 the approximate index's efSearch is tuned to at build time (default
+        :data:`~fmdistance.search._ann.TARGET_RECALL`, 0.99).
 
     Attributes
     ----------
@@ -371,6 +374,7 @@ class MotionSearch:
         unmapped: str = "drop",
         metric="euclidean",
         exact: bool | None = None,
+        recall: float | None = None,
     ):
         self.feature_set = feature_set
         self.pca = pca
@@ -378,6 +382,7 @@ class MotionSearch:
         self.unmapped = unmapped
         self.metric = metric
         self.exact = exact
+        self.recall = recall
 
     def fit(self, table: ProfileTable) -> MotionSearch:
         from ..features import FMDistance, SavedMetric, select_entries
@@ -426,7 +431,8 @@ class MotionSearch:
         if getattr(self, "_index", None) is None:
             from ._ann import build
 
-            self._index = build(self.features_, exact=self.exact)
+            tune = {"target_recall": float(self.recall)} if self.recall is not None else {}
+            self._index = build(self.features_, exact=self.exact, **tune)
             if isinstance(self._index, ExactIndex):
                 self._index.xx = self.sq_norms_
         return self._index
@@ -503,7 +509,7 @@ class MotionSearch:
             fm.metric_ = fit_lda(((x - mean) / scale)[keep], labels[keep])
             fm.feature_names_out_ = np.asarray([f"lda{i}" for i in range(fm.metric_.components.shape[1])], dtype=object)
         both = MotionSearch(feature_set=self.feature_set_, pca=self.pca, body_map=self.body_map, unmapped=self.unmapped,
-                            metric=self.metric, exact=self.exact)  # fmt: skip
+                            metric=self.metric, exact=self.exact, recall=getattr(self, "recall", None))  # fmt: skip
         both.transformer_ = fm
         both.feature_set_ = self.feature_set_
         both._adopt(self.table_, self.kept_, list(self.notes_), self.n_input_)
@@ -523,7 +529,8 @@ class MotionSearch:
     def find(self, query, k: int = 10, *, library, length: float | None = None, **read) -> pd.DataFrame:
         """Subsequence search: the ``k`` windows of the takes of ``library`` (a path or Library, indexed
         with windows) nearest ``query``, one per event, under this search's feature set (see
-        :class:`fmdistance.subsequence.WindowSearch`, which keeps the windows' features for more queries)."""
+        :class:`fmdistance.subsequence.WindowSearch`, which keeps the windows' features for more queries).
+        Always exact brute force over the windows, whatever :attr:`exact` says."""
         from ..subsequence import WindowSearch
 
         ws = WindowSearch(feature_set=self.feature_set, body_map=self.body_map, unmapped=self.unmapped)
