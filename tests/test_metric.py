@@ -113,11 +113,30 @@ def test_k_fold_never_fits_on_the_query(table, monkeypatch):
     assert r.n == len(table)
 
 
-def test_learned_metric_beats_plain_on_a_cross_style_protocol_here(table):
-    plain = leave_one_out(table, "61-LOG-cons-nqua-norm", exclude_same="style")
-    lda = leave_one_out(table, "61-LOG-cons-nqua-norm", exclude_same="style", metric="lda")
-    assert lda.n == plain.n and 0.0 <= lda.accuracy <= 1.0
-    assert lda.metric == "lda" and "lda metric" in lda.summary()
+def test_learned_metric_beats_plain_where_it_must():
+    """Profiles built so that only LDA can tell the classes: every channel's log energy varies a lot from
+    take to take whatever the class, and the classes differ in two channels only, by less than that
+    spread. The plain z-scored metric is near chance; LDA, which weighs directions by their within-class
+    spread, is near perfect (and a broken metric would be neither)."""
+    import dataclasses
+
+    rng = np.random.default_rng(4)
+    base = fmdistance.profile(make_motion("walk", seed=1, seconds=2.0))
+    rot = np.flatnonzero([c.kind == "rotation" for c in base.skeleton.channels])
+    signal = rot[[3, 17]]
+    ps, labels = [], []
+    for c in range(4):
+        for _ in range(16):
+            u = np.abs(5.0 + 1.5 * rng.normal(size=len(base.euler)))  # log(1 + E): a wide nuisance spread
+            u[signal] = 3.0 + 0.6 * c + 0.05 * rng.normal(size=2)  # the class, in two channels
+            e = np.expm1(u)
+            ps.append(dataclasses.replace(base, euler=e, quaternion=e, root_energy=np.expm1(2 + rng.normal(size=3))))
+            labels.append(f"c{c}")
+    built = ProfileTable.from_profiles(ps, labels=labels, names=[f"e{i}" for i in range(len(ps))])
+    plain = leave_one_out(built, "61-LOG-cons-nqua-norm")
+    lda = leave_one_out(built, "61-LOG-cons-nqua-norm", metric="lda")
+    assert lda.n == plain.n == 64 and lda.metric == "lda" and "lda metric" in lda.summary()
+    assert plain.accuracy < 0.55 and lda.accuracy > 0.9, (plain.accuracy, lda.accuracy)  # chance: 0.25
 
 
 # ------------------------------------------------------------------ fit-metric and search --metric FILE
