@@ -3,13 +3,14 @@
 The mean energy of any window of a take is a difference of two prefix sums of its per-velocity
 energies, so every window of every take is cheap. At index time each take's energies are summed
 over blocks of about 0.25 s (:mod:`~fmdistance.subsequence._windows`, stored beside the library in
-``LIB.fmd.windows.parquet``); on load, windows of 1, 2, 4 and 8 s (or any length) at every block
-are turned into the paper's features exactly as whole takes are.
+``LIB.fmd.windows.parquet``); on load, windows as long as the query (or of any length) at every
+block are turned into the paper's features exactly as whole takes are.
 
 * :class:`WindowSearch` - the ``k`` best-matching windows of a query (a file, an entry, or a part of
-  an entry: ``"02_01@3.5-6"``), one hit per event (non-maximum suppression).
-* :func:`segment` - change points of a long take's window energies, each segment labelled by its
-  nearest labelled library entry.
+  an entry: ``"02_01@3.5-6"``), one hit per event (non-maximum suppression); takes shorter than the
+  window compared whole, trivial matches of the query's own take left out, positions on the grid.
+* :func:`segment` - change points of a long take's window energies: a partition of its frames, each
+  segment labelled by its nearest labelled library entry, or "unknown" beyond a threshold.
 * :func:`window_blocks_of`, :func:`read_windows` - the stored blocks.
 * :func:`join_motions`, :func:`write_demo_session` - long takes made of short ones (cross-faded).
 

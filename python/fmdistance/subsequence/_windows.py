@@ -47,7 +47,7 @@ __all__ = [
 
 #: Seconds between window starts (and the block size) unless ``--window-hop`` says otherwise.
 DEFAULT_HOP = 0.25
-#: Window lengths in seconds that ``find`` and ``segment`` use unless told otherwise.
+#: A set of window lengths in seconds (``find --windows 1,2,4,8``); by default ``find`` uses the query's own length.
 DEFAULT_LENGTHS = (1.0, 2.0, 4.0, 8.0)
 #: The key under which a library row carries its take's blocks between profiling and storing.
 BLOCKS_KEY = "_window_blocks"
