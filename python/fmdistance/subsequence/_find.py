@@ -529,7 +529,8 @@ class WindowSearch:
         if n_excluded:
             what = "its own take" if q.blocks is None else "its own take that overlap it"
             out.attrs["notes"] = out.attrs["notes"] + [
-                f"{n_excluded} windows of {what} left out (trivial matches; keep_self=True or --keep-self keeps them)"
+                f"{n_excluded} window{'s' if n_excluded != 1 else ''} of {what} left out (trivial matches; "
+                "keep_self=True or --keep-self keeps them)"
             ]
         return out
 
