@@ -399,3 +399,22 @@ def test_segment_partitions_and_says_unknown(tmp_path: Path, capsys) -> None:
     with pytest.raises(SystemExit) as bad:
         main(["segment", str(path), "-l", str(lib), "--unknown-above", "-1"])
     assert bad.value.code == 2 and "distance >= 0" in capsys.readouterr().err
+
+
+def test_real_short_takes_are_found_and_the_query_does_not_find_itself(cmu_data, tmp_path: Path) -> None:
+    """CMU subject 05 (BVH): a 3 s piece of 05_01 finds 05_01 there only when asked to (keep_self), and a
+    6 s query is compared with the takes shorter than it over their whole length."""
+    out = tmp_path / "lib.fmd"
+    index_library([cmu_data / "bvh" / "05"], out)
+    s = WindowSearch().fit(out)
+    kept = s.find("05_01@0.5-3.5", k=5, keep_self=True).iloc[0]
+    assert kept["name"] == "05_01" and kept["start_s"] == 0.5 and kept["distance"] < 1e-6
+    hits = s.find("05_01@0.5-3.5", k=5)
+    own = hits[hits["name"] == "05_01"]
+    assert hits.attrs["n_excluded"] > 0 and ((own["end_s"] <= 0.5 + 1e-9) | (own["start_s"] >= 3.5)).all()
+    long = s.find("05_18@0-6", k=30, refine=False)
+    whole = long[long["match"] == "whole take"]
+    first = [s.blocks_[i].start_frame for i in whole["index"]]  # the take's first block (after a bind pose)
+    size = np.array([s.blocks_[i].n_blocks * 0.25 for i in whole["index"]])  # seconds of windows
+    assert len(whole) and (whole["start_frame"] == first).all() and (size < 6.0).all()
+    assert (whole["length_s"] == size).all()
