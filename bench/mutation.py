@@ -60,7 +60,7 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "            mean, scale = normalisation(probe_rows(x, fm, self, qt))\n        else:\n",
         ["tests/test_search_normalisation.py"],
     ),
-    ("search", "search/_knn.py", "keep = idx != exclude", "keep = idx >= 0", ["tests/test_search.py", "-k", "query"]),
+    ("search", "search/_knn.py", "keep = idx != exclude", "keep = idx >= 0", ["tests/test_search_normalisation.py", "-k", "own_results"]),
     (
         "search",
         "search/_query.py",

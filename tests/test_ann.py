@@ -13,10 +13,10 @@ from fmdistance.search import MotionSearch, _ann, nearest
 pytest.importorskip("faiss", reason="approximate search needs faiss (pip install 'fmdistance[ann]')")
 
 
-def clustered(n: int, seed: int, d: int = 32, clusters: int = 40) -> np.ndarray:
+def clustered(n: int, seed: int, d: int = 64, clusters: int = 40, noise: float = 1.5) -> np.ndarray:
     rng = np.random.default_rng(seed)
     centres = np.random.default_rng(0).normal(size=(clusters, d))
-    return (centres[rng.integers(0, clusters, size=n)] + 0.35 * rng.normal(size=(n, d))).astype(np.float32)
+    return (centres[rng.integers(0, clusters, size=n)] + noise * rng.normal(size=(n, d))).astype(np.float32)
 
 
 def recall_at(index, X: np.ndarray, Q: np.ndarray, k: int = 10) -> float:
@@ -27,11 +27,13 @@ def recall_at(index, X: np.ndarray, Q: np.ndarray, k: int = 10) -> float:
 
 @pytest.fixture(scope="module")
 def data() -> tuple[np.ndarray, np.ndarray, dict]:
+    """Overlapping clusters in 64 dimensions and a sparse graph (M = 8): the least efSearch does not reach
+    recall 0.99 here, so the tuning has to widen the beam."""
     X = clustered(5000, 1)
-    return X, clustered(300, 2), {t: _ann.build(X, exact=False, target_recall=t) for t in (0.6, 0.9, 0.99)}
+    return X, clustered(300, 2), {t: _ann.build(X, exact=False, target_recall=t, m=8) for t in (0.9, 0.99)}
 
 
-@pytest.mark.parametrize("target", [0.6, 0.9, 0.99])
+@pytest.mark.parametrize("target", [0.9, 0.99])
 def test_recall_on_new_queries_reaches_the_target(data, target) -> None:
     X, Q, built = data
     index = built[target]
@@ -40,10 +42,9 @@ def test_recall_on_new_queries_reaches_the_target(data, target) -> None:
     assert recall_at(index, X, Q) >= target - 0.01  # and it holds for queries the build never saw
 
 
-def test_a_lower_target_needs_no_wider_beam(data) -> None:
+def test_a_higher_target_widens_the_beam(data) -> None:
     built = data[2]
-    assert built[0.6].ef_search <= built[0.9].ef_search <= built[0.99].ef_search
-    assert built[0.99].ef_search > _ann.EF_SEARCH or built[0.6].recall_estimate_ >= 0.99
+    assert built[0.9].ef_search < built[0.99].ef_search and built[0.99].ef_search > _ann.EF_SEARCH
 
 
 def test_every_candidate_of_the_beam_is_reranked_exactly(data) -> None:
@@ -64,7 +65,7 @@ def test_every_candidate_of_the_beam_is_reranked_exactly(data) -> None:
 
 def test_tuning_is_stored_with_the_graph(data, tmp_path: Path) -> None:
     X, Q, built = data
-    index = built[0.9]
+    index = built[0.99]
     index.save(tmp_path / "g.hnsw")
     back = _ann.load(tmp_path / "g.hnsw", X)
     assert back.tuning() == index.tuning() and back.ef_search == index.ef_search
@@ -76,7 +77,7 @@ def test_tuning_is_stored_with_the_graph(data, tmp_path: Path) -> None:
 
 
 def test_motion_search_passes_its_recall_target() -> None:
-    X = clustered(2000, 3, d=8)
+    X = clustered(2000, 3, d=8, noise=0.3)
     s = MotionSearch(exact=False, recall=0.8)
     s.features_, s._index = X.astype(np.float64), None
     assert s.index_.target_recall == 0.8 and s.index_.recall_estimate_ >= 0.8

@@ -64,3 +64,14 @@ def test_the_command_line_search_does_not_refit_with_the_query(library, capsys) 
     expected = MotionSearch(feature_set=CROSS).fit(table).query(queries[1], k=4)
     assert [r["name"] for r in rows] == expected["name"].tolist()
     np.testing.assert_allclose([r["distance"] for r in rows], expected["distance"], rtol=1e-6)
+
+
+def test_an_entry_as_the_query_is_left_out_of_its_own_results(library) -> None:
+    table, _, _ = library
+    s = MotionSearch(feature_set="61-LOG-cons-nqua-norm").fit(table)
+    d = pairwise_sq_distances(s.features_, s.features_)
+    for i in (0, 3, len(table) - 1):
+        res = s.query(i, k=3)
+        order = [j for j in np.lexsort((np.arange(len(d)), d[i])) if j != i][:3]
+        assert res["index"].tolist() == order and i not in res["index"].tolist()
+        np.testing.assert_allclose(res["distance"], np.sqrt(d[i, order]), rtol=1e-9)
