@@ -60,13 +60,19 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "            mean, scale = normalisation(probe_rows(x, fm, self, qt))\n        else:\n",
         ["tests/test_search_normalisation.py"],
     ),
-    ("search", "search/_knn.py", "keep = idx != exclude", "keep = idx >= 0", ["tests/test_search_normalisation.py", "-k", "own_results"]),
+    (
+        "search",
+        "search/_knn.py",
+        "keep = idx != exclude",
+        "keep = idx >= 0",
+        ["tests/test_search_normalisation.py", "-k", "own_results"],
+    ),
     (
         "search",
         "search/_query.py",
         "if len(hits) == 1:",
         "if len(hits) >= 1:",
-        ["tests/test_search.py", "tests/test_cli.py", "-k", "search"],
+        ["tests/test_search_normalisation.py", "-k", "two_entries"],
     ),
     # ---------------------------------------------------------------- subsequence
     (
@@ -232,9 +238,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", choices=("search", "subsequence", "features", "evaluation"))
     ap.add_argument("--list", action="store_true", help="list the mutants and stop")
-    ap.add_argument("--timeout", type=float, default=300.0, help="seconds per mutant (longer counts as caught)")
+    ap.add_argument("--timeout", type=float, default=240.0, help="seconds per mutant (longer counts as caught)")
+    ap.add_argument("--start", type=int, default=1, help="the first mutant to run (1-based; to resume a run)")
     args = ap.parse_args()
-    mutants = [m for m in MUTANTS if args.only in (None, m[0])]
+    mutants = [m for m in MUTANTS if args.only in (None, m[0])][args.start - 1 :]
     if args.list:
         for i, (pkg, f, old, new, tests) in enumerate(mutants, 1):
             print(f"{i:2d} {pkg:<12} {f:<28} {old.strip()[:60]!r} -> {new.strip()[:60]!r}  [{' '.join(tests)}]")
@@ -244,7 +251,7 @@ def main() -> int:
         shutil.copytree(ROOT / "python", tmp / "python", ignore=shutil.ignore_patterns("__pycache__"))
         shutil.copytree(ROOT / "tests", tmp / "tests", ignore=shutil.ignore_patterns("__pycache__", ".hypothesis"))
         shutil.copy(ROOT / "pyproject.toml", tmp / "pyproject.toml")
-        env = dict(os.environ, PYTHONPATH=str(tmp / "python"), PYTHONDONTWRITEBYTECODE="1")
+        env = dict(os.environ, PYTHONPATH=str(tmp / "python"), PYTHONDONTWRITEBYTECODE="1", FMD_QUICK_HYPOTHESIS="1")
         caught: dict[str, list[bool]] = {}
         t_all = time.perf_counter()
         for i, (pkg, f, old, new, tests) in enumerate(mutants, 1):

@@ -8,6 +8,7 @@ files (naive.read_bvh_data, naive.profile), so it shares nothing with the fast p
 
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 
@@ -18,10 +19,12 @@ from fmdistance.datasets.synthetic import make_motion
 from fmdistance.io.writers import write_bvh
 from fmdistance.library import index_library
 from fmdistance.subsequence import WindowSearch, read_windows
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 KINDS = ["walk", "kick", "wave", "run", "punch", "jump"]
+#: FMD_QUICK_HYPOTHESIS=1 (bench/mutation.py): a failing example is reported as found, not shrunk
+QUICK = {"phases": [Phase.explicit, Phase.reuse, Phase.generate]} if os.environ.get("FMD_QUICK_HYPOTHESIS") else {}
 
 
 def _library(d: Path, fps: float, step: int, seconds: list[float], kinds: list[str]) -> tuple[WindowSearch, list]:
@@ -49,7 +52,7 @@ def _same(hits, ref, fps: float) -> None:
     assert (hits["distance"].diff().dropna() >= 0).all()
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow], **QUICK)
 @given(
     fps=st.one_of(st.sampled_from([24.0, 30.0, 50.0, 60.0]), st.floats(20.0, 64.0).map(lambda f: round(f, 3))),
     step=st.integers(1, 5),
@@ -90,14 +93,15 @@ def test_a_piece_of_a_take_matches_the_reference(fps, step, seconds, which, ends
             assert hits.attrs["query_span"][0] == pytest.approx(ja * step / fps)
             n = (jb - ja) * step
             q = (x[ja * step : jb * step + 5], *takes[t][1:])
-            ref = naive.subsequence_search(takes, q, n, k, step=step, exclude=None if keep else (t, ja * step, jb * step))
+            excluded = None if keep else (t, ja * step, jb * step)
+            ref = naive.subsequence_search(takes, q, n, k, step=step, exclude=excluded)
             _same(hits, ref, fps)
             np.testing.assert_allclose(hits["grid_s"], step * takes[t][3], rtol=1e-12)  # the files rate
             assert set(hits["match"]) <= {"window", "whole take"}
             assert ((hits["match"] == "whole take") == (hits["length_s"] * fps < n - 1e-6)).all()
 
 
-@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow], **QUICK)
 @given(
     fps=st.sampled_from([25.0, 30.0, 48.0]),
     step=st.integers(1, 4),

@@ -51,8 +51,8 @@ def test_two_queries_of_another_rig_leave_the_library_distances_alone(library, m
         if metric == "euclidean":
             np.testing.assert_allclose(across.features_.mean(axis=0), 0.0, atol=1e-9)
             q_features = across.transform(ProfileTable.from_profiles([q]))
-            np.testing.assert_allclose(res["distance"].iloc[0] ** 2,
-                                       pairwise_sq_distances(q_features, across.features_).min(), rtol=1e-9)  # fmt: skip
+            nearest_sq = pairwise_sq_distances(q_features, across.features_).min()
+            np.testing.assert_allclose(res["distance"].iloc[0] ** 2, nearest_sq, rtol=1e-9)
     np.testing.assert_allclose(seen[0], seen[1], rtol=1e-12, atol=1e-12)
 
 
@@ -75,3 +75,17 @@ def test_an_entry_as_the_query_is_left_out_of_its_own_results(library) -> None:
         order = [j for j in np.lexsort((np.arange(len(d)), d[i])) if j != i][:3]
         assert res["index"].tolist() == order and i not in res["index"].tolist()
         np.testing.assert_allclose(res["distance"], np.sqrt(d[i, order]), rtol=1e-9)
+
+
+def test_a_name_two_entries_share_is_refused(tmp_path: Path) -> None:
+    from fmdistance.search import resolve_query
+
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        write_bvh(tmp_path / sub / "walk_01.bvh", synthetic.make_motion("walk", seed=1))
+    out = tmp_path / "lib.fmd"
+    index_library([tmp_path], out, progress=False)
+    table = fmdistance.library.Library.open(out).table()
+    with pytest.raises(fmdistance.errors.FMDistanceError, match="names 2 library entries"):
+        resolve_query(table, "walk_01")
+    assert resolve_query(table, "a/walk_01.bvh") in (0, 1)
