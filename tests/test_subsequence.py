@@ -418,3 +418,21 @@ def test_real_short_takes_are_found_and_the_query_does_not_find_itself(cmu_data,
     size = np.array([s.blocks_[i].n_blocks * 0.25 for i in whole["index"]])  # seconds of windows
     assert len(whole) and (whole["start_frame"] == first).all() and (size < 6.0).all()
     assert (whole["length_s"] == size).all()
+
+
+@pytest.mark.parametrize(("query", "length"), [("kick_01", 1.0), ("session@3.1-4.4", 8.0), ("wave_00", None)])
+def test_refined_extents_stay_within_their_bounds(session, query, length) -> None:
+    """A refined hit is 1 to 2 query lengths long (or the window's, whichever is outside that), starts on
+    the grid, and the best is never farther from the query than the best window."""
+    out, takes, _ = session
+    s = WindowSearch().fit(out)
+    q = str(takes / "bvh" / f"{query}.bvh") if "@" not in query else query
+    refined = s.find(q, k=8, length=length)
+    plain = s.find(q, k=30, length=length, refine=False)
+    n = round(refined.attrs["window_s"] / 0.25)
+    qn = round((refined.attrs["query_duration_s"] - (4 / 120 if "@" not in query else 0)) / 0.25)
+    blocks = (refined["length_s"] / 0.25).round().astype(int)
+    whole = refined["match"] == "whole take"
+    assert ((blocks >= min(n, qn)) & (blocks <= max(n, 2 * qn)) | whole).all(), (blocks.tolist(), n, qn)
+    assert (refined["start_frame"] % 30 == 0).all() and (refined["grid_s"] == 0.25).all()
+    assert refined["distance"].iloc[0] <= plain["distance"].iloc[0] + 1e-9
