@@ -209,8 +209,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "evaluation",
         "evaluation/_loo.py",
-        "        d[np.arange(len(q)), q] = np.inf\n        j = np.argmin(d, axis=1)",
-        "        j = np.argmin(d, axis=1)",
+        "        Z = m.transform(X)\n",
+        "        Z = X\n",
         ["tests/test_metric.py", "-k", "beats or held"],
     ),
     (

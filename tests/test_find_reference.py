@@ -143,3 +143,41 @@ def test_ties_go_to_the_earlier_take_then_the_earlier_start(tmp_path: Path) -> N
     pairs = list(zip(names[0::2], names[1::2], strict=True))
     assert pairs[0] == ("a", "b") and hits["distance"].iloc[0] == hits["distance"].iloc[1]
     assert hits["start_frame"].iloc[0] == hits["start_frame"].iloc[1]
+
+
+def test_window_features_are_the_references(tmp_path: Path) -> None:
+    """The 61-LOG-cons-nqua features of a take, column by column, are naive.energy_features_61 of its frames."""
+    from fmdistance.features import compute_features
+
+    path = write_bvh(tmp_path / "kick.bvh", make_motion("kick", seed=3, fps=60.0, seconds=1.5, glitches=False))
+    x, cols = compute_features([fmdistance_profile(path)], "61-LOG-cons-nqua-unnorm")
+    frames, rotation, scale, dt = _frames(path)
+    np.testing.assert_allclose(x[0], naive.energy_features_61(frames, rotation, scale, dt), rtol=1e-7, atol=1e-9)
+    assert cols[-2:] == ["root_horizontal", "root_vertical"]
+
+
+def fmdistance_profile(path):
+    import fmdistance
+
+    return fmdistance.profile(path, skip_frames=0)
+
+
+def test_a_tie_across_starts_goes_to_the_earlier_take(tmp_path: Path) -> None:
+    """Take "b" is take "a" from its 10th frame on: b's window at s is a's at s + 10, the same frames. The
+    one best hit is a's (the earlier library row), though b's starts earlier."""
+    fps = 30.0
+    (tmp_path / "takes").mkdir()
+    m = make_motion("walk", seed=4, fps=fps, seconds=2.0, glitches=False)
+    write_bvh(tmp_path / "takes" / "a.bvh", m)
+    write_bvh(tmp_path / "takes" / "b.bvh", m.__class__(**{**m.__dict__, "channels": m.channels[10:]}))
+    write_bvh(tmp_path / "takes" / "c.bvh", make_motion("wave", seed=5, fps=fps, seconds=1.5, glitches=False))
+    out = tmp_path / "lib.fmd"
+    index_library([tmp_path / "takes"], out, skip_frames=0, window_hop=1 / fps, progress=False)
+    s = WindowSearch(refine=False).fit(out)
+    best = s.find("a@0.6-1.3", k=1, keep_self=True)  # a at frame 18 and b at frame 8: the same frames
+    assert best["name"].tolist() == ["a"] and best["start_frame"].iloc[0] == 18 and best["distance"].iloc[0] < 1e-9
+    two = s.find("a@0.6-1.3", k=2, keep_self=True)
+    assert two["name"].tolist() == ["a", "b"] and two["start_frame"].tolist() == [18, 8]
+    assert two["distance"].iloc[0] == two["distance"].iloc[1]
+    takes = [_frames(p) for p in map(str, s.table_.meta["path"])]
+    _same(two, naive.subsequence_search(takes, (takes[0][0][18:44], *takes[0][1:]), 21, 2), fps)

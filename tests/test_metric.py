@@ -132,11 +132,20 @@ def test_learned_metric_beats_plain_where_it_must():
             e = np.expm1(u)
             ps.append(dataclasses.replace(base, euler=e, quaternion=e, root_energy=np.expm1(2 + rng.normal(size=3))))
             labels.append(f"c{c}")
-    built = ProfileTable.from_profiles(ps, labels=labels, names=[f"e{i}" for i in range(len(ps))])
+    sessions = [f"s{i % 4}" for i in range(len(ps))]
+    built = ProfileTable.from_profiles(ps, labels=labels, names=[f"e{i}" for i in range(len(ps))],
+                                       columns={"session": sessions})  # fmt: skip
     plain = leave_one_out(built, "61-LOG-cons-nqua-norm")
     lda = leave_one_out(built, "61-LOG-cons-nqua-norm", metric="lda")
     assert lda.n == plain.n == 64 and lda.metric == "lda" and "lda metric" in lda.summary()
     assert plain.accuracy < 0.55 and lda.accuracy > 0.9, (plain.accuracy, lda.accuracy)  # chance: 0.25
+    # leave one session out: LDA fitted without the query's session, and no neighbour from it
+    by_session = leave_one_out(built, "61-LOG-cons-nqua-norm", metric="lda", exclude_same="session")
+    session_of = dict(zip(built.meta["name"], sessions, strict=True))
+    pred = by_session.predictions
+    assert len(pred) == 64 and all(session_of[a] != session_of[b] for a, b in zip(pred["name"], pred["neighbour"],
+                                                                                  strict=True))  # fmt: skip
+    assert by_session.accuracy > 0.9
 
 
 # ------------------------------------------------------------------ fit-metric and search --metric FILE

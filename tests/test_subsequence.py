@@ -81,6 +81,13 @@ def test_blocks_leave_out_a_bind_pose(tmp_path: Path) -> None:
     direct = fmdistance.profile(dataclasses.replace(m, channels=held[b.start_frame : b.start_frame + n * 30 + 5]),
                                 skip_frames=0)  # fmt: skip
     np.testing.assert_allclose(b.euler[:n].astype(float).sum(axis=0) / (n * 30), direct.euler, rtol=2e-6, atol=1e-6)
+    # running sums every 7 velocities: the first block starts on the first row after the bind pose
+    p7 = fmdistance.profile(dataclasses.replace(m, channels=held), window_hop=7)
+    b7 = window_blocks_of(p7, 0.25)
+    assert b7.hop_frames == 28 and b7.start_frame >= p7.window_offset
+    direct = fmdistance.profile(dataclasses.replace(m, channels=held[b7.start_frame : b7.start_frame + 2 * 28 + 5]),
+                                skip_frames=0)  # fmt: skip
+    np.testing.assert_allclose(b7.euler[:2].astype(float).sum(axis=0) / 56, direct.euler, rtol=2e-6, atol=1e-6)
 
 
 def test_a_piece_of_a_long_take_finds_its_own_position(session) -> None:
