@@ -181,3 +181,23 @@ def test_a_tie_across_starts_goes_to_the_earlier_take(tmp_path: Path) -> None:
     assert two["distance"].iloc[0] == two["distance"].iloc[1]
     takes = [_frames(p) for p in map(str, s.table_.meta["path"])]
     _same(two, naive.subsequence_search(takes, (takes[0][0][18:44], *takes[0][1:]), 21, 2), fps)
+
+
+def test_takes_of_one_block_and_shorter_than_the_query(tmp_path: Path) -> None:
+    """Takes of 1 velocity (6 frames), of a few, and longer than the query: the short ones are one window each."""
+    fps = 30.0
+    (tmp_path / "takes").mkdir()
+    for name, frames, kind in (("a", 60, "walk"), ("b", 6, "kick"), ("c", 14, "wave")):
+        m = make_motion(kind, seed=len(name) + frames, fps=fps, seconds=3.0, glitches=False)
+        write_bvh(tmp_path / "takes" / f"{name}.bvh", m.__class__(**{**m.__dict__, "channels": m.channels[:frames]}))
+    out = tmp_path / "lib.fmd"
+    index_library([tmp_path / "takes"], out, skip_frames=0, window_hop=1 / fps, progress=False)
+    s = WindowSearch(refine=False).fit(out)
+    path = write_bvh(tmp_path / "query.bvh", make_motion("run", seed=9, fps=fps, seconds=0.8, glitches=False))
+    hits = s.find(str(path), k=10, skip_frames=0)
+    takes = [_frames(p) for p in map(str, s.table_.meta["path"])]
+    q = _frames(path)
+    _same(hits, naive.subsequence_search(takes, q, len(q[0]) - 5, 10), fps)
+    short = hits[hits["name"].isin(["b", "c"])]
+    assert sorted(short["name"]) == ["b", "c"] and (short["match"] == "whole take").all()
+    assert sorted(round(v * fps) for v in short["length_s"]) == [1, 9]
