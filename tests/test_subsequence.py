@@ -81,14 +81,22 @@ def test_blocks_leave_out_a_bind_pose(tmp_path: Path) -> None:
     direct = fmdistance.profile(dataclasses.replace(m, channels=held[b.start_frame : b.start_frame + n * 30 + 5]),
                                 skip_frames=0)  # fmt: skip
     np.testing.assert_allclose(b.euler[:n].astype(float).sum(axis=0) / (n * 30), direct.euler, rtol=2e-6, atol=1e-6)
+    # running sums every 7 velocities: the first block starts on the first row after the bind pose
+    p7 = fmdistance.profile(dataclasses.replace(m, channels=held), window_hop=7)
+    b7 = window_blocks_of(p7, 0.25)
+    assert b7.hop_frames == 28 and b7.start_frame >= p7.window_offset
+    direct = fmdistance.profile(dataclasses.replace(m, channels=held[b7.start_frame : b7.start_frame + 2 * 28 + 5]),
+                                skip_frames=0)  # fmt: skip
+    np.testing.assert_allclose(b7.euler[:2].astype(float).sum(axis=0) / 56, direct.euler, rtol=2e-6, atol=1e-6)
 
 
 def test_a_piece_of_a_long_take_finds_its_own_position(session) -> None:
     out, _, spans = session
-    s = WindowSearch().fit(out)
+    s = WindowSearch(keep_self=True).fit(out)
     for a, b in ((3.0, 5.0), (10.5, 14.5), (1.25, 2.25)):
         hits = s.find(f"session@{a:g}-{b:g}", k=5)
         top = hits.iloc[0]
+        assert hits.attrs["n_excluded"] == 0 and hits.attrs["grid_s"] == 0.25 and (hits["grid_s"] == 0.25).all()
         assert top["name"] == "session" and top["start_s"] == pytest.approx(a) and top["distance"] < 1e-3
         assert top["length_s"] == pytest.approx(b - a) and top["start_frame"] == round(a * 120)
         assert top["end_frame"] == round(b * 120) + 4 and top["search"] == "exact"
@@ -100,7 +108,8 @@ def test_a_take_finds_its_action_in_the_long_take(session) -> None:
     s = WindowSearch().fit(out)
     hits = s.find(str(takes / "bvh" / "kick_00.bvh"), k=10)
     assert (hits["distance"].diff().dropna() >= 0).all()
-    assert hits.attrs["window_s"] in (2.0, 4.0, 8.0)
+    # the window is as long as the query (on the 0.25 s grid), not a length of a fixed set
+    assert hits.attrs["window_s"] == round((hits.attrs["query_duration_s"] - 4 / 120) * 4) / 4
     # a whole entry: where else it happens (its own take left out), also through MotionSearch.find
     others = fmdistance.MotionSearch().find("kick_00", k=5, library=out, length=2)
     assert len(others) == 5 and "kick_00" not in set(others["name"]) and np.isfinite(others["distance"]).all()
@@ -165,17 +174,25 @@ def test_an_old_library_without_windows_gets_them_on_reindex(tmp_path: Path, cap
 
 def test_cli_json_contract(session, capsys) -> None:
     out, _, _ = session
-    assert main(["find", "session@3-5", "-l", str(out), "-k", "3", "-O", "json"]) == 0
+    assert main(["find", "session@3-5", "-l", str(out), "-k", "3", "-O", "json", "--keep-self"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert len(rows) == 3
-    for key in ("name", "path", "start_s", "end_s", "start_frame", "end_frame", "distance", "length_s", "search"):
+    for key in ("name", "path", "start_s", "end_s", "start_frame", "end_frame", "distance", "length_s", "search",
+                "match", "grid_s"):  # fmt: skip
         assert key in rows[0]
     assert rows[0]["name"] == "session" and rows[0]["start_s"] == 3.0 and rows[0]["search"] == "exact"
+    assert all(r["grid_s"] == 0.25 for r in rows)
+    # by default the piece does not find itself: hits in session never overlap 3-5 s, and stderr says so
+    assert main(["find", "session@3-5", "-l", str(out), "-k", "5", "-O", "json"]) == 0
+    captured = capsys.readouterr()
+    rows = json.loads(captured.out)
+    assert all(r["name"] != "session" or r["end_s"] <= 3.0 + 4 / 120 + 1e-9 or r["start_s"] >= 5.0 for r in rows)
+    assert "left out (trivial matches" in captured.err
     assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1"]) == 0
     text = capsys.readouterr().out
-    assert "1 s windows" in text and "session" in text
+    assert "1 s windows" in text and "session" in text and "0.25 s grid" in text
     # refined by default (the 2 s piece found whole through 1 s windows); --no-refine: one window each
-    assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1", "-O", "json"]) == 0
+    assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1", "-O", "json", "--keep-self"]) == 0
     assert json.loads(capsys.readouterr().out)[0]["length_s"] == 2.0
     assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1", "--no-refine", "-O", "json"]) == 0
     assert {r["length_s"] for r in json.loads(capsys.readouterr().out)} == {1.0}
@@ -199,14 +216,18 @@ def test_cli_errors_are_clear(session, capsys, query: str, message: str) -> None
     assert message in err and "Traceback" not in err
 
 
-def test_query_longer_than_any_take(session, tmp_path: Path, capsys) -> None:
+def test_query_longer_than_any_take_compares_whole_takes(session, tmp_path: Path, capsys) -> None:
+    """A query longer than every take: each take is compared over its whole length, and the hit says so."""
     out, takes, _ = session
     long, _ = join_motions([make_motion(k, seed=3) for k in KINDS * 2])
     path = write_bvh(tmp_path / "longer.bvh", long)
-    assert main(["find", str(path), "-l", str(out)]) == 1
-    assert "longer than any take" in capsys.readouterr().err
-    assert main(["find", "session", "-l", str(out), "--length", "500"]) == 1
-    assert "longer than any take" in capsys.readouterr().err
+    assert main(["find", str(path), "-l", str(out), "-k", "13", "-O", "json"]) == 0
+    captured = capsys.readouterr()
+    rows = json.loads(captured.out)
+    assert len(rows) == 13 and {r["match"] for r in rows} == {"whole take"} and "whole length" in captured.err
+    assert all(r["start_frame"] == 0 for r in rows)
+    hits = WindowSearch().fit(out).find("session", k=5, length=500)
+    assert (hits["match"] == "whole take").all() and "session" not in set(hits["name"])
 
 
 def test_parse_query() -> None:
@@ -243,7 +264,9 @@ def test_segment_finds_the_joins(session, tmp_path: Path, capsys) -> None:
     true = np.array([s for s, _ in spans[1:]]) + 0.25  # mid-fade
     near = [np.min(np.abs(bounds - x)) for x in true]
     assert np.median(near) < 1.0, (bounds, true)
-    assert {"label", "nearest", "label_distance"} <= set(t.columns) and t["label"].isin(KINDS).all()
+    assert {"label", "nearest", "label_distance", "confidence"} <= set(t.columns)
+    # every action is in the library (two takes each): most segments are labelled, the rest "unknown"
+    assert t["label"].isin([*KINDS, "unknown"]).all() and t["label"].isin(KINDS).sum() >= len(t) - 1
     fewer = segment(takes / "bvh" / "session.bvh", penalty=50)
     assert len(fewer.table()) <= len(t)
     fig = tmp_path / "seg.png"
@@ -289,20 +312,23 @@ def test_a_query_of_another_rig_under_a_cross_rig_set(session, tmp_path: Path) -
 def test_refinement_recovers_a_piece_searched_at_another_length(session, a, b, length) -> None:
     """Searched with windows of another length, the hit's extent is refined to the piece itself."""
     out, _, _ = session
-    s = WindowSearch().fit(out)
+    s = WindowSearch(keep_self=True).fit(out)
     top = s.find(f"session@{a:g}-{b:g}", k=3, length=length).iloc[0]
     assert top["name"] == "session" and top["distance"] < 1e-3
     assert top["start_s"] == pytest.approx(a) and top["length_s"] == pytest.approx(b - a)
     assert top["start_frame"] == round(a * 120) and top["end_frame"] == round(b * 120) + 4
     plain = s.find(f"session@{a:g}-{b:g}", k=3, length=length, refine=False)
-    assert (plain["length_s"] == length).all() and plain.attrs["window_s"] == length
+    whole = plain["match"] == "whole take"  # takes shorter than the window: compared over all of them
+    assert (plain["length_s"][~whole] == length).all() and (plain["length_s"][whole] < length).all()
+    assert plain.attrs["window_s"] == length
 
 
 def test_refined_hits_cover_more_of_their_segment(session) -> None:
-    """Whole takes as queries: refined hits overlap the true segment of their action at least as well
-    as the fixed windows do, on average, and never overlap one another in a take."""
+    """Whole takes as queries, searched with windows of a fixed set of lengths: refined hits overlap the
+    true segment of their action at least as well as the fixed windows do, on average, and never overlap
+    one another in a take."""
     out, takes, spans = session
-    s = WindowSearch().fit(out)
+    s = WindowSearch(lengths=fmdistance.subsequence.DEFAULT_LENGTHS).fit(out)
 
     def iou(h, seg) -> float:
         inter = max(0.0, min(h["end_s"], seg[1]) - max(h["start_s"], seg[0]))
@@ -340,3 +366,80 @@ def test_distinct_keeps_refined_hits_apart() -> None:
     assert _distinct(rows, starts, lengths, d2, 0.0).tolist() == [1, 2, 3]
     # half of the shorter one may be shared: 10..14 shares 2 of 4 blocks with 12..20
     assert _distinct(rows, starts, lengths, d2, 0.5).tolist() == [1, 0, 2, 3]
+
+
+def test_segment_partitions_and_says_unknown(tmp_path: Path, capsys) -> None:
+    """walk + jump + kick joined, against a library with no jump: the segments partition the take, the
+    jump's middle is "unknown", walk and kick keep their labels, and the threshold is printed."""
+    pytest.importorskip("ruptures", reason="segment needs ruptures (pip install 'fmdistance[subsequence]')")
+    (tmp_path / "lib").mkdir()
+    for i, kind in enumerate(["walk", "kick", "wave", "run", "punch"]):
+        for s in range(3):
+            write_bvh(tmp_path / "lib" / f"{kind}_{s:02d}.bvh", make_motion(kind, seed=100 + 10 * i + s))
+    lib = tmp_path / "lib.fmd"
+    index_library([tmp_path / "lib"], lib, label_pattern=r"(?P<label>[a-z]+)_\d+", skip_frames=0)
+    long, spans = join_motions([make_motion("walk", seed=1), make_motion("jump", seed=2), make_motion("kick", seed=3)])
+    path = write_bvh(tmp_path / "session.bvh", long)
+    seg = segment(path, library=lib)
+    t = seg.table()
+    # a partition of the file's frames: no overlap, no gap
+    assert t["start_frame"].iloc[0] == 0 and t["end_frame"].iloc[-1] == long.n_frames - 1
+    assert (t["start_frame"].iloc[1:].to_numpy() == t["end_frame"].iloc[:-1].to_numpy() + 1).all()
+    np.testing.assert_allclose(t["start_s"].iloc[1:], t["end_s"].iloc[:-1])
+    assert t["length_s"].sum() == pytest.approx(long.n_frames / 120)
+
+    def at(seconds: float):
+        return t[(t["start_s"] <= seconds) & (t["end_s"] > seconds)].iloc[0]
+
+    middles = [(a + b) / 2 for a, b in spans]
+    assert at(middles[0])["label"] == "walk" and at(middles[2])["label"] == "kick"
+    assert at(middles[1])["label"] == "unknown" and at(middles[1])["label_distance"] > seg.threshold
+    assert ((t["label"] == "unknown") == (t["label_distance"] > seg.threshold)).all()
+    assert t["confidence"].between(0, 1).all() and at(middles[1])["confidence"] < at(middles[2])["confidence"]
+    assert any("95% quantile" in n and f"{seg.threshold:.4g}" in n for n in seg.notes)
+    # the threshold the user sets: nothing, or everything, unknown
+    assert (segment(path, library=lib, unknown_above=1e9).table()["label"] != "unknown").all()
+    assert (segment(path, library=lib, unknown_above=0).table()["label"] == "unknown").all()
+    assert main(["segment", str(path), "-l", str(lib), "--unknown-above", "0"]) == 0
+    text = capsys.readouterr().out
+    assert "unknown" in text and "farther than 0 " in text
+    with pytest.raises(SystemExit) as bad:
+        main(["segment", str(path), "-l", str(lib), "--unknown-above", "-1"])
+    assert bad.value.code == 2 and "distance >= 0" in capsys.readouterr().err
+
+
+def test_real_short_takes_are_found_and_the_query_does_not_find_itself(cmu_data, tmp_path: Path) -> None:
+    """CMU subject 05 (BVH): a 3 s piece of 05_01 finds 05_01 there only when asked to (keep_self), and a
+    6 s query is compared with the takes shorter than it over their whole length."""
+    out = tmp_path / "lib.fmd"
+    index_library([cmu_data / "bvh" / "05"], out)
+    s = WindowSearch().fit(out)
+    kept = s.find("05_01@0.5-3.5", k=5, keep_self=True).iloc[0]
+    assert kept["name"] == "05_01" and kept["start_s"] == 0.5 and kept["distance"] < 1e-6
+    hits = s.find("05_01@0.5-3.5", k=5)
+    own = hits[hits["name"] == "05_01"]
+    assert hits.attrs["n_excluded"] > 0 and ((own["end_s"] <= 0.5 + 1e-9) | (own["start_s"] >= 3.5)).all()
+    long = s.find("05_18@0-6", k=30, refine=False)
+    whole = long[long["match"] == "whole take"]
+    first = [s.blocks_[i].start_frame for i in whole["index"]]  # the take's first block (after a bind pose)
+    size = np.array([s.blocks_[i].n_blocks * 0.25 for i in whole["index"]])  # seconds of windows
+    assert len(whole) and (whole["start_frame"] == first).all() and (size < 6.0).all()
+    assert (whole["length_s"] == size).all()
+
+
+@pytest.mark.parametrize(("query", "length"), [("kick_01", 1.0), ("session@3.1-4.4", 8.0), ("wave_00", None)])
+def test_refined_extents_stay_within_their_bounds(session, query, length) -> None:
+    """A refined hit is 1 to 2 query lengths long (or the window's, whichever is outside that), starts on
+    the grid, and the best is never farther from the query than the best window."""
+    out, takes, _ = session
+    s = WindowSearch().fit(out)
+    q = str(takes / "bvh" / f"{query}.bvh") if "@" not in query else query
+    refined = s.find(q, k=8, length=length)
+    plain = s.find(q, k=30, length=length, refine=False)
+    n = round(refined.attrs["window_s"] / 0.25)
+    qn = round((refined.attrs["query_duration_s"] - (4 / 120 if "@" not in query else 0)) / 0.25)
+    blocks = (refined["length_s"] / 0.25).round().astype(int)
+    whole = refined["match"] == "whole take"
+    assert ((blocks >= min(n, qn)) & (blocks <= max(n, 2 * qn)) | whole).all(), (blocks.tolist(), n, qn)
+    assert (refined["start_frame"] % 30 == 0).all() and (refined["grid_s"] == 0.25).all()
+    assert refined["distance"].iloc[0] <= plain["distance"].iloc[0] + 1e-9
