@@ -10,7 +10,10 @@ The shrinkage is chosen by cross-validation on the entries it is fitted on (``sh
 default): each value of :data:`SHRINKAGE_GRID` is scored by the 1-NN accuracy of held-out entries
 against the others in the space fitted without them (folds of whole groups when ``groups`` is given,
 so a value is judged on new groups, as the search will use it; else 5 shuffled folds); the best wins,
-a tie going to the smaller shrinkage (the least bias the data allow). Evaluating such a metric
+a tie going to the smaller shrinkage (the least bias the data allow). The grid holds, first, sklearn's
+Ledoit-Wolf shrinkage (``"auto"``), which standardises each class's columns and so shrinks towards
+their own variances (a direction that varies little within classes keeps its small variance), beside
+the fixed values that shrink towards one common variance; a tie goes to ``"auto"``. Evaluating such a metric
 (``leave_one_out(metric="lda")``) is then nested: the outer held-out group is in neither the fit nor the
 choice. ``shrinkage="auto"`` is
 Ledoit-Wolf (sklearn's), a number fixes it.
@@ -29,8 +32,8 @@ __all__ = ["METRICS", "LinearMetric", "fit_lda", "check_metric", "choose_shrinka
 
 #: The metrics a search or an evaluation can use.
 METRICS: tuple[str, ...] = ("euclidean", "lda")
-#: The shrinkage values ``shrinkage="cv"`` chooses from.
-SHRINKAGE_GRID: tuple[float, ...] = (0.001, 0.01, 0.05, 0.1, 0.2, 0.4, 0.7, 1.0)
+#: The shrinkage values ``shrinkage="cv"`` chooses from ("auto": Ledoit-Wolf, scored by real fits).
+SHRINKAGE_GRID: tuple[float | str, ...] = ("auto", 0.001, 0.01, 0.05, 0.1, 0.2, 0.4, 0.7, 1.0)
 
 
 def check_metric(metric: str | None) -> str:
@@ -104,7 +107,7 @@ def fit_lda(z: np.ndarray, y, *, shrinkage: float | str = "cv", groups=None, fol
     return _fit_fixed(z, y, shrinkage)
 
 
-def choose_shrinkage(z: np.ndarray, y, *, groups=None, folds: int = 5, grid=SHRINKAGE_GRID) -> float:
+def choose_shrinkage(z: np.ndarray, y, *, groups=None, folds: int = 5, grid=SHRINKAGE_GRID) -> float | str:
     """The shrinkage of ``grid`` whose LDA space gives held-out rows the best 1-NN accuracy (module documentation).
 
     Each held-out row's neighbour is searched among the rows of the other folds only. A fold whose fit fails
@@ -129,14 +132,29 @@ def choose_shrinkage(z: np.ndarray, y, *, groups=None, folds: int = 5, grid=SHRI
         k = max(2, min(int(folds), n))
         fold = np.empty(n, dtype=int)
         fold[np.random.default_rng(0).permutation(n)] = np.arange(n) % k
+    fixed = [i for i, s in enumerate(grid) if not isinstance(s, str)]
     right = np.zeros(len(grid))
     for f in range(k):
         test, train = np.flatnonzero(fold == f), np.flatnonzero(fold != f)
         if len(set(y[train].tolist())) < 2 or len(test) == 0:
             continue
-        right += _fold_scores(z[train], y[train], z[test], y[test], grid)
-    best = int(np.flatnonzero(right == right.max())[0])  # a tie: the smaller shrinkage (the grid rises)
-    return float(grid[best])
+        right[fixed] += _fold_scores(z[train], y[train], z[test], y[test], [grid[i] for i in fixed])
+        for i, s in enumerate(grid):
+            if isinstance(s, str):  # "auto": a real fit (its shrinkage depends on the rows)
+                right[i] += _fit_score(z[train], y[train], z[test], y[test], s)
+    best = int(np.flatnonzero(right == right.max())[0])  # a tie: the earlier value ("auto", then the smaller)
+    return grid[best] if isinstance(grid[best], str) else float(grid[best])
+
+
+def _fit_score(zt: np.ndarray, yt: np.ndarray, zq: np.ndarray, yq: np.ndarray, shrinkage) -> float:
+    """Held-out rows classified right (1-NN among the fitted rows) in the space of a real fit."""
+    try:
+        m = _fit_fixed(zt, yt, shrinkage)
+    except (FMDistanceError, np.linalg.LinAlgError, ValueError):
+        return 0.0
+    a, b = m.transform(zq), m.transform(zt)
+    d = (a * a).sum(1)[:, None] - 2 * a @ b.T + (b * b).sum(1)[None, :]
+    return float((yt[np.argmin(d, axis=1)] == yq).sum())
 
 
 def _fold_scores(zt: np.ndarray, yt: np.ndarray, zq: np.ndarray, yq: np.ndarray, grid) -> np.ndarray:
