@@ -88,6 +88,7 @@ struct Shared<'a> {
     amc: &'a [(amc::Layout, AmcArg)],
     curves: bool,
     hop: usize,
+    time_base: &'a str,
     keep: bool,
     resolve: Option<&'a PyObject>,
     headings: Mutex<HashMap<u64, HeadingArg>>,
@@ -140,6 +141,7 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
             let fps = rate.unwrap_or_else(|| bvh::fps_from_frame_time(h.frame_time).0);
             let mut spec = h.profile_spec(1.0 / fps, s.curves);
             spec.hop = s.hop;
+            spec.filter = crate::filter_of(s.time_base).map_err(|e| io_err(e.to_string()))?;
             spec.heading = bvh_heading(s, &h)?.map(|(lateral, up)| HeadingSpec { lateral, up });
             spec.validate().map_err(io_err)?;
             let mut prof = Profiler::new(spec).map_err(io_err)?;
@@ -161,7 +163,7 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
                 .ok_or_else(|| io_err("an AMC file without its spec".into()))?;
             let fps = rate.ok_or_else(|| io_err("an AMC file without its rate".into()))?;
             let spec = make_spec(
-                rotation.clone(), scale.clone(), joints.clone(), 1.0 / fps, s.curves, root.clone(), s.hop, *heading, false,
+                rotation.clone(), scale.clone(), joints.clone(), 1.0 / fps, s.curves, root.clone(), s.hop, *heading, false, s.time_base,
             )
             .map_err(|e| io_err(e.to_string()))?;
             let mut prof = Profiler::new(spec).map_err(io_err)?;
@@ -200,7 +202,7 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
 /// `resolve(header)` gives a BVH's heading argument from its header, called once per skeleton
 /// fingerprint. `cancel` stops the files being read at their next chunk and the rest at once.
 #[pyfunction]
-#[pyo3(signature = (items, amc_specs=Vec::new(), threads=0, curves=false, hop=0, keep_frames=false, resolve=None, cancel=None))]
+#[pyo3(signature = (items, amc_specs=Vec::new(), threads=0, curves=false, hop=0, keep_frames=false, resolve=None, cancel=None, time_base=String::from("seconds")))]
 #[allow(clippy::too_many_arguments)]
 pub fn profile_files<'py>(
     py: Python<'py>,
@@ -212,7 +214,9 @@ pub fn profile_files<'py>(
     keep_frames: bool,
     resolve: Option<PyObject>,
     cancel: Option<PyRef<'py, CancelFlag>>,
+    time_base: String,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    crate::filter_of(&time_base)?;
     for (_, fmt, rate, _, ix) in &items {
         if fmt != "bvh" && fmt != "amc" {
             return Err(PyValueError::new_err(format!("format must be 'bvh' or 'amc', got {fmt:?}")));
@@ -229,7 +233,7 @@ pub fn profile_files<'py>(
     let amc: Vec<(amc::Layout, AmcArg)> =
         amc_specs.into_iter().map(|a| (amc::Layout { bones: a.0.clone() }, a)).collect();
     let cancel = cancel.map(|c| c.flag.clone());
-    let shared = Shared { amc: &amc, curves, hop, keep: keep_frames, resolve: resolve.as_ref(), headings: Mutex::new(HashMap::new()) };
+    let shared = Shared { amc: &amc, curves, hop, time_base: &time_base, keep: keep_frames, resolve: resolve.as_ref(), headings: Mutex::new(HashMap::new()) };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .thread_name(|i| format!("fmdistance-core-{i}"))

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
-use fmcore::profile::{ChainJoint, ChannelSpec, HeadingSpec, JointSpec, ProfileResult, ProfileSpec, Profiler, EXTRA};
+use fmcore::profile::{ChainJoint, ChannelSpec, Filter, HeadingSpec, JointSpec, ProfileResult, ProfileSpec, Profiler, EXTRA};
 use fmcore::frames::FrameFacts;
 use fmcore::{amc, bvh, Collect, CoreError, FrameSink, Skip};
 use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
@@ -213,6 +213,7 @@ fn result_dict<'py>(py: Python<'py>, r: ProfileResult, k: usize, curves: bool) -
     let nj = r.mean_rotation.len() / 9;
     d.set_item("n_frames", r.n_frames)?;
     d.set_item("n_velocities", r.n_velocities)?;
+    d.set_item("window", r.window)?;
     d.set_item("euler", r.euler.into_pyarray(py))?;
     d.set_item("quaternion", r.quat.into_pyarray(py))?;
     d.set_item("mean", r.mean.into_pyarray(py))?;
@@ -291,6 +292,15 @@ fn facts_into(py: Python<'_>, d: &Bound<'_, PyDict>, f: FrameFacts) -> PyResult<
     Ok(())
 }
 
+/// The profile filter a `time_base` names: `"seconds"` (the default) or `"paper"`.
+pub(crate) fn filter_of(time_base: &str) -> PyResult<Filter> {
+    match time_base {
+        "seconds" => Ok(Filter::seconds()),
+        "paper" => Ok(Filter::Paper),
+        other => Err(PyValueError::new_err(format!("time_base must be 'seconds' or 'paper', got {other:?}"))),
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn make_spec(
     rotation: Vec<bool>,
@@ -302,6 +312,7 @@ fn make_spec(
     hop: usize,
     heading: HeadingArg,
     quat_input: bool,
+    time_base: &str,
 ) -> PyResult<ProfileSpec> {
     if rotation.len() != scale.len() {
         return Err(PyValueError::new_err("rotation and scale must have one entry per channel"));
@@ -315,9 +326,21 @@ fn make_spec(
         hop,
         heading: heading.map(|(lateral, up)| HeadingSpec { lateral, up }),
         quat_input,
+        filter: filter_of(time_base)?,
     };
     spec.validate().map_err(PyValueError::new_err)?;
     Ok(spec)
+}
+
+/// The smoothing kernel of a `time_base` at frame period `dt`, oldest frame first (M weights:
+/// velocity `j` comes from frames `j ..= j + M`).
+#[pyfunction]
+#[pyo3(signature = (dt, time_base=String::from("seconds")))]
+fn smoothing_kernel(dt: f64, time_base: String) -> PyResult<Vec<f64>> {
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(PyValueError::new_err(format!("frame period must be positive and finite, got {dt}")));
+    }
+    Ok(fmcore::profile::smoothing_kernel(filter_of(&time_base)?, dt))
 }
 
 /// Reads a BVH header only (stops at the `Frame Time:` line).
@@ -357,7 +380,7 @@ fn read_bvh_bytes<'py>(py: Python<'py>, data: &[u8]) -> PyResult<(Bound<'py, PyD
 
 /// Profiles a BVH file in one streaming pass: (header, data info, result).
 #[pyfunction]
-#[pyo3(signature = (path, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None))]
+#[pyo3(signature = (path, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None, time_base=String::from("seconds")))]
 #[allow(clippy::too_many_arguments)]
 fn profile_bvh(
     py: Python<'_>,
@@ -371,9 +394,10 @@ fn profile_bvh(
     root: RootArg,
     hop: usize,
     heading: HeadingArg,
+    time_base: String,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let k = rotation.len();
-    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, false)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, false, &time_base)?;
     let (h, d, r) = guarded(py, || {
         let mut r = fmcore::lines::LineReader::new(path.open()?);
         let h = bvh::read_header(&mut r)?;
@@ -394,7 +418,7 @@ fn profile_bvh(
 /// rotation order = channel order), at `fps` or at the rate of its `Frame Time`.
 /// Returns (header summary with a skeleton fingerprint, data info, result, fps used).
 #[pyfunction]
-#[pyo3(signature = (path, fps=None, skip=0, curves=false, hop=0, heading=None, resolve=None))]
+#[pyo3(signature = (path, fps=None, skip=0, curves=false, hop=0, heading=None, resolve=None, time_base=String::from("seconds")))]
 #[allow(clippy::too_many_arguments)]
 fn profile_bvh_file(
     py: Python<'_>,
@@ -405,7 +429,9 @@ fn profile_bvh_file(
     hop: usize,
     heading: HeadingArg,
     resolve: Option<PyObject>,
+    time_base: String,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>, Bound<'_, PyDict>, f64)> {
+    let filter = filter_of(&time_base)?;
     if let Some(f) = fps {
         if !(f.is_finite() && f > 0.0) {
             return Err(PyValueError::new_err(format!("fps must be positive, got {f}")));
@@ -420,6 +446,7 @@ fn profile_bvh_file(
         let rate = fps.unwrap_or_else(|| bvh::fps_from_frame_time(h.frame_time).0);
         let mut spec = h.profile_spec(1.0 / rate, curves);
         spec.hop = hop;
+        spec.filter = filter;
         let mut heading = heading;
         if let Some(f) = &resolve {
             // the caller decides the heading from the header, read once
@@ -489,7 +516,7 @@ fn read_amc_bytes<'py>(py: Python<'py>, data: &[u8], bones: Vec<(String, usize)>
 
 /// Profiles an AMC file in one streaming pass: (info, result).
 #[pyfunction]
-#[pyo3(signature = (path, bones, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None))]
+#[pyo3(signature = (path, bones, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None, time_base=String::from("seconds")))]
 #[allow(clippy::too_many_arguments)]
 fn profile_amc(
     py: Python<'_>,
@@ -504,12 +531,13 @@ fn profile_amc(
     root: RootArg,
     hop: usize,
     heading: HeadingArg,
+    time_base: String,
 ) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let k = rotation.len();
     if bones.iter().map(|b| b.1).sum::<usize>() != k {
         return Err(PyValueError::new_err("the bone layout and the channel spec disagree on the channel count"));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, false)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, false, &time_base)?;
     let lay = layout(bones);
     let (info, r) = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
@@ -521,7 +549,7 @@ fn profile_amc(
 
 /// Profiles a (frames x channels) float64 array.
 #[pyfunction]
-#[pyo3(signature = (data, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None))]
+#[pyo3(signature = (data, rotation, scale, joints, dt, skip=0, curves=false, root=Vec::new(), hop=0, heading=None, time_base=String::from("seconds")))]
 #[allow(clippy::too_many_arguments)]
 fn profile_array<'py>(
     py: Python<'py>,
@@ -535,13 +563,14 @@ fn profile_array<'py>(
     root: RootArg,
     hop: usize,
     heading: HeadingArg,
+    time_base: String,
 ) -> PyResult<Bound<'py, PyDict>> {
     let k = rotation.len();
     let shape = data.shape();
     if shape[1] != k {
         return Err(PyValueError::new_err(format!("array has {} channels, spec has {k}", shape[1])));
     }
-    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, false)?;
+    let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, false, &time_base)?;
     let slice = data.as_slice().map_err(|_| PyValueError::new_err("array must be C-contiguous"))?;
     let r = guarded(py, || {
         let mut prof = Profiler::new(spec).map_err(std::io::Error::other)?;
@@ -575,7 +604,7 @@ struct ArrayProfiler {
 #[pymethods]
 impl ArrayProfiler {
     #[new]
-    #[pyo3(signature = (rotation, scale, joints, dt, curves=false, root=Vec::new(), quaternions=false, hop=0, heading=None))]
+    #[pyo3(signature = (rotation, scale, joints, dt, curves=false, root=Vec::new(), quaternions=false, hop=0, heading=None, time_base=String::from("seconds")))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         rotation: Vec<bool>,
@@ -587,10 +616,11 @@ impl ArrayProfiler {
         quaternions: bool,
         hop: usize,
         heading: HeadingArg,
+        time_base: String,
     ) -> PyResult<Self> {
         let k = rotation.len();
         let nj = joints.len();
-        let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, quaternions)?;
+        let spec = make_spec(rotation, scale, joints, dt, curves, root, hop, heading, quaternions, &time_base)?;
         let width = spec.row_width();
         let inner = Profiler::new(spec).map_err(PyValueError::new_err)?;
         Ok(ArrayProfiler { inner: Some(inner), k, nj, quats: quaternions, curves, row: vec![0.0; width] })
@@ -711,6 +741,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("CoreParseError", m.py().get_type::<CoreParseError>())?;
     m.add("MIN_FRAMES", fmcore::profile::MIN_FRAMES)?;
     m.add("WINDOW", fmcore::profile::WINDOW)?;
+    m.add("SIGMA_SECONDS", fmcore::profile::SIGMA_SECONDS)?;
+    m.add("HALF_WIDTH_SECONDS", fmcore::profile::HALF_WIDTH_SECONDS)?;
+    m.add_function(wrap_pyfunction!(smoothing_kernel, m)?)?;
     m.add("HEAD", fmcore::profile::HEAD)?;
     m.add("POSE_BINS_PER_OCTAVE", fmcore::profile::POSE_BINS_PER_OCTAVE)?;
     m.add("POSE_MIN_OCTAVE", fmcore::profile::POSE_MIN_OCTAVE)?;

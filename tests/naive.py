@@ -11,18 +11,56 @@ import numpy as np
 
 WINDOW = 5
 AXES = np.eye(3)
+#: The seconds time base: a Gaussian of this width (s), cut at this many seconds each side.
+SIGMA_SECONDS = 0.04
+HALF_WIDTH_SECONDS = 0.1
 
 
-def smooth(x: np.ndarray) -> np.ndarray:
-    """5-frame moving average over full windows only (N frames -> N-4)."""
-    return (x[0:-4] + x[1:-3] + x[2:-2] + x[3:-1] + x[4:]) / 5.0
+def derivative_taps(dt: float, time_base: str = "seconds") -> np.ndarray:
+    """The velocity as weights on M + 1 frames, v_t = sum_j w_j x_(t+j).
+
+    Paper: the 5-frame average, then the first difference: (x_(t+5) - x_t) / (5 dt).
+    Seconds: the derivative of a Gaussian of SIGMA_SECONDS, sampled at the file's rate on
+    -h..h frames (h = ceil(HALF_WIDTH_SECONDS / dt)), scaled so a ramp of slope 1 gives 1.
+    """
+    if time_base == "paper":
+        w = np.zeros(WINDOW + 1)
+        w[0], w[-1] = -1.0 / (WINDOW * dt), 1.0 / (WINDOW * dt)
+        return w
+    h = max(int(np.ceil(HALF_WIDTH_SECONDS / dt - 1e-9)), 1)
+    tau = np.arange(-h, h + 1) * dt
+    w = tau * np.exp(-0.5 * (tau / SIGMA_SECONDS) ** 2)
+    return w / np.sum(w * tau)
 
 
-def euler_energy(x: np.ndarray, rotation: np.ndarray, scale: np.ndarray, dt: float):
+def smoothing_kernel(dt: float, time_base: str = "seconds") -> np.ndarray:
+    """The M smoothing weights whose first difference over dt gives :func:`derivative_taps`:
+    a_i = -dt (w_0 + ... + w_i), i < M (for the paper's taps: five times 1/5)."""
+    if time_base == "paper":
+        return np.full(WINDOW, 1.0 / WINDOW)
+    return -dt * np.cumsum(derivative_taps(dt, time_base))[:-1]
+
+
+def smooth(x: np.ndarray, kernel: np.ndarray | None = None) -> np.ndarray:
+    """The kernel over full windows only (N frames -> N-M+1); None: the paper's 5-frame average."""
+    if kernel is None:
+        return (x[0:-4] + x[1:-3] + x[2:-2] + x[3:-1] + x[4:]) / 5.0
+    m = len(kernel)
+    n = len(x) - m + 1
+    if n <= 0:
+        return x[:0]
+    return sum(kernel[i] * x[i : i + n] for i in range(m))
+
+
+def _kernel(dt: float, time_base: str) -> np.ndarray | None:
+    return None if time_base == "paper" else smoothing_kernel(dt, time_base)
+
+
+def euler_energy(x: np.ndarray, rotation: np.ndarray, scale: np.ndarray, dt: float, *, time_base: str = "seconds"):
     """Per-channel energy: scale, unwrap angles (360), smooth, differentiate, square, mean."""
     x = x * scale
     x[:, rotation] = np.unwrap(x[:, rotation], period=360.0, axis=0)
-    v = np.diff(smooth(x), axis=0) / dt
+    v = np.diff(smooth(x, _kernel(dt, time_base)), axis=0) / dt
     return (v**2).mean(axis=0), x.mean(axis=0), v**2
 
 
@@ -95,14 +133,14 @@ def axis_angle_quat(rotvec: np.ndarray) -> np.ndarray:
     return out
 
 
-def quaternion_energy(x, rotation, scale, joints, dt, *, solver=omega_least_squares, quats=None):
+def quaternion_energy(x, rotation, scale, joints, dt, *, solver=omega_least_squares, quats=None, time_base="seconds"):
     """Per-channel quaternion energy; channels outside every joint keep their Euler energy.
 
     ``quats``: one (n, 4) array per joint (any length, any sign), the joint's rotation given
     directly (rotation-native input such as SMPL axis-angle) instead of composed from its
     Euler channels.
     """
-    e_euler, _, curves = euler_energy(x, rotation, scale, dt)
+    e_euler, _, curves = euler_energy(x, rotation, scale, dt, time_base=time_base)
     out = e_euler.copy()
     qcurves = curves.copy()
     for ji, axes_cols in enumerate(joints):
@@ -113,7 +151,7 @@ def quaternion_energy(x, rotation, scale, joints, dt, *, solver=omega_least_squa
             q = continuous(q / np.linalg.norm(q, axis=1, keepdims=True))
         else:
             q = continuous(euler_to_quat(x[:, cols] * scale[cols], axes))
-        s = smooth(q)
+        s = smooth(q, _kernel(dt, time_base))
         s = s / np.linalg.norm(s, axis=1, keepdims=True)
         dq = np.diff(s, axis=0) / dt
         w = np.degrees(solver(s[:-1], dq))
@@ -123,26 +161,35 @@ def quaternion_energy(x, rotation, scale, joints, dt, *, solver=omega_least_squa
     return out, qcurves
 
 
-def profile(x, rotation, scale, joints, dt, *, quats=None):
+def profile(x, rotation, scale, joints, dt, *, quats=None, time_base="seconds"):
     """Everything the core returns: Euler and quaternion energies, mean pose, curves
-    (``quats``: per-joint rotations given directly, see :func:`quaternion_energy`)."""
+    (``quats``: per-joint rotations given directly, see :func:`quaternion_energy`;
+    ``time_base``: ``"seconds"`` or the paper's 5-frame filter, ``"paper"``)."""
     rotation = np.asarray(rotation, dtype=bool)
     scale = np.asarray(scale, dtype=float)
-    e, mean, curves = euler_energy(np.array(x, dtype=float), rotation, scale, dt)
-    q, qcurves = quaternion_energy(np.array(x, dtype=float), rotation, scale, joints, dt, quats=quats)
+    e, mean, curves = euler_energy(np.array(x, dtype=float), rotation, scale, dt, time_base=time_base)
+    q, qcurves = quaternion_energy(
+        np.array(x, dtype=float), rotation, scale, joints, dt, quats=quats, time_base=time_base
+    )
     return {"euler": e, "quaternion": q, "mean": mean, "curves_euler": curves, "curves_quaternion": qcurves}
 
 
-def gap_energy(x: np.ndarray, dt: float) -> np.ndarray:
+def gap_energy(x: np.ndarray, dt: float, *, time_base: str = "seconds") -> np.ndarray:
     """Per-channel translation energy of a motion with NaN gaps: the mean squared velocity over
-    the velocities whose six frames (two overlapping 5-frame windows) are all present."""
+    the velocities whose M + 1 frames (two overlapping M-frame windows) are all present."""
+    taps = derivative_taps(dt, time_base)
+    kernel = smoothing_kernel(dt, time_base)
+    m = len(kernel)
     out = np.zeros(x.shape[1])
     for c in range(x.shape[1]):
         vs = []
-        for t in range(len(x) - 5):
-            w = x[t : t + 6, c]
+        for t in range(len(x) - m):
+            w = x[t : t + m + 1, c]
             if np.all(np.isfinite(w)):
-                vs.append((w[1:6].mean() - w[0:5].mean()) / dt)
+                if time_base == "paper":
+                    vs.append((w[1:6].mean() - w[0:5].mean()) / dt)
+                else:
+                    vs.append((kernel @ w[1:] - kernel @ w[:-1]) / dt)
         out[c] = np.mean(np.square(vs)) if vs else 0.0
     return out
 
@@ -179,7 +226,7 @@ def read_amc_data(path, layout) -> np.ndarray:
     return np.array(frames).reshape(-1, k)
 
 
-def heading_stats(channels, skeleton, chain, lateral, up, dt):
+def heading_stats(channels, skeleton, chain, lateral, up, dt, *, time_base="seconds"):
     """The root's motion in the heading frame, the plain way (scipy rotations, numpy.unwrap).
 
     ``chain``: joint indices from the top node to the body root; ``lateral``: the body's
@@ -220,7 +267,7 @@ def heading_stats(channels, skeleton, chain, lateral, up, dt):
         return out
 
     hu = np.unwrap(h, period=360.0)
-    sp, sh = smooth(p), smooth(hu)
+    sp, sh = smooth(p, _kernel(dt, time_base)), smooth(hu, _kernel(dt, time_base))
     v = np.diff(sp, axis=0) / dt
     yaw = np.diff(sh) / dt
     t = turn(v, (sh[:-1] + sh[1:]) / 2)
@@ -228,6 +275,24 @@ def heading_stats(channels, skeleton, chain, lateral, up, dt):
     up_h, lat_h = turn(R[:, :, up], h), turn(lat, h)
     frame = np.concatenate([up_h.mean(0), lat_h.mean(0), (up_h**2).mean(0), (lat_h**2).mean(0)])
     return vel, frame
+
+
+def in_body_heights(energies: np.ndarray, translation: np.ndarray, height: float | None, power: int = 2):
+    """Per-channel energies (power 2) or means (power 1) with the translation channels in body heights."""
+    out = np.array(energies, dtype=float)
+    if height is not None:
+        out[..., np.asarray(translation, dtype=bool)] /= height**power
+    return out
+
+
+def heading_in_body_heights(vel: np.ndarray, height: float | None) -> np.ndarray:
+    """:func:`heading_stats`'s 8 velocity means with lengths in body heights (velocity / h, its square / h^2)."""
+    if height is None:
+        return vel
+    out = np.array(vel, dtype=float)
+    out[0:3] /= height
+    out[3:6] /= height**2
+    return out
 
 
 def frame_facts(x: np.ndarray, rotation: np.ndarray, scale: np.ndarray, cap: int = 64) -> dict:

@@ -13,7 +13,7 @@ from fmdistance import _core
 from fmdistance.bindpose import GAP_SECONDS, HEAD, detect_bind_pose
 from fmdistance.datasets.synthetic import CLASSES, make_motion
 from fmdistance.motion import Motion
-from fmdistance.profile import _drop_leading, profile_spec
+from fmdistance.profile import _drop_leading, min_frames, profile_spec
 from fmdistance.rig import root_chain
 
 
@@ -60,8 +60,10 @@ def test_kept_when_asked_and_when_skip_frames_is_explicit(kind):
     t = with_leading(m, tpose(m))
     kept = fmdistance.profile(t, keep_leading_frames=True)
     assert kept.skipped_frames == 0 and kept.bind_pose is None
-    # the jump from the bind pose dominates some joint's energy when kept
-    assert np.max(kept.quaternion / np.maximum(fmdistance.profile(m).quaternion, 1e-9)) > 2
+    # the jump from the bind pose dominates some joint's energy when kept, with the paper's filter (the
+    # seconds filter weighs the first frame with its kernel's tail: it moves energies far less)
+    paper = fmdistance.profile(t, keep_leading_frames=True, time_base="paper").quaternion
+    assert np.max(paper / np.maximum(fmdistance.profile(m, time_base="paper").quaternion, 1e-9)) > 2
     explicit = fmdistance.profile(t, skip_frames=0)
     np.testing.assert_array_equal(explicit.euler, kept.euler)
     two = fmdistance.profile(t, skip_frames=2)
@@ -92,12 +94,15 @@ def test_the_rule_holds_at_any_frame_rate(fps):
     assert fmdistance.profile(with_leading(m, tpose(m))).skipped_frames == 1
 
 
-def test_a_short_take_keeps_enough_frames():
+@pytest.mark.parametrize("time_base", ["paper", "seconds"])
+def test_a_short_take_keeps_enough_frames(time_base):
     m = make_motion("run", seed=1)
-    short = dataclasses.replace(m, channels=m.channels[:8])
-    p = fmdistance.profile(with_leading(short, tpose(short), 3))
-    assert p.n_frames >= fmdistance.profile.__globals__["MIN_FRAMES"]
-    assert p.skipped_frames <= (8 + 3) // 2
+    least = min_frames(m.fps, time_base)  # 6 with the paper's filter, 25 at 120 fps in seconds
+    n = least + 2
+    short = dataclasses.replace(m, channels=m.channels[:n])
+    p = fmdistance.profile(with_leading(short, tpose(short), 3), time_base=time_base)
+    assert p.n_frames >= least
+    assert p.skipped_frames <= (n + 3) // 2
 
 
 def test_the_threshold_scales_with_the_frame_rate():
@@ -173,7 +178,8 @@ def test_same_trial_as_amc_and_bvh_agrees_once_the_tpose_is_dropped():
                 worst_before = max(worst_before, rel)
             else:
                 worst_after = max(worst_after, rel)
-        # the root's world position moves the same in both
+        # the root's world position moves the same in both (in file units: each in its own body heights)
         for axis in "xyz":
-            assert pb.root_translation[axis] == pytest.approx(pa.root_translation[axis], rel=1e-3, abs=1e-6)
+            ea, eb = pa.root_translation[axis] * pa.body_height**2, pb.root_translation[axis] * pb.body_height**2
+            assert eb == pytest.approx(ea, rel=1e-3, abs=1e-6)
     assert worst_after < 1e-3 < worst_before

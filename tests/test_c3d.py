@@ -115,10 +115,11 @@ def test_gaps_are_not_velocities(tmp_path):
     np.testing.assert_allclose(p.euler, ref, rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(p.quaternion, ref, rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(p.missing, np.repeat(mask[:, order].mean(axis=0), 3))
-    # curves: NaN where a velocity's six frames are not all present
+    # curves: NaN where a velocity's M + 1 frames are not all present
     c = 2 * 3  # marker C (the file's second point) has the NaN gap at frames 40..54
-    assert np.isnan(p.curves_euler[40 - 5 : 55, c : c + 3]).all()
-    assert np.isfinite(p.curves_euler[[34, 55], c : c + 3]).all() and np.isfinite(p.curves_euler[:, 9:12]).all()
+    w = p.filter_frames
+    assert np.isnan(p.curves_euler[40 - w : 55, c : c + 3]).all()
+    assert np.isfinite(p.curves_euler[[39 - w, 55], c : c + 3]).all() and np.isfinite(p.curves_euler[:, 9:12]).all()
     # filling the gap by interpolation would have made other numbers
     filled = xyz[:, order].reshape(n, -1).copy()
     assert not np.allclose(naive.gap_energy(filled, 0.01)[3:], ref[3:], rtol=1e-6)
@@ -166,9 +167,11 @@ def test_marker_feature_sets(tmp_path):
 def test_a_marker_never_present_long_enough(tmp_path):
     xyz = marker_motion(markers=2)
     gaps = [(slice(i, i + 1), 1) for i in range(0, 300, 4)]  # at most 3 frames in a row
-    p = fmdistance.profile(write_c3d(tmp_path / "flicker.c3d", xyz, ["A", "B"], gaps=gaps))
-    assert np.all(p.euler[3:] == 0.0) and np.all(p.euler[:3] > 0)
-    assert any("never present for 6 frames in a row, energy 0: B" in w for w in p.warnings)
+    for time_base in ("seconds", "paper"):
+        p = fmdistance.profile(write_c3d(tmp_path / "flicker.c3d", xyz, ["A", "B"], gaps=gaps), time_base=time_base)
+        assert np.all(p.euler[3:] == 0.0) and np.all(p.euler[:3] > 0)
+        need = p.filter_frames + 1  # 6 with the paper's filter
+        assert any(f"never present for {need} frames in a row, energy 0: B" in w for w in p.warnings)
 
 
 @needs_ezc3d

@@ -18,6 +18,7 @@ def check_against_reference(m, p, up="y"):
     lat = lateral_axis(m.skeleton, chain, up)
     data = m.channels[p.skipped_frames :]
     vel, frame = naive.heading_stats(data, m.skeleton, chain.joints, lat.axis, "xyz".index(up), 1 / m.fps)
+    vel = naive.heading_in_body_heights(vel, p.body_height)  # lengths in body heights
     np.testing.assert_allclose(p.heading.as_array()[:8], vel, rtol=1e-7, atol=1e-7)
     np.testing.assert_allclose(p.heading.as_array()[8:], frame, rtol=1e-9, atol=1e-9)
 
@@ -53,8 +54,10 @@ def test_turning_left_and_right_have_opposite_yaw_rates():
     assert left.heading.yaw_rate == pytest.approx(30.0, rel=0.05)
     assert right.heading.yaw_rate == pytest.approx(-30.0, rel=0.05)
     # both walk forward at the same speed in their own heading frame
-    np.testing.assert_allclose(left.heading.velocity, right.heading.velocity * [-1, 1, 1], atol=2.0)
-    assert left.heading.velocity[2] == pytest.approx(100.0, rel=0.05)
+    h = left.body_height  # lengths in body heights
+    assert h is not None and h == right.body_height
+    np.testing.assert_allclose(left.heading.velocity, right.heading.velocity * [-1, 1, 1], atol=2.0 / h)
+    assert left.heading.velocity[2] == pytest.approx(100.0 / h, rel=0.05)
     # energy alone cannot tell them apart
     np.testing.assert_allclose(left.euler, right.euler, rtol=0.2, atol=1.0)
     check_against_reference(turning_walk(+1.0), left)
@@ -66,9 +69,10 @@ def test_walking_backwards_is_negative_forward_velocity():
     skel = m.skeleton
     tz = [c for c in skel.joints[skel.root].columns if skel.channels[c].name.endswith("tz")][0]
     back[:, tz] = -back[:, tz]
-    fwd = fmdistance.profile(m).heading.velocity[2]
+    p = fmdistance.profile(m)
+    fwd = p.heading.velocity[2]
     bwd = fmdistance.profile(dataclasses.replace(m, channels=back)).heading.velocity[2]
-    assert fwd == pytest.approx(-bwd, rel=1e-6) and fwd > 50
+    assert fwd == pytest.approx(-bwd, rel=1e-6) and fwd * p.body_height > 50
 
 
 def test_sides_by_name():

@@ -135,9 +135,12 @@ def test_quaternion_energies_match_the_reference_from_axis_angle(tmp_path):
     quats = [naive.axis_angle_quat(poses[:, j]) for j in range(24)]
     ref = naive.profile(m.channels, rotation, scale, joints, 1 / 120, quats=quats)
     p = fmdistance.profile(path, keep_leading_frames=True, curves=True)
-    np.testing.assert_allclose(p.euler, ref["euler"], rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(p.quaternion, ref["quaternion"], rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(p.curves_quaternion, ref["curves_quaternion"], rtol=1e-8, atol=1e-7)
+    trans = ~np.asarray(rotation, dtype=bool)  # translations in body heights
+    for key, got in (("euler", p.euler), ("quaternion", p.quaternion)):
+        np.testing.assert_allclose(got, naive.in_body_heights(ref[key], trans, p.body_height), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(
+        p.curves_quaternion, naive.in_body_heights(ref["curves_quaternion"], trans, p.body_height), rtol=1e-8, atol=1e-7
+    )
 
 
 @pytest.mark.parametrize("seed", range(3))

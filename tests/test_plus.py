@@ -13,7 +13,7 @@ from fmdistance.datasets.synthetic import make_motion
 from fmdistance.features import FEATURE_SETS, PLUS_SETS, FMDistance, compute_features, parse_feature_set
 from fmdistance.features._plus import blocks_of
 from fmdistance.profile import profile_spec
-from fmdistance.rig import lateral_axis, root_chain
+from fmdistance.rig import body_height, lateral_axis, root_chain
 from fmdistance.table import ProfileTable
 from test_heading import turning_walk
 from test_mean_rotation import reference_mean_rotation
@@ -33,6 +33,7 @@ def reference_plus(m, log: bool = True) -> np.ndarray:
     if lat is None:  # no sides: no heading, an empty ROOT block
         return np.concatenate([np.log1p(e) if log else e, rot, np.zeros(20)])
     vel, frame = naive.heading_stats(m.channels, skel, chain.joints, lat.axis, 1, 1.0 / m.fps)
+    vel = naive.heading_in_body_heights(vel, body_height(skel))  # lengths in body heights
     f = np.log1p if log else (lambda a: a)
     up, lateral, up_sq, lat_sq = frame[0:3], frame[3:6], frame[6:9], frame[9:12]
     root_block = np.concatenate([

@@ -63,15 +63,18 @@ def random_case(rng, n_frames, k_joints):
     return x, rotation, scale, joints
 
 
-@pytest.mark.parametrize("n_frames", [6, 7, 8, 13, 200, 2000])
+@pytest.mark.parametrize("time_base", ["seconds", "paper"])
+@pytest.mark.parametrize("n_frames", [6, 7, 8, 13, 26, 200, 2000])
 @pytest.mark.parametrize("seed", range(4))
-def test_random_motions_match_reference(n_frames, seed):
+def test_random_motions_match_reference(n_frames, seed, time_base):
     rng = np.random.default_rng(seed * 1000 + n_frames)
     x, rotation, scale, joints = random_case(rng, n_frames, int(rng.integers(1, 8)))
-    dt = 1.0 / float(rng.choice([30, 60, 120]))
-    fast = _core.profile_array(np.ascontiguousarray(x), rotation, scale, joints, dt, 0, True)
-    ref = naive.profile(x, rotation, scale, joints, dt)
+    dt = 1.0 / float(rng.choice([24, 30, 60, 120]))
+    fast = _core.profile_array(np.ascontiguousarray(x), rotation, scale, joints, dt, 0, True, time_base=time_base)
+    ref = naive.profile(x, rotation, scale, joints, dt, time_base=time_base)
     assert fast["n_frames"] == n_frames
+    assert fast["window"] == len(naive.smoothing_kernel(dt, time_base))
+    assert fast["n_velocities"] == max(n_frames - fast["window"], 0)
     for key in ("euler", "quaternion", "mean", "curves_euler", "curves_quaternion"):
         assert_close(fast[key], ref[key], what=key)
 
@@ -103,9 +106,12 @@ def test_single_axis_rotation_quaternion_equals_euler():
     assert r["quaternion"][0] == pytest.approx(r["euler"][0], rel=1e-3)
 
 
-def test_constant_motion_has_zero_energy():
-    x = np.tile(np.array([1.0, -170.0, 179.9, 0.0]), (20, 1))
-    r = _core.profile_array(x, [False, True, True, True], [1.0] * 4, [[(0, 1), (1, 2), (2, 3)]], 0.01, 0, False)
+@pytest.mark.parametrize("time_base", ["seconds", "paper"])
+def test_constant_motion_has_zero_energy(time_base):
+    x = np.tile(np.array([1.0, -170.0, 179.9, 0.0]), (40, 1))
+    spec = ([False, True, True, True], [1.0] * 4, [[(0, 1), (1, 2), (2, 3)]], 0.01, 0, False)
+    r = _core.profile_array(x, *spec, time_base=time_base)
+    assert r["n_velocities"] > 0
     assert np.all(r["euler"] == 0) and np.all(r["quaternion"] == 0)
 
 

@@ -1,12 +1,22 @@
 """The FMDistance energy profile of a motion (section 3 and appendix A of the paper).
 
-For every channel: angles are unwrapped (period 360 degrees), smoothed with a
-5-frame moving average over full windows only (N frames give N-4 smoothed
-frames, so at least 6 frames are needed), differentiated (first difference
-over the frame period), squared and averaged over frames. The quaternion
-variant does the same per joint on unit quaternions and projects the angular
-velocity on the joint's DOF axes. All angular energies are in (deg/s)^2;
-translation energies are in (length unit/s)^2.
+For every channel: angles are unwrapped (period 360 degrees), smoothed over full
+windows only (N frames give N-M+1 smoothed frames, so at least M+1 frames are
+needed), differentiated (first difference over the frame period), squared and
+averaged over frames. The quaternion variant does the same per joint on unit
+quaternions and projects the angular velocity on the joint's DOF axes. All angular
+energies are in (deg/s)^2; translation energies are in (length unit/s)^2.
+
+The *time base* says what the smoothing means (:data:`TIME_BASES`):
+
+* ``"seconds"`` (the default): the velocity is the motion convolved with the derivative
+  of a Gaussian of :data:`SIGMA_SECONDS` (40 ms, cut at :data:`HALF_WIDTH_SECONDS` each
+  side), sampled at the file's own rate. The filter is a property of time, not of the
+  frames, so the same motion at 120, 60 or 30 fps gives the same energies (the smoothing
+  passes 3.3 Hz at half power and almost nothing above 10 Hz, which 24 fps still resolves);
+  a take then needs 0.2 s and one frame (M = 2 ceil(0.1 fps)).
+* ``"paper"``: the paper's 5-frame moving average at the file's rate (M = 5), as in its
+  tables: ``reproduce`` and ``sweep`` use it. Its energies depend on the frame rate.
 
 The computation runs in the Rust core in one pass; profiling from a path keeps
 no frames in memory (an AMASS ``.npz`` is converted block by block).
@@ -42,14 +52,42 @@ from .io.bvh import profile_bvh_file
 from .io.c3d import read_c3d
 from .io.npz import open_npz
 from .motion import Channel, Motion, Skeleton
-from .rig import lateral_axis, root_chain
+from .rig import body_height, lateral_axis, root_chain
 
-__all__ = ["EnergyProfile", "HeadingStats", "profile", "profile_spec", "total_energy", "MIN_FRAMES"]
+__all__ = [
+    "EnergyProfile", "HeadingStats", "profile", "profile_spec", "total_energy", "MIN_FRAMES", "TIME_BASES",
+    "DEFAULT_TIME_BASE", "min_frames",
+]  # fmt: skip
 
-#: Fewest frames a profile needs: a 5-frame window and one velocity.
+#: Fewest frames a profile with the paper's filter needs: a 5-frame window and one velocity.
 MIN_FRAMES = int(_core.MIN_FRAMES)
+#: The time bases a profile is computed in (see the module doc).
+TIME_BASES = ("seconds", "paper")
+DEFAULT_TIME_BASE = "seconds"
+#: The seconds filter: the Gaussian's width and its cut each side, in seconds.
+SIGMA_SECONDS = float(_core.SIGMA_SECONDS)
+HALF_WIDTH_SECONDS = float(_core.HALF_WIDTH_SECONDS)
 Variant = Literal["euler", "quaternion"]
+TimeBase = Literal["seconds", "paper"]
 _AXES = "xyz"
+
+
+def check_time_base(time_base: str) -> str:
+    """``time_base`` if it is one of :data:`TIME_BASES`, else an :class:`FMDistanceError`."""
+    if time_base not in TIME_BASES:
+        raise FMDistanceError(f"time_base must be 'seconds' or 'paper', got {time_base!r}")
+    return str(time_base)
+
+
+def min_frames(fps: float, time_base: str = DEFAULT_TIME_BASE) -> int:
+    """Fewest frames a profile at ``fps`` needs: the filter window M and one velocity.
+
+    Examples
+    --------
+    >>> min_frames(120.0), min_frames(30.0), min_frames(30.0, "paper")
+    (25, 7, 6)
+    """
+    return len(_core.smoothing_kernel(1.0 / float(fps), check_time_base(time_base))) + 1
 
 
 def total_energy(energies: np.ndarray, skeleton: Skeleton) -> np.ndarray:
@@ -167,6 +205,17 @@ class EnergyProfile:
         What the reader and the checks noticed: :class:`~fmdistance.motion.Note`
         strings with a ``kind`` (``"fps_out_of_range"``, ``"keyframes"``,
         ``"held_frames"``: see :mod:`fmdistance.checks`), or plain strings.
+    time_base : {"seconds", "paper"}
+        What the filter is defined in (see the module doc): energies of different time
+        bases are not comparable.
+    filter_frames : int
+        M, the frames of the smoothing window: velocity ``v`` (a row of the curves, a step of
+        the windows) comes from frames ``v .. v + M`` of the frames profiled.
+    body_height : float or None
+        With ``time_base="seconds"``, every length (root energies and means, translation channels,
+        heading velocities, curves and windows) is in body heights: the rig's standing height from
+        its rest pose (:func:`fmdistance.rig.body_height`), this many file units. None: lengths in
+        the file's unit (a rig that is not humanoid, or the paper's time base).
     """
 
     skeleton: Skeleton
@@ -198,6 +247,14 @@ class EnergyProfile:
     window_offset: int = 0
     heading: HeadingStats | None = None
     heading_source: str = ""
+    time_base: str = "paper"
+    filter_frames: int = 5
+    body_height: float | None = None
+
+    @property
+    def length_unit(self) -> str:
+        """The unit of every length: ``"body heights"`` (:attr:`body_height` file units each), or the file's."""
+        return "body heights" if self.body_height is not None else self.skeleton.length_unit
 
     @property
     def body_root(self) -> str:
@@ -353,23 +410,27 @@ def _check_quaternions(m: Motion) -> np.ndarray:
     return q
 
 
-def _profile_blocks(skeleton: Skeleton, blocks, dt: float, curves: bool, chain, hop=0, heading=None) -> dict:
+def _profile_blocks(
+    skeleton: Skeleton, blocks, dt: float, curves: bool, chain, hop=0, heading=None, time_base=DEFAULT_TIME_BASE
+) -> dict:
     """The core's result for (channels, quaternions) blocks of frames, fed in order."""
     rotation, scale, joints = profile_spec(skeleton)
-    prof = _core.ArrayProfiler(rotation, scale, joints, dt, curves, chain.spec(skeleton), True, hop, heading)
+    prof = _core.ArrayProfiler(
+        rotation, scale, joints, dt, curves, chain.spec(skeleton), True, hop, heading, time_base=time_base
+    )
     for ch, q in blocks:
         prof.feed(np.ascontiguousarray(ch, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64))
     return prof.finish()
 
 
-def _runs(ok: np.ndarray) -> list[tuple[int, int]]:
-    """(start, stop) of the runs of True at least MIN_FRAMES long."""
+def _runs(ok: np.ndarray, least: int) -> list[tuple[int, int]]:
+    """(start, stop) of the runs of True at least ``least`` long."""
     d = np.diff(np.concatenate([[0], ok.astype(np.int8), [0]]))
     starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True) if b - a >= MIN_FRAMES]
+    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True) if b - a >= least]
 
 
-def _profile_gaps(m: Motion, skip: int, curves: bool) -> tuple[dict, np.ndarray, list[str]]:
+def _profile_gaps(m: Motion, skip: int, curves: bool, time_base: str) -> tuple[dict, np.ndarray, list[str]]:
     """The core's result for a motion with gaps, from the runs of present frames of each joint.
 
     A joint's channels are profiled over each run of frames where all of them are present
@@ -382,7 +443,8 @@ def _profile_gaps(m: Motion, skip: int, curves: bool) -> tuple[dict, np.ndarray,
     dt = 1.0 / m.fps
     rotation, scale, joints = profile_spec(skel)
     finite = np.isfinite(x)
-    nv = max(n - (MIN_FRAMES - 1), 0)
+    least = min_frames(m.fps, time_base)
+    nv = max(n - (least - 1), 0)
     acc = {key: np.zeros(k) for key in ("euler", "quaternion", "mean", "vel", "frames")}
     mrot, mrot_n = np.zeros((len(joints), 9)), np.zeros(len(joints))
     ce = np.full((nv, k), np.nan) if curves else None
@@ -393,7 +455,9 @@ def _profile_gaps(m: Motion, skip: int, curves: bool) -> tuple[dict, np.ndarray,
         jidx = [ji for ji, axes in enumerate(joints) if axes[0][1] in local]
         spec = [[(ax, local[c]) for ax, c in joints[ji]] for ji in jidx]
         sub = np.ascontiguousarray(x[a:b, cols])
-        r = _core.profile_array(sub, [rotation[c] for c in cols], [scale[c] for c in cols], spec, dt, 0, curves, [])
+        r = _core.profile_array(
+            sub, [rotation[c] for c in cols], [scale[c] for c in cols], spec, dt, 0, curves, [], time_base=time_base
+        )
         v, f = int(r["n_velocities"]), int(r["n_frames"])
         acc["euler"][cols] += r["euler"] * v
         acc["quaternion"][cols] += r["quaternion"] * v
@@ -409,11 +473,11 @@ def _profile_gaps(m: Motion, skip: int, curves: bool) -> tuple[dict, np.ndarray,
 
     groups = [list(j.columns) for j in skel.joints if j.columns]
     clean = [c for g in groups if finite[:, g].all() for c in g]
-    if clean and n >= MIN_FRAMES:
+    if clean and n >= least:
         run(clean, 0, n)
     for g in groups:
         if not finite[:, g].all():
-            for a, b in _runs(finite[:, g].all(axis=1)):
+            for a, b in _runs(finite[:, g].all(axis=1), least):
                 run(g, a, b)
     vel, frames = acc["vel"], acc["frames"]
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -425,16 +489,17 @@ def _profile_gaps(m: Motion, skip: int, curves: bool) -> tuple[dict, np.ndarray,
     missing = 1.0 - finite.mean(axis=0) if n else np.zeros(k)
     notes = []
     dead = list(dict.fromkeys(skel.channels[c].joint for c in np.flatnonzero((vel == 0) & (missing > 0))))
-    if dead and n >= MIN_FRAMES:
+    if dead and n >= least:
         shown = ", ".join(dead[:8]) + (", ..." if len(dead) > 8 else "")
         notes.append(
-            f"{len(dead)} joint(s)/marker(s) never present for {MIN_FRAMES} frames in a row, energy 0: {shown}"
+            f"{len(dead)} joint(s)/marker(s) never present for {least} frames in a row, energy 0: {shown}"
         )
     root = skel.joints[skel.root]
     tcols = {skel.channels[c].axis: c for c in root.columns if skel.channels[c].kind == "translation"}
     res = {
         "n_frames": n,
         "n_velocities": nv,
+        "window": least - 1,
         "euler": euler,
         "quaternion": quaternion,
         "mean": mean,
@@ -479,10 +544,42 @@ def _drop_leading(res: dict, s: int, k: int) -> dict:
     return out
 
 
+def _in_body_heights(res: dict, windows: dict, skeleton: Skeleton, h: float) -> tuple[dict, dict]:
+    """The result with every length divided by the body height ``h`` (energies by h^2)."""
+    res, windows = dict(res), dict(windows)
+    trans = np.array([c.kind != "rotation" for c in skeleton.channels], dtype=bool)
+    e2, e1 = 1.0 / (h * h), 1.0 / h
+
+    def scaled(a, cols, f):
+        a = np.array(a, dtype=np.float64, copy=True)
+        a[..., cols] *= f
+        return a
+
+    for key in ("euler", "quaternion", "curves_euler", "curves_quaternion"):
+        if key in res:
+            res[key] = scaled(res[key], trans, e2)
+    res["mean"] = scaled(res["mean"], trans, e1)
+    res["root_energy"] = scaled(res["root_energy"], slice(0, 3), e2)
+    res["root_mean"] = scaled(res["root_mean"], slice(0, 3), e1)
+    if "curves_root" in res:
+        res["curves_root"] = scaled(res["curves_root"], slice(0, 3), e2)
+    if "vel_stats" in res:
+        v = scaled(res["vel_stats"], slice(0, 3), e1)
+        res["vel_stats"] = scaled(v, slice(3, 6), e2)
+    for key in ("window_euler", "window_quaternion"):
+        if windows.get(key) is not None:
+            windows[key] = scaled(windows[key], np.flatnonzero(trans), e2)
+    if windows.get("window_root") is not None:
+        windows["window_root"] = np.asarray(windows["window_root"], dtype=np.float64) * e2
+    return res, windows
+
+
 def _finish(
     res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain, hop=0,
-    lateral=None, frame_time=None, compression=None, fps_detail=None, missing=None,
+    lateral=None, frame_time=None, compression=None, fps_detail=None, missing=None, time_base=DEFAULT_TIME_BASE,
 ):  # fmt: skip
+    window = int(res.get("window", _core.WINDOW))
+    least = window + 1
     if "tail_vel_stats" in res:
         nv, nf = max(int(res["n_velocities"]), 1), max(int(res["n_frames"]), 1)
         res = dict(res)
@@ -494,26 +591,32 @@ def _finish(
     windows = {key: res.get(key) for key in ("window_euler", "window_quaternion", "window_root")}
     if windows["window_root"] is not None:
         windows["window_root"] = windows["window_root"][:, :3]
-    if auto and n >= MIN_FRAMES:
-        bind = detect_bind_pose(res, fps, min_frames=MIN_FRAMES)
+    if auto and n >= least:
+        bind = detect_bind_pose(res, fps, min_frames=least)
         if bind.frames:
             res = _drop_leading(res, bind.frames, k)
             skip += bind.frames
             notes = [*notes, bind.message()]
         n = int(res["n_frames"])
-    if n >= MIN_FRAMES:
+    if n >= least:
         for key in ("euler", "quaternion", "mean", "root_energy", *(("vel_stats",) if "vel_stats" in res else ())):
             if not np.all(np.isfinite(res[key])):
                 raise FMDistanceError(
                     f"{path if path is not None else 'motion'}: energies overflow (not finite): a channel value "
                     f"or the frame rate ({fps:g} fps) is far out of range"
                 )
-    if n < MIN_FRAMES:
-        raise TooFewFramesError(
-            f"{n} frame(s) after skipping {skip}: an energy profile needs at least {MIN_FRAMES} "
-            "(a 5-frame filter window and one velocity)",
-            path=path,
+    if n < least:
+        what = (
+            f"a {window}-frame filter window and one velocity"
+            if time_base == "paper"
+            else f"{HALF_WIDTH_SECONDS * 2:g} s of filter window at {fps:g} fps ({window} frames) and one velocity"
         )
+        raise TooFewFramesError(
+            f"{n} frame(s) after skipping {skip}: an energy profile needs at least {least} ({what})", path=path
+        )
+    height = body_height(skeleton) if time_base == "seconds" else None
+    if height is not None:
+        res, windows = _in_body_heights(res, windows, skeleton, height)
     mean_rotation = np.asarray(res["mean_rotation"], dtype=np.float64).reshape(-1, 3, 3)
     # the rate and keyframe checks, on the frames profiled (those of a Motion's reader are redone)
     facts = FrameFacts.from_core(res, skeleton)
@@ -548,11 +651,16 @@ def _finish(
         missing=missing,
         window_hop=int(hop) if windows["window_euler"] is not None else 0,
         window_offset=bind.frames if bind is not None else 0,
+        time_base=time_base,
+        filter_frames=window,
+        body_height=height,
         **windows,
     )
 
 
-def _finish_bvh(path, parts, found: dict, *, up, skip, curves, auto, hop, compression="?") -> EnergyProfile:
+def _finish_bvh(
+    path, parts, found: dict, *, up, skip, curves, auto, hop, compression="?", time_base=DEFAULT_TIME_BASE
+) -> EnergyProfile:
     """The profile of a BVH from :func:`~fmdistance.io.bvh.profile_bvh_file`'s answer ``parts``;
     ``found`` holds the skeleton and lateral axis the heading was resolved with."""
     skel, res, rate, src, notes, data_notes = parts
@@ -562,7 +670,7 @@ def _finish_bvh(path, parts, found: dict, *, up, skip, curves, auto, hop, compre
     return _finish(
         res, skel, fps=rate, fps_source=src, up=up, path=path, fmt="bvh", notes=data_notes + notes, skip=skip,
         curves=curves, auto=auto, chain=root_chain(skel), hop=hop, lateral=lat,
-        compression=_open.compression_of(path) if compression == "?" else compression,
+        compression=_open.compression_of(path) if compression == "?" else compression, time_base=time_base,
     )  # fmt: skip
 
 
@@ -593,6 +701,7 @@ def profile(
     up_axis: str | None = None,
     format: str | None = None,
     window_hop: int = 0,
+    time_base: TimeBase = DEFAULT_TIME_BASE,
 ) -> EnergyProfile:
     """The energy profile of a :class:`~fmdistance.Motion` or, streaming, of a file.
 
@@ -616,6 +725,9 @@ def profile(
     window_hop : int
         Also keep running sums of the energies every ``window_hop`` velocities (0: none), for
         the energy of any window of whole hops (:attr:`EnergyProfile.window_euler`).
+    time_base : {"seconds", "paper"}
+        The filter in seconds (the default: energies do not depend on the frame rate) or the
+        paper's 5-frame filter at the file's rate (see the module doc).
 
     Examples
     --------
@@ -627,6 +739,7 @@ def profile(
     ((62,), True, True)
     """
     up = _check_up(up_axis) if up_axis is not None else None
+    tb = check_time_base(time_base)
     if isinstance(source, bytes):
         source = os.fsdecode(source)
     explicit = _check_skip(skip_frames)
@@ -642,7 +755,7 @@ def profile(
         heading, lat = _heading(m.skeleton, chain, up)
         missing = None
         if m.allow_gaps and not np.isfinite(m.channels).all():
-            res, missing, gap_notes = _profile_gaps(m, skip_frames, curves)
+            res, missing, gap_notes = _profile_gaps(m, skip_frames, curves, tb)
             notes, auto, lat = notes + gap_notes, False, None
         else:
             _check_finite(m)
@@ -652,11 +765,11 @@ def profile(
                 if m.quaternions is not None:
                     q = _check_quaternions(m)
                     blocks = [(data[skip_frames:], q[skip_frames:])]
-                    res = _profile_blocks(m.skeleton, blocks, 1.0 / m.fps, curves, chain, hop, heading)
+                    res = _profile_blocks(m.skeleton, blocks, 1.0 / m.fps, curves, chain, hop, heading, tb)
                 else:
                     res = _core.profile_array(
                         data, rotation, scale, joints, 1.0 / m.fps, skip_frames, curves, chain.spec(m.skeleton), hop,
-                        heading,
+                        heading, time_base=tb,
                     )  # fmt: skip
             except ValueError as e:
                 raise FMDistanceError(f"cannot profile {m!r}: {e}") from None
@@ -664,7 +777,7 @@ def profile(
             res, m.skeleton, fps=m.fps, fps_source=m.fps_source, up=up, path=m.path, fmt=m.format,
             notes=notes, skip=m.skipped_frames + skip_frames, curves=curves,
             auto=auto and m.skipped_frames == 0, chain=chain, hop=hop, lateral=lat, frame_time=m.frame_time_raw,
-            compression=m.compression, fps_detail=m.fps_detail, missing=missing,
+            compression=m.compression, fps_detail=m.fps_detail, missing=missing, time_base=tb,
         )  # fmt: skip
 
     path = source
@@ -674,7 +787,10 @@ def profile(
         up = up or "y"  # these formats do not say
     if fmt == "c3d":  # whole in memory anyway (ezc3d): through the Motion, gaps and all
         m = read_c3d(path, fps)
-        return profile(m, skip_frames=explicit, keep_leading_frames=keep_leading_frames, curves=curves, up_axis=up_axis)
+        return profile(
+            m, skip_frames=explicit, keep_leading_frames=keep_leading_frames, curves=curves, up_axis=up_axis,
+            time_base=tb,
+        )  # fmt: skip
     if fmt == "bvh":
         found: dict = {}
 
@@ -683,8 +799,10 @@ def profile(
             arg, found["lateral"] = _heading(sk, root_chain(sk), up)
             return arg
 
-        parts = profile_bvh_file(path, fps, skip_frames=skip_frames, curves=curves, hop=hop, resolve=resolve)
-        return _finish_bvh(path, parts, found, up=up, skip=skip_frames, curves=curves, auto=auto, hop=hop)
+        parts = profile_bvh_file(
+            path, fps, skip_frames=skip_frames, curves=curves, hop=hop, resolve=resolve, time_base=tb
+        )
+        return _finish_bvh(path, parts, found, up=up, skip=skip_frames, curves=curves, auto=auto, hop=hop, time_base=tb)
     elif fmt == "amc":
         skel_asf, notes = amc_skeleton(path, asf)
         skel = skel_asf.skeleton
@@ -698,7 +816,7 @@ def profile(
 
         def run_amc(args):
             with _open.source(path) as src:
-                return _native.call(path, _core.profile_amc, src, *args)
+                return _native.call(path, _core.profile_amc, src, *args, time_base=tb)
 
         info, res = run_amc(args)
         unit = angle_scale_unit(info, skel, notes)
@@ -712,11 +830,11 @@ def profile(
         skel, rate, src, notes, detail = take.skeleton, take.fps, take.fps_source, list(take.notes), take.fps_detail
         up, notes = _resolve_up(up, take.up_axis, notes)
         heading, lat = _heading(skel, root_chain(skel), up)
-        res = _profile_blocks(skel, take.blocks(skip_frames), 1.0 / rate, curves, root_chain(skel), hop, heading)
+        res = _profile_blocks(skel, take.blocks(skip_frames), 1.0 / rate, curves, root_chain(skel), hop, heading, tb)
     else:
         raise FMDistanceError(f"unknown format {fmt!r}")
     return _finish(
         res, skel, fps=rate, fps_source=src, up=up, path=path, fmt=fmt, notes=notes, skip=skip_frames,
         curves=curves, auto=auto, chain=root_chain(skel), hop=hop, lateral=lat, compression=_open.compression_of(path),
-        fps_detail=detail,
+        fps_detail=detail, time_base=tb,
     )  # fmt: skip

@@ -28,7 +28,7 @@ fn main() {
                         for c in &j.channels { channels.push(ChannelSpec { rotation: c.is_rotation(), scale: 1.0 }); if c.is_rotation() { axes.push((c.axis(), col)); } col += 1; }
                         if !axes.is_empty() && mode == "euler+quat" { joints.push(JointSpec { axes }); }
                     }
-                    let mut p = Profiler::new(ProfileSpec { channels, joints, dt: 1.0 / 120.0, curves: false, root: Vec::new(), hop: 0, heading: None, quat_input: false }).unwrap();
+                    let mut p = Profiler::new(ProfileSpec { channels, joints, dt: 1.0 / 120.0, curves: false, root: Vec::new(), hop: 0, heading: None, quat_input: false, filter: fmcore::profile::Filter::Paper }).unwrap();
                     bvh::read_data(&mut r, &h, &mut p).unwrap();
                     std::hint::black_box(p.finish());
                 }

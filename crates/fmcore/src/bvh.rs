@@ -5,7 +5,7 @@ use crate::error::{show, CoreError, ErrorKind, ParseError};
 use crate::limits::{MAX_FRAME_TIME, MAX_JOINTS, MAX_NAME_BYTES, MIN_FRAME_TIME};
 use crate::lines::{is_blank, tokens, LineReader};
 use crate::num::{parse_f64, parse_f64_any, parse_row};
-use crate::profile::{ChainJoint, ChannelSpec, JointSpec, ProfileSpec};
+use crate::profile::{ChainJoint, ChannelSpec, Filter, JointSpec, ProfileSpec};
 use crate::rig::{root_chain, TreeJoint};
 use std::collections::HashSet;
 use crate::FrameSink;
@@ -123,7 +123,7 @@ impl Header {
                 joints.push(JointSpec { axes });
             }
         }
-        ProfileSpec { channels, joints, dt, curves, root: self.root_spec(), hop: 0, heading: None, quat_input: false }
+        ProfileSpec { channels, joints, dt, curves, root: self.root_spec(), hop: 0, heading: None, quat_input: false, filter: Filter::Paper }
     }
 
     /// The chain from the top node to the body's root ([`crate::rig::root_chain`]),

@@ -1,15 +1,23 @@
 //! The FMDistance energy profile in one streaming pass (section 3 and appendix A
-//! of the paper). Memory is fixed: a ring of the last five frames per channel.
+//! of the paper). Memory is fixed: a ring of the last M frames per channel.
 //!
 //! Per channel: rotation channels are scaled to degrees and unwrapped with
-//! period 360 (as `numpy.unwrap(period=360)`); a 5-frame moving average is taken
-//! over full windows only (no padding: N frames give N-4 smoothed frames and
-//! N-5 velocities, so at least 6 frames are needed); velocity is the first
-//! difference over the frame period; energy is the mean of its square.
+//! period 360 (as `numpy.unwrap(period=360)`); an M-frame smoothing kernel is
+//! applied over full windows only (no padding: N frames give N-M+1 smoothed
+//! frames and N-M velocities); velocity is the first difference over the frame
+//! period; energy is the mean of its square.
+//!
+//! The kernel is the [`Filter`]: the paper's 5-frame moving average at the file's
+//! rate ([`Filter::Paper`], M = 5), or one defined in seconds ([`Filter::Seconds`]):
+//! the velocity is then the motion convolved with the derivative of a Gaussian of
+//! width `sigma` seconds (truncated at `half_width` seconds), sampled at the file's
+//! rate, so the same motion at 120, 60 or 30 fps gives the same energies. The
+//! smoothing kernel is the running sum of the derivative taps (see
+//! [`smoothing_kernel`]): its first difference over one frame is exactly them.
 //!
 //! Quaternion variant, per joint: the joint's Euler angles become a unit
 //! quaternion using its rotation order, signs are kept continuous, the
-//! quaternions get the same 5-frame average (renormalised), and the angular
+//! quaternions get the same kernel (renormalised), and the angular
 //! velocity solves dq/dt = 1/2 w (x) q at each smoothed frame. For a unit q the
 //! paper's least-squares solution equals w = 2 vec(dq (x) q*), used here. Its
 //! components along the joint's own DOF axes, in degrees per second, give one
@@ -26,9 +34,60 @@ use crate::frames::{FrameFacts, FrameStats};
 use crate::quat;
 use crate::FrameSink;
 
+/// The paper's filter window in frames.
 pub const WINDOW: usize = 5;
-/// Fewest frames a profile needs: one velocity from two smoothed frames.
+/// Fewest frames a profile with the paper's filter needs: one velocity from two smoothed frames.
 pub const MIN_FRAMES: u64 = (WINDOW + 1) as u64;
+/// [`Filter::Seconds`] by default: the Gaussian's width and where it is cut, in seconds. A cutoff
+/// (-3 dB of the smoothing near 3.3 Hz) that 30 fps resolves with a kernel of 7 frames, and
+/// 24 fps still with one of 7 (2.5 sigma each side).
+pub const SIGMA_SECONDS: f64 = 0.04;
+pub const HALF_WIDTH_SECONDS: f64 = 0.1;
+
+/// How the profile smooths and differentiates (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Filter {
+    /// The paper's 5-frame moving average at the file's rate, then the first difference.
+    Paper,
+    /// The derivative of a Gaussian of `sigma` seconds, cut at `half_width` seconds each side.
+    Seconds { sigma: f64, half_width: f64 },
+}
+
+impl Filter {
+    /// The default seconds filter.
+    pub fn seconds() -> Self {
+        Filter::Seconds { sigma: SIGMA_SECONDS, half_width: HALF_WIDTH_SECONDS }
+    }
+}
+
+/// The smoothing kernel of a filter at frame period `dt`, oldest frame first (M weights that
+/// sum to 1). Paper: five times 1/5. Seconds: with h = ceil(half_width / dt) and the derivative
+/// taps w_j = tau_j exp(-tau_j^2 / 2 sigma^2), tau_j = j dt, j = -h..h, scaled so a ramp of slope 1
+/// gives velocity 1 (sum w_j tau_j = 1), the kernel is a_i = -dt (w_-h + ... + w_(i-h)) for
+/// i = 0 .. 2h - 1: the first difference of two smoothed frames over dt is sum w_j x_(t+j).
+pub fn smoothing_kernel(filter: Filter, dt: f64) -> Vec<f64> {
+    match filter {
+        Filter::Paper => vec![1.0 / WINDOW as f64; WINDOW],
+        Filter::Seconds { sigma, half_width } => {
+            let h = ((half_width / dt - 1e-9).ceil() as i64).max(1);
+            let taps: Vec<f64> = (-h..=h)
+                .map(|j| {
+                    let tau = j as f64 * dt;
+                    tau * (-0.5 * (tau / sigma).powi(2)).exp()
+                })
+                .collect();
+            let norm: f64 = taps.iter().zip(-h..=h).map(|(w, j)| w * (j as f64 * dt)).sum();
+            let mut acc = 0.0;
+            taps[..taps.len() - 1]
+                .iter()
+                .map(|w| {
+                    acc += w / norm;
+                    -dt * acc
+                })
+                .collect()
+        }
+    }
+}
 
 #[derive(Clone, Debug)]
 pub struct ChannelSpec {
@@ -76,6 +135,8 @@ pub struct ProfileSpec {
     pub hop: usize,
     /// The body's heading and the root's motion in it (needs a root chain). None: not kept.
     pub heading: Option<HeadingSpec>,
+    /// How to smooth and differentiate.
+    pub filter: Filter,
 }
 
 /// How to read the body's heading from the body root's world orientation.
@@ -140,6 +201,15 @@ impl ProfileSpec {
         let k = self.channels.len();
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return Err(format!("frame period must be positive and finite, got {}", self.dt));
+        }
+        if let Filter::Seconds { sigma, half_width } = self.filter {
+            let ok = |v: f64| v.is_finite() && v > 0.0;
+            if !(ok(sigma) && ok(half_width)) {
+                return Err(format!("filter width and cut must be positive seconds, got {sigma} and {half_width}"));
+            }
+            if half_width / self.dt > 100_000.0 {
+                return Err(format!("a filter of {half_width} s at a frame period of {} s is too long", self.dt));
+            }
         }
         if self.quat_input && self.joints.is_empty() {
             return Err("quaternion input needs at least one joint".into());
@@ -225,8 +295,10 @@ pub const POSE_BINS: usize = 64 * POSE_BINS_PER_OCTAVE;
 pub struct ProfileResult {
     /// Frames seen.
     pub n_frames: u64,
-    /// Velocity samples each energy averages (n_frames - 5, or 0).
+    /// Velocity samples each energy averages (n_frames - M, or 0).
     pub n_velocities: u64,
+    /// M, the frames of the smoothing window ([`smoothing_kernel`]).
+    pub window: usize,
     /// Mean energy per channel, Euler variant.
     pub euler: Vec<f64>,
     /// Mean energy per channel, quaternion variant.
@@ -297,7 +369,7 @@ struct Chunk {
     /// Unit vector of slot t's axis: ax[t][d][l].
     ax: [[V; 3]; 3],
     prev_raw: [V; 4],
-    ring: [[V; 4]; WINDOW],
+    ring: Vec<[V; 4]>,
     prev_s: [V; 4],
     e_block: [V; 3],
     scratch: [V; 3],
@@ -338,6 +410,13 @@ pub struct Profiler {
     prev_raw: Vec<f64>,
     unwrap: Vec<f64>,
     ring: Vec<f64>,
+    /// Smoothed values of the current frame.
+    cur_s: Vec<f64>,
+    /// Smoothing weights, oldest frame first ([`smoothing_kernel`]); M = their count.
+    kernel: Vec<f64>,
+    /// All weights equal (the paper's filter): summed, then divided by M.
+    uniform: bool,
+    m: usize,
     prev_s: Vec<f64>,
     e_block: Vec<f64>,
     e_acc: Vec<Acc>,
@@ -410,6 +489,9 @@ fn py_mod(a: f64, b: f64) -> f64 {
 impl Profiler {
     pub fn new(spec: ProfileSpec) -> Result<Self, String> {
         spec.validate()?;
+        let kernel = smoothing_kernel(spec.filter, spec.dt);
+        let m = kernel.len();
+        let uniform = spec.filter == Filter::Paper;
         let k = spec.channels.len();
         let kk = k + EXTRA;
         let nj = spec.joints.len();
@@ -427,7 +509,7 @@ impl Profiler {
                 real: [[false; L]; 3],
                 ax: [[[0.0; L]; 3]; 3],
                 prev_raw: [[1.0; L], [0.0; L], [0.0; L], [0.0; L]],
-                ring: [[[0.0; L]; 4]; WINDOW],
+                ring: vec![[[0.0; L]; 4]; m],
                 prev_s: [[1.0; L], [0.0; L], [0.0; L], [0.0; L]],
                 e_block: [[0.0; L]; 3],
                 scratch: [[0.0; L]; 3],
@@ -466,7 +548,11 @@ impl Profiler {
             x: vec![0.0; kk + 1],
             prev_raw: vec![0.0; kk],
             unwrap: vec![0.0; kk],
-            ring: vec![0.0; WINDOW * kk],
+            ring: vec![0.0; m * kk],
+            cur_s: vec![0.0; kk],
+            kernel,
+            uniform,
+            m,
             prev_s: vec![0.0; kk],
             e_block: vec![0.0; kk],
             e_acc: vec![Acc::default(); kk],
@@ -524,6 +610,11 @@ impl Profiler {
     /// Frames seen so far.
     pub fn frames(&self) -> u64 {
         self.n
+    }
+
+    /// Frames of the smoothing window (M): velocity `j` comes from frames `j ..= j + M`.
+    pub fn window(&self) -> usize {
+        self.m
     }
 
     /// Values per input row: the channels, and a quaternion per joint with `quat_input`.
@@ -640,7 +731,8 @@ impl Profiler {
             }
         }
         self.prev_raw.copy_from_slice(x);
-        let slot = (i % WINDOW) * kk;
+        let m = self.m;
+        let slot = (i % m) * kk;
         let ring_row = &mut self.ring[slot..slot + kk];
         if i < HEAD {
             let hx = &mut self.head_x[i * kk..(i + 1) * kk];
@@ -659,34 +751,54 @@ impl Profiler {
                 *mb += xu;
             }
         }
-        if i + 1 < WINDOW {
+        if i + 1 < m {
             return;
         }
         // ring rows oldest to newest: the order the reference sums in
-        let o: [usize; WINDOW] = std::array::from_fn(|d| ((i + 1 + d) % WINDOW) * kk);
-        let ring = &self.ring;
-        let (r0, r1, r2, r3, r4) =
-            (&ring[o[0]..o[0] + kk], &ring[o[1]..o[1] + kk], &ring[o[2]..o[2] + kk], &ring[o[3]..o[3] + kk], &ring[o[4]..o[4] + kk]);
+        {
+            let cs = &mut self.cur_s[..kk];
+            cs.fill(0.0);
+            for d in 0..m {
+                let o = ((i + 1 + d) % m) * kk;
+                let r = &self.ring[o..o + kk];
+                if self.uniform {
+                    for (a, &v) in cs.iter_mut().zip(r) {
+                        *a += v;
+                    }
+                } else {
+                    let w = self.kernel[d];
+                    for (a, &v) in cs.iter_mut().zip(r) {
+                        *a += w * v;
+                    }
+                }
+            }
+            if self.uniform {
+                let div = m as f64;
+                for a in cs.iter_mut() {
+                    *a /= div;
+                }
+            }
+        }
+        let cur = &self.cur_s;
         let inv_dt = self.inv_dt;
-        if i >= WINDOW && self.spec.heading.is_some() {
-            let sm = |c: usize| ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
+        if i >= m && self.spec.heading.is_some() {
             let k = self.k;
-            let v: [f64; 4] = std::array::from_fn(|d| (sm(k + d) - self.prev_s[k + d]) * inv_dt);
-            let mid = 0.5 * (sm(k + 3) + self.prev_s[k + 3]);
+            let v: [f64; 4] = std::array::from_fn(|d| (cur[k + d] - self.prev_s[k + d]) * inv_dt);
+            let mid = 0.5 * (cur[k + 3] + self.prev_s[k + 3]);
             let h = self.spec.heading.as_ref().map(|h| h.up).unwrap_or(1);
             let (pa, qa) = ground_axes(h);
             let (sn, cs) = (mid * DEG).sin_cos();
             let t = unturn([v[0], v[1], v[2]], pa, qa, sn, cs);
             let row = [t[0], t[1], t[2], t[0] * t[0], t[1] * t[1], t[2] * t[2], v[3], v[3] * v[3]];
-            self.vel_stats.push(i - WINDOW, &row);
+            self.vel_stats.push(i - m, &row);
         }
         let prev_s = &mut self.prev_s[..kk];
-        if i >= WINDOW {
+        if i >= m {
             let se = &mut self.scratch_e[..kk];
-            if i >= WINDOW + HEAD {
+            if i >= m + HEAD {
                 let eb = &mut self.e_block[..kk];
                 for c in 0..kk {
-                    let s = ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
+                    let s = cur[c];
                     let v = (s - prev_s[c]) * inv_dt;
                     let e = v * v;
                     eb[c] += e;
@@ -695,16 +807,14 @@ impl Profiler {
                 }
             } else {
                 for c in 0..kk {
-                    let s = ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
+                    let s = cur[c];
                     let v = (s - prev_s[c]) * inv_dt;
                     se[c] = v * v;
                     prev_s[c] = s;
                 }
             }
         } else {
-            for c in 0..kk {
-                prev_s[c] = ((((r0[c] + r1[c]) + r2[c]) + r3[c]) + r4[c]) / WINDOW as f64;
-            }
+            prev_s.copy_from_slice(&cur[..kk]);
         }
     }
 
@@ -713,12 +823,13 @@ impl Profiler {
     #[inline(always)]
     fn quat_frame<const QIN: bool>(&mut self, row: &[f64]) {
         let i = self.n as usize;
-        let slot = i % WINDOW;
-        let full = i + 1 >= WINDOW;
-        let have_prev = i >= WINDOW;
-        let accumulate = i >= WINDOW + HEAD;
+        let m = self.m;
+        let slot = i % m;
+        let full = i + 1 >= m;
+        let have_prev = i >= m;
+        let accumulate = i >= m + HEAD;
+        let (kernel, uniform) = (&self.kernel, self.uniform);
         let inv_dt = self.inv_dt;
-        let o: [usize; WINDOW] = std::array::from_fn(|d| (i + 1 + d) % WINDOW);
         let x = &self.x;
         let nj = self.n_joints;
         let mut step = 0.0;
@@ -801,10 +912,16 @@ impl Profiler {
             if !full {
                 continue;
             }
-            let r = &ch.ring;
-            let (a, b, c, d, e) = (&r[o[0]], &r[o[1]], &r[o[2]], &r[o[3]], &r[o[4]]);
-            // oldest to newest, as the reference sums
-            let s: [V; 4] = std::array::from_fn(|t| vmap(|l| (((a[t][l] + b[t][l]) + c[t][l]) + d[t][l]) + e[t][l]));
+            // oldest to newest, as the reference sums (the paper's average needs no division:
+            // the sum is normalised)
+            let mut s: [V; 4] = [[0.0; L]; 4];
+            for dd in 0..m {
+                let r = &ch.ring[(i + 1 + dd) % m];
+                let w = if uniform { 1.0 } else { kernel[dd] };
+                for t in 0..4 {
+                    s[t] = vmap(|l| if uniform { s[t][l] + r[t][l] } else { s[t][l] + w * r[t][l] });
+                }
+            }
             let norm = vmap(|l| (s[0][l] * s[0][l] + s[1][l] * s[1][l] + s[2][l] * s[2][l] + s[3][l] * s[3][l]).sqrt());
             let inv = vmap(|l| 1.0 / norm[l]);
             let s: [V; 4] = std::array::from_fn(|t| vmap(|l| s[t][l] * inv[l]));
@@ -845,11 +962,12 @@ impl Profiler {
                 self.quat_frame::<false>(row);
             }
         }
-        if self.n >= WINDOW as u64 {
+        let m = self.m as u64;
+        if self.n >= m {
             if self.spec.curves {
                 self.push_curves();
             }
-            let j = (self.n - WINDOW as u64) as usize;
+            let j = (self.n - m) as usize;
             if j < HEAD {
                 self.push_head(j);
             }
@@ -976,7 +1094,7 @@ impl Profiler {
         self.flush();
         let (k, kk, nj) = (self.k, self.kk, self.n_joints);
         let n = self.n as usize;
-        let nv = self.n.saturating_sub(WINDOW as u64);
+        let nv = self.n.saturating_sub(self.m as u64);
         let hv = (nv as usize).min(HEAD);
         let hf = n.min(HEAD);
         let tail = |accs: &[Acc]| -> Vec<f64> { accs.iter().map(|a| a.total()).collect() };
@@ -1012,6 +1130,7 @@ impl Profiler {
         ProfileResult {
             n_frames: self.n,
             n_velocities: nv,
+            window: self.m,
             euler: euler_all[..k].to_vec(),
             quat: quat_all[..k].to_vec(),
             mean: mean_all[..k].to_vec(),
@@ -1087,6 +1206,7 @@ mod tests {
             quat_input: false,
             hop: 0,
             heading: None,
+            filter: Filter::Paper,
         }
     }
 
@@ -1243,7 +1363,7 @@ mod tests {
             ChainJoint { offset: [0.0; 3], trans: [Some(0), Some(1), Some(2)], rot: vec![(2, 3)] },
             ChainJoint { offset: [0.0, 0.0, 3.0], trans: [Some(4), Some(5), Some(6)], rot: vec![] },
         ];
-        let s = ProfileSpec { channels, joints: vec![JointSpec { axes: vec![(2, 3)] }], dt: 0.5, curves: false, root, hop: 0, heading: None, quat_input: false };
+        let s = ProfileSpec { channels, joints: vec![JointSpec { axes: vec![(2, 3)] }], dt: 0.5, curves: false, root, hop: 0, heading: None, quat_input: false, filter: Filter::Paper };
         let r = profile_rows(&data, s).unwrap();
         // the child moves 2 per frame along its x, which the top's 90-degree turn maps onto world y
         assert!(r.root_energy[0].abs() < 1e-12, "{:?}", r.root_energy);

@@ -96,6 +96,7 @@ def profile_bvh_file(
     hop: int = 0,
     heading: tuple | None = None,
     resolve=None,
+    time_base: str = "seconds",
 ):
     """Profiles a BVH in one streaming pass: (skeleton, core result, fps, fps source, notes, data warnings).
 
@@ -104,7 +105,7 @@ def profile_bvh_file(
     fps = check_fps(fps, path)
     with _open.source(path) as src:
         header, info, res, rate = _native.call(
-            path, _core.profile_bvh_file, src, fps, skip_frames, curves, hop, heading, resolve
+            path, _core.profile_bvh_file, src, fps, skip_frames, curves, hop, heading, resolve, time_base
         )
     return profiled_bvh(path, fps, header, info, res, rate)
 

@@ -32,7 +32,7 @@ from ..io._rate import check_fps as _check_fps
 from ..io.amc import amc_skeleton, angle_scale_unit, resolve_fps
 from ..io.bvh import _cached_skeleton, profiled_bvh
 from ..motion import Motion
-from ..profile import _finish, _finish_bvh, _heading, profile_spec
+from ..profile import DEFAULT_TIME_BASE, _finish, _finish_bvh, _heading, profile_spec
 from ..rig import root_chain
 
 __all__ = ["batchable", "run_batches", "profile_files"]
@@ -130,7 +130,12 @@ def profile_files(
             items.append(None)
             extra.append({"error": e})
     live = [it for it in items if it is not None]
-    got = iter(_core.profile_files(live, specs.amc, threads, curves, hop, True, specs.resolve, cancel))
+    bases = {j.get("time_base", DEFAULT_TIME_BASE) for j in jobs} or {DEFAULT_TIME_BASE}
+    if len(bases) > 1:
+        raise FMDistanceError(f"one batch takes one time base, got {sorted(bases)}")
+    got = iter(_core.profile_files(
+        live, specs.amc, threads, curves, hop, True, specs.resolve, cancel, time_base=bases.pop()
+    ))  # fmt: skip
     out = []
     for it, ex in zip(items, extra, strict=True):
         if it is None:
@@ -164,7 +169,10 @@ def finish_one(job: dict[str, Any], d: dict[str, Any], specs: _Specs, *, hop: in
             # equal headers, equal skeletons: the one the heading was resolved with (the skeleton cache
             # may have let it go since, with more rigs in a run than it holds)
             parts = (found["skeleton"], *parts[1:])
-        p = _finish_bvh(path, parts, found, up=up, skip=skip, curves=curves, auto=auto, hop=hop, compression=None)
+        p = _finish_bvh(
+            path, parts, found, up=up, skip=skip, curves=curves, auto=auto, hop=hop, compression=None,
+            time_base=job.get("time_base", DEFAULT_TIME_BASE),
+        )  # fmt: skip
         return p, frames
     a = d["amc"]
     skel, notes = a["skel"], list(a["notes"])
@@ -174,7 +182,7 @@ def finish_one(job: dict[str, Any], d: dict[str, Any], specs: _Specs, *, hop: in
     p = _finish(
         res, skel, fps=a["rate"], fps_source=a["src"], up=up, path=path, fmt="amc", notes=notes + a["fps_notes"],
         skip=skip, curves=curves, auto=auto, chain=root_chain(skel), hop=hop, lateral=a["lateral"],
-        compression=None, fps_detail=None,
+        compression=None, fps_detail=None, time_base=job.get("time_base", DEFAULT_TIME_BASE),
     )  # fmt: skip
     return p, frames
 

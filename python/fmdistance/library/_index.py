@@ -55,7 +55,7 @@ from ..io._rate import DEFAULT_FPS, check_fps
 from ..io.amc import find_asf
 from ..io.writers import remove_stale_temporaries
 from ..motion import Note, Skeleton
-from ..profile import _check_up
+from ..profile import DEFAULT_TIME_BASE, _check_up, check_time_base
 from ..profile import profile as _profile
 from ..subsequence import _windows
 from . import _batch, _options, _store
@@ -252,6 +252,7 @@ class _Want:
     fps_source: str
     skip_frames: int | None
     window_hop: float = 0.0  # seconds between window blocks (0: none; fmdistance.subsequence)
+    time_base: str = "seconds"  # fmdistance.profile's time base
 
 
 @dataclass
@@ -273,6 +274,8 @@ def _same_options(prev: dict[str, Any], want: _Want) -> bool:
         return False
     if (prev.get("window_hop") or 0.0) != want.window_hop and prev.get("status") == "ok":
         return False
+    if (prev.get("time_base") or "paper") != want.time_base and prev.get("status") == "ok":
+        return False  # an entry made before time bases were recorded used the paper's filter
     return want.fps_source == "file" or prev.get("fps") == want.fps_value
 
 
@@ -370,6 +373,7 @@ def _profile_options(t: _Task) -> dict[str, Any]:
         "up_axis": t.up_axis,
         "format": t.found.format,
         "window_hop": _task_hop(t),
+        "time_base": t.want.time_base,
     }
 
 
@@ -534,6 +538,7 @@ class IndexOptions:
     body_map: str | os.PathLike | None = None
     unmapped: str = "drop"
     window_hop: float = 0.0
+    time_base: str = "seconds"
     #: key -> the label CSV's other columns (entry metadata: style, subject, ...).
     meta_map: dict[str, dict[str, str]] = field(default_factory=dict)
 
@@ -549,12 +554,13 @@ class IndexOptions:
     def want(self, f: FoundFile) -> _Want:
         w = _want(f, self.fps, self.fps_map, self.override_bvh_fps, self.skip_frames)
         w.window_hop = self.window_hop
+        w.time_base = self.time_base
         return w
 
 
 def _settings(
     roots, labels, key_column, label_column, label_pattern, label_from, fps, fps_table, override, skip, up,
-    body_map=None, unmapped="drop", window_hop=0.0, windows=None,
+    body_map=None, unmapped="drop", window_hop=0.0, windows=None, time_base="seconds",
 ) -> dict[str, Any]:  # fmt: skip
     def source(x):
         if x is None or isinstance(x, Mapping):
@@ -577,6 +583,7 @@ def _settings(
         "unmapped": unmapped,
         "window_hop": window_hop,
         "windows": windows,
+        "time_base": time_base,
     }
 
 
@@ -602,6 +609,7 @@ def make_options(
     unmapped: str = "drop",
     window_hop: float | None = _windows.DEFAULT_HOP,
     windows: Iterable[float] | None = None,
+    time_base: str = DEFAULT_TIME_BASE,
 ) -> IndexOptions:
     """Checks the options of a run and reads its label and frame-rate tables.
 
@@ -634,15 +642,16 @@ def make_options(
     fps_map = _options.read_fps_table(fps_table) if fps_table is not None else {}
     window_hop = _windows.check_hop(window_hop)
     windows = _windows.check_lengths(windows)
+    time_base = check_time_base(time_base)
     settings = _settings(
         roots, labels, label_key_column, label_column, label_pattern, label_from, fps, fps_table,
-        override_bvh_fps, skip_frames, up, body_map, unmapped, window_hop, windows,
+        override_bvh_fps, skip_frames, up, body_map, unmapped, window_hop, windows, time_base,
     )  # fmt: skip
     return IndexOptions(
         jobs=jobs, label_map=label_map, label_rx=rx, fps=fps, fps_map=fps_map,
         override_bvh_fps=bool(override_bvh_fps), skip_frames=skip_frames, up_axis=up,
         retry_failed=bool(retry_failed), rebuild=bool(rebuild), prune=bool(prune), settings=settings,
-        body_map=body_map, unmapped=unmapped, window_hop=window_hop, meta_map=meta_map,
+        body_map=body_map, unmapped=unmapped, window_hop=window_hop, meta_map=meta_map, time_base=time_base,
     )  # fmt: skip
 
 
@@ -991,6 +1000,7 @@ def index_library(
     part_rows: int | None = None,
     window_hop: float | None = _windows.DEFAULT_HOP,
     windows: Iterable[float] | None = None,
+    time_base: str = DEFAULT_TIME_BASE,
 ) -> IndexReport:
     """Indexes the motion files under ``roots`` (``.amc``, ``.bvh``, ``.npz``, ``.c3d``, also compressed)
     into the library file ``output``.
@@ -1095,6 +1105,10 @@ def index_library(
     windows : iterable of float, optional
         Window lengths in seconds that ``find`` and ``segment`` use by default (1, 2, 4, 8);
         recorded in the settings (windows of any length are made from the blocks when read).
+    time_base : {"seconds", "paper"}
+        The profiles' filter (:func:`fmdistance.profile`): in seconds (the default; energies do not
+        depend on the frame rate) or the paper's 5-frame filter. Recorded per entry; entries made
+        with the other one are profiled again.
 
     Returns
     -------
@@ -1120,7 +1134,7 @@ def index_library(
         label_pattern=label_pattern, label_from=label_from, fps=fps, fps_table=fps_table,
         override_bvh_fps=override_bvh_fps, skip_frames=skip_frames, keep_leading_frames=keep_leading_frames,
         up_axis=up_axis, retry_failed=retry_failed, rebuild=rebuild, prune=prune, body_map=body_map, unmapped=unmapped,
-        window_hop=window_hop, windows=windows,
+        window_hop=window_hop, windows=windows, time_base=time_base,
     )  # fmt: skip
     if part_rows is not None and (isinstance(part_rows, bool) or not isinstance(part_rows, int) or part_rows < 1):
         raise FMDistanceError(f"part_rows must be a whole number >= 1, got {part_rows!r}")

@@ -368,6 +368,8 @@ def profile_row(p: EnergyProfile, key: str) -> dict[str, Any]:
         "skipped_frames": int(p.skipped_frames),
         "bind_pose_frames": int(p.bind_pose.frames) if p.bind_pose is not None else 0,
         "body_root": p.body_root,
+        "time_base": p.time_base,
+        "body_height": p.body_height,
         **root_columns(p),
         "mean_rotation": np.asarray(p.mean_rotation, dtype=np.float64).ravel() if p.mean_rotation is not None else None,
         "heading": heading_column(p),

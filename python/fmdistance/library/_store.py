@@ -103,6 +103,8 @@ COLUMNS: dict[str, pa.DataType] = {
     "glitch_frames": _I,  # fmdistance.glitch: frames whose pose jumps away and back (null: not known)
     "glitch_events": _I,
     "glitch_score": _F,
+    "time_base": _S,  # fmdistance.profile's filter: "seconds" or "paper" (null: made before, the paper's)
+    "body_height": _F,  # file units per body height, the unit of every length (null: lengths in file units)
     "euler": _FL,
     "quaternion": _FL,
     "mean_pose": _FL,
@@ -112,6 +114,7 @@ ARRAY_COLUMNS = ("euler", "quaternion", "mean_pose")
 OPTIONAL_COLUMNS = (
     "humanoid", "rig", "glitch_frames", "glitch_events", "glitch_score", "skipped_frames", "bind_pose_frames",
     "body_root", "root_energy_x", "root_energy_y", "root_energy_z", "mean_rotation", "heading", "metadata",
+    "time_base", "body_height",
 )  # fmt: skip
 PATH_COLUMNS = ("path", "root", "asf")
 #: Columns a file must have to be read (the rest read as nulls when absent).

@@ -6,6 +6,7 @@ Between the motion model and the features: readers know nothing of it, and the b
 * :func:`map_rig` - each joint's canonical (CMU) joint, by name across the usual conventions and,
   where names do not say, by the shape of the tree; whether the rig is humanoid, and why.
 * :func:`rest_pose` - the rest pose with bones a converter lost put back (format-independent lengths).
+* :func:`body_height` - the body's standing height from the rest pose: the unit-free length of root motion.
 * :func:`read_mapping_file` - the user's mapping file (``--body-map``).
 * :func:`root_chain` - the chain from the top node down to the body's root (whose world position
   gives root energies), and :func:`lateral_axis` - the body's right-to-left axis (for its heading).
@@ -21,7 +22,7 @@ Between the motion model and the features: readers know nothing of it, and the b
 
 from ._canonical import CMU_JOINTS, CMU_ROTATING_JOINTS, CORE_GROUPS, STANDARD_LENGTHS, canonical_class
 from ._heading import Lateral, lateral_axis, side_of
-from ._lengths import ZERO_BONE, RestPose, rest_pose
+from ._lengths import ZERO_BONE, RestPose, body_height, rest_pose
 from ._map import MAX_LEG_SPINE_ANGLE, MIN_BODY_ANGLE, MIN_CORE_SHARE, JointMapping, JointOverride, RigMap, map_rig
 from ._mapfile import MappingFileError, MappingRow, mapping_row, overrides_of, read_mapping_file
 from ._names import parse_name, tree_order
@@ -40,6 +41,7 @@ __all__ = [
     "MappingFileError",
     "rest_pose",
     "RestPose",
+    "body_height",
     "map_by_topology",
     "TopologyMap",
     "parse_name",

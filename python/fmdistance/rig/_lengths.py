@@ -33,7 +33,7 @@ from ._canonical import STANDARD_LENGTHS, canonical_class
 from ._geometry import tree
 from ._map import RigMap
 
-__all__ = ["RestPose", "rest_pose", "ZERO_BONE"]
+__all__ = ["RestPose", "rest_pose", "ZERO_BONE", "body_height"]
 
 #: A bone shorter than this share of the rig's size counts as lost.
 ZERO_BONE = 1e-6
@@ -168,3 +168,46 @@ def rest_pose(skeleton: Skeleton, rig: RigMap) -> RestPose:
     """
     skeleton = getattr(skeleton, "skeleton", skeleton)
     return _rest_pose(skeleton, rig)
+
+
+@lru_cache(maxsize=1)
+def _standard_height() -> float:
+    from ..io.cmu import standard_skeleton
+    from ._map import map_rig
+
+    skel = standard_skeleton().skeleton
+    rp = rest_pose(skel, map_rig(skel))
+    pts = np.vstack([rp.positions, *[t.reshape(-1, 3) for t in rp.tips if len(t)]])
+    return float(np.ptp(pts[:, 1]))  # the ASF's rest pose stands along y
+
+
+@lru_cache(maxsize=256)
+def _body_height(skeleton: Skeleton) -> float | None:
+    from ._map import map_rig
+
+    rig = map_rig(skeleton)
+    if not rig.humanoid:
+        return None
+    scale = rest_pose(skeleton, rig).scale
+    if scale is None or not np.isfinite(scale) or scale <= 0:
+        return None
+    return float(scale * _standard_height())
+
+
+def body_height(skeleton: Skeleton) -> float | None:
+    """The standing height of a humanoid rig's body, in the file's length unit, from its rest pose.
+
+    The rig's scale (:func:`rest_pose`: the median ratio of its bones to the standard body's, robust
+    to a lost or odd bone, and to static roots, floor nodes and props, which play no body bone) times
+    the standard body's height (the vertical extent of its rest pose, head top to toes:
+    27.43 ASF units). The same body gives the same height from any rig convention,
+    in its own unit: the ratio of two files' heights is the ratio of their units. None for a rig
+    that is not humanoid or whose scale cannot be measured.
+
+    Examples
+    --------
+    >>> from fmdistance.io.cmu import standard_skeleton
+    >>> round(body_height(standard_skeleton().skeleton), 2)
+    27.43
+    """
+    return _body_height(getattr(skeleton, "skeleton", skeleton))
