@@ -177,9 +177,8 @@ def profile(x, rotation, scale, joints, dt, *, quats=None, time_base="seconds"):
 def gap_energy(x: np.ndarray, dt: float, *, time_base: str = "seconds") -> np.ndarray:
     """Per-channel translation energy of a motion with NaN gaps: the mean squared velocity over
     the velocities whose M + 1 frames (two overlapping M-frame windows) are all present."""
-    taps = derivative_taps(dt, time_base)
-    kernel = smoothing_kernel(dt, time_base)
-    m = len(kernel)
+    taps = derivative_taps(dt, time_base)  # the velocity straight from the frames: v_t = sum_j w_j x_(t+j)
+    m = len(taps) - 1
     out = np.zeros(x.shape[1])
     for c in range(x.shape[1]):
         vs = []
@@ -189,7 +188,7 @@ def gap_energy(x: np.ndarray, dt: float, *, time_base: str = "seconds") -> np.nd
                 if time_base == "paper":
                     vs.append((w[1:6].mean() - w[0:5].mean()) / dt)
                 else:
-                    vs.append((kernel @ w[1:] - kernel @ w[:-1]) / dt)
+                    vs.append(taps @ w)
         out[c] = np.mean(np.square(vs)) if vs else 0.0
     return out
 

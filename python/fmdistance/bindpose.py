@@ -2,25 +2,29 @@
 
 Many exports (CMU's BVH conversions, MotionBuilder, Maya, Blender) start with one or
 more frames of a bind pose that is not part of the motion. The jump from it into the
-first real frame can dominate a joint's energy. The rule, on the take alone:
+first real frame can dominate a joint's energy. A bind pose is known by its nature, not
+by a threshold in time: it is a pose the take leaves by **one discontinuous step**, far
+larger than every step of the take near it, and never comes back to. A take that starts
+from rest and then moves (however fast) has no such step: its first steps grow smoothly.
+
+The rule, on the take alone:
 
 * the pose change of a frame-to-frame step is the sum over joints of the chord
-  ``|q(i+1) - q(i)| = 2 sin(angle / 4)`` of each joint's rotation, and the take's
-  *typical speed* is the median step times the frame rate (from a histogram of every
-  step, kept by the core in one pass);
-* the first :data:`HEAD` frames are split at each step ``t``: frames ``0..t`` are a bind
-  pose when no frame after the split (within the head) comes within ``GAP_SECONDS`` of
-  typical motion of any frame before it, i.e. the pose jumps far outside the take's own
-  motion *and never comes back* (a capture glitch jumps back, a bind pose does not);
-* the latest such split wins, and at most half the take (and never so much that fewer
-  than ``MIN_FRAMES`` remain) is dropped.
+  ``|q(i+1) - q(i)| = 2 sin(angle / 4)`` of each joint's rotation; the take's *typical step*
+  is the median of every step (from a histogram the core keeps in one pass);
+* step ``t`` (from frame ``t`` to ``t + 1``, within the first :data:`HEAD` frames) ends a bind
+  pose of frames ``0..t`` when it is at least :data:`JUMP_RATIO` times every step near it (all
+  steps before it, the bind pose itself, and those within :data:`NEAR_SECONDS` after it, at least
+  :data:`NEAR_MIN_STEPS`), at least :data:`MIN_TYPICAL_STEPS` typical steps, and no later frame
+  in the head comes back nearer to frames ``0..t`` than :data:`COME_BACK_SHARE` of the jump (a
+  capture glitch jumps back, a bind pose does not);
+* the latest such step wins, and at most half the take (and never so much that fewer
+  than ``min_frames`` remain) is dropped. Below :data:`MIN_FPS` (keyframes, or a wrong
+  rate) nothing is dropped.
 
-On the CMU files here the gap is 18 to 127 typical 120-fps steps for the BVH T-pose
-frame, and at most 10 for anything at the start of an AMC take (which has no bind pose);
-:data:`GAP_SECONDS` sits between the two (13 steps at 120 fps), and scales with the
-frame rate, because the rule compares the jump with how far the take moves in that time
-(with a floor of ``MIN_GAP_STEPS`` steps, and no detection below ``MIN_FPS``, where frames are
-keyframes or the rate is wrong).
+On the CMU BVH files here the T-pose jump is 18 to 127 typical steps and several times the
+largest step after it; a take that starts still and raises both arms in 0.3 s at 30 fps has
+steps that grow from zero (ratio about 1), and its frames are all kept.
 """
 
 from __future__ import annotations
@@ -31,14 +35,23 @@ import numpy as np
 
 from . import _core
 
-__all__ = ["BindPose", "detect_bind_pose", "GAP_SECONDS", "HEAD", "MIN_FPS", "MIN_GAP_STEPS", "pose_change_quantile"]
+__all__ = [
+    "BindPose", "detect_bind_pose", "HEAD", "MIN_FPS", "JUMP_RATIO", "MIN_TYPICAL_STEPS", "NEAR_SECONDS",
+    "NEAR_MIN_STEPS", "COME_BACK_SHARE", "pose_change_quantile",
+]  # fmt: skip
 
 #: Frames at the start of a take the core keeps apart, so any number of them can be dropped.
 HEAD = int(_core.HEAD)
-#: A bind pose is farther from every later frame than the take's typical motion in this time.
-GAP_SECONDS = 0.11
-#: ... and never closer than this many typical steps, whatever the frame rate.
-MIN_GAP_STEPS = 4.0
+#: The step out of a bind pose is at least this many times every other step near it.
+JUMP_RATIO = 4.0
+#: ... and at least this many typical (median) steps of the take.
+MIN_TYPICAL_STEPS = 4.0
+#: "Near it": every step before it and those within this time after it ...
+NEAR_SECONDS = 0.1
+#: ... at least this many steps after it, whatever the frame rate.
+NEAR_MIN_STEPS = 3
+#: No later frame comes back nearer to the bind pose than this share of the jump.
+COME_BACK_SHARE = 0.5
 #: Below this rate frames are keyframes or the rate is wrong (:mod:`fmdistance.checks`): no detection.
 MIN_FPS = 10.0
 _BINS = int(_core.POSE_BINS_PER_OCTAVE)
@@ -54,9 +67,9 @@ class BindPose:
     frames : int
         Leading frames to drop (0: none).
     gap : float
-        How far the kept frames stay from the dropped ones, in typical steps of the take.
+        The jump out of the bind pose, in typical (median) steps of the take.
     threshold : float
-        The gap a bind pose needs, in the same unit (``GAP_SECONDS`` times the frame rate).
+        The jump over the largest step near it (a bind pose needs :data:`JUMP_RATIO`).
     """
 
     frames: int
@@ -66,8 +79,9 @@ class BindPose:
     def message(self) -> str:
         f = "frame" if self.frames == 1 else "frames"
         return (
-            f"dropped {self.frames} leading bind-pose {f}: the pose jumps {self.gap:.0f} typical steps away "
-            f"(a bind pose needs {self.threshold:.0f}) and never comes back; --keep-leading-frames keeps them"
+            f"dropped {self.frames} leading bind-pose {f}: the pose jumps away in one step of {self.gap:.0f} "
+            f"typical steps, {self.threshold:.0f} times any step near it, and never comes back; "
+            "--keep-leading-frames keeps them"
         )
 
 
@@ -98,17 +112,23 @@ def detect_bind_pose(res: dict, fps: float, *, min_frames: int) -> BindPose:
     n = int(res["n_frames"])
     rot = np.asarray(res["head_rotation"], dtype=float)
     typical = pose_change_quantile(res["pose_change_hist"], int(res["pose_change_zero"]), 0.5)
-    threshold = max(GAP_SECONDS * float(fps), MIN_GAP_STEPS)
     degenerate = rot.ndim != 3 or rot.shape[1] == 0 or len(rot) < 2
-    if fps < MIN_FPS or degenerate or typical <= 0.0 or not np.isfinite(typical):
-        return BindPose(0, 0.0, threshold)
-    limit = min(len(rot) - 1, n // 2, n - min_frames)
-    steps = np.asarray(res["pose_change_head"], dtype=float)[: max(limit, 0)] / typical
-    # the gap after frame t is at most the step from t to t + 1 (the same chord sum), so only
-    # steps that jump that far can end a bind pose; the latest one that never comes back wins
-    for t in np.flatnonzero(steps >= threshold * (1 - 1e-9))[::-1]:
-        t = int(t)
-        gap = float(_chords(rot[: t + 1], rot[t + 1 :]).min()) / typical
-        if gap >= threshold:
-            return BindPose(t + 1, gap, threshold)
-    return BindPose(0, 0.0, threshold)
+    if fps < MIN_FPS or degenerate or not np.isfinite(typical):
+        return BindPose(0, 0.0, 0.0)
+    steps = np.asarray(res["pose_change_head"], dtype=float)
+    limit = min(len(rot) - 1, n // 2, n - min_frames, len(steps))
+    near = max(NEAR_MIN_STEPS, int(np.ceil(NEAR_SECONDS * float(fps) - 1e-9)))
+    floor = MIN_TYPICAL_STEPS * typical
+    for t in range(limit - 1, -1, -1):
+        jump = steps[t]
+        after = steps[t + 1 : t + 1 + near]
+        if jump <= 0.0 or jump < floor or len(after) == 0:
+            continue
+        around = max(float(after.max()), float(steps[:t].max()) if t else 0.0)
+        if jump < JUMP_RATIO * around:
+            continue
+        gap = float(_chords(rot[: t + 1], rot[t + 1 :]).min())
+        if gap >= COME_BACK_SHARE * jump:
+            ratio = jump / around if around > 0 else float("inf")
+            return BindPose(t + 1, jump / typical if typical > 0 else float("inf"), ratio)
+    return BindPose(0, 0.0, 0.0)

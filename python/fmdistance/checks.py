@@ -60,6 +60,7 @@ from . import _core
 from .motion import Motion, Note, Skeleton
 
 __all__ = [
+    "library_notes",
     "FPS_MIN",
     "FPS_MAX",
     "KEYFRAME_STEP_MIN",
@@ -347,3 +348,39 @@ def summary_lines(flagged: Sequence[tuple[str, Sequence[Note]]], max_listed: int
         path, note = next((p, n) for p, notes in flagged for n in notes if n.kind == kind)
         lines.append(f"  {kind}, e.g. {path}: {note.message}")
     return lines
+
+
+def library_notes(rows: list[dict]) -> list[str]:
+    """What an ``index`` run says of a library made from several pipelines: the frame rates, time bases
+    and length units its entries mix (``rows``: the library's entries)."""
+    ok = [r for r in rows if r.get("status") == "ok"]
+    if not ok:
+        return []
+    notes = []
+    rates: dict[float, int] = {}
+    for r in ok:
+        if r.get("fps") is not None:
+            rates[float(r["fps"])] = rates.get(float(r["fps"]), 0) + 1
+    bases: dict[str, int] = {}
+    for r in ok:
+        b = r.get("time_base") or "paper"
+        bases[b] = bases.get(b, 0) + 1
+    if len(rates) > 1:
+        shown = ", ".join(f"{n} at {f:g} fps" for f, n in sorted(rates.items(), key=lambda fn: -fn[1]))
+        how = (
+            "profiles in seconds: their energies do not depend on the rate"
+            if set(bases) == {"seconds"}
+            else "profiles with the paper's 5-frame filter depend on the rate: index with --time-base seconds "
+            "--rebuild to compare them"
+        )
+        notes.append(f"the library mixes frame rates ({shown}); {how}")
+    if len(bases) > 1:
+        shown = ", ".join(f"{n} with time base {b}" for b, n in bases.items())
+        notes.append(f"the library mixes profile filters ({shown}): features refuse it; index it again with --rebuild")
+    in_heights = sum(r.get("body_height") is not None for r in ok)
+    if bases.get("seconds") and 0 < in_heights < len(ok):
+        notes.append(
+            f"lengths of {in_heights} entries in body heights, of {len(ok) - in_heights} in their files' units "
+            "(rigs that are not human bodies, or the paper's time base)"
+        )
+    return notes

@@ -39,6 +39,12 @@ def _reader_args(p: argparse.ArgumentParser) -> None:
                    help="keep every frame: no bind-pose detection (--skip-frames N still wins)")  # fmt: skip
 
 
+def _time_base_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--time-base", choices=("seconds", "paper"), default="seconds",
+                   help="the profile's filter: in seconds, the same for any frame rate (default), or the paper's "
+                   "5-frame filter at the file's rate (its tables' numbers)")  # fmt: skip
+
+
 def _label(note: str) -> str:
     """``warning`` for what the checks flag (energies likely wrong), ``note`` for the rest."""
     return "warning" if _kind_of(note) in _FLAG_KINDS else "note"
@@ -109,7 +115,7 @@ def cmd_profile(args, out) -> int:
     results = []
     for path in args.files:
         p = profile(path, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames, up_axis=args.up_axis,
-                    keep_leading_frames=args.keep_leading_frames)  # fmt: skip
+                    keep_leading_frames=args.keep_leading_frames, time_base=args.time_base)  # fmt: skip
         results.append(p)
     if args.output == "json":  # always a list, one object per file
         data = [{**_summary(p), "energies": profile_table(p, args.variant, args.top)} for p in results]
@@ -187,7 +193,9 @@ def _info_profile(m, args) -> EnergyProfile | None:
     from .errors import TooFewFramesError
 
     try:
-        return profile(m, keep_leading_frames=args.keep_leading_frames or args.skip_frames is not None)
+        return profile(
+            m, keep_leading_frames=args.keep_leading_frames or args.skip_frames is not None, time_base=args.time_base
+        )
     except TooFewFramesError:
         return None
 
@@ -199,6 +207,8 @@ def _print_root(p: EnergyProfile | None, out) -> None:
     from .rig import root_chain
 
     print(f"  body root: {root_chain(p.skeleton).describe()}", file=out)
+    print(f"  time base: {p.describe_time_base()}", file=out)
+    print(f"  lengths: {p.describe_lengths()}", file=out)
     if p.heading_source:
         print(f"  heading: the lateral axis {p.heading_source}", file=out)
     b = p.bind_pose
@@ -279,6 +289,7 @@ def cmd_index(args, out) -> int:
         unmapped=args.unmapped or "drop",
         dask_scheduler=args.dask_scheduler,
         part_rows=args.part_rows,
+        time_base=args.time_base,
         **window_options(args),
     )
     print(report.summary(), file=out)
@@ -498,6 +509,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p = sub.add_parser("profile", help="print the energy profile of motion files")
     p.add_argument("files", nargs="+", type=Path, help=".bvh or .amc files")
     _reader_args(p)
+    _time_base_arg(p)
     p.add_argument("--variant", choices=("euler", "quaternion"), default="euler", help="which energies to show")
     p.add_argument("--up-axis", choices=("x", "y", "z"),
                    help="the vertical axis of the root (default: the file's own, as AMASS z; else y)")  # fmt: skip
@@ -508,6 +520,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="what the reader understood of a file, and how its joints map to a body")
     p.add_argument("files", nargs="+", type=Path, help=".bvh or .amc files")
     _reader_args(p)
+    _time_base_arg(p)
     add_rig_args(p, unmapped=False)
     p.set_defaults(func=cmd_info)
 
@@ -531,6 +544,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                    help="frames to drop from each file's start (default: leading bind-pose frames, found on each take)")
     p.add_argument("--keep-leading-frames", action="store_true",
                    help="keep every frame: no bind-pose detection (--skip-frames N still wins)")  # fmt: skip
+    _time_base_arg(p)
     p.add_argument("--up-axis", choices=("x", "y", "z"), default="y",
                    help="the vertical axis of the root of BVH/AMC files (.npz and .c3d keep their own)")  # fmt: skip
     p.add_argument("--retry-failed", action="store_true", help="read again files that failed before")

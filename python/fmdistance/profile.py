@@ -251,6 +251,25 @@ class EnergyProfile:
     filter_frames: int = 5
     body_height: float | None = None
 
+    def describe_time_base(self) -> str:
+        """The filter in words (for ``info``)."""
+        if self.time_base == "paper":
+            return f"paper: the 5-frame moving average at {self.fps:g} fps (energies depend on the frame rate)"
+        return (
+            f"seconds: the derivative of a {SIGMA_SECONDS * 1000:g} ms Gaussian, {self.filter_frames + 1} frames at "
+            f"{self.fps:g} fps (energies do not depend on the frame rate)"
+        )
+
+    def describe_lengths(self) -> str:
+        """The unit of root energies and translation channels in words (for ``info``)."""
+        if self.body_height is not None:
+            return (
+                f"body heights (the body's standing height from the rig's rest pose: {self.body_height:.4g} "
+                f"{self.skeleton.length_unit}); root energies in (body heights/s)^2"
+            )
+        why = "the paper's time base" if self.time_base == "paper" else "the rig is not a human body"
+        return f"{self.skeleton.length_unit} ({why}); root energies in ({self.skeleton.length_unit}/s)^2"
+
     @property
     def length_unit(self) -> str:
         """The unit of every length: ``"body heights"`` (:attr:`body_height` file units each), or the file's."""

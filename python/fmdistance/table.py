@@ -178,6 +178,8 @@ class ProfileTable:
                     if getattr(p, "mean_rotation", None) is not None
                     else None,
                     "heading": heading_column(p),
+                    "time_base": getattr(p, "time_base", None),
+                    "body_height": getattr(p, "body_height", None),
                 }
             )
         meta = pd.DataFrame(rows)

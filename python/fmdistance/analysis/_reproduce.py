@@ -216,9 +216,10 @@ def reproduce(
     default = "paper226.fmd" if trials == "paper226" else "library.fmd"
     library = Path(library) if library is not None else data / default
     roots = sorted({data / t.split("_")[0] for t in usable["trial"]})
-    # this library is reproduce's own cache of the chosen trials: another choice may drop whole subjects
+    # this library is reproduce's own cache of the chosen trials: another choice may drop whole subjects;
+    # profiled with the paper's 5-frame filter, as its tables were
     index_library(roots, library, labels=local.labels(), fps_table=local.frame_rates(), jobs=jobs,
-                  progress=progress, prune=True)  # fmt: skip
+                  progress=progress, prune=True, time_base="paper")  # fmt: skip
     lib = Library.open(library)
     entries = lib.entries
     wanted = set(usable["trial"])

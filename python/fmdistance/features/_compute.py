@@ -558,12 +558,31 @@ def _fit_layout(
     return Layout("canonical", None, tuple(c for c in CMU_JOINTS if c in common)), notes
 
 
+def check_time_bases(table: ProfileTable) -> str:
+    """The one time base of a table's profiles (:mod:`fmdistance.profile`); an error where they mix.
+
+    Entries made before time bases were recorded (no value) used the paper's filter.
+    """
+    if "time_base" not in table.meta.columns:
+        return "paper"
+    bases = table.meta["time_base"].astype(object).where(table.meta["time_base"].notna(), "paper")
+    counts = bases.value_counts()
+    if len(counts) > 1:
+        what = ", ".join(f"{n} with time base {b!r}" for b, n in counts.items())
+        raise FeatureSetError(
+            f"the library mixes profiles made with different filters ({what}): their energies are not "
+            "comparable. Index it again with one time base (fmdistance index --time-base seconds --rebuild)"
+        )
+    return str(counts.index[0])
+
+
 def _compute(
     table: ProfileTable, spec: FeatureSpec, overrides: tuple, unmapped: Unmapped, layout: Layout | None = None
 ) -> tuple[np.ndarray, list[str], dict[str, _Plan], Layout, list[str]]:
     """Features of a table: (X, columns, plan per rig, layout, notes). ``layout`` None: fit it on the table."""
     if len(table) == 0:
         raise FeatureSetError("the library is empty: features need at least one entry")
+    check_time_bases(table)
     groups = table.groups()
     for sig in groups:
         if table.skeletons.get(sig) is None:

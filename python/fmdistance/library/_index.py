@@ -1182,6 +1182,7 @@ def index_library(
         for r in rows:  # the label CSV's other columns, as this run's labels
             r["metadata"] = metadata.get(r["path"])
         report.notes.extend(add_rig_columns(rows, skeletons, body_map=options.body_map, unmapped=options.unmapped))
+        report.notes.extend(_checks.library_notes(rows))
         report.flagged = _checks.flagged_rows(rows)
         labelling = bool(options.label_map) or options.label_rx is not None or labels is not None
         collect_problems(report, roots, found, rows, options.label_map, labelling=labelling)
