@@ -13,7 +13,7 @@ WINDOW = 5
 AXES = np.eye(3)
 #: The seconds time base: a Gaussian of this width (s), cut at this many seconds each side.
 SIGMA_SECONDS = 0.04
-HALF_WIDTH_SECONDS = 0.1
+HALF_WIDTH_SECONDS = 0.16
 
 
 def derivative_taps(dt: float, time_base: str = "seconds") -> np.ndarray:

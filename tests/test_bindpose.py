@@ -97,7 +97,7 @@ def test_the_rule_holds_at_any_frame_rate(fps):
 @pytest.mark.parametrize("time_base", ["paper", "seconds"])
 def test_a_short_take_keeps_enough_frames(time_base):
     m = make_motion("run", seed=1)
-    least = min_frames(m.fps, time_base)  # 6 with the paper's filter, 25 at 120 fps in seconds
+    least = min_frames(m.fps, time_base)  # 6 with the paper's filter, 41 at 120 fps in seconds
     n = least + 2
     short = dataclasses.replace(m, channels=m.channels[:n])
     p = fmdistance.profile(with_leading(short, tpose(short), 3), time_base=time_base)

@@ -10,11 +10,11 @@ energies are in (deg/s)^2; translation energies are in (length unit/s)^2.
 The *time base* says what the smoothing means (:data:`TIME_BASES`):
 
 * ``"seconds"`` (the default): the velocity is the motion convolved with the derivative
-  of a Gaussian of :data:`SIGMA_SECONDS` (40 ms, cut at :data:`HALF_WIDTH_SECONDS` each
+  of a Gaussian of :data:`SIGMA_SECONDS` (40 ms, cut at :data:`HALF_WIDTH_SECONDS`, 4 sigma, each
   side), sampled at the file's own rate. The filter is a property of time, not of the
   frames, so the same motion at 120, 60 or 30 fps gives the same energies (the smoothing
   passes 3.3 Hz at half power and almost nothing above 10 Hz, which 24 fps still resolves);
-  a take then needs 0.2 s and one frame (M = 2 ceil(0.1 fps)).
+  a take then needs a third of a second and one frame (M = 2 ceil(0.16 fps)).
 * ``"paper"``: the paper's 5-frame moving average at the file's rate (M = 5), as in its
   tables: ``reproduce`` and ``sweep`` use it. Its energies depend on the frame rate.
 
@@ -85,7 +85,7 @@ def min_frames(fps: float, time_base: str = DEFAULT_TIME_BASE) -> int:
     Examples
     --------
     >>> min_frames(120.0), min_frames(30.0), min_frames(30.0, "paper")
-    (25, 7, 6)
+    (41, 11, 6)
     """
     return len(_core.smoothing_kernel(1.0 / float(fps), check_time_base(time_base))) + 1
 
@@ -628,7 +628,7 @@ def _finish(
         what = (
             f"a {window}-frame filter window and one velocity"
             if time_base == "paper"
-            else f"{HALF_WIDTH_SECONDS * 2:g} s of filter window at {fps:g} fps ({window} frames) and one velocity"
+            else f"{window / fps:.3g} s of filter window at {fps:g} fps ({window} frames) and one velocity"
         )
         raise TooFewFramesError(
             f"{n} frame(s) after skipping {skip}: an energy profile needs at least {least} ({what})", path=path

@@ -38,11 +38,12 @@ use crate::FrameSink;
 pub const WINDOW: usize = 5;
 /// Fewest frames a profile with the paper's filter needs: one velocity from two smoothed frames.
 pub const MIN_FRAMES: u64 = (WINDOW + 1) as u64;
-/// [`Filter::Seconds`] by default: the Gaussian's width and where it is cut, in seconds. A cutoff
-/// (-3 dB of the smoothing near 3.3 Hz) that 30 fps resolves with a kernel of 7 frames, and
-/// 24 fps still with one of 7 (2.5 sigma each side).
+/// [`Filter::Seconds`] by default: the Gaussian's width and where it is cut (4 sigma), in seconds.
+/// A cutoff (-3 dB of the smoothing near 3.3 Hz, almost nothing above 10 Hz) that 30 fps resolves
+/// with a kernel of 11 frames and 24 fps with one of 9: the sampled kernels of every rate then have
+/// the same response within 0.1% of energy up to 5 Hz.
 pub const SIGMA_SECONDS: f64 = 0.04;
-pub const HALF_WIDTH_SECONDS: f64 = 0.1;
+pub const HALF_WIDTH_SECONDS: f64 = 0.16;
 
 /// How the profile smooths and differentiates (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq)]
