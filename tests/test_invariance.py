@@ -215,3 +215,67 @@ def test_the_cmu_bvh_tpose_frame_is_still_dropped():
     assert len(files) >= 120
     assert sum(s >= 1 for s in skipped) >= min(120, len(files) - 6), skipped
     assert max(skipped) <= 2
+
+
+# ---------------------------------------------------------------- est weights from the body
+
+
+def _weights_by_canonical(path) -> tuple[dict[str, float], dict[str, float]]:
+    from fmdistance.features import joint_weights
+    from fmdistance.rig import map_rig
+
+    skel = fmdistance.read(path).skeleton
+    w = joint_weights(skel)
+    canon = {jm.joint: jm.canonical for jm in map_rig(skel).joints}
+    by: dict[str, float] = {}
+    for j, v in w.items():
+        if canon.get(j) is not None and canon[j] != "root":
+            by[canon[j]] = by.get(canon[j], 0.0) + v
+    return w, by
+
+
+def test_est_weights_ignore_floor_nodes_and_props(tmp_path):
+    import rigs
+
+    plain = rigs.MIXAMO
+    # a studio rig: a top node at the floor above the hips, and a sword in the right hand
+    studio = [rigs.RigJoint("joint_Root", "top", None, "ZXY")] + [
+        rigs.RigJoint(j.name, j.role, j.parent or "joint_Root", j.channels) for j in plain
+    ]
+    sword = [rigs.RigJoint("Sword", "x", "mixamorig:RightHand", "ZXY"),
+             rigs.RigJoint("SwordTip", "x", "Sword", "ZXY")]  # fmt: skip
+    w0, by0 = _weights_by_canonical(rigs.write_rig(tmp_path / "plain.bvh", plain))
+    w1, by1 = _weights_by_canonical(rigs.write_rig(tmp_path / "studio.bvh", studio + sword))
+    assert w1["Sword"] == 0.0 and w1["SwordTip"] == 0.0
+    # the body's joints weigh the same with and without the floor node and the prop
+    assert by1.keys() == by0.keys()
+    for c, v in by0.items():
+        assert by1[c] == pytest.approx(v, rel=1e-9), c
+    # the floor node turns the whole body about the pelvis: the pelvis's weight, never more
+    assert w1["joint_Root"] == pytest.approx(w1["mixamorig:Hips"], rel=1e-9)
+    assert w1["mixamorig:Hips"] == pytest.approx(w0["mixamorig:Hips"], rel=1e-9)
+
+
+def test_est_weights_of_one_body_agree_across_conventions(tmp_path):
+    import rigs
+
+    ref = None
+    for name in ("mixamo", "smpl", "unity", "biped"):
+        _, by = _weights_by_canonical(rigs.write_rig(tmp_path / f"{name}.bvh", rigs.CONVENTIONS[name]))
+        limbs = {c: by[c] for c in ("lfemur", "ltibia", "lhumerus", "lradius", "rfemur", "rhumerus")}
+        # the paper's ordering among the limb joints on every rig
+        assert limbs["lfemur"] > limbs["lhumerus"] > limbs["ltibia"] > limbs["lradius"], (name, limbs)
+        if ref is None:
+            ref = limbs
+        for c in ("lfemur", "ltibia", "lhumerus", "rfemur", "rhumerus"):  # the forearm depends on the hand's map
+            assert limbs[c] == pytest.approx(ref[c], rel=0.35), (name, c)
+
+
+def test_est_weights_of_the_cmu_skeleton_are_unchanged():
+    from fmdistance.features import joint_weights
+    from fmdistance.io.cmu import standard_skeleton
+
+    w = joint_weights(standard_skeleton().skeleton)
+    # the rig has no node above its root and no prop: the values the paper's tables were reproduced with
+    assert w["root"] == pytest.approx(11.19, abs=0.01) and w["lfemur"] == pytest.approx(1.87, abs=0.01)
+    assert min(w.values()) >= 0.0

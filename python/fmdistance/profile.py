@@ -210,7 +210,8 @@ class EnergyProfile:
         bases are not comparable.
     filter_frames : int
         M, the frames of the smoothing window: velocity ``v`` (a row of the curves, a step of
-        the windows) comes from frames ``v .. v + M`` of the frames profiled.
+        the windows) comes from frames ``v .. v + M`` of the frames profiled (0 for a profile made
+        by hand).
     body_height : float or None
         With ``time_base="seconds"``, every length (root energies and means, translation channels,
         heading velocities, curves and windows) is in body heights: the rig's standing height from
@@ -247,8 +248,8 @@ class EnergyProfile:
     window_offset: int = 0
     heading: HeadingStats | None = None
     heading_source: str = ""
-    time_base: str = "paper"
-    filter_frames: int = 5
+    time_base: str = DEFAULT_TIME_BASE
+    filter_frames: int = 0
     body_height: float | None = None
 
     def describe_time_base(self) -> str:

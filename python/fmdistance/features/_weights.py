@@ -29,7 +29,16 @@ shoulders get a bit smaller, knees are next, elbows are next, etc."). Here each
    bones the joint moves (its own bone and everything below it in the tree):
    ``sum(mass * distance**2)``, in ``M * (skeleton length unit)**2``. The root
    orientation moves the whole body, so the root gets the whole-body inertia.
-5. Normalisation: weights are divided by their mean over the joints with rotation
+5. Nodes that carry no body part carry no mass. On a humanoid rig, every joint whose whole subtree
+   the rig map places on no body part (props, tails, unknown attachments:
+   :attr:`fmdistance.rig.JointMapping.placed`) weighs 0. The nodes above the pelvis (the deepest
+   joint that plays the canonical ``root``: reference, floor and static top nodes) hold no bone of
+   the body; turning one turns the whole body about the pelvis, so each gets the pelvis's
+   whole-body weight (measured about the pelvis, never about a point on the floor), and a static
+   one, whose energy is 0, adds nothing. Neither kind enters the normalisation below. End joints
+   and finger joints belong to their limb's segment as above. So the same body gets the same
+   weights whatever its rig's convention adds around it.
+6. Normalisation: weights are divided by their mean over the joints with rotation
    channels that play one of the 29 CMU rotating joints (over all joints with
    rotation channels when none does), so the mean is 1, as for ``cons``, and the
    result does not depend on the length unit or the body size. The root
@@ -104,19 +113,65 @@ def _pose(skeleton: Skeleton, bm: BodyMap) -> tuple[np.ndarray, list[np.ndarray]
                  for i, j in enumerate(skeleton.joints)]  # fmt: skip
 
 
+def _above_pelvis(skeleton: Skeleton, bm: BodyMap) -> tuple[int | None, frozenset[int]]:
+    """(pelvis, its ancestors) on a humanoid rig: the deepest joint playing ``root`` and the nodes above it."""
+    rig = bm.rig
+    if rig is None or not rig.humanoid:
+        return None, frozenset()
+    joints = skeleton.joints
+    roots = [i for i, j in enumerate(joints) if rig[j.name].canonical == "root"]
+    if not roots:
+        return None, frozenset()
+
+    def ancestors(i: int) -> list[int]:
+        out = []
+        while joints[i].parent is not None:
+            i = int(joints[i].parent)
+            out.append(i)
+        return out
+
+    pelvis = max(roots, key=lambda i: len(ancestors(i)))
+    return pelvis, frozenset(ancestors(pelvis))
+
+
+def massless(skeleton: Skeleton, bm: BodyMap) -> frozenset[int]:
+    """Joints that carry no body mass on a humanoid rig (step 5 of the module doc): the nodes above the
+    pelvis and the props (joints whose whole subtree is on no body part)."""
+    rig = bm.rig
+    if rig is None or not rig.humanoid:
+        return frozenset()
+    return _above_pelvis(skeleton, bm)[1] | _props(skeleton, bm)
+
+
+def _props(skeleton: Skeleton, bm: BodyMap) -> frozenset[int]:
+    rig = bm.rig
+    if rig is None or not rig.humanoid:
+        return frozenset()
+    joints = skeleton.joints
+    carries = [rig[j.name].placed for j in joints]
+    for i in reversed(tree_order(skeleton)):
+        p = joints[i].parent
+        if p is not None and carries[i]:
+            carries[p] = True
+    return frozenset(i for i in range(len(joints)) if not carries[i])
+
+
 def segment_masses(skeleton: Skeleton, bm: BodyMap) -> list[tuple[int, float, np.ndarray]]:
     """The point masses of the model: (joint index whose bone carries it, mass / body mass, position)."""
     joints = skeleton.joints
     n = len(joints)
     pos, tips = _pose(skeleton, bm)
+    none = massless(skeleton, bm)
     children: list[list[int]] = [[] for _ in range(n)]
     for i, j in enumerate(joints):
-        if j.parent is not None:
+        if j.parent is not None and i not in none:
             children[j.parent].append(i)
     seg: list[str] = [""] * n
     info: dict[str, tuple[float, float]] = {}
     for i in tree_order(skeleton):
         j = joints[i]
+        if i in none:
+            continue
         p: JointPlacement | None = bm.placements.get(j.name)
         c = p.canonical if p is not None else None
         if c is not None and c in _SEGMENT_OF:
@@ -124,7 +179,7 @@ def segment_masses(skeleton: Skeleton, bm: BodyMap) -> list[tuple[int, float, np
             seg[i] = name
             info[name] = (mass, com)
         else:
-            seg[i] = seg[j.parent] if j.parent is not None else "pelvis"
+            seg[i] = seg[j.parent] if j.parent is not None and seg[j.parent] else "pelvis"
             info.setdefault("pelvis", (0.142, 0.5))
     ends = np.zeros((n, 3))
     for i in range(n):
@@ -134,7 +189,7 @@ def segment_masses(skeleton: Skeleton, bm: BodyMap) -> list[tuple[int, float, np
     lengths = np.linalg.norm(ends - pos, axis=1)
     masses: list[tuple[int, float, np.ndarray]] = []
     for name, (mass, com) in info.items():
-        members = [i for i in range(n) if seg[i] == name]
+        members = [i for i in range(n) if seg[i] == name and i not in none]
         total = float(lengths[members].sum())
         with_length = [i for i in members if lengths[i] > 0]
         frac = com if len(with_length) == 1 else 0.5
@@ -162,11 +217,16 @@ def _weights(skeleton: Skeleton, overrides, normalize: bool) -> tuple[tuple[str,
         if p is not None:
             below[p] |= below[i]
     masses = segment_masses(skeleton, bm)
+    none = massless(skeleton, bm)
+    pelvis, above = _above_pelvis(skeleton, bm)
     raw = np.zeros(n)
     for i in range(n):
-        raw[i] = sum(m * float(np.sum((x - pos[i]) ** 2)) for k, m, x in masses if k in below[i])
+        if i not in none:
+            raw[i] = sum(m * float(np.sum((x - pos[i]) ** 2)) for k, m, x in masses if k in below[i])
+    if pelvis is not None:
+        raw[list(above)] = raw[pelvis]  # they turn the whole body about the pelvis
     if normalize:
-        rotating = [i for i, j in enumerate(joints) if j.rotation_order]
+        rotating = [i for i, j in enumerate(joints) if j.rotation_order and i not in none]
         in_cmu = [i for i in rotating if _canonical(bm, joints[i].name) in CMU_ROTATING_JOINTS]
         ref = in_cmu or rotating or list(range(n))
         scale = float(np.mean(raw[ref])) if ref else 0.0
