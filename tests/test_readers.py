@@ -117,7 +117,9 @@ def test_write_read_roundtrip_bvh_and_amc(tmp_path):
     ja, jb = pa.joint_energies("quaternion"), pb.joint_energies("quaternion")
     for joint, e in ja.items():
         assert jb[joint] == pytest.approx(e, rel=1e-6, abs=1e-6)
-    assert pa.root_horizontal == pytest.approx(pb.root_horizontal, rel=1e-9)
+    # in file units: the ASF written here is the standard body, not the take's own size (lengths are in
+    # each rig's body heights)
+    assert pa.root_horizontal * pa.body_height**2 == pytest.approx(pb.root_horizontal * pb.body_height**2, rel=1e-9)
 
 
 def test_amc_variants_comments_crlf_radians(tmp_path):
@@ -137,8 +139,9 @@ def test_amc_variants_comments_crlf_radians(tmp_path):
     (tmp_path / "07_01.amc").write_bytes(("\r\n".join(lines) + "\r\n").encode())
     a = fmdistance.read(tmp_path / "07_01.amc")
     assert a.skeleton.angle_unit == "rad" and a.fps_source == "assumed" and a.fps == 120
-    pa = fmdistance.profile(tmp_path / "07_01.amc")
-    pm = fmdistance.profile(m)
+    # the angles are the point here: in file units (the standard ASF is not the take's own body size)
+    pa = fmdistance.profile(tmp_path / "07_01.amc", time_base="paper")
+    pm = fmdistance.profile(m, time_base="paper")
     np.testing.assert_allclose(pa.euler, pm.euler, rtol=1e-6, atol=1e-6)
     # an explicit :DEGREES in the AMC wins over the ASF's unit
     lines.insert(2, ":DEGREES")
@@ -149,7 +152,7 @@ def test_amc_variants_comments_crlf_radians(tmp_path):
             if j.columns:
                 deg_lines.append(j.name + " " + " ".join(f"{v:.12g}" for v in row[list(j.columns)]))
     (tmp_path / "07_02.amc").write_text("\n".join(deg_lines))
-    pd_ = fmdistance.profile(tmp_path / "07_02.amc")
+    pd_ = fmdistance.profile(tmp_path / "07_02.amc", time_base="paper")
     assert pd_.skeleton.angle_unit == "deg"
     np.testing.assert_allclose(pd_.euler, pm.euler, rtol=1e-6, atol=1e-6)
 
@@ -170,7 +173,7 @@ def test_profile_streaming_equals_profile_of_motion(tmp_path):
     np.testing.assert_array_equal(a.euler, b.euler)
     np.testing.assert_array_equal(a.quaternion, b.quaternion)
     np.testing.assert_array_equal(a.curves_euler, b.curves_euler)
-    assert a.curves_euler.shape == (a.n_frames - 5, 62)
+    assert a.curves_euler.shape == (a.n_frames - a.filter_frames, 62)
     assert np.allclose(a.curves_euler.mean(axis=0), a.euler)
 
 

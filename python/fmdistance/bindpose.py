@@ -13,11 +13,13 @@ The rule, on the take alone:
   ``|q(i+1) - q(i)| = 2 sin(angle / 4)`` of each joint's rotation; the take's *typical step*
   is the median of every step (from a histogram the core keeps in one pass);
 * step ``t`` (from frame ``t`` to ``t + 1``, within the first :data:`HEAD` frames) ends a bind
-  pose of frames ``0..t`` when it is at least :data:`JUMP_RATIO` times every step near it (all
-  steps before it, the bind pose itself, and those within :data:`NEAR_SECONDS` after it, at least
-  :data:`NEAR_MIN_STEPS`), at least :data:`MIN_TYPICAL_STEPS` typical steps, and no later frame
-  in the head comes back nearer to frames ``0..t`` than :data:`COME_BACK_SHARE` of the jump (a
-  capture glitch jumps back, a bind pose does not);
+  pose of frames ``0..t`` when it is at least :data:`JUMP_RATIO` times the steps near it: every
+  step before it (the bind pose itself is still) and every one within :data:`NEAR_SECONDS` after
+  it (at least :data:`NEAR_MIN_STEPS`; for a jump of :data:`GLARING_TYPICAL_STEPS` typical steps
+  or more, their median, so that a glitch frame right after a bind pose does not hide it), at
+  least :data:`MIN_TYPICAL_STEPS` typical steps, and
+  no later frame in the head comes back nearer to frames ``0..t`` than :data:`COME_BACK_SHARE` of
+  the jump (a capture glitch jumps back, a bind pose does not);
 * the latest such step wins, and at most half the take (and never so much that fewer
   than ``min_frames`` remain) is dropped. Below :data:`MIN_FPS` (keyframes, or a wrong
   rate) nothing is dropped.
@@ -37,15 +39,17 @@ from . import _core
 
 __all__ = [
     "BindPose", "detect_bind_pose", "HEAD", "MIN_FPS", "JUMP_RATIO", "MIN_TYPICAL_STEPS", "NEAR_SECONDS",
-    "NEAR_MIN_STEPS", "COME_BACK_SHARE", "pose_change_quantile",
+    "NEAR_MIN_STEPS", "COME_BACK_SHARE", "GLARING_TYPICAL_STEPS", "pose_change_quantile",
 ]  # fmt: skip
 
 #: Frames at the start of a take the core keeps apart, so any number of them can be dropped.
 HEAD = int(_core.HEAD)
-#: The step out of a bind pose is at least this many times every other step near it.
+#: The step out of a bind pose is at least this many times every step near it.
 JUMP_RATIO = 4.0
 #: ... and at least this many typical (median) steps of the take.
 MIN_TYPICAL_STEPS = 4.0
+#: A jump this many typical steps or more is compared with the median of the steps after it.
+GLARING_TYPICAL_STEPS = 15.0
 #: "Near it": every step before it and those within this time after it ...
 NEAR_SECONDS = 0.1
 #: ... at least this many steps after it, whatever the frame rate.
@@ -124,7 +128,12 @@ def detect_bind_pose(res: dict, fps: float, *, min_frames: int) -> BindPose:
         after = steps[t + 1 : t + 1 + near]
         if jump <= 0.0 or jump < floor or len(after) == 0:
             continue
-        around = max(float(after.max()), float(steps[:t].max()) if t else 0.0)
+        before = float(steps[:t].max()) if t else 0.0
+        # the largest step after it; for a jump far beyond the take's steps, their median (a glitch
+        # frame right after a bind pose does not hide it)
+        typical_jump = typical > 0 and jump >= GLARING_TYPICAL_STEPS * typical
+        after_level = float(np.median(after)) if typical_jump else float(after.max())
+        around = max(before, after_level)
         if jump < JUMP_RATIO * around:
             continue
         gap = float(_chords(rot[: t + 1], rot[t + 1 :]).min())

@@ -181,6 +181,11 @@ def _standard_height() -> float:
     return float(np.ptp(pts[:, 1]))  # the ASF's rest pose stands along y
 
 
+#: Thigh and leg (shank) lengths as shares of the standing height: Winter 2009, *Biomechanics and Motor
+#: Control of Human Movement*, 4th ed., Figure 4.1 (Drillis and Contini): 0.245 H and 0.246 H.
+LEG_SHARE_OF_HEIGHT = 0.245 + 0.246
+
+
 @lru_cache(maxsize=256)
 def _body_height(skeleton: Skeleton) -> float | None:
     from ._map import map_rig
@@ -188,7 +193,21 @@ def _body_height(skeleton: Skeleton) -> float | None:
     rig = map_rig(skeleton)
     if not rig.humanoid:
         return None
-    scale = rest_pose(skeleton, rig).scale
+    rp = rest_pose(skeleton, rig)
+    first: dict[str, int] = {}
+    for i in tree(skeleton).order:
+        c = rig.joints[i].canonical
+        if c is not None and c not in first:
+            first[c] = i
+    legs = []
+    for s in ("l", "r"):
+        hip, knee, ankle = (first.get(f"{s}{b}") for b in ("femur", "tibia", "foot"))
+        if hip is not None and knee is not None and ankle is not None:
+            p = rp.positions
+            legs.append(float(np.linalg.norm(p[knee] - p[hip]) + np.linalg.norm(p[ankle] - p[knee])))
+    if legs and max(legs) > 0:
+        return float(np.mean([v for v in legs if v > 0])) / LEG_SHARE_OF_HEIGHT
+    scale = rp.scale
     if scale is None or not np.isfinite(scale) or scale <= 0:
         return None
     return float(scale * _standard_height())
@@ -197,17 +216,19 @@ def _body_height(skeleton: Skeleton) -> float | None:
 def body_height(skeleton: Skeleton) -> float | None:
     """The standing height of a humanoid rig's body, in the file's length unit, from its rest pose.
 
-    The rig's scale (:func:`rest_pose`: the median ratio of its bones to the standard body's, robust
-    to a lost or odd bone, and to static roots, floor nodes and props, which play no body bone) times
-    the standard body's height (the vertical extent of its rest pose, head top to toes:
-    27.43 ASF units). The same body gives the same height from any rig convention,
-    in its own unit: the ratio of two files' heights is the ratio of their units. None for a rig
-    that is not humanoid or whose scale cannot be measured.
+    From the legs, the landmarks every humanoid rig places alike: the mean over both sides of the
+    hip-knee plus knee-ankle distances of the rest pose (the first joint that plays ``lfemur``,
+    ``ltibia``, ``lfoot``: twist bones, static roots, floor nodes and props do not move them), over
+    their share of the height (Winter 2009: thigh 0.245 H + leg 0.246 H). Without mapped legs, the
+    rig's scale (:func:`rest_pose`, the median ratio of its bones to the standard body's) times the
+    standard body's height. The same body gives the same height from any rig convention, in its own
+    unit: the ratio of two files' heights is the ratio of their units. None for a rig that is not
+    humanoid or that cannot be measured.
 
     Examples
     --------
     >>> from fmdistance.io.cmu import standard_skeleton
     >>> round(body_height(standard_skeleton().skeleton), 2)
-    27.43
+    30.33
     """
     return _body_height(getattr(skeleton, "skeleton", skeleton))
