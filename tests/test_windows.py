@@ -16,12 +16,13 @@ def test_window_means_equal_profiles_of_the_same_frames(hop):
     p = fmdistance.profile(m, window_hop=hop, skip_frames=0)
     assert p.window_hop == hop
     rows = p.window_euler.shape[0]
-    assert rows == (m.n_frames - 5) // hop + 1
+    w = p.filter_frames  # velocity v comes from frames v .. v + w
+    assert rows == (m.n_frames - w) // hop + 1
     rng = np.random.default_rng(hop)
     for _ in range(5):
         a, b = sorted(rng.choice(rows, 2, replace=False))
-        # velocities a*hop .. b*hop use frames a*hop .. b*hop + 5
-        direct = fmdistance.profile(dataclasses.replace(m, channels=m.channels[a * hop : b * hop + 5]), skip_frames=0)
+        # velocities a*hop .. b*hop use frames a*hop .. b*hop + w
+        direct = fmdistance.profile(dataclasses.replace(m, channels=m.channels[a * hop : b * hop + w]), skip_frames=0)
         n = (b - a) * hop
         np.testing.assert_allclose((p.window_euler[b] - p.window_euler[a]) / n, direct.euler, rtol=1e-7, atol=1e-9)
         np.testing.assert_allclose(
@@ -33,7 +34,7 @@ def test_window_means_equal_profiles_of_the_same_frames(hop):
 def test_whole_take_is_the_last_row_over_the_count(tmp_path):
     path = write_demo_take(tmp_path / "walk.bvh", "walk", seed=2)
     p = fmdistance.profile(path, window_hop=1, skip_frames=0)
-    np.testing.assert_allclose(p.window_euler[-1] / (p.n_frames - 5), p.euler, rtol=1e-9)
+    np.testing.assert_allclose(p.window_euler[-1] / (p.n_frames - p.filter_frames), p.euler, rtol=1e-9)
     q = fmdistance.profile(path, skip_frames=0)
     assert q.window_euler is None and q.window_hop == 0
     with pytest.raises(fmdistance.errors.FMDistanceError, match="window_hop"):

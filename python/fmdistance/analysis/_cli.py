@@ -223,8 +223,9 @@ def cmd_energy(args, out) -> int:
         top_channels,
     )
 
+    # per-frame energies with the paper's 5-frame filter (Figure 8): its spike rule reads the filter's edges
     p = profile(args.file, fps=args.fps, skip_frames=args.skip_frames, curves=True,
-                keep_leading_frames=args.keep_leading_frames)  # fmt: skip
+                keep_leading_frames=args.keep_leading_frames, time_base="paper")  # fmt: skip
     glitches = glitches_of(args.file, p)
     spikes = label_spikes(energy_spikes(p, args.threshold, variant=args.variant), glitches)
     name = Path(args.file).name

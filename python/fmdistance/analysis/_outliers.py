@@ -35,6 +35,9 @@ z-score over the rows of that take, ``(T_i - median T) / (1.4826 MAD T)``, excee
 (and ``T_i / median T`` exceeds ``min_ratio``). Flagged rows no more than ``merge`` rows apart are one
 event.
 
+Spikes are read on per-frame energies of the paper's filter (``time_base="paper"``, as the
+``energy`` command makes them); :func:`frame_numbers` also numbers rows of the seconds filter
+(row ``i`` centred on frame ``skipped + i + M // 2 + 1``, M = ``filter_frames``).
 Frame numbers are 1-based frames of the original file: the profile smooths with a 5-frame moving
 average (smoothed frame ``s`` is the mean of frames ``s .. s + 4`` and centred on frame ``s + 2``)
 and differentiates forwards, so energy row ``i`` (0-based) is the squared velocity from frame
@@ -214,13 +217,14 @@ def frame_numbers(profile: EnergyProfile, n_rows: int | None = None) -> np.ndarr
     >>> import fmdistance
     >>> from fmdistance.datasets import synthetic
     >>> p = fmdistance.profile(synthetic.make_motion("walk", seed=1), curves=True, skip_frames=10)
-    >>> frame_numbers(p)[:3].tolist()
-    [13, 14, 15]
+    >>> frame_numbers(p)[:3].tolist()  # row v is centred on frame v + M / 2 (M = 40 frames at 120 fps)
+    [31, 32, 33]
     """
+    m = int(profile.filter_frames) or 5  # 0: a profile made by hand (the paper's filter)
     n = len(profile.curves_euler) if n_rows is None and profile.curves_euler is not None else n_rows
     if n is None:
-        n = max(profile.n_frames - 5, 0)
-    return np.arange(n) + int(profile.skipped_frames) + 3
+        n = max(profile.n_frames - m, 0)
+    return np.arange(n) + int(profile.skipped_frames) + m // 2 + 1
 
 
 def energy_curves(profile: EnergyProfile, variant: str = "euler") -> pd.DataFrame:
@@ -232,8 +236,8 @@ def energy_curves(profile: EnergyProfile, variant: str = "euler") -> pd.DataFram
     >>> from fmdistance.datasets import synthetic
     >>> p = fmdistance.profile(synthetic.make_motion("walk", seed=1), curves=True)
     >>> c = energy_curves(p)
-    >>> c.shape == (p.n_frames - 5, 62), int(c.index[0]), c.columns[0]
-    (True, 3, 'root.tx')
+    >>> c.shape == (p.n_frames - p.filter_frames, 62), int(c.index[0]), c.columns[0]
+    (True, 21, 'root.tx')
     """
     c = _curves(profile, variant)
     df = pd.DataFrame(c, columns=list(profile.channel_names), index=frame_numbers(profile, len(c)))
@@ -290,7 +294,7 @@ def energy_spikes(
     >>> from fmdistance.datasets import synthetic
     >>> m = synthetic.make_motion("walk", seed=1, glitches=False)
     >>> m.channels[199, m.skeleton.channel_names.index("lfoot.rx")] += 90.0  # a glitch at frame 200 (1-based)
-    >>> s = energy_spikes(fmdistance.profile(m, curves=True))
+    >>> s = energy_spikes(fmdistance.profile(m, curves=True, time_base="paper"))
     >>> s[["frame", "first", "last"]].values.tolist(), s["channels"].iloc[0].split(",")[0]
     ([[200, 197, 202]], 'lfoot.rx')
     """
