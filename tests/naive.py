@@ -155,6 +155,13 @@ def quaternion_energy(x, rotation, scale, joints, dt, *, solver=omega_least_squa
         s = s / np.linalg.norm(s, axis=1, keepdims=True)
         dq = np.diff(s, axis=0) / dt
         w = np.degrees(solver(s[:-1], dq))
+        if time_base != "paper":
+            # the exact rotation between consecutive smoothed frames: its angle / dt (not the chord)
+            r = qmul(s[1:], conj(s[:-1]))
+            v = np.linalg.norm(r[:, 1:], axis=1)
+            angle = 2.0 * np.arctan2(v, r[:, 0])
+            f = np.where(v > 1e-300, angle / np.where(v > 1e-300, 2.0 * v, 1.0), 1.0)
+            w = w * f[:, None]
         for a, c in axes_cols:
             out[c] = (w[:, a] ** 2).mean()
             qcurves[:, c] = w[:, a] ** 2

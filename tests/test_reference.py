@@ -29,6 +29,16 @@ def assert_close(fast, ref, *, what=""):
     np.testing.assert_allclose(fast, ref, rtol=RTOL, atol=1e-12 * scale, err_msg=what)
 
 
+def in_body_heights(ref: dict, rotation, fast) -> dict:
+    """The reference's translation channels in the profile's body heights (energies / h^2, means / h)."""
+    trans = ~np.asarray(rotation, dtype=bool)
+    out = dict(ref)
+    for key in ("euler", "quaternion"):
+        out[key] = naive.in_body_heights(ref[key], trans, fast.body_height)
+    out["mean"] = naive.in_body_heights(ref["mean"], trans, fast.body_height, power=1)
+    return out
+
+
 def random_case(rng, n_frames, k_joints):
     """A random skeleton layout: root translation + joints with 1-3 axes in random orders."""
     cols = []  # (rotation?, scale)
@@ -123,8 +133,9 @@ def test_cmu_bvh_matches_reference(path):
     np.testing.assert_array_equal(m.channels, data)
     rotation, scale, joints = naive.bvh_layout(path)
     fast = fmdistance.profile(path)  # streaming from the file, the leading T-pose dropped
-    assert fast.skipped_frames >= 1
+    assert fast.skipped_frames >= (0 if path.stem == "35_29" else 1)  # 35_29: see tests/test_bindpose.py
     ref = naive.profile(data[fast.skipped_frames :], rotation, scale, joints, 1 / m.fps)
+    ref = in_body_heights(ref, rotation, fast)
     assert_close(fast.euler, ref["euler"], what="euler")
     assert_close(fast.quaternion, ref["quaternion"], what="quaternion")
     assert_close(fast.mean_pose, ref["mean"], what="mean")
@@ -143,7 +154,7 @@ def test_cmu_amc_matches_reference(path):
     layout, rotation, scale, joints = naive.asf_layout(asf)
     data = naive.read_amc_data(path, layout)
     np.testing.assert_array_equal(m.channels, data)
-    ref = naive.profile(data, rotation, scale, joints, 1 / 120)
+    ref = in_body_heights(naive.profile(data, rotation, scale, joints, 1 / 120), rotation, fast)
     assert_close(fast.euler, ref["euler"], what="euler")
     assert_close(fast.quaternion, ref["quaternion"], what="quaternion")
     assert_close(fast.mean_pose, ref["mean"], what="mean")

@@ -930,7 +930,20 @@ impl Profiler {
                 let p = ch.prev_s;
                 let dq: [V; 4] = std::array::from_fn(|t| vmap(|l| (s[t][l] - p[t][l]) * inv_dt));
                 let pc = [p[0], vmap(|l| -p[1][l]), vmap(|l| -p[2][l]), vmap(|l| -p[3][l])];
-                let w = qmul_v(&dq, &pc);
+                let mut w = qmul_v(&dq, &pc);
+                if !uniform {
+                    // the seconds filter: the exact rotation between the smoothed frames, angle / dt
+                    // (2 vec(r) is the chord 2 sin(angle / 2), which shrinks with the frame period)
+                    let dt = self.spec.dt;
+                    let f = vmap(|l| {
+                        let v = (w[1][l] * w[1][l] + w[2][l] * w[2][l] + w[3][l] * w[3][l]).sqrt() * dt;
+                        let c = 1.0 + w[0][l] * dt;
+                        if v > 1e-300 { v.atan2(c) / v } else { 1.0 }
+                    });
+                    for comp in w.iter_mut().skip(1) {
+                        *comp = vmap(|l| comp[l] * f[l]);
+                    }
+                }
                 for t in 0..3 {
                     let ax = &ch.ax[t];
                     let e = vmap(|l| {
@@ -1399,6 +1412,58 @@ mod tests {
         let f = crate::frames::frame_facts(&data, &[true], &[1.0], 0).unwrap();
         assert_eq!(r.frames, f);
         assert_eq!(f.holds.counts[4], 10);
+    }
+
+    #[test]
+    fn seconds_kernel_sums_to_one_and_differentiates_a_ramp() {
+        for fps in [24.0, 25.0, 30.0, 60.0, 100.0, 120.0, 240.0] {
+            let k = smoothing_kernel(Filter::seconds(), 1.0 / fps);
+            let h = (HALF_WIDTH_SECONDS * fps - 1e-9).ceil() as usize;
+            assert_eq!(k.len(), 2 * h);
+            assert!((k.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{fps}");
+            // symmetric: a smoothed frame sits at the window's centre
+            for i in 0..k.len() {
+                assert!((k[i] - k[k.len() - 1 - i]).abs() < 1e-12);
+            }
+            let mut sp = spec(1, vec![]);
+            sp.dt = 1.0 / fps;
+            sp.filter = Filter::seconds();
+            let data: Vec<f64> = (0..(3 * fps as usize)).map(|i| 2.0 * i as f64 / fps).collect();
+            let r = profile_rows(&data, sp).unwrap();
+            assert!((r.euler[0] - 4.0).abs() < 1e-9, "{fps}: {}", r.euler[0]);
+            assert_eq!(r.window, 2 * h);
+        }
+    }
+
+    #[test]
+    fn seconds_filter_gives_one_energy_at_any_rate() {
+        // 1.5 Hz and 3 Hz sinusoids, sampled at 120 and 30 fps over the same 4 s
+        let energy = |fps: f64| {
+            let n = (4.0 * fps) as usize + 1;
+            let data: Vec<f64> = (0..n)
+                .map(|i| {
+                    let t = i as f64 / fps;
+                    40.0 * (2.0 * std::f64::consts::PI * 1.5 * t).sin() + 10.0 * (2.0 * std::f64::consts::PI * 3.0 * t + 1.0).sin()
+                })
+                .collect();
+            let mut sp = spec(1, vec![JointSpec { axes: vec![(0, 0)] }]);
+            sp.dt = 1.0 / fps;
+            sp.filter = Filter::seconds();
+            profile_rows(&data, sp).unwrap()
+        };
+        let (a, b) = (energy(120.0), energy(30.0));
+        for (x, y) in [(a.euler[0], b.euler[0]), (a.quat[0], b.quat[0])] {
+            assert!((x.ln() - y.ln()).abs() < 0.01, "{x} {y}");
+        }
+        // the paper's filter is defined in frames: not so
+        let paper = |fps: f64| {
+            let n = (4.0 * fps) as usize + 1;
+            let data: Vec<f64> = (0..n).map(|i| 40.0 * (2.0 * std::f64::consts::PI * 1.5 * i as f64 / fps).sin()).collect();
+            let mut sp = spec(1, vec![]);
+            sp.dt = 1.0 / fps;
+            profile_rows(&data, sp).unwrap().euler[0]
+        };
+        assert!((paper(120.0).ln() - paper(30.0).ln()).abs() > 0.1);
     }
 
     #[test]
