@@ -90,9 +90,11 @@ def _spiky(seed: int = 4) -> Motion:
 @pytest.fixture(scope="module")
 def spiky_table():
     kinds = [k for k in synthetic.CLASSES for _ in range(4)]
-    profiles = [fmdistance.profile(_motion(k, seed=10 + i)) for i, k in enumerate(kinds)]
+    # the paper's filter: its per-frame energies keep a glitch frame's spike (the seconds filter smooths it
+    # away, leaving glitches to the glitch detector)
+    profiles = [fmdistance.profile(_motion(k, seed=10 + i), time_base="paper") for i, k in enumerate(kinds)]
     names = [f"{k}_{i:02d}" for i, k in enumerate(kinds)]
-    profiles.append(fmdistance.profile(_spiky()))
+    profiles.append(fmdistance.profile(_spiky(), time_base="paper"))
     return ProfileTable.from_profiles(profiles, labels=[*kinds, "walk"], names=[*names, "spiky_walk"])
 
 
@@ -349,7 +351,7 @@ def test_map_figures_png_and_html(table, tmp_path):
 
 def test_energy_curves_and_figure():
     m = _spiky()
-    p = fmdistance.profile(m, curves=True)
+    p = fmdistance.profile(m, curves=True, time_base="paper")
     curves = analysis.energy_curves(p)
     assert curves.shape == (m.n_frames - 5, m.n_channels)
     assert curves.index[0] == 3 and curves.index[-1] == m.n_frames - 3
@@ -371,7 +373,7 @@ def test_energy_figure_colours_every_highlight_and_shades_the_tallest_channel_pe
     from matplotlib.colors import to_hex
 
     m = _spiky()
-    curves = analysis.energy_curves(fmdistance.profile(m, curves=True))
+    curves = analysis.energy_curves(fmdistance.profile(m, curves=True, time_base="paper"))
     peaks = analysis.channel_peaks(curves, 3)
     # the injected glitches (frames 150, 300) and the jump of head.ry (frame 420) are the tallest channel peaks
     assert set(peaks["channel"]) <= {"lhumerus.rz", "rfemur.rx", "head.ry"} and len(peaks) == 3
@@ -417,7 +419,7 @@ def test_spiky_take_ranks_first(spiky_table):
 
 @pytest.mark.parametrize("skip", [0, 25])
 def test_spike_frames_are_the_injected_ones(skip):
-    p = fmdistance.profile(_spiky(), curves=True, skip_frames=skip)
+    p = fmdistance.profile(_spiky(), curves=True, skip_frames=skip, time_base="paper")
     spikes = analysis.energy_spikes(p)
     # each one-frame glitch and each edge of the 40-frame jump is one event centred on its frame
     assert spikes["frame"].tolist() == [*GLITCHES, STEP, STEP + 40]
@@ -426,7 +428,7 @@ def test_spike_frames_are_the_injected_ones(skip):
     assert spikes["channels"].iloc[0].split(",")[:2] == ["lhumerus.rz", "rfemur.rx"]
     assert spikes["channels"].iloc[2].startswith("head.ry")
     assert (spikes["z"] > 10).all() and (spikes["ratio"] > 1).all()
-    clean = analysis.energy_spikes(fmdistance.profile(_motion("walk", 4, glitches=False), curves=True))
+    clean = analysis.energy_spikes(fmdistance.profile(_motion("walk", 4, glitches=False), curves=True, time_base="paper"))
     assert clean.empty and clean.columns.tolist() == spikes.columns.tolist()
 
 

@@ -168,7 +168,9 @@ def test_frame_time_one_on_120_fps_data(mislabelled_bvh: Path) -> None:
     assert "most likely wrong" in p.warnings[-1] and "Frame Time 1.00000000" in p.warnings[-1]
     fixed = fmdistance.profile(mislabelled_bvh, fps=120)
     assert kinds(fixed.warnings) == [] and fixed.fps_source == "argument"
-    assert np.allclose(p.euler * 120**2, fixed.euler)
+    # with the paper's filter (defined in frames) the energies scale exactly with the rate squared
+    wrong, right = (fmdistance.profile(mislabelled_bvh, fps=f, time_base="paper") for f in (None, 120))
+    assert np.allclose(wrong.euler * 120**2, right.euler)
 
 
 def test_held_frames_bvh_and_amc(held_bvh: Path, tmp_path: Path) -> None:
@@ -199,7 +201,10 @@ def test_pauses_and_a_held_start_are_not_keyframes(tmp_path: Path) -> None:
 
 def test_too_fast(tmp_path: Path) -> None:
     path = write_bvh_text(tmp_path / "fast.bvh", sampled(100, 120.0), "0.0001")
-    p = fmdistance.profile(path)
+    # 100 frames at 10000 fps last 0.01 s, shorter than the seconds filter: the error says the rate
+    with pytest.raises(fmdistance.errors.TooFewFramesError, match="10000 fps.*rate looks wrong"):
+        fmdistance.profile(path)
+    p = fmdistance.profile(path, time_base="paper")
     assert p.fps == 10000 and kinds(p.warnings) == ["fps_out_of_range"] and "above 1,000" in p.warnings[-1]
 
 

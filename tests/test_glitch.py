@@ -290,7 +290,7 @@ def test_energy_marks_glitches_apart_from_bursts(tmp_path):
     assert all((int(s[1]) <= 302 + 3 and int(s[2]) >= 301 - 3) == (s[-2] == "glitch") for s in spikes)
     assert (tmp_path / "e.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the figure: bursts and glitch spikes shaded apart, glitch frames as bars along the top
-    p = fmdistance.profile(path, curves=True)
+    p = fmdistance.profile(path, curves=True, time_base="paper")  # the energy command's filter
     g = find_glitches(fmdistance.read(path))
     s = analysis.label_spikes(analysis.energy_spikes(p, 5.0), g)
     fig = analysis.plot_energy_curves(analysis.energy_curves(p), spikes=s, glitches=g.events)

@@ -23,7 +23,8 @@ def library() -> ProfileTable:
     """60 takes, seeded as write_demo_library(per_class=10) seeds them."""
     kinds = [k for k in synthetic.CLASSES for _ in range(PER_CLASS)]
     seeds = [ci * 100 + i for ci in range(len(synthetic.CLASSES)) for i in range(PER_CLASS)]
-    ps = [fmdistance.profile(synthetic.make_motion(k, seed=s)) for k, s in zip(kinds, seeds, strict=True)]
+    # the paper's filter: the sweep is compared with the paper's tables (reproduce and sweep use it)
+    ps = [fmdistance.profile(synthetic.make_motion(k, seed=s), time_base="paper") for k, s in zip(kinds, seeds, strict=True)]
     return ProfileTable.from_profiles(ps, labels=kinds, names=[f"{k}{s}" for k, s in zip(kinds, seeds, strict=True)])
 
 

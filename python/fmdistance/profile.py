@@ -631,8 +631,11 @@ def _finish(
             if time_base == "paper"
             else f"{window / fps:.3g} s of filter window at {fps:g} fps ({window} frames) and one velocity"
         )
+        from .checks import FPS_MAX
+
+        hint = f"; the rate looks wrong ({fps:g} fps): give the right one (--fps)" if fps > FPS_MAX else ""
         raise TooFewFramesError(
-            f"{n} frame(s) after skipping {skip}: an energy profile needs at least {least} ({what})", path=path
+            f"{n} frame(s) after skipping {skip}: an energy profile needs at least {least} ({what}){hint}", path=path
         )
     height = body_height(skeleton) if time_base == "seconds" else None
     if height is not None:
