@@ -428,7 +428,8 @@ def test_spike_frames_are_the_injected_ones(skip):
     assert spikes["channels"].iloc[0].split(",")[:2] == ["lhumerus.rz", "rfemur.rx"]
     assert spikes["channels"].iloc[2].startswith("head.ry")
     assert (spikes["z"] > 10).all() and (spikes["ratio"] > 1).all()
-    clean = analysis.energy_spikes(fmdistance.profile(_motion("walk", 4, glitches=False), curves=True, time_base="paper"))
+    clean_p = fmdistance.profile(_motion("walk", 4, glitches=False), curves=True, time_base="paper")
+    clean = analysis.energy_spikes(clean_p)
     assert clean.empty and clean.columns.tolist() == spikes.columns.tolist()
 
 

@@ -24,7 +24,10 @@ def library() -> ProfileTable:
     kinds = [k for k in synthetic.CLASSES for _ in range(PER_CLASS)]
     seeds = [ci * 100 + i for ci in range(len(synthetic.CLASSES)) for i in range(PER_CLASS)]
     # the paper's filter: the sweep is compared with the paper's tables (reproduce and sweep use it)
-    ps = [fmdistance.profile(synthetic.make_motion(k, seed=s), time_base="paper") for k, s in zip(kinds, seeds, strict=True)]
+    ps = [
+        fmdistance.profile(synthetic.make_motion(k, seed=s), time_base="paper")
+        for k, s in zip(kinds, seeds, strict=True)
+    ]
     return ProfileTable.from_profiles(ps, labels=kinds, names=[f"{k}{s}" for k, s in zip(kinds, seeds, strict=True)])
 
 
