@@ -211,7 +211,8 @@ def test_energy_command_lists_spikes_and_writes_the_figure(tmp_path):
     rows = rows[: next((i for i, line in enumerate(rows) if not line.strip()[:1].isdigit()), len(rows))]
     frames = [int(line.split()[0]) for line in rows]
     assert frames == [201]  # the glitch, and nothing else
-    assert frames == energy_spikes(fmdistance.profile(path, curves=True))["frame"].tolist()
+    # the energy command reads spikes on the paper's per-frame energies (the seconds filter smooths a glitch)
+    assert frames == energy_spikes(fmdistance.profile(path, curves=True, time_base="paper"))["frame"].tolist()
     assert (tmp_path / "e.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
