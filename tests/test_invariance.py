@@ -279,3 +279,31 @@ def test_est_weights_of_the_cmu_skeleton_are_unchanged():
     # the rig has no node above its root and no prop: the values the paper's tables were reproduced with
     assert w["root"] == pytest.approx(11.19, abs=0.01) and w["lfemur"] == pytest.approx(1.87, abs=0.01)
     assert min(w.values()) >= 0.0
+
+
+# ---------------------------------------------------------------- a library of several pipelines
+
+
+def test_a_library_of_two_rates_says_so_and_mixed_filters_are_refused(tmp_path):
+    from fmdistance.errors import FMDistanceError
+    from fmdistance.features import compute_features
+    from fmdistance.library import Library, index_library
+    from fmdistance.table import ProfileTable
+
+    m = smooth_take(3)
+    (tmp_path / "takes").mkdir()
+    for d in (1, 4):
+        write_bvh(tmp_path / "takes" / f"take_{d}.bvh", rates(m)[{1: 0, 4: 2}[d]])
+    report = index_library([tmp_path / "takes"], tmp_path / "lib.fmd")
+    assert any("mixes frame rates (1 at 120 fps, 1 at 30 fps)" in n and "do not depend" in n for n in report.notes)
+    lib = Library.open(tmp_path / "lib.fmd")
+    meta = lib.table().meta
+    assert set(meta["time_base"]) == {"seconds"} and meta["body_height"].notna().all()
+    assert lib.settings["time_base"] == "seconds"
+    again = index_library([tmp_path / "takes"], tmp_path / "lib.fmd", time_base="paper")
+    assert again.indexed == 2  # another filter: every entry profiled again
+    assert any("--time-base seconds" in n for n in again.notes)
+    a = fmdistance.profile(rates(m)[0], time_base="paper")
+    b = fmdistance.profile(rates(m)[2])
+    with pytest.raises(FMDistanceError, match="mixes profiles made with different filters"):
+        compute_features(ProfileTable.from_profiles([a, b]), "31-LOG-cons-qua-norm")

@@ -265,7 +265,8 @@ class EnergyProfile:
         """The unit of root energies and translation channels in words (for ``info``)."""
         if self.body_height is not None:
             return (
-                f"body heights (the body's standing height from the rig's rest pose: {self.body_height:.4g} "
+                f"body heights (the body's standing height from the rig's rest pose, by its legs: "
+                f"{self.body_height:.4g} "
                 f"{self.skeleton.length_unit}); root energies in (body heights/s)^2"
             )
         why = "the paper's time base" if self.time_base == "paper" else "the rig is not a human body"
