@@ -15,6 +15,7 @@ from fmdistance.datasets.synthetic import make_motion
 from fmdistance.errors import FMDistanceError
 from fmdistance.io.writers import write_bvh
 from fmdistance.library import Library, index_library
+from fmdistance.profile import min_frames
 from fmdistance.subsequence import WindowSearch, parse_query, read_windows, segment, window_blocks_of, windows_path
 from fmdistance.subsequence._features import extent_energies, window_energies
 from fmdistance.subsequence._find import _distinct, _suppress
@@ -48,7 +49,8 @@ def test_windows_file_beside_the_library(session) -> None:
     b = blocks[str(takes / "bvh" / "session.bvh")]
     assert b.euler.dtype == np.float32 and b.hop_frames == 30 and b.start_frame == 0
     row = lib.entries.set_index("path").loc[str(takes / "bvh" / "session.bvh")]
-    assert b.n_blocks == (row["n_frames"] - 5) // 30 and b.sha256 == row["sha256"]
+    w = min_frames(row["fps"]) - 1  # velocity v comes from frames v .. v + w
+    assert b.n_blocks == (row["n_frames"] - w) // 30 and b.sha256 == row["sha256"]
 
 
 def test_window_energies_equal_direct_profiles_of_the_same_frames(session) -> None:
@@ -57,10 +59,11 @@ def test_window_energies_equal_direct_profiles_of_the_same_frames(session) -> No
     m = fmdistance.read(path)
     s = WindowSearch(feature_set="61-LOG-cons-nqua-unnorm").fit(out)
     b = s._all_blocks[str(path)]
+    w = min_frames(m.fps) - 1  # velocity v comes from frames v .. v + w
     for a, n in ((0, 4), (13, 8), (40, 16)):
         e = b.euler[a : a + n].astype(np.float64).sum(axis=0) / (n * b.hop_frames)
         first = b.start_frame + a * b.hop_frames
-        direct = fmdistance.profile(dataclasses.replace(m, channels=m.channels[first : first + n * b.hop_frames + 5]),
+        direct = fmdistance.profile(dataclasses.replace(m, channels=m.channels[first : first + n * b.hop_frames + w]),
                                     skip_frames=0)  # fmt: skip
         np.testing.assert_allclose(e, direct.euler, rtol=2e-6, atol=1e-6)
         q = b.quaternion[a : a + n].astype(np.float64).sum(axis=0) / (n * b.hop_frames)
@@ -78,7 +81,8 @@ def test_blocks_leave_out_a_bind_pose(tmp_path: Path) -> None:
     b = window_blocks_of(p, 0.25)
     assert p.window_offset > 0 and b.start_frame >= p.window_offset
     n = 4
-    direct = fmdistance.profile(dataclasses.replace(m, channels=held[b.start_frame : b.start_frame + n * 30 + 5]),
+    w = p.filter_frames
+    direct = fmdistance.profile(dataclasses.replace(m, channels=held[b.start_frame : b.start_frame + n * 30 + w]),
                                 skip_frames=0)  # fmt: skip
     np.testing.assert_allclose(b.euler[:n].astype(float).sum(axis=0) / (n * 30), direct.euler, rtol=2e-6, atol=1e-6)
 

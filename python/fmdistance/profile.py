@@ -636,7 +636,8 @@ def _finish(
 
         hint = f"; the rate looks wrong ({fps:g} fps): give the right one (--fps)" if fps > FPS_MAX else ""
         raise TooFewFramesError(
-            f"{n} frame(s) after skipping {skip}: an energy profile needs at least {least} ({what}){hint}", path=path
+            f"{n} frame(s) after skipping {skip}: too short, an energy profile needs at least {least} ({what}){hint}",
+            path=path,
         )
     height = body_height(skeleton) if time_base == "seconds" else None
     if height is not None:
