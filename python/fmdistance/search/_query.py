@@ -34,9 +34,13 @@ def resolve_query(
             hits = [i for i, q in enumerate(table.meta["path"]) if q is not None and str(Path(q).resolve()) == resolved]
             if hits:
                 return hits[0]
+        from ..features._compute import check_time_bases
+
+        # profiled with the library's filter (an older library's entries used the paper's)
         return profile(
-            p, fps=fps, asf=asf, skip_frames=skip_frames, up_axis=up_axis, keep_leading_frames=keep_leading_frames
-        )
+            p, fps=fps, asf=asf, skip_frames=skip_frames, up_axis=up_axis, keep_leading_frames=keep_leading_frames,
+            time_base=check_time_bases(table) if len(table) else "seconds",
+        )  # fmt: skip
     names = table.meta["name"].astype(str)
     hits = list(names.index[names == str(query)])
     if not hits and "path" in table.meta:
