@@ -103,7 +103,7 @@ def ranking_data(result: SweepResult, *, paper: bool = True) -> pd.DataFrame:
     >>> from fmdistance.datasets import synthetic
     >>> from fmdistance.table import ProfileTable
     >>> kinds = [k for k in ("walk", "run", "wave") for _ in range(3)]
-    >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
+    >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i), time_base="paper") for i, k in enumerate(kinds)]
     >>> r = sweep(ProfileTable.from_profiles(ps, labels=kinds), ["3-LOG-cons-nqua-norm", "61-LOG-cons-nqua-norm"])
     >>> ranking_data(r)[["rank", "% error", "paper features", "paper %"]].values.tolist()
     [[1, 11.11, '61-LOG-cons-nqua-norm', 2.21], [2, 22.22, '3-LOG-cons-nqua-norm', 16.37]]

@@ -124,7 +124,7 @@ def label_spikes(spikes: pd.DataFrame, glitches: Glitches) -> pd.DataFrame:
     >>> from fmdistance.glitch import find_glitches
     >>> m = synthetic.make_motion("walk", seed=1, glitches=False)
     >>> m.channels[199:201, m.skeleton.channel_names.index("lfemur.rx")] += 90.0  # frames 200-201
-    >>> s = label_spikes(energy_spikes(fmdistance.profile(m, curves=True)), find_glitches(m))
+    >>> s = label_spikes(energy_spikes(fmdistance.profile(m, curves=True, time_base="paper")), find_glitches(m))
     >>> s[["frame", "kind"]].values.tolist()
     [[201, 'glitch']]
     """

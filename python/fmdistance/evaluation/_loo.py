@@ -172,9 +172,9 @@ def leave_one_out(
     >>> ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
     >>> r = leave_one_out(ProfileTable.from_profiles(ps, labels=kinds), "61-LOG-cons-nqua-norm")
     >>> r.n, r.errors
-    (12, 2)
+    (12, 1)
     >>> r.predictions.query("label != predicted")[["label", "predicted"]].values.tolist()
-    [['run', 'walk'], ['wave', 'walk']]
+    [['wave', 'run']]
     >>> t = ProfileTable.from_profiles(ps, labels=kinds, columns={"session": [i % 2 for i in range(12)]})
     >>> r = leave_one_out(t, "61-LOG-cons-nqua-norm", exclude_same="session", metric="lda")
     >>> print(r.protocol)
