@@ -14,7 +14,10 @@ The *time base* says what the smoothing means (:data:`TIME_BASES`):
   side), sampled at the file's own rate. The filter is a property of time, not of the
   frames, so the same motion at 120, 60 or 30 fps gives the same energies (the smoothing
   passes 3.3 Hz at half power and almost nothing above 10 Hz, which 24 fps still resolves);
-  a take then needs a third of a second and one frame (M = 2 ceil(0.16 fps)).
+  a take then needs a third of a second and one frame (M = 2 ceil(0.16 fps)). The quaternion
+  variant takes the exact rotation between consecutive smoothed frames (its angle over the frame
+  period, not the chord, which shrinks with the period); lengths are in body heights
+  (:attr:`EnergyProfile.body_height`).
 * ``"paper"``: the paper's 5-frame moving average at the file's rate (M = 5), as in its
   tables: ``reproduce`` and ``sweep`` use it. Its energies depend on the frame rate.
 

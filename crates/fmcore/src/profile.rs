@@ -19,7 +19,9 @@
 //! quaternion using its rotation order, signs are kept continuous, the
 //! quaternions get the same kernel (renormalised), and the angular
 //! velocity solves dq/dt = 1/2 w (x) q at each smoothed frame. For a unit q the
-//! paper's least-squares solution equals w = 2 vec(dq (x) q*), used here. Its
+//! paper's least-squares solution equals w = 2 vec(dq (x) q*), used here (with
+//! [`Filter::Seconds`], scaled from the chord to the exact angle of the rotation between
+//! the two smoothed frames, so that it does not depend on the frame period). Its
 //! components along the joint's own DOF axes, in degrees per second, give one
 //! energy per rotation channel, so both variants have the same channel count.
 //!
