@@ -617,7 +617,7 @@ def test_bvh_frame_count_off_by_one_warns(off: int, base: Base, tmp_path: Path) 
     assert any("declares" in w for w in m.warnings)
     # streaming: the profile reads, warns, and keeps the note
     with pytest.warns(E.FMDistanceWarning, match="declares"):
-        p = fmdistance.profile(path)
+        p = fmdistance.profile(path, time_base="paper")  # 40 frames: shorter than the seconds filter
     assert p.n_frames == BVH_FRAMES and np.isfinite(p.euler).all()
     assert any("declares" in w for w in p.warnings)
 
@@ -637,9 +637,12 @@ def test_zero_to_five_frames(fmt: str, n: int, base: Base, tmp_path: Path) -> No
             assert type(info.value) is E.TooFewFramesError
             assert str(info.value).startswith(f"{path}: {n} frame(s)")
     else:
-        assert np.isfinite(fmdistance.profile(path).euler).all()
+        # 6 frames: enough for the paper's 5-frame filter, not for the seconds one (41 at 120 fps)
+        assert np.isfinite(fmdistance.profile(path, time_base="paper").euler).all()
         with pytest.raises(E.TooFewFramesError):
-            fmdistance.profile(path, skip_frames=1)
+            fmdistance.profile(path, skip_frames=1, time_base="paper")
+        with pytest.raises(E.TooFewFramesError, match="too short"):
+            fmdistance.profile(path)
 
 
 def test_missing_files(base: Base, tmp_path: Path) -> None:
@@ -679,7 +682,7 @@ def test_non_utf8_file_name_reads(fmt: str, base: Base, tmp_path: Path) -> None:
         m = fmdistance.read(p)
         assert m.n_frames == n and m.path == path
     for p in (path, os.fspath(path)):
-        assert fmdistance.profile(p).n_frames == n
+        assert fmdistance.profile(p, time_base="paper").n_frames == n  # shorter than the seconds filter
     # a broken file there: the message shows the name, escaped, and can be printed
     bad = base.bvh.replace(b"Frames: 40", b"Frames: x") if fmt == "bvh" else base.amc.replace(b"\n2\n", b"\n5\n")
     path.write_bytes(bad)
@@ -692,7 +695,7 @@ def test_non_utf8_file_name_reads(fmt: str, base: Base, tmp_path: Path) -> None:
 
 def test_profile_bytes_path(base: Base, tmp_path: Path) -> None:
     path = write(_odd_dir(tmp_path), "bvh", base.bvh)
-    assert fmdistance.profile(os.fsencode(path)).n_frames == BVH_FRAMES
+    assert fmdistance.profile(os.fsencode(path), time_base="paper").n_frames == BVH_FRAMES
 
 
 @pytest.mark.parametrize("value", [b"1e300", b"1.7e308", b"-2e15"])
@@ -707,7 +710,7 @@ def test_huge_values_are_refused_with_their_line(value: bytes, base: Base, tmp_p
             read(path)
         assert (info.value.line, info.value.column) == (line, column)
     ok, _ = replace_token(base.bvh, line, 0, b"1e15")  # the bound itself is a number like any other
-    assert np.isfinite(fmdistance.profile(write(tmp_path / "ok", "bvh", ok)).euler).all()
+    assert np.isfinite(fmdistance.profile(write(tmp_path / "ok", "bvh", ok), time_base="paper").euler).all()
 
 
 # ---------------------------------------------------------------------------------------------
