@@ -223,7 +223,7 @@ def test_a_flat_skeleton_of_30000_joints_reads(tmp_path: Path) -> None:
     path = wide_bvh(tmp_path / "wide.bvh", 30_000)
     m = fmdistance.read(path)
     assert (len(m.skeleton.joints), m.n_channels, m.n_frames) == (30_001, 30_006, 8)
-    p = fmdistance.profile(path)
+    p = fmdistance.profile(path, time_base="paper")  # 8 frames: shorter than the seconds filter
     assert p.euler.shape == (30_006,) and np.isfinite(p.euler).all()
     dup = tmp_path / "dup.bvh"
     dup.write_text(path.read_text().replace("JOINT j29999\n", "JOINT j12\n"))

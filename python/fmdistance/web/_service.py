@@ -171,7 +171,8 @@ def take_energy(state, snap: Snapshot, take_id: str, *, variant: str, threshold:
 
     def make():
         m = _motion(state, snap, take_id, row)
-        p = profile(m, skip_frames=_entry_skip(row), curves=True, up_axis=_entry_up(row))
+        # Figure 8 as the energy command makes it: per-frame energies of the paper's 5-frame filter
+        p = profile(m, skip_frames=_entry_skip(row), curves=True, up_axis=_entry_up(row), time_base="paper")
         return CachedJSON(_energy_of(p, variant=variant, threshold=threshold, n_channels=6))
 
     return state.energy.get((snap.stamp, take_id, variant, float(threshold)), make)
