@@ -33,7 +33,7 @@ from ._canonical import STANDARD_LENGTHS, canonical_class
 from ._geometry import tree
 from ._map import RigMap
 
-__all__ = ["RestPose", "rest_pose", "ZERO_BONE"]
+__all__ = ["RestPose", "rest_pose", "ZERO_BONE", "body_height"]
 
 #: A bone shorter than this share of the rig's size counts as lost.
 ZERO_BONE = 1e-6
@@ -168,3 +168,67 @@ def rest_pose(skeleton: Skeleton, rig: RigMap) -> RestPose:
     """
     skeleton = getattr(skeleton, "skeleton", skeleton)
     return _rest_pose(skeleton, rig)
+
+
+@lru_cache(maxsize=1)
+def _standard_height() -> float:
+    from ..io.cmu import standard_skeleton
+    from ._map import map_rig
+
+    skel = standard_skeleton().skeleton
+    rp = rest_pose(skel, map_rig(skel))
+    pts = np.vstack([rp.positions, *[t.reshape(-1, 3) for t in rp.tips if len(t)]])
+    return float(np.ptp(pts[:, 1]))  # the ASF's rest pose stands along y
+
+
+#: Thigh and leg (shank) lengths as shares of the standing height: Winter 2009, *Biomechanics and Motor
+#: Control of Human Movement*, 4th ed., Figure 4.1 (Drillis and Contini): 0.245 H and 0.246 H.
+LEG_SHARE_OF_HEIGHT = 0.245 + 0.246
+
+
+@lru_cache(maxsize=256)
+def _body_height(skeleton: Skeleton) -> float | None:
+    from ._map import map_rig
+
+    rig = map_rig(skeleton)
+    if not rig.humanoid:
+        return None
+    rp = rest_pose(skeleton, rig)
+    first: dict[str, int] = {}
+    for i in tree(skeleton).order:
+        c = rig.joints[i].canonical
+        if c is not None and c not in first:
+            first[c] = i
+    legs = []
+    for s in ("l", "r"):
+        hip, knee, ankle = (first.get(f"{s}{b}") for b in ("femur", "tibia", "foot"))
+        if hip is not None and knee is not None and ankle is not None:
+            p = rp.positions
+            legs.append(float(np.linalg.norm(p[knee] - p[hip]) + np.linalg.norm(p[ankle] - p[knee])))
+    if legs and max(legs) > 0:
+        return float(np.mean([v for v in legs if v > 0])) / LEG_SHARE_OF_HEIGHT
+    scale = rp.scale
+    if scale is None or not np.isfinite(scale) or scale <= 0:
+        return None
+    return float(scale * _standard_height())
+
+
+def body_height(skeleton: Skeleton) -> float | None:
+    """The standing height of a humanoid rig's body, in the file's length unit, from its rest pose.
+
+    From the legs, the landmarks every humanoid rig places alike: the mean over both sides of the
+    hip-knee plus knee-ankle distances of the rest pose (the first joint that plays ``lfemur``,
+    ``ltibia``, ``lfoot``: twist bones, static roots, floor nodes and props do not move them), over
+    their share of the height (Winter 2009: thigh 0.245 H + leg 0.246 H). Without mapped legs, the
+    rig's scale (:func:`rest_pose`, the median ratio of its bones to the standard body's) times the
+    standard body's height. The same body gives the same height from any rig convention, in its own
+    unit: the ratio of two files' heights is the ratio of their units. None for a rig that is not
+    humanoid or that cannot be measured.
+
+    Examples
+    --------
+    >>> from fmdistance.io.cmu import standard_skeleton
+    >>> round(body_height(standard_skeleton().skeleton), 2)
+    30.33
+    """
+    return _body_height(getattr(skeleton, "skeleton", skeleton))
