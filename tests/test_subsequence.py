@@ -22,6 +22,8 @@ from fmdistance.subsequence._find import _distinct, _suppress
 from fmdistance.subsequence._join import join_motions
 
 KINDS = ["walk", "kick", "wave", "run", "punch", "jump"]
+#: A hit's last frame is its last velocity's first frame plus M - 1 (M: the smoothing window at 120 fps).
+LAST = min_frames(120.0) - 2
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +91,7 @@ def test_blocks_leave_out_a_bind_pose(tmp_path: Path) -> None:
     p7 = fmdistance.profile(dataclasses.replace(m, channels=held), window_hop=7)
     b7 = window_blocks_of(p7, 0.25)
     assert b7.hop_frames == 28 and b7.start_frame >= p7.window_offset
-    direct = fmdistance.profile(dataclasses.replace(m, channels=held[b7.start_frame : b7.start_frame + 2 * 28 + 5]),
+    direct = fmdistance.profile(dataclasses.replace(m, channels=held[b7.start_frame : b7.start_frame + 2 * 28 + w]),
                                 skip_frames=0)  # fmt: skip
     np.testing.assert_allclose(b7.euler[:2].astype(float).sum(axis=0) / 56, direct.euler, rtol=2e-6, atol=1e-6)
 
@@ -103,7 +105,7 @@ def test_a_piece_of_a_long_take_finds_its_own_position(session) -> None:
         assert hits.attrs["n_excluded"] == 0 and hits.attrs["grid_s"] == 0.25 and (hits["grid_s"] == 0.25).all()
         assert top["name"] == "session" and top["start_s"] == pytest.approx(a) and top["distance"] < 1e-3
         assert top["length_s"] == pytest.approx(b - a) and top["start_frame"] == round(a * 120)
-        assert top["end_frame"] == round(b * 120) + 4 and top["search"] == "exact"
+        assert top["end_frame"] == round(b * 120) + LAST and top["search"] == "exact"
 
 
 def test_a_take_finds_its_action_in_the_long_take(session) -> None:
@@ -190,7 +192,7 @@ def test_cli_json_contract(session, capsys) -> None:
     assert main(["find", "session@3-5", "-l", str(out), "-k", "5", "-O", "json"]) == 0
     captured = capsys.readouterr()
     rows = json.loads(captured.out)
-    assert all(r["name"] != "session" or r["end_s"] <= 3.0 + 4 / 120 + 1e-9 or r["start_s"] >= 5.0 for r in rows)
+    assert all(r["name"] != "session" or r["end_s"] <= 3.0 + LAST / 120 + 1e-9 or r["start_s"] >= 5.0 for r in rows)
     assert "left out (trivial matches" in captured.err
     assert main(["find", "session@3-5", "-l", str(out), "-k", "2", "--length", "1"]) == 0
     text = capsys.readouterr().out
@@ -320,7 +322,7 @@ def test_refinement_recovers_a_piece_searched_at_another_length(session, a, b, l
     top = s.find(f"session@{a:g}-{b:g}", k=3, length=length).iloc[0]
     assert top["name"] == "session" and top["distance"] < 1e-3
     assert top["start_s"] == pytest.approx(a) and top["length_s"] == pytest.approx(b - a)
-    assert top["start_frame"] == round(a * 120) and top["end_frame"] == round(b * 120) + 4
+    assert top["start_frame"] == round(a * 120) and top["end_frame"] == round(b * 120) + LAST
     plain = s.find(f"session@{a:g}-{b:g}", k=3, length=length, refine=False)
     whole = plain["match"] == "whole take"  # takes shorter than the window: compared over all of them
     assert (plain["length_s"][~whole] == length).all() and (plain["length_s"][whole] < length).all()

@@ -34,7 +34,7 @@ from ..features._bodymap import resolve_overrides
 from ..features._compute import Layout, _check_unmapped, _fit_layout, normalisation, select_entries
 from ..features._names import parse_feature_set
 from ..motion import Skeleton
-from ..profile import EnergyProfile
+from ..profile import EnergyProfile, min_frames
 from ..table import ROOT_COLUMNS
 from ._features import check_energy_set, energy_features, extent_energies, window_energies
 from ._windows import read_windows, windows_path
@@ -367,14 +367,16 @@ class WindowSearch:
                 root = np.zeros(3)
             dur = float(meta["duration"])
             fps = float(meta["fps"]) if "fps" in meta and np.isfinite(meta["fps"]) else 0.0
+            tb = meta.get("time_base") if isinstance(meta.get("time_base"), str) else "paper"
+            m = min_frames(fps, tb) - 1 if fps > 0 else 5  # the smoothing window: velocities are frames - m
             return Query(np.asarray(t.euler[i]), np.asarray(t.quaternion[i]), root, skel, body, up, dur, what, entry=i,
-                         velocity_s=max(dur - 4 / fps, 0.0) if fps > 0 else dur)  # fmt: skip
+                         velocity_s=max(dur - (m - 1) / fps, 0.0) if fps > 0 else dur)  # fmt: skip
         path = meta["path"]
         b = self._all_blocks.get(path)
         if b is None or b.n_blocks == 0 or b.sha256 != meta.get("sha256"):
             raise FMDistanceError(f"entry {meta['name']!r} has no windows, so no piece of it can be a query")
         a_s, b_s = span
-        dur = (b.start_frame + b.n_blocks * b.hop_frames + 4) / b.fps
+        dur = (b.start_frame + b.n_blocks * b.hop_frames + b.filter_frames - 1) / b.fps
         if a_s >= dur:
             raise FMDistanceError(f"query {what!r}: entry {meta['name']!r} is {dur:.2f} s long; the piece starts after")
         ja = int(np.clip(round((a_s * b.fps - b.start_frame) / b.hop_frames), 0, b.n_blocks - 1))
@@ -631,7 +633,8 @@ class WindowSearch:
         first = np.array([self.blocks_[i].start_frame for i in rows], dtype=np.int64)
         fps = np.array([self.blocks_[i].fps for i in rows], dtype=float)
         start_frame = first + starts * hop
-        end_frame = start_frame + lengths * hop + 4
+        filt = np.array([self.blocks_[i].filter_frames for i in rows], dtype=np.int64)
+        end_frame = start_frame + lengths * hop + filt - 1
         cols: dict[str, Any] = {"rank": np.arange(1, len(rows) + 1)}
         cols |= {c: values[rows] for c, values in self._meta_arrays().items()}
         size = np.array([self.blocks_[i].n_blocks for i in rows], dtype=np.int64)

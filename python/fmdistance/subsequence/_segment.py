@@ -204,8 +204,9 @@ def segment(
         e = blocks.euler[a:b].astype(np.float64).sum(axis=0) / nv
         q = blocks.quaternion[a:b].astype(np.float64).sum(axis=0) / nv
         r = blocks.root[a:b].astype(np.float64).sum(axis=0) / nv
-        seg = dataclasses.replace(p, euler=e, quaternion=q, root_energy=r, n_frames=nv + 5, window_euler=None,
-                                  window_quaternion=None, window_root=None, window_hop=0)  # fmt: skip
+        seg = dataclasses.replace(p, euler=e, quaternion=q, root_energy=r, n_frames=nv + blocks.filter_frames,
+                                  window_euler=None, window_quaternion=None, window_root=None,
+                                  window_hop=0)  # fmt: skip
         segs.append(seg)
         # a partition of the file's frames: from the segment's first block (frame 0 for the first) to the
         # frame before the next segment's first block (the file's last frame for the last)
@@ -219,7 +220,8 @@ def segment(
     if library is not None:
         table, more, threshold = _label(table, segs, library, feature_set, body_map, unmapped, unknown_above)
         notes += more
-    times = (blocks.start_frame + (np.arange(n_win) + n / 2) * blocks.hop_frames + 2.5) / blocks.fps
+    mid = (np.arange(n_win) + n / 2) * blocks.hop_frames + blocks.filter_frames / 2
+    times = (blocks.start_frame + mid) / blocks.fps
     return Segmentation(table, times, energy, p.duration, pen, where, notes, threshold)
 
 

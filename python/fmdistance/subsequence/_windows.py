@@ -4,8 +4,9 @@ A take's *blocks* are the sums of its per-velocity energies (Euler, quaternion a
 world position) over consecutive runs of ``hop_frames`` velocities, the hop being about
 ``window_hop`` seconds (default :data:`DEFAULT_HOP`). Block ``j`` sums velocities
 ``start_frame + j * hop_frames`` up to (not including) ``start_frame + (j + 1) * hop_frames``, counted
-in frames of the file; velocity ``v`` comes from frames ``v .. v + 5`` (the 5-frame filter and one
-difference). Bind-pose frames a profile dropped are not in any block; a last partial hop is left out.
+in frames of the file; velocity ``v`` comes from frames ``v .. v + M`` (``filter_frames``: the
+smoothing window of the profile's time base, 5 for the paper's 5-frame filter and one difference).
+Bind-pose frames a profile dropped are not in any block; a last partial hop is left out.
 
 The mean energy of any window of whole blocks is then a difference of two prefix sums divided by the
 number of velocities, exactly the take profile of those frames (:mod:`fmdistance.subsequence._features`).
@@ -82,6 +83,8 @@ class WindowBlocks:
     hop_seconds: float
     #: The content hash of the file the blocks came from (as read from a windows file).
     sha256: str | None = None
+    #: M: velocity ``v`` comes from frames ``v .. v + M`` (:attr:`EnergyProfile.filter_frames`; 5: the paper's).
+    filter_frames: int = 5
 
     @property
     def n_blocks(self) -> int:
@@ -176,7 +179,8 @@ def window_blocks_of(p, window_hop: float = DEFAULT_HOP) -> WindowBlocks | None:
     root = blocks(p.window_root, 3)
     if root.shape[0] != e.shape[0]:
         root = np.zeros((e.shape[0], 3), dtype=np.float32)
-    return WindowBlocks(e, q, root, hop_frames, base + r0 * h, fps, float(window_hop))
+    m = int(getattr(p, "filter_frames", 0) or 5)
+    return WindowBlocks(e, q, root, hop_frames, base + r0 * h, fps, float(window_hop), filter_frames=m)
 
 
 # ---------------------------------------------------------------- storage
@@ -197,6 +201,7 @@ def _schema() -> pa.Schema:
             ("euler", f32),
             ("quaternion", f32),
             ("root", f32),
+            ("filter_frames", pa.int64()),
         ]
     )
 
@@ -260,6 +265,7 @@ def store_windows(rows: list[dict[str, Any]], out: str | os.PathLike, window_hop
         "n_channels": pa.array([b.euler.shape[1] for _, b in keep], type=pa.int64()),
         "euler": _list_column([b.euler for _, b in keep]),
         "quaternion": _list_column([b.quaternion for _, b in keep]),
+        "filter_frames": pa.array([b.filter_frames for _, b in keep], type=pa.int64()),
         "root": _list_column([b.root for _, b in keep]),
     }
     meta = {"format": _FORMAT, "version": _VERSION, "window_hop": float(window_hop)}
@@ -308,6 +314,8 @@ def read_windows(library: str | os.PathLike) -> tuple[dict[str, WindowBlocks], d
                                                  "n_channels")}  # fmt: skip
     paths = t.column("path").to_pylist()
     shas = t.column("sha256").to_pylist()
+    # files written before the seconds time base hold the paper's 5-frame window
+    filt = t.column("filter_frames").to_numpy() if "filter_frames" in t.column_names else np.full(len(paths), 5)
     flat = {}
     for c in ("euler", "quaternion", "root"):
         col = t.column(c).combine_chunks()
@@ -323,6 +331,7 @@ def read_windows(library: str | os.PathLike) -> tuple[dict[str, WindowBlocks], d
         out[_load_path(p, base)] = WindowBlocks(
             arr("euler", k), arr("quaternion", k), arr("root", 3), int(cols["hop_frames"][i]),
             int(cols["start_frame"][i]), float(cols["fps"][i]), float(cols["hop_seconds"][i]), shas[i],
+            int(filt[i]),
         )  # fmt: skip
     return out, meta
 
