@@ -51,8 +51,18 @@ impl FrameSink for Tee<'_> {
 }
 
 enum Parsed {
-    Bvh { h: bvh::Header, d: bvh::DataInfo, r: ProfileResult, rate: f64 },
-    Amc { info: amc::Info, r: ProfileResult, k: usize },
+    Bvh { h: bvh::Header, d: bvh::DataInfo, r: ProfileResult, rate: f64, hop: usize },
+    Amc { info: amc::Info, r: ProfileResult, k: usize, hop: usize },
+}
+
+/// The hop in frames of a file at `fps`: `hop_s` seconds rounded as Python's `round` does
+/// (`fmdistance.subsequence._windows.profile_hop`), at least 1; `hop_s` <= 0: the batch's own `hop`.
+fn file_hop(s: &Shared<'_>, fps: f64) -> usize {
+    if s.hop_s > 0.0 && fps.is_finite() && fps > 0.0 {
+        ((s.hop_s * fps).round_ties_even() as usize).max(1)
+    } else {
+        s.hop
+    }
 }
 
 struct Done {
@@ -88,6 +98,8 @@ struct Shared<'a> {
     amc: &'a [(amc::Layout, AmcArg)],
     curves: bool,
     hop: usize,
+    /// Seconds between window blocks (> 0: each file's hop in frames is worked out from its rate).
+    hop_s: f64,
     keep: bool,
     resolve: Option<&'a PyObject>,
     headings: Mutex<HashMap<u64, HeadingArg>>,
@@ -139,7 +151,8 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
             }
             let fps = rate.unwrap_or_else(|| bvh::fps_from_frame_time(h.frame_time).0);
             let mut spec = h.profile_spec(1.0 / fps, s.curves);
-            spec.hop = s.hop;
+            let hop = file_hop(s, fps);
+            spec.hop = hop;
             spec.heading = bvh_heading(s, &h)?.map(|(lateral, up)| HeadingSpec { lateral, up });
             spec.validate().map_err(io_err)?;
             let mut prof = Profiler::new(spec).map_err(io_err)?;
@@ -153,15 +166,16 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
             let keep = if s.keep { Some(&mut frames) } else { None };
             let d = bvh::read_data(&mut r, &h, &mut Tee { prof: &mut prof, keep, skip: *skip })?;
             let steps = prof.take_steps();
-            Ok((Parsed::Bvh { h, d, r: prof.finish(), rate: fps }, frames, steps))
+            Ok((Parsed::Bvh { h, d, r: prof.finish(), rate: fps, hop }, frames, steps))
         } else {
             let (lay, (_, rotation, scale, joints, root, heading, _)) = usize::try_from(*amc_ix)
                 .ok()
                 .and_then(|i| s.amc.get(i))
                 .ok_or_else(|| io_err("an AMC file without its spec".into()))?;
             let fps = rate.ok_or_else(|| io_err("an AMC file without its rate".into()))?;
+            let hop = file_hop(s, fps);
             let spec = make_spec(
-                rotation.clone(), scale.clone(), joints.clone(), 1.0 / fps, s.curves, root.clone(), s.hop, *heading, false,
+                rotation.clone(), scale.clone(), joints.clone(), 1.0 / fps, s.curves, root.clone(), hop, *heading, false,
             )
             .map_err(|e| io_err(e.to_string()))?;
             let mut prof = Profiler::new(spec).map_err(io_err)?;
@@ -171,7 +185,7 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
             let keep = if s.keep { Some(&mut frames) } else { None };
             let info = amc::parse(&bytes[..], lay, &mut Tee { prof: &mut prof, keep, skip: *skip })?;
             let steps = prof.take_steps();
-            Ok((Parsed::Amc { info, r: prof.finish(), k: rotation.len() }, frames, steps))
+            Ok((Parsed::Amc { info, r: prof.finish(), k: rotation.len(), hop }, frames, steps))
         }
     };
     let done = match catch_unwind(AssertUnwindSafe(run)) {
@@ -199,8 +213,10 @@ fn one(s: &Shared<'_>, item: &Item, cancel: &Option<fmcore::CancelFlag>) -> Done
 ///
 /// `resolve(header)` gives a BVH's heading argument from its header, called once per skeleton
 /// fingerprint. `cancel` stops the files being read at their next chunk and the rest at once.
+/// `hop_s` > 0: each file's window hop is `hop_s` seconds in its own frames (not `hop`), said as
+/// its `hop` (so that a caller need not read a BVH's header for its rate first).
 #[pyfunction]
-#[pyo3(signature = (items, amc_specs=Vec::new(), threads=0, curves=false, hop=0, keep_frames=false, resolve=None, cancel=None))]
+#[pyo3(signature = (items, amc_specs=Vec::new(), threads=0, curves=false, hop=0, keep_frames=false, resolve=None, cancel=None, hop_s=0.0))]
 #[allow(clippy::too_many_arguments)]
 pub fn profile_files<'py>(
     py: Python<'py>,
@@ -212,7 +228,11 @@ pub fn profile_files<'py>(
     keep_frames: bool,
     resolve: Option<PyObject>,
     cancel: Option<PyRef<'py, CancelFlag>>,
+    hop_s: f64,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    if !hop_s.is_finite() || hop_s < 0.0 {
+        return Err(PyValueError::new_err(format!("hop_s must be seconds >= 0, got {hop_s}")));
+    }
     for (_, fmt, rate, _, ix) in &items {
         if fmt != "bvh" && fmt != "amc" {
             return Err(PyValueError::new_err(format!("format must be 'bvh' or 'amc', got {fmt:?}")));
@@ -229,7 +249,7 @@ pub fn profile_files<'py>(
     let amc: Vec<(amc::Layout, AmcArg)> =
         amc_specs.into_iter().map(|a| (amc::Layout { bones: a.0.clone() }, a)).collect();
     let cancel = cancel.map(|c| c.flag.clone());
-    let shared = Shared { amc: &amc, curves, hop, keep: keep_frames, resolve: resolve.as_ref(), headings: Mutex::new(HashMap::new()) };
+    let shared = Shared { amc: &amc, curves, hop, hop_s, keep: keep_frames, resolve: resolve.as_ref(), headings: Mutex::new(HashMap::new()) };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .thread_name(|i| format!("fmdistance-core-{i}"))
@@ -253,15 +273,17 @@ pub fn profile_files<'py>(
             Err(e) => o.set_item("error", to_py(e).into_value(py))?,
             Ok((parsed, frames, steps)) => {
                 let k = match parsed {
-                    Parsed::Bvh { h, d, r, rate } => {
+                    Parsed::Bvh { h, d, r, rate, hop } => {
                         let k = h.n_channels;
+                        o.set_item("hop", hop)?;
                         o.set_item("header", header_dict(py, &h)?)?;
                         o.set_item("data", data_dict(py, &d)?)?;
                         o.set_item("result", result_dict(py, r, k, curves)?)?;
                         o.set_item("rate", rate)?;
                         k
                     }
-                    Parsed::Amc { info, r, k } => {
+                    Parsed::Amc { info, r, k, hop } => {
+                        o.set_item("hop", hop)?;
                         o.set_item("info", amc_dict(py, &info)?)?;
                         o.set_item("result", result_dict(py, r, k, curves)?)?;
                         k

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Literal
 
@@ -125,10 +126,10 @@ class Skeleton:
                 return i
         raise KeyError(name)
 
-    @property
+    @cached_property
     def signature(self) -> str:
         """A short hash of joint names, parents and channel layout: equal for takes that can be compared
-        channel by channel."""
+        channel by channel (worked out once per skeleton: takes of one rig share it)."""
         h = hashlib.sha1()
         for j in self.joints:
             h.update(f"{j.name}|{j.parent}|{j.rotation_order};".encode())

@@ -41,11 +41,14 @@ __all__ = ["batchable", "run_batches", "profile_files"]
 #: progress bar and bounded memory (the frames of a batch are held until its entries are made).
 _BATCH_FILES = 32
 _BATCH_BYTES = 96 << 20
+#: The core reads the next batch in a worker thread while Python finishes this one; False: one after
+#: the other in the calling thread (for a profile of the run that sees the core's calls).
+_PREFETCH = True
 
 
 def batchable(fmt: str, path: str, may_keep: bool) -> bool:
     """Whether a file goes through the batch path (plain BVH or AMC, to be profiled for sure)."""
-    return fmt in ("bvh", "amc") and not may_keep and _open.compression_of(path) is None
+    return fmt in ("bvh", "amc") and not may_keep and os.path.splitext(path)[1].lower() not in _open.COMPRESSIONS
 
 
 def _raise(exc: BaseException):
@@ -105,9 +108,13 @@ class _Specs:
 
 
 def profile_files(
-    jobs: list[dict[str, Any]], *, threads: int, specs: _Specs, cancel=None, hop: int = 0, curves: bool = False
+    jobs: list[dict[str, Any]], *, threads: int, specs: _Specs, cancel=None, hop: int = 0, curves: bool = False,
+    hop_s: float = 0.0,
 ) -> list[dict[str, Any]]:
     """One call of the core for ``jobs`` (dicts with path, format, fps, asf, skip_frames, up_axis).
+
+    ``hop_s`` > 0: each file's window hop is that many seconds in its own frames, worked out by the
+    core from the rate it reads (its ``"hop"``), instead of ``hop`` frames for all.
 
     Returns per job the core's dict plus ``"amc"`` (the AMC's skeleton, notes and rate) where it
     applies. Errors in the options of a job (a bad fps) come back as its ``"error"``.
@@ -130,7 +137,7 @@ def profile_files(
             items.append(None)
             extra.append({"error": e})
     live = [it for it in items if it is not None]
-    got = iter(_core.profile_files(live, specs.amc, threads, curves, hop, True, specs.resolve, cancel))
+    got = iter(_core.profile_files(live, specs.amc, threads, curves, hop, True, specs.resolve, cancel, hop_s))
     out = []
     for it, ex in zip(items, extra, strict=True):
         if it is None:
@@ -223,6 +230,7 @@ def run_batches(
     on_batch: Callable[[list[int], list[dict[str, Any]], _Specs], None],
     hop: int = 0,
     curves: bool = False,
+    hop_s: float = 0.0,
 ) -> None:
     """Profiles ``jobs`` batch by batch; ``on_batch(indices, core_dicts, specs)`` runs in the calling
     thread for each batch while the core reads the next one.
@@ -238,9 +246,17 @@ def run_batches(
 
     def submit(ix: list[int]) -> Future:
         return pool.submit(profile_files, [jobs[i] for i in ix], threads=threads, specs=specs, cancel=cancel,
-                           hop=hop, curves=curves)  # fmt: skip
+                           hop=hop, curves=curves, hop_s=hop_s)  # fmt: skip
 
     try:
+        if not _PREFETCH:
+            with _gc_paused():
+                for ix in batches:
+                    got = profile_files([jobs[i] for i in ix], threads=threads, specs=specs, cancel=cancel, hop=hop,
+                                        curves=curves, hop_s=hop_s)  # fmt: skip
+                    on_batch(ix, got, specs)
+            pool.shutdown(wait=True)
+            return
         with _gc_paused():
             fut = submit(batches[0])
             for b, ix in enumerate(batches):

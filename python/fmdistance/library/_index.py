@@ -361,16 +361,19 @@ class _Result:
     bytes_read: int = 0
 
 
-def _profile_options(t: _Task) -> dict[str, Any]:
-    """The :func:`fmdistance.profile` options of a task (both the per-file and the batch path use them)."""
-    return {
+def _profile_options(t: _Task, hop: bool = True) -> dict[str, Any]:
+    """The :func:`fmdistance.profile` options of a task (both the per-file and the batch path use them);
+    ``hop=False``: without ``window_hop`` (the batch core works it out from the rate it reads)."""
+    opts = {
         "fps": t.want.fps,
         "asf": t.asf.path if t.asf is not None else None,
         "skip_frames": t.want.skip_frames,
         "up_axis": t.up_axis,
         "format": t.found.format,
-        "window_hop": _task_hop(t),
     }
+    if hop:
+        opts["window_hop"] = _task_hop(t)
+    return opts
 
 
 def _task_hop(t: _Task) -> int:
@@ -866,20 +869,26 @@ def profile_batch(
             for t, r in _batch_results(staged, specs, stop, jobs):
                 finished(t, r)
 
-        jobs_ = [{"path": t.found.path} | _profile_options(t) for t, _ in fast]
+        # a BVH's window hop in frames depends on the rate in its header: the core works it out from the
+        # seconds as it reads the file (no header read here); an AMC's is known before
+        jobs_ = [{"path": t.found.path} | _profile_options(t, hop=False) for t, _ in fast]
         up = ups.pop() if len(ups) == 1 else None
-        by_hop: dict[int, list[int]] = {}  # one core call takes one window hop (frames)
-        for i, j in enumerate(jobs_):
-            by_hop.setdefault(j.get("window_hop", 0), []).append(i)
+        by_hop: dict[tuple[int, float], list[int]] = {}  # one core call takes one window hop: (frames, seconds)
+        for i, (t, _) in enumerate(fast):
+            key = (0, t.want.window_hop or 0.0) if t.found.format == "bvh" else (_task_hop(t), 0.0)
+            by_hop.setdefault(key, []).append(i)
         try:
-            for hop, members in by_hop.items():
+            for (hop, hop_s), members in by_hop.items():
 
                 def on_group(ix: list[int], got: list[dict[str, Any]], specs, members=members) -> None:
+                    for i, d in zip(ix, got, strict=True):
+                        t = fast[members[i]][0]
+                        t.hop = int(d["hop"]) if "hop" in d else _task_hop(t)
                     on_batch([members[i] for i in ix], got, specs)
 
                 _batch.run_batches(
                     [jobs_[i] for i in members], [fast[i][0].size or 0 for i in members], threads=jobs, up=up,
-                    cancel=stop.flag, on_batch=on_group, hop=hop,
+                    cancel=stop.flag, on_batch=on_group, hop=hop, hop_s=hop_s,
                 )  # fmt: skip
         except BaseException:
             stop.set()

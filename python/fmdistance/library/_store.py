@@ -182,10 +182,13 @@ def store_path(p: str | None, base: Path) -> str | None:
     """``p`` (absolute) relative to ``base`` as POSIX text when under it, else absolute."""
     if p is None:
         return None
+    p, top = str(p), str(base).rstrip("/") + "/"
+    if os.sep == "/" and p.startswith(top) and not p.endswith("/") and "/." not in p and "//" not in p:
+        return p[len(top) :]  # the common case (normalised paths under the folder), without a Path per row
     try:
         return Path(p).relative_to(base).as_posix()
     except ValueError:
-        return str(p)
+        return p
 
 
 def load_path(p: str | None, base: Path) -> str | None:
