@@ -3,7 +3,7 @@
 What a run does, file by file (a file is keyed by its absolute path):
 
 * **new** -> hashed and profiled;
-* **same size and mtime** as stored, its ASF (for an AMC) unchanged and the
+* **same size, mtime and inode** as stored, its ASF (for an AMC) unchanged and the
   options that shape its profile (frame rate and its source, ``skip_frames``)
   unchanged -> kept without reading it;
 * **size or mtime changed** but the same SHA-256 -> kept, stat updated
@@ -266,6 +266,7 @@ class _Task:
     may_keep: bool
     up_axis: str | None  # None: the file's own (formats that say theirs)
     hop: int | None = None  # the window hop in frames, once known (:func:`_profile_options`)
+    inode: int | None = None
 
 
 def _same_options(prev: dict[str, Any], want: _Want) -> bool:
@@ -316,12 +317,13 @@ def _base_row(t: _Task, label: str | None, asf_sha256: str | None = None) -> dic
     asf = t.asf
     return {
         "path": t.found.path,
-        "name": Path(t.found.path).stem,
+        "name": os.path.splitext(os.path.basename(t.found.path))[0],  # Path.stem, without a Path per row
         "root": t.found.root,
         "format": t.found.format,
         "label": label,
         "size": t.size,
         "mtime_ns": t.mtime_ns,
+        "inode": t.inode,
         "asf": asf.path if asf else None,
         "asf_size": asf.size if asf else None,
         "asf_mtime_ns": asf.mtime_ns if asf else None,
@@ -721,6 +723,84 @@ def load_previous(out: Path, *, rebuild: bool = False) -> PreviousLibrary:
     )
 
 
+#: Columns a rerun reads to decide that nothing changed (no energy arrays, no windows blocks).
+_STAT_COLUMNS = [c for c in _store.COLUMNS if c not in (*_store.ARRAY_COLUMNS, "mean_rotation", "heading")]
+
+
+def load_previous_stats(out: Path) -> tuple[PreviousLibrary, dict[str, Any]] | None:
+    """The library at ``out`` without its arrays (every other column, the skeletons as stored dicts) and
+    its settings, with each entry's window hop from the windows file's ``path``/``sha256``/``hop_seconds``
+    columns: what :func:`plan` needs to see that nothing changed. None when there is none, or it cannot
+    be read so (the full :func:`load_previous` then says why)."""
+    if not out.exists():
+        return None
+    try:
+        table, meta, skeletons = _store.read_library_file(out, columns=_STAT_COLUMNS)
+        racy_after = out.stat().st_mtime_ns - int(RACY_SECONDS * 1e9)
+    except (FMDistanceError, OSError):
+        return None
+    base = Path(absolute(out)).parent
+    rows: dict[str, dict[str, Any]] = {}
+    for r in table.to_pylist():
+        for c in _store.PATH_COLUMNS:
+            r[c] = _store.load_path(r[c], base)
+        rows[r["path"]] = r
+    hops = _stored_window_hops(out, base)
+    for path, r in rows.items():
+        hit = hops.get(path)
+        if hit is not None and r.get("status") == "ok" and hit[0] == r.get("sha256"):
+            r["window_hop"] = hit[1]
+    prev = PreviousLibrary(rows=rows, skeletons=skeletons, same_code=meta.get("fmdistance") == __version__,
+                           racy_after=racy_after)  # fmt: skip
+    return prev, dict(meta.get("settings") or {})
+
+
+def _stored_window_hops(out: Path, base: Path) -> dict[str, tuple[str | None, float]]:
+    """path -> (sha256, hop seconds) of the entries that have window blocks (three small columns read)."""
+    import pyarrow.parquet as pq
+
+    target = _windows.windows_path(out)
+    if not target.exists():
+        return {}
+    try:
+        t = pq.read_table(target, columns=["path", "sha256", "hop_seconds"])
+    except Exception:  # noqa: BLE001 - a damaged windows file: the full run redoes the windows
+        return {}
+    paths = [_store.load_path(p, base) for p in t.column("path").to_pylist()]
+    return dict(zip(paths, zip(t.column("sha256").to_pylist(), t.column("hop_seconds").to_pylist(), strict=True),
+                    strict=True))  # fmt: skip
+
+
+#: Columns of an entry a run works out without reading the file: equal to the stored ones, nothing to write.
+_RUN_COLUMNS = ("path", "name", "root", "format", "label", "size", "mtime_ns", "inode", "asf", "asf_size",
+                "asf_mtime_ns", "asf_sha256", "skip_frames", "up_axis", "metadata", "humanoid", "rig")  # fmt: skip
+
+
+def _nothing_changed(todo: IndexPlan, previous: PreviousLibrary, settings: Mapping[str, Any], stored: Mapping,
+                     options: IndexOptions, found: list[FoundFile], report: IndexReport) -> bool:  # fmt: skip
+    """Whether the library already is the one this run would write: the same settings, no file to read,
+    none gone, and every entry's stat, label, metadata and rig columns as stored (``todo.rows`` get them)."""
+    if todo.tasks or todo.removed or todo.failed_now or set(todo.rows) != set(previous.rows):
+        return False
+    if json.loads(json.dumps(settings, sort_keys=True, default=str)) != stored:
+        return False
+    metadata = {f.path: options.metadata_of(f) for f in found}
+    rows = list(todo.rows.values())
+    for r in rows:
+        r["metadata"] = metadata.get(r["path"])
+    try:
+        skeletons = {k: _store.skeleton_from_dict(d) for k, d in previous.skeletons.items()}
+        notes = add_rig_columns(rows, skeletons, body_map=options.body_map, unmapped=options.unmapped)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError):
+        return False  # damaged skeletons: the full run says so
+    for r in rows:
+        old = previous.rows[r["path"]]
+        if any(r.get(c) != old.get(c) for c in _RUN_COLUMNS):
+            return False
+    report.notes.extend(notes)
+    return True
+
+
 @dataclass
 class IndexPlan:
     """What a run will do with each file found."""
@@ -762,13 +842,13 @@ def plan(found: list[FoundFile], previous: PreviousLibrary, options: IndexOption
         up_f = options.up_axis if f.format in _UP_FROM_OPTION else None  # .npz and .c3d keep their own
         prev = prev_rows.get(f.path)
         try:
-            s = os.stat(f.path)
+            s = os.stat(f.path)  # now, not at the scan: the plan is made from the files as they are
         except OSError as e:
             t = _Task(f, None, None, want, asf, prev, False, up_f)  # type: ignore[arg-type]
             out.rows[f.path] = _failed_row(t, label, e, None)
             out.failed_now += 1
             continue
-        t = _Task(f, s.st_size, s.st_mtime_ns, want, asf, prev, False, up_f)
+        t = _Task(f, s.st_size, s.st_mtime_ns, want, asf, prev, False, up_f, inode=s.st_ino)
         if prev is None or (prev.get("status") == "failed" and options.retry_failed):
             out.tasks.append((t, label))
             continue
@@ -776,6 +856,8 @@ def plan(found: list[FoundFile], previous: PreviousLibrary, options: IndexOption
             out.tasks.append((t, label))
             continue
         stat_same = (prev.get("size"), prev.get("mtime_ns")) == (t.size, t.mtime_ns) and prev.get("sha256")
+        if prev.get("inode") is not None and t.inode is not None and prev["inode"] != t.inode:
+            stat_same = False  # replaced by another file of the same size and mtime (a copy, a restore)
         racy = previous.racy_after is not None and t.mtime_ns >= previous.racy_after
         if stat_same and not racy:
             out.rows[f.path] = _kept_row(prev, t, label)
@@ -1139,6 +1221,13 @@ def index_library(
     with LibraryLock(out, wait=wait, on_wait=on_wait):
         for tmp in remove_stale_temporaries(out):
             report.notes.append(f"removed {tmp.name}, a temporary file left by an earlier run that was killed")
+        quick = None if options.rebuild else load_previous_stats(out)
+        if quick is not None:  # a stat-only look first: a rerun where nothing changed reads no array
+            todo = plan(found, quick[0], options)
+            if _nothing_changed(todo, quick[0], options.settings, quick[1], options, found, report):
+                _finish_report(report, roots, found, todo, quick[0], options, labels)
+                report.seconds = time.perf_counter() - t0
+                return report
         previous = load_previous(out, rebuild=options.rebuild)
         todo = plan(found, previous, options)
         check_removals(previous, todo.removed, roots, prune=options.prune)
@@ -1177,9 +1266,21 @@ def index_library(
         for r in rows:  # the label CSV's other columns, as this run's labels
             r["metadata"] = metadata.get(r["path"])
         report.notes.extend(add_rig_columns(rows, skeletons, body_map=options.body_map, unmapped=options.unmapped))
-        report.flagged = _checks.flagged_rows(rows)
-        labelling = bool(options.label_map) or options.label_rx is not None or labels is not None
-        collect_problems(report, roots, found, rows, options.label_map, labelling=labelling)
+        _report_problems(report, roots, found, rows, options, labels)
         store(rows, skeletons, options.settings, out, part_rows)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _report_problems(report: IndexReport, roots, found: list[FoundFile], rows: list[dict[str, Any]],
+                     options: IndexOptions, labels) -> None:  # fmt: skip
+    report.flagged = _checks.flagged_rows(rows)
+    labelling = bool(options.label_map) or options.label_rx is not None or labels is not None
+    collect_problems(report, roots, found, rows, options.label_map, labelling=labelling)
+
+
+def _finish_report(report: IndexReport, roots, found: list[FoundFile], todo: IndexPlan, previous: PreviousLibrary,
+                   options: IndexOptions, labels) -> None:  # fmt: skip
+    """The report of a run that found nothing to change (the library is left as it is, not rewritten)."""
+    rows, _ = merge(todo, [], previous, report)
+    _report_problems(report, roots, found, rows, options, labels)

@@ -82,6 +82,14 @@ def _zip_names(path: str) -> list[str]:
         return []
 
 
+def _rel(path: str, top: str) -> str:
+    """``path`` (found under ``top``) relative to it, with ``/`` separators."""
+    prefix = top.rstrip(os.sep) + os.sep
+    if os.sep == "/" and path.startswith(prefix):
+        return path[len(prefix) :]  # os.walk joins under top: no normalising needed
+    return Path(os.path.relpath(path, top)).as_posix()
+
+
 def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFile], list[str]]:
     """The motion files under ``roots`` (``.amc``, ``.bvh``, ``.npz``, ``.c3d``, also compressed,
     see :data:`MOTION_SUFFIXES`), and notes on folders that could not be read and files skipped.
@@ -150,6 +158,5 @@ def find_motion_files(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFil
                 if reason is not None:
                     notes.append(f"{show_path(path)}: skipped, {reason}")
                     continue
-                rel = Path(os.path.relpath(path, top)).as_posix()
-                seen.setdefault(path, FoundFile(path, top, rel, fmt))
+                seen.setdefault(path, FoundFile(path, top, _rel(path, top), fmt))
     return sorted(seen.values(), key=lambda f: f.path), notes

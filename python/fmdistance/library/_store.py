@@ -81,6 +81,7 @@ COLUMNS: dict[str, pa.DataType] = {
     "duration": _F,
     "size": _I,
     "mtime_ns": _I,
+    "inode": _I,  # the file's inode when indexed (a stat-only rerun check; null: not known)
     "sha256": _S,
     "asf": _S,  # AMC only: the skeleton file used (stored like path), null for the standard layout
     "asf_size": _I,
@@ -111,7 +112,7 @@ ARRAY_COLUMNS = ("euler", "quaternion", "mean_pose")
 #: Columns added since format version 1 first appeared: a file without them reads with nulls.
 OPTIONAL_COLUMNS = (
     "humanoid", "rig", "glitch_frames", "glitch_events", "glitch_score", "skipped_frames", "bind_pose_frames",
-    "body_root", "root_energy_x", "root_energy_y", "root_energy_z", "mean_rotation", "heading", "metadata",
+    "body_root", "root_energy_x", "root_energy_y", "root_energy_z", "mean_rotation", "heading", "metadata", "inode",
 )  # fmt: skip
 PATH_COLUMNS = ("path", "root", "asf")
 #: Columns a file must have to be read (the rest read as nulls when absent).
@@ -182,9 +183,11 @@ def store_path(p: str | None, base: Path) -> str | None:
     """``p`` (absolute) relative to ``base`` as POSIX text when under it, else absolute."""
     if p is None:
         return None
-    p, top = str(p), str(base).rstrip("/") + "/"
-    if os.sep == "/" and p.startswith(top) and not p.endswith("/") and "/." not in p and "//" not in p:
-        return p[len(top) :]  # the common case (normalised paths under the folder), without a Path per row
+    p, b = str(p), str(base)
+    if os.sep == "/" and p.startswith("/") and os.path.normpath(p) == p and os.path.normpath(b) == b:
+        # the common case (normalised absolute paths), without a Path per row
+        top = b.rstrip("/") + "/"
+        return "." if p == b else p[len(top) :] if p.startswith(top) else p
     try:
         return Path(p).relative_to(base).as_posix()
     except ValueError:
@@ -194,6 +197,8 @@ def store_path(p: str | None, base: Path) -> str | None:
 def load_path(p: str | None, base: Path) -> str | None:
     if p is None:
         return None
+    if os.sep == "/":  # string work: no Path per row
+        return p if p.startswith("/") else os.path.normpath(f"{base}/{p}")
     q = Path(p)
     return str(q) if q.is_absolute() else os.path.normpath(base / q)
 
