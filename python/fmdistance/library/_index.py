@@ -750,8 +750,9 @@ def load_previous_stats(out: Path) -> tuple[PreviousLibrary, dict[str, Any]] | N
         hit = hops.get(path)
         if hit is not None and r.get("status") == "ok" and hit[0] == r.get("sha256"):
             r["window_hop"] = hit[1]
-    prev = PreviousLibrary(rows=rows, skeletons=skeletons, same_code=meta.get("fmdistance") == __version__,
-                           racy_after=racy_after)  # fmt: skip
+    # an older layout (format version) is written anew even when nothing else changed
+    same = meta.get("fmdistance") == __version__ and meta.get("version") == _store.FORMAT_VERSION
+    prev = PreviousLibrary(rows=rows, skeletons=skeletons, same_code=same, racy_after=racy_after)
     return prev, dict(meta.get("settings") or {})
 
 
@@ -780,7 +781,7 @@ def _nothing_changed(todo: IndexPlan, previous: PreviousLibrary, settings: Mappi
                      options: IndexOptions, found: list[FoundFile], report: IndexReport) -> bool:  # fmt: skip
     """Whether the library already is the one this run would write: the same settings, no file to read,
     none gone, and every entry's stat, label, metadata and rig columns as stored (``todo.rows`` get them)."""
-    if todo.tasks or todo.removed or todo.failed_now or set(todo.rows) != set(previous.rows):
+    if not previous.same_code or todo.tasks or todo.removed or todo.failed_now or set(todo.rows) != set(previous.rows):
         return False
     if json.loads(json.dumps(settings, sort_keys=True, default=str)) != stored:
         return False
