@@ -132,3 +132,19 @@ def test_large_norm_outliers_do_not_hide_near_neighbours(blocks):
     X[17] *= 1e6
     got = nearest(X, X, 2, exclude_self=True)
     np.testing.assert_array_equal(got[0], brute(X, X, 2, exclude_self=True)[0])
+
+
+@pytest.mark.parametrize("k", [1, 2, 4])
+@pytest.mark.parametrize("grouped", [False, True])
+def test_a_library_of_repeated_takes_settles_on_its_first_copies(blocks, k, grouped):
+    """Each take many times over (a set indexed again and again): a query whose k nearest are exact copies
+    stops being screened, and its neighbours are still the lowest-index copies."""
+    rng = np.random.default_rng(11 + k)
+    base = rng.normal(size=(9, 4))
+    X = base[rng.integers(0, 9, size=90)]
+    X[::7] += 1e-9 * rng.normal(size=X[::7].shape)  # near-ties beside the exact copies
+    gx = (np.arange(90) % 4) if grouped else None
+    got = nearest(X, X, k, exclude_self=True, groups=gx)
+    want = brute(X, X, k, exclude_self=True, gx=gx, gq=gx)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])

@@ -174,47 +174,53 @@ class ExactIndex:
             best_i = np.full((m, kk), n, dtype=np.int64)
             G = np.empty(m * min(_BX, n), dtype=np.float32)
             for c0 in range(0, n, _BX):
+                # a query whose kk nearest are all at distance 0 (exact copies) is settled: the rows of later
+                # blocks have higher indices, so they lose the ties; only the others are screened
+                rows = np.flatnonzero(best_d[:, kk - 1] > 0.0)
+                if not len(rows):
+                    break
+                full = len(rows) == m
+                mr = len(rows)
                 b = min(_BX, n - c0)
-                g = G[: m * b].reshape(m, b)  # contiguous, so the product writes into it
+                g = G[: mr * b].reshape(mr, b)  # contiguous, so the product writes into it
                 if few:  # lower bounds of the squared distances
-                    np.matmul(q32, np.asarray(X[c0 : c0 + b], dtype=np.float32).T, out=g)
+                    np.matmul(q32 if full else q32[rows], np.asarray(X[c0 : c0 + b], dtype=np.float32).T, out=g)
                     g *= -2.0
                     g += xxlo[None, c0 : c0 + b]
-                    g += qqlo[:, None]
+                    g += (qqlo if full else qqlo[rows])[:, None]
                 else:
-                    np.matmul(qa, aug[c0 : c0 + b].T, out=g)
+                    np.matmul(qa if full else qa[rows], aug[c0 : c0 + b].T, out=g)
                 if exclude_self:
-                    a = np.arange(m)
-                    j = s + a - c0
+                    j = s + rows - c0
                     ok = (j >= 0) & (j < b)
-                    g[a[ok], j[ok]] = np.inf
+                    g[np.flatnonzero(ok), j[ok]] = np.inf
                 if gx is not None:
-                    g[gq[s : s + m, None] == gx[None, c0 : c0 + b]] = np.inf
+                    g[gq[s + rows, None] == gx[None, c0 : c0 + b]] = np.inf
 
-                def fold(r, c, s=s, c0=c0, q=q, best_d=best_d, best_i=best_i):
-                    _fold(q, X, best_d, best_i, r, c + c0, kk, s, exclude_self, gq, gx)
+                def fold(r, c, s=s, c0=c0, q=q, best_d=best_d, best_i=best_i, rows=rows):
+                    _fold(q, X, best_d, best_i, rows[r], c + c0, kk, s, exclude_self, gq, gx)
 
                 if kk == 1:
                     # the block's nearest by the lower bound, then any other pair within the error band
                     jmin = g.argmin(axis=1)
-                    lo = g[np.arange(m), jmin]
-                    hit = np.flatnonzero(lo <= best_d[:, 0])
+                    lo = g[np.arange(mr), jmin]
+                    hit = np.flatnonzero(lo <= best_d[rows, 0])
                     if not len(hit):
                         continue
                     fold(hit, jmin[hit])
                     g[hit, jmin[hit]] = np.inf  # (a copy of the hit rows would cost more than a pass over all)
-                    near = hit[g.min(axis=1)[hit] <= best_d[hit, 0]]
+                    near = hit[g.min(axis=1)[hit] <= best_d[rows[hit], 0]]
                     if len(near):
-                        r, c = np.nonzero(g[near] <= best_d[near, 0][:, None])
+                        r, c = np.nonzero(g[near] <= best_d[rows[near], 0][:, None])
                         fold(near[r], c)
                     continue
-                thr = best_d[:, kk - 1].copy()
+                thr = best_d[rows, kk - 1].copy()
                 open_ = np.flatnonzero(~np.isfinite(thr))  # rows with fewer than kk neighbours so far
                 if len(open_):
                     # an upper bound of the kk-th distance from this block: its kk-th lower bound plus the error band
                     kth = np.partition(g[open_], kk - 1, axis=1)[:, kk - 1]
                     xmax = float(self.xx[c0 : c0 + b].max())
-                    thr[open_] = np.minimum(thr[open_], kth + 2.0 * eps * (qq[open_] + xmax))
+                    thr[open_] = np.minimum(thr[open_], kth + 2.0 * eps * (qq[rows[open_]] + xmax))
                 lo = g.min(axis=1)
                 hit = np.flatnonzero(lo <= thr)  # rows where some pair of the block can enter the top kk
                 if len(hit):
