@@ -16,9 +16,19 @@ shared CMU files (warm page cache, MB = 10**6 bytes of file on disk, median of `
 * ``numpy``: a NumPy ``loadtxt`` reader (BVH: ``np.loadtxt`` after ``Frame Time:``; AMC: lines split
   in Python, see ``bench_read_profile.py``), as the yardstick the figures are divided by.
 
+* ``rerun``: ``index`` again on the library just written, nothing changed (a stat-only look at the
+  library, nothing rewritten), in process (seconds and CPU seconds) and as a CLI subprocess (wall);
+* ``startup``: ``python -c "import fmdistance.cli"`` and ``python -m fmdistance --version`` (wall);
+* ``--generate N``: instead of the shared files as they are, N BVH files made in a temporary folder
+  from the shared CMU BVH files (each a copy with a few leading frames dropped and 200-500 frames
+  kept, so every file has its own content and hash), the size of a studio's take folder;
+* ``--profile``: a cProfile of one in-process ``index`` run (CPU-time clock, the core called in the
+  calling thread so that the profile sees it): the share of the run spent in the native core.
+
 Run from the repository root::
 
     PYTHONPATH=python .venv/bin/python bench/bench_index.py [--data ../shared/data/cmu] [--jobs 2] [--repeat 3]
+    PYTHONPATH=python .venv/bin/python bench/bench_index.py --generate 3000 --only bvh --profile
 """
 
 from __future__ import annotations
@@ -128,6 +138,99 @@ def numpy_pass(files: list[Path], reader) -> float:
     return time.perf_counter() - t0
 
 
+def generate_bvh(src_root: Path, out: Path, n: int, seed: int = 0) -> Path:
+    """``n`` BVH files under ``out`` made from the BVH files under ``src_root``: each a copy of one with
+    0-5 leading frames dropped and 200-500 frames kept (its own content), 40 to a folder."""
+    import random
+
+    src = _files(src_root, ".bvh")
+    if not src:
+        raise SystemExit(f"no BVH files under {src_root} to generate from")
+    texts = [p.read_text() for p in src]
+    rnd = random.Random(seed)
+    for i in range(n):
+        head, _, motion = texts[i % len(texts)].partition("MOTION")
+        lines = motion.split("\n")
+        frames = [ln for ln in lines[3:] if ln.strip()]
+        k = rnd.randint(0, 5)
+        frames = frames[k : k + rnd.randint(200, 500)]
+        d = out / f"s{i % 40:02d}"
+        d.mkdir(parents=True, exist_ok=True)
+        body = "\n".join([lines[0], f"Frames: {len(frames)}", lines[2], *frames])
+        (d / f"take_{i:05d}.bvh").write_text(head + "MOTION" + body + "\n")
+    return out
+
+
+def rerun(root: Path, jobs: int, repeat: int, cli: bool) -> dict[str, list[float]]:
+    """Seconds (and CPU seconds) of ``index`` runs with nothing changed, on a library written first."""
+    from fmdistance.library import index_library
+
+    out: dict[str, list[float]] = {"rerun_api_s": [], "rerun_api_cpu_s": [], "rerun_cli_s": []}
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        lib = Path(tmp) / "lib.fmd"
+        index_library([root], lib, jobs=jobs)
+        time.sleep(RACY_WAIT)  # past the racy window of the write, as any later rerun is
+        written = lib.stat().st_mtime_ns
+        for _ in range(repeat):
+            c0 = time.process_time()
+            rep = index_library([root], lib, jobs=jobs)
+            out["rerun_api_cpu_s"].append(time.process_time() - c0)
+            out["rerun_api_s"].append(rep.seconds)
+            if cli:
+                t0 = time.perf_counter()
+                cmd = [sys.executable, "-m", "fmdistance", "index", str(root), "-o", str(lib), "--jobs", str(jobs)]
+                subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                out["rerun_cli_s"].append(time.perf_counter() - t0)
+        out["rewritten"] = [float(lib.stat().st_mtime_ns != written)]
+    return out
+
+
+#: Seconds a rerun waits after the first write (``_index.RACY_SECONDS`` and a margin).
+RACY_WAIT = 2.5
+
+
+def startup(repeat: int) -> dict[str, list[float]]:
+    """Wall seconds of a Python start that imports the CLI, and of ``fmdistance --version``."""
+    out: dict[str, list[float]] = {"import_cli_s": [], "version_s": [], "python_s": []}
+    for _ in range(repeat):
+        for key, args in (("python_s", ["-c", "pass"]), ("import_cli_s", ["-c", "import fmdistance.cli"]),
+                          ("version_s", ["-m", "fmdistance", "--version"])):  # fmt: skip
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, *args], check=True, stdout=subprocess.DEVNULL)
+            out[key].append(time.perf_counter() - t0)
+    return out
+
+
+def profile_split(root: Path, jobs: int) -> tuple[float, float, list[tuple[str, float]]]:
+    """(total, core) CPU seconds of one ``index`` run under cProfile, and the core's calls by time.
+
+    The clock is the process's CPU time and the core is called in the calling thread (``_batch._PREFETCH``
+    off), so that the profile sees every core call; other load on the machine moves it little.
+    """
+    import cProfile
+    import pstats
+
+    from fmdistance.library import _batch, index_library
+
+    old = _batch._PREFETCH
+    _batch._PREFETCH = False
+    pr = cProfile.Profile(time.process_time)
+    try:
+        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            pr.enable()
+            index_library([root], Path(tmp) / "lib.fmd", jobs=jobs)
+            pr.disable()
+    finally:
+        _batch._PREFETCH = old
+    st = pstats.Stats(pr)
+    total = sum(v[2] for v in st.stats.values())  # type: ignore[attr-defined]
+    core = [(k[2], v[2]) for k, v in st.stats.items() if "fmdistance._core" in k[2]]  # type: ignore[attr-defined]
+    core.sort(key=lambda kv: -kv[1])
+    return total, sum(v for _, v in core), core
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
@@ -136,10 +239,18 @@ def main() -> None:
     ap.add_argument("--no-cli", action="store_true", help="skip the subprocess runs")
     ap.add_argument("--only", choices=("bvh", "amc"), help="one format only")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--generate", type=int, metavar="N", help="N generated BVH files instead of the shared ones")
+    ap.add_argument("--profile", action="store_true", help="also a cProfile of one run: the core's share")
     a = ap.parse_args()
-    results: dict = {"jobs": a.jobs, "repeat": a.repeat, "cores": os.cpu_count()}
+    results: dict = {"jobs": a.jobs, "repeat": a.repeat, "cores": os.cpu_count(), "load": os.getloadavg()}
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (other work on it counts)")
     sets = {"bvh": (a.data / "bvh", ".bvh", core_bvh, numpy_read_bvh),
             "amc": (a.data / "asfamc", ".amc", core_amc, numpy_read_amc)}  # fmt: skip
+    gen_tmp = None
+    if a.generate:
+        gen_tmp = tempfile.TemporaryDirectory(prefix="fmd-bench-")
+        root = generate_bvh(a.data / "bvh", Path(gen_tmp.name) / "takes", a.generate)
+        sets = {"bvh": (root, ".bvh", core_bvh, numpy_read_bvh)}
     med = statistics.median
     for name, (root, ext, core, reader) in sets.items():
         if a.only and name != a.only:
@@ -167,6 +278,7 @@ def main() -> None:
                     r.setdefault(key, []).append(wall)
                     cpu.setdefault(key, []).append(time.process_time() - c0)
         r["cpu_s"] = cpu
+        r.update(rerun(root, a.jobs, a.repeat, cli=not a.no_cli))
         np_rate = mb / med(r["numpy_s"])
         print(f"{name}: {len(files)} files, {mb:.1f} MB; jobs {a.jobs}; median of {a.repeat}")
         rows = [("index (in process, IndexReport.seconds)", "index_api_s"),
@@ -185,7 +297,24 @@ def main() -> None:
                     r[key.replace("_s", "_cpu_mb_per_s")] = c_rate
                     line += f"   (CPU time: {c_rate:6.1f} MB/s, x{c_rate / c_np:4.1f} numpy)"
                 print(line)
+        np_s = med(r["numpy_s"])
+        print(f"  {'index rerun, nothing changed (in process)':58s} {med(r['rerun_api_s']):7.3f} s  "
+              f"(CPU {med(r['rerun_api_cpu_s']):.3f} s; numpy read of the files {np_s:.2f} s, "
+              f"x{np_s / med(r['rerun_api_s']):.0f}; library rewritten: {bool(r['rewritten'][0])})")  # fmt: skip
+        if r["rerun_cli_s"]:
+            print(f"  {'index rerun, nothing changed (CLI subprocess, wall)':58s} {med(r['rerun_cli_s']):7.3f} s")
+        if a.profile:
+            total, core_s, calls = profile_split(root, a.jobs)
+            r["profile"] = {"total_cpu_s": total, "core_cpu_s": core_s}
+            print(f"  cProfile of index (CPU clock): {total:.2f} s, the native core {core_s:.2f} s = "
+                  f"{100 * core_s / total:.0f}% ({', '.join(f'{n.split()[-1][:-1]} {v:.2f} s' for n, v in calls)})")
         results[name] = r
+    st = startup(a.repeat)
+    results["startup"] = st
+    print(f"start-up (wall): python {med(st['python_s']):.3f} s, import fmdistance.cli "
+          f"{med(st['import_cli_s']):.3f} s, fmdistance --version {med(st['version_s']):.3f} s")
+    if gen_tmp is not None:
+        gen_tmp.cleanup()
     if a.json:
         a.json.write_text(json.dumps(results, indent=2))
 

@@ -26,7 +26,6 @@ import numpy as np
 
 from .. import _core
 from ..errors import FMDistanceError, FMDistanceWarning
-from ..glitch import to_radians
 from ..io import _native, _open
 from ..io._rate import check_fps as _check_fps
 from ..io.amc import amc_skeleton, angle_scale_unit, resolve_fps
@@ -83,6 +82,8 @@ class _Specs:
     def amc_index(self, skel_asf, up: str) -> tuple[int, Any]:
         key = id(skel_asf)
         if key not in self._amc_ix:
+            from ..glitch import to_radians
+
             skel = skel_asf.skeleton
             rotation, scale, joints = profile_spec(skel)
             chain = root_chain(skel)

@@ -49,7 +49,6 @@ from typing import Any
 from .. import __version__, _core
 from .. import checks as _checks
 from ..errors import FMDistanceError, MotionFileError
-from ..glitch import glitch_columns
 from ..io._files import open_regular
 from ..io._rate import DEFAULT_FPS, check_fps
 from ..io.amc import find_asf
@@ -457,6 +456,8 @@ def _indexed_row(t: _Task, label: str | None, p, sha: str, glitch: dict[str, Any
     """
     row = _base_row(t, label) | profile_row(p, "") | {"sha256": sha} | _windows.row_windows(p, t.want.window_hop)
     if glitch is None:
+        from ..glitch import glitch_columns  # (pandas: loaded when a file is profiled, not for a rerun)
+
         glitch = glitch_columns(t.found.path, p, asf=t.asf.path if t.asf is not None else None, format=t.found.format)
     row |= glitch
     if t.want.fps_source == "table":
@@ -764,7 +765,7 @@ def _stored_window_hops(out: Path, base: Path) -> dict[str, tuple[str | None, fl
     if not target.exists():
         return {}
     try:
-        t = pq.read_table(target, columns=["path", "sha256", "hop_seconds"])
+        t = pq.ParquetFile(target).read(columns=["path", "sha256", "hop_seconds"])  # (read_table loads pandas)
     except Exception:  # noqa: BLE001 - a damaged windows file: the full run redoes the windows
         return {}
     paths = [_store.load_path(p, base) for p in t.column("path").to_pylist()]

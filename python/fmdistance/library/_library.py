@@ -7,20 +7,23 @@ import json
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from .. import __version__
 from ..checks import decode, encode
 from ..errors import FMDistanceError
 from ..motion import Skeleton
 from ..profile import EnergyProfile
-from ..table import ROOT_COLUMNS, ProfileTable, heading_column, root_columns
 from . import _store
 from ._rig import add_rig_columns
 from ._store import ARRAY_COLUMNS, COLUMNS, FORMAT_NAME, FORMAT_VERSION
+
+if TYPE_CHECKING:  # pandas and the table load when a library is looked at, not for a rerun of index
+    import pandas as pd
+
+    from ..table import ProfileTable
 
 __all__ = ["Library"]
 
@@ -221,6 +224,8 @@ class Library:
     def entries(self) -> pd.DataFrame:
         """One row per file, failed ones included, without the energy arrays."""
         if self._entries is None:
+            import pandas as pd
+
             data = {c: [r[c] for r in self._rows] for c in ENTRY_COLUMNS}
             df = pd.DataFrame(data, columns=ENTRY_COLUMNS)
             for c in _INT_COLUMNS:
@@ -261,6 +266,8 @@ class Library:
 
     def profile(self, i: int) -> EnergyProfile:
         """Entry ``i`` as an :class:`~fmdistance.EnergyProfile` (without per-frame curves)."""
+        from ..table import ROOT_COLUMNS
+
         r = self._rows[i]
         if r["status"] != "ok":
             raise FMDistanceError(f"{r['path']} has no profile: {r['error']}")
@@ -290,6 +297,8 @@ class Library:
         include_failed : bool
             Keep failed entries too (with empty arrays and no skeleton).
         """
+        from ..table import ProfileTable
+
         e = self.entries
         keep = [i for i, r in enumerate(self._rows) if include_failed or r["status"] == "ok"]
         empty = np.zeros(0)
@@ -312,6 +321,8 @@ class Library:
 
     def groups(self) -> pd.DataFrame:
         """One row per skeleton signature: joints, channels, entries, entries per format, labels, humanoid."""
+        import pandas as pd
+
         rows = []
         for sig, skel in self.skeletons.items():
             mine = [r for r in self._rows if r["status"] == "ok" and r["skeleton"] == sig]
@@ -352,6 +363,8 @@ def _skeleton_entry(skel: Skeleton, known: dict[str, Skeleton]) -> tuple[str, di
 
 def profile_row(p: EnergyProfile, key: str) -> dict[str, Any]:
     """The row fields that come from a profile."""
+    from ..table import heading_column, root_columns
+
     return {
         "format": p.format,
         "status": "ok",

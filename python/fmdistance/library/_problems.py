@@ -12,7 +12,6 @@ import os
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from ..table import has_label
 from ._options import candidate_keys
 from ._scan import FoundFile
 from ._store import absolute
@@ -76,6 +75,8 @@ def collect_problems(
         if not used and found:
             example = f"{len(label_map)} keys such as {next(iter(label_map))!r}, files such as {found[0].rel!r}"
             report.warn(LABELS_MATCH_NOTHING, example)
+    if labelling:
+        from ..table import has_label  # pandas, only when labels are checked
     for r in rows:
         ok = r.get("status", "ok") == "ok"
         if labelling and not bool(has_label([r.get("label")])[0]):
