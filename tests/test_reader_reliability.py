@@ -288,15 +288,17 @@ def test_ctrl_c_stops_index_at_once_without_traceback(tmp_path: Path) -> None:
 CTRL_C_CHILD = """
 import sys, threading
 from fmdistance import cli
-from fmdistance.library import _index
-real = _index._process
+from fmdistance.library import _batch, _index
 started = threading.Event()
-def process(*args):
-    if not started.is_set():
-        started.set()
-        print("reading", flush=True)
-    return real(*args)
-_index._process = process
+def say_reading(real):  # the first file read, by the per-file path or the native batch (whichever comes first)
+    def wrapped(*args, **kwargs):
+        if not started.is_set():
+            started.set()
+            print("reading", flush=True)
+        return real(*args, **kwargs)
+    return wrapped
+_index._process = say_reading(_index._process)
+_batch.profile_files = say_reading(_batch.profile_files)
 sys.exit(cli.main(["index", sys.argv[1], "-o", sys.argv[2], "--prune", "--no-progress", "--jobs", "2"]))
 """
 
