@@ -6,8 +6,10 @@ the command line, and approximate (faiss) search, on generated data shaped like 
                                 [--ann-sizes 1000000,10000000] [--dim 62] [--queries 1000]
 
 * ``loo``: ``nearest(X, X, 1, exclude_self=True)`` on clustered 62-dimensional vectors (the size of
-  62-LOG sets, z-normalised), wall time and peak traced memory (numpy reports its buffers to
-  ``tracemalloc``), and the process's peak resident memory.
+  62-LOG sets, z-normalised), 30% of them exact copies of others (``--loo-copies``), wall and CPU
+  time, peak traced memory (numpy reports its buffers to ``tracemalloc``) and the process's peak
+  resident memory, beside a plain NumPy leave-one-out (float64 blocks and argmin) of the same library
+  in the same run; ``--loo-mmap``: the library a memory-mapped float32 ``.npy`` (no NumPy run).
 * ``sweep``: :func:`fmdistance.analysis.sweep` over the 114 feature sets on a table of generated takes
   (profiles of :mod:`fmdistance.datasets.synthetic` motions, jittered per take and channel).
 * ``cli``: wall time of ``python -m fmdistance search ENTRY -l LIB`` in a fresh process, median of
@@ -57,21 +59,64 @@ def peak_rss_mb() -> float:
 
 
 # ------------------------------------------------------------------------------------------ loo
-def bench_loo(sizes: list[int], dim: int) -> None:
+def with_copies(X: np.ndarray, fraction: float, seed: int = 0) -> np.ndarray:
+    """``X`` with ``fraction`` of its rows replaced by exact copies of others (a take indexed twice, a
+    re-export), the copies spread through the library."""
+    if fraction <= 0:
+        return X
+    rng = np.random.default_rng(seed)
+    n = len(X)
+    dst = rng.choice(n, size=int(fraction * n), replace=False)
+    keep = np.setdiff1d(np.arange(n), dst)
+    X[dst] = X[rng.choice(keep, size=len(dst))]
+    return X
+
+
+def numpy_loo(X: np.ndarray, block: int = 1024) -> np.ndarray:
+    """The yardstick: leave-one-out 1-NN in plain NumPy (float64 distances of a block of rows to all, argmin)."""
+    xx = np.einsum("ij,ij->i", X, X)
+    out = np.empty(len(X), dtype=np.int64)
+    for s in range(0, len(X), block):
+        q = X[s : s + block]
+        d = xx[None, :] + np.einsum("ij,ij->i", q, q)[:, None] - 2.0 * (q @ X.T)
+        d[np.arange(len(q)), np.arange(s, s + len(q))] = np.inf
+        out[s : s + len(q)] = d.argmin(axis=1)
+    return out
+
+
+def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int = 100_000,
+              mmap_dir: Path | None = None) -> None:  # fmt: skip
     from fmdistance.search import nearest
 
-    print(f"Leave-one-out 1-NN: nearest(X, X, 1, exclude_self=True), {dim} features, clustered")
-    print(f"  {'entries':>9} {'seconds':>9} {'peak traced MB':>15} {'peak RSS MB':>12}")
+    print(f"Leave-one-out 1-NN: nearest(X, X, 1, exclude_self=True), {dim} features, clustered, "
+          f"{100 * copies:.0f}% of the rows exact copies of others; load average {os.getloadavg()[0]:.1f}")  # fmt: skip
+    print(f"  {'entries':>9} {'seconds':>9} {'CPU s':>8} {'peak traced MB':>15} {'peak RSS MB':>12} "
+          f"{'numpy s':>9} {'x numpy':>8}")  # fmt: skip
     for n in sizes:
-        X = clustered(n, dim, seed=1)
+        X = with_copies(clustered(n, dim, seed=1), copies)
+        if mmap_dir is not None:  # the library memory-mapped, as a library of parts too large to load is
+            mm = np.lib.format.open_memmap(mmap_dir / f"loo{n}.npy", mode="w+", dtype=np.float32, shape=X.shape)
+            mm[:] = X
+            mm.flush()
+            del X, mm
+            X = np.load(mmap_dir / f"loo{n}.npy", mmap_mode="r")
         tracemalloc.start()
         t, c = time.perf_counter(), time.process_time()
-        nearest(X, X, 1, exclude_self=True)
-        dt = time.perf_counter() - t
-        print(f"  {'':>9} (CPU time {time.process_time() - c:.2f} s: the machine's other load does not count)")
+        got, _ = nearest(X, X, 1, exclude_self=True)
+        dt, cpu = time.perf_counter() - t, time.process_time() - c
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        print(f"  {n:>9} {dt:>9.2f} {peak / 2**20:>15.0f} {peak_rss_mb():>12.0f}", flush=True)
+        base = ratio = ""
+        if n <= baseline_max and mmap_dir is None:
+            t = time.perf_counter()
+            ref = numpy_loo(np.asarray(X, dtype=np.float64))
+            nb = time.perf_counter() - t
+            base, ratio = f"{nb:9.2f}", f"{nb / dt:8.1f}"
+            # the yardstick's float64 expansion may pick another of two near-equal neighbours
+            same = float(np.mean(ref == got[:, 0]))
+            ratio += f"  (same neighbour {100 * same:.2f}%)"
+        print(f"  {n:>9} {dt:>9.2f} {cpu:>8.2f} {peak / 2**20:>15.0f} {peak_rss_mb():>12.0f} {base:>9} {ratio}",
+              flush=True)
 
 
 # ------------------------------------------------------------------------------------------ tables
@@ -300,12 +345,17 @@ def main() -> None:
     ap.add_argument("--ann-sizes", default="1000000,10000000")
     ap.add_argument("--dim", type=int, default=62)
     ap.add_argument("--queries", type=int, default=1000)
+    ap.add_argument("--loo-copies", type=float, default=0.3, help="fraction of exact copies in the LOO library")
+    ap.add_argument("--loo-baseline-max", type=int, default=100_000, help="largest LOO size given the NumPy run")
+    ap.add_argument("--loo-mmap", action="store_true", help="the LOO library memory-mapped (float32 .npy)")
     args = ap.parse_args()
     only = set(args.only.split(","))
     ints = lambda s: [int(float(x)) for x in s.split(",") if x]  # noqa: E731
     print(json.dumps({"cpus": os.cpu_count(), "python": sys.version.split()[0]}))
     if "loo" in only:
-        bench_loo(ints(args.loo_sizes), args.dim)
+        with tempfile.TemporaryDirectory() as tmp:
+            bench_loo(ints(args.loo_sizes), args.dim, args.loo_copies, args.loo_baseline_max,
+                      Path(tmp) if args.loo_mmap else None)  # fmt: skip
     if "sweep" in only:
         bench_sweep(args.sweep_takes)
     if "cli" in only:
