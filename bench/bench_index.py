@@ -211,6 +211,7 @@ def profile_split(root: Path, jobs: int) -> tuple[float, float, list[tuple[str, 
     import cProfile
     import pstats
 
+    import fmdistance.glitch  # noqa: F401 - imports are start-up (timed apart), not the run's work
     from fmdistance.library import _batch, index_library
 
     old = _batch._PREFETCH

@@ -38,7 +38,6 @@ def blocks(request, monkeypatch):
         monkeypatch.setattr(_knn, "_BQ", 7)
         monkeypatch.setattr(_knn, "_BX", 11)
         monkeypatch.setattr(_knn, "_FEW", 3)
-        monkeypatch.setattr(_knn, "_TILE", 13)  # the leave-one-out tiles
     return request.param
 
 

@@ -152,9 +152,6 @@ class ExactIndex:
         if not self.finite or not np.isfinite(qq_all).all():
             raise _non_finite()
         eps = self.eps
-        if exclude_self and m_all > _TILE and (Q is X or np.array_equal(Q, X)) and (gx is None or gq is gx
-                                                                                     or np.array_equal(gq, gx)):
-            return self._query_self(kk, gx)  # fmt: skip
         few = m_all <= _FEW  # a few queries: no augmented copy, the library is read once per call anyway
         aug = None if few else self._augmented()
         xxlo = (self.xx * (1.0 - eps)).astype(np.float32) if few else None
@@ -236,114 +233,6 @@ class ExactIndex:
             idx_out[s : s + m] = best_i
             d_out[s : s + m] = np.sqrt(best_d)
         return idx_out, d_out
-
-
-    def _query_self(self, kk: int, gx: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`query` of the library's own rows with ``exclude_self`` (leave-one-out): the distances are
-        symmetric, so each pair of tiles (a, b >= a) is screened once, for the queries of ``a`` against the
-        rows of ``b`` and for those of ``b`` against ``a`` (half the products). Every query meets its
-        candidate tiles in ascending order, so a query settled on exact copies stays settled."""
-        X, n, d, eps = self.X, len(self.X), self.X.shape[1], self.eps
-        aug = self._augmented()
-        xx = self.xx
-        best_d = np.full((n, kk), np.inf)
-        best_i = np.full((n, kk), n, dtype=np.int64)
-        starts = list(range(0, n, _TILE))
-
-        def as_queries(lo: int, hi: int, rows: np.ndarray | None) -> np.ndarray:
-            """``[-2 x, 1, |x|^2 (1 - eps)]`` of rows ``lo + rows`` (all of lo..hi when None)."""
-            x = X[lo:hi] if rows is None else X[lo + rows]
-            qa = np.empty((len(x), d + 2), dtype=np.float32)
-            qa[:, :d] = x
-            qa[:, :d] *= -2.0
-            qa[:, d] = 1.0
-            qa[:, d + 1] = (xx[lo:hi] if rows is None else xx[lo + rows]) * (1.0 - eps)
-            return qa
-
-        def screen(g: np.ndarray, qrows: np.ndarray, c0: int, t: bool = False) -> None:
-            """Folds the pairs of the lower bounds ``g`` (queries ``qrows``, global, along axis 0, or along axis
-            1 with ``t``; x rows c0.. along the other) that can enter the running top ``kk``. ``g`` is only
-            read (the other direction reads it too): one reduction over it, then the queries it leaves."""
-            xa = 0 if t else 1
-            cols = g.shape[xa]
-            thr = best_d[qrows, kk - 1].copy()
-            if kk > 1:
-                open_ = np.flatnonzero(~np.isfinite(thr))  # queries with fewer than kk neighbours so far
-                if len(open_) and cols >= kk:
-                    sub = g[:, open_].T if t else g[open_]
-                    kth = np.partition(sub, kk - 1, axis=1)[:, kk - 1]
-                    xmax = float(xx[c0 : c0 + cols].max())
-                    thr[open_] = np.minimum(thr[open_], kth + 2.0 * eps * (xx[qrows[open_]] + xmax))
-            h = np.flatnonzero(g.min(axis=xa) <= thr)  # queries some pair of the tile can reach
-            if not len(h):
-                return
-            sub = np.ascontiguousarray(g[:, h].T if t else g[h])  # theirs only, one row per query
-            qh = qrows[h]
-            if kk > 1:
-                r, c = np.nonzero(sub <= thr[h, None])
-                _self_fold(X, best_d, best_i, qh[r], c + c0, kk, gx)
-                return
-            # the tile's nearest by the bound, then any other pair within the error band of the distance found
-            jmin = sub.argmin(axis=1)
-            _self_fold(X, best_d, best_i, qh, jmin + c0, kk, gx)
-            sub[np.arange(len(h)), jmin] = np.inf
-            near = np.flatnonzero(sub.min(axis=1) <= best_d[qh, 0])
-            if len(near):
-                r, c = np.nonzero(sub[near] <= best_d[qh[near], 0][:, None])
-                _self_fold(X, best_d, best_i, qh[near[r]], c + c0, kk, gx)
-
-        for ai, a0 in enumerate(starts):
-            a1 = min(a0 + _TILE, n)
-            for b0 in starts[ai:]:
-                b1 = min(b0 + _TILE, n)
-                # queries settled on kk exact copies (distance 0) are not screened again (see query)
-                ra = np.flatnonzero(best_d[a0:a1, kk - 1] > 0.0)
-                rb = np.flatnonzero(best_d[b0:b1, kk - 1] > 0.0) if b0 != a0 else ra
-                if not len(ra) and not len(rb):
-                    continue
-                if b0 == a0:  # the diagonal tile: one direction, the query itself left out
-                    g = np.matmul(as_queries(a0, a1, ra), aug[a0:a1].T)
-                    g[np.arange(len(ra)), ra] = np.inf
-                    if gx is not None:
-                        g[gx[a0 + ra, None] == gx[None, a0:a1]] = np.inf
-                    screen(g, a0 + ra, a0)
-                    continue
-                if len(ra) and len(rb):
-                    g = np.matmul(as_queries(a0, a1, None), aug[b0:b1].T)
-                    if gx is not None:
-                        g[gx[a0:a1, None] == gx[None, b0:b1]] = np.inf
-                    screen(g[ra] if len(ra) < a1 - a0 else g, a0 + ra, b0)
-                    screen(g[:, rb] if len(rb) < b1 - b0 else g, b0 + rb, a0, t=True)
-                elif len(ra):
-                    g = np.matmul(as_queries(a0, a1, ra), aug[b0:b1].T)
-                    if gx is not None:
-                        g[gx[a0 + ra, None] == gx[None, b0:b1]] = np.inf
-                    screen(g, a0 + ra, b0)
-                else:
-                    g = np.matmul(as_queries(b0, b1, rb), aug[a0:a1].T)
-                    if gx is not None:
-                        g[gx[b0 + rb, None] == gx[None, a0:a1]] = np.inf
-                    screen(g, b0 + rb, a0)
-        if np.any(best_i[:, -1] == n):
-            if gx is None:
-                raise _non_finite()
-            best_i[best_i == n] = -1
-        return best_i, np.sqrt(best_d)
-
-
-#: Rows per tile of the leave-one-out search (:meth:`ExactIndex._query_self`): 2048 x 2048 float32 = 16 MB.
-_TILE = 2048
-
-
-def _self_fold(X, best_d, best_i, r, c, kk, gx) -> None:
-    """Exact distances of pairs of the library's own rows (query ``r``, row ``c``, both global), the query
-    itself and its group left out, folded into the running top ``kk``."""
-    keep = r != c
-    if gx is not None:
-        keep &= gx[r] != gx[c]
-    r, c = r[keep], c[keep]
-    if len(r):
-        _merge(best_d, best_i, r, c, _direct_sq_distances(X, X, r, c), kk)
 
 
 def _row_sq_norms(X: np.ndarray) -> np.ndarray:
