@@ -232,6 +232,43 @@ def profile_split(root: Path, jobs: int) -> tuple[float, float, list[tuple[str, 
     return total, sum(v for _, v in core), core
 
 
+def timed_split(root: Path, jobs: int) -> tuple[float, float]:
+    """(total, core) CPU seconds of one ``index`` run without a profiler: the core's calls timed by the
+    process's CPU clock around each (the core called in the calling thread, nothing else running then)."""
+    import fmdistance.glitch  # noqa: F401 - imports are start-up, not the run's work
+    from fmdistance import _core
+    from fmdistance.library import _batch, index_library
+
+    spent = [0.0]
+
+    class Timed:
+        def __getattr__(self, name):
+            f = getattr(_core, name)
+            if not callable(f) or name[0].isupper():
+                return f
+
+            def call(*args, **kwargs):
+                c0 = time.process_time()
+                try:
+                    return f(*args, **kwargs)
+                finally:
+                    spent[0] += time.process_time() - c0
+
+            return call
+
+    old, old_core = _batch._PREFETCH, _batch._core
+    _batch._PREFETCH, _batch._core = False, Timed()
+    try:
+        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            c0 = time.process_time()
+            index_library([root], Path(tmp) / "lib.fmd", jobs=jobs)
+            total = time.process_time() - c0
+    finally:
+        _batch._PREFETCH, _batch._core = old, old_core
+    return total, spent[0]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
@@ -309,6 +346,10 @@ def main() -> None:
             r["profile"] = {"total_cpu_s": total, "core_cpu_s": core_s}
             print(f"  cProfile of index (CPU clock): {total:.2f} s, the native core {core_s:.2f} s = "
                   f"{100 * core_s / total:.0f}% ({', '.join(f'{n.split()[-1][:-1]} {v:.2f} s' for n, v in calls)})")
+            total, core_s = timed_split(root, a.jobs)
+            r["split"] = {"total_cpu_s": total, "core_cpu_s": core_s}
+            print(f"  the same run without a profiler (CPU clock around the core's calls): {total:.2f} s, the core "
+                  f"{core_s:.2f} s = {100 * core_s / total:.0f}%")
         results[name] = r
     st = startup(a.repeat)
     results["startup"] = st

@@ -643,6 +643,8 @@ def main(argv: Sequence[str] | None = None, *, out=None) -> int:
     out = out or sys.stdout
     argv = sys.argv[1:] if argv is None else list(argv)
     first = next((a for a in argv if not a.startswith("-")), None)
+    if first is None and "--version" in argv:
+        first = "profile"  # the version needs no other module's parsers (nor their imports)
     parser = build_parser(first if first in _OWN_COMMANDS else None)
     args = parser.parse_args(argv)
     with warnings.catch_warnings():
