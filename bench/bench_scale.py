@@ -106,6 +106,7 @@ def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int
         dt, cpu = time.perf_counter() - t, time.process_time() - c
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
+        rss = peak_rss_mb()  # before the NumPy run, which holds a block of float64 distances
         base = ratio = ""
         if n <= baseline_max and mmap_dir is None:
             t = time.perf_counter()
@@ -115,7 +116,7 @@ def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int
             # the yardstick's float64 expansion may pick another of two near-equal neighbours
             same = float(np.mean(ref == got[:, 0]))
             ratio += f"  (same neighbour {100 * same:.2f}%)"
-        print(f"  {n:>9} {dt:>9.2f} {cpu:>8.2f} {peak / 2**20:>15.0f} {peak_rss_mb():>12.0f} {base:>9} {ratio}",
+        print(f"  {n:>9} {dt:>9.2f} {cpu:>8.2f} {peak / 2**20:>15.0f} {rss:>12.0f} {base:>9} {ratio}",
               flush=True)
 
 
