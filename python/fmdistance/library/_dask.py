@@ -77,10 +77,32 @@ def _client(scheduler: str, n_workers: int | None):
         cluster = LocalCluster(n_workers=n, threads_per_worker=max(cores // n, 1), processes=True, host="127.0.0.1",
                                dashboard_address=None)  # fmt: skip
         return Client(cluster), cluster
+    _refused(scheduler)
     try:
         return Client(scheduler, timeout="20s"), None
     except (OSError, TimeoutError, ValueError) as e:
         raise FMDistanceError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
+
+
+def _refused(scheduler: str) -> None:
+    """Fails at once for a ``tcp://host:port`` where nothing listens (the client would retry for its
+    whole timeout); other addresses, and hosts that do not answer, are left to the client."""
+    import socket
+    from urllib.parse import urlsplit
+
+    try:
+        u = urlsplit(scheduler)
+        host, port = u.hostname, u.port
+    except ValueError:
+        return
+    if u.scheme != "tcp" or host is None or port is None:
+        return
+    try:
+        socket.create_connection((host, port), timeout=2.0).close()
+    except ConnectionRefusedError as e:
+        raise FMDistanceError(f"cannot reach the Dask scheduler at {scheduler}: {e.strerror or e}") from None
+    except OSError:
+        return  # no answer within the probe's time: the client says more
 
 
 def profile_on_dask(
