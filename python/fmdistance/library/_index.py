@@ -3,7 +3,7 @@
 What a run does, file by file (a file is keyed by its absolute path):
 
 * **new** -> hashed and profiled;
-* **same size and mtime** as stored, its ASF (for an AMC) unchanged and the
+* **same size, mtime and inode** as stored, its ASF (for an AMC) unchanged and the
   options that shape its profile (frame rate and its source, ``skip_frames``)
   unchanged -> kept without reading it;
 * **size or mtime changed** but the same SHA-256 -> kept, stat updated
@@ -49,7 +49,6 @@ from typing import Any
 from .. import __version__, _core
 from .. import checks as _checks
 from ..errors import FMDistanceError, MotionFileError
-from ..glitch import glitch_columns
 from ..io import _formats
 from ..io._files import open_regular
 from ..io._rate import DEFAULT_FPS, check_fps
@@ -278,6 +277,7 @@ class _Task:
     may_keep: bool
     up_axis: str | None  # None: the file's own (formats that say theirs)
     hop: int | None = None  # the window hop in frames, once known (:func:`_profile_options`)
+    inode: int | None = None
 
 
 def _same_options(prev: dict[str, Any], want: _Want) -> bool:
@@ -329,7 +329,8 @@ def _want(
 def _entry_name(path: str) -> str:
     """``walk`` for ``/x/walk.bvh``; ``walk#Run`` for a take of a file of several (``/x/walk.fbx#Run``)."""
     base, take = split_take(path)
-    return Path(base).stem + (f"#{take}" if take is not None else "")
+    stem = os.path.splitext(os.path.basename(base))[0]  # Path.stem, without a Path per row
+    return stem + (f"#{take}" if take is not None else "")
 
 
 def _base_row(t: _Task, label: str | None, asf_sha256: str | None = None) -> dict[str, Any]:
@@ -342,6 +343,7 @@ def _base_row(t: _Task, label: str | None, asf_sha256: str | None = None) -> dic
         "label": label,
         "size": t.size,
         "mtime_ns": t.mtime_ns,
+        "inode": t.inode,
         "asf": asf.path if asf else None,
         "asf_size": asf.size if asf else None,
         "asf_mtime_ns": asf.mtime_ns if asf else None,
@@ -381,17 +383,20 @@ class _Result:
     bytes_read: int = 0
 
 
-def _profile_options(t: _Task) -> dict[str, Any]:
-    """The :func:`fmdistance.profile` options of a task (both the per-file and the batch path use them)."""
-    return {
+def _profile_options(t: _Task, hop: bool = True) -> dict[str, Any]:
+    """The :func:`fmdistance.profile` options of a task (both the per-file and the batch path use them);
+    ``hop=False``: without ``window_hop`` (the batch core works it out from the rate it reads)."""
+    opts = {
         "fps": t.want.fps,
         "asf": t.asf.path if t.asf is not None else None,
         "skip_frames": t.want.skip_frames,
         "up_axis": t.up_axis,
         "format": t.found.format,
-        "window_hop": _task_hop(t),
         "time_base": t.want.time_base,
     }
+    if hop:
+        opts["window_hop"] = _task_hop(t)
+    return opts
 
 
 def _task_hop(t: _Task) -> int:
@@ -473,6 +478,8 @@ def _indexed_row(t: _Task, label: str | None, p, sha: str, glitch: dict[str, Any
     """
     row = _base_row(t, label) | profile_row(p, "") | {"sha256": sha} | _windows.row_windows(p, t.want.window_hop)
     if glitch is None:
+        from ..glitch import glitch_columns  # (pandas: loaded when a file is profiled, not for a rerun)
+
         glitch = glitch_columns(t.found.path, p, asf=t.asf.path if t.asf is not None else None, format=t.found.format)
     row |= glitch
     if t.want.fps_source == "table":
@@ -751,6 +758,85 @@ def load_previous(out: Path, *, rebuild: bool = False) -> PreviousLibrary:
     )
 
 
+#: Columns a rerun reads to decide that nothing changed (no energy arrays, no windows blocks).
+_STAT_COLUMNS = [c for c in _store.COLUMNS if c not in (*_store.ARRAY_COLUMNS, "mean_rotation", "heading")]
+
+
+def load_previous_stats(out: Path) -> tuple[PreviousLibrary, dict[str, Any]] | None:
+    """The library at ``out`` without its arrays (every other column, the skeletons as stored dicts) and
+    its settings, with each entry's window hop from the windows file's ``path``/``sha256``/``hop_seconds``
+    columns: what :func:`plan` needs to see that nothing changed. None when there is none, or it cannot
+    be read so (the full :func:`load_previous` then says why)."""
+    if not out.exists():
+        return None
+    try:
+        table, meta, skeletons = _store.read_library_file(out, columns=_STAT_COLUMNS)
+        racy_after = out.stat().st_mtime_ns - int(RACY_SECONDS * 1e9)
+    except (FMDistanceError, OSError):
+        return None
+    base = Path(absolute(out)).parent
+    rows: dict[str, dict[str, Any]] = {}
+    for r in table.to_pylist():
+        for c in _store.PATH_COLUMNS:
+            r[c] = _store.load_path(r[c], base)
+        rows[r["path"]] = r
+    hops = _stored_window_hops(out, base)
+    for path, r in rows.items():
+        hit = hops.get(path)
+        if hit is not None and r.get("status") == "ok" and hit[0] == r.get("sha256"):
+            r["window_hop"] = hit[1]
+    # an older layout (format version) is written anew even when nothing else changed
+    same = meta.get("fmdistance") == __version__ and meta.get("version") == _store.FORMAT_VERSION
+    prev = PreviousLibrary(rows=rows, skeletons=skeletons, same_code=same, racy_after=racy_after)
+    return prev, dict(meta.get("settings") or {})
+
+
+def _stored_window_hops(out: Path, base: Path) -> dict[str, tuple[str | None, float]]:
+    """path -> (sha256, hop seconds) of the entries that have window blocks (three small columns read)."""
+    import pyarrow.parquet as pq
+
+    target = _windows.windows_path(out)
+    if not target.exists():
+        return {}
+    try:
+        t = pq.ParquetFile(target).read(columns=["path", "sha256", "hop_seconds"])  # (read_table loads pandas)
+    except Exception:  # noqa: BLE001 - a damaged windows file: the full run redoes the windows
+        return {}
+    paths = [_store.load_path(p, base) for p in t.column("path").to_pylist()]
+    return dict(zip(paths, zip(t.column("sha256").to_pylist(), t.column("hop_seconds").to_pylist(), strict=True),
+                    strict=True))  # fmt: skip
+
+
+#: Columns of an entry a run works out without reading the file: equal to the stored ones, nothing to write.
+_RUN_COLUMNS = ("path", "name", "root", "format", "label", "size", "mtime_ns", "inode", "asf", "asf_size",
+                "asf_mtime_ns", "asf_sha256", "skip_frames", "up_axis", "metadata", "humanoid", "rig")  # fmt: skip
+
+
+def _nothing_changed(todo: IndexPlan, previous: PreviousLibrary, settings: Mapping[str, Any], stored: Mapping,
+                     options: IndexOptions, found: list[FoundFile], report: IndexReport) -> bool:  # fmt: skip
+    """Whether the library already is the one this run would write: the same settings, no file to read,
+    none gone, and every entry's stat, label, metadata and rig columns as stored (``todo.rows`` get them)."""
+    if not previous.same_code or todo.tasks or todo.removed or todo.failed_now or set(todo.rows) != set(previous.rows):
+        return False
+    if json.loads(json.dumps(settings, sort_keys=True, default=str)) != stored:
+        return False
+    metadata = {f.path: options.metadata_of(f) for f in found}
+    rows = list(todo.rows.values())
+    for r in rows:
+        r["metadata"] = metadata.get(r["path"])
+    try:
+        skeletons = {k: _store.skeleton_from_dict(d) for k, d in previous.skeletons.items()}
+        notes = add_rig_columns(rows, skeletons, body_map=options.body_map, unmapped=options.unmapped)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError):
+        return False  # damaged skeletons: the full run says so
+    for r in rows:
+        old = previous.rows[r["path"]]
+        if any(r.get(c) != old.get(c) for c in _RUN_COLUMNS):
+            return False
+    report.notes.extend(notes)
+    return True
+
+
 @dataclass
 class IndexPlan:
     """What a run will do with each file found."""
@@ -792,13 +878,13 @@ def plan(found: list[FoundFile], previous: PreviousLibrary, options: IndexOption
         up_f = options.up_axis if f.format in _UP_FROM_OPTION else None  # .npz and .c3d keep their own
         prev = prev_rows.get(f.path)
         try:
-            s = os.stat(split_take(f.path)[0])
+            s = os.stat(split_take(f.path)[0])  # now, not at the scan: the plan is made from the files as they are
         except OSError as e:
             t = _Task(f, None, None, want, asf, prev, False, up_f)  # type: ignore[arg-type]
             out.rows[f.path] = _failed_row(t, label, e, None)
             out.failed_now += 1
             continue
-        t = _Task(f, s.st_size, s.st_mtime_ns, want, asf, prev, False, up_f)
+        t = _Task(f, s.st_size, s.st_mtime_ns, want, asf, prev, False, up_f, inode=s.st_ino)
         if prev is None or (prev.get("status") == "failed" and options.retry_failed):
             out.tasks.append((t, label))
             continue
@@ -806,6 +892,8 @@ def plan(found: list[FoundFile], previous: PreviousLibrary, options: IndexOption
             out.tasks.append((t, label))
             continue
         stat_same = (prev.get("size"), prev.get("mtime_ns")) == (t.size, t.mtime_ns) and prev.get("sha256")
+        if prev.get("inode") is not None and t.inode is not None and prev["inode"] != t.inode:
+            stat_same = False  # replaced by another file of the same size and mtime (a copy, a restore)
         racy = previous.racy_after is not None and t.mtime_ns >= previous.racy_after
         if stat_same and not racy:
             out.rows[f.path] = _kept_row(prev, t, label)
@@ -899,20 +987,26 @@ def profile_batch(
             for t, r in _batch_results(staged, specs, stop, jobs):
                 finished(t, r)
 
-        jobs_ = [{"path": t.found.path} | _profile_options(t) for t, _ in fast]
+        # a BVH's window hop in frames depends on the rate in its header: the core works it out from the
+        # seconds as it reads the file (no header read here); an AMC's is known before
+        jobs_ = [{"path": t.found.path} | _profile_options(t, hop=False) for t, _ in fast]
         up = ups.pop() if len(ups) == 1 else None
-        by_hop: dict[int, list[int]] = {}  # one core call takes one window hop (frames)
-        for i, j in enumerate(jobs_):
-            by_hop.setdefault(j.get("window_hop", 0), []).append(i)
+        by_hop: dict[tuple[int, float], list[int]] = {}  # one core call takes one window hop: (frames, seconds)
+        for i, (t, _) in enumerate(fast):
+            key = (0, t.want.window_hop or 0.0) if t.found.format == "bvh" else (_task_hop(t), 0.0)
+            by_hop.setdefault(key, []).append(i)
         try:
-            for hop, members in by_hop.items():
+            for (hop, hop_s), members in by_hop.items():
 
                 def on_group(ix: list[int], got: list[dict[str, Any]], specs, members=members) -> None:
+                    for i, d in zip(ix, got, strict=True):
+                        t = fast[members[i]][0]
+                        t.hop = int(d["hop"]) if "hop" in d else _task_hop(t)
                     on_batch([members[i] for i in ix], got, specs)
 
                 _batch.run_batches(
                     [jobs_[i] for i in members], [fast[i][0].size or 0 for i in members], threads=jobs, up=up,
-                    cancel=stop.flag, on_batch=on_group, hop=hop,
+                    cancel=stop.flag, on_batch=on_group, hop=hop, hop_s=hop_s,
                 )  # fmt: skip
         except BaseException:
             stop.set()
@@ -1171,6 +1265,13 @@ def index_library(
     with LibraryLock(out, wait=wait, on_wait=on_wait):
         for tmp in remove_stale_temporaries(out):
             report.notes.append(f"removed {tmp.name}, a temporary file left by an earlier run that was killed")
+        quick = None if options.rebuild else load_previous_stats(out)
+        if quick is not None:  # a stat-only look first: a rerun where nothing changed reads no array
+            todo = plan(found, quick[0], options)
+            if _nothing_changed(todo, quick[0], options.settings, quick[1], options, found, report):
+                _finish_report(report, roots, found, todo, quick[0], options, labels)
+                report.seconds = time.perf_counter() - t0
+                return report
         previous = load_previous(out, rebuild=options.rebuild)
         todo = plan(found, previous, options)
         check_removals(previous, todo.removed, roots, prune=options.prune)
@@ -1209,10 +1310,22 @@ def index_library(
         for r in rows:  # the label CSV's other columns, as this run's labels
             r["metadata"] = metadata.get(r["path"])
         report.notes.extend(add_rig_columns(rows, skeletons, body_map=options.body_map, unmapped=options.unmapped))
-        report.notes.extend(_checks.library_notes(rows))
-        report.flagged = _checks.flagged_rows(rows)
-        labelling = bool(options.label_map) or options.label_rx is not None or labels is not None
-        collect_problems(report, roots, found, rows, options.label_map, labelling=labelling)
+        _report_problems(report, roots, found, rows, options, labels)
         store(rows, skeletons, options.settings, out, part_rows)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _report_problems(report: IndexReport, roots, found: list[FoundFile], rows: list[dict[str, Any]],
+                     options: IndexOptions, labels) -> None:  # fmt: skip
+    report.notes.extend(_checks.library_notes(rows))
+    report.flagged = _checks.flagged_rows(rows)
+    labelling = bool(options.label_map) or options.label_rx is not None or labels is not None
+    collect_problems(report, roots, found, rows, options.label_map, labelling=labelling)
+
+
+def _finish_report(report: IndexReport, roots, found: list[FoundFile], todo: IndexPlan, previous: PreviousLibrary,
+                   options: IndexOptions, labels) -> None:  # fmt: skip
+    """The report of a run that found nothing to change (the library is left as it is, not rewritten)."""
+    rows, _ = merge(todo, [], previous, report)
+    _report_problems(report, roots, found, rows, options, labels)

@@ -12,7 +12,6 @@ import os
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from ..table import has_label
 from ._options import candidate_keys
 from ._scan import FoundFile
 from ._store import absolute
@@ -109,6 +108,8 @@ def collect_problems(
     note = rig_count_note(rows)
     if note and hasattr(report, "notes"):
         report.notes.append(note)
+    if labelling:
+        from ..table import has_label  # pandas, only when labels are checked
     for r in rows:
         ok = r.get("status", "ok") == "ok"
         if labelling and not bool(has_label([r.get("label")])[0]):
