@@ -6,6 +6,11 @@ from pathlib import Path
 
 import pytest
 
+try:  # first: ezc3d's SWIG overloads (the C3D writer of test_c3d) fail once faiss's SWIG types register first
+    import ezc3d  # noqa: F401
+except ImportError:  # the C3D tests say so themselves
+    pass
+
 sys.path.insert(0, str(Path(__file__).parent))
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
