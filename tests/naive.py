@@ -423,15 +423,23 @@ def bvh_frame_rate(path) -> float:
     return float(round(fps)) if abs(fps - round(fps)) <= 1e-4 * fps else fps
 
 
-def energy_features_61(x: np.ndarray, rotation, scale, dt: float, up: int = 1) -> np.ndarray:
+def energy_features_61(x: np.ndarray, rotation, scale, dt: float, up: int = 1, *, height: float | None = None,
+                       time_base: str = "seconds") -> np.ndarray:  # fmt: skip
     """61-LOG-cons-nqua features of the frames ``x``: log(1 + E) of each rotation channel's Euler energy,
-    then of the root's horizontal and vertical energy (its translation channels, x y z, up axis ``up``)."""
-    e = profile(x, rotation, scale, [], dt)["euler"]  # Euler energies only: no joints to make quaternions of
+    then of the root's horizontal and vertical energy (its translation channels, x y z, up axis ``up``;
+    in body heights when ``height``, the body's height in file units, is given)."""
+    e = profile(x, rotation, scale, [], dt, time_base=time_base)["euler"]  # Euler energies only: no joints
     rot = np.asarray(rotation, dtype=bool)
+    e = in_body_heights(e, ~rot, height)
     trans = e[~rot][:3]
     vertical = trans[up]
     horizontal = trans.sum() - vertical
     return np.log1p(np.concatenate([e[rot], [horizontal, vertical]]))
+
+
+def filter_frames(dt: float, time_base: str = "seconds") -> int:
+    """M: velocity ``v`` comes from frames ``v .. v + M`` (5 for the paper's filter)."""
+    return len(derivative_taps(dt, time_base)) - 1
 
 
 def z_scale(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -443,22 +451,29 @@ def z_scale(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def subsequence_search(takes, query: np.ndarray, n: int, k: int, *, step: int = 1, exclude=None,
-                       normalise: bool = True) -> list[tuple[int, int, int, float]]:  # fmt: skip
-    """The ``k`` best windows of ``n`` velocities (``n + 5`` frames) of ``takes``, one per event.
+                       normalise: bool = True, time_base: str = "seconds") -> list[tuple[int, int, int, float]]:  # fmt: skip
+    """The ``k`` best windows of ``n`` velocities (``n + M`` frames, M: :func:`filter_frames`) of ``takes``,
+    one per event.
 
-    ``takes``: (frames, rotation, scale, dt) per take; windows start at every ``step``-th frame and
-    a take with fewer than ``n`` velocities is one window, all of it. ``query``: its frames, with
-    the same rotation, scale and dt as the takes. ``exclude``: (take, first velocity, velocity
-    after the last) whose overlapping windows are left out. Two hits of one take start at least
-    ``n`` frames apart (no overlap); the order is distance, then take, then start.
+    ``takes``: (frames, rotation, scale, dt) or (frames, rotation, scale, dt, body height in file units)
+    per take; windows start at every ``step``-th frame and a take with fewer than ``n`` velocities is one
+    window, all of it. ``query``: its frames, with the same rotation, scale, dt (and height) as the takes.
+    ``exclude``: (take, first velocity, velocity after the last) whose overlapping windows are left out.
+    Two hits of one take start at least ``n`` frames apart (no overlap); the order is distance, then take,
+    then start. ``time_base``: the profile's filter, ``"seconds"`` or ``"paper"``.
 
     Returns
     -------
     list of (take, start frame, velocities, distance)
     """
+
+    def features(x, rotation, scale, dt, height=None):
+        return energy_features_61(x, rotation, scale, dt, height=height, time_base=time_base)
+
     windows, feats = [], []
-    for t, (x, rotation, scale, dt) in enumerate(takes):
-        velocities = (len(x) - 5) // step * step
+    for t, (x, rotation, scale, dt, *height) in enumerate(takes):
+        m = filter_frames(dt, time_base)
+        velocities = (len(x) - m) // step * step
         if velocities < 1:
             continue
         if velocities < n:
@@ -467,10 +482,9 @@ def subsequence_search(takes, query: np.ndarray, n: int, k: int, *, step: int = 
             starts, size = range(0, velocities - n + 1, step), n
         for s in starts:
             windows.append((t, s, size))
-            feats.append(energy_features_61(x[s : s + size + 5], rotation, scale, dt))
+            feats.append(features(x[s : s + size + m], rotation, scale, dt, *height))
     feats = np.array(feats)
-    x_q, rotation, scale, dt = query
-    q = energy_features_61(x_q, rotation, scale, dt)
+    q = features(*query)
     mean, sd = z_scale(feats) if normalise else (0.0, 1.0)
     dist = [float(np.sqrt((((f - mean) / sd - (q - mean) / sd) ** 2).sum())) for f in feats]
     order = sorted(range(len(windows)), key=lambda i: (dist[i], windows[i][0], windows[i][1]))

@@ -39,8 +39,11 @@ def _library(d: Path, fps: float, step: int, seconds: list[float], kinds: list[s
 
 
 def _frames(path) -> tuple:
+    """(frames, rotation, scale, dt, body height) of a file, as naive.subsequence_search takes them. The body
+    height (a measure of the rig's rest pose, not of the motion or the search) is the profile's."""
     rotation, scale, _joints = naive.bvh_layout(path)
-    return naive.read_bvh_data(path), rotation, scale, 1.0 / naive.bvh_frame_rate(path)
+    height = fmdistance_profile(path).body_height
+    return naive.read_bvh_data(path), rotation, scale, 1.0 / naive.bvh_frame_rate(path), height
 
 
 def _same(hits, ref, fps: float) -> None:
@@ -56,7 +59,8 @@ def _same(hits, ref, fps: float) -> None:
 @given(
     fps=st.one_of(st.sampled_from([24.0, 30.0, 50.0, 60.0]), st.floats(20.0, 64.0).map(lambda f: round(f, 3))),
     step=st.integers(1, 5),
-    seconds=st.lists(st.floats(0.25, 3.0).map(lambda f: round(f, 3)), min_size=2, max_size=5).map(
+    # 0.4 s or more: every take is longer than the seconds filter's window (0.32 s) and one velocity
+    seconds=st.lists(st.floats(0.4, 3.0).map(lambda f: round(f, 3)), min_size=2, max_size=5).map(
         lambda v: [max(v[0], 1.0), *v[1:]]  # one take of a second or more, the others of any length
     ),
     which=st.integers(0, 4),
@@ -70,7 +74,8 @@ def test_a_piece_of_a_take_matches_the_reference(fps, step, seconds, which, ends
         s, takes = _library(Path(tmp), fps, step, seconds, kinds)
         t = which % len(takes)
         x = takes[t][0]
-        blocks = (len(x) - 5) // step
+        m = naive.filter_frames(takes[t][3])  # velocity v comes from frames v .. v + m
+        blocks = (len(x) - m) // step
         if blocks < 1:
             return
         duration = len(x) / fps
@@ -81,7 +86,7 @@ def test_a_piece_of_a_take_matches_the_reference(fps, step, seconds, which, ends
         # the piece on the grid, as documented: the block nearest each end, at least one block
         ja = int(np.clip(round(a * fps / step), 0, blocks - 1))
         jb = int(np.clip(round(b * fps / step), ja + 1, blocks))
-        if a * fps >= blocks * step + 4:  # starts after the take's last frame with energies
+        if a * fps >= blocks * step + m - 1:  # starts after the take's last frame with energies
             return
         name = s.table_.meta["name"].iloc[t]
         for keep in (False, True):
@@ -92,7 +97,7 @@ def test_a_piece_of_a_take_matches_the_reference(fps, step, seconds, which, ends
                 continue
             assert hits.attrs["query_span"][0] == pytest.approx(ja * step / fps)
             n = (jb - ja) * step
-            q = (x[ja * step : jb * step + 5], *takes[t][1:])
+            q = (x[ja * step : jb * step + m], *takes[t][1:])
             excluded = None if keep else (t, ja * step, jb * step)
             ref = naive.subsequence_search(takes, q, n, k, step=step, exclude=excluded)
             _same(hits, ref, fps)
@@ -105,8 +110,9 @@ def test_a_piece_of_a_take_matches_the_reference(fps, step, seconds, which, ends
 @given(
     fps=st.sampled_from([25.0, 30.0, 48.0]),
     step=st.integers(1, 4),
-    seconds=st.lists(st.floats(0.3, 2.5).map(lambda f: round(f, 3)), min_size=2, max_size=4),
-    query_s=st.floats(0.3, 2.0).map(lambda f: round(f, 3)),
+    # 0.4 s or more: longer than the seconds filter's window (0.32 s) and one velocity
+    seconds=st.lists(st.floats(0.4, 2.5).map(lambda f: round(f, 3)), min_size=2, max_size=4),
+    query_s=st.floats(0.4, 2.0).map(lambda f: round(f, 3)),
     kind=st.sampled_from(KINDS),
 )
 def test_a_query_file_matches_the_reference(fps, step, seconds, query_s, kind) -> None:
@@ -119,7 +125,7 @@ def test_a_query_file_matches_the_reference(fps, step, seconds, query_s, kind) -
         path = write_bvh(d / "query.bvh", make_motion(kind, seed=99, fps=fps, seconds=query_s, glitches=False))
         hits = s.find(str(path), k=4, skip_frames=0)
         q = _frames(path)
-        n = max(1, round((len(q[0]) - 5) / step)) * step
+        n = max(1, round((len(q[0]) - naive.filter_frames(q[3])) / step)) * step
         _same(hits, naive.subsequence_search(takes, q, n, 4, step=step), fps)
         assert hits.attrs["n_excluded"] == 0
 
@@ -138,7 +144,9 @@ def test_ties_go_to_the_earlier_take_then_the_earlier_start(tmp_path: Path) -> N
     s = WindowSearch(refine=False).fit(out)
     takes = [_frames(p) for p in map(str, s.table_.meta["path"])]
     hits = s.find("c@0.2-0.9", k=6)
-    _same(hits, naive.subsequence_search(takes, (takes[2][0][6:32], *takes[2][1:]), 21, 6, exclude=(2, 6, 27)), fps)
+    m = naive.filter_frames(1 / fps)  # velocities 6 .. 26 come from frames 6 .. 26 + m
+    ref = naive.subsequence_search(takes, (takes[2][0][6 : 27 + m], *takes[2][1:]), 21, 6, exclude=(2, 6, 27))
+    _same(hits, ref, fps)
     names = hits["name"].tolist()
     pairs = list(zip(names[0::2], names[1::2], strict=True))
     assert pairs[0] == ("a", "b") and hits["distance"].iloc[0] == hits["distance"].iloc[1]
@@ -151,8 +159,9 @@ def test_window_features_are_the_references(tmp_path: Path) -> None:
 
     path = write_bvh(tmp_path / "kick.bvh", make_motion("kick", seed=3, fps=60.0, seconds=1.5, glitches=False))
     x, cols = compute_features([fmdistance_profile(path)], "61-LOG-cons-nqua-unnorm")
-    frames, rotation, scale, dt = _frames(path)
-    np.testing.assert_allclose(x[0], naive.energy_features_61(frames, rotation, scale, dt), rtol=1e-7, atol=1e-9)
+    frames, rotation, scale, dt, height = _frames(path)
+    ref = naive.energy_features_61(frames, rotation, scale, dt, height=height)
+    np.testing.assert_allclose(x[0], ref, rtol=1e-7, atol=1e-9)
     assert cols[-2:] == ["root_horizontal", "root_vertical"]
 
 
@@ -180,16 +189,18 @@ def test_a_tie_across_starts_goes_to_the_earlier_take(tmp_path: Path) -> None:
     assert two["name"].tolist() == ["a", "b"] and two["start_frame"].tolist() == [18, 8]
     assert two["distance"].iloc[0] == two["distance"].iloc[1]
     takes = [_frames(p) for p in map(str, s.table_.meta["path"])]
-    _same(two, naive.subsequence_search(takes, (takes[0][0][18:44], *takes[0][1:]), 21, 2), fps)
+    m = naive.filter_frames(1 / fps)
+    _same(two, naive.subsequence_search(takes, (takes[0][0][18 : 39 + m], *takes[0][1:]), 21, 2), fps)
 
 
 def test_takes_of_one_block_and_shorter_than_the_query(tmp_path: Path) -> None:
-    """Takes of 1 velocity (6 frames), of a few, and longer than the query: the short ones are one window each."""
+    """Takes of 1 velocity (M + 1 frames), of a few, and longer than the query: the short ones are one window each."""
     fps = 30.0
+    m = naive.filter_frames(1 / fps)  # velocity v comes from frames v .. v + m
     (tmp_path / "takes").mkdir()
-    for name, frames, kind in (("a", 60, "walk"), ("b", 6, "kick"), ("c", 14, "wave")):
-        m = make_motion(kind, seed=len(name) + frames, fps=fps, seconds=3.0, glitches=False)
-        write_bvh(tmp_path / "takes" / f"{name}.bvh", m.__class__(**{**m.__dict__, "channels": m.channels[:frames]}))
+    for name, frames, kind in (("a", 60, "walk"), ("b", m + 1, "kick"), ("c", m + 9, "wave")):
+        mo = make_motion(kind, seed=len(name) + frames, fps=fps, seconds=3.0, glitches=False)
+        write_bvh(tmp_path / "takes" / f"{name}.bvh", mo.__class__(**{**mo.__dict__, "channels": mo.channels[:frames]}))
     out = tmp_path / "lib.fmd"
     index_library([tmp_path / "takes"], out, skip_frames=0, window_hop=1 / fps, progress=False)
     s = WindowSearch(refine=False).fit(out)
@@ -197,7 +208,7 @@ def test_takes_of_one_block_and_shorter_than_the_query(tmp_path: Path) -> None:
     hits = s.find(str(path), k=10, skip_frames=0)
     takes = [_frames(p) for p in map(str, s.table_.meta["path"])]
     q = _frames(path)
-    _same(hits, naive.subsequence_search(takes, q, len(q[0]) - 5, 10), fps)
+    _same(hits, naive.subsequence_search(takes, q, len(q[0]) - m, 10), fps)
     short = hits[hits["name"].isin(["b", "c"])]
     assert sorted(short["name"]) == ["b", "c"] and (short["match"] == "whole take").all()
     assert sorted(round(v * fps) for v in short["length_s"]) == [1, 9]

@@ -95,7 +95,7 @@ class Query:
     entry: int | None = None
     span: tuple[float, float] | None = None
     profile: EnergyProfile | None = None
-    #: Seconds of velocities (frames less the filter's 4 and one difference), what windows are measured in.
+    #: Seconds of velocities (frames less the smoothing window M, ``filter_frames``), what windows are measured in.
     velocity_s: float | None = None
     #: For a piece of an entry: its first block and the block after its last, in the entry's blocks.
     blocks: tuple[int, int] | None = None
@@ -657,7 +657,7 @@ class WindowSearch:
 def _profile_query(p: EnergyProfile, what: str) -> Query:
     root = np.asarray(p.root_energy if p.root_energy is not None else np.zeros(3), dtype=float)
     return Query(np.asarray(p.euler), np.asarray(p.quaternion), root, p.skeleton, p.skeleton, p.up_axis,
-                 float(p.duration), what, profile=p, velocity_s=max(int(p.n_frames) - 5, 1) / float(p.fps))  # fmt: skip
+                 float(p.duration), what, profile=p, velocity_s=max(int(p.n_frames) - (p.filter_frames or 5), 1) / float(p.fps))  # fmt: skip
 
 
 def _suppress(d2: np.ndarray, take: np.ndarray, start: np.ndarray, n: int, k: int, overlap: float) -> np.ndarray:
