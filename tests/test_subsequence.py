@@ -114,8 +114,9 @@ def test_a_take_finds_its_action_in_the_long_take(session) -> None:
     s = WindowSearch().fit(out)
     hits = s.find(str(takes / "bvh" / "kick_00.bvh"), k=10)
     assert (hits["distance"].diff().dropna() >= 0).all()
-    # the window is as long as the query (on the 0.25 s grid), not a length of a fixed set
-    assert hits.attrs["window_s"] == round((hits.attrs["query_duration_s"] - 4 / 120) * 4) / 4
+    # the window is as long as the query's velocities (on the 0.25 s grid), not a length of a fixed set:
+    # its frames from the first to the last (the duration) less the last velocity's M - 1 (LAST) more
+    assert hits.attrs["window_s"] == round((hits.attrs["query_duration_s"] - LAST / 120) * 4) / 4
     # a whole entry: where else it happens (its own take left out), also through MotionSearch.find
     others = fmdistance.MotionSearch().find("kick_00", k=5, library=out, length=2)
     assert len(others) == 5 and "kick_00" not in set(others["name"]) and np.isfinite(others["distance"]).all()
@@ -443,7 +444,7 @@ def test_refined_extents_stay_within_their_bounds(session, query, length) -> Non
     refined = s.find(q, k=8, length=length)
     plain = s.find(q, k=30, length=length, refine=False)
     n = round(refined.attrs["window_s"] / 0.25)
-    qn = round((refined.attrs["query_duration_s"] - (4 / 120 if "@" not in query else 0)) / 0.25)
+    qn = round((refined.attrs["query_duration_s"] - (LAST / 120 if "@" not in query else 0)) / 0.25)
     blocks = (refined["length_s"] / 0.25).round().astype(int)
     whole = refined["match"] == "whole take"
     assert ((blocks >= min(n, qn)) & (blocks <= max(n, 2 * qn)) | whole).all(), (blocks.tolist(), n, qn)
