@@ -199,19 +199,19 @@ def segment(
     rows = []
     segs = []
     last_frame = int(p.skipped_frames) + int(p.n_frames) - 1  # of the file
+    # velocity v is of frames v .. v + M, centred on v + M/2: a boundary at velocity u is at frame u + M/2,
+    # and a segment is labelled on its velocities that do not reach across a boundary into its neighbours
+    half = blocks.filter_frames // 2
     for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
-        nv = (b - a) * blocks.hop_frames
-        e = blocks.euler[a:b].astype(np.float64).sum(axis=0) / nv
-        q = blocks.quaternion[a:b].astype(np.float64).sum(axis=0) / nv
-        r = blocks.root[a:b].astype(np.float64).sum(axis=0) / nv
+        e, q, r, nv = _segment_energies(p, blocks, a, b, half if a > 0 else 0, half if b < bounds[-1] else 0)
         seg = dataclasses.replace(p, euler=e, quaternion=q, root_energy=r, n_frames=nv + blocks.filter_frames,
                                   window_euler=None, window_quaternion=None, window_root=None,
                                   window_hop=0)  # fmt: skip
         segs.append(seg)
-        # a partition of the file's frames: from the segment's first block (frame 0 for the first) to the
-        # frame before the next segment's first block (the file's last frame for the last)
-        sf = 0 if i == 0 else blocks.start_frame + a * blocks.hop_frames
-        ef = last_frame if b == bounds[-1] else blocks.start_frame + b * blocks.hop_frames - 1
+        # a partition of the file's frames: from the centre of the segment's first velocity (frame 0 for the
+        # first) to the frame before the next segment's (the file's last frame for the last)
+        sf = 0 if i == 0 else blocks.start_frame + a * blocks.hop_frames + half
+        ef = last_frame if b == bounds[-1] else blocks.start_frame + b * blocks.hop_frames + half - 1
         energy_i = float(np.log1p(seg.total_energy()))
         rows.append({"segment": i + 1, "start_s": sf / blocks.fps, "end_s": (ef + 1) / blocks.fps, "start_frame": sf,
                      "end_frame": ef, "length_s": (ef + 1 - sf) / blocks.fps, "energy": energy_i})  # fmt: skip
@@ -223,6 +223,30 @@ def segment(
     mid = (np.arange(n_win) + n / 2) * blocks.hop_frames + blocks.filter_frames / 2
     times = (blocks.start_frame + mid) / blocks.fps
     return Segmentation(table, times, energy, p.duration, pen, where, notes, threshold)
+
+
+def _segment_energies(p: EnergyProfile, blocks, a: int, b: int, lo: int, hi: int):
+    """Mean energies (euler, quaternion, root) and count of the velocities of blocks ``a .. b - 1`` less
+    ``lo`` at the start and ``hi`` at the end, from the profile's running sums (one row per velocity); the
+    blocks' own when the profile has no running sum at every velocity or the trimmed span is empty."""
+    h = int(getattr(p, "window_hop", 0) or 0)
+    r0 = int(p.window_offset)  # row of the blocks' first velocity (bind-pose velocities left out)
+    i0, i1 = r0 + a * blocks.hop_frames + lo, r0 + b * blocks.hop_frames - hi
+    if h == 1 and p.window_euler is not None and 0 <= i0 < i1 < len(p.window_euler):
+        nv = i1 - i0
+
+        def mean(w, k):
+            if w is None:
+                return np.zeros(k)
+            w = np.asarray(w, dtype=np.float64)
+            return (w[i1] - w[i0]) / nv
+
+        k = blocks.euler.shape[1]
+        return mean(p.window_euler, k), mean(p.window_quaternion, k), mean(p.window_root, 3), nv
+    nv = (b - a) * blocks.hop_frames
+    return (blocks.euler[a:b].astype(np.float64).sum(axis=0) / nv,
+            blocks.quaternion[a:b].astype(np.float64).sum(axis=0) / nv,
+            blocks.root[a:b].astype(np.float64).sum(axis=0) / nv, nv)  # fmt: skip
 
 
 def _label(table: pd.DataFrame, segs: list[EnergyProfile], library, feature_set, body_map, unmapped,
