@@ -450,8 +450,8 @@ def z_scale(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mean, np.where(std > tiny, std, 1.0)
 
 
-def subsequence_search(takes, query: np.ndarray, n: int, k: int, *, step: int = 1, exclude=None,
-                       normalise: bool = True, time_base: str = "seconds") -> list[tuple[int, int, int, float]]:  # fmt: skip
+def subsequence_search(takes, query: np.ndarray, n: int, k: int, *, step: int = 1, exclude=None, normalise: bool = True,
+                       time_base: str = "seconds") -> list[tuple[int, int, int, float]]:  # fmt: skip
     """The ``k`` best windows of ``n`` velocities (``n + M`` frames, M: :func:`filter_frames`) of ``takes``,
     one per event.
 

@@ -656,8 +656,9 @@ class WindowSearch:
 
 def _profile_query(p: EnergyProfile, what: str) -> Query:
     root = np.asarray(p.root_energy if p.root_energy is not None else np.zeros(3), dtype=float)
+    m = int(p.filter_frames or 5)  # velocities are frames less the smoothing window (5: profiles made before it)
     return Query(np.asarray(p.euler), np.asarray(p.quaternion), root, p.skeleton, p.skeleton, p.up_axis,
-                 float(p.duration), what, profile=p, velocity_s=max(int(p.n_frames) - (p.filter_frames or 5), 1) / float(p.fps))  # fmt: skip
+                 float(p.duration), what, profile=p, velocity_s=max(int(p.n_frames) - m, 1) / float(p.fps))  # fmt: skip
 
 
 def _suppress(d2: np.ndarray, take: np.ndarray, start: np.ndarray, n: int, k: int, overlap: float) -> np.ndarray:
