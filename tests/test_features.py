@@ -1008,3 +1008,24 @@ def test_array_mode_other_skeleton_and_up_axis(twins):
     np.testing.assert_allclose(fm.transform(X), reference_matrix(zup, "61-LIN-cons-nqua-unnorm"), rtol=1e-12)
     with pytest.raises(FMDistanceError, match="up_axis"):
         F.FMDistance(skeleton=skel, up_axis="w").fit(X)
+
+
+def test_float32_noise_on_a_still_joint_is_not_a_difference():
+    """The same take from two exporters: one writes a still joint's energy as exact zeros, the other
+    (float32 storage: FBX, glTF) as about 1e-11. The z-normalisation must treat that column as constant,
+    not blow the noise up to whole standard deviations (it did: distance 4.2 between a GLB and its BVH)."""
+    takes = [fmdistance.profile(make_motion(k, seed=s)) for k in ("walk", "run", "kick") for s in (1, 2)]
+    chans = takes[0].skeleton.channels
+    joint = chans[[c.kind for c in chans].index("rotation", 9)].joint  # a joint below the root, held still
+    still = [i for i, c in enumerate(chans) if c.joint == joint and c.kind == "rotation"]
+    for p in takes:
+        p.quaternion[still] = 0.0
+        p.euler[still] = 0.0
+    noisy = takes[0].quaternion.copy()
+    noisy[still] = 3e-11 * np.arange(1, len(still) + 1)  # float32 rounding where the others hold zeros
+    copy = dataclasses.replace(takes[0], quaternion=noisy, euler=takes[0].euler.copy())
+    table = ProfileTable.from_profiles([*takes, copy], names=[f"t{i}" for i in range(len(takes))] + ["copy"])
+    for fs in ("61-LOG-cons-qua-norm", "31-LOG-cons-qua-norm", "plus-LOG-cons-qua-norm"):
+        z = F.FMDistance(feature_set=fs).fit_transform(table)
+        assert np.linalg.norm(z[-1] - z[0]) < 1e-4, fs  # the copy is the take
+        assert np.linalg.norm(z[1] - z[0]) > 0.1, fs  # while real differences stay

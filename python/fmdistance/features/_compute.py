@@ -94,6 +94,7 @@ from ..table import ProfileTable
 from . import _plus
 from ._bodymap import CMU_JOINTS, CMU_ROTATING_JOINTS, BodyMap, Overrides, _cached, resolve_overrides
 from ._names import MARKER_SETS, FeatureSetError, FeatureSpec, parse_feature_set
+from ._spread import constant_below
 from ._weights import BODY_MASS, _weights
 
 __all__ = ["compute_features", "feature_coverage", "group_message", "as_table", "select_entries", "UNMAPPED"]
@@ -150,7 +151,8 @@ def normalisation(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(mean, scale)`` of the ``norm`` feature sets' z-normalisation, fitted on feature rows ``x``.
 
     The population standard deviation of each column; 1 for a column that is constant up to
-    rounding (its spread at most 10 ulps of its mean), so that it neither blows up nor counts.
+    rounding (its spread at most 10 ulps of its mean, or :data:`~._spread.SPREAD_FLOOR`: float32
+    noise of a file format), so that it neither blows up nor counts.
     The normalised features are ``(x - mean) / scale``.
 
     Examples
@@ -164,8 +166,7 @@ def normalisation(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     x = np.asarray(x, dtype=float)
     mean = x.mean(axis=0)
     std = x.std(axis=0)
-    tiny = 10 * np.finfo(float).eps * np.maximum(np.abs(mean), 1.0)
-    return mean, np.where(std > tiny, std, 1.0)
+    return mean, np.where(std > constant_below(mean), std, 1.0)
 
 
 def _check_unmapped(unmapped: str) -> Unmapped:

@@ -39,6 +39,7 @@ import numpy as np
 
 from ..motion import Skeleton
 from ._names import FeatureSetError, FeatureSpec
+from ._spread import constant_below
 
 __all__ = ["BLOCKS", "ROOT_NAMES", "plan", "columns", "features", "scaling", "blocks_of"]
 
@@ -247,12 +248,12 @@ def scaling(x: np.ndarray, cols, normalized: bool) -> tuple[np.ndarray, np.ndarr
     scale = np.ones(x.shape[1])
     for idx in blocks_of(cols).values():
         if normalized:
-            tiny = 10 * np.finfo(float).eps * np.maximum(np.abs(mean[idx]), 1.0)  # normalisation()'s rule
+            tiny = constant_below(mean[idx])  # normalisation()'s rule
             dim = int((x[:, idx].std(axis=0) > tiny).sum())  # the columns that vary on the library
             scale[idx] = col_scale[idx] * np.sqrt(max(dim, 1))
         else:
             part = x[:, idx]
-            tiny = 10 * np.finfo(float).eps * np.maximum(np.abs(mean[idx]), 1.0)  # normalisation()'s rule
+            tiny = constant_below(mean[idx])  # normalisation()'s rule
             std = part.std(axis=0)
             total = float(np.sum(np.where(std > tiny, std, 0.0) ** 2))
             scale[idx] = np.sqrt(total) if total > 0 else 1.0
