@@ -418,11 +418,11 @@ class WindowSearch:
         if length is not None:
             if not (isinstance(length, int | float) and math.isfinite(length) and length > 0):
                 raise FMDistanceError(f"length must be a number of seconds > 0, got {length!r}")
-            return max(1, round(float(length) / self.hop_))
+            return max(1, _n_blocks(float(length), self.hop_))
         if not self.lengths_:
-            return max(1, round(duration / self.hop_))
+            return max(1, _n_blocks(duration, self.hop_))
         best = min(self.lengths_, key=lambda s: abs(math.log(s / max(duration, 1e-9))))
-        return max(1, round(best / self.hop_))
+        return max(1, _n_blocks(best, self.hop_))
 
     def _layout_for(self, q: Query) -> Layout | None:
         """For a query of a rig the library lacks under a cross-rig set: the canonical joints both have."""
@@ -578,7 +578,7 @@ class WindowSearch:
         of the window or of itself in the window: a coarse grid of starts and lengths around it, then finer
         grids down to one block. ``excluded``: (row, first block, block after the last) no extent may overlap."""
         size = np.array([self.blocks_[i].n_blocks for i in rows], dtype=np.int64)
-        qn = max(1, round((q.velocity_s if q.velocity_s is not None else q.duration) / self.hop_))
+        qn = max(1, _n_blocks(q.velocity_s if q.velocity_s is not None else q.duration, self.hop_))
         lo, hi = min(n, max(1, qn)), max(n, 2 * qn)
         length0 = np.asarray(lengths, dtype=np.int64)
         a, m, best = starts.copy(), length0.copy(), d2.copy()
@@ -652,6 +652,12 @@ class WindowSearch:
                          n_windows=int(len(win.take)), n_takes=win.n_takes, search="exact", query_span=q.span,
                          grid_s=self.hop_)  # fmt: skip
         return out
+
+
+def _n_blocks(seconds: float, hop: float) -> int:
+    """Whole blocks nearest ``seconds``: a half goes to the even count (Python's round), also when the
+    division leaves float noise (77 velocities / 2 per block is 38.5, not 38.50000000000001)."""
+    return round(round(seconds / hop, 9))
 
 
 def _profile_query(p: EnergyProfile, what: str) -> Query:
