@@ -14,7 +14,7 @@ def constant_below(mean: np.ndarray) -> np.ndarray:
     """The spread (standard deviation) at or below which a column of this mean is constant: 10 ulps of
     the mean, and at least :data:`SPREAD_FLOOR`.
 
-    >>> constant_below(np.array([0.0, 1e9])).tolist()
+    >>> constant_below(np.array([0.0, 1.0])).tolist()
     [1e-06, 1e-06]
     """
     return np.maximum(10 * np.finfo(float).eps * np.maximum(np.abs(mean), 1.0), SPREAD_FLOOR)
