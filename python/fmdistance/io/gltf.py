@@ -46,6 +46,7 @@ import numpy as np
 
 from ..errors import MotionFileError, NonFiniteError, NotMotionError, ParseError, UnsupportedFormatError
 from ..motion import Motion, Note
+from ..rotations import quaternion_to_matrix
 from . import _open
 from ._rate import MAX_FPS, MIN_FPS, check_fps, fps_from_frame_time
 from ._world import motion_from_world
@@ -245,19 +246,7 @@ def _anim_name(a, i: int) -> str:
 
 def _quat_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of glTF quaternions (..., 4) ``[x, y, z, w]``."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    out = np.empty(q.shape[:-1] + (3, 3))
-    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    out[..., 0, 1] = 2 * (x * y - w * z)
-    out[..., 0, 2] = 2 * (x * z + w * y)
-    out[..., 1, 0] = 2 * (x * y + w * z)
-    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    out[..., 1, 2] = 2 * (y * z - w * x)
-    out[..., 2, 0] = 2 * (x * z - w * y)
-    out[..., 2, 1] = 2 * (y * z + w * x)
-    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return out
+    return quaternion_to_matrix(np.roll(q, 1, axis=-1))  # [w, x, y, z]
 
 
 def _slerp(a: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
