@@ -59,11 +59,18 @@ ROOT_NAMES: tuple[str, ...] = (
 )
 
 
+def _pose_fields(skeleton: Skeleton, spec: FeatureSpec | None) -> dict:
+    """A pose set's plan fields: its mean-pose skeleton (:func:`fmdistance.features._pose.pose_plan`)."""
+    from ._pose import pose_plan
+
+    pose_set = spec is not None and spec.family == "pose"
+    return {"pose": pose_plan(skeleton) if pose_set else None, "pose_set": pose_set}
+
+
 def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, spec: FeatureSpec | None = None):
     """The plan of a plus set on one rig: the non-root rotation channels and joints (a pose set: and its
     mean-pose skeleton, :func:`fmdistance.features._pose.pose_plan`)."""
     from ..rig import root_chain
-    from ._pose import pose_plan
 
     chain = set(root_chain(skeleton).names)
     chans = skeleton.channels
@@ -82,8 +89,7 @@ def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, spec: FeatureSpec 
         (),
         rpos_index=np.array(keep, dtype=int),
         rpos_names=tuple(rotating[k] for k in keep),
-        pose=pose_plan(skeleton) if spec is not None and spec.family == "pose" else None,
-        pose_set=spec is not None and spec.family == "pose",
+        **_pose_fields(skeleton, spec),
     )
 
 
@@ -103,7 +109,6 @@ def canonical_plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, bm, cano
     (the sum of the rotation channels of the rig's joints that play it: twist bones add to their
     limb); RPOS the mean rotation of the first joint (nearest the root) that plays it."""
     from ..rig import root_chain
-    from ._pose import pose_plan
 
     chain = set(root_chain(skeleton).names)
     chans = skeleton.channels
@@ -138,8 +143,7 @@ def canonical_plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, bm, cano
         tuple(notes),
         rpos_index=np.array([rotating.index(players[c][0]) for c in wanted], dtype=int),
         rpos_names=tuple(wanted),
-        pose=pose_plan(skeleton) if spec is not None and spec.family == "pose" else None,
-        pose_set=spec is not None and spec.family == "pose",
+        **_pose_fields(skeleton, spec),
     )
 
 
