@@ -14,23 +14,38 @@ AXES = np.eye(3)
 #: The seconds time base: a Gaussian of this width (s), cut at this many seconds each side.
 SIGMA_SECONDS = 0.04
 HALF_WIDTH_SECONDS = 0.16
+#: The canonical grid: every r-th frame, r the largest power of two that keeps at least this rate.
+GRID_MIN_FPS = 23.5
+
+
+def grid_step(dt: float) -> int:
+    """r: the largest power of two with (1 / dt) / r >= GRID_MIN_FPS (1 below 47 fps)."""
+    r = 1
+    while (1.0 / dt) / (2 * r) >= GRID_MIN_FPS * (1 - 1e-9):
+        r *= 2
+    return r
 
 
 def derivative_taps(dt: float, time_base: str = "seconds") -> np.ndarray:
     """The velocity as weights on M + 1 frames, v_t = sum_j w_j x_(t+j).
 
     Paper: the 5-frame average, then the first difference: (x_(t+5) - x_t) / (5 dt).
-    Seconds: the derivative of a Gaussian of SIGMA_SECONDS, sampled at the file's rate on
-    -h..h frames (h = ceil(HALF_WIDTH_SECONDS / dt)), scaled so a ramp of slope 1 gives 1.
+    Seconds: the derivative of a Gaussian of SIGMA_SECONDS sampled on the canonical grid
+    (period g = r dt, r = grid_step(dt)) on -h..h grid steps (h = ceil(HALF_WIDTH_SECONDS / g)),
+    scaled so a ramp of slope 1 gives 1, its taps r frames apart (zeros between): the velocity of
+    the take decimated to the grid, at each of its r phases.
     """
     if time_base == "paper":
         w = np.zeros(WINDOW + 1)
         w[0], w[-1] = -1.0 / (WINDOW * dt), 1.0 / (WINDOW * dt)
         return w
-    h = max(int(np.ceil(HALF_WIDTH_SECONDS / dt - 1e-9)), 1)
-    tau = np.arange(-h, h + 1) * dt
+    r = grid_step(dt)
+    h = max(int(np.ceil(HALF_WIDTH_SECONDS / (r * dt) - 1e-9)), 1)
+    tau = np.arange(-h, h + 1) * (r * dt)
     w = tau * np.exp(-0.5 * (tau / SIGMA_SECONDS) ** 2)
-    return w / np.sum(w * tau)
+    out = np.zeros(2 * h * r + 1)
+    out[::r] = w / np.sum(w * tau)
+    return out
 
 
 def smoothing_kernel(dt: float, time_base: str = "seconds") -> np.ndarray:

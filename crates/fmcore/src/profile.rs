@@ -10,10 +10,15 @@
 //! The kernel is the [`Filter`]: the paper's 5-frame moving average at the file's
 //! rate ([`Filter::Paper`], M = 5), or one defined in seconds ([`Filter::Seconds`]):
 //! the velocity is then the motion convolved with the derivative of a Gaussian of
-//! width `sigma` seconds (truncated at `half_width` seconds), sampled at the file's
-//! rate, so the same motion at 120, 60 or 30 fps gives the same energies. The
-//! smoothing kernel is the running sum of the derivative taps (see
-//! [`smoothing_kernel`]): its first difference over one frame is exactly them.
+//! width `sigma` seconds (truncated at `half_width` seconds), sampled on the canonical
+//! grid ([`grid_step`]: every r-th frame, r a power of two, the coarsest grid of at least
+//! [`GRID_MIN_FPS`]) and applied at the file's rate with its taps r frames apart. Its mean
+//! energy is then the mean over the r phases of the energy of the take decimated to the grid:
+//! a take at 120 fps and its copy at 30 or 60 fps (every 4th / 2nd frame kept) see the same
+//! aliasing of what lies above the grid's Nyquist rate (jitter, one-frame glitches), and a
+//! band-limited motion gives the same energies at any rate. The smoothing kernel is the
+//! running sum of the derivative taps (see [`smoothing_kernel`]): its first difference over
+//! one frame is exactly them.
 //!
 //! Quaternion variant, per joint: the joint's Euler angles become a unit
 //! quaternion using its rotation order, signs are kept continuous, the
@@ -46,6 +51,20 @@ pub const MIN_FRAMES: u64 = (WINDOW + 1) as u64;
 /// the same response within 0.1% of energy up to 5 Hz.
 pub const SIGMA_SECONDS: f64 = 0.04;
 pub const HALF_WIDTH_SECONDS: f64 = 0.16;
+/// The canonical grid of [`Filter::Seconds`]: the coarsest one, every r-th frame with r a power of
+/// two, whose rate is at least this (120, 60, 30 fps: 30; 100, 50, 25: 25; 48, 24: 24).
+pub const GRID_MIN_FPS: f64 = 23.5;
+
+/// r of the canonical grid at frame period `dt`: the largest power of two with (1 / dt) / r at
+/// least [`GRID_MIN_FPS`] (1 below 47 fps).
+pub fn grid_step(dt: f64) -> usize {
+    let fps = 1.0 / dt;
+    let mut r = 1usize;
+    while r < (1 << 20) && fps / (2 * r) as f64 >= GRID_MIN_FPS * (1.0 - 1e-9) {
+        r *= 2;
+    }
+    r
+}
 
 /// How the profile smooths and differentiates (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -64,27 +83,31 @@ impl Filter {
 }
 
 /// The smoothing kernel of a filter at frame period `dt`, oldest frame first (M weights that
-/// sum to 1). Paper: five times 1/5. Seconds: with h = ceil(half_width / dt) and the derivative
-/// taps w_j = tau_j exp(-tau_j^2 / 2 sigma^2), tau_j = j dt, j = -h..h, scaled so a ramp of slope 1
-/// gives velocity 1 (sum w_j tau_j = 1), the kernel is a_i = -dt (w_-h + ... + w_(i-h)) for
-/// i = 0 .. 2h - 1: the first difference of two smoothed frames over dt is sum w_j x_(t+j).
+/// sum to 1). Paper: five times 1/5. Seconds: on the grid of period g = r dt (r = [`grid_step`]),
+/// with h = ceil(half_width / g) and the derivative taps w_j = tau_j exp(-tau_j^2 / 2 sigma^2),
+/// tau_j = j g, j = -h..h, scaled so a ramp of slope 1 gives velocity 1 (sum w_j tau_j = 1), placed
+/// r frames apart (d_(r (j + h)) = w_j, 0 between), the kernel is a_i = -dt (d_0 + ... + d_i) for
+/// i = 0 .. 2 h r - 1: the first difference of two smoothed frames over dt is sum_j w_j x_(t+r(j+h)).
 pub fn smoothing_kernel(filter: Filter, dt: f64) -> Vec<f64> {
     match filter {
         Filter::Paper => vec![1.0 / WINDOW as f64; WINDOW],
         Filter::Seconds { sigma, half_width } => {
-            let h = ((half_width / dt - 1e-9).ceil() as i64).max(1);
+            let r = grid_step(dt);
+            let g = r as f64 * dt;
+            let h = ((half_width / g - 1e-9).ceil() as i64).max(1);
             let taps: Vec<f64> = (-h..=h)
                 .map(|j| {
-                    let tau = j as f64 * dt;
+                    let tau = j as f64 * g;
                     tau * (-0.5 * (tau / sigma).powi(2)).exp()
                 })
                 .collect();
-            let norm: f64 = taps.iter().zip(-h..=h).map(|(w, j)| w * (j as f64 * dt)).sum();
+            let norm: f64 = taps.iter().zip(-h..=h).map(|(w, j)| w * (j as f64 * g)).sum();
             let mut acc = 0.0;
-            taps[..taps.len() - 1]
-                .iter()
-                .map(|w| {
-                    acc += w / norm;
+            (0..2 * h as usize * r)
+                .map(|i| {
+                    if i % r == 0 {
+                        acc += taps[i / r] / norm;
+                    }
                     -dt * acc
                 })
                 .collect()
@@ -1420,8 +1443,10 @@ mod tests {
     fn seconds_kernel_sums_to_one_and_differentiates_a_ramp() {
         for fps in [24.0, 25.0, 30.0, 60.0, 100.0, 120.0, 240.0] {
             let k = smoothing_kernel(Filter::seconds(), 1.0 / fps);
-            let h = (HALF_WIDTH_SECONDS * fps - 1e-9).ceil() as usize;
-            assert_eq!(k.len(), 2 * h);
+            let step = grid_step(1.0 / fps);
+            assert_eq!(step, if fps < 47.0 { 1 } else if fps < 94.0 { 2 } else if fps < 188.0 { 4 } else { 8 });
+            let h = (HALF_WIDTH_SECONDS * fps / step as f64 - 1e-9).ceil() as usize;
+            assert_eq!(k.len(), 2 * h * step);
             assert!((k.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{fps}");
             // symmetric: a smoothed frame sits at the window's centre
             for i in 0..k.len() {
@@ -1433,7 +1458,7 @@ mod tests {
             let data: Vec<f64> = (0..(3 * fps as usize)).map(|i| 2.0 * i as f64 / fps).collect();
             let r = profile_rows(&data, sp).unwrap();
             assert!((r.euler[0] - 4.0).abs() < 1e-9, "{fps}: {}", r.euler[0]);
-            assert_eq!(r.window, 2 * h);
+            assert_eq!(r.window, 2 * h * step);
         }
     }
 
@@ -1466,6 +1491,38 @@ mod tests {
             profile_rows(&data, sp).unwrap().euler[0]
         };
         assert!((paper(120.0).ln() - paper(30.0).ln()).abs() > 0.1);
+    }
+
+    #[test]
+    fn seconds_energy_is_the_mean_over_the_phases_of_the_grid() {
+        // jitter far above the grid's Nyquist rate: at 120 fps each of the four 30 fps copies
+        // (every 4th frame from frame p) aliases it; the 120 fps take's velocities are theirs
+        let n = 4 * 150 + 1;
+        let mut seed = 7u64;
+        let data: Vec<f64> = (0..n)
+            .map(|i| {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let noise = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                20.0 * (i as f64 * 0.05).sin() + 3.0 * noise
+            })
+            .collect();
+        let run = |x: Vec<f64>, fps: f64| {
+            let mut sp = spec(1, vec![]);
+            sp.dt = 1.0 / fps;
+            sp.filter = Filter::seconds();
+            profile_rows(&x, sp).unwrap()
+        };
+        let full = run(data.clone(), 120.0);
+        let mut total = 0.0;
+        let mut count = 0u64;
+        for p in 0..4 {
+            let r = run(data.iter().skip(p).step_by(4).copied().collect(), 30.0);
+            total += r.euler[0] * r.n_velocities as f64;
+            count += r.n_velocities;
+        }
+        assert_eq!(count, full.n_velocities);
+        let want = total / count as f64;
+        assert!((full.euler[0] - want).abs() < 1e-9 * want, "{} {want}", full.euler[0]);
     }
 
     #[test]
