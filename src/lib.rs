@@ -753,6 +753,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("WINDOW", fmcore::profile::WINDOW)?;
     m.add("SIGMA_SECONDS", fmcore::profile::SIGMA_SECONDS)?;
     m.add("HALF_WIDTH_SECONDS", fmcore::profile::HALF_WIDTH_SECONDS)?;
+    m.add("GRID_MIN_FPS", fmcore::profile::GRID_MIN_FPS)?;
     m.add_function(wrap_pyfunction!(smoothing_kernel, m)?)?;
     m.add("HEAD", fmcore::profile::HEAD)?;
     m.add("POSE_BINS_PER_OCTAVE", fmcore::profile::POSE_BINS_PER_OCTAVE)?;

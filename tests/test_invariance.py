@@ -89,6 +89,27 @@ def test_a_take_shorter_than_the_filter_says_how_long_it_must_be():
     assert fmdistance.profile(short, keep_leading_frames=True, time_base="paper").n_frames == 30
 
 
+def phase_copies(m: Motion, step: int) -> list[Motion]:
+    """The ``step`` copies at 1/``step`` of the rate: every ``step``-th frame from frame p = 0 .. step - 1."""
+    return [dataclasses.replace(m, channels=np.ascontiguousarray(m.channels[p::step]), fps=m.fps / step)
+            for p in range(step)]  # fmt: skip
+
+
+def test_a_take_energy_is_the_mean_over_the_phases_of_its_30_fps_copies():
+    # jitter far above 15 Hz: each 30 fps copy aliases it, and the 120 fps take sees the mean of that
+    m = smooth_take(5)
+    rng = np.random.default_rng(5)
+    m = dataclasses.replace(m, channels=m.channels + rng.normal(0.0, 0.5, m.channels.shape))
+    full = fmdistance.profile(m, keep_leading_frames=True)
+    ps = [fmdistance.profile(c, keep_leading_frames=True) for c in phase_copies(m, 4)]
+    n = np.array([len(c.channels) - p.filter_frames for c, p in zip(phase_copies(m, 4), ps, strict=True)])
+    assert n.sum() == len(m.channels) - full.filter_frames  # the phases share out the velocities
+    for got, each in [(full.euler, [p.euler for p in ps]), (full.root_energy, [p.root_energy for p in ps])]:
+        np.testing.assert_allclose(got, n @ np.stack(each) / n.sum(), rtol=1e-9)
+    q = n @ np.stack([p.quaternion for p in ps]) / n.sum()  # the quaternion pass is not linear: nearly
+    assert spread([full.quaternion, q]).max() <= 0.01
+
+
 @needs_cmu
 @pytest.mark.parametrize("path", cmu_files("bvh/*/*.bvh")[::14], ids=lambda p: p.stem)
 def test_cmu_bvh_takes_at_120_60_and_30_fps(path):
@@ -98,15 +119,28 @@ def test_cmu_bvh_takes_at_120_60_and_30_fps(path):
     copies = rates(m)
     ps = [fmdistance.profile(c, keep_leading_frames=True) for c in copies]
     paper = [fmdistance.profile(c, keep_leading_frames=True, time_base="paper") for c in copies]
+    phases = [fmdistance.profile(c, keep_leading_frames=True) for c in phase_copies(m, 2) + phase_copies(m, 4)]
     rot = np.array([c.kind == "rotation" for c in m.skeleton.channels])
     assert spread([p.root_energy for p in ps]).max() <= TOL
     for variant in ("euler", "quaternion"):
         d = spread([p.energies(variant)[rot] for p in ps])
         before = spread([p.energies(variant)[rot] for p in paper])
-        # most channels agree; those that do not are noise and glitch frames of near-still joints
-        # (fingers, thumbs), which a 30 fps copy samples differently (see the README)
+        # a channel that differs between rates is one whose 60 and 30 fps copies from other start
+        # frames differ as much: noise and glitch frames above 15 Hz that a copy samples by chance
+        own = spread([p.energies(variant)[rot] for p in phases])
+        names = np.array(m.skeleton.channel_names)[rot]
+        assert np.all((d <= TOL) | (own > TOL)), (variant, names[(d > TOL) & (own <= TOL)])
         assert np.median(d) <= 0.03 and np.mean(d <= TOL) >= 0.6, (variant, np.median(d), np.mean(d <= TOL))
         assert np.median(d) < np.median(before) / 5
+    # Euler energies at 120 fps are the mean over the four 30 fps copies, wherever a copy unwraps
+    # its angles as the take does (no step of 180 degrees or more between kept frames)
+    full = np.unwrap(m.channels[:, rot], period=360.0, axis=0)
+    offsets = [np.unwrap(m.channels[p::4, rot], period=360.0, axis=0) - full[p::4] for p in range(4)]
+    same = np.all([np.all(np.abs(o - o[0]) < 1e-6, axis=0) for o in offsets], axis=0)
+    n = np.array([len(m.channels[p::4]) - ps[2].filter_frames for p in range(4)])
+    mean = n @ np.stack([p.euler[rot] for p in phases[2:]]) / n.sum()
+    assert same.mean() > 0.9
+    np.testing.assert_allclose(ps[0].euler[rot][same], mean[same], rtol=1e-8, atol=1e-9)
 
 
 def scaled_take(m: Motion, factor: float) -> Motion:

@@ -11,7 +11,11 @@ The *time base* says what the smoothing means (:data:`TIME_BASES`):
 
 * ``"seconds"`` (the default): the velocity is the motion convolved with the derivative
   of a Gaussian of :data:`SIGMA_SECONDS` (40 ms, cut at :data:`HALF_WIDTH_SECONDS`, 4 sigma, each
-  side), sampled at the file's own rate. The filter is a property of time, not of the
+  side), sampled on a canonical grid: every r-th frame, r the largest power of two that keeps at
+  least :data:`GRID_MIN_FPS` (120, 60, 30 fps: a 30 fps grid), the taps r frames apart at the
+  file's rate. A take's energy is then the mean over the r phases of the take decimated to the
+  grid, so a take and its copy that keeps every 2nd or 4th frame see the same aliasing of
+  jitter above 15 Hz. The filter is a property of time, not of the
   frames, so the same motion at 120, 60 or 30 fps gives the same energies (the smoothing
   passes 3.3 Hz at half power and almost nothing above 10 Hz, which 24 fps still resolves);
   a take then needs a third of a second and one frame (M = 2 ceil(0.16 fps)). The quaternion
@@ -69,6 +73,8 @@ DEFAULT_TIME_BASE = "seconds"
 #: The seconds filter: the Gaussian's width and its cut each side, in seconds.
 SIGMA_SECONDS = float(_core.SIGMA_SECONDS)
 HALF_WIDTH_SECONDS = float(_core.HALF_WIDTH_SECONDS)
+#: The seconds filter's canonical grid keeps at least this rate (see the module doc).
+GRID_MIN_FPS = float(_core.GRID_MIN_FPS)
 Variant = Literal["euler", "quaternion"]
 TimeBase = Literal["seconds", "paper"]
 _AXES = "xyz"
