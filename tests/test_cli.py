@@ -230,9 +230,9 @@ def test_mixed_skeletons(tmp_path, capsys):
     assert rc == EXIT_OK and "note:" not in text
     # by default a library of several rigs is compared under a set that works across them, said in a note
     rc, text = run(["search", "walk_02", "--library", lib, "-k", "3"])
-    assert rc == EXIT_OK and "compared under 31-LOG-cons-qua-norm" in text
+    assert rc == EXIT_OK and "compared under 31-LOG-est-qua-norm" in text
     rc, text = run(["evaluate", "--library", lib])
-    assert rc == EXIT_OK and "compared under 31-LOG-cons-qua-norm" in text
+    assert rc == EXIT_OK and "compared under 31-LOG-est-qua-norm" in text
     rc, _ = run(["evaluate", "--library", lib, "-f", "61-LOG-cons-nqua-norm"])
     assert rc == EXIT_INPUT and "--skeleton" in capsys.readouterr().err
     rc, text = run(["evaluate", "--library", lib, "-f", "31-LOG-cons-qua-norm"])

@@ -20,7 +20,7 @@ from fmdistance.table import ProfileTable
 pytest.importorskip("sklearn", reason="the feature transformer needs scikit-learn")
 
 HUMANOID = ("mixamo", "smpl", "unreal")
-MIXED_DEFAULT = "31-LOG-cons-qua-norm"
+MIXED_DEFAULT = "31-LOG-est-qua-norm"
 
 
 def run(argv, capsys=None):

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import DATA, needs_cmu
+from fmdistance._feature_defaults import MIXED_RIG_FEATURE_SET
 from fmdistance.datasets.synthetic import make_motion
 from fmdistance.rig import body_height
 
@@ -41,8 +42,9 @@ def test_each_take_finds_its_counterpart_in_the_other_pipelines(tmp_path):
     lib = bench.build(DATA, trials, tmp_path)
     meta = lib.table().meta
     assert set(meta["time_base"]) == {"seconds"} and set(meta["fps"]) == {30.0, 120.0}
-    res = bench.table(lib, bench.SETS[0])
+    assert bench.SETS[0] == MIXED_RIG_FEATURE_SET  # the bench measures the default for several rigs first
+    res = bench.table(lib, MIXED_RIG_FEATURE_SET)
     assert len(res) == 6
     for (a, b), (top1, top10, n) in res.items():
         assert n == len(trials)
-        assert top1 >= 0.85 and top10 == 1.0, (a, b, top1)
+        assert top1 >= 0.95 and top10 == 1.0, (a, b, top1)

@@ -251,7 +251,7 @@ def test_every_option_has_help_and_defaults_are_shown():
     text = sub["search"].format_help()
     flat = " ".join(text.split())
     assert "(default: 10)" in text and "(default: table)" in text
-    assert "(default: 61-LOG-cons-nqua-norm on a library of one rig; 31-LOG-cons-qua-norm" in flat
+    assert "(default: 61-LOG-cons-nqua-norm on a library of one rig; 31-LOG-est-qua-norm" in flat
     assert "(default: None)" not in text and "(default: False)" not in text
     assert "(default: y)" in sub["index"].format_help()
 

@@ -84,7 +84,7 @@ def test_library_info_counts_entries_skeletons_and_failures(client, lib):
     assert len(info["skeletons"]) == 2  # the AMC and BVH takes lay their channels out differently
     assert sum(g["entries"] for g in info["skeletons"]) == info["ok"]
     # across two skeletons the default is a body-part set, which compares them
-    assert info["default_feature_set"] == "31-LOG-cons-qua-norm"
+    assert info["default_feature_set"] == "31-LOG-est-qua-norm"
     assert "61-LOG-cons-nqua-norm" in info["feature_sets"] and info["max_upload_bytes"] == CAP_MB * 2**20
 
 
@@ -377,7 +377,7 @@ def test_a_reindex_while_running_is_picked_up(lib, tmp_path):
             q = lib["queries"]["bvh"]
             r = c.post("/api/search", files={"file": (q.name, q.read_bytes())}).json()
             assert "feature_set" in r, r
-            assert r["feature_set"] == "31-LOG-cons-qua-norm" and "compares channels" in r["note"]
+            assert r["feature_set"] == "31-LOG-est-qua-norm" and "compares channels" in r["note"]
             assert len(r["hits"]) == min(10, n + 1)
             r = c.post("/api/search", files={"file": (q.name, q.read_bytes())},
                        data={"feature_set": "61-LOG-cons-nqua-norm"})  # fmt: skip
@@ -398,7 +398,7 @@ def test_the_report_is_built_on_request_and_served(client):
         time.sleep(1)
     assert s["status"] == "ready", s
     page = client.get(s["url"])
-    assert page.status_code == 200 and "Confusion matrix of 31-LOG-cons-qua-norm" in page.text
+    assert page.status_code == 200 and "Confusion matrix of 31-LOG-est-qua-norm" in page.text
     map3d = client.get("/report/files/map3d.html")
     assert map3d.status_code == 200 and "'unsafe-inline'" in map3d.headers["content-security-policy"]
     assert "'unsafe-inline'" not in client.get("/library").headers["content-security-policy"].split("script-src")[1]

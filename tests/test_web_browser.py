@@ -371,7 +371,7 @@ def test_outliers_and_map_pages_on_a_library_with_a_crab(page, mixed_server, sho
     _ready(page)
     rows = page.locator("#otable tbody tr")
     assert rows.count() == 6  # the crab's 2 takes are left out, with a note saying so
-    assert "Scored under 31-LOG-cons-qua-norm" in page.locator("#ofs").inner_text()
+    assert "Scored under 31-LOG-est-qua-norm" in page.locator("#ofs").inner_text()
     assert "2 take(s) of rig" in page.locator("#outliers .note").first.inner_text()
     files = rows.locator("td:nth-child(2) a").all_inner_texts()
     assert sorted(files) == sorted(f"{c}/take_{s}.bvh" for c in ("mixamo", "smpl") for s in (1, 2, 3))

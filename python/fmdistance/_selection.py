@@ -13,7 +13,7 @@ __all__ = ["SKELETON_HELP", "add_skeleton_arg", "choose", "rig_groups_text"]
 
 SKELETON_HELP = ("only the entries of this skeleton signature (a unique prefix is enough; fmdistance info FILE "
                  "prints a file's)")  # fmt: skip
-FEATURE_SET_DEFAULT_HELP = (" (default: 61-LOG-cons-nqua-norm on a library of one rig; 31-LOG-cons-qua-norm, which "
+FEATURE_SET_DEFAULT_HELP = (" (default: 61-LOG-cons-nqua-norm on a library of one rig; 31-LOG-est-qua-norm, which "
                             "compares the joints of humanoid rigs, on a library of several)")  # fmt: skip
 
 
@@ -61,7 +61,7 @@ def choose(table, args, *, body_map=None) -> tuple[object, str, list[str]]:
         raise FMDistanceError(
             f"{feature_set} compares channel by channel, so it compares takes of one rig, and this library holds "
             f"{n_rigs} rigs:\n{rig_groups_text(table)}\nPick one with --skeleton SIG, or compare across rigs with "
-            "a set that maps joints to the body: leave -f out (31-LOG-cons-qua-norm, the default for several "
+            "a set that maps joints to the body: leave -f out (31-LOG-est-qua-norm, the default for several "
             "rigs), or -f 3, 4, 29 or 31 sets such as -f 29-LOG-cons-qua-norm"
         )
     if spec.cross_skeleton and len(table):
