@@ -28,7 +28,7 @@ from fmdistance.io.writers import write_bvh
 from fmdistance.library import Library, index_library
 
 DEFAULT = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "cmu"
-#: The sets compared; the first is the one proposed as the default for libraries of several rigs.
+#: The sets compared; the first is the default for libraries of several rigs (``MIXED_RIG_FEATURE_SET``).
 SETS = ("31-LOG-est-qua-norm", "31-LOG-cons-qua-norm", "29-LOG-cons-qua-norm", "4-LOG-est-qua-norm")
 #: One CMU ASF length unit in metres (``:units length 0.45``: 1 / 0.45 inch).
 CMU_UNIT_M = 0.0254 / 0.45
@@ -143,7 +143,7 @@ def main(argv=None) -> int:
               f"time base {sorted(set(ok['time_base']))}")  # fmt: skip
         for fs in args.sets:
             res = table(lib, fs)
-            print(f"\n{fs}" + ("  (proposed default for libraries of several rigs)" if fs == SETS[0] else ""))
+            print(f"\n{fs}" + ("  (the default for libraries of several rigs)" if fs == SETS[0] else ""))
             print(f"  {'query pipeline':<15} {'searched':<10} {'top-1':>7} {'top-10':>7} {'takes':>6}")
             for (a, b), (t1, t10, n) in res.items():
                 print(f"  {a:<15} {b:<10} {100 * t1:6.1f}% {100 * t10:6.1f}% {n:6d}")

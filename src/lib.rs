@@ -353,6 +353,15 @@ fn smoothing_kernel(dt: f64, time_base: String) -> PyResult<Vec<f64>> {
     Ok(fmcore::profile::smoothing_kernel(filter_of(&time_base)?, dt))
 }
 
+/// r of the seconds filter's canonical grid at frame period `dt` (every r-th frame).
+#[pyfunction]
+fn grid_step(dt: f64) -> PyResult<usize> {
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(PyValueError::new_err(format!("frame period must be positive and finite, got {dt}")));
+    }
+    Ok(fmcore::profile::grid_step(dt))
+}
+
 /// Reads a BVH header only (stops at the `Frame Time:` line).
 #[pyfunction]
 fn bvh_header(py: Python<'_>, path: Src) -> PyResult<Bound<'_, PyDict>> {
@@ -755,6 +764,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("HALF_WIDTH_SECONDS", fmcore::profile::HALF_WIDTH_SECONDS)?;
     m.add("GRID_MIN_FPS", fmcore::profile::GRID_MIN_FPS)?;
     m.add_function(wrap_pyfunction!(smoothing_kernel, m)?)?;
+    m.add_function(wrap_pyfunction!(grid_step, m)?)?;
     m.add("HEAD", fmcore::profile::HEAD)?;
     m.add("POSE_BINS_PER_OCTAVE", fmcore::profile::POSE_BINS_PER_OCTAVE)?;
     m.add("POSE_MIN_OCTAVE", fmcore::profile::POSE_MIN_OCTAVE)?;

@@ -98,6 +98,17 @@ def min_frames(fps: float, time_base: str = DEFAULT_TIME_BASE) -> int:
     return len(_core.smoothing_kernel(1.0 / float(fps), check_time_base(time_base))) + 1
 
 
+def grid_step(fps: float) -> int:
+    """r of the seconds filter's grid at ``fps``: the largest power of two that keeps ``fps / r >= GRID_MIN_FPS``.
+
+    Examples
+    --------
+    >>> grid_step(120.0), grid_step(100.0), grid_step(30.0)
+    (4, 4, 1)
+    """
+    return int(_core.grid_step(1.0 / float(fps)))
+
+
 def total_energy(energies: np.ndarray, skeleton: Skeleton) -> np.ndarray:
     """``E_total``: the sum of the energies of the rotation channels, in (deg/s)^2.
 
@@ -265,8 +276,8 @@ class EnergyProfile:
         if self.time_base == "paper":
             return f"paper: the 5-frame moving average at {self.fps:g} fps (energies depend on the frame rate)"
         return (
-            f"seconds: the derivative of a {SIGMA_SECONDS * 1000:g} ms Gaussian, {self.filter_frames + 1} frames at "
-            f"{self.fps:g} fps (energies do not depend on the frame rate)"
+            f"seconds: the derivative of a {SIGMA_SECONDS * 1000:g} ms Gaussian on a {self.fps / grid_step(self.fps):g} fps "
+            f"grid, {self.filter_frames + 1} frames at {self.fps:g} fps (energies do not depend on the frame rate)"
         )
 
     def describe_lengths(self) -> str:
