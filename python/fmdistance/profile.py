@@ -275,9 +275,10 @@ class EnergyProfile:
         """The filter in words (for ``info``)."""
         if self.time_base == "paper":
             return f"paper: the 5-frame moving average at {self.fps:g} fps (energies depend on the frame rate)"
+        grid = self.fps / grid_step(self.fps)
         return (
-            f"seconds: the derivative of a {SIGMA_SECONDS * 1000:g} ms Gaussian on a {self.fps / grid_step(self.fps):g} fps "
-            f"grid, {self.filter_frames + 1} frames at {self.fps:g} fps (energies do not depend on the frame rate)"
+            f"seconds: the derivative of a {SIGMA_SECONDS * 1000:g} ms Gaussian on a {grid:g} fps grid, "
+            f"{self.filter_frames + 1} frames at {self.fps:g} fps (energies do not depend on the frame rate)"
         )
 
     def describe_lengths(self) -> str:
