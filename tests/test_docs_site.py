@@ -90,9 +90,8 @@ def test_the_browser_app_page_shows_its_screenshots(browser):
 
 
 def test_the_references_are_generated_from_the_code():
-    from fmdistance.cli import build_parser
-
     import fmdistance
+    from fmdistance.cli import build_parser
 
     api = (SITE / "api" / "generated" / "fmdistance.html").read_text(encoding="utf-8")
     for name in fmdistance.__all__:

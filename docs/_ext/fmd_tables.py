@@ -80,7 +80,8 @@ def feature_set_table() -> str:
     head = (f"Generated from `fmdistance.features.compute_features` when these pages were built: "
             f"{counts['paper']} paper sets, {counts['plus']} plus, {counts['pose']} pose and "
             f"{counts['rot']} ROT-POS sets. The `LOG`/`LIN`, `cons`/`est`, `qua`/`nqua` and `norm`/`unnorm` "
-            "parts change the numbers, not the columns (but for the names of the LIN ratios of 3 and 4).\n\n")  # fmt: skip
+            "parts change the numbers, not the columns (but for the names of the LIN ratios of 3 and 4)."
+            "\n\n")  # fmt: skip
     return head + "\n".join(rows) + "\n"
 
 

@@ -58,10 +58,9 @@ def start_server(library: Path) -> tuple[subprocess.Popen, str]:
 
 
 def take(out: Path) -> None:
-    from playwright.sync_api import sync_playwright
-
     import fmdistance
     from fmdistance.datasets import synthetic
+    from playwright.sync_api import sync_playwright
 
     with tempfile.TemporaryDirectory() as d:
         made = synthetic.write_demo_library(Path(d) / "takes", per_class=4, formats=("amc", "bvh"))

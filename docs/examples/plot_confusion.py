@@ -8,9 +8,8 @@ On the generated library walks and slow runs overlap, as they do on real capture
 """
 
 import fmdistance
-from fmdistance.analysis import confusion_data, plot_confusion, sweep
-
 from _common import demo_library
+from fmdistance.analysis import confusion_data, plot_confusion, sweep
 
 table = fmdistance.open_library(demo_library()).table()
 sets = ["61-LOG-cons-nqua-norm", "31-LOG-cons-qua-norm", "3-LOG-est-nqua-norm", "62-POS-norm"]

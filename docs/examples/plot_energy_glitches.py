@@ -13,6 +13,7 @@ import tempfile
 from pathlib import Path
 
 import fmdistance
+from _common import CMU
 from fmdistance.analysis import (
     channel_peaks,
     energy_curves,
@@ -24,8 +25,6 @@ from fmdistance.analysis import (
 from fmdistance.datasets import synthetic
 from fmdistance.glitch import glitches_of
 from fmdistance.io.writers import write_bvh
-
-from _common import CMU
 
 
 def draw(path, title):

@@ -9,20 +9,19 @@ session's energy against time, where its two kicks really are (green) and where 
 in the session (red, with their rank).
 """
 
+import fmdistance
 import matplotlib.pyplot as plt
 import numpy as np
-
-import fmdistance
+from _common import WORK, demo_library
 from fmdistance.analysis import energy_curves
 from fmdistance.subsequence import WindowSearch, write_demo_session
-
-from _common import WORK, demo_library
 
 session, truth = write_demo_session(WORK / "session" / "amc" / "07_01.amc", seed=1)
 print("the session holds:", ", ".join(f"{k} {a:.1f}-{b:.1f} s" for k, a, b in truth))
 demo = demo_library()
 library = WORK / "with_session.fmd"
-labels = dict(zip(fmdistance.open_library(demo).table().meta["name"], fmdistance.open_library(demo).table().labels))
+table = fmdistance.open_library(demo).table()
+labels = dict(zip(table.meta["name"], table.labels, strict=True))
 fmdistance.index_library([WORK / "demo", WORK / "session"], library, labels=labels, fps=120, progress=False)
 
 query = "04_02"  # a kick of the library
@@ -41,4 +40,5 @@ for kind, a, b in truth:
 for _, h in hits[hits["name"] == session.stem].iterrows():
     ax.axvspan(h["start_s"], h["end_s"], color="tab:red", alpha=0.25, lw=0)
     ax.text((h["start_s"] + h["end_s"]) / 2, ax.get_ylim()[1] * 0.92, f"#{h['rank']}", ha="center", color="tab:red")
-ax.set(xlabel="time (s)", ylabel="log(1 + joint-angle energy)", title=f"find {query} in a generated session: true kicks green, hits red")
+ax.set(xlabel="time (s)", ylabel="log(1 + joint-angle energy)",
+       title=f"find {query} in a generated session: true kicks green, hits red")

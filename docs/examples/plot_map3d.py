@@ -9,9 +9,8 @@ Here the library is generated: 36 takes of six actions (``fmdistance demo`` make
 """
 
 import fmdistance
-from fmdistance.analysis import map_data, plot_map3d
-
 from _common import demo_library
+from fmdistance.analysis import map_data, plot_map3d
 
 table = fmdistance.open_library(demo_library()).table()
 print(table)

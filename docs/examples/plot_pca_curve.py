@@ -8,13 +8,13 @@ accuracy. ``fmdistance evaluate --pca N`` and ``search --pca N`` use such a proj
 """
 
 import fmdistance
-from fmdistance.analysis import pca_curve, plot_pca_curve
-
 from _common import demo_library
+from fmdistance.analysis import pca_curve, plot_pca_curve
 
 table = fmdistance.open_library(demo_library()).table()
 curve = pca_curve(table, "61-LOG-cons-nqua-norm", max_components=20)
 print(curve.head(8).to_string(index=False))
 baseline = fmdistance.leave_one_out(table, "61-LOG-cons-nqua-norm")
 print(baseline)
-fig = plot_pca_curve(curve, baseline=100 * baseline.errors / baseline.n, title="61-LOG-cons-nqua-norm, generated library")
+error = 100 * baseline.errors / baseline.n  # % error without PCA
+fig = plot_pca_curve(curve, baseline=error, title="61-LOG-cons-nqua-norm, generated library")

@@ -13,10 +13,8 @@ import dataclasses
 import tempfile
 from pathlib import Path
 
-import matplotlib.pyplot as plt
-import numpy as np
-
 import fmdistance
+import matplotlib.pyplot as plt
 from fmdistance.datasets import synthetic
 from fmdistance.io.writers import write_bvh
 from fmdistance.kinematics import forward_kinematics
@@ -47,8 +45,8 @@ print(table[["joint", "canonical", "side", "part", "source"]].to_string(index=Fa
 # the first frame's pose, drawn from the front, each joint coloured by its body part
 poses = forward_kinematics(rig)
 xyz = poses.positions[0]
-parts = dict(zip(table["joint"], table["part"].fillna("not placed")))
-canonical = dict(zip(table["joint"], table["canonical"].fillna("")))
+parts = dict(zip(table["joint"], table["part"].fillna("not placed"), strict=True))
+canonical = dict(zip(table["joint"], table["canonical"].fillna(""), strict=True))
 kinds = sorted({str(v) for v in parts.values()})
 colour = {k: plt.get_cmap("tab10")(i) for i, k in enumerate(kinds)}
 fig, ax = plt.subplots(figsize=(6, 7), layout="constrained")
@@ -61,7 +59,7 @@ for i, name in enumerate(poses.names[: poses.n_joints]):
     if canonical.get(name):
         ax.annotate(str(canonical[name]), xyz[i, :2], fontsize=6, xytext=(4, 2), textcoords="offset points")
 handles, labels = ax.get_legend_handles_labels()
-unique = dict(zip(labels, handles))
+unique = dict(zip(labels, handles, strict=True))
 ax.legend(unique.values(), unique.keys(), fontsize=7, loc="lower right")
 ax.set_aspect("equal")
 ax.set(title="a Mixamo-named rig: canonical joint and body part of each joint", xlabel="x", ylabel="y")

@@ -8,9 +8,8 @@ the library's own neighbours usually are). Here a generated session of twelve ac
 against the generated library.
 """
 
-from fmdistance.subsequence import segment, write_demo_session
-
 from _common import WORK, demo_library
+from fmdistance.subsequence import segment, write_demo_session
 
 session, truth = write_demo_session(WORK / "segment" / "amc" / "08_01.amc", seed=2)
 print("the session holds:", ", ".join(f"{k} {a:.1f}-{b:.1f} s" for k, a, b in truth))
