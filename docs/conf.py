@@ -65,7 +65,7 @@ sphinx_gallery_conf = {
     "matplotlib_animations": False,
     "show_memory": False,
     "reference_url": {},
-    "image_scrapers": ("matplotlib",),
+    "image_scrapers": ("fmd_scraper", "matplotlib"),
 }
 
 html_theme = "pydata_sphinx_theme"

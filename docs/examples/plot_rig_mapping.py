@@ -48,7 +48,7 @@ xyz = poses.positions[0]
 parts = dict(zip(table["joint"], table["part"].fillna("not placed"), strict=True))
 canonical = dict(zip(table["joint"], table["canonical"].fillna(""), strict=True))
 kinds = sorted({str(v) for v in parts.values()})
-colour = {k: plt.get_cmap("tab10")(i) for i, k in enumerate(kinds)}
+colour = {k: plt.get_cmap("tab20")(i) for i, k in enumerate(kinds)}
 fig, ax = plt.subplots(figsize=(6, 7), layout="constrained")
 for i, parent in enumerate(poses.parents):
     if parent >= 0:
