@@ -65,12 +65,12 @@ def test_the_index_page_opens_and_links_the_guide_gallery_and_references(browser
         assert target in hrefs, target
     page.goto((SITE / "auto_examples" / "index.html").as_uri())
     thumbs = [i for i in _drawn(page) if "sphx_glr_plot_" in i[0]]  # not the "no image" default
-    assert len(thumbs) >= 6, page.evaluate(IMAGES)  # a thumbnail per example, from the figure it drew
+    assert len(thumbs) >= 8, page.evaluate(IMAGES)  # a thumbnail per example, from the figure it drew
     page.close()
     assert not errors, errors
 
 
-@pytest.mark.parametrize("example", ["plot_map3d", "plot_confusion"])
+@pytest.mark.parametrize("example", ["plot_map3d", "plot_confusion", "plot_paper_sweep"])
 def test_a_gallery_page_shows_the_figures_its_script_drew(browser, example):
     page, errors = _open(browser, SITE / "auto_examples" / f"{example}.html")
     figures = [i for i in _drawn(page) if "sphx_glr_" in i[0]]
