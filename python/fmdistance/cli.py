@@ -780,6 +780,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         add_datasets_parser(sub)
         add_subsequence_parsers(sub)  # find, segment
         add_fit_metric_parser(sub)
+        from .labeling._cli import add_parsers as add_label_parsers; add_label_parsers(sub)  # noqa: E702, I001
 
         # fmdistance serve: the web app (fmdistance.web; fastapi and uvicorn load only when it runs)
         from .web._cli import add_serve_parser

@@ -278,8 +278,7 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
                 raise FMDistanceError("grouped calibration needs labelled takes of at least 2 groups")
             parts = GroupKFold(n_splits=n).split(y, y, g)
         else:
-            smallest = int(np.bincount(y).min())
-            n = min(int(self.cv), max(smallest, 2))
+            n = min(int(self.cv), int(np.bincount(y).max()))  # a smaller class is split as far as it goes
             if len(y) < 2 * n or n < 2:
                 raise FMDistanceError("calibration needs at least 4 labelled takes")
             with warnings.catch_warnings():

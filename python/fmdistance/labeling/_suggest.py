@@ -81,8 +81,8 @@ class LabelResult:
 def _protocol(clf: LabelClassifier, group_column: str | None) -> str:
     n = len(np.unique(clf.folds_))
     if group_column:
-        return f"{n}-fold cross-validation keeping {group_column} groups whole (a fold never sees its own {group_column})"
-    return f"{n}-fold stratified cross-validation (no --group-column: takes of one actor or session may support each other)"
+        return f"{n}-fold cross-validation keeping {group_column} groups whole (a fold never sees its own group)"
+    return f"{n}-fold stratified cross-validation (no --group-column: one actor's takes may support each other)"
 
 
 def suggest_labels(
@@ -180,7 +180,8 @@ def next_to_label(result: LabelResult, table: ProfileTable, n: int) -> pd.DataFr
         i = int(np.argmax(score))
         rows.append({"order": order, "name": sug["name"].iloc[i], "best": sug["best"].iloc[i],
                      "confidence": float(sug["confidence"].iloc[i]), "uncertainty": float(unc[i]),
-                     "coverage": float(dmin[i] / top), "score": float(score[i]), "path": sug["path"].iloc[i]})  # fmt: skip
+                     "coverage": float(dmin[i] / top), "score": float(score[i]),
+                     "path": sug["path"].iloc[i]})  # fmt: skip
         chosen.append(i)
         dmin = np.minimum(dmin, np.sqrt(pairwise_sq_distances(Zq, Zq[i : i + 1])[:, 0]))
     return pd.DataFrame(rows)
