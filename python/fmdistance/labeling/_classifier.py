@@ -23,7 +23,9 @@ How a confidence is made (:class:`LabelClassifier`)
    all of them, is not forced into a class.
 
 The calibrated confidence is the top class's probability; the rest, ``1 - confidence``, is shared by
-the other classes in proportion to their votes. :meth:`LabelClassifier.suggest` turns confidences
+the other classes in proportion to their votes. The discount of step 4 applies to every class, so
+the row of a take beyond the reach sums to less than 1: what is missing is the probability that
+the take belongs to none of the labelled classes. :meth:`LabelClassifier.suggest` turns confidences
 below ``threshold`` into :data:`UNKNOWN`.
 
 The confidences the fitted classifier reports about itself (``oof_confidence_``, hence
@@ -283,7 +285,7 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
                 raise FMDistanceError("calibration needs at least 4 labelled takes")
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # a class with fewer takes than folds: sklearn warns
-                parts = StratifiedKFold(n_splits=n, shuffle=True, random_state=self.random_state).split(y, y)
+                parts = list(StratifiedKFold(n_splits=n, shuffle=True, random_state=self.random_state).split(y, y))
         for f, (_, test) in enumerate(parts):
             folds[test] = f
         return folds
@@ -382,16 +384,21 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
         v = nb.votes(self.temperature_)
         top = v.argmax(axis=1)
         p_top = v[np.arange(len(v)), top]
-        conf = _discount(self._calibration(p_top, nb.far()), nb.far(), self.reach_)
+        conf = self._calibration(p_top, nb.far())
         rest = v.copy()
         rest[np.arange(len(v)), top] = 0.0
         total = rest.sum(axis=1, keepdims=True)
         proba = rest / np.where(total > 0, total, 1.0) * (1.0 - conf)[:, None]
         proba[np.arange(len(v)), top] = conf
-        return proba, nb
+        # beyond the calibration's reach every class loses the same share: the rest is "none of them"
+        return _discount(proba, nb.far()[:, None], self.reach_), nb
 
     def predict_proba(self, X) -> np.ndarray:
-        """Calibrated class probabilities, shape (n, n_classes), columns in ``classes_`` order."""
+        """Calibrated class probabilities, shape (n, n_classes), columns in ``classes_`` order.
+
+        A row sums to 1, except for a take farther from every labelled take than the calibration
+        reached (``reach_``): there the rest is the probability of none of the classes.
+        """
         return self._query(X)[0]
 
     def predict(self, X) -> np.ndarray:

@@ -1,0 +1,225 @@
+"""``fmdistance label``: the calibrated classifier, unknown takes, grouped calibration, the labels file, the CLI."""
+
+from __future__ import annotations
+
+import csv
+import threading
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+from sklearn.model_selection import cross_val_score
+
+import fmdistance
+from fmdistance.cli import main
+from fmdistance.datasets import synthetic
+from fmdistance.labeling import (
+    UNKNOWN,
+    LabelClassifier,
+    coverage_table,
+    expected_calibration_error,
+    next_to_label,
+    suggest_labels,
+)
+from fmdistance.labeling._labels_file import backup_path, save_labels
+
+
+def _two_gaussians(n: int, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Classes a and b, equally likely, x ~ N(-1, 1) and N(+1, 1): P(a | x) = 1 / (1 + exp(2 x)) exactly."""
+    y = rng.random(n) < 0.5
+    x = np.where(y, rng.normal(-1.0, 1.0, n), rng.normal(1.0, 1.0, n))
+    p_a = 1.0 / (1.0 + np.exp(2.0 * x))
+    return x[:, None], np.where(y, "a", "b"), p_a
+
+
+def test_confidence_matches_known_class_probabilities():
+    rng = np.random.default_rng(1)
+    X, y, _ = _two_gaussians(600, rng)
+    Xq, yq, p_a = _two_gaussians(3000, rng)
+    clf = LabelClassifier(feature_set=None, n_neighbors=25).fit(X, y)
+    proba = clf.predict_proba(Xq)
+    conf = proba.max(axis=1)
+    pred = clf.classes_[proba.argmax(axis=1)]
+    true_conf = np.where(pred == "a", p_a, 1 - p_a)  # the true probability that the prediction is right
+    assert expected_calibration_error(conf, pred == yq) < 0.05
+    assert np.abs(conf - true_conf).mean() < 0.08
+    # the Bayes classifier's accuracy here is Phi(1) = 0.841: the classifier is near it, not above it
+    assert 0.78 < (pred == yq).mean() < 0.87
+    # the check has teeth: the raw 1-NN vote (confidence 1 for every take) is far from calibrated
+    raw = LabelClassifier(feature_set=None, n_neighbors=1).fit(X, y)
+    assert expected_calibration_error(np.ones(len(yq)), raw.predict(Xq) == yq) > 0.15
+
+
+def test_a_class_without_labelled_takes_is_unknown():
+    rng = np.random.default_rng(2)
+    a = rng.normal((0, 0), 1.0, (20, 2))
+    b = rng.normal((10, 0), 1.0, (20, 2))
+    c = rng.normal((4, 40), 1.0, (10, 2))  # a third action, never labelled, nearer a than b
+    clf = LabelClassifier(feature_set=None).fit(np.r_[a, b], ["a"] * 20 + ["b"] * 20)
+    out = clf.suggest(c)
+    assert [s["suggestion"] for s in out] == [UNKNOWN] * 10
+    assert max(s["confidence"] for s in out) < 0.5
+    known = clf.suggest(rng.normal((0, 0), 1.0, (10, 2)))
+    assert sum(s["suggestion"] == "a" for s in known) >= 9
+
+
+def test_grouped_calibration_never_sees_the_query_group():
+    # each group labels the two actions the other way round: only takes of its own group can support a take
+    rng = np.random.default_rng(3)
+    X, y, g = [], [], []
+    for group, (ca, cb) in enumerate([(0.0, 10.0), (10.0, 0.0), (0.0, 10.0), (10.0, 0.0)]):
+        # groups 3 apart on the second axis: a group's nearest other group has the other layout
+        X += [rng.normal((ca, 3.0 * group), 0.3, (8, 2)), rng.normal((cb, 3.0 * group), 0.3, (8, 2))]
+        y += ["a"] * 8 + ["b"] * 8
+        g += [group] * 16
+    X, y, g = np.vstack(X), np.array(y), np.array(g)
+    grouped = LabelClassifier(feature_set=None, cv=4).fit(X, y, groups=g)
+    assert (g[grouped.oof_support_] != g).all()
+    plain = LabelClassifier(feature_set=None, cv=4).fit(X, y)
+    assert (g[plain.oof_support_] == g).mean() > 0.9  # without groups, a take's own group supports it
+    # grouped, the calibration learns what a new group gets: the nearest takes' label is wrong there
+    assert grouped.oof_right_.mean() < 0.1
+    assert plain.oof_right_.mean() > 0.95
+    own = (np.arange(len(y)), np.searchsorted(plain.classes_, y))  # each take's own group's label
+    assert plain.predict_proba(X)[own].mean() > 0.9
+    assert grouped.predict_proba(X)[own].mean() < 0.1
+
+
+def test_grouped_calibration_from_a_table_column():
+    rng = np.random.default_rng(4)
+    X = np.r_[rng.normal(0, 1, (12, 2)), rng.normal(5, 1, (12, 2))]
+    with pytest.raises(fmdistance.FMDistanceError, match="group_column needs a ProfileTable"):
+        LabelClassifier(feature_set=None, group_column="subject").fit(X, ["a"] * 12 + ["b"] * 12)
+
+
+@pytest.fixture(scope="module")
+def profiles():
+    kinds = ["walk", "run", "wave", "jump"] * 5
+    return [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)], kinds
+
+
+def test_a_scikit_learn_classifier(profiles):
+    ps, kinds = profiles
+    clf = LabelClassifier(feature_set="31-LOG-est-qua-norm", cv=3)
+    assert clone(clf).get_params() == clf.get_params()
+    table = fmdistance.ProfileTable.from_profiles(ps, labels=kinds)
+    scores = cross_val_score(clf, table, table.labels, cv=2)
+    assert scores.shape == (2,) and scores.min() > 0.5  # 4 actions: chance is 0.25
+    fitted = clf.fit(table)
+    p = fitted.predict_proba(table[:4])
+    assert p.shape == (4, 4) and np.allclose(p.sum(axis=1), 1.0)
+    assert fitted.predict(table[:4]).tolist() == kinds[:4]
+    assert fitted.classes_.tolist() == sorted(set(kinds))
+
+
+def test_suggest_labels_and_next(profiles):
+    ps, kinds = profiles
+    labels = [k if i < 12 else None for i, k in enumerate(kinds)]
+    table = fmdistance.ProfileTable.from_profiles(ps, labels=labels)
+    res = suggest_labels(table, feature_set="31-LOG-est-qua-norm", threshold=0.5)
+    s = res.suggestions
+    assert len(s) == 8 and s["confidence"].is_monotonic_decreasing
+    truth = np.asarray(kinds)[res.positions]  # the suggestions' rows in the table
+    assert (s["best"].to_numpy() == truth).mean() >= 0.5  # 4 actions, 3 labelled takes each: chance is 0.25
+    assert all(len(x.split(";")) >= 1 for x in s["support"])
+    assert 0 <= res.ece <= 1 and "expected calibration error" in res.summary()
+    nxt = next_to_label(res, table, 3)
+    assert nxt["order"].tolist() == [1, 2, 3]
+    assert nxt["coverage"].iloc[0] == 1.0  # the first is the take farthest from every labelled one
+
+
+def test_next_puts_the_take_far_from_every_labelled_one_first():
+    rng = np.random.default_rng(5)
+    a = rng.normal(0, 1, (10, 3))
+    b = rng.normal(6, 1, (10, 3))
+    far = np.array([[0.0, 40.0, 0.0]])
+    near = rng.normal(0, 1, (3, 3))
+    X = np.r_[a, b, near, far]
+    y = ["a"] * 10 + ["b"] * 10 + [None] * 4
+    clf = LabelClassifier(feature_set=None).fit(X, y)
+    assert clf.X_fit_.shape == (20, 3)
+    assert clf.predict(far).tolist() in (["a"], ["b"])
+    assert clf.suggest(far)[0]["suggestion"] == UNKNOWN
+
+
+def test_coverage_table_and_ece_by_hand():
+    t = coverage_table([0.99, 0.92, 0.91, 0.6], [True, True, False, True], levels=(0.9,))
+    assert t.loc[0, "coverage"] == 0.75 and t.loc[0, "accuracy"] == pytest.approx(2 / 3)
+    # two bins: [0.6] right (|1 - 0.6|), [0.91, 0.92, 0.99] 2 of 3 right
+    want = 0.25 * 0.4 + 0.75 * abs(2 / 3 - (0.91 + 0.92 + 0.99) / 3)
+    assert expected_calibration_error([0.99, 0.92, 0.91, 0.6], [True, True, False, True]) == pytest.approx(want)
+
+
+def test_two_saves_at_once_lose_nothing(tmp_path):
+    p = tmp_path / "labels.csv"
+    p.write_text("trial,label,subject\n01_01,walk,01\n", encoding="utf-8")
+    start = threading.Barrier(8)
+    errors = []
+
+    def save(i: int) -> None:
+        try:
+            start.wait()
+            save_labels(p, {f"02_{i:02d}": f"label{i}"})
+        except Exception as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=save, args=(i,)) for i in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    rows = {r["trial"]: r for r in csv.DictReader(p.open(encoding="utf-8"))}
+    assert rows["01_01"] == {"trial": "01_01", "label": "walk", "subject": "01"}
+    assert {k: r["label"] for k, r in rows.items() if k != "01_01"} == {f"02_{i:02d}": f"label{i}" for i in range(8)}
+    assert backup_path(p).exists() and len(backup_path(p).read_text().splitlines()) == 9  # header, 01_01, 7 of the 8
+
+
+def test_save_refuses_empty_labels(tmp_path):
+    with pytest.raises(fmdistance.FMDistanceError, match="empty"):
+        save_labels(tmp_path / "l.csv", {"01_01": " "})
+
+
+@pytest.fixture(scope="module")
+def demo_library(tmp_path_factory):
+    d = tmp_path_factory.mktemp("label")
+    takes = synthetic.write_demo_library(d / "takes", per_class=4, formats=("amc",), glitches=False)
+    fmdistance.index_library([d / "takes"], d / "lib.fmd", fps=120, progress=False)
+    with open(d / "labels.csv", "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["trial", "label", "actor"])
+        for i, (path, kind) in enumerate(takes):
+            w.writerow([path.stem, kind if i % 4 != 3 else "", f"s{i % 2}"])
+    return d, takes
+
+
+def test_cli_label(demo_library, capsys):
+    d, takes = demo_library
+    out = d / "sug.csv"
+    rc = main(["label", str(d / "lib.fmd"), "--labels", str(d / "labels.csv"), "-f", "31-LOG-est-qua-norm",
+               "-o", str(out), "--reliability", str(d / "rel.png"), "--threshold", "0.6"])  # fmt: skip
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert "expected calibration error" in text and "at confidence >= 0.6" in text and "<- threshold" in text
+    rows = list(csv.DictReader(out.open(encoding="utf-8")))
+    assert len(rows) == sum(1 for i in range(len(takes)) if i % 4 == 3)
+    assert {"suggestion", "confidence", "runner_up", "support"} <= set(rows[0])
+    truth = {p.stem: k for p, k in takes}
+    right = [r["suggestion"] == truth[r["name"]] for r in rows if r["suggestion"] != UNKNOWN]
+    assert right and np.mean(right) >= 0.8
+    assert (d / "rel.png").read_bytes()[:4] == b"\x89PNG"
+    rc = main(["label", str(d / "lib.fmd"), "--labels", str(d / "labels.csv"), "-f", "31-LOG-est-qua-norm",
+               "--group-column", "actor", "--next", "2"])  # fmt: skip
+    text = capsys.readouterr().out
+    assert rc == 0 and "label these next (2" in text and "keeping actor groups whole" in text
+
+
+def test_cli_label_errors(demo_library, capsys):
+    d, _ = demo_library
+    assert main(["label", str(d / "lib.fmd"), "--labels", str(d / "labels.csv"), "--group-column", "nope"]) == 1
+    assert "no column 'nope'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        main(["label", str(d / "lib.fmd"), "--threshold", "1.5"])
+    assert e.value.code == 2
+    assert main(["label", str(d / "lib.fmd"), "--labels", str(d / "missing.csv")]) == 1
+    assert "does not exist" in capsys.readouterr().err
