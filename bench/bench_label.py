@@ -25,9 +25,8 @@ import csv
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 import fmdistance
+import numpy as np
 from fmdistance.labeling import (
     COVERAGE_LEVELS,
     DEFAULT_THRESHOLD,

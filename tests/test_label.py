@@ -5,12 +5,9 @@ from __future__ import annotations
 import csv
 import threading
 
+import fmdistance
 import numpy as np
 import pytest
-from sklearn.base import clone
-from sklearn.model_selection import cross_val_score
-
-import fmdistance
 from fmdistance.cli import main
 from fmdistance.datasets import synthetic
 from fmdistance.labeling import (
@@ -22,6 +19,8 @@ from fmdistance.labeling import (
     suggest_labels,
 )
 from fmdistance.labeling._labels_file import backup_path, save_labels
+from sklearn.base import clone
+from sklearn.model_selection import cross_val_score
 
 
 def _two_gaussians(n: int, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
