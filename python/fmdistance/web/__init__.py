@@ -59,6 +59,7 @@ def serve(
     log_level: str = "warning",
     ready=None,
     allow_hosts=(),
+    labels: str | os.PathLike | None = None,
 ) -> None:
     """Runs the app with uvicorn until interrupted.
 
@@ -81,6 +82,8 @@ def serve(
     allow_hosts : iterable of str
         More ``Host`` names to answer to, beyond this machine's own and ``host`` (every other is
         refused: DNS rebinding).
+    labels : path-like, optional
+        The labels CSV of the Label page (accepted labels are saved into it).
     """
     try:
         import uvicorn
@@ -93,7 +96,7 @@ def serve(
     from ..errors import FMDistanceError
 
     app = create_app(library, report_dir=report_dir, max_upload_bytes=max_upload_bytes or DEFAULT_MAX_UPLOAD,
-                     hosts=allowed_hosts(host, allow_hosts))  # fmt: skip
+                     hosts=allowed_hosts(host, allow_hosts), labels=labels)  # fmt: skip
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_STREAM)
     try:

@@ -25,7 +25,7 @@ log = logging.getLogger("fmdistance.web")
 #: Largest upload /api/search takes (bytes), unless ``max_upload_bytes`` says otherwise.
 DEFAULT_MAX_UPLOAD = 64 * 1024 * 1024
 STATIC = Path(str(resources.files("fmdistance.web") / "static"))
-PAGES = {"library", "map", "search", "outliers", "report", "api"}
+PAGES = {"library", "map", "search", "outliers", "label", "report", "api"}
 _SECURITY_HEADERS = {
     # everything is served from here: no other origin may run scripts or be framed in
     "Content-Security-Policy": (
@@ -200,6 +200,7 @@ def create_app(
     max_upload_bytes: int = DEFAULT_MAX_UPLOAD,
     hosts=None,
     upload_limits=None,
+    labels: str | os.PathLike | None = None,
 ) -> FastAPI:
     """The web app of one library (see :mod:`fmdistance.web`).
 
@@ -218,6 +219,9 @@ def create_app(
     upload_limits : UploadLimits, optional
         What one uploaded file may cost (channels, frames, seconds, memory) and how many are read at
         once (default :class:`~fmdistance.web._uploads.UploadLimits`).
+    labels : path-like, optional
+        The labels CSV the Label page reads and saves accepted labels into (default: the library's
+        own labels, read-only).
 
     Raises
     ------
@@ -248,6 +252,7 @@ def create_app(
         redoc_url=None,
     )
     app.state.fmd = state
+    app.state.labels_csv = Path(labels) if labels is not None else None
     app.state.max_upload_bytes = int(max_upload_bytes)
     app.add_middleware(GZipMiddleware, minimum_size=2048, compresslevel=5)
     app.add_middleware(_BodyLimit, max_bytes=max_upload_bytes)
@@ -281,6 +286,9 @@ def create_app(
         return _page("notfound", status=404)
 
     app.include_router(router)
+    from ._label import router as label_router  # the Label page's API
+
+    app.include_router(label_router)
 
     # ---------------------------------------------------------------- pages and assets
     def _page(name: str, status: int = 200) -> Response:

@@ -28,6 +28,8 @@ def add_serve_parser(subparsers) -> None:
     p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
                    help="also answer requests made to this host name (default: this machine's own names and "
                    "--host; others are refused, so a web page cannot rebind its name to this server)")  # fmt: skip
+    p.add_argument("--labels", type=Path, metavar="CSV",
+                   help="labels CSV of the Label page: accepted suggestions are saved into it (a backup kept)")  # fmt: skip
     p.set_defaults(func=cmd_serve)
 
 
@@ -59,5 +61,6 @@ def cmd_serve(args, out) -> int:
         max_upload_bytes=int(args.max_upload_mb * 2**20),
         ready=ready,
         allow_hosts=args.allow_host,
+        labels=args.labels,
     )
     return 0
