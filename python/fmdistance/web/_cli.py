@@ -29,7 +29,8 @@ def add_serve_parser(subparsers) -> None:
                    help="also answer requests made to this host name (default: this machine's own names and "
                    "--host; others are refused, so a web page cannot rebind its name to this server)")  # fmt: skip
     p.add_argument("--labels", type=Path, metavar="CSV",
-                   help="labels CSV of the Label page: accepted suggestions are saved into it (a backup kept)")  # fmt: skip
+                   help="labels CSV of the Label page: accepted suggestions are saved into it (a backup "
+                   "kept)")  # fmt: skip
     p.set_defaults(func=cmd_serve)
 
 
