@@ -222,3 +222,17 @@ def test_cli_label_errors(demo_library, capsys):
     assert e.value.code == 2
     assert main(["label", str(d / "lib.fmd"), "--labels", str(d / "missing.csv")]) == 1
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_report_part_has_the_reliability_diagram_and_coverage(profiles):
+    from fmdistance.analysis._report import label_part
+
+    ps, kinds = profiles
+    table = fmdistance.ProfileTable.from_profiles(ps, labels=kinds)
+    part = label_part(table, "31-LOG-est-qua-norm")
+    assert part.images["reliability.png"][:4] == b"\x89PNG"
+    rows = list(csv.DictReader(part.files["label_coverage.csv"].splitlines()))
+    assert [float(r["confidence_at_least"]) for r in rows][:2] == [0.5, 0.6]
+    assert all(0 <= float(r["coverage"]) <= 1 for r in rows)
+    few = fmdistance.ProfileTable.from_profiles(ps[:3], labels=kinds[:3])
+    assert "Left out" in label_part(few, "31-LOG-est-qua-norm").sections[0].blocks[0][1]

@@ -60,6 +60,8 @@ REPORT_FILES = (
     "log_lin.png",
     "confusion.png",
     "pca.png",
+    "reliability.png",
+    "label_coverage.csv",
     "map3d.png",
     "energy.png",
 )
@@ -545,6 +547,37 @@ def outlier_part(scores: pd.DataFrame, n: int, k: int, feature_set: str) -> Repo
     return part
 
 
+def label_part(table: ProfileTable, feature_set: str, *, group_column: str | None = None) -> ReportPart:
+    """How far ``fmdistance label``'s confidence can be trusted on this library: the cross-validated
+    calibration of :class:`~fmdistance.labeling.LabelClassifier` on the labelled takes (grouped by
+    ``group_column`` when given), its expected calibration error, the coverage/accuracy table and the
+    reliability diagram (``reliability.png``, ``label_coverage.csv``)."""
+    from ..labeling import LabelClassifier
+    from ..labeling._figure import plot_reliability
+
+    part = ReportPart()
+    sec = part.section(f"Label suggestions: how far the confidence can be trusted ({feature_set})")
+    try:
+        clf = LabelClassifier(feature_set=feature_set, group_column=group_column).fit(table)
+    except FMDistanceError as e:
+        sec.text(f"Left out: {e}")
+        return part
+    folds = len(set(clf.folds_.tolist()))
+    how = f"{folds} folds keeping {group_column} groups whole" if group_column else f"{folds} stratified folds"
+    sec.text(
+        f"Each labelled take's label suggested from the others by cross-validation ({how}), its confidence "
+        f"calibrated on the other folds only: out-of-fold accuracy {clf.oof_right_.mean():.3f}, expected "
+        f"calibration error {clf.ece_:.3f} (10 bins). At a confidence level, the share of takes at or above "
+        "it and how many of them are right:"
+    )
+    cov = clf.coverage()
+    sec.table(cov, {"confidence_at_least": ".2f", "coverage": ".3f", "accuracy": ".3f"})
+    part.figure("reliability.png", plot_reliability(clf.oof_confidence_, clf.oof_right_))
+    sec.image("reliability.png", "reliability diagram: the share right against the confidence, bin by bin")
+    part.csv("label_coverage.csv", cov)
+    return part
+
+
 def map_part(
     table: ProfileTable, feature_set: str, marked: list, *, title: str, body_map=None, unmapped: str = "drop",
     plotly_js: str = "dir",
@@ -790,6 +823,9 @@ def build_report(
         say("PCA curve", 0, None)
         parts.append(pca_part(table, result, feature_set, max_components, progress=say, body_map=body_map,
                               unmapped=unmapped))  # fmt: skip
+        say("label calibration", 0, None)
+        group = exclude_same if isinstance(exclude_same, str) else None
+        parts.append(label_part(table, feature_set, group_column=group))
     else:
         left_out = ReportPart()
         left_out.section("Classification error of every feature set (paper Tables 1-4)").text(
