@@ -451,12 +451,13 @@ def test_report_end_to_end(table, result, tmp_path):
     for fs in FEATURE_SETS:
         v = result.error(fs)
         assert f"| {fs} | " in md and re.search(rf"\| {re.escape(fs)} \|[^\n]*\| {v:.2f} \| ", md), fs
-    for section in ("Confusion matrix", "principal components", "3-D maps", "Outliers", "Energy against time"):
+    for section in ("Confusion matrix", "principal components", "3-D maps", "Outliers", "Energy against time",
+                    "Label suggestions"):  # fmt: skip
         assert section in md
-    for img in ("ranking.png", "log_lin.png", "confusion.png", "pca.png", "map3d.png", "energy.png"):
+    for img in ("ranking.png", "log_lin.png", "confusion.png", "pca.png", "map3d.png", "energy.png", "reliability.png"):
         assert f"]({img})" in md
     text = page.read_text(encoding="utf-8")
-    assert text.count("data:image/png;base64,") == 6 and 'href="map3d.html"' in text
+    assert text.count("data:image/png;base64,") == 7 and 'href="map3d.html"' in text
     assert "61-LOG-cons-nqua-norm" in text and "<table" in text
     sweep_csv = pd.read_csv(out / "sweep.csv")
     assert sweep_csv["features"].tolist() == list(FEATURE_SETS)
