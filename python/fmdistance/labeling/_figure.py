@@ -9,7 +9,7 @@ import numpy as np
 
 from ._calibration import expected_calibration_error, reliability_bins
 
-__all__ = ["plot_reliability", "save_reliability_png"]
+__all__ = ["plot_reliability", "reliability_png", "save_reliability_png"]
 
 
 def plot_reliability(confidence, correct, *, n_bins: int = 10, title: str | None = None):
@@ -20,11 +20,13 @@ def plot_reliability(confidence, correct, *, n_bins: int = 10, title: str | None
     >>> fig.axes[0].get_xlabel()
     'confidence'
     """
-    from ..analysis._figures import _figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     bins = reliability_bins(confidence, correct, n_bins=n_bins)
     ece = expected_calibration_error(confidence, correct, n_bins=n_bins)
-    fig = _figure(5.0, 4.5)
+    fig = Figure(figsize=(5.0, 4.5), layout="constrained")
+    FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     width = 1.0 / n_bins
     used = bins["n"] > 0
@@ -45,8 +47,20 @@ def plot_reliability(confidence, correct, *, n_bins: int = 10, title: str | None
     return fig
 
 
+def reliability_png(confidence, correct, *, title: str | None = None, dpi: int = 120) -> bytes:
+    """:func:`plot_reliability` as PNG bytes (no take names or labels are drawn: no math text to parse)."""
+    import io
+
+    buf = io.BytesIO()
+    plot_reliability(confidence, correct, title=title).savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
 def save_reliability_png(confidence, correct, path: str | os.PathLike, *, title: str | None = None) -> Path:
     """:func:`plot_reliability` written as a PNG, atomically."""
-    from ..analysis._figures import save_png
+    from ..io.writers import atomic_write
 
-    return save_png(plot_reliability(confidence, correct, title=title), path)
+    data = reliability_png(confidence, correct, title=title)
+    with atomic_write(path, "wb") as f:
+        f.write(data)
+    return Path(path)

@@ -117,10 +117,11 @@ def suggest_labels(
     >>> from fmdistance.datasets.synthetic import make_motion
     >>> kinds = ["walk", "run", "wave"] * 4
     >>> ps = [fmdistance.profile(make_motion(k, seed=i)) for i, k in enumerate(kinds)]
-    >>> t = fmdistance.ProfileTable.from_profiles(ps, labels=kinds[:9] + [None] * 3)
-    >>> r = suggest_labels(t, feature_set="31-LOG-est-qua-norm", threshold=0.5)
-    >>> sorted(zip(r.suggestions["name"], r.suggestions["best"]))[:1] == [(t.meta["name"][9], "walk")]
-    True
+    >>> names = [f"take{i:02d}" for i in range(12)]
+    >>> t = fmdistance.ProfileTable.from_profiles(ps, labels=kinds[:9] + [None] * 3, names=names)
+    >>> r = suggest_labels(t, feature_set="31-LOG-est-qua-norm")
+    >>> sorted(zip(r.suggestions["name"], r.suggestions["suggestion"]))  # take11 (a wave) is not sure enough
+    [('take09', 'walk'), ('take10', 'run'), ('take11', 'unknown')]
     """
     if not isinstance(table, ProfileTable):
         raise FMDistanceError(f"suggest_labels needs a ProfileTable, got {type(table).__name__}")

@@ -100,15 +100,11 @@ def reliability(
     threshold: Annotated[float | None, Query(ge=0, le=1)] = None,
     group_column: Annotated[str | None, Query(max_length=64)] = None,
 ):
-    import io
-
-    from ..analysis._figures import write_png
-    from ..labeling._figure import plot_reliability
+    from ..labeling._figure import reliability_png
 
     _, _, res = _result(request, feature_set, threshold, group_column)
-    buf = io.BytesIO()
-    write_png(plot_reliability(res.classifier.oof_confidence_, res.classifier.oof_right_), buf)
-    return Response(buf.getvalue(), media_type="image/png", headers={"Cache-Control": "no-store"})
+    png = reliability_png(res.classifier.oof_confidence_, res.classifier.oof_right_)
+    return Response(png, media_type="image/png", headers={"Cache-Control": "no-store"})
 
 
 @router.post("/save", summary="Save accepted or corrected labels into the labels file")
