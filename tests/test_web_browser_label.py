@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import threading
 import urllib.request
+from pathlib import Path
 
 import pytest
 
@@ -65,6 +67,9 @@ def test_accept_and_correct_suggestions_in_the_browser(server, lib, tmp_path):
         assert "Expected calibration error" in page.locator("#ece").inner_text()
         assert page.locator("#coverage tbody tr").count() >= 5
         page.wait_for_function("() => document.getElementById('reliability').naturalWidth > 0", timeout=60000)
+        support = rows.nth(0).locator("td.support").inner_text()
+        assert "http" not in support and support.count(",") == rows.nth(0).locator("td.support a").count() - 1
+        assert "null" not in page.locator("#summary").inner_text()
         # play the first take beside its support
         rows.nth(0).locator("button.play").click()
         page.wait_for_selector("body[data-player]", state="attached", timeout=60000)
@@ -79,7 +84,9 @@ def test_accept_and_correct_suggestions_in_the_browser(server, lib, tmp_path):
                                timeout=30000)  # fmt: skip
         rows.nth(2).locator("button.skip").click()
         assert rows.nth(2).get_attribute("data-state") == "skipped"
-        page.screenshot(path=str(tmp_path / "label.png"), full_page=True)
+        shots = Path(os.environ.get("FMD_WEB_SCREENSHOTS") or tmp_path)
+        shots.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(shots / "label.png"), full_page=True)
         b.close()
     assert not errors, errors
     saved = _labels(lib["csv"])

@@ -55,7 +55,7 @@
       await FMD.api("/api/label/save", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ labels: { [row.id]: label } }) });
       status.textContent = `${how}: ${label}`;
       tr.dataset.state = "saved";
-      for (const b of tr.querySelectorAll("button, input")) b.disabled = true;
+      for (const b of tr.querySelectorAll("button:not(.play), input")) b.disabled = true;
     } catch (e) { status.replaceChildren(FMD.errorBox(e.message)); tr.dataset.state = "error"; }
   }
 
@@ -67,18 +67,18 @@
     try { res = await FMD.api("/api/label" + FMD.qs(params)); } catch (e) { summary.replaceChildren(); FMD.showError(list, e); return; }
     classes.replaceChildren(...res.classes.map((c) => el("option", { value: c })));
     const known = res.rows.filter((r) => r.suggestion !== "unknown").length;
-    summary.replaceChildren(
+    summary.replaceChildren(...[
       el("p", { id: "ece" }, `Expected calibration error ${res.ece === null ? "n/a" : res.ece.toFixed(3)} (${res.protocol}; ${res.n_labelled} labelled takes). `,
         `Suggested ${known} of ${res.rows.length} unlabelled takes at confidence \u2265 ${res.threshold}.`),
       res.labels_file ? null : el("p", { class: "note" }, "note: no labels file (serve --labels CSV): suggestions cannot be saved."),
       el("div", { style: "display:flex;gap:1.5em;flex-wrap:wrap;align-items:flex-start" },
         el("img", { id: "reliability", alt: "reliability diagram", style: "max-width:380px", src: "/api/label/reliability.png" + FMD.qs(params) }),
-        el("table", { class: "data", id: "coverage" },
+        el("table", { class: "data", id: "coverage", style: "width:auto" },
           el("thead", {}, el("tr", {}, ["confidence \u2265", "takes", "correct"].map((t) => el("th", {}, t)))),
           el("tbody", {}, res.coverage.map((c) => el("tr", {},
             el("td", { class: "num" }, FMD.fmt(c.confidence_at_least)),
             el("td", { class: "num" }, `${(100 * c.coverage).toFixed(0)}% (${c.n})`),
-            el("td", { class: "num" }, c.accuracy === null ? "-" : `${(100 * c.accuracy).toFixed(0)}%`)))))));
+            el("td", { class: "num" }, c.accuracy === null ? "-" : `${(100 * c.accuracy).toFixed(0)}%`))))))].filter(Boolean));
     const cols = ["take", "suggestion", "confidence", "runner-up", "support", "", "label"];
     list.replaceChildren(el("table", { class: "data", id: "ltable" },
       el("thead", {}, el("tr", {}, cols.map((t) => el("th", {}, t)))),
@@ -90,7 +90,7 @@
           el("td", { class: r.suggestion === "unknown" ? "muted" : null }, r.suggestion === "unknown" ? `unknown (${r.best}?)` : r.suggestion),
           el("td", { class: "num" }, `${(100 * r.confidence).toFixed(1)}%`),
           el("td", {}, `${r.runner_up} (${(100 * r.runner_up_confidence).toFixed(1)}%)`),
-          el("td", {}, r.support.map((s, i) => [i ? ", " : "", s.id ? FMD.takeLink(s.id, s.name) : s.name])),
+          el("td", { class: "support" }, r.support.flatMap((s, i) => [i ? ", " : "", s.id ? FMD.takeLink(s.id, s.name) : s.name])),
           el("td", {}, el("button", { class: "play", onclick: () => play(r) }, "play")),
           el("td", {},
             el("button", { class: "accept", disabled: !res.labels_file, onclick: () => save(r, r.best, tr, "accepted") }, `accept ${r.best}`), " ",
