@@ -236,3 +236,34 @@ def test_report_part_has_the_reliability_diagram_and_coverage(profiles):
     assert all(0 <= float(r["coverage"]) <= 1 for r in rows)
     few = fmdistance.ProfileTable.from_profiles(ps[:3], labels=kinds[:3])
     assert "Left out" in label_part(few, "31-LOG-est-qua-norm").sections[0].blocks[0][1]
+
+
+@pytest.mark.filterwarnings("ignore:Using `httpx` with `starlette.testclient`")
+def test_label_api(demo_library):
+    pytest.importorskip("fastapi", reason="the web extra is not installed (pip install 'fmdistance[web]')")
+    from fastapi.testclient import TestClient
+    from fmdistance.web import create_app
+
+    d, takes = demo_library
+    local = "http://127.0.0.1"  # the app answers to this machine's own names only
+    with TestClient(create_app(d / "lib.fmd", labels=d / "labels.csv"), base_url=local) as client:
+        r = client.get("/api/label", params={"feature_set": "31-LOG-est-qua-norm", "threshold": 0.6})
+        assert r.status_code == 200, r.text
+        body = r.json()
+        assert body["labels_file"] and len(body["rows"]) == sum(1 for i in range(len(takes)) if i % 4 == 3)
+        assert [x["confidence"] for x in body["rows"]] == sorted((x["confidence"] for x in body["rows"]), reverse=True)
+        assert all(s["id"] for x in body["rows"] for s in x["support"])
+        png = client.get("/api/label/reliability.png", params={"feature_set": "31-LOG-est-qua-norm"})
+        assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
+        assert client.post("/api/label/save", json={"labels": {"0" * 12: "walk"}}).status_code == 404
+        first = body["rows"][0]
+        ok = client.post("/api/label/save", json={"labels": {first["id"]: first["best"]}})
+        assert ok.status_code == 200 and ok.json()["updated"] == 1
+        saved = {r["trial"]: r["label"] for r in csv.DictReader((d / "labels.csv").open(encoding="utf-8"))}
+        assert saved[first["name"]] == first["best"]
+        after = client.get("/api/label", params={"feature_set": "31-LOG-est-qua-norm", "threshold": 0.6}).json()
+        assert first["name"] not in {x["name"] for x in after["rows"]}  # the saved file is read again
+    with TestClient(create_app(d / "lib.fmd"), base_url=local) as client:
+        r = client.post("/api/label/save", json={"labels": {first["id"]: "walk"}})
+        assert r.status_code == 409 and "--labels" in r.json()["detail"]
+        assert client.get("/api/label").status_code == 400  # the library stores no labels
