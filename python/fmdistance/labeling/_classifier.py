@@ -95,8 +95,9 @@ def _scale(Z: np.ndarray) -> float:
 class _Neighbours:
     """The k nearest labelled rows of queries, and their votes at a temperature."""
 
-    def __init__(self, Ztr: np.ndarray, ytr: np.ndarray, Zq: np.ndarray, k: int, n_classes: int) -> None:
-        self.s = _scale(Ztr)
+    def __init__(self, Ztr: np.ndarray, ytr: np.ndarray, Zq: np.ndarray, k: int, n_classes: int,
+                 s: float | None = None) -> None:  # fmt: skip
+        self.s = _scale(Ztr) if s is None else s
         kk = min(k, Ztr.shape[0])
         self.idx, self.d = nearest(Ztr, Zq, kk)
         self.support = self.idx[:, 0]
@@ -195,6 +196,8 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
         Its nearest labelled take in that fold's fit (a position in ``X_fit_``).
     oof_confidence_ : ndarray
         Its cross-fitted calibrated confidence.
+    oof_right_ : ndarray of bool
+        Whether its out-of-fold prediction was right.
     ece_ : float
         Expected calibration error of ``oof_confidence_``.
     n_features_in_ : int
@@ -380,7 +383,7 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
     def _query(self, X) -> tuple[np.ndarray, _Neighbours]:
         check_is_fitted(self, "X_fit_")
         Z = self._z(X, fit=False)
-        nb = _Neighbours(self.X_fit_, self.y_fit_, Z, int(self.n_neighbors), len(self.classes_))
+        nb = _Neighbours(self.X_fit_, self.y_fit_, Z, int(self.n_neighbors), len(self.classes_), self.scale_)
         v = nb.votes(self.temperature_)
         top = v.argmax(axis=1)
         p_top = v[np.arange(len(v)), top]
