@@ -9,6 +9,7 @@ import argparse
 from pathlib import Path
 
 from .._argtypes import positive_int
+from .._selection import FEATURE_SET_DEFAULT_HELP, add_skeleton_arg
 from ._classifier import DEFAULT_THRESHOLD
 
 __all__ = ["add_parsers", "cmd_label"]
@@ -40,8 +41,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--threshold", type=_fraction, default=DEFAULT_THRESHOLD,
                    help=f"confidence a suggestion needs; below it the take is suggested as unknown "
                    f"(default {DEFAULT_THRESHOLD:g})")  # fmt: skip
-    p.add_argument("--feature-set", "-f", default="61-LOG-cons-nqua-norm",
-                   help="feature set the takes are compared in (default 61-LOG-cons-nqua-norm)")  # fmt: skip
+    p.add_argument("--feature-set", "-f", help="feature set the takes are compared in" + FEATURE_SET_DEFAULT_HELP)
+    add_skeleton_arg(p)
     p.add_argument("--metric", choices=("euclidean", "lda"), default="euclidean",
                    help="lda: the learned metric, refitted in every calibration fold (default euclidean)")  # fmt: skip
     p.add_argument("-k", "--neighbors", type=positive_int, default=5, help="nearest labelled takes that vote (5)")
@@ -66,6 +67,7 @@ def cmd_label(args, out) -> int:
 
     from .._outpath import output_file
     from .._output import json_records, print_frame
+    from .._selection import choose
     from ..io.writers import atomic_write
     from ..library import Library
     from ._figure import save_reliability_png
@@ -76,15 +78,17 @@ def cmd_label(args, out) -> int:
         output_file(args.out, "suggestions file", "suggestions.csv")
     if args.reliability is not None:
         output_file(args.reliability, "reliability diagram", "reliability.png")
-    table = Library.open(args.library).table()
+    table, feature_set, notes = choose(Library.open(args.library).table(), args)
     if args.labels is not None:
         table = apply_labels(table, args.labels, key_column=args.key_column, label_column=args.label_column)
-    res = suggest_labels(table, feature_set=args.feature_set, metric=args.metric, group_column=args.group_column,
+    res = suggest_labels(table, feature_set=feature_set, metric=args.metric, group_column=args.group_column,
                          threshold=args.threshold, n_neighbors=args.neighbors, n_support=args.support,
                          cv=args.folds)  # fmt: skip
     info = out if args.output == "table" else sys.stderr
+    for n in notes:
+        print(f"note: {n}", file=info)
     lda = " + LDA" if args.metric == "lda" else ""
-    print(f"{len(res.suggestions)} unlabelled of {len(table)} takes; {args.feature_set}{lda}, k = {args.neighbors}; "
+    print(f"{len(res.suggestions)} unlabelled of {len(table)} takes; {feature_set}{lda}, k = {args.neighbors}; "
           f"threshold {args.threshold:g}", file=info)  # fmt: skip
     print(res.summary(), file=info)
     if args.out is not None:
