@@ -40,7 +40,9 @@ def _result(request: Request, feature_set: str | None, threshold: float, group_c
 
     snap = request.app.state.fmd.snapshot()
     path = _csv(request)
-    fs = feature_set or "61-LOG-cons-nqua-norm"
+    from ..features import default_feature_set
+
+    fs = feature_set or default_feature_set(snap.table)  # 31-LOG-cons-qua-norm across several rigs
     th = DEFAULT_THRESHOLD if threshold is None else threshold
 
     def make():
