@@ -267,3 +267,17 @@ def test_label_api(demo_library):
         r = client.post("/api/label/save", json={"labels": {first["id"]: "walk"}})
         assert r.status_code == 409 and "--labels" in r.json()["detail"]
         assert client.get("/api/label").status_code == 400  # the library stores no labels
+
+
+def test_lda_metric_is_refitted_per_fold(profiles):
+    ps, kinds = profiles
+    table = fmdistance.ProfileTable.from_profiles(ps, labels=kinds)
+    clf = LabelClassifier(feature_set="31-LOG-est-qua-norm", metric="lda", cv=2).fit(table)
+    assert clf.transformer_.metric_ is not None and clf.predict_proba(table[:3]).shape == (3, 4)
+    # each group did one action only: a fold's other folds hold one class, too few for an LDA
+    two = [i for i, k in enumerate(kinds) if k in ("walk", "run")]
+    sub = table[two]
+    groups = [kinds[i] for i in two]
+    one = LabelClassifier(feature_set="31-LOG-est-qua-norm", metric="lda", cv=2).fit(sub, groups=groups)
+    assert not one.oof_right_.any()  # a new group's action was never seen: every out-of-fold guess is wrong
+    assert one.oof_confidence_.max() < 0.2

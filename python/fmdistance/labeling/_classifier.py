@@ -10,8 +10,9 @@ How a confidence is made (:class:`LabelClassifier`)
 2. **Out-of-fold predictions.** The labelled takes are split into ``cv`` folds: whole groups
    (:class:`~sklearn.model_selection.GroupKFold`) when groups are given (``groups=`` or
    ``group_column``: actor, session, style), else stratified folds. Each fold's takes are classified
-   by a classifier fitted on the other folds only (an LDA metric refitted there too), so a take is
-   never its own support, nor, with groups, is any take of its group.
+   by a classifier fitted on the other folds only (an LDA metric refitted there too; a fold whose
+   other folds hold one class only is compared without it), so a take is never its own support,
+   nor, with groups, is any take of its group.
 3. **Calibration.** A logistic regression maps two numbers of each out-of-fold prediction, the logit
    of its top vote and ``log(d_1 / s)`` (how far the take is from every labelled take), to the
    probability that the prediction is right. Far takes are less often right when the folds are
@@ -341,7 +342,10 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
             train = np.flatnonzero(self.folds_ != f)
             if lda:  # the learned metric sees only the fold's training takes
                 Xl = _rows(X, self.fit_index_)
-                tr = self._transformer().fit(_rows(Xl, train), self.classes_[y[train]])
+                tr = self._transformer()
+                if len(np.unique(y[train])) < 2:  # an LDA needs 2 classes: this fold compares without it
+                    tr.set_params(metric="euclidean")
+                tr.fit(_rows(Xl, train), self.classes_[y[train]])
                 Ztr, Zq = tr.transform(_rows(Xl, train)), tr.transform(_rows(Xl, test))
             else:
                 Ztr, Zq = self.X_fit_[train], self.X_fit_[test]
