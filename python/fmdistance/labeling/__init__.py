@@ -11,6 +11,8 @@
 
 from ._calibration import COVERAGE_LEVELS, coverage_table, expected_calibration_error, reliability_bins
 from ._classifier import DEFAULT_THRESHOLD, TEMPERATURES, UNKNOWN, LabelClassifier
+from ._figure import plot_reliability, save_reliability_png
+from ._labels_file import apply_labels, backup_path, save_labels
 from ._suggest import SUGGESTION_COLUMNS, LabelResult, next_to_label, suggest_labels
 
 __all__ = [
@@ -21,9 +23,14 @@ __all__ = [
     "UNKNOWN",
     "LabelClassifier",
     "LabelResult",
+    "apply_labels",
+    "backup_path",
     "coverage_table",
     "expected_calibration_error",
     "next_to_label",
+    "plot_reliability",
     "reliability_bins",
+    "save_labels",
+    "save_reliability_png",
     "suggest_labels",
 ]
