@@ -91,7 +91,7 @@ API_MODULES = (
     "fmdistance.library", "fmdistance.rig", "fmdistance.features", "fmdistance.search", "fmdistance.evaluation",
     "fmdistance.subsequence", "fmdistance.analysis", "fmdistance.datasets", "fmdistance.datasets.synthetic",
     "fmdistance.datasets.styled", "fmdistance.kinematics", "fmdistance.glitch", "fmdistance.bindpose",
-    "fmdistance.checks", "fmdistance.rotations", "fmdistance.errors", "fmdistance.web",
+    "fmdistance.checks", "fmdistance.rotations", "fmdistance.errors", "fmdistance.labeling", "fmdistance.web",
 )  # fmt: skip
 
 
