@@ -85,31 +85,35 @@ def _mib(n: float) -> str:
     return f"{n / 2**20:,.1f} MiB" if n < 2**30 else f"{n / 2**30:,.2f} GiB"
 
 
-def check_array_bytes(what: str, shape, itemsize: int, path) -> None:
-    """Raises :class:`~fmdistance.errors.TooLargeError` when an array of ``shape`` is over the limit."""
+def check_array_bytes(what: str, shape, itemsize: int, path, limit: int | None = None) -> None:
+    """Raises :class:`~fmdistance.errors.TooLargeError` when an array of ``shape`` is over the limit
+    (``limit`` bytes when given, else :func:`max_array_bytes`)."""
+    cap = _limit if limit is None else int(limit)
     try:
         n = math.prod(int(s) for s in shape) * int(itemsize)
     except (TypeError, ValueError):
         raise TooLargeError(f"{what} declares the shape {shape!r}, which is not an array shape", path=path) from None
-    if n > _limit:
+    if n > cap:
         raise TooLargeError(
             f"{what} declares {tuple(int(s) for s in shape)} values ({_mib(n)}), more than the "
-            f"{_mib(_limit)} one array may take; {_HOW}",
+            f"{_mib(cap)} one array may take; {_HOW}",
             path=path,
         )
 
 
-def read_limited(f: IO[bytes], path, what: str = "the decompressed file") -> bytes:
-    """All of a stream, refused (:class:`~fmdistance.errors.TooLargeError`) once it is over the limit."""
+def read_limited(f: IO[bytes], path, what: str = "the decompressed file", limit: int | None = None) -> bytes:
+    """All of a stream, refused (:class:`~fmdistance.errors.TooLargeError`) once it is over the limit
+    (``limit`` bytes when given, else :func:`max_array_bytes`)."""
+    cap = _limit if limit is None else int(limit)
     chunks, total = [], 0
     while True:
-        b = f.read(min(1 << 20, _limit + 1 - total))
+        b = f.read(min(1 << 20, cap + 1 - total))
         if not b:
             return b"".join(chunks)
         chunks.append(b)
         total += len(b)
-        if total > _limit:
-            raise TooLargeError(f"{what} holds more than {_mib(_limit)}; {_HOW}", path=path)
+        if total > cap:
+            raise TooLargeError(f"{what} holds more than {_mib(cap)}; {_HOW}", path=path)
 
 
 def check_npy_member(zf, key: str, path) -> None:

@@ -4,8 +4,9 @@ The Python ufbx binding (0.0.5) can crash the interpreter when the garbage colle
 wrapper objects, so it runs in a child process (:func:`fmdistance.io.fbx.read_fbx` starts it):
 the collector is off, the file's bytes come on stdin after a JSON line of options, and the
 evaluated world matrices go back on stdout as a JSON line and an ``.npz``; the process then ends
-at once (``os._exit``), with no teardown. A crash here is an error for that one file, and the
-memory the child may take is capped (``RLIMIT_AS``).
+at once (``os._exit``), with no teardown (each frame's evaluated scene is freed as soon as its
+matrices are copied: that is safe, and it keeps the memory of a long take bounded). A crash here
+is an error for that one file, and the memory the child may take is capped (``RLIMIT_AS``).
 
 This file imports nothing of fmdistance (NumPy and ufbx only).
 """
@@ -67,6 +68,8 @@ def work(opts: dict, data: bytes) -> tuple[dict, dict]:
         return {"error": "unsupported", "message": f"an FBX version ufbx does not read ({e})"}, {}
     except ufbx.UnrecognizedFileFormatError:
         return {"error": "unsupported", "message": "not an FBX file ufbx recognises"}, {}
+    except (ufbx.OutOfMemoryError, ufbx.MemoryLimitError, ufbx.AllocationLimitError):
+        return {"error": "memory", "message": "reading it needs more memory than the reader allows"}, {}
     except ufbx.UfbxError as e:
         return {"error": "parse", "message": f"cannot be read as FBX: {type(e).__name__}: {e}"}, {}
     _KEEP.append(scene)
@@ -145,15 +148,19 @@ def work(opts: dict, data: bytes) -> tuple[dict, dict]:
             if bn is not None:
                 bind.setdefault(int(bn.element_id), bp.bone_to_world)
     rest = np.stack([_matrix(bind.get(ids[i], all_nodes[i].node_to_world)) for i in pick])
+    need = n_frames * len(pick) * 12 * 8  # the world matrices, float64
+    if need > opts["max_array_bytes"]:
+        return {"error": "too_large", "message": f"stack {names[chosen]!r} spans {n_frames:,} frames of {len(picked)} "
+                f"joints: their transforms would take {need:,} bytes, over the limit of {opts['max_array_bytes']:,} "
+                "one array may take"}, {}  # fmt: skip
     world = np.empty((n_frames, len(pick), 4, 3))
-    keep: list = []
-    _KEEP.append(keep)
     for f in range(n_frames):
         ev = scene.evaluate(anim, begin + f * step)
         evn = list(ev.nodes)
         for k, i in enumerate(pick):
             world[f, k] = _matrix(evn[i].node_to_world)
-        keep.append((ev, evn))  # never dropped: the process ends without freeing
+        # each evaluated scene is freed at once (its nodes first): kept, they would take ~8 kB a node a frame
+        del evn, ev
     settings = scene.settings
     ax = settings.axes
     md = scene.metadata

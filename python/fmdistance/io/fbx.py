@@ -31,12 +31,26 @@ themselves (the quaternion energies and the cross-rig sets do not depend on the 
 
 Bounds
 ------
-Binary FBX arrays are zlib-compressed inside the file; before ufbx reads anything, the
-array headers are walked and a file whose arrays would inflate past ``max_array_bytes``
-(default :data:`MAX_ARRAY_BYTES`) is refused, as are truncated records and absurd counts. ufbx
+One limit bounds the memory, the readers' shared one (:func:`fmdistance.io.max_array_bytes`,
+``$FMDISTANCE_MAX_ARRAY_MB``; ``max_array_bytes=`` per call). The file's bytes (decompressed, for
+a ``.fbx.gz``) are held up to it. Binary FBX arrays are zlib-compressed inside the file; before
+ufbx reads anything, the array headers are walked and a file whose arrays would inflate past the
+limit in all is refused (:class:`~fmdistance.errors.TooLargeError`), as are truncated records and
+absurd counts (an ASCII file's ``*count`` is not trusted by ufbx: it reads the values there are).
+The sampled transforms (frames x joints) are checked against it before they are allocated. ufbx
 then runs in a child process (:mod:`fmdistance.io._ufbx_worker`: the Python binding 0.0.5 can crash
-when the garbage collector frees its objects), with its address space capped at
-:data:`MAX_WORKER_BYTES`; a crash there is an error for that file, not for the caller.
+when the garbage collector frees its objects), whose address space is capped
+(:func:`worker_memory_cap`: a base for the interpreter plus a few times the limit and the file);
+a crash or an allocation failure there is an error for that file, not for the caller.
+
+The rest pose
+-------------
+The bind pose when the file has one, else the nodes' own transforms. Exporters differ in what
+those are: Blender writes each bone's pose at the current frame, and no bind pose for a skeleton
+without a skinned mesh. Its exports of a BVH thus hold the BVH's first frame (CMU's bind frame)
+as rest, not the BVH's zero pose, which is in no part of the file: world positions, the
+quaternion energy of each joint and the cross-rig sets are the BVH's, while each Euler channel
+is the BVH's rotation relative to that first frame (tests/test_fbx_gltf.py checks both).
 """
 
 from __future__ import annotations
@@ -52,18 +66,21 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MotionFileError, NotMotionError, OptionalDependencyError, ParseError, UnsupportedFormatError
+from ..errors import (
+    MotionFileError,
+    NotMotionError,
+    OptionalDependencyError,
+    ParseError,
+    TooLargeError,
+    UnsupportedFormatError,
+)
 from ..motion import Motion, Note
-from . import _open
+from . import _limits, _open
 from ._rate import MAX_FPS, MIN_FPS, check_fps, fps_from_frame_time
 from ._world import motion_from_world, orthonormal
 
-__all__ = ["read_fbx", "fbx_takes", "is_fbx", "MAX_ARRAY_BYTES", "MAX_FILE_BYTES", "MAX_JOINT_FRAMES", "TAKE_SEP"]
+__all__ = ["read_fbx", "fbx_takes", "is_fbx", "MAX_JOINT_FRAMES", "TAKE_SEP", "worker_memory_cap"]
 
-#: Largest total of decompressed array data a binary FBX may declare (bytes); settable per call.
-MAX_ARRAY_BYTES = 1 << 30
-#: Largest FBX file read (bytes).
-MAX_FILE_BYTES = 4 << 30
 #: Largest frames x joints sampled from one stack (bounds the memory of the evaluated poses).
 MAX_JOINT_FRAMES = 5_000_000
 #: Separates a file from a take's name: ``walk.fbx#Run``.
@@ -107,16 +124,15 @@ def split_take(path: str | os.PathLike) -> tuple[str, str | None]:
 
 
 def _read_limited(path, limit: int) -> bytes:
+    """The file's (decompressed) bytes, refused once over ``limit`` (the readers' shared limit)."""
     with _open.open_binary(path) as f:
-        data = f.read(limit + 1)
-    if len(data) > limit:
-        raise MotionFileError(f"larger than {limit >> 20} MB: refused (fbx.MAX_FILE_BYTES)", path=path)
-    return data
+        return _limits.read_limited(f, path, "the FBX file", limit)
 
 
 def check_binary_arrays(data: bytes, path, max_array_bytes: int) -> int:
     """Walks a binary FBX's records without inflating anything; returns the decompressed bytes
-    its arrays declare. Raises :class:`ParseError` for truncated records and absurd sizes."""
+    its arrays declare. Raises :class:`ParseError` for truncated records and absurd sizes, and
+    :class:`~fmdistance.errors.TooLargeError` when the arrays would inflate past ``max_array_bytes``."""
     if not data.startswith(_BINARY_MAGIC):
         return 0
     if len(data) < 27:
@@ -172,9 +188,9 @@ def check_binary_arrays(data: bytes, path, max_array_bytes: int) -> int:
                 want = count * _ELEM[t]
                 total += want
                 if want > max_array_bytes or total > max_array_bytes:
-                    raise ParseError(
+                    raise TooLargeError(
                         f"FBX arrays would inflate to over {max_array_bytes:,} bytes (an array of {count:,} values "
-                        f"at byte {p}): refused (raise max_array_bytes to read it)",
+                        f"at byte {p}): refused (max_array_bytes; {_limits._HOW})",
                         path=path,
                     )
                 if enc == 0 and clen != want:
@@ -201,13 +217,24 @@ class FbxTake:
     stop: float
 
 
-#: Largest memory (bytes of address space) the ufbx worker process may take; 0: no cap.
-MAX_WORKER_BYTES = 8 << 30
+#: Address space the worker's interpreter, NumPy and ufbx take before reading anything (bytes).
+WORKER_BASE_BYTES = 1 << 30
 _WORKER = Path(__file__).with_name("_ufbx_worker.py")
 
 
+def worker_memory_cap(max_array_bytes: int, file_bytes: int) -> int:
+    """The address space (bytes) the ufbx worker may take: :data:`WORKER_BASE_BYTES`, twice the
+    array limit (the inflated arrays and the sampled transforms, with their copy on the way
+    out) and four times the file (its bytes, ufbx's parse of them)."""
+    return WORKER_BASE_BYTES + 2 * int(max_array_bytes) + 4 * int(file_bytes)
+
+
+def _limit(max_array_bytes: int | None) -> int:
+    return _limits.max_array_bytes() if max_array_bytes is None else max(int(max_array_bytes), 8)
+
+
 def _bytes(path, max_array_bytes: int) -> bytes:
-    data = _read_limited(path, MAX_FILE_BYTES)
+    data = _read_limited(path, max_array_bytes)
     if not data.strip():
         raise ParseError("an empty FBX file", path=path)
     if not is_fbx(data[:1024]):
@@ -220,7 +247,7 @@ def _run_worker(path, data: bytes, opts: dict) -> tuple[dict, dict]:
     """Runs ufbx on ``data`` in a child process (see :mod:`fmdistance.io._ufbx_worker`)."""
     _ufbx()  # the clear message when it is not installed
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    opts = dict(opts, max_memory=MAX_WORKER_BYTES + 4 * len(data) if MAX_WORKER_BYTES else 0)
+    opts = dict(opts, max_memory=worker_memory_cap(opts["max_array_bytes"], len(data)))
     payload = json.dumps(opts).encode() + b"\n" + data
     try:
         done = subprocess.run(
@@ -234,6 +261,8 @@ def _run_worker(path, data: bytes, opts: dict) -> tuple[dict, dict]:
         head = json.loads(line) if line else None
     except ValueError:
         head = None
+    if done.returncode != 0 and head is None and b"MemoryError" in done.stderr:
+        raise TooLargeError(f"reading it needs more memory than the reader allows; {_limits._HOW}", path=path)
     if done.returncode != 0 or head is None:
         why = done.stderr.decode(errors="replace").strip().splitlines()[-1:] or [f"exit status {done.returncode}"]
         raise ParseError(f"ufbx could not read it (the reader process failed: {why[0]})", path=path)
@@ -244,6 +273,8 @@ def _run_worker(path, data: bytes, opts: dict) -> tuple[dict, dict]:
         raise UnsupportedFormatError(head["message"], path=path)
     if kind == "no_stack":
         raise MotionFileError(head["message"], path=path)
+    if kind in ("memory", "too_large"):
+        raise TooLargeError(f"{head['message']}; {_limits._HOW}", path=path)
     if kind is not None:
         raise ParseError(head["message"], path=path)
     arrays = {}
@@ -253,10 +284,11 @@ def _run_worker(path, data: bytes, opts: dict) -> tuple[dict, dict]:
     return head, arrays
 
 
-def fbx_takes(path: str | os.PathLike, *, max_array_bytes: int = MAX_ARRAY_BYTES) -> list[FbxTake]:
+def fbx_takes(path: str | os.PathLike, *, max_array_bytes: int | None = None) -> list[FbxTake]:
     """The animation stacks of an FBX file (an empty list when it has none)."""
     p = Path(split_take(path)[0])
-    head, _ = _run_worker(p, _bytes(p, int(max_array_bytes)), {"mode": "takes"})
+    limit = _limit(max_array_bytes)
+    head, _ = _run_worker(p, _bytes(p, limit), {"mode": "takes", "max_array_bytes": limit})
     return [FbxTake(t["name"], t["start"], t["stop"]) for t in head["takes"]]
 
 
@@ -265,7 +297,7 @@ def may_hold_several_takes(path: str | os.PathLike) -> bool:
     stacks' class names, ``AnimStack``); True when unsure (FBX 6, unreadable). Lets the scanner skip
     the ufbx worker for the usual file of one take."""
     try:
-        data = _read_limited(Path(split_take(path)[0]), MAX_FILE_BYTES)
+        data = _read_limited(Path(split_take(path)[0]), _limits.max_array_bytes())
     except MotionFileError:
         return True
     if data.startswith(_BINARY_MAGIC) and len(data) >= 27:
@@ -296,7 +328,7 @@ def read_fbx(
     *,
     stack: str | int | None = None,
     skip_frames: int = 0,
-    max_array_bytes: int = MAX_ARRAY_BYTES,
+    max_array_bytes: int | None = None,
     keep_held: bool = False,
 ) -> Motion:
     """Reads one animation stack of an FBX file into a :class:`~fmdistance.Motion`.
@@ -311,8 +343,9 @@ def read_fbx(
         The stack's name or position (default: the one named after ``#``, else the first).
     skip_frames : int
         Frames to drop from the start.
-    max_array_bytes : int
-        Refuse a binary file whose arrays would inflate past this many bytes.
+    max_array_bytes : int, optional
+        The memory limit for this file (bytes): the file's bytes, its arrays once inflated and the
+        sampled transforms are each refused past it (default :func:`fmdistance.io.max_array_bytes`).
     keep_held : bool
         Keep trailing frames that only hold the last pose.
     """
@@ -321,9 +354,10 @@ def read_fbx(
         stack = take
     p = Path(base)
     fps = check_fps(fps, p)
-    data = _bytes(p, int(max_array_bytes))
+    limit = _limit(max_array_bytes)
+    data = _bytes(p, limit)
     opts = {"mode": "read", "stack": stack, "fps": fps, "min_fps": MIN_FPS, "max_fps": MAX_FPS,
-            "max_joint_frames": MAX_JOINT_FRAMES}  # fmt: skip
+            "max_joint_frames": MAX_JOINT_FRAMES, "max_array_bytes": limit}  # fmt: skip
     head, arrays = _run_worker(p, data, opts)
     names = [t["name"] for t in head["takes"]]
     chosen = int(head["chosen"])

@@ -26,7 +26,9 @@ Rotations are relative to the rest pose (the nodes' own transforms), as in a BVH
 Bounds
 ------
 Every accessor is checked against its buffer view and buffer before it is read, so absurd
-counts are refused without allocating. External buffers must lie in the file's folder (no
+counts are refused without allocating; the file, its buffers and every array taken from them are
+held to the readers' shared limit (:func:`fmdistance.io.max_array_bytes`,
+:class:`~fmdistance.errors.TooLargeError` past it). External buffers must lie in the file's folder (no
 ``..``, no absolute path: no path traversal), ``data:`` URIs are capped at
 :data:`MAX_DATA_URI_BYTES`, and NaN or infinite keys are refused.
 """
@@ -47,7 +49,7 @@ import numpy as np
 from ..errors import MotionFileError, NonFiniteError, NotMotionError, ParseError, UnsupportedFormatError
 from ..motion import Motion, Note
 from ..rotations import quaternion_to_matrix
-from . import _open
+from . import _limits, _open
 from ._rate import MAX_FPS, MIN_FPS, check_fps, fps_from_frame_time
 from ._world import motion_from_world
 from .fbx import split_take
@@ -149,6 +151,7 @@ class _Doc:
                 f"accessor {i} declares {count:,} values that do not fit its buffer view ({vl:,} bytes): "
                 "an absurd count or a truncated file"
             )
+        _limits.check_array_bytes(f"accessor {i}", (count, width), 8, self.path)
         dt = np.dtype(code).newbyteorder("<")
         raw = np.ndarray((count, width), dtype=dt, buffer=data, offset=vo + ao, strides=(stride, size))
         out = raw.astype(np.float64)
@@ -184,16 +187,15 @@ def _external(uri: str, doc: _Doc, i: int) -> bytes:
     try:
         from ._files import read_regular
 
-        return read_regular(target, MAX_FILE_BYTES)
+        return read_regular(target, min(MAX_FILE_BYTES, _limits.max_array_bytes()))
     except MotionFileError as e:
         raise doc.fail(f"buffer {i} ({uri!r}): {e.message if hasattr(e, 'message') else e}") from None
 
 
 def _load(path: Path, max_data_uri_bytes: int = MAX_DATA_URI_BYTES) -> _Doc:
-    with _open.open_binary(path) as f:
-        data = f.read(MAX_FILE_BYTES + 1)
-    if len(data) > MAX_FILE_BYTES:
+    if os.path.getsize(path) > MAX_FILE_BYTES:
         raise MotionFileError(f"larger than {MAX_FILE_BYTES >> 20} MB: refused", path=path)
+    data = _open.read_bytes(path)  # decompressed (a .glb.gz), held to the shared limit
     if not data.strip():
         raise ParseError("an empty glTF file", path=path)
     glb_bin = None
@@ -502,6 +504,15 @@ def read_gltf(
     n_frames = int(math.floor((hi - lo) / step + 1e-6)) + 1
     if n_frames * max(len(joints), 1) > MAX_JOINT_FRAMES:
         raise doc.fail(f"animation {names[chosen]!r} spans {n_frames:,} frames of {len(joints)} joints: over the limit")
+    need = set()
+    for j in joints:
+        n = j
+        while n is not None and n not in need:
+            need.add(n)
+            n = parent[n]
+    _limits.check_array_bytes(  # the world matrices of the joints and the nodes above them
+        f"animation {names[chosen]!r} sampled at {n_frames:,} frames", (n_frames, len(need), 4, 4), 8, p
+    )
     t = lo + np.arange(n_frames) * step
     longest = max((tr[2] for tr in tracks), key=len)
     gaps = np.diff(longest)
@@ -519,12 +530,6 @@ def read_gltf(
     for node, what, times, values, interp in tracks:
         v = sample(times, values, interp, t, rotation=what == "rotation")
         {"translation": loc_t, "rotation": loc_q, "scale": loc_s}[what][node] = v
-    need = set()
-    for j in joints:
-        n = j
-        while n is not None and n not in need:
-            need.add(n)
-            n = parent[n]
     world_m: dict[int, np.ndarray] = {}
     rest_m: dict[int, np.ndarray] = {}
     for i in order:
