@@ -5,6 +5,7 @@ and the format registry."""
 from __future__ import annotations
 
 import base64
+import gzip
 import json
 import struct
 import zlib
@@ -14,8 +15,8 @@ import fmdistance
 import numpy as np
 import pytest
 from conftest import DATA, cmu_files, needs_cmu
-from fmdistance.errors import MotionFileError, NonFiniteError, NotMotionError, ParseError
-from fmdistance.io import _formats, detect_format
+from fmdistance.errors import MotionFileError, NonFiniteError, NotMotionError, ParseError, TooLargeError
+from fmdistance.io import _formats, array_limit, detect_format
 from fmdistance.io.gltf import read_gltf, sample
 from fmdistance.kinematics import forward_kinematics
 
@@ -51,6 +52,41 @@ def joint_log_energies(p) -> dict[str, float]:
     out["root horizontal"] = float(np.log1p(p.root_horizontal))
     out["root vertical"] = float(np.log1p(p.root_vertical))
     return out
+
+
+def channel_log_energies(p) -> dict[str, float]:
+    """log(E + 1) of every channel's Euler and quaternion energy, by channel name."""
+    out = {f"{n} euler": float(np.log1p(e)) for n, e in zip(p.channel_names, p.euler, strict=True)}
+    out |= {f"{n} quaternion": float(np.log1p(e)) for n, e in zip(p.channel_names, p.quaternion, strict=True)}
+    return out
+
+
+def bvh_middle_angles(m, joint) -> np.ndarray:
+    """The middle Euler angle of a joint's rotation channels, as the file has it (empty without)."""
+    cols = [c for c in joint.columns if m.skeleton.channels[c].kind == "rotation"]
+    return np.asarray(m.channels)[:, cols[1]] if len(cols) == 3 else np.zeros(0)
+
+
+def rested_at_first_frame(m):
+    """``m`` with its first frame as the rest pose: each joint's rotations relative to its world
+    rotation at frame 0, the world positions unchanged (what an FBX whose nodes hold that frame as
+    their own transforms says of the same motion)."""
+    from fmdistance.io._world import motion_from_world
+    from fmdistance.kinematics import local_rotations
+
+    sk = m.skeleton
+    local = local_rotations(sk, np.asarray(m.channels))
+    world = np.empty_like(local)
+    for j, joint in enumerate(sk.joints):
+        world[:, j] = local[:, j] if joint.parent is None else world[:, joint.parent] @ local[:, j]
+    pos = positions_by_name(m)
+    pos = np.stack([pos[j.name] for j in sk.joints], axis=1)
+    return motion_from_world(
+        names=[j.name for j in sk.joints], parents=[j.parent for j in sk.joints], rot=world, pos=pos,
+        rest_rot=world[0], rest_pos=pos[0], fps=m.fps, fps_source="file", fps_detail=None, path=m.path, fmt="bvh",
+        euler_orders=[j.rotation_order for j in sk.joints], length_unit="metres", metadata={}, warnings=[],
+        keep_held=True,
+    )  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -263,10 +299,25 @@ def test_shared_conversions_give_the_bvh_joint_positions_and_energies(trial, kin
     size = np.ptp(np.concatenate(list(bvh_pos.values())), axis=0).max()
     for name, x in pos.items():  # every frame, the bind-pose frame 0 included
         np.testing.assert_allclose(x, bvh_pos[name], rtol=0, atol=1e-4 * size, err_msg=name)
-    mine, ref = joint_log_energies(fmdistance.profile(m)), joint_log_energies(bvh_prof)
+    prof = fmdistance.profile(m)
+    mine, ref = joint_log_energies(prof), joint_log_energies(bvh_prof)
     assert set(mine) == set(ref)
     worst = max(abs(mine[k] - ref[k]) for k in ref)
     assert worst < 0.01, worst
+    # every channel's Euler and quaternion energy: the GLB's rest is the BVH's zero pose; the FBX's
+    # nodes hold the BVH's first frame (Blender writes the current pose, and no bind pose without a
+    # mesh), so its channels are the BVH's rotations relative to that frame
+    ref_prof = bvh_prof if kind == "glb" else fmdistance.profile(rested_at_first_frame(bvh))
+    mine, ref = channel_log_energies(prof), channel_log_energies(ref_prof)
+    assert set(mine) == set(ref)
+    # a reader of rotations gives the principal Euler solution (middle angle within +-90); where
+    # the BVH's own curve goes past it (05_08's Hips, from AMC's continuous root), only the
+    # quaternion energies can agree
+    past = {j.name for j in bvh.skeleton.joints if np.abs(bvh_middle_angles(bvh, j)).max() > 90.0}
+    for k in [k for k in ref if k.endswith("euler") and k.split(".")[0] in past]:
+        del ref[k]
+    worst = max(ref, key=lambda k: abs(mine[k] - ref[k]))
+    assert abs(mine[worst] - ref[worst]) < 0.01, (worst, mine[worst], ref[worst])
 
 
 @needs_cmu
@@ -411,7 +462,7 @@ def test_fbx_arrays_that_would_inflate_past_the_limit_are_refused_before_reading
     props = b"d" + struct.pack("<III", 1_000_000_000, 1, len(small)) + small
     path = tmp_path / "bomb.fbx"
     path.write_bytes(binary_fbx([fbx_record(b"Vertices", props, 1, 27)]))
-    with pytest.raises(ParseError, match="inflate"):
+    with pytest.raises(TooLargeError, match="inflate"):
         fmdistance.read(path)
     from fmdistance.io.fbx import read_fbx
 
@@ -419,8 +470,38 @@ def test_fbx_arrays_that_would_inflate_past_the_limit_are_refused_before_reading
     path.write_bytes(
         binary_fbx([fbx_record(b"Vertices", b"d" + struct.pack("<III", 1000, 1, len(honest)) + honest, 1, 27)])
     )
-    with pytest.raises(ParseError, match="max_array_bytes"):
+    with pytest.raises(TooLargeError, match="max_array_bytes"):
         read_fbx(path, max_array_bytes=4000)  # 8000 bytes declared: over a settable limit
+    with array_limit(4000), pytest.raises(TooLargeError, match="inflate"):
+        fmdistance.read(path)  # the readers' shared limit is the FBX reader's
+    # two arrays, each under the limit, over it together
+    two = [fbx_record(b"Vertices", b"d" + struct.pack("<III", 1000, 1, len(honest)) + honest, 1, 27)]
+    two.append(fbx_record(b"Normals", b"d" + struct.pack("<III", 1000, 1, len(honest)) + honest, 1, 27 + len(two[0])))
+    path.write_bytes(binary_fbx(two))
+    with pytest.raises(TooLargeError, match="inflate"):
+        read_fbx(path, max_array_bytes=12000)
+
+
+@needs_ufbx
+def test_a_compressed_fbx_that_inflates_past_the_limit_is_refused(tmp_path):
+    path = tmp_path / "bomb.fbx.gz"
+    text = ascii_fbx(stacks=(("A", 1.0, 9.0),))
+    path.write_bytes(gzip.compress(text.encode() + b";" + b" " * 400_000, 9))  # 400 kB of comment
+    assert path.stat().st_size < 4000
+    with array_limit(100_000), pytest.raises(TooLargeError, match="bomb.fbx.gz"):
+        fmdistance.read(path)
+    assert fmdistance.read(path).n_frames == 31  # under the default limit it is an ordinary file
+
+
+@needs_ufbx
+def test_sampled_fbx_transforms_over_the_limit_are_refused_before_sampling(tmp_path):
+    from fmdistance.io.fbx import read_fbx
+
+    path = tmp_path / "long.fbx"
+    path.write_text(ascii_fbx(stacks=(("A", 100.0, 9.0),)))  # 3001 frames of 3 joints: 864 kB of matrices
+    with pytest.raises(TooLargeError, match="3,001 frames of 3 joints"):
+        read_fbx(path, max_array_bytes=500_000)
+    assert read_fbx(path, max_array_bytes=2_000_000).n_frames == 3001
 
 
 @needs_cmu
@@ -577,6 +658,24 @@ def test_bad_gltf_files_get_clear_errors(tmp_path):
     path.write_bytes(back.glb())
     with pytest.raises(ParseError, match="do not increase"):
         fmdistance.read(path)
+
+
+def test_gltf_memory_is_held_to_the_shared_limit(tmp_path):
+    b = GltfBuilder()
+    leg(b)
+    t = np.linspace(0.0, 10.0, 1201)  # 120 fps for 10 s
+    b.animation("Bend", [(1, "rotation", t, [qx(a) for a in np.linspace(0, 90, len(t))], "LINEAR")])
+    path = tmp_path / "bend.glb"
+    path.write_bytes(b.glb())
+    assert fmdistance.read(path).n_frames == 1201
+    with array_limit(30_000), pytest.raises(TooLargeError, match="accessor"):
+        fmdistance.read(path)  # its 1201 rotation keys take 38 kB as float64
+    with array_limit(100_000), pytest.raises(TooLargeError, match="1,201 frames"):
+        fmdistance.read(path)  # the keys fit, the sampled matrices of 3 nodes (115 kB) do not
+    bomb = tmp_path / "bomb.glb.gz"
+    bomb.write_bytes(gzip.compress(b.glb() + b"\x00" * 400_000, 9))
+    with array_limit(100_000), pytest.raises(TooLargeError, match="bomb.glb.gz"):
+        fmdistance.read(bomb)
 
 
 # ----------------------------------------------------------------------------------------- the registry
