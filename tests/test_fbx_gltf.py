@@ -106,9 +106,10 @@ SEC = 46186158000  # FBX ticks per second
 
 
 def ascii_fbx(*, up: str = "Z", unit_cm: float = 1.0, stacks=(("Walk", 1.0, 90.0), ("Run", 0.5, -90.0)),
-              time_mode: int = 6, mesh_only: bool = False) -> str:  # fmt: skip
+              time_mode: int = 6, mesh_only: bool = False, bind_knee: float | None = None) -> str:  # fmt: skip
     """An ASCII FBX 7.4: bones Hips (100 up) > Knee (50 down) > Foot (40 down) in the file's unit and axes;
-    each stack turns the knee about X from 0 to its angle over its length with linear keys (30 fps)."""
+    each stack turns the knee about X from 0 to its angle over its length with linear keys (30 fps).
+    ``bind_knee``: a bind pose (Y up only) in which the knee is bent by that many degrees about X."""
     up_axis, front_axis, front_sign = (2, 1, -1) if up == "Z" else (1, 2, 1)
 
     def along_up(v: float) -> tuple[float, float, float]:
@@ -147,6 +148,20 @@ def ascii_fbx(*, up: str = "Z", unit_cm: float = 1.0, stacks=(("Walk", 1.0, 90.0
         ]
         conns += [f'\tC: "OO",{b + 1},{b}', f'\tC: "OO",{b + 2},{b + 1}', f'\tC: "OP",{b + 2},2002, "Lcl Rotation"',
                   f'\tC: "OP",{b + 3},{b + 2}, "d|X"']  # fmt: skip
+    if bind_knee is not None:
+        a = np.radians(bind_knee)
+        rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+        worlds = ((2001, np.eye(3), (0, 100, 0)), (2002, rx, (0, 50, 0)),
+                  (2003, rx, (0, 50, 0) + rx @ np.array([0, -40, 0])))  # fmt: skip
+        nodes = []
+        for node, r, t in worlds:
+            m = np.eye(4)
+            m[:3, :3], m[:3, 3] = r, t
+            values = ",".join(f"{v:.17g}" for v in m.T.ravel())  # FBX: column-major (the translation last)
+            nodes.append(f"\t\tPoseNode:  {{\n\t\t\tNode: {node}\n\t\t\tMatrix: *16 {{\n\t\t\t\ta: {values}\n"
+                         "\t\t\t}\n\t\t}")  # fmt: skip
+        objs.append('\tPose: 4001, "Pose::BIND_POSES", "BindPose" {\n\t\tType: "BindPose"\n\t\tVersion: 100\n'
+                    "\t\tNbPoseNodes: 3\n" + "\n".join(nodes) + "\n\t}")  # fmt: skip
     axes = (("UpAxis", up_axis), ("UpAxisSign", 1), ("FrontAxis", front_axis), ("FrontAxisSign", front_sign),
             ("CoordAxis", 0), ("CoordAxisSign", 1))  # fmt: skip
     settings = "\n".join(f'\t\tP: "{k}", "int", "Integer", "",{v}' for k, v in axes)
@@ -300,6 +315,7 @@ def test_shared_conversions_give_the_bvh_joint_positions_and_energies(trial, kin
     for name, x in pos.items():  # every frame, the bind-pose frame 0 included
         np.testing.assert_allclose(x, bvh_pos[name], rtol=0, atol=1e-4 * size, err_msg=name)
     prof = fmdistance.profile(m)
+    assert prof.skipped_frames == bvh_prof.skipped_frames == 1  # the bind-pose frame, found on each take
     mine, ref = joint_log_energies(prof), joint_log_energies(bvh_prof)
     assert set(mine) == set(ref)
     worst = max(abs(mine[k] - ref[k]) for k in ref)
@@ -415,6 +431,23 @@ def test_every_fbx_stack_is_a_take(tmp_path):
     frames = {row["path"].rsplit("#", 1)[1]: read_entry_motion(row).n_frames for _, row in entries.iterrows()}
     assert frames == {"Walk": 31, "Run": 16}
     assert fmdistance.profile(f"{path}#Run").n_frames == 16
+
+
+@needs_ufbx
+def test_fbx_rotations_are_relative_to_the_bind_pose_when_the_file_has_one(tmp_path):
+    path = tmp_path / "bound.fbx"
+    path.write_text(ascii_fbx(up="Y", stacks=(("Bend", 1.0, 90.0),), bind_knee=30.0))
+    m = fmdistance.read(path)
+    assert m.metadata["rest"] == "the bind pose"
+    knee = [c for c, ch in enumerate(m.skeleton.channels) if ch.joint == "Knee" and ch.kind == "rotation"]
+    rx = np.asarray(m.channels)[:, knee][:, [ch.axis for ch in (m.skeleton.channels[c] for c in knee)].index("x")]
+    np.testing.assert_allclose(rx[[0, -1]], [-30.0, 60.0], atol=1e-6)  # the key angles 0 and 90, less the bind's 30
+    foot = positions_by_name(m)["Foot"]  # the world positions are the file's, whatever the rest
+    np.testing.assert_allclose(foot[-1], [0.0, 0.5, -0.4], atol=1e-6)
+    path.write_text(ascii_fbx(up="Y", stacks=(("Bend", 1.0, 90.0),)))
+    free = fmdistance.read(path)
+    assert free.metadata["rest"].startswith("the nodes' own transforms")
+    np.testing.assert_allclose(positions_by_name(free)["Foot"], positions_by_name(m)["Foot"], atol=1e-9)
 
 
 @needs_ufbx
