@@ -311,6 +311,7 @@ def test_shared_conversions_give_the_bvh_joint_positions_and_energies(trial, kin
     assert m.format == ("fbx" if kind == "fbx" else "gltf") and m.fps == bvh.fps == 120.0
     pos = positions_by_name(m)
     assert set(pos) == set(bvh_pos) and m.n_frames == bvh.n_frames
+    assert m.skeleton.channels == bvh.skeleton.channels  # joints depth first, in the BVH's order
     size = np.ptp(np.concatenate(list(bvh_pos.values())), axis=0).max()
     for name, x in pos.items():  # every frame, the bind-pose frame 0 included
         np.testing.assert_allclose(x, bvh_pos[name], rtol=0, atol=1e-4 * size, err_msg=name)

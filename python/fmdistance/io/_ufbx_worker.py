@@ -130,7 +130,19 @@ def work(opts: dict, data: bytes) -> tuple[dict, dict]:
     ups = [n.parent for n in all_nodes]
     _KEEP.extend((picked, ups))
     parent_of = [None if up is None else index.get(int(up.element_id)) for up in ups]
-    pick = [index[int(n.element_id)] for n in picked]
+    # depth first down the hierarchy, siblings in the file's order (a BVH's joint order; ufbx lists
+    # the nodes by depth)
+    kids: dict[int | None, list[int]] = {}
+    for i, up in enumerate(parent_of):
+        kids.setdefault(up, []).append(i)
+    chosen_nodes = {index[int(n.element_id)] for n in picked}
+    pick, todo = [], list(reversed(kids.get(None, [])))
+    while todo:
+        i = todo.pop()
+        if i in chosen_nodes:
+            pick.append(i)
+        todo.extend(reversed(kids.get(i, [])))
+    picked = [all_nodes[i] for i in pick]
     slot = {i: k for k, i in enumerate(pick)}
     parents = []
     for i in pick:
