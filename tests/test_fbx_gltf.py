@@ -481,6 +481,28 @@ def test_fbx_nan_keys_are_refused(tmp_path, key, error, match):
         fmdistance.read(path)
 
 
+KNEE = 'P: "Lcl Translation", "Lcl Translation", "", "A",0,0,-50'
+UNIT = '"UnitScaleFactor", "double", "Number", "",'
+NAN_JOINT = "'Knee' has a non-finite"
+
+
+@needs_ufbx
+@pytest.mark.parametrize(("old", "new", "error", "match"), [
+    (KNEE, KNEE.replace("-50", "nan"), NonFiniteError, NAN_JOINT),
+    (KNEE, KNEE + '\n\t\t\tP: "Lcl Rotation", "Lcl Rotation", "", "A",nan,0,0', NonFiniteError, NAN_JOINT),
+    (KNEE, KNEE + '\n\t\t\tP: "Lcl Scaling", "Lcl Scaling", "", "A",inf,1,1', NonFiniteError, NAN_JOINT),
+    (UNIT + "1.0", UNIT + "-5", ParseError, "unit"),
+    (UNIT + "1.0", UNIT + "nan", ParseError, "unit"),
+])  # fmt: skip
+def test_fbx_nan_transforms_and_units_are_refused_clearly(tmp_path, old, new, error, match):
+    text = ascii_fbx(stacks=(("A", 1.0, 9.0),))
+    assert old in text
+    path = tmp_path / "bad.fbx"
+    path.write_text(text.replace(old, new))
+    with pytest.raises(error, match=match):
+        fmdistance.read(path)
+
+
 @needs_ufbx
 def test_an_absurd_fbx_time_span_is_refused_before_sampling(tmp_path):
     path = tmp_path / "long.fbx"

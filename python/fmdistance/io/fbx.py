@@ -68,6 +68,7 @@ import numpy as np
 
 from ..errors import (
     MotionFileError,
+    NonFiniteError,
     NotMotionError,
     OptionalDependencyError,
     ParseError,
@@ -322,6 +323,11 @@ def _axes(codes: list[int]) -> tuple[np.ndarray, str]:
     return a, f"{hand}, right/up/front {'/'.join(_AXIS_NAME[c] for c in codes)}"
 
 
+def meta_rest(head: dict) -> str:
+    """What the rest pose is, said in ``info``."""
+    return "the bind pose" if head["bind_pose"] else "the nodes' own transforms (no bind pose in the file)"
+
+
 def read_fbx(
     path: str | os.PathLike,
     fps: float | None = None,
@@ -375,11 +381,22 @@ def read_fbx(
     rot, pos = np.swapaxes(world[..., :3, :], -1, -2), world[..., 3, :]
     rest_rot, rest_pos = np.swapaxes(rest[:, :3, :], -1, -2), rest[:, 3, :]
     a, axes_text = _axes(head["axes"])
-    unit = float(head["unit_meters"]) or 1.0
+    unit = float(head["unit_meters"])
+    if not (np.isfinite(unit) and unit > 0):
+        raise ParseError(f"the file's unit ({unit!r} m per unit, from UnitScaleFactor) cannot be right", path=p)
+    bad = ~np.isfinite(rest).all(axis=(1, 2))
+    if bad.any():
+        name = head["names"][int(np.argmax(bad))]
+        why = f"joint {name!r} has a non-finite (NaN or inf) rest transform (the rest: {meta_rest(head)})"
+        raise NonFiniteError(why, path=p)
     # unit and axes: P' = unit A P, R' = A R A^T (a proper rotation even for a left-handed file)
-    if np.isfinite(rot).all():  # else the Motion names the joint and frame
-        rot = a @ orthonormal(rot) @ a.T
-    rest_rot = a @ orthonormal(rest_rot) @ a.T
+    try:
+        if np.isfinite(rot).all():  # else the Motion names the joint and frame
+            rot = a @ orthonormal(rot) @ a.T
+        rest_rot = a @ orthonormal(rest_rot) @ a.T
+    except np.linalg.LinAlgError:
+        why = "a joint's transform has no rotation in it (a degenerate or overflowing matrix)"
+        raise ParseError(why, path=p) from None
     pos = unit * pos @ a.T
     rest_pos = unit * rest_pos @ a.T
     unit_text = f"{unit:g} m per file unit" + (" (centimetres)" if abs(unit - 0.01) < 1e-12 else "")
@@ -392,7 +409,7 @@ def read_fbx(
         "creator": head["creator"],
         "take": names[chosen],
         "takes": names,
-        "rest": "the bind pose" if head["bind_pose"] else "the nodes' own transforms (no bind pose in the file)",
+        "rest": meta_rest(head),
     }
     parents = [None if q < 0 else int(q) for q in head["parents"]]
     orders = head["orders"]
