@@ -102,7 +102,7 @@ class _Doc:
         return items[i]
 
     def buffer(self, i: int) -> bytes:
-        if i in self._buffers:
+        if isinstance(i, int) and i in self._buffers:
             return self._buffers[i]
         b = self.item("buffers", i)
         uri = b.get("uri")
@@ -126,7 +126,7 @@ class _Doc:
         """An accessor's values as float64 (count, width), bounds checked before any copy."""
         a = self.item("accessors", i)
         ctype, kind, count = a.get("componentType"), a.get("type"), a.get("count")
-        if ctype not in _COMPONENTS or kind not in _WIDTH:
+        if not (isinstance(ctype, int) and ctype in _COMPONENTS and isinstance(kind, str) and kind in _WIDTH):
             raise self.fail(f"accessor {i} has an unknown componentType {ctype!r} or type {kind!r}")
         if not isinstance(count, int) or count < 0:
             raise self.fail(f"accessor {i} has a bad count {count!r}")
