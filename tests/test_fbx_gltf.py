@@ -702,6 +702,19 @@ def test_bad_gltf_files_get_clear_errors(tmp_path):
     path.write_bytes(glb(huge, bytes(b.data)))
     with pytest.raises(ParseError, match="absurd count|do not fit"):
         fmdistance.read(path)
+    for key, value in (("componentType", [5126]), ("type", {"VEC4": 1}), ("bufferView", [0])):
+        odd = json.loads(json.dumps(b.doc))
+        odd["accessors"][1][key] = value  # a list or an object where a number or a name belongs
+        odd["buffers"] = [{"byteLength": len(b.data)}]
+        path.write_bytes(glb(odd, bytes(b.data)))
+        with pytest.raises(ParseError, match="accessor|bufferViews"):
+            fmdistance.read(path)
+    odd = json.loads(json.dumps(b.doc))
+    odd["bufferViews"][0]["buffer"] = [0]
+    odd["buffers"] = [{"byteLength": len(b.data)}]
+    path.write_bytes(glb(odd, bytes(b.data)))
+    with pytest.raises(ParseError, match="buffers"):
+        fmdistance.read(path)
     nan = GltfBuilder()
     leg(nan)
     nan.animation("Bend", [(1, "rotation", [0.0, 1.0], [qx(0), [np.nan, 0, 0, 1]], "LINEAR")])
