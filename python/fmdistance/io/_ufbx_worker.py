@@ -203,7 +203,9 @@ def main() -> None:
         try:
             import resource
 
-            resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+            _soft, hard = resource.getrlimit(resource.RLIMIT_AS)  # a caller's own cap (web uploads) stays
+            cap = limit if hard == resource.RLIM_INFINITY else min(limit, hard)
+            resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
         except (ImportError, ValueError, OSError):
             pass
     data = sys.stdin.buffer.read()
