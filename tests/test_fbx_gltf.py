@@ -663,6 +663,41 @@ def test_gltf_without_skin_uses_the_node_tree_and_a_mesh_only_file_has_no_animat
     assert {f.rel for f in find_motion_files([tmp_path])[0]} == {"noskin.glb", "statue.glb"}
 
 
+def test_gltf_rotations_are_relative_to_the_skins_bind_pose(tmp_path):
+    def bind_matrices(deg: float) -> list[list[float]]:
+        """The inverse bind matrices (column-major) of the leg with the knee bent ``deg`` about x."""
+        a = np.radians(deg)
+        rx = np.eye(4)
+        rx[1:3, 1:3] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
+        move = [np.eye(4) for _ in range(3)]
+        for m, y in zip(move, (1.0, -0.5, -0.4), strict=True):
+            m[1, 3] = y
+        worlds = [move[0], move[0] @ move[1] @ rx]
+        worlds.append(worlds[1] @ move[2])
+        return [np.linalg.inv(w).T.ravel().tolist() for w in worlds]
+
+    b = GltfBuilder()
+    leg(b)
+    b.doc["skins"][0]["inverseBindMatrices"] = b.accessor(bind_matrices(30.0), "MAT4")
+    b.animation("Bend", [(1, "rotation", [0.0, 1.0], [qx(0), qx(90)], "LINEAR")])
+    path = tmp_path / "bound.glb"
+    path.write_bytes(b.glb())
+    m = fmdistance.read(path)
+    assert m.metadata["rest"] == "the skins' bind pose (inverse bind matrices)"
+    cols = {ch.axis: c for c, ch in enumerate(m.skeleton.channels) if ch.joint == "Knee" and ch.kind == "rotation"}
+    np.testing.assert_allclose(np.asarray(m.channels)[[0, -1], cols["x"]], [-30.0, 60.0], atol=1e-4)
+    np.testing.assert_allclose(positions_by_name(m)["Foot"][-1], foot_at(90), atol=1e-6)
+    b.doc["skins"][0]["inverseBindMatrices"] = b.accessor(bind_matrices(0.0)[:2], "MAT4")
+    path.write_bytes(b.glb())
+    with pytest.raises(ParseError, match="2 inverse bind matrices of 16 values for 3 joints"):
+        fmdistance.read(path)
+    del b.doc["skins"][0]["inverseBindMatrices"]
+    path.write_bytes(b.glb())
+    m = fmdistance.read(path)
+    assert m.metadata["rest"] == "the nodes' own transforms"
+    np.testing.assert_allclose(np.asarray(m.channels)[[0, -1], cols["x"]], [0.0, 90.0], atol=1e-4)
+
+
 def test_gltf_buffers_in_the_folder_are_read_and_outside_it_refused(tmp_path):
     b = GltfBuilder()
     leg(b)

@@ -20,8 +20,11 @@ Frame rate
 Units and axes
     glTF's own: metres, Y up, right-handed (nothing to convert).
 
-Rotations are relative to the rest pose (the nodes' own transforms), as in a BVH (see
-:mod:`fmdistance.io._world`); the Euler channels are in composition order :data:`EULER_ORDER`.
+Rotations are relative to the rest pose, as in a BVH (see :mod:`fmdistance.io._world`): the
+skins' bind pose where they give ``inverseBindMatrices`` (each joint's world matrix at bind is
+the inverse of its matrix), as an FBX bind pose is, else the nodes' own transforms
+(:attr:`Motion.metadata` ``rest`` says which); the Euler channels are in composition order
+:data:`EULER_ORDER`.
 
 Bounds
 ------
@@ -345,6 +348,30 @@ def _trs(node: dict, doc: _Doc, i: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     return t, q, s
 
 
+def _bind_pose(doc: _Doc, path: Path) -> dict[int, np.ndarray]:
+    """Each skin joint's world matrix (4, 4) at bind, from the skins' ``inverseBindMatrices``
+    (a joint of several skins: the first); skins without them give none (the nodes' own
+    transforms are the rest)."""
+    bind: dict[int, np.ndarray] = {}
+    for si, s in enumerate(doc.list("skins")):
+        if not isinstance(s, dict) or s.get("inverseBindMatrices") is None:
+            continue
+        js = s.get("joints", [])
+        ibm = doc.accessor(s["inverseBindMatrices"])
+        if not isinstance(js, list) or ibm.shape != (len(js), 16):
+            raise doc.fail(f"skin {si} has {ibm.shape[0]} inverse bind matrices of {ibm.shape[1]} values for "
+                           f"{len(js) if isinstance(js, list) else 'no list of'} joints")  # fmt: skip
+        if not np.isfinite(ibm).all():
+            raise NonFiniteError(f"skin {si} has a NaN or infinite inverse bind matrix", path=path)
+        for j, m in zip(js, ibm.reshape(-1, 4, 4).transpose(0, 2, 1), strict=True):  # column-major
+            if j in bind:
+                continue
+            if abs(np.linalg.det(m[:3, :3])) < 1e-12:
+                raise doc.fail(f"skin {si} has a singular inverse bind matrix for node {j}")
+            bind[j] = np.linalg.inv(m)
+    return bind
+
+
 def read_gltf(
     path: str | os.PathLike,
     fps: float | None = None,
@@ -437,6 +464,7 @@ def read_gltf(
                 joints.append(j)
     if not joints:
         joints = [i for i in order if not (kids.get(i) is None and any(k in nodes[i] for k in ("mesh", "camera")))]
+    bind = _bind_pose(doc, p)
     rank = {n: r for r, n in enumerate(order)}
     joints.sort(key=rank.__getitem__)
     slot = {n: k for k, n in enumerate(joints)}
@@ -548,7 +576,7 @@ def read_gltf(
     from ._world import orthonormal
 
     w = np.stack([world_m[j] for j in joints], axis=1)
-    rw = np.stack([rest_m[j] for j in joints], axis=0)
+    rw = np.stack([bind.get(j, rest_m[j]) for j in joints], axis=0)
     rot = w[..., :3, :3]
     if np.isfinite(rot).all():
         rot = orthonormal(rot)
@@ -559,6 +587,7 @@ def read_gltf(
         "take": names[chosen],
         "takes": names,
         "skeleton": "skin joints" if doc.list("skins") else "node tree (no skin)",
+        "rest": "the skins' bind pose (inverse bind matrices)" if bind else "the nodes' own transforms",
     }
     return motion_from_world(
         names=[str(nodes[j].get("name") or f"node_{j}") for j in joints], parents=jparents, rot=rot,
