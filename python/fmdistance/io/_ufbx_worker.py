@@ -166,13 +166,16 @@ def work(opts: dict, data: bytes) -> tuple[dict, dict]:
                 f"joints: their transforms would take {need:,} bytes, over the limit of {opts['max_array_bytes']:,} "
                 "one array may take"}, {}  # fmt: skip
     world = np.empty((n_frames, len(pick), 4, 3))
+    flat = world.reshape(n_frames, len(pick), 12)
     for f in range(n_frames):
         ev = scene.evaluate(anim, begin + f * step)
         evn = list(ev.nodes)
-        for k, i in enumerate(pick):
-            world[f, k] = _matrix(evn[i].node_to_world)
+        # a Matrix is a tuple of four Vec3 columns: flattened in Python, one conversion a frame
+        # (np.asarray of each nested tuple took two thirds of the reading time)
+        mats = [evn[i].node_to_world for i in pick]
+        flat[f] = [(*m[0], *m[1], *m[2], *m[3]) for m in mats]
         # each evaluated scene is freed at once (its nodes first): kept, they would take ~8 kB a node a frame
-        del evn, ev
+        del mats, evn, ev
     settings = scene.settings
     ax = settings.axes
     md = scene.metadata
