@@ -3,36 +3,35 @@
 The Python ufbx binding (0.0.5) can crash the interpreter when the garbage collector frees its
 wrapper objects, so it runs in a child process (:func:`fmdistance.io.fbx.read_fbx` starts it):
 the collector is off, the file's bytes come on stdin after a JSON line of options, and the
-evaluated world matrices go back on stdout as a JSON line and an ``.npz``; the process then ends
+evaluated world matrices go back on stdout as a JSON line and raw float64 arrays; the process then ends
 at once (``os._exit``), with no teardown (each frame's evaluated scene is freed as soon as its
 matrices are copied: that is safe, and it keeps the memory of a long take bounded). A crash here
 is an error for that one file, and the memory the child may take is capped (``RLIMIT_AS``).
 
-This file imports nothing of fmdistance (NumPy and ufbx only).
+This file imports nothing of fmdistance, nor NumPy (ufbx and the standard library only).
 """
 
 from __future__ import annotations
 
+import array
 import gc
-import io
+import itertools
 import json
 import math
 import os
+import statistics
 import sys
 
 #: Every object of the binding stays referenced until the process ends: none is ever freed.
 _KEEP: list = []
 
 
-def _matrix(m):
-    import numpy as np
-
-    return np.asarray(m, dtype=np.float64)  # (4, 3): the matrix's columns c0 c1 c2 c3
+def _flat(m) -> tuple[float, ...]:
+    """A ufbx Matrix (a tuple of four Vec3 columns c0 c1 c2 c3) as 12 floats, column by column."""
+    return (*m[0], *m[1], *m[2], *m[3])
 
 
 def _rate(scene, ufbx) -> tuple[float, str]:
-    import numpy as np
-
     settings = scene.settings
     mode = settings.time_mode
     _KEEP.extend((settings, mode))
@@ -47,15 +46,14 @@ def _rate(scene, ufbx) -> tuple[float, str]:
     for ks in keys:
         for k in ks:
             times.add(round(float(k.time), 9))
-    steps = np.diff(np.array(sorted(times)))
-    steps = steps[steps > 0]
-    if len(steps):
-        return 1.0 / float(np.median(steps)), "FBX key spacing (the time mode is the default)"
+    ordered = sorted(times)
+    steps = [b - a for a, b in itertools.pairwise(ordered) if b > a]
+    if steps:
+        return 1.0 / float(statistics.median(steps)), "FBX key spacing (the time mode is the default)"
     return float(settings.frames_per_second), "FBX default time mode (no keys to measure)"
 
 
 def work(opts: dict, data: bytes) -> tuple[dict, dict]:
-    import numpy as np
     import ufbx
 
     try:
@@ -159,21 +157,21 @@ def work(opts: dict, data: bytes) -> tuple[dict, dict]:
         for bp, bn in zip(bps, bns, strict=True):
             if bn is not None:
                 bind.setdefault(int(bn.element_id), bp.bone_to_world)
-    rest = np.stack([_matrix(bind.get(ids[i], all_nodes[i].node_to_world)) for i in pick])
+    rest = array.array("d", [x for i in pick for x in _flat(bind.get(ids[i], all_nodes[i].node_to_world))])
     need = n_frames * len(pick) * 12 * 8  # the world matrices, float64
     if need > opts["max_array_bytes"]:
         return {"error": "too_large", "message": f"stack {names[chosen]!r} spans {n_frames:,} frames of {len(picked)} "
                 f"joints: their transforms would take {need:,} bytes, over the limit of {opts['max_array_bytes']:,} "
                 "one array may take"}, {}  # fmt: skip
-    world = np.empty((n_frames, len(pick), 4, 3))
-    flat = world.reshape(n_frames, len(pick), 12)
+    width = 12 * len(pick)
+    world = array.array("d", [0.0]) * (n_frames * width)
     for f in range(n_frames):
         ev = scene.evaluate(anim, begin + f * step)
         evn = list(ev.nodes)
-        # a Matrix is a tuple of four Vec3 columns: flattened in Python, one conversion a frame
-        # (np.asarray of each nested tuple took two thirds of the reading time)
+        # flattened in Python, one conversion a frame (np.asarray of each nested tuple took two
+        # thirds of the reading time; NumPy is not imported here at all: its import was a fifth)
         mats = [evn[i].node_to_world for i in pick]
-        flat[f] = [(*m[0], *m[1], *m[2], *m[3]) for m in mats]
+        world[f * width : (f + 1) * width] = array.array("d", [x for m in mats for x in _flat(m)])
         # each evaluated scene is freed at once (its nodes first): kept, they would take ~8 kB a node a frame
         del mats, evn, ev
     settings = scene.settings
@@ -194,6 +192,7 @@ def work(opts: dict, data: bytes) -> tuple[dict, dict]:
         "ascii": bool(md.ascii),
         "creator": str(md.creator),
         "bind_pose": bool(bind),
+        "arrays": [["rest", [len(pick), 4, 3]], ["world", [n_frames, len(pick), 4, 3]]],
     }
     return head, {"rest": rest, "world": world}
 
@@ -220,12 +219,8 @@ def main() -> None:
         head, arrays = {"error": "parse", "message": f"ufbx failed: {type(e).__name__}: {e}"}, {}
     out = sys.stdout.buffer
     out.write(json.dumps(head).encode() + b"\n")
-    if arrays:
-        import numpy as np
-
-        buf = io.BytesIO()
-        np.savez(buf, **arrays)
-        out.write(buf.getvalue())
+    for name, _shape in head.get("arrays", []):  # float64 in this machine's byte order, one after another
+        out.write(memoryview(arrays[name]))
     out.flush()
     os._exit(0)
 

@@ -55,7 +55,6 @@ is the BVH's rotation relative to that first frame (tests/test_fbx_gltf.py check
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import struct
@@ -278,10 +277,13 @@ def _run_worker(path, data: bytes, opts: dict) -> tuple[dict, dict]:
         raise TooLargeError(f"{head['message']}; {_limits._HOW}", path=path)
     if kind is not None:
         raise ParseError(head["message"], path=path)
-    arrays = {}
-    if rest:
-        with np.load(io.BytesIO(rest), allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
+    arrays, at = {}, 0
+    for name, shape in head.get("arrays", []):
+        n = int(np.prod(shape)) * 8
+        if at + n > len(rest):
+            raise ParseError("the FBX reader process sent back fewer values than it said", path=path)
+        arrays[name] = np.frombuffer(rest, dtype=np.float64, count=n // 8, offset=at).reshape(shape).copy()
+        at += n
     return head, arrays
 
 
