@@ -51,6 +51,7 @@ reference both are checked against).
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -134,7 +135,7 @@ class FrameFacts:
         """(frames, runs) of the runs of at least ``min_run`` (at most the cap) repeated frames."""
         min_run = max(1, min(int(min_run), _HOLD_CAP))
         counts = self.hold_counts
-        frames = sum(r * counts[r] for r in range(min_run, _HOLD_CAP)) + self.hold_long_frames
+        frames = sum(map(operator.mul, range(min_run, _HOLD_CAP), counts[min_run:_HOLD_CAP])) + self.hold_long_frames
         runs = sum(counts[min_run:])
         return int(frames), int(runs)
 
@@ -149,7 +150,7 @@ class FrameFacts:
         return cls(
             n_frames=int(res["n_frames"]),
             mean_step=_mean_rotation_step(np.asarray(res["mean_step"], dtype=np.float64), skeleton),
-            hold_counts=tuple(int(c) for c in res["hold_counts"]),
+            hold_counts=tuple(map(int, res["hold_counts"])),
             hold_long_frames=int(res["hold_long_frames"]),
             hold_longest=int(res["hold_longest"]),
         )
@@ -168,8 +169,25 @@ class FrameFacts:
         return cls.from_core(_core.frame_facts(x, rotation, scale), skeleton)
 
 
+_ROTATION: dict[int, tuple[Skeleton, np.ndarray]] = {}
+
+
+def rotation_mask(skeleton: Skeleton) -> np.ndarray:
+    """Which channels of ``skeleton`` are rotations (read-only; worked out once per skeleton object,
+    which the takes of a rig share)."""
+    hit = _ROTATION.get(id(skeleton))
+    if hit is not None and hit[0] is skeleton:
+        return hit[1]
+    mask = np.array([c.kind == "rotation" for c in skeleton.channels], dtype=bool)
+    mask.flags.writeable = False
+    if len(_ROTATION) > 256:
+        _ROTATION.clear()
+    _ROTATION[id(skeleton)] = (skeleton, mask)
+    return mask
+
+
 def _mean_rotation_step(step: np.ndarray, skeleton: Skeleton) -> float | None:
-    rot = np.array([c.kind == "rotation" for c in skeleton.channels], dtype=bool)
+    rot = rotation_mask(skeleton)
     if rot.size != step.size:
         return None
     s = step[rot]

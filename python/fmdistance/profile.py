@@ -45,7 +45,7 @@ import numpy as np
 
 from . import _core
 from .bindpose import BindPose, detect_bind_pose
-from .checks import FrameFacts, check_take, without_checks
+from .checks import FrameFacts, check_take, rotation_mask, without_checks
 from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
 from .io import _formats, _native, _open, detect_format
 from .io.amc import amc_skeleton, angle_scale_unit, resolve_fps
@@ -570,28 +570,30 @@ def _drop_leading(res: dict, s: int, k: int) -> dict:
 def _in_body_heights(res: dict, windows: dict, skeleton: Skeleton, h: float) -> tuple[dict, dict]:
     """The result with every length divided by the body height ``h`` (energies by h^2)."""
     res, windows = dict(res), dict(windows)
-    trans = np.array([c.kind != "rotation" for c in skeleton.channels], dtype=bool)
+    trans = ~rotation_mask(skeleton)
     e2, e1 = 1.0 / (h * h), 1.0 / h
+    # one product per array with factors of 1.0 where nothing is scaled (x * 1.0 is x, bit for bit)
+    k2, k1 = np.where(trans, e2, 1.0), np.where(trans, e1, 1.0)
 
-    def scaled(a, cols, f):
-        a = np.array(a, dtype=np.float64, copy=True)
-        a[..., cols] *= f
-        return a
+    def first(a, factors):
+        a = np.asarray(a, dtype=np.float64)
+        f = np.ones(a.shape[-1])
+        f[: len(factors)] = factors[: a.shape[-1]]
+        return a * f
 
     for key in ("euler", "quaternion", "curves_euler", "curves_quaternion"):
         if key in res:
-            res[key] = scaled(res[key], trans, e2)
-    res["mean"] = scaled(res["mean"], trans, e1)
-    res["root_energy"] = scaled(res["root_energy"], slice(0, 3), e2)
-    res["root_mean"] = scaled(res["root_mean"], slice(0, 3), e1)
+            res[key] = np.asarray(res[key], dtype=np.float64) * k2
+    res["mean"] = np.asarray(res["mean"], dtype=np.float64) * k1
+    res["root_energy"] = first(res["root_energy"], (e2, e2, e2))
+    res["root_mean"] = first(res["root_mean"], (e1, e1, e1))
     if "curves_root" in res:
-        res["curves_root"] = scaled(res["curves_root"], slice(0, 3), e2)
+        res["curves_root"] = first(res["curves_root"], (e2, e2, e2))
     if "vel_stats" in res:
-        v = scaled(res["vel_stats"], slice(0, 3), e1)
-        res["vel_stats"] = scaled(v, slice(3, 6), e2)
+        res["vel_stats"] = first(res["vel_stats"], (e1, e1, e1, e2, e2, e2))
     for key in ("window_euler", "window_quaternion"):
         if windows.get(key) is not None:
-            windows[key] = scaled(windows[key], np.flatnonzero(trans), e2)
+            windows[key] = np.asarray(windows[key], dtype=np.float64) * k2
     if windows.get("window_root") is not None:
         windows["window_root"] = np.asarray(windows["window_root"], dtype=np.float64) * e2
     return res, windows
@@ -623,7 +625,7 @@ def _finish(
         n = int(res["n_frames"])
     if n >= least:
         for key in ("euler", "quaternion", "mean", "root_energy", *(("vel_stats",) if "vel_stats" in res else ())):
-            if not np.all(np.isfinite(res[key])):
+            if not np.isfinite(res[key]).all():
                 raise FMDistanceError(
                     f"{path if path is not None else 'motion'}: energies overflow (not finite): a channel value "
                     f"or the frame rate ({fps:g} fps) is far out of range"

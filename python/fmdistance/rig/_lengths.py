@@ -231,4 +231,16 @@ def body_height(skeleton: Skeleton) -> float | None:
     >>> round(body_height(standard_skeleton().skeleton), 2)
     30.33
     """
-    return _body_height(getattr(skeleton, "skeleton", skeleton))
+    skeleton = getattr(skeleton, "skeleton", skeleton)
+    # by identity first: hashing a skeleton walks every joint (about 1 ms), and the takes of a rig share one
+    hit = _HEIGHTS.get(id(skeleton))
+    if hit is not None and hit[0] is skeleton:
+        return hit[1]
+    height = _body_height(skeleton)
+    if len(_HEIGHTS) > 256:
+        _HEIGHTS.clear()
+    _HEIGHTS[id(skeleton)] = (skeleton, height)
+    return height
+
+
+_HEIGHTS: dict[int, tuple[Skeleton, float | None]] = {}

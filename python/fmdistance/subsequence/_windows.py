@@ -207,6 +207,11 @@ def _schema() -> pa.Schema:
 
 
 def _store_path(p: str, base: Path) -> str:
+    p, b = os.fspath(p), str(base)
+    if os.sep == "/" and p.startswith("/") and os.path.normpath(p) == p and os.path.normpath(b) == b:
+        # normalised absolute paths (the common case): string work, no Path per row
+        top = b.rstrip("/") + "/"
+        return "." if p == b else p[len(top) :] if p.startswith(top) else p
     try:
         return Path(p).relative_to(base).as_posix()
     except ValueError:
