@@ -9,7 +9,8 @@ the command line, and approximate (faiss) search, on generated data shaped like 
   62-LOG sets, z-normalised), 30% of them exact copies of others (``--loo-copies``), wall and CPU
   time, peak traced memory (numpy reports its buffers to ``tracemalloc``) and the process's peak
   resident memory, beside a plain NumPy leave-one-out (float64 blocks and argmin) of the same library
-  in the same run; ``--loo-mmap``: the library a memory-mapped float32 ``.npy`` (no NumPy run).
+  in the same run; ``--loo-mmap``: the library a memory-mapped float32 ``.npy`` (the NumPy run on its
+  first 4,096 rows only, against all, its time scaled to the whole library).
 * ``sweep``: :func:`fmdistance.analysis.sweep` over the 114 feature sets on a table of generated takes
   (profiles of :mod:`fmdistance.datasets.synthetic` motions, jittered per take and channel).
 * ``cli``: wall time of ``python -m fmdistance search ENTRY -l LIB`` in a fresh process, median of
@@ -74,10 +75,15 @@ def with_copies(X: np.ndarray, fraction: float, seed: int = 0) -> np.ndarray:
 
 def numpy_loo(X: np.ndarray, block: int = 1024) -> np.ndarray:
     """The yardstick: leave-one-out 1-NN in plain NumPy (float64 distances of a block of rows to all, argmin)."""
+    return numpy_loo_rows(X, len(X), block)
+
+
+def numpy_loo_rows(X: np.ndarray, m: int, block: int = 1024) -> np.ndarray:
+    """:func:`numpy_loo` for the first ``m`` rows only (each against the whole of ``X``)."""
     xx = np.einsum("ij,ij->i", X, X)
-    out = np.empty(len(X), dtype=np.int64)
-    for s in range(0, len(X), block):
-        q = X[s : s + block]
+    out = np.empty(m, dtype=np.int64)
+    for s in range(0, m, block):
+        q = X[s : min(s + block, m)]
         d = xx[None, :] + np.einsum("ij,ij->i", q, q)[:, None] - 2.0 * (q @ X.T)
         d[np.arange(len(q)), np.arange(s, s + len(q))] = np.inf
         out[s : s + len(q)] = d.argmin(axis=1)
@@ -108,7 +114,17 @@ def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int
         tracemalloc.stop()
         rss = peak_rss_mb()  # before the NumPy run, which holds a block of float64 distances
         base = ratio = ""
-        if n <= baseline_max and mmap_dir is None:
+        if mmap_dir is not None:
+            # the yardstick on the first rows only (queries against the whole library), scaled to n: the
+            # NumPy run of every row would be as long as the kernel's again and more
+            m = min(n, 4096)
+            Xd = np.asarray(X, dtype=np.float64)
+            t = time.perf_counter()
+            numpy_loo_rows(Xd, m)
+            nb = (time.perf_counter() - t) * n / m
+            base, ratio = f"{nb:9.2f}", f"{nb / dt:8.1f}  (NumPy on {m} rows, scaled to {n})"
+            del Xd
+        elif n <= baseline_max:
             t = time.perf_counter()
             ref = numpy_loo(np.asarray(X, dtype=np.float64))
             nb = time.perf_counter() - t
