@@ -780,6 +780,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         add_datasets_parser(sub)
         add_subsequence_parsers(sub)  # find, segment
         add_fit_metric_parser(sub)
+        from .duplicates._cli import add_parsers as add_duplicates_parsers; add_duplicates_parsers(sub)  # noqa: E702
 
         # fmdistance serve: the web app (fmdistance.web; fastapi and uvicorn load only when it runs)
         from .web._cli import add_serve_parser

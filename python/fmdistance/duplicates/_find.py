@@ -15,7 +15,9 @@ Stages (each one a general rule from the motion, none tuned to a library):
 2. **Confirmation.** Both takes are read again and compared frame by frame
    (:mod:`fmdistance.duplicates._frames`): the frame error at the best offset, as they are and
    mirrored. A pair is a copy when its frame error is at most ``copy_tolerance``, a near duplicate
-   when at most ``near_tolerance``; otherwise it is no copy, however close its energies.
+   when at most ``near_tolerance`` and the two cover one another (a short piece may resemble a stretch
+   of any long take of the same action: a piece must be a copy); otherwise it is no copy, however
+   close its energies.
 3. **Kind.** ``exact`` (the decoded motions hash the same), else ``mirror`` (the mirror image matches
    better), ``trim`` (one take is a piece of the other: the shorter covers less than
    ``1 - trim_fraction`` of the longer; with its offset), ``rate`` (other frame rates), ``format``
@@ -47,14 +49,16 @@ KINDS = ("exact", "mirror", "trim", "rate", "format", "rig", "near")
 #: The default thresholds (every one printed with the answer and settable).
 DEFAULTS = {
     "candidate_ratio": 0.5,
-    "copy_tolerance": 0.1,
-    "near_tolerance": 0.25,
+    "copy_tolerance": 0.08,
+    "near_tolerance": 0.22,
     "trim_fraction": 0.05,
     "k": 10,
 }
 #: Feature distance below this fraction of the typical neighbour distance counts as "near zero"
 #: (the cheap count of :func:`count_copies`).
 NEAR_ZERO = 0.05
+#: Groups up to this size have every pair checked (larger ones: their candidate pairs only).
+MAX_CLOSURE = 40
 
 Progress = Callable[[str, int, int | None], None]
 
@@ -76,6 +80,9 @@ class DuplicateReport:
     checked : int
         Candidate pairs compared frame by frame.
     notes : list of str
+    candidates : DataFrame
+        Every pair compared frame by frame: ``a, b, source`` (``profile hash``, ``neighbours``, ``windows``
+        or ``group``), ``distance``, ``frame_error`` (NaN: not read), ``kind`` (None: no copy).
     """
 
     pairs: pd.DataFrame
@@ -83,6 +90,7 @@ class DuplicateReport:
     thresholds: dict[str, Any]
     checked: int = 0
     notes: list[str] = field(default_factory=list)
+    candidates: pd.DataFrame | None = None
 
     @property
     def n_copies(self) -> int:
@@ -159,7 +167,7 @@ def _fit(table, feature_set: str, body_map):
         return MotionSearch(feature_set=feature_set, body_map=body_map).fit(table)
 
 
-def candidate_pairs(table, *, feature_set: str = "61-LOG-cons-nqua-norm", k: int = 10, candidate_ratio: float = 0.5,
+def candidate_pairs(table, *, feature_set: str | None = None, k: int = 10, candidate_ratio: float = 0.5,
                     mirror: bool = True, body_map=None) -> tuple[pd.DataFrame, float, list[str]]:  # fmt: skip
     """Candidate pairs from the nearest-neighbour search (module documentation, stage 1).
 
@@ -171,7 +179,9 @@ def candidate_pairs(table, *, feature_set: str = "61-LOG-cons-nqua-norm", k: int
     """
     from ..search import APPROXIMATE_ABOVE, build_index, nearest
 
-    search = _fit(table, feature_set, body_map)
+    from ..features import default_feature_set
+
+    search = _fit(table, feature_set or default_feature_set(table), body_map)
     X, kept = search.features_, np.asarray(search.kept_, dtype=int)
     n = len(X)
     if n < 2:
@@ -206,7 +216,7 @@ def candidate_pairs(table, *, feature_set: str = "61-LOG-cons-nqua-norm", k: int
     return out, typical, list(search.notes_)
 
 
-def count_copies(table, *, feature_set: str = "61-LOG-cons-nqua-norm", body_map=None) -> dict[str, int]:
+def count_copies(table, *, feature_set: str | None = None, body_map=None) -> dict[str, int]:
     """The cheap count: entries with an identical profile, and entries with another entry at a
     near-zero feature distance (under :data:`NEAR_ZERO` times the typical neighbour distance).
 
@@ -267,8 +277,12 @@ class _Tracks:
     """Decoded motions' pose tracks and hashes, each read once (the most recent ones kept)."""
 
     def __init__(self, meta: pd.DataFrame, body_map, keep: int = 256) -> None:
-        self.meta, self.body_map, self.keep = meta, body_map, keep
+        from ..features._bodymap import resolve_overrides, rig_overrides
+
+        self.meta, self.keep = meta, keep
+        self.overrides = tuple(rig_overrides(resolve_overrides(body_map))) if body_map is not None else ()
         self._cache: dict[int, tuple[PoseTrack | None, str | None, str | None]] = {}
+        self.last_error: float | None = None
 
     def get(self, i: int) -> tuple[PoseTrack | None, str | None, str | None]:
         if i in self._cache:
@@ -279,7 +293,7 @@ class _Tracks:
         try:
             m = _read(row)
             up = row.get("up_axis") if isinstance(row.get("up_axis"), str) else None
-            v = (pose_track(m, up_axis=up or m.up_axis), motion_hash(m), None)
+            v = (pose_track(m, up_axis=up or m.up_axis, overrides=self.overrides), motion_hash(m), None)
         except FMDistanceError as e:
             v = (None, None, str(e))
         self._cache[i] = v
@@ -310,7 +324,7 @@ def find_duplicates(
     library,
     *,
     kinds=KINDS,
-    feature_set: str = "61-LOG-cons-nqua-norm",
+    feature_set: str | None = None,
     k: int = DEFAULTS["k"],
     candidate_ratio: float = DEFAULTS["candidate_ratio"],
     copy_tolerance: float = DEFAULTS["copy_tolerance"],
@@ -327,8 +341,8 @@ def find_duplicates(
     library : path-like or Library
     kinds : iterable of str
         The kinds to report (:data:`KINDS`).
-    feature_set : str
-        The feature space of the candidate search.
+    feature_set : str, optional
+        The feature space of the candidate search (default: the library's default set, as ``search``'s).
     k : int
         Neighbours per entry in the candidate search (and the neighbour of the typical distance).
     candidate_ratio : float
@@ -370,6 +384,9 @@ def find_duplicates(
     if len(table) < 2:
         raise FMDistanceError(f"{lib.path}: {len(table)} entries; duplicates need at least 2")
 
+    from ..features import default_feature_set
+
+    feature_set = feature_set or default_feature_set(table)
     say("candidates: identical profiles", 0, None)
     h = profile_hashes(table)
     cand: dict[tuple[int, int], dict[str, Any]] = {}
@@ -386,47 +403,37 @@ def find_duplicates(
     for a, b, d, mir in pairs[["a", "b", "distance", "mirrored"]].itertuples(index=False):
         cand.setdefault((int(a), int(b)), {"distance": float(d), "mirrored": bool(mir), "source": "neighbours"})
     if windows and "trim" in kinds:
-        for key, v in _window_candidates(lib, table, candidate_ratio, trim_fraction, say, notes).items():
+        for key, v in _window_candidates(lib, table, feature_set, k, candidate_ratio, trim_fraction, say,
+                                         notes).items():  # fmt: skip
             cand.setdefault(key, v)
 
     tracks = _Tracks(meta, body_map)
-    rows = []
+    tol = {"copy": copy_tolerance, "near": near_tolerance, "trim": trim_fraction}
+    rows: dict[tuple[int, int], dict[str, Any]] = {}
+    seen: list[dict] = []
     keys = sorted(cand)
-    for n_done, (a, b) in enumerate(keys):
+    for n_done, key in enumerate(keys):
         say("confirming frame by frame", n_done, len(keys))
-        c = cand[(a, b)]
-        ta, ha, ea = tracks.get(a)
-        tb, hb, eb = tracks.get(b)
-        if ta is None or tb is None:
-            notes.append(f"{meta['name'].iloc[a if ta is None else b]}: {ea or eb}")
-            continue
-        ra, rb = meta.iloc[a], meta.iloc[b]
-        if ha == hb:
-            rows.append(_row(a, b, ra, rb, "exact", c["distance"], 0.0, 0.0, False,
-                             f"identical decoded motion (hash {ha[:12]})"))  # fmt: skip
-            continue
-        al = align(ta, tb)
-        am = align(ta, tb.mirrored())
-        mirrored = am.error < al.error
-        best = am if mirrored else al
-        if best.error > near_tolerance:
-            continue
-        short, long_ = (ta, tb) if best.swapped else (tb, ta)
-        trimmed = short.seconds < (1.0 - trim_fraction) * long_.seconds
-        if best.error <= copy_tolerance:
-            kind, why = _kind(ra, rb, mirrored=mirrored, trimmed=trimmed)
-        else:
-            kind, why = "near", (["mirrored"] if mirrored else [])
-        first_, second = (b, a) if best.swapped else (a, b)  # ``a`` the longer: the offset is into it
-        ev = [f"frame error {best.error:.4f}"]
-        if trimmed:
-            ev.append(f"{short.seconds:.2f} s of {long_.seconds:.2f} s from {best.offset_s:.2f} s")
-        ev += why
-        ev.append(f"feature distance {c['distance']:.3g} ({c['distance'] / typical:.2g} x typical)"
-                  if typical > 0 else f"feature distance {c['distance']:.3g}")  # fmt: skip
-        rows.append(_row(first_, second, meta.iloc[first_], meta.iloc[second], kind, c["distance"], best.error,
-                         best.offset_s, mirrored, "; ".join(ev)))  # fmt: skip
+        r = _confirm(key, cand[key], tracks, meta, typical, tol, notes, seen)
+        if r is not None:
+            rows[key] = r
     say("confirming frame by frame", len(keys), len(keys))
+    # copies of one take are copies of one another: every other pair of a group is checked too
+    checked = set(keys)
+    more = []
+    for members in _components(list(rows)).values():
+        if len(members) > MAX_CLOSURE:
+            notes.append(f"a group of {len(members)} copies: only its candidate pairs were checked")
+            continue
+        more += [(a, b) for i, a in enumerate(members) for b in members[i + 1 :] if (a, b) not in checked]
+    for n_done, key in enumerate(more):
+        say("checking the rest of each group", n_done, len(more))
+        r = _confirm(key, {"distance": np.nan, "mirrored": False, "source": "group"}, tracks, meta, typical, tol,
+                     notes, seen)  # fmt: skip
+        if r is not None:
+            rows[key] = r
+    rows = [rows[k] for k in sorted(rows)]
+    n_checked = len(keys) + len(more)
     cols = ["kind", "a", "b", "name_a", "name_b", "path_a", "path_b", "distance", "frame_error", "offset_s",
             "mirrored", "evidence"]  # fmt: skip
     out = pd.DataFrame(rows, columns=cols)
@@ -435,7 +442,81 @@ def find_duplicates(
     thresholds = {"feature_set": feature_set, "k": int(k), "candidate_ratio": float(candidate_ratio),
                   "typical_distance": typical, "copy_tolerance": float(copy_tolerance),
                   "near_tolerance": float(near_tolerance), "trim_fraction": float(trim_fraction)}  # fmt: skip
-    return DuplicateReport(pairs=out, groups=groups, thresholds=thresholds, checked=len(keys), notes=notes)
+    return DuplicateReport(pairs=out, groups=groups, thresholds=thresholds, checked=n_checked, notes=notes,
+                           candidates=pd.DataFrame(seen, columns=["a", "b", "source", "distance", "frame_error", "kind"]))
+
+
+def _confirm(key, c, tracks: _Tracks, meta: pd.DataFrame, typical: float, tol: dict, notes: list[str],
+             seen: list[dict]):  # fmt: skip
+    """The row of a candidate pair that is a copy, else None (module documentation, stages 2 and 3);
+    every pair compared is added to ``seen``."""
+    a, b = key
+    r = _confirm_pair(key, c, tracks, meta, typical, tol, notes)
+    seen.append({"a": a, "b": b, "source": c["source"], "distance": c["distance"],
+                 "frame_error": np.nan if r is None else r["frame_error"], "kind": None if r is None else r["kind"]})
+    if r is None and tracks.last_error is not None:
+        seen[-1]["frame_error"] = tracks.last_error
+    return r
+
+
+def _confirm_pair(key, c, tracks: _Tracks, meta: pd.DataFrame, typical: float, tol: dict, notes: list[str]):
+    a, b = key
+    tracks.last_error = None
+    ta, ha, ea = tracks.get(a)
+    tb, hb, eb = tracks.get(b)
+    if ta is None or tb is None:
+        notes.append(f"{meta['name'].iloc[a if ta is None else b]}: {ea or eb}")
+        return None
+    ra, rb = meta.iloc[a], meta.iloc[b]
+    if ha == hb:
+        return _row(a, b, ra, rb, "exact", c["distance"], 0.0, 0.0, False, f"identical decoded motion (hash {ha[:12]})")
+    al = align(ta, tb)
+    am = align(ta, tb.mirrored())
+    mirrored = am.error < al.error
+    best = am if mirrored else al
+    tracks.last_error = best.error
+    if best.error > tol["near"]:
+        return None
+    short, long_ = (ta, tb) if best.swapped else (tb, ta)
+    trimmed = short.seconds < (1.0 - tol["trim"]) * long_.seconds
+    if best.error <= tol["copy"]:
+        kind, why = _kind(ra, rb, mirrored=mirrored, trimmed=trimmed)
+    elif trimmed:  # near duplicates are whole takes: a short piece can resemble a stretch of any long take
+        return None
+    else:
+        kind, why = "near", []
+    first, second = (b, a) if best.swapped else (a, b)  # ``a`` the longer: the offset is into it
+    ev = [f"frame error {best.error:.4f}" + (" mirrored (left and right swapped)" if mirrored else "")]
+    if trimmed:
+        ev.append(f"{short.seconds:.2f} s of {long_.seconds:.2f} s from {best.offset_s:.2f} s")
+    ev += why
+    d = c["distance"]
+    if np.isfinite(d):
+        ev.append(f"feature distance {d:.3g} ({d / typical:.2g} x typical)" if typical > 0 else f"feature distance {d:.3g}")
+    else:
+        ev.append("in the group of a copy")
+    return _row(first, second, meta.iloc[first], meta.iloc[second], kind, d, best.error, best.offset_s, mirrored,
+                "; ".join(ev))  # fmt: skip
+
+
+def _components(pairs) -> dict[int, list[int]]:
+    parent: dict[int, int] = {}
+
+    def find(x: int) -> int:
+        parent.setdefault(x, x)
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for a, b in pairs:
+        ra, rb = find(int(a)), find(int(b))
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    out: dict[int, list[int]] = {}
+    for x in sorted(parent):
+        out.setdefault(find(x), []).append(x)
+    return out
 
 
 def _row(a, b, ra, rb, kind, distance, error, offset, mirrored, evidence) -> dict[str, Any]:
@@ -446,22 +527,12 @@ def _row(a, b, ra, rb, kind, distance, error, offset, mirrored, evidence) -> dic
 
 
 def _group(pairs: pd.DataFrame, meta: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
-    parent: dict[int, int] = {}
+    members = _components(pairs[["a", "b"]].itertuples(index=False))
+    root_of = {x: r for r, xs in members.items() for x in xs}
 
     def find(x: int) -> int:
-        parent.setdefault(x, x)
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
+        return root_of[x]
 
-    for a, b in pairs[["a", "b"]].itertuples(index=False):
-        ra, rb = find(int(a)), find(int(b))
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    members: dict[int, list[int]] = {}
-    for x in list(parent):
-        members.setdefault(find(x), []).append(x)
     order = sorted(members, key=lambda r: min(members[r]))
     gid = {r: g + 1 for g, r in enumerate(order)}
     pairs = pairs.assign(group=[gid[find(int(a))] for a in pairs["a"]]) if len(pairs) else pairs.assign(group=[])
@@ -476,8 +547,10 @@ def _group(pairs: pd.DataFrame, meta: pd.DataFrame) -> tuple[pd.DataFrame, pd.Da
     return pairs.reset_index(drop=True), pd.DataFrame(grows, columns=["group", "entry", "name", "path", "kinds"])
 
 
-def _window_candidates(lib, table, ratio: float, trim_fraction: float, say, notes) -> dict[tuple[int, int], dict]:
-    """Trimmed-copy candidates: each entry's best window in another, longer take (subsequence search)."""
+def _window_candidates(lib, table, feature_set: str, k: int, ratio: float, trim_fraction: float, say,
+                       notes) -> dict[tuple[int, int], dict]:  # fmt: skip
+    """Trimmed-copy candidates: each entry's best windows in other, longer takes (subsequence search), nearer
+    than ``ratio`` times the typical ``k``-th best window (one per event) of an entry."""
     from ..subsequence import WindowSearch, windows_path
 
     if lib.path is None or not os.path.exists(windows_path(lib.path)):
@@ -486,7 +559,7 @@ def _window_candidates(lib, table, ratio: float, trim_fraction: float, say, note
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            ws = WindowSearch(refine=False).fit(lib)
+            ws = WindowSearch(feature_set=feature_set, refine=False).fit(lib)
     except FMDistanceError as e:
         notes.append(f"no subsequence search ({e}): trimmed copies only among the nearest neighbours")
         return {}
@@ -499,7 +572,7 @@ def _window_candidates(lib, table, ratio: float, trim_fraction: float, say, note
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                found = ws.find(q, k=3)
+                found = ws.find(q, k=k)
         except FMDistanceError:
             continue
         qi = path_row.get(ws.table_.meta["path"].iloc[q])
@@ -510,7 +583,7 @@ def _window_candidates(lib, table, ratio: float, trim_fraction: float, say, note
             if dur is not None and not dur[qi] < (1.0 - trim_fraction) * dur[j]:
                 continue
             hits.append((qi, j, float(d)))
-        hits.append((qi, -1, float(found["distance"].iloc[0]) if len(found) else np.nan))
+        hits.append((qi, -1, float(found["distance"].iloc[-1]) if len(found) >= k else np.nan))
     say("candidates: trimmed (subsequence search)", n, n)
     best = np.array([d for _, j, d in hits if j == -1 and np.isfinite(d)])
     if not len(best):

@@ -101,8 +101,9 @@ def _other_side(name: str) -> str:
     return name
 
 
-def pose_track(motion: Motion, *, up_axis: str | None = None, body_map=None) -> PoseTrack:
-    """The :class:`PoseTrack` of a motion.
+def pose_track(motion: Motion, *, up_axis: str | None = None, overrides=()) -> PoseTrack:
+    """The :class:`PoseTrack` of a motion (``overrides``: the body map's joint overrides, as
+    :func:`~fmdistance.rig.map_rig` takes them).
 
     Raises
     ------
@@ -113,7 +114,7 @@ def pose_track(motion: Motion, *, up_axis: str | None = None, body_map=None) -> 
     from ..rig import map_rig
 
     up = (up_axis or motion.up_axis or "y").lower()
-    rig = map_rig(motion.skeleton, overrides=body_map) if body_map is not None else map_rig(motion.skeleton)
+    rig = map_rig(motion.skeleton, tuple(overrides or ()))
     first: dict[str, int] = {}
     for i, j in enumerate(rig.joints):
         if j.canonical is not None and j.canonical not in first:

@@ -1,0 +1,180 @@
+"""fmdistance duplicates: every kind of copy found on generated motions, and the takes that are not copies."""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import replace
+from itertools import combinations
+
+import numpy as np
+import pytest
+
+from fmdistance.cli import main
+from fmdistance.datasets import synthetic
+from fmdistance.duplicates import KINDS, align, count_copies, find_duplicates, motion_hash, pose_track
+from fmdistance.duplicates._copies import jittered, mirrored, rescaled, resampled, trimmed
+from fmdistance.io import read
+from fmdistance.io.writers import atomic_write, write_amc, write_bvh
+from fmdistance.library import Library, index_library
+
+
+def _still(seed: int, kind: str = "wave") -> object:
+    """A take that holds one pose for 80 % of its length, then moves."""
+    m = synthetic.make_motion(kind, seed=seed, seconds=6.0, glitches=False)
+    x = m.channels.copy()
+    cut = int(0.8 * len(x))
+    x[:cut] = x[cut]
+    return replace(m, channels=x)
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory):
+    """A library of generated takes and their copies; returns (library path, {file: (source, kind)})."""
+    d = tmp_path_factory.mktemp("dupes")
+    takes = d / "takes"
+    src = {}
+    for name, kind, seed in [("walkA", "walk", 1), ("walkB", "walk", 2), ("runA", "run", 3), ("waveA", "wave", 4),
+                             ("jumpA", "jump", 5)]:  # fmt: skip
+        src[name] = synthetic.make_motion(kind, seed=seed, seconds=5.0, glitches=False)
+    for what in ("orig", "exact", "other"):
+        (takes / what).mkdir(parents=True)
+        with atomic_write(takes / what / "01.asf") as f:
+            f.write(synthetic.asf_text(name="fmdistance-synthetic"))
+    truth = {}
+    for name, m in src.items():
+        write_amc(takes / "orig" / f"01_{name}.amc", m)
+    walk, run = src["walkA"], src["runA"]
+    shutil.copy(takes / "orig" / "01_walkA.amc", takes / "exact" / "01_walkA.amc")
+    truth["exact"] = ("orig/01_walkA.amc", "exact/01_walkA.amc")
+    write_bvh(takes / "other" / "walk_format.bvh", walk)
+    truth["format"] = ("orig/01_walkA.amc", "other/walk_format.bvh")
+    write_bvh(takes / "other" / "run_rate.bvh", resampled(run, 60.0))  # AMC has no frame rate: BVH says it
+    truth["rate"] = ("orig/01_runA.amc", "other/run_rate.bvh")
+    write_bvh(takes / "other" / "wave_rig.bvh", rescaled(src["waveA"], 1.3))
+    write_bvh(takes / "other" / "wave_bvh.bvh", src["waveA"])
+    truth["rig"] = ("other/wave_bvh.bvh", "other/wave_rig.bvh")
+    truth["format "] = ("orig/01_waveA.amc", "other/wave_bvh.bvh")  # (a second format pair)
+    write_amc(takes / "other" / "01_jump_trim.amc", trimmed(src["jumpA"], 1.0, 3.5))
+    truth["trim"] = ("orig/01_jumpA.amc", "other/01_jump_trim.amc")
+    write_amc(takes / "other" / "01_run_mirror.amc", mirrored(run))
+    truth["mirror"] = ("orig/01_runA.amc", "other/01_run_mirror.amc")
+    write_amc(takes / "other" / "01_walkB_near.amc", jittered(src["walkB"], 0.28, seed=9))
+    truth["near"] = ("orig/01_walkB.amc", "other/01_walkB_near.amc")
+    # not copies: still takes (still for 80 % of their length), and walks by other performers
+    for seed in (11, 12, 13):
+        write_amc(takes / "orig" / f"01_still{seed}.amc", _still(seed))
+    for seed in (21, 22):
+        write_amc(takes / "orig" / f"01_walk{seed}.amc", synthetic.make_motion("walk", seed=seed, seconds=5.0,
+                                                                            glitches=False))  # fmt: skip
+    index_library([takes], d / "lib.fmd", jobs=1)
+    return d / "lib.fmd", truth
+
+
+@pytest.fixture(scope="module")
+def rep(lib):
+    return find_duplicates(lib[0])
+
+
+def _found(rep) -> dict[frozenset, str]:
+    def key(p: str) -> str:
+        parts = p.replace("\\", "/").split("/")
+        return "/".join(parts[-2:])
+
+    return {frozenset((key(a), key(b))): k for a, b, k in rep.pairs[["path_a", "path_b", "kind"]].itertuples(index=False)}
+
+
+def test_every_kind_is_found_with_its_kind(lib, rep):
+    path, truth = lib
+    found = _found(rep)
+    for kind, (a, b) in truth.items():
+        kind = kind.strip()
+        assert found.get(frozenset((a, b))) == kind, (kind, a, b, rep.pairs[["path_a", "path_b", "kind", "evidence"]])
+
+
+def test_copies_of_one_take_are_grouped_and_nothing_else_is_a_copy(lib, rep):
+    path, truth = lib
+    # copies of one take are copies of one another: every pair inside each family of copies, nothing else
+    family: dict[str, set[str]] = {}
+    for a, b in truth.values():
+        fa = next((f for f in family.values() if a in f or b in f), None)
+        (fa if fa is not None else family.setdefault(a, set())).update((a, b))
+    expected = {frozenset(p) for f in family.values() for p in combinations(sorted(f), 2)}
+    assert set(_found(rep)) == expected
+    names = set(rep.groups["path"].map(lambda p: p.replace("\\", "/").split("/")[-1]))
+    assert not any("still" in n or "walk2" in n for n in names)  # still takes and other performers: no copies
+    assert rep.groups["group"].nunique() == len(family) == 5  # walkA, walkB, runA, waveA, jumpA
+
+
+def test_still_takes_and_other_performers_are_far_frame_by_frame(lib):
+    path, _ = lib
+    meta = Library.open(path).table().meta
+    tracks = {}
+    for p in meta["path"]:
+        if "still" in p or "walk2" in p:
+            asf = meta.loc[meta["path"] == p, "asf"].iloc[0]
+            tracks[p] = pose_track(read(p, asf=asf))
+    assert len(tracks) == 5
+    for a, b in combinations(sorted(tracks), 2):
+        assert align(tracks[a], tracks[b]).error > 0.5, (a, b)
+
+
+def test_trim_offset_and_evidence(rep):
+    row = rep.pairs[rep.pairs["kind"] == "trim"].iloc[0]
+    assert row["path_a"].endswith("01_jumpA.amc")  # a: the longer take, the offset into it
+    assert abs(row["offset_s"] - 1.0) < 0.02
+    assert "2.50 s of" in row["evidence"] and "frame error" in row["evidence"]
+
+
+def test_thresholds_are_reported_and_settable(lib, rep):
+    strict = find_duplicates(lib[0], copy_tolerance=1e-9, near_tolerance=1e-9, windows=False)
+    assert strict.thresholds["copy_tolerance"] == 1e-9
+    assert set(strict.pairs["kind"]) == {"exact"}  # with no tolerance only identical motions are copies
+    assert rep.thresholds["typical_distance"] > 0
+    assert "copy frame error <= 0.1" in rep.summary()
+
+
+def test_motion_hash_ignores_formatting_not_content():
+    m = synthetic.make_motion("walk", seed=3, seconds=1.0)
+    assert motion_hash(m) == motion_hash(replace(m, channels=m.channels + 1e-7))
+    assert motion_hash(m) != motion_hash(replace(m, channels=m.channels + 1e-2))
+
+
+def test_mirror_twice_is_the_motion():
+    m = synthetic.make_motion("wave", seed=2, seconds=2.0)
+    twice = mirrored(mirrored(m))
+    assert np.allclose(twice.channels, m.channels)
+    t, tm = pose_track(m), pose_track(mirrored(m))
+    assert align(t, tm.mirrored()).error < 1e-6
+    assert align(t, tm).error > 0.1  # a wave with one arm is not its own mirror image
+
+
+def test_count_copies_is_cheap_and_counts_identical(lib):
+    path, _ = lib
+    c = count_copies(Library.open(path).table())
+    assert c["identical"] == 1 and c["near_zero"] >= 2 and c["entries"] == 19
+
+
+def test_cli(lib, tmp_path, capsys):
+    path, _ = lib
+    out = tmp_path / "d.csv"
+    assert main(["duplicates", str(path), "-o", str(out), "--kinds", "exact,format", "--no-progress",
+                 "--no-windows"]) == 0
+    text = capsys.readouterr().out
+    assert "thresholds:" in text and "exact" in text and "format" in text
+    import pandas as pd
+
+    assert sorted(pd.read_csv(out)["kind"]) == ["exact", "format"]
+    with pytest.raises(SystemExit) as e:
+        main(["duplicates", str(path), "--kinds", "copy"])
+    assert e.value.code == 2
+    assert main(["duplicates", str(tmp_path / "none.fmd")]) == 1
+    assert main(["duplicates", str(path), "--copy-tolerance", "0.3", "--near-tolerance", "0.2", "--no-windows"]) == 1
+    assert "must be at least" in capsys.readouterr().err
+
+
+def test_kinds_are_checked():
+    from fmdistance.errors import FMDistanceError
+
+    with pytest.raises(FMDistanceError, match="unknown kind"):
+        find_duplicates("x.fmd", kinds=("copy",))
+    assert KINDS[0] == "exact"
