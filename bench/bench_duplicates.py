@@ -3,8 +3,8 @@
 Accuracy (needs the shared CMU files): every trial that has both its AMC and its BVH becomes a group
 of eight takes written into a temporary folder - the AMC, a byte copy of it (exact), the BVH
 (format), the BVH resampled to 60 fps (rate), trimmed to 25-80 % of its length (trim), mirrored
-left-right (mirror), on a body 1.25 times as large (rig), and the AMC with smooth noise of 0.28 times each angle's
-spread (near). The truth of a pair is its most specific difference (the order of
+left-right (mirror), on a body 1.25 times as large (rig), and the AMC with its timing varied smoothly by up to 35 ms
+(near). The truth of a pair is its most specific difference (the order of
 :data:`~fmdistance.duplicates.KINDS`); takes of different trials are never copies (different trials
 of one subject and action among them: counted on their own).
 
@@ -52,7 +52,7 @@ def build(data: Path, out: Path, n_trials: int) -> dict[str, tuple[str, str]]:
         write_bvh(out / "trim" / f"{t}.bvh", trimmed(b, 0.25 * b.duration, 0.8 * b.duration))
         write_bvh(out / "mirror" / f"{t}.bvh", mirrored(b))
         write_bvh(out / "rig" / f"{t}.bvh", rescaled(b, 1.25))
-        write_amc(out / "near" / f"{t}.amc", jittered(read(amc, asf=asf), 0.28, seed=int(t.replace("_", ""))))
+        write_amc(out / "near" / f"{t}.amc", jittered(read(amc, asf=asf), 0.035, seed=int(t.replace("_", ""))))
     for what in ("amc", "exact", "bvh", "rate", "trim", "mirror", "rig", "near"):
         for p in (out / what).glob(f"*.{'amc' if what in ('amc', 'exact', 'near') else 'bvh'}"):
             truth[f"{what}/{p.name}"] = (p.stem, what)
@@ -74,16 +74,20 @@ def true_kind(x: str, y: str) -> str:
     return next((k for k in KINDS if k in ops), "exact")
 
 
-def accuracy(data: Path, n_trials: int) -> int:
+def accuracy(data: Path, n_trials: int, keep: Path | None = None) -> int:
     import pandas as pd
 
     from fmdistance.duplicates import KINDS, find_duplicates
     from fmdistance.library import index_library
 
     with tempfile.TemporaryDirectory(prefix="fmd_dupes_") as tmp:
-        tmp = Path(tmp)
+        tmp = Path(tmp) if keep is None else keep
         t0 = time.perf_counter()
-        truth = build(data, tmp / "takes", n_trials)
+        if keep is not None and (keep / "lib.fmd").exists():  # made by an earlier run: reused
+            truth = {f"{p.parent.name}/{p.name}": (p.stem, p.parent.name) for p in (keep / "takes").glob("*/*.*")
+                     if p.suffix in (".amc", ".bvh")}  # fmt: skip
+        else:
+            truth = build(data, tmp / "takes", n_trials)
         t1 = time.perf_counter()
         index_library([tmp / "takes"], tmp / "lib.fmd", jobs=2)
         t2 = time.perf_counter()
@@ -115,8 +119,13 @@ def accuracy(data: Path, n_trials: int) -> int:
                          "precision": hit / len(said) if said else float("nan")})  # fmt: skip
         cross = [p for p in found if len({truth[f][0] for f in p}) > 1]
         same_subject = [p for p in cross if len({truth[f][0][:2] for f in p}) == 1]
-        missed = [(sorted(p), v, found.get(p)) for p, v in expected.items() if found.get(p) != v]
+        missed = [(sorted(p), v, found.get(p)) for p, v in expected.items()
+                  if found.get(p) != (None if v == "none" else v)]  # fmt: skip
         table = pd.DataFrame(rows)
+        fe = rep.pairs.assign(truth=[expected.get(frozenset((key(a), key(b)))) for a, b in
+                                     rep.pairs[["path_a", "path_b"]].itertuples(index=False)])  # fmt: skip
+        print("frame error by true kind:", ", ".join(
+            f"{k} {g.min():.3f}-{g.max():.3f}" for k, g in fe.groupby("truth")["frame_error"]))
         print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
         print(f"pairs of different trials reported as copies: {len(cross)} "
               f"({len(same_subject)} of the same subject)")
@@ -175,6 +184,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "cmu")
     ap.add_argument("--trials", type=int, default=30)
+    ap.add_argument("--keep", type=Path, metavar="DIR", help="write the takes and library here and keep them "
+                    "(a second run reuses them)")
     ap.add_argument("--scale", type=int, default=0, metavar="N", help="time the profile stages on N generated profiles")
     a = ap.parse_args(argv)
     if a.scale:
@@ -182,7 +193,7 @@ def main(argv=None) -> int:
     if not (a.data / "bvh").is_dir():
         print(f"no CMU files at {a.data} (bvh/ and asfamc/ of the same trials)", file=sys.stderr)
         return 1
-    return accuracy(a.data, a.trials)
+    return accuracy(a.data, a.trials, a.keep)
 
 
 if __name__ == "__main__":

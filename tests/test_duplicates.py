@@ -58,7 +58,7 @@ def lib(tmp_path_factory):
     truth["trim"] = ("orig/01_jumpA.amc", "other/01_jump_trim.amc")
     write_amc(takes / "other" / "01_run_mirror.amc", mirrored(run))
     truth["mirror"] = ("orig/01_runA.amc", "other/01_run_mirror.amc")
-    write_amc(takes / "other" / "01_walkB_near.amc", jittered(src["walkB"], 0.28, seed=9))
+    write_amc(takes / "other" / "01_walkB_near.amc", jittered(src["walkB"], 0.04, seed=9))
     truth["near"] = ("orig/01_walkB.amc", "other/01_walkB_near.amc")
     # not copies: still takes (still for 80 % of their length), and walks by other performers
     for seed in (11, 12, 13):
@@ -128,15 +128,21 @@ def test_trim_offset_and_evidence(rep):
 def test_thresholds_are_reported_and_settable(lib, rep):
     strict = find_duplicates(lib[0], copy_tolerance=1e-9, near_tolerance=1e-9, windows=False)
     assert strict.thresholds["copy_tolerance"] == 1e-9
-    assert set(strict.pairs["kind"]) == {"exact"}  # with no tolerance only identical motions are copies
+    # with no tolerance only the same motion is a copy (another format of it too): no near duplicates, no noise
+    assert (strict.pairs["frame_error"] <= 1e-9).all() and "exact" in set(strict.pairs["kind"])
+    assert "near" not in set(strict.pairs["kind"]) and len(strict.pairs) < len(rep.pairs)
     assert rep.thresholds["typical_distance"] > 0
-    assert "copy frame error <= 0.1" in rep.summary()
+    assert "copy frame error <= 0.08" in rep.summary()
 
 
-def test_motion_hash_ignores_formatting_not_content():
+def test_motion_hash_is_of_the_decoded_motion_not_the_bytes(tmp_path):
     m = synthetic.make_motion("walk", seed=3, seconds=1.0)
-    assert motion_hash(m) == motion_hash(replace(m, channels=m.channels + 1e-7))
-    assert motion_hash(m) != motion_hash(replace(m, channels=m.channels + 1e-2))
+    a = write_bvh(tmp_path / "a.bvh", m)
+    b = tmp_path / "b.bvh"
+    b.write_text(a.read_text().replace(" ", "  "))  # other bytes, the same motion
+    assert a.read_bytes() != b.read_bytes()
+    assert motion_hash(read(a)) == motion_hash(read(b))
+    assert motion_hash(read(a)) != motion_hash(replace(m, channels=m.channels + 1e-2))
 
 
 def test_mirror_twice_is_the_motion():
@@ -151,7 +157,7 @@ def test_mirror_twice_is_the_motion():
 def test_count_copies_is_cheap_and_counts_identical(lib):
     path, _ = lib
     c = count_copies(Library.open(path).table())
-    assert c["identical"] == 1 and c["near_zero"] >= 2 and c["entries"] == 19
+    assert c["identical"] == 1 and c["near_zero"] >= 2 and c["entries"] == 18
 
 
 def test_cli(lib, tmp_path, capsys):
@@ -163,7 +169,8 @@ def test_cli(lib, tmp_path, capsys):
     assert "thresholds:" in text and "exact" in text and "format" in text
     import pandas as pd
 
-    assert sorted(pd.read_csv(out)["kind"]) == ["exact", "format"]
+    kinds = pd.read_csv(out)["kind"]
+    assert set(kinds) == {"exact", "format"} and (kinds == "exact").sum() == 1
     with pytest.raises(SystemExit) as e:
         main(["duplicates", str(path), "--kinds", "copy"])
     assert e.value.code == 2
@@ -178,3 +185,28 @@ def test_kinds_are_checked():
     with pytest.raises(FMDistanceError, match="unknown kind"):
         find_duplicates("x.fmd", kinds=("copy",))
     assert KINDS[0] == "exact"
+
+
+def test_dedupe_leaves_copies_out_of_the_neighbours():
+    import fmdistance
+    from fmdistance.evaluation import leave_one_out
+    from fmdistance.table import ProfileTable
+
+    kinds = [k for k in ("walk", "run", "wave") for _ in range(3)]
+    ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
+    names = [f"t{i}" for i in range(9)] + ["t0copy", "t4copy"]
+    t = ProfileTable.from_profiles(ps + [ps[0], ps[4]], labels=kinds + ["walk", "run"], names=names,
+                                   columns={"copy_group": [1, None, None, None, 2, None, None, None, None, 1, 2]})  # fmt: skip
+    plain = leave_one_out(t, "61-LOG-cons-nqua-norm").predictions.set_index("name")
+    assert plain.loc["t0", "neighbour"] == "t0copy" and plain.loc["t0", "distance"] == 0
+    r = leave_one_out(t, "61-LOG-cons-nqua-norm", copies="copy_group")
+    dd = r.predictions.set_index("name")
+    assert dd.loc["t0", "neighbour"] != "t0copy" and dd.loc["t4copy", "neighbour"] != "t4"
+    assert (dd["distance"] > 0).all() and "copies of the query left out" in r.protocol
+
+
+def test_index_and_info_print_the_copies(lib, capsys):
+    path, _ = lib
+    assert main(["info", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "18 entries" in text and "copies: 1 entries with an identical profile" in text

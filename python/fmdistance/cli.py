@@ -138,6 +138,13 @@ def cmd_profile(args, out) -> int:
 
 def cmd_info(args, out) -> int:
     for path in args.files:
+        if Path(path).suffix == ".fmd":  # a library: its entries and how many copies it holds
+            from .library import Library
+
+            lib = Library.open(path)
+            print(f"{path}: fmdistance library, {len(lib)} entries ({len(lib.ok)} read)", file=out)
+            _print_copies(path, out)
+            continue
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             m = read(path, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames or 0)
@@ -306,11 +313,32 @@ def cmd_index(args, out) -> int:
     )
     print(report.summary(), file=out)
     print_index_warnings(report, out)
+    _print_copies(args.output, out)
     if report.nothing_indexed:
         print(f"fmdistance: error: none of the {report.files} file(s) could be indexed (see the reasons above)",
               file=sys.stderr)  # fmt: skip
         return EXIT_INPUT
     return EXIT_OK
+
+
+def _print_copies(library, out) -> None:
+    """How many copies a library holds, the cheap count (stored profiles: identical ones, and neighbours at
+    a near-zero distance); ``fmdistance duplicates`` finds and confirms every kind."""
+    from .duplicates import count_copies
+    from .library import Library
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            table = Library.open(library).table()
+            c = count_copies(table)
+    except (FMDistanceError, OSError):
+        return
+    if c["identical"] or c["near_zero"]:
+        print(f"copies: {c['identical']} entries with an identical profile, {c['near_zero']} with a neighbour at a "
+              f"near-zero distance (fmdistance duplicates {library} finds and checks every kind)", file=out)
+    else:
+        print("copies: none with an identical profile or a neighbour at a near-zero distance", file=out)
 
 
 def _open_table(path):
@@ -505,9 +533,17 @@ def cmd_evaluate(args, out) -> int:
     _print_notes(chosen, args.output, out)
     compared = select_entries(table, feature_set, body_map=body_map)[0]  # what the note counts, as report does
     left_out = len(compared) - compared.n_labelled
+    copies = None
+    if getattr(args, "dedupe", False):  # fmdistance duplicates' groups: a query's copies are no neighbours
+        from .duplicates import find_duplicates, with_copy_groups
+
+        found = find_duplicates(lib, body_map=body_map)
+        table, copies = with_copy_groups(table, found), "copy_group"
+        _print_notes([f"--dedupe: {found.n_copies} copies in {found.groups['group'].nunique() if len(found.groups) else 0}"
+                      " groups left out of their takes' neighbours (fmdistance duplicates)"], args.output, out)
     r = leave_one_out(
         table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
-        exclude_same=args.exclude_same, groups=args.group_by, metric=args.metric, folds=args.folds,
+        exclude_same=args.exclude_same, groups=args.group_by, metric=args.metric, folds=args.folds, copies=copies,
     )  # fmt: skip
     baseline, ms = None, None
     if args.baseline:
@@ -753,6 +789,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                    "column such as style or subject) differs: content across styles, action across subjects")
     p.add_argument("--group-by", metavar="COLUMN", help="leave-one-group-out for a learned metric: fitted without "
                    "the query's COLUMN group (default with --exclude-same: its column)")
+    p.add_argument("--dedupe", action="store_true", help="leave each query's copies (fmdistance duplicates: "
+                   "exact, format, rate, rig, trim, mirror, near) out of its neighbours")
     p.add_argument("--metric", choices=("euclidean", "lda"), default="euclidean", help="euclidean (the paper) or "
                    "lda: shrinkage LDA, fitted honestly (leave-one-group-out, else --folds-fold; never on the query)")
     p.add_argument("--folds", type=_positive_int, default=10, help="folds of the learned metric's fit without a "

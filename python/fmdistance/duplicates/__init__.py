@@ -12,7 +12,7 @@ profiles alone (``index`` prints it).
 """
 
 from ._find import DEFAULTS, KINDS, NEAR_ZERO, DuplicateReport, candidate_pairs, count_copies, find_duplicates
-from ._find import mirror_table, profile_hashes
+from ._find import mirror_table, profile_hashes, with_copy_groups
 from ._frames import RATE, Alignment, PoseTrack, align, motion_hash, pose_track
 
 __all__ = [
@@ -22,6 +22,7 @@ __all__ = [
     "candidate_pairs",
     "mirror_table",
     "profile_hashes",
+    "with_copy_groups",
     "KINDS",
     "DEFAULTS",
     "NEAR_ZERO",

@@ -99,15 +99,19 @@ def rescaled(motion: Motion, scale: float) -> Motion:
     return replace(motion, channels=x, skeleton=replace(skel, joints=joints), quaternions=None)
 
 
-def jittered(motion: Motion, amount: float, *, seed: int = 0, cap: float = 10.0) -> Motion:
-    """A near duplicate: every rotation channel plus smooth noise of ``amount`` times its own spread
-    (at most ``cap``, in the angle unit: so still joints stay still and a turning root does not swing), as
-    in a take performed again almost the same."""
+def jittered(motion: Motion, seconds: float, *, seed: int = 0) -> Motion:
+    """A near duplicate: the same performance with its timing varied smoothly by up to ``seconds``
+    (ahead here, behind there; the length kept), as in a take performed again almost the same."""
     rng = np.random.default_rng(seed)
-    t = np.arange(motion.n_frames) / motion.fps
-    x = motion.channels.copy()
-    for c, ch in enumerate(motion.skeleton.channels):
-        if ch.kind == "rotation":
-            f = rng.uniform(0.2, 1.0)
-            x[:, c] += amount * min(float(np.std(x[:, c])), cap) * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
-    return replace(motion, channels=x, quaternions=None)
+    n = motion.n_frames
+    t = np.arange(n) / motion.fps
+    span = max(t[-1], 1e-9)
+    phase = rng.uniform(0, 2 * np.pi)
+    warp = t + seconds * np.sin(np.pi * t / span) * np.sin(2 * np.pi * t / min(span, 2.0) + phase)
+    rot = np.array([c.kind == "rotation" for c in motion.skeleton.channels])
+    unit = 180.0 if motion.skeleton.angle_unit != "rad" else np.pi
+    y = motion.channels.copy()
+    y[:, rot] = np.unwrap(y[:, rot], period=2 * unit, axis=0)
+    out = np.column_stack([np.interp(np.clip(warp, 0, span), t, y[:, k]) for k in range(y.shape[1])])
+    out[:, rot] = (out[:, rot] + unit) % (2 * unit) - unit
+    return replace(motion, channels=out, quaternions=None)

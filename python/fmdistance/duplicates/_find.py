@@ -42,7 +42,7 @@ from ..errors import FMDistanceError
 from ._frames import PoseTrack, align, motion_hash, pose_track
 
 __all__ = ["KINDS", "DEFAULTS", "DuplicateReport", "find_duplicates", "profile_hashes", "count_copies",
-           "mirror_table", "candidate_pairs"]  # fmt: skip
+           "mirror_table", "candidate_pairs", "with_copy_groups"]  # fmt: skip
 
 #: Every kind of copy, most specific first.
 KINDS = ("exact", "mirror", "trim", "rate", "format", "rig", "near")
@@ -249,6 +249,15 @@ def count_copies(table, *, feature_set: str | None = None, body_map=None) -> dic
     return {"entries": n, "identical": identical, "near_zero": near}
 
 
+def with_copy_groups(table, report: DuplicateReport, column: str = "copy_group"):
+    """The table with a meta column of each entry's group of copies in ``report`` (None: no copy),
+    matched by file path (``evaluate --dedupe`` leaves a query's copies out of its neighbours)."""
+    group = dict(zip(report.groups["path"], report.groups["group"], strict=True)) if len(report.groups) else {}
+    values = [group.get(p) for p in table.meta["path"]]
+    table.meta = table.meta.assign(**{column: pd.Series(values, index=table.meta.index, dtype=object)})
+    return table
+
+
 # ---------------------------------------------------------------- confirmation
 
 
@@ -276,7 +285,7 @@ def _read(row: pd.Series):
 class _Tracks:
     """Decoded motions' pose tracks and hashes, each read once (the most recent ones kept)."""
 
-    def __init__(self, meta: pd.DataFrame, body_map, keep: int = 256) -> None:
+    def __init__(self, meta: pd.DataFrame, body_map, keep: int = 64) -> None:
         from ..features._bodymap import resolve_overrides, rig_overrides
 
         self.meta, self.keep = meta, keep

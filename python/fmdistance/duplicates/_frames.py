@@ -29,7 +29,7 @@ from ..motion import Motion
 __all__ = ["RATE", "KEY_JOINTS", "PoseTrack", "pose_track", "align", "Alignment", "motion_hash"]
 
 #: Frames per second of a pose track.
-RATE = 30.0
+RATE = 120.0
 #: The canonical joints compared frame by frame (those a rig has).
 KEY_JOINTS = (
     "lfemur", "ltibia", "lfoot", "rfemur", "rtibia", "rfoot", "lowerback", "thorax", "head",

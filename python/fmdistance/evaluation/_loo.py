@@ -141,6 +141,7 @@ def leave_one_out(
     groups=None,
     metric: str = "euclidean",
     folds: int = 10,
+    copies=None,
 ) -> LooResult:
     """1-NN error of a feature set on the labelled entries of a table, under an honest protocol if asked.
 
@@ -162,6 +163,9 @@ def leave_one_out(
         ``lda``: shrinkage LDA (:func:`fmdistance.features.fit_lda`), never fitted on the query.
     folds : int
         Folds of the k-fold fit of a learned metric when no group is named.
+    copies : str or sequence, optional
+        A meta column or one value per entry: each entry's group of copies (``evaluate --dedupe``);
+        a query's copies are never its neighbours.
 
     Examples
     --------
@@ -191,12 +195,12 @@ def leave_one_out(
     X = search.features_
     if len(sub) < 2:
         raise FMDistanceError(f"leave-one-out evaluation needs at least 2 labelled entries {feature_set} can compare")
-    proto = resolve_protocol(sub, exclude_same=exclude_same, groups=groups, folds=folds)
+    proto = resolve_protocol(sub, exclude_same=exclude_same, groups=groups, folds=folds, copies=copies)
     y = sub.meta["label"].astype(str).to_numpy()
     if metric == "lda":
         idx, dist = learned_neighbours(X, y, proto)
     else:
-        gr = proto.exclude if proto.exclude_column is not None else None
+        gr = proto.exclude if proto.excludes else None
         idx, dist = nearest(X, X, 1, exclude_self=True, sq_norms=search.sq_norms_, groups=gr)
         idx, dist = idx[:, 0], dist[:, 0]
     names = sub.meta["name"].to_numpy() if "name" in sub.meta else np.arange(len(sub))

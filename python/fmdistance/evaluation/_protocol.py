@@ -13,6 +13,12 @@ Two switches make the protocol honest:
     entries of the other groups only. Neighbours may still come from the query's group (a library
     that already holds other takes of the subject) unless ``exclude_same`` says otherwise.
 
+``copies=COLUMN``
+    (``evaluate --dedupe``) A query's copies - entries of its group of ``COLUMN``, as
+    :func:`~fmdistance.duplicates.find_duplicates` groups them - are never its neighbours (a take's
+    copy is its nearest neighbour, and says nothing of skill). With ``exclude_same`` both rules hold
+    (the groups are joined).
+
 Without either, a learned metric is fitted k-fold (``folds``, default 10): never on the query.
 The unsupervised z-normalisation of the feature sets is fitted on the whole library as in the
 paper (it sees no labels). An entry whose column value is missing is its own group.
@@ -98,12 +104,21 @@ class Protocol:
     exclude_column: str | None
     group_column: str | None
     folds: int = 10
+    #: Whether copies of the query are left out of its neighbours too (``copies=``).
+    copies: bool = False
+
+    @property
+    def excludes(self) -> bool:
+        """Whether any entry besides the query itself is left out of its neighbours."""
+        return self.exclude_column is not None or self.copies
 
     @property
     def neighbours_text(self) -> str:
+        dedupe = "; copies of the query left out" if self.copies else ""
         if self.exclude_column is None:
-            return "leave-one-out (neighbours: every other entry)"
-        return f"neighbours only from entries of another {self.exclude_column} (exclude same {self.exclude_column})"
+            return "leave-one-out (neighbours: every other entry)" + dedupe
+        return (f"neighbours only from entries of another {self.exclude_column} (exclude same {self.exclude_column})"
+                + dedupe)  # fmt: skip
 
     def fit_text(self) -> str:
         """How anything learned is fitted."""
@@ -122,6 +137,8 @@ class Protocol:
         parts = ["loo" if self.exclude_column is None else f"exclude-same:{self.exclude_column}"]
         if self.group_column is not None:
             parts.append(f"group-by:{self.group_column}")
+        if self.copies:
+            parts.append("dedupe")
         return ",".join(parts)
 
     def fit_folds(self, n: int, seed: int = 0) -> list[np.ndarray]:
@@ -135,10 +152,32 @@ class Protocol:
     def subset(self, idx: Sequence[int] | np.ndarray) -> Protocol:
         idx = np.asarray(idx, dtype=int)
         fg = None if self.fit_groups is None else self.fit_groups[idx]
-        return Protocol(self.exclude[idx], fg, self.exclude_column, self.group_column, self.folds)
+        return Protocol(self.exclude[idx], fg, self.exclude_column, self.group_column, self.folds, self.copies)
 
 
-def resolve_protocol(table: ProfileTable, *, exclude_same=None, groups=None, folds: int = 10) -> Protocol:
+def _joined(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Codes of the groups of "same code in ``a`` or in ``b``" (connected, so transitive)."""
+    parent = np.arange(len(a))
+
+    def find(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for codes in (a, b):
+        first: dict[int, int] = {}
+        for i, c in enumerate(codes.tolist()):
+            if c in first:
+                ra, rb = find(first[c]), find(i)
+                parent[max(ra, rb)] = min(ra, rb)
+            else:
+                first[c] = i
+    return np.array([find(i) for i in range(len(a))], dtype=np.int64)
+
+
+def resolve_protocol(table: ProfileTable, *, exclude_same=None, groups=None, folds: int = 10,
+                     copies=None) -> Protocol:  # fmt: skip
     """The :class:`Protocol` of ``table`` for the given switches (module documentation).
 
     Parameters
@@ -150,6 +189,9 @@ def resolve_protocol(table: ProfileTable, *, exclude_same=None, groups=None, fol
         A meta column or one value per entry: leave-one-group-out for anything learned.
     folds : int
         Folds of the k-fold fit when neither names a group.
+    copies : str or sequence, optional
+        A meta column or one value per entry: the entry's group of copies (missing: none); a query's
+        copies are never its neighbours.
 
     Examples
     --------
@@ -169,4 +211,7 @@ def resolve_protocol(table: ProfileTable, *, exclude_same=None, groups=None, fol
         ex = np.arange(len(table), dtype=np.int64)
     if fg is None and ex_col is not None:
         fg = ex
-    return Protocol(ex, fg, ex_col, g_col, int(folds))
+    if copies is not None:
+        cp, _ = _column(table, copies, "copies")
+        ex = _joined(ex, cp)
+    return Protocol(ex, fg, ex_col, g_col, int(folds), copies is not None)
