@@ -25,7 +25,7 @@ log = logging.getLogger("fmdistance.web")
 #: Largest upload /api/search takes (bytes), unless ``max_upload_bytes`` says otherwise.
 DEFAULT_MAX_UPLOAD = 64 * 1024 * 1024
 STATIC = Path(str(resources.files("fmdistance.web") / "static"))
-PAGES = {"library", "map", "search", "outliers", "report", "api"}
+PAGES = {"library", "map", "search", "outliers", "duplicates", "report", "api"}
 _SECURITY_HEADERS = {
     # everything is served from here: no other origin may run scripts or be framed in
     "Content-Security-Policy": (

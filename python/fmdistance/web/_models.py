@@ -192,6 +192,7 @@ class MapPoint(BaseModel):
     y: float
     z: float
     outlier: bool
+    copy_group: int | None = None  # with copies=true: the take's group of copies (fmdistance duplicates)
 
 
 class MapOut(BaseModel):
@@ -233,3 +234,27 @@ class ReportStatus(BaseModel):
 
 class Problem(BaseModel):
     detail: str
+
+
+class DuplicatePair(BaseModel):
+    group: int
+    kind: str
+    a: str | None
+    b: str | None
+    name_a: str | None
+    name_b: str | None
+    path_a: str | None
+    path_b: str | None
+    frame_error: float | None
+    offset_s: float | None
+    mirrored: bool
+    evidence: str
+
+
+class DuplicatesOut(BaseModel):
+    thresholds: dict[str, float | int | str | None]
+    summary: str
+    notes: list[str]
+    groups: int
+    pairs: list[DuplicatePair]
+    members: dict[str, int]

@@ -223,8 +223,18 @@ def map_(
     pca: Annotated[bool | None, Query(description="first 3 principal components (default: when not 3-D)")] = None,
     outliers: Annotated[int, Query(ge=0, le=1000, description="how many outliers to mark")] = 10,
     skeleton: Skeleton = None,
+    copies: Annotated[bool, Query(description="mark each take's group of copies (fmdistance duplicates)")] = False,
 ):
-    return S.map_points(_snap(request), feature_set=feature_set, pca=pca, n_outliers=outliers, skeleton=skeleton)
+    return S.map_points(_snap(request), feature_set=feature_set, pca=pca, n_outliers=outliers, skeleton=skeleton,
+                        copies=copies)  # fmt: skip
+
+
+@router.get("/duplicates", response_model=M.DuplicatesOut, responses=_ERRORS,
+            summary="The copies in the library, grouped, with the kind and evidence of each pair")  # fmt: skip
+def duplicates(request: Request):
+    """As ``fmdistance duplicates`` finds them (default thresholds, printed in ``thresholds``): each pair's
+    takes ``a`` (the longer) and ``b``, ``offset_s`` where ``b`` starts in ``a``."""
+    return S.duplicate_groups(_snap(request))
 
 
 @router.get("/outliers", response_model=list[M.OutlierRow], responses=_ERRORS, summary="The most unusual takes")

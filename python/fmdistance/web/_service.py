@@ -446,7 +446,8 @@ def outlier_rows(
 
 
 def map_points(
-    snap: Snapshot, *, feature_set: str, pca: bool | None, n_outliers: int, skeleton: str | None = None
+    snap: Snapshot, *, feature_set: str, pca: bool | None, n_outliers: int, skeleton: str | None = None,
+    copies: bool = False,
 ) -> dict[str, Any]:
     """Three coordinates per entry (:func:`fmdistance.analysis.map_data`), with the outliers marked."""
     from ..analysis import map_data
@@ -490,9 +491,37 @@ def map_points(
             "notes": notes,
             "points": [
                 {"id": str(i), "name": str(n), "x": float(p[0]), "y": float(p[1]), "z": float(p[2]),
-                 "outlier": str(i) in marked}
+                 "outlier": str(i) in marked, "copy_group": group.get(str(i))}
                 for i, n, p in zip(ids, df["name"], pts, strict=True)
             ],  # fmt: skip
         }
 
-    return snap.analyses.get(("map", feature_set, use_pca, int(n_outliers), skeleton), make)
+    group = duplicate_groups(snap)["members"] if copies else {}
+    return snap.analyses.get(("map", feature_set, use_pca, int(n_outliers), skeleton, bool(copies)), make)
+
+
+def duplicate_groups(snap: Snapshot) -> dict[str, Any]:
+    """The copies of the library (:func:`fmdistance.duplicates.find_duplicates`, with its default
+    thresholds), each pair with the ids of its two takes; made once per library version."""
+
+    def make():
+        from ..duplicates import find_duplicates
+
+        rep = find_duplicates(snap.library)
+        ids = {p: i for p, i in zip(snap.table.meta["path"], snap.table.meta["id"], strict=True)}
+        pairs = [
+            {"group": int(r["group"]), "kind": str(r["kind"]), "a": ids.get(r["path_a"]), "b": ids.get(r["path_b"]),
+             "name_a": _clean(r["name_a"]), "name_b": _clean(r["name_b"]), "path_a": _clean(r["path_a"]),
+             "path_b": _clean(r["path_b"]), "frame_error": _clean(float(r["frame_error"])),
+             "offset_s": _clean(float(r["offset_s"])), "mirrored": bool(r["mirrored"]), "evidence": str(r["evidence"])}
+            for r in rep.pairs.to_dict("records")
+        ]  # fmt: skip
+        members: dict[str, int] = {}
+        for g, path in zip(rep.groups["group"], rep.groups["path"], strict=True):
+            if path in ids:
+                members[ids[path]] = int(g)
+        th = {k: (_clean(v) if not isinstance(v, str) else v) for k, v in rep.thresholds.items()}
+        return {"thresholds": th, "summary": rep.summary(), "notes": list(rep.notes), "pairs": pairs,
+                "groups": int(rep.groups["group"].nunique()) if len(rep.groups) else 0, "members": members}  # fmt: skip
+
+    return snap.analyses.get(("duplicates",), make)

@@ -5,7 +5,7 @@
 const FMD = (() => {
   const PAGES = [
     ["library", "Library"], ["map", "Map"], ["search", "Search"],
-    ["outliers", "Outliers"], ["report", "Report"], ["api", "API"],
+    ["outliers", "Outliers"], ["duplicates", "Duplicates"], ["report", "Report"], ["api", "API"],
   ];
 
   /** el("a", {href: "/x", class: "c"}, "text", child...): an element; strings become text nodes. */

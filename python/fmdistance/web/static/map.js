@@ -18,13 +18,14 @@
   const nOut = el("input", { type: "number", id: "nout", min: 0, max: 200, value: FMD.param("outliers", "10"), style: "width:4.5em" });
   const skelSel = info.skeletons.length > 1 ? el("select", { id: "skel" }, el("option", { value: "" }, "all (body-part sets)"),
     info.skeletons.map((g) => el("option", { value: g.skeleton, selected: g.skeleton === FMD.param("skeleton") }, `${g.skeleton.slice(0, 8)}: ${g.entries} takes, e.g. ${g.example}`))) : null;
+  const copies = el("input", { type: "checkbox", id: "copies", checked: !!FMD.param("copies") });
   const highlight = FMD.param("highlight");
   const plot = el("div", { id: "map" });
   const status = el("div", { id: "mapstatus" });
   const outList = el("div", { id: "outlist", class: "muted" });
   main.append(
     el("div", { class: "controls" }, el("label", {}, "Feature set ", fs), el("label", {}, "Principal components ", pca),
-      el("label", {}, "Colour by ", colour), el("label", {}, "Outliers marked ", nOut), skelSel ? el("label", {}, "Skeleton ", skelSel) : null),
+      el("label", {}, "Colour by ", colour), el("label", {}, "Outliers marked ", nOut), el("label", {}, copies, " mark copies"), skelSel ? el("label", {}, "Skeleton ", skelSel) : null),
     el("p", { class: "legend-note" }, "Drag to turn, scroll to zoom; click a point to open its take. Red diamonds: the most unusual takes (see Outliers)."),
     status, plot, outList);
 
@@ -35,8 +36,8 @@
   async function draw() {
     status.replaceChildren(el("p", { class: "spinner" }, "Computing the map..."));
     const skeleton = skelSel ? skelSel.value : "";
-    const u = FMD.qs({ feature_set: fs.value, pca: pca.value, outliers: nOut.value, skeleton });
-    history.replaceState(null, "", location.pathname + FMD.qs({ feature_set: fs.value, pca: pca.value, colour: colour.value, outliers: nOut.value, skeleton, highlight }));
+    const u = FMD.qs({ feature_set: fs.value, pca: pca.value, outliers: nOut.value, skeleton, copies: copies.checked ? "true" : "" });
+    history.replaceState(null, "", location.pathname + FMD.qs({ feature_set: fs.value, pca: pca.value, colour: colour.value, outliers: nOut.value, skeleton, highlight, copies: copies.checked ? "1" : "" }));
     let m;
     try { m = await FMD.api("/api/map" + u); } catch (e) { FMD.showError(status, e); Plotly.purge(plot); return; }
     status.replaceChildren(el("div", { class: "muted" }, `${m.points.length} takes under ${m.feature_set}` + (m.pca ? " (first three principal components)" : "") + `; outliers by ${m.outlier_feature_set}.`),
@@ -59,6 +60,10 @@
     const outs = pts.filter((p) => p.outlier);
     if (outs.length) traces.push({ ...base(outs), name: "outlier", mode: "markers+text", text: outs.map((p) => FMD.escapeHtml(fileOf(p))), hovertext: outs.map(hover), hovertemplate: "%{hovertext}<extra>outlier</extra>",
       textposition: "top center", textfont: { color: "#c62f2f", size: 10 }, marker: { size: 7, symbol: "diamond-open", color: "#c62f2f", line: { width: 2 } } });
+    const dup = pts.filter((p) => p.copy_group !== null && p.copy_group !== undefined);
+    if (dup.length) traces.push({ ...base(dup), name: "copy", mode: "markers", hovertext: dup.map((p) => hover(p) + `<br>copies: group ${p.copy_group}`), hovertemplate: "%{hovertext}<extra>copy</extra>",
+      marker: { size: 8, symbol: "circle-open", color: "#111", line: { width: 2 } } });
+    document.body.dataset.copies = String(dup.length);
     const hl = pts.find((p) => p.id === highlight);
     if (hl) traces.push({ ...base([hl]), name: "this take", mode: "markers+text", text: [FMD.escapeHtml(hl.name)], hovertext: [hover(hl)], hovertemplate: "%{hovertext}<extra></extra>", textposition: "top center", marker: { size: 11, color: "#f2c200", line: { color: "#1d2330", width: 2 } } });
     const [ax, ay, az] = m.axes.map(FMD.escapeHtml);
@@ -71,6 +76,6 @@
     document.body.dataset.ready = "1";
     document.body.dataset.points = String(pts.length);
   }
-  for (const x of [fs, pca, colour, nOut, skelSel].filter(Boolean)) x.addEventListener("change", draw);
+  for (const x of [fs, pca, colour, nOut, copies, skelSel].filter(Boolean)) x.addEventListener("change", draw);
   draw();
 })();
