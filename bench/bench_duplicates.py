@@ -3,8 +3,8 @@
 Accuracy (needs the shared CMU files): every trial that has both its AMC and its BVH becomes a group
 of eight takes written into a temporary folder - the AMC, a byte copy of it (exact), the BVH
 (format), the BVH resampled to 60 fps (rate), trimmed to 25-80 % of its length (trim), mirrored
-left-right (mirror), on a body 1.25 times as large (rig), and the AMC with its timing varied smoothly by up to 35 ms
-(near). The truth of a pair is its most specific difference (the order of
+left-right (mirror), on a body 1.25 times as large (rig), and the AMC with its timing varied
+smoothly by up to 35 ms (near). The truth of a pair is its most specific difference (the order of
 :data:`~fmdistance.duplicates.KINDS`); takes of different trials are never copies (different trials
 of one subject and action among them: counted on their own).
 
@@ -29,7 +29,7 @@ import numpy as np
 
 def build(data: Path, out: Path, n_trials: int) -> dict[str, tuple[str, str]]:
     """Writes the copies; returns file stem -> (trial, what)."""
-    from fmdistance.duplicates._copies import jittered, mirrored, rescaled, resampled, trimmed
+    from fmdistance.duplicates._copies import jittered, mirrored, resampled, rescaled, trimmed
     from fmdistance.io import read
     from fmdistance.io.writers import write_amc, write_bvh
 
@@ -41,7 +41,8 @@ def build(data: Path, out: Path, n_trials: int) -> dict[str, tuple[str, str]]:
         (out / what).mkdir(parents=True, exist_ok=True)
     for t in trials:
         s = t[:2]
-        amc, asf, bvh = data / "asfamc" / s / f"{t}.amc", data / "asfamc" / s / f"{s}.asf", data / "bvh" / s / f"{t}.bvh"
+        amc, asf = data / "asfamc" / s / f"{t}.amc", data / "asfamc" / s / f"{s}.asf"
+        bvh = data / "bvh" / s / f"{t}.bvh"
         for what in ("amc", "exact", "near"):
             shutil.copy(asf, out / what / f"{s}.asf")
         shutil.copy(amc, out / "amc" / f"{t}.amc")
@@ -70,13 +71,12 @@ def true_kind(x: str, y: str) -> str:
         return "exact"
     ops = _OP[x] ^ _OP[y]
     if "near" in _OP[x] | _OP[y]:  # a near duplicate's copies are near duplicates too (mirrored: said in the evidence)
-        return "none" if "trim" in ops else "near"  # near duplicates are whole takes: a piece of one is no pair
+        return "either" if "trim" in ops else "near"  # a piece of a near duplicate: a trimmed copy, or no pair
     return next((k for k in KINDS if k in ops), "exact")
 
 
 def accuracy(data: Path, n_trials: int, keep: Path | None = None) -> int:
     import pandas as pd
-
     from fmdistance.duplicates import KINDS, find_duplicates
     from fmdistance.library import index_library
 
@@ -105,10 +105,16 @@ def accuracy(data: Path, n_trials: int, keep: Path | None = None) -> int:
         for k in truth:
             by_file.setdefault(truth[k][0], []).append(k)
         expected = {}
-        for trial, files in by_file.items():
+        for files in by_file.values():
             for x, y in combinations(sorted(files), 2):
                 expected[frozenset((x, y))] = true_kind(truth[x][1], truth[y][1])
-        found = {frozenset((key(a), key(b))): kd for a, b, kd in rep.pairs[["path_a", "path_b", "kind"]].itertuples(index=False)}
+        rows_ab = rep.pairs[["path_a", "path_b", "kind"]].itertuples(index=False)
+        found = {frozenset((key(a), key(b))): kd for a, b, kd in rows_ab}
+        either = [p for p, v in expected.items() if v == "either"]  # left out of the scores, said how they went
+        said = pd.Series([found.get(p) or "no pair" for p in either]).value_counts().to_dict()
+        for p in either:
+            expected.pop(p)
+            found.pop(p, None)
         rows = []
         for kd in KINDS:
             true_pairs = {p for p, v in expected.items() if v == kd}
@@ -120,13 +126,14 @@ def accuracy(data: Path, n_trials: int, keep: Path | None = None) -> int:
         cross = [p for p in found if len({truth[f][0] for f in p}) > 1]
         same_subject = [p for p in cross if len({truth[f][0][:2] for f in p}) == 1]
         missed = [(sorted(p), v, found.get(p)) for p, v in expected.items()
-                  if found.get(p) != (None if v == "none" else v)]  # fmt: skip
+                  if found.get(p) != v]  # fmt: skip
         table = pd.DataFrame(rows)
         fe = rep.pairs.assign(truth=[expected.get(frozenset((key(a), key(b)))) for a, b in
                                      rep.pairs[["path_a", "path_b"]].itertuples(index=False)])  # fmt: skip
         print("frame error by true kind:", ", ".join(
             f"{k} {g.min():.3f}-{g.max():.3f}" for k, g in fe.groupby("truth")["frame_error"]))
         print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+        print(f"pieces of a near duplicate (a trimmed copy or no pair: not scored): {len(either)}, reported as {said}")
         print(f"pairs of different trials reported as copies: {len(cross)} "
               f"({len(same_subject)} of the same subject)")
         c = rep.candidates

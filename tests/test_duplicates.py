@@ -8,11 +8,10 @@ from itertools import combinations
 
 import numpy as np
 import pytest
-
 from fmdistance.cli import main
 from fmdistance.datasets import synthetic
 from fmdistance.duplicates import KINDS, align, count_copies, find_duplicates, motion_hash, pose_track
-from fmdistance.duplicates._copies import jittered, mirrored, rescaled, resampled, trimmed
+from fmdistance.duplicates._copies import jittered, mirrored, resampled, rescaled, trimmed
 from fmdistance.io import read
 from fmdistance.io.writers import atomic_write, write_amc, write_bvh
 from fmdistance.library import Library, index_library
@@ -80,7 +79,8 @@ def _found(rep) -> dict[frozenset, str]:
         parts = p.replace("\\", "/").split("/")
         return "/".join(parts[-2:])
 
-    return {frozenset((key(a), key(b))): k for a, b, k in rep.pairs[["path_a", "path_b", "kind"]].itertuples(index=False)}
+    rows = rep.pairs[["path_a", "path_b", "kind"]].itertuples(index=False)
+    return {frozenset((key(a), key(b))): k for a, b, k in rows}
 
 
 def test_every_kind_is_found_with_its_kind(lib, rep):
@@ -195,8 +195,9 @@ def test_dedupe_leaves_copies_out_of_the_neighbours():
     kinds = [k for k in ("walk", "run", "wave") for _ in range(3)]
     ps = [fmdistance.profile(synthetic.make_motion(k, seed=i)) for i, k in enumerate(kinds)]
     names = [f"t{i}" for i in range(9)] + ["t0copy", "t4copy"]
+    group = [1, None, None, None, 2, None, None, None, None, 1, 2]
     t = ProfileTable.from_profiles(ps + [ps[0], ps[4]], labels=kinds + ["walk", "run"], names=names,
-                                   columns={"copy_group": [1, None, None, None, 2, None, None, None, None, 1, 2]})  # fmt: skip
+                                   columns={"copy_group": group})  # fmt: skip
     plain = leave_one_out(t, "61-LOG-cons-nqua-norm").predictions.set_index("name")
     assert plain.loc["t0", "neighbour"] == "t0copy" and plain.loc["t0", "distance"] == 0
     r = leave_one_out(t, "61-LOG-cons-nqua-norm", copies="copy_group")

@@ -539,8 +539,9 @@ def cmd_evaluate(args, out) -> int:
 
         found = find_duplicates(lib, body_map=body_map)
         table, copies = with_copy_groups(table, found), "copy_group"
-        _print_notes([f"--dedupe: {found.n_copies} copies in {found.groups['group'].nunique() if len(found.groups) else 0}"
-                      " groups left out of their takes' neighbours (fmdistance duplicates)"], args.output, out)
+        n_groups = found.groups["group"].nunique() if len(found.groups) else 0
+        _print_notes([f"--dedupe: {found.n_copies} copies in {n_groups} groups left out of their takes' neighbours "
+                      "(fmdistance duplicates)"], args.output, out)  # fmt: skip
     r = leave_one_out(
         table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
         exclude_same=args.exclude_same, groups=args.group_by, metric=args.metric, folds=args.folds, copies=copies,
@@ -811,6 +812,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     if command not in _OWN_COMMANDS:
         from .analysis._cli import add_parsers as add_analysis_parsers
         from .datasets._cli import add_datasets_parser
+        from .duplicates._cli import add_parsers as add_duplicates_parsers
         from .features._cli import add_fit_metric_parser
         from .subsequence._cli import add_parsers as add_subsequence_parsers
 
@@ -818,7 +820,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         add_datasets_parser(sub)
         add_subsequence_parsers(sub)  # find, segment
         add_fit_metric_parser(sub)
-        from .duplicates._cli import add_parsers as add_duplicates_parsers; add_duplicates_parsers(sub)  # noqa: E702
+        add_duplicates_parsers(sub)  # duplicates
 
         # fmdistance serve: the web app (fmdistance.web; fastapi and uvicorn load only when it runs)
         from .web._cli import add_serve_parser

@@ -11,8 +11,18 @@ profiles alone (``index`` prints it).
 ('exact', 'mirror', 'trim', 'rate', 'format', 'rig', 'near')
 """
 
-from ._find import DEFAULTS, KINDS, NEAR_ZERO, DuplicateReport, candidate_pairs, count_copies, find_duplicates
-from ._find import mirror_table, profile_hashes, with_copy_groups
+from ._find import (
+    DEFAULTS,
+    KINDS,
+    NEAR_ZERO,
+    DuplicateReport,
+    candidate_pairs,
+    count_copies,
+    find_duplicates,
+    mirror_table,
+    profile_hashes,
+    with_copy_groups,
+)
 from ._frames import RATE, Alignment, PoseTrack, align, motion_hash, pose_track
 
 __all__ = [

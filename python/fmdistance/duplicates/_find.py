@@ -177,9 +177,8 @@ def candidate_pairs(table, *, feature_set: str | None = None, k: int = 10, candi
         Pairs ``a < b`` (rows of ``table``) with their feature ``distance`` and ``mirrored`` (found with
         one side swapped); the typical neighbour distance; notes.
     """
-    from ..search import APPROXIMATE_ABOVE, build_index, nearest
-
     from ..features import default_feature_set
+    from ..search import APPROXIMATE_ABOVE, build_index, nearest
 
     search = _fit(table, feature_set or default_feature_set(table), body_map)
     X, kept = search.features_, np.asarray(search.kept_, dtype=int)
@@ -382,7 +381,9 @@ def find_duplicates(
         if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
             raise FMDistanceError(f"{name} must be a positive number, got {v!r}")
     if near_tolerance < copy_tolerance:
-        raise FMDistanceError(f"near_tolerance ({near_tolerance:g}) must be at least copy_tolerance ({copy_tolerance:g})")
+        raise FMDistanceError(
+            f"near_tolerance ({near_tolerance:g}) must be at least copy_tolerance ({copy_tolerance:g})"
+        )
     if not 0 <= trim_fraction < 1:
         raise FMDistanceError(f"trim_fraction must be in [0, 1), got {trim_fraction!r}")
     say = progress or (lambda *a: None)
@@ -452,7 +453,8 @@ def find_duplicates(
                   "typical_distance": typical, "copy_tolerance": float(copy_tolerance),
                   "near_tolerance": float(near_tolerance), "trim_fraction": float(trim_fraction)}  # fmt: skip
     return DuplicateReport(pairs=out, groups=groups, thresholds=thresholds, checked=n_checked, notes=notes,
-                           candidates=pd.DataFrame(seen, columns=["a", "b", "source", "distance", "frame_error", "kind"]))
+                           candidates=pd.DataFrame(seen, columns=["a", "b", "source", "distance", "frame_error",
+                                                                  "kind"]))  # fmt: skip
 
 
 def _confirm(key, c, tracks: _Tracks, meta: pd.DataFrame, typical: float, tol: dict, notes: list[str],
@@ -501,7 +503,7 @@ def _confirm_pair(key, c, tracks: _Tracks, meta: pd.DataFrame, typical: float, t
     ev += why
     d = c["distance"]
     if np.isfinite(d):
-        ev.append(f"feature distance {d:.3g} ({d / typical:.2g} x typical)" if typical > 0 else f"feature distance {d:.3g}")
+        ev.append(f"feature distance {d:.3g}" + (f" ({d / typical:.2g} x typical)" if typical > 0 else ""))
     else:
         ev.append("in the group of a copy")
     return _row(first, second, meta.iloc[first], meta.iloc[second], kind, d, best.error, best.offset_s, mirrored,
