@@ -93,8 +93,10 @@ def accuracy(data: Path, n_trials: int, keep: Path | None = None) -> int:
         t2 = time.perf_counter()
         rep = find_duplicates(tmp / "lib.fmd")
         t3 = time.perf_counter()
-        print(f"{len(truth)} takes of {n_trials} trials: written {t1 - t0:.1f} s, indexed {t2 - t1:.1f} s, "
-              f"duplicates {t3 - t2:.1f} s ({rep.checked} candidate pairs checked frame by frame)")
+        print(
+            f"{len(truth)} takes of {n_trials} trials: written {t1 - t0:.1f} s, indexed {t2 - t1:.1f} s, "
+            f"duplicates {t3 - t2:.1f} s ({rep.checked} candidate pairs checked frame by frame)"
+        )
         print(rep.summary())
 
         def key(p: str) -> str:
@@ -130,12 +132,13 @@ def accuracy(data: Path, n_trials: int, keep: Path | None = None) -> int:
         table = pd.DataFrame(rows)
         fe = rep.pairs.assign(truth=[expected.get(frozenset((key(a), key(b)))) for a, b in
                                      rep.pairs[["path_a", "path_b"]].itertuples(index=False)])  # fmt: skip
-        print("frame error by true kind:", ", ".join(
-            f"{k} {g.min():.3f}-{g.max():.3f}" for k, g in fe.groupby("truth")["frame_error"]))
+        print(
+            "frame error by true kind:",
+            ", ".join(f"{k} {g.min():.3f}-{g.max():.3f}" for k, g in fe.groupby("truth")["frame_error"]),
+        )
         print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
         print(f"pieces of a near duplicate (a trimmed copy or no pair: not scored): {len(either)}, reported as {said}")
-        print(f"pairs of different trials reported as copies: {len(cross)} "
-              f"({len(same_subject)} of the same subject)")
+        print(f"pairs of different trials reported as copies: {len(cross)} ({len(same_subject)} of the same subject)")
         c = rep.candidates
         paths = rep.pairs.attrs.get("paths")
         if c is not None and len(c):
@@ -144,8 +147,10 @@ def accuracy(data: Path, n_trials: int, keep: Path | None = None) -> int:
             names = [key(p) for p in Library.open(tmp / "lib.fmd").table().meta["path"]]
             other = c[[truth[names[a]][0] != truth[names[b]][0] for a, b in zip(c["a"], c["b"], strict=True)]]
             if len(other):
-                print(f"candidate pairs of different trials: {len(other)}, smallest frame error "
-                      f"{other['frame_error'].min():.3f} (median {other['frame_error'].median():.3f})")
+                print(
+                    f"candidate pairs of different trials: {len(other)}, smallest frame error "
+                    f"{other['frame_error'].min():.3f} (median {other['frame_error'].median():.3f})"
+                )
         del paths
         # the margin: each trial's AMC against the other trials of its subject, frame by frame
         from fmdistance.duplicates import align, pose_track
@@ -155,8 +160,10 @@ def accuracy(data: Path, n_trials: int, keep: Path | None = None) -> int:
         tracks = {p.stem: pose_track(read(p, asf=p.parent / f"{p.stem[:2]}.asf")) for p in amcs}
         errs = [align(tracks[x], tracks[y]).error for x, y in combinations(sorted(tracks), 2) if x[:2] == y[:2]]
         if errs:
-            print(f"different trials of one subject ({len(errs)} pairs), frame error: smallest {min(errs):.3f}, "
-                  f"median {float(np.median(errs)):.3f} (near duplicates: <= {rep.thresholds['near_tolerance']:g})")
+            print(
+                f"different trials of one subject ({len(errs)} pairs), frame error: smallest {min(errs):.3f}, "
+                f"median {float(np.median(errs)):.3f} (near duplicates: <= {rep.thresholds['near_tolerance']:g})"
+            )
         for m in missed[:15]:
             print("  wrong:", m)
         return 0
@@ -182,8 +189,10 @@ def scale(n: int) -> int:
     t1 = time.perf_counter()
     pairs, typical, _ = candidate_pairs(big, k=10, candidate_ratio=0.5)
     t2 = time.perf_counter()
-    print(f"{n} generated profiles: profile hashes {t1 - t0:.1f} s ({len(h) - len(set(h))} identical), "
-          f"kNN + mirrored candidates {t2 - t1:.1f} s ({len(pairs)} candidate pairs, typical distance {typical:.3g})")
+    print(
+        f"{n} generated profiles: profile hashes {t1 - t0:.1f} s ({len(h) - len(set(h))} identical), "
+        f"kNN + mirrored candidates {t2 - t1:.1f} s ({len(pairs)} candidate pairs, typical distance {typical:.3g})"
+    )
     return 0
 
 
@@ -191,8 +200,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "cmu")
     ap.add_argument("--trials", type=int, default=30)
-    ap.add_argument("--keep", type=Path, metavar="DIR", help="write the takes and library here and keep them "
-                    "(a second run reuses them)")
+    ap.add_argument(
+        "--keep",
+        type=Path,
+        metavar="DIR",
+        help="write the takes and library here and keep them (a second run reuses them)",
+    )
     ap.add_argument("--scale", type=int, default=0, metavar="N", help="time the profile stages on N generated profiles")
     a = ap.parse_args(argv)
     if a.scale:

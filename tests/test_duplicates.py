@@ -163,8 +163,9 @@ def test_count_copies_is_cheap_and_counts_identical(lib):
 def test_cli(lib, tmp_path, capsys):
     path, _ = lib
     out = tmp_path / "d.csv"
-    assert main(["duplicates", str(path), "-o", str(out), "--kinds", "exact,format", "--no-progress",
-                 "--no-windows"]) == 0
+    assert (
+        main(["duplicates", str(path), "-o", str(out), "--kinds", "exact,format", "--no-progress", "--no-windows"]) == 0
+    )
     text = capsys.readouterr().out
     assert "thresholds:" in text and "exact" in text and "format" in text
     import pandas as pd

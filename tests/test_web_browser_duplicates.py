@@ -10,7 +10,9 @@ import pytest
 
 pytest.importorskip("fastapi", reason="the web extra is not installed (pip install 'fmdistance[web]')")
 pytest.importorskip("uvicorn", reason="the web extra is not installed (pip install 'fmdistance[web]')")
-sync_api = pytest.importorskip("playwright.sync_api", reason="the browser tests need playwright (pip install playwright)")  # noqa: E501
+sync_api = pytest.importorskip(
+    "playwright.sync_api", reason="the browser tests need playwright (pip install playwright)"
+)  # noqa: E501
 
 from test_web_browser import CHROMIUM, _ready  # noqa: E402
 from webtools import Server  # noqa: E402

@@ -52,20 +52,49 @@ def add_parsers(sub) -> None:
                    help=f"the kinds to report (default all: {','.join(KINDS)})")  # fmt: skip
     p.add_argument("--feature-set", "-f", help="feature set of the candidate search (default: the library's "
                    "default, as for search)")  # fmt: skip
-    p.add_argument("-k", type=_positive_int, default=DEFAULTS["k"],
-                   help="neighbours per entry in the candidate search, and the neighbour of the typical distance")
-    p.add_argument("--candidate-ratio", type=_positive_float, default=DEFAULTS["candidate_ratio"],
-                   help="candidates are nearer than this times the library's typical neighbour distance")
-    p.add_argument("--copy-tolerance", type=_positive_float, default=DEFAULTS["copy_tolerance"],
-                   help="largest frame error of a copy (0: the same motion, about 1.4: unrelated motions)")
-    p.add_argument("--near-tolerance", type=_positive_float, default=DEFAULTS["near_tolerance"],
-                   help="largest frame error of a near duplicate")
-    p.add_argument("--trim-fraction", type=_fraction, default=DEFAULTS["trim_fraction"],
-                   help="a copy is trimmed when the shorter take covers less than 1 - this of the longer")
-    p.add_argument("--no-windows", action="store_true",
-                   help="no subsequence search for trimmed copies (candidates from the nearest neighbours only)")
-    p.add_argument("--format", "-O", dest="fmt", choices=("table", "csv", "json"), default="table",
-                   help="how to print the pairs: table for people, csv, or json")
+    p.add_argument(
+        "-k",
+        type=_positive_int,
+        default=DEFAULTS["k"],
+        help="neighbours per entry in the candidate search, and the neighbour of the typical distance",
+    )
+    p.add_argument(
+        "--candidate-ratio",
+        type=_positive_float,
+        default=DEFAULTS["candidate_ratio"],
+        help="candidates are nearer than this times the library's typical neighbour distance",
+    )
+    p.add_argument(
+        "--copy-tolerance",
+        type=_positive_float,
+        default=DEFAULTS["copy_tolerance"],
+        help="largest frame error of a copy (0: the same motion, about 1.4: unrelated motions)",
+    )
+    p.add_argument(
+        "--near-tolerance",
+        type=_positive_float,
+        default=DEFAULTS["near_tolerance"],
+        help="largest frame error of a near duplicate",
+    )
+    p.add_argument(
+        "--trim-fraction",
+        type=_fraction,
+        default=DEFAULTS["trim_fraction"],
+        help="a copy is trimmed when the shorter take covers less than 1 - this of the longer",
+    )
+    p.add_argument(
+        "--no-windows",
+        action="store_true",
+        help="no subsequence search for trimmed copies (candidates from the nearest neighbours only)",
+    )
+    p.add_argument(
+        "--format",
+        "-O",
+        dest="fmt",
+        choices=("table", "csv", "json"),
+        default="table",
+        help="how to print the pairs: table for people, csv, or json",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_rig_args(p, unmapped=False)
     p.set_defaults(func=cmd_duplicates)

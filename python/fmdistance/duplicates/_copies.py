@@ -41,8 +41,8 @@ def _partner(name: str, names: set[str]) -> str:
     pairs = (("Left", "Right"), ("left", "right"), ("L", "R"), ("l", "r"))
     for a, b in pairs:
         for x, y in ((a, b), (b, a)):
-            if name.startswith(x) and y + name[len(x):] in names:
-                return y + name[len(x):]
+            if name.startswith(x) and y + name[len(x) :] in names:
+                return y + name[len(x) :]
             if x in name and name.replace(x, y, 1) in names and len(x) > 1:
                 return name.replace(x, y, 1)
     return name

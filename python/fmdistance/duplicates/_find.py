@@ -463,8 +463,16 @@ def _confirm(key, c, tracks: _Tracks, meta: pd.DataFrame, typical: float, tol: d
     every pair compared is added to ``seen``."""
     a, b = key
     r = _confirm_pair(key, c, tracks, meta, typical, tol, notes)
-    seen.append({"a": a, "b": b, "source": c["source"], "distance": c["distance"],
-                 "frame_error": np.nan if r is None else r["frame_error"], "kind": None if r is None else r["kind"]})
+    seen.append(
+        {
+            "a": a,
+            "b": b,
+            "source": c["source"],
+            "distance": c["distance"],
+            "frame_error": np.nan if r is None else r["frame_error"],
+            "kind": None if r is None else r["kind"],
+        }
+    )
     if r is None and tracks.last_error is not None:
         seen[-1]["frame_error"] = tracks.last_error
     return r
