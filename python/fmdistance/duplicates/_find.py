@@ -115,15 +115,15 @@ class DuplicateReport:
 
 
 def profile_hashes(table) -> np.ndarray:
-    """A hash per entry of its stored energy profile (skeleton, frames, Euler energies to 9 digits):
-    equal for entries whose decoded motions are the same."""
+    """A hash per entry of its stored energy profile (skeleton, frames, Euler energies): equal for entries
+    whose decoded motions are the same (the same values give bit-identical profiles)."""
     meta = table.meta
+    sigs = meta["skeleton"].astype(str).tolist()
+    frames = meta["n_frames"].tolist() if "n_frames" in meta else [""] * len(table)
     out = []
     for i in range(len(table)):
-        h = hashlib.sha1()
-        h.update(f"{meta['skeleton'].iloc[i]}|{meta['n_frames'].iloc[i] if 'n_frames' in meta else ''}".encode())
-        e = np.asarray(table.euler[i], dtype=np.float64)
-        h.update(np.array([float(f"{v:.9g}") for v in e]).tobytes())
+        h = hashlib.sha1(f"{sigs[i]}|{frames[i]}".encode())
+        h.update(np.ascontiguousarray(table.euler[i], dtype=np.float64).tobytes())
         out.append(h.hexdigest())
     return np.asarray(out, dtype=object)
 

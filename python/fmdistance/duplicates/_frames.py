@@ -210,9 +210,9 @@ def align(first: PoseTrack, second: PoseTrack, *, slack_s: float = 0.5) -> Align
     exported with a different number of leading or trailing frames still line up).
 
     >>> import numpy as np
-    >>> t = np.linspace(0, 6, 181)[:, None, None] * np.ones((1, 4, 3))
+    >>> t = np.linspace(0, 6, 721)[:, None, None] * np.ones((1, 4, 3))  # 6 s at RATE (120 fps)
     >>> track = PoseTrack(positions=np.sin(t * np.arange(1, 13).reshape(1, 4, 3)), joints=("a", "b", "c", "d"))
-    >>> part = PoseTrack(positions=track.positions[30:120], joints=track.joints)
+    >>> part = PoseTrack(positions=track.positions[120:480], joints=track.joints)
     >>> al = align(track, part)
     >>> round(al.error, 6), al.offset_s, al.swapped
     (0.0, 1.0, False)
