@@ -113,7 +113,7 @@ def accuracy(data: Path, n_trials: int, keep: Path | None = None) -> int:
         rows_ab = rep.pairs[["path_a", "path_b", "kind"]].itertuples(index=False)
         found = {frozenset((key(a), key(b))): kd for a, b, kd in rows_ab}
         either = [p for p, v in expected.items() if v == "either"]  # left out of the scores, said how they went
-        said = pd.Series([found.get(p) or "no pair" for p in either]).value_counts().to_dict()
+        how = pd.Series([found.get(p) or "no pair" for p in either]).value_counts().to_dict()
         for p in either:
             expected.pop(p)
             found.pop(p, None)
@@ -137,7 +137,7 @@ def accuracy(data: Path, n_trials: int, keep: Path | None = None) -> int:
             ", ".join(f"{k} {g.min():.3f}-{g.max():.3f}" for k, g in fe.groupby("truth")["frame_error"]),
         )
         print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
-        print(f"pieces of a near duplicate (a trimmed copy or no pair: not scored): {len(either)}, reported as {said}")
+        print(f"pieces of a near duplicate (a trimmed copy or no pair: not scored): {len(either)}, reported as {how}")
         print(f"pairs of different trials reported as copies: {len(cross)} ({len(same_subject)} of the same subject)")
         c = rep.candidates
         paths = rep.pairs.attrs.get("paths")
