@@ -180,18 +180,22 @@ def scale(n: int) -> int:
     rng = np.random.default_rng(0)
     idx = rng.integers(0, len(base), n)
     noise = rng.lognormal(0.0, 0.3, (n, len(base[0].euler)))
+    copies = rng.choice(n, n // 100, replace=False)  # 1 % of the entries: a copy of the entry before them
+    noise[copies[copies > 0]] = noise[copies[copies > 0] - 1] * rng.lognormal(0.0, 0.001, (len(copies[copies > 0]), 1))
+    idx[copies[copies > 0]] = idx[copies[copies > 0] - 1]
     big = ProfileTable(meta=t.meta.iloc[idx].reset_index(drop=True).assign(name=[f"e{i}" for i in range(n)]),
                        euler=[t.euler[j] * noise[i] for i, j in enumerate(idx)],
                        quaternion=[t.quaternion[j] * noise[i] for i, j in enumerate(idx)],
                        mean_pose=[t.mean_pose[j] for j in idx], skeletons=t.skeletons, bodies=t.bodies)  # fmt: skip
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     h = profile_hashes(big)
     t1 = time.perf_counter()
     pairs, typical, _ = candidate_pairs(big, k=10, candidate_ratio=0.5)
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     print(
-        f"{n} generated profiles: profile hashes {t1 - t0:.1f} s ({len(h) - len(set(h))} identical), "
-        f"kNN + mirrored candidates {t2 - t1:.1f} s ({len(pairs)} candidate pairs, typical distance {typical:.3g})"
+        f"{n} generated profiles ({len(copies)} near copies): profile hashes {t1 - t0:.1f} s "
+        f"({len(h) - len(set(h))} identical), kNN + mirrored candidates {t2 - t1:.1f} s ({len(pairs)} candidate "
+        f"pairs, typical distance {typical:.3g}); {c2 - c0:.0f} s of CPU"
     )
     return 0
 
