@@ -84,8 +84,17 @@ def add_parsers(sub) -> None:
     )
     p.add_argument(
         "--no-windows",
-        action="store_true",
+        dest="windows",
+        action="store_false",
+        default=None,
         help="no subsequence search for trimmed copies (candidates from the nearest neighbours only)",
+    )
+    p.add_argument(
+        "--windows",
+        dest="windows",
+        action="store_true",
+        help="the subsequence search for trimmed copies even above 20000 entries (one window search per entry: "
+        "slow on very large libraries)",
     )
     p.add_argument(
         "--format",
@@ -144,4 +153,4 @@ def find_duplicates_cli(lib, args, body_map, say):
     return find_duplicates(lib, kinds=args.kinds, feature_set=args.feature_set, k=args.k,
                            candidate_ratio=args.candidate_ratio, copy_tolerance=args.copy_tolerance,
                            near_tolerance=args.near_tolerance, trim_fraction=args.trim_fraction,
-                           windows=not args.no_windows, body_map=body_map, progress=say)  # fmt: skip
+                           windows=args.windows, body_map=body_map, progress=say)  # fmt: skip

@@ -57,6 +57,10 @@ DEFAULTS = {
 #: Feature distance below this fraction of the typical neighbour distance counts as "near zero"
 #: (the cheap count of :func:`count_copies`).
 NEAR_ZERO = 0.05
+#: Above this many entries the subsequence stage (one window search per entry, each over every window of
+#: the library) is left out unless asked for with ``windows=True``: trimmed copies then come from the
+#: nearest neighbours only (said in the notes).
+WINDOW_LIMIT = 20_000
 #: Groups up to this size have every pair checked (larger ones: their candidate pairs only).
 MAX_CLOSURE = 40
 
@@ -338,7 +342,7 @@ def find_duplicates(
     copy_tolerance: float = DEFAULTS["copy_tolerance"],
     near_tolerance: float = DEFAULTS["near_tolerance"],
     trim_fraction: float = DEFAULTS["trim_fraction"],
-    windows: bool = True,
+    windows: bool | None = None,
     body_map=None,
     progress: Progress | None = None,
 ) -> DuplicateReport:
@@ -359,8 +363,9 @@ def find_duplicates(
         Largest frame error of a copy, and of a near duplicate (module documentation).
     trim_fraction : float
         A pair is a trimmed copy when the shorter take covers less than ``1 - trim_fraction`` of the longer.
-    windows : bool
-        Also look for trimmed copies with the subsequence search (where the library has windows).
+    windows : bool, optional
+        Also look for trimmed copies with the subsequence search (where the library has windows); default:
+        up to :data:`WINDOW_LIMIT` entries.
     body_map
         As for :class:`~fmdistance.search.MotionSearch`.
     progress : callable, optional
@@ -412,7 +417,11 @@ def find_duplicates(
     notes += n_notes
     for a, b, d, mir in pairs[["a", "b", "distance", "mirrored"]].itertuples(index=False):
         cand.setdefault((int(a), int(b)), {"distance": float(d), "mirrored": bool(mir), "source": "neighbours"})
-    if windows and "trim" in kinds:
+    if windows is None and len(table) > WINDOW_LIMIT:
+        notes.append(f"{len(table)} entries: no subsequence search for trimmed copies (more than {WINDOW_LIMIT}; "
+                     "--windows runs it): trimmed copies only among the nearest neighbours")  # fmt: skip
+        windows = False
+    if (windows is None or windows) and "trim" in kinds:
         for key, v in _window_candidates(lib, table, feature_set, k, candidate_ratio, trim_fraction, say,
                                          notes).items():  # fmt: skip
             cand.setdefault(key, v)
