@@ -5,7 +5,8 @@
 const FMD = (() => {
   const PAGES = [
     ["library", "Library"], ["map", "Map"], ["search", "Search"],
-    ["outliers", "Outliers"], ["label", "Label"], ["report", "Report"], ["api", "API"],
+    ["outliers", "Outliers"], ["label", "Label"], ["duplicates", "Duplicates"], ["report", "Report"],
+    ["api", "API"],
   ];
 
   /** el("a", {href: "/x", class: "c"}, "text", child...): an element; strings become text nodes. */
