@@ -158,6 +158,9 @@ def test_count_copies_is_cheap_and_counts_identical(lib):
     path, _ = lib
     c = count_copies(Library.open(path).table())
     assert c["identical"] == 1 and c["near_zero"] >= 2 and c["entries"] == 18
+    # a large library: only the hash count, the neighbour search left out
+    big = count_copies(Library.open(path).table(), max_search=10)
+    assert big == {"entries": 18, "identical": 1, "near_zero": None}
 
 
 def test_cli(lib, tmp_path, capsys):

@@ -321,6 +321,11 @@ def cmd_index(args, out) -> int:
     return EXIT_OK
 
 
+#: above this many entries ``index``/``info`` count only identical profiles (the 1-NN search takes
+#: about 100 s at 10^5 entries on 2 cores)
+COPY_SEARCH_MAX = 20_000
+
+
 def _print_copies(library, out) -> None:
     """How many copies a library holds, the cheap count (stored profiles: identical ones, and neighbours at
     a near-zero distance); ``fmdistance duplicates`` finds and confirms every kind."""
@@ -331,10 +336,13 @@ def _print_copies(library, out) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             table = Library.open(library).table()
-            c = count_copies(table)
+            c = count_copies(table, max_search=COPY_SEARCH_MAX)
     except (FMDistanceError, OSError):
         return
-    if c["identical"] or c["near_zero"]:
+    if c["near_zero"] is None:
+        print(f"copies: {c['identical']} entries with an identical profile (neighbours not searched above "
+              f"{COPY_SEARCH_MAX} entries; fmdistance duplicates {library} finds every kind)", file=out)
+    elif c["identical"] or c["near_zero"]:
         print(f"copies: {c['identical']} entries with an identical profile, {c['near_zero']} with a neighbour at a "
               f"near-zero distance (fmdistance duplicates {library} finds and checks every kind)", file=out)
     else:

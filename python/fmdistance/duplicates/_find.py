@@ -219,9 +219,13 @@ def candidate_pairs(table, *, feature_set: str | None = None, k: int = 10, candi
     return out, typical, list(search.notes_)
 
 
-def count_copies(table, *, feature_set: str | None = None, body_map=None) -> dict[str, int]:
+def count_copies(table, *, feature_set: str | None = None, body_map=None,
+                 max_search: int | None = None) -> dict[str, int]:
     """The cheap count: entries with an identical profile, and entries with another entry at a
     near-zero feature distance (under :data:`NEAR_ZERO` times the typical neighbour distance).
+
+    ``max_search``: above this many entries only identical profiles are counted (the 1-NN search
+    is skipped; ``near_zero`` is then None), so a large ``index`` run stays quick.
 
     Returns
     -------
@@ -243,6 +247,8 @@ def count_copies(table, *, feature_set: str | None = None, body_map=None) -> dic
         return {"entries": n, "identical": 0, "near_zero": 0}
     h = profile_hashes(table)
     identical = int(n - len(set(h)))
+    if max_search is not None and n > max_search:
+        return {"entries": n, "identical": identical, "near_zero": None}
     try:
         pairs, typical, _ = candidate_pairs(table, feature_set=feature_set, k=1, candidate_ratio=NEAR_ZERO,
                                             mirror=False, body_map=body_map)  # fmt: skip
