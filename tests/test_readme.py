@@ -52,7 +52,7 @@ def test_readme_python_example_runs_on_a_generated_library(tmp_path, monkeypatch
     assert ns["loo"].n == 33
     assert ns["labelled"].n_labelled == len(ns["labelled"]) == 33
     assert ns["scores"].shape == (3,) and np.all(ns["scores"] > 0.8)
-    assert ns["grid"].best_params_["fmdistance__feature_set"] in ("31-LOG-cons-qua-norm", "3-LOG-est-nqua-norm")
+    assert ns["grid"].best_params_["fmdistance__feature_set"] in ("31-LOG-est-qua-norm", "3-LOG-est-nqua-norm")
     assert ns["guesses"].tolist() == [label for _, label in ns["takes"][-3:]]  # the unlabelled takes are waves
 
 
