@@ -4,6 +4,7 @@
 * :data:`PLUS_SETS` - beyond the paper: joint-angle energies, mean rotation matrices and the root's
   signed motion in the heading frame, each block balanced on the library (:mod:`._plus`).
 * :data:`POSE_SETS` - the plus blocks and where the hands, feet and head are in the mean pose (:mod:`._pose`).
+* :data:`MOVE_SETS` - the pose blocks and how far and how fast each body part moves (:mod:`._move`).
 * :func:`fit_lda`, :class:`FMDistance` ``metric="lda"``, :func:`fit_metric` / :class:`SavedMetric` -
   the learned metric (beyond the paper), and a fitted one saved to a file.
 * :func:`compute_features` - a library's features, unnormalised; :func:`select_entries` - the entries
@@ -41,6 +42,7 @@ from ._metric import METRICS, LinearMetric, fit_lda
 from ._names import (
     FEATURE_SETS,
     MARKER_SETS,
+    MOVE_SETS,
     PLUS_SETS,
     POSE_SETS,
     ROT_POS_SETS,
@@ -63,6 +65,7 @@ __all__ = [
     "FEATURE_SETS",
     "ROT_POS_SETS",
     "PLUS_SETS",
+    "MOVE_SETS",
     "POSE_SETS",
     "METRICS",
     "LinearMetric",

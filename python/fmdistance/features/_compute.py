@@ -145,6 +145,7 @@ class _Plan:
     rpos_names: tuple[str, ...] = ()
     pose: object | None = None  # pose sets: the rig's mean-pose skeleton (fmdistance.features._pose.PosePlan)
     pose_set: bool = False
+    move: object | None = None  # move sets: each column's body part (fmdistance.features._move.MovePlan)
 
 
 def normalisation(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -223,7 +224,7 @@ def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unm
         )
     if spec.kind == "plus":
         if layout.mode != "canonical":
-            return _plus.plan(skeleton, rot_cols, _Plan, spec)
+            return _plus.plan(skeleton, rot_cols, _Plan, spec, overrides)
         bm = _cached(skeleton, overrides)
         from ..rig import root_chain
 

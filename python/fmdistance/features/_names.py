@@ -23,8 +23,8 @@ from typing import Literal
 from ..errors import FMDistanceError
 
 __all__ = [
-    "FEATURE_SETS", "PLUS_SETS", "POSE_SETS", "MARKER_SETS", "FeatureSpec", "FeatureSetError", "parse_feature_set",
-    "SIZES",
+    "FEATURE_SETS", "PLUS_SETS", "POSE_SETS", "MOVE_SETS", "MARKER_SETS", "FeatureSpec", "FeatureSetError",
+    "parse_feature_set", "SIZES",
 ]  # fmt: skip
 
 #: The feature-set sizes (the CMU counts) in the paper's table order.
@@ -69,8 +69,11 @@ PLUS_SETS: tuple[str, ...] = tuple(
 #: The ``pose`` family (not in the paper): the plus blocks and PM, CT (where the hands, feet and head are in the
 #: mean pose, in body heights, in the body root's frame), see :mod:`fmdistance.features._pose`.
 POSE_SETS: tuple[str, ...] = tuple("pose" + name[len("plus") :] for name in PLUS_SETS)
+#: The ``move`` family (not in the paper): the pose blocks and ROM, CAD (how the range of motion is shared over
+#: the body, and each body part's angular frequency), see :mod:`fmdistance.features._move`.
+MOVE_SETS: tuple[str, ...] = tuple("move" + name[len("plus") :] for name in PLUS_SETS)
 _PLUS = re.compile(
-    r"^(?P<family>plus|pose)-(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)-(?P<norm>norm|unnorm)$"
+    r"^(?P<family>plus|pose|move)-(?P<transform>LOG|LIN)-(?P<weights>cons|est)-(?P<qua>qua|nqua)-(?P<norm>norm|unnorm)$"
 )
 
 _PATTERN = re.compile(
@@ -80,7 +83,7 @@ _PATTERN = re.compile(
 _FORMS = (
     "valid forms: '<3|4|29|31|59|61|62>-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>' "
     "(e.g. '61-LOG-cons-nqua-norm'), '62-POS-<norm|unnorm>', beyond the paper "
-    "'plus-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>' and 'pose-...' (the same parts), or for markers "
+    "'plus-<LOG|LIN>-<cons|est>-<qua|nqua>-<norm|unnorm>', 'pose-...' and 'move-...' (the same parts), or for markers "
     "'M-<LOG|LIN>-<norm|unnorm>'"
 )
 
@@ -123,7 +126,8 @@ class FeatureSpec:
     weights: Literal["cons", "est"] | None
     quaternion: bool | None
     normalized: bool
-    #: ``"paper"``, ``"plus"`` for the :data:`PLUS_SETS` or ``"pose"`` for the :data:`POSE_SETS` (not in the paper).
+    #: ``"paper"``, ``"plus"`` for the :data:`PLUS_SETS`, ``"pose"`` for the :data:`POSE_SETS` or ``"move"`` for the
+    #: :data:`MOVE_SETS` (not in the paper).
     family: str = "paper"
 
     @property
@@ -135,7 +139,7 @@ class FeatureSpec:
     def kind(self) -> Kind:
         """``"body_part"`` (3, 4), ``"per_joint"`` (29, 31), ``"per_channel"`` (59, 61, 62, 62-POS),
         ``"marker"`` (M sets) or ``"plus"``."""
-        if self.family in ("plus", "pose"):
+        if self.family in ("plus", "pose", "move"):
             return "plus"
         if self.size == 0:
             return "marker"

@@ -43,8 +43,9 @@ from ._spread import constant_below
 
 __all__ = ["BLOCKS", "ROOT_NAMES", "plan", "columns", "features", "scaling", "blocks_of"]
 
-#: The block names, in column order (PM and CT: the pose sets only, :mod:`fmdistance.features._pose`).
-BLOCKS: tuple[str, ...] = ("E", "RPOS", "ROOT", "PM", "CT")
+#: The block names, in column order (PM and CT: the pose and move sets only, :mod:`fmdistance.features._pose`;
+#: ROM and CAD: the move sets only, :mod:`fmdistance.features._move`).
+BLOCKS: tuple[str, ...] = ("E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD")
 _XYZ = "xyz"
 #: The ROOT block's columns.
 ROOT_NAMES: tuple[str, ...] = (
@@ -59,24 +60,55 @@ ROOT_NAMES: tuple[str, ...] = (
 )
 
 
-def _pose_fields(skeleton: Skeleton, spec: FeatureSpec | None) -> dict:
-    """A pose set's plan fields: its mean-pose skeleton (:func:`fmdistance.features._pose.pose_plan`)."""
+def _pose_fields(skeleton: Skeleton, spec: FeatureSpec | None, move=None) -> dict:
+    """A pose or move set's plan fields: its mean-pose skeleton (:func:`fmdistance.features._pose.pose_plan`);
+    a move set: and ``move()``, its :class:`~fmdistance.features._move.MovePlan`."""
     from ._pose import pose_plan
 
-    pose_set = spec is not None and spec.family == "pose"
-    return {"pose": pose_plan(skeleton) if pose_set else None, "pose_set": pose_set}
+    pose_set = spec is not None and spec.family in ("pose", "move")
+    fields = {"pose": pose_plan(skeleton) if pose_set else None, "pose_set": pose_set}
+    if spec is not None and spec.family == "move":
+        fields["move"] = move()
+    return fields
 
 
-def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, spec: FeatureSpec | None = None):
+def _placed_part(bm, joint: str) -> str | None:
+    from ._move import part_of
+
+    p = bm.placements.get(joint)
+    return None if p is None else part_of(p.upper_lower, p.limb_trunk, p.side)
+
+
+def _canonical_part(canonical: str) -> str | None:
+    from ..rig import canonical_class
+    from ._move import part_of
+
+    try:
+        return part_of(*canonical_class(canonical))
+    except KeyError:
+        return None
+
+
+def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, spec: FeatureSpec | None = None, overrides=()):
     """The plan of a plus set on one rig: the non-root rotation channels and joints (a pose set: and its
-    mean-pose skeleton, :func:`fmdistance.features._pose.pose_plan`)."""
+    mean-pose skeleton, :func:`fmdistance.features._pose.pose_plan`; a move set: the body part of each
+    joint, from the body map with ``overrides``)."""
     from ..rig import root_chain
+    from ._move import move_plan
 
     chain = set(root_chain(skeleton).names)
     chans = skeleton.channels
     cols = np.array([c for c in rot_cols if chans[c].joint not in chain], dtype=int)
     rotating = [j.name for j in skeleton.joints if j.rotation_order]
     keep = [k for k, name in enumerate(rotating) if name not in chain]
+
+    def move():
+        from ._bodymap import _cached
+
+        bm = _cached(skeleton, tuple(overrides))
+        rows = [_placed_part(bm, chans[i].joint) for i in cols]
+        return move_plan(rows, [_placed_part(bm, rotating[k]) for k in keep])
+
     return plan_type(
         cols,
         tuple(chans[i].name for i in cols),
@@ -89,7 +121,7 @@ def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, spec: FeatureSpec 
         (),
         rpos_index=np.array(keep, dtype=int),
         rpos_names=tuple(rotating[k] for k in keep),
-        **_pose_fields(skeleton, spec),
+        **_pose_fields(skeleton, spec, move),
     )
 
 
@@ -109,6 +141,7 @@ def canonical_plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, bm, cano
     (the sum of the rotation channels of the rig's joints that play it: twist bones add to their
     limb); RPOS the mean rotation of the first joint (nearest the root) that plays it."""
     from ..rig import root_chain
+    from ._move import move_plan
 
     chain = set(root_chain(skeleton).names)
     chans = skeleton.channels
@@ -143,13 +176,15 @@ def canonical_plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, bm, cano
         tuple(notes),
         rpos_index=np.array([rotating.index(players[c][0]) for c in wanted], dtype=int),
         rpos_names=tuple(wanted),
-        **_pose_fields(skeleton, spec),
+        **_pose_fields(skeleton, spec, lambda: move_plan([_canonical_part(c) for c in wanted],
+                                                         [_canonical_part(c) for c in wanted])),
     )
 
 
 def columns(p) -> list[str]:
     """``E/<channel>`` (``E/<canonical joint>`` across rigs), ``RPOS/<joint>.R<row><col>``, ``ROOT/<name>``
-    (a pose set: and ``PM/<name>``, ``CT/<name>``)."""
+    (a pose set: and ``PM/<name>``, ``CT/<name>``; a move set: and ``ROM/<joint>``, ``CAD/<part>``)."""
+    from ._move import CAD_NAMES
     from ._pose import CT_NAMES, PM_NAMES
 
     e = [f"E/{c}" for c in (p.joint_names if p.joint_matrix is not None else p.rot_names)]
@@ -157,6 +192,8 @@ def columns(p) -> list[str]:
     out = e + r + [f"ROOT/{n}" for n in ROOT_NAMES]
     if p.pose_set:
         out += [f"PM/{n}" for n in PM_NAMES] + [f"CT/{n}" for n in CT_NAMES]
+    if p.move is not None:
+        out += [f"ROM/{j}" for j in p.rpos_names] + [f"CAD/{n}" for n in CAD_NAMES]
     return out
 
 
@@ -182,9 +219,11 @@ def features(
 ) -> np.ndarray:
     """The three blocks side by side, unnormalised (:func:`scaling` balances them)."""
     n = euler.shape[0]
-    e = (quaternion if spec.quaternion else euler)[:, p.rot_cols] * weights
+    raw = (quaternion if spec.quaternion else euler)[:, p.rot_cols]
+    e = raw * weights
     if p.joint_matrix is not None:  # across rigs: one energy per canonical joint
         e = e @ p.joint_matrix
+        raw = raw @ p.joint_matrix
     if spec.log:
         e = np.log1p(e)
     if mean_rotation is None:
@@ -208,6 +247,11 @@ def features(
         from ._pose import pose_blocks
 
         pm, ct = pose_blocks(p.pose, mean_rotation)
+        if p.move is not None:
+            from ._move import move_blocks
+
+            rom, cad = move_blocks(p.move, raw, rot.reshape(n, -1, 3, 3), spec.log)
+            return np.hstack([e, rot, root, pm, ct, rom, cad])
         return np.hstack([e, rot, root, pm, ct])
     return np.hstack([e, rot, root])
 
