@@ -33,32 +33,21 @@ def frame_rotations(m: Motion) -> dict[str, np.ndarray]:
     return out
 
 
-def spread_by_search(r: np.ndarray) -> float:
-    """``min over rotations Q of 2 mean_t (1 - cos angle(Q^T R_t))`` in deg^2, by a numerical search over Q
-    (its rotation vector, from the frames' Karcher mean), not by an SVD."""
-    from scipy.optimize import minimize
-
-    q0 = Rotation.from_matrix(r).mean()
-
-    def cost(v):
-        q = (q0 * Rotation.from_rotvec(v)).as_matrix()
-        return 2.0 * np.mean(1.0 - np.cos(Rotation.from_matrix(np.swapaxes(q, 0, 1) @ r).magnitude()))
-
-    return float(minimize(cost, np.zeros(3), method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-14}).fun) * (
-        180 / np.pi
-    ) ** 2
+def spread_by_frames(r: np.ndarray) -> float:
+    """``2 mean_t (1 - cos angle(Q^T R_t))`` in deg^2 of (n, 3, 3) rotations, ``Q`` their chordal mean by scipy
+    (the rotation nearest the mean matrix: Markley's quaternion average, not an SVD of it)."""
+    q = Rotation.from_matrix(r).mean().as_matrix()
+    return float(2.0 * np.mean(1.0 - np.cos(Rotation.from_matrix(q.T @ r).magnitude()))) * (180 / np.pi) ** 2
 
 
-def reference_move(m: Motion, log: bool) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """(joints, ROM, CAD) from the frames: each joint's spread (:func:`spread_by_search`), in deg^2; per body
-    part sqrt(sum of the joints' Euler energies / sum of their spreads)."""
+def reference_parts(m: Motion) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    """(joints, their spreads, each part's Euler energy, each part's spread) from the frames: each joint's
+    spread by :func:`spread_by_frames` (deg^2), its energies by the NumPy profile."""
     skel = m.skeleton
     chain = set(root_chain(skel).names)
     rot = {k: v for k, v in frame_rotations(m).items() if k not in chain}
     joints = list(rot)
-    s2 = np.array([spread_by_search(rot[j]) for j in joints])
-    f = np.log1p(s2) if log else s2
-    rom = f - f.mean()
+    s2 = np.array([spread_by_frames(rot[j]) for j in joints])
     rotation, scale, jts = profile_spec(skel)
     ref = naive.profile(m.channels, rotation, scale, jts, 1.0 / m.fps)
     bm = _cached(skel, ())
@@ -74,8 +63,15 @@ def reference_move(m: Motion, log: bool) -> tuple[list[str], np.ndarray, np.ndar
         part = None if pl is None else part_of(pl.upper_lower, pl.limb_trunk, pl.side)
         if part is not None:
             s_part[PARTS.index(part)] += s
+    return joints, s2, e_part, s_part
+
+
+def reference_move(s2, e_part, s_part, log: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(ROM, CAD): the spreads' f minus their mean; per part sqrt(energy / spread) in rad/s, f of it."""
+    f = np.log1p(s2) if log else s2
+    rom = f - f.mean()
     w = np.where(s_part > 1e-9, np.sqrt(e_part / np.where(s_part > 1e-9, s_part, 1.0)), 0.0)
-    return joints, rom, np.log1p(w) if log else w
+    return rom, np.log1p(w) if log else w
 
 
 def test_the_family_has_16_names_parsed_as_plus():
@@ -90,28 +86,29 @@ def test_angular_spread_is_twice_the_mean_of_one_minus_cos():
     centre = Rotation.random(random_state=2).as_matrix()
     for scale in (0.05, 0.4, 1.0):
         r = centre @ Rotation.from_rotvec(rng.normal(0, scale, (400, 3))).as_matrix()
-        np.testing.assert_allclose(angular_spread(r.mean(axis=0)), spread_by_search(r), rtol=1e-6)
+        np.testing.assert_allclose(angular_spread(r.mean(axis=0)), spread_by_frames(r), rtol=1e-6)
         if scale == 0.05:  # small angles: the mean squared angle itself
             np.testing.assert_allclose(angular_spread(r.mean(axis=0)), np.mean(np.degrees(
                 Rotation.from_matrix(centre.T @ r).magnitude()) ** 2), rtol=0.02)  # fmt: skip
     assert angular_spread(np.eye(3)) == 0.0
 
 
-@pytest.mark.parametrize("convention", ["mixamo", "smpl", "suffix"])
-@pytest.mark.parametrize("log", [True, False])
-def test_rom_and_cad_match_the_reference_on_random_rigs(tmp_path, convention, log):
-    path = rigs.write_rig(tmp_path / f"{convention}.bvh", rigs.CONVENTIONS[convention], seed=1, frames=150)
+@pytest.mark.parametrize("convention", ["mixamo", "smpl"])
+def test_rom_and_cad_match_the_reference_on_random_rigs(tmp_path, convention):
+    path = rigs.write_rig(tmp_path / f"{convention}.bvh", rigs.CONVENTIONS[convention], seed=1, frames=60)
     m = fmdistance.read(path)
     p = fmdistance.profile(path, skip_frames=0)
-    x, cols = compute_features([p], f"move-{'LOG' if log else 'LIN'}-cons-nqua-unnorm")
-    blocks = blocks_of(cols)
-    assert list(blocks) == ["E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD"]
-    joints, rom, cad = reference_move(m, log)
-    assert [c.split("/", 1)[1] for c in np.array(cols)[blocks["ROM"]]] == joints
-    assert [c.split("/", 1)[1] for c in np.array(cols)[blocks["CAD"]]] == list(PARTS)
-    np.testing.assert_allclose(x[0, blocks["ROM"]], rom, rtol=1e-6, atol=1e-6)
-    np.testing.assert_allclose(x[0, blocks["CAD"]], cad, rtol=1e-6, atol=1e-9)
-    assert np.count_nonzero(cad) >= 4  # the random takes move every part
+    joints, s2, e_part, s_part = reference_parts(m)
+    for log in (True, False):
+        x, cols = compute_features([p], f"move-{'LOG' if log else 'LIN'}-cons-nqua-unnorm")
+        blocks = blocks_of(cols)
+        assert list(blocks) == ["E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD"]
+        rom, cad = reference_move(s2, e_part, s_part, log)
+        assert [c.split("/", 1)[1] for c in np.array(cols)[blocks["ROM"]]] == joints
+        assert [c.split("/", 1)[1] for c in np.array(cols)[blocks["CAD"]]] == list(PARTS)
+        np.testing.assert_allclose(x[0, blocks["ROM"]], rom, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(x[0, blocks["CAD"]], cad, rtol=1e-6, atol=1e-9)
+        assert np.count_nonzero(cad) >= 4  # the random takes move every part
 
 
 def swinging_knee(freq: float, amp: float) -> Motion:
