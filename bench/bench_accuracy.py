@@ -4,7 +4,8 @@ For each data set and protocol, one row per method: 1-NN accuracy, McNemar's exa
 DTW-1NN on the same queries (two-sided binomial test of the discordant pairs), and ms per query.
 
 Methods: the paper's default ``61-LOG-cons-nqua-norm``; ``plus-LOG-cons-nqua-norm`` and ``-unnorm``;
-the pose sets ``pose-LOG-cons-nqua-norm`` and ``-unnorm`` (no labels); ``plus`` + LDA and ``pose`` + LDA
+the pose sets ``pose-LOG-cons-nqua-norm`` and ``-unnorm`` and the move sets ``move-LOG-cons-nqua-norm`` and
+``-unnorm`` (no labels); ``plus`` + LDA and ``pose`` + LDA
 (labels; fitted without the query's group, shrinkage by nested cross-validation); DTW-1NN (dtaidistance,
 15 fps, channels z-normalised over the library); and ``pose-LOG-cons-nqua-unnorm`` shortlist of K
 re-ranked by DTW (``--rerank dtw:K``). ms/query: a search of one stored profile through ``MotionSearch``;
@@ -26,7 +27,7 @@ effectors' positions in the heading frame from the frames, mean and spread), and
 
 Usage::
 
-    python bench/bench_accuracy.py [--subjects 4] [--seed 1] [--cmu PATH] [--shortlist 5,20] [--markdown]
+    python bench/bench_accuracy.py [--subjects 4] [--seed 1] [--cmu PATH] [--shortlist 5,20] [--markdown] [--quick]
     python bench/bench_accuracy.py --ablation
 
 The CMU data used here was obtained from mocap.cs.cmu.edu. The database was created with funding from NSF
@@ -53,7 +54,7 @@ from fmdistance.table import ProfileTable
 CMU = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
 POSE = "pose-LOG-cons-nqua-unnorm"
 SETS = ("61-LOG-cons-nqua-norm", "plus-LOG-cons-nqua-norm", "plus-LOG-cons-nqua-unnorm", "pose-LOG-cons-nqua-norm",
-        POSE)  # fmt: skip
+        POSE, "move-LOG-cons-nqua-norm", "move-LOG-cons-nqua-unnorm")  # fmt: skip
 LDA = ("plus-LOG-cons-nqua-norm", POSE)
 
 
@@ -98,7 +99,7 @@ def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, s
         r = leave_one_out(table, fs, exclude_same=exclude)
         right[fs] = (r.predictions["label"] == r.predictions["predicted"]).to_numpy()
         ms[fs] = query_ms(table, fs)
-    for fs in LDA:
+    for fs in () if QUICK else LDA:
         r = leave_one_out(table, fs, exclude_same=exclude, metric="lda")
         ok = dict(zip(r.predictions["name"], r.predictions["label"] == r.predictions["predicted"], strict=True))
         right[f"{fs} + LDA"] = np.array([bool(ok.get(n, False)) for n in table.meta["name"]])
@@ -109,7 +110,7 @@ def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, s
     dd[g[:, None] == g[None, :]] = np.inf
     right["DTW-1NN"] = y[np.argmin(dd, axis=1)] == y
     ms["DTW-1NN"] = dtw_ms
-    for k in shortlist:
+    for k in () if QUICK else shortlist:
         rr = rerank_leave_one_out(table, POSE, shortlist=k, exclude_same=exclude, series=series)
         key = f"{POSE} -> DTW re-rank of {rr.shortlist}"
         right[key] = (rr.neighbour >= 0) & (y[np.maximum(rr.neighbour, 0)] == y)
@@ -123,6 +124,7 @@ def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, s
     ]  # fmt: skip
 
 
+QUICK = False  # --quick: the sets and DTW only
 ALL_ROWS: list[tuple[str, dict]] = []  # (data set, row): the summary table at the end
 
 
@@ -369,7 +371,10 @@ def main() -> None:
     ap.add_argument("--shortlist", default="5,20", help="K of the DTW re-rank, comma-separated (default 5,20)")
     ap.add_argument("--markdown", action="store_true", help="markdown tables (for the README)")
     ap.add_argument("--ablation", action="store_true", help="each idea of issue 25 as a block, measured (NumPy)")
+    ap.add_argument("--quick", action="store_true", help="the feature sets and DTW only (no LDA, no re-rank)")
     args = ap.parse_args()
+    global QUICK
+    QUICK = args.quick
     args.shortlist = [int(k) for k in str(args.shortlist).split(",") if k.strip()]
     warnings.simplefilter("ignore")
     from threadpoolctl import threadpool_limits
