@@ -161,6 +161,7 @@ def canonical_plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, bm, cano
     of = {j: c for c, js in players.items() for j in js}
     cols = np.array([c for c in rot_cols if chans[c].joint in of], dtype=int)
     index = {c: k for k, c in enumerate(wanted)}
+    parts = [_canonical_part(c) for c in wanted]  # a move set's body parts (E and RPOS: the same joints)
     matrix = np.zeros((len(cols), len(wanted)))
     for r, c in enumerate(cols):
         matrix[r, index[of[chans[c].joint]]] = 1.0
@@ -176,8 +177,7 @@ def canonical_plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, bm, cano
         tuple(notes),
         rpos_index=np.array([rotating.index(players[c][0]) for c in wanted], dtype=int),
         rpos_names=tuple(wanted),
-        **_pose_fields(skeleton, spec, lambda: move_plan([_canonical_part(c) for c in wanted],
-                                                         [_canonical_part(c) for c in wanted])),
+        **_pose_fields(skeleton, spec, lambda: move_plan(parts, parts)),
     )
 
 
