@@ -89,7 +89,7 @@ def angular_spread(mean_rotation: np.ndarray) -> np.ndarray:
 
     >>> a = np.radians(30.0)  # a joint that spends half the take at +30 degrees about x, half at -30
     >>> r = lambda t: np.array([[1, 0, 0], [0, np.cos(t), -np.sin(t)], [0, np.sin(t), np.cos(t)]])
-    >>> round(float(angular_spread((r(a) + r(-a)) / 2)), 6) == round(2 * (1 - np.cos(a)) / np.radians(1) ** 2, 6)
+    >>> bool(np.isclose(angular_spread((r(a) + r(-a)) / 2), 2 * (1 - np.cos(a)) / np.radians(1) ** 2))  # 2 (1 - cos a)
     True
     """
     sv = np.linalg.svd(np.asarray(mean_rotation, dtype=float), compute_uv=False).sum(axis=-1)
