@@ -23,7 +23,8 @@ with ``curves=True``, forward kinematics): LF (log energies minus their mean ove
 TS (10/50/90% quantiles of each body part's log energy over 0.25 s blocks, minus the part's mean), PER
 (the dominant frequency of each body part's energy, log Hz), SYM (left-right log energy differences of
 arms and legs, and the correlations of the left and right limbs' energy curves: phase), POSE (the
-effectors' positions in the heading frame from the frames, mean and spread), and the shipped PM and CT.
+effectors' positions in the heading frame from the frames, mean and spread), the shipped PM and CT, and the
+move sets' ROM and CAD (also CAD at half weight, "CAD/2").
 
 Usage::
 
@@ -303,20 +304,23 @@ def ablation_table(title: str, table: ProfileTable, motions, profiles, protocols
     from fmdistance.evaluation._dtw import _normalised, dtw_distance_matrix
     from fmdistance.features import compute_features
 
-    x, cols = compute_features(table, "pose-LOG-cons-nqua-unnorm")
+    x, cols = compute_features(table, "move-LOG-cons-nqua-unnorm")
     block = np.array([c.split("/", 1)[0] for c in cols])
     e = x[:, block == "E"]
-    raw = {b: x[:, block == b] for b in ("E", "RPOS", "ROOT", "PM", "CT")}
+    raw = {b: x[:, block == b] for b in ("E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD")}
     raw["LF"] = e - e.mean(axis=1, keepdims=True)
     raw.update(_idea_blocks(motions, profiles))
     blocks = {k: _balanced(v) for k, v in raw.items()}
+    blocks["CAD/2"] = blocks["CAD"] * np.sqrt(0.5)  # CAD at half the weight of a block
     D = dtw_distance_matrix(_normalised(dtw_series_list))
     np.fill_diagonal(D, np.inf)
     combos = [("E", "RPOS", "ROOT"), ("LF", "RPOS", "ROOT"), ("E", "LF", "RPOS", "ROOT"), ("E", "RPOS", "ROOT", "TS"),
               ("E", "RPOS", "ROOT", "PER"), ("E", "RPOS", "ROOT", "SYM"), ("E", "RPOS", "ROOT", "POSE"),
               ("E", "RPOS", "ROOT", "PM"), ("E", "RPOS", "ROOT", "CT"), ("E", "RPOS", "ROOT", "PM", "CT"),
               ("LF", "RPOS", "ROOT", "PM", "CT"), ("E", "RPOS", "ROOT", "PM", "CT", "TS"),
-              ("E", "RPOS", "ROOT", "PM", "CT", "SYM")]  # fmt: skip
+              ("E", "RPOS", "ROOT", "PM", "CT", "SYM"), ("E", "RPOS", "ROOT", "PM", "CT", "ROM"),
+              ("E", "RPOS", "ROOT", "PM", "CT", "CAD"), ("E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD"),
+              ("E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD/2")]  # fmt: skip
     print(f"\n## Ablation, {title} (blocks balanced as unnorm; 1-NN accuracy)\n")
     names = list(protocols)
     print("| blocks | " + " | ".join(names) + " |")
