@@ -5,6 +5,7 @@ and the format registry."""
 from __future__ import annotations
 
 import base64
+import gzip
 import json
 import struct
 import zlib
@@ -14,8 +15,8 @@ import fmdistance
 import numpy as np
 import pytest
 from conftest import DATA, cmu_files, needs_cmu
-from fmdistance.errors import MotionFileError, NonFiniteError, NotMotionError, ParseError
-from fmdistance.io import _formats, detect_format
+from fmdistance.errors import MotionFileError, NonFiniteError, NotMotionError, ParseError, TooLargeError
+from fmdistance.io import _formats, array_limit, detect_format
 from fmdistance.io.gltf import read_gltf, sample
 from fmdistance.kinematics import forward_kinematics
 
@@ -53,6 +54,41 @@ def joint_log_energies(p) -> dict[str, float]:
     return out
 
 
+def channel_log_energies(p) -> dict[str, float]:
+    """log(E + 1) of every channel's Euler and quaternion energy, by channel name."""
+    out = {f"{n} euler": float(np.log1p(e)) for n, e in zip(p.channel_names, p.euler, strict=True)}
+    out |= {f"{n} quaternion": float(np.log1p(e)) for n, e in zip(p.channel_names, p.quaternion, strict=True)}
+    return out
+
+
+def bvh_middle_angles(m, joint) -> np.ndarray:
+    """The middle Euler angle of a joint's rotation channels, as the file has it (empty without)."""
+    cols = [c for c in joint.columns if m.skeleton.channels[c].kind == "rotation"]
+    return np.asarray(m.channels)[:, cols[1]] if len(cols) == 3 else np.zeros(0)
+
+
+def rested_at_first_frame(m):
+    """``m`` with its first frame as the rest pose: each joint's rotations relative to its world
+    rotation at frame 0, the world positions unchanged (what an FBX whose nodes hold that frame as
+    their own transforms says of the same motion)."""
+    from fmdistance.io._world import motion_from_world
+    from fmdistance.kinematics import local_rotations
+
+    sk = m.skeleton
+    local = local_rotations(sk, np.asarray(m.channels))
+    world = np.empty_like(local)
+    for j, joint in enumerate(sk.joints):
+        world[:, j] = local[:, j] if joint.parent is None else world[:, joint.parent] @ local[:, j]
+    pos = positions_by_name(m)
+    pos = np.stack([pos[j.name] for j in sk.joints], axis=1)
+    return motion_from_world(
+        names=[j.name for j in sk.joints], parents=[j.parent for j in sk.joints], rot=world, pos=pos,
+        rest_rot=world[0], rest_pos=pos[0], fps=m.fps, fps_source="file", fps_detail=None, path=m.path, fmt="bvh",
+        euler_orders=[j.rotation_order for j in sk.joints], length_unit="metres", metadata={}, warnings=[],
+        keep_held=True,
+    )  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def bvh_of():
     cache: dict[str, tuple] = {}
@@ -70,9 +106,10 @@ SEC = 46186158000  # FBX ticks per second
 
 
 def ascii_fbx(*, up: str = "Z", unit_cm: float = 1.0, stacks=(("Walk", 1.0, 90.0), ("Run", 0.5, -90.0)),
-              time_mode: int = 6, mesh_only: bool = False) -> str:  # fmt: skip
+              time_mode: int = 6, mesh_only: bool = False, bind_knee: float | None = None) -> str:  # fmt: skip
     """An ASCII FBX 7.4: bones Hips (100 up) > Knee (50 down) > Foot (40 down) in the file's unit and axes;
-    each stack turns the knee about X from 0 to its angle over its length with linear keys (30 fps)."""
+    each stack turns the knee about X from 0 to its angle over its length with linear keys (30 fps).
+    ``bind_knee``: a bind pose (Y up only) in which the knee is bent by that many degrees about X."""
     up_axis, front_axis, front_sign = (2, 1, -1) if up == "Z" else (1, 2, 1)
 
     def along_up(v: float) -> tuple[float, float, float]:
@@ -111,6 +148,20 @@ def ascii_fbx(*, up: str = "Z", unit_cm: float = 1.0, stacks=(("Walk", 1.0, 90.0
         ]
         conns += [f'\tC: "OO",{b + 1},{b}', f'\tC: "OO",{b + 2},{b + 1}', f'\tC: "OP",{b + 2},2002, "Lcl Rotation"',
                   f'\tC: "OP",{b + 3},{b + 2}, "d|X"']  # fmt: skip
+    if bind_knee is not None:
+        a = np.radians(bind_knee)
+        rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+        worlds = ((2001, np.eye(3), (0, 100, 0)), (2002, rx, (0, 50, 0)),
+                  (2003, rx, (0, 50, 0) + rx @ np.array([0, -40, 0])))  # fmt: skip
+        nodes = []
+        for node, r, t in worlds:
+            m = np.eye(4)
+            m[:3, :3], m[:3, 3] = r, t
+            values = ",".join(f"{v:.17g}" for v in m.T.ravel())  # FBX: column-major (the translation last)
+            nodes.append(f"\t\tPoseNode:  {{\n\t\t\tNode: {node}\n\t\t\tMatrix: *16 {{\n\t\t\t\ta: {values}\n"
+                         "\t\t\t}\n\t\t}")  # fmt: skip
+        objs.append('\tPose: 4001, "Pose::BIND_POSES", "BindPose" {\n\t\tType: "BindPose"\n\t\tVersion: 100\n'
+                    "\t\tNbPoseNodes: 3\n" + "\n".join(nodes) + "\n\t}")  # fmt: skip
     axes = (("UpAxis", up_axis), ("UpAxisSign", 1), ("FrontAxis", front_axis), ("FrontAxisSign", front_sign),
             ("CoordAxis", 0), ("CoordAxisSign", 1))  # fmt: skip
     settings = "\n".join(f'\t\tP: "{k}", "int", "Integer", "",{v}' for k, v in axes)
@@ -260,13 +311,30 @@ def test_shared_conversions_give_the_bvh_joint_positions_and_energies(trial, kin
     assert m.format == ("fbx" if kind == "fbx" else "gltf") and m.fps == bvh.fps == 120.0
     pos = positions_by_name(m)
     assert set(pos) == set(bvh_pos) and m.n_frames == bvh.n_frames
+    assert m.skeleton.channels == bvh.skeleton.channels  # joints depth first, in the BVH's order
     size = np.ptp(np.concatenate(list(bvh_pos.values())), axis=0).max()
     for name, x in pos.items():  # every frame, the bind-pose frame 0 included
         np.testing.assert_allclose(x, bvh_pos[name], rtol=0, atol=1e-4 * size, err_msg=name)
-    mine, ref = joint_log_energies(fmdistance.profile(m)), joint_log_energies(bvh_prof)
+    prof = fmdistance.profile(m)
+    assert prof.skipped_frames == bvh_prof.skipped_frames == 1  # the bind-pose frame, found on each take
+    mine, ref = joint_log_energies(prof), joint_log_energies(bvh_prof)
     assert set(mine) == set(ref)
     worst = max(abs(mine[k] - ref[k]) for k in ref)
     assert worst < 0.01, worst
+    # every channel's Euler and quaternion energy: the GLB's rest is the BVH's zero pose; the FBX's
+    # nodes hold the BVH's first frame (Blender writes the current pose, and no bind pose without a
+    # mesh), so its channels are the BVH's rotations relative to that frame
+    ref_prof = bvh_prof if kind == "glb" else fmdistance.profile(rested_at_first_frame(bvh))
+    mine, ref = channel_log_energies(prof), channel_log_energies(ref_prof)
+    assert set(mine) == set(ref)
+    # a reader of rotations gives the principal Euler solution (middle angle within +-90); where
+    # the BVH's own curve goes past it (05_08's Hips, from AMC's continuous root), only the
+    # quaternion energies can agree
+    past = {j.name for j in bvh.skeleton.joints if np.abs(bvh_middle_angles(bvh, j)).max() > 90.0}
+    for k in [k for k in ref if k.endswith("euler") and k.split(".")[0] in past]:
+        del ref[k]
+    worst = max(ref, key=lambda k: abs(mine[k] - ref[k]))
+    assert abs(mine[worst] - ref[worst]) < 0.01, (worst, mine[worst], ref[worst])
 
 
 @needs_cmu
@@ -367,6 +435,23 @@ def test_every_fbx_stack_is_a_take(tmp_path):
 
 
 @needs_ufbx
+def test_fbx_rotations_are_relative_to_the_bind_pose_when_the_file_has_one(tmp_path):
+    path = tmp_path / "bound.fbx"
+    path.write_text(ascii_fbx(up="Y", stacks=(("Bend", 1.0, 90.0),), bind_knee=30.0))
+    m = fmdistance.read(path)
+    assert m.metadata["rest"] == "the bind pose"
+    knee = [c for c, ch in enumerate(m.skeleton.channels) if ch.joint == "Knee" and ch.kind == "rotation"]
+    rx = np.asarray(m.channels)[:, knee][:, [ch.axis for ch in (m.skeleton.channels[c] for c in knee)].index("x")]
+    np.testing.assert_allclose(rx[[0, -1]], [-30.0, 60.0], atol=1e-6)  # the key angles 0 and 90, less the bind's 30
+    foot = positions_by_name(m)["Foot"]  # the world positions are the file's, whatever the rest
+    np.testing.assert_allclose(foot[-1], [0.0, 0.5, -0.4], atol=1e-6)
+    path.write_text(ascii_fbx(up="Y", stacks=(("Bend", 1.0, 90.0),)))
+    free = fmdistance.read(path)
+    assert free.metadata["rest"].startswith("the nodes' own transforms")
+    np.testing.assert_allclose(positions_by_name(free)["Foot"], positions_by_name(m)["Foot"], atol=1e-9)
+
+
+@needs_ufbx
 def test_fbx_6_1_takes_are_read(tmp_path):
     path = tmp_path / "six.fbx"
     path.write_text(ascii_fbx6())
@@ -396,6 +481,28 @@ def test_fbx_nan_keys_are_refused(tmp_path, key, error, match):
         fmdistance.read(path)
 
 
+KNEE = 'P: "Lcl Translation", "Lcl Translation", "", "A",0,0,-50'
+UNIT = '"UnitScaleFactor", "double", "Number", "",'
+NAN_JOINT = "'Knee' has a non-finite"
+
+
+@needs_ufbx
+@pytest.mark.parametrize(("old", "new", "error", "match"), [
+    (KNEE, KNEE.replace("-50", "nan"), NonFiniteError, NAN_JOINT),
+    (KNEE, KNEE + '\n\t\t\tP: "Lcl Rotation", "Lcl Rotation", "", "A",nan,0,0', NonFiniteError, NAN_JOINT),
+    (KNEE, KNEE + '\n\t\t\tP: "Lcl Scaling", "Lcl Scaling", "", "A",inf,1,1', NonFiniteError, NAN_JOINT),
+    (UNIT + "1.0", UNIT + "-5", ParseError, "unit"),
+    (UNIT + "1.0", UNIT + "nan", ParseError, "unit"),
+])  # fmt: skip
+def test_fbx_nan_transforms_and_units_are_refused_clearly(tmp_path, old, new, error, match):
+    text = ascii_fbx(stacks=(("A", 1.0, 9.0),))
+    assert old in text
+    path = tmp_path / "bad.fbx"
+    path.write_text(text.replace(old, new))
+    with pytest.raises(error, match=match):
+        fmdistance.read(path)
+
+
 @needs_ufbx
 def test_an_absurd_fbx_time_span_is_refused_before_sampling(tmp_path):
     path = tmp_path / "long.fbx"
@@ -411,7 +518,7 @@ def test_fbx_arrays_that_would_inflate_past_the_limit_are_refused_before_reading
     props = b"d" + struct.pack("<III", 1_000_000_000, 1, len(small)) + small
     path = tmp_path / "bomb.fbx"
     path.write_bytes(binary_fbx([fbx_record(b"Vertices", props, 1, 27)]))
-    with pytest.raises(ParseError, match="inflate"):
+    with pytest.raises(TooLargeError, match="inflate"):
         fmdistance.read(path)
     from fmdistance.io.fbx import read_fbx
 
@@ -419,8 +526,38 @@ def test_fbx_arrays_that_would_inflate_past_the_limit_are_refused_before_reading
     path.write_bytes(
         binary_fbx([fbx_record(b"Vertices", b"d" + struct.pack("<III", 1000, 1, len(honest)) + honest, 1, 27)])
     )
-    with pytest.raises(ParseError, match="max_array_bytes"):
+    with pytest.raises(TooLargeError, match="max_array_bytes"):
         read_fbx(path, max_array_bytes=4000)  # 8000 bytes declared: over a settable limit
+    with array_limit(4000), pytest.raises(TooLargeError, match="inflate"):
+        fmdistance.read(path)  # the readers' shared limit is the FBX reader's
+    # two arrays, each under the limit, over it together
+    two = [fbx_record(b"Vertices", b"d" + struct.pack("<III", 1000, 1, len(honest)) + honest, 1, 27)]
+    two.append(fbx_record(b"Normals", b"d" + struct.pack("<III", 1000, 1, len(honest)) + honest, 1, 27 + len(two[0])))
+    path.write_bytes(binary_fbx(two))
+    with pytest.raises(TooLargeError, match="inflate"):
+        read_fbx(path, max_array_bytes=12000)
+
+
+@needs_ufbx
+def test_a_compressed_fbx_that_inflates_past_the_limit_is_refused(tmp_path):
+    path = tmp_path / "bomb.fbx.gz"
+    text = ascii_fbx(stacks=(("A", 1.0, 9.0),))
+    path.write_bytes(gzip.compress(text.encode() + b";" + b" " * 400_000, 9))  # 400 kB of comment
+    assert path.stat().st_size < 4000
+    with array_limit(100_000), pytest.raises(TooLargeError, match="bomb.fbx.gz"):
+        fmdistance.read(path)
+    assert fmdistance.read(path).n_frames == 31  # under the default limit it is an ordinary file
+
+
+@needs_ufbx
+def test_sampled_fbx_transforms_over_the_limit_are_refused_before_sampling(tmp_path):
+    from fmdistance.io.fbx import read_fbx
+
+    path = tmp_path / "long.fbx"
+    path.write_text(ascii_fbx(stacks=(("A", 100.0, 9.0),)))  # 3001 frames of 3 joints: 864 kB of matrices
+    with pytest.raises(TooLargeError, match="3,001 frames of 3 joints"):
+        read_fbx(path, max_array_bytes=500_000)
+    assert read_fbx(path, max_array_bytes=2_000_000).n_frames == 3001
 
 
 @needs_cmu
@@ -526,6 +663,41 @@ def test_gltf_without_skin_uses_the_node_tree_and_a_mesh_only_file_has_no_animat
     assert {f.rel for f in find_motion_files([tmp_path])[0]} == {"noskin.glb", "statue.glb"}
 
 
+def test_gltf_rotations_are_relative_to_the_skins_bind_pose(tmp_path):
+    def bind_matrices(deg: float) -> list[list[float]]:
+        """The inverse bind matrices (column-major) of the leg with the knee bent ``deg`` about x."""
+        a = np.radians(deg)
+        rx = np.eye(4)
+        rx[1:3, 1:3] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
+        move = [np.eye(4) for _ in range(3)]
+        for m, y in zip(move, (1.0, -0.5, -0.4), strict=True):
+            m[1, 3] = y
+        worlds = [move[0], move[0] @ move[1] @ rx]
+        worlds.append(worlds[1] @ move[2])
+        return [np.linalg.inv(w).T.ravel().tolist() for w in worlds]
+
+    b = GltfBuilder()
+    leg(b)
+    b.doc["skins"][0]["inverseBindMatrices"] = b.accessor(bind_matrices(30.0), "MAT4")
+    b.animation("Bend", [(1, "rotation", [0.0, 1.0], [qx(0), qx(90)], "LINEAR")])
+    path = tmp_path / "bound.glb"
+    path.write_bytes(b.glb())
+    m = fmdistance.read(path)
+    assert m.metadata["rest"] == "the skins' bind pose (inverse bind matrices)"
+    cols = {ch.axis: c for c, ch in enumerate(m.skeleton.channels) if ch.joint == "Knee" and ch.kind == "rotation"}
+    np.testing.assert_allclose(np.asarray(m.channels)[[0, -1], cols["x"]], [-30.0, 60.0], atol=1e-4)
+    np.testing.assert_allclose(positions_by_name(m)["Foot"][-1], foot_at(90), atol=1e-6)
+    b.doc["skins"][0]["inverseBindMatrices"] = b.accessor(bind_matrices(0.0)[:2], "MAT4")
+    path.write_bytes(b.glb())
+    with pytest.raises(ParseError, match="2 inverse bind matrices of 16 values for 3 joints"):
+        fmdistance.read(path)
+    del b.doc["skins"][0]["inverseBindMatrices"]
+    path.write_bytes(b.glb())
+    m = fmdistance.read(path)
+    assert m.metadata["rest"] == "the nodes' own transforms"
+    np.testing.assert_allclose(np.asarray(m.channels)[[0, -1], cols["x"]], [0.0, 90.0], atol=1e-4)
+
+
 def test_gltf_buffers_in_the_folder_are_read_and_outside_it_refused(tmp_path):
     b = GltfBuilder()
     leg(b)
@@ -565,6 +737,19 @@ def test_bad_gltf_files_get_clear_errors(tmp_path):
     path.write_bytes(glb(huge, bytes(b.data)))
     with pytest.raises(ParseError, match="absurd count|do not fit"):
         fmdistance.read(path)
+    for key, value in (("componentType", [5126]), ("type", {"VEC4": 1}), ("bufferView", [0])):
+        odd = json.loads(json.dumps(b.doc))
+        odd["accessors"][1][key] = value  # a list or an object where a number or a name belongs
+        odd["buffers"] = [{"byteLength": len(b.data)}]
+        path.write_bytes(glb(odd, bytes(b.data)))
+        with pytest.raises(ParseError, match="accessor|bufferViews"):
+            fmdistance.read(path)
+    odd = json.loads(json.dumps(b.doc))
+    odd["bufferViews"][0]["buffer"] = [0]
+    odd["buffers"] = [{"byteLength": len(b.data)}]
+    path.write_bytes(glb(odd, bytes(b.data)))
+    with pytest.raises(ParseError, match="buffers"):
+        fmdistance.read(path)
     nan = GltfBuilder()
     leg(nan)
     nan.animation("Bend", [(1, "rotation", [0.0, 1.0], [qx(0), [np.nan, 0, 0, 1]], "LINEAR")])
@@ -577,6 +762,24 @@ def test_bad_gltf_files_get_clear_errors(tmp_path):
     path.write_bytes(back.glb())
     with pytest.raises(ParseError, match="do not increase"):
         fmdistance.read(path)
+
+
+def test_gltf_memory_is_held_to_the_shared_limit(tmp_path):
+    b = GltfBuilder()
+    leg(b)
+    t = np.linspace(0.0, 10.0, 1201)  # 120 fps for 10 s
+    b.animation("Bend", [(1, "rotation", t, [qx(a) for a in np.linspace(0, 90, len(t))], "LINEAR")])
+    path = tmp_path / "bend.glb"
+    path.write_bytes(b.glb())
+    assert fmdistance.read(path).n_frames == 1201
+    with array_limit(30_000), pytest.raises(TooLargeError, match="accessor"):
+        fmdistance.read(path)  # its 1201 rotation keys take 38 kB as float64
+    with array_limit(100_000), pytest.raises(TooLargeError, match="1,201 frames"):
+        fmdistance.read(path)  # the keys fit, the sampled matrices of 3 nodes (115 kB) do not
+    bomb = tmp_path / "bomb.glb.gz"
+    bomb.write_bytes(gzip.compress(b.glb() + b"\x00" * 400_000, 9))
+    with array_limit(100_000), pytest.raises(TooLargeError, match="bomb.glb.gz"):
+        fmdistance.read(bomb)
 
 
 # ----------------------------------------------------------------------------------------- the registry

@@ -20,13 +20,18 @@ Frame rate
 Units and axes
     glTF's own: metres, Y up, right-handed (nothing to convert).
 
-Rotations are relative to the rest pose (the nodes' own transforms), as in a BVH (see
-:mod:`fmdistance.io._world`); the Euler channels are in composition order :data:`EULER_ORDER`.
+Rotations are relative to the rest pose, as in a BVH (see :mod:`fmdistance.io._world`): the
+skins' bind pose where they give ``inverseBindMatrices`` (each joint's world matrix at bind is
+the inverse of its matrix), as an FBX bind pose is, else the nodes' own transforms
+(:attr:`Motion.metadata` ``rest`` says which); the Euler channels are in composition order
+:data:`EULER_ORDER`.
 
 Bounds
 ------
 Every accessor is checked against its buffer view and buffer before it is read, so absurd
-counts are refused without allocating. External buffers must lie in the file's folder (no
+counts are refused without allocating; the file, its buffers and every array taken from them are
+held to the readers' shared limit (:func:`fmdistance.io.max_array_bytes`,
+:class:`~fmdistance.errors.TooLargeError` past it). External buffers must lie in the file's folder (no
 ``..``, no absolute path: no path traversal), ``data:`` URIs are capped at
 :data:`MAX_DATA_URI_BYTES`, and NaN or infinite keys are refused.
 """
@@ -47,7 +52,7 @@ import numpy as np
 from ..errors import MotionFileError, NonFiniteError, NotMotionError, ParseError, UnsupportedFormatError
 from ..motion import Motion, Note
 from ..rotations import quaternion_to_matrix
-from . import _open
+from . import _limits, _open
 from ._rate import MAX_FPS, MIN_FPS, check_fps, fps_from_frame_time
 from ._world import motion_from_world
 from .fbx import split_take
@@ -100,7 +105,7 @@ class _Doc:
         return items[i]
 
     def buffer(self, i: int) -> bytes:
-        if i in self._buffers:
+        if isinstance(i, int) and i in self._buffers:
             return self._buffers[i]
         b = self.item("buffers", i)
         uri = b.get("uri")
@@ -124,7 +129,7 @@ class _Doc:
         """An accessor's values as float64 (count, width), bounds checked before any copy."""
         a = self.item("accessors", i)
         ctype, kind, count = a.get("componentType"), a.get("type"), a.get("count")
-        if ctype not in _COMPONENTS or kind not in _WIDTH:
+        if not (isinstance(ctype, int) and ctype in _COMPONENTS and isinstance(kind, str) and kind in _WIDTH):
             raise self.fail(f"accessor {i} has an unknown componentType {ctype!r} or type {kind!r}")
         if not isinstance(count, int) or count < 0:
             raise self.fail(f"accessor {i} has a bad count {count!r}")
@@ -149,6 +154,7 @@ class _Doc:
                 f"accessor {i} declares {count:,} values that do not fit its buffer view ({vl:,} bytes): "
                 "an absurd count or a truncated file"
             )
+        _limits.check_array_bytes(f"accessor {i}", (count, width), 8, self.path)
         dt = np.dtype(code).newbyteorder("<")
         raw = np.ndarray((count, width), dtype=dt, buffer=data, offset=vo + ao, strides=(stride, size))
         out = raw.astype(np.float64)
@@ -184,16 +190,15 @@ def _external(uri: str, doc: _Doc, i: int) -> bytes:
     try:
         from ._files import read_regular
 
-        return read_regular(target, MAX_FILE_BYTES)
+        return read_regular(target, min(MAX_FILE_BYTES, _limits.max_array_bytes()))
     except MotionFileError as e:
         raise doc.fail(f"buffer {i} ({uri!r}): {e.message if hasattr(e, 'message') else e}") from None
 
 
 def _load(path: Path, max_data_uri_bytes: int = MAX_DATA_URI_BYTES) -> _Doc:
-    with _open.open_binary(path) as f:
-        data = f.read(MAX_FILE_BYTES + 1)
-    if len(data) > MAX_FILE_BYTES:
+    if os.path.getsize(path) > MAX_FILE_BYTES:
         raise MotionFileError(f"larger than {MAX_FILE_BYTES >> 20} MB: refused", path=path)
+    data = _open.read_bytes(path)  # decompressed (a .glb.gz), held to the shared limit
     if not data.strip():
         raise ParseError("an empty glTF file", path=path)
     glb_bin = None
@@ -343,6 +348,30 @@ def _trs(node: dict, doc: _Doc, i: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     return t, q, s
 
 
+def _bind_pose(doc: _Doc, path: Path) -> dict[int, np.ndarray]:
+    """Each skin joint's world matrix (4, 4) at bind, from the skins' ``inverseBindMatrices``
+    (a joint of several skins: the first); skins without them give none (the nodes' own
+    transforms are the rest)."""
+    bind: dict[int, np.ndarray] = {}
+    for si, s in enumerate(doc.list("skins")):
+        if not isinstance(s, dict) or s.get("inverseBindMatrices") is None:
+            continue
+        js = s.get("joints", [])
+        ibm = doc.accessor(s["inverseBindMatrices"])
+        if not isinstance(js, list) or ibm.shape != (len(js), 16):
+            raise doc.fail(f"skin {si} has {ibm.shape[0]} inverse bind matrices of {ibm.shape[1]} values for "
+                           f"{len(js) if isinstance(js, list) else 'no list of'} joints")  # fmt: skip
+        if not np.isfinite(ibm).all():
+            raise NonFiniteError(f"skin {si} has a NaN or infinite inverse bind matrix", path=path)
+        for j, m in zip(js, ibm.reshape(-1, 4, 4).transpose(0, 2, 1), strict=True):  # column-major
+            if j in bind:
+                continue
+            if abs(np.linalg.det(m[:3, :3])) < 1e-12:
+                raise doc.fail(f"skin {si} has a singular inverse bind matrix for node {j}")
+            bind[j] = np.linalg.inv(m)
+    return bind
+
+
 def read_gltf(
     path: str | os.PathLike,
     fps: float | None = None,
@@ -435,6 +464,7 @@ def read_gltf(
                 joints.append(j)
     if not joints:
         joints = [i for i in order if not (kids.get(i) is None and any(k in nodes[i] for k in ("mesh", "camera")))]
+    bind = _bind_pose(doc, p)
     rank = {n: r for r, n in enumerate(order)}
     joints.sort(key=rank.__getitem__)
     slot = {n: k for k, n in enumerate(joints)}
@@ -502,6 +532,15 @@ def read_gltf(
     n_frames = int(math.floor((hi - lo) / step + 1e-6)) + 1
     if n_frames * max(len(joints), 1) > MAX_JOINT_FRAMES:
         raise doc.fail(f"animation {names[chosen]!r} spans {n_frames:,} frames of {len(joints)} joints: over the limit")
+    need = set()
+    for j in joints:
+        n = j
+        while n is not None and n not in need:
+            need.add(n)
+            n = parent[n]
+    _limits.check_array_bytes(  # the world matrices of the joints and the nodes above them
+        f"animation {names[chosen]!r} sampled at {n_frames:,} frames", (n_frames, len(need), 4, 4), 8, p
+    )
     t = lo + np.arange(n_frames) * step
     longest = max((tr[2] for tr in tracks), key=len)
     gaps = np.diff(longest)
@@ -519,12 +558,6 @@ def read_gltf(
     for node, what, times, values, interp in tracks:
         v = sample(times, values, interp, t, rotation=what == "rotation")
         {"translation": loc_t, "rotation": loc_q, "scale": loc_s}[what][node] = v
-    need = set()
-    for j in joints:
-        n = j
-        while n is not None and n not in need:
-            need.add(n)
-            n = parent[n]
     world_m: dict[int, np.ndarray] = {}
     rest_m: dict[int, np.ndarray] = {}
     for i in order:
@@ -543,7 +576,7 @@ def read_gltf(
     from ._world import orthonormal
 
     w = np.stack([world_m[j] for j in joints], axis=1)
-    rw = np.stack([rest_m[j] for j in joints], axis=0)
+    rw = np.stack([bind.get(j, rest_m[j]) for j in joints], axis=0)
     rot = w[..., :3, :3]
     if np.isfinite(rot).all():
         rot = orthonormal(rot)
@@ -554,6 +587,7 @@ def read_gltf(
         "take": names[chosen],
         "takes": names,
         "skeleton": "skin joints" if doc.list("skins") else "node tree (no skin)",
+        "rest": "the skins' bind pose (inverse bind matrices)" if bind else "the nodes' own transforms",
     }
     return motion_from_world(
         names=[str(nodes[j].get("name") or f"node_{j}") for j in joints], parents=jparents, rot=rot,
