@@ -83,3 +83,15 @@ html_extra_path = ["_generated/extra"] if (HERE / "_generated" / "extra").is_dir
 linkcheck_ignore = [r"https?://.*"]  # the site's own links only: the build needs no network
 
 nitpicky = False
+
+
+def _skip_sklearn_request_methods(app, what, name, obj, skip, options):
+    """scikit-learn adds ``set_fit_request``-style methods to estimators whose ``fit`` takes extra
+    arguments; their docstrings point into sklearn's own docs, so they are left out here."""
+    if name.startswith("set_") and name.endswith("_request"):
+        return True
+    return None
+
+
+def setup(app):
+    app.connect("autodoc-skip-member", _skip_sklearn_request_methods)
