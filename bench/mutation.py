@@ -146,7 +146,7 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         [SUB, "-k", "own_position or refinement"],
     ),
     ("subsequence", "subsequence/_features.py", "        out /= velocities\n", "        out /= velocities + 1\n", FIND),
-    ("subsequence", "subsequence/_windows.py", "r0 = -(-offset // h)", "r0 = offset // h", [SUB, "-k", "bind_pose"]),
+    ("subsequence", "library/_windows.py", "r0 = -(-offset // h)", "r0 = offset // h", [SUB, "-k", "bind_pose"]),
     (
         "subsequence",
         "subsequence/_segment.py",

@@ -169,7 +169,7 @@ def test_indexed_row_is_the_one_place_of_profile_columns(takes: Path) -> None:
 
     p = __import__("fmdistance").profile(t.found.path, up_axis=t.up_axis)
     from fmdistance.glitch import GLITCH_COLUMNS
-    from fmdistance.subsequence._windows import BLOCKS_KEY
+    from fmdistance.library._windows import BLOCKS_KEY
 
     # plus the glitch columns, which read the frames (fmdistance.glitch), not only the profile, and the
     # window blocks (stored beside the library, fmdistance.subsequence)

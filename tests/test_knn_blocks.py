@@ -1,4 +1,4 @@
-"""The blockwise exact kernel (search._knn.ExactIndex): equal to a float64 brute force across block
+"""The blockwise exact kernel (search._exact.ExactIndex): equal to a float64 brute force across block
 boundaries, with ties, exclusions (self, groups), float32 and memory-mapped libraries."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fmdistance.errors import FMDistanceError
-from fmdistance.search import ExactIndex, _knn, nearest
+from fmdistance.search import ExactIndex, _exact, nearest
 
 
 def brute(X, Q, k, *, exclude_self=False, gx=None, gq=None):
@@ -35,9 +35,9 @@ def brute(X, Q, k, *, exclude_self=False, gx=None, gq=None):
 def blocks(request, monkeypatch):
     """Small blocks make every boundary case (partial blocks, rows opening late) show on small data."""
     if request.param == "tiny-blocks":
-        monkeypatch.setattr(_knn, "_BQ", 7)
-        monkeypatch.setattr(_knn, "_BX", 11)
-        monkeypatch.setattr(_knn, "_FEW", 3)
+        monkeypatch.setattr(_exact, "_BQ", 7)
+        monkeypatch.setattr(_exact, "_BX", 11)
+        monkeypatch.setattr(_exact, "_FEW", 3)
     return request.param
 
 

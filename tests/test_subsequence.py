@@ -117,8 +117,8 @@ def test_a_take_finds_its_action_in_the_long_take(session) -> None:
     # the window is as long as the query's velocities (on the 0.25 s grid), not a length of a fixed set:
     # its frames from the first to the last (the duration) less the last velocity's M - 1 (LAST) more
     assert hits.attrs["window_s"] == round((hits.attrs["query_duration_s"] - LAST / 120) * 4) / 4
-    # a whole entry: where else it happens (its own take left out), also through MotionSearch.find
-    others = fmdistance.MotionSearch().find("kick_00", k=5, library=out, length=2)
+    # a whole entry: where else it happens (its own take left out), also through the one-shot find
+    others = fmdistance.subsequence.find("kick_00", out, k=5, length=2)
     assert len(others) == 5 and "kick_00" not in set(others["name"]) and np.isfinite(others["distance"]).all()
 
 

@@ -17,10 +17,9 @@ The layers, lowest first: :mod:`fmdistance.io` (readers), :class:`Motion`,
 True
 """
 
+from ._version import __version__  # noqa: F401 (fmdistance.__version__)
 from .errors import FMDistanceError, FMDistanceWarning, MotionFileError, ParseError, TooFewFramesError
 from .profile import EnergyProfile, profile  # eager: the function, not the submodule, is fmdistance.profile
-
-__version__ = "0.1.0"
 
 # everything loads on first use, so that a command (``fmdistance search``) imports only what it needs
 _LAZY = {

@@ -13,13 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
 from ._argtypes import HelpFormatter, add_rig_args, rig_options, use_help_formatter
 from ._argtypes import non_negative_int as _non_negative_int
 from ._argtypes import positive_float as _positive_float
 from ._argtypes import positive_int as _positive_int
 from ._output import json_records, print_frame, print_records, short_path
 from ._selection import FEATURE_SET_DEFAULT_HELP, SKELETON_HELP
+from ._version import __version__
 from .checks import KINDS as _FLAG_KINDS
 from .checks import kind_of as _kind_of
 from .errors import FMDistanceError, FMDistanceWarning

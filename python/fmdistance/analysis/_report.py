@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .. import __version__
+from .._version import __version__
 from ..errors import FMDistanceError
 from ..features import FEATURE_SETS, PLUS_SETS
 from ..table import ProfileTable

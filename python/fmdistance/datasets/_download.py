@@ -113,7 +113,7 @@ _SUBJECT_RE = re.compile(r"^\d{1,3}$")
 
 def _user_agent() -> str:
     try:
-        from .. import __version__
+        from .._version import __version__
     except ImportError:  # pragma: no cover - a partial install
         __version__ = "unknown"
     return f"fmdistance/{__version__} (CMU mocap downloader)"

@@ -94,7 +94,7 @@ from ..table import ProfileTable
 from . import _plus
 from ._bodymap import CMU_JOINTS, CMU_ROTATING_JOINTS, BodyMap, Overrides, _cached, resolve_overrides
 from ._names import MARKER_SETS, FeatureSetError, FeatureSpec, parse_feature_set
-from ._spread import constant_below
+from ._spread import constant_below, normalisation  # noqa: F401 (re-exported: features._compute.normalisation)
 from ._weights import BODY_MASS, _weights
 
 __all__ = ["compute_features", "feature_coverage", "group_message", "as_table", "select_entries", "UNMAPPED"]
@@ -145,28 +145,6 @@ class _Plan:
     rpos_names: tuple[str, ...] = ()
     pose: object | None = None  # pose sets: the rig's mean-pose skeleton (fmdistance.features._pose.PosePlan)
     pose_set: bool = False
-
-
-def normalisation(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(mean, scale)`` of the ``norm`` feature sets' z-normalisation, fitted on feature rows ``x``.
-
-    The population standard deviation of each column; 1 for a column that is constant up to
-    rounding (its spread at most 10 ulps of its mean, or :data:`~._spread.SPREAD_FLOOR`: float32
-    noise of a file format), so that it neither blows up nor counts.
-    The normalised features are ``(x - mean) / scale``.
-
-    Examples
-    --------
-    >>> mean, scale = normalisation(np.array([[0.0, 1.0], [2.0, 1.0]]))
-    >>> mean.tolist(), scale.tolist()
-    ([1.0, 1.0], [1.0, 1.0])
-    >>> normalisation(np.array([[0.0], [4.0]]))[1].tolist()
-    [2.0]
-    """
-    x = np.asarray(x, dtype=float)
-    mean = x.mean(axis=0)
-    std = x.std(axis=0)
-    return mean, np.where(std > constant_below(mean), std, 1.0)
 
 
 def _check_unmapped(unmapped: str) -> Unmapped:

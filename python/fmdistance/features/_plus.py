@@ -39,7 +39,7 @@ import numpy as np
 
 from ..motion import Skeleton
 from ._names import FeatureSetError, FeatureSpec
-from ._spread import constant_below
+from ._spread import constant_below, normalisation
 
 __all__ = ["BLOCKS", "ROOT_NAMES", "plan", "columns", "features", "scaling", "blocks_of"]
 
@@ -245,8 +245,6 @@ def scaling(x: np.ndarray, cols, normalized: bool) -> tuple[np.ndarray, np.ndarr
     >>> scaling(x, ["E/a", "E/b", "ROOT/c"], False)[1].round(4).tolist()  # E: sqrt(1 + 4); ROOT: constant
     [2.2361, 2.2361, 1.0]
     """
-    from ._compute import normalisation
-
     x = np.asarray(x, dtype=float)
     mean, col_scale = normalisation(x)
     scale = np.ones(x.shape[1])

@@ -117,7 +117,7 @@ class SavedMetric:
 
     # ------------------------------------------------------------------ file
     def to_dict(self) -> dict:
-        from .. import __version__
+        from .._version import __version__
 
         t = self.transformer
         m: LinearMetric = t.metric_  # type: ignore[attr-defined]

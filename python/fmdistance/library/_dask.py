@@ -55,12 +55,11 @@ def _worker_threads() -> int:
             return os.cpu_count() or 1
 
 
-def run_chunk(chunk: list, jobs: int | None = None) -> list[tuple[Any, Any]]:
-    """Runs on a worker: (task, result) of each file of ``chunk``, as a local run makes them."""
-    from ._index import profile_batch
-
+def run_chunk(chunk: list, work: Callable[..., Any], jobs: int | None = None) -> list[tuple[Any, Any]]:
+    """Runs on a worker: (task, result) of each file of ``chunk``, as a local run makes them with
+    ``work`` (:func:`._index.profile_batch`, passed in so that this module does not import the indexer)."""
     out: list[tuple[Any, Any]] = []
-    profile_batch(chunk, jobs=jobs or _worker_threads(), on_done=lambda t, r: out.append((t, r)))
+    work(chunk, jobs=jobs or _worker_threads(), on_done=lambda t, r: out.append((t, r)))
     return out
 
 
@@ -109,13 +108,15 @@ def profile_on_dask(
     tasks: list,
     *,
     scheduler: str,
+    work: Callable[..., Any],
     on_done: Callable[[Any, Any], None],
     n_workers: int | None = None,
     chunk_files: int = _CHUNK_FILES,
     chunk_bytes: int = _CHUNK_BYTES,
 ) -> list:
     """Profiles ``tasks`` (:func:`._index.plan`'s) on the cluster at ``scheduler`` (an address, or
-    ``"local"``); ``on_done(task, result)`` runs here as each file's entry arrives.
+    ``"local"``) with ``work(tasks, jobs=, on_done=)`` (:func:`._index.profile_batch`) on each worker;
+    ``on_done(task, result)`` runs here as each file's entry arrives.
 
     Raises
     ------
@@ -135,7 +136,7 @@ def profile_on_dask(
     futures = []
     try:
         chunks = _chunks(tasks, chunk_files, chunk_bytes)
-        futures = [client.submit(run_chunk, c, key=f"fmdistance-index-{run}-{i}", pure=False, retries=2)
+        futures = [client.submit(run_chunk, c, work, key=f"fmdistance-index-{run}-{i}", pure=False, retries=2)
                    for i, c in enumerate(chunks)]  # fmt: skip
         for fut in as_completed(futures):
             try:

@@ -46,8 +46,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .. import __version__, _core
+from .. import _core
 from .. import checks as _checks
+from .._version import __version__
 from ..errors import FMDistanceError, MotionFileError
 from ..io import _formats
 from ..io._files import open_regular
@@ -58,8 +59,7 @@ from ..io.writers import remove_stale_temporaries
 from ..motion import Note, Skeleton
 from ..profile import DEFAULT_TIME_BASE, _check_up, check_time_base
 from ..profile import profile as _profile
-from ..subsequence import _windows
-from . import _batch, _options, _store
+from . import _batch, _options, _store, _windows
 from ._library import Library, _skeleton_entry, profile_row
 from ._lock import LibraryLock
 from ._problems import collect_problems
@@ -1296,9 +1296,10 @@ def index_library(
             bar.start()
         try:
             if dask_scheduler is not None:
-                from ._dask import profile_on_dask
+                from ._dask import profile_on_dask  # why: the Dask path (and its imports) only when asked
 
-                results = profile_on_dask(todo.tasks, scheduler=str(dask_scheduler), on_done=on_done)
+                results = profile_on_dask(todo.tasks, scheduler=str(dask_scheduler), work=profile_batch,
+                                          on_done=on_done)  # fmt: skip
                 report.notes.append(f"files profiled on the Dask cluster {dask_scheduler}")
             else:
                 results = profile_batch(todo.tasks, jobs=options.jobs, on_done=on_done)

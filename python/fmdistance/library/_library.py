@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..checks import decode, encode
 from ..errors import FMDistanceError
 from ..motion import Skeleton

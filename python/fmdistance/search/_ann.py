@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FMDistanceError
-from ._knn import ExactIndex, _direct_sq_distances
+from ._exact import ExactIndex, _direct_sq_distances
 
 __all__ = ["APPROXIMATE_ABOVE", "HNSWIndex", "available", "build", "load"]
 

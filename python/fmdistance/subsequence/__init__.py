@@ -2,7 +2,7 @@
 
 The mean energy of any window of a take is a difference of two prefix sums of its per-velocity
 energies, so every window of every take is cheap. At index time each take's energies are summed
-over blocks of about 0.25 s (:mod:`~fmdistance.subsequence._windows`, stored beside the library in
+over blocks of about 0.25 s (:mod:`~fmdistance.library._windows`, stored beside the library in
 ``LIB.fmd.windows.parquet``); on load, windows as long as the query (or of any length) at every
 block are turned into the paper's features exactly as whole takes are.
 
@@ -23,10 +23,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from ._windows import DEFAULT_HOP, DEFAULT_LENGTHS, WindowBlocks, read_windows, window_blocks_of, windows_path
+from ..library._windows import DEFAULT_HOP, DEFAULT_LENGTHS, WindowBlocks, read_windows, window_blocks_of, windows_path
 
 if TYPE_CHECKING:
-    from ._find import WindowSearch, parse_query
+    from ._find import WindowSearch, find, parse_query
     from ._join import join_motions, write_demo_session
     from ._segment import Segmentation, segment
 
@@ -35,6 +35,7 @@ __all__ = [
     "DEFAULT_LENGTHS",
     "WindowBlocks",
     "WindowSearch",
+    "find",
     "Segmentation",
     "parse_query",
     "read_windows",
@@ -47,7 +48,7 @@ __all__ = [
 
 
 def __getattr__(name: str) -> Any:  # the search and segmentation load the library code: only when used
-    if name in ("WindowSearch", "parse_query"):
+    if name in ("WindowSearch", "find", "parse_query"):
         from . import _find
 
         return getattr(_find, name)

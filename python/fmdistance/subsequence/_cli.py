@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .._argtypes import add_rig_args, non_negative_int, positive_float, positive_int, rig_options
-from ._windows import DEFAULT_HOP
+from ..library._windows import DEFAULT_HOP
 
 __all__ = ["add_parsers", "add_window_options", "window_options"]
 
@@ -26,7 +26,7 @@ def _hop(text: str) -> float:
 
 def _lengths(text: str) -> list[float]:
     from ..errors import FMDistanceError
-    from ._windows import check_lengths
+    from ..library._windows import check_lengths
 
     try:
         out = check_lengths(text)

@@ -17,8 +17,8 @@ import numpy as np
 from ..errors import FMDistanceError
 from ..features._compute import Layout, features_of
 from ..features._names import FeatureSpec
+from ..library._windows import WindowBlocks
 from ..motion import Skeleton
-from ._windows import WindowBlocks
 
 __all__ = ["WindowEnergies", "window_energies", "extent_energies", "energy_features", "check_energy_set"]
 

@@ -33,11 +33,11 @@ from ..errors import FMDistanceError
 from ..features._bodymap import resolve_overrides
 from ..features._compute import Layout, _check_unmapped, _fit_layout, normalisation, select_entries
 from ..features._names import parse_feature_set
+from ..library._windows import read_windows, windows_path
 from ..motion import Skeleton
 from ..profile import EnergyProfile, min_frames
 from ..table import ROOT_COLUMNS
 from ._features import check_energy_set, energy_features, extent_energies, window_energies
-from ._windows import read_windows, windows_path
 
 __all__ = ["WindowSearch", "parse_query", "Query", "EXACT_LIMIT"]
 
@@ -208,7 +208,7 @@ class WindowSearch:
             ``--window-hop 0``), saying how to add them.
         """
         from ..library import Library
-        from ._windows import check_lengths
+        from ..library._windows import check_lengths
 
         lib = library if isinstance(library, Library) else Library.open(library)
         self.library_ = lib

@@ -29,9 +29,9 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FMDistanceError
+from ..library._windows import DEFAULT_HOP, window_blocks_of
 from ..profile import EnergyProfile, profile
 from ._features import window_energies
-from ._windows import DEFAULT_HOP, window_blocks_of
 
 __all__ = ["Segmentation", "segment", "DEFAULT_PENALTY", "UNKNOWN", "UNKNOWN_QUANTILE"]
 

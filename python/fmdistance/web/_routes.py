@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, File, Form, HTTPException, Path, Query, Request, Response, UploadFile
 from fastapi.concurrency import run_in_threadpool
 
-from .. import __version__
+from .._version import __version__
 from ..features import FEATURE_SETS
 from . import _models as M
 from . import _service as S

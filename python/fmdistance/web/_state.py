@@ -394,7 +394,7 @@ class ReportBuilder:
 
     def _build(self, snap: Snapshot) -> None:
         from ..analysis import build_report
-        from ._service import default_feature_set
+        from ..features._default import default_feature_set
 
         tmp = Path(tempfile.mkdtemp(prefix="fmdistance-serve-report-"))
         try:

@@ -105,7 +105,7 @@ def _work(conn, path: str, asf: str | None, fps: float | None, limits: UploadLim
         from ..errors import TooLargeError
         from ..io import read, set_max_array_bytes
         from ..profile import profile
-        from ._service import _motion_poses
+        from ._poses import _motion_poses
 
         try:
             import resource

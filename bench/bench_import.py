@@ -1,0 +1,55 @@
+"""Time of ``import fmdistance`` and of the imports a command needs, each in a fresh interpreter.
+
+Prints the median (and min, max) wall time of ``python -c "import fmdistance"`` over ``--runs``
+fresh processes, and the same for a few deeper imports, less the bare interpreter's start-up.
+Function-level imports that defer a heavy library are justified by these figures.
+
+Usage::
+
+    python bench/bench_import.py [--runs 15]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+
+STATEMENTS = {
+    "python (no import)": "pass",
+    "import fmdistance": "import fmdistance",
+    "import fmdistance.cli": "import fmdistance.cli",
+    "import fmdistance.io": "import fmdistance.io",
+    "import fmdistance.search": "import fmdistance.search",
+    "import fmdistance.features": "import fmdistance.features",
+    "import fmdistance.library": "import fmdistance.library",
+}
+
+
+def wall(statement: str, runs: int) -> list[float]:
+    """Seconds of ``python -c statement`` in ``runs`` fresh processes."""
+    out = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", statement], check=True)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=15, help="fresh processes per statement (default 15)")
+    args = ap.parse_args(argv)
+    base = statistics.median(wall("pass", args.runs))
+    print(f"{'statement':28s} {'median ms':>10s} {'min':>8s} {'max':>8s} {'less start-up':>14s}")
+    for name, stmt in STATEMENTS.items():
+        t = wall(stmt, args.runs)
+        med = statistics.median(t)
+        print(f"{name:28s} {1e3 * med:10.1f} {1e3 * min(t):8.1f} {1e3 * max(t):8.1f} {1e3 * (med - base):14.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
