@@ -237,3 +237,14 @@ def test_mixed_skeletons(tmp_path, capsys):
     assert rc == EXIT_INPUT and "--skeleton" in capsys.readouterr().err
     rc, text = run(["evaluate", "--library", lib, "-f", "31-LOG-cons-qua-norm"])
     assert rc == EXIT_OK and "leave-one-out" in text
+
+
+def test_library_errors_name_parameters_and_the_cli_shows_flags() -> None:
+    """Below the CLI a message names the Python parameter; the command line shows its flag."""
+    from fmdistance._argtypes import PARAM_FLAGS, as_flags
+
+    assert as_flags("use skeleton=SIG or unmapped='drop'; index with rebuild=True (fps=)") == (
+        "use --skeleton SIG or --unmapped drop; index with --rebuild (--fps)"
+    )
+    assert as_flags("the_skeleton=1 and x.fps=2 stay") == "the_skeleton=1 and x.fps=2 stay"
+    assert all(flag.startswith("-") for flag in PARAM_FLAGS.values())

@@ -433,7 +433,7 @@ def test_missing_cmu_joints_drop_out_with_a_note(profiles):
     assert any("upperneck" in n and "lhand" in n and "rthumb" in n for n in fm.notes_)
     with pytest.raises(F.FeatureSetError, match=r"left out: .*upperneck \(not in rig") as e:
         F.compute_features(mixed, "29-LOG-cons-nqua-norm", unmapped="error")
-    assert "--body-map" in str(e.value) and "unmapped='warn'" not in str(e.value)
+    assert "body_map=FILE" in str(e.value) and "unmapped='warn'" not in str(e.value)
     with pytest.warns(FMDistanceWarning, match="compared on the 23 canonical joints"):
         x, cols = F.compute_features(mixed, "31-LIN-cons-nqua-unnorm", unmapped="warn")
     assert cols == names + ["root_horizontal", "root_vertical"]

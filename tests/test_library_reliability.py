@@ -266,7 +266,7 @@ def test_an_empty_root_does_not_wipe_the_library(takes: Path, tmp_path: Path) ->
     moved = tmp_path / "elsewhere"
     takes.rename(moved)
     takes.mkdir()  # the mount point, empty
-    with pytest.raises(RemovalRefusedError, match=r"refusing to remove 12 of the 12 entries.*unmounted.*--prune"):
+    with pytest.raises(RemovalRefusedError, match=r"refusing to remove 12 of the 12 entries.*unmounted.*prune=True"):
         index_library([takes], out)
     assert out.read_bytes() == before
     rc, _ = run_cli(["index", str(takes), "-o", str(out), "--no-progress"])

@@ -235,7 +235,7 @@ def test_a_library_of_one_rig_uses_its_own_joints(takes):
         F.compute_features(ps, "4-LOG-cons-qua-norm", unmapped="warn")
     with pytest.raises(F.FeatureSetError, match="ik_hand_root") as e:
         F.compute_features(ps, "3-LOG-cons-qua-norm", unmapped="error")
-    assert "--body-map" in str(e.value) and "unmapped='warn'" not in str(e.value)
+    assert "body_map=FILE" in str(e.value) and "unmapped='warn'" not in str(e.value)
 
 
 CROSS = [n for n in F.FEATURE_SETS if F.parse_feature_set(n).cross_skeleton and "-cons-" in n]
@@ -298,7 +298,7 @@ def test_body_part_and_per_joint_sets_leave_non_humanoid_takes_out(zoo):
 
     with pytest.raises(F.FeatureSetError, match=r"not humanoid: rig \w+ \(3 entries, e.g. \w+/crab-1.bvh\)") as e:
         F.compute_features(zoo, "31-LOG-cons-qua-norm")
-    assert "--skeleton" in str(e.value) and "59, 61, 62" in str(e.value)
+    assert "skeleton=SIG" in str(e.value) and "59, 61, 62" in str(e.value)
     sub, kept, notes = F.select_entries(zoo, "4-LOG-est-qua-norm")
     assert kept.tolist() == [0, 1, 2, 3] and "3 take(s)" in notes[0] and "/crab-1.bvh" in notes[0]
     assert F.select_entries(zoo, "61-LOG-cons-nqua-norm")[1].tolist() == list(range(7))

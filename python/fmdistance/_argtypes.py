@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from pathlib import Path
 
 
@@ -108,3 +109,39 @@ def options_without_help(parser: argparse.ArgumentParser, prefix: str = "") -> l
         elif not isinstance(action, argparse._HelpAction | argparse._VersionAction) and not action.help:
             out.append(prefix + (action.option_strings[-1] if action.option_strings else action.dest))
     return out
+
+
+#: The Python parameter that each command-line flag sets, where the names differ only in spelling:
+#: errors below the CLI name the parameter (``skeleton=SIG``), :func:`as_flags` shows the flag.
+PARAM_FLAGS: dict[str, str] = {
+    "skeleton": "--skeleton",
+    "body_map": "--body-map",
+    "unmapped": "--unmapped",
+    "rebuild": "--rebuild",
+    "prune": "--prune",
+    "dask_scheduler": "--dask-scheduler",
+    "fps": "--fps",
+    "keep_self": "--keep-self",
+    "feature_set": "-f",
+    "time_base": "--time-base",
+    "keep_leading_frames": "--keep-leading-frames",
+    "fps_table": "--fps-table",
+    "key_column": "--key-column",
+}
+_PARAM = re.compile(
+    r"(?<![\w.])(" + "|".join(PARAM_FLAGS) + r")=(?:(True)\b|'([^']*)'|\"([^\"]*)\"|([^\s,;:)'\"]+))?"
+)
+
+
+def as_flags(message: str) -> str:
+    """A message of the library in the command line's words: ``name=value`` becomes ``--name value``.
+
+    >>> as_flags("pick one rig (skeleton=SIG), or unmapped='drop'; index again with rebuild=True (fps=)")
+    'pick one rig (--skeleton SIG), or --unmapped drop; index again with --rebuild (--fps)'
+    """
+
+    def flag(m: re.Match) -> str:
+        value = next((v for v in m.groups()[2:] if v is not None), None)
+        return PARAM_FLAGS[m[1]] + (f" {value}" if value else "")
+
+    return _PARAM.sub(flag, message)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._argtypes import HelpFormatter, add_rig_args, rig_options, use_help_formatter
+from ._argtypes import HelpFormatter, add_rig_args, as_flags, rig_options, use_help_formatter
 from ._argtypes import non_negative_int as _non_negative_int
 from ._argtypes import positive_float as _positive_float
 from ._argtypes import positive_int as _positive_int
@@ -488,7 +488,7 @@ def _search_words(kind: str) -> str:
 def _print_notes(notes, fmt: str, out) -> None:
     """Notes go with a table on standard output, and to standard error beside CSV or JSON."""
     for n in notes:
-        print(f"note: {n}", file=out if fmt == "table" else sys.stderr)
+        print(f"note: {as_flags(n)}", file=out if fmt == "table" else sys.stderr)
 
 
 def cmd_evaluate(args, out) -> int:
@@ -814,7 +814,7 @@ def _warning_printer(show):
 
     def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
         if issubclass(category, FMDistanceWarning):
-            print(f"fmdistance: warning: {message}", file=file or sys.stderr)
+            print(f"fmdistance: warning: {as_flags(str(message))}", file=file or sys.stderr)
         else:
             show(message, category, filename, lineno, file, line)
 
@@ -835,7 +835,7 @@ def main(argv: Sequence[str] | None = None, *, out=None) -> int:
         try:
             return args.func(args, out)
         except FMDistanceError as e:
-            print(f"fmdistance: error: {e}", file=sys.stderr)
+            print(f"fmdistance: error: {as_flags(str(e))}", file=sys.stderr)  # skeleton= -> --skeleton
             return EXIT_INPUT
         except KeyboardInterrupt:
             print("fmdistance: interrupted", file=sys.stderr)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .._argtypes import add_rig_args, rig_options
+from .._argtypes import add_rig_args, as_flags, rig_options
 from .._argtypes import non_negative_int as _non_negative_int
 from .._argtypes import positive_float as _positive_float
 from .._argtypes import positive_int as _positive_int
@@ -34,7 +34,7 @@ def _notes(notes, fmt: str, out) -> None:
     import sys
 
     for n in notes:
-        print(f"note: {n}", file=out if fmt == "table" else sys.stderr)
+        print(f"note: {as_flags(n)}", file=out if fmt == "table" else sys.stderr)
 
 
 def _say(args):

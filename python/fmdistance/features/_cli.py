@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .._argtypes import add_rig_args, rig_options
+from .._argtypes import add_rig_args, as_flags, rig_options
 from .._selection import add_skeleton_arg, choose
 
 __all__ = ["add_fit_metric_parser", "cmd_fit_metric"]
@@ -49,5 +49,5 @@ def cmd_fit_metric(args, out) -> int:
         file=out,
     )
     for n in [*chosen, *left_out, *t.notes_]:
-        print(f"note: {n}", file=out)
+        print(f"note: {as_flags(n)}", file=out)
     return EXIT_OK

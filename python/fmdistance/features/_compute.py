@@ -165,8 +165,8 @@ def _rotating_canonical(skeleton: Skeleton, bm: BodyMap) -> set[str]:
 
 
 _HOW_TO_MAP = (
-    "map them in a mapping file (CLI --body-map FILE, API body_map=; columns joint,canonical) or leave "
-    "them out (--unmapped drop, the default; unmapped='drop')"
+    "map them in a mapping file (body_map=FILE; columns joint,canonical) or leave "
+    "them out (unmapped='drop', the default)"
 )
 
 
@@ -521,7 +521,8 @@ def _not_humanoid(spec: FeatureSpec, rigs) -> str:
     return (
         f"{spec.name} compares body parts and joints of humans; not humanoid: " + "; ".join(parts) + ". Body-part "
         "and per-joint sets (3, 4, 29, 31) leave such takes out: search, evaluate, sweep, outliers and report do so; "
-        "a per-channel set (59, 61, 62) compares them within their own rig (--skeleton SIG -f 61-LOG-cons-nqua-norm)"
+        "a per-channel set (59, 61, 62) compares them within their own rig "
+        "(skeleton=SIG feature_set=61-LOG-cons-nqua-norm)"
     )
 
 
@@ -592,8 +593,8 @@ def _compute(
         raise FeatureSetError(
             f"{spec.name} compares channel by channel, so all entries must share one skeleton signature; "
             f"this library has {len(groups)} skeleton groups:\n{group_message(table)}\n"
-            "Pick one rig (--skeleton SIG on the command line or in the web app), or use a set that works "
-            "across skeletons (3, 4, 29 or 31: -f 31-LOG-cons-qua-norm)."
+            "Pick one rig (skeleton=SIG, also in the web app), or use a set that works "
+            "across skeletons (3, 4, 29 or 31: feature_set=31-LOG-cons-qua-norm)."
         )
     if spec.cross_skeleton and (spec.kind != "plus" or len(groups) > 1 or (layout and layout.mode == "canonical")):
         bad = []

@@ -201,7 +201,7 @@ def features(
         if missing.any():
             raise FeatureSetError(
                 f"{spec.name}: {int(missing.sum())} of {n} entries of one rig have no heading numbers (a library "
-                "indexed before fmdistance kept them): index the library again with --rebuild"
+                "indexed before fmdistance kept them): index the library again with rebuild=True"
             )
         root = root_block(heading, spec.log)
     if p.pose_set:

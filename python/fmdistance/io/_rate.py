@@ -58,7 +58,7 @@ def check_frame_time(header: dict, path) -> None:
     if not MIN_FRAME_TIME <= t <= MAX_FRAME_TIME:
         raise NumberError(
             f"Frame Time {header['frame_time_text']} s (a rate of {1.0 / t:.3e} fps) is outside "
-            f"{MIN_FRAME_TIME:g} to {MAX_FRAME_TIME:g} s: the file's rate cannot be right; give the rate (--fps)",
+            f"{MIN_FRAME_TIME:g} to {MAX_FRAME_TIME:g} s: the file's rate cannot be right; give the rate (fps=)",
             path=path,
             line=header.get("header_lines"),
             column=header.get("frame_time_column"),

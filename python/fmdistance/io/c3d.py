@@ -379,7 +379,7 @@ def read_c3d(path: str | os.PathLike, fps: float | None = None, *, skip_frames: 
     elif file_fps > 0 and np.isfinite(file_fps):
         rate, source = file_fps, "file"
     else:
-        raise MotionFileError("the file gives no frame rate (POINT:RATE); give one with fps= (--fps)", path=path)
+        raise MotionFileError("the file gives no frame rate (POINT:RATE); give one with fps=", path=path)
 
     data = xyz[:, keep, :] * UNITS[unit]
     gone = np.all(data == 0.0, axis=2) | ~np.isfinite(data).all(axis=2)  # (frames, markers)

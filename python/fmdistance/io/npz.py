@@ -281,8 +281,8 @@ def _frame_rate(z, files, fps, path) -> tuple[float, str, str | None, list[str]]
         return fps, "argument", None, notes
     if not found:
         raise MotionFileError(
-            f"no frame rate: the file has neither {' nor '.join(repr(k) for k in FPS_KEYS)}; give one with fps= "
-            "(--fps on the command line)",
+            f"no frame rate: the file has neither {' nor '.join(repr(k) for k in FPS_KEYS)}; give one with "
+            "fps=",
             path=path,
         )
     return found[0][1], "file", found[0][0], notes

@@ -68,7 +68,7 @@ def _client(scheduler: str, n_workers: int | None):
         from distributed import Client, LocalCluster
     except ImportError:
         raise FMDistanceError(
-            "--dask-scheduler needs Dask: pip install 'fmdistance[dask]' (dask[distributed])"
+            "dask_scheduler= needs Dask: pip install 'fmdistance[dask]' (dask[distributed])"
         ) from None
     if scheduler == LOCAL:
         n = n_workers or 2

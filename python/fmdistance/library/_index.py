@@ -741,8 +741,8 @@ def load_previous(out: Path, *, rebuild: bool = False) -> PreviousLibrary:
     except FMDistanceError as e:
         if rebuild:
             return PreviousLibrary(ignored=True)
-        raise FMDistanceError(f"{e}. To index into {out} anyway, replacing it, run again with --rebuild "
-                              "(index_library(..., rebuild=True))") from None
+        raise FMDistanceError(f"{e}. To index into {out} anyway, replacing it, run again with "
+                              "rebuild=True") from None
     try:
         racy_after = out.stat().st_mtime_ns - int(RACY_SECONDS * 1e9)
     except OSError:
@@ -947,7 +947,7 @@ def check_removals(previous: PreviousLibrary, removed: list[str], roots: list[st
     raise RemovalRefusedError(
         f"refusing to remove {len(removed)} of the {len(previous.rows)} entries of the library "
         f"(" + "; ".join(why) + "). Nothing was written; the library is as it was. If the files are "
-        "meant to be gone, rerun with --prune (prune=True) to remove their entries"
+        "meant to be gone, rerun with prune=True to remove their entries"
     )
 
 

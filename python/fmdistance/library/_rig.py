@@ -62,6 +62,6 @@ def add_rig_columns(
                 f"place: {', '.join(unplaced)}"
             )
             if unmapped == "error":
-                raise FMDistanceError(msg + "; map them with --body-map FILE (joint,canonical) or use --unmapped drop")
+                raise FMDistanceError(msg + "; map them with body_map=FILE (joint,canonical) or use unmapped='drop'")
             notes.append(msg + " (left out of body-part sets)")
     return notes

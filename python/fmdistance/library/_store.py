@@ -310,7 +310,7 @@ def read_library_file(
         if "thrift" in str(e).lower() or "size limit" in str(e).lower():
             hint = (
                 " (its metadata is too large to read: a library written by fmdistance before format version 2 "
-                "with very many or very large skeletons; rebuild it with --rebuild)"
+                "with very many or very large skeletons; rebuild it with rebuild=True)"
             )
         raise FMDistanceError(
             f"{p} is not a readable fmdistance library (not Parquet, or damaged): {e}{hint}"

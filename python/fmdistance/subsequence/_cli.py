@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .._argtypes import add_rig_args, non_negative_int, positive_float, positive_int, rig_options
+from .._argtypes import add_rig_args, as_flags, non_negative_int, positive_float, positive_int, rig_options
 from ..library._windows import DEFAULT_HOP
 
 __all__ = ["add_parsers", "add_window_options", "window_options"]
@@ -186,7 +186,7 @@ def _read(args) -> dict:
 
 def _notes(notes, fmt: str, out) -> None:
     for n in notes:
-        print(f"note: {n}", file=out if fmt == "table" else sys.stderr)
+        print(f"note: {as_flags(n)}", file=out if fmt == "table" else sys.stderr)
 
 
 def cmd_find(args, out) -> int:

@@ -507,7 +507,7 @@ class WindowSearch:
                 n_excluded = int(hit.sum())
                 d2[hit] = np.inf
             if not np.isfinite(d2).any():
-                raise FMDistanceError(f"{q.what}: no other window to compare it with (keep_self=True, --keep-self, "
+                raise FMDistanceError(f"{q.what}: no other window to compare it with (keep_self=True "
                                       "keeps its own take's)")  # fmt: skip
         refine = self.refine if refine is None else refine
         want = int(k) * (2 if refine else 1)  # refined hits may grow into one another: some spare
