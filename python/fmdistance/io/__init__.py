@@ -112,19 +112,9 @@ def read(
     fmt = (format or detect_format(path)).lower()
     if not isinstance(skip_frames, int) or skip_frames < 0:
         raise MotionFileError(f"skip_frames must be a whole number >= 0, got {skip_frames!r}", path=path)
-    if fmt == "bvh":
-        m = read_bvh(path, fps, skip_frames=skip_frames)
-    elif fmt == "amc":
-        m = read_amc(path, fps, asf=asf, skip_frames=skip_frames)
-    elif fmt == "npz":
-        m = read_npz(path, fps, skip_frames=skip_frames)
-    elif fmt == "c3d":
-        m = read_c3d(path, fps, skip_frames=skip_frames)
-    elif _formats.by_name(fmt) is not None:
-        m = _formats.by_name(fmt).read(path, fps, skip_frames=skip_frames)  # type: ignore[union-attr]
-    else:
-        m = None
-    if m is not None:
+    f = _formats.by_name(fmt)  # the registry: each format's reader and what it takes
+    if f is not None:
+        m = f.read(path, fps, skip_frames=skip_frames, **({"asf": asf} if f.skeleton_file else {}))
         from .fbx import split_take
 
         m.compression = _open.compression_of(split_take(path)[0])

@@ -70,6 +70,8 @@ class Format:
     own_up: bool = False
     #: The optional extra its reader needs (``pip install fmdistance[extra]``), if any.
     extra: str | None = None
+    #: The reader takes a skeleton file beside the motion (``asf=`` for AMC).
+    skeleton_file: bool = False
 
     def read(self, path, fps=None, **options):
         """Reads ``path`` with this format's reader."""
@@ -85,7 +87,7 @@ FORMATS: tuple[Format, ...] = (
     Format(
         "amc", (".amc",), "ASF/AMC (Acclaim, CMU)",
         "the ASF's bones, axes and DOF; the AMC's frames (120 fps assumed)", ".amc:read_amc", _amc,
-        streams=True, own_rate=False,
+        streams=True, own_rate=False, skeleton_file=True,
     ),
     Format(
         "npz", (".npz",), "AMASS / SMPL .npz",

@@ -1,0 +1,34 @@
+"""The house rules that a test can check: the format registry is complete and is what ``read`` uses."""
+
+from __future__ import annotations
+
+import importlib
+
+import pytest
+from fmdistance import io
+from fmdistance.datasets import synthetic
+from fmdistance.errors import UnsupportedFormatError
+from fmdistance.io import _formats
+from fmdistance.io.writers import write_bvh
+
+
+def test_every_registered_format_names_a_reader_and_is_sniffed() -> None:
+    assert set(_formats._SNIFF_ORDER) == set(_formats.names()) == set(io.FORMATS)
+    for f in _formats.FORMATS:
+        module, _, fn = f.reader.partition(":")
+        reader = getattr(importlib.import_module(module, "fmdistance.io"), fn)
+        assert callable(reader) and getattr(io, fn) is reader  # the readers' public functions, re-exported
+        assert all(e.startswith(".") and e == e.lower() for e in f.extensions)
+        assert all(_formats.by_extension(e) is f for e in f.extensions)
+    assert [f.name for f in _formats.FORMATS if f.skeleton_file] == ["amc"]
+
+
+@pytest.mark.parametrize("name", ["BVH", "bvh"])
+def test_read_goes_through_the_registry(tmp_path, name) -> None:
+    m = synthetic.make_motion("walk", seed=1, seconds=1.0)
+    path = tmp_path / "walk.take"  # an extension the registry does not know: the format is given
+    write_bvh(path, m)
+    got = io.read(path, format=name)
+    assert got.format == "bvh" and got.n_frames == m.n_frames and got.n_channels == m.n_channels
+    with pytest.raises(UnsupportedFormatError, match="unknown format 'nope'"):
+        io.read(path, format="nope")
