@@ -40,7 +40,7 @@ _LAZY = {
 
 def open_library(path):
     """Opens a library file made by ``fmdistance index`` (see :class:`fmdistance.library.Library`)."""
-    from .library import Library
+    from .library import Library  # lazy: loads pyarrow
 
     return Library.open(path)
 

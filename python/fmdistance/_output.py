@@ -38,7 +38,7 @@ def json_records(df: pd.DataFrame) -> list[dict]:
 
 
 def _for_people(df: pd.DataFrame) -> pd.DataFrame:
-    from .table import UNLABELLED, has_label
+    from .table import UNLABELLED, has_label  # lazy: loads pandas, pyarrow
 
     out = df.copy()
     for c in LABEL_COLUMNS:

@@ -46,8 +46,14 @@ def choose(table, args, *, body_map=None) -> tuple[object, str, list[str]]:
     Raises :class:`~fmdistance.FMDistanceError` in the words of the command line where the set
     cannot compare the entries: a per-channel set on several rigs, or a set that compares humans on
     a library without one."""
-    from .features import FeatureSetError, default_feature_set, default_note, parse_feature_set, select_entries
-    from .search import select_skeleton
+    from .features import (  # lazy: loads pandas, pyarrow
+        FeatureSetError,
+        default_feature_set,
+        default_note,
+        parse_feature_set,
+        select_entries,
+    )
+    from .search import select_skeleton  # lazy: loads pandas, pyarrow
 
     skeleton = getattr(args, "skeleton", None)
     if skeleton:

@@ -64,6 +64,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import FMDistanceError
+from .io._frames import read_frames
 from .motion import Motion, Skeleton
 
 __all__ = [
@@ -578,8 +579,6 @@ def glitches_of(
     MotionFileError
         When the file cannot be read (any more).
     """
-    from .io._frames import read_frames
-
     data = read_frames(path, profile.skeleton, asf=asf, format=format)
     skip = int(profile.skipped_frames)
     m = Motion(channels=data[skip:], skeleton=profile.skeleton, fps=profile.fps, fps_source=profile.fps_source,

@@ -19,8 +19,14 @@ from .._argtypes import add_rig_args, as_flags, rig_options
 from .._argtypes import non_negative_int as _non_negative_int
 from .._argtypes import positive_float as _positive_float
 from .._argtypes import positive_int as _positive_int
+from .._outpath import output_file, output_folder
 from .._output import json_records, print_frame
+from .._progress import StageProgress
 from .._selection import FEATURE_SET_DEFAULT_HELP, add_skeleton_arg, choose
+from ..features import FEATURE_SETS, PLUS_SETS, select_entries
+from ..glitch import glitches_of
+from . import TABLE_CAPTIONS, build_report, outliers, sweep, sweep_figures
+from ._paper import paper_caveat
 
 __all__ = ["add_parsers", "cmd_sweep", "cmd_outliers", "cmd_report", "cmd_energy"]
 
@@ -41,16 +47,13 @@ def _say(args):
     """The rich display of what is being computed (on a terminal, unless --no-progress)."""
     import sys
 
-    from .._progress import StageProgress
-
     return StageProgress(enabled=not getattr(args, "no_progress", False) and sys.stderr.isatty())
 
 
 def _unlabelled_note(table, what: str, out, feature_set: str | None = None, body_map=None) -> None:
     """How many unlabelled entries ``what`` leaves out, counted among the entries the feature set
     compares (``evaluate`` counts the same way)."""
-    from ..features import select_entries
-    from ..table import UNLABELLED
+    from ..table import UNLABELLED  # lazy: loads pyarrow
 
     if feature_set is not None:
         table = select_entries(table, feature_set, body_map=body_map)[0]
@@ -62,7 +65,7 @@ def _unlabelled_note(table, what: str, out, feature_set: str | None = None, body
 def _selected(args, out):
     """The library's table after ``--skeleton``, the feature set (``-f`` or the default), the rig options;
     prints what the default chose."""
-    from ..library import Library
+    from ..library import Library  # lazy: loads pyarrow
 
     lib = Library.open(args.library)
     body_map, unmapped = rig_options(args, lib.settings)
@@ -74,8 +77,6 @@ def _selected(args, out):
 
 def add_parsers(subparsers) -> None:
     """Adds the ``sweep``, ``outliers``, ``report`` and ``energy`` commands to an argparse sub-parser set."""
-    from ..features import FEATURE_SETS, PLUS_SETS
-
     p = subparsers.add_parser(
         "sweep", help="leave-one-out 1-NN error of all 114 feature sets (the paper's Tables 1-4) beside the paper's, "
         "and of the plus sets (not in the paper)"
@@ -143,15 +144,13 @@ def add_parsers(subparsers) -> None:
 
 
 def cmd_sweep(args, out) -> int:
-    from ..library import Library
-    from . import TABLE_CAPTIONS, sweep, sweep_figures
-    from ._paper import paper_caveat
+    from ..library import Library  # lazy: loads pyarrow
 
     lib = Library.open(args.library)
     body_map, unmapped = rig_options(args, lib.settings)
     table = lib.table()
     if args.skeleton:
-        from ..search import select_skeleton
+        from ..search import select_skeleton  # lazy: loads pyarrow
 
         table = select_skeleton(table, args.skeleton)
     if args.output == "table":
@@ -207,8 +206,6 @@ def _stderr():
 
 
 def cmd_outliers(args, out) -> int:
-    from . import outliers
-
     table, feature_set, body_map, unmapped = _selected(args, out)
     top = outliers(table, args.n, feature_set=feature_set, k=args.k, glitch=args.glitch, body_map=body_map,
                    unmapped=unmapped)  # fmt: skip
@@ -227,9 +224,6 @@ def cmd_outliers(args, out) -> int:
 
 
 def cmd_report(args, out) -> int:
-    from .._outpath import output_folder
-    from . import build_report
-
     output_folder(args.output, "report folder")  # before anything is read or locked
     table, feature_set, body_map, unmapped = _selected(args, out)
     title = args.title or f"FMDistance analysis of {Path(args.library).name}"
@@ -245,7 +239,6 @@ def cmd_report(args, out) -> int:
 
 def cmd_energy(args, out) -> int:
     from .. import profile
-    from ..glitch import glitches_of
     from . import (
         channel_peaks,
         energy_curves,
@@ -257,8 +250,6 @@ def cmd_energy(args, out) -> int:
     )
 
     if args.output:
-        from .._outpath import output_file
-
         output_file(args.output, "figure", "energy.png")  # before the work, not after it
     # per-frame energies with the paper's 5-frame filter (Figure 8): its spike rule reads the filter's edges
     p = profile(args.file, fps=args.fps, skip_frames=args.skip_frames, curves=True,

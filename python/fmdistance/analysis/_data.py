@@ -19,6 +19,7 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
+from ..search import MotionSearch
 from ..table import UNLABELLED, ProfileTable, has_label
 from ._paper import PAPER_ERRORS
 from ._sweep import SweepResult
@@ -233,8 +234,6 @@ def map_data(
     >>> m.columns.tolist(), int(m["outlier"].sum())
     (['name', 'label', 'e_all', 'r_u/l', 'r_l/t', 'outlier', 'outlier_rank', 'path', 'entry'], 1)
     """
-    from ..search import MotionSearch
-
     search = MotionSearch(feature_set=feature_set, pca=3 if pca else None, body_map=body_map, unmapped=unmapped)
     search.fit(table)
     table = search.table_

@@ -126,12 +126,12 @@ def demo(
     (24, 24, 'run')
     """
     from ..datasets import synthetic
-    from ..errors import FMDistanceError
-    from ..evaluation import leave_one_out
-    from ..io.writers import atomic_write
-    from ..library import Library, index_library
-    from ..profile import profile
-    from ..search import MotionSearch
+    from ..errors import FMDistanceError  # lazy: loads email, http, urllib
+    from ..evaluation import leave_one_out  # lazy: loads email, http, urllib
+    from ..io.writers import atomic_write  # lazy: loads email, http, urllib
+    from ..library import Library, index_library  # lazy: loads pyarrow
+    from ..profile import profile  # lazy: loads pyarrow
+    from ..search import MotionSearch  # lazy: loads pyarrow
 
     if isinstance(per_class, bool) or not isinstance(per_class, int) or per_class < 1:
         raise FMDistanceError(f"per_class must be a whole number >= 1, got {per_class!r}")

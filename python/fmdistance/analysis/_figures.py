@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import pandas as pd
 
+from ._data import UNLABELLED, axis_note, short_name
 from ._io import atomic_write_bytes
 from ._paper import PAPER_3PCA_ERROR, PAPER_N, PAPER_PCA_PRESERVED
 
@@ -51,8 +52,6 @@ def _zero_floor(ax) -> None:
 
 
 def _legend_order(labels) -> list[str]:
-    from ._data import UNLABELLED
-
     names = set(labels)
     return sorted(names - {UNLABELLED}) + ([UNLABELLED] if UNLABELLED in names else [])
 
@@ -66,8 +65,6 @@ def label_colours(labels: Sequence[str]) -> dict[str, str]:
     """
     from matplotlib import colormaps
     from matplotlib.colors import to_hex
-
-    from ._data import UNLABELLED
 
     names = sorted({str(x) for x in labels if str(x) != UNLABELLED})
     if len(names) <= 9:
@@ -315,8 +312,6 @@ def plot_pca_curve(
 def _outlier_key(df: pd.DataFrame) -> list[str]:
     """"rank  name (label)" of each marked take, in rank order (the numbers drawn beside the points);
     an unlabelled take has its name only."""
-    from ._data import UNLABELLED, short_name
-
     out = df[df["outlier"]]
     if "outlier_rank" in out:
         out = out.sort_values("outlier_rank", kind="stable")
@@ -356,8 +351,6 @@ def plot_map3d(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str | 
     ('e_all', ['1'])
     """
     from matplotlib.lines import Line2D
-
-    from ._data import axis_note
 
     if isinstance(maps, pd.DataFrame):
         maps = {"": maps}

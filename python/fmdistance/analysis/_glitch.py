@@ -19,6 +19,7 @@ import pandas as pd
 
 from ..errors import FMDistanceError, FMDistanceWarning
 from ..glitch import GLITCH_COLUMNS, Glitches, find_glitches
+from ..io import read
 from ..table import ProfileTable
 
 __all__ = ["glitch_scores", "label_spikes", "SPIKE_MARGIN"]
@@ -92,8 +93,6 @@ def glitch_scores(table: ProfileTable) -> pd.DataFrame:
 
 
 def _from_file(row: pd.Series) -> Glitches:
-    from ..io import read
-
     def get(key):
         return _value(row[key]) if key in row.index else None
 

@@ -9,6 +9,8 @@ from pathlib import Path
 import pandas as pd
 
 from ..errors import FMDistanceError
+from ._data import axis_note
+from ._figures import _legend_order, label_colours
 from ._io import save_text
 
 __all__ = ["map_html", "save_map_html", "plotly_js_text", "PLOTLY_JS", "PLOTLY_JS_MODES"]
@@ -72,9 +74,6 @@ def map_html(
     include = _include(plotly_js)
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
-
-    from ._data import axis_note
-    from ._figures import _legend_order, label_colours
 
     if isinstance(maps, pd.DataFrame):
         maps = {"": maps}

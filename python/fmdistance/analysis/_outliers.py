@@ -56,8 +56,9 @@ import pandas as pd
 
 from ..errors import FMDistanceError
 from ..profile import EnergyProfile
-from ..search import nearest
+from ..search import MotionSearch, nearest
 from ..table import ProfileTable
+from ._glitch import glitch_scores
 from ._stats import robust_z
 
 __all__ = ["outlier_scores", "outliers", "energy_spikes", "energy_curves", "top_channels", "frame_numbers"]
@@ -116,8 +117,6 @@ def outlier_scores(
     >>> s.columns.tolist()[:4], sorted(s["rank"]) == list(range(1, 13))
     (['name', 'path', 'entry', 'label'], True)
     """
-    from ..search import MotionSearch
-
     if len(table) < 2:
         raise FMDistanceError("outlier scores need at least 2 entries")
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= k <= len(table) - 1:
@@ -168,8 +167,6 @@ def outlier_scores(
 def _glitch_criterion(table: ProfileTable, glitch, kept=None) -> tuple[np.ndarray, pd.Series]:
     """(glitch score, glitch frames) per entry, NaN / <NA> where not known or not wanted (``kept``: the
     rows of the input table that ``table`` holds, for scores given per input entry)."""
-    from ._glitch import glitch_scores
-
     n = len(table)
     if glitch is True:
         g = glitch_scores(table)

@@ -21,9 +21,22 @@ import pandas as pd
 from .._version import __version__
 from ..errors import FMDistanceError
 from ..features import FEATURE_SETS, PLUS_SETS
+from ..glitch import glitches_of
+from ..profile import profile
 from ..table import ProfileTable
 from ._data import UNLABELLED, channel_peaks, confusion_data, display_labels, log_lin_data, map_data, ranking_data
+from ._figures import (
+    plot_confusion,
+    plot_energy_curves,
+    plot_log_lin,
+    plot_map3d,
+    plot_pca_curve,
+    plot_ranking,
+    save_png,
+    write_png,
+)
 from ._glitch import label_spikes
+from ._interactive import PLOTLY_JS, PLOTLY_JS_MODES, map_html, plotly_js_text
 from ._io import save_text
 from ._outliers import energy_curves, energy_spikes, outlier_scores, top_channels
 from ._paper import PAPER_BEST, PAPER_CLASSES, PAPER_N, paper_caveat
@@ -129,8 +142,6 @@ def _html_table(df: pd.DataFrame, formats: Mapping[str, str] | None = None, *, i
 
 
 def _png_bytes(fig) -> bytes:
-    from ._figures import write_png
-
     buf = io.BytesIO()
     write_png(fig, buf, dpi=110)  # labels drawn as plain text ('$' is not math)
     return buf.getvalue()
@@ -255,8 +266,6 @@ def sweep_figures(result: SweepResult, folder: str | os.PathLike, *, label: str 
     >>> [p.name for p in sweep_figures(r, tempfile.mkdtemp())]
     ['ranking.png', 'log_lin.png']
     """
-    from ._figures import plot_log_lin, plot_ranking, save_png
-
     folder = Path(folder)
     label = label or f"this library ({result.n} takes)"
     return [
@@ -266,8 +275,6 @@ def sweep_figures(result: SweepResult, folder: str | os.PathLike, *, label: str 
 
 
 def _profile_of_entry(table: ProfileTable, i: int):
-    from ..profile import profile
-
     meta = table.meta.iloc[i]
     path = meta.get("path")
     if not isinstance(path, str) or not Path(path).is_file():
@@ -288,8 +295,6 @@ def _profile_of_entry(table: ProfileTable, i: int):
 
 def _glitches_of_entry(table: ProfileTable, i: int, p):
     """The glitches of entry ``i`` (profiled as ``p``), or None when its file cannot be read again."""
-    from ..glitch import glitches_of
-
     meta = table.meta.iloc[i]
     asf = meta.get("asf") if isinstance(meta.get("asf"), str) else None
     try:
@@ -374,8 +379,6 @@ def report_intro(table: ProfileTable, result: SweepResult | None = None) -> list
 def sweep_part(result: SweepResult) -> ReportPart:
     """The sweep in the layout of the paper's Tables 1-4 beside its numbers, the ranking curve (Figure 4)
     and the log-vs-linear scatter (Figure 5); ``sweep.csv``."""
-    from ._figures import plot_log_lin, plot_ranking
-
     part = ReportPart()
     caveat = paper_caveat(result.n, len(result.classes))
     sec = part.section("Classification error of every feature set (paper Tables 1-4)")
@@ -417,8 +420,6 @@ def sweep_part(result: SweepResult) -> ReportPart:
 
 def confusion_part(result: SweepResult, feature_set: str) -> ReportPart:
     """The confusion matrix (Figure 6), per-class recall and the misclassified takes of one feature set."""
-    from ._figures import plot_confusion
-
     part = ReportPart()
     sec = part.section(f"Confusion matrix of {feature_set} (paper Figure 6)")
     loo = result.result(feature_set)
@@ -466,8 +467,6 @@ def pca_part(
     unmapped: str = "drop",
 ) -> ReportPart:
     """Leave-one-out error against retained principal components (Figure 7); ``pca.csv`` has every row."""
-    from ._figures import plot_pca_curve
-
     part = ReportPart()
     sec = part.section(f"Error against retained principal components of {feature_set} (paper Figure 7)")
     curve = pca_curve(table, feature_set, max_components, body_map=body_map, unmapped=unmapped,
@@ -552,9 +551,6 @@ def map_part(
     """The 3-D maps (Figure 1) of 3-LOG-est-nqua-norm and of the first 3 principal components of
     ``feature_set``, outliers marked: ``map3d.png`` and the interactive ``map3d.html`` (its plotly.js as
     ``plotly_js`` says: :func:`~fmdistance.analysis.map_html`; ``dir`` writes ``plotly.min.js`` beside)."""
-    from ._figures import plot_map3d
-    from ._interactive import PLOTLY_JS, map_html, plotly_js_text
-
     part = ReportPart()
     maps: dict[str, pd.DataFrame] = {}
     for panel, fs, pca in (
@@ -583,8 +579,6 @@ def energy_part(
     """Energy against time (Figure 8) of one take (a row of ``table``, or a name), with its total-energy
     spikes and tallest channel peaks; a note instead when its file cannot be read. ``shown``: how the
     report names it (default: the name)."""
-    from ._figures import plot_energy_curves
-
     part = ReportPart()
     if isinstance(name, int | np.integer):
         hits = np.array([int(name)]) if 0 <= int(name) < len(table) else np.zeros(0, dtype=int)
@@ -759,8 +753,6 @@ def build_report(
     >>> page.name, sorted(p.name for p in page.parent.glob("*.md"))
     ('report.html', ['report.md'])
     """
-    from ._interactive import PLOTLY_JS_MODES
-
     say = progress or _quiet
     if plotly_js not in PLOTLY_JS_MODES:
         raise FMDistanceError(f"plotly_js must be one of {', '.join(PLOTLY_JS_MODES)}; got {plotly_js!r}")

@@ -13,8 +13,11 @@ from pathlib import Path
 import pandas as pd
 
 from .._output import short_path
+from .._progress import StageProgress
 from ..errors import FMDistanceError
 from ._paper import PAPER_BEST, PAPER_CLASSES, PAPER_ERRORS, PAPER_N, paper_caveat
+from ._report import ReportPart, build_report
+from ._sweep import sweep
 
 __all__ = ["reproduce", "ReproduceResult", "MISSING_CSV", "locate_cmu_data", "default_outputs"]
 
@@ -202,7 +205,7 @@ def default_outputs(trials: str = "paper226") -> tuple[Path, Path]:
 @functools.cache
 def _paper_classes() -> dict[str, tuple[str, int]]:
     """code -> (name, takes) of the paper's 12 classes, from the shipped list of its 226 trials."""
-    from ..datasets import paper226
+    from ..datasets import paper226  # lazy: loads email, http, urllib
 
     t = paper226()
     return {str(c): (str(g["category_name"].iloc[0]), len(g)) for c, g in t.groupby("category_code", sort=True)}
@@ -210,8 +213,6 @@ def _paper_classes() -> dict[str, tuple[str, int]]:
 
 def _data_part(result: ReproduceResult):
     """The report's first section: what of the paper's data was found, by class, and what is missing."""
-    from ._report import ReportPart
-
     part = ReportPart()
     sec = part.section("The data: what of the paper's trials was found")
     if result.caveat:
@@ -265,11 +266,8 @@ def reproduce(
     progress : bool or callable
         ``True``: progress bars on standard error (download, indexing, sweep, report).
     """
-    from .._progress import StageProgress
-    from ..datasets import prepare_cmu
-    from ..library import Library, index_library
-    from ._report import build_report
-    from ._sweep import sweep
+    from ..datasets import prepare_cmu  # lazy: loads email, http, urllib
+    from ..library import Library, index_library  # lazy: loads pyarrow
 
     data = locate_cmu_data(data)
     default_out, default_library = default_outputs(trials)

@@ -65,6 +65,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .._progress import progress_bar
 from ..errors import FMDistanceError, show_path
 from ..io.writers import atomic_write
 
@@ -401,8 +402,6 @@ class _Bar:
         self.progress = None
         self.received = 0
         if enabled:
-            from .._progress import progress_bar
-
             self.progress = progress_bar("{task.description:<16}", "{task.fields[mb]:.1f} MB")
             self.task = self.progress.add_task("CMU", total=total, mb=0.0)
             self.progress.start()

@@ -14,6 +14,8 @@ import os
 import re
 from pathlib import Path
 
+from ._download import paper226_labels
+
 __all__ = ["label_from_description", "cmu_labels", "cmu_frame_rates"]
 
 # checked in order: the first rule that matches gives the label
@@ -64,8 +66,6 @@ def cmu_labels(index_csv: str | os.PathLike, paper226_csv: str | os.PathLike | N
         if label:
             out[r["trial"]] = label
     if paper226_csv is not None and Path(paper226_csv).exists():
-        from ._download import paper226_labels
-
         out.update(paper226_labels(paper226_csv))
     return out
 

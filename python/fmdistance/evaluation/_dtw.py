@@ -28,7 +28,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import FMDistanceError
+from ..errors import AssumedValueWarning, FMDistanceError
+from ..io import read
+from ..motion import Motion
+from ..profile import EnergyProfile
+from ..rig import root_chain
+from ..search import MotionSearch, nearest
 from ..table import ProfileTable
 from ._loo import LooResult, labelled_table
 from ._protocol import resolve_protocol
@@ -109,8 +114,6 @@ def _moving_decimate(x: np.ndarray, step: float) -> np.ndarray:
 
 def dtw_series(motion, up_axis: str = "y", fps: float = DTW_FPS) -> np.ndarray:
     """The (frames, channels) series the baseline compares, before the library-wide z-normalisation."""
-    from ..rig import root_chain
-
     skel = motion.skeleton
     chain = root_chain(skel)
     root = set(chain.names)
@@ -134,9 +137,6 @@ def dtw_series(motion, up_axis: str = "y", fps: float = DTW_FPS) -> np.ndarray:
 
 def _series_of_row(meta, i: int) -> np.ndarray:
     """The :func:`dtw_series` of entry ``i`` of a library table, its file read again."""
-    from ..errors import AssumedValueWarning
-    from ..io import read
-
     path = meta["path"].iloc[i] if "path" in meta else None
     if path is None or (isinstance(path, float) and np.isnan(path)):
         raise FMDistanceError(f"the DTW baseline re-reads the files; entry {meta['name'].iloc[i]!r} has no path")
@@ -287,9 +287,6 @@ def rerank_dtw(result, table: ProfileTable, query, *, k: int | None = None):
         The shortlist sorted by ``dtw`` (its DTW distance, added as a column; ``rank`` renumbered), with
         ``attrs["dtw_ms"]``: the milliseconds the re-rank took (reading the files and the distances).
     """
-    from ..motion import Motion
-    from ..profile import EnergyProfile
-
     t0 = time.perf_counter()
     if isinstance(query, np.ndarray):
         q = np.asarray(query, dtype=float)
@@ -300,7 +297,6 @@ def rerank_dtw(result, table: ProfileTable, query, *, k: int | None = None):
     elif isinstance(query, EnergyProfile):
         if query.path is None:
             raise FMDistanceError("the DTW re-rank reads the query's frames: give the Motion, or a profile of a file")
-        from ..io import read
 
         m = read(query.path, fps=query.fps, skip_frames=query.skipped_frames)
         q = dtw_series(m, query.up_axis)
@@ -382,8 +378,6 @@ def rerank_leave_one_out(
     nearest entries under ``feature_set`` (those the protocol allows), then the nearest of them by DTW
     (:func:`dtw_to`: channels z-normalised over the query and its shortlist). ``series``: the labelled
     entries' :func:`dtw_series`, already read."""
-    from ..search import MotionSearch, nearest
-
     sub = labelled_table(table, "the DTW re-rank")
     search = MotionSearch(feature_set=feature_set, body_map=body_map, unmapped=unmapped).fit(sub)
     if len(search.table_) != len(sub):

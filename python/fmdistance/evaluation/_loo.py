@@ -181,8 +181,8 @@ def leave_one_out(
     neighbours only from entries of another session (exclude same session); metric fitted leave-one-session-out \
 (the query's session never in the fit)
     """
-    from ..features._metric import check_metric
-    from ..search import MotionSearch
+    from ..features._metric import check_metric  # lazy: 11 more modules at import
+    from ..search import MotionSearch  # lazy: 11 more modules at import
 
     metric = check_metric(metric)
     sub = labelled_table(table)
@@ -210,7 +210,7 @@ def masked_nearest(Z: np.ndarray, queries: np.ndarray, exclude: np.ndarray) -> t
     """Nearest row of ``Z`` for each of the rows ``queries`` of ``Z``, leaving out the rows ``j`` with
     ``exclude[j] == exclude[query]`` (the query itself among them): (index, distance), -1 / inf where
     none is left. Ties go to the lower index."""
-    from ..search._knn import pairwise_sq_distances
+    from ..search._knn import pairwise_sq_distances  # lazy: 11 more modules at import
 
     idx = np.full(len(queries), -1, dtype=np.int64)
     dist = np.full(len(queries), np.inf)
@@ -266,7 +266,7 @@ def query_ms(
     at index time, as a search's are). What ``evaluate`` prints beside the DTW baseline's time."""
     import time
 
-    from ..search import MotionSearch
+    from ..search import MotionSearch  # lazy: 11 more modules at import
 
     sub = labelled_table(table)
     s = MotionSearch(feature_set=feature_set, body_map=body_map, unmapped=unmapped, metric=metric).fit(sub)

@@ -96,7 +96,7 @@ __all__ = [
 
 def __getattr__(name: str):
     if name == "FMDistance":  # scikit-learn takes a while to import: only when the transformer is used
-        from ._transformer import FMDistance
+        from ._transformer import FMDistance  # lazy: loads scipy, sklearn
 
         return FMDistance
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

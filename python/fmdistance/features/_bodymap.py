@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Literal
 
-from ..motion import Skeleton
+from ..motion import Joint, Skeleton
 from ..rig import CMU_JOINTS, CMU_ROTATING_JOINTS, JointOverride, RigMap, canonical_class, map_rig, tree_order
 from ..rig._mapfile import MappingFileError, MappingRow, mapping_row, read_mapping_file
 from ..rig._names import ARM_PARTS, LEG_PARTS
@@ -312,8 +312,6 @@ def placement_for_names(names: list[str], parents: list[int | None] | None = Non
     >>> bm["LeftUpLeg"].canonical, bm["LeftLeg"].canonical, bm.unplaced
     ('lfemur', 'ltibia', ('Wing',))
     """
-    from ..motion import Joint
-
     if parents is None:
         parents = [None] + list(range(len(names) - 1))
     joints = tuple(Joint(n, p, (0.0, 0.0, 0.0)) for n, p in zip(names, parents, strict=True))

@@ -9,6 +9,8 @@ from pathlib import Path
 
 from .._argtypes import add_rig_args, as_flags, rig_options
 from .._selection import add_skeleton_arg, choose
+from ._compute import select_entries
+from ._saved import fit_metric
 
 __all__ = ["add_fit_metric_parser", "cmd_fit_metric"]
 
@@ -31,9 +33,7 @@ def add_fit_metric_parser(sub) -> None:
 
 
 def cmd_fit_metric(args, out) -> int:
-    from ..library import Library
-    from ._compute import select_entries
-    from ._saved import fit_metric
+    from ..library import Library  # lazy: loads pyarrow
 
     lib = Library.open(args.library)
     body_map, unmapped = rig_options(args, lib.settings)

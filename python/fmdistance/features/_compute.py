@@ -90,6 +90,7 @@ import numpy as np
 from ..errors import FMDistanceWarning
 from ..motion import Skeleton
 from ..profile import EnergyProfile
+from ..rig import root_chain
 from ..table import ProfileTable
 from . import _plus
 from ._bodymap import CMU_JOINTS, CMU_ROTATING_JOINTS, BodyMap, Overrides, _cached, resolve_overrides
@@ -203,7 +204,6 @@ def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unm
         if layout.mode != "canonical":
             return _plus.plan(skeleton, rot_cols, _Plan, spec)
         bm = _cached(skeleton, overrides)
-        from ..rig import root_chain
 
         chain = set(root_chain(skeleton).names)
         unplaced = [j for j in _rotating_joints(skeleton) if j not in bm.placements and j not in bm.ignored

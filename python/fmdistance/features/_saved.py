@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .._version import __version__
 from ..errors import FMDistanceError
 from ..table import ProfileTable
-from ._compute import Layout, _check_unmapped, _compute, as_table
+from ._compute import Layout, _check_unmapped, _compute, as_table, select_entries
 from ._metric import LinearMetric
 from ._names import parse_feature_set
 
@@ -117,8 +118,6 @@ class SavedMetric:
 
     # ------------------------------------------------------------------ file
     def to_dict(self) -> dict:
-        from .._version import __version__
-
         t = self.transformer
         m: LinearMetric = t.metric_  # type: ignore[attr-defined]
         lay: Layout = t.layout_  # type: ignore[attr-defined]
@@ -148,7 +147,7 @@ class SavedMetric:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Writes the metric atomically (JSON) and returns the path."""
-        from ..io.writers import atomic_write
+        from ..io.writers import atomic_write  # lazy: loads scipy, sklearn
 
         target = Path(path)
         try:
@@ -162,7 +161,7 @@ class SavedMetric:
     @classmethod
     def load(cls, path: str | os.PathLike) -> SavedMetric:
         """Reads a file written by :meth:`save` (``fmdistance fit-metric``)."""
-        from ._transformer import FMDistance
+        from ._transformer import FMDistance  # lazy: loads scipy, sklearn
 
         p = Path(path)
         try:
@@ -215,8 +214,7 @@ def fit_metric(
     >>> m.transformer.metric_.components.shape, m.n_entries
     ((61, 2), 12)
     """
-    from ._compute import select_entries
-    from ._transformer import FMDistance
+    from ._transformer import FMDistance  # lazy: loads scipy, sklearn
 
     sub, _kept, _notes = select_entries(table, feature_set, body_map=body_map)
     t = FMDistance(feature_set=feature_set, body_map=body_map, unmapped=unmapped, metric="lda").fit(sub)

@@ -13,7 +13,7 @@ from .amc import read_amc
 from .asf import AsfSkeleton, read_asf
 from .bvh import read_bvh
 from .c3d import read_c3d
-from .fbx import read_fbx
+from .fbx import read_fbx, split_take
 from .gltf import read_gltf
 from .npz import read_npz
 
@@ -38,7 +38,6 @@ def detect_format(path: str | os.PathLike) -> str:
     name without a ``.gz``/``.bz2``/``.xz`` suffix, or of a ``.zip``'s one member), else from the first
     bytes. A take of a file of several (``walk.fbx#Run``) is of its file's format."""
     p = Path(os.fsdecode(path) if isinstance(path, bytes) else path)
-    from .fbx import split_take
 
     base, take = split_take(p)
     if take is not None:
@@ -115,7 +114,6 @@ def read(
     f = _formats.by_name(fmt)  # the registry: each format's reader and what it takes
     if f is not None:
         m = f.read(path, fps, skip_frames=skip_frames, **({"asf": asf} if f.skeleton_file else {}))
-        from .fbx import split_take
 
         m.compression = _open.compression_of(split_take(path)[0])
         return m

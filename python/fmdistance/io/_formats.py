@@ -13,6 +13,9 @@ import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from .fbx import is_fbx
+from .gltf import is_gltf
+
 __all__ = ["Format", "FORMATS", "by_name", "by_extension", "sniff", "extensions", "names", "help_text"]
 
 
@@ -33,14 +36,10 @@ def _amc(head: bytes, text: bytes) -> bool:
 
 
 def _fbx(head: bytes, text: bytes) -> bool:
-    from .fbx import is_fbx
-
     return is_fbx(head)
 
 
 def _gltf(head: bytes, text: bytes) -> bool:
-    from .gltf import is_gltf
-
     return is_gltf(head)
 
 

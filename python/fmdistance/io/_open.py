@@ -22,6 +22,7 @@ from typing import IO
 
 from ..errors import MotionFileError, MotionFileNotFoundError, UnsupportedFormatError
 from ._files import open_regular
+from ._limits import read_limited
 
 __all__ = ["COMPRESSIONS", "compression_of", "inner_name", "open_binary", "source", "read_head", "read_bytes"]
 
@@ -169,8 +170,6 @@ def read_head(path: str | os.PathLike, n: int = 256) -> bytes:
 def read_bytes(path: str | os.PathLike) -> bytes:
     """All decompressed bytes (for formats that need the whole file, such as ``.npz`` inside a ``.gz``),
     refused once over :func:`~fmdistance.io.max_array_bytes` (a compressed bomb)."""
-    from ._limits import read_limited
-
     with open_binary(path) as f:
         return read_limited(f, path)
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from .. import _core
+from ..errors import FMDistanceError, NumberError
+
 #: Frame rate assumed when a file carries none (AMC) and none is given: CMU's usual rate.
 DEFAULT_FPS = 120.0
 #: A BVH ``Frame Time`` outside these seconds is refused (unless a rate is given), as is a rate
@@ -27,14 +30,10 @@ def fps_from_frame_time(frame_time: float) -> tuple[float, bool]:
     >>> round(fps_from_frame_time(1 / 29.97)[0], 2)
     29.97
     """
-    from .. import _core
-
     return _core.fps_from_frame_time(float(frame_time))
 
 
 def check_fps(fps: float | None, path) -> float | None:
-    from ..errors import FMDistanceError
-
     if fps is None:
         return None
     try:
@@ -52,8 +51,6 @@ def check_fps(fps: float | None, path) -> float | None:
 
 def check_frame_time(header: dict, path) -> None:
     """Refuses a BVH ``Frame Time`` outside :data:`MIN_FRAME_TIME` to :data:`MAX_FRAME_TIME`, naming its line."""
-    from ..errors import NumberError
-
     t = float(header["frame_time"])
     if not MIN_FRAME_TIME <= t <= MAX_FRAME_TIME:
         raise NumberError(

@@ -15,13 +15,16 @@ from pathlib import Path
 from ..errors import (
     EmptyFileError,
     EncodingError,
+    FMDistanceWarning,
     FormatSyntaxError,
     MotionFileError,
     NonFiniteError,
     NumberError,
+    show_path,
 )
 from ..motion import Channel, Joint, Skeleton
 from ._files import MAX_ASF_BYTES, MAX_NAME_CHARS, MAX_VALUE, read_regular
+from ._open import compression_of, read_bytes
 
 __all__ = ["AsfSkeleton", "read_asf", "parse_asf"]
 
@@ -118,7 +121,6 @@ def read_asf(path: str | os.PathLike) -> AsfSkeleton:
     """Reads an ASF file."""
     if isinstance(path, bytes):
         path = os.fsdecode(path)
-    from ._open import compression_of, read_bytes
 
     if compression_of(path) is not None:
         return parse_asf(read_bytes(path), path=path)
@@ -225,8 +227,6 @@ def parse_asf(data: bytes | str, *, path=None) -> AsfSkeleton:
     unknown = sorted({k for b in bones for k in b.unknown})
     if unknown:  # once per file, not per bone
         import warnings
-
-        from ..errors import FMDistanceWarning, show_path
 
         first = min(b.line for b in bones if b.unknown)
         warnings.warn(

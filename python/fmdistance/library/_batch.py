@@ -82,7 +82,7 @@ class _Specs:
     def amc_index(self, skel_asf, up: str) -> tuple[int, Any]:
         key = id(skel_asf)
         if key not in self._amc_ix:
-            from ..glitch import to_radians
+            from ..glitch import to_radians  # lazy: loads pandas, pyarrow
 
             skel = skel_asf.skeleton
             rotation, scale, joints = profile_spec(skel)
@@ -314,7 +314,7 @@ def finish_error(job: dict[str, Any], d: dict[str, Any]) -> BaseException:
 def glitch_entry(p, frames: np.ndarray, explicit_skip: int | None, candidates=None) -> dict[str, Any]:
     """The glitch columns of an entry from the frames the core read (:func:`fmdistance.glitch.glitch_columns`);
     ``candidates``: the tracks the core's cheap pass left (None: all)."""
-    from ..glitch import GLITCH_COLUMNS, find_glitches
+    from ..glitch import GLITCH_COLUMNS, find_glitches  # lazy: loads pandas, pyarrow
 
     if candidates is not None and not candidates[0] and not candidates[1]:
         # the core found every value finite and no track that can hold a glitch: the rule would find
@@ -331,7 +331,7 @@ def glitch_entries(
 ) -> list[dict[str, Any]]:
     """:func:`glitch_entry` of each (profile, frames, steps, explicit skip), the tracks that cannot hold a glitch
     ruled out first by the core on ``threads`` threads (the exact rule then runs on the few left)."""
-    from ..glitch import glitch_spec
+    from ..glitch import glitch_spec  # lazy: loads pandas, pyarrow
 
     specs: list[tuple] = []
     where: dict[int, int] = {}

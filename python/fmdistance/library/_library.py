@@ -266,7 +266,7 @@ class Library:
 
     def profile(self, i: int) -> EnergyProfile:
         """Entry ``i`` as an :class:`~fmdistance.EnergyProfile` (without per-frame curves)."""
-        from ..table import ROOT_COLUMNS
+        from ..table import ROOT_COLUMNS  # lazy: loads pandas, pyarrow
 
         r = self._rows[i]
         if r["status"] != "ok":
@@ -297,7 +297,7 @@ class Library:
         include_failed : bool
             Keep failed entries too (with empty arrays and no skeleton).
         """
-        from ..table import ProfileTable
+        from ..table import ProfileTable  # lazy: loads pandas, pyarrow
 
         e = self.entries
         keep = [i for i, r in enumerate(self._rows) if include_failed or r["status"] == "ok"]
@@ -363,7 +363,7 @@ def _skeleton_entry(skel: Skeleton, known: dict[str, Skeleton]) -> tuple[str, di
 
 def profile_row(p: EnergyProfile, key: str) -> dict[str, Any]:
     """The row fields that come from a profile."""
-    from ..table import heading_column, root_columns
+    from ..table import heading_column, root_columns  # lazy: loads pandas, pyarrow
 
     return {
         "format": p.format,

@@ -11,6 +11,7 @@ from pathlib import Path
 from ..errors import FMDistanceError, show_path
 from ..io import _formats
 from ..io._files import not_regular_reason
+from ..io.npz import is_motion_npz
 from ._store import absolute
 
 __all__ = ["FoundFile", "find_motion_files", "MOTION_SUFFIXES"]
@@ -65,8 +66,6 @@ def _check(path: str, name: str) -> tuple[str | None, str | None]:
             inner = [n for n in _zip_names(path) if _format_of(n)]
             return None, (f"{show_path(path)}: skipped, {getattr(e, 'message', e)}" if inner else None)
     if fmt == "npz":
-        from ..io.npz import is_motion_npz
-
         ok, why = is_motion_npz(path)
         if not ok:
             return None, f"{show_path(path)}: skipped, {why}"

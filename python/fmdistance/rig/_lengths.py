@@ -28,10 +28,11 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..io.cmu import standard_skeleton
 from ..motion import Skeleton
 from ._canonical import STANDARD_LENGTHS, canonical_class
 from ._geometry import tree
-from ._map import RigMap
+from ._map import RigMap, map_rig
 
 __all__ = ["RestPose", "rest_pose", "ZERO_BONE", "body_height"]
 
@@ -172,9 +173,6 @@ def rest_pose(skeleton: Skeleton, rig: RigMap) -> RestPose:
 
 @lru_cache(maxsize=1)
 def _standard_height() -> float:
-    from ..io.cmu import standard_skeleton
-    from ._map import map_rig
-
     skel = standard_skeleton().skeleton
     rp = rest_pose(skel, map_rig(skel))
     pts = np.vstack([rp.positions, *[t.reshape(-1, 3) for t in rp.tips if len(t)]])
@@ -188,8 +186,6 @@ LEG_SHARE_OF_HEIGHT = 0.245 + 0.246
 
 @lru_cache(maxsize=256)
 def _body_height(skeleton: Skeleton) -> float | None:
-    from ._map import map_rig
-
     rig = map_rig(skeleton)
     if not rig.humanoid:
         return None

@@ -116,9 +116,11 @@ def transformer_state(fm) -> tuple[dict, np.ndarray] | None:
 def transformer_from_state(state: dict, arrays: np.ndarray):
     """The :class:`~fmdistance.features.FMDistance` of :func:`transformer_state` (ValueError when the
     two do not fit together)."""
-    from ..features._compute import Layout
-    from ..features._names import parse_feature_set
-    from ..features._transformer import FMDistance
+    from ..features._compute import Layout  # lazy: loads pandas, pyarrow
+    from ..features._names import parse_feature_set  # lazy: loads pandas, pyarrow
+    from ..features._transformer import (
+        FMDistance,  # lazy: loads pandas, pyarrow, scipy, sklearn
+    )
 
     cols = state["columns"]
     if not isinstance(cols, list) or arrays.dtype != np.float64 or arrays.shape != (2, len(cols)):

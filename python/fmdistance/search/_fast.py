@@ -75,7 +75,7 @@ def cached_query(
     else:
         if not os.path.isfile(query):
             return None
-        from ..profile import profile
+        from ..profile import profile  # lazy: loads pandas, pyarrow
 
         q_profile = profile(Path(query), **(profile_options or {}))
         sig = q_profile.skeleton.signature
@@ -125,7 +125,7 @@ def fill_cache(library: str | os.PathLike, lib, table, search, signature: str | 
     """Stores what :func:`cached_query` needs after a full search: the library's entries (``table``:
     its ok entries, ``lib.table()``) and the fitted ``search`` over them (all of them, or those of
     skeleton ``signature``). False when no cache folder could be written (nothing else happens)."""
-    from ..features import parse_feature_set
+    from ..features import parse_feature_set  # lazy: loads pandas, pyarrow
 
     try:
         cache = FeatureCache(library)

@@ -94,8 +94,8 @@ class MotionSearch:
         self.recall = recall
 
     def fit(self, table: ProfileTable) -> MotionSearch:
-        from ..features import FMDistance, SavedMetric, select_entries
-        from ..features._metric import check_metric
+        from ..features import FMDistance, SavedMetric, select_entries  # lazy: loads pandas, pyarrow
+        from ..features._metric import check_metric  # lazy: loads pandas, pyarrow
 
         if len(table) == 0:
             raise FMDistanceError("the library has no entries to search")
@@ -138,7 +138,7 @@ class MotionSearch:
         """The search index over :attr:`features_`, made at the first query: exact up to
         :data:`~fmdistance.search.APPROXIMATE_ABOVE` entries, faiss HNSW above (``exact`` decides)."""
         if getattr(self, "_index", None) is None:
-            from ._ann import build
+            from ._ann import build  # lazy: loads pandas, pyarrow
 
             tune = {"target_recall": float(self.recall)} if self.recall is not None else {}
             self._index = build(self.features_, exact=self.exact, **tune)
@@ -171,7 +171,7 @@ class MotionSearch:
 
     def _other_rig(self, qt: ProfileTable) -> bool:
         """Whether a cross-rig set meets a query of a rig the library does not have."""
-        from ..features import parse_feature_set
+        from ..features import parse_feature_set  # lazy: loads pandas, pyarrow
 
         if not parse_feature_set(self.feature_set_).cross_skeleton:
             return False
@@ -182,12 +182,12 @@ class MotionSearch:
         """The search of this library for queries of the rig of ``qt`` (one the library lacks): its features
         on the canonical joints both rigs have, with the normalisation (and an ``lda`` metric, PCA) fitted
         on the library only, so that no query changes the library's distances. Made once per rig."""
-        from ..features import FMDistance, SavedMetric
-        from ..features._bodymap import resolve_overrides
-        from ..features._compute import _check_unmapped, _compute, normalisation
-        from ..features._metric import check_metric, fit_lda
-        from ..features._plus import scaling as plus_scaling
-        from ..table import has_label
+        from ..features import FMDistance, SavedMetric  # lazy: loads pandas, pyarrow
+        from ..features._bodymap import resolve_overrides  # lazy: loads pandas, pyarrow
+        from ..features._compute import _check_unmapped, _compute, normalisation  # lazy: loads pandas, pyarrow
+        from ..features._metric import check_metric, fit_lda  # lazy: loads pandas, pyarrow
+        from ..features._plus import scaling as plus_scaling  # lazy: loads pandas, pyarrow
+        from ..table import has_label  # lazy: loads pandas, pyarrow
 
         sig = str(qt.meta["skeleton"].iloc[0])
         cache = self.__dict__.setdefault("_across", {})
@@ -255,7 +255,7 @@ class MotionSearch:
             exclude = int(hit[0])
             q = self.features_[exclude : exclude + 1]
         else:
-            from ..table import ProfileTable
+            from ..table import ProfileTable  # lazy: loads pandas, pyarrow
 
             qt = query if isinstance(query, ProfileTable) else ProfileTable.from_profiles([query])
             if len(qt) == 1 and self._other_rig(qt):

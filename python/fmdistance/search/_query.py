@@ -34,7 +34,7 @@ def resolve_query(
             hits = [i for i, q in enumerate(table.meta["path"]) if q is not None and str(Path(q).resolve()) == resolved]
             if hits:
                 return hits[0]
-        from ..features._compute import check_time_bases
+        from ..features._compute import check_time_bases  # lazy: 11 more modules at import
 
         # profiled with the library's filter (an older library's entries used the paper's)
         return profile(
@@ -81,8 +81,8 @@ def restrict_for_query(
       query never changes the library's distances. A query that is not humanoid is refused: those
       sets compare humans only.
     """
-    from ..features import body_map as _body_map
-    from ..features import parse_feature_set
+    from ..features import body_map as _body_map  # lazy: 11 more modules at import
+    from ..features import parse_feature_set  # lazy: 11 more modules at import
 
     groups = table.meta["skeleton"].astype(str)
     spec = parse_feature_set(feature_set)

@@ -7,7 +7,10 @@ import sys
 from pathlib import Path
 
 from .._argtypes import add_rig_args, as_flags, non_negative_int, positive_float, positive_int, rig_options
-from ..library._windows import DEFAULT_HOP
+from .._output import print_frame
+from ..errors import FMDistanceError
+from ..library import Library
+from ..library._windows import DEFAULT_HOP, check_lengths
 
 __all__ = ["add_parsers", "add_window_options", "window_options"]
 
@@ -25,9 +28,6 @@ def _hop(text: str) -> float:
 
 
 def _lengths(text: str) -> list[float]:
-    from ..errors import FMDistanceError
-    from ..library._windows import check_lengths
-
     try:
         out = check_lengths(text)
     except FMDistanceError as e:
@@ -190,9 +190,7 @@ def _notes(notes, fmt: str, out) -> None:
 
 
 def cmd_find(args, out) -> int:
-    from .._output import print_frame
-    from ..library import Library
-    from ._find import WindowSearch
+    from ._find import WindowSearch  # lazy: loads pandas, pyarrow
 
     lib = Library.open(args.library)
     body_map, unmapped = rig_options(args, lib.settings)
@@ -223,8 +221,7 @@ def cmd_find(args, out) -> int:
 
 
 def cmd_segment(args, out) -> int:
-    from .._output import print_frame
-    from ._segment import segment
+    from ._segment import segment  # lazy: loads pandas, pyarrow
 
     body_map, unmapped = rig_options(args)
     seg = segment(args.file, library=args.library, penalty=args.penalty, window=args.window, hop=args.hop,

@@ -33,7 +33,8 @@ from ..errors import FMDistanceError
 from ..features._bodymap import resolve_overrides
 from ..features._compute import Layout, _check_unmapped, _fit_layout, normalisation, select_entries
 from ..features._names import parse_feature_set
-from ..library._windows import read_windows, windows_path
+from ..library import Library
+from ..library._windows import check_lengths, read_windows, windows_path
 from ..motion import Skeleton
 from ..profile import EnergyProfile, min_frames
 from ..table import ROOT_COLUMNS
@@ -207,9 +208,6 @@ class WindowSearch:
             When the library has no windows (indexed before they were stored, or with
             ``--window-hop 0``), saying how to add them.
         """
-        from ..library import Library
-        from ..library._windows import check_lengths
-
         lib = library if isinstance(library, Library) else Library.open(library)
         self.library_ = lib
         self.spec_ = parse_feature_set(self.feature_set)
@@ -391,7 +389,7 @@ class WindowSearch:
 
     def query_of(self, query, **read) -> Query:
         """A :class:`Query` from a profile, an entry index, a file, an entry name or ``ENTRY@START-END``."""
-        from ..search import resolve_query
+        from ..search import resolve_query  # lazy: 4 more modules at import
 
         if isinstance(query, EnergyProfile):
             return _profile_query(query, str(query.path or "motion"))
@@ -431,7 +429,7 @@ class WindowSearch:
             return None
         if q.profile is None:
             return None
-        from ..table import ProfileTable
+        from ..table import ProfileTable  # lazy: 4 more modules at import
 
         both = self.table_.concat(ProfileTable.from_profiles([q.profile]))
         layout, _notes = _fit_layout(both, self.spec_, self.overrides_, self.unmapped_)

@@ -78,8 +78,8 @@ def write_demo_session(
     segments : list of (kind, start_s, end_s)
         What the session holds where.
     """
-    from ..datasets.synthetic import CLASSES, asf_text, make_motion
-    from ..io.writers import atomic_write, write_amc, write_bvh
+    from ..datasets.synthetic import CLASSES, asf_text, make_motion  # lazy: loads email, http, urllib
+    from ..io.writers import atomic_write, write_amc, write_bvh  # lazy: loads email, http, urllib
 
     rng = np.random.default_rng(seed)
     if kinds is None:

@@ -29,6 +29,8 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FMDistanceError
+from ..io.writers import atomic_write
+from ..library import Library
 from ..library._windows import DEFAULT_HOP, window_blocks_of
 from ..profile import EnergyProfile, profile
 from ._features import window_energies
@@ -103,8 +105,6 @@ class Segmentation:
         ax.set_title(f"{Path(self.path).name or 'motion'}: {len(self.segments)} segments (penalty {self.penalty:g})",
                      fontsize=10)  # fmt: skip
         if path is not None:
-            from ..io.writers import atomic_write
-
             fmt = Path(path).suffix.lstrip(".").lower() or "png"
             with atomic_write(path, "wb") as f:
                 fig.savefig(f, format=fmt, dpi=120)
@@ -251,9 +251,8 @@ def _segment_energies(p: EnergyProfile, blocks, a: int, b: int, lo: int, hi: int
 
 def _label(table: pd.DataFrame, segs: list[EnergyProfile], library, feature_set, body_map, unmapped,
            unknown_above: float | None = None) -> tuple[pd.DataFrame, list[str], float | None]:  # fmt: skip
-    from ..library import Library
-    from ..search import MotionSearch
-    from ..table import has_label
+    from ..search import MotionSearch  # lazy: 4 more modules at import
+    from ..table import has_label  # lazy: 4 more modules at import
 
     lib = library if isinstance(library, Library) else Library.open(library)
     t = lib.table()

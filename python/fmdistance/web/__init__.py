@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import os
 
+from ..errors import FMDistanceError
+
 __all__ = ["create_app", "serve", "DEFAULT_HOST", "DEFAULT_PORT"]
 
 DEFAULT_HOST = "127.0.0.1"
@@ -32,8 +34,6 @@ DEFAULT_PORT = 8765
 
 
 def _need_extra(e: ImportError):
-    from ..errors import FMDistanceError
-
     return FMDistanceError(
         f"fmdistance serve needs the web extra ({e.name or e} is missing): pip install 'fmdistance[web]'"
     )
@@ -42,7 +42,7 @@ def _need_extra(e: ImportError):
 def create_app(library: str | os.PathLike, **kwargs):
     """The FastAPI app of one library (keyword arguments: see :func:`fmdistance.web._app.create_app`)."""
     try:
-        from ._app import create_app as _create
+        from ._app import create_app as _create  # lazy: loads fastapi, pandas, pyarrow
     except ImportError as e:
         raise _need_extra(e) from None
     return _create(library, **kwargs)
@@ -85,12 +85,10 @@ def serve(
     try:
         import uvicorn
 
-        from ._app import DEFAULT_MAX_UPLOAD, allowed_hosts
+        from ._app import DEFAULT_MAX_UPLOAD, allowed_hosts  # lazy: loads fastapi, pandas, pyarrow
     except ImportError as e:
         raise _need_extra(e) from None
     import socket
-
-    from ..errors import FMDistanceError
 
     app = create_app(library, report_dir=report_dir, max_upload_bytes=max_upload_bytes or DEFAULT_MAX_UPLOAD,
                      hosts=allowed_hosts(host, allow_hosts))  # fmt: skip

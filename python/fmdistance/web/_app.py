@@ -224,7 +224,7 @@ def create_app(
     FMDistanceError
         When the library cannot be opened.
     """
-    from ._uploads import UploadBusy, UploadLimits, UploadReader
+    from ._uploads import UploadBusy, UploadLimits, UploadReader  # lazy: loads multiprocessing
 
     state = LibraryState(library, report_dir=report_dir)
     state.upload_reader = UploadReader(upload_limits or UploadLimits())
@@ -307,7 +307,7 @@ def create_app(
 
     @app.get("/report/files/{name}", include_in_schema=False)
     def report_file(name: str):
-        from ..analysis import REPORT_FILES
+        from ..analysis import REPORT_FILES  # lazy: 23 more modules at import
 
         folder = state.report.folder
         if name not in REPORT_FILES or folder is None or not (folder / name).is_file():

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from .._argtypes import non_negative_int, positive_float
+from . import DEFAULT_HOST, DEFAULT_PORT, serve
 
 __all__ = ["add_serve_parser", "cmd_serve"]
 
@@ -14,8 +15,6 @@ _LOCAL = ("127.0.0.1", "localhost", "::1")
 
 def add_serve_parser(subparsers) -> None:
     """Adds ``serve`` to an argparse sub-parser set."""
-    from . import DEFAULT_HOST, DEFAULT_PORT
-
     p = subparsers.add_parser("serve", help="a local web app to explore a library (map, playback, search)")
     p.add_argument("--library", "-l", type=Path, required=True, help="the library file (fmdistance index -o)")
     p.add_argument("--port", "-p", type=_port, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT}; 0: any)")
@@ -41,8 +40,6 @@ def _port(text: str) -> int:
 
 
 def cmd_serve(args, out) -> int:
-    from . import serve
-
     if args.host not in _LOCAL:
         print(f"fmdistance: warning: listening on {args.host}: other machines can reach this library's "
               "files and pages (there is no login)", file=sys.stderr)  # fmt: skip

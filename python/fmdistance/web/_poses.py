@@ -49,7 +49,7 @@ def encode_poses(poses: Poses, *, skipped_frames: int = 0) -> dict[str, Any]:
 
 def _sides(m: Motion, poses: Poses) -> list[str]:
     """Body side of each point (left, right, centre; '' where the body map cannot tell), for colouring."""
-    from ..features import body_map
+    from ..features import body_map  # lazy: loads pandas, pyarrow
 
     try:
         bm = body_map(m.skeleton)

@@ -85,7 +85,7 @@ def take_poses(state, snap: Snapshot, take_id: str) -> CachedJSON:
 
 # ------------------------------------------------------------------------------------------------ energy
 def _energy_of(profile, *, variant: str, threshold: float, n_channels: int) -> dict[str, Any]:
-    from ..analysis import energy_curves, energy_spikes, top_channels
+    from ..analysis import energy_curves, energy_spikes, top_channels  # lazy: 25 more modules at import
 
     curves = energy_curves(profile, variant)
     spikes = energy_spikes(profile, threshold, variant=variant)
@@ -105,7 +105,7 @@ def _energy_of(profile, *, variant: str, threshold: float, n_channels: int) -> d
 
 def take_energy(state, snap: Snapshot, take_id: str, *, variant: str, threshold: float) -> CachedJSON:
     """Energy against time (Figure 8) of an entry, its top channels and its spikes (cached)."""
-    from ..profile import profile
+    from ..profile import profile  # lazy: 25 more modules at import
 
     row = snap.row(take_id)
     _require_ok(row)
@@ -177,8 +177,8 @@ def _run_search(
 ) -> tuple[list, str | None, str]:
     """Hits, a note, and the feature set used. With ``fallback``, a per-channel set that no entry of the
     query's skeleton can answer gives way to the cross-skeleton default (and the note says so)."""
-    from ..features import parse_feature_set
-    from ..search import restrict_for_query
+    from ..features import parse_feature_set  # lazy: 25 more modules at import
+    from ..search import restrict_for_query  # lazy: 25 more modules at import
 
     def run(fs: str):
         table, mapped, note = restrict_for_query(snap.table, fs, query)
@@ -265,7 +265,7 @@ def _safe_filename(name: str | None, default: str) -> str:
 
 
 def _default_limits():
-    from ._uploads import UploadLimits
+    from ._uploads import UploadLimits  # lazy: loads multiprocessing
 
     return UploadLimits()
 
@@ -307,7 +307,7 @@ def search_upload(
             )
         suffix = fmt.extensions[0]
         name = Path(name).stem + suffix
-    from ._uploads import UploadReader, check_declared
+    from ._uploads import UploadReader, check_declared  # lazy: loads multiprocessing
 
     reader = getattr(state, "upload_reader", None) or UploadReader(_default_limits())
     if suffix == ".bvh":
@@ -355,7 +355,7 @@ def search_upload(
 
 # ------------------------------------------------------------------------------------------------ map, outliers
 def _restricted(snap: Snapshot, skeleton: str | None):
-    from ..search import select_skeleton
+    from ..search import select_skeleton  # lazy: 25 more modules at import
 
     return snap.table if not skeleton else select_skeleton(snap.table, skeleton)
 
@@ -363,8 +363,8 @@ def _restricted(snap: Snapshot, skeleton: str | None):
 def _scored(snap: Snapshot, table, feature_set: str, k: int):
     """Outlier scores of the entries of ``table`` the set compares, as the CLI's ``outliers`` gives them:
     (rows most unusual first, each with its entry id and source path; the notes on what was left out)."""
-    from ..analysis import outlier_scores
-    from ..features import select_entries
+    from ..analysis import outlier_scores  # lazy: 25 more modules at import
+    from ..features import select_entries  # lazy: 25 more modules at import
 
     compared = len(select_entries(table, feature_set)[0])
     kk = max(min(int(k), compared - 1), 1)
@@ -395,8 +395,8 @@ def map_points(
     snap: Snapshot, *, feature_set: str, pca: bool | None, n_outliers: int, skeleton: str | None = None
 ) -> dict[str, Any]:
     """Three coordinates per entry (:func:`fmdistance.analysis.map_data`), with the outliers marked."""
-    from ..analysis import map_data
-    from ..features import parse_feature_set
+    from ..analysis import map_data  # lazy: 25 more modules at import
+    from ..features import parse_feature_set  # lazy: 25 more modules at import
 
     spec = parse_feature_set(feature_set)
     use_pca = spec.size != 3 if pca is None else bool(pca)

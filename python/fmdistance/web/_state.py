@@ -100,8 +100,8 @@ def read_entry_motion(row: pd.Series) -> Motion:
     FMDistanceError
         When the file is gone or cannot be read.
     """
-    from ..io import read
-    from ..io.fbx import split_take
+    from ..io import read  # lazy: 36 more modules at import
+    from ..io.fbx import split_take  # lazy: 36 more modules at import
 
     path = row.get("path")
     if not isinstance(path, str) or not Path(split_take(path)[0]).is_file():  # a take: walk.fbx#Run
@@ -145,7 +145,7 @@ def expand_metadata(entries: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
     """``entries`` with each key of the label CSV's metadata (the ``metadata`` JSON objects: style, actor,
     session...) as a column of its own, numbers where every value is one, and the names of those columns
     (the JSON column itself is dropped)."""
-    from ..library import metadata_columns
+    from ..library import metadata_columns  # lazy: 36 more modules at import
 
     before = set(entries.columns)
     out = metadata_columns(entries)
@@ -296,7 +296,7 @@ class Snapshot:
 
     def search(self, feature_set: str, pca: int | None, signature: str | None):
         """A fitted :class:`~fmdistance.MotionSearch` over the library (or one skeleton's entries), cached."""
-        from ..search import MotionSearch
+        from ..search import MotionSearch  # lazy: 36 more modules at import
 
         def make():
             table = self.table
@@ -393,8 +393,8 @@ class ReportBuilder:
         return self.status
 
     def _build(self, snap: Snapshot) -> None:
-        from ..analysis import build_report
-        from ..features._default import default_feature_set
+        from ..analysis import build_report  # lazy: 36 more modules at import
+        from ..features._default import default_feature_set  # lazy: 36 more modules at import
 
         tmp = Path(tempfile.mkdtemp(prefix="fmdistance-serve-report-"))
         try:
