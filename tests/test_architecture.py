@@ -32,3 +32,27 @@ def test_read_goes_through_the_registry(tmp_path, name) -> None:
     assert got.format == "bvh" and got.n_frames == m.n_frames and got.n_channels == m.n_channels
     with pytest.raises(UnsupportedFormatError, match="unknown format 'nope'"):
         io.read(path, format="nope")
+
+
+def test_no_module_imports_names_from_the_package_root() -> None:
+    """The import contracts read ``from .. import _core`` as an import of the root (the compiled core is not
+    a Python file), so they ignore imports of the root: this keeps those to the core and submodules."""
+    import ast
+    from pathlib import Path
+
+    import fmdistance
+
+    top = Path(fmdistance.__file__).parent
+    bad = []
+    for path in top.rglob("*.py"):
+        rel = path.relative_to(top)
+        depth = len(rel.parts) - 1  # the dots of a relative import that reach the root
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom) or node.module not in (None, "fmdistance"):
+                continue
+            if node.module is None and node.level != depth + 1:
+                continue
+            for a in node.names:
+                if a.name != "_core" and not (top / a.name).with_suffix(".py").exists() and not (top / a.name).is_dir():
+                    bad.append(f"{rel}:{node.lineno} imports {a.name} from the package root")
+    assert bad == []
