@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from .._argtypes import non_negative_int, positive_float
-from . import DEFAULT_HOST, DEFAULT_PORT, serve
+from . import DEFAULT_HOST, DEFAULT_PORT
 
 __all__ = ["add_serve_parser", "cmd_serve"]
 
@@ -40,6 +40,8 @@ def _port(text: str) -> int:
 
 
 def cmd_serve(args, out) -> int:
+    from . import serve  # late: fmdistance.web.serve as it is when the command runs (a test replaces it)
+
     if args.host not in _LOCAL:
         print(f"fmdistance: warning: listening on {args.host}: other machines can reach this library's "
               "files and pages (there is no login)", file=sys.stderr)  # fmt: skip
