@@ -1,7 +1,8 @@
 """Time of ``import fmdistance`` and of the imports a command needs, each in a fresh interpreter.
 
 Prints the median (and min, max) wall time of ``python -c "import fmdistance"`` over ``--runs``
-fresh processes, and the same for a few deeper imports, less the bare interpreter's start-up.
+fresh processes, and the same for a few deeper imports, less the bare interpreter's start-up, and
+how many modules each leaves loaded.
 Function-level imports that defer a heavy library are justified by these figures.
 
 Usage::
@@ -38,16 +39,23 @@ def wall(statement: str, runs: int) -> list[float]:
     return out
 
 
+def modules(statement: str) -> int:
+    """How many modules ``statement`` leaves loaded (a figure that does not vary with the machine's load)."""
+    code = f"{statement}\nimport sys\nprint(len(sys.modules))"
+    return int(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=15, help="fresh processes per statement (default 15)")
     args = ap.parse_args(argv)
     base = statistics.median(wall("pass", args.runs))
-    print(f"{'statement':28s} {'median ms':>10s} {'min':>8s} {'max':>8s} {'less start-up':>14s}")
+    print(f"{'statement':28s} {'median ms':>10s} {'min':>8s} {'max':>8s} {'less start-up':>14s} {'modules':>8s}")
     for name, stmt in STATEMENTS.items():
         t = wall(stmt, args.runs)
         med = statistics.median(t)
-        print(f"{name:28s} {1e3 * med:10.1f} {1e3 * min(t):8.1f} {1e3 * max(t):8.1f} {1e3 * (med - base):14.1f}")
+        print(f"{name:28s} {1e3 * med:10.1f} {1e3 * min(t):8.1f} {1e3 * max(t):8.1f} {1e3 * (med - base):14.1f} "
+              f"{modules(stmt):8d}")
     return 0
 
 
