@@ -17,10 +17,9 @@ The layers, lowest first: :mod:`fmdistance.io` (readers), :class:`Motion`,
 True
 """
 
+from ._version import __version__  # noqa: F401 (fmdistance.__version__)
 from .errors import FMDistanceError, FMDistanceWarning, MotionFileError, ParseError, TooFewFramesError
 from .profile import EnergyProfile, profile  # eager: the function, not the submodule, is fmdistance.profile
-
-__version__ = "0.1.0"
 
 # everything loads on first use, so that a command (``fmdistance search``) imports only what it needs
 _LAZY = {
@@ -41,7 +40,7 @@ _LAZY = {
 
 def open_library(path):
     """Opens a library file made by ``fmdistance index`` (see :class:`fmdistance.library.Library`)."""
-    from .library import Library
+    from .library import Library  # lazy: loads pyarrow
 
     return Library.open(path)
 

@@ -7,8 +7,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .._argtypes import add_rig_args, rig_options
+from .._argtypes import add_rig_args, as_flags, rig_options
 from .._selection import add_skeleton_arg, choose
+from ._compute import select_entries
+from ._saved import fit_metric
 
 __all__ = ["add_fit_metric_parser", "cmd_fit_metric"]
 
@@ -31,9 +33,7 @@ def add_fit_metric_parser(sub) -> None:
 
 
 def cmd_fit_metric(args, out) -> int:
-    from ..library import Library
-    from ._compute import select_entries
-    from ._saved import fit_metric
+    from ..library import Library  # lazy: loads pyarrow
 
     lib = Library.open(args.library)
     body_map, unmapped = rig_options(args, lib.settings)
@@ -49,5 +49,5 @@ def cmd_fit_metric(args, out) -> int:
         file=out,
     )
     for n in [*chosen, *left_out, *t.notes_]:
-        print(f"note: {n}", file=out)
+        print(f"note: {as_flags(n)}", file=out)
     return EXIT_OK

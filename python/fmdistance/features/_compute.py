@@ -90,11 +90,12 @@ import numpy as np
 from ..errors import FMDistanceWarning
 from ..motion import Skeleton
 from ..profile import EnergyProfile
+from ..rig import root_chain
 from ..table import ProfileTable
 from . import _plus
 from ._bodymap import CMU_JOINTS, CMU_ROTATING_JOINTS, BodyMap, Overrides, _cached, resolve_overrides
 from ._names import MARKER_SETS, FeatureSetError, FeatureSpec, parse_feature_set
-from ._spread import constant_below
+from ._spread import constant_below, normalisation  # noqa: F401 (re-exported: features._compute.normalisation)
 from ._weights import BODY_MASS, _weights
 
 __all__ = ["compute_features", "feature_coverage", "group_message", "as_table", "select_entries", "UNMAPPED"]
@@ -148,28 +149,6 @@ class _Plan:
     move: object | None = None  # move sets: each column's body part (fmdistance.features._move.MovePlan)
 
 
-def normalisation(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(mean, scale)`` of the ``norm`` feature sets' z-normalisation, fitted on feature rows ``x``.
-
-    The population standard deviation of each column; 1 for a column that is constant up to
-    rounding (its spread at most 10 ulps of its mean, or :data:`~._spread.SPREAD_FLOOR`: float32
-    noise of a file format), so that it neither blows up nor counts.
-    The normalised features are ``(x - mean) / scale``.
-
-    Examples
-    --------
-    >>> mean, scale = normalisation(np.array([[0.0, 1.0], [2.0, 1.0]]))
-    >>> mean.tolist(), scale.tolist()
-    ([1.0, 1.0], [1.0, 1.0])
-    >>> normalisation(np.array([[0.0], [4.0]]))[1].tolist()
-    [2.0]
-    """
-    x = np.asarray(x, dtype=float)
-    mean = x.mean(axis=0)
-    std = x.std(axis=0)
-    return mean, np.where(std > constant_below(mean), std, 1.0)
-
-
 def _check_unmapped(unmapped: str) -> Unmapped:
     if unmapped == "raise":  # the name before 'error'
         return "error"
@@ -188,8 +167,8 @@ def _rotating_canonical(skeleton: Skeleton, bm: BodyMap) -> set[str]:
 
 
 _HOW_TO_MAP = (
-    "map them in a mapping file (CLI --body-map FILE, API body_map=; columns joint,canonical) or leave "
-    "them out (--unmapped drop, the default; unmapped='drop')"
+    "map them in a mapping file (body_map=FILE; columns joint,canonical) or leave "
+    "them out (unmapped='drop', the default)"
 )
 
 
@@ -226,7 +205,6 @@ def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unm
         if layout.mode != "canonical":
             return _plus.plan(skeleton, rot_cols, _Plan, spec, overrides)
         bm = _cached(skeleton, overrides)
-        from ..rig import root_chain
 
         chain = set(root_chain(skeleton).names)
         unplaced = [j for j in _rotating_joints(skeleton) if j not in bm.placements and j not in bm.ignored
@@ -544,7 +522,8 @@ def _not_humanoid(spec: FeatureSpec, rigs) -> str:
     return (
         f"{spec.name} compares body parts and joints of humans; not humanoid: " + "; ".join(parts) + ". Body-part "
         "and per-joint sets (3, 4, 29, 31) leave such takes out: search, evaluate, sweep, outliers and report do so; "
-        "a per-channel set (59, 61, 62) compares them within their own rig (--skeleton SIG -f 61-LOG-cons-nqua-norm)"
+        "a per-channel set (59, 61, 62) compares them within their own rig "
+        "(skeleton=SIG feature_set=61-LOG-cons-nqua-norm)"
     )
 
 
@@ -615,8 +594,8 @@ def _compute(
         raise FeatureSetError(
             f"{spec.name} compares channel by channel, so all entries must share one skeleton signature; "
             f"this library has {len(groups)} skeleton groups:\n{group_message(table)}\n"
-            "Pick one rig (--skeleton SIG on the command line or in the web app), or use a set that works "
-            "across skeletons (3, 4, 29 or 31: -f 31-LOG-cons-qua-norm)."
+            "Pick one rig (skeleton=SIG, also in the web app), or use a set that works "
+            "across skeletons (3, 4, 29 or 31: feature_set=31-LOG-cons-qua-norm)."
         )
     if spec.cross_skeleton and (spec.kind != "plus" or len(groups) > 1 or (layout and layout.mode == "canonical")):
         bad = []

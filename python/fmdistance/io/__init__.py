@@ -13,7 +13,7 @@ from .amc import read_amc
 from .asf import AsfSkeleton, read_asf
 from .bvh import read_bvh
 from .c3d import read_c3d
-from .fbx import read_fbx
+from .fbx import read_fbx, split_take
 from .gltf import read_gltf
 from .npz import read_npz
 
@@ -38,7 +38,6 @@ def detect_format(path: str | os.PathLike) -> str:
     name without a ``.gz``/``.bz2``/``.xz`` suffix, or of a ``.zip``'s one member), else from the first
     bytes. A take of a file of several (``walk.fbx#Run``) is of its file's format."""
     p = Path(os.fsdecode(path) if isinstance(path, bytes) else path)
-    from .fbx import split_take
 
     base, take = split_take(p)
     if take is not None:
@@ -112,20 +111,9 @@ def read(
     fmt = (format or detect_format(path)).lower()
     if not isinstance(skip_frames, int) or skip_frames < 0:
         raise MotionFileError(f"skip_frames must be a whole number >= 0, got {skip_frames!r}", path=path)
-    if fmt == "bvh":
-        m = read_bvh(path, fps, skip_frames=skip_frames)
-    elif fmt == "amc":
-        m = read_amc(path, fps, asf=asf, skip_frames=skip_frames)
-    elif fmt == "npz":
-        m = read_npz(path, fps, skip_frames=skip_frames)
-    elif fmt == "c3d":
-        m = read_c3d(path, fps, skip_frames=skip_frames)
-    elif _formats.by_name(fmt) is not None:
-        m = _formats.by_name(fmt).read(path, fps, skip_frames=skip_frames)  # type: ignore[union-attr]
-    else:
-        m = None
-    if m is not None:
-        from .fbx import split_take
+    f = _formats.by_name(fmt)  # the registry: each format's reader and what it takes
+    if f is not None:
+        m = f.read(path, fps, skip_frames=skip_frames, **({"asf": asf} if f.skeleton_file else {}))
 
         m.compression = _open.compression_of(split_take(path)[0])
         return m

@@ -13,6 +13,9 @@ import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from .fbx import is_fbx
+from .gltf import is_gltf
+
 __all__ = ["Format", "FORMATS", "by_name", "by_extension", "sniff", "extensions", "names", "help_text"]
 
 
@@ -33,14 +36,10 @@ def _amc(head: bytes, text: bytes) -> bool:
 
 
 def _fbx(head: bytes, text: bytes) -> bool:
-    from .fbx import is_fbx
-
     return is_fbx(head)
 
 
 def _gltf(head: bytes, text: bytes) -> bool:
-    from .gltf import is_gltf
-
     return is_gltf(head)
 
 
@@ -70,6 +69,8 @@ class Format:
     own_up: bool = False
     #: The optional extra its reader needs (``pip install fmdistance[extra]``), if any.
     extra: str | None = None
+    #: The reader takes a skeleton file beside the motion (``asf=`` for AMC).
+    skeleton_file: bool = False
 
     def read(self, path, fps=None, **options):
         """Reads ``path`` with this format's reader."""
@@ -85,7 +86,7 @@ FORMATS: tuple[Format, ...] = (
     Format(
         "amc", (".amc",), "ASF/AMC (Acclaim, CMU)",
         "the ASF's bones, axes and DOF; the AMC's frames (120 fps assumed)", ".amc:read_amc", _amc,
-        streams=True, own_rate=False,
+        streams=True, own_rate=False, skeleton_file=True,
     ),
     Format(
         "npz", (".npz",), "AMASS / SMPL .npz",

@@ -9,7 +9,6 @@ is about 1.6 MB before compression.
 
 from __future__ import annotations
 
-import base64
 import os
 import re
 import secrets
@@ -23,8 +22,8 @@ import pandas as pd
 
 from ..errors import FMDistanceError
 from ..io import _formats
-from ..kinematics import Poses, forward_kinematics
 from ..motion import Motion
+from ._poses import _motion_poses, encode_poses  # noqa: F401 (re-exported)
 from ._state import CachedJSON, Snapshot, _clean, read_entry_motion
 
 __all__ = [
@@ -48,59 +47,6 @@ _SAFE_NAME = re.compile(r"[^A-Za-z0-9._-]+")
 
 class UploadError(FMDistanceError):
     """An uploaded file that cannot be searched with (its message names the file as uploaded)."""
-
-
-# ------------------------------------------------------------------------------------------------ poses
-def encode_poses(poses: Poses, *, skipped_frames: int = 0) -> dict[str, Any]:
-    """The JSON form of :class:`~fmdistance.kinematics.Poses` (see the module documentation).
-
-    Examples
-    --------
-    >>> from fmdistance.datasets import synthetic
-    >>> p = forward_kinematics(synthetic.make_motion("wave", seed=1, seconds=1.0))
-    >>> d = encode_poses(p)
-    >>> q = np.frombuffer(base64.b64decode(d["data"]), dtype="<i2").reshape(d["n_frames"], d["n_points"], 3)
-    >>> err = np.abs(np.asarray(d["origin"]) + q * d["scale"] - p.positions).max()
-    >>> bool(err <= d["scale"] / 2 + 1e-9), d["encoding"]
-    (True, 'int16-le-base64')
-    """
-    lo, hi = poses.bounds()
-    scale = float(max(np.max(hi - lo), 1e-9)) / 65534.0
-    q = np.rint((poses.positions - lo) / scale) - 32767.0
-    data = np.clip(q, -32767, 32767).astype("<i2")
-    origin = lo + 32767.0 * scale
-    return {
-        "n_frames": poses.n_frames,
-        "n_points": len(poses.names),
-        "n_joints": poses.n_joints,
-        "names": list(poses.names),
-        "parents": list(poses.parents),
-        "fps": poses.fps,
-        "up_axis": poses.up_axis,
-        "skipped_frames": int(skipped_frames),
-        "bounds": [lo.tolist(), hi.tolist()],
-        "origin": origin.tolist(),
-        "scale": scale,
-        "encoding": "int16-le-base64",
-        "data": base64.b64encode(data.tobytes()).decode("ascii"),
-    }
-
-
-def _sides(m: Motion, poses: Poses) -> list[str]:
-    """Body side of each point (left, right, centre; '' where the body map cannot tell), for colouring."""
-    from ..features import body_map
-
-    try:
-        bm = body_map(m.skeleton)
-    except FMDistanceError:
-        return [""] * len(poses.names)
-    joints = [bm[n].side if n in bm else "" for n in poses.names[: poses.n_joints]]
-    return joints + [joints[p] for p in poses.parents[poses.n_joints :]]
-
-
-def _motion_poses(m: Motion, up_axis: str, skipped: int) -> dict[str, Any]:
-    poses = forward_kinematics(m, up_axis=up_axis)
-    return encode_poses(poses, skipped_frames=skipped) | {"sides": _sides(m, poses)}
 
 
 def _entry_up(row: pd.Series) -> str:
@@ -139,7 +85,7 @@ def take_poses(state, snap: Snapshot, take_id: str) -> CachedJSON:
 
 # ------------------------------------------------------------------------------------------------ energy
 def _energy_of(profile, *, variant: str, threshold: float, n_channels: int) -> dict[str, Any]:
-    from ..analysis import energy_curves, energy_spikes, top_channels
+    from ..analysis import energy_curves, energy_spikes, top_channels  # lazy: 25 more modules at import
 
     curves = energy_curves(profile, variant)
     spikes = energy_spikes(profile, threshold, variant=variant)
@@ -159,7 +105,7 @@ def _energy_of(profile, *, variant: str, threshold: float, n_channels: int) -> d
 
 def take_energy(state, snap: Snapshot, take_id: str, *, variant: str, threshold: float) -> CachedJSON:
     """Energy against time (Figure 8) of an entry, its top channels and its spikes (cached)."""
-    from ..profile import profile
+    from ..profile import profile  # lazy: 25 more modules at import
 
     row = snap.row(take_id)
     _require_ok(row)
@@ -231,8 +177,8 @@ def _run_search(
 ) -> tuple[list, str | None, str]:
     """Hits, a note, and the feature set used. With ``fallback``, a per-channel set that no entry of the
     query's skeleton can answer gives way to the cross-skeleton default (and the note says so)."""
-    from ..features import parse_feature_set
-    from ..search import restrict_for_query
+    from ..features import parse_feature_set  # lazy: 25 more modules at import
+    from ..search import restrict_for_query  # lazy: 25 more modules at import
 
     def run(fs: str):
         table, mapped, note = restrict_for_query(snap.table, fs, query)
@@ -319,7 +265,7 @@ def _safe_filename(name: str | None, default: str) -> str:
 
 
 def _default_limits():
-    from ._uploads import UploadLimits
+    from ._uploads import UploadLimits  # lazy: loads multiprocessing
 
     return UploadLimits()
 
@@ -361,7 +307,7 @@ def search_upload(
             )
         suffix = fmt.extensions[0]
         name = Path(name).stem + suffix
-    from ._uploads import UploadReader, check_declared
+    from ._uploads import UploadReader, check_declared  # lazy: loads multiprocessing
 
     reader = getattr(state, "upload_reader", None) or UploadReader(_default_limits())
     if suffix == ".bvh":
@@ -409,7 +355,7 @@ def search_upload(
 
 # ------------------------------------------------------------------------------------------------ map, outliers
 def _restricted(snap: Snapshot, skeleton: str | None):
-    from ..search import select_skeleton
+    from ..search import select_skeleton  # lazy: 25 more modules at import
 
     return snap.table if not skeleton else select_skeleton(snap.table, skeleton)
 
@@ -417,8 +363,8 @@ def _restricted(snap: Snapshot, skeleton: str | None):
 def _scored(snap: Snapshot, table, feature_set: str, k: int):
     """Outlier scores of the entries of ``table`` the set compares, as the CLI's ``outliers`` gives them:
     (rows most unusual first, each with its entry id and source path; the notes on what was left out)."""
-    from ..analysis import outlier_scores
-    from ..features import select_entries
+    from ..analysis import outlier_scores  # lazy: 25 more modules at import
+    from ..features import select_entries  # lazy: 25 more modules at import
 
     compared = len(select_entries(table, feature_set)[0])
     kk = max(min(int(k), compared - 1), 1)
@@ -450,8 +396,8 @@ def map_points(
     copies: bool = False,
 ) -> dict[str, Any]:
     """Three coordinates per entry (:func:`fmdistance.analysis.map_data`), with the outliers marked."""
-    from ..analysis import map_data
-    from ..features import parse_feature_set
+    from ..analysis import map_data  # lazy: 25 more modules at import
+    from ..features import parse_feature_set  # lazy: 25 more modules at import
 
     spec = parse_feature_set(feature_set)
     use_pca = spec.size != 3 if pca is None else bool(pca)
