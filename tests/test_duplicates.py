@@ -215,3 +215,23 @@ def test_index_and_info_print_the_copies(lib, capsys):
     assert main(["info", str(path)]) == 0
     text = capsys.readouterr().out
     assert "18 entries" in text and "copies: 1 entries with an identical profile" in text
+
+
+def test_other_walks_of_one_actor_are_not_near_duplicates_but_a_retimed_copy_is(tmp_path):
+    """Subject 35's walks are one action by one actor: at their best offset some are within the near
+    tolerance of each other (frame error 0.17-0.21), yet none is a copy; a re-timed copy of one is."""
+    from conftest import cmu_files
+
+    files = cmu_files("bvh/35/35_*.bvh") + cmu_files("bvh/02/*.bvh") + cmu_files("bvh/05/*.bvh")
+    if len(cmu_files("bvh/35/35_0[1-6].bvh")) < 6:
+        pytest.skip("CMU BVH takes 35_01..35_06 not found (needs ../shared/data/cmu)")
+    takes = tmp_path / "takes"
+    takes.mkdir()
+    for f in files:
+        shutil.copy(f, takes / f.name)
+    write_bvh(takes / "35_02_again.bvh", jittered(read(takes / "35_02.bvh"), 0.035, seed=3))
+    index_library([takes], tmp_path / "lib.fmd", jobs=1)
+    pairs = find_duplicates(tmp_path / "lib.fmd").pairs
+    named = {frozenset((a, b)) for a, b in zip(pairs["name_a"], pairs["name_b"], strict=True)}
+    assert named == {frozenset(("35_02", "35_02_again"))}, pairs[["name_a", "name_b", "kind", "frame_error"]]
+    assert pairs["kind"].iloc[0] == "near" and "re-timed" in pairs["evidence"].iloc[0]

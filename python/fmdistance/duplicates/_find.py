@@ -15,7 +15,9 @@ Stages (each one a general rule from the motion, none tuned to a library):
 2. **Confirmation.** Both takes are read again and compared frame by frame
    (:mod:`fmdistance.duplicates._frames`): the frame error at the best offset, as they are and
    mirrored. A pair is a copy when its frame error is at most ``copy_tolerance``, a near duplicate
-   when at most ``near_tolerance`` and the two cover one another (a short piece may resemble a stretch
+   when at most ``near_tolerance``, within ``copy_tolerance`` once re-timed (dynamic time warping
+   within 0.1 s, :func:`~fmdistance.duplicates._frames.warped_error`: other performances of one action
+   by one actor drift further) and the two cover one another (a short piece may resemble a stretch
    of any long take of the same action: a piece must be a copy); otherwise it is no copy, however
    close its energies.
 3. **Kind.** ``exact`` (the decoded motions hash the same), else ``mirror`` (the mirror image matches
@@ -39,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FMDistanceError
-from ._frames import PoseTrack, align, motion_hash, pose_track
+from ._frames import WARP_S, PoseTrack, align, motion_hash, pose_track, warped_error
 
 __all__ = ["KINDS", "DEFAULTS", "DuplicateReport", "find_duplicates", "profile_hashes", "count_copies",
            "mirror_table", "candidate_pairs", "with_copy_groups"]  # fmt: skip
@@ -54,6 +56,10 @@ DEFAULTS = {
     "trim_fraction": 0.05,
     "k": 10,
 }
+#: A copy whose frame error re-timing (:func:`~fmdistance.duplicates._frames.warped_error`) brings under
+#: this fraction of it was re-timed: a near duplicate (format, rate and rig copies keep their timing:
+#: about 1.0 on the CMU trials, re-timed copies 0.2-0.6).
+RETIMED = 0.75
 #: Feature distance below this fraction of the typical neighbour distance counts as "near zero"
 #: (the cheap count of :func:`count_copies`).
 NEAR_ZERO = 0.05
@@ -515,10 +521,22 @@ def _confirm_pair(key, c, tracks: _Tracks, meta: pd.DataFrame, typical: float, t
     trimmed = short.seconds < (1.0 - tol["trim"]) * long_.seconds
     if best.error <= tol["copy"]:
         kind, why = _kind(ra, rb, mirrored=mirrored, trimmed=trimmed)
+        if not trimmed and kind != "near" and best.error > 0.5 * tol["copy"]:
+            # a copy whose error re-timing cuts by a quarter or more was re-timed: a near duplicate (a copy in
+            # another format, rate or rig keeps its timing: re-timing leaves its error as it is)
+            warped = warped_error(ta, tb.mirrored() if mirrored else tb, best)
+            if warped < RETIMED * best.error:
+                why = [f"re-timed (within {WARP_S:g} s) frame error {warped:.4f}"] + why
+                kind = "near"
     elif trimmed:  # near duplicates are whole takes: a short piece can resemble a stretch of any long take
         return None
     else:
-        kind, why = "near", []
+        # a near duplicate is a copy up to re-timing: aligned in time (within WARP_S of the best offset),
+        # it must come back to a copy's frame error; another performance of the action does not
+        warped = warped_error(ta, tb.mirrored() if mirrored else tb, best)
+        if warped > tol["copy"]:
+            return None
+        kind, why = "near", [f"re-timed (within {WARP_S:g} s) frame error {warped:.4f}"]
     first, second = (b, a) if best.swapped else (a, b)  # ``a`` the longer: the offset is into it
     ev = [f"frame error {best.error:.4f}" + (" mirrored (left and right swapped)" if mirrored else "")]
     if trimmed:

@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import FMDistanceError
 from ..motion import Motion
 
-__all__ = ["RATE", "KEY_JOINTS", "PoseTrack", "pose_track", "align", "Alignment", "motion_hash"]
+__all__ = ["RATE", "KEY_JOINTS", "PoseTrack", "pose_track", "align", "Alignment", "motion_hash", "warped_error"]
 
 #: Frames per second of a pose track.
 RATE = 120.0
@@ -247,6 +247,74 @@ def align(first: PoseTrack, second: PoseTrack, *, slack_s: float = 0.5) -> Align
         if e < best:
             best, shift = e, f
     return Alignment(error=best, offset_s=(o + shift - slack) / RATE, overlap_s=(m - 1) / RATE, swapped=swapped)
+
+
+#: How far a near duplicate's timing may wander from its original's (seconds): well under a step
+#: of a walk, so two performances of one action are not re-timed onto each other.
+WARP_S = 0.1
+
+
+def warped_error(first: PoseTrack, second: PoseTrack, al: Alignment, *, band_s: float = WARP_S,
+                 step: int = 1, slack_s: float = 0.5) -> float:
+    """The frame error after re-timing: the frames :func:`align` compared (``al``'s offset, the shorter
+    track's ends cut by ``slack_s``), aligned by dynamic time warping within ``band_s`` seconds of that
+    offset (every ``step``-th frame), each centred on its mean; never above ``al.error`` but for the
+    sub-frame shift ``align`` may add.
+
+    A copy whose timing was varied smoothly (a near duplicate) comes back to the error of a copy;
+    another performance of the same action does not, since its steps drift further than the band.
+
+    >>> import numpy as np
+    >>> t = np.linspace(0, 4, 481)
+    >>> pos = lambda s: np.sin(np.stack([s, 2 * s, 3 * s], 1)[:, None, :] * np.arange(1, 5)[None, :, None])
+    >>> a = PoseTrack(positions=pos(t), joints=("a", "b", "c", "d"))
+    >>> b = PoseTrack(positions=pos(t + 0.1 * np.sin(np.pi * t / 4)), joints=a.joints)  # re-timed by 0.1 s
+    >>> al = align(a, b)
+    >>> bool(warped_error(a, b, al) < 0.75 * al.error)
+    True
+    """
+    names = [n for n in first.joints if n in second.joints]
+    if len(names) < 4 or not np.isfinite(al.error):
+        return float("inf")
+    a, b = first.select(names), second.select(names)
+    if al.swapped:
+        a, b = b, a  # ``a`` the longer: the offset is into it
+    # the frames align compared: the shorter track's core (its ends cut by the same slack) at the offset
+    slack = int(round(slack_s * RATE))
+    if len(b) < 4 * slack + 4:
+        slack = max((len(b) - 4) // 4, 0)
+    core = b[slack : len(b) - slack] if slack else b
+    i0 = int(round(al.offset_s * RATE)) + slack
+    j0 = max(-i0, 0)
+    i0 = max(i0, 0)
+    n = min(len(a) - i0, len(core) - j0)
+    if n < 4:
+        return float("inf")
+    x = a[i0 : i0 + n : step]
+    y = core[j0 : j0 + n : step]
+    x = x - x.mean(axis=0)
+    y = y - y.mean(axis=0)
+    spread = 0.5 * (float(np.mean(np.sum(x * x, axis=1))) + float(np.mean(np.sum(y * y, axis=1))))
+    if spread <= 0:
+        return float("inf")
+    m, w = len(x), max(1, int(np.ceil(band_s * RATE / step)))
+    # banded DTW (Sakoe-Chiba): cost and path length of the best path through each cell
+    inf = np.inf
+    cost = np.full((m + 1, m + 1), inf)
+    steps = np.zeros((m + 1, m + 1))
+    cost[0, 0] = 0.0
+    for i in range(1, m + 1):
+        lo, hi = max(1, i - w), min(m, i + w)
+        d = np.sum((y[lo - 1 : hi] - x[i - 1]) ** 2, axis=1)
+        for k, j in enumerate(range(lo, hi + 1)):
+            c = (cost[i - 1, j - 1], cost[i - 1, j], cost[i, j - 1])
+            p = int(np.argmin(c))
+            prev = ((i - 1, j - 1), (i - 1, j), (i, j - 1))[p]
+            cost[i, j] = d[k] + c[p]
+            steps[i, j] = steps[prev] + 1
+    if not np.isfinite(cost[m, m]):
+        return float("inf")
+    return float(np.sqrt(cost[m, m] / steps[m, m] / spread))
 
 
 def _centred_error(x: np.ndarray, y: np.ndarray) -> float:
