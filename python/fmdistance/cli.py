@@ -560,12 +560,12 @@ def cmd_evaluate(args, out) -> int:
         from .evaluation._dtw import dtw_leave_one_out
 
         ms = query_ms(table, args.feature_set, metric=args.metric, body_map=body_map, unmapped=unmapped)
-        baseline = dtw_leave_one_out(table, exclude_same=args.exclude_same, groups=args.group_by)
+        baseline = dtw_leave_one_out(table, exclude_same=args.exclude_same, groups=args.group_by, copies=copies)
     grouped, grouped_data, plain = None, {}, None
     if args.exclude_same:  # leave-one-group-out beside plain leave-one-out, so siblings are not taken for skill
         grouped, grouped_data = _grouped_lines(table, r, args.exclude_same)
         plain = leave_one_out(table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
-                              metric=args.metric, folds=args.folds)  # fmt: skip
+                              metric=args.metric, folds=args.folds, copies=copies)  # fmt: skip
         grouped_data["plain_loo_accuracy"] = plain.accuracy
     reranked = None
     if getattr(args, "rerank", None):
@@ -573,7 +573,7 @@ def cmd_evaluate(args, out) -> int:
 
         reranked = rerank_leave_one_out(
             table, args.feature_set, shortlist=parse_rerank(args.rerank), exclude_same=args.exclude_same,
-            groups=args.group_by, body_map=body_map, unmapped=unmapped,
+            groups=args.group_by, body_map=body_map, unmapped=unmapped, copies=copies,
         )  # fmt: skip
     if args.output == "json":
         wrong = r.predictions[r.predictions.label != r.predictions.predicted]

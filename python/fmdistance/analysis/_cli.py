@@ -75,6 +75,20 @@ def _selected(args, out):
     return table, feature_set, body_map, unmapped
 
 
+def _deduped(args, table, body_map, fmt: str, out):
+    """With ``--dedupe``: the table with each entry's group of copies (``fmdistance duplicates``) and the
+    column's name, else (table, None); prints how many copies are left out."""
+    if not getattr(args, "dedupe", False):
+        return table, None
+    from ..duplicates import find_duplicates, with_copy_groups
+
+    found = find_duplicates(args.library, body_map=body_map)
+    n_groups = found.groups["group"].nunique() if len(found.groups) else 0
+    _notes([f"--dedupe: {found.n_copies} copies in {n_groups} groups left out of their takes' neighbours "
+            "(fmdistance duplicates)"], fmt, out)  # fmt: skip
+    return with_copy_groups(table, found), "copy_group"
+
+
 def add_parsers(subparsers) -> None:
     """Adds the ``sweep``, ``outliers``, ``report`` and ``energy`` commands to an argparse sub-parser set."""
     p = subparsers.add_parser(
@@ -89,6 +103,8 @@ def add_parsers(subparsers) -> None:
                    help="sweep only these feature sets (default: the paper's 114 and the 16 plus sets)")  # fmt: skip
     p.add_argument("--exclude-same", metavar="COLUMN", help="neighbours only from entries whose COLUMN (a label-CSV "
                    "column such as style or subject) differs")  # fmt: skip
+    p.add_argument("--dedupe", action="store_true", help="leave each query's copies (fmdistance duplicates: "
+                   "exact, format, rate, rig, trim, mirror, near) out of its neighbours")  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="no progress display")
     add_skeleton_arg(p)
     add_rig_args(p)
@@ -118,6 +134,8 @@ def add_parsers(subparsers) -> None:
     p.add_argument("-n", type=_positive_int, default=10, help="outliers to list and mark")
     p.add_argument("--exclude-same", metavar="COLUMN", help="the sweep's neighbours only from entries whose COLUMN "
                    "differs (the report says which protocol produced each number)")  # fmt: skip
+    p.add_argument("--dedupe", action="store_true", help="leave each query's copies (fmdistance duplicates: "
+                   "exact, format, rate, rig, trim, mirror, near) out of its neighbours")  # fmt: skip
     p.add_argument("--plotly-js", choices=("dir", "inline", "cdn"), default="dir",
                    help="where map3d.html gets plotly.js: dir = one shared plotly.min.js beside it (offline), "
                    "inline = inside the page (4.5 MB more), cdn = plotly's CDN (needs the network)")  # fmt: skip
@@ -159,10 +177,11 @@ def cmd_sweep(args, out) -> int:
             print(f"note: the library holds {table.meta['skeleton'].nunique()} rigs (skeleton signatures): per-channel "
                   "sets (59, 61, 62) compare one rig, so they are skipped; --skeleton SIG sweeps one rig",
                   file=out)  # fmt: skip
+    table, copies = _deduped(args, table, body_map, args.output, out)
     with _say(args) as say:
         result = sweep(table, args.feature_sets, body_map=body_map, unmapped=unmapped,
                        progress=lambda d, t, _n: say("leave-one-out 1-NN of every feature set", d, t),
-                       exclude_same=args.exclude_same)  # fmt: skip
+                       exclude_same=args.exclude_same, copies=copies)  # fmt: skip
     caveat = paper_caveat(result.n, len(result.classes))
     if args.output == "table":
         print(result.summary(), file=out)
@@ -228,10 +247,11 @@ def cmd_report(args, out) -> int:
     table, feature_set, body_map, unmapped = _selected(args, out)
     title = args.title or f"FMDistance analysis of {Path(args.library).name}"
     _unlabelled_note(table, "the classification sections", out, feature_set, body_map)
+    table, copies = _deduped(args, table, body_map, "table", out)
     with _say(args) as say:
         page = build_report(table, args.output, feature_set=feature_set, title=title, n_outliers=args.n,
                             body_map=body_map, unmapped=unmapped, progress=say,
-                            exclude_same=args.exclude_same, plotly_js=args.plotly_js)  # fmt: skip
+                            exclude_same=args.exclude_same, copies=copies, plotly_js=args.plotly_js)  # fmt: skip
     js = ", plotly.min.js" if args.plotly_js == "dir" else ""
     print(f"wrote {page} (and report.md, map3d.html{js}, figures and CSV files beside it)", file=out)
     return EXIT_OK

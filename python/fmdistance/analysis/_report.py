@@ -294,12 +294,16 @@ def pca_part(
     progress: Progress = _quiet,
     body_map=None,
     unmapped: str = "drop",
+    exclude_same=None,
+    copies=None,
 ) -> ReportPart:
-    """Leave-one-out error against retained principal components (Figure 7); ``pca.csv`` has every row."""
+    """Leave-one-out error against retained principal components (Figure 7), on the sweep's protocol
+    (``exclude_same``, ``copies``: :func:`~fmdistance.analysis.pca_curve`); ``pca.csv`` has every row."""
     part = ReportPart()
     sec = part.section(f"Error against retained principal components of {feature_set} (paper Figure 7)")
     curve = pca_curve(table, feature_set, max_components, body_map=body_map, unmapped=unmapped,
-                      progress=lambda d, t, _w: progress("PCA curve", d, t))  # fmt: skip
+                      progress=lambda d, t, _w: progress("PCA curve", d, t), exclude_same=exclude_same,
+                      copies=copies)  # fmt: skip
     baseline = result.error(feature_set)
     paper = feature_set == PAPER_BEST
     part.figure("pca.png", plot_pca_curve(curve, baseline=baseline, paper=paper))
@@ -311,6 +315,7 @@ def pca_part(
         + (f"The error is at most that from {int(best_k.min())} component(s) on; " if len(best_k) else "")
         + f"with 3 components: {curve['% error'].iloc[min(2, len(curve) - 1)]:.2f}%."
         + (f" The paper's points in the figure are {caveat}." if caveat else "")
+        + f" Protocol: {curve.attrs['protocol']}."
     )
     rows = pca_rows(curve, baseline)
     caption = "error by number of components" + (
@@ -532,6 +537,7 @@ def build_report(
     sweep_result: SweepResult | None = None,
     feature_sets: Iterable[str] = (*FEATURE_SETS, *PLUS_SETS),
     exclude_same=None,
+    copies=None,
     n_outliers: int = 10,
     k: int = 5,
     max_components: int | None = None,
@@ -576,6 +582,10 @@ def build_report(
     exclude_same : str, optional
         The sweep's protocol (:func:`~fmdistance.analysis.sweep`): neighbours only from entries whose
         meta column differs. The report states the protocol beside the numbers.
+    copies : str, optional
+        A meta column of each entry's group of copies (``report --dedupe``:
+        :func:`~fmdistance.duplicates.with_copy_groups`): a query's copies are never its neighbours in
+        the sweep and the PCA curve (the protocol stated says so).
     n_outliers, k : int
         How many outliers to list and mark, and the neighbour of the distance score.
     max_components : int, optional
@@ -627,7 +637,7 @@ def build_report(
             sweep_result = sweep(
                 table, names, body_map=body_map, unmapped=unmapped,
                 progress=lambda d, t, _n: say("leave-one-out 1-NN of every feature set", d, t),
-                exclude_same=exclude_same,
+                exclude_same=exclude_same, copies=copies,
             )  # fmt: skip
         result = sweep_result
         if feature_set in result.skipped:
@@ -641,7 +651,7 @@ def build_report(
         parts.append(confusion_part(result, feature_set))
         say("PCA curve", 0, None)
         parts.append(pca_part(table, result, feature_set, max_components, progress=say, body_map=body_map,
-                              unmapped=unmapped))  # fmt: skip
+                              unmapped=unmapped, exclude_same=exclude_same, copies=copies))  # fmt: skip
         say("label calibration", 0, None)
         group = exclude_same if isinstance(exclude_same, str) else None
         parts.append(label_part(table, feature_set, group_column=group))

@@ -232,6 +232,7 @@ def sweep(
     on_error: str = "skip",
     progress: Callable[[int, int, str], None] | None = None,
     exclude_same=None,
+    copies=None,
 ) -> SweepResult:
     """Leave-one-out 1-NN % error of many feature sets (the paper's Tables 1-4), from stored profiles.
 
@@ -262,6 +263,9 @@ def sweep(
         value differs, as in :func:`~fmdistance.evaluation.leave_one_out`; ``n`` and ``errors`` then
         count the queries that have a candidate. Nothing in a sweep is learned, so it needs no
         ``groups``.
+    copies : str or sequence, optional
+        A meta column (or one value per entry) of each entry's group of copies (``sweep --dedupe``:
+        :func:`~fmdistance.duplicates.with_copy_groups`): a query's copies are never its neighbours.
 
     Returns
     -------
@@ -288,8 +292,8 @@ def sweep(
     names_in = list(dict.fromkeys(feature_sets))
     specs = [parse_feature_set(n) for n in names_in]
     sub = labelled_table(table, "a sweep")
-    proto = resolve_protocol(sub, exclude_same=exclude_same)
-    codes = proto.exclude if proto.exclude_column is not None else None
+    proto = resolve_protocol(sub, exclude_same=exclude_same, copies=copies)
+    codes = proto.exclude if proto.excludes else None
     y = sub.meta["label"].astype(str).to_numpy()
     names = sub.meta["name"].to_numpy() if "name" in sub.meta else np.arange(len(sub))
     bases: dict[str, tuple[np.ndarray, np.ndarray] | str] = {}
@@ -362,6 +366,8 @@ def pca_curve(
     body_map=None,
     unmapped: str = "drop",
     progress: Callable[[int, int, str], None] | None = None,
+    exclude_same=None,
+    copies=None,
 ) -> pd.DataFrame:
     """Leave-one-out 1-NN % error against the number of retained principal components (Figure 7).
 
@@ -379,11 +385,13 @@ def pca_curve(
         all components the distances are those without PCA.
     progress : callable, optional
         Called as ``progress(k, k_max, "k components")`` after each point.
+    exclude_same, copies : str or sequence, optional
+        The protocol, as for :func:`sweep` (``n`` then counts the queries that have a candidate).
 
     Returns
     -------
     DataFrame
-        ``n_components`` (1 ... max), ``errors``, ``n``, ``% error``.
+        ``n_components`` (1 ... max), ``errors``, ``n``, ``% error``; ``attrs["protocol"]``: its description.
 
     Examples
     --------
@@ -409,13 +417,19 @@ def pca_curve(
     if k_max < 1:
         raise FMDistanceError(f"max_components must be >= 1, got {max_components!r}")
     k_max = min(k_max, n_max)
+    proto = resolve_protocol(sub, exclude_same=exclude_same, copies=copies)
+    codes = proto.exclude if proto.excludes else None
     Z = PCA(n_components=k_max, svd_solver="full").fit_transform(X)
     rows = []
     for k in range(1, k_max + 1):
         Zk = np.ascontiguousarray(Z[:, :k])
-        idx, _ = nearest(Zk, Zk, 1, exclude_self=True)
-        errors = int((y[idx[:, 0]] != y).sum())
-        rows.append({"n_components": k, "errors": errors, "n": len(y), "% error": round(100.0 * errors / len(y), 2)})
+        nb = nearest(Zk, Zk, 1, exclude_self=True, groups=codes)[0][:, 0]
+        ok = nb >= 0  # -1: no candidate under the protocol
+        errors, n = int((y[nb[ok]] != y[ok]).sum()), int(ok.sum())
+        rows.append({"n_components": k, "errors": errors, "n": n,
+                     "% error": round(100.0 * errors / n, 2) if n else np.nan})  # fmt: skip
         if progress is not None:
             progress(k, k_max, f"{k} component(s)")
-    return pd.DataFrame(rows)
+    curve = pd.DataFrame(rows)
+    curve.attrs["protocol"] = proto.describe()
+    return curve

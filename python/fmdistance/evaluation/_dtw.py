@@ -172,19 +172,20 @@ def dtw_distance_matrix(series: list[np.ndarray]) -> np.ndarray:
 
 
 def dtw_leave_one_out(
-    table: ProfileTable, *, exclude_same=None, groups=None, series: list[np.ndarray] | None = None
+    table: ProfileTable, *, exclude_same=None, groups=None, series: list[np.ndarray] | None = None, copies=None
 ) -> DtwResult:
     """DTW-1NN accuracy of the labelled entries of a table on the protocol of
     :func:`~fmdistance.evaluation.leave_one_out` (module documentation). Nothing is learned, so
     ``groups`` only names the protocol. ``series``: the labelled entries' :func:`dtw_series`, already
-    read (z-normalised here)."""
+    read (z-normalised here). ``copies``: each entry's group of copies (``evaluate --dedupe``), never
+    a query's neighbours."""
     sub = labelled_table(table, "the DTW baseline")
     if sub.meta["skeleton"].nunique() > 1:
         raise FMDistanceError(
             "the DTW baseline compares channel by channel, so all entries must share one skeleton; choose one with "
             "--skeleton"
         )
-    proto = resolve_protocol(sub, exclude_same=exclude_same, groups=groups)
+    proto = resolve_protocol(sub, exclude_same=exclude_same, groups=groups, copies=copies)
     t0 = time.perf_counter()
     raw = series if series is not None else _read_all(sub)
     if len(raw) != len(sub):
@@ -373,19 +374,21 @@ def rerank_leave_one_out(
     series: list[np.ndarray] | None = None,
     body_map=None,
     unmapped: str = "drop",
+    copies=None,
 ) -> RerankResult:
     """1-NN accuracy of the two-stage search on the labelled entries of ``table``: each query's ``shortlist``
     nearest entries under ``feature_set`` (those the protocol allows), then the nearest of them by DTW
     (:func:`dtw_to`: channels z-normalised over the query and its shortlist). ``series``: the labelled
-    entries' :func:`dtw_series`, already read."""
+    entries' :func:`dtw_series`, already read. ``copies``: each entry's group of copies (``evaluate
+    --dedupe``), never in a query's shortlist."""
     sub = labelled_table(table, "the DTW re-rank")
     search = MotionSearch(feature_set=feature_set, body_map=body_map, unmapped=unmapped).fit(sub)
     if len(search.table_) != len(sub):
         raise FMDistanceError(f"{feature_set} leaves out some entries; the re-rank needs every labelled entry")
-    proto = resolve_protocol(sub, exclude_same=exclude_same, groups=groups)
+    proto = resolve_protocol(sub, exclude_same=exclude_same, groups=groups, copies=copies)
     raw = series if series is not None else _read_all(sub)
     X = search.features_
-    gr = proto.exclude if proto.exclude_column is not None else None
+    gr = proto.exclude if proto.excludes else None
     kk = min(int(shortlist), len(sub) - 1)
     idx, _ = nearest(X, X, kk, exclude_self=True, sq_norms=search.sq_norms_, groups=gr)
     n = len(sub)
