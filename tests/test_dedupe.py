@@ -146,3 +146,18 @@ def test_cli_dedupe_on_evaluate_baseline_and_rerank(library, capsys):
     assert data["errors"] == ref_err
     for what in (data["protocol"], data["baseline"]["protocol"], data["rerank"]["protocol"]):
         assert "copies of the query left out" in what
+
+
+def test_report_says_the_protocol_of_each_number(library, tmp_path):
+    import pandas as pd
+    from fmdistance.analysis import build_report
+
+    _, t = library
+    _, ref_err = _reference(_euclid(t, FS[0]), t)
+    page = build_report(t, tmp_path / "r", feature_set=FS[0], feature_sets=[FS[0]], copies="copy_group")
+    md = (page.parent / "report.md").read_text()
+    sweep_text, pca_text = md.split("paper Figure 7")[:2]
+    assert "copies of the query left out" in sweep_text and "copies of the query left out" in pca_text
+    assert "keeping copies whole" in md
+    assert int(pd.read_csv(page.parent / "sweep.csv")["errors"].iloc[0]) == ref_err
+    assert int(pd.read_csv(page.parent / "pca.csv")["errors"].iloc[-1]) == ref_err

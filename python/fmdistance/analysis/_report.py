@@ -17,6 +17,7 @@ import pandas as pd
 
 from .._version import __version__
 from ..errors import FMDistanceError
+from ..evaluation import resolve_protocol
 from ..features import FEATURE_SETS, PLUS_SETS
 from ..glitch import glitches_of
 from ..profile import profile
@@ -378,23 +379,29 @@ def outlier_part(scores: pd.DataFrame, n: int, k: int, feature_set: str) -> Repo
     return part
 
 
-def label_part(table: ProfileTable, feature_set: str, *, group_column: str | None = None) -> ReportPart:
+def label_part(table: ProfileTable, feature_set: str, *, group_column: str | None = None,
+               copies: str | None = None) -> ReportPart:  # fmt: skip
     """How far ``fmdistance label``'s confidence can be trusted on this library: the cross-validated
     calibration of :class:`~fmdistance.labeling.LabelClassifier` on the labelled takes (grouped by
-    ``group_column`` when given), its expected calibration error, the coverage/accuracy table and the
-    reliability diagram (``reliability.png``, ``label_coverage.csv``)."""
+    ``group_column`` when given, and copies of one take - the meta column ``copies`` - kept in one fold),
+    its expected calibration error, the coverage/accuracy table and the reliability diagram
+    (``reliability.png``, ``label_coverage.csv``)."""
     from ..labeling import LabelClassifier
     from ..labeling._figure import plot_reliability
 
     part = ReportPart()
     sec = part.section(f"Label suggestions: how far the confidence can be trusted ({feature_set})")
     try:
-        clf = LabelClassifier(feature_set=feature_set, group_column=group_column).fit(table)
+        groups = None
+        if copies is not None:  # a take's copies never on both sides of a fold
+            groups = resolve_protocol(table, exclude_same=group_column, copies=copies).exclude
+        clf = LabelClassifier(feature_set=feature_set, group_column=group_column).fit(table, groups=groups)
     except FMDistanceError as e:
         sec.text(f"Left out: {e}")
         return part
     folds = len(set(clf.folds_.tolist()))
-    how = f"{folds} folds keeping {group_column} groups whole" if group_column else f"{folds} stratified folds"
+    whole = " and ".join(w for w in (f"{group_column} groups" if group_column else "", "copies" if copies else "") if w)
+    how = f"{folds} folds keeping {whole} whole" if whole else f"{folds} stratified folds"
     sec.text(
         f"Each labelled take's label suggested from the others by cross-validation ({how}), its confidence "
         f"calibrated on the other folds only: out-of-fold accuracy {clf.oof_right_.mean():.3f}, expected "
@@ -654,7 +661,7 @@ def build_report(
                               unmapped=unmapped, exclude_same=exclude_same, copies=copies))  # fmt: skip
         say("label calibration", 0, None)
         group = exclude_same if isinstance(exclude_same, str) else None
-        parts.append(label_part(table, feature_set, group_column=group))
+        parts.append(label_part(table, feature_set, group_column=group, copies=copies))
     else:
         left_out = ReportPart()
         left_out.section("Classification error of every feature set (paper Tables 1-4)").text(
