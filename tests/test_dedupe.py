@@ -144,6 +144,8 @@ def test_cli_dedupe_on_evaluate_baseline_and_rerank(library, capsys):
                  "--json"]) == 0  # fmt: skip
     data = json.loads(capsys.readouterr().out)
     assert data["errors"] == ref_err
+    assert main(["evaluate", "-l", str(lib), "-f", FS[0], "--dedupe"]) == 0
+    assert "copies of the query left out" in capsys.readouterr().out.splitlines()[1]  # the accuracy's line
     for what in (data["protocol"], data["baseline"]["protocol"], data["rerank"]["protocol"]):
         assert "copies of the query left out" in what
 

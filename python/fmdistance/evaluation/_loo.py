@@ -103,7 +103,8 @@ class LooResult:
         pca = f" with PCA {self.pca}" if self.pca else ""
         metric = "" if self.metric == "euclidean" else f", {self.metric} metric"
         plain = self.protocol.startswith("leave-one-out")
-        said = "" if plain and self.metric == "euclidean" else f"; protocol: {self.protocol}"
+        dedupe = "copies of the query left out" in self.protocol  # (Protocol.neighbours_text)
+        said = "" if plain and self.metric == "euclidean" and not dedupe else f"; protocol: {self.protocol}"
         return (
             f"{self.feature_set}{pca}{metric}: {'leave-one-out 1-NN' if plain else '1-NN'} error "
             f"{100 * self.error_rate:.2f}% ({self.errors} of {self.n} misclassified), accuracy "
