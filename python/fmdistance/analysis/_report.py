@@ -17,6 +17,7 @@ import pandas as pd
 
 from .._version import __version__
 from ..errors import FMDistanceError
+from ..evaluation import resolve_protocol
 from ..features import FEATURE_SETS, PLUS_SETS
 from ..glitch import glitches_of
 from ..profile import profile
@@ -294,12 +295,16 @@ def pca_part(
     progress: Progress = _quiet,
     body_map=None,
     unmapped: str = "drop",
+    exclude_same=None,
+    copies=None,
 ) -> ReportPart:
-    """Leave-one-out error against retained principal components (Figure 7); ``pca.csv`` has every row."""
+    """Leave-one-out error against retained principal components (Figure 7), on the sweep's protocol
+    (``exclude_same``, ``copies``: :func:`~fmdistance.analysis.pca_curve`); ``pca.csv`` has every row."""
     part = ReportPart()
     sec = part.section(f"Error against retained principal components of {feature_set} (paper Figure 7)")
     curve = pca_curve(table, feature_set, max_components, body_map=body_map, unmapped=unmapped,
-                      progress=lambda d, t, _w: progress("PCA curve", d, t))  # fmt: skip
+                      progress=lambda d, t, _w: progress("PCA curve", d, t), exclude_same=exclude_same,
+                      copies=copies)  # fmt: skip
     baseline = result.error(feature_set)
     paper = feature_set == PAPER_BEST
     part.figure("pca.png", plot_pca_curve(curve, baseline=baseline, paper=paper))
@@ -311,6 +316,7 @@ def pca_part(
         + (f"The error is at most that from {int(best_k.min())} component(s) on; " if len(best_k) else "")
         + f"with 3 components: {curve['% error'].iloc[min(2, len(curve) - 1)]:.2f}%."
         + (f" The paper's points in the figure are {caveat}." if caveat else "")
+        + f" Protocol: {curve.attrs['protocol']}."
     )
     rows = pca_rows(curve, baseline)
     caption = "error by number of components" + (
@@ -373,23 +379,29 @@ def outlier_part(scores: pd.DataFrame, n: int, k: int, feature_set: str) -> Repo
     return part
 
 
-def label_part(table: ProfileTable, feature_set: str, *, group_column: str | None = None) -> ReportPart:
+def label_part(table: ProfileTable, feature_set: str, *, group_column: str | None = None,
+               copies: str | None = None) -> ReportPart:  # fmt: skip
     """How far ``fmdistance label``'s confidence can be trusted on this library: the cross-validated
     calibration of :class:`~fmdistance.labeling.LabelClassifier` on the labelled takes (grouped by
-    ``group_column`` when given), its expected calibration error, the coverage/accuracy table and the
-    reliability diagram (``reliability.png``, ``label_coverage.csv``)."""
+    ``group_column`` when given, and copies of one take - the meta column ``copies`` - kept in one fold),
+    its expected calibration error, the coverage/accuracy table and the reliability diagram
+    (``reliability.png``, ``label_coverage.csv``)."""
     from ..labeling import LabelClassifier
     from ..labeling._figure import plot_reliability
 
     part = ReportPart()
     sec = part.section(f"Label suggestions: how far the confidence can be trusted ({feature_set})")
     try:
-        clf = LabelClassifier(feature_set=feature_set, group_column=group_column).fit(table)
+        groups = None
+        if copies is not None:  # a take's copies never on both sides of a fold
+            groups = resolve_protocol(table, exclude_same=group_column, copies=copies).exclude
+        clf = LabelClassifier(feature_set=feature_set, group_column=group_column).fit(table, groups=groups)
     except FMDistanceError as e:
         sec.text(f"Left out: {e}")
         return part
     folds = len(set(clf.folds_.tolist()))
-    how = f"{folds} folds keeping {group_column} groups whole" if group_column else f"{folds} stratified folds"
+    whole = " and ".join(w for w in (f"{group_column} groups" if group_column else "", "copies" if copies else "") if w)
+    how = f"{folds} folds keeping {whole} whole" if whole else f"{folds} stratified folds"
     sec.text(
         f"Each labelled take's label suggested from the others by cross-validation ({how}), its confidence "
         f"calibrated on the other folds only: out-of-fold accuracy {clf.oof_right_.mean():.3f}, expected "
@@ -532,6 +544,7 @@ def build_report(
     sweep_result: SweepResult | None = None,
     feature_sets: Iterable[str] = (*FEATURE_SETS, *PLUS_SETS),
     exclude_same=None,
+    copies=None,
     n_outliers: int = 10,
     k: int = 5,
     max_components: int | None = None,
@@ -576,6 +589,10 @@ def build_report(
     exclude_same : str, optional
         The sweep's protocol (:func:`~fmdistance.analysis.sweep`): neighbours only from entries whose
         meta column differs. The report states the protocol beside the numbers.
+    copies : str, optional
+        A meta column of each entry's group of copies (``report --dedupe``:
+        :func:`~fmdistance.duplicates.with_copy_groups`): a query's copies are never its neighbours in
+        the sweep and the PCA curve (the protocol stated says so).
     n_outliers, k : int
         How many outliers to list and mark, and the neighbour of the distance score.
     max_components : int, optional
@@ -627,7 +644,7 @@ def build_report(
             sweep_result = sweep(
                 table, names, body_map=body_map, unmapped=unmapped,
                 progress=lambda d, t, _n: say("leave-one-out 1-NN of every feature set", d, t),
-                exclude_same=exclude_same,
+                exclude_same=exclude_same, copies=copies,
             )  # fmt: skip
         result = sweep_result
         if feature_set in result.skipped:
@@ -641,10 +658,10 @@ def build_report(
         parts.append(confusion_part(result, feature_set))
         say("PCA curve", 0, None)
         parts.append(pca_part(table, result, feature_set, max_components, progress=say, body_map=body_map,
-                              unmapped=unmapped))  # fmt: skip
+                              unmapped=unmapped, exclude_same=exclude_same, copies=copies))  # fmt: skip
         say("label calibration", 0, None)
         group = exclude_same if isinstance(exclude_same, str) else None
-        parts.append(label_part(table, feature_set, group_column=group))
+        parts.append(label_part(table, feature_set, group_column=group, copies=copies))
     else:
         left_out = ReportPart()
         left_out.section("Classification error of every feature set (paper Tables 1-4)").text(
