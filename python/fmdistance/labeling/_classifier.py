@@ -40,6 +40,7 @@ import warnings
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.isotonic import IsotonicRegression
 from sklearn.linear_model import LogisticRegression
 from sklearn.model_selection import GroupKFold, StratifiedKFold
 from sklearn.utils.validation import check_is_fitted
@@ -123,21 +124,54 @@ def _calib_inputs(p_top: np.ndarray, far: np.ndarray) -> np.ndarray:
 
 
 class _Calibration:
-    """P(right | top vote, distance): a logistic regression, or a constant when one outcome only was seen."""
+    """P(right | top vote, distance) and P(the take's class is labelled | distance), from out-of-fold predictions.
 
-    def __init__(self, p_top: np.ndarray, far: np.ndarray, right: np.ndarray) -> None:
+    ``known``: whether each prediction's true class had labelled takes in its fold's fit. Only those
+    predictions could be right: the map of "right" is fitted on them, and "known" gets its own map of
+    the distance, fitted only when some class was missing from a fold's fit (grouped folds: a group
+    that did an action no other group did), else it is 1.
+    """
+
+    def __init__(self, p_top: np.ndarray, far: np.ndarray, right: np.ndarray, known: np.ndarray | None = None) -> None:
         right = np.asarray(right, dtype=bool)
-        self.model = None
-        self.const = (right.sum() + 0.5) / (right.size + 1.0)  # Jeffreys
-        if 0 < right.sum() < right.size:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                self.model = LogisticRegression(C=1.0).fit(_calib_inputs(p_top, far), right)
+        known = np.ones(right.size, dtype=bool) if known is None else np.asarray(known, dtype=bool)
+        if not known.any():  # no fold ever held its class: "right" is learned from every prediction
+            known = np.ones(right.size, dtype=bool)
+        self.right = _Logistic(_calib_inputs(p_top[known], far[known]), right[known])
+        self.known = None
+        if not known.all():  # the farther a take, the less likely its class was labelled: a decreasing map
+            self.known = IsotonicRegression(increasing=False, y_min=0.0, y_max=1.0, out_of_bounds="clip")
+            self.known.fit(far, known.astype(float))
+            self.n = known.size
+
+    def parts(self, p_top: np.ndarray, far: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``P(right | known)`` and ``P(known)`` of each take."""
+        p_right = self.right(_calib_inputs(p_top, far))
+        if self.known is None:
+            return p_right, np.ones(len(p_top))
+        return p_right, (self.known.predict(far) * self.n + 0.5) / (self.n + 1.0)  # Jeffreys-shrunk
 
     def __call__(self, p_top: np.ndarray, far: np.ndarray) -> np.ndarray:
+        p_right, p_known = self.parts(p_top, far)
+        return p_right * p_known
+
+
+class _Logistic:
+    """P(outcome | inputs): a logistic regression, or the constant ``(k + 0.5) / (n + 1)`` (Jeffreys) when
+    one outcome only was seen."""
+
+    def __init__(self, Z: np.ndarray, outcome: np.ndarray) -> None:
+        self.model = None
+        self.const = (outcome.sum() + 0.5) / (outcome.size + 1.0)
+        if 0 < outcome.sum() < outcome.size:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self.model = LogisticRegression(C=1.0).fit(Z, outcome)
+
+    def __call__(self, Z: np.ndarray) -> np.ndarray:
         if self.model is None:
-            return np.full(len(p_top), self.const)
-        return self.model.predict_proba(_calib_inputs(p_top, far))[:, 1]
+            return np.full(Z.shape[0], self.const)
+        return self.model.predict_proba(Z)[:, 1]
 
 
 def _discount(conf: np.ndarray, far: np.ndarray, reach: float) -> np.ndarray:
@@ -351,6 +385,7 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
                 Ztr, Zq = self.X_fit_[train], self.X_fit_[test]
             nb = _Neighbours(Ztr, y[train], Zq, int(self.n_neighbors), C)
             nb.support = train[nb.idx[:, 0]]
+            nb.known = np.isin(y[test], y[train])  # could this fold's takes be right at all?
             neigh.append((test, nb))
         # the temperature: the best log-loss of the out-of-fold votes
         losses = []
@@ -363,23 +398,26 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
         p_top, far = np.zeros(m), np.zeros(m)
         self.oof_pred_ = np.zeros(m, dtype=int)
         self.oof_support_ = np.zeros(m, dtype=int)
+        known = np.zeros(m, dtype=bool)
         for test, nb in neigh:
             v = nb.votes(self.temperature_)
             self.oof_pred_[test] = v.argmax(axis=1)
             p_top[test] = v.max(axis=1)
             far[test] = nb.far()
             self.oof_support_[test] = nb.support
+            known[test] = nb.known
         right = self.oof_pred_ == y
         self.reach_ = float(far.max())
-        self._calibration = _Calibration(p_top, far, right)
+        self._calibration = _Calibration(p_top, far, right, known)
         # cross-fitted confidences: each fold's map fitted on the other folds' predictions only
         self.oof_confidence_ = np.zeros(m)
         for f in np.unique(self.folds_):
             t, o = self.folds_ == f, self.folds_ != f
-            cal = _Calibration(p_top[o], far[o], right[o])
+            cal = _Calibration(p_top[o], far[o], right[o], known[o])
             reach = float(far[o].max()) if o.any() else self.reach_
             self.oof_confidence_[t] = _discount(cal(p_top[t], far[t]), far[t], reach)
         self.oof_right_ = right
+        self.oof_known_ = known
         self.ece_ = expected_calibration_error(self.oof_confidence_, right)
         self.scale_ = _scale(self.X_fit_)
 
@@ -391,12 +429,12 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
         v = nb.votes(self.temperature_)
         top = v.argmax(axis=1)
         p_top = v[np.arange(len(v)), top]
-        conf = self._calibration(p_top, nb.far())
+        p_right, p_known = self._calibration.parts(p_top, nb.far())
         rest = v.copy()
         rest[np.arange(len(v)), top] = 0.0
         total = rest.sum(axis=1, keepdims=True)
-        proba = rest / np.where(total > 0, total, 1.0) * (1.0 - conf)[:, None]
-        proba[np.arange(len(v)), top] = conf
+        proba = rest / np.where(total > 0, total, 1.0) * ((1.0 - p_right) * p_known)[:, None]
+        proba[np.arange(len(v)), top] = p_right * p_known  # the rest, 1 - p_known: none of the classes
         # beyond the calibration's reach every class loses the same share: the rest is "none of them"
         return _discount(proba, nb.far()[:, None], self.reach_), nb
 
