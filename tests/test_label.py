@@ -281,3 +281,35 @@ def test_lda_metric_is_refitted_per_fold(profiles):
     one = LabelClassifier(feature_set="31-LOG-est-qua-norm", metric="lda", cv=2).fit(sub, groups=groups)
     assert not one.oof_right_.any()  # a new group's action was never seen: every out-of-fold guess is wrong
     assert one.oof_confidence_.max() < 0.2
+
+
+def _one_action_per_group(rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Group 0 did only action a (8 takes), groups 1 and 2 only b (3 each); each group shifts its takes."""
+    X, y, g = [], [], []
+    for group, (label, n) in enumerate([("a", 8), ("b", 3), ("b", 3)]):
+        centre = (0.0 if label == "a" else 10.0, 0.0) + rng.normal(0.0, 1.0, 2)  # the group's own style
+        X.append(rng.normal(centre, 0.3, (n, 2)))
+        y += [label] * n
+        g += [group] * n
+    return np.vstack(X), np.array(y), np.array(g)
+
+
+def test_grouped_calibration_of_a_new_group_when_a_fold_lacks_its_class():
+    # grouped folds: group 0's takes are guessed without any take of a (all wrong), groups 1 and 2's
+    # from each other (all right). Those wrong guesses say nothing of a take whose class IS labelled:
+    # a new group doing a must get a, confidently, not the other class (the old map flipped it to b)
+    rng = np.random.default_rng(7)
+    X, y, g = _one_action_per_group(rng)
+    clf = LabelClassifier(feature_set=None, cv=3).fit(X, y, groups=g)
+    assert not clf.oof_right_[g == 0].any() and clf.oof_right_[g > 0].all()
+    assert (clf.oof_known_ == (g > 0)).all()
+    new = np.r_[rng.normal((0.0, 0.0) + rng.normal(0.0, 1.0, 2), 0.3, (10, 2)),
+                rng.normal((10.0, 0.0) + rng.normal(0.0, 1.0, 2), 0.3, (10, 2))]  # fmt: skip
+    truth = np.array(["a"] * 10 + ["b"] * 10)
+    proba = clf.predict_proba(new)
+    pred, conf = clf.classes_[proba.argmax(axis=1)], proba.max(axis=1)
+    assert (pred == truth).all() and conf.min() > 0.5
+    assert expected_calibration_error(conf, pred == truth) < 0.3  # under-confident: 6 right guesses to learn from
+    # a take of an action no group labelled, as far from the rest as group 0 was from b: not confident
+    far = clf.predict_proba(rng.normal((5.0, 20.0), 0.3, (5, 2))).max(axis=1)
+    assert far.max() < 0.5
