@@ -13,11 +13,16 @@ How a confidence is made (:class:`LabelClassifier`)
    by a classifier fitted on the other folds only (an LDA metric refitted there too; a fold whose
    other folds hold one class only is compared without it), so a take is never its own support,
    nor, with groups, is any take of its group.
-3. **Calibration.** A logistic regression maps two numbers of each out-of-fold prediction, the logit
-   of its top vote and ``log(d_1 / s)`` (how far the take is from every labelled take), to the
-   probability that the prediction is right. Far takes are less often right when the folds are
-   grouped (a new actor, a class another group never did), and the map learns it from the data.
-   With only right (or only wrong) out-of-fold predictions it is the constant ``(k + 0.5) / (n + 1)`` (Jeffreys).
+3. **Calibration.** Only a take whose class had labelled takes in its fold's fit could be right
+   ("known"; grouped folds miss a class when one group alone did it). A logistic regression, fitted
+   on the known out-of-fold predictions, maps two numbers of a prediction, the logit of its top
+   vote and ``log(d_1 / s)`` (how far the take is from every labelled take), to the probability
+   that it is right; with only right (or only wrong) ones it is the constant ``(k + 0.5) / (n + 1)``
+   (Jeffreys). When some were not known, a decreasing (isotonic) map of ``d_1 / s``, fitted on all of
+   them and shrunk the same way, gives the probability that a take's class was labelled at all; the
+   confidence is the product. So the guesses of a fold that lacked a class never teach the map that
+   the vote of a take whose class is labelled is wrong (they turned every new-actor suggestion to the
+   other class); they teach that takes as far as they were may be of no labelled class.
 4. **Beyond the calibration's reach.** A take farther from its nearest labelled take than any
    out-of-fold take was (``d_1 / s > reach_``) is outside what the calibration saw: its confidence is
    multiplied by ``reach_ / (d_1 / s)``, so a take of a class with no labelled example, far from
@@ -233,6 +238,8 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
         Its cross-fitted calibrated confidence.
     oof_right_ : ndarray of bool
         Whether its out-of-fold prediction was right.
+    oof_known_ : ndarray of bool
+        Whether its class had labelled takes in its fold's fit (else it could not be right).
     ece_ : float
         Expected calibration error of ``oof_confidence_``.
     n_features_in_ : int
