@@ -7,12 +7,14 @@ import threading
 
 import fmdistance
 import numpy as np
+import pandas as pd
 import pytest
 from fmdistance.cli import main
 from fmdistance.datasets import synthetic
 from fmdistance.labeling import (
     UNKNOWN,
     LabelClassifier,
+    LabelResult,
     coverage_table,
     expected_calibration_error,
     next_to_label,
@@ -313,3 +315,5 @@ def test_grouped_calibration_of_a_new_group_when_a_fold_lacks_its_class():
     # a take of an action no group labelled, as far from the rest as group 0 was from b: not confident
     far = clf.predict_proba(rng.normal((5.0, 20.0), 0.3, (5, 2))).max(axis=1)
     assert far.max() < 0.5
+    res = LabelResult(suggestions=pd.DataFrame({"suggestion": []}), classifier=clf, threshold=0.9, protocol="grouped")
+    assert "8 of 14 labelled takes are of an action no other group did" in res.summary()

@@ -65,6 +65,13 @@ class LabelResult:
         lines = [
             f"calibration: {self.protocol}; {len(clf.y_fit_)} labelled takes in {len(clf.classes_)} classes, "
             f"out-of-fold accuracy {clf.oof_right_.mean():.3f}",
+        ]
+        missing = int((~clf.oof_known_).sum())
+        if missing:  # grouped folds: an action one group alone did
+            lines.append(f"{missing} of {len(clf.y_fit_)} labelled takes are of an action no other group did "
+                         "(their fold could not get them right): takes as far from the labelled ones get a low "
+                         "confidence")  # fmt: skip
+        lines += [
             f"expected calibration error (out-of-fold, 10 bins): {self.ece:.3f}",
             "coverage/accuracy of the labelled takes, out-of-fold:",
         ]
