@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import sys
 from pathlib import Path
 
 
@@ -145,3 +146,50 @@ def as_flags(message: str) -> str:
         return PARAM_FLAGS[m[1]] + (f" {value}" if value else "")
 
     return _PARAM.sub(flag, message)
+
+
+#: exit codes of every command: done, bad input (a file, a value), bad usage
+EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
+
+
+def reader_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--fps", type=positive_float,
+                   help="frame rate: overrides the file's (BVH Frame Time, .npz, C3D); AMC files carry none "
+                   "(120 is assumed)")  # fmt: skip
+    p.add_argument("--asf", type=Path, help="skeleton of an AMC (default: SS.asf beside SS_TT.amc)")
+    p.add_argument("--skip-frames", type=non_negative_int, default=None,
+                   help="frames to drop from the start (default: leading bind-pose frames, found on the take)")
+    p.add_argument("--keep-leading-frames", action="store_true",
+                   help="keep every frame: no bind-pose detection (--skip-frames N still wins)")  # fmt: skip
+
+
+def time_base_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--time-base", choices=("seconds", "paper"), default="seconds",
+                   help="the profile's filter: in seconds, the same for any frame rate (default), or the paper's "
+                   "5-frame filter at the file's rate (its tables' numbers)")  # fmt: skip
+
+
+def jobs_arg(p: argparse.ArgumentParser) -> None:
+    # checked here, once, for every command that reads files in parallel: 0 is a usage error (exit 2)
+    p.add_argument("--jobs", "-j", type=positive_int, help="files read at once (default: all cores)")
+
+
+def rerank_arg(value: str) -> str:
+    """``dtw`` or ``dtw:K`` (K >= 1), else a usage error."""
+    method, _, k = value.strip().lower().partition(":")
+    if method != "dtw" or (k and not (k.isdigit() and int(k) >= 1)):
+        raise argparse.ArgumentTypeError(f"expected dtw or dtw:K, K a whole number >= 1 (e.g. dtw:50), got {value!r}")
+    return value
+
+
+def print_notes(notes, fmt: str, out) -> None:
+    """Notes go with a table on standard output, and to standard error beside CSV or JSON."""
+    for n in notes:
+        print(f"note: {as_flags(n)}", file=out if fmt == "table" else sys.stderr)
+
+
+FEATURE_SET_HELP = ("feature set name (the paper's 114, such as 31-LOG-cons-qua-norm, or beyond the paper "
+                    "plus-LOG-cons-nqua-norm or pose-LOG-cons-nqua-unnorm; see the README)")
+
+
+OUTPUT_HELP = "table for people, csv, or json (snake_case keys)"

@@ -13,14 +13,16 @@ Nothing here computes.
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
-from .._argtypes import add_rig_args, as_flags, rig_options
+from .._argtypes import EXIT_INPUT, add_rig_args, as_flags, rig_options
+from .._argtypes import jobs_arg as _jobs_arg
 from .._argtypes import non_negative_int as _non_negative_int
 from .._argtypes import positive_float as _positive_float
 from .._argtypes import positive_int as _positive_int
 from .._outpath import output_file, output_folder
-from .._output import json_records, print_frame
+from .._output import json_records, print_frame, short_path
 from .._progress import StageProgress
 from .._selection import FEATURE_SET_DEFAULT_HELP, add_skeleton_arg, choose
 from ..features import FEATURE_SETS, PLUS_SETS, select_entries
@@ -283,3 +285,74 @@ def cmd_energy(args, out) -> int:
                                  title=f"{name}: energy of every channel", log=args.log)  # fmt: skip
         print(f"wrote {save_png(fig, args.output)}", file=out)
     return EXIT_OK
+
+
+def cmd_reproduce(args, out) -> int:
+    from ..analysis import reproduce
+    from ..analysis._reproduce import default_outputs, locate_cmu_data
+
+    data = locate_cmu_data(args.data)
+    if data != args.data:
+        print(f"CMU subject folders found in {data} (below {args.data}): using them", file=out)
+    report_dir, library = default_outputs(args.trials)
+    report_dir, library = args.output or report_dir, args.library or library
+    print(f"Reproducing the FMDistance paper on {data} (trials: {args.trials}); the report goes to "
+          f"{short_path(report_dir)}, the library to {short_path(library)} ...", file=out)  # fmt: skip
+    r = reproduce(
+        data,
+        report_dir,
+        trials=args.trials,
+        mirror=args.mirror,
+        download=not args.no_download,
+        library=library,
+        jobs=args.jobs,
+        progress=not args.no_progress and sys.stderr.isatty(),
+    )
+    print(r.summary(), file=out)
+    print("\n" + r.sweep.summary(), file=out)
+    if not r.complete:
+        print(f"warning: {len(r.missing)} of the {r.requested} requested trials are missing or unreadable "
+              f"(listed in {short_path(r.missing_csv)}); the numbers above are not the paper's experiment",
+              file=out)  # fmt: skip
+        if args.strict:
+            print("fmdistance: error: --strict: not every requested trial was used", file=sys.stderr)
+            return EXIT_INPUT
+    return EXIT_OK
+
+
+def cmd_demo(args, out) -> int:
+    """Generate a labelled library, index it, evaluate the paper's best feature set, search it."""
+    from ..analysis import demo
+    from ..datasets.synthetic import CLASSES
+
+    if args.out is not None:
+        from .._outpath import output_folder
+
+        output_folder(args.out, "demo folder")
+    where = args.out or "a new temporary folder"
+    print(f"Generating {args.per_class} takes of each of {len(CLASSES)} motions in {where}; indexing, evaluating "
+          "and searching them ...", file=out)  # fmt: skip
+    print(demo(args.out, per_class=args.per_class).report(), file=out)
+    return EXIT_OK
+
+
+def add_paper_parsers(sub) -> None:
+    """Adds ``reproduce`` and ``demo`` to an argparse sub-parser set."""
+    p = sub.add_parser("reproduce", help="the paper in one command: download CMU trials, index, sweep, report")
+    p.add_argument("--data", type=Path, required=True,
+                   help="folder of the CMU files (SS/SS.asf, SS/SS_TT.amc), or one holding it up to 3 levels down "
+                   "(e.g. cmu/ of cmu/asfamc/SS/...)")  # fmt: skip
+    p.add_argument("-o", "--output", type=Path, help="report folder (default: ./report, in the working directory)")
+    p.add_argument("--trials", default="paper226", help="paper226 (the paper's 226 trials), a subject or trial ids")
+    p.add_argument("--mirror", help="base URL of a server with CMU's layout (default: mocap.cs.cmu.edu)")
+    p.add_argument("--no-download", action="store_true", help="use only the files already in DATA")
+    p.add_argument("--library", type=Path, help="the library file (default: ./paper226.fmd)")
+    p.add_argument("--strict", action="store_true", help="exit 1 when any requested trial is missing or unreadable")
+    _jobs_arg(p)
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("demo", help="generate a labelled library, index, evaluate and search it")
+    p.add_argument("--out", type=Path, help="folder for the generated files (default: a new temporary folder)")
+    p.add_argument("--per-class", type=_positive_int, default=8, help="takes per motion class")
+    p.set_defaults(func=cmd_demo)
