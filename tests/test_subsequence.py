@@ -457,3 +457,24 @@ def test_refined_extents_stay_within_their_bounds(session, query, length) -> Non
     assert ((blocks >= min(n, qn)) & (blocks <= max(n, 2 * qn)) | whole).all(), (blocks.tolist(), n, qn)
     assert (refined["start_frame"] % 30 == 0).all() and (refined["grid_s"] == 0.25).all()
     assert refined["distance"].iloc[0] <= plain["distance"].iloc[0] + 1e-9
+
+
+def test_find_and_segment_pick_one_rig_with_skeleton(session, capsys) -> None:
+    """``--skeleton SIG`` on find and segment, as on every command that reads a library."""
+    from fmdistance.library import Library
+
+    out, takes, _ = session
+    sig = str(Library.open(out).table().meta["skeleton"].iloc[0])
+    argv = ["find", "session@3-5", "-l", str(out), "-k", "3", "--json"]
+    assert main(argv) == 0
+    every = json.loads(capsys.readouterr().out)
+    assert main([*argv, "--skeleton", sig[:6]]) == 0
+    assert json.loads(capsys.readouterr().out) == every  # the library's one rig: the same hits
+    assert main([*argv, "--skeleton", "no-such-rig"]) == 1
+    assert "no skeleton group matches 'no-such-rig'" in capsys.readouterr().err
+    pytest.importorskip("ruptures", reason="segment needs ruptures (pip install 'fmdistance[subsequence]')")
+    take = str(takes / "bvh" / "session.bvh")
+    assert main(["segment", take, "-l", str(out), "--skeleton", "no-such-rig"]) == 1
+    assert "no skeleton group matches 'no-such-rig'" in capsys.readouterr().err
+    assert main(["segment", take, "-l", str(out), "--skeleton", sig, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)[0]["start_s"] == 0

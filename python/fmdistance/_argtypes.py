@@ -193,3 +193,43 @@ FEATURE_SET_HELP = ("feature set name (the paper's 114, such as 31-LOG-cons-qua-
 
 
 OUTPUT_HELP = "table for people, csv, or json (snake_case keys)"
+
+
+#: The formats a command prints its table in (``--format``).
+FORMATS = ("table", "csv", "json")
+
+
+def add_format_arg(
+    p: argparse.ArgumentParser, choices: tuple[str, ...] = FORMATS, *, help: str = OUTPUT_HELP,
+    legacy_output: bool = True,
+) -> None:  # fmt: skip
+    """``--format/-O FORMAT`` (dest ``format``) and ``--json`` (the same as ``--format json``): how a
+    command prints its table, under one name on every command. ``legacy_output`` keeps the old spelling
+    ``--output FORMAT`` working, hidden, where the command has no ``-o/--output`` path."""
+    p.add_argument("--format", "-O", dest="format", choices=choices, default="table", help=help)
+    if "json" in choices:
+        p.add_argument("--json", dest="format", action="store_const", const="json", default=argparse.SUPPRESS,
+                       help="the same as --format json")  # fmt: skip
+    if legacy_output:
+        p.add_argument("--output", dest="format", choices=choices, default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+
+
+class _PathOrOldFormat(argparse.Action):
+    """``-o/--output PATH``; a format name (``table``, ``csv``, ``json``) is the old spelling of ``--format``."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        if values in FORMATS:
+            namespace.format = values
+        else:
+            setattr(namespace, self.dest, Path(values))
+
+
+def add_output_arg(p: argparse.ArgumentParser, *, help: str, dest: str = "output", metavar: str = "PATH",
+                   old_format: bool = False, required: bool = False) -> None:  # fmt: skip
+    """``-o/--output PATH``: what a command writes, a path on every command. ``old_format``: the command's
+    ``--output`` was once its format, so ``--output json`` still sets ``--format``."""
+    if old_format:
+        p.add_argument("-o", "--output", dest=dest, action=_PathOrOldFormat, metavar=metavar, required=required,
+                       help=help)  # fmt: skip
+    else:
+        p.add_argument("-o", "--output", dest=dest, type=Path, metavar=metavar, required=required, help=help)

@@ -9,12 +9,46 @@ import argparse
 from ._output import short_path
 from .errors import FMDistanceError
 
-__all__ = ["SKELETON_HELP", "add_skeleton_arg", "choose", "rig_groups_text"]
+__all__ = ["LIBRARY_HELP", "SKELETON_HELP", "add_library_arg", "add_skeleton_arg", "choose", "rig_groups_text"]
 
 SKELETON_HELP = ("only the entries of this skeleton signature (a unique prefix is enough; fmdistance info FILE "
                  "prints a file's)")  # fmt: skip
 FEATURE_SET_DEFAULT_HELP = (" (default: 61-LOG-cons-nqua-norm on a library of one rig; 31-LOG-est-qua-norm, which "
                             "compares the joints of humanoid rigs, on a library of several)")  # fmt: skip
+
+
+LIBRARY_HELP = "library file made by fmdistance index"
+
+
+def add_library_arg(
+    p: argparse.ArgumentParser, *, required: bool = True, positional: bool = False, help: str = LIBRARY_HELP
+) -> None:
+    """``-l/--library FILE``: the same option on every command that reads a library. ``positional``: the
+    library may also be the first argument (the command's old spelling)."""
+    from pathlib import Path
+
+    if positional:  # either spelling; the command checks that one was given (check_library)
+        # no type=: argparse would convert the SUPPRESS default to a path (check_library makes it one)
+        p.add_argument("library_arg", nargs="?", metavar="LIBRARY", default=argparse.SUPPRESS,
+                       help=f"{help} (or -l LIBRARY)")  # fmt: skip
+        p.add_argument("--library", "-l", type=Path, help=help)
+        p.set_defaults(library_parser=p)
+    else:
+        p.add_argument("--library", "-l", type=Path, required=required, help=help)
+
+
+def check_library(args: argparse.Namespace) -> None:
+    """The library of a command that takes it as ``-l`` or as its first argument; a usage error (exit 2)
+    when neither is given, or both."""
+    parser = getattr(args, "library_parser", None)
+    if parser is None:
+        return
+    given = [v for v in (getattr(args, "library_arg", None), args.library) if v is not None]
+    if len(given) != 1:
+        parser.error("give the library once: -l LIBRARY (or LIBRARY as the first argument)")
+    from pathlib import Path
+
+    args.library = Path(given[0])
 
 
 def add_skeleton_arg(p: argparse.ArgumentParser) -> None:

@@ -11,6 +11,7 @@ import warnings
 from collections.abc import Sequence
 
 from ._argtypes import EXIT_INPUT, EXIT_OK, EXIT_USAGE, HelpFormatter, as_flags, use_help_formatter
+from ._selection import check_library
 from ._version import __version__
 from .errors import FMDistanceError, FMDistanceWarning
 
@@ -74,6 +75,7 @@ def main(argv: Sequence[str] | None = None, *, out=None) -> int:
         first = "profile"  # the version needs no other package's parsers (nor their imports)
     parser = build_parser(first)
     args = parser.parse_args(argv)
+    check_library(args)  # -l LIBRARY, or the library as the first argument
     with warnings.catch_warnings():
         warnings.simplefilter("default", FMDistanceWarning)  # each once
         warnings.showwarning = _warning_printer(warnings.showwarning)

@@ -12,11 +12,12 @@ Nothing here computes.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
 
-from .._argtypes import EXIT_INPUT, add_rig_args, as_flags, rig_options
+from .._argtypes import EXIT_INPUT, add_format_arg, add_output_arg, add_rig_args, as_flags, rig_options
 from .._argtypes import jobs_arg as _jobs_arg
 from .._argtypes import non_negative_int as _non_negative_int
 from .._argtypes import positive_float as _positive_float
@@ -72,7 +73,7 @@ def _selected(args, out):
     lib = Library.open(args.library)
     body_map, unmapped = rig_options(args, lib.settings)
     table, feature_set, notes = choose(lib.table(), args, body_map=body_map)
-    fmt = args.output if args.output in ("csv", "json") else "table"  # report's --output is its folder
+    fmt = getattr(args, "format", "table")  # report has no --format: its -o/--output is its folder
     _notes(notes, fmt, out)
     return table, feature_set, body_map, unmapped
 
@@ -84,8 +85,7 @@ def add_parsers(subparsers) -> None:
         "and of the plus sets (not in the paper)"
     )
     p.add_argument("--library", "-l", type=Path, required=True, help=LIBRARY_HELP)
-    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table",
-                   help="table for people, csv, or json (snake_case keys)")  # fmt: skip
+    add_format_arg(p)
     p.add_argument("--figures", type=Path, metavar="DIR", help="also write ranking.png and log_lin.png into DIR")
     p.add_argument("--feature-sets", nargs="+", metavar="NAME", default=[*FEATURE_SETS, *PLUS_SETS],
                    help="sweep only these feature sets (default: the paper's 114 and the 16 plus sets)")  # fmt: skip
@@ -106,8 +106,7 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--no-glitch", dest="glitch", action="store_false",
                    help="leave out the glitch criterion (frames whose pose jumps away and back; by default "
                    "it is on: the glitch score is one of the three criteria)")  # fmt: skip
-    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table",
-                   help="table for people, csv, or json (snake_case keys)")  # fmt: skip
+    add_format_arg(p)
     add_skeleton_arg(p)
     add_rig_args(p)
     p.set_defaults(func=cmd_outliers)
@@ -155,7 +154,7 @@ def cmd_sweep(args, out) -> int:
         from ..search import select_skeleton  # lazy: loads pyarrow
 
         table = select_skeleton(table, args.skeleton)
-    if args.output == "table":
+    if args.format == "table":
         _unlabelled_note(table, "the sweep", out)
         if table.meta["skeleton"].nunique() > 1:
             print(f"note: the library holds {table.meta['skeleton'].nunique()} rigs (skeleton signatures): per-channel "
@@ -166,7 +165,7 @@ def cmd_sweep(args, out) -> int:
                        progress=lambda d, t, _n: say("leave-one-out 1-NN of every feature set", d, t),
                        exclude_same=args.exclude_same)  # fmt: skip
     caveat = paper_caveat(result.n, len(result.classes))
-    if args.output == "table":
+    if args.format == "table":
         print(result.summary(), file=out)
         if caveat:
             print(f"note: the paper % and diff columns are {caveat}", file=out)
@@ -179,7 +178,7 @@ def cmd_sweep(args, out) -> int:
             vs = f"; vs best paper: minus {best[0]} ({best[1]:.2f}%)" if best else ""
             print(f"\nBeyond the paper: the plus sets (not in the paper{vs})", file=out)
             out.write(beyond.to_string(index=False, na_rep="-", float_format=lambda v: f"{v:.2f}") + "\n")
-    elif args.output == "csv":
+    elif args.format == "csv":
         _notes(result.notes, "csv", out)
         result.frame().to_csv(out, index=False)
     else:
@@ -197,7 +196,7 @@ def cmd_sweep(args, out) -> int:
         out.write("\n")
     if args.figures is not None:
         for path in sweep_figures(result, args.figures):
-            print(f"wrote {path}", file=out if args.output == "table" else _stderr())
+            print(f"wrote {path}", file=out if args.format == "table" else _stderr())
     return EXIT_OK
 
 
@@ -211,9 +210,9 @@ def cmd_outliers(args, out) -> int:
     table, feature_set, body_map, unmapped = _selected(args, out)
     top = outliers(table, args.n, feature_set=feature_set, k=args.k, glitch=args.glitch, body_map=body_map,
                    unmapped=unmapped)  # fmt: skip
-    _notes(top.attrs.get("notes", []), args.output, out)
+    _notes(top.attrs.get("notes", []), args.format, out)
     n_scored = int(top.attrs.get("n_scored", len(table)))
-    if args.output == "table":
+    if args.format == "table":
         print(f"{len(top)} most unusual of {n_scored} takes ({feature_set}, k = {args.k}; score: the largest "
               "of the robust z of the k-th neighbour distance, the robust z of log total energy"
               + (" and the glitch score" if args.glitch else "") + "):", file=out)  # fmt: skip
@@ -221,7 +220,7 @@ def cmd_outliers(args, out) -> int:
             "glitch_score", "glitch_frames", "distance_rank", "energy_rank", "glitch_rank"]  # fmt: skip
     if not args.glitch:
         cols = [c for c in cols if not c.startswith("glitch")]
-    print_frame(top[[c for c in cols if c in top.columns]], args.output, out)
+    print_frame(top[[c for c in cols if c in top.columns]], args.format, out)
     return EXIT_OK
 
 
@@ -346,13 +345,15 @@ def add_paper_parsers(sub) -> None:
     p.add_argument("--trials", default="paper226", help="paper226 (the paper's 226 trials), a subject or trial ids")
     p.add_argument("--mirror", help="base URL of a server with CMU's layout (default: mocap.cs.cmu.edu)")
     p.add_argument("--no-download", action="store_true", help="use only the files already in DATA")
-    p.add_argument("--library", type=Path, help="the library file (default: ./paper226.fmd)")
+    p.add_argument("--library", "-l", type=Path, help="the library file (default: ./paper226.fmd)")
     p.add_argument("--strict", action="store_true", help="exit 1 when any requested trial is missing or unreadable")
     _jobs_arg(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("demo", help="generate a labelled library, index, evaluate and search it")
-    p.add_argument("--out", type=Path, help="folder for the generated files (default: a new temporary folder)")
+    add_output_arg(p, dest="out", metavar="DIR",
+                   help="folder for the generated files (default: a new temporary folder)")  # fmt: skip
+    p.add_argument("--out", type=Path, help=argparse.SUPPRESS)  # its old spelling
     p.add_argument("--per-class", type=_positive_int, default=8, help="takes per motion class")
     p.set_defaults(func=cmd_demo)

@@ -14,9 +14,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from .._argtypes import add_rig_args, rig_options
+from .._argtypes import add_format_arg, add_rig_args, rig_options
 from .._argtypes import positive_float as _positive_float
 from .._argtypes import positive_int as _positive_int
+from .._selection import add_library_arg
 from ..errors import FMDistanceError
 from ._find import DEFAULTS, KINDS
 
@@ -46,7 +47,7 @@ def _fraction(text: str) -> float:
 def add_parsers(sub) -> None:
     """Adds ``duplicates`` to an argparse sub-parser set."""
     p = sub.add_parser("duplicates", help="the copies in a library: exact, format, rate, rig, trim, mirror, near")
-    p.add_argument("library", type=Path, help="library file made by fmdistance index")
+    add_library_arg(p, positional=True)
     p.add_argument("-o", "--output", type=Path, metavar="CSV", help="also write every pair to this CSV file")
     p.add_argument("--kinds", type=_kinds, default=KINDS, metavar="K,K,...",
                    help=f"the kinds to report (default all: {','.join(KINDS)})")  # fmt: skip
@@ -96,14 +97,7 @@ def add_parsers(sub) -> None:
         help="the subsequence search for trimmed copies even above 20000 entries (one window search per entry: "
         "slow on very large libraries)",
     )
-    p.add_argument(
-        "--format",
-        "-O",
-        dest="fmt",
-        choices=("table", "csv", "json"),
-        default="table",
-        help="how to print the pairs: table for people, csv, or json",
-    )
+    add_format_arg(p, help="how to print the pairs: table for people, csv, or json", legacy_output=False)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_rig_args(p, unmapped=False)
     p.set_defaults(func=cmd_duplicates)
@@ -124,7 +118,7 @@ def cmd_duplicates(args, out) -> int:
     with StageProgress(enabled=show) as say:
         rep = find_duplicates_cli(lib, args, body_map, say)
     cols = ["group", "kind", "take_a", "take_b", "frame_error", "offset_s", "evidence"]
-    if args.fmt == "table":
+    if args.format == "table":
         from .._output import short_path
 
         names = lib.table().meta["name"]
@@ -139,11 +133,11 @@ def cmd_duplicates(args, out) -> int:
             print(file=out)
             print_frame(rep.pairs[cols].round({"frame_error": 4, "offset_s": 3}), "table", out)
     else:
-        print_frame(rep.pairs.drop(columns=["a", "b"]), args.fmt, out)
+        print_frame(rep.pairs.drop(columns=["a", "b"]), args.format, out)
     if args.output is not None:
         with atomic_write(args.output) as f:
             rep.pairs.to_csv(f, index=False)
-        print(f"wrote {len(rep.pairs)} pairs to {args.output}", file=out if args.fmt == "table" else sys.stderr)
+        print(f"wrote {len(rep.pairs)} pairs to {args.output}", file=out if args.format == "table" else sys.stderr)
     return EXIT_OK
 
 

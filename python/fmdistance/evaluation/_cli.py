@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._argtypes import EXIT_OK, FEATURE_SET_HELP, add_rig_args, rig_options
+from .._argtypes import EXIT_OK, FEATURE_SET_HELP, add_format_arg, add_rig_args, rig_options
 from .._argtypes import positive_int as _positive_int
 from .._argtypes import print_notes as _print_notes
 from .._argtypes import rerank_arg as _rerank_arg
@@ -62,11 +62,9 @@ def cmd_evaluate(args, out) -> int:
 
     lib, table = _open_table(args.library)
     body_map, unmapped = rig_options(args, lib.settings)
-    if args.json:
-        args.output = "json"
     table, feature_set, chosen = choose(table, args, body_map=body_map)
     args.feature_set = feature_set
-    _print_notes(chosen, args.output, out)
+    _print_notes(chosen, args.format, out)
     compared = select_entries(table, feature_set, body_map=body_map)[0]  # what the note counts, as report does
     left_out = len(compared) - compared.n_labelled
     copies = None
@@ -77,7 +75,7 @@ def cmd_evaluate(args, out) -> int:
         table, copies = with_copy_groups(table, found), "copy_group"
         n_groups = found.groups["group"].nunique() if len(found.groups) else 0
         _print_notes([f"--dedupe: {found.n_copies} copies in {n_groups} groups left out of their takes' neighbours "
-                      "(fmdistance duplicates)"], args.output, out)  # fmt: skip
+                      "(fmdistance duplicates)"], args.format, out)  # fmt: skip
     r = leave_one_out(
         table, args.feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
         exclude_same=args.exclude_same, groups=args.group_by, metric=args.metric, folds=args.folds, copies=copies,
@@ -103,7 +101,7 @@ def cmd_evaluate(args, out) -> int:
             table, args.feature_set, shortlist=parse_rerank(args.rerank), exclude_same=args.exclude_same,
             groups=args.group_by, body_map=body_map, unmapped=unmapped,
         )  # fmt: skip
-    if args.output == "json":
+    if args.format == "json":
         wrong = r.predictions[r.predictions.label != r.predictions.predicted]
         data = {
             "feature_set": r.feature_set, "pca": r.pca, "n": r.n, "unlabelled_left_out": left_out,
@@ -190,8 +188,7 @@ def add_parsers(sub) -> None:
                    "the feature set's K nearest (default 50; those the protocol allows), re-ranked by exact DTW "
                    "(re-reads the files)")
     add_rig_args(p)
-    p.add_argument("--output", "-O", choices=("table", "json"), default="table", help="table for people, or json")
-    p.add_argument("--json", action="store_true", help="the same as -O json (every misclassified take, for tools)")
+    add_format_arg(p, ("table", "json"), help="table for people, or json (every misclassified take, for tools)")
     p.add_argument("--show", type=_positive_int, default=10, metavar="N",
                    help="misclassified takes to list after the summary: the N nearest a take of another label")
     p.add_argument("--all", action="store_true", help="list every misclassified take")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._argtypes import EXIT_OK, OUTPUT_HELP, add_rig_args
+from .._argtypes import EXIT_OK, add_format_arg, add_rig_args
 from .._argtypes import non_negative_int as _non_negative_int
 from .._argtypes import reader_args as _reader_args
 from .._argtypes import time_base_arg as _time_base_arg
@@ -92,11 +92,11 @@ def cmd_profile(args, out) -> int:
         p = profile(path, fps=args.fps, asf=args.asf, skip_frames=args.skip_frames, up_axis=args.up_axis,
                     keep_leading_frames=args.keep_leading_frames, time_base=args.time_base)  # fmt: skip
         results.append(p)
-    if args.output == "json":  # always a list, one object per file
+    if args.format == "json":  # always a list, one object per file
         data = [{**_summary(p), "energies": profile_table(p, args.variant, args.top)} for p in results]
         json.dump(data, out, indent=2)
         out.write("\n")
-    elif args.output == "csv":
+    elif args.format == "csv":
         print("path,channel,kind,energy,mean", file=out)
         for p in results:
             for r in profile_table(p, args.variant, args.top):
@@ -254,7 +254,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--up-axis", choices=("x", "y", "z"),
                    help="the vertical axis of the root (default: the file's own, as AMASS z; else y)")  # fmt: skip
     p.add_argument("--top", type=_non_negative_int, help="only the N most energetic channels (every output format)")
-    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table", help=OUTPUT_HELP)
+    add_format_arg(p)
     p.set_defaults(func=cmd_profile)
 
     p = sub.add_parser("info", help="what the reader understood of a file, and how its joints map to a body")

@@ -8,8 +8,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .._argtypes import positive_int
-from .._selection import FEATURE_SET_DEFAULT_HELP, add_skeleton_arg
+from .._argtypes import add_format_arg, add_output_arg, positive_int
+from .._selection import FEATURE_SET_DEFAULT_HELP, add_library_arg, add_skeleton_arg
 from ._classifier import DEFAULT_THRESHOLD
 
 __all__ = ["add_parsers", "cmd_label"]
@@ -28,7 +28,7 @@ def _fraction(text: str) -> float:
 def add_parsers(sub) -> None:
     """Adds ``label`` to an argparse sub-parser set."""
     p = sub.add_parser("label", help="suggest labels for the unlabelled takes, with a calibrated confidence")
-    p.add_argument("library", type=Path, help="library file made by fmdistance index")
+    add_library_arg(p, positional=True)
     p.add_argument("--labels", type=Path, metavar="CSV",
                    help="labels CSV (a key column such as trial, and a label); default: the labels stored in the "
                    "library")  # fmt: skip
@@ -52,12 +52,12 @@ def add_parsers(sub) -> None:
     p.add_argument("--next", type=positive_int, metavar="N", dest="next_n",
                    help="list the N unlabelled takes whose labels would help most, in the order to label "
                    "them")  # fmt: skip
-    p.add_argument("-o", "--out", type=Path, metavar="CSV", help="write every suggestion to this CSV")
+    add_output_arg(p, dest="out", metavar="CSV", old_format=True, help="write every suggestion to this CSV")
+    p.add_argument("--out", type=Path, help=argparse.SUPPRESS)  # its old spelling
     p.add_argument("--reliability", type=Path, metavar="PNG", help="write the reliability diagram as a PNG")
     p.add_argument("--show", type=positive_int, default=20, metavar="N",
                    help="suggestions printed in the table output (default 20; -o or -O csv for all)")  # fmt: skip
-    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table",
-                   help="table for people, csv, or json (snake_case keys)")  # fmt: skip
+    add_format_arg(p, legacy_output=False)
     p.set_defaults(func=cmd_label)
 
 
@@ -84,7 +84,7 @@ def cmd_label(args, out) -> int:
     res = suggest_labels(table, feature_set=feature_set, metric=args.metric, group_column=args.group_column,
                          threshold=args.threshold, n_neighbors=args.neighbors, n_support=args.support,
                          cv=args.folds)  # fmt: skip
-    info = out if args.output == "table" else sys.stderr
+    info = out if args.format == "table" else sys.stderr
     for n in notes:
         print(f"note: {n}", file=info)
     lda = " + LDA" if args.metric == "lda" else ""
@@ -101,17 +101,17 @@ def cmd_label(args, out) -> int:
         print(f"wrote {args.reliability}", file=info)
     if args.next_n is not None:
         df = next_to_label(res, table.subset(range(len(table))), args.next_n)
-        if args.output == "table":
+        if args.format == "table":
             print(f"\nlabel these next ({len(df)}; uncertainty + distance from every labelled take):", file=out)
     else:
         df = res.suggestions
-        if args.output == "table":
+        if args.format == "table":
             print(f"\nsuggestions, most confident first ({min(args.show, len(df))} of {len(df)}):", file=out)
             df = df.head(args.show)
-    if args.output == "json":
+    if args.format == "json":
         print(json.dumps({"ece": res.ece, "threshold": res.threshold, "protocol": res.protocol,
                           "coverage": json_records(res.coverage()), "rows": json_records(df)}, indent=1),
               file=out)  # fmt: skip
     else:
-        print_frame(df, args.output, out)
+        print_frame(df, args.format, out)
     return 0

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pickle
 from pathlib import Path
 
-from .._argtypes import EXIT_OK, FEATURE_SET_HELP, OUTPUT_HELP, add_rig_args, rig_options
+from .._argtypes import EXIT_OK, FEATURE_SET_HELP, add_format_arg, add_rig_args, rig_options
 from .._argtypes import positive_int as _positive_int
 from .._argtypes import print_notes as _print_notes
 from .._argtypes import reader_args as _reader_args
@@ -54,12 +54,12 @@ def cmd_search(args, out) -> int:
                            exact=exact, profile_options=profile_options)  # fmt: skip
         if hit is not None:
             chosen = [default_note(sigs)] if args.feature_set is None and default_note(sigs) else []
-            _print_notes(chosen + hit.notes, args.output, out)
-            if args.output == "table":
+            _print_notes(chosen + hit.notes, args.format, out)
+            if args.format == "table":
                 print(f"{len(hit.rows)} nearest of {hit.what} under {fast_set}, among {hit.n_searched} "
                       f"entries ({_search_words(hit.search)}):", file=out)  # fmt: skip
-            rows = [r | {"search": hit.search} for r in hit.rows] if args.output != "table" else hit.rows
-            print_records(rows, [*COLUMNS, "search"] if args.output != "table" else list(COLUMNS), args.output, out)
+            rows = [r | {"search": hit.search} for r in hit.rows] if args.format != "table" else hit.rows
+            print_records(rows, [*COLUMNS, "search"] if args.format != "table" else list(COLUMNS), args.format, out)
             return EXIT_OK
     from ..search import MotionSearch, resolve_query, restrict_for_query, select_skeleton
 
@@ -78,7 +78,7 @@ def cmd_search(args, out) -> int:
         metric = SavedMetric.load(metric)
         feature_set, chosen = metric.feature_set, []
     table, q, note = restrict_for_query(table, feature_set, q, body_map=body_map)
-    _print_notes(chosen, args.output, out)
+    _print_notes(chosen, args.format, out)
     search = MotionSearch(feature_set=feature_set, pca=args.pca, body_map=body_map, unmapped=unmapped,
                           metric=metric, exact=exact)  # fmt: skip
     search.fit(table)
@@ -91,7 +91,7 @@ def cmd_search(args, out) -> int:
             fill_cache(args.library, lib, full, search, signature, note)
         except (OSError, TypeError, AttributeError, ValueError, pickle.PicklingError):
             pass
-    _print_notes(([note] if note else []) + search.notes_, args.output, out)
+    _print_notes(([note] if note else []) + search.notes_, args.format, out)
     res = search.query(q, k=max(args.k, rerank) if rerank else args.k)
     if rerank:
         from ..evaluation._dtw import _series_of_row, rerank_dtw
@@ -107,13 +107,13 @@ def cmd_search(args, out) -> int:
         res = rerank_dtw(res, search.table_, q_series, k=args.k)
         _print_notes([f"the {shortlisted} nearest under {feature_set} re-ranked by DTW (dtaidistance, 15 fps, "
                       f"channels z-normalised over the query and its shortlist) in {res.attrs['dtw_ms']:.0f} ms"],
-                     args.output, out)  # fmt: skip
+                     args.format, out)  # fmt: skip
     kind = res.attrs.get("search", "exact")
     if res.attrs.get("note") and res.attrs["note"] not in (note,):
-        _print_notes([res.attrs["note"]], args.output, out)
+        _print_notes([res.attrs["note"]], args.format, out)
     cols = [c for c in COLUMNS if c in res.columns] + (["dtw"] if "dtw" in res.columns else [])
     res = res[cols]
-    if args.output == "table":
+    if args.format == "table":
         what = table.meta["name"].iloc[q] if isinstance(q, int) else q.path
         pca = f" (PCA {search.pca_.n_components_})" if search.pca_ is not None else ""
         how = "" if args.metric == "euclidean" else f", metric {args.metric}"
@@ -121,7 +121,7 @@ def cmd_search(args, out) -> int:
               f"({_search_words(kind)}):", file=out)  # fmt: skip
     else:
         res = res.assign(search=kind)
-    print_frame(res, args.output, out)
+    print_frame(res, args.format, out)
     return EXIT_OK
 
 
@@ -170,5 +170,5 @@ def add_parsers(sub) -> None:
                    "prints the cost")
     _reader_args(p)
     add_rig_args(p)
-    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table", help=OUTPUT_HELP)
+    add_format_arg(p)
     p.set_defaults(func=cmd_search)

@@ -6,16 +6,22 @@ import argparse
 import sys
 from pathlib import Path
 
-from .._argtypes import add_rig_args, as_flags, non_negative_int, positive_float, positive_int, rig_options
+from .._argtypes import (
+    add_format_arg,
+    add_rig_args,
+    as_flags,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    rig_options,
+)
 from .._output import print_frame
+from .._selection import add_skeleton_arg
 from ..errors import FMDistanceError
 from ..library import Library
 from ..library._windows import DEFAULT_HOP, check_lengths
 
 __all__ = ["add_parsers", "add_window_options", "window_options"]
-
-_OUTPUT_HELP = "table for people, csv, or json (snake_case keys)"
-
 
 def _hop(text: str) -> float:
     try:
@@ -101,7 +107,8 @@ def add_parsers(sub) -> None:
     )
     _query_reader_args(p)
     add_rig_args(p)
-    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table", help=_OUTPUT_HELP)
+    add_skeleton_arg(p)
+    add_format_arg(p)
     p.set_defaults(func=cmd_find)
 
     p = sub.add_parser("segment", help="cut a long take into segments of steady activity, labelled from a library")
@@ -143,7 +150,8 @@ def add_parsers(sub) -> None:
     p.add_argument("-o", "--figure", type=Path, metavar="FIG.png", help="also draw energy, segments and labels")
     _query_reader_args(p)
     add_rig_args(p)
-    p.add_argument("--output", "-O", choices=("table", "csv", "json"), default="table", help=_OUTPUT_HELP)
+    add_skeleton_arg(p)
+    add_format_arg(p)
     p.set_defaults(func=cmd_segment)
 
 
@@ -195,13 +203,13 @@ def cmd_find(args, out) -> int:
     lib = Library.open(args.library)
     body_map, unmapped = rig_options(args, lib.settings)
     s = WindowSearch(feature_set=args.feature_set, lengths=args.windows, overlap=args.overlap, refine=args.refine,
-                     body_map=body_map, unmapped=unmapped).fit(lib)  # fmt: skip
+                     body_map=body_map, unmapped=unmapped, skeleton=args.skeleton).fit(lib)  # fmt: skip
     res = s.find(args.query, k=args.k, length=args.length, keep_self=args.keep_self, **_read(args))
-    _notes(res.attrs.get("notes", []), args.output, out)
+    _notes(res.attrs.get("notes", []), args.format, out)
     cols = ["rank", "name", "label", "start_s", "end_s", "start_frame", "end_frame", "length_s", "distance", "match",
             "grid_s", "search", "path"]  # fmt: skip
     res = res[[c for c in cols if c in res.columns]]
-    if args.output == "table":
+    if args.format == "table":
         a = res.attrs
         how = f"{a['window_s']:g} s windows"
         how = f"hits ({how}, extents refined)" if a.get("refined") else how
@@ -216,7 +224,7 @@ def cmd_find(args, out) -> int:
         shown["distance"] = shown["distance"].round(4)
         print_frame(shown, "table", out)
     else:
-        print_frame(res, args.output, out)
+        print_frame(res, args.format, out)
     return 0
 
 
@@ -226,10 +234,10 @@ def cmd_segment(args, out) -> int:
     body_map, unmapped = rig_options(args)
     seg = segment(args.file, library=args.library, penalty=args.penalty, window=args.window, hop=args.hop,
                   min_length=args.min_length, feature_set=args.feature_set, unknown_above=args.unknown_above,
-                  body_map=body_map, unmapped=unmapped, **_read(args))  # fmt: skip
-    _notes(seg.notes, args.output, out)
+                  body_map=body_map, unmapped=unmapped, skeleton=args.skeleton, **_read(args))  # fmt: skip
+    _notes(seg.notes, args.format, out)
     table = seg.table()
-    if args.output == "table":
+    if args.format == "table":
         print(f"{len(table)} segment(s) of {args.file} ({seg.duration:.2f} s), penalty {seg.penalty:g}:", file=out)
         shown = table.copy()
         for c in ("start_s", "end_s", "length_s", "energy", "label_distance", "confidence"):
@@ -237,8 +245,8 @@ def cmd_segment(args, out) -> int:
                 shown[c] = shown[c].round(2)
         print_frame(shown, "table", out)
     else:
-        print_frame(table, args.output, out)
+        print_frame(table, args.format, out)
     if args.figure is not None:
         seg.plot(args.figure)
-        print(f"wrote {args.figure}", file=out if args.output == "table" else sys.stderr)
+        print(f"wrote {args.figure}", file=out if args.format == "table" else sys.stderr)
     return 0

@@ -149,6 +149,8 @@ class WindowSearch:
         (``attrs["n_excluded"]``).
     body_map, unmapped
         As for :class:`~fmdistance.search.MotionSearch`.
+    skeleton : str, optional
+        Search only the entries of this skeleton signature (a unique prefix is enough).
 
     Attributes
     ----------
@@ -188,8 +190,10 @@ class WindowSearch:
         keep_self: bool = False,
         body_map=None,
         unmapped: str = "drop",
+        skeleton: str | None = None,
     ):
         self.feature_set = feature_set
+        self.skeleton = skeleton
         self.lengths = lengths
         self.overlap = overlap
         self.refine = refine
@@ -238,6 +242,10 @@ class WindowSearch:
         if not have:
             raise FMDistanceError(f"no entry of {lib.path} has windows: index the library again")
         table = table.subset(have)
+        if self.skeleton:
+            from ..search import select_skeleton
+
+            table = select_skeleton(table, self.skeleton)
         table, kept, notes = select_entries(table, self.spec_, body_map=self.body_map)
         self.notes_ += notes
         self.table_ = table

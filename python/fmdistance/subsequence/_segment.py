@@ -135,6 +135,7 @@ def segment(
     unknown_above: float | None = None,
     body_map=None,
     unmapped: str = "drop",
+    skeleton: str | None = None,
     **read,
 ) -> Segmentation:
     """Change points of the window energies of one take, each segment labelled from a library.
@@ -154,6 +155,8 @@ def segment(
         A segment farther than this from every labelled entry is labelled ``"unknown"`` (default: the
         :data:`UNKNOWN_QUANTILE` quantile of the library's own nearest-neighbour distances, given in
         the notes and :attr:`Segmentation.threshold`).
+    skeleton : str, optional
+        Label from the entries of this skeleton signature only (a unique prefix is enough).
     **read
         ``fps``, ``asf``, ``skip_frames``, ``keep_leading_frames``, ``up_axis`` for reading the file.
 
@@ -218,7 +221,7 @@ def segment(
     table = pd.DataFrame(rows)
     threshold = None
     if library is not None:
-        table, more, threshold = _label(table, segs, library, feature_set, body_map, unmapped, unknown_above)
+        table, more, threshold = _label(table, segs, library, feature_set, body_map, unmapped, unknown_above, skeleton)
         notes += more
     mid = (np.arange(n_win) + n / 2) * blocks.hop_frames + blocks.filter_frames / 2
     times = (blocks.start_frame + mid) / blocks.fps
@@ -250,12 +253,17 @@ def _segment_energies(p: EnergyProfile, blocks, a: int, b: int, lo: int, hi: int
 
 
 def _label(table: pd.DataFrame, segs: list[EnergyProfile], library, feature_set, body_map, unmapped,
-           unknown_above: float | None = None) -> tuple[pd.DataFrame, list[str], float | None]:  # fmt: skip
+           unknown_above: float | None = None,
+           skeleton: str | None = None) -> tuple[pd.DataFrame, list[str], float | None]:  # fmt: skip
     from ..search import MotionSearch  # lazy: 4 more modules at import
     from ..table import has_label  # lazy: 4 more modules at import
 
     lib = library if isinstance(library, Library) else Library.open(library)
     t = lib.table()
+    if skeleton:
+        from ..search import select_skeleton
+
+        t = select_skeleton(t, skeleton)
     keep = np.flatnonzero(has_label(t.meta["label"])) if "label" in t.meta else np.zeros(0, dtype=int)
     if not len(keep):
         return table, [f"{lib.path}: no labelled entries, so the segments are not labelled"], None
