@@ -235,3 +235,20 @@ def test_other_walks_of_one_actor_are_not_near_duplicates_but_a_retimed_copy_is(
     named = {frozenset((a, b)) for a, b in zip(pairs["name_a"], pairs["name_b"], strict=True)}
     assert named == {frozenset(("35_02", "35_02_again"))}, pairs[["name_a", "name_b", "kind", "frame_error"]]
     assert pairs["kind"].iloc[0] == "near" and "re-timed" in pairs["evidence"].iloc[0]
+
+
+def test_a_retimed_copy_of_a_short_take_is_a_copy_once_retimed():
+    """49_05 lasts 1.4 s: 35 ms of re-timing is a 16% change of speed, and its ends start off the
+    band's corner; with open ends the re-timed error comes under the copy tolerance (0.083 without)."""
+    from conftest import cmu_files
+    from fmdistance.duplicates import DEFAULTS
+    from fmdistance.duplicates._frames import warped_error
+
+    amc, asf = cmu_files("asfamc/49/49_05.amc"), cmu_files("asfamc/49/49.asf")
+    if not (amc and asf):
+        pytest.skip("CMU 49_05.amc and 49.asf not found (needs ../shared/data/cmu)")
+    m = read(amc[0], asf=asf[0], fps=120)
+    a, b = pose_track(m), pose_track(jittered(m, 0.035, seed=4905))
+    al = align(a, b)
+    assert al.error > DEFAULTS["copy_tolerance"]  # not a copy as it is
+    assert warped_error(a, b, al) < DEFAULTS["copy_tolerance"]

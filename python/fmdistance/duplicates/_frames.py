@@ -302,7 +302,9 @@ def warped_error(first: PoseTrack, second: PoseTrack, al: Alignment, *, band_s: 
     inf = np.inf
     cost = np.full((m + 1, m + 1), inf)
     steps = np.zeros((m + 1, m + 1))
-    cost[0, 0] = 0.0
+    # open ends: either track may start (and end) up to the band later than the other, as inside
+    cost[0, : w + 1] = 0.0
+    cost[: w + 1, 0] = 0.0
     for i in range(1, m + 1):
         lo, hi = max(1, i - w), min(m, i + w)
         d = np.sum((y[lo - 1 : hi] - x[i - 1]) ** 2, axis=1)
@@ -312,9 +314,9 @@ def warped_error(first: PoseTrack, second: PoseTrack, al: Alignment, *, band_s: 
             prev = ((i - 1, j - 1), (i - 1, j), (i, j - 1))[p]
             cost[i, j] = d[k] + c[p]
             steps[i, j] = steps[prev] + 1
-    if not np.isfinite(cost[m, m]):
-        return float("inf")
-    return float(np.sqrt(cost[m, m] / steps[m, m] / spread))
+    ends = [(m, j) for j in range(max(1, m - w), m + 1)] + [(i, m) for i in range(max(1, m - w), m)]
+    mean = min((cost[e] / steps[e] for e in ends if np.isfinite(cost[e]) and steps[e] > 0), default=float("inf"))
+    return float(np.sqrt(mean / spread)) if np.isfinite(mean) else float("inf")
 
 
 def _centred_error(x: np.ndarray, y: np.ndarray) -> float:
