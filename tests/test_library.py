@@ -422,11 +422,11 @@ def test_library_folder_can_move(takes: Path, tmp_path: Path) -> None:
 
 
 def test_new_fmdistance_version_reprofiles(takes: Path, tmp_path: Path, monkeypatch) -> None:
-    from fmdistance.library import _index
+    from fmdistance.library import _index_plan
 
     out = tmp_path / "lib.fmd"
     index_library([takes], out)
-    monkeypatch.setattr(_index, "__version__", "99.0")
+    monkeypatch.setattr(_index_plan, "__version__", "99.0")
     assert index_library([takes], out).indexed == 12
 
 
