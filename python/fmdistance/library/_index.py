@@ -117,14 +117,6 @@ __all__ = [
 _BATCH = True
 
 
-
-
-
-
-
-
-
-
 # ---------------------------------------------------------------- stage 0: options
 
 
@@ -134,8 +126,6 @@ _BATCH = True
 def scan(roots: Iterable[str | os.PathLike]) -> tuple[list[FoundFile], list[str]]:
     """The motion files under ``roots`` and notes on what was skipped (:func:`find_motion_files`)."""
     return find_motion_files(roots)
-
-
 
 
 # ---------------------------------------------------------------- stage 3: profile a batch
