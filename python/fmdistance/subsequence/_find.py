@@ -15,6 +15,9 @@ from the block nearest each of its ends (``attrs["query_span"]``). Ties are brok
 row (:attr:`WindowSearch.table_` order), then the start. A piece of an entry (or a whole entry) as
 the query leaves out the windows of its own take that overlap it (the whole take for a whole entry:
 trivial matches), and says how many (``attrs["n_excluded"]``; ``keep_self=True`` keeps them).
+
+The module is long because it is one thing: :class:`WindowSearch` (about 540 lines) is one
+estimator whose fit, query and hit methods share its state; the few helpers around it serve only it.
 """
 
 from __future__ import annotations
