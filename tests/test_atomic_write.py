@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 from fmdistance.analysis import _io as analysis_io
-from fmdistance.datasets import _download
+from fmdistance.datasets import _download, _manifest
 from fmdistance.io import writers
 from fmdistance.io.writers import atomic_write, remove_stale_temporaries
 
@@ -70,7 +70,7 @@ def test_every_writer_goes_through_it(tmp_path: Path, monkeypatch) -> None:
         return real(path, *a, **kw)
 
     monkeypatch.setattr(analysis_io, "atomic_write", counting)
-    monkeypatch.setattr(_download, "atomic_write", counting)
+    monkeypatch.setattr(_manifest, "atomic_write", counting)
     analysis_io.save_text("t", tmp_path / "r" / "report.md")
     analysis_io.atomic_write_bytes(tmp_path / "r" / "fig.png", lambda f: f.write(b"\x89PNG"))
     _download._write_manifest(tmp_path, {})
