@@ -169,7 +169,7 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         [SUB, "-k", "says_unknown"],
     ),
     # ---------------------------------------------------------------- features
-    ("features", "features/_compute.py", "    std = x.std(axis=0)\n", "    std = x.std(axis=0, ddof=1)\n", FIND),
+    ("features", "features/_spread.py", "    std = x.std(axis=0)\n", "    std = x.std(axis=0, ddof=1)\n", FIND),
     (
         "features",
         "features/_groups.py",
