@@ -99,8 +99,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "subsequence",
         "subsequence/_find.py",
-        "            return max(1, round(duration / self.hop_))",
-        "            return max(1, math.ceil(duration / self.hop_))",
+        "            return max(1, _n_blocks(duration, self.hop_))",
+        "            return max(1, _n_blocks(duration, self.hop_) + 1)",
         FIND,
     ),
     (
@@ -141,8 +141,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "subsequence",
         "subsequence/_find.py",
-        "end_frame = start_frame + lengths * hop + 4",
-        "end_frame = start_frame + lengths * hop + 5",
+        "end_frame = start_frame + lengths * hop + filt - 1",
+        "end_frame = start_frame + lengths * hop + filt",
         [SUB, "-k", "own_position or refinement"],
     ),
     ("subsequence", "subsequence/_features.py", "        out /= velocities\n", "        out /= velocities + 1\n", FIND),
@@ -157,8 +157,8 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "subsequence",
         "subsequence/_segment.py",
-        "ef = last_frame if b == bounds[-1] else blocks.start_frame + b * blocks.hop_frames - 1",
-        "ef = last_frame if b == bounds[-1] else blocks.start_frame + b * blocks.hop_frames + 4",
+        "ef = last_frame if b == bounds[-1] else blocks.start_frame + b * blocks.hop_frames + half - 1",
+        "ef = last_frame if b == bounds[-1] else blocks.start_frame + b * blocks.hop_frames + half + 4",
         [SUB, "-k", "says_unknown"],
     ),
     (
