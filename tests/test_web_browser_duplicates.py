@@ -14,8 +14,11 @@ sync_api = pytest.importorskip(
     "playwright.sync_api", reason="the browser tests need playwright (pip install playwright)"
 )  # noqa: E501
 
+import test_web_browser  # noqa: E402
 from test_web_browser import CHROMIUM, _ready  # noqa: E402
 from webtools import Server  # noqa: E402
+
+browser, page = test_web_browser.browser, test_web_browser.page  # the same Chromium fixtures
 
 pytestmark = pytest.mark.skipif(
     CHROMIUM is None, reason="no chromium found (apt-get install chromium, or set FMD_CHROMIUM to its path)"
@@ -40,26 +43,6 @@ def server(tmp_path_factory):
     s = Server(d / "lib.fmd")
     yield s
     s.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as p:
-        args = ["--no-sandbox", "--use-gl=swiftshader", "--ignore-gpu-blocklist"]
-        b = p.chromium.launch(executable_path=CHROMIUM, args=args)
-        yield b
-        b.close()
-
-
-@pytest.fixture()
-def page(browser):
-    ctx = browser.new_context(viewport={"width": 1400, "height": 950})
-    pg = ctx.new_page()
-    errors: list[str] = []
-    pg.on("pageerror", lambda e: errors.append(str(e)))
-    yield pg
-    ctx.close()
-    assert not errors, errors
 
 
 def test_api_lists_the_trimmed_copy(server):
