@@ -94,12 +94,15 @@ def dtw_matrix(series) -> tuple[np.ndarray, float]:
 def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, shortlist, dtw) -> list[dict]:
     y = table.meta["label"].astype(str).to_numpy()
     mask = answerable(table, exclude)
+    names = table.meta["name"].astype(str).to_numpy()
     right: dict[str, np.ndarray] = {}
     ms: dict[str, float] = {}
     for fs in SETS:
         r = leave_one_out(table, fs, exclude_same=exclude)
         right[fs] = (r.predictions["label"] == r.predictions["predicted"]).to_numpy()
         ms[fs] = query_ms(table, fs)
+        nb = dict(zip(r.predictions["name"], r.predictions["neighbour"], strict=True))
+        _confusions(name, fs, names, y, mask, right[fs], [nb.get(n, "") for n in names], table)
     for fs in () if QUICK else LDA:
         r = leave_one_out(table, fs, exclude_same=exclude, metric="lda")
         ok = dict(zip(r.predictions["name"], r.predictions["label"] == r.predictions["predicted"], strict=True))
@@ -111,6 +114,10 @@ def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, s
     dd[g[:, None] == g[None, :]] = np.inf
     right["DTW-1NN"] = y[np.argmin(dd, axis=1)] == y
     ms["DTW-1NN"] = dtw_ms
+    _confusions(name, "DTW-1NN", names, y, mask, right["DTW-1NN"], names[np.argmin(dd, axis=1)], table)
+    t0 = time.perf_counter()
+    right[MAJORITY] = majority_label(y, g) == y
+    ms[MAJORITY] = 1000.0 * (time.perf_counter() - t0) / len(y)
     for k in () if QUICK else shortlist:
         rr = rerank_leave_one_out(table, POSE, shortlist=k, exclude_same=exclude, series=series)
         key = f"{POSE} -> DTW re-rank of {rr.shortlist}"
@@ -126,6 +133,37 @@ def protocol_rows(name: str, table: ProfileTable, exclude: str | None, series, s
 
 
 QUICK = False  # --quick: the sets and DTW only
+CONFUSIONS = False  # --confusions: print the wrong answerable queries
+MAJORITY = "majority label of the allowed entries (no features)"
+
+
+def majority_label(y: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Each query's most common label among the entries the protocol allows (another group; ties: the first
+    label in sorted order): what a method that ignores the query scores."""
+    classes, code = np.unique(y, return_inverse=True)
+    out = np.empty(len(y), dtype=object)
+    for i in range(len(y)):
+        allowed = (g != g[i]) & (np.arange(len(y)) != i)
+        out[i] = classes[np.argmax(np.bincount(code[allowed], minlength=len(classes)))] if allowed.any() else ""
+    return out.astype(str)
+
+
+def _confusions(protocol: str, method: str, names, y, mask, right, neighbour, table) -> None:
+    """With ``--confusions``: the wrong answerable queries of one method, as label pairs with their counts
+    (and the take names where there are at most 12)."""
+    if not CONFUSIONS:
+        return
+    ynb = dict(zip(names, y, strict=True))
+    rows = zip(names, y, right, neighbour, mask, strict=True)
+    wrong = [(n, lab, str(nb), ynb.get(str(nb), "-")) for n, lab, ok, nb, a in rows if a and not ok]
+    pairs: dict[tuple[str, str], list[str]] = {}
+    for n, lab, nb, plab in wrong:
+        pairs.setdefault((lab, plab), []).append(f"{n}->{nb}")
+    text = "; ".join(f"{a} -> {b}: {len(v)}" + (f" ({', '.join(v)})" if len(wrong) <= 12 else "")
+                     for (a, b), v in sorted(pairs.items(), key=lambda kv: -len(kv[1])))  # fmt: skip
+    print(f"  [{protocol}] {method}: {len(wrong)} wrong{': ' + text if text else ''}", file=sys.stderr, flush=True)
+
+
 ALL_ROWS: list[tuple[str, dict]] = []  # (data set, row): the summary table at the end
 
 
@@ -224,6 +262,26 @@ def _balanced(x: np.ndarray) -> np.ndarray:
     return x / np.sqrt(tv) if tv > 0 else x
 
 
+def _zscored(x: np.ndarray) -> np.ndarray:
+    """Every column z-normalised over the library (a constant column left at 0): the paper's ``norm``."""
+    x = np.asarray(x, dtype=float)
+    sd = x.std(axis=0)
+    return np.where(sd > 0, (x - x.mean(axis=0)) / np.where(sd > 0, sd, 1.0), 0.0)
+
+
+HAND = ("lhand", "lfingers", "lthumb", "rhand", "rfingers", "rthumb")  # canonical joints beyond the wrist
+
+
+def _hand_columns(table: ProfileTable, cols) -> np.ndarray:
+    """Which columns of a per-channel set (``<joint>.<channel>``) belong to a joint beyond the wrist."""
+    from fmdistance.features._bodymap import _cached
+
+    canon = {}
+    for sk in table.skeletons.values() if isinstance(table.skeletons, dict) else table.skeletons:
+        canon.update({j: pl.canonical for j, pl in _cached(sk, ()).placements.items()})
+    return np.array([canon.get(str(c).split(".", 1)[0]) in HAND for c in cols], dtype=bool)
+
+
 def _part_curves(p) -> np.ndarray:
     """(frames, 5) per-frame rotation energy of each body part (trunk, arms, legs) from the profile's curves."""
     from fmdistance.features._bodymap import _cached
@@ -312,6 +370,9 @@ def ablation_table(title: str, table: ProfileTable, motions, profiles, protocols
     raw.update(_idea_blocks(motions, profiles))
     blocks = {k: _balanced(v) for k, v in raw.items()}
     blocks["CAD/2"] = blocks["CAD"] * np.sqrt(0.5)  # CAD at half the weight of a block
+    x61, c61 = compute_features(table, "61-LOG-cons-nqua-norm")
+    blocks["61"] = _zscored(x61)
+    blocks["61 without the hands' fingers"] = _zscored(x61[:, ~_hand_columns(table, c61)])
     D = dtw_distance_matrix(_normalised(dtw_series_list))
     np.fill_diagonal(D, np.inf)
     combos = [("E", "RPOS", "ROOT"), ("LF", "RPOS", "ROOT"), ("E", "LF", "RPOS", "ROOT"), ("E", "RPOS", "ROOT", "TS"),
@@ -321,6 +382,9 @@ def ablation_table(title: str, table: ProfileTable, motions, profiles, protocols
               ("E", "RPOS", "ROOT", "PM", "CT", "SYM"), ("E", "RPOS", "ROOT", "PM", "CT", "ROM"),
               ("E", "RPOS", "ROOT", "PM", "CT", "CAD"), ("E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD"),
               ("E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD/2")]  # fmt: skip
+    move = ("E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD")
+    combos += [tuple(b for b in move if b != drop) for drop in move]  # the move set less one block
+    combos += [("61",), ("61 without the hands' fingers",)]
     print(f"\n## Ablation, {title} (blocks balanced as unnorm; 1-NN accuracy)\n")
     names = list(protocols)
     print("| blocks | " + " | ".join(names) + " |")
@@ -337,6 +401,47 @@ def ablation_table(title: str, table: ProfileTable, motions, profiles, protocols
         X = np.hstack([blocks[b] for b in c])
         accs = [_nn_right(X, *protocols[k])[ans[k][0]].mean() for k in names]
         print(f"| {' + '.join(c)} | " + " | ".join(f"{a:.3f}" for a in accs) + " |")
+    for label, dist in _variants(raw, blocks, table.meta["skeleton_key"].astype(str).to_numpy()).items():
+        accs = [_nn_right_d(dist, *protocols[k])[ans[k][0]].mean() for k in names]
+        print(f"| {label} | " + " | ".join(f"{a:.3f}" for a in accs) + " |")
+
+
+MOVE = ("E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD")
+
+
+def _sqdist(x: np.ndarray) -> np.ndarray:
+    s = (x * x).sum(axis=1)
+    return np.maximum(s[:, None] + s[None] - 2.0 * x @ x.T, 0.0)
+
+
+def _variants(raw: dict, blocks: dict, rig: np.ndarray) -> dict[str, np.ndarray]:
+    """The move set's blocks under other rules (distance matrices): ROOT as three blocks of one unit each,
+    every block centred on its rig's mean, the L1 distance, the sum of the blocks' Euclidean distances, and
+    a hubness correction (CSLS: ``2 d(q, x) - r(q) - r(x)``, ``r`` the mean distance to the 10 nearest)."""
+    move = np.hstack([blocks[b] for b in MOVE])
+    root = raw["ROOT"]
+    split = [_balanced(root[:, a:b]) for a, b in ((0, 6), (6, 8), (8, 20))]  # travel, turn (deg/s), tilt
+    out = {"move, ROOT as travel + turn + tilt": _sqdist(np.hstack([blocks[b] for b in MOVE if b != "ROOT"] + split))}
+    centred = []
+    for b in MOVE:
+        x = raw[b].astype(float).copy()
+        for r in np.unique(rig):
+            x[rig == r] -= x[rig == r].mean(axis=0)
+        centred.append(_balanced(x))
+    out["move, every block centred on its rig"] = _sqdist(np.hstack(centred))
+    out["move, L1 distance"] = np.abs(move[:, None] - move[None]).sum(-1)
+    out["move, sum of the blocks' distances"] = sum(np.sqrt(_sqdist(blocks[b])) for b in MOVE)
+    d = np.sqrt(_sqdist(move))
+    r = np.sort(d + np.diag(np.full(len(d), np.inf)), axis=1)[:, :10].mean(axis=1)
+    out["move, CSLS (k = 10)"] = 2 * d - r[:, None] - r[None]
+    return out
+
+
+def _nn_right_d(dist: np.ndarray, y: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    d = dist.astype(float).copy()
+    d[groups[:, None] == groups[None, :]] = np.inf
+    np.fill_diagonal(d, np.inf)
+    return y[np.argmin(d, axis=1)] == y
 
 
 def ablation(args) -> None:
@@ -376,9 +481,10 @@ def main() -> None:
     ap.add_argument("--markdown", action="store_true", help="markdown tables (for the README)")
     ap.add_argument("--ablation", action="store_true", help="each idea of issue 25 as a block, measured (NumPy)")
     ap.add_argument("--quick", action="store_true", help="the feature sets and DTW only (no LDA, no re-rank)")
+    ap.add_argument("--confusions", action="store_true", help="print each method's wrong queries (to stderr)")
     args = ap.parse_args()
-    global QUICK
-    QUICK = args.quick
+    global QUICK, CONFUSIONS
+    QUICK, CONFUSIONS = args.quick, args.confusions
     args.shortlist = [int(k) for k in str(args.shortlist).split(",") if k.strip()]
     warnings.simplefilter("ignore")
     from threadpoolctl import threadpool_limits
