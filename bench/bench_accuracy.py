@@ -24,11 +24,19 @@ TS (10/50/90% quantiles of each body part's log energy over 0.25 s blocks, minus
 (the dominant frequency of each body part's energy, log Hz), SYM (left-right log energy differences of
 arms and legs, and the correlations of the left and right limbs' energy curves: phase), POSE (the
 effectors' positions in the heading frame from the frames, mean and spread), the shipped PM and CT, and the
-move sets' ROM and CAD (also CAD at half weight, "CAD/2").
+move sets' ROM and CAD (also CAD at half weight, "CAD/2"); then the move set less each block, the paper's 61
+set with and without the hands' finger, thumb and hand joints, and the move blocks under other rules (ROOT as
+three blocks of one unit each, every block centred on its rig's mean, the rig-centred blocks as one more block
+or at a quarter of the weight, the L1 distance, the sum of the blocks' distances, a hubness correction).
+
+Every table also has a row that answers each query with the label most common among the entries the
+protocol allows (what a method that ignores the query scores). ``--confusions`` prints each method's wrong
+queries (label pairs, and the take names where there are few) to stderr.
 
 Usage::
 
     python bench/bench_accuracy.py [--subjects 4] [--seed 1] [--cmu PATH] [--shortlist 5,20] [--markdown] [--quick]
+                                   [--confusions]
     python bench/bench_accuracy.py --ablation
 
 The CMU data used here was obtained from mocap.cs.cmu.edu. The database was created with funding from NSF
@@ -383,7 +391,7 @@ def ablation_table(title: str, table: ProfileTable, motions, profiles, protocols
               ("E", "RPOS", "ROOT", "PM", "CT", "CAD"), ("E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD"),
               ("E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD/2")]  # fmt: skip
     move = ("E", "RPOS", "ROOT", "PM", "CT", "ROM", "CAD")
-    combos += [tuple(b for b in move if b != drop) for drop in move]  # the move set less one block
+    combos += [c for drop in move if (c := tuple(b for b in move if b != drop)) not in combos]  # less one block
     combos += [("61",), ("61 without the hands' fingers",)]
     print(f"\n## Ablation, {title} (blocks balanced as unnorm; 1-NN accuracy)\n")
     names = list(protocols)
@@ -422,13 +430,22 @@ def _variants(raw: dict, blocks: dict, rig: np.ndarray) -> dict[str, np.ndarray]
     root = raw["ROOT"]
     split = [_balanced(root[:, a:b]) for a, b in ((0, 6), (6, 8), (8, 20))]  # travel, turn (deg/s), tilt
     out = {"move, ROOT as travel + turn + tilt": _sqdist(np.hstack([blocks[b] for b in MOVE if b != "ROOT"] + split))}
-    centred = []
+    centred, within = [], []
     for b in MOVE:
-        x = raw[b].astype(float).copy()
+        x, z = raw[b].astype(float).copy(), blocks[b].copy()
         for r in np.unique(rig):
             x[rig == r] -= x[rig == r].mean(axis=0)
+            z[rig == r] -= z[rig == r].mean(axis=0)
         centred.append(_balanced(x))
+        within.append(z)
     out["move, every block centred on its rig"] = _sqdist(np.hstack(centred))
+    # RIG: the balanced blocks less their rig's mean, one more block (on a library of one rig: the move set)
+    out["move + RIG (the move blocks centred on their rig, as one block)"] = _sqdist(
+        np.hstack([move, _balanced(np.hstack(within))])
+    )
+    out["move at 3/4 + every block centred on its rig at 1/4 (a weight chosen on these data)"] = _sqdist(
+        np.hstack([np.sqrt(0.75) * move, np.sqrt(0.25) * np.hstack(centred)])
+    )
     out["move, L1 distance"] = np.abs(move[:, None] - move[None]).sum(-1)
     out["move, sum of the blocks' distances"] = sum(np.sqrt(_sqdist(blocks[b])) for b in MOVE)
     d = np.sqrt(_sqdist(move))
