@@ -188,8 +188,12 @@ def print_notes(notes, fmt: str, out) -> None:
         print(f"note: {as_flags(n)}", file=out if fmt == "table" else sys.stderr)
 
 
-FEATURE_SET_HELP = ("feature set name (the paper's 114, such as 31-LOG-cons-qua-norm, or beyond the paper "
-                    "plus-LOG-cons-nqua-norm or pose-LOG-cons-nqua-unnorm; see the README)")
+def __getattr__(name: str):
+    if name == "FEATURE_SET_HELP":  # the help of -f/--feature-set: the registered families
+        from .features._families import help_text  # lazy: loads numpy, pandas (only for the commands that take -f)
+
+        return help_text()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 OUTPUT_HELP = "table for people, csv, or json (snake_case keys)"

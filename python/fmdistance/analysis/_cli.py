@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from .._argtypes import EXIT_INPUT, add_format_arg, add_output_arg, add_rig_args, as_flags, rig_options
+from .._argtypes import FEATURE_SET_HELP as FEATURE_SET_HELP
 from .._argtypes import jobs_arg as _jobs_arg
 from .._argtypes import non_negative_int as _non_negative_int
 from .._argtypes import positive_float as _positive_float
@@ -34,8 +35,6 @@ from ._paper import paper_caveat
 __all__ = ["add_parsers", "cmd_sweep", "cmd_outliers", "cmd_report", "cmd_energy"]
 
 EXIT_OK = 0
-FEATURE_SET_HELP = ("feature set name (the paper's 114, such as 31-LOG-cons-qua-norm, or beyond the paper "
-                    "plus-LOG-cons-nqua-norm; see the README)")
 LIBRARY_HELP = "library file made by fmdistance index"
 
 

@@ -12,7 +12,7 @@ import pandas as pd
 from ..errors import FMDistanceError
 from ..evaluation import LooResult, labelled_table, resolve_protocol
 from ..features import FEATURE_SETS, FeatureSetError, compute_features, parse_feature_set, select_entries
-from ..features._plus import scaling as plus_scaling
+from ..features._families import family_of, fit_scaling
 from ..search import nearest
 from ..table import ProfileTable
 from ._paper import PAPER_ERRORS
@@ -331,8 +331,8 @@ def sweep(
             skipped[spec.name] = base
         else:
             x, kept, cols = base
-            if spec.kind == "plus":  # blocks balanced on the library (fmdistance.features._plus)
-                mean, scale = plus_scaling(x, cols, spec.normalized)
+            if family_of(spec).scaling is not None:  # its own, fitted on the library (the plus blocks balanced)
+                mean, scale = fit_scaling(spec, x, cols)
                 X = np.ascontiguousarray((x - mean) / scale, dtype=np.float64)
             else:
                 X = np.ascontiguousarray(normalise(x) if spec.normalized else x, dtype=np.float64)

@@ -44,7 +44,7 @@ from ..motion import Joint, Skeleton
 from ..rig import CMU_JOINTS, CMU_ROTATING_JOINTS, JointOverride, RigMap, canonical_class, map_rig, tree_order
 from ..rig._mapfile import MappingFileError, MappingRow, mapping_row, read_mapping_file
 from ..rig._names import ARM_PARTS, LEG_PARTS
-from ._names import FeatureSetError
+from ._spec import FeatureSetError
 
 __all__ = [
     "JointPlacement",

@@ -82,6 +82,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -89,9 +90,10 @@ from ..errors import FMDistanceWarning
 from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ProfileTable
-from . import _plus
 from ._bodymap import CMU_JOINTS, CMU_ROTATING_JOINTS, Overrides, _cached, resolve_overrides
-from ._groups import _group_features, _ratio, _take, as_table, group_message  # noqa: F401
+from ._families import families, family_of, fit_scaling  # noqa: F401 (fit_scaling: re-exported)
+from ._family import FeatureFamily, Inputs
+from ._groups import _ratio, _take, as_table, group_message  # noqa: F401
 from ._layout import (  # noqa: F401
     _AXES,
     _HOW_TO_MAP,
@@ -99,9 +101,7 @@ from ._layout import (  # noqa: F401
     Layout,
     Unmapped,
     _check_unmapped,
-    _columns,
     _Plan,
-    _plan,
     _rotating_canonical,
     _rotating_joints,
     _unplaced_note,
@@ -150,6 +150,29 @@ def _weights_of(skeletons: Sequence[Skeleton], spec: FeatureSpec, plan: _Plan, o
     return out
 
 
+@lru_cache(maxsize=512)
+def _family_plan(
+    family: FeatureFamily, skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unmapped, layout: Layout
+) -> _Plan:
+    if family.needs_rotations and not any(c.kind == "rotation" for c in skeleton.channels):
+        others = [n for f in families() if not f.needs_rotations for n in f.names]
+        raise FeatureSetError(
+            f"skeleton {skeleton.signature} has no rotation channels (a marker set, such as a C3D take), which "
+            f"{spec.name} compares; use a marker set: {', '.join(others)}"
+        )
+    return family.plan(skeleton, spec, overrides, unmapped, layout)
+
+
+def _plan(skeleton: Skeleton, spec: FeatureSpec, overrides: tuple, unmapped: Unmapped, layout: Layout) -> _Plan:
+    """What one rig contributes to a feature set under a layout (its family's plan, cached)."""
+    return _family_plan(family_of(spec), skeleton, spec, overrides, unmapped, layout)
+
+
+def _columns(spec: FeatureSpec, plan: _Plan) -> list[str]:
+    """A feature set's column names under a plan (its family's)."""
+    return family_of(spec).columns(spec, plan)
+
+
 def features_of(
     skeleton: Skeleton,
     spec: FeatureSpec,
@@ -161,26 +184,28 @@ def features_of(
     bodies: Sequence[Skeleton] | None = None,
 ) -> tuple[np.ndarray, list[str], _Plan]:
     """Features of entries of one skeleton from (n, K) ``euler``, ``quaternion``, ``mean_pose`` arrays
-    (``bodies``: each entry's own skeleton for ``est``, default ``skeleton``)."""
+    (``bodies``: each entry's own skeleton for ``est``, default ``skeleton``), by the set's family."""
+    family = family_of(spec)
     if layout is None:
         layout = Layout("channels" if not spec.cross_skeleton else "own", skeleton.signature)
-    if spec.cross_skeleton and (spec.kind != "plus" or layout.mode == "canonical"):
+    if spec.cross_skeleton and (family.humanoid_one_rig or layout.mode == "canonical"):
         bm = _cached(skeleton, overrides)
         if not bm.humanoid:
             raise FeatureSetError(_not_humanoid(spec, [(skeleton, bm, None, 0)]))
-    plan = _plan(skeleton, spec, overrides, unmapped, layout)
+    plan = _family_plan(family, skeleton, spec, overrides, unmapped, layout)
     _validate_energies(skeleton.signature, arrays, len(skeleton.channels))
     n = arrays["euler"].shape[0]
     w = _weights_of(list(bodies) if bodies is not None else [skeleton] * n, spec, plan, overrides)
-    x = _group_features(
-        spec, plan, arrays["euler"], arrays["quaternion"], arrays["mean_pose"], up, w, arrays.get("root"),
+    inputs = Inputs(
+        arrays["euler"], arrays["quaternion"], arrays["mean_pose"], up, w, arrays.get("root"),
         arrays.get("mean_rotation"), arrays.get("heading"),
-    )
-    if spec.kind == "plus" and arrays.get("heading") is None and n:
-        plan = replace(plan, notes=(*plan.notes, _plus.no_heading_note(spec, skeleton)))
-    if plan.pose_set and plan.pose is None and n:
-        plan = replace(plan, notes=(*plan.notes, _plus.no_pose_note(spec, skeleton)))
-    return x, _columns(spec, plan), plan
+    )  # fmt: skip
+    x = family.features(spec, plan, inputs)
+    if family.notes is not None and n:
+        extra = family.notes(spec, skeleton, plan, inputs)
+        if extra:
+            plan = replace(plan, notes=(*plan.notes, *extra))
+    return x, family.columns(spec, plan), plan
 
 
 def warn_notes(notes: Iterable[str], stacklevel: int = 3) -> None:
@@ -221,11 +246,12 @@ def _fit_layout(
         return Layout("channels", next(iter(groups))), []
     if len(groups) == 1:
         return Layout("own", next(iter(groups))), []
+    offered = family_of(spec).canonical_joints
+    assert offered is not None, f"family {spec.family!r} has cross-skeleton sets but no canonical_joints"
     have = {}
     for sig in groups:
         skel = table.skeletons[sig]
-        bm = _cached(skel, overrides)
-        have[sig] = _plus.canonical_joints(skel, bm) if spec.kind == "plus" else _rotating_canonical(skel, bm)
+        have[sig] = offered(skel, _cached(skel, overrides))
     common = set.intersection(*have.values())
     everywhere = set.union(*have.values())
     dropped = [c for c in CMU_JOINTS if c in everywhere and c not in common]
@@ -282,7 +308,8 @@ def _compute(
             "Pick one rig (skeleton=SIG, also in the web app), or use a set that works "
             "across skeletons (3, 4, 29 or 31: feature_set=31-LOG-cons-qua-norm)."
         )
-    if spec.cross_skeleton and (spec.kind != "plus" or len(groups) > 1 or (layout and layout.mode == "canonical")):
+    one_rig = family_of(spec).humanoid_one_rig
+    if spec.cross_skeleton and (one_rig or len(groups) > 1 or (layout and layout.mode == "canonical")):
         bad = []
         for sig, idx in groups.items():
             bm = _cached(table.skeletons[sig], overrides)
@@ -358,8 +385,9 @@ def select_entries(
     spec = parse_feature_set(feature_set)
     table = as_table(table)
     everything = np.arange(len(table))
-    if not spec.cross_skeleton or len(table) == 0 or (spec.kind == "plus" and len(table.groups()) == 1):
-        return table, everything, []  # a plus set compares one rig's own channels, whatever its body
+    any_body = not family_of(spec).humanoid_one_rig and len(table.groups()) == 1
+    if not spec.cross_skeleton or len(table) == 0 or any_body:
+        return table, everything, []  # e.g. a plus set compares one rig's own channels, whatever its body
     overrides = resolve_overrides(body_map)
     out, left = [], []
     for sig, idx in table.groups().items():

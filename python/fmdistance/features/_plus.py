@@ -38,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..motion import Skeleton
-from ._names import FeatureSetError, FeatureSpec
+from ._spec import FeatureSetError, FeatureSpec
 from ._spread import constant_below, normalisation
 
 __all__ = ["BLOCKS", "ROOT_NAMES", "plan", "columns", "features", "scaling", "blocks_of"]

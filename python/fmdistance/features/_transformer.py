@@ -13,10 +13,10 @@ from ..motion import Skeleton
 from ..profile import EnergyProfile
 from ..table import ProfileTable, has_label
 from ._bodymap import resolve_overrides
-from ._compute import Layout, _check_unmapped, _compute, as_table, features_of, normalisation, warn_notes
+from ._compute import Layout, _check_unmapped, _compute, as_table, features_of, warn_notes
+from ._families import fit_scaling
 from ._metric import check_metric, fit_lda
 from ._names import FeatureSetError, parse_feature_set
-from ._plus import scaling as plus_scaling
 
 __all__ = ["FMDistance"]
 
@@ -211,13 +211,7 @@ class FMDistance(TransformerMixin, BaseEstimator):
         spec, x, cols, sigs, array, layout, notes = self._features(X, reset=True)
         if not array and hasattr(self, "n_features_in_"):
             del self.n_features_in_
-        if spec.kind == "plus":
-            mean, scale = plus_scaling(x, cols, spec.normalized)  # blocks balanced, norm or unnorm
-        elif spec.normalized:
-            mean, scale = normalisation(x)
-        else:
-            mean = np.zeros(x.shape[1])
-            scale = np.ones(x.shape[1])
+        mean, scale = fit_scaling(spec, x, cols)  # the family's (plus: blocks balanced), else z-scaling for norm
         self.spec_ = spec
         self.mean_ = mean
         self.scale_ = scale

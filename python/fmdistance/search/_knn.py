@@ -184,9 +184,8 @@ class MotionSearch:
         on the library only, so that no query changes the library's distances. Made once per rig."""
         from ..features import FMDistance, SavedMetric  # lazy: loads pandas, pyarrow
         from ..features._bodymap import resolve_overrides  # lazy: loads pandas, pyarrow
-        from ..features._compute import _check_unmapped, _compute, normalisation  # lazy: loads pandas, pyarrow
+        from ..features._compute import _check_unmapped, _compute, fit_scaling  # lazy: loads pandas, pyarrow
         from ..features._metric import check_metric, fit_lda  # lazy: loads pandas, pyarrow
-        from ..features._plus import scaling as plus_scaling  # lazy: loads pandas, pyarrow
         from ..table import has_label  # lazy: loads pandas, pyarrow
 
         sig = str(qt.meta["skeleton"].iloc[0])
@@ -204,12 +203,7 @@ class MotionSearch:
         spec = fm.spec_
         x, cols, *_ = _compute(self.table_, spec, resolve_overrides(self.body_map), _check_unmapped(self.unmapped),
                                fm.layout_)  # fmt: skip
-        if spec.kind == "plus":
-            mean, scale = plus_scaling(x, cols, spec.normalized)
-        elif spec.normalized:
-            mean, scale = normalisation(x)
-        else:
-            mean, scale = np.zeros(x.shape[1]), np.ones(x.shape[1])
+        mean, scale = fit_scaling(spec, x, cols)
         fm.mean_, fm.scale_ = mean, scale
         if metric == "lda":
             labels = np.asarray(self.table_.meta["label"], dtype=object)
