@@ -172,14 +172,14 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     ("features", "features/_spread.py", "    std = x.std(axis=0)\n", "    std = x.std(axis=0, ddof=1)\n", FIND),
     (
         "features",
-        "features/_groups.py",
+        "features/_paper.py",
         "    horizontal = trans.sum(axis=1) - vertical\n",
         "    horizontal = trans.sum(axis=1)\n",
         FIND,
     ),
     (
         "features",
-        "features/_groups.py",
+        "features/_paper.py",
         "        x = np.hstack([angles, horizontal[:, None], vertical[:, None]])",
         "        x = np.hstack([angles, vertical[:, None], horizontal[:, None]])",
         FIND,

@@ -1,6 +1,6 @@
 """Pages of the documentation made from the code when the build starts, so they cannot drift.
 
-``_generated/feature_sets.md``: every feature-set family's columns on the CMU skeleton, from
+``_generated/feature_sets.md``: every registered feature-set family's columns on the CMU skeleton, from
 :func:`fmdistance.features.compute_features` on generated takes. The guide includes it.
 
 ``_generated/demo.txt``: what ``fmdistance demo`` prints, run on this build's code.
@@ -13,26 +13,6 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
-
-# the paper's description of each family (its Figure 3), then the sets beyond it
-FAMILIES = [
-    ("3", "3-LOG-cons-nqua-norm", "paper", "the mean total energy and the ratios upper/lower body and limbs/trunk "
-     "(equation 6; LOG takes the log of each)"),
-    ("4", "4-LOG-cons-nqua-norm", "paper", "3 plus the ratio right/left body"),
-    ("29", "29-LOG-cons-nqua-norm", "paper", "the mean energy of each joint (its channels summed)"),
-    ("31", "31-LOG-cons-nqua-norm", "paper", "29 plus the root's horizontal and vertical energy"),
-    ("59", "59-LOG-cons-nqua-norm", "paper", "the mean energy of each joint angle, root orientation included, "
-     "no root position"),
-    ("61", "61-LOG-cons-nqua-norm", "paper", "59 plus the root's horizontal and vertical energy (equation 4)"),
-    ("62", "62-LOG-cons-nqua-norm", "paper", "59 plus the root's energy along x, y and z"),
-    ("62-POS", "62-POS-norm", "paper", "the mean of each channel over time (the mean pose)"),
-    ("ROT-POS", "ROT-POS-norm", "beyond the paper", "each joint's mean rotation matrix (no wrap-around)"),
-    ("plus", "plus-LOG-cons-nqua-norm", "beyond the paper", "E (joint-angle energies below the body root), "
-     "RPOS (their mean rotations) and ROOT (the root's motion in the heading frame), each block balanced"),
-    ("pose", "pose-LOG-cons-nqua-norm", "beyond the paper", "plus, and PM (effector positions in the mean pose) "
-     "and CT (distances between effectors)"),
-]
-
 
 def _profiles(folder: Path) -> list:
     import fmdistance
@@ -62,25 +42,30 @@ def _names(columns: list[str]) -> str:
 
 
 def feature_set_table() -> str:
-    """A Markdown table of every feature-set family's columns on the CMU (ASF/AMC) skeleton."""
-    from fmdistance.features import FEATURE_SETS, PLUS_SETS, POSE_SETS, ROT_POS_SETS, compute_features
+    """A Markdown table of every registered family's columns on the CMU (ASF/AMC) skeleton
+    (:mod:`fmdistance.features._families`: each family's rows, what it is and the profile fields it reads)."""
+    from fmdistance.features import compute_features
+    from fmdistance.features._families import families
 
-    counts = {"paper": len(FEATURE_SETS), "plus": len(PLUS_SETS), "pose": len(POSE_SETS), "rot": len(ROT_POS_SETS)}
     with tempfile.TemporaryDirectory() as d:
         profiles = _profiles(Path(d))
-        rows = ["| family | source | what it is | columns on the CMU skeleton |", "| --- | --- | --- | --- |"]
-        for family, name, source, what in FAMILIES:
-            _X, columns = compute_features(profiles, name)
-            cell = f"{len(columns)}: {_names(columns)}"
-            if "-LOG-" in name:
-                _X, lin = compute_features(profiles, name.replace("-LOG-", "-LIN-"))
-                if lin != columns:
-                    cell += f"<br>LIN: {_names(lin)}"
-            rows.append(f"| `{family}` | {source} | {what} | {cell} |")
-    head = (f"Generated from `fmdistance.features.compute_features` when these pages were built: "
-            f"{counts['paper']} paper sets, {counts['plus']} plus, {counts['pose']} pose and "
-            f"{counts['rot']} ROT-POS sets. The `LOG`/`LIN`, `cons`/`est`, `qua`/`nqua` and `norm`/`unnorm` "
-            "parts change the numbers, not the columns (but for the names of the LIN ratios of 3 and 4)."
+        rows = ["| family | source | what it is | reads | columns on the CMU skeleton |",
+                "| --- | --- | --- | --- | --- |"]  # fmt: skip
+        for fam in families():
+            for label, name, what in fam.docs:
+                _X, columns = compute_features(profiles, name)
+                cell = f"{len(columns)}: {_names(columns)}"
+                if "-LOG-" in name:
+                    _X, lin = compute_features(profiles, name.replace("-LOG-", "-LIN-"))
+                    if lin != columns:
+                        cell += f"<br>LIN: {_names(lin)}"
+                reads = ", ".join(f"`{f}`" for f in fam.needs)
+                rows.append(f"| `{label}` | {fam.source} | {what} | {reads} | {cell} |")
+    counts = ", ".join(f"{len(f.names)} {f.name}" for f in families())
+    head = (f"Generated from the registry of feature-set families and `fmdistance.features.compute_features` "
+            f"when these pages were built: {counts} sets. The `LOG`/`LIN`, `cons`/`est`, `qua`/`nqua` and "
+            "`norm`/`unnorm` parts change the numbers, not the columns (but for the names of the LIN ratios of 3 "
+            "and 4). *Reads*: the stored profile fields a family's sets are made from."
             "\n\n")  # fmt: skip
     return head + "\n".join(rows) + "\n"
 

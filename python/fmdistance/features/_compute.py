@@ -1,5 +1,9 @@
 """Feature sets from stored energy profiles (the paper's Figure 3), unnormalised.
 
+Each set is computed by its family (:mod:`fmdistance.features._families`, one module per family): the
+code here checks the library, fits the layout across rigs and asks the family for its plan, columns,
+features and notes; it branches on no family.
+
 What each set holds (CMU counts; ``E`` is a mean energy times its weight ``m``):
 
 ========  ====================================================================================
