@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import argparse
 import ast
 import json
 import re
@@ -12,7 +13,8 @@ import fmdistance
 import numpy as np
 import pytest
 from fmdistance import features as F
-from fmdistance.cli import main
+from fmdistance._argtypes import FAMILIES_HELP
+from fmdistance.cli import build_parser, main
 from fmdistance.datasets import synthetic
 from fmdistance.features import _families
 from fmdistance.features._family import PROFILE_FIELDS, FeatureFamily, Inputs
@@ -204,6 +206,13 @@ def test_a_registered_toy_family_works_end_to_end(toy, library, capsys) -> None:
     with pytest.raises(SystemExit):
         main(["search", "--help"])
     assert "toy (4, e.g. toy-LOG-norm)" in " ".join(capsys.readouterr().out.split())
+
+
+def test_the_full_parser_lists_the_families_in_its_help_texts() -> None:
+    """What sphinx-argparse reads for the CLI reference: the help itself, the families filled in."""
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    helps = [a.help for a in sub.choices["search"]._actions if "--feature-set" in a.option_strings]
+    assert helps and _families.help_text() in helps[0] and FAMILIES_HELP not in helps[0]
 
 
 def test_an_unregistered_family_is_unknown_everywhere(toy, library) -> None:

@@ -74,7 +74,7 @@ class HelpFormatter(argparse.HelpFormatter):
     (``None``, ``False``)."""
 
     def _get_help_string(self, action: argparse.Action) -> str:
-        text = action.help or ""
+        text = families_help(action.help or "")
         default = action.default
         if (
             "default" in text.lower()
@@ -95,6 +95,8 @@ def use_help_formatter(parser: argparse.ArgumentParser) -> None:
     """Gives ``parser`` and every sub-command parser under it the :class:`HelpFormatter`."""
     parser.formatter_class = HelpFormatter
     for action in parser._actions:
+        if action.help and FAMILIES_HELP in action.help and "fmdistance.features._families" in sys.modules:
+            action.help = families_help(action.help)  # loaded already: filled in now (sphinx-argparse reads it)
         if isinstance(action, argparse._SubParsersAction):
             for sub in action.choices.values():
                 use_help_formatter(sub)
@@ -188,12 +190,18 @@ def print_notes(notes, fmt: str, out) -> None:
         print(f"note: {as_flags(n)}", file=out if fmt == "table" else sys.stderr)
 
 
-def __getattr__(name: str):
-    if name == "FEATURE_SET_HELP":  # the help of -f/--feature-set: the registered families
-        from .features._families import help_text  # lazy: loads numpy, pandas (only for the commands that take -f)
+#: Stands for the registered feature-set families in a help text (:func:`families_help` fills it in).
+FAMILIES_HELP = "<the registered feature-set families>"
+FEATURE_SET_HELP = FAMILIES_HELP
 
-        return help_text()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+def families_help(text: str) -> str:
+    """``text`` with :data:`FAMILIES_HELP` replaced by the registry's families (their counts, an example)."""
+    if FAMILIES_HELP not in text:
+        return text
+    from .features._families import help_text  # lazy: loads numpy, pandas (only when help is shown)
+
+    return text.replace(FAMILIES_HELP, help_text())
 
 
 OUTPUT_HELP = "table for people, csv, or json (snake_case keys)"

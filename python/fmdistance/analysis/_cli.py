@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from .._argtypes import EXIT_INPUT, add_format_arg, add_output_arg, add_rig_args, as_flags, rig_options
-from .._argtypes import FEATURE_SET_HELP as FEATURE_SET_HELP
+from .._argtypes import FEATURE_SET_HELP as FEATURE_SET_HELP  # the families, filled in by the help
 from .._argtypes import jobs_arg as _jobs_arg
 from .._argtypes import non_negative_int as _non_negative_int
 from .._argtypes import positive_float as _positive_float
