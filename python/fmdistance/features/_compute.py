@@ -389,8 +389,9 @@ def select_entries(
     spec = parse_feature_set(feature_set)
     table = as_table(table)
     everything = np.arange(len(table))
-    any_body = not family_of(spec).humanoid_one_rig and len(table.groups()) == 1
-    if not spec.cross_skeleton or len(table) == 0 or any_body:
+    if not spec.cross_skeleton or len(table) == 0 or (
+        not family_of(spec).humanoid_one_rig and len(table.groups()) == 1
+    ):
         return table, everything, []  # e.g. a plus set compares one rig's own channels, whatever its body
     overrides = resolve_overrides(body_map)
     out, left = [], []
