@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from ..errors import FMDistanceError
@@ -10,7 +13,8 @@ _PAIRS = 1 << 20  # candidate pairs whose distance is recomputed at once
 #: Block of the screening pass: queries x library rows whose float32 distances are held at once
 #: (1024 x 8192 x 4 bytes = 32 MB, whatever the library size).
 _BQ, _BX = 1024, 8192
-_FEW = 64  # up to this many queries at once are screened without the augmented copy
+_FEW = 64  # up to this many queries at once are screened without the augmented copy; above, copies are merged
+_EXPAND = 1 << 15  # query rows whose answers are expanded from their copy groups at once
 _U32 = float(np.finfo(np.float32).eps) / 2  # unit roundoff of float32
 
 
@@ -94,6 +98,7 @@ class ExactIndex:
         # error of the float32 expansion, relative to |q|^2 + |x|^2, with a safety factor of about 2
         self.eps = 8.0 * (d + 4) * _U32
         self._aug = None
+        self._groups = None  # the library's groups of identical rows, once found ((): none)
 
     @property
     def nbytes(self) -> int:
@@ -142,17 +147,70 @@ class ExactIndex:
         kk = min(k, n - 1 if exclude_self else n)
         if kk < 1:
             raise FMDistanceError(f"need at least {k + (1 if exclude_self else 0)} entries to search, have {n}")
-        qq_all = _row_sq_norms(Q)
+        qq_all = _row_sq_norms(Q) if Q is not X else self.xx
         if not self.finite or not np.isfinite(qq_all).all():
             raise _non_finite()
+        # the queries are the library's rows (leave-one-out, leave-one-group-out): copies among them are merged too
+        same_groups = gx is None or gq is gx
+        own = (exclude_self or Q is X) and same_groups
+        idx, sq = None, None
+        if m_all > _FEW and (same_groups or not exclude_self):
+            idx, sq = self._query_merged(Q, qq_all, kk, exclude_self, gx, gq, own)
+        if idx is None:
+            idx, sq = self._query_blocks(Q, qq_all, kk, exclude_self, gx, gq)
+        return idx, np.sqrt(sq)
+
+    def _copy_groups(self, codes: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | None:
+        """The library's groups of identical rows (and equal ``codes``): ``(first, inverse)``, the lowest row
+        of each group (ascending) and each row's group, or None when every row is its own group."""
+        if codes is None and self._groups is not None:
+            return self._groups or None
+        out = _identical_rows(self.X, codes)
+        if codes is None:
+            self._groups = out or ()
+        return out
+
+    def _query_merged(self, Q, qq_all, kk, exclude_self, gx, gq, own):
+        """The search over one row per group of identical library rows, each answer then expanded to the
+        group's rows by (distance, index): the rows of a group are at the same distance from any query, so
+        the ``kk`` nearest rows lie in the ``kk`` nearest groups (ordered by distance, then lowest row), plus
+        the query's own group when it is a library row. (None, None) when the library has no copies."""
+        n = len(self.X)
+        codes = None if gx is None else np.unique(gx, return_inverse=True)[1].ravel()  # a group holds one
+        plan = self._copy_groups(codes)
+        if plan is None:
+            return None, None
+        first, inverse = plan
+        nu = len(first)
+        unique = ExactIndex(self.X[first], sq_norms=self.xx[first])
+        gu = None if gx is None else gx[first]
+        if own:
+            ku = min(kk, nu - 1 if exclude_self else nu)
+            uq = unique.X
+            if ku >= 1:
+                ui, ud = unique._query_blocks(uq, unique.xx, ku, exclude_self, gu, gu)
+            else:  # every row is a copy of every other: only the query's own group is left
+                ui, ud = np.empty((nu, 0), dtype=np.int64), np.empty((nu, 0))
+            ui, ud = ui[inverse], ud[inverse]
+        else:
+            ku = min(kk, nu)
+            ui, ud = unique._query_blocks(Q, qq_all, ku, False, gu, gq)
+        return _expand(ui, ud, first, inverse, kk, n, own_rows=exclude_self and gx is None and own)
+
+    def _query_blocks(self, Q, qq_all, kk, exclude_self, gx, gq) -> tuple[np.ndarray, np.ndarray]:
+        """The blockwise search: (indices, squared distances); blocks of queries run on a thread each."""
+        X = self.X
+        n, d = X.shape
+        m_all = len(Q)
         eps = self.eps
         few = m_all <= _FEW  # a few queries: no augmented copy, the library is read once per call anyway
         aug = None if few else self._augmented()
         xxlo = (self.xx * (1.0 - eps)).astype(np.float32) if few else None
         idx_out = np.empty((m_all, kk), dtype=np.int64)
         d_out = np.empty((m_all, kk))
-        for s in range(0, m_all, _BQ):
-            q = Q[s : s + _BQ]
+
+        def block(s: int) -> None:
+            q = np.asarray(Q[s : s + _BQ])
             m = len(q)
             qq = qq_all[s : s + m]
             if few:
@@ -195,15 +253,17 @@ class ExactIndex:
                     _fold(q, X, best_d, best_i, rows[r], c + c0, kk, s, exclude_self, gq, gx)
 
                 if kk == 1:
-                    # the block's nearest by the lower bound, then any other pair within the error band
-                    jmin = g.argmin(axis=1)
-                    lo = g[np.arange(mr), jmin]
-                    hit = np.flatnonzero(lo <= best_d[rows, 0])
+                    # the block's nearest by the lower bound, then any other pair within the error band; one pass
+                    # over the block when no row can improve (the usual case once the nearest so far are close)
+                    hit = np.flatnonzero(g.min(axis=1) <= best_d[rows, 0])
                     if not len(hit):
                         continue
-                    fold(hit, jmin[hit])
-                    g[hit, jmin[hit]] = np.inf  # (a copy of the hit rows would cost more than a pass over all)
-                    near = hit[g.min(axis=1)[hit] <= best_d[rows[hit], 0]]
+                    part = 4 * len(hit) < mr  # a copy of a few rows costs less than a pass over all
+                    jmin = g[hit].argmin(axis=1) if part else g.argmin(axis=1)[hit]
+                    fold(hit, jmin)
+                    g[hit, jmin] = np.inf
+                    second = g[hit].min(axis=1) if part else g.min(axis=1)[hit]
+                    near = hit[second <= best_d[rows[hit], 0]]
                     if len(near):
                         r, c = np.nonzero(g[near] <= best_d[rows[near], 0][:, None])
                         fold(near[r], c)
@@ -225,8 +285,103 @@ class ExactIndex:
                     raise _non_finite()
                 best_i[best_i == n] = -1  # fewer than kk candidates outside the query's group: -1 / inf
             idx_out[s : s + m] = best_i
-            d_out[s : s + m] = np.sqrt(best_d)
+            d_out[s : s + m] = best_d
+
+        starts = range(0, m_all, _BQ)
+        workers = 1 if few else min(_workers(), len(starts))
+        if workers > 1:
+            from threadpoolctl import threadpool_limits  # lazy: only many queries run on threads
+
+            # one BLAS thread per block of queries: the blocks need no barrier, so a thread held up by other
+            # work on the machine does not stall the others
+            with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(workers) as pool:
+                list(pool.map(block, starts))
+        else:
+            for s in starts:
+                block(s)
         return idx_out, d_out
+
+
+def _workers() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _identical_rows(X: np.ndarray, codes: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """Groups of identical rows of ``X`` (with equal ``codes``, when given): ``(first, inverse)``, the lowest
+    row of each group in ascending order and each row's group; None when no two rows are identical. Rows
+    are sorted by a hash (a fixed-order float64 sum, the same for equal rows, 0.0 and -0.0 alike) and
+    each is compared with the first of its run: a row that is not equal to it stays a group of its own."""
+    n, d = X.shape
+    w = np.random.default_rng(12345).uniform(1.0, 2.0, size=d)
+    h = np.zeros(n)
+    for s in range(0, n, 1 << 16):
+        b = np.asarray(X[s : s + (1 << 16)], dtype=np.float64)
+        acc = h[s : s + len(b)]
+        for j in range(d):
+            acc += b[:, j] * w[j]
+    keys = (np.arange(n), h) if codes is None else (np.arange(n), codes, h)
+    order = np.lexsort(keys)
+    hs = h[order]
+    new = np.ones(n, dtype=bool)
+    new[1:] = hs[1:] != hs[:-1]
+    if codes is not None:
+        cs = codes[order]
+        new[1:] |= cs[1:] != cs[:-1]
+    if new.all():
+        return None
+    head = order[np.maximum.accumulate(np.where(new, np.arange(n), 0))]
+    rep = order.copy()
+    dup = np.flatnonzero(~new)
+    for s in range(0, len(dup), 1 << 16):
+        p = dup[s : s + (1 << 16)]
+        a, b = order[p], head[p]
+        same = (np.asarray(X[a]) == np.asarray(X[b])).all(axis=1)
+        rep[p[same]] = b[same]
+    labels = np.empty(n, dtype=np.int64)
+    labels[order] = rep
+    first, inverse = np.unique(labels, return_inverse=True)
+    if len(first) == n:
+        return None
+    return first, inverse.ravel()
+
+
+def _expand(ui, ud, first, inverse, kk, n, *, own_rows):
+    """Rows' answers from their groups' answers: the first ``kk`` rows of each of the ``kk`` nearest groups
+    (``ui``: group indices, -1 where none; ``ud``: squared distances), and with ``own_rows`` (query ``i`` is
+    row ``i``) the other rows of the query's own group at distance 0, sorted by (distance, row)."""
+    m = len(ui)
+    nu = len(first)
+    order = np.argsort(inverse, kind="stable")  # rows by group, ascending within each
+    cnt = np.bincount(inverse, minlength=nu)
+    start = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+    t = np.arange(kk)
+    idx_out = np.empty((m, kk), dtype=np.int64)
+    d_out = np.empty((m, kk))
+    for s in range(0, m, _EXPAND):
+        u = ui[s : s + _EXPAND]
+        e = len(u)
+        ok = (u >= 0)[:, :, None] & (t[None, None, :] < cnt[np.maximum(u, 0)][:, :, None])
+        pos = np.where(ok, start[np.maximum(u, 0)][:, :, None] + t[None, None, :], 0)
+        rows = np.where(ok, order[pos], n).reshape(e, -1)
+        dist = np.where(ok, ud[s : s + e, :, None], np.inf).reshape(e, -1)
+        if own_rows:
+            me = np.arange(s, s + e)
+            g = inverse[me]
+            t1 = np.arange(kk + 1)
+            ok1 = t1[None, :] < cnt[g][:, None]
+            r1 = np.where(ok1, order[np.where(ok1, start[g][:, None] + t1[None, :], 0)], n)
+            r1[r1 == me[:, None]] = n
+            rows = np.hstack([rows, r1])
+            dist = np.hstack([dist, np.where(r1 < n, 0.0, np.inf)])
+        o = np.lexsort((rows, dist), axis=-1)[:, :kk]
+        idx_out[s : s + e] = np.take_along_axis(rows, o, axis=1)
+        d_out[s : s + e] = np.take_along_axis(dist, o, axis=1)
+    idx_out[idx_out == n] = -1
+    return idx_out, d_out
 
 
 def _row_sq_norms(X: np.ndarray) -> np.ndarray:
