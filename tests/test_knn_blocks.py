@@ -148,3 +148,101 @@ def test_a_library_of_repeated_takes_settles_on_its_first_copies(blocks, k, grou
     want = brute(X, X, k, exclude_self=True, gx=gx, gq=gx)
     np.testing.assert_array_equal(got[0], want[0])
     np.testing.assert_array_equal(got[1], want[1])
+
+
+def copies_library(rng, n, d, n_base, *, offset=0.0):
+    """``n`` rows drawn from ``n_base`` distinct rows (groups of exact copies of many sizes), some of them
+    singletons, shuffled through the library; ``offset`` is added to the first column of all."""
+    base = rng.normal(size=(n_base, d))
+    X = base[rng.integers(0, n_base, size=n)]
+    X[rng.choice(n, size=n // 5, replace=False)] = rng.normal(size=(n // 5, d))  # rows without copies
+    X[:, 0] += offset
+    return X
+
+
+def assert_brute(got, want):
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+
+
+@pytest.mark.parametrize("k", [1, 2, 5])
+@pytest.mark.parametrize("exclude_self", [True, False])
+def test_copies_are_merged_and_expanded_by_distance_then_index(blocks, k, exclude_self):
+    """Many groups of identical rows (a library indexed with copies): equal to the brute force with the
+    library's rows as queries (leave-one-out or not) and with queries of their own."""
+    rng = np.random.default_rng(20 + k)
+    X = copies_library(rng, 150, 5, 30)
+    assert_brute(nearest(X, X, k, exclude_self=exclude_self), brute(X, X, k, exclude_self=exclude_self))
+    Q = np.vstack([X[rng.integers(0, 150, size=40)], rng.normal(size=(40, 5))])
+    assert_brute(nearest(X, Q, k), brute(X, Q, k))
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_copies_with_groups_merge_only_rows_of_the_same_group(blocks, k):
+    """Identical rows in different groups are different candidates: each group's copies are left out of its
+    own queries only."""
+    rng = np.random.default_rng(40 + k)
+    X = copies_library(rng, 140, 4, 20)
+    g = rng.integers(0, 5, size=140)
+    for exclude_self in (False, True):
+        got = nearest(X, X, k, exclude_self=exclude_self, groups=g)
+        assert_brute(got, brute(X, X, k, exclude_self=exclude_self, gx=g, gq=g))
+    Q = X[rng.integers(0, 140, size=70)]
+    gq = rng.integers(0, 5, size=70)
+    assert_brute(nearest(X, Q, k, groups=g, query_groups=gq), brute(X, Q, k, gx=g, gq=gq))
+
+
+def test_a_library_of_one_row_copied_and_few_others(blocks):
+    X = np.zeros((90, 3))
+    X[[10, 50]] = [[1.0, 0.0, 0.0], [0.0, 2.0, 0.0]]
+    X[70] = -0.0  # equal to the zero rows: the same group, at distance 0
+    for k in (1, 5, 89):
+        assert_brute(nearest(X, X, k, exclude_self=True), brute(X, X, k, exclude_self=True))
+    idx, dist = nearest(np.ones((80, 2)), np.ones((80, 2)), 3, exclude_self=True)
+    assert idx[0].tolist() == [1, 2, 3] and idx[5].tolist() == [0, 1, 2] and not dist.any()
+    idx, dist = nearest(np.ones((80, 2)), np.ones((80, 2)), 2, groups=np.arange(80) % 2)
+    assert idx[0].tolist() == [1, 3] and idx[1].tolist() == [0, 2]
+
+
+@pytest.mark.parametrize("k", [1, 2, 4])
+def test_near_ties_below_float32_resolution_are_not_dropped(blocks, k):
+    """Rows whose squared distances to a query differ in the last bits only, behind a large shared
+    component that float32 cannot resolve at all: the screening's error bound must keep every one of
+    them for the float64 pass (a bound too tight drops true neighbours), and exact ties go to the lower
+    index. Copies among them take the merged path."""
+    rng = np.random.default_rng(60 + k)
+    n = 160
+    X = np.empty((n, 3))
+    X[:, 0] = 3000.0
+    X[:, 1] = 1.0 + rng.integers(-40, 40, size=n) * np.finfo(float).eps  # 1-ulp steps
+    X[:, 2] = rng.choice([-0.25, 0.25, 0.5], size=n)  # mirrored values: exact ties
+    X[rng.choice(n, 30, replace=False)] = X[rng.choice(n, 30)]  # and exact copies
+    Q = X[rng.integers(0, n, size=50)].copy()
+    Q[:, 1] += rng.integers(-3, 4, size=50) * np.finfo(float).eps
+    assert_brute(nearest(X, Q, k), brute(X, Q, k))
+    assert_brute(nearest(X, X, k, exclude_self=True), brute(X, X, k, exclude_self=True))
+    X32 = X.astype(np.float32)  # a float32 library, as the feature cache holds
+    assert_brute(nearest(X32, X32, k, exclude_self=True), brute(X32, X32, k, exclude_self=True))
+
+
+def test_memory_mapped_library_with_copies_leave_one_out(blocks, tmp_path):
+    rng = np.random.default_rng(8)
+    X = copies_library(rng, 130, 6, 25).astype(np.float32)
+    np.save(tmp_path / "x.npy", X)
+    mm = np.load(tmp_path / "x.npy", mmap_mode="r")
+    for k in (1, 3):
+        assert_brute(nearest(mm, mm, k, exclude_self=True), brute(X, X, k, exclude_self=True))
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_a_tight_cluster_far_from_the_origin_is_searched_exactly(blocks, k):
+    """62 features (a 62-LOG set's size) of rows a thousandth apart around a centre 10^3 away: the float32
+    expansion's rounding (several float32 units of |q|^2 + |x|^2, far above these distances) hides which
+    row is nearest, so only a screening bound at least that wide keeps the true neighbours."""
+    rng = np.random.default_rng(70 + k)
+    centre = rng.normal(size=62) * 1000
+    X = centre + rng.normal(size=(120, 62)) * 1e-3
+    X[100:] = X[:20]  # copies
+    Q = X[rng.integers(0, 120, size=40)] + rng.normal(size=(40, 62)) * 1e-4
+    assert_brute(nearest(X, Q, k), brute(X, Q, k))
+    assert_brute(nearest(X, X, k, exclude_self=True), brute(X, X, k, exclude_self=True))

@@ -63,7 +63,10 @@ class ExactIndex:
     bound of its rounding error, ``eps (|q|^2 + |x|^2)``). Only the pairs whose lower bound can
     beat the current ``k``-th nearest are recomputed exactly, pair by pair in float64, and kept in
     a running top-``k``; so results are those of an exact float64 search, ties broken by the lower
-    row index, while the screening holds one block (32 MB) at a time.
+    row index, while the screening holds one block (32 MB) per thread at a time. With more than a few
+    queries, groups of identical library rows (exact copies) are searched once, by their first row,
+    and each answer expanded to the group's rows in (distance, index) order; blocks of queries run on
+    as many threads as the process has cores, with one BLAS thread each.
 
     Parameters
     ----------
@@ -95,7 +98,9 @@ class ExactIndex:
         n, d = X.shape
         self.xx = _row_sq_norms(X) if sq_norms is None else np.asarray(sq_norms, dtype=np.float64)
         self.finite = bool(np.isfinite(self.xx).all())
-        # error of the float32 expansion, relative to |q|^2 + |x|^2, with a safety factor of about 2
+        # error of the float32 expansion, relative to |q|^2 + |x|^2: at most (2d + 8) u (a dot product of d + 2
+        # terms whose absolute sum is at most 2 (|q|^2 + |x|^2), plus the rounding of q, x and the two norms to
+        # float32); eps is 4 times that (tests/test_knn_blocks.py sees about 8 u at 62 features)
         self.eps = 8.0 * (d + 4) * _U32
         self._aug = None
         self._groups = None  # the library's groups of identical rows, once found ((): none)
@@ -447,6 +452,8 @@ def nearest(
     screens the rows with a bound of its rounding error; the distances of the rows that can be
     among the ``k`` nearest are then computed pair by pair in float64, so results equal those of a
     float64 brute-force search, equal rows give equal distances and the tie rule holds exactly.
+    Identical rows (copies) are searched once and their answers expanded by the same rule, so a
+    library with 30% copies costs about half the float32 products of one without.
     :class:`ExactIndex` keeps the float32 copy between calls.
 
     >>> X = np.array([[0.0], [1.0], [3.0]])
