@@ -2,6 +2,7 @@
 the command line, and approximate (faiss) search, on generated data shaped like real profiles.
 
     python bench/bench_scale.py [--only loo,sweep,cli,ann] [--loo-sizes 10000,100000]
+                                [--loo-mmap] [--loo-queries 10000]
                                 [--sweep-takes 3000] [--cli-sizes 3000,1000000]
                                 [--ann-sizes 1000000,10000000] [--dim 62] [--queries 1000]
 
@@ -10,7 +11,10 @@ the command line, and approximate (faiss) search, on generated data shaped like 
   time, peak traced memory (numpy reports its buffers to ``tracemalloc``) and the process's peak
   resident memory, beside a plain NumPy leave-one-out (float64 blocks and argmin) of the same library
   in the same run; ``--loo-mmap``: the library a memory-mapped float32 ``.npy`` (the NumPy run on its
-  first 4,096 rows only, against all, its time scaled to the whole library).
+  first rows only, 4,096 at 10^5 and 400 at 10^6, against all, its time scaled to the whole library).
+  ``--loo-queries M``: for sizes above M, M random rows are queried against all (exact answers, each
+  leaving itself out) and the time of every row is EXTRAPOLATED (x distinct rows / M), and printed
+  as such. Peak resident memory is the kernel's (reset before it, ``/proc/self/clear_refs``).
 * ``sweep``: :func:`fmdistance.analysis.sweep` over the 114 feature sets on a table of generated takes
   (profiles of :mod:`fmdistance.datasets.synthetic` motions, jittered per take and channel).
 * ``cli``: wall time of ``python -m fmdistance search ENTRY -l LIB`` in a fresh process, median of
@@ -79,7 +83,9 @@ def numpy_loo(X: np.ndarray, block: int = 1024) -> np.ndarray:
 
 
 def numpy_loo_rows(X: np.ndarray, m: int, block: int = 1024) -> np.ndarray:
-    """:func:`numpy_loo` for the first ``m`` rows only (each against the whole of ``X``)."""
+    """:func:`numpy_loo` for the first ``m`` rows only (each against the whole of ``X``); blocks of at
+    most 2^27 distances (1 GB), so 10^6 rows fit."""
+    block = max(1, min(block, (1 << 27) // len(X)))
     xx = np.einsum("ij,ij->i", X, X)
     out = np.empty(m, dtype=np.int64)
     for s in range(0, m, block):
@@ -90,34 +96,78 @@ def numpy_loo_rows(X: np.ndarray, m: int, block: int = 1024) -> np.ndarray:
     return out
 
 
+def reset_peak_rss() -> None:
+    """Starts the process's peak resident memory afresh (Linux: ``/proc/self/clear_refs``), so that the
+    figure is the kernel's, not the making of the library's."""
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+    except OSError:
+        pass
+
+
+def peak_rss_since_reset_mb() -> float:
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return peak_rss_mb()
+
+
+def loo_library(n: int, dim: int, copies: float, mmap_dir: Path | None) -> np.ndarray:
+    X = with_copies(clustered(n, dim, seed=1), copies)
+    if mmap_dir is None:
+        return X
+    # the library memory-mapped, as a library of parts too large to load is
+    mm = np.lib.format.open_memmap(mmap_dir / f"loo{n}.npy", mode="w+", dtype=np.float32, shape=X.shape)
+    mm[:] = X
+    mm.flush()
+    del X, mm
+    return np.load(mmap_dir / f"loo{n}.npy", mmap_mode="r")
+
+
 def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int = 100_000,
-              mmap_dir: Path | None = None) -> None:  # fmt: skip
+              mmap_dir: Path | None = None, n_queries: int = 0, seed: int = 0) -> None:  # fmt: skip
     from fmdistance.search import nearest
 
     print(f"Leave-one-out 1-NN: nearest(X, X, 1, exclude_self=True), {dim} features, clustered, "
-          f"{100 * copies:.0f}% of the rows exact copies of others; load average {os.getloadavg()[0]:.1f}")  # fmt: skip
+          f"{100 * copies:.0f}% of the rows exact copies of others"
+          f"{', memory-mapped float32' if mmap_dir is not None else ''}; {os.cpu_count()} CPUs; load average "
+          f"{os.getloadavg()[0]:.1f}")  # fmt: skip
+    if n_queries:
+        print(f"  (sizes above {n_queries} entries: {n_queries} random rows queried against all, each leaving "
+              "itself out (nearest(X, X[rows], 2), its own index dropped): exact answers for those rows, and "
+              "the time of all rows EXTRAPOLATED, x distinct rows / queries, since the kernel searches each "
+              "group of identical rows once)")  # fmt: skip
     print(f"  {'entries':>9} {'seconds':>9} {'CPU s':>8} {'peak traced MB':>15} {'peak RSS MB':>12} "
           f"{'numpy s':>9} {'x numpy':>8}")  # fmt: skip
     for n in sizes:
-        X = with_copies(clustered(n, dim, seed=1), copies)
-        if mmap_dir is not None:  # the library memory-mapped, as a library of parts too large to load is
-            mm = np.lib.format.open_memmap(mmap_dir / f"loo{n}.npy", mode="w+", dtype=np.float32, shape=X.shape)
-            mm[:] = X
-            mm.flush()
-            del X, mm
-            X = np.load(mmap_dir / f"loo{n}.npy", mmap_mode="r")
+        X = loo_library(n, dim, copies, mmap_dir)
+        sampled = 0 < n_queries < n
+        sel = np.sort(np.random.default_rng(seed).choice(n, n_queries, replace=False)) if sampled else None
+        reset_peak_rss()
         tracemalloc.start()
         t, c = time.perf_counter(), time.process_time()
-        got, _ = nearest(X, X, 1, exclude_self=True)
+        if sampled:
+            idx, _ = nearest(X, X[sel], 2)
+            got = np.where(idx[:, 0] == sel, idx[:, 1], idx[:, 0])[:, None]
+        else:
+            got, _ = nearest(X, X, 1, exclude_self=True)
         dt, cpu = time.perf_counter() - t, time.process_time() - c
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-        rss = peak_rss_mb()  # before the NumPy run, which holds a block of float64 distances
+        rss = peak_rss_since_reset_mb()  # before the NumPy run, which holds a block of float64 distances
+        mem = f"{peak / 2**20:>15.0f} {rss:>12.0f}"
+        if sampled:
+            print(f"  {n:>9} {dt:>9.2f} {cpu:>8.2f} {mem}   measured: {n_queries} queries", flush=True)
+            f = (n - int(copies * n)) / n_queries  # distinct rows (with_copies: each copy a twin of a non-copy)
+            dt, cpu, mem = dt * f, cpu * f, f"{'':>15} {'':>12}"
         base = ratio = ""
-        if mmap_dir is not None:
+        if mmap_dir is not None or sampled:
             # the yardstick on the first rows only (queries against the whole library), scaled to n: the
             # NumPy run of every row would be as long as the kernel's again and more
-            m = min(n, 4096)
+            m = min(n, 4096, max(256, 4 * 10**8 // n))
             Xd = np.asarray(X, dtype=np.float64)
             t = time.perf_counter()
             numpy_loo_rows(Xd, m)
@@ -132,8 +182,9 @@ def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int
             # the yardstick's float64 expansion may pick another of two near-equal neighbours
             same = float(np.mean(ref == got[:, 0]))
             ratio += f"  (same neighbour {100 * same:.2f}%)"
-        print(f"  {n:>9} {dt:>9.2f} {cpu:>8.2f} {peak / 2**20:>15.0f} {rss:>12.0f} {base:>9} {ratio}",
-              flush=True)
+        extra = "   EXTRAPOLATED to all rows" if sampled else ""
+        print(f"  {n:>9} {dt:>9.2f} {cpu:>8.2f} {mem} {base:>9} {ratio}{extra}", flush=True)
+        del X
 
 
 # ------------------------------------------------------------------------------------------ tables
@@ -365,6 +416,8 @@ def main() -> None:
     ap.add_argument("--loo-copies", type=float, default=0.3, help="fraction of exact copies in the LOO library")
     ap.add_argument("--loo-baseline-max", type=int, default=100_000, help="largest LOO size given the NumPy run")
     ap.add_argument("--loo-mmap", action="store_true", help="the LOO library memory-mapped (float32 .npy)")
+    ap.add_argument("--loo-queries", type=int, default=0,
+                    help="above this many entries: this many random rows as queries, time extrapolated")  # fmt: skip
     args = ap.parse_args()
     only = set(args.only.split(","))
     ints = lambda s: [int(float(x)) for x in s.split(",") if x]  # noqa: E731
@@ -372,7 +425,7 @@ def main() -> None:
     if "loo" in only:
         with tempfile.TemporaryDirectory() as tmp:
             bench_loo(ints(args.loo_sizes), args.dim, args.loo_copies, args.loo_baseline_max,
-                      Path(tmp) if args.loo_mmap else None)  # fmt: skip
+                      Path(tmp) if args.loo_mmap else None, args.loo_queries)  # fmt: skip
     if "sweep" in only:
         bench_sweep(args.sweep_takes)
     if "cli" in only:

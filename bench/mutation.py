@@ -74,6 +74,29 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
         "if len(hits) >= 1:",
         ["tests/test_search_normalisation.py", "-k", "two_entries"],
     ),
+    # the exact kernel (issue 26): a float32 bound too narrow, copies expanded without the tie rule or merged
+    # across exclusion groups
+    (
+        "search",
+        "search/_exact.py",
+        "self.eps = 8.0 * (d + 4) * _U32",
+        "self.eps = 3 * _U32",
+        ["tests/test_knn_blocks.py"],
+    ),
+    (
+        "search",
+        "search/_exact.py",
+        "o = np.lexsort((rows, dist), axis=-1)[:, :kk]",
+        "o = np.argsort(dist, axis=-1)[:, :kk]",
+        ["tests/test_knn_blocks.py"],
+    ),
+    (
+        "search",
+        "search/_exact.py",
+        "codes = None if gx is None else np.unique(gx, return_inverse=True)[1].ravel()",
+        "codes = None",
+        ["tests/test_knn_blocks.py"],
+    ),
     # ---------------------------------------------------------------- subsequence
     (
         "subsequence",

@@ -270,20 +270,20 @@ class ExactIndex:
                     second = g[hit].min(axis=1) if part else g.min(axis=1)[hit]
                     near = hit[second <= best_d[rows[hit], 0]]
                     if len(near):
-                        r, c = np.nonzero(g[near] <= best_d[rows[near], 0][:, None])
+                        r, c = _pairs(g[near] <= best_d[rows[near], 0][:, None])
                         fold(near[r], c)
                     continue
                 thr = best_d[rows, kk - 1].copy()
                 open_ = np.flatnonzero(~np.isfinite(thr))  # rows with fewer than kk neighbours so far
                 if len(open_):
                     # an upper bound of the kk-th distance from this block: its kk-th lower bound plus the error band
-                    kth = np.partition(g[open_], kk - 1, axis=1)[:, kk - 1]
+                    kth = _kth_smallest(g[open_], kk)
                     xmax = float(self.xx[c0 : c0 + b].max())
                     thr[open_] = np.minimum(thr[open_], kth + 2.0 * eps * (qq[rows[open_]] + xmax))
                 lo = g.min(axis=1)
                 hit = np.flatnonzero(lo <= thr)  # rows where some pair of the block can enter the top kk
                 if len(hit):
-                    r, c = np.nonzero(g[hit] <= thr[hit, None])
+                    r, c = _pairs(g[hit] <= thr[hit, None])
                     fold(hit[r], c)
             if np.any(best_i[:, -1] == n):
                 if gx is None:
@@ -305,6 +305,22 @@ class ExactIndex:
             for s in starts:
                 block(s)
         return idx_out, d_out
+
+
+def _pairs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.nonzero`` of a 2-D mask, by its flat positions (several times faster on a mostly false mask)."""
+    return np.divmod(np.flatnonzero(mask), mask.shape[1])
+
+
+def _kth_smallest(g: np.ndarray, k: int) -> np.ndarray:
+    """The ``k``-th smallest value of each row of ``g`` (a block's own copy): ``k`` passes of argmin for a
+    small ``k``, which cost less than a partition."""
+    if k > 4:
+        return np.partition(g, k - 1, axis=1)[:, k - 1]
+    at = np.arange(len(g))
+    for _ in range(k - 1):
+        g[at, g.argmin(axis=1)] = np.inf
+    return g.min(axis=1)
 
 
 def _workers() -> int:
