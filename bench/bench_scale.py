@@ -2,7 +2,7 @@
 the command line, and approximate (faiss) search, on generated data shaped like real profiles.
 
     python bench/bench_scale.py [--only loo,sweep,cli,ann] [--loo-sizes 10000,100000]
-                                [--loo-mmap] [--loo-queries 10000]
+                                [--loo-mmap] [--loo-queries 10000] [--loo-before 3ff6b42]
                                 [--sweep-takes 3000] [--cli-sizes 3000,1000000]
                                 [--ann-sizes 1000000,10000000] [--dim 62] [--queries 1000]
 
@@ -15,6 +15,8 @@ the command line, and approximate (faiss) search, on generated data shaped like 
   ``--loo-queries M``: for sizes above M, M random rows are queried against all (exact answers, each
   leaving itself out) and the time of every row is EXTRAPOLATED (x distinct rows / M), and printed
   as such. Peak resident memory is the kernel's (reset before it, ``/proc/self/clear_refs``).
+  ``--loo-before REV``: the kernel of ``search/_exact.py`` at git revision REV is timed first on the
+  same library in the same process (before/after), and the answers compared.
 * ``sweep``: :func:`fmdistance.analysis.sweep` over the 114 feature sets on a table of generated takes
   (profiles of :mod:`fmdistance.datasets.synthetic` motions, jittered per take and channel).
 * ``cli``: wall time of ``python -m fmdistance search ENTRY -l LIB`` in a fresh process, median of
@@ -127,8 +129,22 @@ def loo_library(n: int, dim: int, copies: float, mmap_dir: Path | None) -> np.nd
     return np.load(mmap_dir / f"loo{n}.npy", mmap_mode="r")
 
 
+def kernel_at(rev: str, folder: Path):
+    """The ``nearest`` of ``search/_exact.py`` at git revision ``rev``, loaded beside the current one."""
+    import importlib.util
+
+    src = subprocess.run(["git", "-C", str(REPO), "show", f"{rev}:python/fmdistance/search/_exact.py"],
+                         capture_output=True, text=True, check=True).stdout  # fmt: skip
+    path = folder / "_exact_before.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location("fmdistance.search._exact_before", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.nearest
+
+
 def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int = 100_000,
-              mmap_dir: Path | None = None, n_queries: int = 0, seed: int = 0) -> None:  # fmt: skip
+              mmap_dir: Path | None = None, n_queries: int = 0, seed: int = 0, before: str = "") -> None:  # fmt: skip
     from fmdistance.search import nearest
 
     print(f"Leave-one-out 1-NN: nearest(X, X, 1, exclude_self=True), {dim} features, clustered, "
@@ -145,6 +161,15 @@ def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int
     for n in sizes:
         X = loo_library(n, dim, copies, mmap_dir)
         sampled = 0 < n_queries < n
+        if before and not sampled:  # the kernel at another revision, same library, same process, just before
+            with tempfile.TemporaryDirectory() as tmp:
+                old = kernel_at(before, Path(tmp))
+            reset_peak_rss()
+            t, c = time.perf_counter(), time.process_time()
+            ref_before = old(X, X, 1, exclude_self=True)
+            dt, cpu = time.perf_counter() - t, time.process_time() - c
+            rss = peak_rss_since_reset_mb()
+            print(f"  {n:>9} {dt:>9.2f} {cpu:>8.2f} {'':>15} {rss:>12.0f}   the kernel at {before}", flush=True)
         sel = np.sort(np.random.default_rng(seed).choice(n, n_queries, replace=False)) if sampled else None
         reset_peak_rss()
         tracemalloc.start()
@@ -153,7 +178,7 @@ def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int
             idx, _ = nearest(X, X[sel], 2)
             got = np.where(idx[:, 0] == sel, idx[:, 1], idx[:, 0])[:, None]
         else:
-            got, _ = nearest(X, X, 1, exclude_self=True)
+            got, got_d = nearest(X, X, 1, exclude_self=True)
         dt, cpu = time.perf_counter() - t, time.process_time() - c
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
@@ -183,6 +208,9 @@ def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int
             same = float(np.mean(ref == got[:, 0]))
             ratio += f"  (same neighbour {100 * same:.2f}%)"
         extra = "   EXTRAPOLATED to all rows" if sampled else ""
+        if before and not sampled:
+            same = np.array_equal(ref_before[0], got) and np.array_equal(ref_before[1], got_d)
+            extra += f"   (identical to the kernel at {before}: {same})"
         print(f"  {n:>9} {dt:>9.2f} {cpu:>8.2f} {mem} {base:>9} {ratio}{extra}", flush=True)
         del X
 
@@ -418,6 +446,7 @@ def main() -> None:
     ap.add_argument("--loo-mmap", action="store_true", help="the LOO library memory-mapped (float32 .npy)")
     ap.add_argument("--loo-queries", type=int, default=0,
                     help="above this many entries: this many random rows as queries, time extrapolated")  # fmt: skip
+    ap.add_argument("--loo-before", default="", help="also time the LOO kernel of this git revision, just before")
     args = ap.parse_args()
     only = set(args.only.split(","))
     ints = lambda s: [int(float(x)) for x in s.split(",") if x]  # noqa: E731
@@ -425,7 +454,8 @@ def main() -> None:
     if "loo" in only:
         with tempfile.TemporaryDirectory() as tmp:
             bench_loo(ints(args.loo_sizes), args.dim, args.loo_copies, args.loo_baseline_max,
-                      Path(tmp) if args.loo_mmap else None, args.loo_queries)  # fmt: skip
+                      Path(tmp) if args.loo_mmap else None, args.loo_queries,
+                      before=args.loo_before)  # fmt: skip
     if "sweep" in only:
         bench_sweep(args.sweep_takes)
     if "cli" in only:
