@@ -175,6 +175,11 @@ def test_copies_are_merged_and_expanded_by_distance_then_index(blocks, k, exclud
     assert_brute(nearest(X, X, k, exclude_self=exclude_self), brute(X, X, k, exclude_self=exclude_self))
     Q = np.vstack([X[rng.integers(0, 150, size=40)], rng.normal(size=(40, 5))])
     assert_brute(nearest(X, Q, k), brute(X, Q, k))
+    index = ExactIndex(X)  # the merged rows' index is kept between calls, and groups do not disturb it
+    g, gq = np.arange(150) % 3, np.arange(80) % 3
+    for _ in range(2):
+        assert_brute(index.query(Q, k), brute(X, Q, k))
+        assert_brute(index.query(Q, k, groups=g, query_groups=gq), brute(X, Q, k, gx=g, gq=gq))
 
 
 @pytest.mark.parametrize("k", [1, 3])
@@ -190,6 +195,10 @@ def test_copies_with_groups_merge_only_rows_of_the_same_group(blocks, k):
     Q = X[rng.integers(0, 140, size=70)]
     gq = rng.integers(0, 5, size=70)
     assert_brute(nearest(X, Q, k, groups=g, query_groups=gq), brute(X, Q, k, gx=g, gq=gq))
+    # group names of any kind, even ones that do not sort (None beside strings)
+    names = np.array([None if v == 0 else f"subject {v}" for v in g], dtype=object)
+    for gn in (names.astype(str), names):
+        assert_brute(nearest(X, X, k, exclude_self=True, groups=gn), brute(X, X, k, exclude_self=True, gx=g, gq=g))
 
 
 def test_a_library_of_one_row_copied_and_few_others(blocks):

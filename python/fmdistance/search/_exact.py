@@ -104,10 +104,12 @@ class ExactIndex:
         self.eps = 8.0 * (d + 4) * _U32
         self._aug = None
         self._groups = None  # the library's groups of identical rows, once found ((): none)
+        self._unique = None  # the index of one row per group, once made
 
     @property
     def nbytes(self) -> int:
-        return int(self.X.nbytes + self.xx.nbytes + (self._aug.nbytes if self._aug is not None else 0))
+        own = self.X.nbytes + self.xx.nbytes + (self._aug.nbytes if self._aug is not None else 0)
+        return int(own + (self._unique.nbytes if self._unique is not None else 0))
 
     def _augmented(self) -> np.ndarray:
         """``[x, |x|^2 (1 - eps), 1]`` in float32, one row per library row (made once)."""
@@ -181,13 +183,23 @@ class ExactIndex:
         the ``kk`` nearest rows lie in the ``kk`` nearest groups (ordered by distance, then lowest row), plus
         the query's own group when it is a library row. (None, None) when the library has no copies."""
         n = len(self.X)
-        codes = None if gx is None else np.unique(gx, return_inverse=True)[1].ravel()  # a group holds one
+        codes = None
+        if gx is not None:  # copies are merged within a group only
+            try:
+                codes = np.unique(gx, return_inverse=True)[1].ravel()
+            except TypeError:  # group values that do not sort (mixed types): no merging
+                return None, None
         plan = self._copy_groups(codes)
         if plan is None:
             return None, None
         first, inverse = plan
         nu = len(first)
-        unique = ExactIndex(self.X[first], sq_norms=self.xx[first])
+        if codes is None and self._unique is not None:
+            unique = self._unique
+        else:
+            unique = ExactIndex(self.X[first], sq_norms=self.xx[first])
+            if codes is None:
+                self._unique = unique  # the distinct rows' index, kept for later calls (as the float32 copy is)
         gu = None if gx is None else gx[first]
         if own:
             ku = min(kk, nu - 1 if exclude_self else nu)
