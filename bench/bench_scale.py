@@ -153,9 +153,10 @@ def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int
           f"{os.getloadavg()[0]:.1f}")  # fmt: skip
     if n_queries:
         print(f"  (sizes above {n_queries} entries: {n_queries} random rows queried against all, each leaving "
-              "itself out (nearest(X, X[rows], 2), its own index dropped): exact answers for those rows, and "
-              "the time of all rows EXTRAPOLATED, x distinct rows / queries, since the kernel searches each "
-              "group of identical rows once)")  # fmt: skip
+              "itself out (nearest(X, X[rows], 1, groups=...), each sampled row a group of its own, the others "
+              "one group, whose copies the kernel merges): exact answers for those rows, and the time of all "
+              "rows EXTRAPOLATED, x distinct rows / queries, since the kernel searches each group of identical "
+              "rows once)")  # fmt: skip
     print(f"  {'entries':>9} {'seconds':>9} {'CPU s':>8} {'peak traced MB':>15} {'peak RSS MB':>12} "
           f"{'numpy s':>9} {'x numpy':>8}")  # fmt: skip
     for n in sizes:
@@ -174,9 +175,10 @@ def bench_loo(sizes: list[int], dim: int, copies: float = 0.3, baseline_max: int
         reset_peak_rss()
         tracemalloc.start()
         t, c = time.perf_counter(), time.process_time()
-        if sampled:
-            idx, _ = nearest(X, X[sel], 2)
-            got = np.where(idx[:, 0] == sel, idx[:, 1], idx[:, 0])[:, None]
+        if sampled:  # each sampled row its own group, all others one: it leaves itself out, the rest merge copies
+            gx = np.full(n, -1)
+            gx[sel] = sel
+            got, _ = nearest(X, X[sel], 1, groups=gx, query_groups=sel)
         else:
             got, got_d = nearest(X, X, 1, exclude_self=True)
         dt, cpu = time.perf_counter() - t, time.process_time() - c
