@@ -93,7 +93,7 @@ MUTANTS: list[tuple[str, str, str, str, list[str]]] = [
     (
         "search",
         "search/_exact.py",
-        "codes = None if gx is None else np.unique(gx, return_inverse=True)[1].ravel()",
+        "codes = np.unique(gx, return_inverse=True)[1].ravel()",
         "codes = None",
         ["tests/test_knn_blocks.py"],
     ),
