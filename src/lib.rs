@@ -755,6 +755,45 @@ fn frame_facts<'py>(
     Ok(d)
 }
 
+/// The leading bind-pose frames of a profiled take (`fmdistance.bindpose.detect_bind_pose`), from the
+/// core's `head_rotation` (head x joints x 9), `pose_change_head`, `pose_change_hist` and
+/// `pose_change_zero`: (frames to drop, the jump in typical steps, the jump over the steps near it).
+/// `rule`: (jump ratio, min typical steps, glaring typical steps, near seconds, near min steps,
+/// come-back share, min fps), the constants of `fmdistance.bindpose`.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn bind_pose(
+    head_rotation: numpy::PyReadonlyArray3<'_, f64>,
+    steps: numpy::PyReadonlyArray1<'_, f64>,
+    hist: numpy::PyReadonlyArray1<'_, u64>,
+    zero: u64,
+    n_frames: usize,
+    fps: f64,
+    min_frames: usize,
+    rule: (f64, f64, f64, f64, usize, f64, f64),
+) -> (usize, f64, f64) {
+    use numpy::PyUntypedArrayMethods;
+    let shape = head_rotation.shape();
+    let (head, joints) = (shape[0], shape[1]);
+    let owned = |a: numpy::ndarray::ArrayViewD<'_, f64>| a.iter().copied().collect::<Vec<f64>>();
+    let rot: std::borrow::Cow<[f64]> = match head_rotation.as_slice() {
+        Ok(s) if shape[2] == 9 => std::borrow::Cow::Borrowed(s),
+        _ if shape[2] == 9 => std::borrow::Cow::Owned(owned(head_rotation.as_array().into_dyn())),
+        _ => return (0, 0.0, 0.0),
+    };
+    let st: std::borrow::Cow<[f64]> = match steps.as_slice() {
+        Ok(s) => std::borrow::Cow::Borrowed(s),
+        Err(_) => std::borrow::Cow::Owned(owned(steps.as_array().into_dyn())),
+    };
+    let hs: Vec<u64> = hist.as_array().iter().copied().collect();
+    let (jump_ratio, min_typical_steps, glaring_typical_steps, near_seconds, near_min_steps, come_back_share, min_fps) = rule;
+    let rule = fmcore::bindpose::Rule {
+        jump_ratio, min_typical_steps, glaring_typical_steps, near_seconds, near_min_steps, come_back_share, min_fps,
+    };
+    let f = fmcore::bindpose::detect(n_frames, &rot, head, joints, &st, &hs, zero, fps, min_frames, &rule);
+    (f.frames, f.gap, f.threshold)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("CoreParseError", m.py().get_type::<CoreParseError>())?;
@@ -791,5 +830,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ArrayProfiler>()?;
     m.add_function(wrap_pyfunction!(batch::profile_files, m)?)?;
     m.add_function(wrap_pyfunction!(batch::glitch_candidates, m)?)?;
+    m.add_function(wrap_pyfunction!(bind_pose, m)?)?;
     Ok(())
 }

@@ -514,3 +514,51 @@ def subsequence_search(takes, query: np.ndarray, n: int, k: int, *, step: int = 
         if len(hits) == k:
             break
     return hits
+
+
+# ---------------------------------------------------------------- bind pose (fmdistance.bindpose)
+
+
+def pose_change_quantile(hist: np.ndarray, zero: int, q: float, bins: int = 8, min_octave: int = 40) -> float:
+    """A quantile of the frame-to-frame pose change from the core's histogram (bin centres)."""
+    counts = np.concatenate([[zero], np.asarray(hist, dtype=np.int64)])
+    total = int(counts.sum())
+    if total == 0:
+        return 0.0
+    i = int(np.searchsorted(np.cumsum(counts), q * total))
+    return 0.0 if i == 0 else float(2.0 ** ((i - 1 + 0.5) / bins - min_octave))
+
+
+def pose_chords(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(A, B) pose distance between frames: the sum over joints of 2 sin(angle / 4) of R_a^T R_b."""
+    tr = np.ascontiguousarray(a.transpose(1, 0, 2)) @ np.ascontiguousarray(b.transpose(1, 2, 0))  # (J, A, B)
+    cos = np.clip((tr - 1.0) / 2.0, -1.0, 1.0)
+    half = np.sqrt((1.0 + cos) / 2.0)  # cos(angle / 2)
+    return (2.0 * np.sqrt(np.maximum(0.0, (1.0 - half) / 2.0))).sum(axis=0)
+
+
+def detect_bind_pose(res: dict, fps: float, *, min_frames: int) -> tuple[int, float, float]:
+    """(frames, gap, threshold) of :func:`fmdistance.bindpose.detect_bind_pose`, in NumPy, the rule's
+    constants written out: jump ratio 4, 4 typical steps, 15 for a glaring jump, 0.1 s / 3 steps near
+    it, come-back share 0.5, no detection below 10 fps."""
+    n = int(res["n_frames"])
+    rot = np.asarray(res["head_rotation"], dtype=float)
+    typical = pose_change_quantile(res["pose_change_hist"], int(res["pose_change_zero"]), 0.5)
+    if fps < 10.0 or rot.ndim != 3 or rot.shape[1] == 0 or len(rot) < 2 or not np.isfinite(typical):
+        return 0, 0.0, 0.0
+    steps = np.asarray(res["pose_change_head"], dtype=float)
+    limit = min(len(rot) - 1, n // 2, n - min_frames, len(steps))
+    near = max(3, int(np.ceil(0.1 * float(fps) - 1e-9)))
+    for t in range(limit - 1, -1, -1):
+        jump = steps[t]
+        after = steps[t + 1 : t + 1 + near]
+        if jump <= 0.0 or jump < 4.0 * typical or len(after) == 0:
+            continue
+        before = float(steps[:t].max()) if t else 0.0
+        glaring = typical > 0 and jump >= 15.0 * typical
+        around = max(before, float(np.median(after)) if glaring else float(after.max()))
+        if jump < 4.0 * around:
+            continue
+        if float(pose_chords(rot[: t + 1], rot[t + 1 :]).min()) >= 0.5 * jump:
+            return t + 1, jump / typical if typical > 0 else float("inf"), jump / around if around > 0 else float("inf")
+    return 0, 0.0, 0.0

@@ -6,6 +6,7 @@ import dataclasses
 import warnings
 
 import fmdistance
+import naive
 import numpy as np
 import pytest
 from conftest import DATA, cmu_files, needs_cmu
@@ -187,3 +188,55 @@ def test_same_trial_as_amc_and_bvh_agrees_once_the_tpose_is_dropped():
             ea, eb = pa.root_translation[axis] * pa.body_height**2, pb.root_translation[axis] * pb.body_height**2
             assert eb == pytest.approx(ea, rel=1e-3, abs=1e-6)
     assert worst_after < 1e-3 < worst_before
+
+
+# ---------------------------------------------------------------- the native rule against its NumPy statement
+
+
+def _both(res: dict, fps: float, least: int) -> tuple[tuple, tuple]:
+    got = detect_bind_pose(res, fps, min_frames=least)
+    return (got.frames, got.gap, got.threshold), naive.detect_bind_pose(res, fps, min_frames=least)
+
+
+def test_core_rule_equals_numpy_on_generated_takes():
+    """``_core.bind_pose`` (what ``detect_bind_pose`` runs) gives the NumPy rule's frames, gap and ratio
+    exactly: takes with 0-3 bind frames, starting from rest, with a glitch frame, at 24-240 fps."""
+    rng = np.random.default_rng(7)
+    found = 0
+    for i, kind in enumerate(CLASSES * 2):
+        m = make_motion(kind, seed=i)
+        for fps in (24.0, 30.0, 60.0, 120.0, 240.0):
+            for count in (0, 1, 2, 3):
+                t = with_leading(m, tpose(m), count) if count else m
+                data = t.channels.copy()
+                if rng.random() < 0.3:  # a glitch frame in the head
+                    data[count + int(rng.integers(1, 12))] += rng.normal(0, 40, data.shape[1])
+                t = dataclasses.replace(t, channels=data, fps=fps)
+                got, want = _both(core_result(t), fps, min_frames(fps, "seconds"))
+                assert got == want, (kind, fps, count)
+                found += got[0] > 0
+    assert found > 50
+    # a still take (every step zero) and one shorter than the head
+    still = dataclasses.replace(m, channels=np.repeat(m.channels[:1], 40, axis=0))
+    assert _both(core_result(still), 120.0, 6)[0] == _both(core_result(still), 120.0, 6)[1] == (0, 0.0, 0.0)
+    short = dataclasses.replace(m, channels=with_leading(m, tpose(m)).channels[:9])
+    got, want = _both(core_result(short), 120.0, 6)
+    assert got == want
+
+
+@needs_cmu
+@pytest.mark.parametrize("fmt", ["bvh", "amc"])
+def test_core_rule_equals_numpy_on_cmu(fmt):
+    from fmdistance.io import read
+
+    paths = cmu_files("bvh/*/*.bvh" if fmt == "bvh" else "asfamc/*/*.amc")
+    assert len(paths) > 100
+    dropped = 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for path in paths:
+            m = read(path, fps=120) if fmt == "amc" else read(path)
+            got, want = _both(core_result(m), m.fps, min_frames(m.fps, "seconds"))
+            assert got == want, path.stem
+            dropped += got[0] > 0
+    assert dropped >= 120 if fmt == "bvh" else dropped == 0

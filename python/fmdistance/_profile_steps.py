@@ -227,33 +227,62 @@ def _drop_leading(res: dict, s: int, k: int) -> dict:
 def _in_body_heights(res: dict, windows: dict, skeleton: Skeleton, h: float) -> tuple[dict, dict]:
     """The result with every length divided by the body height ``h`` (energies by h^2)."""
     res, windows = dict(res), dict(windows)
+    k2, k1, e2, e1 = _height_factors(skeleton, h)
+    mul = np.multiply  # one ufunc call per array (np.asarray(a, float64) * f, bit for bit)
+
+    def first(a, factors):
+        # the leading entries scaled: a * [factors..., 1, 1, ...], with the factor arrays made once per length
+        n = a.shape[-1]
+        f = factors.get(n)
+        if f is None:
+            f = factors[n] = np.ones(n)
+            f[: factors["head"].size] = factors["head"][:n]
+        return mul(a, f, dtype=np.float64)
+
+    for key in ("euler", "quaternion", "curves_euler", "curves_quaternion"):
+        if key in res:
+            res[key] = mul(res[key], k2, dtype=np.float64)
+    res["mean"] = mul(res["mean"], k1, dtype=np.float64)
+    res["root_energy"] = first(res["root_energy"], e2)
+    res["root_mean"] = first(res["root_mean"], e1)
+    if "curves_root" in res:
+        res["curves_root"] = first(res["curves_root"], e2)
+    if "vel_stats" in res:
+        res["vel_stats"] = first(res["vel_stats"], _vel_factors(e1, e2))
+    for key in ("window_euler", "window_quaternion"):
+        if key in windows and windows[key] is not None:
+            windows[key] = mul(windows[key], k2, dtype=np.float64)
+    if "window_root" in windows and windows["window_root"] is not None:
+        windows["window_root"] = mul(windows["window_root"], e2["scalar"], dtype=np.float64)
+    return res, windows
+
+
+_FACTORS: dict[tuple[int, float], tuple] = {}
+
+
+def _height_factors(skeleton: Skeleton, h: float) -> tuple:
+    """(channel factors 1/h^2, channel factors 1/h, root factors 1/h^2, root factors 1/h) of a rig at
+    body height ``h``, made once per skeleton object and height (the takes of a rig share both)."""
+    hit = _FACTORS.get((id(skeleton), h))
+    if hit is not None and hit[0] is skeleton:
+        return hit[1]
     trans = ~rotation_mask(skeleton)
     e2, e1 = 1.0 / (h * h), 1.0 / h
     # one product per array with factors of 1.0 where nothing is scaled (x * 1.0 is x, bit for bit)
     k2, k1 = np.where(trans, e2, 1.0), np.where(trans, e1, 1.0)
+    out = (k2, k1, {"head": np.array([e2, e2, e2]), "scalar": e2}, {"head": np.array([e1, e1, e1]), "scalar": e1})
+    if len(_FACTORS) > 256:
+        _FACTORS.clear()
+    _FACTORS[(id(skeleton), h)] = (skeleton, out)
+    return out
 
-    def first(a, factors):
-        a = np.asarray(a, dtype=np.float64)
-        f = np.ones(a.shape[-1])
-        f[: len(factors)] = factors[: a.shape[-1]]
-        return a * f
 
-    for key in ("euler", "quaternion", "curves_euler", "curves_quaternion"):
-        if key in res:
-            res[key] = np.asarray(res[key], dtype=np.float64) * k2
-    res["mean"] = np.asarray(res["mean"], dtype=np.float64) * k1
-    res["root_energy"] = first(res["root_energy"], (e2, e2, e2))
-    res["root_mean"] = first(res["root_mean"], (e1, e1, e1))
-    if "curves_root" in res:
-        res["curves_root"] = first(res["curves_root"], (e2, e2, e2))
-    if "vel_stats" in res:
-        res["vel_stats"] = first(res["vel_stats"], (e1, e1, e1, e2, e2, e2))
-    for key in ("window_euler", "window_quaternion"):
-        if windows.get(key) is not None:
-            windows[key] = np.asarray(windows[key], dtype=np.float64) * k2
-    if windows.get("window_root") is not None:
-        windows["window_root"] = np.asarray(windows["window_root"], dtype=np.float64) * e2
-    return res, windows
+def _vel_factors(e1: dict, e2: dict) -> dict:
+    """The factors of the heading's velocity statistics (three lengths, three squares), kept with ``e1``."""
+    f = e1.get("vel")
+    if f is None:
+        f = e1["vel"] = {"head": np.array([e1["scalar"]] * 3 + [e2["scalar"]] * 3)}
+    return f
 
 
 def _finish(
@@ -265,12 +294,13 @@ def _finish(
     if "tail_vel_stats" in res:
         nv, nf = max(int(res["n_velocities"]), 1), max(int(res["n_frames"]), 1)
         res = dict(res)
-        res["vel_stats"] = (res["tail_vel_stats"] + res["head_vel_stats"].sum(axis=0)) / nv
-        res["frame_stats"] = (res["tail_frame_stats"] + res["head_frame_stats"].sum(axis=0)) / nf
+        add = np.add.reduce  # what .sum(axis=0) calls, without its Python wrappers
+        res["vel_stats"] = (res["tail_vel_stats"] + add(res["head_vel_stats"], axis=0)) / nv
+        res["frame_stats"] = (res["tail_frame_stats"] + add(res["head_frame_stats"], axis=0)) / nf
     n = int(res["n_frames"])
     k = len(skeleton.channels)
     bind = None
-    windows = {key: res.get(key) for key in ("window_euler", "window_quaternion", "window_root")}
+    windows = {key: res[key] if key in res else None for key in ("window_euler", "window_quaternion", "window_root")}
     if windows["window_root"] is not None:
         windows["window_root"] = windows["window_root"][:, :3]
     if auto and n >= least:
@@ -281,12 +311,13 @@ def _finish(
             notes = [*notes, bind.message()]
         n = int(res["n_frames"])
     if n >= least:
-        for key in ("euler", "quaternion", "mean", "root_energy", *(("vel_stats",) if "vel_stats" in res else ())):
-            if not np.isfinite(res[key]).all():
-                raise FMDistanceError(
-                    f"{path if path is not None else 'motion'}: energies overflow (not finite): a channel value "
-                    f"or the frame rate ({fps:g} fps) is far out of range"
-                )
+        keys = ("euler", "quaternion", "mean", "root_energy", *(("vel_stats",) if "vel_stats" in res else ()))
+        # every value tested at once (np.isfinite(...).all() of each of these 1-D arrays)
+        if not np.logical_and.reduce(np.isfinite(np.concatenate([res[key] for key in keys]))):
+            raise FMDistanceError(
+                f"{path if path is not None else 'motion'}: energies overflow (not finite): a channel value "
+                f"or the frame rate ({fps:g} fps) is far out of range"
+            )
     if n < least:
         what = (
             f"a {window}-frame filter window and one velocity"

@@ -99,45 +99,21 @@ def pose_change_quantile(hist: np.ndarray, zero: int, q: float) -> float:
     return 0.0 if i == 0 else float(2.0 ** ((i - 1 + 0.5) / _BINS - _MIN_OCTAVE))
 
 
-def _chords(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(A, B) pose distance between frames: the sum over joints of 2 sin(angle / 4) of R_a^T R_b."""
-    # cos(angle) from the trace of R_a^T R_b, per joint: a batched product over joints
-    tr = np.ascontiguousarray(a.transpose(1, 0, 2)) @ np.ascontiguousarray(b.transpose(1, 2, 0))  # (J, A, B)
-    cos = np.clip((tr - 1.0) / 2.0, -1.0, 1.0)
-    half = np.sqrt((1.0 + cos) / 2.0)  # cos(angle / 2)
-    return (2.0 * np.sqrt(np.maximum(0.0, (1.0 - half) / 2.0))).sum(axis=0)
+#: The rule's constants in the order the native core takes them.
+_RULE = (JUMP_RATIO, MIN_TYPICAL_STEPS, GLARING_TYPICAL_STEPS, NEAR_SECONDS, NEAR_MIN_STEPS, COME_BACK_SHARE, MIN_FPS)
 
 
 def detect_bind_pose(res: dict, fps: float, *, min_frames: int) -> BindPose:
     """How many leading frames of a profiled take are a bind pose (see the module doc).
 
-    ``res`` is the core's result dict (``pose_change_*`` and ``head_rotation``).
+    ``res`` is the core's result dict (``pose_change_*`` and ``head_rotation``). The rule runs in the
+    native core (``_core.bind_pose``; its NumPy statement, ``tests/naive.py``, is checked against it).
     """
-    n = int(res["n_frames"])
-    rot = np.asarray(res["head_rotation"], dtype=float)
-    typical = pose_change_quantile(res["pose_change_hist"], int(res["pose_change_zero"]), 0.5)
-    degenerate = rot.ndim != 3 or rot.shape[1] == 0 or len(rot) < 2
-    if fps < MIN_FPS or degenerate or not np.isfinite(typical):
-        return BindPose(0, 0.0, 0.0)
-    steps = np.asarray(res["pose_change_head"], dtype=float)
-    limit = min(len(rot) - 1, n // 2, n - min_frames, len(steps))
-    near = max(NEAR_MIN_STEPS, int(np.ceil(NEAR_SECONDS * float(fps) - 1e-9)))
-    floor = MIN_TYPICAL_STEPS * typical
-    for t in range(limit - 1, -1, -1):
-        jump = steps[t]
-        after = steps[t + 1 : t + 1 + near]
-        if jump <= 0.0 or jump < floor or len(after) == 0:
-            continue
-        before = float(steps[:t].max()) if t else 0.0
-        # the largest step after it; for a jump far beyond the take's steps, their median (a glitch
-        # frame right after a bind pose does not hide it)
-        typical_jump = typical > 0 and jump >= GLARING_TYPICAL_STEPS * typical
-        after_level = float(np.median(after)) if typical_jump else float(after.max())
-        around = max(before, after_level)
-        if jump < JUMP_RATIO * around:
-            continue
-        gap = float(_chords(rot[: t + 1], rot[t + 1 :]).min())
-        if gap >= COME_BACK_SHARE * jump:
-            ratio = jump / around if around > 0 else float("inf")
-            return BindPose(t + 1, jump / typical if typical > 0 else float("inf"), ratio)
-    return BindPose(0, 0.0, 0.0)
+    frames, gap, threshold = _core.bind_pose(
+        res["head_rotation"], res["pose_change_head"], res["pose_change_hist"], int(res["pose_change_zero"]),
+        int(res["n_frames"]), float(fps), int(min_frames), _RULE,
+    )  # fmt: skip
+    return BindPose(frames, gap, threshold) if frames else _NONE
+
+
+_NONE = BindPose(0, 0.0, 0.0)

@@ -6,6 +6,7 @@
 //! the few facts about the frames that the checks of keyframed files need).
 
 pub mod amc;
+pub mod bindpose;
 pub mod bvh;
 pub mod error;
 pub mod files;

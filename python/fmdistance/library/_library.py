@@ -87,7 +87,8 @@ class Library:
         settings: Mapping[str, Any] | None = None,
         meta: Mapping[str, Any] | None = None,
     ) -> None:
-        self._rows = [{c: r.get(c) for c in COLUMNS} for r in rows]
+        # r[c] if c in r: r.get(c) without a call per value (thousands of rows times every column)
+        self._rows = [{c: r[c] if c in r else None for c in COLUMNS} for r in rows]
         for r in self._rows:
             if r["name"] is None and r["path"] is not None:
                 r["name"] = Path(r["path"]).stem

@@ -197,6 +197,31 @@ def store_path(p: str | None, base: Path) -> str | None:
         return p
 
 
+def store_paths(values: list[str | None], base: Path) -> list[str | None]:
+    """:func:`store_path` of each of ``values``, the base worked out once (normalised absolute POSIX
+    paths, told apart by string tests: no call per path); other paths go through :func:`store_path`."""
+    b = str(base)
+    if os.sep != "/" or not _plain(b):
+        return [store_path(v, base) for v in values]
+    top = b.rstrip("/") + "/"
+    n = len(top)
+    out: list[str | None] = []
+    for p in values:
+        if p.__class__ is str and p[:1] == "/" and "//" not in p and "/./" not in p and "/../" not in p \
+                and p[-2:] != "/." and p[-3:] != "/.." and p[-1:] != "/":  # fmt: skip
+            out.append("." if p == b else p[n:] if p[:n] == top else p)
+        else:
+            out.append(store_path(p, base))
+    return out
+
+
+def _plain(p: str) -> bool:
+    """Whether ``p`` is an absolute POSIX path that ``os.path.normpath`` leaves as it is (no empty,
+    ``.`` or ``..`` part, no trailing ``/``)."""
+    return (p[:1] == "/" and "//" not in p and "/./" not in p and "/../" not in p and p[-2:] != "/."
+            and p[-3:] != "/.." and (p[-1:] != "/" or p == "/"))  # fmt: skip
+
+
 def load_path(p: str | None, base: Path) -> str | None:
     if p is None:
         return None
@@ -233,19 +258,18 @@ def build_table(
     """
     cols = {}
     for name, typ in COLUMNS.items():
+        values = [r[name] if name in r else None for r in rows]  # r.get(name), without a call per row
         if name in ARRAY_COLUMNS:
-            cols[name] = _array_column([r.get(name) for r in rows])
+            cols[name] = _array_column(values)
             continue
-        values = [r.get(name) for r in rows]
         if name in PATH_COLUMNS:
-            values = [store_path(v, base) for v in values]
+            values = store_paths(values, base)
         if name == "warnings":
             values = [list(v) if v is not None else [] for v in values]
         cols[name] = pa.array(values, type=typ)
     defs: list[str | None] = []
     placed: set[str] = set()
-    for r in rows:
-        key = r.get("skeleton_key")
+    for key in cols["skeleton_key"].to_pylist():
         if key is not None and key not in placed and key in skeletons:
             placed.add(key)
             defs.append(json.dumps(skeletons[key], sort_keys=True, separators=(",", ":")))

@@ -172,7 +172,8 @@ def window_blocks_of(p, window_hop: float = DEFAULT_HOP) -> WindowBlocks | None:
         if a is None:
             return np.zeros((0, k), dtype=np.float32)
         rows = np.asarray(a, dtype=np.float64)[r0::step]
-        return np.diff(rows, axis=0).astype(np.float32) if len(rows) > 1 else np.zeros((0, k), dtype=np.float32)
+        # np.diff(rows, axis=0), which is this subtraction, without its Python wrapper
+        return (rows[1:] - rows[:-1]).astype(np.float32) if rows.shape[0] > 1 else np.zeros((0, k), dtype=np.float32)
 
     k = len(p.skeleton.channels)
     e, q = blocks(p.window_euler, k), blocks(p.window_quaternion, k)
@@ -254,19 +255,21 @@ def store_windows(rows: list[dict[str, Any]], out: str | os.PathLike, window_hop
             target.unlink()
         return None
     base = Path(os.path.abspath(out)).parent
+    from ._store import store_paths  # why: _store is the library's module; the windows file borrows its paths
+
     keep = []
-    for r in rows:
-        b = r.get(BLOCKS_KEY)
-        if r.get("status") == "ok" and isinstance(b, WindowBlocks):
+    for r in rows:  # r.get(...) without a call per row
+        b = r[BLOCKS_KEY] if BLOCKS_KEY in r else None
+        if "status" in r and r["status"] == "ok" and isinstance(b, WindowBlocks):
             keep.append((r, b))
     cols = {
-        "path": pa.array([_store_path(r["path"], base) for r, _ in keep], type=pa.string()),
-        "sha256": pa.array([r.get("sha256") for r, _ in keep], type=pa.string()),
+        "path": pa.array(store_paths([r["path"] for r, _ in keep], base), type=pa.string()),
+        "sha256": pa.array([r["sha256"] if "sha256" in r else None for r, _ in keep], type=pa.string()),
         "hop_frames": pa.array([b.hop_frames for _, b in keep], type=pa.int64()),
         "start_frame": pa.array([b.start_frame for _, b in keep], type=pa.int64()),
         "fps": pa.array([b.fps for _, b in keep], type=pa.float64()),
         "hop_seconds": pa.array([b.hop_seconds for _, b in keep], type=pa.float64()),
-        "n_blocks": pa.array([b.n_blocks for _, b in keep], type=pa.int64()),
+        "n_blocks": pa.array([b.euler.shape[0] for _, b in keep], type=pa.int64()),
         "n_channels": pa.array([b.euler.shape[1] for _, b in keep], type=pa.int64()),
         "euler": _list_column([b.euler for _, b in keep]),
         "quaternion": _list_column([b.quaternion for _, b in keep]),
