@@ -29,6 +29,7 @@ Run from the repository root::
 
     PYTHONPATH=python .venv/bin/python bench/bench_index.py [--data ../shared/data/cmu] [--jobs 2] [--repeat 3]
     PYTHONPATH=python .venv/bin/python bench/bench_index.py --generate 3000 --only bvh --profile
+    PYTHONPATH=python .venv/bin/python bench/bench_index.py --generate 2000 --summary   # the issue's figures only
 """
 
 from __future__ import annotations
@@ -279,7 +280,13 @@ def main() -> None:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--generate", type=int, metavar="N", help="N generated BVH files instead of the shared ones")
     ap.add_argument("--profile", action="store_true", help="also a cProfile of one run: the core's share")
+    ap.add_argument("--summary", action="store_true",
+                    help="only the issue's figures: cold index, the numpy read, their ratio, the core's share "
+                         "under cProfile, the rerun")  # fmt: skip
     a = ap.parse_args()
+    if a.summary:
+        summary(a)
+        return
     results: dict = {"jobs": a.jobs, "repeat": a.repeat, "cores": os.cpu_count(), "load": os.getloadavg()}
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (other work on it counts)")
     sets = {"bvh": (a.data / "bvh", ".bvh", core_bvh, numpy_read_bvh),
@@ -359,6 +366,57 @@ def main() -> None:
         gen_tmp.cleanup()
     if a.json:
         a.json.write_text(json.dumps(results, indent=2))
+
+
+def summary(a) -> None:
+    """The issue's figures for the BVH files (``--generate N`` or the shared ones), in one run: cold
+    ``index`` (in process, and from the command line), the single-threaded NumPy read of the same
+    files, their ratio, the core's share of a cold run under cProfile (and timed without it), the rerun."""
+    med = statistics.median
+    load0 = os.getloadavg()[0]
+    gen_tmp = None
+    root = a.data / "bvh"
+    if a.generate:
+        gen_tmp = tempfile.TemporaryDirectory(prefix="fmd-bench-")
+        root = generate_bvh(a.data / "bvh", Path(gen_tmp.name) / "takes", a.generate)
+    files = _files(root, ".bvh")
+    mb = _mb(files)
+    for f in files:  # warm the page cache
+        f.read_bytes()
+    r: dict = {"files": len(files), "mb": mb, "jobs": a.jobs, "cores": os.cpu_count()}
+    r["index_api_s"], r["numpy_s"], r["index_cli_s"] = [], [], []
+    for _ in range(a.repeat):  # interleaved, so that a change of load moves both
+        r["index_api_s"] += index_api(root, a.jobs, 1)
+        r["numpy_s"].append(numpy_pass(files, numpy_read_bvh))
+    if not a.no_cli:
+        r["index_cli_s"] = index_cli(root, a.jobs, a.repeat)
+    total, core_s, _calls = profile_split(root, a.jobs)
+    r["profile"] = {"total_cpu_s": total, "core_cpu_s": core_s}
+    t_total, t_core = timed_split(root, a.jobs)
+    r["split"] = {"total_cpu_s": t_total, "core_cpu_s": t_core}
+    r.update(rerun(root, a.jobs, a.repeat, cli=not a.no_cli))
+    r["load"] = [load0, os.getloadavg()[0]]
+    np_s, api_s = med(r["numpy_s"]), med(r["index_api_s"])
+    print(f"{len(files)} BVH files, {mb:.1f} MB; --jobs {a.jobs} on {os.cpu_count()} cores; load average "
+          f"{load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end; medians of {a.repeat}")  # fmt: skip
+    print(f"  index, cold (in process)              {api_s:7.2f} s   {mb / api_s:7.1f} MB/s")
+    if r["index_cli_s"]:
+        cli_s = med(r["index_cli_s"])
+        print(f"  index, cold (command line, wall)      {cli_s:7.2f} s   {mb / cli_s:7.1f} MB/s")
+    print(f"  numpy loadtxt read, one thread        {np_s:7.2f} s   {mb / np_s:7.1f} MB/s")
+    line = f"  ratio numpy / index                   x{np_s / api_s:6.2f} (in process)"
+    if r["index_cli_s"]:
+        line += f", x{np_s / med(r['index_cli_s']):.2f} (command line)"
+    print(line)
+    print(f"  core share under cProfile (CPU clock) {100 * core_s / total:6.1f}%  ({core_s:.2f} of {total:.2f} s)")
+    print(f"  core share without a profiler         {100 * t_core / t_total:6.1f}%  ({t_core:.2f} of {t_total:.2f} s)")
+    print(f"  index rerun, nothing changed          {med(r['rerun_api_s']):7.3f} s in process"
+          + (f", {med(r['rerun_cli_s']):.3f} s command line" if r["rerun_cli_s"] else "")
+          + f"; library rewritten: {bool(r['rewritten'][0])}")  # fmt: skip
+    if gen_tmp is not None:
+        gen_tmp.cleanup()
+    if a.json:
+        a.json.write_text(json.dumps(r, indent=2))
 
 
 if __name__ == "__main__":

@@ -506,3 +506,304 @@ pub fn glitch_candidates<'py>(
         })
     }))
 }
+
+/// What the exact glitch rule needs of a skeleton: per rotation track its Euler factors (axis,
+/// column) in rotation order and weight; per translation joint a column per axis (-1: none) and
+/// weight; the factor that turns angles into radians.
+type GlitchRig = (Vec<Vec<(usize, usize)>>, Vec<f64>, Vec<[i64; 3]>, Vec<f64>, f64);
+
+#[inline(always)]
+fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    // fmdistance._glitch_geometry._qmul, term for term
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+fn median_of(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    let n = s.len();
+    let (_, &mut hi, _) = s.select_nth_unstable_by(n / 2, f64::total_cmp);
+    if n % 2 == 1 {
+        return hi;
+    }
+    let lo = s[..n / 2].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (lo + hi) / 2.0
+}
+
+/// One track's jump steps after every test of `fmdistance.glitch._jumps` (cheap, robust z), with
+/// the residual and z of each step; None when fewer than two steps pass.
+#[allow(clippy::type_complexity)]
+fn track_jumps(step: &[[f64; 3]], weight: f64, p: &GlitchParams) -> Option<(Vec<usize>, Vec<f64>, Vec<f64>, Vec<[f64; 3]>)> {
+    let n = step.len();
+    if n == 0 {
+        return None;
+    }
+    let at = |i: isize| step[i.clamp(0, n as isize - 1) as usize];
+    let thr = (p.min_disp / weight).powi(2);
+    let ratio2 = p.min_ratio * p.min_ratio;
+    let mut r2 = Vec::with_capacity(n);
+    let mut smooth = Vec::with_capacity(n);
+    let mut cheap = Vec::with_capacity(n);
+    for t in 0..n as isize {
+        let w = [at(t - 2), at(t - 1), at(t), at(t + 1), at(t + 2)];
+        let m: [f64; 3] = std::array::from_fn(|c| median5(w[0][c], w[1][c], w[2][c], w[3][c], w[4][c]));
+        let s = step[t as usize];
+        let d: [f64; 3] = std::array::from_fn(|c| s[c] - m[c]);
+        let v = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let mm = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
+        cheap.push(v > thr && v > ratio2 * mm);
+        r2.push(v);
+        smooth.push(m);
+    }
+    if cheap.iter().filter(|&&c| c).count() < 2 {
+        return None;
+    }
+    let r: Vec<f64> = r2.iter().map(|v| v.sqrt()).collect();
+    let med = median_of(&r);
+    let dev: Vec<f64> = r.iter().map(|v| (v - med).abs()).collect();
+    let mad = 1.4826 * median_of(&dev);
+    let scale = if mad > 0.0 { mad } else { 1.2533 * (dev.iter().sum::<f64>() / n as f64) };
+    let z: Vec<f64> = r
+        .iter()
+        .map(|&v| if scale > 0.0 { (v - med) / scale } else if v > med { f64::INFINITY } else { 0.0 })
+        .collect();
+    let s: Vec<usize> = (0..n).filter(|&t| cheap[t] && z[t] > p.min_z).collect();
+    if s.len() < 2 {
+        return None;
+    }
+    let sm = s.iter().map(|&t| smooth[t]).collect();
+    Some((s.clone(), s.iter().map(|&t| r[t]).collect(), s.iter().map(|&t| z[t]).collect(), sm))
+}
+
+struct GlitchParams {
+    min_disp: f64,
+    min_z: f64,
+    min_ratio: f64,
+    tolerance: f64,
+    gap: usize,
+}
+
+/// `fmdistance.glitch._pairs`: index pairs into the jump steps `s` that form glitches.
+fn glitch_pairs(s: &[usize], r: &[f64], smooth: &[[f64; 3]], track: &dyn Fn(usize) -> [f64; 4], rotation: bool, p: &GlitchParams) -> Vec<(usize, usize)> {
+    let undone = |i: usize, j: usize| -> bool {
+        let (before, after, span) = (track(s[i]), track(s[j] + 1), (s[j] - s[i] + 1) as f64);
+        let v: [f64; 3] = std::array::from_fn(|c| (smooth[i][c] + smooth[j][c]) * (span / 2.0));
+        let miss = if rotation {
+            let ang = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            let k = if ang > 1e-12 { (ang / 2.0).sin() / ang } else { 0.5 };
+            let e = qmul(before, [(ang / 2.0).cos(), v[0] * k, v[1] * k, v[2] * k]);
+            let d = qmul([e[0], -e[1], -e[2], -e[3]], after);
+            2.0 * (d[1] * d[1] + d[2] * d[2] + d[3] * d[3]).sqrt()
+        } else {
+            let d: [f64; 3] = std::array::from_fn(|c| after[c] - before[c] - v[c]);
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+        };
+        miss <= p.tolerance * r[i].min(r[j])
+    };
+    let n = s.len();
+    let mut paired = vec![false; n];
+    let mut out = Vec::new();
+    for i in 0..n {
+        if paired[i] {
+            continue;
+        }
+        for j in i + 1..n {
+            if s[j] - s[i] > p.gap {
+                break;
+            }
+            if !paired[j] && undone(i, j) {
+                paired[i] = true;
+                paired[j] = true;
+                out.push((i, j));
+                break;
+            }
+        }
+    }
+    if rotation {
+        let large = 2.0 * (45f64.to_radians() / 2.0).sin();
+        for i in 0..n {
+            if paired[i] || r[i] < large {
+                continue;
+            }
+            if i + 1 < n && s[i + 1] - s[i] <= p.gap {
+                out.push((i, i + 1));
+            } else if i > 0 && s[i] - s[i - 1] <= p.gap {
+                out.push((i - 1, i));
+            }
+        }
+    }
+    out
+}
+
+/// The exact rule of `fmdistance.glitch.find_glitches` (default parameters but `min_displacement`,
+/// `min_z`, `min_ratio`, `max_gap` in frames, `tolerance` given) on the candidate tracks of one
+/// motion: (glitch frames, events, score).
+fn glitch_take(x: &[f64], k: usize, start: usize, rig: &GlitchRig, rot_c: &[usize], trans_c: &[usize], p: &GlitchParams) -> (usize, usize, f64) {
+    let (factors, rot_w, trans, trans_w, to_rad) = rig;
+    let rows = if k > 0 { x.len() / k } else { 0 };
+    let x = &x[start.min(rows) * k..];
+    let n = rows.saturating_sub(start);
+    let mut strength = vec![0.0f64; n];
+    let mut found: Vec<(usize, usize)> = Vec::new();
+    if n >= 4 {
+        let half = to_rad / 2.0;
+        for &ti in rot_c {
+            let Some(fs) = factors.get(ti) else { continue };
+            let q: Vec<[f64; 4]> = (0..n)
+                .map(|f| {
+                    let mut q: Option<[f64; 4]> = None;
+                    for &(axis, col) in fs {
+                        let h = x[f * k + col] * half;
+                        let (sn, c) = (h.sin(), h.cos());
+                        let mut hq = [c, sn * 0.0, sn * 0.0, sn * 0.0];
+                        hq[1 + axis] = sn * 1.0;
+                        q = Some(match q {
+                            None => hq,
+                            Some(a) => qmul(a, hq),
+                        });
+                    }
+                    q.unwrap_or([1.0, 0.0, 0.0, 0.0])
+                })
+                .collect();
+            let step: Vec<[f64; 3]> = q
+                .windows(2)
+                .map(|w| {
+                    let (a, b) = (w[0], w[1]);
+                    let dw = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
+                    let sign = if dw < 0.0 { -2.0 } else { 2.0 };
+                    [
+                        (a[0] * b[1] - a[1] * b[0] - a[2] * b[3] + a[3] * b[2]) * sign,
+                        (a[0] * b[2] + a[1] * b[3] - a[2] * b[0] - a[3] * b[1]) * sign,
+                        (a[0] * b[3] - a[1] * b[2] + a[2] * b[1] - a[3] * b[0]) * sign,
+                    ]
+                })
+                .collect();
+            let w = rot_w[ti];
+            if let Some((s, r, _z, sm)) = track_jumps(&step, w, p) {
+                let track = |f: usize| q[f];
+                for (i, j) in glitch_pairs(&s, &r, &sm, &track, true, p) {
+                    mark(&mut strength, &mut found, s[i] + 1, s[j], r[i].min(r[j]) * w);
+                }
+            }
+        }
+        for &ji in trans_c {
+            let Some(cols) = trans.get(ji) else { continue };
+            let val = |f: usize, a: usize| usize::try_from(cols[a]).map_or(0.0, |c| x[f * k + c]);
+            let pos = |f: usize| [val(f, 0), val(f, 1), val(f, 2), 0.0];
+            let step: Vec<[f64; 3]> =
+                (1..n).map(|f| [val(f, 0) - val(f - 1, 0), val(f, 1) - val(f - 1, 1), val(f, 2) - val(f - 1, 2)]).collect();
+            let w = trans_w[ji];
+            if let Some((s, r, _z, sm)) = track_jumps(&step, w, p) {
+                for (i, j) in glitch_pairs(&s, &r, &sm, &pos, false, p) {
+                    mark(&mut strength, &mut found, s[i] + 1, s[j], r[i].min(r[j]) * w);
+                }
+            }
+        }
+    }
+    // events: the glitches' frame spans, merged where they touch or overlap (fmdistance.glitch._events)
+    found.sort_unstable();
+    let mut events = 0;
+    let mut end: i64 = -2;
+    for &(a, b) in &found {
+        if events > 0 && a as i64 <= end + 1 {
+            end = end.max(b as i64);
+        } else {
+            events += 1;
+            end = b as i64;
+        }
+    }
+    let frames = strength.iter().filter(|&&v| v > 0.0).count();
+    (frames, events, (numpy_sum(&strength) / p.min_disp).ln_1p())
+}
+
+/// `numpy.sum` of a contiguous float64 vector, addition for addition: numpy's pairwise sum (blocks
+/// of 8 partial sums up to 128 values, halves above).
+fn numpy_sum(a: &[f64]) -> f64 {
+    fn pairwise(a: &[f64]) -> f64 {
+        let n = a.len();
+        if n < 8 {
+            let mut res = 0.0;
+            for v in a {
+                res += v;
+            }
+            res
+        } else if n <= 128 {
+            let mut r = [0.0; 8];
+            r.copy_from_slice(&a[..8]);
+            let mut i = 8;
+            while i < n - n % 8 {
+                for j in 0..8 {
+                    r[j] += a[i + j];
+                }
+                i += 8;
+            }
+            let mut res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+            for v in &a[i..] {
+                res += v;
+            }
+            res
+        } else {
+            let mut n2 = n / 2;
+            n2 -= n2 % 8;
+            pairwise(&a[..n2]) + pairwise(&a[n2..])
+        }
+    }
+    pairwise(a)
+}
+
+fn mark(strength: &mut [f64], found: &mut Vec<(usize, usize)>, a: usize, b: usize, d: f64) {
+    let last = b.min(strength.len().saturating_sub(1));
+    for v in &mut strength[a..=last] {
+        *v = v.max(d);
+    }
+    found.push((a, b));
+}
+
+/// The glitch columns (frames, events, score) of `fmdistance.glitch.find_glitches` with the given
+/// rule on each motion's candidate tracks (from [`glitch_candidates`]), on `threads` threads. Items
+/// are (frames x channels float64, first frame, rig index, rotation tracks, translation joints, gap
+/// in frames); rigs as [`GlitchRig`]; params (min displacement, min z, min ratio, tolerance).
+#[pyfunction]
+#[pyo3(signature = (items, rigs, params, threads=0))]
+pub fn glitch_columns<'py>(
+    py: Python<'py>,
+    items: Vec<(numpy::PyReadonlyArray2<'py, f64>, usize, usize, Vec<usize>, Vec<usize>, usize)>,
+    rigs: Vec<GlitchRig>,
+    params: (f64, f64, f64, f64),
+    threads: usize,
+) -> PyResult<Vec<(usize, usize, f64)>> {
+    use numpy::PyUntypedArrayMethods;
+    let mut views = Vec::with_capacity(items.len());
+    for (a, start, rig, rot, trans, gap) in &items {
+        let r = rigs.get(*rig).ok_or_else(|| PyValueError::new_err("glitch rig index out of range"))?;
+        let k = a.shape()[1];
+        if r.0.iter().flatten().any(|&(ax, c)| ax > 2 || c >= k) || r.2.iter().flatten().any(|&c| c >= k as i64) {
+            return Err(PyValueError::new_err("a glitch track beyond the frames' channels"));
+        }
+        if rot.iter().any(|&t| t >= r.0.len() || t >= r.1.len()) || trans.iter().any(|&t| t >= r.2.len() || t >= r.3.len()) {
+            return Err(PyValueError::new_err("a candidate track beyond the rig's tracks"));
+        }
+        let x = a.as_slice().map_err(|_| PyValueError::new_err("frames must be C-contiguous"))?;
+        views.push((x, k, *start, r, rot.as_slice(), trans.as_slice(), (*gap).max(1)));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| PyValueError::new_err(format!("cannot start the threads: {e}")))?;
+    let (min_disp, min_z, min_ratio, tolerance) = params;
+    Ok(py.allow_threads(|| {
+        pool.install(|| {
+            views
+                .par_iter()
+                .map(|&(x, k, start, rig, rot, trans, gap)| {
+                    let p = GlitchParams { min_disp, min_z, min_ratio, tolerance, gap };
+                    glitch_take(x, k, start, rig, rot, trans, &p)
+                })
+                .collect()
+        })
+    }))
+}

@@ -831,5 +831,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(batch::profile_files, m)?)?;
     m.add_function(wrap_pyfunction!(batch::glitch_candidates, m)?)?;
     m.add_function(wrap_pyfunction!(bind_pose, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::glitch_columns, m)?)?;
     Ok(())
 }

@@ -17,7 +17,7 @@ from fmdistance import _core
 from fmdistance.datasets import synthetic
 from fmdistance.glitch import find_glitches, glitch_spec
 from fmdistance.io.writers import write_amc, write_bvh
-from fmdistance.library import Library, _index, index_library
+from fmdistance.library import Library, _batch, _index, index_library
 from glitchgen import inject, vigorous
 
 
@@ -170,6 +170,78 @@ def test_core_candidates_keep_every_glitch() -> None:
             assert len(rot) < len(glitch_spec(skel)[0])  # most tracks ruled out
             n_found += full.n_events
     assert n_found >= 20
+
+
+def _core_columns(m, tracks: str = "candidates") -> tuple[dict, dict]:
+    """The glitch columns of ``_core.glitch_columns`` (the core's cheap pass, or every track) and of
+    :func:`find_glitches` (NumPy) for one motion."""
+    rows = np.ascontiguousarray(m.channels)
+    skel = m.skeleton
+    spec = glitch_spec(skel)
+    joints = [[(("xyz".index(a)), next(c for c in j.columns if skel.channels[c].kind == "rotation"
+                and skel.channels[c].axis == a)) for a in j.rotation_order.lower()]
+              for j in skel.joints if j.rotation_order]  # fmt: skip
+    if tracks == "all":
+        rot, trans = list(range(len(spec[0]))), list(range(len(spec[2])))
+    else:
+        steps = _steps(rows, joints, np.pi / 180 if skel.angle_unit != "rad" else 1.0)
+        (rot, trans, _), = _core.glitch_candidates([(rows, steps, 0, 0)], [spec], 0.1, 1.5)
+    gap = max(1, int(np.floor(0.2 * m.fps + 0.5)))
+    rule = (_batch._MIN_DISPLACEMENT, _batch._MIN_Z, _batch._MIN_RATIO, _batch._TOLERANCE)
+    (got,) = _core.glitch_columns([(rows, 0, 0, rot, trans, gap)], [_batch._glitch_rig(skel, spec)], rule)
+    want = find_glitches(m).columns()
+    return dict(zip(("glitch_frames", "glitch_events", "glitch_score"), got, strict=True)), want
+
+
+def _same_columns(got: dict, want: dict) -> None:
+    assert got["glitch_frames"] == want["glitch_frames"] and got["glitch_events"] == want["glitch_events"]
+    # the core sums as numpy does (equal bit for bit where numpy's sin and cos are the C library's); a
+    # last bit may differ where numpy has its own (SIMD) sin and cos
+    assert abs(got["glitch_score"] - want["glitch_score"]) <= 1e-12 * max(1.0, want["glitch_score"])
+
+
+def test_core_glitch_rule_defaults_are_find_glitches_defaults() -> None:
+    import inspect
+
+    d = {k: v.default for k, v in inspect.signature(find_glitches).parameters.items()}
+    assert (d["min_displacement"], d["min_z"], d["min_ratio"], d["max_gap"], d["tolerance"]) == (
+        _batch._MIN_DISPLACEMENT, _batch._MIN_Z, _batch._MIN_RATIO, _batch._MAX_GAP, _batch._TOLERANCE)  # fmt: skip
+
+
+@pytest.mark.parametrize("tracks", ["candidates", "all"])
+def test_core_glitch_rule_equals_numpy_on_generated_takes(tracks: str) -> None:
+    """``_core.glitch_columns`` gives the columns of :func:`find_glitches` on takes with injected glitches,
+    heavy-tailed random ones and clean ones."""
+    rng = np.random.default_rng(5)
+    events = 0
+    for seed in range(6):
+        m, _ = inject(vigorous(("run", "jump", "dance", "fight")[seed % 4], seed=seed), n=5, seed=seed)
+        got, want = _core_columns(m, tracks)
+        _same_columns(got, want)
+        events += want["glitch_events"]
+        x = m.channels.copy()
+        rot = np.array([c.kind == "rotation" for c in m.skeleton.channels])
+        x[:, rot] += np.cumsum(rng.standard_t(1.5 + seed % 3, size=(len(x), int(rot.sum()))) * 0.3, axis=0)
+        noisy = type(m)(channels=x, skeleton=m.skeleton, fps=m.fps, fps_source=m.fps_source)
+        _same_columns(*_core_columns(noisy, tracks))
+        clean = synthetic.make_motion(("walk", "run", "wave")[seed % 3], seed=seed)
+        _same_columns(*_core_columns(clean, tracks))
+    assert events >= 20
+
+
+@needs_cmu
+def test_core_glitch_rule_equals_numpy_on_cmu() -> None:
+    from fmdistance.io import read
+
+    events = 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for path in cmu_files("bvh/*/*.bvh"):
+            got, want = _core_columns(read(path), "all")
+            assert got["glitch_frames"] == want["glitch_frames"], path.stem
+            _same_columns(got, want)
+            events += want["glitch_events"]
+    assert events > 0
 
 
 def _steps(rows: np.ndarray, joints, to_rad: float) -> np.ndarray:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import math
 import os
 import warnings
 from collections.abc import Callable, Iterator
@@ -330,7 +331,8 @@ def glitch_entries(
     items: list[tuple[Any, np.ndarray, np.ndarray, int | None]], *, threads: int
 ) -> list[dict[str, Any]]:
     """:func:`glitch_entry` of each (profile, frames, steps, explicit skip), the tracks that cannot hold a glitch
-    ruled out first by the core on ``threads`` threads (the exact rule then runs on the few left)."""
+    ruled out first by the core on ``threads`` threads; the exact rule then runs on the few left, in the core
+    too (``_core.glitch_columns``: the rule of :func:`fmdistance.glitch.find_glitches`, checked against it)."""
     from ..glitch import glitch_spec  # lazy: loads pandas, pyarrow
 
     specs: list[tuple] = []
@@ -344,12 +346,44 @@ def glitch_entries(
         start = int(p.skipped_frames) - int(explicit or 0)
         args.append((frames, steps, start, where[key]))
     cands = _core.glitch_candidates(args, specs, _MIN_DISPLACEMENT, _MIN_RATIO, threads)
-    out = []
-    for (p, frames, _steps, explicit), (rot, trans, finite) in zip(items, cands, strict=True):
-        out.append(glitch_entry(p, frames, explicit, (rot, trans) if finite else None))
-    return out
+    out: list[dict[str, Any] | None] = []
+    exact, rigs, rig_of = [], [], {}
+    for (p, frames, _, explicit), (rot, trans, finite), (_, _, start, si) in zip(items, cands, args, strict=True):
+        if not finite:  # the exact rule in NumPy says what is not finite (and gives nulls)
+            out.append(glitch_entry(p, frames, explicit, None))
+            continue
+        if not rot and not trans:  # no track can hold a glitch: the columns of an empty result
+            out.append({"glitch_frames": 0, "glitch_events": 0, "glitch_score": 0.0})
+            continue
+        if si not in rig_of:
+            rig_of[si] = len(rigs)
+            rigs.append(_glitch_rig(p.skeleton, specs[si]))
+        gap = max(1, int(math.floor(_MAX_GAP * p.fps + 0.5)))
+        exact.append((len(out), (frames, start, rig_of[si], list(rot), list(trans), gap)))
+        out.append(None)
+    if exact:  # the exact rule on the tracks left, in the core (its NumPy statement: fmdistance.glitch)
+        got = _core.glitch_columns([a for _, a in exact], rigs, (_MIN_DISPLACEMENT, _MIN_Z, _MIN_RATIO, _TOLERANCE),
+                                   threads)  # fmt: skip
+        for (i, _), (n_frames, n_events, score) in zip(exact, got, strict=True):
+            out[i] = {"glitch_frames": n_frames, "glitch_events": n_events, "glitch_score": score}
+    return out  # type: ignore[return-value]
+
+
+def _glitch_rig(skeleton, spec: tuple) -> tuple:
+    """What ``_core.glitch_columns`` needs of a rig: per rotation track of ``spec`` (:func:`glitch_spec`) its
+    Euler factors (axis, column) in rotation order and weight, the translation joints' columns and
+    weights, the factor to radians."""
+    from ..glitch import to_radians  # lazy: loads pandas, pyarrow
+
+    joints = profile_spec(skeleton)[2]
+    rot, rot_w, trans, trans_w = spec
+    return ([[(int(a), int(c)) for a, c in joints[j]] for j in rot], list(rot_w), [list(t) for t in trans],
+            list(trans_w), float(to_radians(skeleton)))  # fmt: skip
 
 
 #: The default rule of :func:`fmdistance.glitch.find_glitches`, which library entries use.
 _MIN_DISPLACEMENT = 0.1
 _MIN_RATIO = 1.5
+_MIN_Z = 8.0
+_MAX_GAP = 0.2
+_TOLERANCE = 0.5
