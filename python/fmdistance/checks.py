@@ -192,7 +192,7 @@ def _mean_rotation_step(step: np.ndarray, skeleton: Skeleton) -> float | None:
         return None
     s = step[rot]
     s = s[np.isfinite(s) & (s > 0)]
-    return float(s.mean()) if s.size else None
+    return float(np.add.reduce(s) / s.size) if s.size else None  # s.mean(), without its Python wrappers
 
 
 def _where(fps_source: str, frame_time_text: str | None) -> str:
