@@ -384,10 +384,14 @@ def summary(a) -> None:
     for f in files:  # warm the page cache
         f.read_bytes()
     r: dict = {"files": len(files), "mb": mb, "jobs": a.jobs, "cores": os.cpu_count()}
-    r["index_api_s"], r["numpy_s"], r["index_cli_s"] = [], [], []
+    r["index_api_s"], r["numpy_s"], r["index_cli_s"], r["index_cpu_s"], r["numpy_cpu_s"] = [], [], [], [], []
     for _ in range(a.repeat):  # interleaved, so that a change of load moves both
+        c0 = time.process_time()
         r["index_api_s"] += index_api(root, a.jobs, 1)
+        r["index_cpu_s"].append(time.process_time() - c0)
+        c0 = time.process_time()
         r["numpy_s"].append(numpy_pass(files, numpy_read_bvh))
+        r["numpy_cpu_s"].append(time.process_time() - c0)
     if not a.no_cli:
         r["index_cli_s"] = index_cli(root, a.jobs, a.repeat)
     total, core_s, _calls = profile_split(root, a.jobs)
@@ -408,6 +412,10 @@ def summary(a) -> None:
     if r["index_cli_s"]:
         line += f", x{np_s / med(r['index_cli_s']):.2f} (command line)"
     print(line)
+    cpu_i, cpu_n = med(r["index_cpu_s"]), med(r["numpy_cpu_s"])
+    best = cpu_i / a.jobs  # every thread busy all the time: a bound, not a measurement
+    print(f"  CPU seconds: index {cpu_i:.2f} (all threads), numpy read {cpu_n:.2f}: x{cpu_n / cpu_i:.2f}; on "
+          f"{a.jobs} free cores the index takes at least {best:.2f} s (x{cpu_n / best:.1f} at best)")  # fmt: skip
     print(f"  core share under cProfile (CPU clock) {100 * core_s / total:6.1f}%  ({core_s:.2f} of {total:.2f} s)")
     print(f"  core share without a profiler         {100 * t_core / t_total:6.1f}%  ({t_core:.2f} of {t_total:.2f} s)")
     print(f"  index rerun, nothing changed          {med(r['rerun_api_s']):7.3f} s in process"

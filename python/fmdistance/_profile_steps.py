@@ -17,7 +17,7 @@ from ._energy_profile import (
     min_frames,
 )
 from .bindpose import detect_bind_pose
-from .checks import FrameFacts, check_take, rotation_mask, without_checks
+from .checks import FPS_MIN, FrameFacts, check_take, rotation_mask, without_checks
 from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
 from .io import _open
 from .motion import Motion, Skeleton
@@ -336,7 +336,7 @@ def _finish(
         res, windows = _in_body_heights(res, windows, skeleton, height)
     mean_rotation = np.asarray(res["mean_rotation"], dtype=np.float64).reshape(-1, 3, 3)
     # the rate and keyframe checks, on the frames profiled (those of a Motion's reader are redone)
-    facts = FrameFacts.from_core(res, skeleton)
+    facts = FrameFacts.from_core(res, skeleton, step=fps < FPS_MIN)  # the mean step: for a low rate's checks
     frame_time = frame_time or res.get("frame_time_text")
     notes = without_checks(notes) + check_take(fps, fps_source, facts, frame_time_text=frame_time)
     return EnergyProfile(

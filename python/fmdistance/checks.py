@@ -145,11 +145,12 @@ class FrameFacts:
         return int(sum(self.hold_counts))
 
     @classmethod
-    def from_core(cls, res: Mapping, skeleton: Skeleton) -> FrameFacts:
-        """The facts of a profile result of the Rust core (``_core.profile_*``)."""
+    def from_core(cls, res: Mapping, skeleton: Skeleton, *, step: bool = True) -> FrameFacts:
+        """The facts of a profile result of the Rust core (``_core.profile_*``); ``step=False``: without
+        :attr:`mean_step` (None), which only the checks of a rate below :data:`FPS_MIN` read."""
         return cls(
             n_frames=int(res["n_frames"]),
-            mean_step=_mean_rotation_step(np.asarray(res["mean_step"], dtype=np.float64), skeleton),
+            mean_step=_mean_rotation_step(np.asarray(res["mean_step"], dtype=np.float64), skeleton) if step else None,
             hold_counts=tuple(map(int, res["hold_counts"])),
             hold_long_frames=int(res["hold_long_frames"]),
             hold_longest=int(res["hold_longest"]),
