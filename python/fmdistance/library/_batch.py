@@ -48,7 +48,13 @@ _PREFETCH = True
 
 def batchable(fmt: str, path: str, may_keep: bool) -> bool:
     """Whether a file goes through the batch path (plain BVH or AMC, to be profiled for sure)."""
-    return fmt in ("bvh", "amc") and not may_keep and os.path.splitext(path)[1].lower() not in _open.COMPRESSIONS
+    if fmt not in ("bvh", "amc") or may_keep:
+        return False
+    # os.path.splitext(path)[1] by string work: the last dot of the name, not a leading one
+    cut = path.rfind(os.sep) + 1
+    dot = path.rfind(".")
+    ext = path[dot:] if dot > cut and path[cut:dot].lstrip(".") else ""
+    return ext.lower() not in _open.COMPRESSIONS
 
 
 def _raise(exc: BaseException):

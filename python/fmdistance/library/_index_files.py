@@ -144,6 +144,10 @@ def _want(
 
 def _entry_name(path: str) -> str:
     """``walk`` for ``/x/walk.bvh``; ``walk#Run`` for a take of a file of several (``/x/walk.fbx#Run``)."""
+    if os.sep == "/" and "#" not in path:  # the common case by string work (basename, then splitext's rule)
+        name = path[path.rfind("/") + 1 :]
+        dot = name.rfind(".")
+        return name[:dot] if dot > 0 and name[:dot].lstrip(".") else name
     base, take = split_take(path)
     stem = os.path.splitext(os.path.basename(base))[0]  # Path.stem, without a Path per row
     return stem + (f"#{take}" if take is not None else "")

@@ -157,7 +157,7 @@ def window_blocks_of(p, window_hop: float = DEFAULT_HOP) -> WindowBlocks | None:
     -------
     WindowBlocks or None
     """
-    h = int(getattr(p, "window_hop", 0) or 0)
+    h = int(p.window_hop or 0)
     if h <= 0 or p.window_euler is None:
         return None
     fps = float(p.fps)
@@ -180,7 +180,7 @@ def window_blocks_of(p, window_hop: float = DEFAULT_HOP) -> WindowBlocks | None:
     root = blocks(p.window_root, 3)
     if root.shape[0] != e.shape[0]:
         root = np.zeros((e.shape[0], 3), dtype=np.float32)
-    m = int(getattr(p, "filter_frames", 0) or 5)
+    m = int(p.filter_frames or 5)
     return WindowBlocks(e, q, root, hop_frames, base + r0 * h, fps, float(window_hop), filter_frames=m)
 
 
