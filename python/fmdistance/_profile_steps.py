@@ -288,6 +288,7 @@ def _vel_factors(e1: dict, e2: dict) -> dict:
 def _finish(
     res: dict, skeleton: Skeleton, *, fps, fps_source, up, path, fmt, notes, skip, curves, auto, chain, hop=0,
     lateral=None, frame_time=None, compression=None, fps_detail=None, missing=None, time_base=DEFAULT_TIME_BASE,
+    as_path=True,
 ):  # fmt: skip
     window = int(res.get("window", _core.WINDOW))
     least = window + 1
@@ -348,7 +349,7 @@ def _finish(
         fps=fps,
         fps_source=fps_source,
         up_axis=up,
-        path=Path(path) if path is not None else None,
+        path=Path(path) if path is not None and as_path else None,  # as_path=False: no Path (indexing keeps the text)
         format=fmt,
         warnings=notes,
         skipped_frames=skip,
@@ -376,7 +377,8 @@ def _finish(
 
 
 def _finish_bvh(
-    path, parts, found: dict, *, up, skip, curves, auto, hop, compression="?", time_base=DEFAULT_TIME_BASE
+    path, parts, found: dict, *, up, skip, curves, auto, hop, compression="?", time_base=DEFAULT_TIME_BASE,
+    as_path=True,
 ) -> EnergyProfile:
     """The profile of a BVH from :func:`~fmdistance.io.bvh.profile_bvh_file`'s answer ``parts``;
     ``found`` holds the skeleton and lateral axis the heading was resolved with."""
@@ -388,6 +390,7 @@ def _finish_bvh(
         res, skel, fps=rate, fps_source=src, up=up, path=path, fmt="bvh", notes=data_notes + notes, skip=skip,
         curves=curves, auto=auto, chain=root_chain(skel), hop=hop, lateral=lat,
         compression=_open.compression_of(path) if compression == "?" else compression, time_base=time_base,
+        as_path=as_path,
     )  # fmt: skip
 
 

@@ -165,7 +165,8 @@ def profile_files(
 
 def finish_one(job: dict[str, Any], d: dict[str, Any], specs: _Specs, *, hop: int = 0, curves: bool = False):
     """The :class:`~fmdistance.profile.EnergyProfile` and frames of a batch result, as
-    ``profile(path, fps=..., asf=..., skip_frames=..., up_axis=..., format=...)`` gives it.
+    ``profile(path, fps=..., asf=..., skip_frames=..., up_axis=..., format=...)`` gives it, but for its
+    ``path``: None (the entry keeps the path's text; a ``Path`` per take is some 25 calls of Python).
 
     Raises what :func:`fmdistance.profile` would raise for the file.
     """
@@ -186,7 +187,7 @@ def finish_one(job: dict[str, Any], d: dict[str, Any], specs: _Specs, *, hop: in
             parts = (found["skeleton"], *parts[1:])
         p = _finish_bvh(
             path, parts, found, up=up, skip=skip, curves=curves, auto=auto, hop=hop, compression=None,
-            time_base=job.get("time_base", DEFAULT_TIME_BASE),
+            time_base=job.get("time_base", DEFAULT_TIME_BASE), as_path=False,
         )  # fmt: skip
         return p, frames
     a = d["amc"]
@@ -197,7 +198,7 @@ def finish_one(job: dict[str, Any], d: dict[str, Any], specs: _Specs, *, hop: in
     p = _finish(
         res, skel, fps=a["rate"], fps_source=a["src"], up=up, path=path, fmt="amc", notes=notes + a["fps_notes"],
         skip=skip, curves=curves, auto=auto, chain=root_chain(skel), hop=hop, lateral=a["lateral"],
-        compression=None, fps_detail=None, time_base=job.get("time_base", DEFAULT_TIME_BASE),
+        compression=None, fps_detail=None, time_base=job.get("time_base", DEFAULT_TIME_BASE), as_path=False,
     )  # fmt: skip
     return p, frames
 
