@@ -19,7 +19,7 @@ from fmdistance.datasets.synthetic import make_motion
 from fmdistance.io.writers import write_bvh
 from fmdistance.library import index_library
 from fmdistance.subsequence import WindowSearch, read_windows
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
 
 KINDS = ["walk", "kick", "wave", "run", "punch", "jump"]
@@ -66,10 +66,16 @@ def _same(hits, ref, fps: float) -> None:
     which=st.integers(0, 4),
     ends=st.tuples(st.floats(0.0, 1.0), st.floats(0.0, 1.0)),
     k=st.integers(1, 6),
-    data=st.data(),
+    kinds=st.lists(st.sampled_from(KINDS), min_size=5, max_size=5),  # the first len(seconds) are the takes'
 )
-def test_a_piece_of_a_take_matches_the_reference(fps, step, seconds, which, ends, k, data) -> None:
-    kinds = [data.draw(st.sampled_from(KINDS)) for _ in seconds]
+# Always run, whatever hypothesis draws (bench/mutation.py counts on them): the piece's ends between two grid
+# points, the start nearer the later one (a floor instead of round moves it) and the end nearer the earlier
+# one (a ceil moves it): 0.52 s is start 7.8 on a 2-frame grid at 30 fps, 1.21 s is end 18.15.
+@example(fps=30.0, step=2, seconds=[2.0, 1.5, 1.0], which=0, ends=(0.26, 0.6045), k=3, kinds=KINDS[:5])
+# the same at a frame rate off the usual ones, one-frame blocks, the piece in a later take (27.9 to 45.19)
+@example(fps=37.5, step=1, seconds=[1.0, 2.4, 0.6], which=1, ends=(0.31, 0.5017), k=4, kinds=KINDS[1:6])
+def test_a_piece_of_a_take_matches_the_reference(fps, step, seconds, which, ends, k, kinds) -> None:
+    kinds = kinds[: len(seconds)]
     with tempfile.TemporaryDirectory() as tmp:
         s, takes = _library(Path(tmp), fps, step, seconds, kinds)
         t = which % len(takes)
