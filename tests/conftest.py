@@ -6,12 +6,26 @@ from pathlib import Path
 
 import pytest
 
+# pytest-xdist workers (scripts/test: one per core): BLAS on one thread each, set before numpy loads it, and
+# inherited by the commands the tests start. Two workers' BLAS threads on two cores wait for each other by
+# spinning: an eigendecomposition of the lda metric took 7 times the CPU (issue 26).
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+    if "numpy" in sys.modules:  # loaded already (by a plugin): limit its pools in place
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+
 try:  # first: ezc3d's SWIG overloads (the C3D writer of test_c3d) fail once faiss's SWIG types register first
     import ezc3d  # noqa: F401
 except ImportError:  # the C3D tests say so themselves
     pass
 
 sys.path.insert(0, str(Path(__file__).parent))
+
+# the browser tests' Chromium, one per worker session, and a fresh page (context) per test (tests/_browser.py)
+from _browser import browser, page  # noqa: E402, F401
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "cmu"
 
