@@ -5,8 +5,6 @@ built here; under CI (``.ci/run`` builds it first) a skip fails."""
 
 from __future__ import annotations
 
-import os
-import shutil
 import sys
 from pathlib import Path
 
@@ -21,25 +19,7 @@ pytestmark = pytest.mark.skipif(not BUILT, reason=f"the documentation site is no
 IMAGES = "() => [...document.images].map((i) => [i.getAttribute('src'), i.complete, i.naturalWidth, i.naturalHeight])"
 
 
-def _chromium() -> str | None:
-    for c in (os.environ.get("FMD_CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium"),
-              shutil.which("chromium-browser")):  # fmt: skip
-        if c and Path(c).is_file() and os.access(c, os.X_OK):
-            return c
-    return None
-
-
-@pytest.fixture(scope="module")
-def browser():
-    sync_api = pytest.importorskip("playwright.sync_api", reason="the site's browser test needs playwright "
-                                   "(pip install playwright)")  # fmt: skip
-    chromium = _chromium()
-    if chromium is None:
-        pytest.skip("no chromium found (apt-get install chromium, or set FMD_CHROMIUM to its path)")
-    with sync_api.sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
-        yield b
-        b.close()
+# browser: the shared headless Chromium (tests/_browser.py, through conftest.py)
 
 
 def _open(browser, page_path: Path):

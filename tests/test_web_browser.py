@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import time
 from pathlib import Path
 
@@ -15,24 +14,12 @@ import pytest
 
 pytest.importorskip("fastapi", reason="the web extra is not installed (pip install 'fmdistance[web]')")
 pytest.importorskip("uvicorn", reason="the web extra is not installed (pip install 'fmdistance[web]')")
-sync_api = pytest.importorskip("playwright.sync_api", reason="the browser tests need playwright (pip install playwright)")  # noqa: E501
+pytest.importorskip("playwright.sync_api", reason="the browser tests need playwright (pip install playwright)")  # noqa: E501
 
+from _browser import needs_chromium, ready  # noqa: E402
 from webtools import GLITCH_FRAME, GLITCH_NAME, XSS_LABEL, XSS_STEM, Server, build_library, query_files  # noqa: E402
 
-
-def _chromium() -> str | None:
-    found = (os.environ.get("FMD_CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium"),
-             shutil.which("chromium-browser"))  # fmt: skip
-    for c in found:
-        if c and Path(c).is_file() and os.access(c, os.X_OK):
-            return c
-    return None
-
-
-CHROMIUM = _chromium()
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason="no chromium found (apt-get install chromium, or set FMD_CHROMIUM to its path)"
-)
+pytestmark = needs_chromium
 
 # screen position of a map point (plotly's gl3d camera matrices applied to its scaled data coordinates)
 PROJECT = """(id) => {
@@ -85,34 +72,9 @@ def ids(server):
         return {t["name"]: t["id"] for t in json.load(r)["takes"]}
 
 
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as p:
-        args = ["--no-sandbox", "--use-gl=swiftshader", "--ignore-gpu-blocklist"]
-        b = p.chromium.launch(executable_path=CHROMIUM, args=args)
-        yield b
-        b.close()
-
-
-@pytest.fixture()
-def page(browser):
-    ctx = browser.new_context(viewport={"width": 1400, "height": 950})
-    pg = ctx.new_page()
-    errors: list[str] = []
-    pg.on("pageerror", lambda e: errors.append(str(e)))
-    pg.errors = errors
-    yield pg
-    ctx.close()
-    assert not errors, errors
-
-
-def _ready(pg, attr="ready", timeout=60000):
-    pg.wait_for_selector(f"body[data-{attr}]", state="attached", timeout=timeout)
-
-
 def test_library_page_lists_every_take_and_filters(page, server, lib, shots):
     page.goto(server.url + "/library")
-    _ready(page)
+    ready(page)
     rows = page.locator("#takes tbody tr")
     assert rows.count() == lib["n_files"]
     failed = page.locator("#takes tbody tr.failed")
@@ -141,7 +103,7 @@ def test_library_page_lists_every_take_and_filters(page, server, lib, shots):
 
 def test_a_click_on_a_map_point_opens_its_take(page, server, ids, shots):
     page.goto(server.url + "/map")
-    _ready(page)
+    ready(page)
     time.sleep(0.5)
     page.screenshot(path=str(shots / "map.png"), full_page=True)
     target = ids["03_01"]
@@ -162,7 +124,7 @@ def test_a_click_on_a_map_point_opens_its_take(page, server, ids, shots):
     time.sleep(0.25)
     page.mouse.up()
     page.wait_for_url(f"**/take/{target}", timeout=15000)
-    _ready(page)
+    ready(page)
     assert page.locator("h1").inner_text().startswith("03_01")
 
 
@@ -177,9 +139,9 @@ def _frame(page, selector="#player") -> int:
 
 def test_a_take_plays_with_its_energy_and_neighbours_beside(page, server, ids, shots):
     page.goto(f"{server.url}/take/{ids[GLITCH_NAME]}")
-    _ready(page, "player")
-    _ready(page, "energy")
-    _ready(page, "neighbours")
+    ready(page, "player")
+    ready(page, "energy")
+    ready(page, "neighbours")
     assert "frame " + str(GLITCH_FRAME) in page.locator("#spikes").inner_text()
     still = _canvas_png(page, "#player canvas")
     f0 = _frame(page)
@@ -243,7 +205,7 @@ def test_an_older_slower_answer_does_not_replace_a_newer_one(page, server, ids):
 
     page.route("**/neighbours*", hold_first_est)
     page.goto(f"{server.url}/take/{ids[GLITCH_NAME]}")
-    _ready(page, "neighbours")
+    ready(page, "neighbours")
     assert page.get_attribute("body", "data-neighbours") == "5"
     page.select_option("#fs", "3-LOG-est-nqua-norm")
     page.wait_for_function("() => true")  # let the change handler send its request
@@ -260,7 +222,7 @@ def test_an_older_slower_answer_does_not_replace_a_newer_one(page, server, ids):
 
 def test_a_window_of_a_take_loops(page, server, ids):
     page.goto(f"{server.url}/take/{ids['01_01']}?from=1&to=1.5")
-    _ready(page, "player")
+    ready(page, "player")
     assert "loop 1.00-1.50 s" in page.locator(".transport").inner_text()
     page.click("#play")
     times = []
@@ -273,14 +235,14 @@ def test_a_window_of_a_take_loops(page, server, ids):
 
 def test_a_failed_take_shows_its_error(page, server, ids):
     page.goto(f"{server.url}/take/{ids['broken_01']}")
-    _ready(page)
+    ready(page)
     assert "zero" in page.locator(".error").inner_text()
 
 
 def test_dropping_a_file_on_search_gets_its_neighbours(page, server, lib, shots):
     q = lib["queries"]
     page.goto(server.url + "/search")
-    _ready(page)
+    ready(page)
     page.screenshot(path=str(shots / "search.png"), full_page=True)
     page.set_input_files("#file", str(q["bvh"]))
     page.wait_for_selector("body[data-hits='10']", state="attached", timeout=60000)
@@ -321,7 +283,7 @@ def test_search_by_entry(page, server):
 
 def test_outliers_report_api_and_missing_pages(page, server, ids, shots):
     page.goto(server.url + "/outliers")
-    _ready(page)
+    ready(page)
     rows = page.locator("#otable tbody tr")
     assert rows.count() == 20  # every take with a profile
     # the CLI's columns: the glitch take carries a glitch score; takes are named by source file
@@ -333,14 +295,14 @@ def test_outliers_report_api_and_missing_pages(page, server, ids, shots):
     first = rows.first.locator("a")
     name = Path(first.inner_text()).stem
     first.click()
-    _ready(page)
+    ready(page)
     assert page.locator("h1").inner_text().startswith(name)
     page.goto(server.url + "/report")
     page.wait_for_selector("body[data-status]", state="attached", timeout=90000)
     assert page.locator("#build").count() == 1
     page.screenshot(path=str(shots / "report.png"), full_page=True)
     page.goto(server.url + "/api")
-    _ready(page)
+    ready(page)
     assert page.locator(".card", has_text="/api/takes/{take_id}/poses").count() == 1
     page.screenshot(path=str(shots / "api.png"), full_page=True)
     page.goto(server.url + "/take/0123456789ab")
@@ -368,7 +330,7 @@ def mixed_server(tmp_path_factory):
 
 def test_outliers_and_map_pages_on_a_library_with_a_crab(page, mixed_server, shots):
     page.goto(mixed_server.url + "/outliers")
-    _ready(page)
+    ready(page)
     rows = page.locator("#otable tbody tr")
     assert rows.count() == 6  # the crab's 2 takes are left out, with a note saying so
     assert "Scored under 31-LOG-est-qua-norm" in page.locator("#ofs").inner_text()
@@ -377,7 +339,7 @@ def test_outliers_and_map_pages_on_a_library_with_a_crab(page, mixed_server, sho
     assert sorted(files) == sorted(f"{c}/take_{s}.bvh" for c in ("mixamo", "smpl") for s in (1, 2, 3))
     page.screenshot(path=str(shots / "outliers-mixed.png"), full_page=True)
     page.goto(mixed_server.url + "/map")
-    _ready(page)
+    ready(page)
     assert "2 take(s) of rig" in page.locator("#mapstatus .note").first.inner_text()
     marked = [t for t in page.locator("#outlist a").all_inner_texts() if t != "all scores"]
     assert marked and all(re.search(r"\b(mixamo|smpl)/take_\d\.bvh$", t) for t in marked)  # files, not names

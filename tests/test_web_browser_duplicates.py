@@ -10,19 +10,12 @@ import pytest
 
 pytest.importorskip("fastapi", reason="the web extra is not installed (pip install 'fmdistance[web]')")
 pytest.importorskip("uvicorn", reason="the web extra is not installed (pip install 'fmdistance[web]')")
-sync_api = pytest.importorskip(
-    "playwright.sync_api", reason="the browser tests need playwright (pip install playwright)"
-)  # noqa: E501
+pytest.importorskip("playwright.sync_api", reason="the browser tests need playwright (pip install playwright)")
 
-import test_web_browser  # noqa: E402
-from test_web_browser import CHROMIUM, _ready  # noqa: E402
+from _browser import needs_chromium, ready  # noqa: E402
 from webtools import Server  # noqa: E402
 
-browser, page = test_web_browser.browser, test_web_browser.page  # the same Chromium fixtures
-
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason="no chromium found (apt-get install chromium, or set FMD_CHROMIUM to its path)"
-)
+pytestmark = needs_chromium  # browser and page: tests/_browser.py, through conftest.py
 
 
 @pytest.fixture(scope="module")
@@ -56,13 +49,13 @@ def test_api_lists_the_trimmed_copy(server):
 
 def test_duplicates_page_plays_both_takes_in_step(page, server):
     page.goto(server.url + "/duplicates")
-    _ready(page, timeout=120000)
+    ready(page, timeout=120000)
     assert page.locator(".group").count() == 1
     row = page.locator(".group tbody tr").first
     assert "trim" in row.inner_text() and "run_piece.bvh" in row.inner_text()
     assert "copy frame error <=" in page.locator("#dsummary").inner_text()
     row.locator("button.play").click()
-    _ready(page, "playing")
+    ready(page, "playing")
     page.wait_for_selector("#player-b canvas")
     page.locator("#dplay").click()  # pause, then step the clock by the text it shows
     text = page.locator("#dtime").inner_text()
@@ -75,5 +68,5 @@ def test_duplicates_page_plays_both_takes_in_step(page, server):
 
 def test_map_marks_copies(page, server):
     page.goto(server.url + "/map?copies=1")
-    _ready(page, timeout=120000)
+    ready(page, timeout=120000)
     assert page.evaluate("() => document.body.dataset.copies") == "2"

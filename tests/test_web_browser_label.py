@@ -15,16 +15,14 @@ import pytest
 
 pytest.importorskip("fastapi", reason="the web extra is not installed (pip install 'fmdistance[web]')")
 pytest.importorskip("uvicorn", reason="the web extra is not installed (pip install 'fmdistance[web]')")
-sync_api = pytest.importorskip("playwright.sync_api", reason="the browser tests need playwright (pip install playwright)")  # noqa: E501
+pytest.importorskip("playwright.sync_api", reason="the browser tests need playwright (pip install playwright)")  # noqa: E501
 
+from _browser import needs_chromium  # noqa: E402
 from fmdistance.datasets import synthetic  # noqa: E402
 from fmdistance.library import index_library  # noqa: E402
-from test_web_browser import CHROMIUM  # noqa: E402
 from webtools import Server  # noqa: E402
 
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason="no chromium found (apt-get install chromium, or set FMD_CHROMIUM to its path)"
-)
+pytestmark = needs_chromium  # browser and page: tests/_browser.py, through conftest.py
 
 
 @pytest.fixture(scope="module")
@@ -52,43 +50,37 @@ def _labels(path) -> dict[str, str]:
     return {r["trial"]: r["label"] for r in csv.DictReader(open(path, encoding="utf-8"))}
 
 
-def test_accept_and_correct_suggestions_in_the_browser(server, lib, tmp_path):
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=swiftshader"])
-        page = b.new_page(viewport={"width": 1400, "height": 950})
-        errors: list[str] = []
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.goto(server.url + "/label?threshold=0.5")
-        page.wait_for_selector("body[data-ready]", state="attached", timeout=120000)
-        rows = page.locator("#ltable tbody tr")
-        assert rows.count() == len(lib["unlabelled"])
-        conf = [float(t.rstrip("%")) for t in page.locator("#ltable tbody tr td:nth-child(3)").all_inner_texts()]
-        assert conf == sorted(conf, reverse=True)
-        assert "Expected calibration error" in page.locator("#ece").inner_text()
-        assert page.locator("#coverage tbody tr").count() >= 5
-        page.wait_for_function("() => document.getElementById('reliability').naturalWidth > 0", timeout=60000)
-        support = rows.nth(0).locator("td.support").inner_text()
-        assert "http" not in support and support.count(",") == rows.nth(0).locator("td.support a").count() - 1
-        assert "null" not in page.locator("#summary").inner_text()
-        # play the first take beside its support
-        rows.nth(0).locator("button.play").click()
-        page.wait_for_selector("body[data-player]", state="attached", timeout=60000)
-        assert int(page.evaluate("() => document.body.dataset.player")) >= 2
-        first, second, third = (rows.nth(i).get_attribute("data-name") for i in range(3))
-        best = rows.nth(0).locator("button.accept").inner_text().removeprefix("accept ")
-        rows.nth(0).locator("button.accept").click()
-        page.wait_for_selector("#ltable tbody tr[data-state=saved]", timeout=30000)
-        rows.nth(1).locator("input.fix").fill("my-correction")
-        rows.nth(1).locator("button.correct").click()
-        page.wait_for_function("() => document.querySelectorAll('#ltable tbody tr[data-state=saved]').length == 2",
-                               timeout=30000)  # fmt: skip
-        rows.nth(2).locator("button.skip").click()
-        assert rows.nth(2).get_attribute("data-state") == "skipped"
-        shots = Path(os.environ.get("FMD_WEB_SCREENSHOTS") or tmp_path)
-        shots.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(shots / "label.png"), full_page=True)
-        b.close()
-    assert not errors, errors
+def test_accept_and_correct_suggestions_in_the_browser(page, server, lib, tmp_path):
+    page.goto(server.url + "/label?threshold=0.5")
+    page.wait_for_selector("body[data-ready]", state="attached", timeout=120000)
+    rows = page.locator("#ltable tbody tr")
+    assert rows.count() == len(lib["unlabelled"])
+    conf = [float(t.rstrip("%")) for t in page.locator("#ltable tbody tr td:nth-child(3)").all_inner_texts()]
+    assert conf == sorted(conf, reverse=True)
+    assert "Expected calibration error" in page.locator("#ece").inner_text()
+    assert page.locator("#coverage tbody tr").count() >= 5
+    page.wait_for_function("() => document.getElementById('reliability').naturalWidth > 0", timeout=60000)
+    support = rows.nth(0).locator("td.support").inner_text()
+    assert "http" not in support and support.count(",") == rows.nth(0).locator("td.support a").count() - 1
+    assert "null" not in page.locator("#summary").inner_text()
+    # play the first take beside its support
+    rows.nth(0).locator("button.play").click()
+    page.wait_for_selector("body[data-player]", state="attached", timeout=60000)
+    assert int(page.evaluate("() => document.body.dataset.player")) >= 2
+    first, second, third = (rows.nth(i).get_attribute("data-name") for i in range(3))
+    best = rows.nth(0).locator("button.accept").inner_text().removeprefix("accept ")
+    rows.nth(0).locator("button.accept").click()
+    page.wait_for_selector("#ltable tbody tr[data-state=saved]", timeout=30000)
+    rows.nth(1).locator("input.fix").fill("my-correction")
+    rows.nth(1).locator("button.correct").click()
+    page.wait_for_function("() => document.querySelectorAll('#ltable tbody tr[data-state=saved]').length == 2",
+                           timeout=30000)  # fmt: skip
+    rows.nth(2).locator("button.skip").click()
+    assert rows.nth(2).get_attribute("data-state") == "skipped"
+    shots = Path(os.environ.get("FMD_WEB_SCREENSHOTS") or tmp_path)
+    shots.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(shots / "label.png"), full_page=True)
+    assert not page.errors, page.errors  # (the page fixture checks it again when the test ends)
     saved = _labels(lib["csv"])
     assert saved[first] == best and saved[second] == "my-correction" and saved[third] == ""
     before = _labels(str(lib["csv"]) + ".bak")  # the file before the last save: the accepted label, not the correction

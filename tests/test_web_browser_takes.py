@@ -9,31 +9,18 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 from pathlib import Path
 
 import pytest
 
 pytest.importorskip("fastapi", reason="the web extra is not installed (pip install 'fmdistance[web]')")
 pytest.importorskip("uvicorn", reason="the web extra is not installed (pip install 'fmdistance[web]')")
-sync_api = pytest.importorskip("playwright.sync_api", reason="the browser tests need playwright (pip install playwright)")  # noqa: E501
+pytest.importorskip("playwright.sync_api", reason="the browser tests need playwright (pip install playwright)")  # noqa: E501
 
+from _browser import needs_chromium, ready  # noqa: E402
 from webtools import BIND_NAME, Server, build_metadata_library, grow_library  # noqa: E402
 
-
-def _chromium() -> str | None:
-    found = (os.environ.get("FMD_CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium"),
-             shutil.which("chromium-browser"))  # fmt: skip
-    for c in found:
-        if c and Path(c).is_file() and os.access(c, os.X_OK):
-            return c
-    return None
-
-
-CHROMIUM = _chromium()
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason="no chromium found (apt-get install chromium, or set FMD_CHROMIUM to its path)"
-)
+pytestmark = needs_chromium
 BIG = 3000
 
 
@@ -74,30 +61,6 @@ def big(lib, tmp_path_factory):
     s.stop()
 
 
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as p:
-        args = ["--no-sandbox", "--use-gl=swiftshader", "--ignore-gpu-blocklist"]
-        b = p.chromium.launch(executable_path=CHROMIUM, args=args)
-        yield b
-        b.close()
-
-
-@pytest.fixture()
-def page(browser):
-    ctx = browser.new_context(viewport={"width": 1400, "height": 950})
-    pg = ctx.new_page()
-    errors: list[str] = []
-    pg.on("pageerror", lambda e: errors.append(str(e)))
-    yield pg
-    ctx.close()
-    assert not errors, errors
-
-
-def _ready(pg, attr="ready", timeout=60000):
-    pg.wait_for_selector(f"body[data-{attr}]", state="attached", timeout=timeout)
-
-
 def _seconds(text: str) -> float:
     return float(re.match(r"\s*([0-9.]+) s", text).group(1))
 
@@ -106,7 +69,7 @@ def _seconds(text: str) -> float:
 def test_the_take_page_shows_one_duration(page, server, ids, shots):
     t = ids[BIND_NAME]
     page.goto(f"{server.url}/take/{t['id']}")
-    _ready(page, "player")
+    ready(page, "player")
     header = page.locator("#duration").inner_text()
     player = page.locator("#time").inner_text()  # "0.00 / 5.72 s, frame 1"
     assert _seconds(header) == _seconds(player.split("/", 1)[1]) == round(t["duration"], 2)
@@ -120,7 +83,7 @@ def test_the_take_page_shows_one_duration(page, server, ids, shots):
 # ------------------------------------------------------------------------------------------------ item 6
 def test_the_map_is_coloured_by_a_metadata_column(page, big, shots):
     page.goto(big.url + "/map?colour=style&outliers=0")
-    _ready(page)
+    ready(page)
     assert page.locator("#colour").input_value() == "style"
     names = page.evaluate("() => document.getElementById('map')._fullData.map((t) => t.name)")
     assert sorted(names) == ["brisk", "calm", "heavy", "jerky", "light"]
@@ -132,7 +95,7 @@ def test_the_map_is_coloured_by_a_metadata_column(page, big, shots):
 # ------------------------------------------------------------------------------------------------ items 6, 7
 def test_a_library_of_3000_takes_is_compact_sorted_filtered_and_paged(page, big, shots):
     page.goto(big.url + "/library")
-    _ready(page)
+    ready(page)
     rows = page.locator("#takes tbody tr")
     assert rows.count() == 100 and page.locator("body").get_attribute("data-rows") == str(BIG)
     heads = page.locator("#takes thead th").all_inner_texts()
@@ -174,8 +137,8 @@ def test_a_library_of_3000_takes_is_compact_sorted_filtered_and_paged(page, big,
 def test_a_rig_that_is_not_humanoid_gets_one_line(page, server, ids, shots):
     crab = ids["crab_01"]
     page.goto(f"{server.url}/take/{crab['id']}")
-    _ready(page, "player")
-    _ready(page, "neighbours")
+    ready(page, "player")
+    ready(page, "neighbours")
     note = page.locator("#neighbours .note")
     assert "crab_01 is not humanoid" in note.inner_text() and page.locator(".error").count() == 0
     details = page.locator("#details").inner_text()
@@ -192,7 +155,7 @@ def test_a_rig_that_is_not_humanoid_gets_one_line(page, server, ids, shots):
     page.screenshot(path=str(shots / "crab-error.png"), full_page=True)
     # a file that could not be indexed: one line too, beside what is known of it
     page.goto(f"{server.url}/take/{ids['broken_01']['id']}")
-    _ready(page)
+    ready(page)
     box = page.locator(".error")
     assert box.count() == 1 and box.bounding_box()["height"] < 3 * line
     page.screenshot(path=str(shots / "failed.png"), full_page=True)
