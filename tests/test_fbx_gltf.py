@@ -340,7 +340,7 @@ def test_shared_conversions_give_the_bvh_joint_positions_and_energies(trial, kin
 @needs_cmu
 @needs_ufbx
 def test_four_formats_library_each_fbx_and_glb_finds_its_own_bvh(tmp_path):
-    from fmdistance.features import FMDistance
+    from fmdistance.features import MIXED_RIG_FEATURE_SET, FMDistance
 
     roots = []
     for t in TRIALS:
@@ -352,15 +352,19 @@ def test_four_formats_library_each_fbx_and_glb_finds_its_own_bvh(tmp_path):
     table = fmdistance.open_library(out).table()
     fmt = table.meta["format"].astype(str).to_numpy()
     assert {"bvh", "fbx", "gltf"} <= set(fmt)
-    x = np.asarray(FMDistance(feature_set="31-LOG-cons-qua-norm").fit_transform(table), dtype=float)
     names = table.meta["name"].astype(str).to_numpy()
     bvh = np.flatnonzero(fmt == "bvh")
-    for kind in ("fbx", "gltf"):
-        hits = [
-            names[bvh[np.argmin(np.linalg.norm(x[bvh] - x[i], axis=1))]] == names[i]
-            for i in np.flatnonzero(fmt == kind)
-        ]
-        assert len(hits) == len(TRIALS) and all(hits), (kind, sum(hits))
+    # the paper-style cons set and the default of a library of several rigs (est weights: an end
+    # joint that glTF and FBX write with no end site, such as CMU's thumbs, must still weigh what
+    # its bone does, or the z-normalised thumb columns part each file from its BVH)
+    for feature_set in ("31-LOG-cons-qua-norm", MIXED_RIG_FEATURE_SET):
+        x = np.asarray(FMDistance(feature_set=feature_set).fit_transform(table), dtype=float)
+        for kind in ("fbx", "gltf"):
+            hits = [
+                names[bvh[np.argmin(np.linalg.norm(x[bvh] - x[i], axis=1))]] == names[i]
+                for i in np.flatnonzero(fmt == kind)
+            ]
+            assert len(hits) == len(TRIALS) and all(hits), (feature_set, kind, sum(hits))
 
 
 @needs_cmu

@@ -418,6 +418,19 @@ def test_lost_bones_are_put_back_from_body_proportions():
     assert rest_pose(body, map_rig(body)).repaired == ()
 
 
+def test_an_end_joint_written_without_an_end_site_still_weighs_its_bone():
+    # glTF and FBX write no end sites; where the BVH converter also put the thumb at the wrist's
+    # place (zero wrist bone), the thumb has neither an offset nor an end site to measure
+    body = standard_skeleton().skeleton
+    bare = _bvh_conversion(body)
+    bare = dataclasses.replace(bare, joints=tuple(dataclasses.replace(j, end_sites=()) for j in bare.joints))
+    w, w2 = F.joint_weights(body), F.joint_weights(bare)
+    for j in ("lthumb", "rthumb", "lfingers", "rfingers", "head", "ltoes", "rtoes"):
+        assert 0.5 < w2[j] / w[j] < 2.0, (j, w[j], w2[j])
+    repaired = {r[0] for r in rest_pose(bare, map_rig(bare)).repaired}
+    assert {"lthumb", "rthumb"} <= repaired
+
+
 @needs_cmu
 def test_amc_and_bvh_of_the_same_body_get_the_same_est_weights():
     from fmdistance.io.amc import amc_skeleton, find_asf

@@ -16,7 +16,9 @@ them, so the same body looks shorter. The rule:
    when neither plays a canonical joint with a standard length, the rig's scale is used. The new
    bone points along the next non-zero bone down its chain (on the trunk, the chain that
    continues the trunk; on a limb, its longest chain; for an end joint, its own offset's
-   direction), and everything below it moves out by it, as it sits in the original body.
+   direction, or, when it sits at its parent's place with no end site as glTF and FBX write it, the
+   direction of the nearest non-zero bone above it), and everything below it moves out by it, as
+   it sits in the original body.
 
 With fewer than three measurable bones there is no scale and nothing is repaired.
 """
@@ -132,6 +134,15 @@ def _direction(t, canon: list[str | None], i: int, eps: float) -> tuple[np.ndarr
                 d = t.tips[j][0] - t.positions[j]
                 if np.linalg.norm(d) > eps:
                     return d / np.linalg.norm(d), j
+            if j == i:
+                # an end joint at its parent's place with no end site (glTF and FBX write none):
+                # along the nearest non-zero bone above it
+                a = i
+                while t.parents[a] is not None:
+                    if t.link(a) > eps:
+                        d = t.positions[a] - t.positions[t.parents[a]]
+                        return d / np.linalg.norm(d), None
+                    a = t.parents[a]
             return None
         if j != i:
             far = [k for k in kids if t.link(k) > eps]

@@ -38,7 +38,7 @@ from .._version import __version__
 
 __all__ = ["FeatureCache", "cache_dirs", "generation"]
 
-CACHE_VERSION = 2  # 2: no pickle (the transformer as JSON + .npy)
+CACHE_VERSION = 3  # 2: no pickle (the transformer as JSON + .npy); 3: end joints with no end site get a bone (est)
 _META_FIELDS = ("names", "labels", "paths", "formats", "skeletons")
 
 
