@@ -26,6 +26,8 @@ STATEMENTS = {
     "import fmdistance.search": "import fmdistance.search",
     "import fmdistance.features": "import fmdistance.features",
     "import fmdistance.library": "import fmdistance.library",
+    # what the console script runs (fmdistance.cli:main), with the flag that loads the fewest modules
+    "fmdistance --version": "import sys; from fmdistance.cli import main; sys.argv[1:] = ['--version']; main()",
 }
 
 
@@ -34,15 +36,16 @@ def wall(statement: str, runs: int) -> list[float]:
     out = []
     for _ in range(runs):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", statement], check=True)
+        subprocess.run([sys.executable, "-c", statement], check=True, stdout=subprocess.DEVNULL)
         out.append(time.perf_counter() - t0)
     return out
 
 
 def modules(statement: str) -> int:
     """How many modules ``statement`` leaves loaded (a figure that does not vary with the machine's load)."""
-    code = f"{statement}\nimport sys\nprint(len(sys.modules))"
-    return int(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
+    code = f"try:\n    exec({statement!r})\nexcept SystemExit:\n    pass\nimport sys\nprint(len(sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
+    return int(out.split()[-1])
 
 
 def main(argv: list[str] | None = None) -> int:

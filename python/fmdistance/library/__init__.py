@@ -21,6 +21,7 @@ out a :class:`~fmdistance.table.ProfileTable`.
 """
 
 from ._index import RACY_SECONDS, IndexProgress, IndexReport, RemovalRefusedError, index_library
+from ._index_options import IndexOptions
 from ._library import ENTRY_COLUMNS, Library, metadata_columns
 from ._lock import LibraryBusyError, LibraryLock
 from ._options import KEY_COLUMNS, read_fps_table, read_labels
@@ -29,6 +30,7 @@ from ._store import COLUMNS, FORMAT_NAME, FORMAT_VERSION
 
 __all__ = [
     "index_library",
+    "IndexOptions",
     "IndexReport",
     "IndexProgress",
     "Library",

@@ -15,8 +15,9 @@ from .._argtypes import time_base_arg as _time_base_arg
 from .._output import short_path
 from ..errors import FMDistanceError
 from ..io import _formats
+from ._index_options import IndexOptions
 
-__all__ = ["COPY_SEARCH_MAX", "add_parsers", "cmd_index", "print_copies", "print_index_warnings"]
+__all__ = ["COPY_SEARCH_MAX", "add_parsers", "cmd_index", "index_options", "print_copies", "print_index_warnings"]
 
 
 def print_index_warnings(report, out, *, examples: int = 3) -> None:
@@ -27,13 +28,11 @@ def print_index_warnings(report, out, *, examples: int = 3) -> None:
         print(f"warning: {kind}: {len(items)} ({shown})", file=out)
 
 
-def cmd_index(args, out) -> int:
-    from ..library import index_library
+def index_options(args) -> IndexOptions:
+    """The :class:`~fmdistance.library.IndexOptions` of ``fmdistance index``, made once from its flags."""
     from ..subsequence._cli import window_options
 
-    report = index_library(
-        args.dirs,
-        args.output,
+    return IndexOptions(
         jobs=args.jobs,
         labels=args.labels,
         label_key_column=args.key_column,
@@ -59,6 +58,12 @@ def cmd_index(args, out) -> int:
         time_base=args.time_base,
         **window_options(args),
     )
+
+
+def cmd_index(args, out) -> int:
+    from ..library import index_library
+
+    report = index_library(args.dirs, args.output, options=index_options(args))
     print(report.summary(), file=out)
     print_index_warnings(report, out)
     print_copies(args.output, out)

@@ -33,7 +33,6 @@ same options is ``index_library(output=path, **Library.open(path).settings)``.
 from __future__ import annotations
 
 import os
-import re
 import time
 from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
@@ -41,10 +40,8 @@ from pathlib import Path
 from typing import Any
 
 from .. import checks as _checks
-from ..errors import FMDistanceError
 from ..io.writers import remove_stale_temporaries
 from ..motion import Skeleton
-from ..profile import DEFAULT_TIME_BASE
 from . import _batch, _windows
 from ._index_files import (  # noqa: F401
     _HASH_CHUNK,
@@ -72,7 +69,17 @@ from ._index_files import (  # noqa: F401
     _Want,
     _want,
 )
-from ._index_options import JOBS_PER_CORE, IndexOptions, _check_output, _cores, _settings, make_options, max_jobs  # noqa: F401
+from ._index_options import (  # noqa: F401
+    JOBS_PER_CORE,
+    IndexOptions,
+    RunOptions,
+    _check_output,
+    _cores,
+    _settings,
+    make_options,
+    max_jobs,
+    with_overrides,
+)
 from ._index_plan import (  # noqa: F401
     _RUN_COLUMNS,
     _STAT_COLUMNS,
@@ -271,31 +278,8 @@ def index_library(
     roots: Iterable[str | os.PathLike],
     output: str | os.PathLike,
     *,
-    jobs: int | None = None,
-    labels: str | os.PathLike | Mapping[str, str] | None = None,
-    label_key_column: str | None = None,
-    label_column: str | None = None,
-    label_pattern: str | re.Pattern | None = None,
-    label_from: str | None = None,
-    fps: float | None = None,
-    fps_table: str | os.PathLike | Mapping[str, float] | None = None,
-    override_bvh_fps: bool = False,
-    skip_frames: int | None = None,
-    keep_leading_frames: bool = False,
-    up_axis: str = "y",
-    retry_failed: bool = False,
-    rebuild: bool = False,
-    prune: bool = False,
-    wait: bool | float = True,
-    on_wait: Callable[[str], None] | None = None,
-    progress: bool | Callable[[IndexProgress], None] = False,
-    body_map: str | os.PathLike | None = None,
-    unmapped: str = "drop",
-    dask_scheduler: str | None = None,
-    part_rows: int | None = None,
-    window_hop: float | None = _windows.DEFAULT_HOP,
-    windows: Iterable[float] | None = None,
-    time_base: str = DEFAULT_TIME_BASE,
+    options: IndexOptions | None = None,
+    **overrides: Any,
 ) -> IndexReport:
     """Indexes the motion files under ``roots`` (``.amc``, ``.bvh``, ``.npz``, ``.c3d``, also compressed)
     into the library file ``output``.
@@ -316,94 +300,11 @@ def index_library(
     output : path-like
         The library file (conventionally ``*.fmd``). Paths of files under its
         folder are stored relative to it, other paths absolute.
-    jobs : int, optional
-        Files read at once (threads; the reading releases the GIL). Default:
-        all cores this process may use.
-    labels : path-like or mapping, optional
-        A CSV of keys and labels (see :func:`fmdistance.library.read_labels`),
-        or a mapping. A key names a file by its stem (``02_01``), file name,
-        path relative to its root (with or without the extension) or absolute
-        path.
-    label_key_column, label_column : str, optional
-        The CSV's columns (by default ``trial``/``name``/``file``/``path`` and
-        ``label``, else the first two).
-    label_pattern : str or compiled pattern, optional
-        A regular expression searched in the path relative to the root (``/``
-        separators); its group ``label`` (or its only group) is the label, e.g.
-        ``(?P<label>[^/]+)/`` for the first folder. Used for files that
-        ``labels`` does not name.
-    label_from : {"folder"}, optional
-        Shortcut: the name of the folder the file is in (none for a file
-        directly in its root).
-    fps : float, optional
-        Frame rate of AMC files that ``fps_table`` does not name (source
-        ``"argument"``). AMC files carry none: without either, 120 fps is
-        assumed (source ``"assumed"``).
-    fps_table : path-like or mapping, optional
-        A CSV with a key column and ``fps``, such as the CMU ``index.csv``
-        (source ``"table"``), keys as for ``labels``.
-    override_bvh_fps : bool
-        Also apply ``fps_table`` and ``fps`` to BVH files (for files whose
-        ``Frame Time`` is wrong, such as 1.0 written by tools that never set
-        it). By default a BVH keeps the rate its ``Frame Time`` says (source
-        ``"file"``). Takes whose rate is outside 10-1,000 fps, or that hold
-        keyframes, are indexed with a warning in their entry and listed in
-        :attr:`IndexReport.flagged` (see :mod:`fmdistance.checks`).
-    skip_frames : int, optional
-        Frames dropped from the start of every file. By default leading bind-pose frames are found
-        on each take and dropped (:mod:`fmdistance.bindpose`), and the entry records how many.
-    keep_leading_frames : bool
-        Keep every frame (no bind-pose detection) when ``skip_frames`` is not given.
-    up_axis : {"y", "z", "x"}
-        Vertical axis of BVH and AMC files, stored with each entry (it does not change the
-        energies). AMASS ``.npz`` (z) and C3D (``POINT:Y_SCREEN``) entries keep their own.
-    retry_failed : bool
-        Profile again files that failed before even if nothing changed.
-    rebuild : bool
-        Do not reuse an existing library at ``output`` (also one that cannot be
-        read) and profile everything.
-    prune : bool
-        Allow the run to drop more than half of the entries, or every entry of
-        a folder. Without it such a run is refused (:class:`RemovalRefusedError`)
-        before anything is read, since an unmounted disk or a renamed folder
-        looks just like deleted files.
-    wait : bool or float
-        Another run writing the same library holds its lock
-        (:class:`~fmdistance.library.LibraryLock`): wait for it (``True``),
-        fail at once (``False``, :class:`~fmdistance.library.LibraryBusyError`),
-        or wait at most this many seconds.
-    on_wait : callable, optional
-        Called with a message naming the holder when the run has to wait.
-    progress : bool or callable
-        ``True``: a progress bar on standard error (rich) with files/s and MB/s.
-        A callable gets an :class:`IndexProgress` after each file read.
-    body_map : path-like, optional
-        A joint mapping file (:func:`fmdistance.rig.read_mapping_file`) for rigs that names and the
-        tree do not map. It decides the ``humanoid`` and ``rig`` columns and is stored in the settings,
-        so that searches and evaluations of the library use it by default.
-    unmapped : {"drop", "warn", "error"}
-        Rigs with joints (with rotation channels) the map cannot place: say nothing, list them in
-        the report's notes, or stop before writing. Stored in the settings as the library's default.
-    dask_scheduler : str, optional
-        Profile the files on a Dask cluster: a scheduler address (``tcp://host:8786``) or ``"local"``
-        (a ``LocalCluster`` on this machine). The files must be where the workers see them, under
-        the same paths. The library is the one a local run writes (:mod:`._dask`); needs the
-        ``dask`` extra.
-    part_rows : int, optional
-        Write the library as a folder ``output`` of Parquet parts of this many entries each and a
-        manifest (for libraries too large for one file); each part is written and read back on its
-        own, the manifest last. An ``output`` that already is such a folder stays one. Every command
-        reads both kinds.
-    window_hop : float, optional
-        Seconds between the window blocks stored beside the library for subsequence search
-        (:mod:`fmdistance.subsequence`; default 0.25; 0 or None: none).
-    windows : iterable of float, optional
-        Window lengths in seconds that ``find`` and ``segment`` use by default (1, 2, 4, 8);
-        recorded in the settings (windows of any length are made from the blocks when read).
-    time_base : {"seconds", "paper"}
-        The profiles' filter (:func:`fmdistance.profile`): in seconds (the default; energies do not
-        depend on the frame rate) or the paper's 5-frame filter. Recorded per entry; entries made
-        with the other one are profiled again.
+    options : IndexOptions, optional
+        Every other option of the run (labels, frame rates, ``jobs``, ``rebuild``, ``prune``, progress,
+        ...; see :class:`IndexOptions` for each); default: the defaults of :class:`IndexOptions`.
+    **overrides
+        Fields of :class:`IndexOptions` given one by one (``fps=60, jobs=2``), set on ``options``.
 
     Returns
     -------
@@ -424,41 +325,34 @@ def index_library(
     """
     t0 = time.perf_counter()
     roots = list(roots)
-    options = make_options(
-        roots, jobs=jobs, labels=labels, label_key_column=label_key_column, label_column=label_column,
-        label_pattern=label_pattern, label_from=label_from, fps=fps, fps_table=fps_table,
-        override_bvh_fps=override_bvh_fps, skip_frames=skip_frames, keep_leading_frames=keep_leading_frames,
-        up_axis=up_axis, retry_failed=retry_failed, rebuild=rebuild, prune=prune, body_map=body_map, unmapped=unmapped,
-        window_hop=window_hop, windows=windows, time_base=time_base,
-    )  # fmt: skip
-    if part_rows is not None and (isinstance(part_rows, bool) or not isinstance(part_rows, int) or part_rows < 1):
-        raise FMDistanceError(f"part_rows must be a whole number >= 1, got {part_rows!r}")
-    out = _check_output(output, parts=part_rows is not None)
+    asked = with_overrides(options, overrides, "index_library")
+    run = make_options(roots, asked)
+    out = _check_output(output, parts=asked.part_rows is not None)
     found, notes = scan(roots)
-    report = IndexReport(output=out, files=len(found), jobs=options.jobs, notes=notes)
-    if options.jobs_asked is not None:
-        report.notes.append(f"jobs {options.jobs_asked} is more than this machine can use: reading with "
-                            f"{options.jobs} ({JOBS_PER_CORE} per core)")  # fmt: skip
-    with LibraryLock(out, wait=wait, on_wait=on_wait):
+    report = IndexReport(output=out, files=len(found), jobs=run.jobs, notes=notes)
+    if run.jobs_asked is not None:
+        report.notes.append(f"jobs {run.jobs_asked} is more than this machine can use: reading with "
+                            f"{run.jobs} ({JOBS_PER_CORE} per core)")  # fmt: skip
+    with LibraryLock(out, wait=asked.wait, on_wait=asked.on_wait):
         for tmp in remove_stale_temporaries(out):
             report.notes.append(f"removed {tmp.name}, a temporary file left by an earlier run that was killed")
-        quick = None if options.rebuild else load_previous_stats(out)
+        quick = None if run.rebuild else load_previous_stats(out)
         if quick is not None:  # a stat-only look first: a rerun where nothing changed reads no array
-            todo = plan(found, quick[0], options)
-            if _nothing_changed(todo, quick[0], options.settings, quick[1], options, found, report):
-                _finish_report(report, roots, found, todo, quick[0], options, labels)
+            todo = plan(found, quick[0], run)
+            if _nothing_changed(todo, quick[0], run.settings, quick[1], run, found, report):
+                _finish_report(report, roots, found, todo, quick[0], run, asked.labels)
                 report.seconds = time.perf_counter() - t0
                 return report
-        previous = load_previous(out, rebuild=options.rebuild)
-        todo = plan(found, previous, options)
-        check_removals(previous, todo.removed, roots, prune=options.prune)
+        previous = load_previous(out, rebuild=run.rebuild)
+        todo = plan(found, previous, run)
+        check_removals(previous, todo.removed, roots, prune=run.prune)
 
         total, bytes_total = len(todo.tasks), sum(t.size for t, _ in todo.tasks)
         bar, callback = (None, None)
-        if progress is True and total:
+        if asked.progress is True and total:
             bar, callback = _rich_progress()
-        elif callable(progress):
-            callback = progress
+        elif callable(asked.progress):
+            callback = asked.progress
         done = bytes_done = 0
 
         def on_done(t: _Task, r: _Result) -> None:
@@ -472,30 +366,30 @@ def index_library(
         if bar is not None:
             bar.start()
         try:
-            if dask_scheduler is not None:
+            if asked.dask_scheduler is not None:
                 from ._dask import profile_on_dask  # why: the Dask path (and its imports) only when asked
 
-                results = profile_on_dask(todo.tasks, scheduler=str(dask_scheduler), work=profile_batch,
+                results = profile_on_dask(todo.tasks, scheduler=asked.dask_scheduler, work=profile_batch,
                                           on_done=on_done)  # fmt: skip
-                report.notes.append(f"files profiled on the Dask cluster {dask_scheduler}")
+                report.notes.append(f"files profiled on the Dask cluster {asked.dask_scheduler}")
             else:
-                results = profile_batch(todo.tasks, jobs=options.jobs, on_done=on_done)
+                results = profile_batch(todo.tasks, jobs=run.jobs, on_done=on_done)
         finally:
             if bar is not None:
                 bar.stop()
         rows, skeletons = merge(todo, results, previous, report)
-        metadata = {f.path: options.metadata_of(f) for f in found}
+        metadata = {f.path: run.metadata_of(f) for f in found}
         for r in rows:  # the label CSV's other columns, as this run's labels
             r["metadata"] = metadata.get(r["path"])
-        report.notes.extend(add_rig_columns(rows, skeletons, body_map=options.body_map, unmapped=options.unmapped))
-        _report_problems(report, roots, found, rows, options, labels)
-        store(rows, skeletons, options.settings, out, part_rows)
+        report.notes.extend(add_rig_columns(rows, skeletons, body_map=run.body_map, unmapped=run.unmapped))
+        _report_problems(report, roots, found, rows, run, asked.labels)
+        store(rows, skeletons, run.settings, out, asked.part_rows)
     report.seconds = time.perf_counter() - t0
     return report
 
 
 def _report_problems(report: IndexReport, roots, found: list[FoundFile], rows: list[dict[str, Any]],
-                     options: IndexOptions, labels) -> None:  # fmt: skip
+                     options: RunOptions, labels) -> None:  # fmt: skip
     report.notes.extend(_checks.library_notes(rows))
     report.flagged = _checks.flagged_rows(rows)
     labelling = bool(options.label_map) or options.label_rx is not None or labels is not None
@@ -503,7 +397,7 @@ def _report_problems(report: IndexReport, roots, found: list[FoundFile], rows: l
 
 
 def _finish_report(report: IndexReport, roots, found: list[FoundFile], todo: IndexPlan, previous: PreviousLibrary,
-                   options: IndexOptions, labels) -> None:  # fmt: skip
+                   options: RunOptions, labels) -> None:  # fmt: skip
     """The report of a run that found nothing to change (the library is left as it is, not rewritten)."""
     rows, _ = merge(todo, [], previous, report)
     _report_problems(report, roots, found, rows, options, labels)

@@ -17,7 +17,7 @@ from ..io.fbx import split_take
 from ..motion import Skeleton
 from . import _store, _windows
 from ._index_files import _UP_FROM_OPTION, _AsfState, _failed_row, _kept_row, _same_asf, _same_options, _Task
-from ._index_options import IndexOptions
+from ._index_options import RunOptions
 from ._index_report import IndexReport
 from ._library import Library
 from ._rig import add_rig_columns
@@ -135,7 +135,7 @@ _RUN_COLUMNS = ("path", "name", "root", "format", "label", "size", "mtime_ns", "
 
 
 def _nothing_changed(todo: IndexPlan, previous: PreviousLibrary, settings: Mapping[str, Any], stored: Mapping,
-                     options: IndexOptions, found: list[FoundFile], report: IndexReport) -> bool:  # fmt: skip
+                     options: RunOptions, found: list[FoundFile], report: IndexReport) -> bool:  # fmt: skip
     """Whether the library already is the one this run would write: the same settings, no file to read,
     none gone, and every entry's stat, label, metadata and rig columns as stored (``todo.rows`` get them)."""
     if not previous.same_code or todo.tasks or todo.removed or todo.failed_now or set(todo.rows) != set(previous.rows):
@@ -173,7 +173,7 @@ class IndexPlan:
     removed: list[str] = field(default_factory=list)
 
 
-def plan(found: list[FoundFile], previous: PreviousLibrary, options: IndexOptions) -> IndexPlan:
+def plan(found: list[FoundFile], previous: PreviousLibrary, options: RunOptions) -> IndexPlan:
     """Decides, file by file, what can be kept as it is and what must be read (see the module doc)."""
     prev_rows = {} if previous.ignored else previous.rows
     out = IndexPlan(removed=sorted(set(previous.rows) - {f.path for f in found}))
