@@ -102,7 +102,7 @@ class IndexOptions:
         or wait at most this many seconds.
     on_wait : callable, optional
         Called with a message naming the holder when the run has to wait.
-    progress : bool or callable
+    progress : bool or callable, optional
         ``True``: a progress bar on standard error (rich) with files/s and MB/s. A callable gets an
         :class:`~fmdistance.library.IndexProgress` after each file read.
     body_map : path-like, optional
@@ -169,7 +169,7 @@ class IndexOptions:
     prune: bool = False
     wait: bool | float = True
     on_wait: Callable[[str], None] | None = None
-    progress: bool | Callable[[Any], None] = False
+    progress: bool | Callable[[Any], None] | None = False
     body_map: str | os.PathLike | None = None
     unmapped: str = "drop"
     dask_scheduler: str | None = None
@@ -203,8 +203,8 @@ class IndexOptions:
             raise FMDistanceError(f"wait must be True, False or seconds >= 0, got {self.wait!r}")
         if self.on_wait is not None and not callable(self.on_wait):
             raise FMDistanceError(f"on_wait must be a function of a message, or None, got {self.on_wait!r}")
-        if not (isinstance(self.progress, bool) or callable(self.progress)):
-            raise FMDistanceError(f"progress must be True, False or a function, got {self.progress!r}")
+        if not (self.progress is None or isinstance(self.progress, bool) or callable(self.progress)):
+            raise FMDistanceError(f"progress must be True, False (or None) or a function, got {self.progress!r}")
         if self.dask_scheduler is not None and not isinstance(self.dask_scheduler, str):
             raise FMDistanceError(
                 f"dask_scheduler must be an address (tcp://host:8786) or 'local', got {self.dask_scheduler!r}"
