@@ -56,3 +56,30 @@ def test_no_module_imports_names_from_the_package_root() -> None:
                 if a.name != "_core" and not (top / a.name).with_suffix(".py").exists() and not (top / a.name).is_dir():
                     bad.append(f"{rel}:{node.lineno} imports {a.name} from the package root")
     assert bad == []
+
+
+def test_every_function_level_import_says_why_it_is_late() -> None:
+    """Imports go at the top of the module, but for those that defer a heavy or optional library (or one a
+    command seldom needs): each of those says why, in a ``# lazy: ...`` comment on its line or the line above
+    (one comment above a run of imports, line after line, covers the run)."""
+    import ast
+    from pathlib import Path
+
+    import fmdistance
+
+    top = Path(fmdistance.__file__).parent
+    bad = []
+    for path in sorted(top.rglob("*.py")):
+        lines = path.read_text(encoding="utf-8").splitlines()
+        late: dict[int, ast.Import | ast.ImportFrom] = {}
+        for fn in ast.walk(ast.parse("\n".join(lines))):
+            if isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
+                late |= {n.lineno: n for n in ast.walk(fn) if isinstance(n, ast.Import | ast.ImportFrom)}
+        covered: set[int] = set()  # end lines of the imports that say why
+        for line, node in sorted(late.items()):
+            here, above = lines[line - 1], lines[line - 2] if line > 1 else ""
+            if "# lazy:" in here or above.strip().startswith("# lazy:") or line - 1 in covered:
+                covered.add(node.end_lineno or line)
+            else:
+                bad.append(f"{path.relative_to(top)}:{line}: {here.strip()}")
+    assert bad == []

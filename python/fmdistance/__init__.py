@@ -48,7 +48,7 @@ def open_library(path):
 def __getattr__(name: str):
     # pandas, pyarrow and scikit-learn load only when these are used
     if name in _LAZY:
-        import importlib
+        import importlib  # lazy: here, not a name of the package (dir(fmdistance) lists its globals)
 
         module, attr = _LAZY[name]
         return getattr(importlib.import_module(module), attr)

@@ -327,6 +327,6 @@ class EnergyProfile:
 
     def as_series(self, variant: Variant = "euler"):
         """The energies as a pandas Series indexed by channel name."""
-        import pandas as pd
+        import pandas as pd  # lazy: loads pandas, pyarrow
 
         return pd.Series(self.energies(variant), index=self.channel_names, name=variant)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import re
@@ -76,8 +77,6 @@ def print_records(rows: list[dict], columns: list[str], fmt: str, out) -> None:
         out.write("\n")
         return
     if fmt == "csv":
-        import csv
-
         w = csv.writer(out, lineterminator="\n")
         w.writerow(columns)
         w.writerows([["" if r.get(c) is None else r.get(c) for c in columns] for r in rows])

@@ -17,9 +17,10 @@ from ._energy_profile import (
     min_frames,
 )
 from .bindpose import detect_bind_pose
-from .checks import FrameFacts, check_take, rotation_mask, without_checks
+from .checks import FPS_MAX, FrameFacts, check_take, rotation_mask, without_checks
 from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
 from .io import _open
+from .io._files import MAX_VALUE
 from .motion import Motion, Skeleton
 from .rig import body_height, lateral_axis, root_chain
 
@@ -52,8 +53,6 @@ def _profile_spec(skeleton: Skeleton) -> tuple[list[bool], list[float], list[lis
 
 
 def _check_finite(m: Motion) -> None:
-    from .io._files import MAX_VALUE
-
     bad = ~np.isfinite(m.channels)
     what = "non-finite"
     if not bad.any():
@@ -293,7 +292,6 @@ def _finish(
             if time_base == "paper"
             else f"{window / fps:.3g} s of filter window at {fps:g} fps ({window} frames) and one velocity"
         )
-        from .checks import FPS_MAX
 
         hint = f"; the rate looks wrong ({fps:g} fps): give the right one (--fps)" if fps > FPS_MAX else ""
         raise TooFewFramesError(

@@ -34,8 +34,8 @@ def progress_bar(description: str, *fields: str | Callable[[Any], str], remainin
     rich.progress.Progress
         Not started: call ``start()`` / ``stop()`` or use it as a context manager.
     """
-    from rich.console import Console
-    from rich.progress import (
+    from rich.console import Console  # lazy: loads rich
+    from rich.progress import (  # lazy: loads rich
         BarColumn,
         MofNCompleteColumn,
         Progress,
@@ -44,7 +44,7 @@ def progress_bar(description: str, *fields: str | Callable[[Any], str], remainin
         TimeElapsedColumn,
         TimeRemainingColumn,
     )
-    from rich.text import Text
+    from rich.text import Text  # lazy: loads rich
 
     class _Computed(ProgressColumn):
         def __init__(self, fn: Callable[[Any], str]) -> None:
@@ -83,8 +83,8 @@ class StageProgress:
 
     def __enter__(self) -> StageProgress:
         if self.enabled:
-            from rich.console import Console
-            from rich.progress import (
+            from rich.console import Console  # lazy: loads rich
+            from rich.progress import (  # lazy: loads rich
                 BarColumn,
                 MofNCompleteColumn,
                 Progress,

@@ -5,6 +5,7 @@ for every command that reads a library (``search``, ``evaluate``, ``outliers``, 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from ._output import short_path
 from .errors import FMDistanceError
@@ -25,8 +26,6 @@ def add_library_arg(
 ) -> None:
     """``-l/--library FILE``: the same option on every command that reads a library. ``positional``: the
     library may also be the first argument (the command's old spelling)."""
-    from pathlib import Path
-
     if positional:  # either spelling; the command checks that one was given (check_library)
         # no type=: argparse would convert the SUPPRESS default to a path (check_library makes it one)
         p.add_argument("library_arg", nargs="?", metavar="LIBRARY", default=argparse.SUPPRESS,
@@ -46,7 +45,6 @@ def check_library(args: argparse.Namespace) -> None:
     given = [v for v in (getattr(args, "library_arg", None), args.library) if v is not None]
     if len(given) != 1:
         parser.error("give the library once: -l LIBRARY (or LIBRARY as the first argument)")
-    from pathlib import Path
 
     args.library = Path(given[0])
 

@@ -17,6 +17,7 @@ import json
 import sys
 from pathlib import Path
 
+from .. import profile
 from .._argtypes import EXIT_INPUT, add_format_arg, add_output_arg, add_rig_args, as_flags, rig_options
 from .._argtypes import jobs_arg as _jobs_arg
 from .._argtypes import non_negative_int as _non_negative_int
@@ -26,9 +27,24 @@ from .._outpath import output_file, output_folder
 from .._output import json_records, print_frame, short_path
 from .._progress import StageProgress
 from .._selection import FEATURE_SET_DEFAULT_HELP, add_skeleton_arg, choose
+from ..analysis import demo, reproduce
+from ..analysis._reproduce import default_outputs, locate_cmu_data
 from ..features import FEATURE_SETS, PLUS_SETS, select_entries
 from ..glitch import glitches_of
-from . import TABLE_CAPTIONS, build_report, outliers, sweep, sweep_figures
+from . import (
+    TABLE_CAPTIONS,
+    build_report,
+    channel_peaks,
+    energy_curves,
+    energy_spikes,
+    label_spikes,
+    outliers,
+    plot_energy_curves,
+    save_png,
+    sweep,
+    sweep_figures,
+    top_channels,
+)
 from ._paper import paper_caveat
 
 __all__ = ["add_parsers", "cmd_sweep", "cmd_outliers", "cmd_report", "cmd_energy"]
@@ -40,7 +56,7 @@ LIBRARY_HELP = "library file made by fmdistance index"
 
 
 def _notes(notes, fmt: str, out) -> None:
-    import sys
+    import sys  # lazy: 0 more modules at import
 
     for n in notes:
         print(f"note: {as_flags(n)}", file=out if fmt == "table" else sys.stderr)
@@ -48,7 +64,7 @@ def _notes(notes, fmt: str, out) -> None:
 
 def _say(args):
     """The rich display of what is being computed (on a terminal, unless --no-progress)."""
-    import sys
+    import sys  # lazy: 0 more modules at import
 
     return StageProgress(enabled=not getattr(args, "no_progress", False) and sys.stderr.isatty())
 
@@ -83,7 +99,7 @@ def _deduped(args, table, body_map, fmt: str, out):
     column's name, else (table, None); prints how many copies are left out."""
     if not getattr(args, "dedupe", False):
         return table, None
-    from ..duplicates import find_duplicates, with_copy_groups
+    from ..duplicates import find_duplicates, with_copy_groups  # lazy: 6 more modules at import
 
     found = find_duplicates(args.library, body_map=body_map)
     n_groups = found.groups["group"].nunique() if len(found.groups) else 0
@@ -220,7 +236,7 @@ def cmd_sweep(args, out) -> int:
 
 
 def _stderr():
-    import sys
+    import sys  # lazy: 0 more modules at import
 
     return sys.stderr
 
@@ -259,17 +275,6 @@ def cmd_report(args, out) -> int:
 
 
 def cmd_energy(args, out) -> int:
-    from .. import profile
-    from . import (
-        channel_peaks,
-        energy_curves,
-        energy_spikes,
-        label_spikes,
-        plot_energy_curves,
-        save_png,
-        top_channels,
-    )
-
     if args.output:
         output_file(args.output, "figure", "energy.png")  # before the work, not after it
     # per-frame energies with the paper's 5-frame filter (Figure 8): its spike rule reads the filter's edges
@@ -307,9 +312,6 @@ def cmd_energy(args, out) -> int:
 
 
 def cmd_reproduce(args, out) -> int:
-    from ..analysis import reproduce
-    from ..analysis._reproduce import default_outputs, locate_cmu_data
-
     data = locate_cmu_data(args.data)
     if data != args.data:
         print(f"CMU subject folders found in {data} (below {args.data}): using them", file=out)
@@ -341,11 +343,10 @@ def cmd_reproduce(args, out) -> int:
 
 def cmd_demo(args, out) -> int:
     """Generate a labelled library, index it, evaluate the paper's best feature set, search it."""
-    from ..analysis import demo
-    from ..datasets.synthetic import CLASSES
+    from ..datasets.synthetic import CLASSES  # lazy: loads email, http
 
     if args.out is not None:
-        from .._outpath import output_folder
+        from .._outpath import output_folder  # lazy: 0 more modules at import
 
         output_folder(args.out, "demo folder")
     where = args.out or "a new temporary folder"

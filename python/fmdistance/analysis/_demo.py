@@ -58,7 +58,7 @@ class DemoResult:
 
     def report(self) -> str:
         """The demo's four steps as text, with the commands to try next."""
-        from ..datasets import synthetic
+        from ..datasets import synthetic  # lazy: loads email, http
 
         classes = sorted({label for _, label in self.takes}, key=synthetic.CLASSES.index)
         per_class = len(self.takes) // max(len(classes), 1)
@@ -125,7 +125,7 @@ def demo(
     >>> len(r.takes), r.evaluations["61-LOG-cons-nqua-norm"].n, r.neighbours["label"].iloc[0]
     (24, 24, 'run')
     """
-    from ..datasets import synthetic
+    from ..datasets import synthetic  # lazy: loads email, http
     from ..errors import FMDistanceError  # lazy: loads email, http, urllib
     from ..evaluation import leave_one_out  # lazy: loads email, http, urllib
     from ..io.writers import atomic_write  # lazy: loads email, http, urllib

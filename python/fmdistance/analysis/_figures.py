@@ -38,8 +38,8 @@ _PAPER_STYLE = {"color": "#7f7f7f", "linestyle": "--"}
 
 
 def _figure(width: float, height: float) -> Figure:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # lazy: loads matplotlib, PIL
+    from matplotlib.figure import Figure  # lazy: loads matplotlib, PIL
 
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
@@ -63,8 +63,8 @@ def label_colours(labels: Sequence[str]) -> dict[str, str]:
     >>> label_colours(["walk", "run"])
     {'run': '#1f77b4', 'walk': '#ff7f0e'}
     """
-    from matplotlib import colormaps
-    from matplotlib.colors import to_hex
+    from matplotlib import colormaps  # lazy: loads matplotlib, PIL
+    from matplotlib.colors import to_hex  # lazy: loads matplotlib, PIL
 
     names = sorted({str(x) for x in labels if str(x) != UNLABELLED})
     if len(names) <= 9:
@@ -98,8 +98,8 @@ def write_png(fig: Figure, file, *, dpi: int = 120) -> None:
     matplotlib's math text, which fails on unbalanced ``$`` and would lose the
     whole figure. Text made while drawing (tick labels) is plain too.
     """
-    import matplotlib
-    from matplotlib.text import Text
+    import matplotlib  # lazy: loads matplotlib, PIL
+    from matplotlib.text import Text  # lazy: loads matplotlib, PIL
 
     with matplotlib.rc_context({"text.parse_math": False, "text.usetex": False}):
         for t in fig.findobj(Text):
@@ -350,7 +350,7 @@ def plot_map3d(maps: Mapping[str, pd.DataFrame] | pd.DataFrame, *, title: str | 
     >>> fig.axes[0].get_xlabel(), [t.get_text().strip() for t in fig.axes[0].texts][:1]
     ('e_all', ['1'])
     """
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # lazy: loads matplotlib, PIL
 
     if isinstance(maps, pd.DataFrame):
         maps = {"": maps}
@@ -400,8 +400,8 @@ def highlight_colours(n: int) -> list[str]:
     >>> len(set(cs)), "#7f7f7f" in cs
     (12, False)
     """
-    from matplotlib import colormaps
-    from matplotlib.colors import to_hex
+    from matplotlib import colormaps  # lazy: loads matplotlib, PIL
+    from matplotlib.colors import to_hex  # lazy: loads matplotlib, PIL
 
     tab10 = [to_hex(colormaps["tab10"](i)) for i in range(10) if i != 7]
     extra = [to_hex(colormaps["tab20"](i)) for i in range(1, 20, 2) if i != 15]

@@ -26,7 +26,7 @@ _PAGE_CSS = "<style>html,body{margin:0;padding:0;height:100%;overflow:hidden}</s
 
 def plotly_js_text() -> str:
     """The minified plotly.js of the installed plotly package (what :data:`PLOTLY_JS` holds)."""
-    from plotly.offline import get_plotlyjs
+    from plotly.offline import get_plotlyjs  # lazy: loads plotly, email
 
     return get_plotlyjs()
 
@@ -72,8 +72,8 @@ def map_html(
     (True, True, True, True)
     """
     include = _include(plotly_js)
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
+    import plotly.graph_objects as go  # lazy: loads plotly, email
+    from plotly.subplots import make_subplots  # lazy: loads plotly, PIL, email
 
     if isinstance(maps, pd.DataFrame):
         maps = {"": maps}

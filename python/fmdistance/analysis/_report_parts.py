@@ -320,8 +320,8 @@ def label_part(table: ProfileTable, feature_set: str, *, group_column: str | Non
     ``group_column`` when given, and copies of one take - the meta column ``copies`` - kept in one fold),
     its expected calibration error, the coverage/accuracy table and the reliability diagram
     (``reliability.png``, ``label_coverage.csv``)."""
-    from ..labeling import LabelClassifier
-    from ..labeling._figure import plot_reliability
+    from ..labeling import LabelClassifier  # lazy: loads scipy, sklearn, rich
+    from ..labeling._figure import plot_reliability  # lazy: loads scipy, sklearn, rich
 
     part = ReportPart()
     sec = part.section(f"Label suggestions: how far the confidence can be trusted ({feature_set})")

@@ -404,7 +404,7 @@ def pca_curve(
     >>> curve.columns.tolist(), curve["n_components"].tolist()
     (['n_components', 'errors', 'n', '% error'], [1, 2, 3, 4, 5])
     """
-    from sklearn.decomposition import PCA
+    from sklearn.decomposition import PCA  # lazy: loads scipy, sklearn, rich
 
     spec = parse_feature_set(feature_set)
     sub = labelled_table(table, "a PCA curve")

@@ -67,7 +67,7 @@ def paper226() -> pd.DataFrame:
     >>> len(t), t.category_code.nunique()
     (226, 12)
     """
-    import pandas as pd
+    import pandas as pd  # lazy: loads pandas, pyarrow
 
     cols = ["trial", "category_code", "category_name", "confidence", "description"]
     return pd.DataFrame([{c: r.get(c, "") for c in cols} for r in _paper226_rows()], columns=cols)
@@ -104,7 +104,7 @@ def cmu_index() -> pd.DataFrame:
     >>> sorted(ix.fps.unique().tolist())
     [60.0, 120.0]
     """
-    import pandas as pd
+    import pandas as pd  # lazy: loads pandas, pyarrow
 
     rows = [
         {"trial": r["trial"], "subject": r["subject"], "description": r["description"], "fps": float(r["fps"])}

@@ -152,7 +152,7 @@ def _lock(dest: Path):
         raise FMDistanceError(f"cannot create the lock file {show_path(path)}: {e.strerror or e}") from None
     f = os.fdopen(fd, "a+b")  # held open until the run ends
     try:
-        import fcntl
+        import fcntl  # lazy: POSIX only
     except ImportError:  # pragma: no cover - not POSIX: no lock
         return f
     try:

@@ -20,6 +20,7 @@ import urllib.request
 from collections.abc import Callable
 from pathlib import Path
 
+from .._version import __version__
 from ..errors import FMDistanceError, show_path
 from ..io.writers import atomic_write
 
@@ -33,10 +34,6 @@ MIN_RATE = 1024
 
 
 def _user_agent() -> str:
-    try:
-        from .._version import __version__
-    except ImportError:  # pragma: no cover - a partial install
-        __version__ = "unknown"
     return f"fmdistance/{__version__} (CMU mocap downloader)"
 
 

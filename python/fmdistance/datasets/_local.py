@@ -136,7 +136,7 @@ def prepare_cmu(
     >>> c.labels(), c.frame_rates()
     ({'07_01': 'Walking'}, {'07_01': 120.0})
     """
-    import pandas as pd
+    import pandas as pd  # lazy: loads pandas, pyarrow
 
     dest = Path(dest).expanduser()
     wanted = _trials_for(trials) if isinstance(trials, str | os.PathLike) else _trials_for(list(trials))

@@ -9,6 +9,10 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FMDistanceError
+from ..rig import map_rig
+from ..search import APPROXIMATE_ABOVE, MotionSearch, build_index, nearest
+from ..table import ProfileTable
+from ._frames import _other_side
 from ._report import NEAR_ZERO, DuplicateReport
 
 # ---------------------------------------------------------------- cheap stage (profiles only)
@@ -30,8 +34,6 @@ def profile_hashes(table) -> np.ndarray:
 
 def mirror_table(table):
     """The table with each entry's left and right channels swapped (the energies of its mirror image)."""
-    from ..rig import map_rig
-    from ._frames import _other_side
 
     perms: dict[str, np.ndarray] = {}
     for sig, skel in table.skeletons.items():
@@ -49,7 +51,6 @@ def mirror_table(table):
                 perm[k] = col[(other, c.kind, c.axis)]
         perms[sig] = perm
     sigs = table.meta["skeleton"].to_numpy()
-    from ..table import ProfileTable
 
     def swap(arrays):
         return [np.asarray(a)[perms[s]] if s in perms and len(a) == len(perms[s]) else a
@@ -60,8 +61,6 @@ def mirror_table(table):
 
 
 def _fit(table, feature_set: str, body_map):
-    from ..search import MotionSearch
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return MotionSearch(feature_set=feature_set, body_map=body_map).fit(table)
@@ -77,8 +76,7 @@ def candidate_pairs(table, *, feature_set: str | None = None, k: int = 10, candi
         Pairs ``a < b`` (rows of ``table``) with their feature ``distance`` and ``mirrored`` (found with
         one side swapped); the typical neighbour distance; notes.
     """
-    from ..features import default_feature_set
-    from ..search import APPROXIMATE_ABOVE, build_index, nearest
+    from ..features import default_feature_set  # lazy: 14 more modules at import
 
     search = _fit(table, feature_set or default_feature_set(table), body_map)
     X, kept = search.features_, np.asarray(search.kept_, dtype=int)

@@ -17,9 +17,10 @@ from pathlib import Path
 from .._argtypes import add_format_arg, add_rig_args, rig_options
 from .._argtypes import positive_float as _positive_float
 from .._argtypes import positive_int as _positive_int
+from .._output import print_frame, short_path
 from .._selection import add_library_arg
 from ..errors import FMDistanceError
-from ._find import DEFAULTS, KINDS
+from ._find import DEFAULTS, KINDS, find_duplicates
 
 __all__ = ["add_parsers", "cmd_duplicates"]
 
@@ -104,10 +105,9 @@ def add_parsers(sub) -> None:
 
 
 def cmd_duplicates(args, out) -> int:
-    from .._output import print_frame
-    from .._progress import StageProgress
-    from ..io.writers import atomic_write
-    from ..library import Library
+    from .._progress import StageProgress  # lazy: 1 more module at import
+    from ..io.writers import atomic_write  # lazy: 1 more module at import
+    from ..library import Library  # lazy: loads pyarrow
 
     if args.near_tolerance < args.copy_tolerance:
         raise FMDistanceError(f"--near-tolerance ({args.near_tolerance:g}) must be at least --copy-tolerance "
@@ -119,8 +119,6 @@ def cmd_duplicates(args, out) -> int:
         rep = find_duplicates_cli(lib, args, body_map, say)
     cols = ["group", "kind", "take_a", "take_b", "frame_error", "offset_s", "evidence"]
     if args.format == "table":
-        from .._output import short_path
-
         names = lib.table().meta["name"]
         unique = not names.duplicated().any()  # else the files tell the takes apart
         for side in ("a", "b"):
@@ -142,8 +140,6 @@ def cmd_duplicates(args, out) -> int:
 
 
 def find_duplicates_cli(lib, args, body_map, say):
-    from ._find import find_duplicates
-
     return find_duplicates(lib, kinds=args.kinds, feature_set=args.feature_set, k=args.k,
                            candidate_ratio=args.candidate_ratio, copy_tolerance=args.copy_tolerance,
                            near_tolerance=args.near_tolerance, trim_fraction=args.trim_fraction,

@@ -11,6 +11,8 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FMDistanceError
+from ..io import read
+from ..io.fbx import split_take
 from ._frames import WARP_S, PoseTrack, align, motion_hash, pose_track, warped_error
 from ._report import KINDS, RETIMED
 
@@ -18,9 +20,6 @@ from ._report import KINDS, RETIMED
 
 
 def _read(row: pd.Series):
-    from ..io import read
-    from ..io.fbx import split_take
-
     path = row.get("path")
     if not isinstance(path, str) or not Path(split_take(path)[0]).is_file():
         raise FMDistanceError(f"the file of {row.get('name')!r} is no longer at {path!r}: index the library again")
@@ -42,7 +41,7 @@ class _Tracks:
     """Decoded motions' pose tracks and hashes, each read once (the most recent ones kept)."""
 
     def __init__(self, meta: pd.DataFrame, body_map, keep: int = 64) -> None:
-        from ..features._bodymap import resolve_overrides, rig_overrides
+        from ..features._bodymap import resolve_overrides, rig_overrides  # lazy: 14 more modules at import
 
         self.meta, self.keep = meta, keep
         self.overrides = tuple(rig_overrides(resolve_overrides(body_map))) if body_map is not None else ()
@@ -210,7 +209,7 @@ def _window_candidates(lib, table, feature_set: str, k: int, ratio: float, trim_
                        notes) -> dict[tuple[int, int], dict]:  # fmt: skip
     """Trimmed-copy candidates: each entry's best windows in other, longer takes (subsequence search), nearer
     than ``ratio`` times the typical ``k``-th best window (one per event) of an entry."""
-    from ..subsequence import WindowSearch, windows_path
+    from ..subsequence import WindowSearch, windows_path  # lazy: loads pyarrow
 
     if lib.path is None or not os.path.exists(windows_path(lib.path)):
         notes.append("no window profiles beside the library: trimmed copies only among the nearest neighbours")

@@ -86,7 +86,7 @@ def find_duplicates(
     -------
     DuplicateReport
     """
-    from ..library import Library
+    from ..library import Library  # lazy: loads pyarrow
 
     kinds = tuple(kinds)
     bad = [x for x in kinds if x not in KINDS]
@@ -110,7 +110,7 @@ def find_duplicates(
     if len(table) < 2:
         raise FMDistanceError(f"{lib.path}: {len(table)} entries; duplicates need at least 2")
 
-    from ..features import default_feature_set
+    from ..features import default_feature_set  # lazy: 14 more modules at import
 
     feature_set = feature_set or default_feature_set(table)
     say("candidates: identical profiles", 0, None)

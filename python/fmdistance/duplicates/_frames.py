@@ -24,7 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import FMDistanceError
+from ..kinematics import forward_kinematics
 from ..motion import Motion
+from ..rig import map_rig
 
 __all__ = ["RATE", "KEY_JOINTS", "PoseTrack", "pose_track", "align", "Alignment", "motion_hash", "warped_error"]
 
@@ -110,8 +112,6 @@ def pose_track(motion: Motion, *, up_axis: str | None = None, overrides=()) -> P
     FMDistanceError
         When the rig map places fewer than 4 key joints (not a body that can be compared).
     """
-    from ..kinematics import forward_kinematics
-    from ..rig import map_rig
 
     up = (up_axis or motion.up_axis or "y").lower()
     rig = map_rig(motion.skeleton, tuple(overrides or ()))

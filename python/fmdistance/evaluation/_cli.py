@@ -12,13 +12,16 @@ from .._argtypes import positive_int as _positive_int
 from .._argtypes import print_notes as _print_notes
 from .._argtypes import rerank_arg as _rerank_arg
 from .._output import json_records
-from .._selection import FEATURE_SET_DEFAULT_HELP, SKELETON_HELP
+from .._selection import FEATURE_SET_DEFAULT_HELP, SKELETON_HELP, choose
+from ..evaluation import leave_one_out, query_ms
+from ..evaluation._dtw import dtw_leave_one_out, parse_rerank, rerank_leave_one_out
+from ..table import UNLABELLED, has_label
 
 __all__ = ["add_parsers", "cmd_evaluate"]
 
 
 def _open_table(path):
-    from ..library import Library
+    from ..library import Library  # lazy: loads pyarrow
 
     lib = Library.open(path)
     return lib, lib.table()
@@ -26,8 +29,6 @@ def _open_table(path):
 
 def _unlabelled_note(table, what: str, out) -> int:
     """Says how many unlabelled entries ``what`` leaves out; returns that number."""
-    from ..table import UNLABELLED
-
     n = len(table) - table.n_labelled
     if n:
         print(f"note: {n} of {len(table)} entries are {UNLABELLED} and left out of {what}", file=out)
@@ -38,7 +39,6 @@ def _grouped_lines(table, r, column: str) -> tuple[str, dict]:
     """With ``--exclude-same``: the plain leave-one-out accuracy of the same set, and the accuracy on the queries
     whose label another ``column`` group also has (the others cannot be right)."""
 
-    from ..table import has_label
 
     meta = table.meta[has_label(table.meta["label"])]
     groups = dict(zip(meta["name"].astype(str), meta[column].astype(str), strict=False))
@@ -56,9 +56,7 @@ def _grouped_lines(table, r, column: str) -> tuple[str, dict]:
 
 
 def cmd_evaluate(args, out) -> int:
-    from .._selection import choose
-    from ..evaluation import leave_one_out
-    from ..features import select_entries
+    from ..features import select_entries  # lazy: 13 more modules at import
 
     lib, table = _open_table(args.library)
     body_map, unmapped = rig_options(args, lib.settings)
@@ -69,7 +67,7 @@ def cmd_evaluate(args, out) -> int:
     left_out = len(compared) - compared.n_labelled
     copies = None
     if getattr(args, "dedupe", False):  # fmdistance duplicates' groups: a query's copies are no neighbours
-        from ..duplicates import find_duplicates, with_copy_groups
+        from ..duplicates import find_duplicates, with_copy_groups  # lazy: 6 more modules at import
 
         found = find_duplicates(lib, body_map=body_map)
         table, copies = with_copy_groups(table, found), "copy_group"
@@ -82,9 +80,6 @@ def cmd_evaluate(args, out) -> int:
     )  # fmt: skip
     baseline, ms = None, None
     if args.baseline:
-        from ..evaluation import query_ms
-        from ..evaluation._dtw import dtw_leave_one_out
-
         ms = query_ms(table, args.feature_set, metric=args.metric, body_map=body_map, unmapped=unmapped)
         baseline = dtw_leave_one_out(table, exclude_same=args.exclude_same, groups=args.group_by, copies=copies)
     grouped, grouped_data, plain = None, {}, None
@@ -95,8 +90,6 @@ def cmd_evaluate(args, out) -> int:
         grouped_data["plain_loo_accuracy"] = plain.accuracy
     reranked = None
     if getattr(args, "rerank", None):
-        from ..evaluation._dtw import parse_rerank, rerank_leave_one_out
-
         reranked = rerank_leave_one_out(
             table, args.feature_set, shortlist=parse_rerank(args.rerank), exclude_same=args.exclude_same,
             groups=args.group_by, body_map=body_map, unmapped=unmapped, copies=copies,

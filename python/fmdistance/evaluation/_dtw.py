@@ -161,7 +161,7 @@ def _read_all(table: ProfileTable) -> list[np.ndarray]:
 def dtw_distance_matrix(series: list[np.ndarray]) -> np.ndarray:
     """All pairwise multivariate DTW distances (dtaidistance, C, parallel)."""
     try:
-        from dtaidistance import dtw_ndim
+        from dtaidistance import dtw_ndim  # lazy: optional (fmdistance[dtw])
     except ImportError:
         raise FMDistanceError(
             "the DTW baseline needs dtaidistance: pip install 'fmdistance[dtw]' (or pip install dtaidistance)"
@@ -251,7 +251,7 @@ def dtw_to(query: np.ndarray, candidates: list[np.ndarray], *, normalise: bool =
     inner distance, no window), channels z-normalised over the query and the candidates together when
     ``normalise`` (the re-rank's rule: only the series compared are read)."""
     try:
-        from dtaidistance import dtw_ndim
+        from dtaidistance import dtw_ndim  # lazy: optional (fmdistance[dtw])
     except ImportError:
         raise FMDistanceError(
             "the DTW re-rank needs dtaidistance: pip install 'fmdistance[dtw]' (or pip install dtaidistance)"

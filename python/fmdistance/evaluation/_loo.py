@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -238,7 +239,7 @@ def learned_neighbours(X: np.ndarray, y: np.ndarray, proto: Protocol) -> tuple[n
     are queried in that space against every entry the protocol allows. The shrinkage is chosen by
     cross-validation inside each fit (:func:`fmdistance.features.fit_lda`, by the protocol's groups where it
     has them): nested, so the held-out entries never choose it."""
-    from ..features import _metric
+    from ..features import _metric  # lazy: 13 more modules at import
 
     n = len(X)
     idx = np.full(n, -1, dtype=np.int64)
@@ -269,8 +270,6 @@ def query_ms(
     :class:`~fmdistance.search.MotionSearch` (``metric`` included) takes a stored profile, computes its
     features and finds its nearest entries, for up to ``n_queries`` entries (their profiles were made
     at index time, as a search's are). What ``evaluate`` prints beside the DTW baseline's time."""
-    import time
-
     from ..search import MotionSearch  # lazy: 11 more modules at import
 
     sub = labelled_table(table)

@@ -40,6 +40,8 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Literal
 
+import pandas as pd
+
 from ..motion import Joint, Skeleton
 from ..rig import CMU_JOINTS, CMU_ROTATING_JOINTS, JointOverride, RigMap, canonical_class, map_rig, tree_order
 from ..rig._mapfile import MappingFileError, MappingRow, mapping_row, read_mapping_file
@@ -143,8 +145,6 @@ class BodyMap:
 
     def to_frame(self):
         """A pandas DataFrame, one row per joint (unplaced ones with empty classes and their reason)."""
-        import pandas as pd
-
         rows = [
             {
                 "joint": p.joint,

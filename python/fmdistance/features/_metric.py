@@ -197,7 +197,7 @@ def _fold_scores(zt: np.ndarray, yt: np.ndarray, zq: np.ndarray, yq: np.ndarray,
 def _fit_fixed(z: np.ndarray, y: np.ndarray, shrinkage) -> LinearMetric:
     """Shrinkage LDA with one shrinkage ("auto": Ledoit-Wolf, falling back to more where it leaves the scatter
     singular)."""
-    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+    from sklearn.discriminant_analysis import LinearDiscriminantAnalysis  # lazy: loads scipy, sklearn, rich
 
     classes = tuple(sorted(set(y.tolist())))
     if len(classes) < 2:

@@ -38,7 +38,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..motion import Skeleton
+from ..rig import canonical_class, root_chain
+from ._bodymap import _cached
+from ._move import CAD_NAMES, move_blocks, move_plan, part_of
 from ._names import FeatureSetError, FeatureSpec
+from ._pose import CT_NAMES, PM_NAMES, pose_blocks, pose_plan
 from ._spread import constant_below, normalisation
 
 __all__ = ["BLOCKS", "ROOT_NAMES", "plan", "columns", "features", "scaling", "blocks_of"]
@@ -63,8 +67,6 @@ ROOT_NAMES: tuple[str, ...] = (
 def _pose_fields(skeleton: Skeleton, spec: FeatureSpec | None, move=None) -> dict:
     """A pose or move set's plan fields: its mean-pose skeleton (:func:`fmdistance.features._pose.pose_plan`);
     a move set: and ``move()``, its :class:`~fmdistance.features._move.MovePlan`."""
-    from ._pose import pose_plan
-
     pose_set = spec is not None and spec.family in ("pose", "move")
     fields = {"pose": pose_plan(skeleton) if pose_set else None, "pose_set": pose_set}
     if spec is not None and spec.family == "move":
@@ -73,16 +75,11 @@ def _pose_fields(skeleton: Skeleton, spec: FeatureSpec | None, move=None) -> dic
 
 
 def _placed_part(bm, joint: str) -> str | None:
-    from ._move import part_of
-
     p = bm.placements.get(joint)
     return None if p is None else part_of(p.upper_lower, p.limb_trunk, p.side)
 
 
 def _canonical_part(canonical: str) -> str | None:
-    from ..rig import canonical_class
-    from ._move import part_of
-
     try:
         return part_of(*canonical_class(canonical))
     except KeyError:
@@ -93,8 +90,6 @@ def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, spec: FeatureSpec 
     """The plan of a plus set on one rig: the non-root rotation channels and joints (a pose set: and its
     mean-pose skeleton, :func:`fmdistance.features._pose.pose_plan`; a move set: the body part of each
     joint, from the body map with ``overrides``)."""
-    from ..rig import root_chain
-    from ._move import move_plan
 
     chain = set(root_chain(skeleton).names)
     chans = skeleton.channels
@@ -103,8 +98,6 @@ def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, spec: FeatureSpec 
     keep = [k for k, name in enumerate(rotating) if name not in chain]
 
     def move():
-        from ._bodymap import _cached
-
         bm = _cached(skeleton, tuple(overrides))
         rows = [_placed_part(bm, chans[i].joint) for i in cols]
         return move_plan(rows, [_placed_part(bm, rotating[k]) for k in keep])
@@ -127,8 +120,6 @@ def plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, spec: FeatureSpec 
 
 def canonical_joints(skeleton: Skeleton, bm) -> set[str]:
     """The canonical joints below the body root that joints of this rig with rotation channels play."""
-    from ..rig import root_chain
-
     chain = set(root_chain(skeleton).names)
     rotating = [j.name for j in skeleton.joints if j.rotation_order and j.name not in chain]
     return {p.canonical for j in rotating if (p := bm.placements.get(j)) is not None and p.canonical}
@@ -140,8 +131,6 @@ def canonical_plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, bm, cano
     rig has (``canonical``, CMU order), through the body map. E holds one energy per canonical joint
     (the sum of the rotation channels of the rig's joints that play it: twist bones add to their
     limb); RPOS the mean rotation of the first joint (nearest the root) that plays it."""
-    from ..rig import root_chain
-    from ._move import move_plan
 
     chain = set(root_chain(skeleton).names)
     chans = skeleton.channels
@@ -184,8 +173,6 @@ def canonical_plan(skeleton: Skeleton, rot_cols: np.ndarray, plan_type, bm, cano
 def columns(p) -> list[str]:
     """``E/<channel>`` (``E/<canonical joint>`` across rigs), ``RPOS/<joint>.R<row><col>``, ``ROOT/<name>``
     (a pose set: and ``PM/<name>``, ``CT/<name>``; a move set: and ``ROM/<joint>``, ``CAD/<part>``)."""
-    from ._move import CAD_NAMES
-    from ._pose import CT_NAMES, PM_NAMES
 
     e = [f"E/{c}" for c in (p.joint_names if p.joint_matrix is not None else p.rot_names)]
     r = [f"RPOS/{j}.R{a}{b}" for j in p.rpos_names for a in range(3) for b in range(3)]
@@ -244,12 +231,8 @@ def features(
             )
         root = root_block(heading, spec.log)
     if p.pose_set:
-        from ._pose import pose_blocks
-
         pm, ct = pose_blocks(p.pose, mean_rotation)
         if p.move is not None:
-            from ._move import move_blocks
-
             rom, cad = move_blocks(p.move, raw, rot.reshape(n, -1, 3, 3), spec.log)
             return np.hstack([e, rot, root, pm, ct, rom, cad])
         return np.hstack([e, rot, root, pm, ct])

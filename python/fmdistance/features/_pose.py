@@ -36,7 +36,9 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..kinematics import _axis_frame, _tree_order
 from ..motion import Skeleton
+from ..rig import map_rig, root_chain
 
 __all__ = ["EFFECTORS", "CONTACTS", "PM_NAMES", "CT_NAMES", "PosePlan", "pose_plan", "mean_pose_positions",
            "pose_blocks", "nearest_rotation"]  # fmt: skip
@@ -115,8 +117,6 @@ def nearest_rotation(m: np.ndarray) -> np.ndarray:
 @lru_cache(maxsize=256)
 def pose_plan(skeleton: Skeleton) -> PosePlan | None:
     """The :class:`PosePlan` of a rig, or None where an end effector cannot be found (module documentation)."""
-    from ..kinematics import _axis_frame, _tree_order
-    from ..rig import map_rig, root_chain
 
     joints = skeleton.joints
     names = [j.name for j in joints]

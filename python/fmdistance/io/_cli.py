@@ -15,7 +15,9 @@ from .._argtypes import reader_args as _reader_args
 from .._argtypes import time_base_arg as _time_base_arg
 from ..checks import KINDS as _FLAG_KINDS
 from ..checks import kind_of as _kind_of
+from ..errors import TooFewFramesError
 from ..profile import EnergyProfile, profile
+from ..rig import rest_pose, root_chain
 from . import read
 
 __all__ = ["add_parsers", "cmd_info", "cmd_profile", "profile_table"]
@@ -110,11 +112,11 @@ def cmd_profile(args, out) -> int:
 def cmd_info(args, out) -> int:
     for path in args.files:
         if Path(path).suffix == ".fmd":  # a library: its entries and how many copies it holds
-            from ..library import Library
+            from ..library import Library  # lazy: loads pyarrow
 
             lib = Library.open(path)
             print(f"{path}: fmdistance library, {len(lib)} entries ({len(lib.ok)} read)", file=out)
-            from ..library._cli import print_copies
+            from ..library._cli import print_copies  # lazy: loads pyarrow
 
             print_copies(path, out)
             continue
@@ -182,8 +184,6 @@ def _metadata_text(meta: dict) -> str:
 
 def _info_profile(m, args) -> EnergyProfile | None:
     """The take's profile for ``info`` (bind pose, body root), or None where it has too few frames."""
-    from ..errors import TooFewFramesError
-
     try:
         return profile(
             m, keep_leading_frames=args.keep_leading_frames or args.skip_frames is not None, time_base=args.time_base
@@ -196,7 +196,6 @@ def _print_root(p: EnergyProfile | None, out) -> None:
     """Which joint carries the body, why, and the leading frames left out."""
     if p is None:
         return
-    from ..rig import root_chain
 
     print(f"  body root: {root_chain(p.skeleton).describe()}", file=out)
     print(f"  time base: {p.describe_time_base()}", file=out)
@@ -212,9 +211,8 @@ def _print_root(p: EnergyProfile | None, out) -> None:
 
 def _print_rig(skeleton, body_map, out) -> None:
     """The rig layer's joint map of a skeleton, joint by joint, and whether it is humanoid."""
-    from ..features import body_map as _body_map
-    from ..features import joint_weights
-    from ..rig import rest_pose
+    from ..features import body_map as _body_map  # lazy: loads pandas, pyarrow
+    from ..features import joint_weights  # lazy: loads pandas, pyarrow
 
     bm = _body_map(skeleton, body_map)
     rig = bm.rig

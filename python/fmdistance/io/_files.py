@@ -65,7 +65,7 @@ def open_regular(path: str | os.PathLike) -> BinaryIO:
         if reason is not None:
             raise NotRegularFileError(reason, path=path)
         with contextlib.suppress(ImportError, OSError):
-            import fcntl
+            import fcntl  # lazy: POSIX only
 
             fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) & ~os.O_NONBLOCK)
         return os.fdopen(fd, "rb")

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import MotionFileError, ParseError, UnsupportedFormatError
 from . import _limits, _open
+from ._files import read_regular
 
 #: Largest ``data:`` URI decoded (bytes of base64 text).
 MAX_DATA_URI_BYTES = 256 << 20
@@ -134,8 +135,6 @@ def _external(uri: str, doc: _Doc, i: int) -> bytes:
     if not target.is_relative_to(folder):
         raise doc.fail(f"buffer {i} refers to {uri!r}, outside the glTF's folder: refused (no path traversal)")
     try:
-        from ._files import read_regular
-
         return read_regular(target, min(MAX_FILE_BYTES, _limits.max_array_bytes()))
     except MotionFileError as e:
         raise doc.fail(f"buffer {i} ({uri!r}): {e.message if hasattr(e, 'message') else e}") from None

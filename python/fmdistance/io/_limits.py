@@ -22,6 +22,7 @@ from typing import IO
 
 import numpy as np
 
+from .. import _core
 from ..errors import TooLargeError
 
 __all__ = [
@@ -47,12 +48,7 @@ _limit = _from_env()
 
 
 def _sync_core() -> None:
-    try:
-        from .. import _core
-
-        setter = getattr(_core, "max_frame_bytes", None)
-    except ImportError:  # pragma: no cover - the core is always built
-        return
+    setter = getattr(_core, "max_frame_bytes", None)
     if setter is not None:
         setter(_limit)
 

@@ -54,7 +54,7 @@ def _rate(scene, ufbx) -> tuple[float, str]:
 
 
 def work(opts: dict, data: bytes) -> tuple[dict, dict]:
-    import ufbx
+    import ufbx  # lazy: optional (fmdistance[fbx])
 
     try:
         scene = ufbx.load_memory(
@@ -203,7 +203,7 @@ def main() -> None:
     limit = int(opts.get("max_memory") or 0)
     if limit:
         try:
-            import resource
+            import resource  # lazy: POSIX only
 
             _soft, hard = resource.getrlimit(resource.RLIMIT_AS)  # a caller's own cap (web uploads) stays
             cap = limit if hard == resource.RLIM_INFINITY else min(limit, hard)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -226,7 +227,6 @@ def parse_asf(data: bytes | str, *, path=None) -> AsfSkeleton:
         raise FormatSyntaxError("no ':bonedata' section", path=path)
     unknown = sorted({k for b in bones for k in b.unknown})
     if unknown:  # once per file, not per bone
-        import warnings
 
         first = min(b.line for b in bones if b.unknown)
         warnings.warn(

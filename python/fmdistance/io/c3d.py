@@ -54,6 +54,7 @@ _UNLABELLED = re.compile(r"^(\*\d*)?$")
 def have_ezc3d() -> bool:
     """Whether the optional ``ezc3d`` package is installed."""
     try:
+        # lazy: optional (fmdistance[c3d])
         import ezc3d  # noqa: F401
     except ImportError:
         return False
@@ -62,7 +63,7 @@ def have_ezc3d() -> bool:
 
 def _ezc3d():
     try:
-        import ezc3d
+        import ezc3d  # lazy: optional (fmdistance[c3d])
     except ImportError:
         raise OptionalDependencyError(
             "reading C3D files needs the optional package ezc3d: pip install 'fmdistance[c3d]' (or pip install ezc3d)"
@@ -197,7 +198,7 @@ def _context():
     """A multiprocessing context whose children start fast (forkserver with ezc3d preloaded)."""
     global _CONTEXT
     if _CONTEXT is None:
-        import multiprocessing as mp
+        import multiprocessing as mp  # lazy: loads multiprocessing
 
         if "forkserver" in mp.get_all_start_methods():
             _CONTEXT = mp.get_context("forkserver")

@@ -106,7 +106,7 @@ def is_fbx(head: bytes) -> bool:
 
 def _ufbx():
     try:
-        import ufbx
+        import ufbx  # lazy: optional (fmdistance[fbx])
     except ImportError:
         raise OptionalDependencyError(
             "reading .fbx files needs the ufbx package: pip install 'fmdistance[fbx]'"

@@ -61,7 +61,7 @@ from ._gltf_doc import (  # noqa: F401
     _load,
 )
 from ._rate import MAX_FPS, MIN_FPS, check_fps, fps_from_frame_time
-from ._world import motion_from_world
+from ._world import matrix_to_quaternion, motion_from_world, orthonormal
 from .fbx import split_take
 
 __all__ = ["read_gltf", "gltf_takes", "is_gltf", "EULER_ORDER", "MAX_DATA_URI_BYTES", "MAX_FILE_BYTES"]
@@ -171,7 +171,6 @@ def _trs(node: dict, doc: _Doc, i: int) -> tuple[np.ndarray, np.ndarray, np.ndar
         r = m[:3, :3] / np.where(s > 0, s, 1.0)
         if np.linalg.det(r) < 0:
             s[0], r[:, 0] = -s[0], -r[:, 0]
-        from ._world import matrix_to_quaternion
 
         w, x, y, z = matrix_to_quaternion(r)
         return m[:3, 3].copy(), np.array([x, y, z, w]), s
@@ -418,7 +417,6 @@ def read_gltf(
         pa = parent[i]
         world_m[i] = m if pa is None else world_m[pa] @ m
         rest_m[i] = r if pa is None else rest_m[pa] @ r
-    from ._world import orthonormal
 
     w = np.stack([world_m[j] for j in joints], axis=1)
     rw = np.stack([bind.get(j, rest_m[j]) for j in joints], axis=0)

@@ -51,6 +51,7 @@ from sklearn.model_selection import GroupKFold, StratifiedKFold
 from sklearn.utils.validation import check_is_fitted
 
 from ..errors import FMDistanceError
+from ..evaluation import group_codes
 from ..search import nearest
 from ..table import ProfileTable, has_label
 from ._calibration import coverage_table, expected_calibration_error
@@ -279,7 +280,7 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
 
     # ------------------------------------------------------------------------------------------------------------
     def _transformer(self):
-        from ..features import FMDistance
+        from ..features import FMDistance  # lazy: 14 more modules at import
 
         return FMDistance(feature_set=self.feature_set, metric=self.metric)
 
@@ -310,7 +311,6 @@ class LabelClassifier(ClassifierMixin, BaseEstimator):
             groups = X.meta[self.group_column].to_numpy()
         if groups is None:
             return None
-        from ..evaluation import group_codes
 
         g = np.asarray(list(groups), dtype=object)
         if g.shape[0] != len(keep):

@@ -6,11 +6,17 @@
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 from pathlib import Path
 
 from .._argtypes import add_format_arg, add_output_arg, positive_int
-from .._selection import FEATURE_SET_DEFAULT_HELP, add_library_arg, add_skeleton_arg
+from .._output import json_records, print_frame
+from .._selection import FEATURE_SET_DEFAULT_HELP, add_library_arg, add_skeleton_arg, choose
 from ._classifier import DEFAULT_THRESHOLD
+from ._figure import save_reliability_png
+from ._labels_file import apply_labels
+from ._suggest import next_to_label, suggest_labels
 
 __all__ = ["add_parsers", "cmd_label"]
 
@@ -62,17 +68,9 @@ def add_parsers(sub) -> None:
 
 
 def cmd_label(args, out) -> int:
-    import json
-    import sys
-
-    from .._outpath import output_file
-    from .._output import json_records, print_frame
-    from .._selection import choose
-    from ..io.writers import atomic_write
-    from ..library import Library
-    from ._figure import save_reliability_png
-    from ._labels_file import apply_labels
-    from ._suggest import next_to_label, suggest_labels
+    from .._outpath import output_file  # lazy: 1 more module at import
+    from ..io.writers import atomic_write  # lazy: 1 more module at import
+    from ..library import Library  # lazy: loads pyarrow
 
     if args.out is not None:
         output_file(args.out, "suggestions file", "suggestions.csv")

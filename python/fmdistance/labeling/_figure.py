@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
 
 import numpy as np
 
+from ..io.writers import atomic_write
 from ._calibration import expected_calibration_error, reliability_bins
 
 __all__ = ["plot_reliability", "reliability_png", "save_reliability_png"]
@@ -20,8 +22,8 @@ def plot_reliability(confidence, correct, *, n_bins: int = 10, title: str | None
     >>> fig.axes[0].get_xlabel()
     'confidence'
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # lazy: loads matplotlib, PIL
+    from matplotlib.figure import Figure  # lazy: loads matplotlib, PIL
 
     bins = reliability_bins(confidence, correct, n_bins=n_bins)
     ece = expected_calibration_error(confidence, correct, n_bins=n_bins)
@@ -49,8 +51,6 @@ def plot_reliability(confidence, correct, *, n_bins: int = 10, title: str | None
 
 def reliability_png(confidence, correct, *, title: str | None = None, dpi: int = 120) -> bytes:
     """:func:`plot_reliability` as PNG bytes (no take names or labels are drawn: no math text to parse)."""
-    import io
-
     buf = io.BytesIO()
     plot_reliability(confidence, correct, title=title).savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
@@ -58,8 +58,6 @@ def reliability_png(confidence, correct, *, title: str | None = None, dpi: int =
 
 def save_reliability_png(confidence, correct, path: str | os.PathLike, *, title: str | None = None) -> Path:
     """:func:`plot_reliability` written as a PNG, atomically."""
-    from ..io.writers import atomic_write
-
     data = reliability_png(confidence, correct, title=title)
     with atomic_write(path, "wb") as f:
         f.write(data)

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FMDistanceError
+from ..io.writers import atomic_write
 from ..table import ProfileTable
 
 __all__ = ["apply_labels", "save_labels", "backup_path"]
@@ -48,7 +49,7 @@ def apply_labels(
     An entry is matched by its name, its file's name or stem, or its path; an entry the CSV does not
     label is unlabelled (whatever label the library stored).
     """
-    from ..library._options import read_label_metadata, read_labels
+    from ..library._options import read_label_metadata, read_labels  # lazy: loads pyarrow
 
     lab = read_labels(labels_csv, key_column=key_column, label_column=label_column)
     meta = read_label_metadata(labels_csv, key_column=key_column, label_column=label_column)
@@ -121,8 +122,7 @@ def save_labels(
     >>> backup_path(p).read_text().splitlines()[1]
     '01_01,walk,01'
     """
-    from ..io.writers import atomic_write
-    from ..library import LibraryLock
+    from ..library import LibraryLock  # lazy: loads pyarrow
 
     p = Path(path)
     bad = [k for k, v in accepted.items() if not str(k).strip() or not str(v).strip() or "\n" in str(v)]

@@ -10,6 +10,7 @@ import pandas as pd
 from ..errors import FMDistanceError
 from ..search import nearest, pairwise_sq_distances
 from ..table import ProfileTable, has_label
+from ._calibration import COVERAGE_LEVELS
 from ._classifier import DEFAULT_THRESHOLD, UNKNOWN, LabelClassifier
 
 __all__ = ["LabelResult", "suggest_labels", "next_to_label", "SUGGESTION_COLUMNS"]
@@ -52,8 +53,6 @@ class LabelResult:
 
     def coverage(self) -> pd.DataFrame:
         """Coverage/accuracy table of the labelled takes' out-of-fold confidences (the threshold included)."""
-        from ._calibration import COVERAGE_LEVELS
-
         levels = sorted({*COVERAGE_LEVELS, float(self.threshold)})
         return self.classifier.coverage(levels)
 

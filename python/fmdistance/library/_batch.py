@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import os
+import time
 import warnings
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -285,8 +286,6 @@ def run_batches(
 
 def bench_pass(paths: list[str], *, threads: int = 1) -> float:
     """Seconds of the core's batch pass alone (hash, parse, profile, frames kept) over ``paths``."""
-    import time
-
     items = [(os.fspath(p), "bvh", None, 0, -1) for p in paths if str(p).lower().endswith(".bvh")]
     specs = _Specs("y")
     amc = []

@@ -15,6 +15,8 @@ from .._argtypes import time_base_arg as _time_base_arg
 from .._output import short_path
 from ..errors import FMDistanceError
 from ..io import _formats
+from ..library import Library, index_library
+from ..subsequence._cli import add_window_options, window_options
 from ._index_options import IndexOptions
 
 __all__ = ["COPY_SEARCH_MAX", "add_parsers", "cmd_index", "index_options", "print_copies", "print_index_warnings"]
@@ -30,8 +32,6 @@ def print_index_warnings(report, out, *, examples: int = 3) -> None:
 
 def index_options(args) -> IndexOptions:
     """The :class:`~fmdistance.library.IndexOptions` of ``fmdistance index``, made once from its flags."""
-    from ..subsequence._cli import window_options
-
     return IndexOptions(
         jobs=args.jobs,
         labels=args.labels,
@@ -61,8 +61,6 @@ def index_options(args) -> IndexOptions:
 
 
 def cmd_index(args, out) -> int:
-    from ..library import index_library
-
     report = index_library(args.dirs, args.output, options=index_options(args))
     print(report.summary(), file=out)
     print_index_warnings(report, out)
@@ -82,8 +80,7 @@ COPY_SEARCH_MAX = 20_000
 def print_copies(library, out) -> None:
     """How many copies a library holds, the cheap count (stored profiles: identical ones, and neighbours at
     a near-zero distance); ``fmdistance duplicates`` finds and confirms every kind."""
-    from ..duplicates import count_copies
-    from ..library import Library
+    from ..duplicates import count_copies  # lazy: loads pandas, pyarrow
 
     try:
         with warnings.catch_warnings():
@@ -142,7 +139,5 @@ def add_parsers(sub) -> None:
                    help="write the library as a folder of Parquet parts of N entries and a manifest (for very "
                    "large libraries; every command reads it)")
     add_rig_args(p)
-    from ..subsequence._cli import add_window_options  # --window-hop, --windows
-
-    add_window_options(p)
+    add_window_options(p)  # --window-hop, --windows
     p.set_defaults(func=cmd_index)

@@ -13,9 +13,11 @@ its tasks again elsewhere, and each chunk's answer is taken once.
 from __future__ import annotations
 
 import os
+import socket
 import uuid
 from collections.abc import Callable
 from typing import Any
+from urllib.parse import urlsplit
 
 from ..errors import FMDistanceError
 
@@ -45,7 +47,7 @@ def _chunks(tasks: list, max_files: int, max_bytes: int) -> list[list]:
 
 def _worker_threads() -> int:
     try:
-        from distributed import get_worker
+        from distributed import get_worker  # lazy: optional (fmdistance[dask])
 
         return max(int(get_worker().state.nthreads), 1)
     except Exception:  # noqa: BLE001 - outside a worker, or another distributed version
@@ -65,7 +67,7 @@ def run_chunk(chunk: list, work: Callable[..., Any], jobs: int | None = None) ->
 
 def _client(scheduler: str, n_workers: int | None):
     try:
-        from distributed import Client, LocalCluster
+        from distributed import Client, LocalCluster  # lazy: optional (fmdistance[dask])
     except ImportError:
         raise FMDistanceError(
             "dask_scheduler= needs Dask: pip install 'fmdistance[dask]' (dask[distributed])"
@@ -86,8 +88,6 @@ def _client(scheduler: str, n_workers: int | None):
 def _refused(scheduler: str) -> None:
     """Fails at once for a ``tcp://host:port`` where nothing listens (the client would retry for its
     whole timeout); other addresses, and hosts that do not answer, are left to the client."""
-    import socket
-    from urllib.parse import urlsplit
 
     try:
         u = urlsplit(scheduler)
@@ -129,7 +129,7 @@ def profile_on_dask(
     if not tasks:
         return []
     client, cluster = _client(scheduler, n_workers)
-    from distributed import as_completed
+    from distributed import as_completed  # lazy: optional (fmdistance[dask])
 
     results = []
     run = uuid.uuid4().hex[:12]

@@ -43,6 +43,7 @@ from .. import checks as _checks
 from ..io.writers import remove_stale_temporaries
 from ..motion import Skeleton
 from . import _batch, _windows
+from ._dask import profile_on_dask
 from ._index_files import (  # noqa: F401
     _HASH_CHUNK,
     _OWN_RATE,
@@ -367,8 +368,6 @@ def index_library(
             bar.start()
         try:
             if asked.dask_scheduler is not None:
-                from ._dask import profile_on_dask  # why: the Dask path (and its imports) only when asked
-
                 results = profile_on_dask(todo.tasks, scheduler=asked.dask_scheduler, work=profile_batch,
                                           on_done=on_done)  # fmt: skip
                 report.notes.append(f"files profiled on the Dask cluster {asked.dask_scheduler}")

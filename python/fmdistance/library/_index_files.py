@@ -294,7 +294,7 @@ def _indexed_row(t: _Task, label: str | None, p, sha: str, glitch: dict[str, Any
     """
     row = _base_row(t, label) | profile_row(p, "") | {"sha256": sha} | _windows.row_windows(p, t.want.window_hop)
     if glitch is None:
-        from ..glitch import glitch_columns  # (pandas: loaded when a file is profiled, not for a rerun)
+        from ..glitch import glitch_columns  # lazy: loads pandas, when a file is profiled, not for a rerun
 
         glitch = glitch_columns(t.found.path, p, asf=t.asf.path if t.asf is not None else None, format=t.found.format)
     row |= glitch

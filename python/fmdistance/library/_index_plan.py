@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import pyarrow.parquet as pq
+
 from .._version import __version__
 from ..errors import FMDistanceError
 from ..io.amc import find_asf
@@ -115,8 +117,6 @@ def load_previous_stats(out: Path) -> tuple[PreviousLibrary, dict[str, Any]] | N
 
 def _stored_window_hops(out: Path, base: Path) -> dict[str, tuple[str | None, float]]:
     """path -> (sha256, hop seconds) of the entries that have window blocks (three small columns read)."""
-    import pyarrow.parquet as pq
-
     target = _windows.windows_path(out)
     if not target.exists():
         return {}

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import checks as _checks
+from .._progress import progress_bar
 from ..motion import Note
 
 
@@ -112,8 +113,6 @@ class IndexReport:
 
 
 def _rich_progress() -> tuple[Any, Callable[[IndexProgress], None]]:
-    from .._progress import progress_bar
-
     def rate(task) -> str:
         elapsed = task.elapsed or 0.0
         if elapsed <= 0:

@@ -224,7 +224,7 @@ class Library:
     def entries(self) -> pd.DataFrame:
         """One row per file, failed ones included, without the energy arrays."""
         if self._entries is None:
-            import pandas as pd
+            import pandas as pd  # lazy: loads pandas, pyarrow
 
             data = {c: [r[c] for r in self._rows] for c in ENTRY_COLUMNS}
             df = pd.DataFrame(data, columns=ENTRY_COLUMNS)
@@ -321,7 +321,7 @@ class Library:
 
     def groups(self) -> pd.DataFrame:
         """One row per skeleton signature: joints, channels, entries, entries per format, labels, humanoid."""
-        import pandas as pd
+        import pandas as pd  # lazy: loads pandas, pyarrow
 
         rows = []
         for sig, skel in self.skeletons.items():

@@ -109,7 +109,7 @@ def collect_problems(
     if note and hasattr(report, "notes"):
         report.notes.append(note)
     if labelling:
-        from ..table import has_label  # pandas, only when labels are checked
+        from ..table import has_label  # lazy: loads pandas, only when labels are checked
     for r in rows:
         ok = r.get("status", "ok") == "ok"
         if labelling and not bool(has_label([r.get("label")])[0]):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import stat
+import zipfile
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,6 +12,9 @@ from pathlib import Path
 from ..errors import FMDistanceError, show_path
 from ..io import _formats
 from ..io._files import not_regular_reason
+from ..io._open import inner_name
+from ..io.fbx import fbx_takes, may_hold_several_takes
+from ..io.gltf import gltf_takes
 from ..io.npz import is_motion_npz
 from ._store import absolute
 
@@ -59,8 +63,6 @@ def _check(path: str, name: str) -> tuple[str | None, str | None]:
     fmt = _format_of(name)
     if fmt is None and name.lower().endswith(".zip"):
         try:
-            from ..io._open import inner_name
-
             fmt = _format_of(inner_name(path))
         except FMDistanceError as e:
             inner = [n for n in _zip_names(path) if _format_of(n)]
@@ -73,8 +75,6 @@ def _check(path: str, name: str) -> tuple[str | None, str | None]:
 
 
 def _zip_names(path: str) -> list[str]:
-    import zipfile
-
     try:
         with zipfile.ZipFile(path) as zf:
             return zf.namelist()
@@ -91,12 +91,8 @@ def takes_of(path: str, fmt: str) -> list[str]:
         return []
     try:
         if fmt == "fbx":
-            from ..io.fbx import fbx_takes, may_hold_several_takes
-
             names = [t.name for t in fbx_takes(path)] if may_hold_several_takes(path) else []
         else:
-            from ..io.gltf import gltf_takes
-
             names = gltf_takes(path)
     except (FMDistanceError, OSError):
         return []

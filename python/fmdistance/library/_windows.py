@@ -31,6 +31,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..errors import FMDistanceError
+from ..io._rate import fps_from_frame_time
+from ..io.bvh import bvh_skeleton
 from ..io.writers import atomic_write, remove_stale_temporaries
 
 __all__ = [
@@ -132,9 +134,6 @@ def profile_hop(window_hop: float, fps: float | None, path=None, format: str | N
         return 0
     if fps is None and path is not None and format == "bvh":
         try:
-            from ..io._rate import fps_from_frame_time
-            from ..io.bvh import bvh_skeleton
-
             fps, _ = fps_from_frame_time(bvh_skeleton(path)[1]["frame_time"])
         except Exception:  # a bad header: the profile says what is wrong with it
             fps = None

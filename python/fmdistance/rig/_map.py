@@ -176,7 +176,7 @@ class RigMap:
 
     def to_frame(self):
         """A pandas DataFrame: joint, canonical, side, part, source, note."""
-        import pandas as pd
+        import pandas as pd  # lazy: loads pandas, pyarrow
 
         return pd.DataFrame(
             [

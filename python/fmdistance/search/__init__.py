@@ -9,7 +9,7 @@ _LAZY = {"resolve_query", "restrict_for_query", "select_skeleton"}  # they load 
 
 def __getattr__(name: str):
     if name in _LAZY:
-        from . import _query
+        from . import _query  # lazy: loads pandas, pyarrow
 
         return getattr(_query, name)
     raise AttributeError(f"module 'fmdistance.search' has no attribute {name!r}")

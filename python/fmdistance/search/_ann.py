@@ -47,6 +47,7 @@ _TRAILER = b"FMDANN01"  # after the faiss graph: the tuning (JSON), its length (
 def available() -> bool:
     """Whether faiss can be imported."""
     try:
+        # lazy: optional (fmdistance[ann])
         import faiss  # noqa: F401
     except ImportError:
         return False
@@ -55,7 +56,7 @@ def available() -> bool:
 
 def _faiss():
     try:
-        import faiss
+        import faiss  # lazy: optional (fmdistance[ann])
     except ImportError:
         raise FMDistanceError(
             "approximate search needs faiss: pip install 'fmdistance[ann]' (or faiss-cpu), or search exactly"

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
+from . import _ann
 
 __all__ = ["FeatureCache", "cache_dirs", "generation"]
 
@@ -118,7 +119,7 @@ def transformer_from_state(state: dict, arrays: np.ndarray):
     two do not fit together)."""
     from ..features._compute import Layout  # lazy: loads pandas, pyarrow
     from ..features._names import parse_feature_set  # lazy: loads pandas, pyarrow
-    from ..features._transformer import (
+    from ..features._transformer import (  # lazy: loads pandas, pyarrow, scipy
         FMDistance,  # lazy: loads pandas, pyarrow, scipy, sklearn
     )
 
@@ -308,8 +309,6 @@ class FeatureCache:
 
     def index(self, key: str, X: np.ndarray, *, exact: bool | None):
         """The search index of a cached matrix: exact, or the faiss graph (loaded, or built and stored)."""
-        from . import _ann
-
         if exact or (exact is None and (len(X) <= _ann.APPROXIMATE_ABOVE or not _ann.available())):
             return _ann.build(X, exact=exact)
         p = self._find(f"{key}.hnsw")

@@ -13,40 +13,41 @@ from .._argtypes import reader_args as _reader_args
 from .._argtypes import rerank_arg as _rerank_arg
 from .._output import print_frame, print_records
 from .._selection import FEATURE_SET_DEFAULT_HELP, SKELETON_HELP
+from ..io import read
 
 __all__ = ["add_parsers", "cmd_search"]
 
 
 def _open_table(path):
-    from ..library import Library
+    from ..library import Library  # lazy: loads pyarrow
 
     lib = Library.open(path)
     return lib, lib.table()
 
 
 def cmd_search(args, out) -> int:
-    from ..search._fast import COLUMNS, cached_query
+    from ..search._fast import COLUMNS, cached_query  # lazy: 2 more modules at import
 
     exact = True if args.exact else None
     profile_options = {"fps": args.fps, "asf": args.asf, "skip_frames": args.skip_frames,
                        "keep_leading_frames": args.keep_leading_frames}  # fmt: skip
     rerank = None
     if getattr(args, "rerank", None):
-        from ..evaluation._dtw import parse_rerank
+        from ..evaluation._dtw import parse_rerank  # lazy: loads pandas, pyarrow
 
         rerank = parse_rerank(args.rerank)
     fast_set = args.feature_set
     sigs: list = []
     if fast_set is None and not rerank and args.library.is_file():
-        from .._feature_defaults import default_feature_set
-        from ..search._cache import FeatureCache
+        from .._feature_defaults import default_feature_set  # lazy: 1 more module at import
+        from ..search._cache import FeatureCache  # lazy: 1 more module at import
 
         meta = FeatureCache(args.library).meta()
         sigs = list((meta or {}).get("signatures") or [])
         fast_set = default_feature_set(sigs) if sigs else None
     if (fast_set and not rerank and not args.pca and not args.skeleton and args.metric == "euclidean"
             and args.library.is_file()):
-        from .._feature_defaults import default_note
+        from .._feature_defaults import default_note  # lazy: 1 more module at import
 
         # a warm feature cache answers without opening the library (no pandas, pyarrow, scikit-learn)
         hit = cached_query(args.library, args.query, feature_set=fast_set, k=args.k,
@@ -61,7 +62,7 @@ def cmd_search(args, out) -> int:
             rows = [r | {"search": hit.search} for r in hit.rows] if args.format != "table" else hit.rows
             print_records(rows, [*COLUMNS, "search"] if args.format != "table" else list(COLUMNS), args.format, out)
             return EXIT_OK
-    from ..search import MotionSearch, resolve_query, restrict_for_query, select_skeleton
+    from ..search import MotionSearch, resolve_query, restrict_for_query, select_skeleton  # lazy: loads pandas, pyarrow
 
     lib, table = _open_table(args.library)
     full = table
@@ -73,7 +74,7 @@ def cmd_search(args, out) -> int:
     metric = args.metric
     feature_set, chosen = _search_default(table, q, args.feature_set, body_map)
     if metric.lower() not in ("euclidean", "lda"):
-        from ..features import SavedMetric
+        from ..features import SavedMetric  # lazy: loads pandas, pyarrow
 
         metric = SavedMetric.load(metric)
         feature_set, chosen = metric.feature_set, []
@@ -84,7 +85,7 @@ def cmd_search(args, out) -> int:
     search.fit(table)
     other_rig = not isinstance(q, int) and q.skeleton.signature not in set(table.meta["skeleton"].astype(str))
     if not args.pca and not args.skeleton and args.metric == "euclidean" and len(table) <= n_before and not other_rig:
-        from ..search._fast import fill_cache
+        from ..search._fast import fill_cache  # lazy: 2 more modules at import
 
         signature = None if len(table) == n_before else str(table.meta["skeleton"].iloc[0])
         try:  # best effort: a search never fails for its cache
@@ -94,14 +95,13 @@ def cmd_search(args, out) -> int:
     _print_notes(([note] if note else []) + search.notes_, args.format, out)
     res = search.query(q, k=max(args.k, rerank) if rerank else args.k)
     if rerank:
-        from ..evaluation._dtw import _series_of_row, rerank_dtw
+        from ..evaluation._dtw import _series_of_row, rerank_dtw  # lazy: loads pandas, pyarrow
 
         shortlisted = len(res)
         if isinstance(q, int):
             q_series = _series_of_row(table.meta, q)
         else:  # a file: read with the options it was profiled with
-            from ..evaluation._dtw import dtw_series
-            from ..io import read
+            from ..evaluation._dtw import dtw_series  # lazy: loads pandas, pyarrow
 
             q_series = dtw_series(read(args.query, fps=args.fps, asf=args.asf, skip_frames=q.skipped_frames), q.up_axis)
         res = rerank_dtw(res, search.table_, q_series, k=args.k)
@@ -129,8 +129,8 @@ def _search_default(table, q, given: str | None, body_map) -> tuple[str, list[st
     """The feature set of a search (``-f``, else the library's default) and a note on the default chosen.
     A query that is not humanoid, under the default for several rigs, is compared with its own rig's
     takes channel by channel."""
-    from ..features import DEFAULT_FEATURE_SET, default_feature_set, default_note
-    from ..features import body_map as _body_map
+    from ..features import DEFAULT_FEATURE_SET, default_feature_set, default_note  # lazy: loads pandas, pyarrow
+    from ..features import body_map as _body_map  # lazy: loads pandas, pyarrow
 
     if given:
         return given, []

@@ -147,7 +147,7 @@ class MotionSearch:
         return self._index
 
     def _fit_pca(self, X: np.ndarray) -> np.ndarray:
-        from sklearn.decomposition import PCA
+        from sklearn.decomposition import PCA  # lazy: loads pandas, pyarrow, scipy
 
         n_max = min(X.shape)
         if not (isinstance(self.pca, int | np.integer) and 1 <= self.pca):

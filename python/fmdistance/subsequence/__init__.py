@@ -49,15 +49,15 @@ __all__ = [
 
 def __getattr__(name: str) -> Any:  # the search and segmentation load the library code: only when used
     if name in ("WindowSearch", "find", "parse_query"):
-        from . import _find
+        from . import _find  # lazy: loads pandas, pyarrow
 
         return getattr(_find, name)
     if name in ("join_motions", "write_demo_session"):
-        from . import _join
+        from . import _join  # lazy: 1 more module at import
 
         return getattr(_join, name)
     if name in ("segment", "Segmentation"):
-        from . import _segment
+        from . import _segment  # lazy: loads pandas, pyarrow
 
         return getattr(_segment, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -40,6 +40,7 @@ from ..library import Library
 from ..library._windows import check_lengths, read_windows, windows_path
 from ..motion import Skeleton
 from ..profile import EnergyProfile, min_frames
+from ..search import select_skeleton
 from ..table import ROOT_COLUMNS
 from ._features import check_energy_set, energy_features, extent_energies, window_energies
 
@@ -246,8 +247,6 @@ class WindowSearch:
             raise FMDistanceError(f"no entry of {lib.path} has windows: index the library again")
         table = table.subset(have)
         if self.skeleton:
-            from ..search import select_skeleton
-
             table = select_skeleton(table, self.skeleton)
         table, kept, notes = select_entries(table, self.spec_, body_map=self.body_map)
         self.notes_ += notes

@@ -33,6 +33,7 @@ from ..io.writers import atomic_write
 from ..library import Library
 from ..library._windows import DEFAULT_HOP, window_blocks_of
 from ..profile import EnergyProfile, profile
+from ..search import select_skeleton
 from ._features import window_energies
 
 __all__ = ["Segmentation", "segment", "DEFAULT_PENALTY", "UNKNOWN", "UNKNOWN_QUANTILE"]
@@ -81,11 +82,11 @@ class Segmentation:
     def plot(self, path: str | os.PathLike | None = None):
         """Energy against time with the segments shaded and labelled; written to ``path`` (PNG, SVG, PDF)
         atomically when given. Returns the matplotlib figure."""
-        import matplotlib
+        import matplotlib  # lazy: loads matplotlib, PIL
 
         if path is not None:
             matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # lazy: loads matplotlib, PIL
 
         fig, ax = plt.subplots(figsize=(max(8.0, min(24.0, self.duration / 4)), 3.6), layout="constrained")
         ax.plot(self.times, self.energy, color="0.15", lw=1.2, label="window energy")
@@ -165,7 +166,7 @@ def segment(
     Segmentation
     """
     try:
-        import ruptures
+        import ruptures  # lazy: optional (fmdistance[subsequence])
     except ImportError:
         raise FMDistanceError("segment needs the ruptures package: pip install 'fmdistance[subsequence]'") from None
 
@@ -261,8 +262,6 @@ def _label(table: pd.DataFrame, segs: list[EnergyProfile], library, feature_set,
     lib = library if isinstance(library, Library) else Library.open(library)
     t = lib.table()
     if skeleton:
-        from ..search import select_skeleton
-
         t = select_skeleton(t, skeleton)
     keep = np.flatnonzero(has_label(t.meta["label"])) if "label" in t.meta else np.zeros(0, dtype=int)
     if not len(keep):

@@ -24,6 +24,7 @@ and label as text.
 from __future__ import annotations
 
 import os
+import threading
 
 from ..errors import FMDistanceError
 
@@ -86,12 +87,12 @@ def serve(
         The labels CSV of the Label page (accepted labels are saved into it).
     """
     try:
-        import uvicorn
+        import uvicorn  # lazy: optional (fmdistance[web])
 
         from ._app import DEFAULT_MAX_UPLOAD, allowed_hosts  # lazy: loads fastapi, pandas, pyarrow
     except ImportError as e:
         raise _need_extra(e) from None
-    import socket
+    import socket  # lazy: 3 more modules at import
 
     app = create_app(library, report_dir=report_dir, max_upload_bytes=max_upload_bytes or DEFAULT_MAX_UPLOAD,
                      hosts=allowed_hosts(host, allow_hosts), labels=labels)  # fmt: skip
@@ -110,7 +111,6 @@ def serve(
     config = uvicorn.Config(app, log_level=log_level, access_log=False)
     server = uvicorn.Server(config)
 
-    import threading
 
     def announce():
         while not server.started:
@@ -120,7 +120,7 @@ def serve(
         if ready is not None:
             ready(url)
         if open_browser:
-            import webbrowser
+            import webbrowser  # lazy: 2 more modules at import
 
             webbrowser.open(url)
 

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import contextlib
+import ipaddress
 import logging
 import os
+import socket
 from importlib import resources
 from pathlib import Path
 
@@ -15,6 +17,7 @@ from fastapi.staticfiles import StaticFiles
 
 from .._version import __version__
 from ..errors import FMDistanceError
+from ._label import router as label_router
 from ._routes import router
 from ._state import ID_PATTERN, LibraryState
 
@@ -49,8 +52,6 @@ def allowed_hosts(host: str | None = None, extra=()) -> frozenset[str]:
     A server listening on every address (``0.0.0.0``) also answers to IP addresses and this machine's
     names. Any other name (``evil.example.com`` pointed at this machine: DNS rebinding) is refused.
     """
-    import socket
-
     names = {*LOCAL_HOSTS, *(str(h).lower().strip("[]") for h in extra)}
     if host is not None and host not in _WILDCARD:
         names.add(host.lower().strip("[]"))
@@ -68,8 +69,6 @@ def _host_name(value: str) -> str:
 
 
 def _is_ip(name: str) -> bool:
-    import ipaddress
-
     try:
         ipaddress.ip_address(name)
     except ValueError:
@@ -286,9 +285,7 @@ def create_app(
         return _page("notfound", status=404)
 
     app.include_router(router)
-    from ._label import router as label_router  # the Label page's API
-
-    app.include_router(label_router)
+    app.include_router(label_router)  # the Label page's API
 
     # ---------------------------------------------------------------- pages and assets
     def _page(name: str, status: int = 200) -> Response:
@@ -333,7 +330,7 @@ def create_app(
 
 def _plotly_js() -> Path:
     """plotly.js as the plotly wheel ships it (no CDN)."""
-    import plotly
+    import plotly  # lazy: loads plotly
 
     path = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
     if not path.is_file():  # pragma: no cover - depends on the plotly build

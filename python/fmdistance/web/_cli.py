@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -36,14 +37,12 @@ def add_serve_parser(subparsers) -> None:
 def _port(text: str) -> int:
     v = non_negative_int(text)
     if v > 65535:
-        import argparse
-
         raise argparse.ArgumentTypeError(f"a port is at most 65535, got {text}")
     return v
 
 
 def cmd_serve(args, out) -> int:
-    from . import serve  # late: fmdistance.web.serve as it is when the command runs (a test replaces it)
+    from . import serve  # lazy: fmdistance.web.serve as it is when the command runs (a test replaces it)
 
     if args.host not in _LOCAL:
         print(f"fmdistance: warning: listening on {args.host}: other machines can reach this library's "

@@ -10,9 +10,11 @@ import os
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 
+from .._output import json_records
 from ..errors import FMDistanceError
 from ._state import ID_PATTERN
 
@@ -35,12 +37,12 @@ def _stamp(path: Path | None) -> tuple:
 
 def _result(request: Request, feature_set: str | None, threshold: float, group_column: str | None):
     """(snapshot, table, LabelResult), cached per library version, labels file version and options."""
-    from ..labeling import DEFAULT_THRESHOLD, suggest_labels
-    from ..labeling._labels_file import apply_labels
+    from ..labeling import DEFAULT_THRESHOLD, suggest_labels  # lazy: loads scipy, sklearn, rich
+    from ..labeling._labels_file import apply_labels  # lazy: loads scipy, sklearn, rich
 
     snap = request.app.state.fmd.snapshot()
     path = _csv(request)
-    from ..features import default_feature_set
+    from ..features import default_feature_set  # lazy: 13 more modules at import
 
     fs = feature_set or default_feature_set(snap.table)  # 31-LOG-cons-qua-norm across several rigs
     th = DEFAULT_THRESHOLD if threshold is None else threshold
@@ -65,9 +67,6 @@ def suggestions(
     """As ``fmdistance label`` gives them: per take its ``suggestion`` (``unknown`` below the threshold),
     ``confidence``, ``runner_up`` and ``support`` (nearest labelled takes, by id), and the calibration's
     ``ece`` and ``coverage`` table; ``labels_file`` says whether saving is possible."""
-    import numpy as np
-
-    from .._output import json_records
 
     _, table, res = _result(request, feature_set, threshold, group_column)
     ids = table.meta["id"].astype(str).to_numpy()
@@ -102,7 +101,7 @@ def reliability(
     threshold: Annotated[float | None, Query(ge=0, le=1)] = None,
     group_column: Annotated[str | None, Query(max_length=64)] = None,
 ):
-    from ..labeling._figure import reliability_png
+    from ..labeling._figure import reliability_png  # lazy: loads scipy, sklearn, rich
 
     _, _, res = _result(request, feature_set, threshold, group_column)
     png = reliability_png(res.classifier.oof_confidence_, res.classifier.oof_right_)
@@ -113,7 +112,7 @@ def reliability(
 async def save(request: Request, labels: Annotated[dict[str, str], Body(embed=True, max_length=10000)]):
     """``{"labels": {take id: label}}``: each take's label is written into the ``serve --labels`` CSV under
     its name (locked, atomic, the old file kept as ``NAME.bak``); two saves at once both land."""
-    from ..labeling._labels_file import save_labels
+    from ..labeling._labels_file import save_labels  # lazy: loads scipy, sklearn, rich
 
     path = _csv(request)
     if path is None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from typing import Annotated
 
 from fastapi import APIRouter, File, Form, HTTPException, Path, Query, Request, Response, UploadFile
@@ -249,8 +250,6 @@ def outliers(
     """Rows as ``fmdistance outliers`` scores them (the same default feature set and columns); the
     ``X-Fmdistance-Feature-Set`` header names the set, ``X-Fmdistance-Notes`` (a JSON list) says what was
     left out, e.g. how many takes have a rig that is not humanoid."""
-    import json
-
     snap = _snap(request)
     notes: list[str] = []
     rows = S.outlier_rows(snap, feature_set=feature_set, k=k, skeleton=skeleton, notes=notes)[:n]

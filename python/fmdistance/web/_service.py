@@ -38,6 +38,7 @@ __all__ = [
     "UploadError",
 ]
 
+from ..duplicates import find_duplicates
 from ..features._default import DEFAULT_FEATURE_SET, default_feature_set  # noqa: F401 (one default, the CLI's)
 from ..features._default import MIXED_RIG_FEATURE_SET as CROSS_FEATURE_SET
 
@@ -451,8 +452,6 @@ def duplicate_groups(snap: Snapshot) -> dict[str, Any]:
     thresholds), each pair with the ids of its two takes; made once per library version."""
 
     def make():
-        from ..duplicates import find_duplicates
-
         rep = find_duplicates(snap.library)
         ids = {p: i for p, i in zip(snap.table.meta["path"], snap.table.meta["id"], strict=True)}
         pairs = [

@@ -102,13 +102,14 @@ def check_declared(data: bytes, shown: str, limits: UploadLimits) -> None:
 def _work(conn, path: str, asf: str | None, fps: float | None, limits: UploadLimits) -> None:
     """The worker: reads and profiles one file, sends back ("ok", result) or ("error", message)."""
     try:
+        # lazy: the worker's (preloaded by the forkserver); an import error goes back as the upload's error
         from ..errors import TooLargeError
         from ..io import read, set_max_array_bytes
         from ..profile import profile
         from ._poses import _motion_poses
 
         try:
-            import resource
+            import resource  # lazy: POSIX only
         except ImportError:  # pragma: no cover - not POSIX: time and concurrency still bound it
             resource = None
         if limits.memory_bytes and resource is not None:
