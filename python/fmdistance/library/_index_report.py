@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any
 
 from .. import checks as _checks
-from .._progress import progress_bar
 from ..motion import Note
 
 
@@ -113,6 +112,8 @@ class IndexReport:
 
 
 def _rich_progress() -> tuple[Any, Callable[[IndexProgress], None]]:
+    from .._progress import progress_bar  # lazy: looked up when the bar is drawn (a test records its calls)
+
     def rate(task) -> str:
         elapsed = task.elapsed or 0.0
         if elapsed <= 0:
