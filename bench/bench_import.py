@@ -1,8 +1,8 @@
 """Time of ``import fmdistance`` and of the imports a command needs, each in a fresh interpreter.
 
 Prints the median (and min, max) wall time of ``python -c "import fmdistance"`` over ``--runs``
-fresh processes, and the same for a few deeper imports, less the bare interpreter's start-up, and
-how many modules each leaves loaded.
+fresh processes, and the same for a few deeper imports and for ``fmdistance --version``, less the
+bare interpreter's start-up, and how many modules each leaves loaded.
 Function-level imports that defer a heavy library are justified by these figures.
 
 Usage::
