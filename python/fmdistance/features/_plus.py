@@ -41,8 +41,8 @@ from ..motion import Skeleton
 from ..rig import canonical_class, root_chain
 from ._bodymap import _cached
 from ._move import CAD_NAMES, move_blocks, move_plan, part_of
-from ._names import FeatureSetError, FeatureSpec
 from ._pose import CT_NAMES, PM_NAMES, pose_blocks, pose_plan
+from ._spec import FeatureSetError, FeatureSpec
 from ._spread import constant_below, normalisation
 
 __all__ = ["BLOCKS", "ROOT_NAMES", "plan", "columns", "features", "scaling", "blocks_of"]
