@@ -15,8 +15,11 @@ from .._argtypes import time_base_arg as _time_base_arg
 from .._output import short_path
 from ..errors import FMDistanceError
 from ..io import _formats
+from ..library import Library, index_library
+from ..subsequence._cli import add_window_options, window_options
+from ._index_options import IndexOptions
 
-__all__ = ["COPY_SEARCH_MAX", "add_parsers", "cmd_index", "print_copies", "print_index_warnings"]
+__all__ = ["COPY_SEARCH_MAX", "add_parsers", "cmd_index", "index_options", "print_copies", "print_index_warnings"]
 
 
 def print_index_warnings(report, out, *, examples: int = 3) -> None:
@@ -27,13 +30,9 @@ def print_index_warnings(report, out, *, examples: int = 3) -> None:
         print(f"warning: {kind}: {len(items)} ({shown})", file=out)
 
 
-def cmd_index(args, out) -> int:
-    from ..library import index_library
-    from ..subsequence._cli import window_options
-
-    report = index_library(
-        args.dirs,
-        args.output,
+def index_options(args) -> IndexOptions:
+    """The :class:`~fmdistance.library.IndexOptions` of ``fmdistance index``, made once from its flags."""
+    return IndexOptions(
         jobs=args.jobs,
         labels=args.labels,
         label_key_column=args.key_column,
@@ -59,6 +58,10 @@ def cmd_index(args, out) -> int:
         time_base=args.time_base,
         **window_options(args),
     )
+
+
+def cmd_index(args, out) -> int:
+    report = index_library(args.dirs, args.output, options=index_options(args))
     print(report.summary(), file=out)
     print_index_warnings(report, out)
     print_copies(args.output, out)
@@ -77,8 +80,7 @@ COPY_SEARCH_MAX = 20_000
 def print_copies(library, out) -> None:
     """How many copies a library holds, the cheap count (stored profiles: identical ones, and neighbours at
     a near-zero distance); ``fmdistance duplicates`` finds and confirms every kind."""
-    from ..duplicates import count_copies
-    from ..library import Library
+    from ..duplicates import count_copies  # lazy: loads pandas, pyarrow
 
     try:
         with warnings.catch_warnings():
@@ -137,7 +139,5 @@ def add_parsers(sub) -> None:
                    help="write the library as a folder of Parquet parts of N entries and a manifest (for very "
                    "large libraries; every command reads it)")
     add_rig_args(p)
-    from ..subsequence._cli import add_window_options  # --window-hop, --windows
-
-    add_window_options(p)
+    add_window_options(p)  # --window-hop, --windows
     p.set_defaults(func=cmd_index)

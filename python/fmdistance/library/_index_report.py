@@ -112,7 +112,7 @@ class IndexReport:
 
 
 def _rich_progress() -> tuple[Any, Callable[[IndexProgress], None]]:
-    from .._progress import progress_bar
+    from .._progress import progress_bar  # lazy: looked up when the bar is drawn (a test records its calls)
 
     def rate(task) -> str:
         elapsed = task.elapsed or 0.0

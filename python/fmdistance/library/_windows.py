@@ -31,7 +31,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..errors import FMDistanceError
+from ..io._rate import fps_from_frame_time
+from ..io.bvh import bvh_skeleton
 from ..io.writers import atomic_write, remove_stale_temporaries
+from ._store import store_paths  # the windows file borrows the library's stored paths
 
 __all__ = [
     "DEFAULT_HOP",
@@ -132,9 +135,6 @@ def profile_hop(window_hop: float, fps: float | None, path=None, format: str | N
         return 0
     if fps is None and path is not None and format == "bvh":
         try:
-            from ..io._rate import fps_from_frame_time
-            from ..io.bvh import bvh_skeleton
-
             fps, _ = fps_from_frame_time(bvh_skeleton(path)[1]["frame_time"])
         except Exception:  # a bad header: the profile says what is wrong with it
             fps = None
@@ -255,8 +255,6 @@ def store_windows(rows: list[dict[str, Any]], out: str | os.PathLike, window_hop
             target.unlink()
         return None
     base = Path(os.path.abspath(out)).parent
-    from ._store import store_paths  # why: _store is the library's module; the windows file borrows its paths
-
     keep = []
     for r in rows:  # r.get(...) without a call per row
         b = r[BLOCKS_KEY] if BLOCKS_KEY in r else None
