@@ -86,6 +86,12 @@ def test_library_info_counts_entries_skeletons_and_failures(client, lib):
     # across two skeletons the default is a body-part set, which compares them
     assert info["default_feature_set"] == "31-LOG-est-qua-norm"
     assert "61-LOG-cons-nqua-norm" in info["feature_sets"] and info["max_upload_bytes"] == CAP_MB * 2**20
+    # the sets of every registered family that compares rotations: plus and move too, no marker set
+    assert info["feature_sets"] == list(fmdistance.features.set_names(rotations=True))
+    assert {"plus-LOG-cons-nqua-norm", "move-LOG-cons-nqua-unnorm"} <= set(info["feature_sets"])
+    assert not any(f.startswith("M-") for f in info["feature_sets"])
+    # file bookkeeping (stat fields, hashes) is no metadata column
+    assert not {"inode", "mtime_ns", "size", "sha256"} & set(info["metadata_columns"]), info["metadata_columns"]
 
 
 def test_takes_lists_every_entry_with_its_error(client, lib):
@@ -156,7 +162,9 @@ def _expected(table, query, fs, k):
     return res["name"].tolist(), res["distance"].to_numpy(), note
 
 
-@pytest.mark.parametrize("fs", ["31-LOG-cons-nqua-norm", "61-LOG-cons-nqua-norm", "3-LOG-est-nqua-norm"])
+@pytest.mark.parametrize(
+    "fs", ["31-LOG-cons-nqua-norm", "61-LOG-cons-nqua-norm", "3-LOG-est-nqua-norm", "plus-LOG-cons-nqua-norm"]
+)
 def test_neighbours_are_those_of_motion_search(client, takes, table, fs):
     t = takes["02_02"]
     r = client.get(f"/api/takes/{t['id']}/neighbours", params={"k": 4, "feature_set": fs}).json()

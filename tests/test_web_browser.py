@@ -342,7 +342,8 @@ def test_outliers_and_map_pages_on_a_library_with_a_crab(page, mixed_server, sho
     ready(page)
     assert "2 take(s) of rig" in page.locator("#mapstatus .note").first.inner_text()
     marked = [t for t in page.locator("#outlist a").all_inner_texts() if t != "all scores"]
-    assert marked and all(re.search(r"\b(mixamo|smpl)/take_\d\.bvh$", t) for t in marked)  # files, not names
+    # files, not names: the shortest end of the path no other entry shares
+    assert marked and all(re.fullmatch(r"(mixamo|smpl)/take_\d\.bvh", t) for t in marked), marked
     page.screenshot(path=str(shots / "map-mixed.png"), full_page=True)
     # a crab's Take page: its neighbours under the default come from its own rig
     import json

@@ -38,6 +38,7 @@ from ._bodymap import (
 )
 from ._compute import UNMAPPED, Layout, compute_features, feature_coverage, normalisation, select_entries
 from ._default import DEFAULT_FEATURE_SET, MIXED_RIG_FEATURE_SET, default_feature_set, default_note
+from ._families import set_names
 from ._metric import METRICS, LinearMetric, fit_lda
 from ._names import (
     FEATURE_SETS,
@@ -77,6 +78,7 @@ __all__ = [
     "FeatureSpec",
     "FeatureSetError",
     "parse_feature_set",
+    "set_names",
     "compute_features",
     "normalisation",
     "feature_coverage",

@@ -78,9 +78,27 @@ def family_of(spec: FeatureSpec) -> FeatureFamily:
     return family
 
 
-def set_names() -> tuple[str, ...]:
-    """Every set name of every family, in registry order."""
-    return tuple(n for f in _REGISTRY.values() for n in f.names)
+def set_names(*, rotations: bool | None = None) -> tuple[str, ...]:
+    """Every set name of every registered family, in registry order.
+
+    Parameters
+    ----------
+    rotations : bool or None, default None
+        True: only the families that compare joint rotations (rigs); False: only those that do not
+        (marker sets); None: all.
+
+    Returns
+    -------
+    tuple of str
+
+    Examples
+    --------
+    >>> from fmdistance.features import set_names
+    >>> names = set_names(rotations=True)
+    >>> names[:2], "61-LOG-cons-nqua-norm" in names, any(n.startswith("M-") for n in names)
+    (('61-LOG-cons-nqua-norm', '61-LOG-cons-nqua-unnorm'), True, False)
+    """
+    return tuple(n for f in _REGISTRY.values() if rotations is None or f.needs_rotations == rotations for n in f.names)
 
 
 def forms() -> str:

@@ -9,7 +9,7 @@ from fastapi import APIRouter, File, Form, HTTPException, Path, Query, Request, 
 from fastapi.concurrency import run_in_threadpool
 
 from .._version import __version__
-from ..features import FEATURE_SETS
+from ..features import set_names
 from . import _models as M
 from . import _service as S
 from ._state import ID_PATTERN, UPLOAD_PATTERN, CachedJSON, LibraryState, Snapshot
@@ -50,6 +50,12 @@ def _known(snap: Snapshot, take_id: str) -> None:
         raise HTTPException(404, f"no library entry has the id {take_id!r}") from None
 
 
+def _has_rotations(snap: Snapshot) -> bool:
+    """Whether any rig of the library has rotation channels (else it holds marker takes only)."""
+    skeletons = getattr(snap.table, "skeletons", None) or {}
+    return not skeletons or any(c.kind == "rotation" for s in skeletons.values() for c in s.channels)
+
+
 def _colour_columns(snap: Snapshot) -> list[str]:
     cols = ["label", *snap.metadata_columns, "format", "skeleton", "fps", "fps_source", "duration", "n_frames"]
     return [c for c in dict.fromkeys(cols) if c in snap.entries.columns]
@@ -75,7 +81,8 @@ def library_info(request: Request):
         "metadata_columns": snap.metadata_columns,
         "csv_columns": snap.csv_columns,
         "colour_columns": _colour_columns(snap),
-        "feature_sets": list(FEATURE_SETS),
+        # every registered family that compares rotations (a marker-only library: the marker sets)
+        "feature_sets": list(set_names(rotations=_has_rotations(snap))),
         "default_feature_set": S.default_feature_set(snap.table),
         "map_feature_set": S.MAP_FEATURE_SET,
         "report": state.report.check(),

@@ -49,8 +49,8 @@ BASE_COLUMNS = (
 #: Columns the pages never show (file bookkeeping).
 INTERNAL_COLUMNS = (
     "path", "root", "skeleton_key", "skipped_frames", "mean_rotation", "heading", "body_root", "bind_pose_frames",
-    "root_energy_x", "root_energy_y", "root_energy_z", "size", "mtime_ns", "sha256", "asf", "asf_size",
-    "asf_mtime_ns", "asf_sha256",
+    "root_energy_x", "root_energy_y", "root_energy_z", "size", "mtime_ns", "inode", "sha256", "asf",
+    "asf_size", "asf_mtime_ns", "asf_sha256",
     "warnings",
 )  # fmt: skip
 

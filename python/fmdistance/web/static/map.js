@@ -12,6 +12,18 @@
   } catch (e) { FMD.showError(main, e); return; }
   const byId = new Map(takes.takes.map((t) => [t.id, t]));
   const fileOf = (p) => (byId.get(p.id) || {}).path || p.name; // names repeat across sources: say the file
+  // on the plot, the shortest end of each path that no other entry shares (bvh/05/05_05.bvh)
+  const shortOf = (() => {
+    const parts = new Map(takes.takes.map((t) => [t.id, String(t.path || t.name).split(/[\\/]/)]));
+    const short = new Map();
+    const depth = Math.max(1, ...[...parts.values()].map((q) => q.length));
+    for (let k = 1; k <= depth && short.size < parts.size; k++) {
+      const count = new Map();
+      for (const q of parts.values()) { const s = q.slice(-k).join("/"); count.set(s, (count.get(s) || 0) + 1); }
+      for (const [id, q] of parts) { const s = q.slice(-k).join("/"); if (!short.has(id) && (count.get(s) === 1 || k >= q.length)) short.set(id, s); }
+    }
+    return (p) => short.get(p.id) || fileOf(p);
+  })();
   const fs = FMD.featureSelect(info, FMD.param("feature_set", info.map_feature_set), "fs");
   const pca = el("select", { id: "pca" }, [["", "when not 3-D"], ["true", "always"], ["false", "never"]].map(([v, t]) => el("option", { value: v, selected: v === FMD.param("pca", "") }, t)));
   const colour = el("select", { id: "colour" }, info.colour_columns.map((c) => el("option", { value: c, selected: c === FMD.param("colour", "label") }, c)));
@@ -58,7 +70,7 @@
       keys.forEach((k, i) => traces.push({ ...base(groups.get(k)), name: FMD.escapeHtml(k), marker: { size: 4, color: k === "(none)" ? "#b0b6c2" : PALETTE[i % PALETTE.length], line: { width: 0 } } }));
     }
     const outs = pts.filter((p) => p.outlier);
-    if (outs.length) traces.push({ ...base(outs), name: "outlier", mode: "markers+text", text: outs.map((p) => FMD.escapeHtml(fileOf(p))), hovertext: outs.map(hover), hovertemplate: "%{hovertext}<extra>outlier</extra>",
+    if (outs.length) traces.push({ ...base(outs), name: "outlier", mode: "markers+text", text: outs.map((p) => FMD.escapeHtml(shortOf(p))), hovertext: outs.map(hover), hovertemplate: "%{hovertext}<extra>outlier</extra>",
       textposition: "top center", textfont: { color: "#c62f2f", size: 10 }, marker: { size: 7, symbol: "diamond-open", color: "#c62f2f", line: { width: 2 } } });
     const dup = pts.filter((p) => p.copy_group !== null && p.copy_group !== undefined);
     if (dup.length) traces.push({ ...base(dup), name: "copy", mode: "markers", hovertext: dup.map((p) => hover(p) + `<br>copies: group ${p.copy_group}`), hovertemplate: "%{hovertext}<extra>copy</extra>",
@@ -72,7 +84,7 @@
     const gd = await Plotly.react(plot, traces, layout, { displaylogo: false, responsive: true });
     gd.removeAllListeners && gd.removeAllListeners("plotly_click");
     gd.on("plotly_click", (ev) => { const p = ev.points && ev.points[0]; if (p && p.customdata) location.href = `/take/${encodeURIComponent(p.customdata)}`; });
-    outList.replaceChildren(outs.length ? el("p", {}, "Outliers marked: ", ...outs.map((p, i) => [i ? ", " : "", FMD.takeLink(p.id, fileOf(p))]), " (", el("a", { href: "/outliers" }, "all scores"), ")") : "");
+    outList.replaceChildren(outs.length ? el("p", {}, "Outliers marked: ", ...outs.map((p, i) => [i ? ", " : "", FMD.takeLink(p.id, shortOf(p))]), " (", el("a", { href: "/outliers" }, "all scores"), ")") : "");
     document.body.dataset.ready = "1";
     document.body.dataset.points = String(pts.length);
   }
