@@ -95,8 +95,10 @@ def set_names(*, rotations: bool | None = None) -> tuple[str, ...]:
     --------
     >>> from fmdistance.features import set_names
     >>> names = set_names(rotations=True)
-    >>> names[:2], "61-LOG-cons-nqua-norm" in names, any(n.startswith("M-") for n in names)
-    (('61-LOG-cons-nqua-norm', '61-LOG-cons-nqua-unnorm'), True, False)
+    >>> "61-LOG-cons-nqua-norm" in names, "plus-LOG-cons-nqua-norm" in names, any(n.startswith("M-") for n in names)
+    (True, True, False)
+    >>> set(set_names()) - set(names) == set(set_names(rotations=False))
+    True
     """
     return tuple(n for f in _REGISTRY.values() if rotations is None or f.needs_rotations == rotations for n in f.names)
 
