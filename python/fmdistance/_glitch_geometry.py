@@ -6,18 +6,15 @@ import math
 
 import numpy as np
 
-from .motion import Skeleton
+from .motion import Skeleton, per_skeleton
 
 # ---------------------------------------------------------------- quaternions, as lists of (w, x, y, z) arrays
 
 
+@per_skeleton
 def _plan(skeleton: Skeleton, joints: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per factor ``k`` of the rotation orders and joint: the channel column, whether the joint has a
     k-th factor, and a one-hot axis mask, as (depth, J), (depth, J) and (depth, 3, J) arrays."""
-    key = (id(skeleton), joints)
-    hit = _PLANS.get(key)
-    if hit is not None and hit[0] is skeleton:
-        return hit[1]
     depth = max((len(skeleton.joints[j].rotation_order) for j in joints), default=0)
     cols = np.zeros((depth, len(joints)), dtype=np.intp)
     used = np.zeros((depth, len(joints)), dtype=bool)
@@ -27,13 +24,7 @@ def _plan(skeleton: Skeleton, joints: tuple[int, ...]) -> tuple[np.ndarray, np.n
         by_axis = {skeleton.channels[c].axis: c for c in jt.columns if skeleton.channels[c].kind == "rotation"}
         for k, a in enumerate(jt.rotation_order.lower()):
             cols[k, i], used[k, i], axes[k, "xyz".index(a), i] = by_axis[a], True, 1.0
-    if len(_PLANS) > 256:
-        _PLANS.clear()
-    _PLANS[key] = (skeleton, (cols, used, axes))
     return cols, used, axes
-
-
-_PLANS: dict = {}
 
 
 def to_radians(skeleton: Skeleton) -> float:
@@ -118,17 +109,9 @@ def body_reach(skeleton: Skeleton) -> np.ndarray:
     return np.array([float(np.linalg.norm(np.asarray(points[i]) - pos[i], axis=1).max()) for i in range(n)])
 
 
+@per_skeleton
 def _cached_reach(skeleton: Skeleton) -> np.ndarray:
-    hit = _REACH.get(id(skeleton))
-    if hit is not None and hit[0] is skeleton:
-        return hit[1]
-    if len(_REACH) > 256:
-        _REACH.clear()
-    _REACH[id(skeleton)] = (skeleton, body_reach(skeleton))
-    return _REACH[id(skeleton)][1]
-
-
-_REACH: dict = {}
+    return body_reach(skeleton)
 
 
 def _topological(skeleton: Skeleton) -> list[int]:

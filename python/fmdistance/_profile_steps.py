@@ -21,22 +21,14 @@ from .checks import FPS_MAX, FPS_MIN, FrameFacts, check_take, rotation_mask, wit
 from .errors import FMDistanceError, FMDistanceWarning, TooFewFramesError
 from .io import _open
 from .io._files import MAX_VALUE
-from .motion import Motion, Skeleton
+from .motion import Motion, Skeleton, per_skeleton
 from .rig import body_height, lateral_axis, root_chain
 
-_SPECS: dict[int, tuple[Skeleton, tuple]] = {}
 
-
+@per_skeleton
 def profile_spec(skeleton: Skeleton) -> tuple[list[bool], list[float], list[list[tuple[int, int]]]]:
     """What the core needs per channel (rotation?, scale to degrees) and per joint (axes, columns)."""
-    hit = _SPECS.get(id(skeleton))
-    if hit is not None and hit[0] is skeleton:
-        return hit[1]
-    spec = _profile_spec(skeleton)
-    if len(_SPECS) > 256:
-        _SPECS.clear()
-    _SPECS[id(skeleton)] = (skeleton, spec)
-    return spec
+    return _profile_spec(skeleton)
 
 
 def _profile_spec(skeleton: Skeleton) -> tuple[list[bool], list[float], list[list[tuple[int, int]]]]:
@@ -256,24 +248,15 @@ def _in_body_heights(res: dict, windows: dict, skeleton: Skeleton, h: float) -> 
     return res, windows
 
 
-_FACTORS: dict[tuple[int, float], tuple] = {}
-
-
+@per_skeleton
 def _height_factors(skeleton: Skeleton, h: float) -> tuple:
     """(channel factors 1/h^2, channel factors 1/h, root factors 1/h^2, root factors 1/h) of a rig at
     body height ``h``, made once per skeleton object and height (the takes of a rig share both)."""
-    hit = _FACTORS.get((id(skeleton), h))
-    if hit is not None and hit[0] is skeleton:
-        return hit[1]
     trans = ~rotation_mask(skeleton)
     e2, e1 = 1.0 / (h * h), 1.0 / h
     # one product per array with factors of 1.0 where nothing is scaled (x * 1.0 is x, bit for bit)
     k2, k1 = np.where(trans, e2, 1.0), np.where(trans, e1, 1.0)
-    out = (k2, k1, {"head": np.array([e2, e2, e2]), "scalar": e2}, {"head": np.array([e1, e1, e1]), "scalar": e1})
-    if len(_FACTORS) > 256:
-        _FACTORS.clear()
-    _FACTORS[(id(skeleton), h)] = (skeleton, out)
-    return out
+    return (k2, k1, {"head": np.array([e2, e2, e2]), "scalar": e2}, {"head": np.array([e1, e1, e1]), "scalar": e1})
 
 
 def _vel_factors(e1: dict, e2: dict) -> dict:

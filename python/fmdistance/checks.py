@@ -58,7 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from .motion import Motion, Note, Skeleton
+from .motion import Motion, Note, Skeleton, per_skeleton
 
 __all__ = [
     "library_notes",
@@ -170,20 +170,12 @@ class FrameFacts:
         return cls.from_core(_core.frame_facts(x, rotation, scale), skeleton)
 
 
-_ROTATION: dict[int, tuple[Skeleton, np.ndarray]] = {}
-
-
+@per_skeleton
 def rotation_mask(skeleton: Skeleton) -> np.ndarray:
     """Which channels of ``skeleton`` are rotations (read-only; worked out once per skeleton object,
     which the takes of a rig share)."""
-    hit = _ROTATION.get(id(skeleton))
-    if hit is not None and hit[0] is skeleton:
-        return hit[1]
     mask = np.array([c.kind == "rotation" for c in skeleton.channels], dtype=bool)
     mask.flags.writeable = False
-    if len(_ROTATION) > 256:
-        _ROTATION.clear()
-    _ROTATION[id(skeleton)] = (skeleton, mask)
     return mask
 
 

@@ -64,8 +64,6 @@ import numpy as np
 import pandas as pd
 
 from ._glitch_geometry import (  # noqa: F401
-    _PLANS,
-    _REACH,
     _cached_reach,
     _joint_quaternions,
     _plan,
@@ -77,7 +75,7 @@ from ._glitch_geometry import (  # noqa: F401
 )
 from .errors import FMDistanceError
 from .io._frames import read_frames
-from .motion import Motion, Skeleton
+from .motion import Motion, Skeleton, per_skeleton
 
 __all__ = [
     "Glitches",
@@ -375,13 +373,11 @@ def _translation_tracks(skel: Skeleton) -> list[tuple[int, int]]:
             if skel.channels[c].kind == "translation" and skel.channels[c].axis]  # fmt: skip
 
 
+@per_skeleton
 def glitch_spec(skeleton: Skeleton) -> tuple:
     """What the native core's cheap pass (``_core.glitch_candidates``) needs for a skeleton's tracks:
     (rotation tracks as indices among the joints with rotations, whose steps the core computes while
     it reads, their weights, translation joints as a column per axis (-1: none), their weights)."""
-    hit = _GLITCH_SPECS.get(id(skeleton))
-    if hit is not None and hit[0] is skeleton:
-        return hit[1]
     reach = _cached_reach(skeleton)
     size = float(reach[skeleton.root])
     rot = _rotation_tracks(skeleton, reach)
@@ -394,14 +390,7 @@ def glitch_spec(skeleton: Skeleton) -> tuple:
         trans = [[-1, -1, -1] for _ in joints]
         for i, c in tr:
             trans[joints.index(i)]["xyz".index(skeleton.channels[c].axis)] = c
-    spec = ([among[i] for i in rot], [float(v) for v in w], trans, [1.0 / size] * len(trans))
-    if len(_GLITCH_SPECS) > 256:
-        _GLITCH_SPECS.clear()
-    _GLITCH_SPECS[id(skeleton)] = (skeleton, spec)
-    return spec
-
-
-_GLITCH_SPECS: dict = {}
+    return ([among[i] for i in rot], [float(v) for v in w], trans, [1.0 / size] * len(trans))
 
 
 def _events(found: list[tuple], first: int) -> list[dict]:

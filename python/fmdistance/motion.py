@@ -19,10 +19,11 @@ rotation matrix is ``Rz @ Ry @ Rx`` (BVH channel order; for ASF/AMC, whose
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, wraps
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 
@@ -30,7 +31,44 @@ ChannelKind = Literal["rotation", "translation", "length"]
 Axis = Literal["x", "y", "z"]
 FpsSource = Literal["file", "argument", "table", "assumed"]
 
-__all__ = ["Channel", "Joint", "Skeleton", "Motion", "Note"]
+__all__ = ["Channel", "Joint", "Skeleton", "Motion", "Note", "per_skeleton"]
+
+_T = TypeVar("_T")
+
+
+def per_skeleton(fn: Callable[..., _T]) -> Callable[..., _T]:
+    """Caches ``fn(skeleton, *args)`` per skeleton *object* and hashable ``args``.
+
+    By identity, not by value: hashing a skeleton walks every joint (about 1 ms), and the takes of a
+    rig share one object, so the first take of a rig pays and the rest look up. The entry keeps the
+    skeleton alive, so an id is never reused while its entry stands; 256 entries at the most.
+
+    >>> calls = []
+    >>> @per_skeleton
+    ... def n_joints(skeleton):
+    ...     calls.append(1)
+    ...     return len(skeleton.joints)
+    >>> from fmdistance.io.cmu import standard_skeleton
+    >>> s = standard_skeleton().skeleton
+    >>> n_joints(s), n_joints(s), len(calls)
+    (31, 31, 1)
+    """
+    cache: dict[tuple, tuple[Any, _T]] = {}
+
+    @wraps(fn)
+    def cached(skeleton, *args):
+        key = (id(skeleton), *args)
+        hit = cache.get(key)
+        if hit is not None and hit[0] is skeleton:
+            return hit[1]
+        value = fn(skeleton, *args)
+        if len(cache) > 256:
+            cache.clear()
+        cache[key] = (skeleton, value)
+        return value
+
+    cached.cache_clear = cache.clear  # type: ignore[attr-defined]
+    return cached
 
 
 class Note(str):

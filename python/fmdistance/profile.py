@@ -61,7 +61,6 @@ from ._energy_profile import (  # noqa: F401
     total_energy,
 )
 from ._profile_steps import (  # noqa: F401
-    _SPECS,
     _check_finite,
     _check_quaternions,
     _check_skip,

@@ -31,7 +31,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..io.cmu import standard_skeleton
-from ..motion import Skeleton
+from ..motion import Skeleton, per_skeleton
 from ._canonical import STANDARD_LENGTHS, canonical_class
 from ._geometry import tree
 from ._map import RigMap, map_rig
@@ -238,16 +238,9 @@ def body_height(skeleton: Skeleton) -> float | None:
     >>> round(body_height(standard_skeleton().skeleton), 2)
     30.33
     """
-    skeleton = getattr(skeleton, "skeleton", skeleton)
-    # by identity first: hashing a skeleton walks every joint (about 1 ms), and the takes of a rig share one
-    hit = _HEIGHTS.get(id(skeleton))
-    if hit is not None and hit[0] is skeleton:
-        return hit[1]
-    height = _body_height(skeleton)
-    if len(_HEIGHTS) > 256:
-        _HEIGHTS.clear()
-    _HEIGHTS[id(skeleton)] = (skeleton, height)
-    return height
+    return _height_of(getattr(skeleton, "skeleton", skeleton))
 
 
-_HEIGHTS: dict[int, tuple[Skeleton, float | None]] = {}
+@per_skeleton
+def _height_of(skeleton: Skeleton) -> float | None:
+    return _body_height(skeleton)

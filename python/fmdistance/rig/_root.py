@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .. import _core
-from ..motion import Skeleton
+from ..motion import Skeleton, per_skeleton
 
 __all__ = ["RootChain", "root_chain", "DOMINANT"]
 
@@ -71,9 +71,7 @@ class RootChain:
         )
 
 
-_CACHE: dict[int, tuple[Skeleton, RootChain]] = {}
-
-
+@per_skeleton
 def root_chain(skeleton: Skeleton) -> RootChain:
     """The chain from the top node down to the body's root of ``skeleton``.
 
@@ -88,15 +86,8 @@ def root_chain(skeleton: Skeleton) -> RootChain:
     >>> root_chain(standard_skeleton().skeleton).names
     ('root',)
     """
-    hit = _CACHE.get(id(skeleton))
-    if hit is not None and hit[0] is skeleton:
-        return hit[1]
     joints = skeleton.joints
     parents = [-1 if j.parent is None else int(j.parent) for j in joints]
     has_t = [any(skeleton.channels[c].kind == "translation" for c in j.columns) for j in joints]
     idx = tuple(int(i) for i in _core.root_chain(parents, has_t))
-    chain = RootChain(joints=idx, names=tuple(joints[i].name for i in idx))
-    if len(_CACHE) > 256:
-        _CACHE.clear()
-    _CACHE[id(skeleton)] = (skeleton, chain)
-    return chain
+    return RootChain(joints=idx, names=tuple(joints[i].name for i in idx))
