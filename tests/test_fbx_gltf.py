@@ -431,9 +431,9 @@ def test_every_fbx_stack_is_a_take(tmp_path):
     assert sorted(entries["path"].str.rsplit("#", n=1).str[1]) == ["Run", "Walk"]
     assert (entries["status"] == "ok").all() and set(entries["fps_source"]) == {"file"}
     assert set(entries["name"]) == {"two#Walk", "two#Run"}
-    from fmdistance.web._state import read_entry_motion  # what the web player draws
+    from fmdistance.library._reread import read_entry  # what the web player draws
 
-    frames = {row["path"].rsplit("#", 1)[1]: read_entry_motion(row).n_frames for _, row in entries.iterrows()}
+    frames = {row["path"].rsplit("#", 1)[1]: read_entry(row).n_frames for _, row in entries.iterrows()}
     assert frames == {"Walk": 31, "Run": 16}
     assert fmdistance.profile(f"{path}#Run").n_frames == 16
 

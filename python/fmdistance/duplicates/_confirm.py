@@ -4,37 +4,17 @@ from __future__ import annotations
 
 import os
 import warnings
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from ..errors import FMDistanceError
-from ..io import read
-from ..io.fbx import split_take
+from ..library._reread import read_entry
 from ._frames import WARP_S, PoseTrack, align, motion_hash, pose_track, warped_error
 from ._report import KINDS, RETIMED
 
 # ---------------------------------------------------------------- confirmation
-
-
-def _read(row: pd.Series):
-    path = row.get("path")
-    if not isinstance(path, str) or not Path(split_take(path)[0]).is_file():
-        raise FMDistanceError(f"the file of {row.get('name')!r} is no longer at {path!r}: index the library again")
-    kwargs: dict[str, Any] = {}
-    if row.get("fps_source") not in (None, "file") and pd.notna(row.get("fps")):
-        kwargs["fps"] = float(row["fps"])
-    asf = row.get("asf")
-    if isinstance(asf, str) and Path(asf).is_file():
-        kwargs["asf"] = asf
-    skip = row.get("skipped_frames")
-    if skip is not None and pd.notna(skip):
-        kwargs["skip_frames"] = int(skip)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return read(path, **kwargs)
 
 
 class _Tracks:
@@ -55,7 +35,7 @@ class _Tracks:
             return v
         row = self.meta.iloc[i]
         try:
-            m = _read(row)
+            m = read_entry(row, profiled_frames=True)
             up = row.get("up_axis") if isinstance(row.get("up_axis"), str) else None
             v = (pose_track(m, up_axis=up or m.up_axis, overrides=self.overrides), motion_hash(m), None)
         except FMDistanceError as e:

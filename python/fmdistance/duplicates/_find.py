@@ -36,7 +36,7 @@ import pandas as pd
 
 from ..errors import FMDistanceError
 from ._candidates import _fit, candidate_pairs, count_copies, mirror_table, profile_hashes, with_copy_groups  # noqa: F401
-from ._confirm import _components, _confirm, _confirm_pair, _group, _kind, _read, _row, _Tracks, _window_candidates  # noqa: F401
+from ._confirm import _components, _confirm, _confirm_pair, _group, _kind, _row, _Tracks, _window_candidates  # noqa: F401
 from ._report import DEFAULTS, KINDS, MAX_CLOSURE, NEAR_ZERO, RETIMED, WINDOW_LIMIT, DuplicateReport, Progress  # noqa: F401
 
 __all__ = ["KINDS", "DEFAULTS", "DuplicateReport", "find_duplicates", "profile_hashes", "count_copies",

@@ -22,9 +22,10 @@ import pandas as pd
 
 from ..errors import FMDistanceError
 from ..io import _formats
+from ..library._reread import read_entry
 from ..motion import Motion
 from ._poses import _motion_poses, encode_poses  # noqa: F401 (re-exported)
-from ._state import CachedJSON, Snapshot, _clean, read_entry_motion
+from ._state import CachedJSON, Snapshot, _clean
 
 __all__ = [
     "encode_poses",
@@ -70,7 +71,7 @@ def _require_ok(row: pd.Series) -> None:
 
 
 def _motion(state, snap: Snapshot, take_id: str, row: pd.Series) -> Motion:
-    return state.motions.get((snap.stamp, take_id), lambda: read_entry_motion(row))
+    return state.motions.get((snap.stamp, take_id), lambda: read_entry(row))
 
 
 def take_poses(state, snap: Snapshot, take_id: str) -> CachedJSON:

@@ -31,10 +31,9 @@ import pandas as pd
 
 from ..errors import FMDistanceError
 from ..library import Library
-from ..motion import Motion
 from ..table import ProfileTable
 
-__all__ = ["LibraryState", "Snapshot", "ID_PATTERN", "entry_id", "read_entry_motion"]
+__all__ = ["LibraryState", "Snapshot", "ID_PATTERN", "entry_id"]
 
 #: Entry ids: 12 lower-case hex digits.
 ID_PATTERN = re.compile(r"^[0-9a-f]{12}$")
@@ -90,31 +89,6 @@ def _clean(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return None
     return v
-
-
-def read_entry_motion(row: pd.Series) -> Motion:
-    """Reads the file of a library entry again with the options it was indexed with (fps, ASF).
-
-    Raises
-    ------
-    FMDistanceError
-        When the file is gone or cannot be read.
-    """
-    from ..io import read  # lazy: 36 more modules at import
-    from ..io.fbx import split_take  # lazy: 36 more modules at import
-
-    path = row.get("path")
-    if not isinstance(path, str) or not Path(split_take(path)[0]).is_file():  # a take: walk.fbx#Run
-        raise FMDistanceError(f"the file of {row.get('name')!r} is no longer at {path!r}: index the library again")
-    kwargs: dict[str, Any] = {}
-    if row.get("fps_source") not in (None, "file") and pd.notna(row.get("fps")):
-        kwargs["fps"] = float(row["fps"])
-    asf = row.get("asf")
-    if isinstance(asf, str) and Path(asf).is_file():
-        kwargs["asf"] = asf
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return read(path, **kwargs)
 
 
 def _typed(values: list[Any]) -> list[Any]:
